@@ -1,0 +1,187 @@
+"""Static equilibrium K u = F + G: rigid-body modes, constrained solves and the
+reduced stiffness (Section II, equations (1)-(4)).
+
+Everything here works on any FEM object with a sparse stiffness K (2n x 2n) that has the
+three rigid-body null vectors, and a gravity load G. Forces are external forces on the
+object (N); displacements are in metres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as la
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+
+def rigid_modes(nodes: np.ndarray) -> np.ndarray:
+    """The three rigid-body displacements (2n x 3): x-translation, y-translation, rotation.
+
+    Columns are orthonormal; the rotation is about the centroid of the nodes.
+    """
+    n = len(nodes)
+    c = nodes - nodes.mean(axis=0)
+    V = np.zeros((2 * n, 3))
+    V[0::2, 0] = 1.0
+    V[1::2, 1] = 1.0
+    V[0::2, 2] = -c[:, 1]
+    V[1::2, 2] = c[:, 0]
+    return V / np.linalg.norm(V, axis=0)
+
+
+def _complement(n_dofs: int, dofs: np.ndarray) -> np.ndarray:
+    mask = np.ones(n_dofs, bool)
+    mask[dofs] = False
+    return np.flatnonzero(mask)
+
+
+@dataclass
+class Condensation:
+    """Static condensation of K u = F + G onto prescribed dofs c (the contact dofs).
+
+    With every other dof i load-free, u_i = K_ii^{-1} (G_i - K_ic u_c) and the contact
+    forces are
+
+        F_c = C u_c + F_0,   C = K_cc - K_ci K_ii^{-1} K_ic,   F_0 = K_ci K_ii^{-1} G_i - G_c,
+
+    which is equation (3) of the paper without its eigen-decomposition. K_ii is factorized
+    once (sparse LU); it is regular as soon as the contact dofs pin the three rigid-body
+    modes.
+
+    Attributes
+    ----------
+    dofs : (m,) int array
+        The contact dofs c.
+    C : (m, m) ndarray
+        Reduced stiffness (N/m), symmetric positive semi-definite of rank m - 3... at most
+        the rank of K restricted to c (Lemma 1: rank 3 for the ring's six contact dofs).
+    F0 : (m,) ndarray
+        Contact forces (N) when every contact dof is at zero displacement.
+    """
+
+    dofs: np.ndarray
+    free: np.ndarray
+    C: np.ndarray
+    F0: np.ndarray
+    X: np.ndarray  # K_ii^{-1} K_ic, (n_free, m)
+    g: np.ndarray  # K_ii^{-1} G_i, (n_free,)
+    n_dofs: int
+
+    @classmethod
+    def of(cls, K: sp.spmatrix, G: np.ndarray, dofs) -> "Condensation":
+        K = sp.csr_matrix(K)
+        dofs = np.asarray(dofs, dtype=int)
+        free = _complement(K.shape[0], dofs)
+        K_if = K[free]
+        lu = spla.splu(K_if[:, free].tocsc())
+        K_ic = K_if[:, dofs].toarray()
+        X = lu.solve(K_ic)
+        g = lu.solve(G[free])
+        K_cc = K[dofs][:, dofs].toarray()
+        C = K_cc - K_ic.T @ X
+        C = 0.5 * (C + C.T)
+        F0 = K_ic.T @ g - G[dofs]
+        return cls(dofs, free, C, F0, X, g, K.shape[0])
+
+    def forces(self, u_c: np.ndarray) -> np.ndarray:
+        """Contact forces F_c (N) for contact displacements u_c (m); batched over leading axes."""
+        return u_c @ self.C.T + self.F0
+
+    def displacement(self, u_c: np.ndarray) -> np.ndarray:
+        """Full displacement u (2n,) in equilibrium with the contact displacements u_c."""
+        u = np.empty(self.n_dofs)
+        u[self.dofs] = u_c
+        u[self.free] = self.g - self.X @ u_c
+        return u
+
+    def response(self) -> np.ndarray:
+        """du/du_c (2n x m): how every dof follows a unit displacement of each contact dof."""
+        R = np.zeros((self.n_dofs, len(self.dofs)))
+        R[self.dofs] = np.eye(len(self.dofs))
+        R[self.free] = -self.X
+        return R
+
+
+def solve_constrained(K: sp.spmatrix, G: np.ndarray, dofs, values) -> tuple[np.ndarray, np.ndarray]:
+    """Solve K u = G + F with u[dofs] = values, by Lagrange multipliers.
+
+    This is a direct solve of the saddle-point system [[K, B^T], [B, 0]], independent of
+    :class:`Condensation`; it serves as the reference that the reduced matrices are
+    checked against.
+
+    Returns
+    -------
+    u : (2n,) ndarray
+        Displacements (m).
+    F : (len(dofs),) ndarray
+        External (reaction) forces at the constrained dofs (N).
+    """
+    dofs = np.asarray(dofs, dtype=int)
+    N, m = K.shape[0], len(dofs)
+    B = sp.csr_matrix((np.ones(m), (np.arange(m), dofs)), shape=(m, N))
+    A = sp.bmat([[sp.csr_matrix(K), B.T], [B, None]], format="csc")
+    rhs = np.concatenate([G, np.asarray(values, float)])
+    x = spla.splu(A).solve(rhs)
+    return x[:N], -x[N:]
+
+
+def reduced_stiffness_eigen(K: sp.spmatrix, G: np.ndarray, dofs) -> tuple[np.ndarray, np.ndarray]:
+    """The paper's route to the reduced stiffness, equations (1)-(3), by a dense eigen-decomposition.
+
+    Writes u_c = A F_c + N_c b + g_c with A = sum_i v_ic v_ic^T / lambda_i over the 2n - 3
+    non-zero eigenpairs, N the three null vectors and 0 = N^T (F + G) (eq. 2); inverting
+    the bordered matrix [[A, N_c], [N_c^T, 0]] gives M = [[C, E], [E^T, H]] (eq. 3).
+    Dense and O(n^3): for tests on small objects only.
+
+    Returns
+    -------
+    C : (m, m) ndarray
+        Reduced stiffness.
+    F0 : (m,) ndarray
+        Contact forces at u_c = 0.
+    """
+    dofs = np.asarray(dofs, dtype=int)
+    lam, V = la.eigh(K.toarray())
+    V_pos, lam_pos, V_null = V[:, 3:], lam[3:], V[:, :3]
+    A = (V_pos[dofs] / lam_pos) @ V_pos[dofs].T
+    g = V_pos @ ((V_pos.T @ G) / lam_pos)  # the constant vector g of eq. (1)
+    m = len(dofs)
+    bordered = np.block([[A, V_null[dofs]], [V_null[dofs].T, np.zeros((3, 3))]])
+    M = np.linalg.inv(bordered)
+    C = M[:m, :m]
+    # (F_c, b) = M (u_c - g_c, -N^T G) (eq. 3): F_c at u_c = 0
+    F0 = M[:m] @ np.concatenate([-g[dofs], -V_null.T @ G])
+    return 0.5 * (C + C.T), F0 - G[dofs]
+
+
+@dataclass
+class RingRest:
+    """The ring at rest on the table under gravity (frictionless, two supports).
+
+    Attributes
+    ----------
+    displacement : (n, 2) ndarray
+        Nodal displacements under gravity (m); the x-translation gauge is fixed by
+        setting the first support's x displacement to zero (the table is frictionless, so
+        the reaction there is zero up to round-off).
+    support_forces : (2,) ndarray
+        Upward table forces at the two supports (N); they sum to the weight.
+    """
+
+    displacement: np.ndarray
+    support_forces: np.ndarray
+    gauge_force: float
+
+
+def ring_rest(K: sp.spmatrix, G: np.ndarray, supports) -> RingRest:
+    """Resting state of a ring on two frictionless supports: u_y = 0 there, x free."""
+    s1, s2 = supports
+    dofs = np.array([2 * s1 + 1, 2 * s2 + 1, 2 * s1])  # two heights and the x gauge
+    free = _complement(K.shape[0], dofs)
+    K = sp.csr_matrix(K)
+    u = np.zeros(K.shape[0])
+    u[free] = spla.splu(K[free][:, free].tocsc()).solve(G[free])
+    F = K[dofs] @ u - G[dofs]
+    return RingRest(u.reshape(-1, 2), F[:2].copy(), float(F[2]))

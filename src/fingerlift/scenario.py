@@ -1,0 +1,293 @@
+"""Scenario files: read, validate and place the object on the table.
+
+A scenario is a TOML file (format in ``shared/spec/interfaces.md``). :func:`load_scenario`
+validates every value and raises :class:`~fingerlift.errors.ScenarioError` naming the file
+and the key. Units are SI: metres, pascals, kilograms per cubic metre.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from functools import cached_property
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from . import geometry
+from .errors import ScenarioError
+
+GRAVITY = 9.81  # m/s^2, along -y
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+Point = tuple[float, float]
+
+
+class ObjectSpec(_Strict):
+    """``[object]``: the shape, its discretization and its depth (all lengths in m)."""
+
+    kind: Literal["hollow", "solid"]
+    shape: Literal["ellipse", "polygon"]
+    width: float | None = Field(default=None, gt=0, description="ellipse: full extent along x (m)")
+    height: float | None = Field(default=None, gt=0, description="ellipse: full extent along y (m)")
+    vertices: list[Point] | None = Field(default=None, description="polygon outline (m)")
+    nodes: int = Field(ge=8, description="ring nodes (hollow) or boundary nodes (solid)")
+    wall: float | None = Field(default=None, gt=0, description="hollow: in-plane wall thickness h (m)")
+    depth: float = Field(gt=0, description="extent along z (m)")
+    max_area: float | None = Field(default=None, gt=0, description="solid: largest triangle area (m^2)")
+
+
+class MaterialSpec(_Strict):
+    """``[material]``: linear elastic, isotropic."""
+
+    young: float = Field(gt=0, description="Young's modulus E (Pa)")
+    poisson: float = Field(default=0.3, gt=-1.0, lt=0.5, description="Poisson's ratio")
+    density: float = Field(gt=0, description="density rho (kg/m^3)")
+
+
+class GraspSpec(_Strict):
+    """``[grasp]``: friction, safety factor and finger placement."""
+
+    mu: float = Field(ge=0, description="finger friction coefficient")
+    kappa: float = Field(gt=0, le=1, description="safety factor on the friction cone")
+    fingers: tuple[Point, Point]
+    supports: tuple[Point, Point] | None = None
+    finger_radius: float | None = Field(default=None, gt=0, description="solid: fingertip radius (m)")
+
+
+class PlannerSpec(_Strict):
+    """``[planner]``: the randomized planner. Lengths are relative to the goal's norm."""
+
+    backend: Literal["rrt", "ompl"] = "rrt"
+    algorithm: Literal["RRT", "RRTConnect", "RRTstar", "BITstar"] = "RRT"
+    max_iterations: int = Field(default=20000, ge=1, description="RRT iterations (samples drawn)")
+    goal_bias: float = Field(default=0.1, ge=0, le=1, description="probability of sampling the goal")
+    step: float = Field(default=0.3, gt=0, description="largest edge, as a fraction of |goal|")
+    sample_scale: float = Field(default=1.5, gt=0, description="half-width of the sampling box, in |goal|")
+    sigma: float = Field(default=0.5, gt=0, description="std. dev. of the vulnerability sampling, eq. (24)")
+    mean: float = Field(default=0.0, ge=0, le=1, description="mean of the vulnerability sampling, eq. (24)")
+    max_rejections: int = Field(default=200, ge=1, description="rejection-sampling tries per sample")
+    postprocess: Literal["min-turn", "sequential"] = "min-turn"
+
+
+class ReplaySpec(_Strict):
+    """``[replay]``: the quasi-static execution of the path."""
+
+    states_per_segment: int = Field(default=20, ge=2)
+    hang: float = Field(default=0.01, ge=0, description="lift past lift-off, along +y (m)")
+    hang_states: int = Field(default=5, ge=0)
+
+
+class ScenarioModel(_Strict):
+    name: str = "scenario"
+    seed: int = Field(default=0, ge=0)
+    object: ObjectSpec
+    material: MaterialSpec
+    grasp: GraspSpec
+    planner: PlannerSpec = PlannerSpec()
+    replay: ReplaySpec = ReplaySpec()
+
+
+class Scenario:
+    """A validated scenario: the object placed on the table and the grasp.
+
+    Build it with :func:`load_scenario` or :meth:`Scenario.from_dict`.
+
+    Attributes
+    ----------
+    spec : ScenarioModel
+        The validated values, as read.
+    outline : (n, 2) ndarray
+        The counter-clockwise outline in the table frame (m): the ring's nodes for a
+        hollow object, the boundary nodes for a solid.
+    finger_nodes : tuple of int
+        Indices into ``outline`` of the two finger contacts, in scenario order.
+    support_nodes : tuple of int or None
+        Hollow only: indices into ``outline`` of the two table supports.
+    """
+
+    def __init__(self, spec: ScenarioModel, source: str | None = None):
+        self.spec = spec
+        self.source = source
+        self._validate_geometry()
+
+    # -- construction -------------------------------------------------------------
+    @classmethod
+    def from_dict(cls, data: dict, source: str | None = None) -> "Scenario":
+        """Validate a scenario given as a dictionary (the parsed TOML)."""
+        try:
+            spec = ScenarioModel.model_validate(data)
+        except ValidationError as exc:
+            err = exc.errors()[0]
+            key = ".".join(str(p) for p in err["loc"]) or None
+            msg = "unknown key" if err["type"] == "extra_forbidden" else err["msg"]
+            raise ScenarioError(msg, key=key, source=source) from None
+        return cls(spec, source=source)
+
+    def replace(self, **sections) -> "Scenario":
+        """A copy with some values changed, e.g. ``replace(grasp={"mu": 0.5})``."""
+        data = self.spec.model_dump()
+        for name, value in sections.items():
+            if isinstance(value, dict):
+                data[name] = {**(data.get(name) or {}), **value}
+            else:
+                data[name] = value
+        return Scenario.from_dict(data, source=self.source)
+
+    def to_dict(self) -> dict:
+        return self.spec.model_dump(mode="json")
+
+    # -- shortcuts ----------------------------------------------------------------
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @property
+    def seed(self) -> int:
+        return self.spec.seed
+
+    @property
+    def kind(self) -> str:
+        return self.spec.object.kind
+
+    def _error(self, message: str, key: str) -> ScenarioError:
+        return ScenarioError(message, key=key, source=self.source)
+
+    # -- geometry -----------------------------------------------------------------
+    def _raw_outline(self) -> np.ndarray:
+        o = self.spec.object
+        if o.shape == "ellipse":
+            for key in ("width", "height"):
+                if getattr(o, key) is None:
+                    raise self._error("required for shape = 'ellipse'", f"object.{key}")
+            if o.vertices is not None:
+                raise self._error("only for shape = 'polygon'", "object.vertices")
+            return geometry.ellipse_outline(o.width, o.height, o.nodes)
+        if o.vertices is None:
+            raise self._error("required for shape = 'polygon'", "object.vertices")
+        for key in ("width", "height"):
+            if getattr(o, key) is not None:
+                raise self._error("only for shape = 'ellipse' (a polygon's size is its vertices')", f"object.{key}")
+        v = np.asarray(o.vertices, dtype=float)
+        if len(v) >= 2 and np.allclose(v[0], v[-1]):
+            v = v[:-1]  # closed explicitly
+        if len(v) < 3:
+            raise self._error("a polygon needs at least 3 distinct vertices", "object.vertices")
+        size = float(np.ptp(v, axis=0).max())
+        edges = np.hypot(*(np.roll(v, -1, axis=0) - v).T)
+        if size <= 0 or edges.min() <= 1e-9 * size:
+            raise self._error("repeated vertex (zero-length edge)", "object.vertices")
+        if abs(geometry.signed_area(v)) <= 1e-9 * size**2:
+            raise self._error("degenerate polygon (zero area)", "object.vertices")
+        if not geometry.polygon_is_simple(v):
+            raise self._error("polygon is not simple (it crosses itself)", "object.vertices")
+        if o.nodes < len(v):
+            raise self._error(f"must be at least the number of vertices ({len(v)})", "object.nodes")
+        return geometry.resample_polygon(v, o.nodes)
+
+    def _validate_geometry(self) -> None:
+        o, g = self.spec.object, self.spec.grasp
+        pts = self._raw_outline()
+        ext = np.ptp(pts, axis=0)
+        self.size = float(ext.max())  # m, largest extent of the object
+        if o.kind == "hollow":
+            if o.wall is None:
+                raise self._error("required for kind = 'hollow'", "object.wall")
+            if o.wall >= ext.min() / 5:
+                raise self._error(f"wall must be thinner than a fifth of the smaller axis ({ext.min() / 5:.4g} m)", "object.wall")
+            if o.max_area is not None:
+                raise self._error("only for kind = 'solid'", "object.max_area")
+            if g.finger_radius is not None:
+                raise self._error("only for kind = 'solid'", "grasp.finger_radius")
+        else:
+            if o.wall is not None:
+                raise self._error("only for kind = 'hollow'", "object.wall")
+            if g.supports is not None:
+                raise self._error("only for kind = 'hollow' (a solid finds its table contacts)", "grasp.supports")
+            if g.finger_radius is None:
+                raise self._error("required for kind = 'solid'", "grasp.finger_radius")
+        tol_y = 1e-6 * self.size
+
+        # place on the table: supports (hollow) or the lowest node (solid) at y = 0
+        if o.kind == "hollow":
+            if g.supports is None:
+                i_low = int(np.argmin(pts[:, 1]))
+                n = len(pts)
+                lo_left, lo_right = (i_low - 1) % n, (i_low + 1) % n
+                j = lo_left if pts[lo_left, 1] <= pts[lo_right, 1] else lo_right
+                flat = np.flatnonzero(pts[:, 1] <= pts[i_low, 1] + tol_y)
+                if len(flat) >= 2:  # a flat bottom: its two ends
+                    order = flat[np.argsort(pts[flat, 0])]
+                    sup = (int(order[0]), int(order[-1]))
+                else:
+                    sup = tuple(sorted((i_low, j), key=lambda k: pts[k, 0]))
+                key = "object"
+            else:
+                sup = tuple(int(np.argmin(np.hypot(*(pts - np.asarray(p)).T))) for p in g.supports)
+                key = "grasp.supports"
+            if sup[0] == sup[1]:
+                raise self._error("the two supports snap to the same node", key)
+            if abs(pts[sup[0], 1] - pts[sup[1], 1]) > tol_y:
+                raise self._error("the two supports are not at the same height; give grasp.supports", key)
+            base = pts[sup[0], 1]
+            if np.any(pts[:, 1] < base - tol_y):
+                raise self._error("nodes lie below the supports (the object would sink into the table)", key)
+            self.support_nodes = sup
+        else:
+            base = pts[:, 1].min()
+            self.support_nodes = None
+        self.outline = pts - np.array([0.0, base])
+
+        tol = 0.05 * ext.min()
+        fingers = []
+        for k, p in enumerate(g.fingers):
+            p = np.asarray(p, dtype=float)
+            if geometry.point_segment_distance(p, self.outline) > tol:
+                raise self._error(f"finger {k + 1} at ({p[0]:g}, {p[1]:g}) is not on the outline (more than {tol:.3g} m away)", "grasp.fingers")
+            fingers.append(int(np.argmin(np.hypot(*(self.outline - p).T))))
+        if fingers[0] == fingers[1]:
+            raise self._error("the two fingers snap to the same node", "grasp.fingers")
+        if self.support_nodes is not None and set(fingers) & set(self.support_nodes):
+            raise self._error("a finger snaps to a support node", "grasp.fingers")
+        self.finger_nodes = tuple(fingers)
+
+    # -- the object ---------------------------------------------------------------
+    @cached_property
+    def _object(self):
+        if self.kind == "hollow":
+            from .ring import RingObject
+
+            return RingObject.from_scenario(self)
+        from .solid import SolidObject
+
+        return SolidObject.from_scenario(self)
+
+    def build_object(self):
+        """The FEM object: a :class:`~fingerlift.ring.RingObject` or a :class:`~fingerlift.solid.SolidObject`."""
+        return self._object
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario TOML file.
+
+    Raises
+    ------
+    ScenarioError
+        The file is unreadable, not TOML, or has an invalid or unknown value; the
+        message names the file and the key.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"cannot read file ({exc.__class__.__name__}: {exc.strerror or exc})", source=str(path)) from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"invalid TOML ({exc})", source=str(path)) from None
+    return Scenario.from_dict(data, source=str(path))
