@@ -119,12 +119,14 @@ def solve_constrained(K: sp.spmatrix, G: np.ndarray, dofs, values) -> tuple[np.n
         External (reaction) forces at the constrained dofs (N).
     """
     dofs = np.asarray(dofs, dtype=int)
+    K = sp.csr_matrix(K)
     N, m = K.shape[0], len(dofs)
-    B = sp.csr_matrix((np.ones(m), (np.arange(m), dofs)), shape=(m, N))
-    A = sp.bmat([[sp.csr_matrix(K), B.T], [B, None]], format="csc")
-    rhs = np.concatenate([G, np.asarray(values, float)])
+    k = float(np.abs(K.diagonal()).mean())  # constraint rows scaled like K: a well-conditioned pivot
+    B = sp.csr_matrix((np.full(m, k), (np.arange(m), dofs)), shape=(m, N))
+    A = sp.bmat([[K, B.T], [B, None]], format="csc")
+    rhs = np.concatenate([G, k * np.asarray(values, float)])
     x = spla.splu(A).solve(rhs)
-    return x[:N], -x[N:]
+    return x[:N], -k * x[N:]
 
 
 def reduced_stiffness_eigen(K: sp.spmatrix, G: np.ndarray, dofs) -> tuple[np.ndarray, np.ndarray]:

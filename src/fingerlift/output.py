@@ -1,0 +1,85 @@
+"""Writing results to an output directory: plan.json (atomically) and figures.
+
+Input is validated before anything is written, so a bad scenario never touches earlier
+results; JSON files are replaced atomically, so a killed run never leaves half a file.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+
+def dumps(data: dict) -> str:
+    """The canonical text of a result: indented, key-sorted JSON."""
+    return json.dumps(data, indent=1, sort_keys=True, allow_nan=False) + "\n"
+
+
+def write_json(path: Path, data: dict) -> Path:
+    """Write ``data`` to ``path`` atomically (temp file in the same directory, then rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(dumps(data))
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def plan_and_write(scenario, out_dir: Path, seed=None, figures: bool = True, progress=None):
+    """Plan ``scenario``, write ``out_dir/plan.json`` and (optionally) the figures.
+
+    Returns the plan result (a :class:`~fingerlift.plan.HollowPlan` or a solid plan).
+    """
+    from .plan import plan
+
+    result = plan(scenario, seed=seed, progress=progress)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_json(out_dir / "plan.json", result.to_json())
+    if figures:
+        if progress:
+            progress("drawing figures")
+        if scenario.kind == "solid":
+            from .solid_figures import write_figures
+        else:
+            from .figures import write_figures
+        write_figures(result, out_dir)
+    return result
+
+
+def show_scenario(scenario, out_dir: Path, magnify: float = 1.0) -> list[Path]:
+    """Figure of the reference and resting shapes and a JSON summary of the resting state."""
+    out_dir = Path(out_dir)
+    if scenario.kind == "solid":
+        from .solid_figures import show_solid
+
+        return show_solid(scenario, out_dir, magnify=magnify)
+    from .cspace import HollowCSpace
+    from .figures import figure_rest
+    from .plan import HollowPlan
+
+    g = scenario.spec.grasp
+    obj = scenario.build_object()
+    space = HollowCSpace.build(obj, scenario.finger_nodes, scenario.support_nodes, g.mu, g.kappa)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    stub = HollowPlan(scenario, scenario.seed, space, None, None, None, None, None, False, None)
+    fig = figure_rest(stub, out_dir / "rest.png", magnify=magnify)
+    disp = np.linalg.norm(space.rest_displacement, axis=1)
+    summary = {
+        "kind": "hollow", "scenario": scenario.name, "nodes": int(obj.n),
+        "weight": space.weight, "length": obj.length,
+        "supports": list(space.supports), "support_forces": space.J.tolist(),
+        "fingers": list(space.fingers),
+        "max_displacement": float(disp.max()), "max_displacement_node": int(disp.argmax()),
+        "gravity_displacement": space.rest_displacement.tolist(),
+    }
+    return [fig, write_json(out_dir / "summary.json", summary)]

@@ -1,0 +1,147 @@
+"""Planning for hollow objects: the sampler and motion validator that drive :func:`~fingerlift.rrt.rrt`.
+
+The tree lives in the 3-D space orthogonal to V1 (translating both fingers along x changes
+nothing), with coordinates q and Psi = U q. Samples follow the paper's vulnerability
+weighting (eq. 24); edges are certified by the exact segment test.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .cspace import HollowCSpace
+from .motion import check_segment
+from .postprocess import minimum_turns, sequential_drop
+from .rrt import RRTOptions, RRTResult, rrt
+
+
+class HollowMotionValidator:
+    """Certifies straight motions exactly; a failing motion is cut back before its first violation.
+
+    Parameters
+    ----------
+    space : HollowCSpace
+    backoff : float
+        Fraction of the certified part of a failing motion that is kept, so that new
+        states keep a margin from the boundary of the C-space.
+    """
+
+    def __init__(self, space: HollowCSpace, backoff: float = 0.9):
+        self.space = space
+        self.U = space.U
+        self.backoff = backoff
+        self.tests = 0
+
+    def valid(self, qa: np.ndarray, qb: np.ndarray) -> bool:
+        self.tests += 1
+        return check_segment(self.space, self.U @ qa, self.U @ qb).valid
+
+    def extend(self, payload, qa: np.ndarray, qb: np.ndarray):
+        self.tests += 1
+        chk = check_segment(self.space, self.U @ qa, self.U @ qb)
+        return (1.0, None) if chk.valid else (self.backoff * chk.t_exit, None)
+
+
+class VulnerabilitySampler:
+    """Rejection sampler whose vulnerability D = (|theta_3|, |theta_4|) / atan(mu) follows a
+    normal of mean ``mean`` and deviation ``sigma`` truncated to [0, 1]^2 (eq. 24).
+
+    Candidates are uniform in a box around the segment from the start to the goal (centre
+    q*/2, half-width ``scale`` |q*| per axis). A candidate is kept with probability
+    exp(-|D - e|^2 / (2 sigma^2)) when both forces push and lie in the (un-narrowed) friction
+    cone and the supports push, i.e. D in [0, 1]^2; otherwise it is rejected. After
+    ``max_rejections`` rejected candidates a uniform candidate is returned.
+    """
+
+    def __init__(self, space: HollowCSpace, q_goal: np.ndarray, scale: float, sigma: float, mean: float,
+                 max_rejections: int = 200, batch: int = 32):
+        self.space = space
+        self.U = space.U
+        r = scale * float(np.linalg.norm(q_goal))
+        self.lo = q_goal / 2 - r
+        self.hi = q_goal / 2 + r
+        self.sigma, self.mean = sigma, mean
+        self.max_rejections, self.batch = max_rejections, batch
+        self.drawn = self.fallbacks = 0
+
+    def weight(self, psi: np.ndarray) -> np.ndarray:
+        """Acceptance probability of states (..., 4), zero outside D in [0, 1]^2."""
+        sp_ = self.space
+        D = sp_.vulnerability(psi)
+        f, a = sp_.finger_forces(psi), sp_.normals(psi)
+        pushing = np.all(np.einsum("...ki,...ki->...k", f, a) >= 0, axis=-1)
+        lifted = np.all(sp_.support_forces(psi) >= 0, axis=-1)
+        inside = np.all(D <= 1.0, axis=-1) & pushing & lifted
+        return np.where(inside, np.exp(-np.sum((D - self.mean) ** 2, axis=-1) / (2 * self.sigma**2)), 0.0)
+
+    def __call__(self, rng: np.random.Generator) -> np.ndarray:
+        tries = 0
+        while tries < self.max_rejections:
+            q = rng.uniform(self.lo, self.hi, size=(self.batch, len(self.lo)))
+            u = rng.random(self.batch)
+            ok = np.flatnonzero(u < self.weight(q @ self.U.T))
+            self.drawn += self.batch
+            if len(ok):
+                return q[ok[0]]
+            tries += self.batch
+        self.fallbacks += 1
+        return rng.uniform(self.lo, self.hi)
+
+
+@dataclass
+class PathResult:
+    """A planned path for a hollow object, in Psi coordinates (m).
+
+    Attributes
+    ----------
+    success : bool
+    rrt_path : (k, 4) ndarray
+        The planner's states, the start first and the goal last.
+    path : (j, 4) ndarray
+        After post-processing, a subsequence of ``rrt_path``.
+    sequential_path : (i, 4) ndarray
+        The paper's sequential drop, for comparison.
+    iterations, segment_tests, tree_size : int
+    """
+
+    success: bool
+    rrt_path: np.ndarray
+    path: np.ndarray
+    sequential_path: np.ndarray
+    iterations: int
+    segment_tests: int
+    tree_size: int
+    tree: np.ndarray = field(repr=False)
+    parents: np.ndarray = field(repr=False)
+
+
+def plan_path(space: HollowCSpace, goal_psi: np.ndarray, options, rng: np.random.Generator,
+              progress=None) -> PathResult:
+    """Plan from Psi = 0 to ``goal_psi`` with the RRT, then remove turns.
+
+    ``options`` is a :class:`~fingerlift.scenario.PlannerSpec`.
+    """
+    U = space.U
+    q_goal = U.T @ goal_psi
+    scale = float(np.linalg.norm(q_goal))
+    validator = HollowMotionValidator(space)
+    sampler = VulnerabilitySampler(space, q_goal, options.sample_scale, options.sigma, options.mean,
+                                   options.max_rejections)
+    ropts = RRTOptions(max_iterations=options.max_iterations, goal_bias=options.goal_bias,
+                       step=options.step * scale, min_progress=1e-6 * scale)
+    res: RRTResult = rrt(np.zeros(3), q_goal, sampler, validator, rng, ropts, progress=progress)
+    if not res.success:
+        empty = np.empty((0, 4))
+        return PathResult(False, empty, empty, empty, res.iterations, validator.tests, len(res.tree),
+                          res.tree @ U.T, res.parents)
+    qs = res.path
+    seq = sequential_drop(qs, validator.valid)
+    chosen = minimum_turns(qs, validator.valid) if options.postprocess == "min-turn" else seq
+    to_psi = lambda q: q @ U.T  # noqa: E731
+    rrt_path = to_psi(qs)
+    rrt_path[0] = 0.0
+    rrt_path[-1] = goal_psi  # exact end points, not their round trip through q
+    return PathResult(True, rrt_path, rrt_path[chosen], rrt_path[seq], res.iterations, validator.tests,
+                      len(res.tree), to_psi(res.tree), res.parents)

@@ -1,0 +1,198 @@
+"""A solid resting on the frictionless table y = 0 under gravity.
+
+Every boundary node i is a unilateral contact with gap g_i = y_i + u_{y,i}. The resting
+state solves
+
+    K u = G + F,   F_{y,i} = lambda_i on boundary nodes, 0 elsewhere,
+    g_i >= 0,   lambda_i >= 0,   lambda_i g_i = 0,
+
+the table only pushing and, being frictionless, giving no force along x. The x-translation
+stays a null mode of K; it is fixed by a gauge, u_x = 0 at the lowest boundary node, whose
+reaction is zero up to round-off because gravity has no x component. A body balanced on a
+single node right below its centre of gravity has a neutral rotation too; it is then
+fixed by a second gauge, u_x = 0 at the node farthest above the first, also reaction-free.
+
+The contact set is found by a primal-dual active-set iteration: start from the lowest
+node(s); solve with u_{y,i} = -y_i on the active set and lambda_i = 0 off it; add the
+nodes that penetrate the table and drop the ones that pull it; repeat until the set is
+stable.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .errors import FingerliftError
+
+GAP_TOL = 1e-11  # penetration tolerance, relative to the object's size
+FORCE_TOL = 1e-11  # pulling tolerance, relative to the object's weight
+X_TOL = 1e-9  # contact nodes closer than this (relative to size) along x do not pin rotation
+GAUGE_TOL = 1e-8  # largest admissible gauge reaction, relative to the weight
+
+
+class TableContactError(FingerliftError, RuntimeError):
+    """The resting state on the table could not be found."""
+
+
+@dataclass(frozen=True)
+class SolidRest:
+    """The solid at rest on the frictionless table under gravity.
+
+    Attributes
+    ----------
+    displacement : (n, 2) ndarray
+        Nodal displacements (m); the gauge node has u_x = 0.
+    table_nodes : (k,) int ndarray
+        Nodes touching the table, sorted.
+    table_forces : (k,) ndarray
+        Upward table force on each of them (N), >= 0; they sum to the weight.
+    residual : float
+        Equilibrium residual max |K u - G - F| over all dofs (N), F the table forces.
+    gauge_node : int
+        The node whose x displacement is held at zero.
+    gauge_force : float
+        Reaction of the gauge along x (N); zero up to round-off.
+    iterations : int
+        Active-set iterations used.
+    """
+
+    displacement: np.ndarray
+    table_nodes: np.ndarray
+    table_forces: np.ndarray
+    residual: float
+    gauge_node: int
+    gauge_force: float
+    iterations: int
+
+    @property
+    def forces(self) -> np.ndarray:
+        """External table force on every node (n, 2), N: (0, lambda_i) on table nodes, 0 elsewhere."""
+        F = np.zeros_like(self.displacement)
+        F[self.table_nodes, 1] = self.table_forces
+        return F
+
+
+def _solve(K: sp.csr_matrix, G: np.ndarray, dofs: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """u with u[dofs] = values and K_ff u_f = G_f - K_fc u_c; reactions K u - G at dofs."""
+    mask = np.ones(K.shape[0], bool)
+    mask[dofs] = False
+    free = np.flatnonzero(mask)
+    u = np.zeros(K.shape[0])
+    u[dofs] = values
+    K_f = K[free]
+    rhs = G[free] - K_f[:, dofs] @ values
+    u[free] = spla.splu(K_f[:, free].tocsc(), permc_spec="MMD_AT_PLUS_A").solve(rhs)
+    return u, K[dofs] @ u - G[dofs]
+
+
+def _pin_rotation(active: np.ndarray, xb: np.ndarray, yb: np.ndarray, x_load: float, size: float) -> tuple[np.ndarray, bool]:
+    """Make the active set pin the rotation: two contacts apart along x.
+
+    With one contact (or several at the same x) the body would rotate about it, towards
+    the side of the centre of gravity ``x_load``: the node that a rigid rotation about the
+    pivot brings down first, min y_i / |x_i - x_p| on that side, joins the set. When the
+    centre of gravity is right above the pivot the rotation is neutral; the set is left
+    as is and ``True`` asks for a rotation gauge instead.
+    """
+    idx = np.flatnonzero(active)
+    if len(idx) and np.ptp(xb[idx]) > X_TOL * size:
+        return active, False
+    pivot = idx[np.argmin(yb[idx])] if len(idx) else int(np.argmin(yb))
+    out = active.copy()
+    out[pivot] = True
+    arm = x_load - xb[pivot]
+    if abs(arm) <= X_TOL * size:
+        return out, True
+    dx = np.sign(arm) * (xb - xb[pivot])
+    side = np.flatnonzero(dx > X_TOL * size)
+    out[side[np.argmin(yb[side] / dx[side])]] = True
+    return out, False
+
+
+def table_rest(
+    K: sp.spmatrix,
+    G: np.ndarray,
+    nodes: np.ndarray,
+    boundary: np.ndarray,
+    max_iterations: int = 100,
+) -> SolidRest:
+    """Resting state on the frictionless table y = 0, by a primal-dual active-set iteration.
+
+    Parameters
+    ----------
+    K : (2n, 2n) sparse matrix
+        Stiffness (N/m), dof order x0, y0, x1, y1, ...; its null space is the rigid modes.
+    G : (2n,) ndarray
+        Gravity load (N), along -y only.
+    nodes : (n, 2) ndarray
+        Reference node positions (m), none below y = 0.
+    boundary : (nb,) int array
+        The nodes that can touch the table.
+    max_iterations : int
+        Bound on the active-set iterations.
+
+    Raises
+    ------
+    TableContactError
+        The iteration did not settle within ``max_iterations``, or a gauge carries a
+        force (the load is not balanced by the table alone).
+    ValueError
+        The load is not a downward load, or a node lies below the table.
+    """
+    if max_iterations < 1:
+        raise ValueError("max_iterations must be at least 1")
+    K = sp.csr_matrix(K)
+    G = np.asarray(G, float)
+    nodes = np.asarray(nodes, float)
+    boundary = np.asarray(boundary, dtype=np.int64)
+    size = float(np.ptp(nodes, axis=0).max())  # m
+    weight = -float(G[1::2].sum())  # N
+    if weight <= 0 or abs(G[0::2].sum()) > GAUGE_TOL * weight:
+        raise ValueError("the load must push the object down with no net x component (the table is frictionless)")
+    if nodes[:, 1].min() < -GAP_TOL * size:
+        raise ValueError("a node lies below the table y = 0")
+    xb, yb = nodes[boundary, 0], nodes[boundary, 1]
+    x_load = float(G[1::2] @ nodes[:, 0]) / -weight  # x of the centre of gravity (m)
+    gauge = int(boundary[np.argmin(yb)])
+    # u_x = 0 here too fixes the rotation when it is neutral (balanced on one node)
+    top = int(np.argmax(np.abs(nodes[:, 1] - nodes[gauge, 1])))
+
+    active = yb <= yb.min() + GAP_TOL * size  # the lowest node(s)
+    for iteration in range(1, max_iterations + 1):
+        active, neutral = _pin_rotation(active, xb, yb, x_load, size)
+        on = np.flatnonzero(active)
+        gauges = [2 * gauge, 2 * top] if neutral else [2 * gauge]
+        dofs = np.concatenate([2 * boundary[on] + 1, gauges])
+        u, reaction = _solve(K, G, dofs, np.concatenate([-yb[on], np.zeros(len(gauges))]))
+        lam = np.zeros(len(boundary))
+        lam[on] = reaction[: len(on)]
+        gap = yb + u[2 * boundary + 1]  # m
+        pulling = active & (lam < -FORCE_TOL * weight)
+        penetrating = ~active & (gap < -GAP_TOL * size)
+        if not pulling.any() and not penetrating.any():
+            break
+        active = (active & ~pulling) | penetrating
+    else:
+        raise TableContactError(
+            f"the table contact set did not settle in {max_iterations} active-set iterations "
+            f"({int(pulling.sum())} pulling, {int(penetrating.sum())} penetrating nodes left)"
+        )
+    gauge_forces = reaction[len(on) :]
+    if np.abs(gauge_forces).max() > GAUGE_TOL * weight:
+        worst = float(np.abs(gauge_forces).max())
+        raise TableContactError(f"a gauge carries {worst:.3g} N along x; the load is not balanced by the table")
+    order = np.argsort(boundary[on])
+    table_nodes, table_forces = boundary[on][order], lam[on][order]
+    F = np.zeros(K.shape[0])
+    F[2 * table_nodes + 1] = table_forces
+    residual = float(np.abs(K @ u - G - F).max())
+    return SolidRest(u.reshape(-1, 2), table_nodes, table_forces, residual, gauge, float(gauge_forces[0]), iteration)
+
+
+def solid_rest(obj) -> SolidRest:
+    """Resting state of a :class:`~fingerlift.solid.SolidObject` on the table (see :func:`table_rest`)."""
+    return table_rest(obj.stiffness(), obj.gravity(), obj.nodes, obj.boundary)
