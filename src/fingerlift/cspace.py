@@ -25,11 +25,12 @@ W, with W the object's weight, so one relative tolerance serves every object.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
 from .geometry import ROT90
-from .mechanics import Condensation, ring_rest
+from .mechanics import Condensation, RingRest, ring_rest
 
 #: Relative tolerance of every constraint (in units of the weight times |n_i|).
 RTOL = 1e-9
@@ -40,7 +41,28 @@ def cross2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
-@dataclass
+@dataclass(frozen=True)
+class PreparedRing:
+    """What every placement on one ring shares: K (N/m), G (N), and the resting state.
+
+    Build it once with :meth:`PreparedRing.of` and pass it to :meth:`HollowCSpace.build`.
+    """
+
+    K: object
+    G: np.ndarray
+    rest: RingRest
+    supports: tuple[int, int]
+    weight: float
+    size: float
+
+    @classmethod
+    def of(cls, obj, supports) -> "PreparedRing":
+        K, G = obj.stiffness(), obj.gravity()
+        return cls(K, G, ring_rest(K, G, supports), tuple(int(s) for s in supports), float(-G.sum()),
+                   float(np.ptp(obj.nodes, axis=0).max()))
+
+
+@dataclass(eq=False)
 class HollowCSpace:
     """The reduced model of a ring held by two fingers on two supports.
 
@@ -84,7 +106,8 @@ class HollowCSpace:
 
     # -- construction -------------------------------------------------------------
     @classmethod
-    def build(cls, obj, fingers, supports, mu: float, kappa: float, rtol: float = RTOL) -> "HollowCSpace":
+    def build(cls, obj, fingers, supports, mu: float, kappa: float, rtol: float = RTOL,
+              prepared: "PreparedRing | None" = None) -> "HollowCSpace":
         """Condense the ring onto its six contact dofs and linearize the finger normals.
 
         Parameters
@@ -97,9 +120,13 @@ class HollowCSpace:
             Friction coefficient between fingers and object.
         kappa : float
             Safety factor, 0 < kappa <= 1: forces must stay within atan(kappa mu) of the normal.
+        prepared : PreparedRing, optional
+            The object's K, G and resting state, when many placements share them.
         """
-        K, G = obj.stiffness(), obj.gravity()
-        rest = ring_rest(K, G, supports)
+        pre = prepared if prepared is not None else PreparedRing.of(obj, supports)
+        if tuple(pre.supports) != tuple(supports):
+            raise ValueError("prepared for other supports")
+        K, G, rest = pre.K, pre.G, pre.rest
         f1, f2 = fingers
         s1, s2 = supports
         dofs = np.array([2 * f1, 2 * f1 + 1, 2 * f2, 2 * f2 + 1, 2 * s1 + 1, 2 * s2 + 1])
@@ -108,7 +135,7 @@ class HollowCSpace:
         # forces at rest from the condensed model: (0, 0, 0, 0, f'_1, f'_2) (eq. 4)
         F_rest = cond.forces(u0[dofs])
         S = cond.response()[:, :4]  # supports held: dDelta / dPsi
-        n_nodes = obj.n
+        n_nodes = len(obj.nodes)
         deformed = obj.nodes + rest.displacement
         normals, Ls = [], []
         for i in fingers:
@@ -116,22 +143,22 @@ class HollowCSpace:
             normals.append(ROT90 @ (deformed[nxt] - deformed[prv]))  # eq. (15), inward for CCW
             Ls.append(ROT90 @ (S[2 * nxt : 2 * nxt + 2] - S[2 * prv : 2 * prv + 2]))
         return cls(
-            mu=float(mu), kappa=float(kappa), weight=float(-G.sum()), size=float(np.ptp(obj.nodes, axis=0).max()),
+            mu=float(mu), kappa=float(kappa), weight=pre.weight, size=pre.size,
             fingers=(int(f1), int(f2)), supports=(int(s1), int(s2)), nodes=obj.nodes,
             rest_displacement=rest.displacement, C=cond.C, J=F_rest[4:].copy(), n=np.array(normals), L=np.array(Ls),
             response=S, rtol=rtol,
         )
 
     # -- blocks -------------------------------------------------------------------
-    @property
+    @cached_property
     def C1(self) -> np.ndarray:
-        return self.C[:4, :4]
+        return self.C[:4, :4].copy()
 
-    @property
+    @cached_property
     def C2(self) -> np.ndarray:
-        return self.C[4:, :4]
+        return self.C[4:, :4].copy()
 
-    @property
+    @cached_property
     def R(self) -> np.ndarray:
         return self.C1.reshape(2, 2, 4)
 
@@ -139,7 +166,7 @@ class HollowCSpace:
     def V1(self) -> np.ndarray:
         return np.array([1.0, 0.0, 1.0, 0.0]) / np.sqrt(2.0)
 
-    @property
+    @cached_property
     def V2(self) -> np.ndarray:
         """Unit vector spanning null(C2) together with V1 (eq. 19)."""
         _, _, vt = np.linalg.svd(self.C2)
@@ -151,7 +178,7 @@ class HollowCSpace:
             v = null[:, 1] - self.V1 * (self.V1 @ null[:, 1]) if np.linalg.norm(v) < 1e-8 else v
         return v / np.linalg.norm(v)
 
-    @property
+    @cached_property
     def U(self) -> np.ndarray:
         """Orthonormal basis of V1's complement: x-squeeze (1, 0, -1, 0)/sqrt 2, psi_3y, psi_4y."""
         U = np.zeros((4, 3))
@@ -164,7 +191,7 @@ class HollowCSpace:
         """Slope of the narrowed cone, tan of its half angle: kappa mu."""
         return self.kappa * self.mu
 
-    @property
+    @cached_property
     def normal_scale(self) -> np.ndarray:
         return np.linalg.norm(self.n, axis=1)
 

@@ -114,7 +114,8 @@ class HollowPlan:
         return out
 
 
-def plan(scenario: Scenario, seed=None, *, do_replay: bool = True, progress=None, space: HollowCSpace | None = None):
+def plan(scenario: Scenario, seed=None, *, do_replay: bool = True, progress=None, space: HollowCSpace | None = None,
+         goals: tuple[Goal, Goal] | None = None):
     """Plan finger movements that lift the scenario's object.
 
     Parameters
@@ -128,6 +129,9 @@ def plan(scenario: Scenario, seed=None, *, do_replay: bool = True, progress=None
         Called with short status strings.
     space : HollowCSpace, optional
         A prebuilt reduced model for this scenario's placement (sweeps reuse one).
+    goals : (Goal, Goal), optional
+        Precomputed :func:`least_work_goal` and :func:`straight_squeeze_goal` of ``space``
+        (they do not depend on the seed).
 
     Returns
     -------
@@ -148,8 +152,7 @@ def plan(scenario: Scenario, seed=None, *, do_replay: bool = True, progress=None
         space = HollowCSpace.build(scenario.build_object(), scenario.finger_nodes, scenario.support_nodes, g.mu, g.kappa)
     timings["model"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    goal = least_work_goal(space)
-    straight_goal = straight_squeeze_goal(space)
+    goal, straight_goal = goals if goals is not None else (least_work_goal(space), straight_squeeze_goal(space))
     timings["goal"] = time.perf_counter() - t0
     seed_out = seed_value if isinstance(seed_value, int) else None
     if not goal.feasible:

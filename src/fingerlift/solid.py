@@ -66,7 +66,10 @@ def mesh_outline(outline: np.ndarray, max_area: float | None = None) -> tuple[np
     outline : (nb, 2) ndarray
         Boundary nodes (m), counter-clockwise, no repeated closing point.
     max_area : float, optional
-        Largest triangle area (m^2); default :func:`default_max_area`.
+        Largest triangle area (m^2); default :func:`default_max_area`. Triangle does not
+        split the boundary, so next to it the triangles stay about as large as the
+        boundary spacing allows (up to :func:`default_max_area`) even when ``max_area``
+        is smaller; refine the boundary (more outline nodes) for a uniformly fine mesh.
 
     Returns
     -------
