@@ -55,8 +55,8 @@ class Condensation:
     dofs : (m,) int array
         The contact dofs c.
     C : (m, m) ndarray
-        Reduced stiffness (N/m), symmetric positive semi-definite of rank m - 3... at most
-        the rank of K restricted to c (Lemma 1: rank 3 for the ring's six contact dofs).
+        Reduced stiffness (N/m), symmetric positive semi-definite; the rigid-body modes
+        restricted to c are its null vectors (Lemma 1: rank 3 for a ring's six contact dofs).
     F0 : (m,) ndarray
         Contact forces (N) when every contact dof is at zero displacement.
     """
@@ -155,7 +155,7 @@ def reduced_stiffness_eigen(K: sp.spmatrix, G: np.ndarray, dofs) -> tuple[np.nda
     C = M[:m, :m]
     # (F_c, b) = M (u_c - g_c, -N^T G) (eq. 3): F_c at u_c = 0
     F0 = M[:m] @ np.concatenate([-g[dofs], -V_null.T @ G])
-    return 0.5 * (C + C.T), F0 - G[dofs]
+    return 0.5 * (C + C.T), F0
 
 
 @dataclass
