@@ -108,10 +108,8 @@ def main(argv: list[str] | None = None) -> int:
     except typer.Abort:
         typer.echo("fingerlift: aborted", err=True)
         return 130
-    except Exception as exc:  # click usage errors carry their own exit code (2)
-        import click
-
-        if isinstance(exc, click.ClickException):
+    except Exception as exc:  # usage errors (click's, or typer's vendored click) carry exit code 2
+        if hasattr(exc, "exit_code") and hasattr(exc, "show"):
             exc.show()
             return exc.exit_code
         raise

@@ -1,0 +1,58 @@
+"""The command line: plan, show, exit statuses, and what lands in the output directory."""
+
+import json
+
+import numpy as np
+
+from fingerlift.cli import main
+
+from conftest import EXAMPLES
+
+
+def test_plan_writes_plan_json_and_figures(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["plan", str(EXAMPLES / "ellipse_hollow.toml"), "--out", str(out)]) == 0
+    data = json.loads((out / "plan.json").read_text())
+    for key in ("kind", "supports", "fingers", "mu", "kappa", "seed", "gravity_displacement", "feasible", "reason",
+                "goal", "work", "rrt_path", "path", "straight"):
+        assert key in data
+    assert data["kind"] == "hollow" and data["feasible"] is True and data["reason"] is None
+    assert len(data["gravity_displacement"]) == 120 and len(data["goal"]) == 4
+    assert data["path"][0] == [0, 0, 0, 0] and data["path"][-1] == data["goal"] == data["rrt_path"][-1]
+    assert data["straight"]["feasible"] is False and len(data["straight"]["first_violation"]) == 4
+    for name in ("rest.png", "shapes.png", "paths.png", "margins.png", "replay.gif"):
+        assert (out / name).stat().st_size > 10_000
+    assert "plan found" in capsys.readouterr().out
+
+
+def test_plan_is_reproducible_on_disk(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    for d in (a, b):
+        assert main(["plan", str(EXAMPLES / "ellipse_hollow.toml"), "--out", str(d), "--no-figures", "-q"]) == 0
+    assert (a / "plan.json").read_bytes() == (b / "plan.json").read_bytes()
+
+
+def test_infeasible_scenario_exits_1_with_a_reason(tmp_path, capsys):
+    text = (EXAMPLES / "ellipse_hollow.toml").read_text().replace("mu = 0.8", "mu = 0.05")
+    sc = tmp_path / "slippery.toml"
+    sc.write_text(text)
+    out = tmp_path / "out"
+    assert main(["plan", str(sc), "--out", str(out), "--no-figures", "-q"]) == 1
+    data = json.loads((out / "plan.json").read_text())
+    assert data["feasible"] is False and "friction" in data["reason"] and data["goal"] is None
+    assert "no plan" in capsys.readouterr().out
+
+
+def test_show_writes_the_resting_state(tmp_path):
+    out = tmp_path / "show"
+    assert main(["show", str(EXAMPLES / "ellipse_hollow.toml"), "--out", str(out), "--magnify", "2"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert abs(sum(summary["support_forces"]) - summary["weight"]) < 1e-9 * summary["weight"]
+    assert summary["max_displacement"] == np.max(np.linalg.norm(summary["gravity_displacement"], axis=1))
+    assert (out / "rest.png").stat().st_size > 10_000
+
+
+def test_usage_errors_exit_2(tmp_path, capsys):
+    assert main(["plan"]) == 2
+    assert main(["plan", str(EXAMPLES / "ellipse_hollow.toml"), "--out", str(tmp_path), "--seed", "-3"]) == 2
+    assert "--seed" in capsys.readouterr().err

@@ -1,0 +1,90 @@
+"""The generic RRT and the path post-processing, on toy problems with known answers."""
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from fingerlift.postprocess import minimum_turns, sequential_drop
+from fingerlift.rrt import RRTOptions, rrt
+
+
+class WallWithGap:
+    """The unit square with a wall at x = 0.5 except for a gap 0.45 < y < 0.55."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def blocked(self, a, b):
+        if (a[0] - 0.5) * (b[0] - 0.5) > 0:
+            return False
+        if a[0] == b[0]:
+            return abs(a[0] - 0.5) < 1e-15 and not (0.45 < a[1] < 0.55)
+        t = (0.5 - a[0]) / (b[0] - a[0])
+        y = a[1] + t * (b[1] - a[1])
+        return not (0.45 < y < 0.55)
+
+    def extend(self, payload, a, b):
+        self.calls += 1
+        if not self.blocked(a, b):
+            return 1.0, (payload or 0) + 1
+        t = (0.5 - a[0]) / (b[0] - a[0])
+        return 0.9 * t, (payload or 0) + 1
+
+
+def test_rrt_finds_the_gap_and_every_tree_edge_is_valid():
+    world = WallWithGap()
+    sampler = lambda rng: rng.uniform(0, 1, 2)  # noqa: E731
+    res = rrt(np.array([0.1, 0.9]), np.array([0.9, 0.8]), sampler, world, np.random.default_rng(0),
+              RRTOptions(max_iterations=5000, goal_bias=0.05, step=0.1), start_payload=0)
+    assert res.success
+    assert np.allclose(res.path[0], [0.1, 0.9]) and np.allclose(res.path[-1], [0.9, 0.8])
+    for i in range(1, len(res.tree)):
+        assert not world.blocked(res.tree[res.parents[i]], res.tree[i])
+    for a, b in zip(res.path[:-1], res.path[1:]):
+        assert not world.blocked(a, b)
+    # payloads travel along edges: each path state's payload counts the extensions to it
+    assert res.payloads[0] == 0 and all(p > 0 for p in res.payloads[1:])
+
+
+def test_rrt_is_reproducible_and_seed_dependent():
+    def run(seed):
+        return rrt(np.array([0.1, 0.9]), np.array([0.9, 0.8]), lambda r: r.uniform(0, 1, 2), WallWithGap(),
+                   np.random.default_rng(seed), RRTOptions(max_iterations=5000, step=0.1))
+
+    a, b, c = run(1), run(1), run(2)
+    assert np.array_equal(a.path, b.path) and a.iterations == b.iterations
+    assert not (len(a.path) == len(c.path) and np.array_equal(a.path, c.path))
+
+
+def test_rrt_reports_failure_within_budget():
+    class Nothing:
+        def extend(self, payload, a, b):
+            return 0.0, None
+
+    res = rrt(np.zeros(2), np.ones(2), lambda r: r.uniform(0, 1, 2), Nothing(), np.random.default_rng(0),
+              RRTOptions(max_iterations=50))
+    assert not res.success and res.iterations == 50 and len(res.path) == 0
+
+
+def brute_force_min_segments(states, valid):
+    k = len(states)
+    best = {0: 0}
+    for j in range(1, k):
+        best[j] = min(best[i] + 1 for i in range(j) if (i == j - 1 or valid(states[i], states[j])))
+    return best[k - 1]
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(3, 12), st.integers(0, 2**31))
+def test_minimum_turns_is_optimal_and_a_subsequence(k, seed):
+    rng = np.random.default_rng(seed)
+    states = rng.uniform(0, 1, (k, 2))
+    blocked = {(i, j) for i in range(k) for j in range(i + 2, k) if rng.random() < 0.5}
+    valid = lambda a, b: (int(np.flatnonzero((states == a).all(1))[0]), int(np.flatnonzero((states == b).all(1))[0])) not in blocked  # noqa: E731
+    mt = minimum_turns(states, valid)
+    seq = sequential_drop(states, valid)
+    for idx in (mt, seq):
+        assert idx[0] == 0 and idx[-1] == k - 1 and idx == sorted(set(idx))
+        assert all(j == i + 1 or valid(states[i], states[j]) for i, j in zip(idx[:-1], idx[1:]))
+    assert len(mt) - 1 == brute_force_min_segments(states, valid)
+    assert len(mt) <= len(seq)
