@@ -182,28 +182,27 @@ def placement_scenario(scenario: Scenario, pair: tuple[int, int]) -> Scenario:
 
 
 # -- the cone margin along a path -------------------------------------------------------
-def _real_roots_01(q: np.ndarray) -> list[float]:
-    """Real roots in (0, 1) of q0 + q1 t + q2 t^2."""
-    if not np.any(q):
-        return []
-    roots = np.roots(q[::-1])
-    return [float(r.real) for r in roots if abs(r.imag) <= 1e-12 and 0.0 < r.real < 1.0]
-
-
-def _max_abs_angle(X: np.ndarray, D: np.ndarray) -> float:
-    """max over t in [0, 1] of |atan2(X(t), D(t))| for quadratics X, D given as (c0, c1, c2).
+def _max_abs_angles(X: np.ndarray, D: np.ndarray) -> np.ndarray:
+    """max over t in [0, 1] of |atan2(X(t), D(t))|, for quadratics given as rows (c0, c1, c2).
 
     d/dt (X / D) vanishes where X' D - X D' = 0, a quadratic (the cubic terms cancel), so
-    the maximum is at an end or at one of its roots. A factor t common to X and D (the
-    forces vanish at rest, Psi = 0) is divided out first: the angle at t = 0 is its limit.
+    the maximum is at an end or at one of its roots. A factor t common to X and D (forces
+    vanish at rest, Psi = 0) is divided out first: the angle at t = 0 is then its limit.
+    Roots that are complex or outside (0, 1) are replaced by t = 0, an end anyway.
     """
-    if X[0] == 0.0 and D[0] == 0.0:
-        X, D = np.array([X[1], X[2], 0.0]), np.array([D[1], D[2], 0.0])
-    stationary = np.array([X[1] * D[0] - X[0] * D[1], 2 * (X[2] * D[0] - X[0] * D[2]), X[2] * D[1] - X[1] * D[2]])
-    ts = np.array([0.0, 1.0] + _real_roots_01(stationary))
-    x = X[0] + ts * (X[1] + ts * X[2])
-    d = D[0] + ts * (D[1] + ts * D[2])
-    return float(np.max(np.abs(np.arctan2(x, d))))
+    rest = (X[:, :1] == 0.0) & (D[:, :1] == 0.0)
+    shift = lambda c: np.where(rest, np.column_stack([c[:, 1:], np.zeros(len(c))]), c)  # noqa: E731
+    X, D = shift(X), shift(D)
+    q0 = X[:, 1] * D[:, 0] - X[:, 0] * D[:, 1]
+    q1 = 2.0 * (X[:, 2] * D[:, 0] - X[:, 0] * D[:, 2])
+    q2 = X[:, 2] * D[:, 1] - X[:, 1] * D[:, 2]
+    with np.errstate(all="ignore"):  # stable quadratic formula; degenerate cases give nan or inf
+        q = -0.5 * (q1 + np.copysign(np.sqrt(q1 * q1 - 4.0 * q2 * q0), q1))
+        roots = np.column_stack([q / q2, q0 / q])
+    roots = np.where((roots > 0.0) & (roots < 1.0), roots, 0.0)
+    t = np.column_stack([np.zeros(len(X)), np.ones(len(X)), roots])  # (m, 4) candidates
+    value = lambda c: c[:, :1] + t * (c[:, 1:2] + t * c[:, 2:])  # noqa: E731
+    return np.abs(np.arctan2(value(X), value(D))).max(axis=1)
 
 
 def path_min_margin(space, path: np.ndarray) -> float:
@@ -213,7 +212,7 @@ def path_min_margin(space, path: np.ndarray) -> float:
     and its deformed normal (:meth:`~fingerlift.cspace.HollowCSpace.cone_margin`). On a
     segment both f . a and f x a are quadratics in t, read off the constraint polynomials
     (:meth:`~fingerlift.cspace.HollowCSpace.constraint_polynomials`), so the extreme angle is
-    found in closed form (:func:`_max_abs_angle`), not by sampling.
+    found in closed form (:func:`_max_abs_angles`), not by sampling.
 
     Parameters
     ----------
@@ -222,13 +221,10 @@ def path_min_margin(space, path: np.ndarray) -> float:
         States Psi (m), k >= 2.
     """
     path = np.asarray(path, float)
-    poly = space.constraint_polynomials(path[:-1], np.diff(path, axis=0))  # (k-1, 8, 3)
-    worst = 0.0
-    for seg in poly:
-        for f in range(2):
-            lo, hi, D = seg[3 * f], seg[3 * f + 1], seg[3 * f + 2]  # k D - X, k D + X, D (same scale)
-            worst = max(worst, _max_abs_angle((hi - lo) / 2, D))
-    return float(np.arctan(space.k) - worst)
+    poly = space.constraint_polynomials(path[:-1], np.diff(path, axis=0))[:, :6]  # (k-1, 6, 3)
+    cone = poly.reshape(-1, 3, 3)  # per segment and finger: k D - X, k D + X, D (one scale)
+    X, D = (cone[:, 1] - cone[:, 0]) / 2, cone[:, 2]
+    return float(np.arctan(space.k) - _max_abs_angles(X, D).max())
 
 
 # -- the per-object backends -----------------------------------------------------------
@@ -263,23 +259,30 @@ class HollowSweeper:
             return [], Exclusion(*pair, "error", f"{exc.__class__.__name__}: {exc}")
         if not goal.feasible:
             return [], Exclusion(*pair, "no-lift-off", goal.reason)
-        sc = placement_scenario(self.scenario, pair)
-        rows = []
-        for trial in range(trials):
-            t0 = time.perf_counter()
-            result = plan(sc, trial_seed(self.scenario, pair, trial), do_replay=False, space=space,
-                          goals=(goal, straight_goal))
-            rows.append(self._row(pair, trial, result, time.perf_counter() - t0))
-        return rows, None
+        margins: dict = {}  # trials often find the same path (always [0, goal] when straight)
+        return [self._trial(pair, trial, space, (goal, straight_goal), margins) for trial in range(trials)], None
+
+    def _trial(self, pair, trial: int, space, goals, margins: dict) -> TrialRow:
+        t0 = time.perf_counter()
+        # with the model and goals given, plan() reads only the planner options from the
+        # scenario: the sweep's own serves (placement_scenario would revalidate it per pair)
+        result = plan(self.scenario, trial_seed(self.scenario, pair, trial), do_replay=False, space=space,
+                      goals=goals)
+        margin = None
+        if result.feasible:
+            key = result.path.path.tobytes()
+            if key not in margins:
+                margins[key] = path_min_margin(space, result.path.path)
+            margin = margins[key]
+        return self._row(pair, trial, result, margin, time.perf_counter() - t0)
 
     @staticmethod
-    def _row(pair, trial, result, seconds) -> TrialRow:
+    def _row(pair, trial, result, margin, seconds) -> TrialRow:
         ok, path = bool(result.feasible), result.path
         return TrialRow(
             pair[0], pair[1], trial, int(ok), int(bool(result.straight.valid)), result.goal.work,
             *(float(v) for v in result.goal.psi), result.straight_goal.work,
-            len(path.path) - 1 if ok else None, int(path.iterations),
-            path_min_margin(result.space, path.path) if ok else None, seconds)
+            len(path.path) - 1 if ok else None, int(path.iterations), margin, seconds)
 
 
 def _sweeper_class(kind: str):
