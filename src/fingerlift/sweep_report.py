@@ -1,0 +1,297 @@
+"""Reports of a sweep store: graspable-region maps, success rates, work saved, summary, CSV.
+
+:func:`write_report` reads a store written by :func:`fingerlift.sweep.run_sweep` and writes
+
+* ``placements.png``: every placement as a cell of a finger x finger matrix coloured by its
+  outcome (graspable by planning and by a straight squeeze, by planning only, by a straight
+  squeeze only, by neither, excluded), beside the outline with each candidate node coloured
+  by the share of its placements that planning can grasp;
+* ``success_rate.png``: the planning success rate of every placement over its trials, and
+  how many placements succeeded in 0, 1, ..., T trials (the paper's "some placements
+  succeeded all 5 times while others 0");
+* ``work_saved.png``: the distribution of the work saved by the planned (least-work) goal
+  against the best goal a straight squeeze reaches, where both lift the object;
+* ``summary.md``: the counts, the enlargement factor and the median work saved;
+* ``rows.csv`` and ``excluded.csv`` (optional): every row of the store.
+
+Lengths are drawn in millimetres and work in millijoules; the store itself is SI.
+"""
+
+from __future__ import annotations
+
+import csv as csv_module
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.colors import BoundaryNorm, ListedColormap  # noqa: E402
+from matplotlib.patches import Patch  # noqa: E402
+
+from .scenario import Scenario  # noqa: E402
+from .sweep import (SweepOptions, SweepSummary, TrialRow, candidate_nodes, placement_stats,  # noqa: E402
+                    read_exclusions, read_meta, read_rows, summarize)
+
+MM = 1e3  # m -> mm
+MJ = 1e3  # J -> mJ
+
+#: Outcome classes of a placement: (label, colour), in the order of their codes 0, 1, ...
+OUTCOMES = (
+    ("not a placement / not swept", "white"),
+    ("planning and straight squeeze", "tab:green"),
+    ("planning only", "tab:blue"),
+    ("straight squeeze only", "tab:orange"),
+    ("neither (planning failed in every trial)", "tab:red"),
+    ("excluded: no lift-off state", "0.82"),
+    ("excluded: finger on a support", "0.45"),
+    ("excluded: numerical error", "black"),
+)
+_EXCLUDED_CODE = {"no-lift-off": 5, "support": 6, "error": 7}
+
+
+def _outcome(stats) -> int:
+    return {(True, True): 1, (True, False): 2, (False, True): 3, (False, False): 4}[(stats.by_planning,
+                                                                                      stats.by_straight)]
+
+
+class SweepData:
+    """Everything a report needs from a store, read once.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    options : SweepOptions
+    meta : dict
+    rows, exclusions : list of dict
+    stats : list of PlacementStats
+    summary : SweepSummary
+    nodes : (m,) int ndarray
+        Candidate finger nodes.
+    """
+
+    def __init__(self, store: str | Path):
+        self.meta = read_meta(store)
+        self.scenario = Scenario.from_dict(self.meta["scenario"])
+        self.options = SweepOptions(**self.meta["options"])
+        self.rows = read_rows(store)
+        self.exclusions = read_exclusions(store)
+        self.stats = placement_stats(self.rows)
+        self.summary: SweepSummary = summarize(store)
+        self.nodes = candidate_nodes(self.scenario, self.options.stride)
+
+    def matrix(self, value_of_stats, value_of_exclusion, fill) -> np.ndarray:
+        """A symmetric (m, m) matrix over candidate nodes, one value per placement."""
+        index = {int(n): k for k, n in enumerate(self.nodes)}
+        M = np.full((len(self.nodes), len(self.nodes)), fill, dtype=float)
+        for s in self.stats:
+            M[index[s.finger1], index[s.finger2]] = M[index[s.finger2], index[s.finger1]] = value_of_stats(s)
+        for e in self.exclusions:
+            i, j = index[e["finger1"]], index[e["finger2"]]
+            M[i, j] = M[j, i] = value_of_exclusion(e)
+        return M
+
+    def node_share(self) -> np.ndarray:
+        """Per candidate node: share of its placements (excluded ones included) graspable by planning."""
+        index = {int(n): k for k, n in enumerate(self.nodes)}
+        good = np.zeros(len(self.nodes))
+        for s in self.stats:
+            if s.by_planning:
+                good[index[s.finger1]] += 1
+                good[index[s.finger2]] += 1
+        return good / max(len(self.nodes) - 1, 1)
+
+
+def _node_ticks(ax, nodes: np.ndarray, count: int = 8) -> None:
+    step = max(1, int(np.ceil(len(nodes) / count)))
+    ticks = np.arange(0, len(nodes), step)
+    for set_ticks, set_labels in ((ax.set_xticks, ax.set_xticklabels), (ax.set_yticks, ax.set_yticklabels)):
+        set_ticks(ticks)
+        set_labels([str(int(nodes[t])) for t in ticks])
+
+
+def _draw_outline(ax, data: SweepData, values: np.ndarray, label: str):
+    """The outline (mm) with candidate nodes coloured by ``values`` in [0, 1], supports and centre of mass."""
+    sc = data.scenario
+    pts = sc.outline * MM
+    closed = np.vstack([pts, pts[:1]])
+    ax.plot(*closed.T, color="0.6", lw=1.0, zorder=1)
+    ax.axhline(0, color="k", lw=1.0)
+    sca = ax.scatter(*pts[data.nodes].T, c=values, cmap="viridis", vmin=0, vmax=1, s=36, edgecolor="k", lw=0.4,
+                     zorder=3)
+    plt.colorbar(sca, ax=ax, shrink=0.8, label=label)
+    if sc.support_nodes is not None:
+        ax.plot(*pts[list(sc.support_nodes)].T, "^", color="tab:green", ms=9, label="table supports", zorder=4)
+    com = _centre_of_mass(sc)
+    ax.plot(*(com * MM), "P", color="tab:red", ms=10, label="centre of mass", zorder=4)
+    step = max(1, len(data.nodes) // 12)
+    centre = pts.mean(axis=0)
+    for n in data.nodes[::step]:
+        p = pts[n]
+        q = p + 0.09 * (p - centre)
+        ax.annotate(str(int(n)), q, ha="center", va="center", fontsize=7)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.legend(loc="upper right", fontsize=7)
+
+
+def _centre_of_mass(scenario: Scenario) -> np.ndarray:
+    obj = scenario.build_object()
+    w = -obj.gravity()[1::2]
+    return (w[:, None] * obj.nodes[: len(w)]).sum(axis=0) / w.sum()
+
+
+def _matrix_axes(ax, data: SweepData, title: str) -> None:
+    _node_ticks(ax, data.nodes)
+    ax.set_xlabel("finger node i")
+    ax.set_ylabel("finger node j")
+    ax.set_title(title, fontsize=10)
+
+
+def plot_placements(data: SweepData, path: Path) -> Path:
+    """The map of outcomes: finger x finger matrix and the outline (see the module docstring)."""
+    M = data.matrix(_outcome, lambda e: _EXCLUDED_CODE[e["rule"]], 0)
+    cmap = ListedColormap([c for _, c in OUTCOMES])
+    norm = BoundaryNorm(np.arange(len(OUTCOMES) + 1) - 0.5, len(OUTCOMES))
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(13, 5.6), gridspec_kw={"width_ratios": [1, 1.15]})
+    ax.imshow(M, cmap=cmap, norm=norm, origin="lower", interpolation="nearest")
+    _matrix_axes(ax, data, f"outcome of each placement ({data.options.trials} planning trials)")
+    present = sorted(set(np.unique(M).astype(int)) - {0})
+    ax.legend(handles=[Patch(facecolor=OUTCOMES[c][1], edgecolor="0.3", label=OUTCOMES[c][0]) for c in present],
+              loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2, fontsize=8)
+    _draw_outline(ax2, data, data.node_share(), "share of the node's placements graspable by planning")
+    s = data.summary
+    ax2.set_title(f"{s.name}: graspable by planning {s.by_planning}, by straight squeeze {s.by_straight} "
+                  f"of {s.candidates} placements", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_success_rate(data: SweepData, path: Path) -> Path:
+    """Success rate per placement (matrix) and the histogram of successes per placement."""
+    M = data.matrix(lambda s: s.rate, lambda e: np.nan, np.nan)
+    T = data.options.trials
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 5.2))
+    cmap = matplotlib.colormaps["viridis"].with_extremes(bad="0.9")
+    im = ax.imshow(M, cmap=cmap, vmin=0, vmax=1, origin="lower", interpolation="nearest")
+    plt.colorbar(im, ax=ax, shrink=0.85, label=f"planning success rate over {T} trials")
+    _matrix_axes(ax, data, "success rate per placement (grey: excluded or not a placement)")
+    counts = np.bincount([s.successes for s in data.stats], minlength=T + 1)[: T + 1]
+    ax2.bar(np.arange(T + 1), counts, color="tab:blue", edgecolor="k")
+    for k, c in enumerate(counts):
+        ax2.annotate(str(int(c)), (k, c), ha="center", va="bottom", fontsize=8)
+    ax2.set_xticks(np.arange(T + 1))
+    ax2.set_xlabel(f"successful trials (of {T})")
+    ax2.set_ylabel("placements")
+    ax2.set_title("placements by number of successful planning trials", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def work_saved(data: SweepData) -> tuple[np.ndarray, np.ndarray]:
+    """Work saved (J) and its share of the straight squeeze's work, where both lift the object."""
+    both = [s for s in data.stats if s.saved is not None]
+    saved = np.array([s.saved for s in both])
+    return saved, np.array([s.saved / s.straight_work for s in both]) if both else np.empty(0)
+
+
+def plot_work_saved(data: SweepData, path: Path) -> Path:
+    """Histograms of the work saved by the planned goal against the straight-squeeze goal."""
+    saved, share = work_saved(data)
+    only = sum(s.by_planning and not s.by_straight for s in data.stats)
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 4.6))
+    if len(saved):
+        zero = int(np.sum(share <= 1e-9))
+        ax.hist(saved * MJ, bins=30, color="tab:purple", edgecolor="k")
+        ax2.hist(share * 100, bins=30, color="tab:purple", edgecolor="k")
+        ax.annotate(f"{zero} of {len(saved)} placements save nothing:\nthe straight squeeze reaches the least-work "
+                    "goal", (0.98, 0.95), xycoords="axes fraction", ha="right", va="top", fontsize=8)
+    else:
+        for a in (ax, ax2):
+            a.annotate("no placement is graspable both ways", (0.5, 0.5), xycoords="axes fraction", ha="center")
+    ax.set_xlabel("work saved by planning (mJ)")
+    ax.set_ylabel("placements")
+    ax.set_title("straight-squeeze best work minus planned goal work\n(placements graspable both ways)",
+                 fontsize=10)
+    ax2.set_xlabel("work saved (% of the straight squeeze's work)")
+    ax2.set_ylabel("placements")
+    ax2.set_title(f"relative saving; {only} more placements are graspable by planning only", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def summary_markdown(data: SweepData) -> str:
+    """The Markdown summary table."""
+    s, sc, T = data.summary, data.scenario, data.options.trials
+    saved, share = work_saved(data)
+    fmt = lambda v, unit="": "n/a" if v is None else f"{v:.4g}{unit}"  # noqa: E731
+    counts = np.bincount([p.successes for p in data.stats], minlength=T + 1)
+    rows = [
+        ("candidate finger nodes", f"{len(data.nodes)} (every {data.options.stride}-th of {len(sc.outline)} outline nodes)"),
+        ("placements (unordered pairs)", s.candidates),
+        *[(f"excluded: {rule}", n) for rule, n in sorted(s.excluded.items())],
+        ("swept placements (complete)", f"{s.swept} ({s.complete})"),
+        (f"graspable by planning (any of {T} trials)", s.by_planning),
+        ("graspable by straight squeeze (best lift-off it reaches)", s.by_straight),
+        ("graspable by straight squeeze to the least-work goal", s.by_straight_to_goal),
+        ("enlargement factor (planning / straight squeeze)", fmt(s.enlargement)),
+        ("median work saved, placements graspable both ways", fmt(s.median_saved, " J")),
+        ("median relative work saved", fmt(float(np.median(share)) * 100 if len(share) else None, " %")),
+        (f"placements planned in 0 / {T} of {T} trials", f"{counts[0]} / {counts[T]}"),
+    ]
+    head = (f"# Sweep of `{sc.name}`\n\nseed {sc.seed}, mu {sc.spec.grasp.mu}, kappa {sc.spec.grasp.kappa}, "
+            f"{T} trials per placement, planner budget {sc.spec.planner.max_iterations} iterations, "
+            f"fingerlift {data.meta.get('fingerlift_version')}\n\n")
+    table = "| quantity | value |\n|---|---|\n" + "".join(f"| {k} | {v} |\n" for k, v in rows)
+    return head + table
+
+
+def _write_csv(path: Path, columns, rows) -> Path:
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        w = csv_module.writer(fh)
+        w.writerow(columns)
+        w.writerows([r[c] for c in columns] for r in rows)
+    return path
+
+
+def write_report(store: str | Path, out_dir: str | Path, csv: bool = True) -> list[Path]:
+    """Write the maps, statistics and summary of a sweep store into ``out_dir``.
+
+    Parameters
+    ----------
+    store : path
+        SQLite store written by :func:`fingerlift.sweep.run_sweep`.
+    out_dir : path
+        Output directory (created).
+    csv : bool
+        Also export ``rows.csv`` and ``excluded.csv``.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+
+    Raises
+    ------
+    ScenarioError
+        The store is missing or not a sweep store (nothing is written).
+    """
+    data = SweepData(store)  # reads and validates before anything is written
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    files = [plot_placements(data, out / "placements.png"), plot_success_rate(data, out / "success_rate.png"),
+             plot_work_saved(data, out / "work_saved.png")]
+    (out / "summary.md").write_text(summary_markdown(data), encoding="utf-8")
+    files.append(out / "summary.md")
+    if csv:
+        files.append(_write_csv(out / "rows.csv", TrialRow._fields, data.rows))
+        files.append(_write_csv(out / "excluded.csv", ("finger1", "finger2", "rule", "reason"), data.exclusions))
+    return files
