@@ -196,17 +196,23 @@ class HollowCSpace:
         return np.linalg.norm(self.n, axis=1)
 
     # -- states (batched over leading axes of psi) ---------------------------------
+    @cached_property
+    def _L4(self) -> np.ndarray:
+        return self.L.reshape(4, 4)  # rows: finger 1 normal x, y, finger 2 normal x, y
+
     def finger_forces(self, psi: np.ndarray) -> np.ndarray:
         """Finger forces f_i = R_i Psi (N), shape (..., 2, 2), eq. (16)."""
-        return np.einsum("kij,...j->...ki", self.R, psi)
+        psi = np.asarray(psi, float)
+        return (psi @ self.C1.T).reshape(psi.shape[:-1] + (2, 2))
 
     def support_forces(self, psi: np.ndarray) -> np.ndarray:
         """Upward support forces F_sy = C2 Psi + J (N), shape (..., 2), eq. (19)."""
-        return psi @ self.C2.T + self.J
+        return np.asarray(psi, float) @ self.C2.T + self.J
 
     def normals(self, psi: np.ndarray) -> np.ndarray:
         """Deformed inward normals n_i + L_i Psi (m, unnormalized), shape (..., 2, 2), eq. (15)."""
-        return self.n + np.einsum("kij,...j->...ki", self.L, psi)
+        psi = np.asarray(psi, float)
+        return self.n + (psi @ self._L4.T).reshape(psi.shape[:-1] + (2, 2))
 
     def work(self, psi: np.ndarray) -> np.ndarray:
         """Work done by the fingers from rest to Psi: 1/2 Psi^T C1 Psi (J), eq. (21)."""
@@ -247,23 +253,41 @@ class HollowCSpace:
         """Validity of one state (4,) or many (..., 4): bool or bool array."""
         return np.all(self.constraints(psi) >= -self.rtol, axis=-1)
 
+    @cached_property
+    def _M(self) -> np.ndarray:
+        """(8, 4): Psi -> (f_1, f_2, L_1 Psi, L_2 Psi), forces and normal changes in one product."""
+        return np.vstack([self.C1, self._L4])
+
     def constraint_polynomials(self, a: np.ndarray, d: np.ndarray) -> np.ndarray:
         """Coefficients of the constraints along Psi(t) = a + t d, shape (..., 8, 3).
 
         ``out[..., j, :] = (c0, c1, c2)`` with constraint j equal to c0 + c1 t + c2 t^2 (the
         same scaling as :meth:`constraints`). Batched over leading axes of ``a`` and ``d``.
+        With f = fa + t fd and a = na + t nd: a.f = na.fa + t (na.fd + nd.fa) + t^2 nd.fd, and
+        likewise for f x a.
         """
         a, d = np.broadcast_arrays(np.asarray(a, float), np.asarray(d, float))
-        fa, fd = self.finger_forces(a), np.einsum("kij,...j->...ki", self.R, d)
-        na, nd = self.normals(a), np.einsum("kij,...j->...ki", self.L, d)
-        dot = lambda u, v: np.einsum("...i,...i->...", u, v)  # noqa: E731
-        D = np.stack([dot(na, fa), dot(na, fd) + dot(nd, fa), dot(nd, fd)], axis=-1)  # (..., 2, 3)
-        X = np.stack([cross2(fa, na), cross2(fa, nd) + cross2(fd, na), cross2(fd, nd)], axis=-1)
-        scale = (self.normal_scale * self.weight)[:, None]
-        cone = np.stack([self.k * D - X, self.k * D + X, D], axis=-2) / scale[:, None]  # (..., 2, 3, 3)
-        sa, sd = self.support_forces(a), d @ self.C2.T
-        sup = np.stack([sa, sd, np.zeros_like(sa)], axis=-1) / self.weight  # (..., 2, 3)
-        return np.concatenate([cone.reshape(cone.shape[:-3] + (6, 3)), sup], axis=-2)
+        A, B = a @ self._M.T, d @ self._M.T  # (..., 8)
+        fa, fd = A[..., :4], B[..., :4]
+        na, nd = A[..., 4:] + self.n.ravel(), B[..., 4:]
+        out = np.empty(a.shape[:-1] + (8, 3))
+        inv = 1.0 / (self.normal_scale * self.weight)
+        for k in range(2):
+            x, y = 2 * k, 2 * k + 1
+            D = (na[..., x] * fa[..., x] + na[..., y] * fa[..., y],
+                 na[..., x] * fd[..., x] + na[..., y] * fd[..., y] + nd[..., x] * fa[..., x] + nd[..., y] * fa[..., y],
+                 nd[..., x] * fd[..., x] + nd[..., y] * fd[..., y])
+            X = (fa[..., x] * na[..., y] - fa[..., y] * na[..., x],
+                 fa[..., x] * nd[..., y] - fa[..., y] * nd[..., x] + fd[..., x] * na[..., y] - fd[..., y] * na[..., x],
+                 fd[..., x] * nd[..., y] - fd[..., y] * nd[..., x])
+            for p in range(3):
+                out[..., 3 * k, p] = (self.k * D[p] - X[p]) * inv[k]
+                out[..., 3 * k + 1, p] = (self.k * D[p] + X[p]) * inv[k]
+                out[..., 3 * k + 2, p] = D[p] * inv[k]
+        out[..., 6:, 0] = (a @ self.C2.T + self.J) / self.weight
+        out[..., 6:, 1] = (d @ self.C2.T) / self.weight
+        out[..., 6:, 2] = 0.0
+        return out
 
     # -- placement of the fingers -------------------------------------------------
     def finger_positions(self, psi: np.ndarray) -> np.ndarray:

@@ -31,11 +31,10 @@ def ellipse_outline(width: float, height: float, n: int) -> np.ndarray:
     last point straddle the bottom symmetrically.
     """
     a, b = width / 2.0, height / 2.0
-    m = max(20000, 200 * n)
+    m = 64 * n  # the speed is smooth and periodic: cumulative trapezoid errors are O(1/m^2)
     phi = np.linspace(-np.pi / 2, 3 * np.pi / 2, m + 1)  # starts at the bottom, CCW
-    xy = np.column_stack([a * np.cos(phi), b + b * np.sin(phi)])
-    seg = np.hypot(*np.diff(xy, axis=0).T)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
+    speed = np.hypot(a * np.sin(phi), b * np.cos(phi))  # |d(x, y)/d phi|
+    s = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]))]) * (phi[1] - phi[0])
     targets = (np.arange(n) + 0.5) * s[-1] / n
     phis = np.interp(targets, s, phi)
     return np.column_stack([a * np.cos(phis), b + b * np.sin(phis)])
