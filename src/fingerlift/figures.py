@@ -52,7 +52,7 @@ def draw_state(ax, plan, shape, finger_forces, support_forces, normals, force_sc
         draw_cone(ax, p, normals[k], sp_.mu, sp_.kappa, 0.18 * size, label=(k == 0))
         f = finger_forces[k]
         nf = np.linalg.norm(f)
-        if nf > 0:
+        if nf > 1e-6 * sp_.weight:  # round-off forces at rest are not drawn
             vec = f / nf * 0.22 * size if forces_as_directions else f * force_scale
             ax.annotate("", xy=(p + vec) * MM, xytext=p * MM,
                         arrowprops=dict(arrowstyle="-|>", color=COLORS["force"], lw=1.8))
@@ -226,6 +226,7 @@ def animation_replay(plan, path: Path, fps: int = 12) -> Path:
         draw_state(ax, plan, st.shape, st.finger_forces, st.support_forces, st.normals, scale,
                    f"{phase}: work {st.work * 1e3:.3f} mJ, margins "
                    + ", ".join(f"{np.degrees(m):.1f}" for m in st.margins) + " deg")
+        ax.legend(loc="upper right", fontsize=6, framealpha=0.9)
         return []
 
     anim = FuncAnimation(fig, frame, frames=len(rep.states), blit=False)

@@ -110,6 +110,7 @@ class HollowPlan:
                 "force_mismatch": self.replay.force_mismatch,
                 "min_cone_margin_deg": float(np.degrees(self.replay.min_margin)),
                 "min_support_force": self.replay.min_support_force,
+                "max_penetration": self.replay.max_penetration,
             }
         return out
 

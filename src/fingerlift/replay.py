@@ -74,12 +74,17 @@ class Replay:
         Smallest cone margin along the path (rad); negative means a force left its cone.
     min_support_force : float
         Smallest support force before lift-off, over the weight.
+    max_penetration : float
+        Deepest any node sinks below the table (m) while the supports hold it. The hollow
+        model (as the paper's) has the table touch the ring only at its two supports, so
+        other nodes may sag through it; this reports by how much.
     """
 
     states: list
     force_mismatch: float
     min_margin: float
     min_support_force: float
+    max_penetration: float
 
     @property
     def path_states(self) -> list:
@@ -156,4 +161,5 @@ def replay(obj, space: HollowCSpace, path: np.ndarray, states_per_segment: int =
         min_margin=float(min(s.margins.min() for s in path_states if np.linalg.norm(s.finger_forces) > 1e-9 * space.weight)
                          ) if len(path_states) > 1 else float("nan"),
         min_support_force=float(min(s.support_forces.min() for s in path_states)) / space.weight,
+        max_penetration=float(max(0.0, -min(s.shape[:, 1].min() for s in path_states))),
     )
