@@ -85,9 +85,7 @@ def mesh_outline(outline: np.ndarray, max_area: float | None = None) -> tuple[np
     i = np.arange(nb)
     pslg = {"vertices": outline, "segments": np.column_stack([i, (i + 1) % nb])}
     out = triangle.triangulate(pslg, area_switch(max_area))
-    nodes, tris = np.asarray(out["vertices"], float), np.asarray(out["triangles"], np.int64)
-    flip = triangle_areas(nodes, tris) < 0
-    tris[flip] = tris[flip][:, [0, 2, 1]]
+    nodes, tris = np.asarray(out["vertices"], float), np.asarray(out["triangles"], np.int64)  # CCW triangles
     expected = np.unique(np.sort(pslg["segments"], axis=1), axis=0)
     if not np.array_equal(nodes[:nb], outline) or not np.array_equal(boundary_edges(tris), expected):
         raise FingerliftError("the triangle mesh does not keep the outline as its boundary (is the outline simple?)")

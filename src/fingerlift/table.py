@@ -85,7 +85,7 @@ def _solve(K: sp.csr_matrix, G: np.ndarray, dofs: np.ndarray, values: np.ndarray
     u[dofs] = values
     K_f = K[free]
     rhs = G[free] - K_f[:, dofs] @ values
-    u[free] = spla.splu(K_f[:, free].tocsc(), permc_spec="MMD_AT_PLUS_A").solve(rhs)
+    u[free] = spla.splu(K_f[:, free].tocsc()).solve(rhs)
     return u, K[dofs] @ u - G[dofs]
 
 
