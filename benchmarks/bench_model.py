@@ -6,6 +6,10 @@ contact dofs of the paper (two finger nodes' x, y and two support nodes' y); sol
 16 boundary nodes spread around the outline). Each time is the median of a few repeats, in
 seconds; the growth exponent p of t ~ size^p is fitted by least squares of log t on log size.
 
+BLAS runs single-threaded unless OPENBLAS_NUM_THREADS (or OMP_/MKL_NUM_THREADS) says
+otherwise: on a small shared machine, idle-spinning BLAS threads make the dense parts of the
+condensation several times slower and the timings meaningless.
+
 Run ``python benchmarks/bench_model.py [--quick] [--json FILE]``.
 """
 
@@ -13,17 +17,21 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import time
 
-import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.linalg as spla
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")  # before numpy is imported
 
-from fingerlift.geometry import ellipse_outline
-from fingerlift.mechanics import Condensation
-from fingerlift.ring import RingObject
-from fingerlift.solid import SolidObject
+import numpy as np  # noqa: E402
+import scipy.sparse as sp  # noqa: E402
+import scipy.sparse.linalg as spla  # noqa: E402
+
+from fingerlift.geometry import ellipse_outline  # noqa: E402
+from fingerlift.mechanics import Condensation  # noqa: E402
+from fingerlift.ring import RingObject  # noqa: E402
+from fingerlift.solid import SolidObject  # noqa: E402
 
 WIDTH, HEIGHT = 0.164, 0.118  # m, the paper's ellipse
 TRIANGLES_PER_NB2 = 1480 / 74**2  # triangles of a default mesh per boundary node squared (measured)
@@ -99,14 +107,16 @@ def main(argv=None) -> None:
     else:
         ring_sizes = [100, 300, 1000, 3000, 10000, 30000, 100000]
         solid_sizes, repeats = [1000, 3000, 10000, 30000, 100000, 200000], 3
-    print(f"fingerlift model benchmark: median of {repeats} repeats, Python {platform.python_version()}, {platform.machine()}")
+    threads = os.environ["OPENBLAS_NUM_THREADS"]
+    print(f"fingerlift model benchmark: median of {repeats} repeats, Python {platform.python_version()}, "
+          f"{platform.machine()}, {os.cpu_count()} cores, BLAS threads {threads}")
 
     rings = [ring_row(n, repeats) for n in ring_sizes]
     ring_p = print_table("Rings: condensed onto 6 contact dofs", "nodes", rings, STAGES)
     solids = [solid_row(m, repeats) for m in solid_sizes]
     solid_p = print_table("Solids: condensed onto 32 boundary dofs", "triangles", solids, ("mesh",) + STAGES)
     if args.json:
-        report = {"repeats": repeats, "rings": {"rows": rings, "growth": ring_p}, "solids": {"rows": solids, "growth": solid_p}}
+        report = {"repeats": repeats, "blas_threads": threads, "rings": {"rows": rings, "growth": ring_p}, "solids": {"rows": solids, "growth": solid_p}}
         with open(args.json, "w", encoding="utf-8") as f:
             json.dump(report, f, indent=2)
         print(f"\nwrote {args.json}")

@@ -49,7 +49,8 @@ class SolidRest:
     table_nodes : (k,) int ndarray
         Nodes touching the table, sorted.
     table_forces : (k,) ndarray
-        Upward table force on each of them (N), >= 0; they sum to the weight.
+        Upward table force on each of them (N), >= 0 (a node pulling by more than
+        ``FORCE_TOL`` times the weight leaves the set); they sum to the weight.
     residual : float
         Equilibrium residual max |K u - G - F| over all dofs (N), F the table forces.
     gauge_node : int
