@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import itertools
-import os
 import signal
 import sqlite3
 import subprocess
@@ -20,7 +19,7 @@ from fingerlift.errors import ScenarioError
 from fingerlift.plan import plan
 from fingerlift.sweep import (OUTCOME_COLUMNS, HollowSweeper, SweepOptions, iter_results, path_min_margin,
                               placement_scenario, placements, read_exclusions, read_meta, read_rows, run_sweep,
-                              summarize, trial_seed)
+                              start_is_isolated, summarize, trial_seed)
 from fingerlift.sweep_report import write_report
 
 # A 24-node ring (the paper's ellipse, coarsely meshed) with a small planner budget, so that a
@@ -85,7 +84,7 @@ def test_placements_and_exclusions(scenario, clean):
     rows = read_rows(clean)
     support = {(e["finger1"], e["finger2"]) for e in ex if e["rule"] == "support"}
     assert support == {p for p in pairs if set(p) & set(scenario.support_nodes)}
-    assert {e["rule"] for e in ex} == {"support", "no-lift-off"}
+    assert {e["rule"] for e in ex} == {"support", "no-lift-off", "isolated-start"}
     swept = {(r["finger1"], r["finger2"]) for r in rows}
     assert swept | {(e["finger1"], e["finger2"]) for e in ex} == set(pairs)
     assert not swept & {(e["finger1"], e["finger2"]) for e in ex}
@@ -97,12 +96,20 @@ def test_placements_and_exclusions(scenario, clean):
     assert meta["options"] == {"stride": 2, "trials": 2} and meta["fingerlift_version"] == fl.__version__
 
 
-def test_no_lift_off_is_exact(scenario, clean):
-    """An excluded pair has no lift-off state; a swept one has a least-work goal."""
+def test_exclusions_are_exact(scenario, clean):
+    """No-lift-off pairs have no goal; from an isolated start the planner never adds a state."""
     sweeper = HollowSweeper(scenario)
-    for e in read_exclusions(clean):
+    ex = read_exclusions(clean)
+    for e in ex:
+        pair = (e["finger1"], e["finger2"])
         if e["rule"] == "no-lift-off":
-            assert not sweeper.model((e["finger1"], e["finger2"]))[1].feasible
+            assert not sweeper.model(pair)[1].feasible
+        elif e["rule"] == "isolated-start":
+            p = plan(placement_scenario(scenario, pair), trial_seed(scenario, pair, 0), do_replay=False)
+            assert p.goal.feasible and not p.feasible and not p.straight.valid and p.path.tree_size == 1
+    for r in read_rows(clean)[::2]:  # a swept placement with a straight squeeze is not isolated
+        space = sweeper.model((r["finger1"], r["finger2"]))[0]
+        assert not (r["straight"] and start_is_isolated(space))
 
 
 def test_rows_agree_with_plan(scenario, clean):
@@ -151,18 +158,25 @@ def _count(store: Path) -> int:
 
 
 def test_kill_and_resume(toml, clean, tmp_path):
-    """SIGKILL a running `fingerlift sweep` (and its workers), rerun it: the same rows, no damage."""
+    """SIGKILL a running `fingerlift sweep`, rerun it: the same rows, no damage; its workers leave."""
+    psutil = pytest.importorskip("psutil")
     store = tmp_path / "killed.sqlite"
     cmd = [sys.executable, "-m", "fingerlift.cli", "sweep", str(toml), "--out", str(store), *ARGS, "--workers", "2"]
-    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    workers = []
     try:
         deadline = time.monotonic() + 60
         while _count(store) == 0 and proc.poll() is None and time.monotonic() < deadline:
             time.sleep(0.02)
+        workers = psutil.Process(proc.pid).children(recursive=True)
     finally:
-        os.killpg(proc.pid, signal.SIGKILL)
+        proc.send_signal(signal.SIGKILL)
         proc.wait()
+        _, alive = psutil.wait_procs(workers, timeout=10)
+        for p in alive:
+            p.kill()
     assert proc.returncode == -signal.SIGKILL, proc.stderr.read().decode()
+    assert workers and not alive, "workers outlived the killed sweep"
     partial = _count(store)
     assert 0 < partial < len(read_rows(clean)), "the sweep was not interrupted mid-way"
     with sqlite3.connect(store) as conn:

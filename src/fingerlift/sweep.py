@@ -23,6 +23,11 @@ Exclusion rule (pairs that cannot hold the object; table ``excluded``)
         lift the object there. It covers the geometric cases (both fingers on one side below
         the centre of mass, both on the top, ...) without a heuristic that could wrongly
         exclude a graspable pair.
+    ``isolated-start``
+        The resting state is an isolated point of the C-space: every finger motion from rest
+        pushes a force out of its narrowed cone at once, so no path leaves it (decided exactly
+        from the first-order cone of valid directions, :func:`start_is_isolated`). The planner
+        would spend its whole budget there without adding a single state.
     ``error``
         The model of the placement raised a numerical error; the message is kept.
 
@@ -43,7 +48,9 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import os
 import sqlite3
+import threading
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
@@ -123,7 +130,7 @@ class Exclusion(NamedTuple):
 
     finger1: int
     finger2: int
-    rule: str  # "support", "no-lift-off" or "error"
+    rule: str  # "support", "no-lift-off", "isolated-start" or "error"
     reason: str
 
 
@@ -227,6 +234,28 @@ def path_min_margin(space, path: np.ndarray) -> float:
     return float(np.arctan(space.k) - _max_abs_angles(X, D).max())
 
 
+def start_is_isolated(space, tol: float = 1e-9) -> bool:
+    """Whether the resting state Psi = 0 is an isolated point of a hollow C-space.
+
+    At rest every finger force vanishes, so along Psi = t U q each cone constraint starts as
+    t A_j q (its linear coefficient; the supports start at their resting forces > 0). If the
+    polyhedral cone {q : A q >= 0} of the 3-D space orthogonal to V1 is {0}, every motion
+    pushes a force out of its narrowed cone at once and no path, straight or curved, leaves
+    the start. With A of rank 3 the cone is pointed, so it is nonzero exactly when one of its
+    candidate extreme rays, +-(a_j x a_k), satisfies A q >= 0 (to ``tol``, relative).
+    Inconclusive cases (rank < 3, where second order decides) count as not isolated.
+    """
+    A = space.constraint_polynomials(np.zeros((3, 4)), space.U.T)[:, :6, 1].T  # (6, 3)
+    norms = np.linalg.norm(A, axis=1)
+    A = A[norms > 1e-12 * norms.max()] / norms[norms > 1e-12 * norms.max(), None]
+    if len(A) < 3 or np.linalg.matrix_rank(A) < 3:
+        return False
+    rays = np.array([np.cross(A[j], A[k]) for j, k in itertools.combinations(range(len(A)), 2)])
+    rays = rays[np.linalg.norm(rays, axis=1) > 1e-9]
+    rays = np.vstack([rays, -rays]) / np.linalg.norm(np.vstack([rays, -rays]), axis=1, keepdims=True)
+    return not np.any(np.all(A @ rays.T >= -tol, axis=0))
+
+
 # -- the per-object backends -----------------------------------------------------------
 class HollowSweeper:
     """Plans every trial of a placement on one ring; the object-wide work is done once.
@@ -259,6 +288,9 @@ class HollowSweeper:
             return [], Exclusion(*pair, "error", f"{exc.__class__.__name__}: {exc}")
         if not goal.feasible:
             return [], Exclusion(*pair, "no-lift-off", goal.reason)
+        if start_is_isolated(space):
+            return [], Exclusion(*pair, "isolated-start", "every finger motion from rest pushes a force out of its "
+                                 "narrowed friction cone at once: no path leaves the resting state")
         margins: dict = {}  # trials often find the same path (always [0, goal] when straight)
         return [self._trial(pair, trial, space, (goal, straight_goal), margins) for trial in range(trials)], None
 
@@ -322,13 +354,25 @@ def default_batch_size(n_pairs: int, workers: int) -> int:
     return max(1, min(16, math.ceil(n_pairs / (16 * max(workers, 1)))))
 
 
+def _exit_with_parent(parent: int) -> None:
+    """Worker initializer: leave as soon as the sweep's process is gone (even after SIGKILL),
+    instead of finishing batches nobody will store."""
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
 def _local_results(tasks: list[SweepTask], workers: int) -> Iterator[BatchResult]:
     if workers == 1:
         for task in tasks:
             yield run_batch(task)
         return
     # spawn, not fork: the progress bar runs a thread in this process
-    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"), initializer=_exit_with_parent,
+                             initargs=(os.getpid(),)) as pool:
         futures = [pool.submit(run_batch, task) for task in tasks]
         try:
             for fut in as_completed(futures):

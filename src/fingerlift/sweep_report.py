@@ -44,11 +44,12 @@ OUTCOMES = (
     ("planning only", "tab:blue"),
     ("straight squeeze only", "tab:orange"),
     ("neither (planning failed in every trial)", "tab:red"),
-    ("excluded: no lift-off state", "0.82"),
-    ("excluded: finger on a support", "0.45"),
+    ("excluded: no lift-off state", "0.85"),
+    ("excluded: no motion leaves the rest state", "0.65"),
+    ("excluded: finger on a support", "0.4"),
     ("excluded: numerical error", "black"),
 )
-_EXCLUDED_CODE = {"no-lift-off": 5, "support": 6, "error": 7}
+_EXCLUDED_CODE = {"no-lift-off": 5, "isolated-start": 6, "support": 7, "error": 8}
 
 
 def _outcome(stats) -> int:
