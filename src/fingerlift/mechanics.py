@@ -76,11 +76,11 @@ class Condensation:
         free = _complement(K.shape[0], dofs)
         K_if = K[free]
         lu = spla.splu(K_if[:, free].tocsc())
-        K_ic = K_if[:, dofs].toarray()
-        X = lu.solve(K_ic)
+        K_ic = K_if[:, dofs].tocsc()  # sparse: only the contacts' neighbours couple to them
+        X = lu.solve(K_ic.toarray())
         g = lu.solve(G[free])
         K_cc = K[dofs][:, dofs].toarray()
-        C = K_cc - K_ic.T @ X
+        C = K_cc - np.asarray(K_ic.T @ X)
         C = 0.5 * (C + C.T)
         F0 = K_ic.T @ g - G[dofs]
         return cls(dofs, free, C, F0, X, g, K.shape[0])
