@@ -135,7 +135,7 @@ def _draw_outline(ax, data: SweepData, values: np.ndarray, label: str):
     ax.set_aspect("equal")
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
-    ax.legend(loc="upper right", fontsize=7)
+    ax.legend(loc="center", bbox_to_anchor=(0.5, 0.3), fontsize=8)  # inside the ring, below its centre
 
 
 def _centre_of_mass(scenario: Scenario) -> np.ndarray:
