@@ -1,0 +1,128 @@
+"""An independent checker of solid plans: the physics of every reported state.
+
+It reads only the plan's JSON (the interfaces spec's solid format) and the FEM object
+(nodes, K, G), never the planner's internal objects, so it catches errors of the contact
+solver as well as of the report. Tolerances are relative to the object's weight W and
+size L.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+EQUILIBRIUM_TOL = 1e-9  # of W
+FORCE_TOL = 1e-9  # of W
+GEOMETRY_TOL = 1e-8  # of L
+SLIP_EDGE_TOL = 1e-6  # relative: |F_t| = mu F_n on slipping nodes
+
+
+def centres_of(plan: dict, phi) -> np.ndarray:
+    """Fingertip centres (2, 2) at state phi = (s, l): c0 + s basis.s + l basis.l."""
+    psi = phi[0] * np.asarray(plan["basis"]["s"]) + phi[1] * np.asarray(plan["basis"]["l"])
+    return np.asarray(plan["finger_centres"], float) + psi.reshape(2, 2)
+
+
+def check_state(plan: dict, state: dict, obj, K=None, G=None, goal: bool = False) -> None:
+    """Assert that one reported state is a valid quasi-static contact state.
+
+    Checks: K u = G + F with F only on contact nodes; no node inside a fingertip or below
+    the table; contact nodes on the fingertip surface; table forces vertical and pushing;
+    finger forces inside their Coulomb cones and slipping ones on its edge; the aggregate
+    finger force inside the cone narrowed by kappa; at the goal no table force and the
+    fingers carry the weight.
+    """
+    K = obj.stiffness() if K is None else K
+    G = obj.gravity() if G is None else G
+    W = obj.weight
+    L = float(np.ptp(obj.nodes, axis=0).max())
+    mu, kappa, R = plan["mu"], plan["kappa"], plan["finger_radius"]
+    u = np.asarray(state["displacement"], float)
+    F = np.asarray(state["forces"], float)
+    assert u.shape == F.shape == obj.nodes.shape
+    fingers = [np.asarray(f, int) for f in state["finger_contacts"]]
+    table = np.asarray(state["table_contacts"], int)
+    slipping = set(int(i) for i in state["slipping"])
+    contact = np.concatenate(fingers + [table])
+    assert len(set(contact.tolist())) == len(contact), "a node in two contacts"
+    assert slipping <= set(np.concatenate(fingers).tolist())
+    nb = len(obj.boundary)
+    assert np.all(contact < nb), "a contact off the boundary"
+
+    # equilibrium, forces only on contact nodes
+    res = K @ u.ravel() - G - F.ravel()
+    assert np.abs(res).max() <= EQUILIBRIUM_TOL * W, f"equilibrium residual {np.abs(res).max():.3g} N"
+    off = np.setdiff1d(np.arange(len(F)), contact)
+    assert np.all(F[off] == 0.0), "force on a node out of contact"
+
+    # geometry
+    P = obj.nodes + u
+    c = centres_of(plan, state["phi"])
+    tol = GEOMETRY_TOL * L
+    assert P[:, 1].min() >= -tol, f"node below the table by {-P[:, 1].min():.3g} m"
+    for j in range(2):
+        dist = np.linalg.norm(P - c[j], axis=1)
+        assert dist.min() >= R - tol, f"node {int(np.argmin(dist))} inside fingertip {j + 1} by {R - dist.min():.3g} m"
+        assert np.all(np.abs(dist[fingers[j]] - R) <= tol), "finger contact node off the fingertip surface"
+        assert c[j, 1] >= R - tol, "fingertip below the table"
+
+    # table: on it, vertical, pushing
+    ftol = FORCE_TOL * W
+    assert np.all(np.abs(P[table, 1]) <= tol), "table contact node off the table"
+    assert np.all(np.abs(F[table, 0]) <= ftol), "table force with an x component"
+    assert np.all(F[table, 1] >= -ftol), "table pulls"
+
+    # fingers: Coulomb cones, slip on the edge, aggregate in the narrowed cone
+    for j in range(2):
+        idx = fingers[j]
+        n = (P[idx] - c[j]) / np.linalg.norm(P[idx] - c[j], axis=1, keepdims=True)
+        t = np.column_stack([-n[:, 1], n[:, 0]])
+        fn, ft = np.sum(F[idx] * n, 1), np.sum(F[idx] * t, 1)
+        assert np.all(fn >= -ftol), "finger pulls"
+        assert np.all(np.abs(ft) <= mu * fn + ftol), "finger force outside its Coulomb cone"
+        for k, i in enumerate(idx):
+            if int(i) in slipping:
+                assert abs(abs(ft[k]) - mu * fn[k]) <= SLIP_EDGE_TOL * abs(fn[k]) + ftol, "slipping node inside the cone"
+        if plan["feasible"]:
+            assert abs(ft.sum()) <= kappa * mu * fn.sum() + ftol, f"finger {j + 1} outside the cone narrowed by kappa"
+
+    if goal:
+        assert len(table) == 0, "the goal still touches the table"
+        carried = sum(F[f, 1].sum() for f in fingers)
+        assert abs(carried - W) <= 1e-9 * W, "the fingers do not carry the weight at the goal"
+
+
+def check_plan(plan: dict, obj, states_per_segment: int = 20) -> None:
+    """Assert the plan's structure and check every reported state (:func:`check_state`)."""
+    K, G = obj.stiffness(), obj.gravity()
+    assert plan["kind"] == "solid"
+    s, l = np.asarray(plan["basis"]["s"]), np.asarray(plan["basis"]["l"])
+    assert abs(np.linalg.norm(s) - 1) < 1e-12 and abs(np.linalg.norm(l) - 1) < 1e-12 and abs(s @ l) < 1e-12
+    c0 = np.asarray(plan["finger_centres"])
+    d = c0[1] - c0[0]
+    assert s[:2] @ d > 0, "positive s must squeeze"
+    states = plan["states"]
+    assert states and states[0]["phi"] == [0.0, 0.0]
+    for st in states:
+        check_state(plan, st, obj, K, G)
+    if not plan["feasible"]:
+        assert plan["reason"]
+        return
+    phis = [tuple(st["phi"]) for st in states]
+    path = [tuple(p) for p in plan["path"]]
+    assert path[0] == (0.0, 0.0) and path[-1] == tuple(plan["goal"])
+    assert tuple(plan["rrt_path"][0]) == (0.0, 0.0) and tuple(plan["rrt_path"][-1]) == tuple(plan["goal"])
+    rrt = [tuple(p) for p in plan["rrt_path"]]
+    pos = [rrt.index(p) for p in path]
+    assert pos == sorted(pos), "path is not a subsequence of rrt_path"
+    for p in path:
+        assert p in phis, "a path vertex is not reported"
+    # at least states_per_segment states on every segment
+    for a, b in zip(path[:-1], path[1:]):
+        a, b = np.asarray(a), np.asarray(b)
+        d = b - a
+        on = [p for p in phis if np.linalg.norm(np.asarray(p) - a - d * np.clip((np.asarray(p) - a) @ d / (d @ d), 0, 1))
+              <= 1e-12 * max(np.linalg.norm(d), 1e-300)]
+        assert len(on) >= states_per_segment, "too few states on a segment"
+    goal = [st for st in states if tuple(st["phi"]) == tuple(plan["goal"])]
+    assert goal
+    check_state(plan, goal[-1], obj, K, G, goal=True)
