@@ -20,9 +20,7 @@ Exclusion rule (pairs that cannot hold the object; table ``excluded``)
         forces zero keeps both finger forces inside their narrowed friction cones. This is
         decided exactly, from the constraint polynomials along the lift-off line (eqs.
         19-23, :func:`~fingerlift.goal.least_work_goal`); no planner, however lucky, can
-        lift the object there. It covers the geometric cases (both fingers on one side below
-        the centre of mass, both on the top, ...) without a heuristic that could wrongly
-        exclude a graspable pair.
+        lift the object there.
     ``isolated-start``
         The resting state is an isolated point of the C-space: every finger motion from rest
         pushes a force out of its narrowed cone at once, so no path leaves it (decided exactly
@@ -30,6 +28,13 @@ Exclusion rule (pairs that cannot hold the object; table ``excluded``)
         would spend its whole budget there without adding a single state.
     ``error``
         The model of the placement raised a numerical error; the message is kept.
+
+    Only exact rules exclude: no heuristic. A rigid-body test (can forces inside the narrowed
+    cones at the resting normals balance the weight?) and the rule of thumb "both fingers on
+    one side below the centre of mass" are *not* used: on the paper's ellipse (120 nodes,
+    every 4th) the rigid test fails for 25 of the 26 placements that only planning grasps,
+    because the deformation turns the normals. Same-side pairs below the centre of mass are
+    excluded when an exact rule says so (13 of 49 there) and planned otherwise.
 
 Every other pair is planned ``trials`` times. Heavy per-object work (the object, its
 stiffness, gravity load and resting state) is done once per object per worker process;
@@ -318,11 +323,16 @@ class HollowSweeper:
 
 
 def _sweeper_class(kind: str):
-    """The backend of an object kind; solids need :mod:`fingerlift.solid_planning`."""
+    """The sweep backend of an object kind.
+
+    A backend is built from a scenario once per process and answers
+    ``placement(pair, trials) -> (rows, exclusion)``; only rings have one so far (a solid
+    backend would wrap :mod:`fingerlift.solid_planning` the same way).
+    """
     if kind == "hollow":
         return HollowSweeper
-    raise ScenarioError("sweeps of solid objects are not supported yet (fingerlift.solid_planning "
-                        "provides no sweep backend)", key="object.kind")
+    raise ScenarioError(f"sweeps of {kind} objects are not supported yet (only hollow objects have a sweep backend)",
+                        key="object.kind")
 
 
 @lru_cache(maxsize=4)
