@@ -162,10 +162,10 @@ def plot_placements(data: SweepData, path: Path) -> Path:
     present = sorted(set(np.unique(M).astype(int)) - {0})
     ax.legend(handles=[Patch(facecolor=OUTCOMES[c][1], edgecolor="0.3", label=OUTCOMES[c][0]) for c in present],
               loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2, fontsize=8)
-    _draw_outline(ax2, data, data.node_share(), "share of the node's placements graspable by planning")
+    _draw_outline(ax2, data, data.node_share(), "share of the node's placements graspable\nby planning")
     s = data.summary
-    ax2.set_title(f"{s.name}: graspable by planning {s.by_planning}, by straight squeeze {s.by_straight} "
-                  f"of {s.candidates} placements", fontsize=10)
+    ax2.set_title(f"{s.name}: of {s.candidates} placements, graspable\nby planning {s.by_planning}, "
+                  f"by straight squeeze {s.by_straight}", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
