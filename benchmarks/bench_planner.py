@@ -165,7 +165,12 @@ def factorization_floor(path: Path = EXAMPLES / "ellipse_hollow.toml", repeats: 
 
 # -- solid and sweep (other engineers' modules: measured only when present) -------------------
 def solid_plan(seeds: int) -> dict:
-    """The solid example's plan, per plan and per event, if ``fingerlift.solid_planning.plan_solid`` exists."""
+    """The solid example's plan, per plan and per event, if ``fingerlift.solid_planning.plan_solid`` exists.
+
+    Per event is the whole plan's time divided by the contact events it simulated (the result's
+    ``stats["events"]``, when reported): the cost of the event-driven simulation per event,
+    everything else of the plan included.
+    """
     try:
         mod = importlib.import_module("fingerlift.solid_planning")
         plan_solid = getattr(mod, "plan_solid")
@@ -173,7 +178,7 @@ def solid_plan(seeds: int) -> dict:
         return {"available": False, "why": f"{exc.__class__.__name__}: {exc}"}
     path = EXAMPLES / "ellipse_solid.toml"
     sc = fl.load_scenario(path)
-    times, events, ok = [], [], 0
+    times, events, counts, ok = [], [], [], 0
     try:
         plan_solid(sc, seed=10**6)  # warm-up
         for seed in range(seeds):
@@ -184,10 +189,11 @@ def solid_plan(seeds: int) -> dict:
             n_ev = _event_count(res)
             if n_ev:
                 events.append(times[-1] / n_ev)
+                counts.append(n_ev)
     except Exception as exc:  # another engineer's module in progress: report, do not crash the run
         return {"available": True, "error": f"{exc.__class__.__name__}: {exc}", "example": path.name}
     return {"available": True, "example": path.name, "time": stats(times), "successes": ok, "seeds": len(times),
-            "per_event": stats(events) if events else None}
+            "per_event": stats(events) if events else None, "events": stats(counts) if counts else None}
 
 
 def _event_count(res) -> int | None:
@@ -273,14 +279,14 @@ def breakdown(path: Path = EXAMPLES / "ellipse_hollow.toml", seeds: int = 30) ->
     f1, f2 = sc.finger_nodes
     s1, s2 = sc.support_nodes
     dofs = np.array([2 * f1, 2 * f1 + 1, 2 * f2, 2 * f2 + 1, 2 * s1 + 1, 2 * s2 + 1])
-    rows = {k: [] for k in ("assemble K, G", "rest state (splu)", "condensation (splu, 7 solves)",
+    rows = {k: [] for k in ("assemble K, G", "rest state (splu)", "condensation (splu, solves)",
                             "C-space build (total)", "least-work goal", "straight-squeeze goal",
                             "straight segment", "planner + post-processing", "plan() total")}
     for seed in range(seeds + 1):
         t = {}
         t0 = time.perf_counter(); K, G = obj.stiffness(), obj.gravity(); t["assemble K, G"] = time.perf_counter() - t0
         t0 = time.perf_counter(); ring_rest(K, G, sc.support_nodes); t["rest state (splu)"] = time.perf_counter() - t0
-        t0 = time.perf_counter(); Condensation.of(K, G, dofs); t["condensation (splu, 7 solves)"] = time.perf_counter() - t0
+        t0 = time.perf_counter(); Condensation.of(K, G, dofs); t["condensation (splu, solves)"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         space = HollowCSpace.build(obj, sc.finger_nodes, sc.support_nodes, g.mu, g.kappa, prepared=PreparedRing.of(obj, sc.support_nodes))
         t["C-space build (total)"] = time.perf_counter() - t0

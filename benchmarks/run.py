@@ -8,7 +8,9 @@ Run from the repository root::
 Each latency is a median over seeds 0..N-1 (N = 100, or 20 with --quick) with min and max; the
 planners compared are run interleaved, seed by seed, in the same process, so machine noise hits
 them alike. Times are wall clock (``time.perf_counter``); imports, reading the scenario file and a
-warm-up plan are excluded. See benchmarks/README.md.
+warm-up plan are excluded. BLAS runs single-threaded unless OPENBLAS_NUM_THREADS (or OMP_ /
+MKL_NUM_THREADS) says otherwise: on the shared 2-core machine, OpenBLAS threads spinning against
+other processes made batched figures vary five-fold between runs. See benchmarks/README.md.
 """
 
 from __future__ import annotations
@@ -20,6 +22,9 @@ import platform
 import sys
 import time
 from pathlib import Path
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")  # before numpy is imported
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -47,7 +52,7 @@ def num(x, fmt="{:7.1f}") -> str:
 
 def versions() -> dict:
     out = {"python": platform.python_version(), "machine": platform.machine(), "numpy": np.__version__,
-           "scipy": scipy.__version__, "cpus": os.cpu_count()}
+           "scipy": scipy.__version__, "cpus": os.cpu_count(), "blas_threads": os.environ["OPENBLAS_NUM_THREADS"]}
     try:
         from importlib.metadata import version
 
@@ -117,7 +122,7 @@ def main(argv=None) -> int:
     t_start = time.perf_counter()
     print(f"fingerlift planner benchmarks ({'quick' if args.quick else 'full'}): Python {report['versions']['python']}, "
           f"numpy {np.__version__}, scipy {scipy.__version__}, ompl {report['versions']['ompl'] or 'not installed'}, "
-          f"{os.cpu_count()} CPUs, load average {report['load_start'][0]:.2f}")
+          f"{os.cpu_count()} CPUs, BLAS threads {report['versions']['blas_threads']}, load average {report['load_start'][0]:.2f}")
 
     # 1. hollow plan latency
     have_ompl = bp.ompl_available()
@@ -163,7 +168,9 @@ def main(argv=None) -> int:
         per_event = solid.get("per_event")
         print(f"median {t['median']:.3f} s [{t['min']:.3f}, {t['max']:.3f}] per plan over {solid['seeds']} seeds, "
               f"{solid['successes']}/{solid['seeds']} feasible; per event: "
-              + (f"{ms(per_event['median']).strip()} ms" if per_event else "not reported by the result"))
+              + (f"{ms(per_event['median']).strip()} ms [{ms(per_event['min']).strip()}, {ms(per_event['max']).strip()}] "
+                 f"(plan time / simulated events, median {solid['events']['median']:.0f} events)"
+                 if per_event else "not reported by the result"))
 
     # 5. sweep
     sw = bp.sweep_rate(stride=stride)
