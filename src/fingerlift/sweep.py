@@ -27,7 +27,8 @@ Exclusion rule (pairs that cannot hold the object; table ``excluded``)
         from the first-order cone of valid directions, :func:`start_is_isolated`). The planner
         would spend its whole budget there without adding a single state.
     ``error``
-        The model of the placement raised a numerical error; the message is kept.
+        Planning the placement raised a numerical error (:data:`NUMERICAL_ERRORS`); the
+        message is kept and the other placements go on.
 
     Only exact rules exclude: no heuristic. A rigid-body test (can forces inside the narrowed
     cones at the resting normals balance the weight?) and the rule of thumb "both fingers on
@@ -106,7 +107,11 @@ class SweepOptions:
 class TrialRow(NamedTuple):
     """One row of the ``results`` table: trial ``trial`` of placement (``finger1``, ``finger2``).
 
-    Lengths in m, work in J, angles in rad, time in s. NULL (None) where undefined.
+    Lengths in m, work in J, angles in rad, time in s. NULL (None) where undefined. The
+    comments describe rings; for solids the goal is the fingertip displacement basis @ Phi*
+    of the trial's final goal estimate, ``work`` that of the replayed path (NULL without a
+    plan), ``straight_work`` is NULL (no straight-squeeze goal) and ``min_margin`` is sampled
+    at the replayed states (:func:`solid_min_margin`).
     """
 
     finger1: int
@@ -287,10 +292,7 @@ class HollowSweeper:
         excluded = table_exclusion(self.scenario, pair)
         if excluded is not None:
             return [], excluded
-        try:
-            space, goal, straight_goal = self.model(pair)
-        except (FingerliftError, ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
-            return [], Exclusion(*pair, "error", f"{exc.__class__.__name__}: {exc}")
+        space, goal, straight_goal = self.model(pair)
         if not goal.feasible:
             return [], Exclusion(*pair, "no-lift-off", goal.reason)
         if start_is_isolated(space):
@@ -322,17 +324,74 @@ class HollowSweeper:
             len(path.path) - 1 if ok else None, int(path.iterations), margin, seconds)
 
 
-def _sweeper_class(kind: str):
-    """The sweep backend of an object kind.
+def solid_min_margin(result) -> float:
+    """Least cone margin (rad) over the replayed states of a solid plan: sampled, not exact.
 
-    A backend is built from a scenario once per process and answers
-    ``placement(pair, trials) -> (rows, exclusion)``; only rings have one so far (a solid
-    backend would wrap :mod:`fingerlift.solid_planning` the same way).
+    The margin of finger j is atan(kappa mu) - atan(|F_t| / F_n) for its aggregate force
+    (F_t, F_n) (eqs. 29, 30); it is evaluated at every path vertex and at
+    ``replay.states_per_segment`` states per segment (the solid C-space has no closed form).
+    States where a finger carries no force beyond the contact model's tolerance (the start)
+    are skipped.
     """
-    if kind == "hollow":
-        return HollowSweeper
-    raise ScenarioError(f"sweeps of {kind} objects are not supported yet (only hollow objects have a sweep backend)",
-                        key="object.kind")
+    from .solid_contact import aggregate_forces
+
+    model = result.space.model
+    F = np.array([aggregate_forces(model, rep.state) for rep in result.states])  # (k, 2, 2): (F_t, F_n)
+    loaded = np.linalg.norm(F, axis=-1) > model.tol_f  # not round-off (the start carries ~1e-15 N)
+    angles = np.arctan2(np.abs(F[..., 0]), F[..., 1])[loaded]
+    return float(np.arctan(result.space.kappa * model.mu) - angles.max())
+
+
+class SolidSweeper:
+    """Plans every trial of a placement on one solid (Section IV, :mod:`fingerlift.solid_planning`).
+
+    :func:`~fingerlift.solid_planning.plan_solid` takes no prebuilt model, so each trial
+    condenses the solid onto its boundary again (about half of a trial's time on the
+    example); the per-placement scenario is built once per placement.
+
+    A placement is excluded when the planner stops before any random choice, which makes every
+    trial alike: ``contact`` (the fingertips cannot touch the resting object there: on a node
+    on the table, overlapping the object, or cutting into the table) or ``no-lift-off`` (no
+    squeeze makes the goal estimate of Section IV-B feasible).
+    """
+
+    def __init__(self, scenario: Scenario):
+        self.scenario = scenario
+
+    def placement(self, pair: tuple[int, int], trials: int) -> tuple[list[TrialRow], Exclusion | None]:
+        """All trials of one placement, or the reason it cannot hold the object."""
+        sc = placement_scenario(self.scenario, pair)
+        rows = []
+        for trial in range(trials):
+            t0 = time.perf_counter()
+            result = plan(sc, trial_seed(self.scenario, pair, trial))
+            if result.space is None:
+                return [], Exclusion(*pair, "contact", result.reason)
+            if not result.rounds:
+                return [], Exclusion(*pair, "no-lift-off", result.reason)
+            rows.append(self._row(pair, trial, result, time.perf_counter() - t0))
+        return rows, None
+
+    @staticmethod
+    def _row(pair, trial, result, seconds) -> TrialRow:
+        ok = bool(result.feasible)
+        goal = None if result.goal is None or result.goal.phi is None else result.space.basis @ result.goal.phi
+        return TrialRow(
+            pair[0], pair[1], trial, int(ok), int(bool(result.straight["feasible"])), result.work,
+            *((None,) * 4 if goal is None else (float(v) for v in goal)), None,
+            len(result.path) - 1 if ok else None, sum(r["iterations"] for r in result.rounds),
+            solid_min_margin(result) if ok else None, seconds)
+
+
+def _sweeper_class(kind: str):
+    """The sweep backend of an object kind: built once per process from a scenario, it answers
+    ``placement(pair, trials) -> (rows, exclusion)``."""
+    return {"hollow": HollowSweeper, "solid": SolidSweeper}[kind]
+
+
+#: Failures of the numerics of one placement, recorded as its ``error`` exclusion (programming
+#: errors such as TypeError still stop the sweep).
+NUMERICAL_ERRORS = (FingerliftError, ValueError, ArithmeticError, np.linalg.LinAlgError)
 
 
 @lru_cache(maxsize=4)
@@ -347,7 +406,10 @@ def run_batch(task: SweepTask) -> BatchResult:
     sweeper = _sweeper(task.scenario_json)
     rows, exclusions = [], []
     for pair in task.pairs:
-        r, ex = sweeper.placement(tuple(pair), task.trials)
+        try:
+            r, ex = sweeper.placement(tuple(pair), task.trials)
+        except NUMERICAL_ERRORS as exc:  # deterministic: a rerun would fail alike
+            r, ex = [], Exclusion(*pair, "error", f"{exc.__class__.__name__}: {exc}")
         rows.extend(r)
         if ex is not None:
             exclusions.append(ex)
@@ -608,9 +670,9 @@ class PlacementStats:
     successes : int
         Trials that planned a path to the least-work goal.
     straight : bool
-        The straight squeeze to the least-work goal is valid.
-    work : float
-        Work of the least-work lift-off goal.
+        The straight squeeze to the goal is valid (in some trial: a solid's goal varies).
+    work : float or None
+        Work of the least-work lift-off goal (rings); of the first trial's plan (solids).
     straight_work : float or None
         Least work of a lift-off reachable by a straight squeeze (None: none is).
     """
@@ -635,8 +697,9 @@ class PlacementStats:
 
     @property
     def by_straight(self) -> bool:
-        """Graspable by a straight squeeze (to the best lift-off it can reach)."""
-        return self.straight_work is not None
+        """Graspable by a straight squeeze: to the best lift-off it can reach (rings), or
+        straight to some trial's goal (solids, which have no straight-squeeze goal)."""
+        return self.straight_work is not None or self.straight
 
     @property
     def saved(self) -> float | None:
@@ -644,7 +707,7 @@ class PlacementStats:
 
         Differences within 1e-9 of the work are round-off of the two goal computations: 0.
         """
-        if not (self.by_planning and self.by_straight):
+        if not self.by_planning or self.straight_work is None:
             return None
         saved = self.straight_work - self.work
         return 0.0 if abs(saved) <= 1e-9 * abs(self.straight_work) else saved
@@ -656,8 +719,8 @@ def placement_stats(rows: list[dict]) -> list[PlacementStats]:
     for (i, j), group in itertools.groupby(rows, key=lambda r: (r["finger1"], r["finger2"])):
         group = list(group)
         first = group[0]
-        out.append(PlacementStats(i, j, len(group), sum(r["planned"] for r in group), bool(first["straight"]),
-                                  first["work"], first["straight_work"]))
+        out.append(PlacementStats(i, j, len(group), sum(r["planned"] for r in group),
+                                  any(r["straight"] for r in group), first["work"], first["straight_work"]))
     return out
 
 

@@ -47,9 +47,10 @@ OUTCOMES = (
     ("excluded: no lift-off state", "0.85"),
     ("excluded: no motion leaves the rest state", "0.65"),
     ("excluded: finger on a support", "0.4"),
+    ("excluded: fingertip cannot touch there", "0.25"),
     ("excluded: numerical error", "black"),
 )
-_EXCLUDED_CODE = {"no-lift-off": 5, "isolated-start": 6, "support": 7, "error": 8}
+_EXCLUDED_CODE = {"no-lift-off": 5, "isolated-start": 6, "support": 7, "contact": 8, "error": 9}
 
 
 def _outcome(stats) -> int:
@@ -207,7 +208,11 @@ def plot_work_saved(data: SweepData, path: Path) -> Path:
     saved, share = work_saved(data)
     only = sum(s.by_planning and not s.by_straight for s in data.stats)
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 4.6))
-    if len(saved):
+    if data.scenario.kind == "solid":
+        for a in (ax, ax2):
+            a.annotate("not available for solids:\nno straight-squeeze goal to compare with", (0.5, 0.5),
+                       xycoords="axes fraction", ha="center")
+    elif len(saved):
         zero = int(np.sum(share <= 1e-9))
         ax.hist(saved * MJ, bins=30, color="tab:purple", edgecolor="k")
         ax2.hist(share * 100, bins=30, color="tab:purple", edgecolor="k")
