@@ -218,14 +218,26 @@ class HollowCSpace:
         """Work done by the fingers from rest to Psi: 1/2 Psi^T C1 Psi (J), eq. (21)."""
         return 0.5 * np.einsum("...i,ij,...j->...", psi, self.C1, psi)
 
+    @cached_property
+    def _M(self) -> np.ndarray:
+        """(8, 4): Psi -> (f_1, f_2, L_1 Psi, L_2 Psi), forces and normal changes in one product."""
+        return np.vstack([self.C1, self._L4])
+
+    def dot_cross(self, psi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(f_i . a_i, f_i x a_i) for both fingers (N m), each of shape (..., 2)."""
+        A = np.asarray(psi, float) @ self._M.T
+        shape = A.shape[:-1] + (2, 2)
+        f, a = A[..., :4].reshape(shape), A[..., 4:].reshape(shape) + self.n
+        return (f[..., 0] * a[..., 0] + f[..., 1] * a[..., 1]), (f[..., 0] * a[..., 1] - f[..., 1] * a[..., 0])
+
     def angles(self, psi: np.ndarray) -> np.ndarray:
         """Signed angle theta_i between force and normal (rad), shape (..., 2).
 
         theta_i = atan2(f_i x N_i, f_i . N_i); for a pushing force this is the paper's
         arcsin(f_i x N_i / |f_i|). Zero where the force vanishes.
         """
-        f, a = self.finger_forces(psi), self.normals(psi)
-        return np.arctan2(cross2(f, a), np.einsum("...i,...i->...", f, a))
+        dot, crs = self.dot_cross(psi)
+        return np.arctan2(crs, dot)
 
     def cone_margin(self, psi: np.ndarray) -> np.ndarray:
         """Angle (rad) from each finger force to the edge of its narrowed cone (>= 0 inside)."""
@@ -235,59 +247,71 @@ class HollowCSpace:
         """D = (|theta_3|, |theta_4|) / theta_mu, theta_mu = atan mu (Section III-D)."""
         return np.abs(self.angles(psi)) / np.arctan(self.mu) if self.mu > 0 else np.full(np.shape(psi)[:-1] + (2,), np.inf)
 
+    @cached_property
+    def quadratic_forms(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The eight constraints as g_j(Psi) = Psi^T Q_j Psi + b_j . Psi + c_j, scaled.
+
+        With f = R Psi and a = n + L Psi, a.f = n^T R Psi + Psi^T L^T R Psi and
+        f x a = f^T J a = n^T J^T R Psi + Psi^T R^T J L Psi (J the 90-degree rotation's transpose), so
+        every cone constraint is a quadratic form plus a linear term; the support forces are affine.
+
+        Returns
+        -------
+        Q : (8, 4, 4) ndarray
+            Symmetric quadratic parts.
+        b : (8, 4) ndarray
+            Linear parts.
+        c : (8,) ndarray
+            Constants (zero for the cones: the forces vanish at rest).
+        """
+        J = np.array([[0.0, 1.0], [-1.0, 0.0]])  # f x a = f^T J a
+        Q, b, c = np.zeros((8, 4, 4)), np.zeros((8, 4)), np.zeros(8)
+        sym = lambda m: 0.5 * (m + m.T)  # noqa: E731
+        for k in range(2):
+            R, L, n = self.R[k], self.L[k], self.n[k]
+            Qd, bd = sym(L.T @ R), R.T @ n  # a.f
+            Qx, bx = sym(R.T @ J @ L), R.T @ (J @ n)  # f x a
+            s = 1.0 / (self.normal_scale[k] * self.weight)
+            for j, (Qj, bj) in enumerate(((self.k * Qd - Qx, self.k * bd - bx), (self.k * Qd + Qx, self.k * bd + bx),
+                                          (Qd, bd))):
+                Q[3 * k + j], b[3 * k + j] = s * Qj, s * bj
+        b[6:], c[6:] = self.C2 / self.weight, self.J / self.weight
+        return Q, b, c
+
     def constraints(self, psi: np.ndarray) -> np.ndarray:
         """The eight scaled constraint values (..., 8); the state is valid when all are >= -rtol.
 
         Order: for finger 1 then 2, (k a.f - f x a, k a.f + f x a, a.f) / (|n_i| W), then
         the two support forces / W.
         """
-        f, a = self.finger_forces(psi), self.normals(psi)
-        dot = np.einsum("...i,...i->...", f, a)
-        crs = cross2(f, a)
-        scale = self.normal_scale * self.weight
-        cone = np.stack([self.k * dot - crs, self.k * dot + crs, dot], axis=-1) / scale[:, None]
-        sup = self.support_forces(psi) / self.weight
-        return np.concatenate([cone.reshape(cone.shape[:-2] + (6,)), sup], axis=-1)
+        Q, b, c = self.quadratic_forms
+        psi = np.asarray(psi, float)
+        Qp = (psi @ Q.reshape(32, 4).T).reshape(psi.shape[:-1] + (8, 4))
+        return np.einsum("...jk,...k->...j", Qp, psi) + psi @ b.T + c
 
     def is_valid(self, psi: np.ndarray) -> np.ndarray:
         """Validity of one state (4,) or many (..., 4): bool or bool array."""
         return np.all(self.constraints(psi) >= -self.rtol, axis=-1)
 
-    @cached_property
-    def _M(self) -> np.ndarray:
-        """(8, 4): Psi -> (f_1, f_2, L_1 Psi, L_2 Psi), forces and normal changes in one product."""
-        return np.vstack([self.C1, self._L4])
-
     def constraint_polynomials(self, a: np.ndarray, d: np.ndarray) -> np.ndarray:
         """Coefficients of the constraints along Psi(t) = a + t d, shape (..., 8, 3).
 
         ``out[..., j, :] = (c0, c1, c2)`` with constraint j equal to c0 + c1 t + c2 t^2 (the
-        same scaling as :meth:`constraints`). Batched over leading axes of ``a`` and ``d``.
-        With f = fa + t fd and a = na + t nd: a.f = na.fa + t (na.fd + nd.fa) + t^2 nd.fd, and
-        likewise for f x a.
+        same scaling as :meth:`constraints`): c0 = g_j(a), c1 = 2 a^T Q_j d + b_j . d,
+        c2 = d^T Q_j d. Batched over leading axes of ``a`` and ``d``.
         """
-        a, d = np.broadcast_arrays(np.asarray(a, float), np.asarray(d, float))
-        A, B = a @ self._M.T, d @ self._M.T  # (..., 8)
-        fa, fd = A[..., :4], B[..., :4]
-        na, nd = A[..., 4:] + self.n.ravel(), B[..., 4:]
-        out = np.empty(a.shape[:-1] + (8, 3))
-        inv = 1.0 / (self.normal_scale * self.weight)
-        for k in range(2):
-            x, y = 2 * k, 2 * k + 1
-            D = (na[..., x] * fa[..., x] + na[..., y] * fa[..., y],
-                 na[..., x] * fd[..., x] + na[..., y] * fd[..., y] + nd[..., x] * fa[..., x] + nd[..., y] * fa[..., y],
-                 nd[..., x] * fd[..., x] + nd[..., y] * fd[..., y])
-            X = (fa[..., x] * na[..., y] - fa[..., y] * na[..., x],
-                 fa[..., x] * nd[..., y] - fa[..., y] * nd[..., x] + fd[..., x] * na[..., y] - fd[..., y] * na[..., x],
-                 fd[..., x] * nd[..., y] - fd[..., y] * nd[..., x])
-            for p in range(3):
-                out[..., 3 * k, p] = (self.k * D[p] - X[p]) * inv[k]
-                out[..., 3 * k + 1, p] = (self.k * D[p] + X[p]) * inv[k]
-                out[..., 3 * k + 2, p] = D[p] * inv[k]
-        out[..., 6:, 0] = (a @ self.C2.T + self.J) / self.weight
-        out[..., 6:, 1] = (d @ self.C2.T) / self.weight
-        out[..., 6:, 2] = 0.0
-        return out
+        Q, b, c = self.quadratic_forms
+        a, d = np.asarray(a, float), np.asarray(d, float)
+        Q2 = Q.reshape(32, 4).T
+        Qa = (a @ Q2).reshape(a.shape[:-1] + (8, 4))
+        Qd = (d @ Q2).reshape(d.shape[:-1] + (8, 4))
+        if a.ndim == 1 and d.ndim == 1:  # one segment: plain matrix-vector products
+            c0, c1, c2 = Qa @ a + b @ a + c, 2.0 * (Qd @ a) + b @ d, Qd @ d
+        else:
+            c0 = np.einsum("...jk,...k->...j", Qa, a) + a @ b.T + c
+            c1 = 2.0 * np.einsum("...jk,...k->...j", Qd, a) + d @ b.T
+            c2 = np.einsum("...jk,...k->...j", Qd, d)
+        return np.stack(np.broadcast_arrays(c0, c1, c2), axis=-1)
 
     # -- placement of the fingers -------------------------------------------------
     def finger_positions(self, psi: np.ndarray) -> np.ndarray:

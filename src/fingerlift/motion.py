@@ -9,6 +9,7 @@ unless the segment fails, and then the first violation is the smallest root of p
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,27 +53,37 @@ def first_root_01(c0: float, c1: float, c2: float) -> float:
         disc = c1 * c1 - 4 * c2 * c0
         if disc < 0:
             return float("nan")
-        sq = np.sqrt(disc)
-        q = -0.5 * (c1 + np.copysign(sq, c1))  # stable quadratic formula
+        q = -0.5 * (c1 + math.copysign(math.sqrt(disc), c1))  # stable quadratic formula
         roots = [q / c2] + ([c0 / q] if q != 0 else [])
     roots = [r for r in roots if 0.0 <= r <= 1.0]
     return float(min(roots)) if roots else float("nan")
 
 
+def _min_01(c0: float, c1: float, c2: float) -> float:
+    """Minimum over [0, 1] of c0 + c1 t + c2 t^2 (scalar twin of :func:`quadratic_min_01`)."""
+    m = min(c0, c0 + c1 + c2)
+    if c2 > 0:
+        tv = -c1 / (2 * c2)
+        if 0 < tv < 1:
+            m = min(m, c0 + tv * (c1 + tv * c2))
+    return m
+
+
 def certify(coefficients: np.ndarray, rtol: float) -> SegmentCheck:
-    """Decide exactly whether constraints with coefficients (m, 3) stay >= -rtol on [0, 1]."""
-    mins = quadratic_min_01(coefficients)
-    if np.all(mins >= -rtol):
-        return SegmentCheck(True, 1.0, -1)
+    """Decide exactly whether constraints with coefficients (m, 3) stay >= -rtol on [0, 1].
+
+    A handful of constraints per segment: plain floats are faster here than array operations.
+    """
     best_t, best_j = 1.0, -1
-    for j in np.flatnonzero(mins < -rtol):
-        c0, c1, c2 = coefficients[j]
+    for j, (c0, c1, c2) in enumerate(coefficients.tolist()):
+        if _min_01(c0, c1, c2) >= -rtol:
+            continue
         t = 0.0 if c0 < -rtol else first_root_01(c0 + rtol, c1, c2)
-        if np.isnan(t):  # cannot happen for a real violation; be conservative
+        if t != t:  # nan: cannot happen for a real violation; be conservative
             t = 0.0
-        if t < best_t or best_j < 0:
-            best_t, best_j = t, int(j)
-    return SegmentCheck(False, float(best_t), best_j)
+        if best_j < 0 or t < best_t:
+            best_t, best_j = t, j
+    return SegmentCheck(best_j < 0, best_t if best_j >= 0 else 1.0, best_j)
 
 
 def check_segment(space, a: np.ndarray, b: np.ndarray) -> SegmentCheck:

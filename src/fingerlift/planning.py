@@ -17,6 +17,33 @@ from .postprocess import minimum_turns, sequential_drop
 from .rrt import RRTOptions, RRTResult, rrt
 
 
+def start_cone(space: HollowCSpace) -> tuple[np.ndarray, float]:
+    """The most interior direction of the C-space's tangent cone at rest.
+
+    At Psi = 0 every finger force vanishes, so along Psi = t U q each cone constraint starts as
+    t (A_j . q): valid motions from rest form the polyhedral cone {q : A q >= 0}, often thin.
+    The linear program max s subject to A_j . q / |A_j| >= s, |q|_inf <= 1 gives its most
+    interior direction (a Chebyshev ray); s <= 0 means the start is isolated and no path leaves it.
+
+    Returns
+    -------
+    q : (3,) ndarray
+        Unit direction in planning coordinates (Psi = U q).
+    margin : float
+        The optimal s (dimensionless): > 0 when the cone has an interior.
+    """
+    from scipy.optimize import linprog
+
+    A = space.constraint_polynomials(np.zeros((3, 4)), space.U.T)[:, :6, 1].T  # (6, 3) linear terms
+    norms = np.linalg.norm(A, axis=1)
+    keep = norms > 1e-12 * norms.max()
+    A = A[keep] / norms[keep, None]
+    res = linprog(c=[0.0, 0.0, 0.0, -1.0], A_ub=np.hstack([-A, np.ones((len(A), 1))]), b_ub=np.zeros(len(A)),
+                  bounds=[(-1, 1)] * 3 + [(None, 1.0)], method="highs")
+    q, margin = res.x[:3], float(res.x[3])
+    return q / max(np.linalg.norm(q), 1e-300), margin
+
+
 class HollowMotionValidator:
     """Certifies straight motions exactly; a failing motion is cut back before its first violation.
 
@@ -52,11 +79,14 @@ class VulnerabilitySampler:
     q*/2, half-width ``scale`` |q*| per axis). A candidate is kept with probability
     exp(-|D - e|^2 / (2 sigma^2)) when both forces push and lie in the (un-narrowed) friction
     cone and the supports push, i.e. D in [0, 1]^2; otherwise it is rejected. After
-    ``max_rejections`` rejected candidates a uniform candidate is returned.
+    ``max_rejections`` rejected candidates in a row the next candidate is returned as is.
+
+    Candidates are drawn and judged ``batch`` at a time and served in order, so one call of
+    :meth:`weight` serves many samples; the stream depends only on the generator.
     """
 
     def __init__(self, space: HollowCSpace, q_goal: np.ndarray, scale: float, sigma: float, mean: float,
-                 max_rejections: int = 200, batch: int = 32):
+                 max_rejections: int = 200, batch: int = 1024):
         self.space = space
         self.U = space.U
         r = scale * float(np.linalg.norm(q_goal))
@@ -65,29 +95,40 @@ class VulnerabilitySampler:
         self.sigma, self.mean = sigma, mean
         self.max_rejections, self.batch = max_rejections, batch
         self.drawn = self.fallbacks = 0
+        self._q = np.empty((0, len(self.lo)))
+        self._ok = np.empty(0, bool)
+        self._pos = 0
 
     def weight(self, psi: np.ndarray) -> np.ndarray:
         """Acceptance probability of states (..., 4), zero outside D in [0, 1]^2."""
         sp_ = self.space
-        D = sp_.vulnerability(psi)
-        f, a = sp_.finger_forces(psi), sp_.normals(psi)
-        pushing = np.all(np.einsum("...ki,...ki->...k", f, a) >= 0, axis=-1)
-        lifted = np.all(sp_.support_forces(psi) >= 0, axis=-1)
-        inside = np.all(D <= 1.0, axis=-1) & pushing & lifted
+        dot, crs = sp_.dot_cross(psi)
+        D = np.abs(np.arctan2(crs, dot)) / np.arctan(sp_.mu) if sp_.mu > 0 else np.full(dot.shape, np.inf)
+        inside = np.all((D <= 1.0) & (dot >= 0), axis=-1) & np.all(sp_.support_forces(psi) >= 0, axis=-1)
         return np.where(inside, np.exp(-np.sum((D - self.mean) ** 2, axis=-1) / (2 * self.sigma**2)), 0.0)
 
+    def _refill(self, rng: np.random.Generator) -> None:
+        q = rng.uniform(self.lo, self.hi, size=(self.batch, len(self.lo)))
+        u = rng.random(self.batch)
+        self._q = np.vstack([self._q[self._pos:], q])
+        self._ok = np.concatenate([self._ok[self._pos:], u < self.weight(q @ self.U.T)])
+        self._pos = 0
+        self.drawn += self.batch
+
     def __call__(self, rng: np.random.Generator) -> np.ndarray:
-        tries = 0
-        while tries < self.max_rejections:
-            q = rng.uniform(self.lo, self.hi, size=(self.batch, len(self.lo)))
-            u = rng.random(self.batch)
-            ok = np.flatnonzero(u < self.weight(q @ self.U.T))
-            self.drawn += self.batch
-            if len(ok):
-                return q[ok[0]]
-            tries += self.batch
-        self.fallbacks += 1
-        return rng.uniform(self.lo, self.hi)
+        while True:
+            window = self._ok[self._pos : self._pos + self.max_rejections + 1]
+            hits = np.flatnonzero(window)
+            if len(hits):
+                i = self._pos + hits[0]
+                break
+            if len(window) == self.max_rejections + 1:  # a full run of rejections: take the next as is
+                i = self._pos + self.max_rejections
+                self.fallbacks += 1
+                break
+            self._refill(rng)
+        self._pos = i + 1
+        return self._q[i]
 
 
 @dataclass
@@ -131,7 +172,12 @@ def plan_path(space: HollowCSpace, goal_psi: np.ndarray, options, rng: np.random
                                    options.max_rejections)
     ropts = RRTOptions(max_iterations=options.max_iterations, goal_bias=options.goal_bias,
                        step=options.step * scale, min_progress=1e-6 * scale)
-    res: RRTResult = rrt(np.zeros(3), q_goal, sampler, validator, rng, ropts, progress=progress)
+    # the valid motions from rest form a cone that uniform samples rarely hit: aim the first
+    # extension along its most interior ray
+    q0, margin = start_cone(space)
+    first = [q0 * ropts.step] if margin > space.rtol else []
+    res: RRTResult = rrt(np.zeros(3), q_goal, sampler, validator, rng, ropts, progress=progress,
+                         first_targets=first)
     if not res.success:
         empty = np.empty((0, 4))
         return PathResult(False, empty, empty, empty, res.iterations, validator.tests, len(res.tree),

@@ -84,12 +84,14 @@ def rrt(
     options: RRTOptions = RRTOptions(),
     start_payload: Any = None,
     progress: Callable[[int], None] | None = None,
+    first_targets: list | None = None,
 ) -> RRTResult:
     """Grow a tree from ``start`` until an edge reaches ``goal`` or the budget runs out.
 
     Each iteration draws a target (the goal with probability ``goal_bias``), steers from
     the nearest tree state towards it by at most ``step``, and adds the part of that
     motion the extender certifies. Every new state then tries a direct edge to the goal.
+    ``first_targets`` are used, in order, as the targets of the first iterations.
     """
     start = np.asarray(start, float)
     goal = np.asarray(goal, float)
@@ -131,7 +133,10 @@ def rrt(
     for it in range(1, options.max_iterations + 1):
         if progress is not None and it % 256 == 0:
             progress(it)
-        target = goal if rng.random() < options.goal_bias else np.asarray(sampler(rng), float)
+        if first_targets and it <= len(first_targets):
+            target = np.asarray(first_targets[it - 1], float)
+        else:
+            target = goal if rng.random() < options.goal_bias else np.asarray(sampler(rng), float)
         diff = tree[:size] - target
         near = int(np.argmin(np.einsum("ij,ij->i", diff, diff)))
         q = tree[near]
