@@ -71,15 +71,20 @@ def sweep(scenario: Path = typer.Argument(..., help="scenario TOML file"),
           trials: int = typer.Option(5, help="planning attempts per placement"),
           workers: int = typer.Option(1, help="local worker processes"),
           scheduler: Optional[str] = typer.Option(None, help="Dask distributed scheduler address"),
+          max_iterations: Optional[int] = typer.Option(
+              None, help="planner budget per trial, overriding [planner] max_iterations (part of the store's identity)"),
           quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar")):
     """Plan every finger placement (resumable); results go to an SQLite store."""
     from . import load_scenario
     from .sweep import SweepOptions, run_sweep
 
     sc = load_scenario(scenario)
-    for key, value in (("--stride", stride), ("--trials", trials), ("--workers", workers)):
+    for key, value in (("--stride", stride), ("--trials", trials), ("--workers", workers),
+                       ("--max-iterations", 1 if max_iterations is None else max_iterations)):
         if value < 1:
             raise ScenarioError("must be >= 1", key=key)
+    if max_iterations is not None:
+        sc = sc.replace(planner={"max_iterations": max_iterations})
     summary = run_sweep(sc, out, SweepOptions(stride=stride, trials=trials), workers=workers,
                         scheduler=scheduler, progress=not quiet)
     typer.echo(summary)

@@ -73,6 +73,7 @@ from .cspace import HollowCSpace, PreparedRing
 from .errors import FingerliftError, ScenarioError
 from .goal import least_work_goal, straight_squeeze_goal
 from .plan import plan
+from .planning import start_cone
 from .scenario import Scenario
 
 #: Version of the store's tables (bumped when columns change).
@@ -247,23 +248,13 @@ def path_min_margin(space, path: np.ndarray) -> float:
 def start_is_isolated(space, tol: float = 1e-9) -> bool:
     """Whether the resting state Psi = 0 is an isolated point of a hollow C-space.
 
-    At rest every finger force vanishes, so along Psi = t U q each cone constraint starts as
-    t A_j q (its linear coefficient; the supports start at their resting forces > 0). If the
-    polyhedral cone {q : A q >= 0} of the 3-D space orthogonal to V1 is {0}, every motion
-    pushes a force out of its narrowed cone at once and no path, straight or curved, leaves
-    the start. With A of rank 3 the cone is pointed, so it is nonzero exactly when one of its
-    candidate extreme rays, +-(a_j x a_k), satisfies A q >= 0 (to ``tol``, relative).
-    Inconclusive cases (rank < 3, where second order decides) count as not isolated.
+    At rest every finger force vanishes, so valid motions from rest form the polyhedral cone
+    of :func:`fingerlift.planning.start_cone`; when it has no interior (margin <= ``tol``)
+    every motion pushes a force out of its narrowed cone at once and no path, straight or
+    curved, leaves the start. (A cone with an empty interior but a boundary ray is counted as
+    isolated too: the planner could not follow such a ray.)
     """
-    A = space.constraint_polynomials(np.zeros((3, 4)), space.U.T)[:, :6, 1].T  # (6, 3)
-    norms = np.linalg.norm(A, axis=1)
-    A = A[norms > 1e-12 * norms.max()] / norms[norms > 1e-12 * norms.max(), None]
-    if len(A) < 3 or np.linalg.matrix_rank(A) < 3:
-        return False
-    rays = np.array([np.cross(A[j], A[k]) for j, k in itertools.combinations(range(len(A)), 2)])
-    rays = rays[np.linalg.norm(rays, axis=1) > 1e-9]
-    rays = np.vstack([rays, -rays]) / np.linalg.norm(np.vstack([rays, -rays]), axis=1, keepdims=True)
-    return not np.any(np.all(A @ rays.T >= -tol, axis=0))
+    return start_cone(space)[1] <= tol
 
 
 # -- the per-object backends -----------------------------------------------------------
