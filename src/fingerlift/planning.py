@@ -22,26 +22,35 @@ def start_cone(space: HollowCSpace) -> tuple[np.ndarray, float]:
 
     At Psi = 0 every finger force vanishes, so along Psi = t U q each cone constraint starts as
     t (A_j . q): valid motions from rest form the polyhedral cone {q : A q >= 0}, often thin.
-    The linear program max s subject to A_j . q / |A_j| >= s, |q|_inf <= 1 gives its most
-    interior direction (a Chebyshev ray); s <= 0 means the start is isolated and no path leaves it.
+    Its most interior unit direction maximizes s(q) = min_j A_j . q / |A_j| over |q| = 1. The
+    maximizer of this max-min on the sphere has one, two or three constraints equal and
+    active, so it is among the rows a_j, the bisectors a_j + a_k and the directions +-(a_j -
+    a_k) x (a_j - a_l); all are evaluated at once. s <= 0 means the start is isolated: no
+    path, straight or curved, leaves it.
 
     Returns
     -------
     q : (3,) ndarray
         Unit direction in planning coordinates (Psi = U q).
     margin : float
-        The optimal s (dimensionless): > 0 when the cone has an interior.
+        s at that direction (the cosine margin of the least-satisfied constraint).
     """
-    from scipy.optimize import linprog
-
     A = space.constraint_polynomials(np.zeros((3, 4)), space.U.T)[:, :6, 1].T  # (6, 3) linear terms
     norms = np.linalg.norm(A, axis=1)
-    keep = norms > 1e-12 * norms.max()
-    A = A[keep] / norms[keep, None]
-    res = linprog(c=[0.0, 0.0, 0.0, -1.0], A_ub=np.hstack([-A, np.ones((len(A), 1))]), b_ub=np.zeros(len(A)),
-                  bounds=[(-1, 1)] * 3 + [(None, 1.0)], method="highs")
-    q, margin = res.x[:3], float(res.x[3])
-    return q / max(np.linalg.norm(q), 1e-300), margin
+    A = A[norms > 1e-12 * norms.max()] / norms[norms > 1e-12 * norms.max(), None]
+    m = len(A)
+    j, k = np.triu_indices(m, 1)
+    cands = [A, A[j] + A[k]]
+    trip = np.array([(a, b, c) for a in range(m) for b in range(a + 1, m) for c in range(b + 1, m)]).reshape(-1, 3)
+    if len(trip):
+        ray = np.cross(A[trip[:, 0]] - A[trip[:, 1]], A[trip[:, 0]] - A[trip[:, 2]])
+        cands += [ray, -ray]
+    q = np.vstack(cands)
+    size = np.linalg.norm(q, axis=1)
+    q = q[size > 1e-12] / size[size > 1e-12, None]
+    scores = (q @ A.T).min(axis=1)
+    best = int(np.argmax(scores))
+    return q[best], float(scores[best])
 
 
 class HollowMotionValidator:
