@@ -72,28 +72,28 @@ def _minimize(poly: np.ndarray, w: np.ndarray, rtol: float):
 
     Returns the minimizer (or None when infeasible) and the feasible set as closed intervals.
     """
-    values = lambda b: poly[:, 0] + b * (poly[:, 1] + b * poly[:, 2])  # noqa: E731
-    roots = sorted({r for c in poly for r in _real_roots(c)})
-    candidates = [-w[1] / (2 * w[2])] + roots
-    feasible = [b for b in candidates if np.all(values(b) >= -rtol)]
+    def ok(b: np.ndarray) -> np.ndarray:  # feasibility of many betas at once
+        b = b[:, None]
+        return np.all(poly[:, 0] + b * (poly[:, 1] + b * poly[:, 2]) >= -rtol, axis=1)
+
+    roots = np.array(sorted({r for c in poly for r in _real_roots(c)}))
+    candidates = np.concatenate([[-w[1] / (2 * w[2])], roots])
+    feasible = candidates[ok(candidates)]
     # the feasible set as intervals, for the report: test one point inside each gap
-    far = max([1.0] + [abs(r) for r in roots]) * 1e3
-    edges = [-np.inf] + roots + [np.inf]
+    far = max(1.0, np.abs(roots).max(initial=0.0)) * 1e3
+    edges = np.concatenate([[-np.inf], roots, [np.inf]])
+    lo, hi = edges[:-1], edges[1:]
+    mids = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi),
+                    np.where(np.isfinite(hi), hi - far, np.where(np.isfinite(lo), lo + far, 0.0)))
     intervals = []
-    for lo, hi in zip(edges[:-1], edges[1:]):
-        if np.isfinite(lo) and np.isfinite(hi):
-            mid = (lo + hi) / 2
+    for a, b in zip(lo[ok(mids)], hi[ok(mids)]):
+        if intervals and intervals[-1][1] == a:
+            intervals[-1] = (intervals[-1][0], float(b))
         else:
-            mid = hi - far if np.isfinite(hi) else (lo + far if np.isfinite(lo) else 0.0)
-        if np.all(values(mid) >= -rtol):
-            if intervals and intervals[-1][1] == lo:
-                intervals[-1] = (intervals[-1][0], hi)
-            else:
-                intervals.append((lo, hi))
-    if not feasible:
+            intervals.append((float(a), float(b)))
+    if len(feasible) == 0:
         return None, intervals
-    work = [w[0] + b * (w[1] + b * w[2]) for b in feasible]
-    return float(feasible[int(np.argmin(work))]), intervals
+    return float(feasible[np.argmin(w[0] + feasible * (w[1] + feasible * w[2]))]), intervals
 
 
 def _lift_off_line(space):
