@@ -58,7 +58,7 @@ LENGTH_TOL = 1e-10
 SLIP_ANGLE = 0.05
 #: Largest condition number of the equilibrated contact system.
 MAX_CONDITION = 1e12
-MAX_STEPS = 4000
+MAX_STEPS = 1000
 
 
 class ContactError(FingerliftError, RuntimeError):
@@ -457,19 +457,22 @@ def _monitor(model: BoundaryModel, st: ContactState, du: np.ndarray, dF: np.ndar
     add(st.force[tab, 1], dF[tab, 1], tf, Q_TABLE, tab)
     n = contact_normals(model, st)
     t = rot90(n)
+    # local components and their rates; a slipping node's frame turns at dtheta = t . (du - dc) / R
+    turn = np.zeros(model.nb)
+    slip = st.slipping
+    turn[slip] = np.sum(t[slip] * (du[slip] - cdot[st.finger[slip]]), axis=1) / R
+    f_n, f_t = np.sum(st.force * n, 1), np.sum(st.force * t, 1)
+    df_n, df_t = np.sum(dF * n, 1) + turn * f_t, np.sum(dF * t, 1) - turn * f_n
     touch = np.flatnonzero(st.mode >= STICK)
-    fn, dfn = np.sum(st.force[touch] * n[touch], 1), np.sum(dF[touch] * n[touch], 1)
-    add(fn, dfn, tf, Q_NORMAL, touch)
+    add(f_n[touch], df_n[touch], tf, Q_NORMAL, touch)
     stick = np.flatnonzero(st.mode == STICK)
-    fn_s, dfn_s = np.sum(st.force[stick] * n[stick], 1), np.sum(dF[stick] * n[stick], 1)
-    ft_s, dft_s = np.sum(st.force[stick] * t[stick], 1), np.sum(dF[stick] * t[stick], 1)
+    fn_s, dfn_s, ft_s, dft_s = f_n[stick], df_n[stick], f_t[stick], df_t[stick]
     add(mu * fn_s - ft_s, mu * dfn_s - dft_s, tf, Q_CONE_POS, stick)
     add(mu * fn_s + ft_s, mu * dfn_s + dft_s, tf, Q_CONE_NEG, stick)
     for j in range(2):
         idx = st.nodes_of(j)
         if kappa is not None and len(idx):
-            an, dan = np.sum(st.force[idx] * n[idx]), np.sum(dF[idx] * n[idx])
-            at, dat = np.sum(st.force[idx] * t[idx]), np.sum(dF[idx] * t[idx])
+            an, dan, at, dat = f_n[idx].sum(), df_n[idx].sum(), f_t[idx].sum(), df_t[idx].sum()
             k = kappa * mu
             add(k * an - at, k * dan - dat, tf, Q_GRASP_POS, j)
             add(k * an + at, k * dan + dat, tf, Q_GRASP_NEG, j)
@@ -663,7 +666,7 @@ def simulate(model: BoundaryModel, state: ContactState, target: np.ndarray, kapp
     start = np.asarray(state.centres, float)
     target = np.asarray(target, float)
     cdot = target - start
-    steps, events, lam = [], 0, 0.0
+    steps, events, lam, stalled = [], 0, 0.0, 0
 
     def stop(st, why):
         return Segment(model, start, target, lam, st, why, events, steps)
@@ -694,10 +697,15 @@ def simulate(model: BoundaryModel, state: ContactState, target: np.ndarray, kapp
                 break
             k = np.flatnonzero(over)
             v0, v1 = mon.value[k], after.value[k]
-            h *= float(np.clip(np.min(np.maximum(v0, 0.0) / (v0 - v1)), 0.05, 0.95))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ratio = np.where(v0 > v1, np.maximum(v0, 0.0) / (v0 - v1), 0.5)  # secant to the first crossing
+            h *= float(np.clip(np.min(ratio), 0.05, 0.95))
         else:
             return stop(st, "cannot locate an event along the motion")
         steps.append((lam, st, lam1))
+        stalled = stalled + 1 if lam1 - lam <= 1e-9 else 0
+        if stalled > 20:
+            return stop(new, "the motion stalls at an event (no consistent progress)")
         lam = lam1
         try:
             st, du, dF, mon, n = _settle(model, new, cdot, kappa)

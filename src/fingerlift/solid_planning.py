@@ -44,7 +44,7 @@ from .solid_contact import (FREE, STICK, BoundaryModel, ContactError, ContactSta
 #: The goal lifts the lowest node this far above the table, relative to the object's size.
 LIFT_CLEARANCE = 1e-3
 #: Squeeze explored for the first contact region, relative to the distance between the fingertips.
-SQUEEZE_LIMIT = 0.25
+SQUEEZE_LIMIT = 0.1
 SQUEEZE_SAMPLES = 40
 #: Goal-estimate / planning rounds (IV-C).
 MAX_ROUNDS = 4
@@ -133,6 +133,8 @@ class GoalEstimate:
     lowest : int
         The boundary node that touches the table at lift-off, eq. (25).
     reason : str or None
+    glued : ContactState or None
+        The state the estimate linearizes: the contact region glued, the table removed.
     """
 
     feasible: bool
@@ -144,6 +146,7 @@ class GoalEstimate:
     energy: float | None
     lowest: int
     reason: str | None
+    glued: ContactState | None = None
 
 
 def _stick_all(space: SolidSpace, state: ContactState) -> ContactState:
@@ -228,7 +231,8 @@ def estimate_goal(space: SolidSpace, state: ContactState, phi) -> GoalEstimate:
         lower = int(np.argmin(y_goal))
         if y_goal[lower] >= y_goal[low] - 1e-9 * model.size:
             energy = float(e0 + t * (e1 + t * e2))
-            return GoalEstimate(True, phi0 + t * V0, contacts, (phi0, V0), (float(lo), float(hi)), t, energy, low, None)
+            return GoalEstimate(True, phi0 + t * V0, contacts, (phi0, V0), (float(lo), float(hi)), t, energy, low, None,
+                                base)
         low = lower  # another node is lower at lift-off: it is the one of eq. (25)
     return GoalEstimate(False, None, contacts, nan2, (np.nan, np.nan), None, None, low, "no lowest node at lift-off")
 
@@ -378,27 +382,26 @@ def _seed_json(seed):
 def squeeze_estimate(space: SolidSpace):
     """Squeeze (Phi = (s, 0)) until the goal estimate is feasible (IV-C, first step).
 
-    Returns the estimate and a report dict; the estimate is infeasible when no squeeze up
-    to SQUEEZE_LIMIT times the fingertip distance makes the object liftable.
+    The squeeze advances in SQUEEZE_SAMPLES equal motions up to SQUEEZE_LIMIT times the
+    fingertip distance, estimating the goal from the contact region after each. Returns the
+    first feasible estimate (or the last infeasible one, or None) and a report dict.
     """
     s_max = SQUEEZE_LIMIT * float(np.linalg.norm(space.start.centres[1] - space.start.centres[0]))
-    seg = space.motion(space.start, [s_max, 0.0])
-    last = None
+    state, last = space.start, None
     for k in range(1, SQUEEZE_SAMPLES + 1):
-        lam = k / SQUEEZE_SAMPLES
-        if lam > seg.t:
+        phi = np.array([k * s_max / SQUEEZE_SAMPLES, 0.0])
+        seg = space.motion(state, phi)
+        if seg.t < 1.0:
+            reason = (f"squeezing never makes the object liftable (the squeeze stops at s = "
+                      f"{phi[0] - (1 - seg.t) * s_max / SQUEEZE_SAMPLES:.4g} m: {seg.violation})")
             break
-        phi = np.array([lam * s_max, 0.0])
-        est = estimate_goal(space, seg.state_at(lam), phi)
-        last = est
-        if est.feasible:
-            return est, {"s": float(phi[0]), "contacts": [list(c) for c in est.contacts]}
-    reason = "squeezing never makes the object liftable"
-    if seg.t < 1.0 and (last is None or not last.feasible):
-        reason += f" (the squeeze stops at s = {seg.t * s_max:.4g} m: {seg.violation})"
-    elif last is not None and last.reason:
-        reason += f" ({last.reason})"
-    return replace(last, reason=reason) if last is not None else None, {"s": None, "reason": reason}
+        state = seg.state
+        last = estimate_goal(space, state, phi)
+        if last.feasible:
+            return last, {"s": float(phi[0]), "contacts": [list(c) for c in last.contacts]}
+    else:
+        reason = f"squeezing by up to {s_max:.4g} m never makes the object liftable ({last.reason})"
+    return (replace(last, reason=reason) if last is not None else None), {"s": None, "reason": reason}
 
 
 def shortcut(space: SolidSpace, states: np.ndarray, payloads: list) -> list[int]:

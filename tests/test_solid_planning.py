@@ -1,0 +1,176 @@
+"""Solid planning (Section IV): goal estimate, planning loop, replay, plan.json and figures.
+
+Every plan made here goes through the independent state checker of ``solid_checker``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import fingerlift as fl
+from fingerlift.scenario import Scenario
+from fingerlift.solid_contact import aggregate_forces, solve_state
+from fingerlift.solid_planning import LIFT_CLEARANCE, estimate_goal, plan_solid
+
+from solid_checker import check_plan
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "ellipse_solid.toml"
+
+
+def checked(scenario, seed=None):
+    result = plan_solid(scenario, seed=seed)
+    data = json.loads(json.dumps(result.to_json()))  # plain JSON, as written to plan.json
+    check_plan(data, scenario.build_object(), scenario.spec.replay.states_per_segment)
+    return result, data
+
+
+@pytest.fixture(scope="module")
+def example():
+    scenario = fl.load_scenario(EXAMPLE)
+    result, data = checked(scenario)
+    return scenario, result, data
+
+
+def test_example_plans_and_lifts(example):
+    scenario, result, data = example
+    assert result.feasible and result.reason is None
+    goal = data["states"][-1]
+    assert goal["phi"] == data["goal"] and goal["table_contacts"] == []
+    assert data["work"] > 0
+    assert data["rounds"][-1]["lifted"]
+
+
+def test_plan_json_has_the_spec_fields(example):
+    _, _, data = example
+    for key in ("kind", "mu", "kappa", "finger_radius", "seed", "finger_centres", "basis", "feasible", "reason",
+                "goal", "work", "rrt_path", "path", "straight", "states"):
+        assert key in data
+    assert set(data["straight"]) >= {"feasible", "first_violation"}
+    n = len(data["states"][0]["displacement"])
+    for s in data["states"]:
+        assert set(s) >= {"phi", "displacement", "forces", "finger_contacts", "table_contacts", "slipping"}
+        assert len(s["displacement"]) == len(s["forces"]) == n and len(s["finger_contacts"]) == 2
+    fv = data["straight"]["first_violation"]
+    assert fv is None or len(fv) == 2
+
+
+def test_same_seed_same_plan(example):
+    scenario, _, data = example
+    again = plan_solid(scenario).to_json()
+    assert json.dumps(again, sort_keys=True) == json.dumps(data, sort_keys=True)
+    seq = np.random.SeedSequence(7)
+    a = json.dumps(plan_solid(scenario, seed=seq).to_json(), sort_keys=True)
+    b = json.dumps(plan_solid(scenario, seed=np.random.SeedSequence(7)).to_json(), sort_keys=True)
+    assert a == b
+
+
+def test_goal_estimate_minimizes_energy_on_the_lift_off_line(example):
+    scenario, result, _ = example
+    space = result.space
+    est = result.goal
+    glued = est.glued  # the estimate holds this contact region glued, without the table
+    phi0, v0 = est.line
+    lo, hi = est.interval
+    assert lo <= est.t <= hi
+    K, G = space.obj.stiffness(), space.obj.gravity()
+    model = space.model
+
+    def probe(t):
+        s = solve_state(model, glued, space.centres(phi0 + t * v0))
+        d = model.condensation.displacement(s.u.ravel())
+        return s, 0.5 * d @ (K @ d) - G @ d
+
+    s_star, e_star = probe(est.t)
+    y = model.reference[:, 1] + s_star.u[:, 1]
+    assert y.min() == pytest.approx(LIFT_CLEARANCE * model.size, rel=1e-6)
+    dt = 0.05 * np.linalg.norm(est.phi)
+    for t in (est.t - dt, est.t + dt):
+        if lo <= t <= hi:
+            assert probe(t)[1] >= e_star - 1e-12 * abs(e_star)
+    agg = aggregate_forces(model, s_star)
+    k = space.kappa * model.mu
+    assert np.all(np.abs(agg[:, 0]) <= k * agg[:, 1] + 1e-9 * model.weight)  # eqs. (29, 30)
+    assert agg[:, 1].sum() > 0
+
+
+def test_estimate_needs_both_fingers(example):
+    _, result, _ = example
+    space = result.space
+    est = estimate_goal(space, space.start, [0.0, 0.0])  # at rest: fingers touch, table holds
+    assert est.contacts == ((space.finger_nodes[0],), (space.finger_nodes[1],))
+
+
+def test_figures(example, tmp_path):
+    from fingerlift.solid_figures import write_figures
+    from PIL import Image
+
+    _, result, _ = example
+    files = write_figures(result, tmp_path)
+    assert {f.suffix for f in files} == {".png", ".gif"} and len(files) == 4
+    for f in files:
+        assert f.stat().st_size > 10_000
+    assert Image.open([f for f in files if f.suffix == ".gif"][0]).n_frames > 10
+
+
+def test_space_basis(example):
+    _, result, data = example
+    B = result.space.basis
+    assert np.allclose(B.T @ B, np.eye(2), atol=1e-14)
+    c = np.asarray(data["finger_centres"])
+    assert (B[:2, 0] @ (c[1] - c[0])) > 0  # positive s moves finger 1 toward finger 2
+
+
+def test_unliftable_reports_a_reason():
+    scenario = fl.load_scenario(EXAMPLE).replace(grasp={"mu": 0.0})
+    result, data = checked(scenario)
+    assert not result.feasible and result.reason
+    assert data["feasible"] is False and data["states"][0]["phi"] == [0.0, 0.0]
+
+
+# -- property tests over random solids -----------------------------------------------------------
+def solid_scenario(outline_kind, size, aspect, young, mu, nodes, radius, seed, finger_height=0.5):
+    w = size
+    h = size * aspect
+    obj = {"kind": "solid", "nodes": nodes, "depth": 0.02}
+    if outline_kind == "ellipse":
+        obj.update(shape="ellipse", width=w, height=h)
+        fingers = [[-w / 2 * np.sqrt(1 - (2 * finger_height - 1) ** 2), h * finger_height],
+                   [w / 2 * np.sqrt(1 - (2 * finger_height - 1) ** 2), h * finger_height]]
+    else:  # a house-shaped hexagon with vertical sides, fingers on the sides
+        obj.update(shape="polygon", vertices=[[0, 0], [w, 0], [w, 0.7 * h], [0.6 * w, h], [0.4 * w, h], [0, 0.7 * h]])
+        fingers = [[0, 0.7 * h * finger_height], [w, 0.7 * h * finger_height]]
+    data = {"name": f"random-{outline_kind}", "seed": seed, "object": obj,
+            "material": {"young": young, "poisson": 0.3, "density": 600},
+            "grasp": {"mu": mu, "kappa": 0.9, "fingers": fingers, "finger_radius": radius},
+            "planner": {"max_iterations": 150}}
+    return Scenario.from_dict(data)
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(kind=st.sampled_from(["ellipse", "polygon"]), size=st.floats(0.06, 0.14), aspect=st.floats(0.5, 0.9),
+       young=st.sampled_from([5e4, 2e5, 1e6]), mu=st.floats(0.4, 1.0), nodes=st.sampled_from([30, 42]),
+       radius=st.floats(0.006, 0.015), height=st.floats(0.35, 0.6), seed=st.integers(0, 5))
+def test_random_solids_obey_the_checker(kind, size, aspect, young, mu, nodes, radius, height, seed):
+    try:
+        scenario = solid_scenario(kind, size, aspect, young, mu, nodes, radius, seed, height)
+    except fl.ScenarioError:
+        return  # a finger point off the outline for this shape: not a solid-planning case
+    result, data = checked(scenario)
+    assert result.feasible == data["feasible"]
+    if not result.feasible:
+        assert data["reason"]
+
+
+@settings(max_examples=2, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**31 - 1))
+def test_seed_reproduces_random_solid(seed):
+    scenario = solid_scenario("polygon", 0.1, 0.7, 2e5, 0.8, 30, 0.01, 0)
+    a = json.dumps(plan_solid(scenario, seed=seed).to_json(), sort_keys=True)
+    b = json.dumps(plan_solid(scenario, seed=seed).to_json(), sort_keys=True)
+    assert a == b
