@@ -56,3 +56,13 @@ def test_usage_errors_exit_2(tmp_path, capsys):
     assert main(["plan"]) == 2
     assert main(["plan", str(EXAMPLES / "ellipse_hollow.toml"), "--out", str(tmp_path), "--seed", "-3"]) == 2
     assert "--seed" in capsys.readouterr().err
+
+
+def test_show_solid_writes_the_resting_state(tmp_path):
+    out = tmp_path / "show"
+    assert main(["show", str(EXAMPLES / "ellipse_solid.toml"), "--out", str(out), "--magnify", "5"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert abs(sum(s["table_forces"]) - s["weight"]) < 1e-9 * s["weight"]
+    assert min(s["table_forces"]) >= 0 and len(s["table_nodes"]) >= 2
+    assert len(s["gravity_displacement"]) == s["nodes"]
+    assert (out / "rest.png").stat().st_size > 10_000
