@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 import fingerlift as fl
 from fingerlift.scenario import Scenario
-from fingerlift.solid_contact import aggregate_forces, solve_state
+from fingerlift.solid_contact import STICK, aggregate_forces, solve_state
 from fingerlift.solid_planning import LIFT_CLEARANCE, estimate_goal, plan_solid
 
 from solid_checker import check_plan
@@ -174,3 +174,42 @@ def test_seed_reproduces_random_solid(seed):
     a = json.dumps(plan_solid(scenario, seed=seed).to_json(), sort_keys=True)
     b = json.dumps(plan_solid(scenario, seed=seed).to_json(), sort_keys=True)
     assert a == b
+
+
+# -- regressions from the placement sweep (stride 8, 40 iterations) ---------------------------
+SWEEP_PAIRS = [(16, 24), (16, 48), (16, 56), (24, 56), (48, 56)]
+
+
+def test_contact_rolling_onto_the_next_node_has_no_force_jump():
+    """Placement (48, 56): fingertip 1 grazes node 48 and reaches node 49. The event locates node
+    49 within the length tolerance of the circle; gluing it there (not snapped onto the circle)
+    keeps the forces continuous, so the squeeze goes on instead of stopping at a spurious
+    tensile force ("cannot locate an event", NaN steps before the crossing test was fixed)."""
+    from fingerlift.solid_contact import contact_normals
+    from fingerlift.solid_planning import SQUEEZE_LIMIT, SolidSpace
+    from fingerlift.sweep import placement_scenario
+
+    space = SolidSpace.of(placement_scenario(fl.load_scenario(EXAMPLE), (48, 56)))
+    model, state = space.model, space.start
+    s_max = SQUEEZE_LIMIT * float(np.linalg.norm(state.centres[1] - state.centres[0]))
+    for k in range(1, 31):
+        seg = space.motion(state, np.array([k * s_max / 40, 0.0]))
+        assert seg.t == 1.0 and seg.violation is None, (k, seg.violation)
+        state = seg.state
+        for _, s0, _ in seg.steps + [(None, state, None)]:
+            touch = s0.mode >= STICK
+            fn = np.sum(s0.force * contact_normals(model, s0), axis=1)[touch]
+            assert np.all(np.isfinite(s0.u)) and np.all(fn >= -1e-9 * model.weight)
+
+
+def test_sweep_placements_plan_or_fail_cleanly():
+    """The placements where the sweep met NaN steps and SVD failures: every plan ends with a
+    short reason (never a numerical error) and the feasible ones pass the checker."""
+    from fingerlift.sweep import placement_scenario
+
+    scenario = fl.load_scenario(EXAMPLE).replace(planner={"max_iterations": 40})
+    for pair in SWEEP_PAIRS:
+        result, _ = checked(placement_scenario(scenario, pair), seed=0)
+        if not result.feasible:
+            assert result.reason and "nan" not in result.reason and "cannot locate" not in result.reason, \
+                (pair, result.reason)

@@ -12,7 +12,8 @@ F_b the external forces on the boundary nodes. Every boundary node is in one mod
 
 * FREE   no force;
 * TABLE  on the frictionless table y = 0: u_y = -y, F_x = 0, F_y >= 0;
-* STICK  glued to fingertip j at a fixed offset r from its centre (|r| = R): the node
+* STICK  glued to fingertip j at a fixed offset r from its centre (|r| = R up to the event
+         tolerance: a node is glued where the event finds it): the node
          translates with the finger, its force stays inside the Coulomb cone |F_t| <= mu F_n;
 * SLIP   on fingertip j's circle |p + u - c_j| = R, with F = F_n (n + mu sigma t), F_n >= 0,
          sigma = +-1 opposite to the slip (n points from the centre to the node, t = rot90 n).
@@ -59,6 +60,9 @@ SLIP_ANGLE = 0.05
 #: Largest condition number of the equilibrated contact system.
 MAX_CONDITION = 1e12
 MAX_STEPS = 1000
+#: A node that starts sticking within this many length tolerances of the fingertip circle is glued
+#: where it is (no force jump); farther off, it is put on the circle.
+STICK_SNAP = 100
 
 
 class ContactError(FingerliftError, RuntimeError):
@@ -545,9 +549,10 @@ def _apply(model: BoundaryModel, st: ContactState, changes) -> ContactState:
     P = model.reference + st.u
     for i, new, j, s, _ in changes:
         mode[i], finger[i], sigma[i] = new, j, s
-        if new == STICK:
-            q = P[i] - st.centres[j]
-            offset[i] = model.radius * q / np.linalg.norm(q)
+        if new == STICK:  # glued where it is: snapping a node that the event located within
+            q = P[i] - st.centres[j]  # tolerance of the circle onto it would jump its force by
+            r = np.linalg.norm(q)  # stiffness x gap, far above the force tolerance
+            offset[i] = q if abs(r - model.radius) <= STICK_SNAP * model.tol_x else model.radius * q / r
     return replace(st, mode=mode, finger=finger, sigma=sigma, offset=offset)
 
 
@@ -684,6 +689,8 @@ def simulate(model: BoundaryModel, state: ContactState, target: np.ndarray, kapp
         if len(steps) >= MAX_STEPS:
             return stop(st, "too many events along the motion")
         h = min(_event_step(model, mon, st, du, cdot), 1.0 - lam)
+        if not (np.isfinite(h) and h > 0.0):  # never step by NaN or backwards
+            return stop(st, "the contact rates are degenerate (no finite event step)")
         for _ in range(30):
             lam1 = 1.0 if lam + h >= 1.0 - 1e-12 else lam + h
             try:
@@ -692,13 +699,18 @@ def simulate(model: BoundaryModel, state: ContactState, target: np.ndarray, kapp
                 h *= 0.5
                 continue
             after = _monitor(model, new, np.zeros_like(du), np.zeros_like(dF), cdot, kappa)
-            over = after.value < -10 * after.tol
-            if len(after.value) != len(mon.value) or not np.any(over):
+            if len(after.value) != len(mon.value):
+                break
+            # A quantity crosses when it ends below -10 tol, or, if it started already below zero
+            # (a settled state may start slightly outside, e.g. the force jump of a node snapped
+            # onto the fingertip when it sticks), when it gets worse by more than that: a
+            # recovering quantity never blocks the step. Every crossing has v0 > v1 + 10 tol.
+            over = after.value < np.minimum(mon.value, 0.0) - 10 * after.tol
+            if not np.any(over):
                 break
             k = np.flatnonzero(over)
             v0, v1 = mon.value[k], after.value[k]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                ratio = np.where(v0 > v1, np.maximum(v0, 0.0) / (v0 - v1), 0.5)  # secant to the first crossing
+            ratio = np.maximum(v0, 0.0) / (v0 - v1)  # secant to the first crossing
             h *= float(np.clip(np.min(ratio), 0.05, 0.95))
         else:
             return stop(st, "cannot locate an event along the motion")
