@@ -95,6 +95,9 @@ def check_plan(plan: dict, obj, states_per_segment: int = 20) -> None:
     """Assert the plan's structure and check every reported state (:func:`check_state`)."""
     K, G = obj.stiffness(), obj.gravity()
     assert plan["kind"] == "solid"
+    if plan["basis"] is None:  # the fingertips could not even be placed
+        assert not plan["feasible"] and plan["reason"] and plan["states"] == []
+        return
     s, l = np.asarray(plan["basis"]["s"]), np.asarray(plan["basis"]["l"])
     assert abs(np.linalg.norm(s) - 1) < 1e-12 and abs(np.linalg.norm(l) - 1) < 1e-12 and abs(s @ l) < 1e-12
     c0 = np.asarray(plan["finger_centres"])

@@ -213,3 +213,16 @@ def test_sweep_placements_plan_or_fail_cleanly():
         if not result.feasible:
             assert result.reason and "nan" not in result.reason and "cannot locate" not in result.reason, \
                 (pair, result.reason)
+
+
+def test_plan_json_keeps_the_spec_keys_for_sweep_seeds_and_unplaceable_fingertips():
+    scenario = fl.load_scenario(EXAMPLE).replace(planner={"max_iterations": 40})
+    data = plan_solid(scenario, seed=np.random.SeedSequence([1, 55, 18, 0])).to_json()
+    assert data["seed"] == {"entropy": [1, 55, 18, 0], "spawn_key": []}
+    json.dumps(data, allow_nan=False)
+    # fingertips far too large to touch the sides without cutting into the table
+    big = scenario.replace(grasp={"finger_radius": 0.05})
+    data = plan_solid(big, seed=0).to_json()
+    assert data["feasible"] is False and data["reason"]
+    for key in ("finger_centres", "basis", "goal", "work", "rrt_path", "path", "straight", "states"):
+        assert key in data

@@ -26,6 +26,17 @@ def make_rng(seed) -> np.random.Generator:
     return np.random.default_rng(seed)
 
 
+def seed_json(seed):
+    """A seed as JSON: an int as is, a SeedSequence as its entropy and spawn key, else None."""
+    if isinstance(seed, np.random.SeedSequence):
+        entropy = seed.entropy
+        entropy = [int(e) for e in entropy] if isinstance(entropy, (list, tuple, np.ndarray)) else int(entropy)
+        return {"entropy": entropy, "spawn_key": [int(k) for k in seed.spawn_key]}
+    if isinstance(seed, (int, np.integer)):
+        return int(seed)
+    return None
+
+
 @dataclass
 class HollowPlan:
     """Everything :func:`plan` found for a hollow object.
@@ -53,7 +64,7 @@ class HollowPlan:
     """
 
     scenario: Scenario
-    seed: int
+    seed: object  # int or SeedSequence (see seed_json)
     space: HollowCSpace
     goal: Goal
     straight_goal: Goal
@@ -79,7 +90,7 @@ class HollowPlan:
             "scenario": self.scenario.name,
             "supports": list(sp_.supports),
             "fingers": list(sp_.fingers),
-            "mu": sp_.mu, "kappa": sp_.kappa, "seed": self.seed,
+            "mu": sp_.mu, "kappa": sp_.kappa, "seed": seed_json(self.seed),
             "weight": sp_.weight,
             "gravity_displacement": lst(sp_.rest_displacement),
             "rest_support_forces": lst(sp_.J),
@@ -155,7 +166,7 @@ def plan(scenario: Scenario, seed=None, *, do_replay: bool = True, progress=None
     t0 = time.perf_counter()
     goal, straight_goal = goals if goals is not None else (least_work_goal(space), straight_squeeze_goal(space))
     timings["goal"] = time.perf_counter() - t0
-    seed_out = seed_value if isinstance(seed_value, int) else None
+    seed_out = seed_value
     if not goal.feasible:
         return HollowPlan(scenario, seed_out, space, goal, straight_goal, None, None, None, False, goal.reason, timings)
     straight = check_segment(space, np.zeros(4), goal.psi)

@@ -37,6 +37,7 @@ from typing import Callable
 
 import numpy as np
 
+from .plan import seed_json
 from .rrt import RRTOptions, rrt
 from .solid_contact import (FREE, STICK, BoundaryModel, ContactError, ContactState, aggregate_forces, simulate,
                             solve_rates, solve_state, touching_state)
@@ -353,7 +354,7 @@ class SolidPlan:
             "kind": "solid",
             "scenario": self.scenario.name,
             "mu": float(g.mu), "kappa": float(g.kappa), "finger_radius": float(g.finger_radius),
-            "seed": _seed_json(self.seed),
+            "seed": seed_json(self.seed),
             "finger_nodes": list(self.scenario.finger_nodes),
             "feasible": bool(self.feasible), "reason": self.reason,
             "goal": None if self.goal is None or self.goal.phi is None else lst(self.goal.phi),
@@ -364,18 +365,12 @@ class SolidPlan:
             "squeeze": self.squeeze,
             "stats": self.stats,
         }
-        if sp_ is not None:
-            out["finger_centres"] = lst(sp_.start.centres)
-            out["basis"] = {"s": lst(sp_.basis[:, 0]), "l": lst(sp_.basis[:, 1])}
-            out["weight"] = float(sp_.model.weight)
-            out["states"] = [self.state_json(r) for r in self.states]
+        # the fingertips could not be placed (sp_ is None): the spec's keys stay, empty
+        out["finger_centres"] = None if sp_ is None else lst(sp_.start.centres)
+        out["basis"] = None if sp_ is None else {"s": lst(sp_.basis[:, 0]), "l": lst(sp_.basis[:, 1])}
+        out["weight"] = None if sp_ is None else float(sp_.model.weight)
+        out["states"] = [] if sp_ is None else [self.state_json(r) for r in self.states]
         return out
-
-
-def _seed_json(seed):
-    if isinstance(seed, np.random.SeedSequence):
-        return {"entropy": int(seed.entropy), "spawn_key": [int(k) for k in seed.spawn_key]}
-    return int(seed)
 
 
 # -- the planning loop (IV-C) --------------------------------------------------------------------
