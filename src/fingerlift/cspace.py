@@ -168,15 +168,17 @@ class HollowCSpace:
 
     @cached_property
     def V2(self) -> np.ndarray:
-        """Unit vector spanning null(C2) together with V1 (eq. 19)."""
+        """Unit vector spanning null(C2) together with V1 (eq. 19), oriented to lift.
+
+        Gram-Schmidt: the null space's basis with V1 removed; of the two residuals the longer
+        (they are parallel) is normalized, with its sign chosen so that both fingers rise.
+        """
         _, _, vt = np.linalg.svd(self.C2)
-        null = vt[2:].T  # (4, 2)
-        v = null @ (null.T @ np.array([0.0, 1.0, 0.0, 1.0]))  # any vector in null(C2), made
-        v = v - self.V1 * (self.V1 @ v)  # orthogonal to V1 (Gram-Schmidt)
-        if np.linalg.norm(v) < 1e-8:
-            v = null[:, 0] - self.V1 * (self.V1 @ null[:, 0])
-            v = null[:, 1] - self.V1 * (self.V1 @ null[:, 1]) if np.linalg.norm(v) < 1e-8 else v
-        return v / np.linalg.norm(v)
+        null = vt[2:].T  # (4, 2), contains V1
+        rest = null - np.outer(self.V1, self.V1 @ null)
+        v = rest[:, int(np.argmax(np.linalg.norm(rest, axis=0)))]
+        v = v / np.linalg.norm(v)
+        return -v if v[1] + v[3] < 0 or (v[1] + v[3] == 0 and v[0] < 0) else v
 
     @cached_property
     def U(self) -> np.ndarray:

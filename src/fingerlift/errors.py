@@ -30,7 +30,3 @@ class ScenarioError(FingerliftError, ValueError):
         self.detail = message
         parts = [p for p in (source, key) if p]
         super().__init__(": ".join(parts + [message]))
-
-
-class InfeasibleError(FingerliftError):
-    """The scenario is valid but has no lift-off state or path (CLI exit status 1)."""
