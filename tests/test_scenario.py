@@ -1,8 +1,6 @@
 """Scenario validation: every rule gives exit status 2, names the key, and writes nothing."""
 
-import copy
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest

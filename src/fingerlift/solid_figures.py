@@ -16,29 +16,15 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.animation import PillowWriter  # noqa: E402
-from matplotlib.patches import Circle, Polygon as PolygonPatch  # noqa: E402
+from matplotlib.patches import Circle  # noqa: E402
 
+from .figures import MM, _closed  # noqa: E402
+from .figures import draw_cone as _cone  # noqa: E402  (the same cones as for rings)
 from .solid_contact import contact_normals  # noqa: E402
 
-MM = 1e3
 COLORS = {"reference": "0.6", "shape": "tab:blue", "mesh": "0.82", "finger": "0.35", "stick": "tab:green",
           "slip": "tab:red", "table": "tab:blue", "force": "tab:red", "aggregate": "k", "cone": "tab:orange",
           "rrt": "0.55", "path": "tab:red", "straight": "tab:purple", "goal": "gold"}
-
-
-def _closed(xy):
-    return np.vstack([xy, xy[:1]]) * MM
-
-
-def _cone(ax, apex, normal, mu, kappa, length, label):
-    """The friction cones mu (light) and kappa mu (dark) at ``apex``, opening along ``normal``."""
-    normal = normal / np.linalg.norm(normal)
-    for slope, alpha, name in ((mu, 0.15, r"friction cone $\mu$"), (kappa * mu, 0.3, r"cone $\kappa\mu$")):
-        a = np.arctan(slope)
-        rot = lambda t: np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])  # noqa: E731
-        tri = np.array([apex, apex + length * rot(a) @ normal / np.cos(a), apex + length * rot(-a) @ normal / np.cos(a)])
-        ax.add_patch(PolygonPatch(tri * MM, closed=True, color=COLORS["cone"], alpha=alpha, lw=0,
-                                  label=name if label else None))
 
 
 def _arrow(ax, p, vec, color, lw=1.4, label=None):
