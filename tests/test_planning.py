@@ -64,3 +64,4 @@ def test_infeasible_goal_reports_a_reason(ellipse):
     assert not r.feasible and r.path is None and "friction" in r.reason
     data = r.to_json()
     assert data["feasible"] is False and data["reason"] and data["path"] == [] and data["goal"] is None
+    assert data["straight"]["feasible"] is False and data["straight"]["first_violation"] is None

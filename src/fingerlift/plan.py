@@ -110,7 +110,8 @@ class HollowPlan:
                 "iterations": self.path.iterations, "segment_tests": self.path.segment_tests,
                 "tree_size": self.path.tree_size},
             "straight": {
-                "feasible": None if self.straight is None else bool(self.straight.valid),
+                # no goal: no straight squeeze can lift the object either
+                "feasible": False if self.straight is None else bool(self.straight.valid),
                 "first_violation": lst(self.straight_first_violation),
                 "t_exit": None if self.straight is None or self.straight.valid else self.straight.t_exit,
                 "best_goal": lst(self.straight_goal.psi), "best_work": self.straight_goal.work,
