@@ -35,8 +35,8 @@ def test_exact_verdict_matches_dense_sampling(ellipse_space, a, b):
         # the first violation is real: valid just before (or at the start), invalid just after
         eps = 1e-6
         assert sp_.is_valid(a + max(chk.t_exit - eps, 0) * (b - a)) or chk.t_exit == 0
-        after = a + min(chk.t_exit + eps, 1) * (b - a)
-        assert not sp_.is_valid(after) or np.min(sp_.constraints(after)) < 0
+        ts = np.linspace(chk.t_exit, min(chk.t_exit + eps, 1.0), 201)  # violations can be short
+        assert not np.all(sp_.is_valid(a + ts[:, None] * (b - a)))
 
 
 def test_batched_segments_agree_with_single(ellipse_space):
