@@ -37,10 +37,10 @@ def draw_cone(ax, point, normal, mu, kappa, length, label=True):
                                   label=name if label else None))
 
 
-def draw_state(ax, plan, shape, finger_forces, support_forces, normals, force_scale, title, reference=True,
+def draw_state(ax, sp_, shape, finger_forces, support_forces, normals, force_scale, title, reference=True,
                forces_as_directions=False):
-    """One panel: deformed ring, finger forces with their cones, support forces, table."""
-    sp_ = plan.space
+    """One panel of the ring of C-space ``sp_``: deformed shape, finger forces with their cones,
+    support forces, table."""
     size = sp_.size
     if reference:
         ax.plot(*_closed(sp_.nodes).T, color=COLORS["reference"], lw=0.8, ls="--", label="reference shape")
@@ -77,14 +77,13 @@ def _rest_normals(sp_):
     return sp_.n / np.linalg.norm(sp_.n, axis=1, keepdims=True)
 
 
-def figure_rest(plan, path: Path, magnify: float = 1.0) -> Path:
-    """Reference and resting shapes (Fig. 3a, b) with supports, fingers and cones."""
-    sp_ = plan.space
+def figure_rest(sp_, path: Path, magnify: float = 1.0) -> Path:
+    """Reference and resting shapes (Fig. 3a, b) of C-space ``sp_``, with supports, fingers and cones."""
     fig, ax = plt.subplots(figsize=(6.5, 5.5))
     shape = sp_.nodes + magnify * sp_.rest_displacement
     scale = 0.25 * sp_.size / max(sp_.J.max(), 1e-300)
     mag = "" if magnify == 1 else f", displacement x{magnify:g}"
-    draw_state(ax, plan, shape, np.zeros((2, 2)), sp_.J, _rest_normals(sp_), scale,
+    draw_state(ax, sp_, shape, np.zeros((2, 2)), sp_.J, _rest_normals(sp_), scale,
                f"At rest under gravity (to scale{mag}); weight {sp_.weight:.4g} N")
     ax.legend(loc="upper right", fontsize=7, framealpha=0.9)
     fig.tight_layout()
@@ -113,7 +112,7 @@ def figure_shapes(plan, path: Path) -> Path:
     rows = int(np.ceil(n / cols))
     fig, axes = plt.subplots(rows, cols, figsize=(5.0 * cols, 4.6 * rows), squeeze=False)
     for ax, (st, label) in zip(axes.flat, picks):
-        draw_state(ax, plan, st.shape, st.finger_forces, st.support_forces, st.normals, scale,
+        draw_state(ax, sp_, st.shape, st.finger_forces, st.support_forces, st.normals, scale,
                    f"{label}: $\\Psi$ = {_fmt_psi(st.psi)}\nwork {st.work * 1e3:.3f} mJ")
     ax = axes.flat[len(picks)]
     t = plan.straight.t_exit if plan.straight is not None and not plan.straight.valid else 1.0
@@ -122,7 +121,7 @@ def figure_shapes(plan, path: Path) -> Path:
     ff = sp_.finger_forces(psi) if t > 0 else sp_.finger_forces(plan.goal.psi)
     a = sp_.normals(psi)
     verdict = "fails" if t < 1 else "succeeds"
-    draw_state(ax, plan, shape, ff, sp_.support_forces(psi), a / np.linalg.norm(a, axis=1, keepdims=True), scale,
+    draw_state(ax, sp_, shape, ff, sp_.support_forces(psi), a / np.linalg.norm(a, axis=1, keepdims=True), scale,
                f"straight squeeze {verdict}" + (f" at t = {t:.2g}:\nforces leave their cones" if t < 1 else ""),
                forces_as_directions=True)
     for extra in list(axes.flat)[len(picks) + 1:]:
@@ -223,7 +222,7 @@ def animation_replay(plan, path: Path, fps: int = 12) -> Path:
         ax.clear()
         st = rep.states[i]
         phase = "hanging" if st.phase == "hang" else f"segment {st.segment + 1}"
-        draw_state(ax, plan, st.shape, st.finger_forces, st.support_forces, st.normals, scale,
+        draw_state(ax, sp_, st.shape, st.finger_forces, st.support_forces, st.normals, scale,
                    f"{phase}: work {st.work * 1e3:.3f} mJ, margins "
                    + ", ".join(f"{np.degrees(m):.1f}" for m in st.margins) + " deg")
         ax.legend(loc="upper right", fontsize=6, framealpha=0.9)
@@ -238,7 +237,7 @@ def animation_replay(plan, path: Path, fps: int = 12) -> Path:
 def write_figures(plan, out_dir: Path) -> list[Path]:
     """All figures of a feasible hollow plan into ``out_dir``."""
     out_dir = Path(out_dir)
-    files = [figure_rest(plan, out_dir / "rest.png")]
+    files = [figure_rest(plan.space, out_dir / "rest.png")]
     if plan.feasible and plan.replay is not None:
         files += [figure_shapes(plan, out_dir / "shapes.png"), figure_paths(plan, out_dir / "paths.png"),
                   figure_margins(plan, out_dir / "margins.png"), animation_replay(plan, out_dir / "replay.gif")]

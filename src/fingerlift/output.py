@@ -66,14 +66,12 @@ def show_scenario(scenario, out_dir: Path, magnify: float = 1.0) -> list[Path]:
         return _show_solid(scenario, out_dir, magnify)
     from .cspace import HollowCSpace
     from .figures import figure_rest
-    from .plan import HollowPlan
 
     g = scenario.spec.grasp
     obj = scenario.build_object()
     space = HollowCSpace.build(obj, scenario.finger_nodes, scenario.support_nodes, g.mu, g.kappa)
     out_dir.mkdir(parents=True, exist_ok=True)
-    stub = HollowPlan(scenario, scenario.seed, space, None, None, None, None, None, False, None)
-    fig = figure_rest(stub, out_dir / "rest.png", magnify=magnify)
+    fig = figure_rest(space, out_dir / "rest.png", magnify=magnify)
     disp = np.linalg.norm(space.rest_displacement, axis=1)
     summary = {
         "kind": "hollow", "scenario": scenario.name, "nodes": int(obj.n),

@@ -91,7 +91,7 @@ class Replay:
         return [s for s in self.states if s.phase == "path"]
 
 
-def _solve(obj, K, G, space: HollowCSpace, psi: np.ndarray, hold_supports: bool):
+def _solve(K, G, space: HollowCSpace, psi: np.ndarray, hold_supports: bool):
     f1, f2 = space.fingers
     dofs = [2 * f1, 2 * f1 + 1, 2 * f2, 2 * f2 + 1]
     u_rest = space.rest_displacement.ravel()
@@ -141,7 +141,7 @@ def replay(obj, space: HollowCSpace, path: np.ndarray, states_per_segment: int =
     for h in np.linspace(0, hang, hang_states + 1)[1:]:
         samples.append((-1, path[-1] + h * lift, "hang"))
     for seg, psi, phase in samples:
-        u, ff, sf, res = _solve(obj, K, G, space, psi, hold_supports=(phase == "path"))
+        u, ff, sf, res = _solve(K, G, space, psi, hold_supports=(phase == "path"))
         shape = nodes + u
         if prev is not None:  # trapezoid rule: exact, forces are linear along a segment
             work += 0.5 * float(np.sum((prev[1] + ff) * (psi - prev[0]).reshape(2, 2)))
