@@ -127,7 +127,7 @@ class HollowPlan:
         return out
 
 
-def plan(scenario: Scenario, seed=None, *, do_replay: bool = True, progress=None, space: HollowCSpace | None = None,
+def plan(scenario: Scenario, seed=None, *, do_replay: bool = True, progress=None, space=None,
          goals: tuple[Goal, Goal] | None = None):
     """Plan finger movements that lift the scenario's object.
 
@@ -140,8 +140,8 @@ def plan(scenario: Scenario, seed=None, *, do_replay: bool = True, progress=None
         Replay the path with direct FEM solves.
     progress : callable, optional
         Called with short status strings.
-    space : HollowCSpace, optional
-        A prebuilt reduced model for this scenario's placement (sweeps reuse one).
+    space : HollowCSpace or SolidSpace, optional
+        A prebuilt model of this scenario's placement (sweeps reuse one).
     goals : (Goal, Goal), optional
         Precomputed :func:`least_work_goal` and :func:`straight_squeeze_goal` of ``space``
         (they do not depend on the seed).
@@ -153,7 +153,7 @@ def plan(scenario: Scenario, seed=None, *, do_replay: bool = True, progress=None
     if scenario.kind == "solid":
         from .solid_planning import plan_solid
 
-        return plan_solid(scenario, seed=seed, progress=progress)
+        return plan_solid(scenario, seed=seed, progress=progress, space=space)
     say = progress or (lambda msg: None)
     seed_value = scenario.seed if seed is None else seed
     rng = make_rng(seed_value)

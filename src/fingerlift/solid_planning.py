@@ -83,14 +83,21 @@ class SolidSpace:
     kappa: float
     finger_nodes: tuple
 
-    @classmethod
-    def of(cls, scenario) -> "SolidSpace":
+    @staticmethod
+    def object_parts(scenario) -> tuple:
+        """What every placement on the scenario's object shares: the mesh, its boundary
+        condensation (for the scenario's mu and fingertip radius) and the resting state."""
         from .table import solid_rest
 
         g = scenario.spec.grasp
         obj = scenario.build_object()
-        model = BoundaryModel.of(obj, g.mu, g.finger_radius)
-        rest = solid_rest(obj)
+        return obj, BoundaryModel.of(obj, g.mu, g.finger_radius), solid_rest(obj)
+
+    @classmethod
+    def of(cls, scenario, parts: tuple | None = None) -> "SolidSpace":
+        """Build the space of the scenario's placement, reusing :meth:`object_parts` if given."""
+        g = scenario.spec.grasp
+        obj, model, rest = parts if parts is not None else cls.object_parts(scenario)
         start = touching_state(model, rest, scenario.finger_nodes)
         q1, q2 = start.centres
         d = q2 - q1
@@ -431,7 +438,8 @@ def replay_path(space: SolidSpace, path: np.ndarray, per_segment: int) -> tuple[
     return out, None
 
 
-def plan_solid(scenario, seed=None, progress: Callable[[str], None] | None = None) -> SolidPlan:
+def plan_solid(scenario, seed=None, progress: Callable[[str], None] | None = None,
+               space: SolidSpace | None = None) -> SolidPlan:
     """Plan, post-process and replay a two-finger lift of a solid object (Section IV).
 
     Parameters
@@ -442,6 +450,8 @@ def plan_solid(scenario, seed=None, progress: Callable[[str], None] | None = Non
         Seed of every random choice; None takes ``scenario.seed``.
     progress : callable(str), optional
         Receives status lines.
+    space : SolidSpace, optional
+        The prebuilt space of this scenario's placement (sweeps plan many trials on one).
 
     Returns
     -------
@@ -450,10 +460,11 @@ def plan_solid(scenario, seed=None, progress: Callable[[str], None] | None = Non
     say = progress or (lambda msg: None)
     seed = scenario.seed if seed is None else seed
     rng = np.random.default_rng(seed)
-    try:
-        space = SolidSpace.of(scenario)
-    except ContactError as exc:
-        return SolidPlan(scenario, seed, None, False, str(exc))
+    if space is None:
+        try:
+            space = SolidSpace.of(scenario)
+        except ContactError as exc:
+            return SolidPlan(scenario, seed, None, False, str(exc))
     plan = SolidPlan(scenario, seed, space, False, None)
     say("solid: squeezing for the contact region")
     est, plan.squeeze = squeeze_estimate(space)

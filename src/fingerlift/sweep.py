@@ -336,9 +336,8 @@ def solid_min_margin(result) -> float:
 class SolidSweeper:
     """Plans every trial of a placement on one solid (Section IV, :mod:`fingerlift.solid_planning`).
 
-    :func:`~fingerlift.solid_planning.plan_solid` takes no prebuilt model, so each trial
-    condenses the solid onto its boundary again (about half of a trial's time on the
-    example); the per-placement scenario is built once per placement.
+    The mesh, its boundary condensation and the resting state are built once per object (per
+    worker); each placement only places its fingertips, and its trials share that space.
 
     A placement is excluded when the planner stops before any random choice, which makes every
     trial alike: ``contact`` (the fingertips cannot touch the resting object there: on a node
@@ -347,17 +346,25 @@ class SolidSweeper:
     """
 
     def __init__(self, scenario: Scenario):
+        from .solid_planning import SolidSpace
+
         self.scenario = scenario
+        self.parts = SolidSpace.object_parts(scenario)  # the object-wide work, once
 
     def placement(self, pair: tuple[int, int], trials: int) -> tuple[list[TrialRow], Exclusion | None]:
         """All trials of one placement, or the reason it cannot hold the object."""
+        from .solid_contact import ContactError
+        from .solid_planning import SolidSpace
+
         sc = placement_scenario(self.scenario, pair)
+        try:
+            space = SolidSpace.of(sc, parts=self.parts)
+        except ContactError as exc:
+            return [], Exclusion(*pair, "contact", str(exc))
         rows = []
         for trial in range(trials):
             t0 = time.perf_counter()
-            result = plan(sc, trial_seed(self.scenario, pair, trial))
-            if result.space is None:
-                return [], Exclusion(*pair, "contact", result.reason)
+            result = plan(sc, trial_seed(self.scenario, pair, trial), space=space)
             if not result.rounds:
                 return [], Exclusion(*pair, "no-lift-off", result.reason)
             rows.append(self._row(pair, trial, result, time.perf_counter() - t0))
