@@ -52,7 +52,7 @@ def draw_state(ax, sp_, shape, finger_forces, support_forces, normals, force_sca
         draw_cone(ax, p, normals[k], sp_.mu, sp_.kappa, 0.18 * size, label=(k == 0))
         f = finger_forces[k]
         nf = np.linalg.norm(f)
-        if nf > 1e-6 * sp_.weight:  # round-off forces at rest are not drawn
+        if nf > (0.0 if forces_as_directions else 1e-6 * sp_.weight):  # no round-off arrows at rest
             vec = f / nf * 0.22 * size if forces_as_directions else f * force_scale
             ax.annotate("", xy=(p + vec) * MM, xytext=p * MM,
                         arrowprops=dict(arrowstyle="-|>", color=COLORS["force"], lw=1.8))
