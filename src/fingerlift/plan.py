@@ -167,9 +167,8 @@ def plan(scenario: Scenario, seed=None, *, do_replay: bool = True, progress=None
     t0 = time.perf_counter()
     goal, straight_goal = goals if goals is not None else (least_work_goal(space), straight_squeeze_goal(space))
     timings["goal"] = time.perf_counter() - t0
-    seed_out = seed_value
     if not goal.feasible:
-        return HollowPlan(scenario, seed_out, space, goal, straight_goal, None, None, None, False, goal.reason, timings)
+        return HollowPlan(scenario, seed_value, space, goal, straight_goal, None, None, None, False, goal.reason, timings)
     straight = check_segment(space, np.zeros(4), goal.psi)
     t0 = time.perf_counter()
     say("planning")
@@ -182,7 +181,7 @@ def plan(scenario: Scenario, seed=None, *, do_replay: bool = True, progress=None
         path = plan_path(space, goal.psi, opts, rng)
     timings["plan"] = time.perf_counter() - t0
     if not path.success:
-        return HollowPlan(scenario, seed_out, space, goal, straight_goal, path, straight, None, False,
+        return HollowPlan(scenario, seed_value, space, goal, straight_goal, path, straight, None, False,
                           f"no path found within {opts.max_iterations} planner iterations", timings)
     rep = None
     if do_replay:
@@ -191,4 +190,4 @@ def plan(scenario: Scenario, seed=None, *, do_replay: bool = True, progress=None
         r = scenario.spec.replay
         rep = replay(scenario.build_object(), space, path.path, r.states_per_segment, r.hang, r.hang_states)
         timings["replay"] = time.perf_counter() - t0
-    return HollowPlan(scenario, seed_out, space, goal, straight_goal, path, straight, rep, True, None, timings)
+    return HollowPlan(scenario, seed_value, space, goal, straight_goal, path, straight, rep, True, None, timings)

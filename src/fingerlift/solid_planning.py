@@ -37,7 +37,7 @@ from typing import Callable
 
 import numpy as np
 
-from .plan import seed_json
+from .plan import make_rng, seed_json
 from .rrt import RRTOptions, rrt
 from .solid_contact import (FREE, STICK, BoundaryModel, ContactError, ContactState, aggregate_forces, simulate,
                             solve_rates, solve_state, touching_state)
@@ -459,7 +459,7 @@ def plan_solid(scenario, seed=None, progress: Callable[[str], None] | None = Non
     """
     say = progress or (lambda msg: None)
     seed = scenario.seed if seed is None else seed
-    rng = np.random.default_rng(seed)
+    rng = make_rng(seed)
     if space is None:
         try:
             space = SolidSpace.of(scenario)
