@@ -65,3 +65,112 @@ def test_infeasible_goal_reports_a_reason(ellipse):
     data = r.to_json()
     assert data["feasible"] is False and data["reason"] and data["path"] == [] and data["goal"] is None
     assert data["straight"]["feasible"] is False and data["straight"]["first_violation"] is None
+
+
+# -- the planner's fast paths against straightforward references -----------------------
+
+class ReferenceSampler:
+    """The vulnerability sampler's serving rule as first written: one candidate window at a time."""
+
+    def __init__(self, fast):
+        self.f, self._q, self._ok, self._pos, self.n = fast, np.empty((0, 3)), np.empty(0, bool), 0, 0
+
+    def __call__(self, rng):
+        f = self.f
+        while True:
+            window = self._ok[self._pos : self._pos + f.max_rejections + 1]
+            hits = np.flatnonzero(window)
+            if len(hits):
+                i = self._pos + hits[0]
+                break
+            if len(window) == f.max_rejections + 1:
+                i = self._pos + f.max_rejections
+                break
+            size = min(f.batch << self.n, 16 * f.batch)
+            q = f.candidates(rng, size)
+            u = rng.random(size)
+            w = f.weight(q @ f.space.U.T)
+            self._q = np.vstack([self._q[self._pos:], q])
+            self._ok = np.concatenate([self._ok[self._pos:], u < w])
+            self._pos, self.n = 0, self.n + 1
+        self._pos = i + 1
+        return self._q[i]
+
+
+@pytest.mark.parametrize("max_rejections", [200, 5, 0])
+def test_sampler_serves_the_reference_stream_in_chunks_of_any_size(ellipse_space, max_rejections):
+    from fingerlift.goal import least_work_goal
+    from fingerlift.planning import VulnerabilitySampler
+
+    q_goal = ellipse_space.U.T @ least_work_goal(ellipse_space).psi
+    fast = VulnerabilitySampler(ellipse_space, q_goal, 1.5, 0.5, 0.0, max_rejections=max_rejections, batch=64)
+    ref = ReferenceSampler(VulnerabilitySampler(ellipse_space, q_goal, 1.5, 0.5, 0.0, max_rejections=max_rejections,
+                                                batch=64))
+    r1, r2, sizes = np.random.default_rng(3), np.random.default_rng(3), np.random.default_rng(4)
+    expected = np.array([ref(r1) for _ in range(1500)])
+    got, n = [], 0
+    while n < 1500:
+        k = int(min(1500 - n, sizes.integers(1, 80)))
+        got.append(fast.take(r2, k))
+        n += k
+    assert np.array_equal(np.vstack(got), expected)
+    assert (fast.fallbacks > 0) == (max_rejections < 10)  # both branches of the serving rule ran
+
+
+def test_validator_batched_and_single_fractions_are_identical_and_exact(ellipse_space):
+    from fingerlift.planning import HollowMotionValidator
+
+    v = HollowMotionValidator(ellipse_space)
+    rng = np.random.default_rng(0)
+    qa = rng.normal(0, 0.004, (400, 3))
+    qa[:100] = 0.0  # segments leaving the resting state, where every cone constraint starts at zero
+    qb = qa + rng.normal(0, 0.004, (400, 3))
+    many = v.extend_many(qa, qb)
+    one = np.array([v.extend(None, a, b)[0] for a, b in zip(qa, qb)])
+    assert np.array_equal(many, one)
+    for a, b, t in zip(qa, qb, many):
+        chk = check_segment(ellipse_space, ellipse_space.U @ a, ellipse_space.U @ b)
+        assert (t == 1.0) == chk.valid
+        assert t == 1.0 or abs(t - 0.9 * chk.t_exit) <= 1e-9
+    assert 0.05 < np.mean(many == 1.0) < 0.95  # both verdicts occur
+
+
+@pytest.mark.parametrize("fingers", [None, (60, 75), (33, 66)])
+def test_batched_rrt_plans_exactly_as_the_sequential_loop(ellipse, fingers):
+    """Speculative lookahead changes the time, never the tree (nor the outcome)."""
+    from fingerlift.cspace import HollowCSpace
+    from fingerlift.goal import least_work_goal
+    from fingerlift.planning import plan_path
+
+    g = ellipse.spec.grasp
+    space = HollowCSpace.build(ellipse.build_object(), fingers or ellipse.finger_nodes, ellipse.support_nodes,
+                               g.mu, g.kappa)
+    goal = least_work_goal(space)
+    opts = ellipse.spec.planner.model_copy(update={"max_iterations": 1500})
+    runs = [plan_path(space, goal.psi, opts, np.random.default_rng(5), lookahead=b) for b in (1, 256)]
+    a, b = runs
+    assert (a.success, a.iterations, a.segment_tests, a.tree_size) == (b.success, b.iterations, b.segment_tests,
+                                                                       b.tree_size)
+    assert np.array_equal(a.tree, b.tree) and np.array_equal(a.path, b.path)
+
+
+def test_sampler_candidates_are_uniform_where_both_supports_push(ellipse_space):
+    """The polytope proposal against rejection from the whole box: same region, volume, moments."""
+    from fingerlift.goal import least_work_goal
+    from fingerlift.planning import VulnerabilitySampler
+
+    sp_ = ellipse_space
+    q_goal = sp_.U.T @ least_work_goal(sp_).psi
+    f = VulnerabilitySampler(sp_, q_goal, 1.5, 0.5, 0.0)
+    assert f.tetrahedra is not None
+    rng = np.random.default_rng(0)
+    q = f.candidates(rng, 200_000)
+    span = f.hi - f.lo
+    assert np.all(q >= f.lo - 1e-12 * span) and np.all(q <= f.hi + 1e-12 * span)
+    assert np.all(sp_.support_forces(q @ sp_.U.T) >= -1e-9 * sp_.weight)
+    box = rng.uniform(f.lo, f.hi, (2_000_000, 3))
+    box = box[np.all(sp_.support_forces(box @ sp_.U.T) >= 0, axis=1)]
+    frac = len(box) / 2_000_000
+    assert f.volumes.sum() == pytest.approx(frac * np.prod(span), rel=5 * np.sqrt((1 - frac) / (frac * 2e6)))
+    np.testing.assert_allclose(q.mean(axis=0), box.mean(axis=0), atol=0.01 * box.std(axis=0).max())
+    np.testing.assert_allclose(np.cov(q.T), np.cov(box.T), atol=0.02 * box.var(axis=0).max())

@@ -88,3 +88,41 @@ def test_minimum_turns_is_optimal_and_a_subsequence(k, seed):
         assert all(j == i + 1 or valid(states[i], states[j]) for i, j in zip(idx[:-1], idx[1:]))
     assert len(mt) - 1 == brute_force_min_segments(states, valid)
     assert len(mt) <= len(seq)
+
+
+class Corridor:
+    """Payload-free extender in a thin L-shaped corridor of the unit square (along y = 0.5,
+    then up x = 0.7), with the batched query ``extend_many`` computed by the same code as
+    ``extend``."""
+
+    def fraction(self, a, b):
+        for t in np.linspace(0.0, 1.0, 33):
+            p = a + t * (b - a)
+            if not ((abs(p[1] - 0.5) < 0.03 and p[0] < 0.73) or (abs(p[0] - 0.7) < 0.03 and p[1] > 0.47)):
+                return 0.9 * max(t - 1 / 32, 0.0)
+        return 1.0
+
+    def extend(self, payload, a, b):
+        return self.fraction(a, b), None
+
+    def extend_many(self, a, b):
+        return np.array([self.fraction(x, y) for x, y in zip(a, b)])
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**31), st.sampled_from([2, 7, 64, 256]))
+def test_batched_speculation_grows_the_very_tree_of_the_sequential_loop(seed, batch):
+    """Judging targets ahead of time against a tree that then grows must not change anything."""
+    def run(b):
+        sampler = lambda r: r.uniform(0, 1, 2)  # noqa: E731
+        opts = RRTOptions(max_iterations=400, goal_bias=0.05, step=0.05, lookahead=b)
+        progress = []
+        res = rrt(np.array([0.05, 0.5]), np.array([0.7, 0.9]), sampler, Corridor(),
+                  np.random.default_rng(seed), opts, progress=progress.append, first_targets=[np.array([0.1, 0.5])])
+        return res, progress
+
+    (a, pa), (b, pb) = run(1), run(batch)
+    assert (a.success, a.iterations, a.extensions) == (b.success, b.iterations, b.extensions)
+    assert np.array_equal(a.tree, b.tree) and np.array_equal(a.parents, b.parents)
+    assert np.array_equal(a.path, b.path) and pa == pb
+    assert len(a.tree) > 5  # the tree really grew (so speculation was cut short and redone)

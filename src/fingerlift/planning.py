@@ -10,9 +10,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
 from .cspace import HollowCSpace
-from .motion import check_segment
+from .motion import SegmentModel, check_segment, exit_fraction, exit_fractions
 from .postprocess import minimum_turns, sequential_drop
 from .rrt import RRTOptions, RRTResult, rrt
 
@@ -62,6 +63,11 @@ class HollowMotionValidator:
     backoff : float
         Fraction of the certified part of a failing motion that is kept, so that new
         states keep a margin from the boundary of the C-space.
+
+    Attributes
+    ----------
+    tests : int
+        Calls of :meth:`valid` (the RRT counts its own extensions).
     """
 
     def __init__(self, space: HollowCSpace, backoff: float = 0.9):
@@ -69,29 +75,100 @@ class HollowMotionValidator:
         self.U = space.U
         self.backoff = backoff
         self.tests = 0
+        self.model = SegmentModel.of(space)
+        self._model = self.model.lists
+        self._U = self.U.tolist()
+
+    #: Up to this many motions at once, plain floats beat array operations.
+    SCALAR_BELOW = 12
 
     def valid(self, qa: np.ndarray, qb: np.ndarray) -> bool:
         self.tests += 1
         return check_segment(self.space, self.U @ qa, self.U @ qb).valid
 
+    def _fraction(self, qa, qb) -> float:
+        (u0, v0, w0), (u1, v1, w1), (u2, v2, w2), (u3, v3, w3) = self._U
+        a0, a1, a2 = qa
+        b0, b1, b2 = qb
+        t = exit_fraction(self._model, (u0 * a0 + v0 * a1 + w0 * a2, u1 * a0 + v1 * a1 + w1 * a2,
+                                        u2 * a0 + v2 * a1 + w2 * a2, u3 * a0 + v3 * a1 + w3 * a2),
+                          (u0 * b0 + v0 * b1 + w0 * b2, u1 * b0 + v1 * b1 + w1 * b2,
+                           u2 * b0 + v2 * b1 + w2 * b2, u3 * b0 + v3 * b1 + w3 * b2))
+        return 1.0 if t >= 1.0 else self.backoff * t
+
+    def extend_many(self, qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
+        """Certified fractions of the motions qa[k] -> qb[k], (m, 3) -> (m,); the same numbers
+        as :meth:`extend` gives one by one."""
+        if len(qa) < self.SCALAR_BELOW:
+            return np.array([self._fraction(a, b) for a, b in zip(qa.tolist(), qb.tolist())])
+        U = self.U
+        psi = lambda q: q[:, 0, None] * U[:, 0] + q[:, 1, None] * U[:, 1] + q[:, 2, None] * U[:, 2]  # noqa: E731
+        t = exit_fractions(self.model, psi(qa), psi(qb))
+        return np.where(t >= 1.0, 1.0, self.backoff * t)
+
     def extend(self, payload, qa: np.ndarray, qb: np.ndarray):
-        self.tests += 1
-        chk = check_segment(self.space, self.U @ qa, self.U @ qb)
-        return (1.0, None) if chk.valid else (self.backoff * chk.t_exit, None)
+        return self._fraction(np.asarray(qa, float).tolist(), np.asarray(qb, float).tolist()), None
+
+
+def support_polytope(space: HollowCSpace, lo: np.ndarray, hi: np.ndarray):
+    """The box [lo, hi] (planning coordinates, m) cut to where both supports push, as tetrahedra.
+
+    The support forces are affine, F_sy = C2 U q + J (eq. 19), so the region is a convex
+    polytope; the resting state q = 0 lies strictly inside it (the supports carry the
+    weight, J > 0). Its vertices come from a half-space intersection about q = 0, its
+    tetrahedra from the hull's triangles and the vertices' centroid.
+
+    Returns
+    -------
+    tetrahedra : (k, 4, 3) ndarray or None
+        None when the region cannot be built (q = 0 not strictly inside, or degenerate).
+    volumes : (k,) ndarray or None
+        Their volumes (m^3).
+    """
+    if np.any(space.J <= 0) or np.any(lo >= 0) or np.any(hi <= 0):
+        return None, None
+    scale = float(np.max(hi - lo))
+    S = space.C2 @ space.U  # support forces per unit q (N/m)
+    A = np.vstack([np.eye(3), -np.eye(3), -S * scale])  # rows: A x + b <= 0, with q = scale x
+    b = np.concatenate([-hi / scale, lo / scale, -space.J])
+    norm = np.linalg.norm(A, axis=1)
+    try:
+        hs = HalfspaceIntersection(np.column_stack([A, b]) / norm[:, None], np.zeros(3))
+        hull = ConvexHull(hs.intersections)
+    except (QhullError, ValueError):
+        return None, None
+    pts = hull.points * scale
+    centre = pts[hull.vertices].mean(axis=0)
+    tets = np.concatenate([np.broadcast_to(centre, (len(hull.simplices), 1, 3)), pts[hull.simplices]], axis=1)
+    edges = tets[:, 1:] - tets[:, :1]
+    volumes = np.abs(np.linalg.det(edges)) / 6.0
+    keep = volumes > 1e-12 * volumes.sum()
+    if not keep.any():
+        return None, None
+    return tets[keep], volumes[keep]
 
 
 class VulnerabilitySampler:
     """Rejection sampler whose vulnerability D = (|theta_3|, |theta_4|) / atan(mu) follows a
     normal of mean ``mean`` and deviation ``sigma`` truncated to [0, 1]^2 (eq. 24).
 
-    Candidates are uniform in a box around the segment from the start to the goal (centre
-    q*/2, half-width ``scale`` |q*| per axis). A candidate is kept with probability
+    The sampling region is a box around the segment from the start to the goal (centre
+    q*/2, half-width ``scale`` |q*| per axis). A state there is kept with probability
     exp(-|D - e|^2 / (2 sigma^2)) when both forces push and lie in the (un-narrowed) friction
     cone and the supports push, i.e. D in [0, 1]^2; otherwise it is rejected. After
     ``max_rejections`` rejected candidates in a row the next candidate is returned as is.
 
-    Candidates are drawn and judged ``batch`` at a time and served in order, so one call of
-    :meth:`weight` serves many samples; the stream depends only on the generator.
+    Candidates are drawn uniformly from the part of the box where both supports push: a
+    convex polytope (the box cut by the two support half-spaces, eq. 19), split into
+    tetrahedra. The kept states are distributed exactly as with candidates from the whole
+    box (the weight vanishes outside the polytope), but a candidate costs about a hundredth
+    of the time at placements where the supports let go over most of the box. Only the
+    fallback candidates differ: they too push on the table.
+
+    Candidates are drawn and judged in batches (``batch`` first, then twice as many each time,
+    up to 16 ``batch``) and served in order, so one call of :meth:`weight` serves many
+    samples; the stream depends only on the generator, not on how many samples each call
+    (:meth:`take`) asks for.
     """
 
     def __init__(self, space: HollowCSpace, q_goal: np.ndarray, scale: float, sigma: float, mean: float,
@@ -103,41 +180,100 @@ class VulnerabilitySampler:
         self.hi = q_goal / 2 + r
         self.sigma, self.mean = sigma, mean
         self.max_rejections, self.batch = max_rejections, batch
-        self.drawn = self.fallbacks = 0
-        self._q = np.empty((0, len(self.lo)))
+        self.drawn = self.fallbacks = self.refills = 0
+        self._q = np.empty((0, len(self.lo)))  # candidates not yet decided
         self._ok = np.empty(0, bool)
+        self._served = np.empty((0, len(self.lo)))  # decided samples, served from _pos on
         self._pos = 0
+        self._polytope = None
+
+    @property
+    def tetrahedra(self):
+        """The tetrahedra of :func:`support_polytope` (built on first use), or None."""
+        if self._polytope is None:
+            self._polytope = support_polytope(self.space, self.lo, self.hi)
+        return self._polytope[0]
+
+    @property
+    def volumes(self):
+        """Their volumes (m^3), or None."""
+        return self._polytope[1] if self.tetrahedra is not None else None
+
+    def candidates(self, rng: np.random.Generator, n: int) -> np.ndarray:
+        """``n`` states uniform in the box where both supports push, (n, 3)."""
+        if self.tetrahedra is None:  # fall back to the whole box
+            return self.lo + (self.hi - self.lo) * rng.random((n, len(self.lo)))
+        cum = np.cumsum(self.volumes)
+        tet = np.minimum(np.searchsorted(cum, cum[-1] * rng.random(n), side="right"), len(cum) - 1)
+        e = -np.log1p(-rng.random((n, 4)))  # uniform barycentric coordinates: normalized exponentials
+        bary = e / e.sum(axis=1, keepdims=True)
+        return np.einsum("nk,nkd->nd", bary, self.tetrahedra[tet])
 
     def weight(self, psi: np.ndarray) -> np.ndarray:
-        """Acceptance probability of states (..., 4), zero outside D in [0, 1]^2."""
+        """Acceptance probability of states (n, 4), zero outside D in [0, 1]^2.
+
+        Screened in order of cost: the support forces (two dot products), then pushing forces
+        inside the cone (|f x a| <= mu f.a, with a little slack), and only the survivors get
+        atan2 and exp.
+        """
         sp_ = self.space
-        dot, crs = sp_.dot_cross(psi)
-        D = np.abs(np.arctan2(crs, dot)) / np.arctan(sp_.mu) if sp_.mu > 0 else np.full(dot.shape, np.inf)
-        inside = np.all((D <= 1.0) & (dot >= 0), axis=-1) & np.all(sp_.support_forces(psi) >= 0, axis=-1)
-        return np.where(inside, np.exp(-np.sum((D - self.mean) ** 2, axis=-1) / (2 * self.sigma**2)), 0.0)
+        w = np.zeros(len(psi))
+        if sp_.mu <= 0:
+            return w
+        rows = np.flatnonzero(np.all(sp_.support_forces(psi) >= 0, axis=-1))
+        dot, crs = sp_.dot_cross(psi[rows])
+        maybe = np.all((dot >= 0) & (np.abs(crs) <= sp_.mu * dot * (1 + 1e-6) + 1e-300), axis=-1)
+        rows, dot, crs = rows[maybe], dot[maybe], crs[maybe]
+        D = np.abs(np.arctan2(crs, dot)) / np.arctan(sp_.mu)
+        inside = np.all(D <= 1.0, axis=-1)
+        w[rows[inside]] = np.exp(-np.sum((D[inside] - self.mean) ** 2, axis=-1) / (2 * self.sigma**2))
+        return w
 
     def _refill(self, rng: np.random.Generator) -> None:
-        q = rng.uniform(self.lo, self.hi, size=(self.batch, len(self.lo)))
-        u = rng.random(self.batch)
-        self._q = np.vstack([self._q[self._pos:], q])
-        self._ok = np.concatenate([self._ok[self._pos:], u < self.weight(q @ self.U.T)])
+        """Draw and judge a batch; decide which of the undecided candidates are served.
+
+        From the last served candidate s, the next one served is the first accepted
+        candidate within the next ``max_rejections + 1``, else (a full run of rejections)
+        candidate s + max_rejections + 1 as is. Candidates after the last decision wait for
+        the next batch.
+        """
+        n = min(self.batch << self.refills, 16 * self.batch)  # batches double while rejections pile up
+        q = self.candidates(rng, n)
+        u = rng.random(n)
+        self._q = np.vstack([self._q, q])
+        self._ok = np.concatenate([self._ok, u < self.weight(q @ self.U.T)])
+        self.drawn += n
+        self.refills += 1
+        run = self.max_rejections + 1
+        accepted = np.flatnonzero(self._ok)
+        if len(accepted) and np.diff(accepted, prepend=-1).max() <= run:  # no run of rejections
+            served, s = list(accepted), int(accepted[-1])
+            accepted = []
+        else:
+            served, s = [], -1
+        for p in list(accepted) + [None]:
+            end = len(self._ok) - 1 if p is None else p - 1  # fallbacks fit up to here
+            fallbacks = list(range(s + run, end + 1, run))
+            self.fallbacks += len(fallbacks)
+            served += fallbacks
+            s = fallbacks[-1] if fallbacks else s
+            if p is not None:
+                served.append(p)
+                s = p
+        self._served = np.vstack([self._served[self._pos:], self._q[served]])
         self._pos = 0
-        self.drawn += self.batch
+        self._q, self._ok = self._q[s + 1 :], self._ok[s + 1 :]
+
+    def take(self, rng: np.random.Generator, k: int) -> np.ndarray:
+        """The next ``k`` samples, (k, 3): the same as ``k`` calls."""
+        while len(self._served) - self._pos < k:
+            self._refill(rng)
+        out = self._served[self._pos : self._pos + k]
+        self._pos += k
+        return out
 
     def __call__(self, rng: np.random.Generator) -> np.ndarray:
-        while True:
-            window = self._ok[self._pos : self._pos + self.max_rejections + 1]
-            hits = np.flatnonzero(window)
-            if len(hits):
-                i = self._pos + hits[0]
-                break
-            if len(window) == self.max_rejections + 1:  # a full run of rejections: take the next as is
-                i = self._pos + self.max_rejections
-                self.fallbacks += 1
-                break
-            self._refill(rng)
-        self._pos = i + 1
-        return self._q[i]
+        return self.take(rng, 1)[0]
 
 
 @dataclass
@@ -168,10 +304,11 @@ class PathResult:
 
 
 def plan_path(space: HollowCSpace, goal_psi: np.ndarray, options, rng: np.random.Generator,
-              progress=None) -> PathResult:
+              progress=None, lookahead: int = RRTOptions.lookahead) -> PathResult:
     """Plan from Psi = 0 to ``goal_psi`` with the RRT, then remove turns.
 
-    ``options`` is a :class:`~fingerlift.scenario.PlannerSpec`.
+    ``options`` is a :class:`~fingerlift.scenario.PlannerSpec`; ``lookahead`` is
+    :attr:`RRTOptions.lookahead` (the path does not depend on it).
     """
     U = space.U
     q_goal = U.T @ goal_psi
@@ -180,16 +317,19 @@ def plan_path(space: HollowCSpace, goal_psi: np.ndarray, options, rng: np.random
     sampler = VulnerabilitySampler(space, q_goal, options.sample_scale, options.sigma, options.mean,
                                    options.max_rejections)
     ropts = RRTOptions(max_iterations=options.max_iterations, goal_bias=options.goal_bias,
-                       step=options.step * scale, min_progress=1e-6 * scale)
+                       step=options.step * scale, min_progress=1e-6 * scale, lookahead=lookahead,
+                       batch=options.batch)
     # the valid motions from rest form a cone that uniform samples rarely hit: aim the first
     # extension along its most interior ray
-    q0, margin = start_cone(space)
-    first = [q0 * ropts.step] if margin > space.rtol else []
+    first = []
+    if validator.extend(None, np.zeros(3), q_goal)[0] < 1.0:  # (else the RRT's first test succeeds)
+        q0, margin = start_cone(space)
+        first = [q0 * ropts.step] if margin > space.rtol else []
     res: RRTResult = rrt(np.zeros(3), q_goal, sampler, validator, rng, ropts, progress=progress,
                          first_targets=first)
     if not res.success:
         empty = np.empty((0, 4))
-        return PathResult(False, empty, empty, empty, res.iterations, validator.tests, len(res.tree),
+        return PathResult(False, empty, empty, empty, res.iterations, res.extensions + validator.tests, len(res.tree),
                           res.tree @ U.T, res.parents)
     qs = res.path
     seq = sequential_drop(qs, validator.valid)
@@ -198,5 +338,5 @@ def plan_path(space: HollowCSpace, goal_psi: np.ndarray, options, rng: np.random
     rrt_path = to_psi(qs)
     rrt_path[0] = 0.0
     rrt_path[-1] = goal_psi  # exact end points, not their round trip through q
-    return PathResult(True, rrt_path, rrt_path[chosen], rrt_path[seq], res.iterations, validator.tests,
+    return PathResult(True, rrt_path, rrt_path[chosen], rrt_path[seq], res.iterations, res.extensions + validator.tests,
                       len(res.tree), to_psi(res.tree), res.parents)
