@@ -6,9 +6,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import fingerlift as fl
-from fingerlift.cspace import HollowCSpace, cross2
+from fingerlift.cspace import HollowCSpace, PreparedRing, cross2
+from fingerlift.mechanics import PinnedFlexibility
+from fingerlift.planning import start_cone
 
-from conftest import hollow_dict
+from conftest import circle_ring, hollow_dict
 from hollow_checker import DirectModel
 
 psi_st = st.lists(st.floats(-0.02, 0.02), min_size=4, max_size=4).map(np.array)
@@ -104,3 +106,138 @@ def test_constraint_polynomials_reproduce_states(ellipse_space):
     c = sp_.constraint_polynomials(a, b - a)
     for t in (0.0, 0.3, 0.77, 1.0):
         assert np.allclose(c[:, 0] + t * c[:, 1] + t * t * c[:, 2], sp_.constraints(a + t * (b - a)), atol=1e-12)
+
+
+# -- the prepared flexibility against a fresh condensation per placement ---------------------
+def shared_placements(n, supports, count, seed=0):
+    """Fingers next to a support (one and two nodes away), on neighbouring nodes, and a random sample."""
+    sup = set(supports)
+    free = [i for i in range(n) if i not in sup]
+    near = {(s + d) % n for s in supports for d in (-2, -1, 1, 2)} - sup
+    pairs = {(a, b) for a in near for b in free[::3] if a != b}
+    pairs |= {(i, (i + 1) % n) for i in free if (i + 1) % n not in sup}  # neighbouring nodes
+    rng = np.random.default_rng(seed)
+    pairs |= {tuple(int(x) for x in rng.choice(free, 2, replace=False)) for _ in range(count)}
+    return sorted(pairs)
+
+
+def circle_on_table(n=24):
+    """The conftest circle on two supports straddling its lowest node (node 3n/4)."""
+    return circle_ring(n), (3 * n // 4 - 1, 3 * n // 4 + 1)
+
+
+# Relative to each array's max-abs. Largest disagreements over every placement of the ellipse:
+# C 4.8e-10, L 1.2e-10, response 7.8e-10, J 3.9e-9. Both constructions carry round-off of up to
+# cond(K_ff) eps = 7e7 * 2.2e-16 = 1.6e-8 relative; the reference's J comes from C u_0 + F_0, a
+# cancellation, while held_model's is statics (test_table_forces_are_the_lever_rule).
+MODEL_RTOL = {"C": 1e-9, "J": 5e-9, "n": 1e-12, "L": 1e-9, "response": 2e-9}
+
+
+@pytest.mark.parametrize("ring", ["ellipse", "circle"])
+def test_held_model_equals_the_condensation_on_many_placements(ring, ellipse):
+    if ring == "ellipse":
+        obj, supports, count = ellipse.build_object(), ellipse.support_nodes, 120
+    else:
+        (obj, supports), count = circle_on_table(24), 200
+    pre = PreparedRing.of(obj, supports)
+    pairs = shared_placements(obj.n, supports, count)
+    assert any(abs(a - b) == 1 for a, b in pairs) and any(min(abs(a - s) for s in supports) == 1 for a, _ in pairs)
+    worst = dict.fromkeys(MODEL_RTOL, 0.0)
+    for pair in pairs:
+        new = HollowCSpace.build(obj, pair, supports, 0.8, 0.9, prepared=pre)
+        ref = HollowCSpace.build(obj, pair, supports, 0.8, 0.9, prepared=pre, reference=True)
+        for key in MODEL_RTOL:
+            a, b = getattr(new, key), getattr(ref, key)
+            worst[key] = max(worst[key], float(np.abs(a - b).max() / np.abs(b).max()))
+    assert all(worst[k] <= MODEL_RTOL[k] for k in MODEL_RTOL), worst
+
+
+def test_table_forces_are_the_lever_rule(ellipse):
+    # J carries the weight and its moment about the supports: statics, whatever the placement
+    obj, (s1, s2) = ellipse.build_object(), ellipse.support_nodes
+    pre = PreparedRing.of(obj, (s1, s2))
+    J = HollowCSpace.build(obj, (30, 90), (s1, s2), 0.8, 0.9, prepared=pre).J
+    G = pre.G[1::2]  # (n,), downward
+    x = obj.nodes[:, 0]
+    assert J.sum() == pytest.approx(-G.sum(), rel=1e-13)
+    assert J[0] * x[s1] + J[1] * x[s2] == pytest.approx(-(G * x).sum(), abs=1e-13 * obj.weight * np.ptp(x))
+    assert np.array_equal(J, pre.table_forces)
+
+
+def test_a_finger_on_a_support_or_both_on_one_node_use_the_condensation(ellipse):
+    obj, supports = ellipse.build_object(), ellipse.support_nodes
+    pre = PreparedRing.of(obj, supports)
+    for pair in ((supports[0], 40), (40, 40)):
+        a = HollowCSpace.build(obj, pair, supports, 0.8, 0.9, prepared=pre)
+        b = HollowCSpace.build(obj, pair, supports, 0.8, 0.9, prepared=pre, reference=True)
+        assert np.array_equal(a.C, b.C) and np.array_equal(a.response, b.response)
+
+
+def test_sparse_flexibility_for_large_rings_gives_the_same_model(ellipse, monkeypatch):
+    obj, supports = ellipse.build_object(), ellipse.support_nodes
+    dense = PreparedRing.of(obj, supports)
+    monkeypatch.setattr(PinnedFlexibility, "DENSE_MAX_DOFS", 0)
+    sparse = PreparedRing.of(obj, supports)
+    assert sparse.flexibility._dense is None
+    for pair in ((3, 50), (59, 60), (1, 118)):
+        a = HollowCSpace.build(obj, pair, supports, 0.8, 0.9, prepared=dense)
+        b = HollowCSpace.build(obj, pair, supports, 0.8, 0.9, prepared=sparse)
+        for key in ("C", "L", "response"):
+            assert np.abs(getattr(a, key) - getattr(b, key)).max() <= 1e-9 * np.abs(getattr(a, key)).max()
+
+
+def reference_quadratic_forms(space):
+    """The cone constraints' Q_j, b_j one finger at a time, as eqs. (17, 18) factorize (a straight loop)."""
+    J = np.array([[0.0, 1.0], [-1.0, 0.0]])  # f x a = f^T J a
+    sym = lambda m: 0.5 * (m + m.T)  # noqa: E731
+    Q, b = np.zeros((6, 4, 4)), np.zeros((6, 4))
+    for k in range(2):
+        R, L, n = space.R[k], space.L[k], space.n[k]
+        Qd, bd = sym(L.T @ R), R.T @ n  # a.f
+        Qx, bx = sym(R.T @ J @ L), R.T @ (J @ n)  # f x a
+        s = 1.0 / (np.linalg.norm(n) * space.weight)
+        for j, (Qj, bj) in enumerate(((space.k * Qd - Qx, space.k * bd - bx), (space.k * Qd + Qx, space.k * bd + bx),
+                                      (Qd, bd))):
+            Q[3 * k + j], b[3 * k + j] = s * Qj, s * bj
+    return Q, b
+
+
+def test_quadratic_forms_equal_the_per_finger_loop(ellipse):
+    obj, supports = ellipse.build_object(), ellipse.support_nodes
+    pre = PreparedRing.of(obj, supports)
+    for pair in shared_placements(obj.n, supports, 20)[::5]:
+        sp_ = HollowCSpace.build(obj, pair, supports, 0.8, 0.9, prepared=pre)
+        Q, b, c = sp_.quadratic_forms
+        Q_ref, b_ref = reference_quadratic_forms(sp_)
+        assert np.abs(Q[:6] - Q_ref).max() <= 1e-13 * np.abs(Q_ref).max()
+        assert np.abs(b[:6] - b_ref).max() <= 1e-13 * np.abs(b_ref).max()
+        assert np.array_equal(b[6:], sp_.C2 / sp_.weight) and np.array_equal(c[6:], sp_.J / sp_.weight)
+        assert not Q[6:].any() and not c[:6].any()
+
+
+def test_lift_off_line_in_closed_form_equals_the_svd_route(ellipse):
+    obj, supports = ellipse.build_object(), ellipse.support_nodes
+    pre = PreparedRing.of(obj, supports)
+    for pair in shared_placements(obj.n, supports, 40):
+        sp_ = HollowCSpace.build(obj, pair, supports, 0.8, 0.9, prepared=pre)
+        psi_c, v2 = sp_.lift_off_line
+        C2, J = sp_.C2, sp_.J
+        ref = -C2.T @ np.linalg.solve(C2 @ C2.T, J)  # eq. (20)
+        assert np.abs(psi_c - ref).max() <= 1e-9 * np.abs(ref).max()
+        assert np.abs(C2 @ psi_c + J).max() <= 1e-9 * sp_.weight  # lifts off (eq. 19)
+        assert abs(np.linalg.norm(v2) - 1) < 1e-14 and abs(v2 @ sp_.V1) < 1e-14
+        assert np.abs(C2 @ v2).max() <= 1e-9 * np.abs(C2).max()
+        svd = sp_._V2_svd()
+        if abs(v2[1] + v2[3]) > 1e-6:  # the orientation is decided (else round-off may flip either)
+            assert np.abs(v2 - svd).max() < 1e-9
+        else:
+            assert min(np.abs(v2 - svd).max(), np.abs(v2 + svd).max()) < 1e-9
+
+
+def test_start_cone_method_equals_planning_start_cone(ellipse):
+    obj, supports = ellipse.build_object(), ellipse.support_nodes
+    pre = PreparedRing.of(obj, supports)
+    for pair in shared_placements(obj.n, supports, 60):
+        sp_ = HollowCSpace.build(obj, pair, supports, 0.8, 0.9, prepared=pre)
+        (q, margin), (q_ref, margin_ref) = sp_.start_cone(), start_cone(sp_)
+        assert np.abs(q - q_ref).max() <= 1e-12 and abs(margin - margin_ref) <= 1e-12  # unit vectors, cosines

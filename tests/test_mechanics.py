@@ -6,7 +6,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import fingerlift as fl
-from fingerlift.mechanics import Condensation, reduced_stiffness_eigen, ring_rest, solve_constrained
+from fingerlift.mechanics import (Condensation, PinnedFlexibility, reduced_stiffness_eigen, rigid_modes, ring_rest,
+                                  solve_constrained, solve_small)
 
 from conftest import hollow_dict
 
@@ -103,3 +104,60 @@ def test_condensed_rest_forces_are_zero_at_fingers(ellipse_space):
     # eq. (4) at Psi = 0: fingers carry nothing, supports carry the weight
     assert np.abs(sp_.finger_forces(np.zeros(4))).max() == 0
     assert sp_.J.sum() == pytest.approx(sp_.weight, rel=1e-9)
+
+
+# -- the pinned flexibility ----------------------------------------------------------------
+def pinned_ring(n=32):
+    sc, obj = small_ring(n)
+    s1, s2 = sc.support_nodes
+    return sc, obj, np.array([2 * s1 + 1, 2 * s2 + 1, 2 * s1])
+
+
+def test_pinned_flexibility_solves_the_pinned_equilibrium_and_its_reactions_are_statics():
+    sc, obj, pins = pinned_ring()
+    K, N = obj.stiffness(), 2 * obj.n
+    flex = PinnedFlexibility.of(K, obj.nodes, pins)
+    rng = np.random.default_rng(4)
+    F = rng.normal(size=N) * obj.weight
+    F[pins] = 0.0  # loads on the free dofs
+    u = flex.columns(np.arange(N)) @ F
+    assert np.all(u[pins] == 0)
+    F_P = flex.reactions.T @ F  # (3,): the pins' reactions
+    full = F.copy()
+    full[pins] += F_P
+    # K u = F + F_P: the pinned equilibrium, relative to the size of the terms
+    assert np.abs(K @ u - full).max() < 1e-9 * np.abs(F).max()
+    # eq. (2): the rigid-body modes see no net load
+    assert np.abs(rigid_modes(obj.nodes).T @ full).max() < 1e-12 * np.abs(F).max()
+    # a load straight onto a pin goes into it
+    assert np.allclose(flex.reactions[pins], -np.eye(3), rtol=0, atol=1e-12)
+
+
+def test_pinned_flexibility_dense_and_sparse_agree(monkeypatch):
+    sc, obj, pins = pinned_ring(40)
+    K = obj.stiffness()
+    dense = PinnedFlexibility.of(K, obj.nodes, pins)
+    monkeypatch.setattr(PinnedFlexibility, "DENSE_MAX_DOFS", 0)
+    sparse = PinnedFlexibility.of(K, obj.nodes, pins)
+    assert dense._dense is not None and sparse._dense is None
+    dofs = [5, 6, 40, 41, *pins]  # pinned dofs give zero columns in both
+    a, b = dense.columns(dofs), sparse.columns(dofs)
+    assert np.abs(a - b).max() < 1e-10 * np.abs(a).max()
+    assert np.all(b[:, -3:] == 0)
+    assert np.array_equal(dense.reactions, sparse.reactions)
+
+
+def test_pinned_flexibility_refuses_pins_that_leave_a_rigid_mode_free():
+    sc, obj, _ = pinned_ring()
+    s1, s2 = sc.support_nodes
+    with pytest.raises(np.linalg.LinAlgError):  # three x pins: the y translation is free
+        PinnedFlexibility.of(obj.stiffness(), obj.nodes, [2 * s1, 2 * s2, 2 * (obj.n // 2)])
+
+
+def test_solve_small_matches_numpy_and_refuses_singular():
+    rng = np.random.default_rng(5)
+    A, B = rng.normal(size=(5, 5)), rng.normal(size=(5, 6))
+    assert np.allclose(solve_small(A, B), np.linalg.solve(A, B), rtol=1e-12, atol=0)
+    A[4] = A[3]
+    with pytest.raises(np.linalg.LinAlgError):
+        solve_small(A, B)

@@ -24,16 +24,34 @@ W, with W the object's weight, so one relative tolerance serves every object.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 
 from .geometry import ROT90
-from .mechanics import Condensation, RingRest, ring_rest
+from .mechanics import Condensation, PinnedFlexibility, RingRest, ring_rest, solve_small
 
 #: Relative tolerance of every constraint (in units of the weight times |n_i|).
 RTOL = 1e-9
+#: C2 counts as rank deficient when its smaller singular value is below this fraction of the larger.
+RANK_RTOL = 1e-10
+
+# the products f_a a_b of quadratic_forms: rows of C1 (force components) and of L, n (normal
+# components) for ab = xx, yy, xy, yx of finger 1, then of finger 2
+_FORCE_ROW = np.array([0, 1, 0, 1, 2, 3, 2, 3])
+_NORMAL_ROW = np.array([0, 1, 1, 0, 2, 3, 3, 2])
+_SQRT_HALF = 1.0 / math.sqrt(2.0)  # U's x-squeeze entries
+
+
+def _cross(a: list, b: list) -> list:
+    """a x b of two 3-vectors given as lists of floats."""
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
+def _dot(a: list, b: list) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
 def cross2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -43,9 +61,22 @@ def cross2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class PreparedRing:
-    """What every placement on one ring shares: K (N/m), G (N), and the resting state.
+    """What every placement on one ring shares: K (N/m), G (N), the resting state and the
+    flexibility of the ring held at its supports.
 
-    Build it once with :meth:`PreparedRing.of` and pass it to :meth:`HollowCSpace.build`.
+    Build it once with :meth:`PreparedRing.of` and pass it to :meth:`HollowCSpace.build`; then
+    each placement costs only 4 x 4 and 5 x 5 dense algebra.
+
+    Attributes
+    ----------
+    flexibility : PinnedFlexibility or None
+        Phi = K_ff^{-1} with the supports' y and the first support's x pinned (the rest
+        state's gauge), and the pins' reactions by statics. None: every placement condenses
+        K afresh (:func:`condensed_model`).
+    rest_normals : (n, 2) ndarray or None
+        Every node's inward normal at rest (m, unnormalized, eq. 15), :func:`rest_normals`.
+    table_forces : (2,) ndarray
+        J, the supports' share of the weight (N), by statics (needs the flexibility).
     """
 
     K: object
@@ -54,12 +85,123 @@ class PreparedRing:
     supports: tuple[int, int]
     weight: float
     size: float
+    flexibility: PinnedFlexibility | None = field(default=None, repr=False)
+    rest_normals: np.ndarray | None = field(default=None, repr=False)
 
     @classmethod
     def of(cls, obj, supports) -> "PreparedRing":
         K, G = obj.stiffness(), obj.gravity()
-        return cls(K, G, ring_rest(K, G, supports), tuple(int(s) for s in supports), float(-G.sum()),
-                   float(np.ptp(obj.nodes, axis=0).max()))
+        s1, s2 = (int(s) for s in supports)
+        rest = ring_rest(K, G, supports)
+        flex = PinnedFlexibility.of(K, obj.nodes, [2 * s1 + 1, 2 * s2 + 1, 2 * s1])  # ring_rest's pins
+        return cls(K, G, rest, (s1, s2), float(-G.sum()), float(np.ptp(obj.nodes, axis=0).max()), flex,
+                   rest_normals(obj.nodes, rest.displacement))
+
+    @cached_property
+    def table_forces(self) -> np.ndarray:
+        """J (2,): the supports' upward forces at rest (N), by statics: B G (eq. 2)."""
+        return self.flexibility.reactions[:, :2].T @ self.G
+
+
+def rest_normals(nodes: np.ndarray, displacement: np.ndarray) -> np.ndarray:
+    """Inward normals (m, unnormalized) of every node at rest, from its deformed neighbours (eq. 15's n_i).
+
+    n_i = ROT90 ((p_i+1 + delta_i+1) - (p_i-1 + delta_i-1)), inward for a counter-clockwise ring.
+    """
+    deformed = nodes + displacement
+    return (np.roll(deformed, -1, axis=0) - np.roll(deformed, 1, axis=0)) @ ROT90.T
+
+
+def condensed_model(pre: PreparedRing, fingers) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """C, J and the response of eq. (4) by condensing K onto the six contact dofs afresh.
+
+    The reference construction (a sparse LU of K with the six contact dofs removed, per
+    placement) that :func:`held_model` is checked against; also the fallback for a finger on a
+    support or both fingers on one node.
+
+    Returns
+    -------
+    C : (6, 6) ndarray
+        Reduced stiffness (N/m) on (f1x, f1y, f2x, f2y, s1y, s2y).
+    J : (2,) ndarray
+        Support forces at rest (N).
+    S : (2n, 4) ndarray
+        du/dPsi with the supports held (m/m).
+    """
+    (f1, f2), (s1, s2) = fingers, pre.supports
+    dofs = np.array([2 * f1, 2 * f1 + 1, 2 * f2, 2 * f2 + 1, 2 * s1 + 1, 2 * s2 + 1])
+    cond = Condensation.of(pre.K, pre.G, dofs)
+    # forces at rest from the condensed model: (0, 0, 0, 0, f'_1, f'_2) (eq. 4)
+    F_rest = cond.forces(pre.rest.displacement.ravel()[dofs])
+    return cond.C, F_rest[4:].copy(), cond.response()[:, :4]
+
+
+# [[A, e], [e^T, 0]] with e = (1, 0, 1, 0) (both fingers translated along x); A is set per placement
+_BORDERED = np.zeros((5, 5))
+_BORDERED[4, :4] = _BORDERED[:4, 4] = (1.0, 0.0, 1.0, 0.0)
+# right-hand sides (Psi, 0) = (W, 0) with W = (I_4, B^T); B^T is set per placement
+_RHS = np.zeros((5, 6))
+_RHS[:4, :4] = np.eye(4)
+
+
+def held_model(pre: PreparedRing, fingers) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """C, J and the response of eq. (4) from the prepared flexibility, in 4 x 4 and 5 x 5 algebra.
+
+    With the supports' y held and the first support's x pinned, finger forces F_c (N) displace
+    the fingers by A F_c, A = Phi_cc (m/N). The frictionless table does not hold x: the ring
+    may also translate by a (m) along x, and then no x force acts but the fingers',
+
+        Psi = A F_c + a e,   e^T F_c = 0,   e = (1, 0, 1, 0),
+
+    a bordered system, [[A, e], [e^T, 0]] (F_c, a) = (Psi, 0), whose solution gives
+    F_c = C1 Psi (eq. 16) and a = h^T Psi. The supports react by statics, F_sy = B F_c
+    (eq. 2); a support displacement Delta_sy moves the ring rigidly, and relative to that
+    motion the fingers are displaced by B^T Delta_sy. Hence (eq. 4)
+
+        C = W^T C1 W,   W = (I_4, B^T):   C2 = B C1,   C3 = B C1 B^T,
+
+    and solving the bordered system for Psi = W at once gives C1 W, the finger rows of C.
+    J = B G is the supports' share of the weight (statics again: at rest the fingers carry
+    nothing), and the response to Psi with the supports held is Phi_:c C1 + (x translation) h^T.
+
+    Returns
+    -------
+    As :func:`condensed_model`.
+    """
+    f1, f2 = fingers
+    c = [2 * f1, 2 * f1 + 1, 2 * f2, 2 * f2 + 1]
+    flex = pre.flexibility
+    Phi_c = flex.columns(c)  # (2n, 4): displacements under unit finger forces
+    bordered, rhs = _BORDERED.copy(), _RHS.copy()
+    bordered[:4, :4] = Phi_c[c]
+    Bt = flex.reactions[c, :2]  # (4, 2) = B^T: support forces per unit finger force (eq. 2)
+    rhs[:4, 4:] = Bt
+    X = solve_small(bordered, rhs)  # (5, 6): rows F_c (C1 W) and a (h^T W) per unit (Psi, Delta_sy)
+    C = np.empty((6, 6))
+    C[:4], C[4:] = X[:4], Bt.T @ X[:4]  # eq. (4): (C1 W; B C1 W)
+    C = 0.5 * (C + C.T)
+    S = Phi_c @ C[:4, :4]
+    S[0::2] += X[4, :4]  # the x translation moves every node
+    return C, pre.table_forces.copy(), S
+
+
+@lru_cache(maxsize=8)
+def _candidate_combinations(m: int) -> tuple[np.ndarray, int, int]:
+    """The linear part of :meth:`HollowCSpace.start_cone`'s candidates for m unit rows A.
+
+    Rows of ``P @ A``: the rows a_j, the pair sums a_j + a_k (j < k), then for every triple
+    j < k < l (lexicographic) the differences a_j - a_k and, after them, a_j - a_l. Returns
+    P and the numbers of single-or-pair rows and of triples.
+    """
+    eye = np.eye(m)
+    j, k = np.triu_indices(m, 1)
+    trip = np.array([(a, b, c) for a in range(m) for b in range(a + 1, m) for c in range(b + 1, m)], dtype=int)
+    trip = trip.reshape(-1, 3)
+    P = np.vstack([eye, eye[j] + eye[k], eye[trip[:, 0]] - eye[trip[:, 1]], eye[trip[:, 0]] - eye[trip[:, 2]]])
+    return P, m + len(j), len(trip)
+
+
+_NEXT, _AFTER = [1, 2, 0], [2, 0, 1]  # (a x b)_i = a_{i+1} b_{i+2} - a_{i+2} b_{i+1}
 
 
 @dataclass(eq=False)
@@ -107,7 +249,7 @@ class HollowCSpace:
     # -- construction -------------------------------------------------------------
     @classmethod
     def build(cls, obj, fingers, supports, mu: float, kappa: float, rtol: float = RTOL,
-              prepared: "PreparedRing | None" = None) -> "HollowCSpace":
+              prepared: "PreparedRing | None" = None, *, reference: bool = False) -> "HollowCSpace":
         """Condense the ring onto its six contact dofs and linearize the finger normals.
 
         Parameters
@@ -121,31 +263,30 @@ class HollowCSpace:
         kappa : float
             Safety factor, 0 < kappa <= 1: forces must stay within atan(kappa mu) of the normal.
         prepared : PreparedRing, optional
-            The object's K, G and resting state, when many placements share them.
+            The object's K, G, resting state and flexibility, when many placements share them.
+        reference : bool
+            Condense K afresh for this placement (:func:`condensed_model`, a sparse LU per
+            placement) instead of using the prepared flexibility (:func:`held_model`); the two
+            agree to round-off.
         """
         pre = prepared if prepared is not None else PreparedRing.of(obj, supports)
         if tuple(pre.supports) != tuple(supports):
             raise ValueError("prepared for other supports")
-        K, G, rest = pre.K, pre.G, pre.rest
-        f1, f2 = fingers
-        s1, s2 = supports
-        dofs = np.array([2 * f1, 2 * f1 + 1, 2 * f2, 2 * f2 + 1, 2 * s1 + 1, 2 * s2 + 1])
-        cond = Condensation.of(K, G, dofs)
-        u0 = rest.displacement.ravel()
-        # forces at rest from the condensed model: (0, 0, 0, 0, f'_1, f'_2) (eq. 4)
-        F_rest = cond.forces(u0[dofs])
-        S = cond.response()[:, :4]  # supports held: dDelta / dPsi
+        f1, f2 = (int(i) for i in fingers)
+        s1, s2 = (int(i) for i in supports)
+        distinct = len({f1, f2, s1, s2}) == 4
+        model = held_model if distinct and pre.flexibility is not None and not reference else condensed_model
+        C, J, S = model(pre, (f1, f2))
         n_nodes = len(obj.nodes)
-        deformed = obj.nodes + rest.displacement
-        normals, Ls = [], []
-        for i in fingers:
-            nxt, prv = (i + 1) % n_nodes, (i - 1) % n_nodes
-            normals.append(ROT90 @ (deformed[nxt] - deformed[prv]))  # eq. (15), inward for CCW
-            Ls.append(ROT90 @ (S[2 * nxt : 2 * nxt + 2] - S[2 * prv : 2 * prv + 2]))
+        every = pre.rest_normals if pre.rest_normals is not None else rest_normals(obj.nodes, pre.rest.displacement)
+        normals = every[[f1, f2]]  # eq. (15)
+        S3 = S.reshape(n_nodes, 2, 4)
+        ends = S3[[(f1 + 1) % n_nodes, (f2 + 1) % n_nodes, (f1 - 1) % n_nodes, (f2 - 1) % n_nodes]]
+        L = ROT90 @ (ends[:2] - ends[2:])  # (2, 2, 4): how each normal turns with Psi (eq. 15)
         return cls(
             mu=float(mu), kappa=float(kappa), weight=pre.weight, size=pre.size,
-            fingers=(int(f1), int(f2)), supports=(int(s1), int(s2)), nodes=obj.nodes,
-            rest_displacement=rest.displacement, C=cond.C, J=F_rest[4:].copy(), n=np.array(normals), L=np.array(Ls),
+            fingers=(f1, f2), supports=(s1, s2), nodes=obj.nodes,
+            rest_displacement=pre.rest.displacement, C=C, J=J, n=normals, L=L,
             response=S, rtol=rtol,
         )
 
@@ -166,13 +307,68 @@ class HollowCSpace:
     def V1(self) -> np.ndarray:
         return np.array([1.0, 0.0, 1.0, 0.0]) / np.sqrt(2.0)
 
-    @cached_property
+    @property
     def V2(self) -> np.ndarray:
-        """Unit vector spanning null(C2) together with V1 (eq. 19), oriented to lift.
+        """Unit vector spanning null(C2) together with V1 (eq. 19), oriented to lift (see :attr:`lift_off_line`)."""
+        return self.lift_off_line[1]
 
-        Gram-Schmidt: the null space's basis with V1 removed; of the two residuals the longer
-        (they are parallel) is normalized, with its sign chosen so that both fingers rise.
+    @cached_property
+    def lift_off_line(self) -> tuple[np.ndarray | None, np.ndarray]:
+        """(Psi_c, V2) of eq. (20): the lift-off states with alpha = 0 are Psi_c + beta V2.
+
+        C2 V1 = 0, so both lie in V1's complement, Psi = U q, where C2 Psi = C2 U q. With the
+        rows r1, r2 of C2 U (2 x 3), m = r1 x r2 spans the rest of null(C2): V2 = U m / |m|
+        (Gram-Schmidt of null(C2) against V1, in closed form), its sign chosen so that both
+        fingers rise. Psi_c = -C2^T (C2 C2^T)^{-1} J is the least-norm solution of
+        C2 Psi = -J (eq. 19), in the plane of the rows: q_c = -(J_1 r2 x m + J_2 m x r1) / |m|^2.
+
+        |m| = s1 s2, the product of the singular values of C2 U; when s2 < RANK_RTOL s1, C2 is
+        rank deficient: Psi_c is None, and V2 (not unique then) comes from :meth:`_V2_svd`.
         """
+        h = _SQRT_HALF
+        (a0, a1, a2, a3), (b0, b1, b2, b3) = self.C2.tolist()
+        r1, r2 = [a0 * h - a2 * h, a1, a3], [b0 * h - b2 * h, b1, b3]  # rows of C2 U
+        m = _cross(r1, r2)
+        m2 = _dot(m, m)
+        trace = _dot(r1, r1) + _dot(r2, r2)  # s1^2 + s2^2
+        s1_sq = 0.5 * (trace + math.sqrt(max(trace * trace - 4.0 * m2, 0.0)))
+        if not math.sqrt(m2) > RANK_RTOL * s1_sq:
+            return None, self._V2_svd()
+        sign = -1.0 if m[1] + m[2] < 0 or (m[1] + m[2] == 0 and m[0] < 0) else 1.0  # psi_3y + psi_4y > 0
+        q2 = [x * (sign / math.sqrt(m2)) for x in m]
+        J1, J2 = self.J.tolist()
+        q_c = [-(J1 * x + J2 * y) / m2 for x, y in zip(_cross(r2, m), _cross(m, r1))]
+        in_U = lambda q: np.array([q[0] * h, q[1], -q[0] * h, q[2]])  # Psi = U q  # noqa: E731
+        return in_U(q_c), in_U(q2)
+
+    @cached_property
+    def lift_off_constraints(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The six cone constraints along the lift-off line Psi(beta) = Psi_c + beta V2 (eqs. 22, 23).
+
+        Returns
+        -------
+        values : (6, 3) ndarray
+            Constraint j at Psi(beta) is values[j] . (1, beta, beta^2) (scaled as
+            :meth:`constraints`): Psi^T Q_j Psi + b_j . Psi expanded in beta.
+        slopes : (6, 2) ndarray
+            Its linear part b_j . Psi(beta) = slopes[j] . (1, beta): the constraint's slope
+            in t along the straight motion t Psi(beta) from rest.
+
+        None when C2 is rank deficient (no lift-off line).
+        """
+        psi_c, v2 = self.lift_off_line
+        if psi_c is None:
+            return None
+        Q, b, _ = self.quadratic_forms
+        X = np.array([psi_c, v2])
+        quad = X @ (Q[:6] @ X.T)  # (6, 2, 2): [[Psi_c Q Psi_c, Psi_c Q V2], [V2 Q Psi_c, V2 Q V2]]
+        slopes = b[:6] @ X.T
+        values = np.column_stack((quad[:, 0, 0] + slopes[:, 0], 2.0 * quad[:, 1, 0] + slopes[:, 1], quad[:, 1, 1]))
+        return values, slopes
+
+    def _V2_svd(self) -> np.ndarray:
+        """V2 by an SVD of C2: the null space's basis with V1 removed; of the two residuals the
+        longer (they are parallel) is normalized, oriented as in :attr:`lift_off_line`."""
         _, _, vt = np.linalg.svd(self.C2)
         null = vt[2:].T  # (4, 2), contains V1
         rest = null - np.outer(self.V1, self.V1 @ null)
@@ -184,7 +380,7 @@ class HollowCSpace:
     def U(self) -> np.ndarray:
         """Orthonormal basis of V1's complement: x-squeeze (1, 0, -1, 0)/sqrt 2, psi_3y, psi_4y."""
         U = np.zeros((4, 3))
-        U[[0, 2], 0] = np.array([1.0, -1.0]) / np.sqrt(2.0)
+        U[[0, 2], 0] = _SQRT_HALF, -_SQRT_HALF
         U[1, 1] = U[3, 2] = 1.0
         return U
 
@@ -195,7 +391,8 @@ class HollowCSpace:
 
     @cached_property
     def normal_scale(self) -> np.ndarray:
-        return np.linalg.norm(self.n, axis=1)
+        """|n_i| (m), (2,)."""
+        return np.sqrt((self.n * self.n).sum(axis=1))
 
     # -- states (batched over leading axes of psi) ---------------------------------
     @cached_property
@@ -218,6 +415,9 @@ class HollowCSpace:
 
     def work(self, psi: np.ndarray) -> np.ndarray:
         """Work done by the fingers from rest to Psi: 1/2 Psi^T C1 Psi (J), eq. (21)."""
+        psi = np.asarray(psi, float)
+        if psi.ndim == 1:
+            return 0.5 * (psi @ (self.C1 @ psi))
         return 0.5 * np.einsum("...i,ij,...j->...", psi, self.C1, psi)
 
     @cached_property
@@ -256,6 +456,9 @@ class HollowCSpace:
         With f = R Psi and a = n + L Psi, a.f = n^T R Psi + Psi^T L^T R Psi and
         f x a = f^T J a = n^T J^T R Psi + Psi^T R^T J L Psi (J the 90-degree rotation's transpose), so
         every cone constraint is a quadratic form plus a linear term; the support forces are affine.
+        Componentwise a.f = f_x a_x + f_y a_y and f x a = f_x a_y - f_y a_x: each cone constraint
+        (k a.f - f x a, k a.f + f x a, a.f) weighs the four products f_a a_b of its finger by
+        (k, k, -1, 1), (k, k, 1, -1), (1, 1, 0, 0) for ab = xx, yy, xy, yx.
 
         Returns
         -------
@@ -266,17 +469,19 @@ class HollowCSpace:
         c : (8,) ndarray
             Constants (zero for the cones: the forces vanish at rest).
         """
-        J = np.array([[0.0, 1.0], [-1.0, 0.0]])  # f x a = f^T J a
+        # f_a a_b = (R_a Psi)(n_b + L_b Psi) = Psi^T R_a^T L_b Psi + n_b R_a . Psi for the force and
+        # normal components a, b of one finger; a.f and f x a combine four of these products
+        Ln = np.empty((4, 5))
+        Ln[:, :4], Ln[:, 4] = self._L4, self.n.ravel()
+        products = (self.C1[_FORCE_ROW][:, :, None] * Ln[_NORMAL_ROW][:, None, :]).reshape(8, 20)
+        s = 1.0 / (self.normal_scale * self.weight)
+        mix = np.array([[self.k, self.k, -1.0, 1.0], [self.k, self.k, 1.0, -1.0], [1.0, 1.0, 0.0, 0.0]])
+        T = np.zeros((6, 8))  # constraint 3i + j of finger i from its four products, over |n_i| W
+        T[:3, :4], T[3:, 4:] = s[0] * mix, s[1] * mix
+        Y = (T @ products).reshape(6, 4, 5)
         Q, b, c = np.zeros((8, 4, 4)), np.zeros((8, 4)), np.zeros(8)
-        sym = lambda m: 0.5 * (m + m.T)  # noqa: E731
-        for k in range(2):
-            R, L, n = self.R[k], self.L[k], self.n[k]
-            Qd, bd = sym(L.T @ R), R.T @ n  # a.f
-            Qx, bx = sym(R.T @ J @ L), R.T @ (J @ n)  # f x a
-            s = 1.0 / (self.normal_scale[k] * self.weight)
-            for j, (Qj, bj) in enumerate(((self.k * Qd - Qx, self.k * bd - bx), (self.k * Qd + Qx, self.k * bd + bx),
-                                          (Qd, bd))):
-                Q[3 * k + j], b[3 * k + j] = s * Qj, s * bj
+        Q[:6] = 0.5 * (Y[:, :, :4] + Y[:, :, :4].transpose(0, 2, 1))
+        b[:6] = Y[:, :, 4]
         b[6:], c[6:] = self.C2 / self.weight, self.J / self.weight
         return Q, b, c
 
@@ -308,12 +513,46 @@ class HollowCSpace:
         Qa = (a @ Q2).reshape(a.shape[:-1] + (8, 4))
         Qd = (d @ Q2).reshape(d.shape[:-1] + (8, 4))
         if a.ndim == 1 and d.ndim == 1:  # one segment: plain matrix-vector products
-            c0, c1, c2 = Qa @ a + b @ a + c, 2.0 * (Qd @ a) + b @ d, Qd @ d
+            return np.column_stack((Qa @ a + b @ a + c, 2.0 * (Qd @ a) + b @ d, Qd @ d))
         else:
             c0 = np.einsum("...jk,...k->...j", Qa, a) + a @ b.T + c
             c1 = 2.0 * np.einsum("...jk,...k->...j", Qd, a) + d @ b.T
             c2 = np.einsum("...jk,...k->...j", Qd, d)
         return np.stack(np.broadcast_arrays(c0, c1, c2), axis=-1)
+
+    # -- the start --------------------------------------------------------------------
+    def start_cone(self) -> tuple[np.ndarray, float]:
+        """The most interior direction of the C-space's tangent cone at rest.
+
+        The same candidates, order and result as :func:`fingerlift.planning.start_cone`,
+        which explains the method (at Psi = 0 the forces vanish, so along Psi = t U q cone
+        constraint j starts as t (A_j . q), A_j = b_j U; the max-min of A_j . q / |A_j| on the
+        sphere has one, two or three active constraints), in fewer array operations: the
+        candidates' linear combinations of the rows are one product with a matrix built once
+        per number of constraints.
+
+        Returns
+        -------
+        q : (3,) ndarray
+            Unit direction in planning coordinates (Psi = U q).
+        margin : float
+            The cosine margin of the least-satisfied constraint at q (<= 0: the start is isolated).
+        """
+        A = self.quadratic_forms[1][:6] @ self.U  # (6, 3) slopes of the cone constraints
+        norms = np.sqrt((A * A).sum(axis=1))
+        keep = norms > 1e-12 * norms.max()  # constraints that vanish to first order impose nothing here
+        A = A / norms[:, None] if keep.all() else A[keep] / norms[keep, None]
+        P, n_single, n_trip = _candidate_combinations(len(A))
+        Y = P @ A  # rows a_j, a_j + a_k, a_j - a_k, a_j - a_l
+        d1, d2 = Y[n_single:n_single + n_trip], Y[n_single + n_trip:]
+        ray = d1[:, _NEXT] * d2[:, _AFTER] - d1[:, _AFTER] * d2[:, _NEXT]  # (a_j - a_k) x (a_j - a_l)
+        q = np.concatenate((Y[:n_single], ray, -ray))
+        size = np.sqrt((q * q).sum(axis=1))
+        good = size > 1e-12
+        q = q / size[:, None] if good.all() else q[good] / size[good, None]  # unit candidates (|a_j| = 1: no scale)
+        scores = (q @ A.T).min(axis=1)
+        best = int(np.argmax(scores))
+        return q[best], float(scores[best])
 
     # -- placement of the fingers -------------------------------------------------
     def finger_positions(self, psi: np.ndarray) -> np.ndarray:

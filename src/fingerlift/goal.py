@@ -12,6 +12,7 @@ or one of those roots. No grid.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,61 +53,76 @@ class Goal:
     v2: np.ndarray
 
 
-def _real_roots(c: np.ndarray) -> list[float]:
-    """Real roots of c0 + c1 x + c2 x^2 (empty for a constant)."""
-    c0, c1, c2 = c
-    scale = max(abs(c0), abs(c1), abs(c2))
-    if scale == 0:
-        return []
-    if abs(c2) <= 1e-13 * scale:
-        return [-c0 / c1] if abs(c1) > 1e-13 * scale else []
-    disc = c1 * c1 - 4 * c2 * c0
-    if disc < 0:
-        return []
-    q = -0.5 * (c1 + np.copysign(np.sqrt(disc), c1))
-    return [q / c2] + ([c0 / q] if q != 0 else [])
+def _real_roots(poly: np.ndarray) -> list[float]:
+    """The real roots of every row c0 + c1 x + c2 x^2 of ``poly`` (m, 3), sorted, without repeats.
+
+    A row whose c2 is negligible (at most 1e-13 of its largest coefficient) is linear; one
+    whose c1 is negligible too is constant and has no root. Quadratics use the stable formula
+    q = -(c1 + sign(c1) sqrt(c1^2 - 4 c2 c0)) / 2, roots q / c2 and c0 / q. (Plain floats:
+    for a dozen rows numpy's per-call cost would dominate.)
+    """
+    roots = set()
+    for c0, c1, c2 in poly.tolist():
+        scale = max(abs(c0), abs(c1), abs(c2))
+        if abs(c2) > 1e-13 * scale:
+            disc = c1 * c1 - 4.0 * c2 * c0
+            if disc >= 0:
+                q = -0.5 * (c1 + math.copysign(math.sqrt(disc), c1))
+                roots.add(q / c2)
+                if q != 0:
+                    roots.add(c0 / q)
+        elif abs(c1) > 1e-13 * scale:
+            roots.add(-c0 / c1)
+    return sorted(roots)
 
 
 def _minimize(poly: np.ndarray, w: np.ndarray, rtol: float):
     """Minimize w0 + w1 b + w2 b^2 (w2 > 0) subject to every poly[j] (c0, c1, c2) >= 0.
 
-    Returns the minimizer (or None when infeasible) and the feasible set as closed intervals.
+    The minimizer is the unconstrained vertex, if feasible, or a root of a constraint. The
+    feasible set, reported as closed intervals, is found by testing one point inside each gap
+    between consecutive roots. Every candidate and gap point is tested against every constraint
+    at once. Returns the minimizer (or None when infeasible) and the intervals.
     """
-    def ok(b: np.ndarray) -> np.ndarray:  # feasibility of many betas at once
-        b = b[:, None]
-        return np.all(poly[:, 0] + b * (poly[:, 1] + b * poly[:, 2]) >= -rtol, axis=1)
-
-    roots = np.array(sorted({r for c in poly for r in _real_roots(c)}))
-    candidates = np.concatenate([[-w[1] / (2 * w[2])], roots])
-    feasible = candidates[ok(candidates)]
-    # the feasible set as intervals, for the report: test one point inside each gap
-    far = max(1.0, np.abs(roots).max(initial=0.0)) * 1e3
-    edges = np.concatenate([[-np.inf], roots, [np.inf]])
-    lo, hi = edges[:-1], edges[1:]
-    mids = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi),
-                    np.where(np.isfinite(hi), hi - far, np.where(np.isfinite(lo), lo + far, 0.0)))
+    roots = _real_roots(poly)
+    lo, hi = [-math.inf] + roots, roots + [math.inf]
+    if roots:
+        far = max(1.0, abs(roots[0]), abs(roots[-1])) * 1e3
+        mids = [roots[0] - far] + [0.5 * (a + b) for a, b in zip(roots, roots[1:])] + [roots[-1] + far]
+    else:
+        mids = [0.0]
+    w0, w1, w2 = (float(x) for x in w)
+    points = [-w1 / (2.0 * w2)] + roots + mids  # vertex, roots, one point per gap
+    x = np.array(points)[:, None]
+    c0, c1, c2 = poly.T
+    ok = ((c0 + x * (c1 + x * c2)).min(axis=1) >= -rtol).tolist()
+    n_cand = 1 + len(roots)
     intervals = []
-    for a, b in zip(lo[ok(mids)], hi[ok(mids)]):
+    for a, b, good in zip(lo, hi, ok[n_cand:]):
+        if not good:
+            continue
         if intervals and intervals[-1][1] == a:
-            intervals[-1] = (intervals[-1][0], float(b))
+            intervals[-1] = (intervals[-1][0], b)
         else:
-            intervals.append((float(a), float(b)))
-    if len(feasible) == 0:
+            intervals.append((a, b))
+    feasible = [x for x, good in zip(points[:n_cand], ok) if good]
+    if not feasible:
         return None, intervals
-    return float(feasible[np.argmin(w[0] + feasible * (w[1] + feasible * w[2]))]), intervals
+    return min(feasible, key=lambda x: w0 + x * (w1 + x * w2)), intervals
 
 
 def _lift_off_line(space):
-    """Psi_c and V2 of eq. (20), or None for Psi_c when C2 is rank deficient."""
-    C2, J = space.C2, space.J
-    s = np.linalg.svd(C2, compute_uv=False)
-    psi_c = -C2.T @ np.linalg.solve(C2 @ C2.T, J) if s[-1] > 1e-10 * s[0] else None
-    return psi_c, space.V2
+    """Psi_c and V2 of eq. (20), or None for Psi_c when C2 is rank deficient
+    (:attr:`~fingerlift.cspace.HollowCSpace.lift_off_line`)."""
+    return space.lift_off_line
 
 
-def _work_coefficients(space, psi_c, v2) -> np.ndarray:
-    C1 = space.C1
-    return np.array([0.5 * psi_c @ C1 @ psi_c, psi_c @ C1 @ v2, 0.5 * v2 @ C1 @ v2])  # eq. (21)
+def _work_coefficients(space, psi_c, v2) -> tuple[float, float, float]:
+    """(a0, a1, a2) / 2 of eq. (21): the work 1/2 Psi^T C1 Psi along Psi_c + beta V2 is
+    a0/2 + a1/2 beta + a2/2 beta^2."""
+    M = np.array([psi_c, v2])
+    (pcp, pcv), (_, vv) = (M @ space.C1 @ M.T).tolist()
+    return 0.5 * pcp, pcv, 0.5 * vv  # eq. (21)
 
 
 def _goal(space, psi_c, v2, poly, what: str) -> Goal:
@@ -116,18 +132,22 @@ def _goal(space, psi_c, v2, poly, what: str) -> Goal:
                     f"no lift-off state {what} keeps both finger forces inside their friction cones "
                     f"(kappa*mu = {space.k:.4g})", psi_c, v2)
     psi = psi_c + beta * v2
-    values = poly[:, 0] + beta * (poly[:, 1] + beta * poly[:, 2])
-    active = [int(j) for j in np.flatnonzero(np.abs(values) <= 1e3 * space.rtol)]
+    tol = 1e3 * space.rtol
+    active = [j for j, (c0, c1, c2) in enumerate(poly.tolist()) if abs(c0 + beta * (c1 + beta * c2)) <= tol]
     return Goal(True, psi, beta, float(space.work(psi)), intervals, active, None, psi_c, v2)
+
+
+def _rank_deficient(v2) -> Goal:
+    return Goal(False, None, None, None, [], [], "the support forces cannot be zeroed: C2 is rank deficient",
+                np.full(4, np.nan), v2)
 
 
 def least_work_goal(space) -> Goal:
     """The goal state Psi* of a :class:`~fingerlift.cspace.HollowCSpace` (eqs. 19-23)."""
     psi_c, v2 = _lift_off_line(space)
     if psi_c is None:
-        return Goal(False, None, None, None, [], [], "the support forces cannot be zeroed: C2 is rank deficient",
-                    np.full(4, np.nan), v2)
-    poly = space.constraint_polynomials(psi_c, v2)[:N_CONE]  # (6, 3), quadratics in beta
+        return _rank_deficient(v2)
+    poly = space.lift_off_constraints[0]  # (6, 3), quadratics in beta (eqs. 22, 23)
     return _goal(space, psi_c, v2, poly, "")
 
 
@@ -136,18 +156,15 @@ def straight_squeeze_goal(space) -> Goal:
 
     Along t Psi(beta) every constraint is t (c1(beta) + t c2(beta)) (all vanish at rest),
     so the whole segment is valid exactly when c1 >= 0 and c1 + c2 >= 0, again quadratics
-    in beta (found here by exact interpolation at three values of beta). The work saved by
-    planning is this goal's work minus :func:`least_work_goal`'s.
+    in beta: c1(beta) = b_j . Psi(beta) is the constraint's linear part, and c1 + c2 is its
+    value at Psi(beta), the polynomial of :func:`least_work_goal`. The work saved by planning
+    is this goal's work minus :func:`least_work_goal`'s.
     """
     psi_c, v2 = _lift_off_line(space)
     if psi_c is None:
-        return Goal(False, None, None, None, [], [], "the support forces cannot be zeroed: C2 is rank deficient",
-                    np.full(4, np.nan), v2)
-    scale = float(np.linalg.norm(psi_c)) or 1.0
-    betas = np.array([-scale, 0.0, scale])
-    psis = psi_c + betas[:, None] * v2
-    c = space.constraint_polynomials(np.zeros_like(psis), psis)[:, :N_CONE]  # (3, 6, 3) in t
-    ends = np.stack([c[..., 1], c[..., 1] + c[..., 2]], axis=-1).reshape(3, -1)  # c1, c1 + c2 at each beta
-    V = np.vander(betas, 3, increasing=True)  # exact quadratic interpolation in beta
-    poly = np.linalg.solve(V, ends).T  # (12, 3)
+        return _rank_deficient(v2)
+    values, slopes = space.lift_off_constraints
+    poly = np.zeros((2 * N_CONE, 3))
+    poly[0::2, :2] = slopes  # c1 (linear in beta)
+    poly[1::2] = values  # c1 + c2: the constraint at t = 1
     return _goal(space, psi_c, v2, poly, "reachable by a straight squeeze")

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as la
+from scipy.linalg import lapack
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
@@ -102,6 +103,97 @@ class Condensation:
         R[self.dofs] = np.eye(len(self.dofs))
         R[self.free] = -self.X
         return R
+
+
+@dataclass(frozen=True, eq=False)
+class PinnedFlexibility:
+    """The flexibility of an object held at three dofs P that pin its rigid-body modes.
+
+    Three pins that hold the three rigid-body modes are statically determinate: with u_P = 0
+    the stiffness K_ff of the other dofs is regular (positive definite), and a load F on the
+    free dofs gives
+
+        u = Phi F,   F_P = B F,   Phi = K_ff^{-1},   B = -(N_P^T)^{-1} N^T,
+
+    the reactions F_P (external forces at the pins) following from the equilibrium of the
+    rigid-body modes N alone, 0 = N^T (F + F_P) (eq. 2). Phi is embedded in the full dof
+    numbering with zero rows and columns at P. It is kept dense when the object is small
+    (one inverse serves every later load), else as the sparse LU of K_ff.
+
+    Attributes
+    ----------
+    pinned : (3,) int array
+        The pinned dofs P.
+    reactions : (2n, 3) ndarray
+        B^T: row j holds the pins' reactions (N) to a unit load (N) at dof j.
+    """
+
+    pinned: np.ndarray
+    reactions: np.ndarray
+    _dense: np.ndarray | None  # Phi (2n x 2n, m/N), or None for a large object
+    _lu: object  # sparse LU of K_ff when _dense is None
+    _position: np.ndarray  # dof -> row of K_ff (-1 at the pins)
+
+    #: Largest number of dofs for which Phi is stored dense (8 bytes * DENSE_MAX_DOFS^2, 72 MB).
+    DENSE_MAX_DOFS = 3000
+
+    @classmethod
+    def of(cls, K: sp.spmatrix, nodes: np.ndarray, pinned) -> "PinnedFlexibility":
+        """Factorize K_ff once (sparse LU); up to :attr:`DENSE_MAX_DOFS` dofs also invert it.
+
+        Raises LinAlgError when the pins cannot hold the rigid-body modes (N_P singular), and
+        RuntimeError when K_ff is singular.
+        """
+        K = sp.csr_matrix(K)
+        N = K.shape[0]
+        pinned = np.asarray(pinned, dtype=int)
+        free = _complement(N, pinned)
+        position = np.full(N, -1)
+        position[free] = np.arange(len(free))
+        modes = rigid_modes(nodes)
+        B = -np.linalg.solve(modes[pinned].T, modes.T)  # eq. (2): N_P^T F_P = -N^T F
+        # K_ff is symmetric positive definite: a symmetric ordering and diagonal pivots make the
+        # LU a Cholesky-like L D L^T, one consistent perturbation of K_ff for every column of
+        # Phi (threshold pivoting would perturb each column differently, and the bordered
+        # inverse in HollowCSpace amplifies that inconsistency up to 1e-7)
+        lu = spla.splu(K[free][:, free].tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                       options={"SymmetricMode": True})
+        if N <= cls.DENSE_MAX_DOFS:
+            # by the sparse LU, not a dense LAPACK inverse: its result does not depend on the
+            # number of BLAS threads, so a sweep gives the same digits in every worker
+            Phi = np.zeros((N, N))
+            Phi[np.ix_(free, free)] = lu.solve(np.eye(len(free)))
+            return cls(pinned, B.T.copy(), 0.5 * (Phi + Phi.T), None, position)
+        return cls(pinned, B.T.copy(), None, lu, position)
+
+    @property
+    def n_dofs(self) -> int:
+        return len(self._position)
+
+    def columns(self, dofs) -> np.ndarray:
+        """Phi[:, dofs] (2n x m, m/N): the displacements under a unit load at each of ``dofs``."""
+        dofs = np.asarray(dofs, dtype=int)
+        if self._dense is not None:
+            return self._dense[:, dofs]
+        rows = self._position[dofs]
+        E = np.zeros((len(self._position) - len(self.pinned), len(dofs)))
+        held = rows >= 0
+        E[rows[held], np.flatnonzero(held)] = 1.0
+        out = np.zeros((self.n_dofs, len(dofs)))
+        out[self._position >= 0] = self._lu.solve(E)
+        return out
+
+
+def solve_small(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """A^{-1} B for a small dense system, by LAPACK's gesv (LU with partial pivoting) directly.
+
+    The same factorization as :func:`numpy.linalg.solve`, without its per-call overhead, which
+    dominates for the 5 x 5 systems of a placement. Raises LinAlgError when A is singular.
+    """
+    _, _, x, info = lapack.dgesv(A, B)
+    if info != 0:
+        raise np.linalg.LinAlgError("singular matrix" if info > 0 else f"dgesv: illegal argument {-info}")
+    return x
 
 
 def solve_constrained(K: sp.spmatrix, G: np.ndarray, dofs, values) -> tuple[np.ndarray, np.ndarray]:
