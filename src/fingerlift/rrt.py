@@ -37,7 +37,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-#: Goal-bias coins drawn per block.
+#: Most goal-bias coins (and samples) drawn per block.
 COIN_BLOCK = 1024
 #: Largest number of (target, tree state) distances computed at once.
 MAX_DISTANCES = 1 << 20
@@ -121,6 +121,7 @@ class TargetStream:
         self._take = getattr(sampler, "take", None)
         self._ahead = [np.asarray(t, float) for t in (first or [])]
         self._buf = np.empty((0, len(goal)))
+        self._made = 0
 
     def _sample(self, k: int) -> np.ndarray:
         if self._take is not None:
@@ -130,8 +131,12 @@ class TargetStream:
     def peek(self, k: int) -> np.ndarray:
         """The next ``k`` targets, shape (k, d), without using them up."""
         while len(self._ahead) + len(self._buf) < k:
-            coins = self.coin_rng.random(COIN_BLOCK) < self.goal_bias
-            block = np.empty((COIN_BLOCK, len(self.goal)))
+            # blocks grow (16, 32, ... COIN_BLOCK): a quick success draws few samples. The
+            # targets do not depend on the block sizes: neither generator's stream does.
+            size = max(k - len(self._ahead) - len(self._buf), min(COIN_BLOCK, max(16, self._made)))
+            self._made += size
+            coins = self.coin_rng.random(size) < self.goal_bias
+            block = np.empty((size, len(self.goal)))
             block[coins] = self.goal
             block[~coins] = self._sample(int((~coins).sum()))
             self._buf = np.vstack([self._buf, block])
