@@ -209,7 +209,7 @@ def test_straight_squeeze_whose_slopes_exclude_each_other_is_infeasible(ellipse)
     sp_ = HollowCSpace.build(obj, (69, 75), supports, 0.8, 0.9, prepared=PreparedRing.of(obj, supports))
     g = straight_squeeze_goal(sp_)
     assert not g.feasible and least_work_goal(sp_).feasible
-    slopes = sp_.lift_off_constraints[1]
+    slopes = sp_.lift_off_polynomials[2]
     b1, b2 = -slopes[0, 0] / slopes[0, 1], -slopes[1, 0] / slopes[1, 1]
     assert slopes[0, 1] < 0 < slopes[1, 1] and b1 < b2  # c1_0 >= 0 iff beta <= b1, c1_1 >= 0 iff beta >= b2
     for beta in np.concatenate([np.linspace(b1 - 1e-3, b2 + 1e-3, 41), [-1e12, 1.65e12]]):

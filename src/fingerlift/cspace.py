@@ -43,6 +43,8 @@ RANK_RTOL = 1e-10
 _FORCE_ROW = np.array([0, 1, 0, 1, 2, 3, 2, 3])
 _NORMAL_ROW = np.array([0, 1, 1, 0, 2, 3, 3, 2])
 _SQRT_HALF = 1.0 / math.sqrt(2.0)  # U's x-squeeze entries
+_U = np.array([[_SQRT_HALF, 0.0, 0.0], [0.0, 1.0, 0.0], [-_SQRT_HALF, 0.0, 0.0], [0.0, 0.0, 1.0]])
+_U.flags.writeable = False
 
 
 def _cross(a: list, b: list) -> list:
@@ -342,29 +344,43 @@ class HollowCSpace:
         return in_U(q_c), in_U(q2)
 
     @cached_property
-    def lift_off_constraints(self) -> tuple[np.ndarray, np.ndarray] | None:
-        """The six cone constraints along the lift-off line Psi(beta) = Psi_c + beta V2 (eqs. 22, 23).
+    def lift_off_polynomials(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """The work and the cone constraints along the lift-off line Psi(beta) = Psi_c + beta V2.
+
+        Along the line the forces f_i = R_i Psi (eq. 16) and the normals a_i = n_i + L_i Psi
+        (eq. 15) are linear in beta, f = f0 + beta f1 and a = a0 + beta a1, so a.f and
+        f x a = f_x a_y - f_y a_x are quadratics in beta, and so is every cone constraint
+        (k a.f -+ f x a, a.f) / (|n_i| W) (eqs. 22, 23, as factorized in :meth:`quadratic_forms`).
+        Along the straight motion t Psi(beta) from rest their slopes in t are linear in beta
+        (:meth:`cone_slopes`). (Plain floats: a few dozen numbers.)
 
         Returns
         -------
+        work : (3,) ndarray
+            The work 1/2 Psi^T C1 Psi (J) at Psi(beta) is work . (1, beta, beta^2) (eq. 21).
         values : (6, 3) ndarray
-            Constraint j at Psi(beta) is values[j] . (1, beta, beta^2) (scaled as
-            :meth:`constraints`): Psi^T Q_j Psi + b_j . Psi expanded in beta.
+            Cone constraint j at Psi(beta) is values[j] . (1, beta, beta^2) (scaled as
+            :meth:`constraints`).
         slopes : (6, 2) ndarray
-            Its linear part b_j . Psi(beta) = slopes[j] . (1, beta): the constraint's slope
-            in t along the straight motion t Psi(beta) from rest.
+            Its slope in t along t Psi(beta) is slopes[j] . (1, beta).
 
         None when C2 is rank deficient (no lift-off line).
         """
         psi_c, v2 = self.lift_off_line
         if psi_c is None:
             return None
-        Q, b, _ = self.quadratic_forms
         X = np.array([psi_c, v2])
-        quad = X @ (Q[:6] @ X.T)  # (6, 2, 2): [[Psi_c Q Psi_c, Psi_c Q V2], [V2 Q Psi_c, V2 Q V2]]
-        slopes = b[:6] @ X.T
-        values = np.column_stack((quad[:, 0, 0] + slopes[:, 0], 2.0 * quad[:, 1, 0] + slopes[:, 1], quad[:, 1, 1]))
-        return values, slopes
+        (F0, F1), (D0, D1) = (X @ self.C1).tolist(), (X @ self._L4.T).tolist()  # C1 Psi, L Psi (C1 symmetric)
+        k, values = self.k, []
+        for i, ((nx, ny), s) in enumerate(zip(self.n.tolist(), (1.0 / (self.normal_scale * self.weight)).tolist())):
+            fx0, fy0, fx1, fy1 = F0[2 * i], F0[2 * i + 1], F1[2 * i], F1[2 * i + 1]
+            ax0, ay0, ax1, ay1 = nx + D0[2 * i], ny + D0[2 * i + 1], D1[2 * i], D1[2 * i + 1]
+            dot = (ax0 * fx0 + ay0 * fy0, ax0 * fx1 + ay0 * fy1 + ax1 * fx0 + ay1 * fy0, ax1 * fx1 + ay1 * fy1)
+            crs = (fx0 * ay0 - fy0 * ax0, fx0 * ay1 - fy0 * ax1 + fx1 * ay0 - fy1 * ax0, fx1 * ay1 - fy1 * ax1)
+            values += [[s * (k * d - c) for d, c in zip(dot, crs)], [s * (k * d + c) for d, c in zip(dot, crs)],
+                       [s * d for d in dot]]  # k a.f - f x a, k a.f + f x a, a.f
+        (pp, pv), (_, vv) = (X @ np.array([F0, F1]).T).tolist()  # Psi_c C1 Psi_c, Psi_c C1 V2, V2 C1 V2
+        return np.array([0.5 * pp, pv, 0.5 * vv]), np.array(values), self.cone_slopes(X.T)
 
     def _V2_svd(self) -> np.ndarray:
         """V2 by an SVD of C2: the null space's basis with V1 removed; of the two residuals the
@@ -376,13 +392,11 @@ class HollowCSpace:
         v = v / np.linalg.norm(v)
         return -v if v[1] + v[3] < 0 or (v[1] + v[3] == 0 and v[0] < 0) else v
 
-    @cached_property
+    @property
     def U(self) -> np.ndarray:
-        """Orthonormal basis of V1's complement: x-squeeze (1, 0, -1, 0)/sqrt 2, psi_3y, psi_4y."""
-        U = np.zeros((4, 3))
-        U[[0, 2], 0] = _SQRT_HALF, -_SQRT_HALF
-        U[1, 1] = U[3, 2] = 1.0
-        return U
+        """Orthonormal basis of V1's complement: x-squeeze (1, 0, -1, 0)/sqrt 2, psi_3y, psi_4y
+        (the same read-only array for every space)."""
+        return _U
 
     @property
     def k(self) -> float:
@@ -521,15 +535,33 @@ class HollowCSpace:
         return np.stack(np.broadcast_arrays(c0, c1, c2), axis=-1)
 
     # -- the start --------------------------------------------------------------------
+    def cone_slopes(self, D: np.ndarray) -> np.ndarray:
+        """Slopes b_j . d (6, m) of the six cone constraints along the motions t d from rest, for
+        the columns d of D (4, m), scaled as :meth:`constraints`.
+
+        At rest the forces vanish and the normals are n_i, so to first order in t the force is
+        f = t R_i d (eq. 16) and a.f, f x a start as t n_i . f, t f x n_i: the constraints start
+        as t (k n.f -+ f x n, n.f) / (|n_i| W), the linear parts b_j of :meth:`quadratic_forms`.
+        (Plain floats: a few dozen numbers.)
+        """
+        F, k, out = (self.C1 @ D).tolist(), self.k, []
+        for i, ((nx, ny), s) in enumerate(zip(self.n.tolist(), (1.0 / (self.normal_scale * self.weight)).tolist())):
+            dot = [nx * fx + ny * fy for fx, fy in zip(F[2 * i], F[2 * i + 1])]
+            crs = [fx * ny - fy * nx for fx, fy in zip(F[2 * i], F[2 * i + 1])]
+            out += [[s * (k * d - c) for d, c in zip(dot, crs)], [s * (k * d + c) for d, c in zip(dot, crs)],
+                    [s * d for d in dot]]
+        return np.array(out)
+
     def start_cone(self) -> tuple[np.ndarray, float]:
         """The most interior direction of the C-space's tangent cone at rest.
 
-        The same candidates, order and result as :func:`fingerlift.planning.start_cone`,
-        which explains the method (at Psi = 0 the forces vanish, so along Psi = t U q cone
-        constraint j starts as t (A_j . q), A_j = b_j U; the max-min of A_j . q / |A_j| on the
-        sphere has one, two or three active constraints), in fewer array operations: the
-        candidates' linear combinations of the rows are one product with a matrix built once
-        per number of constraints.
+        The same candidates, order and result (to round-off) as
+        :func:`fingerlift.planning.start_cone`, which explains the method (at Psi = 0 the forces
+        vanish, so along Psi = t U q cone constraint j starts as t (A_j . q), A_j = b_j U; the
+        max-min of A_j . q / |A_j| on the sphere has one, two or three active constraints), in
+        fewer array operations: A from :meth:`cone_slopes`, without the quadratic forms, and the
+        candidates' linear combinations of the rows as one product with a matrix built once per
+        number of constraints.
 
         Returns
         -------
@@ -538,14 +570,15 @@ class HollowCSpace:
         margin : float
             The cosine margin of the least-satisfied constraint at q (<= 0: the start is isolated).
         """
-        A = self.quadratic_forms[1][:6] @ self.U  # (6, 3) slopes of the cone constraints
-        norms = np.sqrt((A * A).sum(axis=1))
-        keep = norms > 1e-12 * norms.max()  # constraints that vanish to first order impose nothing here
-        A = A / norms[:, None] if keep.all() else A[keep] / norms[keep, None]
+        rows = self.cone_slopes(self.U).tolist()  # A_j = b_j U
+        norms = [math.sqrt(_dot(a, a)) for a in rows]
+        floor = 1e-12 * max(norms)  # constraints that vanish to first order impose nothing here
+        A = np.array([[x / size for x in a] for a, size in zip(rows, norms) if size > floor]).reshape(-1, 3)
         P, n_single, n_trip = _candidate_combinations(len(A))
         Y = P @ A  # rows a_j, a_j + a_k, a_j - a_k, a_j - a_l
-        d1, d2 = Y[n_single:n_single + n_trip], Y[n_single + n_trip:]
-        ray = d1[:, _NEXT] * d2[:, _AFTER] - d1[:, _AFTER] * d2[:, _NEXT]  # (a_j - a_k) x (a_j - a_l)
+        Yn, Ya = Y[:, _NEXT], Y[:, _AFTER]
+        d1, d2 = slice(n_single, n_single + n_trip), slice(n_single + n_trip, None)
+        ray = Yn[d1] * Ya[d2] - Ya[d1] * Yn[d2]  # (a_j - a_k) x (a_j - a_l)
         q = np.concatenate((Y[:n_single], ray, -ray))
         size = np.sqrt((q * q).sum(axis=1))
         good = size > 1e-12

@@ -63,15 +63,16 @@ def _real_roots(poly: np.ndarray) -> list[float]:
     """
     roots = set()
     for c0, c1, c2 in poly.tolist():
-        scale = max(abs(c0), abs(c1), abs(c2))
-        if abs(c2) > 1e-13 * scale:
+        a1, a2 = abs(c1), abs(c2)
+        tiny = 1e-13 * max(abs(c0), a1, a2)
+        if a2 > tiny:
             disc = c1 * c1 - 4.0 * c2 * c0
             if disc >= 0:
                 q = -0.5 * (c1 + math.copysign(math.sqrt(disc), c1))
                 roots.add(q / c2)
                 if q != 0:
                     roots.add(c0 / q)
-        elif abs(c1) > 1e-13 * scale:
+        elif a1 > tiny:
             roots.add(-c0 / c1)
     return sorted(roots)
 
@@ -117,16 +118,17 @@ def _lift_off_line(space):
     return space.lift_off_line
 
 
-def _work_coefficients(space, psi_c, v2) -> tuple[float, float, float]:
+def _work_coefficients(space, psi_c, v2) -> np.ndarray:
     """(a0, a1, a2) / 2 of eq. (21): the work 1/2 Psi^T C1 Psi along Psi_c + beta V2 is
-    a0/2 + a1/2 beta + a2/2 beta^2."""
+    a0/2 + a1/2 beta + a2/2 beta^2 (for the space's own lift-off line also in
+    :attr:`~fingerlift.cspace.HollowCSpace.lift_off_polynomials`)."""
     M = np.array([psi_c, v2])
     (pcp, pcv), (_, vv) = (M @ space.C1 @ M.T).tolist()
-    return 0.5 * pcp, pcv, 0.5 * vv  # eq. (21)
+    return np.array([0.5 * pcp, pcv, 0.5 * vv])  # eq. (21)
 
 
-def _goal(space, psi_c, v2, poly, what: str) -> Goal:
-    beta, intervals = _minimize(poly, _work_coefficients(space, psi_c, v2), space.rtol)
+def _goal(space, psi_c, v2, poly, work, what: str) -> Goal:
+    beta, intervals = _minimize(poly, work, space.rtol)
     if beta is None:
         return Goal(False, None, None, None, intervals, [],
                     f"no lift-off state {what} keeps both finger forces inside their friction cones "
@@ -147,8 +149,8 @@ def least_work_goal(space) -> Goal:
     psi_c, v2 = _lift_off_line(space)
     if psi_c is None:
         return _rank_deficient(v2)
-    poly = space.lift_off_constraints[0]  # (6, 3), quadratics in beta (eqs. 22, 23)
-    return _goal(space, psi_c, v2, poly, "")
+    work, poly, _ = space.lift_off_polynomials  # eq. (21); (6, 3), quadratics in beta (eqs. 22, 23)
+    return _goal(space, psi_c, v2, poly, work, "")
 
 
 def straight_squeeze_goal(space) -> Goal:
@@ -163,8 +165,8 @@ def straight_squeeze_goal(space) -> Goal:
     psi_c, v2 = _lift_off_line(space)
     if psi_c is None:
         return _rank_deficient(v2)
-    values, slopes = space.lift_off_constraints
+    work, values, slopes = space.lift_off_polynomials
     poly = np.zeros((2 * N_CONE, 3))
     poly[0::2, :2] = slopes  # c1 (linear in beta)
     poly[1::2] = values  # c1 + c2: the constraint at t = 1
-    return _goal(space, psi_c, v2, poly, "reachable by a straight squeeze")
+    return _goal(space, psi_c, v2, poly, work, "reachable by a straight squeeze")

@@ -174,7 +174,7 @@ class PinnedFlexibility:
         """Phi[:, dofs] (2n x m, m/N): the displacements under a unit load at each of ``dofs``."""
         dofs = np.asarray(dofs, dtype=int)
         if self._dense is not None:
-            return self._dense[:, dofs]
+            return self._dense[dofs].T  # Phi is symmetric: its rows are contiguous
         rows = self._position[dofs]
         E = np.zeros((len(self._position) - len(self.pinned), len(dofs)))
         held = rows >= 0
