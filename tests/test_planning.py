@@ -89,7 +89,7 @@ class ReferenceSampler:
             size = min(f.batch << self.n, 16 * f.batch)
             q = f.candidates(rng, size)
             u = rng.random(size)
-            w = f.weight(q @ f.space.U.T)
+            w = f._weight_q(q)
             self._q = np.vstack([self._q[self._pos:], q])
             self._ok = np.concatenate([self._ok[self._pos:], u < w])
             self._pos, self.n = 0, self.n + 1
@@ -174,3 +174,21 @@ def test_sampler_candidates_are_uniform_where_both_supports_push(ellipse_space):
     assert f.volumes.sum() == pytest.approx(frac * np.prod(span), rel=5 * np.sqrt((1 - frac) / (frac * 2e6)))
     np.testing.assert_allclose(q.mean(axis=0), box.mean(axis=0), atol=0.01 * box.std(axis=0).max())
     np.testing.assert_allclose(np.cov(q.T), np.cov(box.T), atol=0.02 * box.var(axis=0).max())
+
+
+@pytest.mark.parametrize("fingers", [None, (52, 91), (33, 66)])
+def test_sampler_hot_weight_agrees_with_the_plain_one(ellipse, fingers):
+    """The sampler's weight in planning coordinates against :meth:`weight` on Psi = U q."""
+    from fingerlift.cspace import HollowCSpace
+    from fingerlift.goal import least_work_goal
+    from fingerlift.planning import VulnerabilitySampler
+
+    g = ellipse.spec.grasp
+    sp_ = HollowCSpace.build(ellipse.build_object(), fingers or ellipse.finger_nodes, ellipse.support_nodes, g.mu,
+                             g.kappa)
+    f = VulnerabilitySampler(sp_, sp_.U.T @ least_work_goal(sp_).psi, 1.5, 0.5, 0.0)
+    q = f.candidates(np.random.default_rng(1), 100_000)
+    hot, plain = f._weight_q(q), f.weight(q @ sp_.U.T)
+    assert np.count_nonzero((hot > 0) != (plain > 0)) <= 2  # only states on a cone's edge may differ
+    np.testing.assert_allclose(hot[(hot > 0) & (plain > 0)], plain[(hot > 0) & (plain > 0)], rtol=1e-9)
+    assert 0 < np.count_nonzero(plain) < len(q)

@@ -203,11 +203,24 @@ class VulnerabilitySampler:
         """``n`` states uniform in the box where both supports push, (n, 3)."""
         if self.tetrahedra is None:  # fall back to the whole box
             return self.lo + (self.hi - self.lo) * rng.random((n, len(self.lo)))
-        cum = np.cumsum(self.volumes)
-        tet = np.minimum(np.searchsorted(cum, cum[-1] * rng.random(n), side="right"), len(cum) - 1)
-        e = -np.log1p(-rng.random((n, 4)))  # uniform barycentric coordinates: normalized exponentials
-        bary = e / e.sum(axis=1, keepdims=True)
-        return np.einsum("nk,nkd->nd", bary, self.tetrahedra[tet])
+        if not hasattr(self, "_corners"):
+            self._cum = np.cumsum(self.volumes)
+            self._corners = np.ascontiguousarray(self.tetrahedra.transpose(1, 2, 0))  # (4, 3, k): corner, axis, tet
+        x = self._cum[-1] * rng.random(n)
+        tet = np.zeros(n, np.intp)
+        for edge in self._cum[:-1]:  # a handful of tetrahedra: comparisons beat searchsorted
+            tet += x >= edge
+        # uniform in a tetrahedron: fold the unit cube onto it (Rocchini and Cignoni, 2000)
+        s_, t, u = rng.random((3, n))
+        fold = s_ + t > 1
+        s_, t = np.where(fold, 1 - s_, s_), np.where(fold, 1 - t, t)
+        over_tu, over_all = t + u > 1, s_ + t + u > 1
+        s_, t, u = (np.where(over_tu, s_, np.where(over_all, 1 - t - u, s_)),
+                    np.where(over_tu, 1 - u, t),
+                    np.where(over_tu, 1 - s_ - t, np.where(over_all, s_ + t + u - 1, u)))
+        v0, v1, v2, v3 = (np.take(corner, tet, axis=1) for corner in self._corners)  # (3, n) each
+        out = v0 + (v1 - v0) * s_ + (v2 - v0) * t + (v3 - v0) * u
+        return out.T
 
     def weight(self, psi: np.ndarray) -> np.ndarray:
         """Acceptance probability of states (n, 4), zero outside D in [0, 1]^2.
@@ -229,6 +242,33 @@ class VulnerabilitySampler:
         w[rows[inside]] = np.exp(-np.sum((D[inside] - self.mean) ** 2, axis=-1) / (2 * self.sigma**2))
         return w
 
+    def _weight_q(self, q: np.ndarray) -> np.ndarray:
+        """:meth:`weight` of states given in planning coordinates, (n, 3) -> (n,): the same
+        screens, on contiguous rows of the transposed products (the sampler's hot loop)."""
+        sp_ = self.space
+        w = np.zeros(len(q))
+        if sp_.mu <= 0:
+            return w
+        if not hasattr(self, "_MU"):
+            self._MU = np.vstack([sp_.C1, sp_.L.reshape(4, 4)]) @ self.U  # (8, 3): f_1, f_2, L_1 Psi, L_2 Psi
+            self._SU = sp_.C2 @ self.U
+        A = self._MU @ q.T  # (8, n)
+        S = self._SU @ q.T
+        n = sp_.n
+        dot, crs = [], []
+        ok = (S[0] >= -sp_.J[0]) & (S[1] >= -sp_.J[1])
+        for i in range(2):
+            fx, fy, ax, ay = A[2 * i], A[2 * i + 1], A[4 + 2 * i] + n[i, 0], A[5 + 2 * i] + n[i, 1]
+            d, c = fx * ax + fy * ay, fx * ay - fy * ax
+            ok &= (d >= 0) & (np.abs(c) <= sp_.mu * d * (1 + 1e-6) + 1e-300)
+            dot.append(d)
+            crs.append(c)
+        rows = np.flatnonzero(ok)
+        D = np.abs(np.arctan2(np.stack([c[rows] for c in crs], -1), np.stack([d[rows] for d in dot], -1))) / np.arctan(sp_.mu)
+        inside = np.all(D <= 1.0, axis=-1)
+        w[rows[inside]] = np.exp(-np.sum((D[inside] - self.mean) ** 2, axis=-1) / (2 * self.sigma**2))
+        return w
+
     def _refill(self, rng: np.random.Generator) -> None:
         """Draw and judge a batch; decide which of the undecided candidates are served.
 
@@ -241,25 +281,19 @@ class VulnerabilitySampler:
         q = self.candidates(rng, n)
         u = rng.random(n)
         self._q = np.vstack([self._q, q])
-        self._ok = np.concatenate([self._ok, u < self.weight(q @ self.U.T)])
+        self._ok = np.concatenate([self._ok, u < self._weight_q(q)])
         self.drawn += n
         self.refills += 1
         run = self.max_rejections + 1
         accepted = np.flatnonzero(self._ok)
-        if len(accepted) and np.diff(accepted, prepend=-1).max() <= run:  # no run of rejections
-            served, s = list(accepted), int(accepted[-1])
-            accepted = []
-        else:
-            served, s = [], -1
-        for p in list(accepted) + [None]:
-            end = len(self._ok) - 1 if p is None else p - 1  # fallbacks fit up to here
-            fallbacks = list(range(s + run, end + 1, run))
-            self.fallbacks += len(fallbacks)
-            served += fallbacks
-            s = fallbacks[-1] if fallbacks else s
-            if p is not None:
-                served.append(p)
-                s = p
+        prev = np.concatenate([[-1], accepted])  # the last served before each accepted one, and the tail's
+        gaps = np.append(accepted, len(self._ok)) - prev - 1  # rejections in a row after each
+        count = gaps // run  # fallbacks in each gap: every run-th candidate
+        first = np.repeat(np.cumsum(count) - count, count)
+        fallbacks = np.repeat(prev, count) + run * (np.arange(count.sum()) - first + 1)
+        self.fallbacks += len(fallbacks)
+        served = np.sort(np.concatenate([accepted, fallbacks]))
+        s = int(served[-1]) if len(served) else -1
         self._served = np.vstack([self._served[self._pos:], self._q[served]])
         self._pos = 0
         self._q, self._ok = self._q[s + 1 :], self._ok[s + 1 :]
