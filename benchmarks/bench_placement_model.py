@@ -8,7 +8,7 @@ per placement on the shipped ellipse (120 nodes), for
 * old: the code before the prepared flexibility (a sparse condensation of K per placement,
   the goal routines of that commit), loaded from git at ``BASE``; and
 * new: the current code (``HollowCSpace.build`` on the prepared flexibility), with
-  ``planning.start_cone`` as the sweep calls it and, in its own column, the faster
+  ``planning.start_cone`` as the sweep calls it and, in a row of its own, the faster
   :meth:`HollowCSpace.start_cone <fingerlift.cspace.HollowCSpace.start_cone>`.
 
 Old and new run alternately, placement by placement, on one fixed random sample of

@@ -241,3 +241,24 @@ def test_start_cone_method_equals_planning_start_cone(ellipse):
         sp_ = HollowCSpace.build(obj, pair, supports, 0.8, 0.9, prepared=pre)
         (q, margin), (q_ref, margin_ref) = sp_.start_cone(), start_cone(sp_)
         assert np.abs(q - q_ref).max() <= 1e-12 and abs(margin - margin_ref) <= 1e-12  # unit vectors, cosines
+
+
+def test_cone_slopes_and_lift_off_polynomials_equal_the_quadratic_forms(ellipse):
+    obj, supports = ellipse.build_object(), ellipse.support_nodes
+    pre = PreparedRing.of(obj, supports)
+    rng = np.random.default_rng(6)
+    for pair in shared_placements(obj.n, supports, 20)[::4]:
+        sp_ = HollowCSpace.build(obj, pair, supports, 0.8, 0.9, prepared=pre)
+        Q, b, _ = sp_.quadratic_forms
+        D = rng.normal(size=(4, 5)) * 1e-3
+        ref = b[:6] @ D
+        assert np.abs(sp_.cone_slopes(D) - ref).max() <= 1e-12 * np.abs(ref).max()
+        work, values, slopes = sp_.lift_off_polynomials
+        psi_c, v2 = sp_.lift_off_line
+        ref = sp_.constraint_polynomials(psi_c, v2)[:6]
+        assert np.abs(values - ref).max() <= 1e-12 * np.abs(ref).max()
+        ref = np.column_stack([b[:6] @ psi_c, b[:6] @ v2])
+        assert np.abs(slopes - ref).max() <= 1e-12 * np.abs(ref).max()
+        for beta in (-0.01, 0.0, 0.02):
+            psi = psi_c + beta * v2
+            assert work @ [1.0, beta, beta * beta] == pytest.approx(sp_.work(psi), rel=1e-12)

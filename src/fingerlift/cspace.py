@@ -380,7 +380,7 @@ class HollowCSpace:
             values += [[s * (k * d - c) for d, c in zip(dot, crs)], [s * (k * d + c) for d, c in zip(dot, crs)],
                        [s * d for d in dot]]  # k a.f - f x a, k a.f + f x a, a.f
         (pp, pv), (_, vv) = (X @ np.array([F0, F1]).T).tolist()  # Psi_c C1 Psi_c, Psi_c C1 V2, V2 C1 V2
-        return np.array([0.5 * pp, pv, 0.5 * vv]), np.array(values), self.cone_slopes(X.T)
+        return np.array([0.5 * pp, pv, 0.5 * vv]), np.array(values), np.array(self._cone_rows(list(zip(F0, F1))))
 
     def _V2_svd(self) -> np.ndarray:
         """V2 by an SVD of C2: the null space's basis with V1 removed; of the two residuals the
@@ -406,7 +406,7 @@ class HollowCSpace:
     @cached_property
     def normal_scale(self) -> np.ndarray:
         """|n_i| (m), (2,)."""
-        return np.sqrt((self.n * self.n).sum(axis=1))
+        return np.array([math.sqrt(x * x + y * y) for x, y in self.n.tolist()])
 
     # -- states (batched over leading axes of psi) ---------------------------------
     @cached_property
@@ -542,15 +542,20 @@ class HollowCSpace:
         At rest the forces vanish and the normals are n_i, so to first order in t the force is
         f = t R_i d (eq. 16) and a.f, f x a start as t n_i . f, t f x n_i: the constraints start
         as t (k n.f -+ f x n, n.f) / (|n_i| W), the linear parts b_j of :meth:`quadratic_forms`.
-        (Plain floats: a few dozen numbers.)
         """
-        F, k, out = (self.C1 @ D).tolist(), self.k, []
-        for i, ((nx, ny), s) in enumerate(zip(self.n.tolist(), (1.0 / (self.normal_scale * self.weight)).tolist())):
-            dot = [nx * fx + ny * fy for fx, fy in zip(F[2 * i], F[2 * i + 1])]
-            crs = [fx * ny - fy * nx for fx, fy in zip(F[2 * i], F[2 * i + 1])]
+        return np.array(self._cone_rows((self.C1 @ D).tolist()))
+
+    def _cone_rows(self, F: list) -> list:
+        """:meth:`cone_slopes` for the finger forces F (4 rows f1x, f1y, f2x, f2y of m values), in
+        plain floats (a few dozen numbers: numpy's per-call cost would dominate)."""
+        k, out = self.k, []
+        for (nx, ny), s, fxs, fys in zip(self.n.tolist(), (1.0 / (self.normal_scale * self.weight)).tolist(),
+                                         F[0::2], F[1::2]):
+            dot = [nx * fx + ny * fy for fx, fy in zip(fxs, fys)]
+            crs = [fx * ny - fy * nx for fx, fy in zip(fxs, fys)]
             out += [[s * (k * d - c) for d, c in zip(dot, crs)], [s * (k * d + c) for d, c in zip(dot, crs)],
                     [s * d for d in dot]]
-        return np.array(out)
+        return out
 
     def start_cone(self) -> tuple[np.ndarray, float]:
         """The most interior direction of the C-space's tangent cone at rest.

@@ -92,7 +92,7 @@ def _minimize(poly: np.ndarray, w: np.ndarray, rtol: float):
         mids = [roots[0] - far] + [0.5 * (a + b) for a, b in zip(roots, roots[1:])] + [roots[-1] + far]
     else:
         mids = [0.0]
-    w0, w1, w2 = (float(x) for x in w)
+    w0, w1, w2 = np.asarray(w, float).tolist()
     points = [-w1 / (2.0 * w2)] + roots + mids  # vertex, roots, one point per gap
     x = np.array(points)[:, None]
     c0, c1, c2 = poly.T
@@ -127,8 +127,8 @@ def _work_coefficients(space, psi_c, v2) -> np.ndarray:
     return np.array([0.5 * pcp, pcv, 0.5 * vv])  # eq. (21)
 
 
-def _goal(space, psi_c, v2, poly, work, what: str) -> Goal:
-    beta, intervals = _minimize(poly, work, space.rtol)
+def _goal(space, psi_c, v2, poly, w, what: str) -> Goal:
+    beta, intervals = _minimize(poly, w, space.rtol)
     if beta is None:
         return Goal(False, None, None, None, intervals, [],
                     f"no lift-off state {what} keeps both finger forces inside their friction cones "
@@ -136,7 +136,8 @@ def _goal(space, psi_c, v2, poly, work, what: str) -> Goal:
     psi = psi_c + beta * v2
     tol = 1e3 * space.rtol
     active = [j for j, (c0, c1, c2) in enumerate(poly.tolist()) if abs(c0 + beta * (c1 + beta * c2)) <= tol]
-    return Goal(True, psi, beta, float(space.work(psi)), intervals, active, None, psi_c, v2)
+    work = 0.5 * float(psi @ space.C1 @ psi)  # eq. (21) at the goal
+    return Goal(True, psi, beta, work, intervals, active, None, psi_c, v2)
 
 
 def _rank_deficient(v2) -> Goal:
