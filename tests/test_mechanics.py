@@ -142,7 +142,7 @@ def test_pinned_flexibility_dense_and_sparse_agree(monkeypatch):
     assert dense._dense is not None and sparse._dense is None
     dofs = [5, 6, 40, 41, *pins]  # pinned dofs give zero columns in both
     a, b = dense.columns(dofs), sparse.columns(dofs)
-    assert np.abs(a - b).max() < 1e-10 * np.abs(a).max()
+    assert np.array_equal(a, b)  # the same solves: a sweep's placement equals a single plan's
     assert np.all(b[:, -3:] == 0)
     assert np.array_equal(dense.reactions, sparse.reactions)
 
@@ -161,3 +161,16 @@ def test_solve_small_matches_numpy_and_refuses_singular():
     A[4] = A[3]
     with pytest.raises(np.linalg.LinAlgError):
         solve_small(A, B)
+
+
+def test_ring_rest_by_the_flexibility_equals_its_own_factorization(ellipse):
+    obj = ellipse.build_object()
+    K, G = obj.stiffness(), obj.gravity()
+    s1, s2 = ellipse.support_nodes
+    flex = PinnedFlexibility.of(K, obj.nodes, [2 * s1 + 1, 2 * s2 + 1, 2 * s1])
+    a, b = ring_rest(K, G, (s1, s2)), ring_rest(K, G, (s1, s2), flex)
+    # round-off of two factorizations, cond(K_ff) eps ~ 1.6e-8; the reactions K u - G cancel most
+    assert np.abs(a.displacement - b.displacement).max() < 1e-9 * np.abs(a.displacement).max()
+    assert np.abs(a.support_forces - b.support_forces).max() < 1e-8 * obj.weight
+    with pytest.raises(ValueError, match="other dofs"):
+        ring_rest(K, G, (s1, s2), PinnedFlexibility.of(K, obj.nodes, [2 * s1 + 1, 2 * s2 + 1, 2 * s2]))

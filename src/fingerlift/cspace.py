@@ -91,11 +91,13 @@ class PreparedRing:
     rest_normals: np.ndarray | None = field(default=None, repr=False)
 
     @classmethod
-    def of(cls, obj, supports) -> "PreparedRing":
+    def of(cls, obj, supports, dense: bool | None = None) -> "PreparedRing":
+        """Everything placement-independent; ``dense``: invert the flexibility (the default up to
+        :attr:`PinnedFlexibility.DENSE_MAX_DOFS` dofs; False for a single placement)."""
         K, G = obj.stiffness(), obj.gravity()
         s1, s2 = (int(s) for s in supports)
-        rest = ring_rest(K, G, supports)
-        flex = PinnedFlexibility.of(K, obj.nodes, [2 * s1 + 1, 2 * s2 + 1, 2 * s1])  # ring_rest's pins
+        flex = PinnedFlexibility.of(K, obj.nodes, [2 * s1 + 1, 2 * s2 + 1, 2 * s1], dense)  # ring_rest's pins
+        rest = ring_rest(K, G, supports, flex)  # the same factorization
         return cls(K, G, rest, (s1, s2), float(-G.sum()), float(np.ptp(obj.nodes, axis=0).max()), flex,
                    rest_normals(obj.nodes, rest.displacement))
 
@@ -265,13 +267,14 @@ class HollowCSpace:
         kappa : float
             Safety factor, 0 < kappa <= 1: forces must stay within atan(kappa mu) of the normal.
         prepared : PreparedRing, optional
-            The object's K, G, resting state and flexibility, when many placements share them.
+            The object's K, G, resting state and flexibility, when many placements share them
+            (without it, one is built for this placement, its flexibility left factorized).
         reference : bool
             Condense K afresh for this placement (:func:`condensed_model`, a sparse LU per
             placement) instead of using the prepared flexibility (:func:`held_model`); the two
             agree to round-off.
         """
-        pre = prepared if prepared is not None else PreparedRing.of(obj, supports)
+        pre = prepared if prepared is not None else PreparedRing.of(obj, supports, dense=False)  # one placement
         if tuple(pre.supports) != tuple(supports):
             raise ValueError("prepared for other supports")
         f1, f2 = (int(i) for i in fingers)

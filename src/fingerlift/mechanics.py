@@ -130,17 +130,19 @@ class PinnedFlexibility:
 
     pinned: np.ndarray
     reactions: np.ndarray
-    _dense: np.ndarray | None  # Phi (2n x 2n, m/N), or None for a large object
-    _lu: object  # sparse LU of K_ff when _dense is None
+    _dense: np.ndarray | None  # Phi^T (2n x 2n, m/N; row j the response to a unit load at dof j), or None
+    _lu: object  # sparse LU of K_ff
     _position: np.ndarray  # dof -> row of K_ff (-1 at the pins)
 
     #: Largest number of dofs for which Phi is stored dense (8 bytes * DENSE_MAX_DOFS^2, 72 MB).
     DENSE_MAX_DOFS = 3000
 
     @classmethod
-    def of(cls, K: sp.spmatrix, nodes: np.ndarray, pinned) -> "PinnedFlexibility":
-        """Factorize K_ff once (sparse LU); up to :attr:`DENSE_MAX_DOFS` dofs also invert it.
+    def of(cls, K: sp.spmatrix, nodes: np.ndarray, pinned, dense: bool | None = None) -> "PinnedFlexibility":
+        """Factorize K_ff once (sparse LU) and, if ``dense``, invert it.
 
+        ``dense`` defaults to up to :attr:`DENSE_MAX_DOFS` dofs; the inverse costs about 2n
+        solves once and pays off from a few dozen loads on (a sweep), not for one.
         Raises LinAlgError when the pins cannot hold the rigid-body modes (N_P singular), and
         RuntimeError when K_ff is singular.
         """
@@ -158,29 +160,44 @@ class PinnedFlexibility:
         # inverse in HollowCSpace amplifies that inconsistency up to 1e-7)
         lu = spla.splu(K[free][:, free].tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                        options={"SymmetricMode": True})
-        if N <= cls.DENSE_MAX_DOFS:
-            # by the sparse LU, not a dense LAPACK inverse: its result does not depend on the
-            # number of BLAS threads, so a sweep gives the same digits in every worker
-            Phi = np.zeros((N, N))
-            Phi[np.ix_(free, free)] = lu.solve(np.eye(len(free)))
-            return cls(pinned, B.T.copy(), 0.5 * (Phi + Phi.T), None, position)
+        if (N <= cls.DENSE_MAX_DOFS) if dense is None else dense:
+            # by the sparse LU, not a dense LAPACK inverse: its digits do not depend on the number
+            # of BLAS threads (a sweep gives the same in every worker); one load at a time, so
+            # each column has the digits that columns() of a factorized-only flexibility gives
+            Phi_t = np.zeros((N, N))  # row j: Phi[:, j]
+            Phi_t[free[:, None], free] = [cls._unit_solve(lu, len(free), j) for j in range(len(free))]
+            return cls(pinned, B.T.copy(), Phi_t, lu, position)
         return cls(pinned, B.T.copy(), None, lu, position)
+
+    @staticmethod
+    def _unit_solve(lu, n_free: int, row: int) -> np.ndarray:
+        e = np.zeros(n_free)
+        e[row] = 1.0
+        return lu.solve(e)
 
     @property
     def n_dofs(self) -> int:
         return len(self._position)
 
+    def solve(self, F: np.ndarray) -> np.ndarray:
+        """u = Phi F (2n,, m): the displacements under loads F (2n,, N) on the free dofs, by the LU.
+
+        (Loads at the pins go straight into them and are ignored.)
+        """
+        u = np.zeros(self.n_dofs)
+        u[self._position >= 0] = self._lu.solve(np.asarray(F, float)[self._position >= 0])
+        return u
+
     def columns(self, dofs) -> np.ndarray:
         """Phi[:, dofs] (2n x m, m/N): the displacements under a unit load at each of ``dofs``."""
         dofs = np.asarray(dofs, dtype=int)
         if self._dense is not None:
-            return self._dense[dofs].T  # Phi is symmetric: its rows are contiguous
-        rows = self._position[dofs]
-        E = np.zeros((len(self._position) - len(self.pinned), len(dofs)))
-        held = rows >= 0
-        E[rows[held], np.flatnonzero(held)] = 1.0
+            return self._dense[dofs].T  # stored by columns: contiguous
         out = np.zeros((self.n_dofs, len(dofs)))
-        out[self._position >= 0] = self._lu.solve(E)
+        free = self._position >= 0
+        for k, row in enumerate(self._position[dofs].tolist()):
+            if row >= 0:  # (a pinned dof does not move)
+                out[free, k] = self._unit_solve(self._lu, len(self._position) - len(self.pinned), row)
         return out
 
 
@@ -269,13 +286,22 @@ class RingRest:
     gauge_force: float
 
 
-def ring_rest(K: sp.spmatrix, G: np.ndarray, supports) -> RingRest:
-    """Resting state of a ring on two frictionless supports: u_y = 0 there, x free."""
+def ring_rest(K: sp.spmatrix, G: np.ndarray, supports, flexibility: PinnedFlexibility | None = None) -> RingRest:
+    """Resting state of a ring on two frictionless supports: u_y = 0 there, x free.
+
+    ``flexibility``: a :class:`PinnedFlexibility` of K pinned at the same three dofs (the two
+    heights and the x gauge), whose factorization then serves instead of a new one.
+    """
     s1, s2 = supports
     dofs = np.array([2 * s1 + 1, 2 * s2 + 1, 2 * s1])  # two heights and the x gauge
     free = _complement(K.shape[0], dofs)
     K = sp.csr_matrix(K)
     u = np.zeros(K.shape[0])
-    u[free] = spla.splu(K[free][:, free].tocsc()).solve(G[free])
+    if flexibility is not None:
+        if sorted(flexibility.pinned.tolist()) != sorted(dofs.tolist()):
+            raise ValueError("flexibility pinned at other dofs")
+        u = flexibility.solve(G)
+    else:
+        u[free] = spla.splu(K[free][:, free].tocsc()).solve(G[free])
     F = K[dofs] @ u - G[dofs]
     return RingRest(u.reshape(-1, 2), F[:2].copy(), float(F[2]))
