@@ -117,8 +117,9 @@ class PinnedFlexibility:
 
     the reactions F_P (external forces at the pins) following from the equilibrium of the
     rigid-body modes N alone, 0 = N^T (F + F_P) (eq. 2). Phi is embedded in the full dof
-    numbering with zero rows and columns at P. It is kept dense when the object is small
-    (one inverse serves every later load), else as the sparse LU of K_ff.
+    numbering with zero rows and columns at P. K_ff is factorized (sparse LU) and, for many
+    loads on a small object, also inverted once (the columns of Phi then are a slice);
+    both give the same digits.
 
     Attributes
     ----------
@@ -134,7 +135,7 @@ class PinnedFlexibility:
     _lu: object  # sparse LU of K_ff
     _position: np.ndarray  # dof -> row of K_ff (-1 at the pins)
 
-    #: Largest number of dofs for which Phi is stored dense (8 bytes * DENSE_MAX_DOFS^2, 72 MB).
+    #: Largest number of dofs for which Phi is inverted by default (8 bytes * DENSE_MAX_DOFS^2, 72 MB).
     DENSE_MAX_DOFS = 3000
 
     @classmethod
