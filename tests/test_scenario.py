@@ -110,10 +110,6 @@ BAD = {
     "polygon with a width": (poly(width=0.1), "object.width"),
     "negative seed": ({**hollow_dict(), "seed": -1}, "seed"),
     "max_iterations zero": ({**hollow_dict(), "planner": {"max_iterations": 0}}, "planner.max_iterations"),
-    "batch zero": ({**hollow_dict(), "planner": {"batch": 0}}, "planner.batch"),
-    "batch with OMPL": ({**hollow_dict(), "planner": {"backend": "ompl", "batch": 8}}, "planner.batch"),
-    "batch for a solid": ({**solid_without_radius(), "grasp": {**hollow_dict()["grasp"], "finger_radius": 0.005},
-                           "planner": {"batch": 8}}, "planner.batch"),
 }
 
 

@@ -73,9 +73,6 @@ def sweep(scenario: Path = typer.Argument(..., help="scenario TOML file"),
           scheduler: Optional[str] = typer.Option(None, help="Dask distributed scheduler address"),
           max_iterations: Optional[int] = typer.Option(
               None, help="planner budget per trial, overriding [planner] max_iterations (part of the store's identity)"),
-          batch: Optional[int] = typer.Option(
-              None, help="RRT targets per round, overriding [planner] batch: 1 is the paper's RRT, e.g. 64 a batch "
-                         "RRT that is faster per sample (part of the store's identity)"),
           quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar")):
     """Plan every finger placement (resumable); results go to an SQLite store."""
     from . import load_scenario
@@ -83,13 +80,11 @@ def sweep(scenario: Path = typer.Argument(..., help="scenario TOML file"),
 
     sc = load_scenario(scenario)
     for key, value in (("--stride", stride), ("--trials", trials), ("--workers", workers),
-                       ("--max-iterations", 1 if max_iterations is None else max_iterations),
-                       ("--batch", 1 if batch is None else batch)):
+                       ("--max-iterations", 1 if max_iterations is None else max_iterations)):
         if value < 1:
             raise ScenarioError("must be >= 1", key=key)
-    overrides = {k: v for k, v in (("max_iterations", max_iterations), ("batch", batch)) if v is not None}
-    if overrides:
-        sc = sc.replace(planner=overrides)
+    if max_iterations is not None:
+        sc = sc.replace(planner={"max_iterations": max_iterations})
     summary = run_sweep(sc, out, SweepOptions(stride=stride, trials=trials), workers=workers,
                         scheduler=scheduler, progress=not quiet)
     typer.echo(summary)

@@ -351,8 +351,7 @@ def plan_path(space: HollowCSpace, goal_psi: np.ndarray, options, rng: np.random
     sampler = VulnerabilitySampler(space, q_goal, options.sample_scale, options.sigma, options.mean,
                                    options.max_rejections)
     ropts = RRTOptions(max_iterations=options.max_iterations, goal_bias=options.goal_bias,
-                       step=options.step * scale, min_progress=1e-6 * scale, lookahead=lookahead,
-                       batch=options.batch)
+                       step=options.step * scale, min_progress=1e-6 * scale, lookahead=lookahead)
     # the valid motions from rest form a cone that uniform samples rarely hit: aim the first
     # extension along its most interior ray
     first = []

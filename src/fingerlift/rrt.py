@@ -10,20 +10,17 @@ The planner knows nothing of mechanics. It talks to two objects, in the manner o
   fraction ``t`` in [0, 1] it certifies together with whatever the edge carries to its end
   (nothing for rings; the frictional contact state for solids, whose edges depend on the
   path taken). An extender without payloads may also offer ``extender.extend_many(a, b) ->
-  t``, the same fractions for many motions (k, d) -> (k,), computed row by row exactly as
-  ``extend`` does.
+  t``, the same fractions for many motions (k, d) -> (k,), equal to ``extend``'s bit for bit.
 
-Batched speculation (``lookahead``). With ``extend_many`` the tree judges the next several targets against
-the tree as it stands, in one call. Until the first of them adds a state the tree does not
-change, so those iterations are exactly what the one-at-a-time loop would have done; the
-targets after the first addition are judged again against the grown tree. The result is
-identical to the sequential RRT (same tree, same path, same counts) whatever the batch size;
-only the time differs. When a tree is stuck (most extensions cut back to nothing, as at
-placements whose goal the start cannot reach) nearly every iteration is a no-op, and a
-batch of hundreds costs about as much as one.
-
-Rounds (``batch``) are the other use of ``extend_many``, and they do change the
-planner: a round's targets all steer from the tree as it stood when the round began.
+Speculation. With ``extend_many`` the tree judges the next ``lookahead`` targets at once
+against the tree as it stands, then walks through them in order. A target whose motion adds
+no state changes nothing, so its verdict stands. When one adds a state, the later targets
+that now lie strictly nearer to the new state than to their nearest one take it as their
+nearest and are steered and judged again when their turn comes; the others keep their
+verdicts, which are what the one-at-a-time loop would compute. The new states' direct tries at the goal are made together at the end of
+the batch, and the tree is cut back to the first success. The result is identical to the
+one-at-a-time RRT (same tree, same path, same counts, tested) whatever ``lookahead`` is;
+only the time differs.
 
 Randomness comes only from the ``numpy.random.Generator`` passed in: the goal-bias coins and
 the sampler draw from two generators spawned from it, so either stream can be drawn ahead
@@ -32,6 +29,7 @@ in blocks without changing the other.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
@@ -58,14 +56,8 @@ class RRTOptions:
     min_progress : float
         Shortest edge worth adding, in the units of the state space.
     lookahead : int
-        Most targets judged ahead by an extender with ``extend_many`` (exact speculation:
-        the result does not depend on it; 1 is the plain one-at-a-time loop).
-    batch : int
-        Targets per *round*: 1 (the default) is the paper's RRT, each target steering from
-        the tree grown by all earlier ones. With k > 1 (an extender with ``extend_many``
-        needed) k targets steer from the tree as it stood at the round's start and every
-        certified motion is added: a batch RRT, a different random tree that spends about
-        a tenth of the time per sample.
+        Most targets judged at once by an extender with ``extend_many`` (the result does
+        not depend on it; 1 is the plain one-at-a-time loop).
     """
 
     max_iterations: int = 20000
@@ -73,7 +65,6 @@ class RRTOptions:
     step: float = 1.0
     min_progress: float = 1e-6
     lookahead: int = 256
-    batch: int = 1
 
 
 @dataclass
@@ -150,18 +141,15 @@ class TargetStream:
         self._buf = self._buf[k - n :]
 
 
-def _nearest(tree: np.ndarray, targets: np.ndarray) -> np.ndarray:
-    """Index of the nearest tree state of every target: (N, d), (b, d) -> (b,).
-
-    Squared distances summed coordinate by coordinate, so a target's distances are the same
-    floats whatever the batch it comes in.
-    """
-    diff = targets[:, None, 0] - tree[None, :, 0]
+def _squared_distances(points: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """|target - point|^2 for every pair, (b, N), summed coordinate by coordinate, so each
+    distance is the same float whatever the batch it comes in."""
+    diff = targets[:, None, 0] - points[None, :, 0]
     d2 = diff * diff
-    for k in range(1, tree.shape[1]):
-        diff = targets[:, None, k] - tree[None, :, k]
+    for k in range(1, points.shape[1]):
+        diff = targets[:, None, k] - points[None, :, k]
         d2 = d2 + diff * diff
-    return np.argmin(d2, axis=1)
+    return d2
 
 
 def _steer(q: np.ndarray, targets: np.ndarray, step: float) -> tuple[np.ndarray, np.ndarray]:
@@ -174,6 +162,55 @@ def _steer(q: np.ndarray, targets: np.ndarray, step: float) -> tuple[np.ndarray,
     long = dist > step
     delta[long] *= (step / dist[long])[:, None]
     return delta, np.where(long, step, dist)
+
+
+def _steer_one(q: list, target: list, step: float) -> tuple[list, float]:
+    """:func:`_steer` for one motion in plain floats (the same operations, the same numbers)."""
+    delta = [a - b for a, b in zip(target, q)]
+    d2 = delta[0] * delta[0]
+    for x in delta[1:]:
+        d2 = d2 + x * x
+    dist = math.sqrt(d2)
+    if dist > step:
+        f = step / dist
+        return [x * f for x in delta], step
+    return delta, dist
+
+
+class _Tree:
+    """States, parents and payloads, growing by doubling."""
+
+    def __init__(self, start: np.ndarray, payload: Any):
+        self.states = np.empty((1024, len(start)))
+        self.states[0] = start
+        self.parents, self.payloads, self.size = [-1], [payload], 1
+
+    def add(self, state, parent: int, payload) -> int:
+        if self.size == len(self.states):
+            self.states = np.vstack([self.states, np.empty_like(self.states)])
+        self.states[self.size] = state
+        self.parents.append(parent)
+        self.payloads.append(payload)
+        self.size += 1
+        return self.size - 1
+
+    def cut(self, size: int) -> None:
+        """Forget every state from index ``size`` on."""
+        self.size = size
+        del self.parents[size:], self.payloads[size:]
+
+    def path_to(self, i: int) -> tuple[np.ndarray, list]:
+        chain = []
+        while i >= 0:
+            chain.append(i)
+            i = self.parents[i]
+        chain.reverse()
+        return self.states[chain].copy(), [self.payloads[j] for j in chain]
+
+    def result(self, success: bool, iterations: int, extensions: int, end: int | None = None) -> RRTResult:
+        path, pays = self.path_to(end) if success else (np.empty((0, self.states.shape[1])), [])
+        return RRTResult(success, path, pays, iterations, extensions, self.states[: self.size].copy(),
+                         np.array(self.parents))
 
 
 def rrt(
@@ -196,108 +233,91 @@ def rrt(
     """
     start = np.asarray(start, float)
     goal = np.asarray(goal, float)
-    d = len(start)
-    tree = np.empty((1024, d))
-    tree[0] = start
-    parents = [-1]
-    payloads = [start_payload]
-    size = 1
-    extensions = 0
-
-    def path_to(i: int) -> tuple[np.ndarray, list]:
-        chain = []
-        while i >= 0:
-            chain.append(i)
-            i = parents[i]
-        chain.reverse()
-        return tree[chain].copy(), [payloads[j] for j in chain]
-
-    def add(state, parent, payload) -> int:
-        nonlocal tree, size
-        if size == len(tree):
-            tree = np.vstack([tree, np.empty_like(tree)])
-        tree[size] = state
-        parents.append(parent)
-        payloads.append(payload)
-        size += 1
-        return size - 1
-
-    def done(success: bool, it: int, end: int | None = None) -> RRTResult:
-        p, pl = path_to(end) if success else (np.empty((0, d)), [])
-        return RRTResult(success, p, pl, it, extensions, tree[:size].copy(), np.array(parents))
-
-    # the start itself may see the goal
-    t, pay = extender.extend(start_payload, start, goal)
-    extensions += 1
+    tree = _Tree(start, start_payload)
+    t, pay = extender.extend(start_payload, start, goal)  # the start itself may see the goal
     if t >= 1.0:
-        return done(True, 0, add(goal, 0, pay))
-
-    many = getattr(extender, "extend_many", None)
+        return tree.result(True, 0, 1, tree.add(goal, 0, pay))
     stream = TargetStream(goal, sampler, rng, options.goal_bias, first_targets)
-    if options.batch > 1 and many is None:
-        raise ValueError("rounds of targets need an extender with extend_many")
-    if options.batch > 1:
-        it = 0
-        while it < options.max_iterations:
-            b = min(options.batch, options.max_iterations - it)
-            targets = stream.peek(b)
-            stream.consume(b)
-            near = _nearest(tree[:size], targets)
-            q = tree[near]
-            delta, dist = _steer(q, targets, options.step)
-            moving = np.flatnonzero(dist > options.min_progress)
-            t = many(q[moving], q[moving] + delta[moving]) if len(moving) else np.zeros(0)
-            extensions += len(moving)
-            keep = t * dist[moving] >= options.min_progress
-            grow = moving[keep]  # rows of the round that add a state
-            new = q[grow] + t[keep, None] * delta[grow]
-            reach = many(new, np.broadcast_to(goal, new.shape)) >= 1.0 if len(new) else np.zeros(0, bool)
-            last = int(np.argmax(reach)) if reach.any() else len(new) - 1  # the round ends at a success
-            for row in range(last + 1):
-                add(new[row], int(near[grow[row]]), None)
-            extensions += last + 1
-            if progress is not None:
-                for mark in range((it // 256 + 1) * 256, it + b + 1, 256):
-                    progress(mark)
-            if reach.any():
-                return done(True, it + int(grow[last]) + 1, add(goal, size - 1, None))
-            it += b
-        return done(False, options.max_iterations)
+    grow = _grow_speculating if hasattr(extender, "extend_many") and options.lookahead > 1 else _grow_one_at_a_time
+    return grow(tree, goal, stream, extender, options, progress)
 
-    cap = max(1, options.lookahead) if many is not None else 1
-    it, b = 0, 1  # iterations used; targets judged in the next batch
-    while it < options.max_iterations:
-        b = min(b, cap, options.max_iterations - it, max(1, MAX_DISTANCES // size))
-        targets = stream.peek(b)
-        near = _nearest(tree[:size], targets)
-        q = tree[near]
-        delta, dist = _steer(q, targets, options.step)
-        moving = dist > options.min_progress
-        if many is not None:
-            t = np.zeros(b)
-            if moving.any():
-                t[moving] = many(q[moving], q[moving] + delta[moving])
-            pays = [None] * b
-        else:  # b == 1
-            t, pays = np.zeros(1), [None]
-            if moving[0]:
-                t[0], pays[0] = extender.extend(payloads[near[0]], q[0], q[0] + delta[0])
-        grows = np.flatnonzero(moving & (t * dist >= options.min_progress))
-        used = b if len(grows) == 0 else int(grows[0]) + 1  # iterations settled by this batch
-        extensions += int(moving[:used].sum())
-        if progress is not None:
-            for mark in range((it // 256 + 1) * 256, it + used + 1, 256):
-                progress(mark)
-        stream.consume(used)
-        it += used
-        if len(grows) == 0:
-            b = 2 * b  # nothing grew: look further ahead next time
+
+def _marks(progress, before: int, after: int) -> None:
+    """Report every 256th iteration passed between ``before`` and ``after``."""
+    if progress is not None:
+        for mark in range((before // 256 + 1) * 256, after + 1, 256):
+            progress(mark)
+
+
+def _grow_one_at_a_time(tree: _Tree, goal, stream: TargetStream, extender, options: RRTOptions, progress) -> RRTResult:
+    extensions = 1
+    for it in range(1, options.max_iterations + 1):
+        _marks(progress, it - 1, it)
+        target = stream.peek(1)
+        stream.consume(1)
+        near = int(np.argmin(_squared_distances(tree.states[: tree.size], target)[0]))
+        q = tree.states[near]
+        delta, dist = _steer(q, target, options.step)
+        if dist[0] <= options.min_progress:
             continue
-        i = int(grows[0])
-        new = add(q[i] + t[i] * delta[i], int(near[i]), pays[i])
-        tg, pg = extender.extend(pays[i], tree[new], goal)
+        t, pay = extender.extend(tree.payloads[near], q, q + delta[0])
+        extensions += 1
+        if t * dist[0] < options.min_progress:
+            continue
+        new = tree.add(q + t * delta[0], near, pay)
+        tg, pg = extender.extend(pay, tree.states[new], goal)
         extensions += 1
         if tg >= 1.0:
-            return done(True, it, add(goal, new, pg))
-        b = max(1, 2 * used)  # about twice the run of no-ops just seen
-    return done(False, options.max_iterations)
+            return tree.result(True, it, extensions, tree.add(goal, new, pg))
+    return tree.result(False, options.max_iterations, extensions)
+
+
+def _grow_speculating(tree: _Tree, goal, stream: TargetStream, extender, options: RRTOptions, progress) -> RRTResult:
+    many, step, least = extender.extend_many, options.step, options.min_progress
+    extensions, it = 1, 0
+    while it < options.max_iterations:
+        b = max(1, min(options.lookahead, options.max_iterations - it, MAX_DISTANCES // tree.size))
+        targets = stream.peek(b)
+        d2 = _squared_distances(tree.states[: tree.size], targets)
+        near = np.argmin(d2, axis=1)
+        best = d2[np.arange(b), near]  # each target's distance to its nearest state (squared)
+        q = tree.states[near]
+        delta, dist = _steer(q, targets, step)
+        t = np.zeros(b)
+        moving = dist > least
+        if moving.any():
+            t[moving] = many(q[moving], q[moving] + delta[moving])
+        stale = np.zeros(b, bool)
+        added, counted = [], []  # (row, new state) in order; extensions after each row
+        for row in range(b):
+            if stale[row]:  # a state added in this batch is now its nearest: steer and judge again
+                q[row] = tree.states[near[row]]
+                delta[row], dist[row] = _steer_one(q[row].tolist(), targets[row].tolist(), step)
+                moving[row] = dist[row] > least
+                t[row] = extender.extend(None, q[row], q[row] + delta[row])[0] if moving[row] else 0.0
+            extensions += int(moving[row])
+            counted.append(extensions)
+            if moving[row] and t[row] * dist[row] >= least:
+                new = tree.add(q[row] + t[row] * delta[row], int(near[row]), None)
+                added.append((row, new))
+                later = slice(row + 1, b)
+                d2 = _squared_distances(tree.states[new : new + 1], targets[later])[:, 0]
+                closer = d2 < best[later]  # strictly: on a tie the older state stays nearest (argmin's first)
+                near[later] = np.where(closer, new, near[later])
+                best[later] = np.where(closer, d2, best[later])
+                stale[later] |= closer
+        if added:  # the new states' direct tries at the goal, in order: the first success ends the search
+            states = tree.states[[new for _, new in added]]
+            reach = many(states, np.broadcast_to(goal, states.shape)) >= 1.0
+            if reach.any():
+                k = int(np.argmax(reach))
+                row, new = added[k]
+                tree.cut(new + 1)
+                _marks(progress, it, it + row + 1)
+                stream.consume(row + 1)
+                return tree.result(True, it + row + 1, counted[row] + k + 1, tree.add(goal, new, None))
+            extensions += len(added)
+        _marks(progress, it, it + b)
+        stream.consume(b)
+        it += b
+    return tree.result(False, options.max_iterations, extensions)

@@ -72,9 +72,6 @@ class PlannerSpec(_Strict):
     sigma: float = Field(default=0.5, gt=0, description="std. dev. of the vulnerability sampling, eq. (24)")
     mean: float = Field(default=0.0, ge=0, le=1, description="mean of the vulnerability sampling, eq. (24)")
     max_rejections: int = Field(default=200, ge=1, description="rejection-sampling tries per sample")
-    batch: int = Field(default=1, ge=1, le=4096,
-                       description="RRT targets per round: 1 is the paper's RRT; k > 1 steers k targets from the "
-                                   "same tree at once (a batch RRT, hollow objects, about 10x less time per sample)")
     postprocess: Literal["min-turn", "sequential"] = "min-turn"
 
 
@@ -118,7 +115,6 @@ class Scenario:
         self.spec = spec
         self.source = source
         self._validate_geometry()
-        self._validate_planner()
 
     # -- construction -------------------------------------------------------------
     @classmethod
@@ -193,14 +189,6 @@ class Scenario:
         if o.nodes < len(v):
             raise self._error(f"must be at least the number of vertices ({len(v)})", "object.nodes")
         return geometry.resample_polygon(v, o.nodes)
-
-    def _validate_planner(self) -> None:
-        p = self.spec.planner
-        if p.batch > 1 and self.kind == "solid":
-            raise self._error("rounds of targets need the batched exact segment test of hollow objects: use 1 for "
-                              "solids", "planner.batch")
-        if p.batch > 1 and p.backend != "rrt":
-            raise self._error("only for backend = 'rrt'", "planner.batch")
 
     def _validate_geometry(self) -> None:
         o, g = self.spec.object, self.spec.grasp
