@@ -8,7 +8,6 @@ from hypothesis import strategies as st
 import fingerlift as fl
 from fingerlift.cspace import HollowCSpace, PreparedRing, cross2
 from fingerlift.mechanics import PinnedFlexibility
-from fingerlift.planning import start_cone
 
 from conftest import circle_ring, hollow_dict
 from hollow_checker import DirectModel
@@ -234,12 +233,32 @@ def test_lift_off_line_in_closed_form_equals_the_svd_route(ellipse):
             assert min(np.abs(v2 - svd).max(), np.abs(v2 + svd).max()) < 1e-9
 
 
-def test_start_cone_method_equals_planning_start_cone(ellipse):
+def reference_start_cone(space):
+    """The start cone's max-min direction from the quadratic forms' linear terms, plainly."""
+    A = space.constraint_polynomials(np.zeros((3, 4)), space.U.T)[:, :6, 1].T  # (6, 3) linear terms
+    norms = np.linalg.norm(A, axis=1)
+    A = A[norms > 1e-12 * norms.max()] / norms[norms > 1e-12 * norms.max(), None]
+    m = len(A)
+    j, k = np.triu_indices(m, 1)
+    cands = [A, A[j] + A[k]]
+    trip = np.array([(a, b, c) for a in range(m) for b in range(a + 1, m) for c in range(b + 1, m)]).reshape(-1, 3)
+    if len(trip):
+        ray = np.cross(A[trip[:, 0]] - A[trip[:, 1]], A[trip[:, 0]] - A[trip[:, 2]])
+        cands += [ray, -ray]
+    q = np.vstack(cands)
+    size = np.linalg.norm(q, axis=1)
+    q = q[size > 1e-12] / size[size > 1e-12, None]
+    scores = (q @ A.T).min(axis=1)
+    best = int(np.argmax(scores))
+    return q[best], float(scores[best])
+
+
+def test_start_cone_method_equals_the_plain_max_min(ellipse):
     obj, supports = ellipse.build_object(), ellipse.support_nodes
     pre = PreparedRing.of(obj, supports)
     for pair in shared_placements(obj.n, supports, 60):
         sp_ = HollowCSpace.build(obj, pair, supports, 0.8, 0.9, prepared=pre)
-        (q, margin), (q_ref, margin_ref) = sp_.start_cone(), start_cone(sp_)
+        (q, margin), (q_ref, margin_ref) = sp_.start_cone(), reference_start_cone(sp_)
         assert np.abs(q - q_ref).max() <= 1e-12 and abs(margin - margin_ref) <= 1e-12  # unit vectors, cosines
 
 

@@ -563,13 +563,12 @@ class HollowCSpace:
     def start_cone(self) -> tuple[np.ndarray, float]:
         """The most interior direction of the C-space's tangent cone at rest.
 
-        The same candidates, order and result (to round-off) as
-        :func:`fingerlift.planning.start_cone`, which explains the method (at Psi = 0 the forces
-        vanish, so along Psi = t U q cone constraint j starts as t (A_j . q), A_j = b_j U; the
-        max-min of A_j . q / |A_j| on the sphere has one, two or three active constraints), in
-        fewer array operations: A from :meth:`cone_slopes`, without the quadratic forms, and the
-        candidates' linear combinations of the rows as one product with a matrix built once per
-        number of constraints.
+        :func:`fingerlift.planning.start_cone` (which calls this) explains the method: at Psi = 0
+        the forces vanish, so along Psi = t U q cone constraint j starts as t (A_j . q), A_j =
+        b_j U, and the max-min of A_j . q / |A_j| on the sphere has one, two or three active
+        constraints. Here A comes from :meth:`cone_slopes`, without the quadratic forms, and the
+        candidates' linear combinations of the rows are one product with a matrix built once per
+        number of constraints (tests compare a plain implementation).
 
         Returns
         -------

@@ -36,22 +36,7 @@ def start_cone(space: HollowCSpace) -> tuple[np.ndarray, float]:
     margin : float
         s at that direction (the cosine margin of the least-satisfied constraint).
     """
-    A = space.constraint_polynomials(np.zeros((3, 4)), space.U.T)[:, :6, 1].T  # (6, 3) linear terms
-    norms = np.linalg.norm(A, axis=1)
-    A = A[norms > 1e-12 * norms.max()] / norms[norms > 1e-12 * norms.max(), None]
-    m = len(A)
-    j, k = np.triu_indices(m, 1)
-    cands = [A, A[j] + A[k]]
-    trip = np.array([(a, b, c) for a in range(m) for b in range(a + 1, m) for c in range(b + 1, m)]).reshape(-1, 3)
-    if len(trip):
-        ray = np.cross(A[trip[:, 0]] - A[trip[:, 1]], A[trip[:, 0]] - A[trip[:, 2]])
-        cands += [ray, -ray]
-    q = np.vstack(cands)
-    size = np.linalg.norm(q, axis=1)
-    q = q[size > 1e-12] / size[size > 1e-12, None]
-    scores = (q @ A.T).min(axis=1)
-    best = int(np.argmax(scores))
-    return q[best], float(scores[best])
+    return space.start_cone()  # HollowCSpace.start_cone: the candidates above from the cone slopes
 
 
 class HollowMotionValidator:
