@@ -577,6 +577,9 @@ class HollowCSpace:
         margin : float
             The cosine margin of the least-satisfied constraint at q (<= 0: the start is isolated).
         """
+        if "_start_cone" in self.__dict__:  # computed once per space (a sweep's trials share it)
+            q, margin = self.__dict__["_start_cone"]
+            return q.copy(), margin
         rows = self.cone_slopes(self.U).tolist()  # A_j = b_j U
         norms = [math.sqrt(_dot(a, a)) for a in rows]
         floor = 1e-12 * max(norms)  # constraints that vanish to first order impose nothing here
@@ -592,6 +595,7 @@ class HollowCSpace:
         q = q / size[:, None] if good.all() else q[good] / size[good, None]  # unit candidates (|a_j| = 1: no scale)
         scores = (q @ A.T).min(axis=1)
         best = int(np.argmax(scores))
+        self.__dict__["_start_cone"] = (q[best].copy(), float(scores[best]))
         return q[best], float(scores[best])
 
     # -- placement of the fingers -------------------------------------------------

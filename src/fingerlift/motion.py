@@ -103,28 +103,30 @@ def segments_valid(space, a: np.ndarray, b: np.ndarray) -> np.ndarray:
 # -- fast exact exit fractions -------------------------------------------------------------
 # The RRT asks one question millions of times: how far along a segment does the C-space hold?
 # Instead of the eight general quadratic forms, both routines below follow the forces and
-# normals themselves: along Psi(t) = a + t d, f_i(t) = f_a + t f_d and a_i(t) = a_a + t a_d
-# (eqs. 15, 16), so f.a and f x a are quadratics in t whose coefficients take a handful of
-# products. The scalar routine and the batched one perform the same float operations in
-# the same order, so they return identical numbers: the RRT may use either for any segment.
+# normals themselves, in the planner's coordinates q (Psi = U q): along q(t) = a + t d,
+# f_i(t) = f_a + t f_d and a_i(t) = a_a + t a_d (eqs. 15, 16), so f.a and f x a are
+# quadratics in t whose coefficients take a handful of products. The scalar routine and the
+# batched one perform the same float operations in the same order, so they return identical
+# numbers: the RRT may use either for any segment.
 
 
 @dataclass(frozen=True)
 class SegmentModel:
-    """The reduced model as plain numbers, for :func:`exit_fraction` and :func:`exit_fractions`.
+    """The reduced model in planning coordinates q (Psi = U q), for :func:`exit_fraction`
+    and :func:`exit_fractions`.
 
     Attributes
     ----------
-    M : (8, 4) ndarray
-        Psi -> (f_1, f_2, L_1 Psi, L_2 Psi) (N, m): forces and normal changes, eqs. (15, 16).
+    M : (8, 3) ndarray
+        q -> (f_1, f_2, L_1 Psi, L_2 Psi) (N/m, 1): forces and normal changes, eqs. (15, 16).
     n : (4,) ndarray
         Resting normals (n_1, n_2) (m).
     k : float
         kappa mu.
     scale : (2,) ndarray
         1 / (|n_i| W) per finger (1 / (N m)), the cone constraints' scaling.
-    S, s0 : (2, 4) and (2,) ndarrays
-        Support forces / W as S Psi + s0 (eq. 19).
+    S, s0 : (2, 3) and (2,) ndarrays
+        Support forces / W as S q + s0 (eq. 19).
     rtol : float
     """
 
@@ -138,8 +140,9 @@ class SegmentModel:
 
     @classmethod
     def of(cls, space) -> "SegmentModel":
-        return cls(np.vstack([space.C1, space.L.reshape(4, 4)]), space.n.ravel().copy(), float(space.k),
-                   1.0 / (space.normal_scale * space.weight), space.C2 / space.weight, space.J / space.weight,
+        U = space.U
+        return cls(np.vstack([space.C1, space.L.reshape(4, 4)]) @ U, space.n.ravel().copy(), float(space.k),
+                   1.0 / (space.normal_scale * space.weight), space.C2 @ U / space.weight, space.J / space.weight,
                    float(space.rtol))
 
     @property
@@ -157,34 +160,40 @@ def _cone_coefficients(fa0, fa1, aa0, aa1, fd0, fd1, ad0, ad1):
 
 
 def exit_fraction(model, a, b) -> float:
-    """Exact test of one segment a -> b (Psi, m): 1.0 when valid, else the first t in [0, 1)
-    where a constraint drops below -rtol (as :func:`check_segment`'s ``t_exit``).
+    """Exact test of one segment a -> b (planning coordinates q, m): 1.0 when valid, else the
+    first t in [0, 1) where a constraint drops below -rtol (as :func:`check_segment`'s ``t_exit``).
 
-    ``model`` is :attr:`SegmentModel.lists`. Plain floats: about ten times faster than array
+    ``model`` is :attr:`SegmentModel.lists`. Plain floats: several times faster than array
     operations for a single segment.
     """
     M, n, k, scale, S, s0, rtol = model
-    a0, a1, a2, a3 = a
-    d0, d1, d2, d3 = b[0] - a0, b[1] - a1, b[2] - a2, b[3] - a3
-    A = [m[0] * a0 + m[1] * a1 + m[2] * a2 + m[3] * a3 for m in M]
-    D = [m[0] * d0 + m[1] * d1 + m[2] * d2 + m[3] * d3 for m in M]
+    a0, a1, a2 = a
+    d0, d1, d2 = b[0] - a0, b[1] - a1, b[2] - a2
+    A = [m0 * a0 + m1 * a1 + m2 * a2 for m0, m1, m2 in M]
+    D = [m0 * d0 + m1 * d1 + m2 * d2 for m0, m1, m2 in M]
     polys = []
     for i in (0, 1):
-        dot, crs = _cone_coefficients(A[2 * i], A[2 * i + 1], A[4 + 2 * i] + n[2 * i], A[5 + 2 * i] + n[2 * i + 1],
-                                      D[2 * i], D[2 * i + 1], D[4 + 2 * i], D[5 + 2 * i])
+        (p0, p1, p2), (q0, q1, q2) = _cone_coefficients(
+            A[2 * i], A[2 * i + 1], A[4 + 2 * i] + n[2 * i], A[5 + 2 * i] + n[2 * i + 1],
+            D[2 * i], D[2 * i + 1], D[4 + 2 * i], D[5 + 2 * i])
         s = scale[i]
-        polys += [[s * (k * p - q) for p, q in zip(dot, crs)], [s * (k * p + q) for p, q in zip(dot, crs)],
-                  [s * p for p in dot]]
-    for r in (0, 1):
-        m = S[r]
-        polys.append([m[0] * a0 + m[1] * a1 + m[2] * a2 + m[3] * a3 + s0[r], m[0] * d0 + m[1] * d1 + m[2] * d2 + m[3] * d3,
-                      0.0])
+        polys += ((s * (k * p0 - q0), s * (k * p1 - q1), s * (k * p2 - q2)),
+                  (s * (k * p0 + q0), s * (k * p1 + q1), s * (k * p2 + q2)), (s * p0, s * p1, s * p2))
+    for (m0, m1, m2), c in zip(S, s0):
+        polys.append((m0 * a0 + m1 * a1 + m2 * a2 + c, m0 * d0 + m1 * d1 + m2 * d2, 0.0))
     best = 1.0
     for c0, c1, c2 in polys:
-        if _min_01(c0, c1, c2) >= -rtol:
+        low = min(c0, c0 + c1 + c2)  # _min_01, inlined
+        if c2 > 0:
+            tv = -c1 / (2 * c2)
+            if 0 < tv < 1:
+                low = min(low, c0 + tv * (c1 + tv * c2))
+        if low >= -rtol:
             continue
         t = 0.0 if c0 < -rtol else first_root_01(c0 + rtol, c1, c2)
         best = min(best, 0.0 if t != t else t)  # nan cannot happen for a real violation: be conservative
+        if best == 0.0:
+            break
     return best
 
 
@@ -212,19 +221,19 @@ def _first_roots_01(c0, c1, c2):
 
 
 def exit_fractions(model: SegmentModel, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """:func:`exit_fraction` for many segments a[j] -> b[j], (m, 4) arrays -> (m,), identical numbers."""
+    """:func:`exit_fraction` for many segments a[j] -> b[j], (m, 3) arrays -> (m,), identical numbers."""
     a = np.asarray(a, float)
     d = np.asarray(b, float) - a
     M, n, rtol = model.M, model.n, model.rtol
-    A = a[:, 0, None] * M[:, 0] + a[:, 1, None] * M[:, 1] + a[:, 2, None] * M[:, 2] + a[:, 3, None] * M[:, 3]
-    D = d[:, 0, None] * M[:, 0] + d[:, 1, None] * M[:, 1] + d[:, 2, None] * M[:, 2] + d[:, 3, None] * M[:, 3]
+    A = a[:, 0, None] * M[:, 0] + a[:, 1, None] * M[:, 1] + a[:, 2, None] * M[:, 2]
+    D = d[:, 0, None] * M[:, 0] + d[:, 1, None] * M[:, 1] + d[:, 2, None] * M[:, 2]
     dot, crs = _cone_coefficients(A[:, 0:4:2], A[:, 1:4:2], A[:, 4::2] + n[0::2], A[:, 5::2] + n[1::2],
                                   D[:, 0:4:2], D[:, 1:4:2], D[:, 4::2], D[:, 5::2])  # each (m, 2): per finger
     k, s = model.k, model.scale
     cones = [np.stack([s * (k * p - q), s * (k * p + q), s * p], axis=-1) for p, q in zip(dot, crs)]  # (m, 2, 3)
     S = model.S
-    sup0 = a[:, 0, None] * S[:, 0] + a[:, 1, None] * S[:, 1] + a[:, 2, None] * S[:, 2] + a[:, 3, None] * S[:, 3] + model.s0
-    sup1 = d[:, 0, None] * S[:, 0] + d[:, 1, None] * S[:, 1] + d[:, 2, None] * S[:, 2] + d[:, 3, None] * S[:, 3]
+    sup0 = a[:, 0, None] * S[:, 0] + a[:, 1, None] * S[:, 1] + a[:, 2, None] * S[:, 2] + model.s0
+    sup1 = d[:, 0, None] * S[:, 0] + d[:, 1, None] * S[:, 1] + d[:, 2, None] * S[:, 2]
     c0 = np.concatenate([cones[0].reshape(-1, 6), sup0], axis=1)  # constraint order of exit_fraction
     c1 = np.concatenate([cones[1].reshape(-1, 6), sup1], axis=1)
     c2 = np.concatenate([cones[2].reshape(-1, 6), np.zeros_like(sup1)], axis=1)

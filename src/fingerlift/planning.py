@@ -62,7 +62,6 @@ class HollowMotionValidator:
         self.tests = 0
         self.model = SegmentModel.of(space)
         self._model = self.model.lists
-        self._U = self.U.tolist()
 
     #: Up to this many motions at once, plain floats beat array operations.
     SCALAR_BELOW = 12
@@ -72,13 +71,7 @@ class HollowMotionValidator:
         return check_segment(self.space, self.U @ qa, self.U @ qb).valid
 
     def _fraction(self, qa, qb) -> float:
-        (u0, v0, w0), (u1, v1, w1), (u2, v2, w2), (u3, v3, w3) = self._U
-        a0, a1, a2 = qa
-        b0, b1, b2 = qb
-        t = exit_fraction(self._model, (u0 * a0 + v0 * a1 + w0 * a2, u1 * a0 + v1 * a1 + w1 * a2,
-                                        u2 * a0 + v2 * a1 + w2 * a2, u3 * a0 + v3 * a1 + w3 * a2),
-                          (u0 * b0 + v0 * b1 + w0 * b2, u1 * b0 + v1 * b1 + w1 * b2,
-                           u2 * b0 + v2 * b1 + w2 * b2, u3 * b0 + v3 * b1 + w3 * b2))
+        t = exit_fraction(self._model, qa, qb)
         return 1.0 if t >= 1.0 else self.backoff * t
 
     def extend_many(self, qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
@@ -86,9 +79,7 @@ class HollowMotionValidator:
         as :meth:`extend` gives one by one."""
         if len(qa) < self.SCALAR_BELOW:
             return np.array([self._fraction(a, b) for a, b in zip(qa.tolist(), qb.tolist())])
-        U = self.U
-        psi = lambda q: q[:, 0, None] * U[:, 0] + q[:, 1, None] * U[:, 1] + q[:, 2, None] * U[:, 2]  # noqa: E731
-        t = exit_fractions(self.model, psi(qa), psi(qb))
+        t = exit_fractions(self.model, qa, qb)
         return np.where(t >= 1.0, 1.0, self.backoff * t)
 
     def extend(self, payload, qa: np.ndarray, qb: np.ndarray):
@@ -175,8 +166,12 @@ class VulnerabilitySampler:
     @property
     def tetrahedra(self):
         """The tetrahedra of :func:`support_polytope` (built on first use), or None."""
-        if self._polytope is None:
-            self._polytope = support_polytope(self.space, self.lo, self.hi)
+        if self._polytope is None:  # shared by every sampler of this space and box (a sweep's trials)
+            cache = self.space.__dict__.setdefault("_support_polytopes", {})
+            key = (self.lo.tobytes(), self.hi.tobytes())
+            if key not in cache:
+                cache[key] = support_polytope(self.space, self.lo, self.hi)
+            self._polytope = cache[key]
         return self._polytope[0]
 
     @property
