@@ -183,23 +183,21 @@ class VulnerabilitySampler:
         """``n`` states uniform in the box where both supports push, (n, 3)."""
         if self.tetrahedra is None:  # fall back to the whole box
             return self.lo + (self.hi - self.lo) * rng.random((n, len(self.lo)))
-        if not hasattr(self, "_corners"):
+        if not hasattr(self, "_table"):
             self._cum = np.cumsum(self.volumes)
-            self._corners = np.ascontiguousarray(self.tetrahedra.transpose(1, 2, 0))  # (4, 3, k): corner, axis, tet
+            v = self.tetrahedra  # (k, 4, 3): corner v0 and edges v1 - v0, v2 - v0, v3 - v0 as 12 rows
+            self._table = np.ascontiguousarray(np.concatenate([v[:, :1], v[:, 1:] - v[:, :1]], axis=1)
+                                               .reshape(len(v), 12).T)
         x = self._cum[-1] * rng.random(n)
         tet = np.zeros(n, np.intp)
         for edge in self._cum[:-1]:  # a handful of tetrahedra: comparisons beat searchsorted
             tet += x >= edge
-        # uniform in a tetrahedron: fold the unit cube onto it (Rocchini and Cignoni, 2000)
-        s_, t, u = rng.random((3, n))
-        fold = s_ + t > 1
-        s_, t = np.where(fold, 1 - s_, s_), np.where(fold, 1 - t, t)
-        over_tu, over_all = t + u > 1, s_ + t + u > 1
-        s_, t, u = (np.where(over_tu, s_, np.where(over_all, 1 - t - u, s_)),
-                    np.where(over_tu, 1 - u, t),
-                    np.where(over_tu, 1 - s_ - t, np.where(over_all, s_ + t + u - 1, u)))
-        v0, v1, v2, v3 = (np.take(corner, tet, axis=1) for corner in self._corners)  # (3, n) each
-        out = v0 + (v1 - v0) * s_ + (v2 - v0) * t + (v3 - v0) * u
+        # uniform in a tetrahedron: the spacings of three sorted uniforms are its barycentric weights
+        a, b, c = rng.random((3, n))
+        lo, hi = np.minimum(np.minimum(a, b), c), np.maximum(np.maximum(a, b), c)
+        mid = a + b + c - lo - hi
+        T = np.take(self._table, tet, axis=1)  # (12, n)
+        out = T[0:3] + T[3:6] * lo + T[6:9] * (mid - lo) + T[9:12] * (hi - mid)  # (3, n)
         return out.T
 
     def weight(self, psi: np.ndarray) -> np.ndarray:

@@ -289,15 +289,19 @@ def _grow_speculating(tree: _Tree, goal, stream: TargetStream, extender, options
         if moving.any():
             t[moving] = many(q[moving], q[moving] + delta[moving])
         stale = np.zeros(b, bool)
-        added, counted = [], []  # (row, new state) in order; extensions after each row
-        for row in range(b):
+        added = []  # (row, new state), in order
+        row = 0
+        while True:  # only rows that add a state or must be judged again need a look
+            live = np.flatnonzero(stale[row:] | (moving[row:] & (t[row:] * dist[row:] >= least)))
+            if len(live) == 0:
+                break
+            row += int(live[0])
             if stale[row]:  # a state added in this batch is now its nearest: steer and judge again
+                stale[row] = False
                 q[row] = tree.states[near[row]]
                 delta[row], dist[row] = _steer_one(q[row].tolist(), targets[row].tolist(), step)
                 moving[row] = dist[row] > least
                 t[row] = extender.extend(None, q[row], q[row] + delta[row])[0] if moving[row] else 0.0
-            extensions += int(moving[row])
-            counted.append(extensions)
             if moving[row] and t[row] * dist[row] >= least:
                 new = tree.add(q[row] + t[row] * delta[row], int(near[row]), None)
                 added.append((row, new))
@@ -307,6 +311,9 @@ def _grow_speculating(tree: _Tree, goal, stream: TargetStream, extender, options
                 near[later] = np.where(closer, new, near[later])
                 best[later] = np.where(closer, d2, best[later])
                 stale[later] |= closer
+            row += 1
+        counted = extensions + np.cumsum(moving)  # extensions after each row
+        extensions = int(counted[-1])
         if added:  # the new states' direct tries at the goal, in order: the first success ends the search
             states = tree.states[[new for _, new in added]]
             reach = many(states, np.broadcast_to(goal, states.shape)) >= 1.0
@@ -316,7 +323,7 @@ def _grow_speculating(tree: _Tree, goal, stream: TargetStream, extender, options
                 tree.cut(new + 1)
                 _marks(progress, it, it + row + 1)
                 stream.consume(row + 1)
-                return tree.result(True, it + row + 1, counted[row] + k + 1, tree.add(goal, new, None))
+                return tree.result(True, it + row + 1, int(counted[row]) + k + 1, tree.add(goal, new, None))
             extensions += len(added)
         _marks(progress, it, it + b)
         stream.consume(b)
