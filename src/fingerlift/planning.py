@@ -64,7 +64,7 @@ class HollowMotionValidator:
         self._model = self.model.lists
 
     #: Up to this many motions at once, plain floats beat array operations.
-    SCALAR_BELOW = 12
+    SCALAR_BELOW = 28
 
     def valid(self, qa: np.ndarray, qb: np.ndarray) -> bool:
         self.tests += 1
