@@ -13,7 +13,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
 from .cspace import HollowCSpace
-from .motion import SegmentModel, check_segment, exit_fraction, exit_fractions
+from .motion import SegmentModel, exit_fraction, exit_fractions
 from .postprocess import minimum_turns, sequential_drop
 from .rrt import RRTOptions, RRTResult, rrt
 
@@ -67,8 +67,9 @@ class HollowMotionValidator:
     SCALAR_BELOW = 28
 
     def valid(self, qa: np.ndarray, qb: np.ndarray) -> bool:
+        """Whether the whole motion qa -> qb is valid (exactly, as :func:`~fingerlift.motion.check_segment`)."""
         self.tests += 1
-        return check_segment(self.space, self.U @ qa, self.U @ qb).valid
+        return exit_fraction(self._model, np.asarray(qa, float).tolist(), np.asarray(qb, float).tolist()) >= 1.0
 
     def _fraction(self, qa, qb) -> float:
         t = exit_fraction(self._model, qa, qb)
