@@ -274,10 +274,11 @@ def _grow_one_at_a_time(tree: _Tree, goal, stream: TargetStream, extender, optio
 
 def _grow_speculating(tree: _Tree, goal, stream: TargetStream, extender, options: RRTOptions, progress) -> RRTResult:
     many, step, least = extender.extend_many, options.step, options.min_progress
-    extensions, it, b = 1, 0, 1
+    extensions, it, size = 1, 0, 1
     while it < options.max_iterations:
         # batches double from 1: a search that succeeds at once draws few targets
-        b = max(1, min(2 * b, options.lookahead, options.max_iterations - it, MAX_DISTANCES // tree.size))
+        b = max(1, min(size, options.lookahead, options.max_iterations - it, MAX_DISTANCES // tree.size))
+        size = 2 * b
         targets = stream.peek(b)
         d2 = _squared_distances(tree.states[: tree.size], targets)
         near = np.argmin(d2, axis=1)
