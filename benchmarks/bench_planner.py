@@ -14,7 +14,6 @@ import io
 import pstats
 import tempfile
 import time
-from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -624,15 +623,6 @@ def prototypes(repeats: int = 7) -> dict:
     t_ref, t_new = paired(core_model, banded, 31)
     out["model_banded_ms"] = {"core (PreparedRing.of + HollowCSpace.build)": 1e3 * t_ref,
                               "prototype (assembly + banded Cholesky, rest, C, J, S)": 1e3 * t_new, "speedup": t_ref / t_new}
-    try:
-        from fingerlift.planning import start_cone
-    except ImportError:
-        start_cone = None
-    if start_cone is not None:
-        out["start_cone_margin_diff"] = float(abs(start_cone(space)[1] - start_cone_vertices(space)[1]))
-        t_ref, t_new = paired(lambda: start_cone(space), lambda: start_cone_vertices(space), 31)
-        out["start_cone_ms"] = {"core (scipy linprog, HiGHS)": 1e3 * t_ref, "prototype (vertex enumeration)": 1e3 * t_new,
-                                "speedup": t_ref / t_new}
     Kc = sp.csr_matrix(K)
     free = np.setdiff1d(np.arange(K.shape[0]), [2 * sc.support_nodes[0] + 1, 2 * sc.support_nodes[1] + 1, 2 * sc.support_nodes[0]])
     out["submatrix_same"] = bool(abs(Kc[free][:, free] - reduced_submatrix(Kc, free)).max() == 0)
@@ -706,38 +696,3 @@ def banded_model(K, G, fingers, supports):
     S[dofs] = uc_resp
     S[free] = -X @ uc_resp
     return disp.reshape(-1, 2), 0.5 * (C6 + C6.T), F_rest[4:6].copy(), S
-
-
-@lru_cache(maxsize=8)
-def _combinations(n: int, k: int) -> np.ndarray:
-    from itertools import combinations
-
-    return np.array(list(combinations(range(n), k)))
-
-
-def start_cone_vertices(space) -> tuple[np.ndarray, float]:
-    """Prototype of :func:`fingerlift.planning.start_cone` without scipy's ``linprog``.
-
-    The LP  max s  s.t.  A_j . q / |A_j| >= s,  |q|_inf <= 1,  s <= 1  has 4 unknowns and at most
-    13 constraints, so its optimum is a vertex where 4 of them are active: all C(13, 4) <= 715
-    candidate 4 x 4 systems are solved in one batched call and the best feasible one is kept.
-    Returns the same (unit q, margin) as the core (the direction may differ when the optimum is
-    not unique; the margin is the LP's optimum either way).
-    """
-    A = space.constraint_polynomials(np.zeros((3, 4)), space.U.T)[:, :6, 1].T
-    norms = np.linalg.norm(A, axis=1)
-    keep = norms > 1e-12 * norms.max()
-    A = A[keep] / norms[keep, None]
-    # constraints G x <= h with x = (q, s)
-    G = np.vstack([np.hstack([-A, np.ones((len(A), 1))]),
-                   np.hstack([np.eye(3), np.zeros((3, 1))]), np.hstack([-np.eye(3), np.zeros((3, 1))]),
-                   [[0.0, 0.0, 0.0, 1.0]]])
-    h = np.concatenate([np.zeros(len(A)), np.ones(6), [1.0]])
-    combos = _combinations(len(G), 4)
-    M, rhs = G[combos], h[combos]
-    ok = np.abs(np.linalg.det(M)) > 1e-12
-    x = np.linalg.solve(M[ok], rhs[ok][..., None])[..., 0]
-    feasible = np.all(x @ G.T <= h + 1e-9, axis=1)
-    best = x[feasible][np.argmax(x[feasible, 3])]
-    q, margin = best[:3], float(best[3])
-    return q / max(np.linalg.norm(q), 1e-300), margin

@@ -93,7 +93,6 @@ def print_prototypes(p: dict) -> None:
         ("model: rest + condensation, one LU", "model_ms", "ms", "{:.2f}"),
         ("model: the same, banded Cholesky", "model_banded_ms", "ms", "{:.2f}"),
         ("K_ii extraction", "submatrix_us", "us", "{:.1f}"),
-        ("start cone LP (planning.start_cone)", "start_cone_ms", "ms", "{:.2f}"),
     ]
     for label, key, unit, fmt in rows:
         if key not in p:
@@ -105,8 +104,7 @@ def print_prototypes(p: dict) -> None:
     print(f"    agreement: constraints {p['constraints_max_abs_diff']:.1e} (abs, dimensionless), is_valid {100 * p['is_valid_agree']:.1f} %, "
           f"segment yes/no {100 * p['segment_valid_agree']:.1f} %, sampler weight {p['sampler_weight_max_abs_diff']:.1e}, "
           f"goal {'identical' if p['minimize_same'] else 'DIFFERENT'}, model rel. {max(d.values()):.1e}, "
-          f"K_ii {'identical' if p['submatrix_same'] else 'DIFFERENT'}"
-          + (f", start-cone margin {p['start_cone_margin_diff']:.1e}" if "start_cone_margin_diff" in p else ""))
+          f"K_ii {'identical' if p['submatrix_same'] else 'DIFFERENT'}")
 
 
 def main(argv=None) -> int:
