@@ -113,6 +113,10 @@ class TrialRow(NamedTuple):
     of the trial's final goal estimate, ``work`` that of the replayed path (NULL without a
     plan), ``straight_work`` is NULL (no straight-squeeze goal) and ``min_margin`` is sampled
     at the replayed states (:func:`solid_min_margin`).
+
+    When trial 0 of a ring placement reaches the goal from rest in one segment, the planner has
+    drawn no random number, so every trial plans the same: the other trials repeat its row
+    with ``seconds`` 0.
     """
 
     finger1: int
@@ -129,7 +133,7 @@ class TrialRow(NamedTuple):
     segments: int | None  # segments of the post-processed path
     iterations: int | None  # planner iterations (samples drawn)
     min_margin: float | None  # least cone margin along the path (rad), exact
-    seconds: float  # wall time of the trial: the only column that is not reproducible
+    seconds: float  # wall time of the trial (0 when it repeats trial 0, see below): not reproducible
 
 
 #: Columns whose values are reproducible (everything but the timing).
@@ -290,7 +294,12 @@ class HollowSweeper:
             return [], Exclusion(*pair, "isolated-start", "every finger motion from rest pushes a force out of its "
                                  "narrowed friction cone at once: no path leaves the resting state")
         margins: dict = {}  # trials often find the same path (always [0, goal] when straight)
-        return [self._trial(pair, trial, space, (goal, straight_goal), margins) for trial in range(trials)], None
+        first = self._trial(pair, 0, space, (goal, straight_goal), margins)
+        if first.planned and first.iterations == 0:  # the goal seen from rest, before any random draw:
+            # every trial plans the same, so the others repeat trial 0 (and take no time)
+            return [first] + [first._replace(trial=t, seconds=0.0) for t in range(1, trials)], None
+        return [first] + [self._trial(pair, trial, space, (goal, straight_goal), margins)
+                          for trial in range(1, trials)], None
 
     def _trial(self, pair, trial: int, space, goals, margins: dict) -> TrialRow:
         t0 = time.perf_counter()
