@@ -192,3 +192,18 @@ def test_sampler_hot_weight_agrees_with_the_plain_one(ellipse, fingers):
     assert np.count_nonzero((hot > 0) != (plain > 0)) <= 2  # only states on a cone's edge may differ
     np.testing.assert_allclose(hot[(hot > 0) & (plain > 0)], plain[(hot > 0) & (plain > 0)], rtol=1e-9)
     assert 0 < np.count_nonzero(plain) < len(q)
+
+
+def test_non_finite_motions_are_never_certified(ellipse_space):
+    from fingerlift.planning import HollowMotionValidator
+
+    v = HollowMotionValidator(ellipse_space)
+    a = np.zeros((40, 3))
+    b = np.full((40, 3), 1e-4)
+    a[0, 1] = np.nan  # a nan start
+    b[1, 2] = np.nan  # a nan direction
+    b[2, 0] = np.inf
+    many = v.extend_many(a, b)
+    one = np.array([v.extend(None, x, y)[0] for x, y in zip(a, b)])
+    assert np.array_equal(many, one) and np.all(many[:3] == 0.0) and np.all(many[3:] == many[3])
+    assert not v.valid(a[0], b[0]) and not v.valid(a[1], b[1])

@@ -126,3 +126,52 @@ def test_batched_speculation_grows_the_very_tree_of_the_sequential_loop(seed, ba
     assert np.array_equal(a.tree, b.tree) and np.array_equal(a.parents, b.parents)
     assert np.array_equal(a.path, b.path) and pa == pb
     assert len(a.tree) > 5  # the tree really grew (so speculation was cut short and redone)
+
+
+def test_rrt_with_every_target_the_goal():
+    """goal_bias = 1 (allowed by [planner]): blocks of targets without a single sample."""
+    class Half:
+        def extend(self, payload, a, b):
+            return 0.5, None
+
+        def extend_many(self, a, b):
+            return np.full(len(a), 0.5)
+
+    for ext in (Half(), WallWithGap()):
+        res = rrt(np.zeros(2), np.ones(2), lambda r: r.uniform(0, 1, 2), ext, np.random.default_rng(0),
+                  RRTOptions(max_iterations=40, goal_bias=1.0, step=0.1))
+        assert res.iterations <= 40 and len(res.tree) > 1
+
+
+class Lattice:
+    """Targets on a coarse lattice reached exactly (so distances tie), a wall with a gap."""
+
+    def __init__(self):
+        self.wall = WallWithGap()
+
+    def extend(self, payload, a, b):
+        return (0.0 if self.wall.blocked(a, b) else 1.0), None
+
+    def extend_many(self, a, b):
+        return np.array([self.extend(None, x, y)[0] for x, y in zip(a, b)])
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**31), st.sampled_from([2, 3, 16, 256]), st.sampled_from([7, 300]),
+       st.sampled_from([0.0, 0.3]))
+def test_speculation_on_ties_budgets_mid_batch_and_late_successes(seed, lookahead, budget, bias):
+    """The speculating loop against the plain one where nearest states tie (lattice targets), the
+    budget ends inside a batch, and (corridor, small steps) the goal is reached after 256 iterations."""
+    lattice = lambda r: np.round(r.uniform(0, 1, 2) * 8) / 8  # noqa: E731
+    for sampler, ext, goal, step in ((lattice, Lattice(), np.array([0.875, 0.875]), 2.0),
+                                     (lambda r: r.uniform(0, 1, 2), Corridor(), np.array([0.7, 0.9]), 0.012)):
+        runs = []
+        for b in (1, lookahead):
+            marks = []
+            runs.append((rrt(np.array([0.125, 0.5]) if step > 1 else np.array([0.05, 0.5]), goal, sampler, ext,
+                             np.random.default_rng(seed), RRTOptions(max_iterations=budget if step > 1 else 1500,
+                                                                     goal_bias=bias, step=step, lookahead=b),
+                             progress=marks.append), marks))
+        (a, ma), (c, mc) = runs
+        assert (a.success, a.iterations, a.extensions) == (c.success, c.iterations, c.extensions)
+        assert np.array_equal(a.tree, c.tree) and np.array_equal(a.parents, c.parents) and ma == mc

@@ -169,6 +169,8 @@ def exit_fraction(model, a, b) -> float:
     M, n, k, scale, S, s0, rtol = model
     a0, a1, a2 = a
     d0, d1, d2 = b[0] - a0, b[1] - a1, b[2] - a2
+    if not math.isfinite(a0 + a1 + a2 + d0 + d1 + d2):  # nan or inf: nothing is certified
+        return 0.0
     A = [m0 * a0 + m1 * a1 + m2 * a2 for m0, m1, m2 in M]
     D = [m0 * d0 + m1 * d1 + m2 * d2 for m0, m1, m2 in M]
     polys = []
@@ -222,8 +224,12 @@ def _first_roots_01(c0, c1, c2):
 
 def exit_fractions(model: SegmentModel, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """:func:`exit_fraction` for many segments a[j] -> b[j], (m, 3) arrays -> (m,), identical numbers."""
-    a = np.asarray(a, float)
-    d = np.asarray(b, float) - a
+    with np.errstate(invalid="ignore", over="ignore"):  # non-finite rows are rejected below
+        return _exit_fractions(model, np.asarray(a, float), np.asarray(b, float))
+
+
+def _exit_fractions(model: SegmentModel, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    d = b - a
     M, n, rtol = model.M, model.n, model.rtol
     A = a[:, 0, None] * M[:, 0] + a[:, 1, None] * M[:, 1] + a[:, 2, None] * M[:, 2]
     D = d[:, 0, None] * M[:, 0] + d[:, 1, None] * M[:, 1] + d[:, 2, None] * M[:, 2]
@@ -237,8 +243,10 @@ def exit_fractions(model: SegmentModel, a: np.ndarray, b: np.ndarray) -> np.ndar
     c0 = np.concatenate([cones[0].reshape(-1, 6), sup0], axis=1)  # constraint order of exit_fraction
     c1 = np.concatenate([cones[1].reshape(-1, 6), sup1], axis=1)
     c2 = np.concatenate([cones[2].reshape(-1, 6), np.zeros_like(sup1)], axis=1)
-    low = _min_01_many(c0, c1, c2) < -rtol
+    low = ~(_min_01_many(c0, c1, c2) >= -rtol)  # (nan counts as a violation)
     out = np.ones(len(a))
+    out[~np.isfinite(a.sum(axis=1) + d.sum(axis=1))] = 0.0  # nan or inf: nothing is certified, as in exit_fraction
+    low[out == 0.0] = False
     rows = np.flatnonzero(low.any(axis=1))
     if len(rows):
         c0, c1, c2, low = c0[rows], c1[rows], c2[rows], low[rows]

@@ -63,7 +63,7 @@ class HollowMotionValidator:
         self.model = SegmentModel.of(space)
         self._model = self.model.lists
 
-    #: Up to this many motions at once, plain floats beat array operations.
+    #: Below this many motions at once, plain floats beat array operations (measured crossover).
     SCALAR_BELOW = 28
 
     def valid(self, qa: np.ndarray, qb: np.ndarray) -> bool:
@@ -140,7 +140,7 @@ class VulnerabilitySampler:
     tetrahedra. The kept states are distributed exactly as with candidates from the whole
     box (the weight vanishes outside the polytope), but a candidate costs about a hundredth
     of the time at placements where the supports let go over most of the box. Only the
-    fallback candidates differ: they too push on the table.
+    fallbacks differ: they too push on the table, and they are rarer (runs of rejections are).
 
     Candidates are drawn and judged in batches (``batch`` first, then twice as many each time,
     up to 16 ``batch``) and served in order, so one call of :meth:`weight` serves many
@@ -256,7 +256,7 @@ class VulnerabilitySampler:
         candidate s + max_rejections + 1 as is. Candidates after the last decision wait for
         the next batch.
         """
-        n = min(self.batch << self.refills, 16 * self.batch)  # batches double while rejections pile up
+        n = min(self.batch << self.refills, 16 * self.batch)  # every batch twice the last, up to 16 times the first
         q = self.candidates(rng, n)
         u = rng.random(n)
         self._q = np.vstack([self._q, q])

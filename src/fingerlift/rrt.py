@@ -115,9 +115,12 @@ class TargetStream:
         self._made = 0
 
     def _sample(self, k: int) -> np.ndarray:
+        d = len(self.goal)
+        if k == 0:  # a block of goal coins only
+            return np.empty((0, d))
         if self._take is not None:
-            return np.asarray(self._take(self.sample_rng, k), float).reshape(k, -1)
-        return np.array([np.asarray(self.sampler(self.sample_rng), float) for _ in range(k)]).reshape(k, -1)
+            return np.asarray(self._take(self.sample_rng, k), float).reshape(k, d)
+        return np.array([np.asarray(self.sampler(self.sample_rng), float) for _ in range(k)]).reshape(k, d)
 
     def peek(self, k: int) -> np.ndarray:
         """The next ``k`` targets, shape (k, d), without using them up."""
@@ -238,7 +241,8 @@ def rrt(
     if t >= 1.0:
         return tree.result(True, 0, 1, tree.add(goal, 0, pay))
     stream = TargetStream(goal, sampler, rng, options.goal_bias, first_targets)
-    grow = _grow_speculating if hasattr(extender, "extend_many") and options.lookahead > 1 else _grow_one_at_a_time
+    speculate = hasattr(extender, "extend_many") and options.lookahead > 1 and start_payload is None
+    grow = _grow_speculating if speculate else _grow_one_at_a_time
     return grow(tree, goal, stream, extender, options, progress)
 
 
