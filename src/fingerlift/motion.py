@@ -48,15 +48,21 @@ def quadratic_min_01(c: np.ndarray) -> np.ndarray:
 def first_root_01(c0: float, c1: float, c2: float) -> float:
     """Smallest t in [0, 1] with c0 + c1 t + c2 t^2 = 0 (nan if none)."""
     if abs(c2) <= 1e-14 * (abs(c1) + abs(c0)):
-        roots = [-c0 / c1] if c1 != 0 else []
-    else:
-        disc = c1 * c1 - 4 * c2 * c0
-        if disc < 0:
-            return float("nan")
-        q = -0.5 * (c1 + math.copysign(math.sqrt(disc), c1))  # stable quadratic formula
-        roots = [q / c2] + ([c0 / q] if q != 0 else [])
-    roots = [r for r in roots if 0.0 <= r <= 1.0]
-    return float(min(roots)) if roots else float("nan")
+        if c1 == 0:
+            return math.nan
+        r = -c0 / c1
+        return r if 0.0 <= r <= 1.0 else math.nan
+    disc = c1 * c1 - 4 * c2 * c0
+    if disc < 0:
+        return math.nan
+    q = -0.5 * (c1 + math.copysign(math.sqrt(disc), c1))  # stable quadratic formula
+    r = q / c2
+    best = r if 0.0 <= r <= 1.0 else math.inf
+    if q != 0:
+        r = c0 / q
+        if 0.0 <= r <= 1.0 and r < best:
+            best = r
+    return best if best != math.inf else math.nan
 
 
 def _min_01(c0: float, c1: float, c2: float) -> float:
@@ -183,17 +189,23 @@ def exit_fraction(model, a, b) -> float:
                   (s * (k * p0 + q0), s * (k * p1 + q1), s * (k * p2 + q2)), (s * p0, s * p1, s * p2))
     for (m0, m1, m2), c in zip(S, s0):
         polys.append((m0 * a0 + m1 * a1 + m2 * a2 + c, m0 * d0 + m1 * d1 + m2 * d2, 0.0))
-    best = 1.0
+    best, floor = 1.0, -rtol
     for c0, c1, c2 in polys:
-        low = min(c0, c0 + c1 + c2)  # _min_01, inlined
+        end = c0 + c1 + c2  # _min_01, inlined (comparisons, not min(): the same values, faster)
+        low = c0 if c0 <= end else end
         if c2 > 0:
             tv = -c1 / (2 * c2)
             if 0 < tv < 1:
-                low = min(low, c0 + tv * (c1 + tv * c2))
-        if low >= -rtol:
+                vertex = c0 + tv * (c1 + tv * c2)
+                if vertex < low:
+                    low = vertex
+        if low >= floor:
             continue
-        t = 0.0 if c0 < -rtol else first_root_01(c0 + rtol, c1, c2)
-        best = min(best, 0.0 if t != t else t)  # nan cannot happen for a real violation: be conservative
+        t = 0.0 if c0 < floor else first_root_01(c0 + rtol, c1, c2)
+        if t != t:  # nan cannot happen for a real violation: be conservative
+            t = 0.0
+        if t < best:
+            best = t
         if best == 0.0:
             break
     return best
