@@ -176,6 +176,15 @@ def test_sampler_candidates_are_uniform_where_both_supports_push(ellipse_space):
     np.testing.assert_allclose(np.cov(q.T), np.cov(box.T), atol=0.02 * box.var(axis=0).max())
 
 
+def plain_weight(f, psi):
+    """Eq. (24)'s acceptance probability straight from the C-space's forces and normals."""
+    sp_ = f.space
+    dot, crs = sp_.dot_cross(psi)
+    D = np.abs(np.arctan2(crs, dot)) / np.arctan(sp_.mu)
+    inside = np.all((D <= 1.0) & (dot >= 0), axis=-1) & np.all(sp_.support_forces(psi) >= 0, axis=-1)
+    return np.where(inside, np.exp(-np.sum((D - f.mean) ** 2, axis=-1) / (2 * f.sigma**2)), 0.0)
+
+
 @pytest.mark.parametrize("fingers", [None, (52, 91), (33, 66)])
 def test_sampler_hot_weight_agrees_with_the_plain_one(ellipse, fingers):
     """The sampler's weight in planning coordinates against :meth:`weight` on Psi = U q."""
@@ -188,7 +197,7 @@ def test_sampler_hot_weight_agrees_with_the_plain_one(ellipse, fingers):
                              g.kappa)
     f = VulnerabilitySampler(sp_, sp_.U.T @ least_work_goal(sp_).psi, 1.5, 0.5, 0.0)
     q = f.candidates(np.random.default_rng(1), 100_000)
-    hot, plain = f._weight_q(q), f.weight(q @ sp_.U.T)
+    hot, plain = f._weight_q(q), plain_weight(f, q @ sp_.U.T)
     assert np.count_nonzero((hot > 0) != (plain > 0)) <= 2  # only states on a cone's edge may differ
     np.testing.assert_allclose(hot[(hot > 0) & (plain > 0)], plain[(hot > 0) & (plain > 0)], rtol=1e-9)
     assert 0 < np.count_nonzero(plain) < len(q)

@@ -36,13 +36,7 @@ class SegmentCheck:
 
 def quadratic_min_01(c: np.ndarray) -> np.ndarray:
     """Minimum over t in [0, 1] of c0 + c1 t + c2 t^2, for coefficient arrays (..., 3)."""
-    c0, c1, c2 = c[..., 0], c[..., 1], c[..., 2]
-    p1 = c0 + c1 + c2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        tv = np.where(c2 > 0, -c1 / (2 * c2), 0.0)
-    inside = (c2 > 0) & (tv > 0) & (tv < 1)
-    pv = np.where(inside, c0 + tv * (c1 + tv * c2), np.inf)
-    return np.minimum(np.minimum(c0, p1), pv)
+    return _min_01_many(c[..., 0], c[..., 1], c[..., 2])
 
 
 def first_root_01(c0: float, c1: float, c2: float) -> float:
@@ -212,7 +206,7 @@ def exit_fraction(model, a, b) -> float:
 
 
 def _min_01_many(c0, c1, c2):
-    """:func:`_min_01` elementwise, the same float operations."""
+    """:func:`_min_01` elementwise, the same float operations (:func:`quadratic_min_01` on separate arrays)."""
     m = np.minimum(c0, c0 + c1 + c2)
     with np.errstate(divide="ignore", invalid="ignore"):
         tv = -c1 / (2 * c2)
@@ -234,14 +228,11 @@ def _first_roots_01(c0, c1, c2):
     return np.where(np.isfinite(r), r, np.nan)
 
 
+@np.errstate(invalid="ignore", over="ignore")  # non-finite rows are rejected below
 def exit_fractions(model: SegmentModel, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """:func:`exit_fraction` for many segments a[j] -> b[j], (m, 3) arrays -> (m,), identical numbers."""
-    with np.errstate(invalid="ignore", over="ignore"):  # non-finite rows are rejected below
-        return _exit_fractions(model, np.asarray(a, float), np.asarray(b, float))
-
-
-def _exit_fractions(model: SegmentModel, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    d = b - a
+    a = np.asarray(a, float)
+    d = np.asarray(b, float) - a
     M, n, rtol = model.M, model.n, model.rtol
     A = a[:, 0, None] * M[:, 0] + a[:, 1, None] * M[:, 1] + a[:, 2, None] * M[:, 2]
     D = d[:, 0, None] * M[:, 0] + d[:, 1, None] * M[:, 1] + d[:, 2, None] * M[:, 2]

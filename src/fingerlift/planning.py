@@ -57,7 +57,6 @@ class HollowMotionValidator:
 
     def __init__(self, space: HollowCSpace, backoff: float = 0.9):
         self.space = space
-        self.U = space.U
         self.backoff = backoff
         self.tests = 0
         self.model = SegmentModel.of(space)
@@ -204,38 +203,31 @@ class VulnerabilitySampler:
     def weight(self, psi: np.ndarray) -> np.ndarray:
         """Acceptance probability of states (n, 4), zero outside D in [0, 1]^2.
 
-        Screened in order of cost: the support forces (two dot products), then pushing forces
-        inside the cone (|f x a| <= mu f.a, with a little slack), and only the survivors get
-        atan2 and exp.
+        Translating both fingers along x changes no force and no normal, so this is
+        :meth:`_weight_q` of q = U^T Psi.
         """
-        sp_ = self.space
-        w = np.zeros(len(psi))
-        if sp_.mu <= 0:
-            return w
-        rows = np.flatnonzero(np.all(sp_.support_forces(psi) >= 0, axis=-1))
-        dot, crs = sp_.dot_cross(psi[rows])
-        maybe = np.all((dot >= 0) & (np.abs(crs) <= sp_.mu * dot * (1 + 1e-6) + 1e-300), axis=-1)
-        rows, dot, crs = rows[maybe], dot[maybe], crs[maybe]
-        D = np.abs(np.arctan2(crs, dot)) / np.arctan(sp_.mu)
-        inside = np.all(D <= 1.0, axis=-1)
-        w[rows[inside]] = np.exp(-np.sum((D[inside] - self.mean) ** 2, axis=-1) / (2 * self.sigma**2))
-        return w
+        return self._weight_q(np.asarray(psi, float) @ self.U)
 
     def _weight_q(self, q: np.ndarray) -> np.ndarray:
-        """:meth:`weight` of states given in planning coordinates, (n, 3) -> (n,): the same
-        screens, on contiguous rows of the transposed products (the sampler's hot loop)."""
+        """:meth:`weight` of states in planning coordinates, (n, 3) -> (n,), the sampler's hot loop.
+
+        Screened in order of cost: the support forces, then pushing forces inside the cone
+        (|f x a| <= mu f.a, with a little slack), and only the survivors get atan2 and exp.
+        Forces, normals and supports come from the validator's :class:`SegmentModel`
+        products, on contiguous rows of the transposed arrays.
+        """
         sp_ = self.space
         w = np.zeros(len(q))
         if sp_.mu <= 0:
             return w
-        if not hasattr(self, "_MU"):
-            self._MU = np.vstack([sp_.C1, sp_.L.reshape(4, 4)]) @ self.U  # (8, 3): f_1, f_2, L_1 Psi, L_2 Psi
-            self._SU = sp_.C2 @ self.U
-        A = self._MU @ q.T  # (8, n)
-        S = self._SU @ q.T
+        if not hasattr(self, "_segment_model"):
+            self._segment_model = SegmentModel.of(sp_)
+        m = self._segment_model
+        A = m.M @ q.T  # (8, n): f_1, f_2, L_1 Psi, L_2 Psi
+        S = m.S @ q.T  # support forces / W, less those at rest
         n = sp_.n
         dot, crs = [], []
-        ok = (S[0] >= -sp_.J[0]) & (S[1] >= -sp_.J[1])
+        ok = (S[0] >= -m.s0[0]) & (S[1] >= -m.s0[1])
         for i in range(2):
             fx, fy, ax, ay = A[2 * i], A[2 * i + 1], A[4 + 2 * i] + n[i, 0], A[5 + 2 * i] + n[i, 1]
             d, c = fx * ax + fy * ay, fx * ay - fy * ax
