@@ -6,10 +6,10 @@ ring, ``HollowCSpace.build(..., prepared=PreparedRing)``, ``least_work_goal``,
 per placement on the shipped ellipse (120 nodes), for
 
 * old: the code before the prepared flexibility (a sparse condensation of K per placement,
-  the goal routines of that commit), loaded from git at ``BASE``; and
-* new: the current code (``HollowCSpace.build`` on the prepared flexibility), with
-  ``planning.start_cone`` as the sweep calls it and, in a row of its own, the faster
-  :meth:`HollowCSpace.start_cone <fingerlift.cspace.HollowCSpace.start_cone>`.
+  the goal routines and the start cone of that commit), loaded from git at ``BASE``; and
+* new: the current code (``HollowCSpace.build`` on the prepared flexibility, and
+  ``planning.start_cone``, which is now :meth:`HollowCSpace.start_cone
+  <fingerlift.cspace.HollowCSpace.start_cone>`, computed afresh for every placement).
 
 Old and new run alternately, placement by placement, on one fixed random sample of
 placements (fingers off the supports), so that machine noise hits both alike; medians in
@@ -90,7 +90,7 @@ def main(argv=None) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the sample (default 0)")
     args = parser.parse_args(argv)
 
-    old_cspace, old_goal = load_old("cspace"), load_old("goal")
+    old_cspace, old_goal, old_planning = load_old("cspace"), load_old("goal"), load_old("planning")
     sc = fl.load_scenario(EXAMPLE)
     obj, g, supports = sc.build_object(), sc.spec.grasp, sc.support_nodes
     old_pre, new_pre = old_cspace.PreparedRing.of(obj, supports), cspace.PreparedRing.of(obj, supports)
@@ -100,20 +100,17 @@ def main(argv=None) -> None:
           f"(seed {args.seed}), old = {BASE}, Python {platform.python_version()}, numpy {np.__version__}, "
           f"{os.cpu_count()} CPUs, BLAS threads {os.environ['OPENBLAS_NUM_THREADS']}, load average {load:.2f}")
 
-    rows = {"old": [], "new": [], "new + HollowCSpace.start_cone": []}
+    rows = {"old": [], "new": []}
     worst = {k: 0.0 for k in ("C", "J", "n", "L", "response", "goal psi", "goal work", "start margin")}
     flips = []  # placements whose goal is feasible by one version only
     for rnd in range(2):  # the first round warms up caches and is not kept
         for pair in sample:
             t_old, (so, go, sso, co) = run_pipeline(
                 lambda: old_cspace.HollowCSpace.build(obj, pair, supports, g.mu, g.kappa, prepared=old_pre),
-                old_goal.least_work_goal, old_goal.straight_squeeze_goal, planning.start_cone)
+                old_goal.least_work_goal, old_goal.straight_squeeze_goal, old_planning.start_cone)
             t_new, (sn, gn, ssn, cn) = run_pipeline(
                 lambda: cspace.HollowCSpace.build(obj, pair, supports, g.mu, g.kappa, prepared=new_pre),
                 goal.least_work_goal, goal.straight_squeeze_goal, planning.start_cone)
-            t_fast, _ = run_pipeline(
-                lambda: cspace.HollowCSpace.build(obj, pair, supports, g.mu, g.kappa, prepared=new_pre),
-                goal.least_work_goal, goal.straight_squeeze_goal, lambda space: space.start_cone())
             if rnd == 0:
                 for k in ("C", "J", "n", "L", "response"):
                     worst[k] = max(worst[k], rel(getattr(sn, k), getattr(so, k)))
@@ -125,7 +122,7 @@ def main(argv=None) -> None:
                         worst["goal work"] = max(worst["goal work"], rel(new_goal.work, old_goal_.work))
                 worst["start margin"] = max(worst["start margin"], abs(cn[1] - co[1]))
                 continue
-            for key, t in (("old", t_old), ("new", t_new), ("new + HollowCSpace.start_cone", t_fast)):
+            for key, t in (("old", t_old), ("new", t_new)):
                 rows[key].append(list(t) + [sum(t)])
 
     med = {k: 1e3 * np.median(np.array(v), axis=0) for k, v in rows.items()}
@@ -133,8 +130,7 @@ def main(argv=None) -> None:
     print(f"  {'':32}" + "".join(f"{s:>12}" for s in STAGES))
     for k, m in med.items():
         print(f"  {k:32}" + "".join(f"{x:>12.3f}" for x in m))
-    for k in ("new", "new + HollowCSpace.start_cone"):
-        print(f"  {'old / ' + k:32}" + "".join(f"{a / b:>12.1f}" for a, b in zip(med["old"], med[k])))
+    print(f"  {'old / new':32}" + "".join(f"{a / b:>12.1f}" for a, b in zip(med["old"], med["new"])))
     print("\nlargest old/new disagreement over the sample: "
           + ", ".join(f"{k} {v:.1e}" for k, v in worst.items()))
     for pair, name, beta in flips:  # the old straight squeeze interpolated its slopes: spurious far goals

@@ -137,6 +137,17 @@ def throughput(n_states: int = 100_000, n_single: int = 2_000, repeats: int = 7)
             check_segment(space, x, y)
 
     t_single = stats(best_of(singles, max(3, repeats // 2)))
+    # the planner's own test (planning coordinates, plain floats): HollowMotionValidator.extend
+    from fingerlift.planning import HollowMotionValidator
+
+    validator = HollowMotionValidator(space)
+    qa, qb = (sa @ space.U).tolist(), (sb @ space.U).tolist()
+
+    def fractions():
+        for x, y in zip(qa, qb):
+            validator.extend(None, x, y)
+
+    t_fraction = stats(best_of(fractions, max(3, repeats // 2)))
     fraction_valid = float(np.mean(space.is_valid(psi)))
     return {
         "states": n_states, "state_valid_fraction": fraction_valid,
@@ -144,6 +155,7 @@ def throughput(n_states: int = 100_000, n_single: int = 2_000, repeats: int = 7)
         "segments_valid_batched_per_s": n_states / t_batch["median"], "segments_valid_batched_time": t_batch,
         "single_segments": n_single,
         "check_segment_single_per_s": n_single / t_single["median"], "check_segment_single_time": t_single,
+        "extend_single_us": 1e6 * t_fraction["median"] / n_single,
     }
 
 

@@ -146,6 +146,7 @@ def main(argv=None) -> int:
     print(f"    is_valid, batched ({tp['states']:,} states)        {tp['is_valid_batched_per_s']:>14,.0f} states/s")
     print(f"    segments_valid, batched ({tp['states']:,} segments) {tp['segments_valid_batched_per_s']:>14,.0f} segments/s")
     print(f"    check_segment, one at a time ({tp['single_segments']:,})    {tp['check_segment_single_per_s']:>14,.0f} segments/s")
+    print(f"    the planner's exact test (HollowMotionValidator.extend), one at a time: {tp['extend_single_us']:.1f} us per segment")
 
     # 3. the floor
     floor = bp.factorization_floor(repeats=51)
