@@ -137,8 +137,8 @@ class VulnerabilitySampler:
     Candidates are drawn uniformly from the part of the box where both supports push: a
     convex polytope (the box cut by the two support half-spaces, eq. 19), split into
     tetrahedra. The kept states are distributed exactly as with candidates from the whole
-    box (the weight vanishes outside the polytope), but a candidate costs about a hundredth
-    of the time at placements where the supports let go over most of the box. Only the
+    box (the weight vanishes outside the polytope), and far fewer candidates are wasted at
+    placements where the supports let go over most of the box. Only the
     fallbacks differ: they too push on the table, and they are rarer (runs of rejections are).
 
     Candidates are drawn and judged in batches (``batch`` first, then twice as many each time,
