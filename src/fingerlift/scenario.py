@@ -83,6 +83,14 @@ class ReplaySpec(_Strict):
     hang_states: int = Field(default=5, ge=0)
 
 
+class MechanicsSpec(_Strict):
+    """``[mechanics]``: the model of the object's deformation."""
+
+    model: Literal["linear", "nonlinear"] = Field(
+        default="linear",
+        description="linear: the paper's, about the undeformed shape; nonlinear: geometrically exact")
+
+
 class ScenarioModel(_Strict):
     name: str = "scenario"
     seed: int = Field(default=0, ge=0)
@@ -91,6 +99,7 @@ class ScenarioModel(_Strict):
     grasp: GraspSpec
     planner: PlannerSpec = PlannerSpec()
     replay: ReplaySpec = ReplaySpec()
+    mechanics: MechanicsSpec = MechanicsSpec()
 
 
 class Scenario:

@@ -74,7 +74,7 @@ from .errors import FingerliftError, ScenarioError
 from .goal import least_work_goal, straight_squeeze_goal
 from .plan import plan
 from .planning import start_cone
-from .scenario import Scenario
+from .scenario import MechanicsSpec, Scenario
 
 #: Version of the store's tables (bumped when columns change).
 SCHEMA_VERSION = 1
@@ -544,8 +544,17 @@ def _connect(path: Path) -> sqlite3.Connection:
     return conn
 
 
+#: Scenario sections added after the first store format: left out of a store's identity while at
+#: their defaults, so that stores made before them still resume.
+_LATER_SECTIONS = {"mechanics": MechanicsSpec().model_dump(mode="json")}
+
+
 def _identity(scenario: Scenario, options: SweepOptions) -> dict:
-    return {"schema": str(SCHEMA_VERSION), "scenario": canonical_json(scenario.to_dict()),
+    data = scenario.to_dict()
+    for name, default in _LATER_SECTIONS.items():
+        if data.get(name) == default:
+            del data[name]
+    return {"schema": str(SCHEMA_VERSION), "scenario": canonical_json(data),
             "options": canonical_json(options.to_dict()), "fingerlift_version": __version__}
 
 
