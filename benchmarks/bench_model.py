@@ -1,8 +1,8 @@
 """How the FEM models scale: assembly, factorization and reduced stiffness.
 
-Rings (:class:`fingerlift.ring.RingObject`) of 100 to 100,000 nodes are condensed onto the six
+Rings (:class:`fingerlift.fem.ring.RingObject`) of 100 to 100,000 nodes are condensed onto the six
 contact dofs of the paper (two finger nodes' x, y and two support nodes' y); solids
-(:class:`fingerlift.solid.SolidObject`) of 1,000 to 200,000 triangles onto 32 dofs (x, y of
+(:class:`fingerlift.fem.solid.SolidObject`) of 1,000 to 200,000 triangles onto 32 dofs (x, y of
 16 boundary nodes spread around the outline). Each time is the median of a few repeats, in
 seconds; the growth exponent p of t ~ size^p is fitted by least squares of log t on log size.
 
@@ -28,10 +28,10 @@ import numpy as np  # noqa: E402
 import scipy.sparse as sp  # noqa: E402
 import scipy.sparse.linalg as spla  # noqa: E402
 
+from fingerlift.fem.mechanics import Condensation  # noqa: E402
+from fingerlift.fem.ring import RingObject  # noqa: E402
+from fingerlift.fem.solid import SolidObject  # noqa: E402
 from fingerlift.geometry import ellipse_outline  # noqa: E402
-from fingerlift.mechanics import Condensation  # noqa: E402
-from fingerlift.ring import RingObject  # noqa: E402
-from fingerlift.solid import SolidObject  # noqa: E402
 
 WIDTH, HEIGHT = 0.164, 0.118  # m, the paper's ellipse
 TRIANGLES_PER_NB2 = 1480 / 74**2  # triangles of a default mesh per boundary node squared (measured)

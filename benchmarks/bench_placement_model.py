@@ -9,7 +9,7 @@ per placement on the shipped ellipse (120 nodes), for
   the goal routines and the start cone of that commit), loaded from git at ``BASE``; and
 * new: the current code (``HollowCSpace.build`` on the prepared flexibility, and
   ``planning.start_cone``, which is now :meth:`HollowCSpace.start_cone
-  <fingerlift.cspace.HollowCSpace.start_cone>`, computed afresh for every placement).
+  <fingerlift.hollow.cspace.HollowCSpace.start_cone>`, computed afresh for every placement).
 
 Old and new run alternately, placement by placement, on one fixed random sample of
 placements (fingers off the supports), so that machine noise hits both alike; medians in
@@ -38,7 +38,11 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np  # noqa: E402
 
 import fingerlift as fl  # noqa: E402
-from fingerlift import cspace, goal, planning  # noqa: E402
+from fingerlift.hollow import (
+    cspace,  # noqa: E402
+    goal,  # noqa: E402
+)
+from fingerlift.hollow import planner as planning  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "ellipse_hollow.toml"

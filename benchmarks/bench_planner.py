@@ -21,9 +21,9 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 import fingerlift as fl
-from fingerlift.cspace import HollowCSpace
-from fingerlift.goal import least_work_goal, straight_squeeze_goal
-from fingerlift.motion import check_segment, segments_valid
+from fingerlift.hollow.cspace import HollowCSpace
+from fingerlift.hollow.goal import least_work_goal, straight_squeeze_goal
+from fingerlift.hollow.motion import check_segment, segments_valid
 from fingerlift.plan import plan
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -55,7 +55,7 @@ def hollow_examples() -> list[Path]:
 
 
 def ompl_available() -> bool:
-    from fingerlift.ompl_backend import ompl_available as available
+    from fingerlift.hollow.ompl_backend import ompl_available as available
 
     return available()
 
@@ -138,7 +138,7 @@ def throughput(n_states: int = 100_000, n_single: int = 2_000, repeats: int = 7)
 
     t_single = stats(best_of(singles, max(3, repeats // 2)))
     # the planner's own test (planning coordinates, plain floats): HollowMotionValidator.extend
-    from fingerlift.planning import HollowMotionValidator
+    from fingerlift.hollow.planner import HollowMotionValidator
 
     validator = HollowMotionValidator(space)
     qa, qb = (sa @ space.U).tolist(), (sb @ space.U).tolist()
@@ -177,14 +177,14 @@ def factorization_floor(path: Path = EXAMPLES / "ellipse_hollow.toml", repeats: 
 
 # -- solid and sweep (other engineers' modules: measured only when present) -------------------
 def solid_plan(seeds: int) -> dict:
-    """The solid example's plan, per plan and per event, if ``fingerlift.solid_planning.plan_solid`` exists.
+    """The solid example's plan, per plan and per event, if ``fingerlift.solid.plan.plan_solid`` exists.
 
     Per event is the whole plan's time divided by the contact events it simulated (the result's
     ``stats["events"]``, when reported): the cost of the event-driven simulation per event,
     everything else of the plan included.
     """
     try:
-        mod = importlib.import_module("fingerlift.solid_planning")
+        mod = importlib.import_module("fingerlift.solid.plan")
         plan_solid = getattr(mod, "plan_solid")
     except (ImportError, AttributeError) as exc:
         return {"available": False, "why": f"{exc.__class__.__name__}: {exc}"}
@@ -281,9 +281,10 @@ def breakdown(path: Path = EXAMPLES / "ellipse_hollow.toml", seeds: int = 30) ->
     reduced model (assembly of K and G, rest state, condensation), the two goals, the straight
     segment and the planner with its post-processing. Summed they are one plan.
     """
-    from fingerlift.cspace import PreparedRing
-    from fingerlift.mechanics import Condensation, ring_rest
-    from fingerlift.planning import plan_path
+    from fingerlift.fem.mechanics import Condensation
+    from fingerlift.fem.rest import ring_rest
+    from fingerlift.hollow.cspace import PreparedRing
+    from fingerlift.hollow.planner import plan_path
 
     sc = fl.load_scenario(path)
     obj = sc.build_object()
@@ -437,7 +438,7 @@ class QuadraticConstraints:
 
 
 def minimize_vectorized(poly: np.ndarray, w: np.ndarray, rtol: float):
-    """Prototype of :func:`fingerlift.goal._minimize` with every candidate and gap tested in one product."""
+    """Prototype of :func:`fingerlift.hollow.goal._minimize` with every candidate and gap tested in one product."""
     c0, c1, c2 = poly[:, 0], poly[:, 1], poly[:, 2]
     scale = np.max(np.abs(poly), axis=1)
     quad = np.abs(c2) > 1e-13 * scale
@@ -541,9 +542,9 @@ def paired(ref, new, repeats: int) -> tuple[float, float]:
 
 def prototypes(repeats: int = 7) -> dict:
     """Each prototype against the core function it would replace: agreement and median times."""
-    from fingerlift import goal as goal_mod
-    from fingerlift.cspace import PreparedRing
-    from fingerlift.planning import VulnerabilitySampler
+    from fingerlift.hollow import goal as goal_mod
+    from fingerlift.hollow.cspace import PreparedRing
+    from fingerlift.hollow.planner import VulnerabilitySampler
 
     space, goal_psi = ellipse_space()
     fast = QuadraticConstraints(space)
@@ -561,7 +562,7 @@ def prototypes(repeats: int = 7) -> dict:
     d = other - psi
     out["polynomials_max_abs_diff"] = float(np.max(np.abs(space.constraint_polynomials(psi[:1000], d[:1000]) -
                                                           fast.polynomials(psi[:1000], d[:1000]))))
-    from fingerlift.motion import quadratic_min_01
+    from fingerlift.hollow.motion import quadratic_min_01
 
     t_ref, t_new = paired(lambda: segments_valid(space, psi, other),
                           lambda: np.all(quadratic_min_01(fast.polynomials(psi, d)) >= -space.rtol, axis=-1), repeats)
@@ -590,7 +591,7 @@ def prototypes(repeats: int = 7) -> dict:
     out["sampler_weight_us_per_batch_of_32"] = {"core": 1e6 * t_ref / len(batches), "prototype": 1e6 * t_new / len(batches),
                                                "speedup": t_ref / t_new}
     # the goal's minimization
-    from fingerlift.goal import N_CONE, _lift_off_line, _work_coefficients
+    from fingerlift.hollow.goal import N_CONE, _lift_off_line, _work_coefficients
 
     psi_c, v2 = _lift_off_line(space)
     poly = space.constraint_polynomials(psi_c, v2)[:N_CONE]

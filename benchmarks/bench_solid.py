@@ -9,7 +9,7 @@ For each size the table gives
 * ``segment``: the planned path simulated again from the touching start (the replay without
   dense output), per segment, with the events (mode switches) and steps per segment and the
   cost per step; this is what every RRT edge costs;
-* ``plan``: :func:`fingerlift.solid_planning.plan_solid` end to end (no figures).
+* ``plan``: :func:`fingerlift.solid.plan.plan_solid` end to end (no figures).
 
 Each time is the median of ``--repeats`` runs, in seconds. The per-step cost grows with the
 number of boundary nodes only (the contact solve is O(m^3 + nb m) for m contact unknowns),
@@ -34,7 +34,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np  # noqa: E402
 
 import fingerlift as fl  # noqa: E402
-from fingerlift.solid_planning import SolidSpace, plan_solid  # noqa: E402
+from fingerlift.solid.plan import SolidSpace, plan_solid  # noqa: E402
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "ellipse_solid.toml"
 

@@ -38,8 +38,16 @@ import numpy as np  # noqa: E402
 
 import fingerlift as fl  # noqa: E402
 from fingerlift.plan import plan  # noqa: E402
-from fingerlift.sweep import (HollowSweeper, SweepOptions, iter_results, placements, read_rows,  # noqa: E402
-                              run_sweep, summarize, trial_seed)
+from fingerlift.sweep import (  # noqa: E402
+    HollowSweeper,
+    SweepOptions,
+    iter_results,
+    placements,
+    read_rows,
+    run_sweep,
+    summarize,
+    trial_seed,
+)
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "ellipse_hollow.toml"
 TRIALS = 5

@@ -28,10 +28,9 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+import bench_planner as bp  # noqa: E402
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
-
-import bench_planner as bp  # noqa: E402
 
 TARGETS = {
     "ellipse_ms": 20.0,  # hollow ellipse plan median, ms

@@ -45,7 +45,7 @@ def ellipse():
 
 @pytest.fixture(scope="session")
 def ellipse_space(ellipse):
-    from fingerlift.cspace import HollowCSpace
+    from fingerlift.hollow.cspace import HollowCSpace
 
     g = ellipse.spec.grasp
     return HollowCSpace.build(ellipse.build_object(), ellipse.finger_nodes, ellipse.support_nodes, g.mu, g.kappa)
@@ -60,7 +60,7 @@ def ellipse_plan(ellipse):
 
 def circle_ring(n: int, R: float = 0.05, wall: float = 5e-4, depth: float = 0.01, E: float = 1e9):
     """A circular ring of ``n`` nodes, node 0 at angle 0 (for closed-form tests)."""
-    from fingerlift.ring import RingObject
+    from fingerlift.fem.ring import RingObject
 
     th = 2 * np.pi * np.arange(n) / n
     return RingObject(np.column_stack([R * np.cos(th), R + R * np.sin(th)]), E, 1000.0, wall, depth)

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from fingerlift.fem.mechanics import solve_constrained
 from fingerlift.geometry import ROT90
-from fingerlift.mechanics import solve_constrained
 
 
 class DirectModel:

@@ -2,10 +2,9 @@
 
 import numpy as np
 import pytest
-
-from fingerlift.goal import least_work_goal
-
 from hollow_checker import DirectModel
+
+from fingerlift.hollow.goal import least_work_goal
 
 
 def test_states_where_the_table_would_pull_are_invalid(ellipse, ellipse_space):

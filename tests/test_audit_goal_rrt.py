@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from fingerlift.goal import _minimize
-from fingerlift.rrt import RRTOptions, rrt
+from fingerlift.hollow.goal import _minimize
+from fingerlift.planning.rrt import RRTOptions, rrt
 
 
 def test_least_work_minimizer_is_the_vertex_when_no_constraint_binds():

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from fingerlift.ring import RingObject
+from fingerlift.fem.ring import RingObject
 
 
 def uneven_circle(n=160, R=0.05, offset=0.4):

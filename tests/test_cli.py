@@ -3,10 +3,9 @@
 import json
 
 import numpy as np
+from conftest import EXAMPLES
 
 from fingerlift.cli import main
-
-from conftest import EXAMPLES
 
 
 def test_plan_writes_plan_json_and_figures(tmp_path, capsys):

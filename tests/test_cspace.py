@@ -2,15 +2,14 @@
 
 import numpy as np
 import pytest
+from conftest import circle_ring, hollow_dict
+from hollow_checker import DirectModel
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import fingerlift as fl
-from fingerlift.cspace import HollowCSpace, PreparedRing, cross2
-from fingerlift.mechanics import PinnedFlexibility
-
-from conftest import circle_ring, hollow_dict
-from hollow_checker import DirectModel
+from fingerlift.fem.mechanics import PinnedFlexibility
+from fingerlift.hollow.cspace import HollowCSpace, PreparedRing, cross2
 
 psi_st = st.lists(st.floats(-0.02, 0.02), min_size=4, max_size=4).map(np.array)
 

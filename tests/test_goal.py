@@ -2,12 +2,11 @@
 
 import numpy as np
 import pytest
-
-from fingerlift.cspace import HollowCSpace
-from fingerlift.goal import least_work_goal, straight_squeeze_goal
-from fingerlift.motion import check_segment
-
 from hollow_checker import DirectModel
+
+from fingerlift.hollow.cspace import HollowCSpace
+from fingerlift.hollow.goal import least_work_goal, straight_squeeze_goal
+from fingerlift.hollow.motion import check_segment
 
 
 def space_for(scenario, mu=None, kappa=None):
@@ -162,7 +161,7 @@ def reference_goal(space, straight: bool):
 
 
 def many_spaces(obj, supports, count, seed=0):
-    from fingerlift.cspace import PreparedRing
+    from fingerlift.hollow.cspace import PreparedRing
 
     pre = PreparedRing.of(obj, supports)
     free = [i for i in range(obj.n) if i not in supports]
@@ -203,7 +202,7 @@ def test_straight_squeeze_whose_slopes_exclude_each_other_is_infeasible(ellipse)
     rising only for beta <= 0.03077 m and the second only for beta >= 0.03094 m, so no straight
     squeeze from rest lifts validly. (Interpolating the slopes in beta, as an earlier version did,
     gave them a round-off curvature of 1e-12 and a spurious goal at beta = 1.7e12 m.)"""
-    from fingerlift.cspace import PreparedRing
+    from fingerlift.hollow.cspace import PreparedRing
 
     obj, supports = ellipse.build_object(), ellipse.support_nodes
     sp_ = HollowCSpace.build(obj, (69, 75), supports, 0.8, 0.9, prepared=PreparedRing.of(obj, supports))
@@ -217,7 +216,7 @@ def test_straight_squeeze_whose_slopes_exclude_each_other_is_infeasible(ellipse)
 
 
 def test_goals_on_the_held_model_equal_those_on_the_condensation(ellipse):
-    from fingerlift.cspace import PreparedRing
+    from fingerlift.hollow.cspace import PreparedRing
 
     obj, supports = ellipse.build_object(), ellipse.support_nodes
     pre = PreparedRing.of(obj, supports)

@@ -2,14 +2,20 @@
 
 import numpy as np
 import pytest
+from conftest import hollow_dict
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import fingerlift as fl
-from fingerlift.mechanics import (Condensation, PinnedFlexibility, reduced_stiffness_eigen, rigid_modes, ring_rest,
-                                  solve_constrained, solve_small)
-
-from conftest import hollow_dict
+from fingerlift.fem.mechanics import (
+    Condensation,
+    PinnedFlexibility,
+    reduced_stiffness_eigen,
+    rigid_modes,
+    solve_constrained,
+    solve_small,
+)
+from fingerlift.fem.rest import ring_rest
 
 
 def small_ring(nodes=24, fingers=((-0.082, 0.057), (0.082, 0.057))):

@@ -2,13 +2,12 @@
 
 import numpy as np
 import pytest
+from hollow_checker import DirectModel
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fingerlift.goal import least_work_goal
-from fingerlift.motion import check_segment, first_root_01, quadratic_min_01, segments_valid
-
-from hollow_checker import DirectModel
+from fingerlift.hollow.goal import least_work_goal
+from fingerlift.hollow.motion import check_segment, first_root_01, quadratic_min_01, segments_valid
 
 state = st.lists(st.floats(-0.015, 0.02), min_size=4, max_size=4).map(np.array)
 

@@ -10,13 +10,12 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import EXAMPLES
 
 import fingerlift as fl
 from fingerlift.errors import ScenarioError
-from fingerlift.goal import least_work_goal
-from fingerlift.motion import check_segment
-
-from conftest import EXAMPLES
+from fingerlift.hollow.goal import least_work_goal
+from fingerlift.hollow.motion import check_segment
 
 ALGORITHMS = ["RRT", "RRTConnect", "RRTstar", "BITstar"]
 
@@ -38,7 +37,7 @@ def options(ellipse, **planner):
 
 
 def plan_ompl(space, goal, opts, seed):
-    from fingerlift.ompl_backend import plan_path_ompl
+    from fingerlift.hollow.ompl_backend import plan_path_ompl
 
     return plan_path_ompl(space, goal.psi, opts, seed)
 
@@ -101,7 +100,7 @@ def test_seeds_change_the_search(ompl, ellipse, ellipse_space, ellipse_goal):
 
 
 def test_ompl_seed_is_deterministic_and_nonzero():
-    from fingerlift.ompl_backend import ompl_seed
+    from fingerlift.hollow.ompl_backend import ompl_seed
 
     assert ompl_seed(1) == ompl_seed(1) == ompl_seed(np.random.SeedSequence(1))
     assert ompl_seed(1) != ompl_seed(2)
@@ -153,7 +152,7 @@ def hide_ompl(monkeypatch):
 
 
 def test_missing_ompl_is_a_scenario_error(monkeypatch, ellipse):
-    from fingerlift import ompl_backend
+    from fingerlift.hollow import ompl_backend
     from fingerlift.plan import plan
 
     hide_ompl(monkeypatch)

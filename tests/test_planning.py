@@ -2,12 +2,11 @@
 
 import numpy as np
 import pytest
+from hollow_checker import DirectModel
 
-from fingerlift.motion import check_segment
+from fingerlift.hollow.motion import check_segment
 from fingerlift.output import dumps
 from fingerlift.plan import plan
-
-from hollow_checker import DirectModel
 
 
 def is_subsequence(sub, full):
@@ -99,8 +98,8 @@ class ReferenceSampler:
 
 @pytest.mark.parametrize("max_rejections", [200, 5, 0])
 def test_sampler_serves_the_reference_stream_in_chunks_of_any_size(ellipse_space, max_rejections):
-    from fingerlift.goal import least_work_goal
-    from fingerlift.planning import VulnerabilitySampler
+    from fingerlift.hollow.goal import least_work_goal
+    from fingerlift.hollow.planner import VulnerabilitySampler
 
     q_goal = ellipse_space.U.T @ least_work_goal(ellipse_space).psi
     fast = VulnerabilitySampler(ellipse_space, q_goal, 1.5, 0.5, 0.0, max_rejections=max_rejections, batch=64)
@@ -118,7 +117,7 @@ def test_sampler_serves_the_reference_stream_in_chunks_of_any_size(ellipse_space
 
 
 def test_validator_batched_and_single_fractions_are_identical_and_exact(ellipse_space):
-    from fingerlift.planning import HollowMotionValidator
+    from fingerlift.hollow.planner import HollowMotionValidator
 
     v = HollowMotionValidator(ellipse_space)
     rng = np.random.default_rng(0)
@@ -138,9 +137,9 @@ def test_validator_batched_and_single_fractions_are_identical_and_exact(ellipse_
 @pytest.mark.parametrize("fingers", [None, (60, 75), (33, 66)])
 def test_batched_rrt_plans_exactly_as_the_sequential_loop(ellipse, fingers):
     """Speculative lookahead changes the time, never the tree (nor the outcome)."""
-    from fingerlift.cspace import HollowCSpace
-    from fingerlift.goal import least_work_goal
-    from fingerlift.planning import plan_path
+    from fingerlift.hollow.cspace import HollowCSpace
+    from fingerlift.hollow.goal import least_work_goal
+    from fingerlift.hollow.planner import plan_path
 
     g = ellipse.spec.grasp
     space = HollowCSpace.build(ellipse.build_object(), fingers or ellipse.finger_nodes, ellipse.support_nodes,
@@ -156,8 +155,8 @@ def test_batched_rrt_plans_exactly_as_the_sequential_loop(ellipse, fingers):
 
 def test_sampler_candidates_are_uniform_where_both_supports_push(ellipse_space):
     """The polytope proposal against rejection from the whole box: same region, volume, moments."""
-    from fingerlift.goal import least_work_goal
-    from fingerlift.planning import VulnerabilitySampler
+    from fingerlift.hollow.goal import least_work_goal
+    from fingerlift.hollow.planner import VulnerabilitySampler
 
     sp_ = ellipse_space
     q_goal = sp_.U.T @ least_work_goal(sp_).psi
@@ -188,9 +187,9 @@ def plain_weight(f, psi):
 @pytest.mark.parametrize("fingers", [None, (52, 91), (33, 66)])
 def test_sampler_hot_weight_agrees_with_the_plain_one(ellipse, fingers):
     """The sampler's weight in planning coordinates against :meth:`weight` on Psi = U q."""
-    from fingerlift.cspace import HollowCSpace
-    from fingerlift.goal import least_work_goal
-    from fingerlift.planning import VulnerabilitySampler
+    from fingerlift.hollow.cspace import HollowCSpace
+    from fingerlift.hollow.goal import least_work_goal
+    from fingerlift.hollow.planner import VulnerabilitySampler
 
     g = ellipse.spec.grasp
     sp_ = HollowCSpace.build(ellipse.build_object(), fingers or ellipse.finger_nodes, ellipse.support_nodes, g.mu,
@@ -204,7 +203,7 @@ def test_sampler_hot_weight_agrees_with_the_plain_one(ellipse, fingers):
 
 
 def test_non_finite_motions_are_never_certified(ellipse_space):
-    from fingerlift.planning import HollowMotionValidator
+    from fingerlift.hollow.planner import HollowMotionValidator
 
     v = HollowMotionValidator(ellipse_space)
     a = np.zeros((40, 3))

@@ -1,16 +1,15 @@
 """Property tests over random rings, materials, friction and finger placements."""
 
 import numpy as np
+from conftest import hollow_dict
+from hollow_checker import DirectModel
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import fingerlift as fl
-from fingerlift.motion import check_segment
+from fingerlift.hollow.motion import check_segment
 from fingerlift.output import dumps
 from fingerlift.plan import plan
-
-from conftest import hollow_dict
-from hollow_checker import DirectModel
 
 
 @st.composite

@@ -3,11 +3,10 @@
 import numpy as np
 import pytest
 import scipy.linalg as la
-
-from fingerlift.mechanics import rigid_modes
-from fingerlift.scenario import GRAVITY
-
 from conftest import circle_ring
+
+from fingerlift.constants import GRAVITY
+from fingerlift.fem.mechanics import rigid_modes
 
 
 def pinch(obj):

@@ -4,8 +4,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fingerlift.postprocess import minimum_turns, sequential_drop
-from fingerlift.rrt import RRTOptions, rrt
+from fingerlift.planning.postprocess import minimum_turns, sequential_drop
+from fingerlift.planning.rrt import RRTOptions, rrt
 
 
 class WallWithGap:

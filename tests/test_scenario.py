@@ -4,11 +4,10 @@ import json
 
 import numpy as np
 import pytest
+from conftest import EXAMPLES, hollow_dict
 
 import fingerlift as fl
 from fingerlift.cli import main
-
-from conftest import EXAMPLES, hollow_dict
 
 
 def to_toml(d: dict) -> str:

@@ -1,4 +1,4 @@
-"""The solid plane-stress model: mesh, stiffness and gravity (fingerlift.solid)."""
+"""The solid plane-stress model: mesh, stiffness and gravity (fingerlift.fem.solid)."""
 
 from __future__ import annotations
 
@@ -11,10 +11,9 @@ import skfem
 from skfem.models.elasticity import lame_parameters, linear_elasticity
 
 import fingerlift as fl
-from fingerlift.geometry import ellipse_outline, resample_polygon, signed_area
-from fingerlift.mechanics import rigid_modes, solve_constrained
-from fingerlift.scenario import GRAVITY
-from fingerlift.solid import (
+from fingerlift.constants import GRAVITY
+from fingerlift.fem.mechanics import rigid_modes, solve_constrained
+from fingerlift.fem.solid import (
     SolidObject,
     area_switch,
     boundary_edges,
@@ -22,6 +21,7 @@ from fingerlift.solid import (
     element_stiffness,
     plane_stress_lame,
 )
+from fingerlift.geometry import ellipse_outline, resample_polygon, signed_area
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "ellipse_solid.toml"
 E, NU, RHO, DEPTH = 2.0e5, 0.35, 800.0, 0.015

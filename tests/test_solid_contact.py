@@ -7,14 +7,12 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-
-from fingerlift.geometry import ellipse_outline
-from fingerlift.solid import SolidObject
-from fingerlift.solid_contact import (FREE, SLIP, STICK, TABLE, BoundaryModel, aggregate_forces, simulate,
-                                      touching_state)
-from fingerlift.table import solid_rest
-
 from solid_checker import check_state
+
+from fingerlift.fem.rest import solid_rest
+from fingerlift.fem.solid import SolidObject
+from fingerlift.geometry import ellipse_outline
+from fingerlift.solid.contact import FREE, SLIP, STICK, TABLE, BoundaryModel, aggregate_forces, simulate, touching_state
 
 
 def small_ellipse(nb=24, young=2e5, mu=0.3, radius=0.03):

@@ -12,13 +12,12 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from solid_checker import check_plan
 
 import fingerlift as fl
 from fingerlift.scenario import Scenario
-from fingerlift.solid_contact import STICK, aggregate_forces, solve_state
-from fingerlift.solid_planning import LIFT_CLEARANCE, estimate_goal, plan_solid
-
-from solid_checker import check_plan
+from fingerlift.solid.contact import STICK, aggregate_forces, solve_state
+from fingerlift.solid.plan import LIFT_CLEARANCE, estimate_goal, plan_solid
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "ellipse_solid.toml"
 
@@ -107,8 +106,9 @@ def test_estimate_needs_both_fingers(example):
 
 
 def test_figures(example, tmp_path):
-    from fingerlift.solid_figures import write_figures
     from PIL import Image
+
+    from fingerlift.viz.solid import write_figures
 
     _, result, _ = example
     files = write_figures(result, tmp_path)
@@ -185,8 +185,8 @@ def test_contact_rolling_onto_the_next_node_has_no_force_jump():
     49 within the length tolerance of the circle; gluing it there (not snapped onto the circle)
     keeps the forces continuous, so the squeeze goes on instead of stopping at a spurious
     tensile force ("cannot locate an event", NaN steps before the crossing test was fixed)."""
-    from fingerlift.solid_contact import contact_normals
-    from fingerlift.solid_planning import SQUEEZE_LIMIT, SolidSpace
+    from fingerlift.solid.contact import contact_normals
+    from fingerlift.solid.plan import SQUEEZE_LIMIT, SolidSpace
     from fingerlift.sweep import placement_scenario
 
     space = SolidSpace.of(placement_scenario(fl.load_scenario(EXAMPLE), (48, 56)))

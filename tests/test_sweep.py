@@ -17,10 +17,23 @@ import fingerlift as fl
 from fingerlift.cli import main
 from fingerlift.errors import ScenarioError
 from fingerlift.plan import plan
-from fingerlift.sweep import (OUTCOME_COLUMNS, HollowSweeper, SweepOptions, iter_results, path_min_margin,
-                              placement_scenario, placements, read_exclusions, read_meta, read_rows, run_sweep,
-                              start_is_isolated, summarize, trial_seed)
-from fingerlift.sweep_report import write_report
+from fingerlift.sweep import (
+    OUTCOME_COLUMNS,
+    HollowSweeper,
+    SweepOptions,
+    iter_results,
+    path_min_margin,
+    placement_scenario,
+    placements,
+    read_exclusions,
+    read_meta,
+    read_rows,
+    run_sweep,
+    start_is_isolated,
+    summarize,
+    trial_seed,
+)
+from fingerlift.sweep.report import write_report
 
 # A 24-node ring (the paper's ellipse, coarsely meshed) with a small planner budget, so that a
 # failing trial costs ~0.03 s and the whole sweep (stride 2, 2 trials) a few seconds.

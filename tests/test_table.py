@@ -1,4 +1,4 @@
-"""A solid at rest on the frictionless table (fingerlift.table)."""
+"""A solid at rest on the frictionless table (fingerlift.fem.rest)."""
 
 from __future__ import annotations
 
@@ -9,10 +9,10 @@ import pytest
 import triangle
 
 import fingerlift as fl
+from fingerlift.fem.mechanics import solve_constrained
+from fingerlift.fem.rest import SolidRest, TableContactError, solid_rest, table_rest
+from fingerlift.fem.solid import SolidObject, area_switch, default_max_area
 from fingerlift.geometry import ellipse_outline, resample_polygon
-from fingerlift.mechanics import solve_constrained
-from fingerlift.solid import SolidObject, area_switch, default_max_area
-from fingerlift.table import SolidRest, TableContactError, solid_rest, table_rest
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "ellipse_solid.toml"
 

@@ -10,9 +10,10 @@ the least-work lift-off goal, a modified RRT and a quasi-static replay.
 >>> result = fl.plan(scenario)                                     # doctest: +SKIP
 """
 
+from .constants import VERSION
 from .errors import FingerliftError, ScenarioError
-from .scenario import Scenario, load_scenario
 from .plan import plan  # noqa: E402  (after the scenario: plan imports the mechanics)
+from .scenario import Scenario, load_scenario
 
 __all__ = ["FingerliftError", "ScenarioError", "Scenario", "load_scenario", "plan"]
-__version__ = "0.1.0"
+__version__ = VERSION

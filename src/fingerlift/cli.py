@@ -95,7 +95,7 @@ def report(store: Path = typer.Argument(..., help="SQLite store written by `fing
            out: Path = typer.Option(..., "--out", help="output directory"),
            csv: bool = typer.Option(True, "--csv/--no-csv", help="also export the rows as CSV")):
     """Maps, statistics and a Markdown summary of a sweep."""
-    from .sweep_report import write_report
+    from .sweep.report import write_report
 
     for f in write_report(store, out, csv=csv):
         typer.echo(str(f))

@@ -52,9 +52,9 @@ def plan_and_write(scenario, out_dir: Path, seed=None, figures: bool = True, pro
         if progress:
             progress("drawing figures")
         if scenario.kind == "solid":
-            from .solid_figures import write_figures
+            from .viz.solid import write_figures
         else:
-            from .figures import write_figures
+            from .viz.hollow import write_figures
         write_figures(result, out_dir)
     return result
 
@@ -63,11 +63,13 @@ def show_scenario(scenario, out_dir: Path, magnify: float = 1.0) -> list[Path]:
     """Figure of the reference and resting shapes and a JSON summary of the resting state."""
     out_dir = Path(out_dir)
     if scenario.kind == "solid":
-        from .solid_figures import show_solid
+        from .solid.plan import SolidSpace
+        from .viz.solid import show_solid
 
-        return show_solid(scenario, out_dir, magnify)
-    from .cspace import HollowCSpace
-    from .figures import figure_rest
+        figure, summary = show_solid(scenario, SolidSpace.of(scenario), out_dir, magnify)
+        return [figure, write_json(out_dir / "summary.json", summary)]
+    from .hollow.cspace import HollowCSpace
+    from .viz.hollow import figure_rest
 
     g = scenario.spec.grasp
     obj = scenario.build_object()

@@ -1,134 +1,20 @@
-"""End to end for one scenario: model, goal, path, post-processing, straight squeeze, replay.
+"""The one dispatch on the object kind: plan any scenario with :func:`plan`.
 
-:func:`plan` is the library's main entry point; the CLI's ``plan`` command is a thin layer
-over it and :meth:`HollowPlan.to_json`.
+Each kind of object (``[object] kind`` in the scenario) has a pipeline of its own:
+:mod:`fingerlift.hollow.plan` for rings, :mod:`fingerlift.solid.plan` for solids. Both results
+share one small interface (``feasible``, ``reason``, ``path``, ``goal``, ``to_json()``).
 """
 
 from __future__ import annotations
 
-import time
-from dataclasses import dataclass, field
+from .hollow.plan import plan_hollow
+from .solid.plan import plan_solid
 
-import numpy as np
-
-from .cspace import HollowCSpace
-from .goal import Goal, least_work_goal, straight_squeeze_goal
-from .motion import SegmentCheck, check_segment
-from .planning import PathResult, plan_path
-from .replay import Replay, replay
-from .scenario import Scenario
+#: object kind -> its planner, ``planner(scenario, seed=None, progress=None, space=None, ...)``
+PLANNERS = {"hollow": plan_hollow, "solid": plan_solid}
 
 
-def make_rng(seed) -> np.random.Generator:
-    """A Generator from an int, a SeedSequence or a Generator (returned as is)."""
-    if isinstance(seed, np.random.Generator):
-        return seed
-    return np.random.default_rng(seed)
-
-
-def seed_json(seed):
-    """A seed as JSON: an int as is, a SeedSequence as its entropy and spawn key, else None."""
-    if isinstance(seed, np.random.SeedSequence):
-        entropy = seed.entropy
-        entropy = [int(e) for e in entropy] if isinstance(entropy, (list, tuple, np.ndarray)) else int(entropy)
-        return {"entropy": entropy, "spawn_key": [int(k) for k in seed.spawn_key]}
-    if isinstance(seed, (int, np.integer)):
-        return int(seed)
-    return None
-
-
-@dataclass
-class HollowPlan:
-    """Everything :func:`plan` found for a hollow object.
-
-    Attributes
-    ----------
-    feasible : bool
-        A valid path to a valid lift-off goal was found.
-    reason : str or None
-        Why not, otherwise.
-    space : HollowCSpace
-        The reduced model and its constraints.
-    goal : Goal
-        The least-work lift-off state.
-    straight_goal : Goal
-        The least-work lift-off state reachable by a straight squeeze.
-    path : PathResult or None
-        The planner's and the post-processed paths.
-    straight : SegmentCheck or None
-        The straight segment from rest to the goal.
-    replay : Replay or None
-        The quasi-static execution of ``path``.
-    timings : dict
-        Seconds spent in each stage.
-    """
-
-    scenario: Scenario
-    seed: object  # int or SeedSequence (see seed_json)
-    space: HollowCSpace
-    goal: Goal
-    straight_goal: Goal
-    path: PathResult | None
-    straight: SegmentCheck | None
-    replay: Replay | None
-    feasible: bool
-    reason: str | None
-    timings: dict = field(default_factory=dict)
-
-    @property
-    def straight_first_violation(self):
-        if self.straight is None or self.straight.valid:
-            return None
-        return self.straight.t_exit * self.goal.psi
-
-    def to_json(self) -> dict:
-        """The plan in the ``plan.json`` format of the interfaces spec (plus extra fields)."""
-        sp_, g = self.space, self.goal
-        lst = lambda a: None if a is None else np.asarray(a, float).tolist()  # noqa: E731
-        out = {
-            "kind": "hollow",
-            "scenario": self.scenario.name,
-            "supports": list(sp_.supports),
-            "fingers": list(sp_.fingers),
-            "mu": sp_.mu, "kappa": sp_.kappa, "seed": seed_json(self.seed),
-            "weight": sp_.weight,
-            "gravity_displacement": lst(sp_.rest_displacement),
-            "rest_support_forces": lst(sp_.J),
-            "feasible": self.feasible, "reason": self.reason,
-            "goal": lst(g.psi), "work": g.work,
-            "goal_beta": g.beta,
-            "goal_beta_intervals": [[float(a), float(b)] if np.isfinite(a) and np.isfinite(b) else
-                                    [None if not np.isfinite(a) else float(a), None if not np.isfinite(b) else float(b)]
-                                    for a, b in g.intervals],
-            "goal_active_constraints": g.active,
-            "rrt_path": lst(self.path.rrt_path) if self.path and self.path.success else [],
-            "path": lst(self.path.path) if self.path and self.path.success else [],
-            "sequential_path": lst(self.path.sequential_path) if self.path and self.path.success else [],
-            "turns": max(len(self.path.path) - 2, 0) if self.path and self.path.success else None,
-            "planner": None if self.path is None else {
-                "backend": self.scenario.spec.planner.backend,
-                "iterations": self.path.iterations, "segment_tests": self.path.segment_tests,
-                "tree_size": self.path.tree_size},
-            "straight": {
-                # no goal: no straight squeeze can lift the object either
-                "feasible": False if self.straight is None else bool(self.straight.valid),
-                "first_violation": lst(self.straight_first_violation),
-                "t_exit": None if self.straight is None or self.straight.valid else self.straight.t_exit,
-                "best_goal": lst(self.straight_goal.psi), "best_work": self.straight_goal.work,
-            },
-        }
-        if self.replay is not None:
-            out["replay"] = {
-                "force_mismatch": self.replay.force_mismatch,
-                "min_cone_margin_deg": float(np.degrees(self.replay.min_margin)),
-                "min_support_force": self.replay.min_support_force,
-                "max_penetration": self.replay.max_penetration,
-            }
-        return out
-
-
-def plan(scenario: Scenario, seed=None, *, do_replay: bool = True, progress=None, space=None,
-         goals: tuple[Goal, Goal] | None = None):
+def plan(scenario, seed=None, **options):
     """Plan finger movements that lift the scenario's object.
 
     Parameters
@@ -136,58 +22,13 @@ def plan(scenario: Scenario, seed=None, *, do_replay: bool = True, progress=None
     scenario : Scenario
     seed : int, SeedSequence or Generator, optional
         Source of all randomness; the scenario's seed when omitted.
-    do_replay : bool
-        Replay the path with direct FEM solves.
-    progress : callable, optional
-        Called with short status strings.
-    space : HollowCSpace or SolidSpace, optional
-        A prebuilt model of this scenario's placement (sweeps reuse one).
-    goals : (Goal, Goal), optional
-        Precomputed :func:`least_work_goal` and :func:`straight_squeeze_goal` of ``space``
-        (they do not depend on the seed).
+    **options
+        Passed to the kind's planner: ``progress`` (a callable taking status strings) and
+        ``space`` (a prebuilt model of the placement) for both kinds; ``do_replay`` and
+        ``goals`` for hollow objects (:func:`fingerlift.hollow.plan.plan_hollow`).
 
     Returns
     -------
     HollowPlan or SolidPlan
     """
-    if scenario.kind == "solid":
-        from .solid_planning import plan_solid
-
-        return plan_solid(scenario, seed=seed, progress=progress, space=space)
-    say = progress or (lambda msg: None)
-    seed_value = scenario.seed if seed is None else seed
-    rng = make_rng(seed_value)
-    g = scenario.spec.grasp
-    timings = {}
-    t0 = time.perf_counter()
-    if space is None:
-        say("building the reduced model")
-        space = HollowCSpace.build(scenario.build_object(), scenario.finger_nodes, scenario.support_nodes, g.mu, g.kappa)
-    timings["model"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    goal, straight_goal = goals if goals is not None else (least_work_goal(space), straight_squeeze_goal(space))
-    timings["goal"] = time.perf_counter() - t0
-    if not goal.feasible:
-        return HollowPlan(scenario, seed_value, space, goal, straight_goal, None, None, None, False, goal.reason, timings)
-    straight = check_segment(space, np.zeros(4), goal.psi)
-    t0 = time.perf_counter()
-    say("planning")
-    opts = scenario.spec.planner
-    if opts.backend == "ompl":
-        from .ompl_backend import plan_path_ompl
-
-        path = plan_path_ompl(space, goal.psi, opts, seed_value)
-    else:
-        path = plan_path(space, goal.psi, opts, rng)
-    timings["plan"] = time.perf_counter() - t0
-    if not path.success:
-        return HollowPlan(scenario, seed_value, space, goal, straight_goal, path, straight, None, False,
-                          f"no path found within {opts.max_iterations} planner iterations", timings)
-    rep = None
-    if do_replay:
-        t0 = time.perf_counter()
-        say("replaying")
-        r = scenario.spec.replay
-        rep = replay(scenario.build_object(), space, path.path, r.states_per_segment, r.hang, r.hang_states)
-        timings["replay"] = time.perf_counter() - t0
-    return HollowPlan(scenario, seed_value, space, goal, straight_goal, path, straight, rep, True, None, timings)
+    return PLANNERS[scenario.kind](scenario, seed=seed, **options)

@@ -16,9 +16,8 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from . import geometry
+from .constants import GRAVITY  # noqa: F401  (re-exported: fingerlift.scenario.GRAVITY)
 from .errors import ScenarioError
-
-GRAVITY = 9.81  # m/s^2, along -y
 
 
 class _Strict(BaseModel):
@@ -269,15 +268,15 @@ class Scenario:
     @cached_property
     def _object(self):
         if self.kind == "hollow":
-            from .ring import RingObject
+            from .fem.ring import RingObject
 
             return RingObject.from_scenario(self)
-        from .solid import SolidObject
+        from .fem.solid import SolidObject
 
         return SolidObject.from_scenario(self)
 
     def build_object(self):
-        """The FEM object: a :class:`~fingerlift.ring.RingObject` or a :class:`~fingerlift.solid.SolidObject`."""
+        """The FEM object: a :class:`~fingerlift.fem.ring.RingObject` or a :class:`~fingerlift.fem.solid.SolidObject`."""
         return self._object
 
 

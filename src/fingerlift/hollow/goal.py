@@ -4,7 +4,7 @@ Lift-off means both support forces vanish: C2 Psi + J = 0 (eq. 19). Its solution
 Psi = Psi_c + alpha V1 + beta V2 with Psi_c = -C2^T (C2 C2^T)^{-1} J; alpha (a translation of
 both fingers along x) changes neither forces nor normals, so alpha = 0 (eq. 20). On that
 line the work 1/2 Psi^T C1 Psi is a quadratic in beta (eq. 21) and every cone constraint a
-quadratic in beta (eqs. 22, 23 after the factorization in :mod:`fingerlift.cspace`). The
+quadratic in beta (eqs. 22, 23 after the factorization in :mod:`fingerlift.hollow.cspace`). The
 goal minimizes the work over the feasible set, a finite union of closed intervals whose
 ends are roots of the constraints: the minimizer is the unconstrained vertex, if feasible,
 or one of those roots. No grid.
@@ -114,14 +114,14 @@ def _minimize(poly: np.ndarray, w: np.ndarray, rtol: float):
 
 def _lift_off_line(space):
     """Psi_c and V2 of eq. (20), or None for Psi_c when C2 is rank deficient
-    (:attr:`~fingerlift.cspace.HollowCSpace.lift_off_line`)."""
+    (:attr:`~fingerlift.hollow.cspace.HollowCSpace.lift_off_line`)."""
     return space.lift_off_line
 
 
 def _work_coefficients(space, psi_c, v2) -> np.ndarray:
     """(a0, a1, a2) / 2 of eq. (21): the work 1/2 Psi^T C1 Psi along Psi_c + beta V2 is
     a0/2 + a1/2 beta + a2/2 beta^2 (for the space's own lift-off line also in
-    :attr:`~fingerlift.cspace.HollowCSpace.lift_off_polynomials`)."""
+    :attr:`~fingerlift.hollow.cspace.HollowCSpace.lift_off_polynomials`)."""
     M = np.array([psi_c, v2])
     (pcp, pcv), (_, vv) = (M @ space.C1 @ M.T).tolist()
     return np.array([0.5 * pcp, pcv, 0.5 * vv])  # eq. (21)
@@ -146,7 +146,7 @@ def _rank_deficient(v2) -> Goal:
 
 
 def least_work_goal(space) -> Goal:
-    """The goal state Psi* of a :class:`~fingerlift.cspace.HollowCSpace` (eqs. 19-23)."""
+    """The goal state Psi* of a :class:`~fingerlift.hollow.cspace.HollowCSpace` (eqs. 19-23)."""
     psi_c, v2 = _lift_off_line(space)
     if psi_c is None:
         return _rank_deficient(v2)

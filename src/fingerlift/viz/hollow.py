@@ -8,33 +8,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.animation import FuncAnimation, PillowWriter
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
-from matplotlib.patches import Polygon as PolygonPatch  # noqa: E402
+from .common import CONE_COLOR, MM, closed, draw_cone
 
-MM = 1e3  # metres -> millimetres on every axis
 COLORS = {"reference": "0.65", "rest": "tab:blue", "shape": "tab:blue", "force": "tab:red",
-          "support": "tab:green", "cone": "tab:orange", "rrt": "0.5", "path": "tab:red", "straight": "tab:purple"}
-
-
-def _closed(xy: np.ndarray) -> np.ndarray:
-    return np.vstack([xy, xy[:1]]) * MM
-
-
-def draw_cone(ax, point, normal, mu, kappa, length, label=True):
-    """Friction cones at ``point`` opening along the inward unit ``normal``: mu (light), kappa mu (dark)."""
-    normal = normal / np.linalg.norm(normal)
-    for slope, alpha, name in ((mu, 0.18, r"cone $\mu$"), (kappa * mu, 0.38, r"cone $\kappa\mu$")):
-        ang = np.arctan(slope)
-        rot = lambda a: np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])  # noqa: E731
-        tri = np.array([point, point + length * rot(ang) @ normal / np.cos(ang),
-                        point + length * rot(-ang) @ normal / np.cos(ang)])
-        ax.add_patch(PolygonPatch(tri * MM, closed=True, color=COLORS["cone"], alpha=alpha, lw=0,
-                                  label=name if label else None))
+          "support": "tab:green", "cone": CONE_COLOR, "rrt": "0.5", "path": "tab:red", "straight": "tab:purple"}
 
 
 def draw_state(ax, sp_, shape, finger_forces, support_forces, normals, force_scale, title, reference=True,
@@ -43,8 +24,8 @@ def draw_state(ax, sp_, shape, finger_forces, support_forces, normals, force_sca
     support forces, table."""
     size = sp_.size
     if reference:
-        ax.plot(*_closed(sp_.nodes).T, color=COLORS["reference"], lw=0.8, ls="--", label="reference shape")
-    ax.plot(*_closed(shape).T, color=COLORS["shape"], lw=1.6, label="deformed shape")
+        ax.plot(*closed(sp_.nodes).T, color=COLORS["reference"], lw=0.8, ls="--", label="reference shape")
+    ax.plot(*closed(shape).T, color=COLORS["shape"], lw=1.6, label="deformed shape")
     ax.axhline(0, color="k", lw=1.0)
     ax.fill_between(np.array([-1, 1]) * 0.75 * size * MM, 0, -0.04 * size * MM, color="0.85", zorder=0)
     for k, i in enumerate(sp_.fingers):

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from .geometry import ROT90
-from .scenario import GRAVITY
+from ..constants import GRAVITY
+from ..geometry import ROT90
 
 
 @dataclass(frozen=True)

@@ -21,8 +21,8 @@ import numpy as np
 import scipy.sparse as sp
 import triangle
 
-from .errors import FingerliftError
-from .scenario import GRAVITY
+from ..constants import GRAVITY
+from ..errors import FingerliftError
 
 
 def default_max_area(outline: np.ndarray) -> float:

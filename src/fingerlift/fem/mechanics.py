@@ -12,9 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as la
-from scipy.linalg import lapack
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.linalg import lapack
 
 
 def rigid_modes(nodes: np.ndarray) -> np.ndarray:
@@ -32,7 +32,8 @@ def rigid_modes(nodes: np.ndarray) -> np.ndarray:
     return V / np.linalg.norm(V, axis=0)
 
 
-def _complement(n_dofs: int, dofs: np.ndarray) -> np.ndarray:
+def complement_dofs(n_dofs: int, dofs: np.ndarray) -> np.ndarray:
+    """The dofs 0 .. n_dofs - 1 that are not in ``dofs``, ascending."""
     mask = np.ones(n_dofs, bool)
     mask[dofs] = False
     return np.flatnonzero(mask)
@@ -74,7 +75,7 @@ class Condensation:
     def of(cls, K: sp.spmatrix, G: np.ndarray, dofs) -> "Condensation":
         K = sp.csr_matrix(K)
         dofs = np.asarray(dofs, dtype=int)
-        free = _complement(K.shape[0], dofs)
+        free = complement_dofs(K.shape[0], dofs)
         K_if = K[free]
         lu = spla.splu(K_if[:, free].tocsc())
         K_ic = K_if[:, dofs].tocsc()  # sparse: only the contacts' neighbours couple to them
@@ -150,7 +151,7 @@ class PinnedFlexibility:
         K = sp.csr_matrix(K)
         N = K.shape[0]
         pinned = np.asarray(pinned, dtype=int)
-        free = _complement(N, pinned)
+        free = complement_dofs(N, pinned)
         position = np.full(N, -1)
         position[free] = np.arange(len(free))
         modes = rigid_modes(nodes)
@@ -266,43 +267,3 @@ def reduced_stiffness_eigen(K: sp.spmatrix, G: np.ndarray, dofs) -> tuple[np.nda
     # (F_c, b) = M (u_c - g_c, -N^T G) (eq. 3): F_c at u_c = 0
     F0 = M[:m] @ np.concatenate([-g[dofs], -V_null.T @ G])
     return 0.5 * (C + C.T), F0
-
-
-@dataclass
-class RingRest:
-    """The ring at rest on the table under gravity (frictionless, two supports).
-
-    Attributes
-    ----------
-    displacement : (n, 2) ndarray
-        Nodal displacements under gravity (m); the x-translation gauge is fixed by
-        setting the first support's x displacement to zero (the table is frictionless, so
-        the reaction there is zero up to round-off).
-    support_forces : (2,) ndarray
-        Upward table forces at the two supports (N); they sum to the weight.
-    """
-
-    displacement: np.ndarray
-    support_forces: np.ndarray
-    gauge_force: float
-
-
-def ring_rest(K: sp.spmatrix, G: np.ndarray, supports, flexibility: PinnedFlexibility | None = None) -> RingRest:
-    """Resting state of a ring on two frictionless supports: u_y = 0 there, x free.
-
-    ``flexibility``: a :class:`PinnedFlexibility` of K pinned at the same three dofs (the two
-    heights and the x gauge), whose factorization then serves instead of a new one.
-    """
-    s1, s2 = supports
-    dofs = np.array([2 * s1 + 1, 2 * s2 + 1, 2 * s1])  # two heights and the x gauge
-    free = _complement(K.shape[0], dofs)
-    K = sp.csr_matrix(K)
-    u = np.zeros(K.shape[0])
-    if flexibility is not None:
-        if sorted(flexibility.pinned.tolist()) != sorted(dofs.tolist()):
-            raise ValueError("flexibility pinned at other dofs")
-        u = flexibility.solve(G)
-    else:
-        u[free] = spla.splu(K[free][:, free].tocsc()).solve(G[free])
-    F = K[dofs] @ u - G[dofs]
-    return RingRest(u.reshape(-1, 2), F[:2].copy(), float(F[2]))

@@ -5,7 +5,7 @@
   b_s = (q2 - q1, q1 - q2) / (sqrt 2 |q2 - q1|) (positive s squeezes) and
   b_l = (0, 1, 0, 1) / sqrt 2, the paper's squeeze and lift vectors normalized to unit length.
   Friction makes states path-dependent, so validity belongs to motions: a motion is valid
-  while the event-driven contact simulation along it (:mod:`fingerlift.solid_contact`), started
+  while the event-driven contact simulation along it (:mod:`fingerlift.solid.contact`), started
   from the state it leaves, keeps every finger's aggregate force inside the friction cone
   narrowed by kappa (eqs. 29, 30) and both fingertips above the table. Every node's force
   stays inside its own Coulomb cone by construction of the contact model.
@@ -16,11 +16,11 @@
   quadratic in t: the goal is its minimizer on the interval. The lowest node is raised by a
   clearance LIFT_CLEARANCE * size so that the goal has left the table.
 * Planning (IV-C). Squeeze (Phi = (s, 0)) until the goal estimate from the contact region
-  reached is feasible; plan to that goal with the RRT of :mod:`fingerlift.rrt`, whose edges
+  reached is feasible; plan to that goal with the RRT of :mod:`fingerlift.planning.rrt`, whose edges
   are simulated from their parent's contact state; estimate the goal again from the contact
   region actually reached; repeat until the two regions agree (at most MAX_ROUNDS rounds).
-* Post-processing. :func:`~fingerlift.postprocess.sequential_drop` and
-  :func:`~fingerlift.postprocess.minimum_turns` assume that an edge is valid whatever the path
+* Post-processing. :func:`~fingerlift.planning.postprocess.sequential_drop` and
+  :func:`~fingerlift.planning.postprocess.minimum_turns` assume that an edge is valid whatever the path
   before it, which friction breaks. Here the shortcut pass is redone along the path with the
   exact contact states: from the last kept vertex (in the state the kept path reaches it),
   jump to the farthest later vertex whose straight motion simulates validly and still ends
@@ -37,10 +37,20 @@ from typing import Callable
 
 import numpy as np
 
-from .plan import make_rng, seed_json
-from .rrt import RRTOptions, rrt
-from .solid_contact import (FREE, STICK, BoundaryModel, ContactError, ContactState, aggregate_forces, simulate,
-                            solve_rates, solve_state, touching_state)
+from ..planning.rrt import RRTOptions, rrt
+from ..planning.seeding import make_rng, seed_json
+from .contact import (
+    FREE,
+    STICK,
+    BoundaryModel,
+    ContactError,
+    ContactState,
+    aggregate_forces,
+    simulate,
+    solve_rates,
+    solve_state,
+    touching_state,
+)
 
 #: The goal lifts the lowest node this far above the table, relative to the object's size.
 LIFT_CLEARANCE = 1e-3
@@ -87,7 +97,7 @@ class SolidSpace:
     def object_parts(scenario) -> tuple:
         """What every placement on the scenario's object shares: the mesh, its boundary
         condensation (for the scenario's mu and fingertip radius) and the resting state."""
-        from .table import solid_rest
+        from ..fem.rest import solid_rest
 
         g = scenario.spec.grasp
         obj = scenario.build_object()
@@ -111,7 +121,7 @@ class SolidSpace:
         return self.start.centres + (self.basis @ np.asarray(phi, float)).reshape(2, 2)
 
     def motion(self, state: ContactState, phi_b):
-        """Simulate the straight motion from ``state`` to ``phi_b`` (a :class:`~fingerlift.solid_contact.Segment`)."""
+        """Simulate the straight motion from ``state`` to ``phi_b`` (a :class:`~fingerlift.solid.contact.Segment`)."""
         return simulate(self.model, state, self.centres(phi_b), kappa=self.kappa)
 
     def contacts(self, state: ContactState) -> tuple:

@@ -1,4 +1,4 @@
-"""Planning for hollow objects: the sampler and motion validator that drive :func:`~fingerlift.rrt.rrt`.
+"""Planning for hollow objects: the sampler and motion validator that drive :func:`~fingerlift.planning.rrt.rrt`.
 
 The tree lives in the 3-D space orthogonal to V1 (translating both fingers along x changes
 nothing), with coordinates q and Psi = U q. Samples follow the paper's vulnerability
@@ -12,10 +12,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
+from ..planning.postprocess import minimum_turns, sequential_drop
+from ..planning.rrt import RRTOptions, RRTResult, rrt
 from .cspace import HollowCSpace
 from .motion import SegmentModel, exit_fraction, exit_fractions
-from .postprocess import minimum_turns, sequential_drop
-from .rrt import RRTOptions, RRTResult, rrt
 
 
 def start_cone(space: HollowCSpace) -> tuple[np.ndarray, float]:
@@ -66,7 +66,7 @@ class HollowMotionValidator:
     SCALAR_BELOW = 28
 
     def valid(self, qa: np.ndarray, qb: np.ndarray) -> bool:
-        """Whether the whole motion qa -> qb is valid (exactly, as :func:`~fingerlift.motion.check_segment`)."""
+        """Whether the whole motion qa -> qb is valid (exactly, as :func:`~fingerlift.hollow.motion.check_segment`)."""
         self.tests += 1
         return exit_fraction(self._model, np.asarray(qa, float).tolist(), np.asarray(qb, float).tolist()) >= 1.0
 

@@ -16,7 +16,7 @@ with (17) factorizes: with k = kappa mu,
 
 three constraints that are quadratic in Psi (eq. 18 is their product, a quartic). Along a
 segment Psi(t) = Psi_a + t d every constraint is therefore a quadratic in t, which is what
-:mod:`fingerlift.motion` certifies exactly.
+:mod:`fingerlift.hollow.motion` certifies exactly.
 
 Every constraint is scaled to be dimensionless: cone terms by |n_i| W and support forces by
 W, with W the object's weight, so one relative tolerance serves every object.
@@ -30,8 +30,9 @@ from functools import cached_property, lru_cache
 
 import numpy as np
 
-from .geometry import ROT90
-from .mechanics import Condensation, PinnedFlexibility, RingRest, ring_rest, solve_small
+from ..fem.mechanics import Condensation, PinnedFlexibility, solve_small
+from ..fem.rest import RingRest, ring_rest
+from ..geometry import ROT90
 
 #: Relative tolerance of every constraint (in units of the weight times |n_i|).
 RTOL = 1e-9
@@ -563,7 +564,7 @@ class HollowCSpace:
     def start_cone(self) -> tuple[np.ndarray, float]:
         """The most interior direction of the C-space's tangent cone at rest.
 
-        :func:`fingerlift.planning.start_cone` (which calls this) explains the method: at Psi = 0
+        :func:`fingerlift.hollow.planner.start_cone` (which calls this) explains the method: at Psi = 0
         the forces vanish, so along Psi = t U q cone constraint j starts as t (A_j . q), A_j =
         b_j U, and the max-min of A_j . q / |A_j| on the sphere has one, two or three active
         constraints. Here A comes from :meth:`cone_slopes`, without the quadratic forms, and the

@@ -2,8 +2,8 @@
 
 Each replayed state is a direct constrained solve of the full FEM system, K u = G + F with
 the finger nodes at their prescribed positions and, until lift-off, the supports on the
-table (:func:`~fingerlift.mechanics.solve_constrained`). It does not use the reduced matrices
-of :class:`~fingerlift.cspace.HollowCSpace`, so comparing the two checks both. After the goal
+table (:func:`~fingerlift.fem.mechanics.solve_constrained`). It does not use the reduced matrices
+of :class:`~fingerlift.hollow.cspace.HollowCSpace`, so comparing the two checks both. After the goal
 the supports are released and the fingers lift the object while it hangs in them.
 """
 
@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..fem.mechanics import solve_constrained
+from ..geometry import ROT90
 from .cspace import HollowCSpace, cross2
-from .geometry import ROT90
-from .mechanics import solve_constrained
 
 
 @dataclass

@@ -19,7 +19,7 @@ Exclusion rule (pairs that cannot hold the object; table ``excluded``)
         The reduced model has no valid lift-off state at all: no state with both support
         forces zero keeps both finger forces inside their narrowed friction cones. This is
         decided exactly, from the constraint polynomials along the lift-off line (eqs.
-        19-23, :func:`~fingerlift.goal.least_work_goal`); no planner, however lucky, can
+        19-23, :func:`~fingerlift.hollow.goal.least_work_goal`); no planner, however lucky, can
         lift the object there.
     ``isolated-start``
         The resting state is an isolated point of the C-space: every finger motion from rest
@@ -68,13 +68,13 @@ from typing import Iterable, Iterator, NamedTuple
 
 import numpy as np
 
-from . import __version__
-from .cspace import HollowCSpace, PreparedRing
-from .errors import FingerliftError, ScenarioError
-from .goal import least_work_goal, straight_squeeze_goal
-from .plan import plan
-from .planning import start_cone
-from .scenario import MechanicsSpec, Scenario
+from ..constants import VERSION as __version__
+from ..errors import FingerliftError, ScenarioError
+from ..hollow.cspace import HollowCSpace, PreparedRing
+from ..hollow.goal import least_work_goal, straight_squeeze_goal
+from ..hollow.planner import start_cone
+from ..plan import plan
+from ..scenario import MechanicsSpec, Scenario
 
 #: Version of the store's tables (bumped when columns change).
 SCHEMA_VERSION = 1
@@ -231,9 +231,9 @@ def path_min_margin(space, path: np.ndarray) -> float:
     """Least cone margin (rad) along a piecewise-linear path of a hollow C-space, exactly.
 
     The margin of finger i is atan(kappa mu) - |theta_i|, theta_i the angle between its force
-    and its deformed normal (:meth:`~fingerlift.cspace.HollowCSpace.cone_margin`). On a
+    and its deformed normal (:meth:`~fingerlift.hollow.cspace.HollowCSpace.cone_margin`). On a
     segment both f . a and f x a are quadratics in t, read off the constraint polynomials
-    (:meth:`~fingerlift.cspace.HollowCSpace.constraint_polynomials`), so the extreme angle is
+    (:meth:`~fingerlift.hollow.cspace.HollowCSpace.constraint_polynomials`), so the extreme angle is
     found in closed form (:func:`_max_abs_angles`), not by sampling.
 
     Parameters
@@ -253,7 +253,7 @@ def start_is_isolated(space, tol: float = 1e-9) -> bool:
     """Whether the resting state Psi = 0 is an isolated point of a hollow C-space.
 
     At rest every finger force vanishes, so valid motions from rest form the polyhedral cone
-    of :func:`fingerlift.planning.start_cone`; when it has no interior (margin <= ``tol``)
+    of :func:`fingerlift.hollow.planner.start_cone`; when it has no interior (margin <= ``tol``)
     every motion pushes a force out of its narrowed cone at once and no path, straight or
     curved, leaves the start. (A cone with an empty interior but a boundary ray is counted as
     isolated too: the planner could not follow such a ray.)
@@ -333,7 +333,7 @@ def solid_min_margin(result) -> float:
     States where a finger carries no force beyond the contact model's tolerance (the start)
     are skipped.
     """
-    from .solid_contact import aggregate_forces
+    from ..solid.contact import aggregate_forces
 
     model = result.space.model
     F = np.array([aggregate_forces(model, rep.state) for rep in result.states])  # (k, 2, 2): (F_t, F_n)
@@ -343,7 +343,7 @@ def solid_min_margin(result) -> float:
 
 
 class SolidSweeper:
-    """Plans every trial of a placement on one solid (Section IV, :mod:`fingerlift.solid_planning`).
+    """Plans every trial of a placement on one solid (Section IV, :mod:`fingerlift.solid.plan`).
 
     The mesh, its boundary condensation and the resting state are built once per object (per
     worker); each placement only places its fingertips, and its trials share that space.
@@ -355,15 +355,15 @@ class SolidSweeper:
     """
 
     def __init__(self, scenario: Scenario):
-        from .solid_planning import SolidSpace
+        from ..solid.plan import SolidSpace
 
         self.scenario = scenario
         self.parts = SolidSpace.object_parts(scenario)  # the object-wide work, once
 
     def placement(self, pair: tuple[int, int], trials: int) -> tuple[list[TrialRow], Exclusion | None]:
         """All trials of one placement, or the reason it cannot hold the object."""
-        from .solid_contact import ContactError
-        from .solid_planning import SolidSpace
+        from ..solid.contact import ContactError
+        from ..solid.plan import SolidSpace
 
         sc = placement_scenario(self.scenario, pair)
         try:
@@ -813,8 +813,15 @@ def _progress(enabled: bool, total: int):
         yield lambda n: None
         return
     from rich.console import Console
-    from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TaskProgressColumn, TextColumn,
-                               TimeElapsedColumn, TimeRemainingColumn)
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TaskProgressColumn,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
     columns = (TextColumn("placements"), BarColumn(), MofNCompleteColumn(), TaskProgressColumn(),
                TextColumn("[progress.data.speed]{task.fields[rate]}"),

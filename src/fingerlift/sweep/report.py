@@ -30,9 +30,18 @@ import numpy as np  # noqa: E402
 from matplotlib.colors import BoundaryNorm, ListedColormap  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
-from .scenario import Scenario  # noqa: E402
-from .sweep import (SweepOptions, SweepSummary, TrialRow, candidate_nodes, placement_stats,  # noqa: E402
-                    read_exclusions, read_meta, read_rows, summarize)
+from ..scenario import Scenario  # noqa: E402
+from .core import (  # noqa: E402
+    SweepOptions,
+    SweepSummary,
+    TrialRow,
+    candidate_nodes,
+    placement_stats,
+    read_exclusions,
+    read_meta,
+    read_rows,
+    summarize,
+)
 
 MM = 1e3  # m -> mm
 MJ = 1e3  # J -> mJ

@@ -1,7 +1,7 @@
 """Exact certification of straight segments in C-space (Section III-D).
 
 Along Psi(t) = Psi_a + t (Psi_b - Psi_a) every constraint of
-:class:`~fingerlift.cspace.HollowCSpace` is a quadratic p(t) = c0 + c1 t + c2 t^2, so the
+:class:`~fingerlift.hollow.cspace.HollowCSpace` is a quadratic p(t) = c0 + c1 t + c2 t^2, so the
 whole segment is valid exactly when min over [0, 1] of every p is >= -rtol. The minimum of
 a quadratic on an interval is at an end or at its vertex: no sampling, no root finding
 unless the segment fails, and then the first violation is the smallest root of p + rtol.

@@ -1,6 +1,9 @@
-"""A solid resting on the frictionless table y = 0 under gravity.
+"""Objects resting on the frictionless table y = 0 under gravity: a ring on its two supports
+(:func:`ring_rest`) and a solid on the nodes it finds (:func:`table_rest`).
 
-Every boundary node i is a unilateral contact with gap g_i = y_i + u_{y,i}. The resting
+A ring rests on two support nodes with u_y = 0 there and x free (eq. 4 with Psi = 0).
+
+For a solid, every boundary node i is a unilateral contact with gap g_i = y_i + u_{y,i}. The resting
 state solves
 
     K u = G + F,   F_{y,i} = lambda_i on boundary nodes, 0 elsewhere,
@@ -26,7 +29,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .errors import FingerliftError
+from ..errors import FingerliftError
+from .mechanics import PinnedFlexibility, complement_dofs
 
 GAP_TOL = 1e-11  # penetration tolerance, relative to the object's size
 FORCE_TOL = 1e-11  # pulling tolerance, relative to the object's weight
@@ -195,5 +199,45 @@ def table_rest(
 
 
 def solid_rest(obj) -> SolidRest:
-    """Resting state of a :class:`~fingerlift.solid.SolidObject` on the table (see :func:`table_rest`)."""
+    """Resting state of a :class:`~fingerlift.fem.solid.SolidObject` on the table (see :func:`table_rest`)."""
     return table_rest(obj.stiffness(), obj.gravity(), obj.nodes, obj.boundary)
+
+
+@dataclass
+class RingRest:
+    """The ring at rest on the table under gravity (frictionless, two supports).
+
+    Attributes
+    ----------
+    displacement : (n, 2) ndarray
+        Nodal displacements under gravity (m); the x-translation gauge is fixed by
+        setting the first support's x displacement to zero (the table is frictionless, so
+        the reaction there is zero up to round-off).
+    support_forces : (2,) ndarray
+        Upward table forces at the two supports (N); they sum to the weight.
+    """
+
+    displacement: np.ndarray
+    support_forces: np.ndarray
+    gauge_force: float
+
+
+def ring_rest(K: sp.spmatrix, G: np.ndarray, supports, flexibility: PinnedFlexibility | None = None) -> RingRest:
+    """Resting state of a ring on two frictionless supports: u_y = 0 there, x free.
+
+    ``flexibility``: a :class:`PinnedFlexibility` of K pinned at the same three dofs (the two
+    heights and the x gauge), whose factorization then serves instead of a new one.
+    """
+    s1, s2 = supports
+    dofs = np.array([2 * s1 + 1, 2 * s2 + 1, 2 * s1])  # two heights and the x gauge
+    free = complement_dofs(K.shape[0], dofs)
+    K = sp.csr_matrix(K)
+    u = np.zeros(K.shape[0])
+    if flexibility is not None:
+        if sorted(flexibility.pinned.tolist()) != sorted(dofs.tolist()):
+            raise ValueError("flexibility pinned at other dofs")
+        u = flexibility.solve(G)
+    else:
+        u[free] = spla.splu(K[free][:, free].tocsc()).solve(G[free])
+    F = K[dofs] @ u - G[dofs]
+    return RingRest(u.reshape(-1, 2), F[:2].copy(), float(F[2]))

@@ -1,6 +1,6 @@
 """Figures of solid-object plans (Section IV) and the replay animation.
 
-Every function reads a :class:`~fingerlift.solid_planning.SolidPlan` and writes a PNG (or a
+Every function reads a :class:`~fingerlift.solid.plan.SolidPlan` and writes a PNG (or a
 GIF); nothing here computes mechanics. Lengths are drawn in millimetres, forces in newtons.
 Contact nodes are coloured by their state: sticking (green) or slipping (red) on a fingertip,
 resting on the table (blue).
@@ -10,20 +10,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.animation import PillowWriter
+from matplotlib.patches import Circle
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.animation import PillowWriter  # noqa: E402
-from matplotlib.patches import Circle  # noqa: E402
-
-from .figures import MM, _closed  # noqa: E402
-from .figures import draw_cone as _cone  # noqa: E402  (the same cones as for rings)
-from .solid_contact import contact_normals  # noqa: E402
+from ..solid.contact import contact_normals
+from .common import CONE_COLOR, MM, closed, draw_cone
 
 COLORS = {"reference": "0.6", "shape": "tab:blue", "mesh": "0.82", "finger": "0.35", "stick": "tab:green",
-          "slip": "tab:red", "table": "tab:blue", "force": "tab:red", "aggregate": "k", "cone": "tab:orange",
+          "slip": "tab:red", "table": "tab:blue", "force": "tab:red", "aggregate": "k", "cone": CONE_COLOR,
           "rrt": "0.55", "path": "tab:red", "straight": "tab:purple", "goal": "gold"}
 
 
@@ -42,8 +38,8 @@ def draw_state(ax, plan, rep, force_scale, title, legend=True, zoom=None, mesh=T
     P = obj.nodes + u
     if mesh:
         ax.triplot(P[:, 0] * MM, P[:, 1] * MM, obj.triangles, color=COLORS["mesh"], lw=0.4, zorder=1)
-    ax.plot(*_closed(obj.nodes[:nb]).T, color=COLORS["reference"], lw=0.8, ls="--", label="undeformed", zorder=2)
-    ax.plot(*_closed(P[:nb]).T, color=COLORS["shape"], lw=1.4, label="deformed", zorder=3)
+    ax.plot(*closed(obj.nodes[:nb]).T, color=COLORS["reference"], lw=0.8, ls="--", label="undeformed", zorder=2)
+    ax.plot(*closed(P[:nb]).T, color=COLORS["shape"], lw=1.4, label="deformed", zorder=3)
     size = model.size
     ax.axhline(0, color="k", lw=1.0)
     ax.fill_between(np.array([-2, 2]) * size * MM, 0, -0.05 * size * MM, color="0.88", zorder=0)
@@ -67,7 +63,7 @@ def draw_state(ax, plan, rep, force_scale, title, legend=True, zoom=None, mesh=T
             continue
         apex = P[idx].mean(axis=0)
         normal = n[idx].sum(axis=0)
-        _cone(ax, apex, normal, model.mu, sp_.kappa, 0.16 * size, label=(j == 0))
+        draw_cone(ax, apex, normal, model.mu, sp_.kappa, 0.16 * size, label=(j == 0))
         f = st.finger_force(j)
         if np.linalg.norm(f) > 1e-6 * model.weight:
             _arrow(ax, apex, f * force_scale, COLORS["aggregate"], 2.0, label="finger force" if j == 0 else None)
@@ -184,7 +180,7 @@ def figure_paths(plan, path: Path) -> Path:
 def figure_forces(plan, path: Path) -> Path:
     """Along the replay: cone usage of each finger, finger and table forces, contact counts, work."""
     model = plan.space.model
-    from .solid_contact import aggregate_forces
+    from ..solid.contact import aggregate_forces
 
     x = np.concatenate([[0.0], np.cumsum([np.linalg.norm(b.phi - a.phi) for a, b in zip(plan.states[:-1], plan.states[1:])])]) * MM
     agg = np.array([aggregate_forces(model, r.state) for r in plan.states])
@@ -267,12 +263,12 @@ def write_figures(plan, out_dir) -> list[Path]:
             figure_forces(plan, out_dir / "solid_forces.png"), animation_replay(plan, out_dir / "solid_replay.gif")]
 
 
-def show_solid(scenario, out_dir: Path, magnify: float = 1.0) -> list[Path]:
-    """The solid at rest: mesh (displacement magnified), table contacts and forces, fingertips."""
-    from .output import write_json
-    from .solid_planning import SolidSpace
+def show_solid(scenario, space, out_dir: Path, magnify: float = 1.0) -> tuple[Path, dict]:
+    """The solid at rest: mesh (displacement magnified), table contacts and forces, fingertips.
 
-    space = SolidSpace.of(scenario)
+    ``space`` is the scenario's :class:`~fingerlift.solid.plan.SolidSpace`. Returns the figure's
+    path and the JSON summary of the resting state.
+    """
     obj, rest, radius = space.obj, space.rest, space.model.radius
     nb = len(obj.boundary)
     P = obj.nodes + magnify * rest.displacement
@@ -313,4 +309,4 @@ def show_solid(scenario, out_dir: Path, magnify: float = 1.0) -> list[Path]:
         "max_displacement": float(disp.max()), "max_displacement_node": int(disp.argmax()),
         "gravity_displacement": rest.displacement.tolist(),
     }
-    return [out_dir / "rest.png", write_json(out_dir / "summary.json", summary)]
+    return out_dir / "rest.png", summary

@@ -3,8 +3,8 @@
 Section IV-A of the paper computes "the contact configuration at both fingers using the
 event driven algorithm" for any finger motion. This module is that algorithm.
 
-The object is the plane-stress mesh of :mod:`fingerlift.solid`, condensed once onto its
-``nb`` boundary nodes (one sparse factorization, :class:`~fingerlift.mechanics.Condensation`):
+The object is the plane-stress mesh of :mod:`fingerlift.fem.solid`, condensed once onto its
+``nb`` boundary nodes (one sparse factorization, :class:`~fingerlift.fem.mechanics.Condensation`):
 
     F_b = S u_b + F0,        S (2nb x 2nb) dense, symmetric, three rigid null modes V,
 
@@ -47,8 +47,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .errors import FingerliftError
-from .mechanics import Condensation, rigid_modes
+from ..errors import FingerliftError
+from ..fem.mechanics import Condensation, rigid_modes
 
 FREE, TABLE, STICK, SLIP = 0, 1, 2, 3
 
@@ -114,7 +114,7 @@ class BoundaryModel:
 
     @classmethod
     def of(cls, obj, mu: float, radius: float) -> "BoundaryModel":
-        """Condense ``obj`` (a :class:`~fingerlift.solid.SolidObject`) onto its boundary dofs."""
+        """Condense ``obj`` (a :class:`~fingerlift.fem.solid.SolidObject`) onto its boundary dofs."""
         nb = len(obj.boundary)
         cond = Condensation.of(obj.stiffness(), obj.gravity(), np.arange(2 * nb))
         S = cond.C
@@ -383,7 +383,7 @@ def touching_state(model: BoundaryModel, rest, finger_nodes) -> ContactState:
     Parameters
     ----------
     rest : SolidRest
-        The resting state (:func:`fingerlift.table.solid_rest`).
+        The resting state (:func:`fingerlift.fem.rest.solid_rest`).
     finger_nodes : (2,) ints
         Boundary node of each finger contact.
 

@@ -1,18 +1,18 @@
 """Hollow-object planning with OMPL (``[planner] backend = "ompl"``), for comparison.
 
-The problem handed to OMPL is exactly the one our own RRT solves (:func:`fingerlift.planning.plan_path`):
+The problem handed to OMPL is exactly the one our own RRT solves (:func:`fingerlift.hollow.planner.plan_path`):
 
 * the state space is ``RealVectorStateSpace(3)`` over q, the coordinates of the planning space
   orthogonal to V1 (Psi = U q), bounded by our sampler's box: centre q*/2, half-width
   ``sample_scale * |q*|`` on every axis;
 * states are checked by :meth:`HollowCSpace.is_valid` and motions by the exact segment test
-  (:func:`fingerlift.motion.check_segment`, through :class:`~fingerlift.planning.HollowMotionValidator`),
+  (:func:`fingerlift.hollow.motion.check_segment`, through :class:`~fingerlift.hollow.planner.HollowMotionValidator`),
   so OMPL never discretizes a motion;
 * the start is Psi = 0 and the goal the least-work lift-off state Psi*;
 * the largest edge is ``step * |q*|`` (RRT, RRTConnect, RRT*) and the goal bias ``goal_bias``
   (RRT, RRT*);
-* the found path is post-processed with our :func:`~fingerlift.postprocess.minimum_turns` or
-  :func:`~fingerlift.postprocess.sequential_drop`, so the outputs compare.
+* the found path is post-processed with our :func:`~fingerlift.planning.postprocess.minimum_turns` or
+  :func:`~fingerlift.planning.postprocess.sequential_drop`, so the outputs compare.
 
 OMPL samples uniformly in the box (it has no equivalent of the paper's vulnerability sampler,
 eq. 24). Termination is by iteration count: a termination condition counts its own evaluations
@@ -38,10 +38,10 @@ from contextlib import contextmanager
 
 import numpy as np
 
+from ..errors import ScenarioError
+from ..planning.postprocess import minimum_turns, sequential_drop
 from .cspace import HollowCSpace
-from .errors import ScenarioError
-from .planning import HollowMotionValidator, PathResult
-from .postprocess import minimum_turns, sequential_drop
+from .planner import HollowMotionValidator, PathResult
 
 #: The ``[planner] algorithm`` values and the OMPL planners they select.
 ALGORITHMS = ("RRT", "RRTConnect", "RRTstar", "BITstar")

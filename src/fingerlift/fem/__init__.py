@@ -1,0 +1,5 @@
+"""The finite-element models and their statics (Section II): the ring and the plane-stress solid,
+rigid-body modes, constrained solves, static condensation and the resting states on the table.
+
+Nothing here knows about fingers, cones or planning.
+"""

@@ -1,0 +1,172 @@
+"""End to end for one hollow scenario: model, goal, path, post-processing, straight squeeze, replay.
+
+:func:`plan_hollow` is what :func:`fingerlift.plan` runs for a hollow object; the CLI's ``plan``
+command is a thin layer over it and :meth:`HollowPlan.to_json`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..planning.seeding import make_rng, seed_json
+from ..scenario import Scenario
+from .cspace import HollowCSpace
+from .goal import Goal, least_work_goal, straight_squeeze_goal
+from .motion import SegmentCheck, check_segment
+from .planner import PathResult, plan_path
+from .replay import Replay, replay
+
+
+@dataclass
+class HollowPlan:
+    """Everything :func:`plan` found for a hollow object.
+
+    Attributes
+    ----------
+    feasible : bool
+        A valid path to a valid lift-off goal was found.
+    reason : str or None
+        Why not, otherwise.
+    space : HollowCSpace
+        The reduced model and its constraints.
+    goal : Goal
+        The least-work lift-off state.
+    straight_goal : Goal
+        The least-work lift-off state reachable by a straight squeeze.
+    path : PathResult or None
+        The planner's and the post-processed paths.
+    straight : SegmentCheck or None
+        The straight segment from rest to the goal.
+    replay : Replay or None
+        The quasi-static execution of ``path``.
+    timings : dict
+        Seconds spent in each stage.
+    """
+
+    scenario: Scenario
+    seed: object  # int or SeedSequence (see seed_json)
+    space: HollowCSpace
+    goal: Goal
+    straight_goal: Goal
+    path: PathResult | None
+    straight: SegmentCheck | None
+    replay: Replay | None
+    feasible: bool
+    reason: str | None
+    timings: dict = field(default_factory=dict)
+
+    @property
+    def straight_first_violation(self):
+        if self.straight is None or self.straight.valid:
+            return None
+        return self.straight.t_exit * self.goal.psi
+
+    def to_json(self) -> dict:
+        """The plan in the ``plan.json`` format of the interfaces spec (plus extra fields)."""
+        sp_, g = self.space, self.goal
+        lst = lambda a: None if a is None else np.asarray(a, float).tolist()  # noqa: E731
+        out = {
+            "kind": "hollow",
+            "scenario": self.scenario.name,
+            "supports": list(sp_.supports),
+            "fingers": list(sp_.fingers),
+            "mu": sp_.mu, "kappa": sp_.kappa, "seed": seed_json(self.seed),
+            "weight": sp_.weight,
+            "gravity_displacement": lst(sp_.rest_displacement),
+            "rest_support_forces": lst(sp_.J),
+            "feasible": self.feasible, "reason": self.reason,
+            "goal": lst(g.psi), "work": g.work,
+            "goal_beta": g.beta,
+            "goal_beta_intervals": [[float(a), float(b)] if np.isfinite(a) and np.isfinite(b) else
+                                    [None if not np.isfinite(a) else float(a), None if not np.isfinite(b) else float(b)]
+                                    for a, b in g.intervals],
+            "goal_active_constraints": g.active,
+            "rrt_path": lst(self.path.rrt_path) if self.path and self.path.success else [],
+            "path": lst(self.path.path) if self.path and self.path.success else [],
+            "sequential_path": lst(self.path.sequential_path) if self.path and self.path.success else [],
+            "turns": max(len(self.path.path) - 2, 0) if self.path and self.path.success else None,
+            "planner": None if self.path is None else {
+                "backend": self.scenario.spec.planner.backend,
+                "iterations": self.path.iterations, "segment_tests": self.path.segment_tests,
+                "tree_size": self.path.tree_size},
+            "straight": {
+                # no goal: no straight squeeze can lift the object either
+                "feasible": False if self.straight is None else bool(self.straight.valid),
+                "first_violation": lst(self.straight_first_violation),
+                "t_exit": None if self.straight is None or self.straight.valid else self.straight.t_exit,
+                "best_goal": lst(self.straight_goal.psi), "best_work": self.straight_goal.work,
+            },
+        }
+        if self.replay is not None:
+            out["replay"] = {
+                "force_mismatch": self.replay.force_mismatch,
+                "min_cone_margin_deg": float(np.degrees(self.replay.min_margin)),
+                "min_support_force": self.replay.min_support_force,
+                "max_penetration": self.replay.max_penetration,
+            }
+        return out
+
+
+def plan_hollow(scenario: Scenario, seed=None, *, do_replay: bool = True, progress=None, space=None,
+                goals: tuple[Goal, Goal] | None = None):
+    """Plan finger movements that lift the scenario's hollow object.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    seed : int, SeedSequence or Generator, optional
+        Source of all randomness; the scenario's seed when omitted.
+    do_replay : bool
+        Replay the path with direct FEM solves.
+    progress : callable, optional
+        Called with short status strings.
+    space : HollowCSpace, optional
+        A prebuilt model of this scenario's placement (sweeps reuse one).
+    goals : (Goal, Goal), optional
+        Precomputed :func:`least_work_goal` and :func:`straight_squeeze_goal` of ``space``
+        (they do not depend on the seed).
+
+    Returns
+    -------
+    HollowPlan
+    """
+    say = progress or (lambda msg: None)
+    seed_value = scenario.seed if seed is None else seed
+    rng = make_rng(seed_value)
+    g = scenario.spec.grasp
+    timings = {}
+    t0 = time.perf_counter()
+    if space is None:
+        say("building the reduced model")
+        space = HollowCSpace.build(scenario.build_object(), scenario.finger_nodes, scenario.support_nodes, g.mu, g.kappa)
+    timings["model"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    goal, straight_goal = goals if goals is not None else (least_work_goal(space), straight_squeeze_goal(space))
+    timings["goal"] = time.perf_counter() - t0
+    if not goal.feasible:
+        return HollowPlan(scenario, seed_value, space, goal, straight_goal, None, None, None, False, goal.reason, timings)
+    straight = check_segment(space, np.zeros(4), goal.psi)
+    t0 = time.perf_counter()
+    say("planning")
+    opts = scenario.spec.planner
+    if opts.backend == "ompl":
+        from .ompl_backend import plan_path_ompl
+
+        path = plan_path_ompl(space, goal.psi, opts, seed_value)
+    else:
+        path = plan_path(space, goal.psi, opts, rng)
+    timings["plan"] = time.perf_counter() - t0
+    if not path.success:
+        return HollowPlan(scenario, seed_value, space, goal, straight_goal, path, straight, None, False,
+                          f"no path found within {opts.max_iterations} planner iterations", timings)
+    rep = None
+    if do_replay:
+        t0 = time.perf_counter()
+        say("replaying")
+        r = scenario.spec.replay
+        rep = replay(scenario.build_object(), space, path.path, r.states_per_segment, r.hang, r.hang_states)
+        timings["replay"] = time.perf_counter() - t0
+    return HollowPlan(scenario, seed_value, space, goal, straight_goal, path, straight, rep, True, None, timings)
