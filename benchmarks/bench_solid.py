@@ -34,7 +34,8 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np  # noqa: E402
 
 import fingerlift as fl  # noqa: E402
-from fingerlift.solid.plan import SolidSpace, plan_solid  # noqa: E402
+from fingerlift.solid.plan import plan_solid  # noqa: E402
+from fingerlift.solid.space import SolidSpace  # noqa: E402
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "ellipse_solid.toml"
 

@@ -17,7 +17,8 @@ from solid_checker import check_plan
 import fingerlift as fl
 from fingerlift.scenario import Scenario
 from fingerlift.solid.contact import STICK, aggregate_forces, solve_state
-from fingerlift.solid.plan import LIFT_CLEARANCE, estimate_goal, plan_solid
+from fingerlift.solid.goal import LIFT_CLEARANCE, estimate_goal
+from fingerlift.solid.plan import plan_solid
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "ellipse_solid.toml"
 
@@ -186,7 +187,8 @@ def test_contact_rolling_onto_the_next_node_has_no_force_jump():
     keeps the forces continuous, so the squeeze goes on instead of stopping at a spurious
     tensile force ("cannot locate an event", NaN steps before the crossing test was fixed)."""
     from fingerlift.solid.contact import contact_normals
-    from fingerlift.solid.plan import SQUEEZE_LIMIT, SolidSpace
+    from fingerlift.solid.goal import SQUEEZE_LIMIT
+    from fingerlift.solid.space import SolidSpace
     from fingerlift.sweep import placement_scenario
 
     space = SolidSpace.of(placement_scenario(fl.load_scenario(EXAMPLE), (48, 56)))

@@ -63,7 +63,7 @@ def show_scenario(scenario, out_dir: Path, magnify: float = 1.0) -> list[Path]:
     """Figure of the reference and resting shapes and a JSON summary of the resting state."""
     out_dir = Path(out_dir)
     if scenario.kind == "solid":
-        from .solid.plan import SolidSpace
+        from .solid.space import SolidSpace
         from .viz.solid import show_solid
 
         figure, summary = show_solid(scenario, SolidSpace.of(scenario), out_dir, magnify)

@@ -355,7 +355,7 @@ class SolidSweeper:
     """
 
     def __init__(self, scenario: Scenario):
-        from ..solid.plan import SolidSpace
+        from ..solid.space import SolidSpace
 
         self.scenario = scenario
         self.parts = SolidSpace.object_parts(scenario)  # the object-wide work, once
@@ -363,7 +363,7 @@ class SolidSweeper:
     def placement(self, pair: tuple[int, int], trials: int) -> tuple[list[TrialRow], Exclusion | None]:
         """All trials of one placement, or the reason it cannot hold the object."""
         from ..solid.contact import ContactError
-        from ..solid.plan import SolidSpace
+        from ..solid.space import SolidSpace
 
         sc = placement_scenario(self.scenario, pair)
         try:

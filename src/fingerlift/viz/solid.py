@@ -266,7 +266,7 @@ def write_figures(plan, out_dir) -> list[Path]:
 def show_solid(scenario, space, out_dir: Path, magnify: float = 1.0) -> tuple[Path, dict]:
     """The solid at rest: mesh (displacement magnified), table contacts and forces, fingertips.
 
-    ``space`` is the scenario's :class:`~fingerlift.solid.plan.SolidSpace`. Returns the figure's
+    ``space`` is the scenario's :class:`~fingerlift.solid.space.SolidSpace`. Returns the figure's
     path and the JSON summary of the resting state.
     """
     obj, rest, radius = space.obj, space.rest, space.model.radius

@@ -1,0 +1,126 @@
+"""The configuration space of a solid held by two rounded fingertips (Section IV-A) and the
+RRT's plug-ins for it: the motion validator and the sampler.
+
+* C-space (IV-A). A state is Phi = (s, l) (m): the fingertip centres move by
+  Psi = s b_s + l b_l from their start (first finger x, y, then second finger x, y), with
+  b_s = (q2 - q1, q1 - q2) / (sqrt 2 |q2 - q1|) (positive s squeezes) and
+  b_l = (0, 1, 0, 1) / sqrt 2, the paper's squeeze and lift vectors normalized to unit length.
+  Friction makes states path-dependent, so validity belongs to motions: a motion is valid
+  while the event-driven contact simulation along it (:mod:`fingerlift.solid.contact`), started
+  from the state it leaves, keeps every finger's aggregate force inside the friction cone
+  narrowed by kappa (eqs. 29, 30) and both fingertips above the table. Every node's force
+  stays inside its own Coulomb cone by construction of the contact model.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .contact import BoundaryModel, ContactState, simulate, touching_state
+
+#: Fraction of a failing motion kept as a new tree state (a margin from the C-space boundary).
+BACKOFF = 0.9
+
+
+# -- the C-space ---------------------------------------------------------------------------
+@dataclass(eq=False)
+class SolidSpace:
+    """The solid, its contact model, the start and the (s, l) parametrization of the fingertips.
+
+    Build it with :meth:`SolidSpace.of`.
+
+    Attributes
+    ----------
+    obj : SolidObject
+    model : BoundaryModel
+    rest : SolidRest
+    start : ContactState
+        Fingertips touching the resting object, no force (Phi = 0).
+    basis : (4, 2) ndarray
+        Columns b_s, b_l: Psi = basis @ Phi.
+    kappa : float
+    finger_nodes : (2,) ints
+    """
+
+    obj: object
+    model: BoundaryModel
+    rest: object
+    start: ContactState
+    basis: np.ndarray
+    kappa: float
+    finger_nodes: tuple
+
+    @staticmethod
+    def object_parts(scenario) -> tuple:
+        """What every placement on the scenario's object shares: the mesh, its boundary
+        condensation (for the scenario's mu and fingertip radius) and the resting state."""
+        from ..fem.rest import solid_rest
+
+        g = scenario.spec.grasp
+        obj = scenario.build_object()
+        return obj, BoundaryModel.of(obj, g.mu, g.finger_radius), solid_rest(obj)
+
+    @classmethod
+    def of(cls, scenario, parts: tuple | None = None) -> "SolidSpace":
+        """Build the space of the scenario's placement, reusing :meth:`object_parts` if given."""
+        g = scenario.spec.grasp
+        obj, model, rest = parts if parts is not None else cls.object_parts(scenario)
+        start = touching_state(model, rest, scenario.finger_nodes)
+        q1, q2 = start.centres
+        d = q2 - q1
+        b_s = np.concatenate([d, -d]) / (np.sqrt(2.0) * np.linalg.norm(d))
+        b_l = np.array([0.0, 1.0, 0.0, 1.0]) / np.sqrt(2.0)
+        return cls(obj, model, rest, start, np.column_stack([b_s, b_l]), float(g.kappa),
+                   tuple(int(i) for i in scenario.finger_nodes))
+
+    def centres(self, phi) -> np.ndarray:
+        """Fingertip centres (2, 2) at state ``phi`` (m)."""
+        return self.start.centres + (self.basis @ np.asarray(phi, float)).reshape(2, 2)
+
+    def motion(self, state: ContactState, phi_b):
+        """Simulate the straight motion from ``state`` to ``phi_b`` (a :class:`~fingerlift.solid.contact.Segment`)."""
+        return simulate(self.model, state, self.centres(phi_b), kappa=self.kappa)
+
+    def contacts(self, state: ContactState) -> tuple:
+        return tuple(tuple(int(i) for i in state.nodes_of(j)) for j in range(2))
+
+
+# -- the planner's plug-ins -------------------------------------------------------------------
+class SolidExtender:
+    """The RRT's motion validator: simulates the straight motion from the parent's contact state.
+
+    A motion that leaves the C-space is cut back to ``BACKOFF`` of its valid part; the state
+    there is the simulation's own (dense output of the same trajectory).
+    """
+
+    def __init__(self, space: SolidSpace, backoff: float = BACKOFF):
+        self.space = space
+        self.backoff = backoff
+        self.simulations = 0
+        self.events = 0
+
+    def extend(self, payload: ContactState, a: np.ndarray, b: np.ndarray):
+        seg = self.space.motion(payload, b)
+        self.simulations += 1
+        self.events += seg.events
+        if seg.t >= 1.0:
+            return 1.0, seg.state
+        lam = self.backoff * seg.t
+        return lam, seg.state_at(lam)
+
+
+class BoxSampler:
+    """Uniform samples in the box of half-width ``scale`` |Phi*| around Phi*/2.
+
+    The paper's vulnerability sampling (eq. 24) needs the forces at a sampled state, which
+    for solids depend on the path to it, so samples are uniform.
+    """
+
+    def __init__(self, goal: np.ndarray, scale: float):
+        r = scale * float(np.linalg.norm(goal))
+        self.lo, self.hi = goal / 2 - r, goal / 2 + r
+
+    def __call__(self, rng: np.random.Generator) -> np.ndarray:
+        return rng.uniform(self.lo, self.hi)
