@@ -1,39 +1,107 @@
-"""Graspable-region sweeps (Section V): every finger placement of an object, several seeded
-trials each, on local processes or a Dask cluster, into a resumable SQLite store; and reports.
+"""Graspable regions: sweeps over finger placements, in parallel and resumable (Section V).
+
+Modules: :mod:`~fingerlift.sweep.placements` (pairs, the table rule, seeds),
+:mod:`~fingerlift.sweep.sweepers` (plan a placement's trials, exclusions), :mod:`~fingerlift.sweep.executors`
+(local processes or Dask), :mod:`~fingerlift.sweep.store` (the SQLite store),
+:mod:`~fingerlift.sweep.stats` (per placement and per map), :mod:`~fingerlift.sweep.run` (the sweep itself)
+and :mod:`~fingerlift.sweep.report` (maps and summaries).
+
+The paper observes that "the planning success rate largely depends on the finger placement"
+and tries every placement 5 times. A sweep does that for every unordered pair of candidate
+finger nodes (every ``stride``-th node of the outline) and stores one row per (placement,
+trial) in an SQLite store (:mod:`fingerlift.sweep.store`).
+
+Placements
+    Finger 1 is the lower node index of the pair. Trial ``t`` of placement ``(i, j)`` draws
+    all its randomness from ``numpy.random.SeedSequence([seed, i, j, t])``, with ``seed`` the
+    scenario's, so outcomes depend neither on the order of the work nor on the number of
+    workers.
+
+Exclusion rule (pairs that cannot hold the object; table ``excluded``)
+    ``support``
+        A finger on one of the two table supports. The model has no finger there (the
+        support is the table's contact), and a scenario with such a finger is invalid.
+    ``no-lift-off``
+        The reduced model has no valid lift-off state at all: no state with both support
+        forces zero keeps both finger forces inside their narrowed friction cones. This is
+        decided exactly, from the constraint polynomials along the lift-off line (eqs.
+        19-23, :func:`~fingerlift.hollow.goal.least_work_goal`); no planner, however lucky, can
+        lift the object there.
+    ``isolated-start``
+        The resting state is an isolated point of the C-space: every finger motion from rest
+        pushes a force out of its narrowed cone at once, so no path leaves it (decided exactly
+        from the first-order cone of valid directions, :func:`start_is_isolated`). The planner
+        would spend its whole budget there without adding a single state.
+    ``error``
+        Planning the placement raised a numerical error (:data:`NUMERICAL_ERRORS`); the
+        message is kept and the other placements go on.
+
+    Only exact rules exclude: no heuristic. A rigid-body test (can forces inside the narrowed
+    cones at the resting normals balance the weight?) and the rule of thumb "both fingers on
+    one side below the centre of mass" are *not* used: on the paper's ellipse (120 nodes,
+    every 4th) the rigid test fails for 25 of the 26 placements that only planning grasps,
+    because the deformation turns the normals. Same-side pairs below the centre of mass are
+    excluded when an exact rule says so (13 of 49 there) and planned otherwise.
+
+Every other pair is planned ``trials`` times. Heavy per-object work (the object, its
+stiffness, gravity load and resting state) is done once per object per worker process;
+per placement the reduced model and the two goals (deterministic) are built once and shared
+by its trials.
+
+The store is written as results arrive, one transaction per batch of placements, with
+``INSERT OR IGNORE`` under ``UNIQUE(finger1, finger2, trial)``, in WAL mode: a run killed at
+any moment loses only the batches in flight, and rerunning the same command resumes. The
+``meta`` table keeps the canonical JSON of the scenario and of the options and the
+fingerlift version; a store is refused for any other (the number of workers is free).
 """
 
-from .core import (  # noqa: F401
-    NUMERICAL_ERRORS,
+
+from __future__ import annotations
+
+from ..hollow.margins import path_min_margin, start_is_isolated  # noqa: F401  (the sweep's exclusion rules)
+from .executors import (  # noqa: F401
+    default_batch_size,
+    iter_results,
+)
+from .placements import (  # noqa: F401
+    candidate_nodes,
+    placement_scenario,
+    placements,
+    table_exclusion,
+    trial_seed,
+)
+from .rows import (  # noqa: F401
     OUTCOME_COLUMNS,
-    SCHEMA_VERSION,
     BatchResult,
     Exclusion,
-    HollowSweeper,
-    PlacementStats,
-    SolidSweeper,
     SweepOptions,
-    SweepSummary,
     SweepTask,
     TrialRow,
-    candidate_nodes,
     canonical_json,
-    default_batch_size,
-    finished_pairs,
-    iter_results,
-    open_store,
-    path_min_margin,
-    placement_scenario,
+)
+from .run import (  # noqa: F401
+    run_sweep,
+)
+from .stats import (  # noqa: F401
+    PlacementStats,
+    SweepSummary,
     placement_stats,
-    placements,
+    summarize,
+)
+from .store import (  # noqa: F401
+    SCHEMA_VERSION,
+    finished_pairs,
+    open_store,
     read_exclusions,
     read_meta,
     read_rows,
-    run_batch,
-    run_sweep,
-    solid_min_margin,
-    start_is_isolated,
-    summarize,
-    table_exclusion,
-    trial_seed,
     write_batch,
+)
+from .sweepers import (  # noqa: F401
+    NUMERICAL_ERRORS,
+    HollowSweeper,
+    SolidSweeper,
+    run_batch,
+    solid_min_margin,
+    sweeper_class,
 )

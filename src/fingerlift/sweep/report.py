@@ -23,27 +23,18 @@ import csv as csv_module
 from pathlib import Path
 
 import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.colors import BoundaryNorm, ListedColormap
+from matplotlib.patches import Patch
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.colors import BoundaryNorm, ListedColormap  # noqa: E402
-from matplotlib.patches import Patch  # noqa: E402
+from ..scenario import Scenario
+from ..viz.common import MM
+from .placements import candidate_nodes
+from .rows import SweepOptions, TrialRow
+from .stats import SweepSummary, placement_stats, summarize
+from .store import read_exclusions, read_meta, read_rows
 
-from ..scenario import Scenario  # noqa: E402
-from .core import (  # noqa: E402
-    SweepOptions,
-    SweepSummary,
-    TrialRow,
-    candidate_nodes,
-    placement_stats,
-    read_exclusions,
-    read_meta,
-    read_rows,
-    summarize,
-)
-
-MM = 1e3  # m -> mm
 MJ = 1e3  # J -> mJ
 
 #: Outcome classes of a placement: (label, colour), in the order of their codes 0, 1, ...

@@ -1,0 +1,101 @@
+"""Where a sweep's batches run: local worker processes or a Dask cluster.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import threading
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from multiprocessing import get_context
+from typing import Iterator
+
+from ..errors import ScenarioError
+from ..scenario import Scenario
+from .rows import BatchResult, SweepTask, canonical_json
+from .sweepers import run_batch, sweeper_class
+
+
+# -- executors --------------------------------------------------------------------------
+def _batches(scenario_json: str, trials: int, pairs: list, batch_size: int) -> list[SweepTask]:
+    return [SweepTask(scenario_json, trials, tuple(pairs[k:k + batch_size])) for k in range(0, len(pairs), batch_size)]
+
+
+def default_batch_size(n_pairs: int, workers: int) -> int:
+    """Placements per batch: about 16 batches per worker, between 1 and 16 placements."""
+    return max(1, min(16, math.ceil(n_pairs / (16 * max(workers, 1)))))
+
+
+def _exit_with_parent(parent: int) -> None:
+    """Worker initializer: leave as soon as the sweep's process is gone (even after SIGKILL),
+    instead of finishing batches nobody will store."""
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
+def _local_results(tasks: list[SweepTask], workers: int) -> Iterator[BatchResult]:
+    if workers == 1:
+        for task in tasks:
+            yield run_batch(task)
+        return
+    # spawn, not fork: the progress bar runs a thread in this process
+    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"), initializer=_exit_with_parent,
+                             initargs=(os.getpid(),)) as pool:
+        futures = [pool.submit(run_batch, task) for task in tasks]
+        try:
+            for fut in as_completed(futures):
+                yield fut.result()
+        finally:
+            for fut in futures:
+                fut.cancel()
+
+
+def _dask_results(tasks: list[SweepTask], address: str) -> Iterator[BatchResult]:
+    """Connect to the scheduler now (errors are ScenarioErrors), then stream the batches."""
+    try:
+        import distributed
+    except ImportError:
+        raise ScenarioError("needs Dask: pip install 'fingerlift[dask]'", key="--scheduler") from None
+    try:
+        client = distributed.Client(address, timeout="20s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise ScenarioError(f"cannot connect to the Dask scheduler {address!r} ({exc})", key="--scheduler") from None
+    return _dask_stream(client, tasks, distributed.as_completed)
+
+
+def _dask_stream(client, tasks: list[SweepTask], completed) -> Iterator[BatchResult]:
+    with client:
+        futures = client.map(run_batch, tasks, pure=False)
+        for fut in completed(futures):
+            yield fut.result()
+            fut.release()
+
+
+def iter_results(scenario: Scenario, pairs: list[tuple[int, int]], trials: int, workers: int = 1,
+                 scheduler: str | None = None, batch_size: int | None = None) -> Iterator[BatchResult]:
+    """Plan ``trials`` trials of every pair, yielding batches as they finish (in any order).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    pairs : list of (int, int)
+        Placements, finger 1 first.
+    trials : int
+    workers : int
+        Local worker processes (1: in this process). Ignored with ``scheduler``.
+    scheduler : str, optional
+        Address of a Dask distributed scheduler, e.g. ``"tcp://10.0.0.5:8786"``.
+    batch_size : int, optional
+        Placements per task; :func:`default_batch_size` when omitted.
+    """
+    sweeper_class(scenario.kind)  # refuse unsupported kinds before starting workers
+    size = batch_size or default_batch_size(len(pairs), workers)
+    tasks = _batches(canonical_json(scenario.to_dict()), trials, list(pairs), size)
+    if scheduler:
+        return _dask_results(tasks, scheduler)
+    return _local_results(tasks, workers)

@@ -1,0 +1,102 @@
+"""What a sweep computes and what it returns: options, result rows, exclusions, tasks.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from typing import NamedTuple
+
+from ..errors import ScenarioError
+
+
+# -- options and rows -----------------------------------------------------------------
+@dataclass(frozen=True)
+class SweepOptions:
+    """What a sweep computes (part of the store's identity).
+
+    Attributes
+    ----------
+    stride : int
+        Every ``stride``-th outline node (0, K, 2K, ...) is a candidate finger node.
+    trials : int
+        Planning attempts per placement.
+    """
+
+    stride: int = 1
+    trials: int = 5
+
+    def __post_init__(self):
+        for key in ("stride", "trials"):
+            if not isinstance(getattr(self, key), int) or getattr(self, key) < 1:
+                raise ScenarioError("must be an integer >= 1", key=key)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+class TrialRow(NamedTuple):
+    """One row of the ``results`` table: trial ``trial`` of placement (``finger1``, ``finger2``).
+
+    Lengths in m, work in J, angles in rad, time in s. NULL (None) where undefined. The
+    comments describe rings; for solids the goal is the fingertip displacement basis @ Phi*
+    of the trial's final goal estimate, ``work`` that of the replayed path (NULL without a
+    plan), ``straight_work`` is NULL (no straight-squeeze goal) and ``min_margin`` is sampled
+    at the replayed states (:func:`solid_min_margin`).
+
+    When trial 0 of a ring placement reaches the goal from rest in one segment, the planner has
+    drawn no random number, so every trial plans the same: the other trials repeat its row
+    with ``seconds`` 0.
+    """
+
+    finger1: int
+    finger2: int
+    trial: int
+    planned: int  # 1: a valid path to the valid least-work goal was found
+    straight: int  # 1: the straight segment from rest to that goal is valid
+    work: float | None  # work of the least-work lift-off goal, 1/2 Psi*^T C1 Psi*
+    goal_1x: float | None  # the goal Psi* (finger 1 x, y, finger 2 x, y)
+    goal_1y: float | None
+    goal_2x: float | None
+    goal_2y: float | None
+    straight_work: float | None  # least work of a lift-off reachable by a straight squeeze
+    segments: int | None  # segments of the post-processed path
+    iterations: int | None  # planner iterations (samples drawn)
+    min_margin: float | None  # least cone margin along the path (rad), exact
+    seconds: float  # wall time of the trial (0 when it repeats trial 0, see below): not reproducible
+
+
+#: Columns whose values are reproducible (everything but the timing).
+OUTCOME_COLUMNS = TrialRow._fields[:-1]
+
+
+class Exclusion(NamedTuple):
+    """One row of the ``excluded`` table: a pair that cannot hold the object, and why."""
+
+    finger1: int
+    finger2: int
+    rule: str  # "support", "no-lift-off", "isolated-start" or "error"
+    reason: str
+
+
+@dataclass(frozen=True)
+class SweepTask:
+    """A picklable batch of placements for a worker: the scenario travels as canonical JSON."""
+
+    scenario_json: str
+    trials: int
+    pairs: tuple[tuple[int, int], ...]
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """What a worker returns for a :class:`SweepTask`."""
+
+    pairs: tuple[tuple[int, int], ...]
+    rows: tuple[TrialRow, ...]
+    exclusions: tuple[Exclusion, ...]
+
+
+def canonical_json(data) -> str:
+    """Key-sorted compact JSON: equal inputs give equal text."""
+    return json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=False)

@@ -1,0 +1,99 @@
+"""Run a sweep: every placement not yet in the store, with a progress bar.
+"""
+
+from __future__ import annotations
+
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ScenarioError
+from ..scenario import Scenario
+from .executors import iter_results
+from .placements import placements, table_exclusion
+from .rows import SweepOptions
+from .stats import summarize
+from .store import finished_pairs, open_store, write_batch
+from .sweepers import sweeper_class
+
+
+# -- the sweep --------------------------------------------------------------------------
+@contextmanager
+def _progress(enabled: bool, total: int):
+    """A rich progress bar over placements (rate and ETA) on stderr; yields ``advance(n)``."""
+    if not enabled:
+        yield lambda n: None
+        return
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TaskProgressColumn,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    columns = (TextColumn("placements"), BarColumn(), MofNCompleteColumn(), TaskProgressColumn(),
+               TextColumn("[progress.data.speed]{task.fields[rate]}"),
+               TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn())
+    with Progress(*columns, console=Console(stderr=True)) as bar:
+        task = bar.add_task("sweep", total=total, rate="-")
+        t0 = time.perf_counter()
+
+        def advance(n: int) -> None:
+            done = bar.tasks[0].completed + n
+            bar.update(task, advance=n, rate=f"{done / max(time.perf_counter() - t0, 1e-9):.3g} placements/s")
+        yield advance
+
+
+def run_sweep(scenario: Scenario, store: str | Path, options: SweepOptions = SweepOptions(), workers: int = 1,
+              scheduler: str | None = None, progress: bool = False, batch_size: int | None = None) -> str:
+    """Sweep every placement of ``scenario`` into ``store`` (created, or resumed), return a summary line.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its own finger placement is ignored.
+    store : path
+        SQLite file; an existing store must have been made with the same scenario and options.
+    options : SweepOptions
+        Stride and trials.
+    workers : int
+        Local worker processes (not part of the store's identity).
+    scheduler : str, optional
+        Dask distributed scheduler address; ``workers`` is then ignored.
+    progress : bool
+        Show a progress bar with rate and ETA on stderr.
+    batch_size : int, optional
+        Placements per task (and per transaction).
+
+    Raises
+    ------
+    ScenarioError
+        Unsupported object kind, bad store, store made with another scenario or options,
+        Dask missing or unreachable.
+    """
+    if not isinstance(workers, int) or workers < 1:
+        raise ScenarioError("must be an integer >= 1", key="workers")
+    sweeper_class(scenario.kind)
+    conn = open_store(store, scenario, options)
+    try:
+        pairs = placements(scenario, options.stride)
+        write_batch(conn, [], [e for e in (table_exclusion(scenario, p) for p in pairs) if e is not None])
+        done = finished_pairs(conn, options.trials)
+        todo = [p for p in pairs if p not in done]
+        # a fixed shuffle spreads costly regions of the outline over the run: steadier ETA and load
+        todo = [todo[k] for k in np.random.default_rng(0).permutation(len(todo))]
+        t0 = time.perf_counter()
+        with _progress(progress, len(todo)) as advance:
+            for batch in iter_results(scenario, todo, options.trials, workers, scheduler, batch_size):
+                write_batch(conn, batch.rows, batch.exclusions)
+                advance(len(batch.pairs))
+        elapsed = time.perf_counter() - t0
+    finally:
+        conn.close()
+    return f"{summarize(store).text()}; {len(todo)} placements planned now in {elapsed:.1f} s; store {store}"

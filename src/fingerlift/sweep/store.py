@@ -1,0 +1,194 @@
+"""The sweep store: SQLite tables ``meta``, ``results`` and ``excluded``, created or resumed.
+
+The store is written as results arrive, one transaction per batch of placements, with
+``INSERT OR IGNORE`` under ``UNIQUE(finger1, finger2, trial)``, in WAL mode: a run killed at
+any moment loses only the batches in flight, and rerunning the same command resumes. The
+``meta`` table keeps the canonical JSON of the scenario and of the options and the
+fingerlift version; a store is refused for any other (the number of workers is free).
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import time
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Iterable
+
+from ..constants import VERSION as __version__
+from ..errors import ScenarioError
+from ..scenario import MechanicsSpec, Scenario
+from .rows import Exclusion, SweepOptions, TrialRow, canonical_json
+
+#: Version of the store's tables (bumped when columns change).
+SCHEMA_VERSION = 1
+
+
+
+
+# -- the store --------------------------------------------------------------------------
+_COLUMN_TYPES = {"planned": "INTEGER NOT NULL", "straight": "INTEGER NOT NULL", "segments": "INTEGER",
+                 "iterations": "INTEGER", "seconds": "REAL NOT NULL"}
+_KEY = "finger1 INTEGER NOT NULL, finger2 INTEGER NOT NULL"
+_SCHEMA = f"""
+CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS results ({_KEY}, trial INTEGER NOT NULL,
+    {", ".join(f"{c} {_COLUMN_TYPES.get(c, 'REAL')}" for c in TrialRow._fields[3:])},
+    UNIQUE (finger1, finger2, trial));
+CREATE TABLE IF NOT EXISTS excluded ({_KEY}, rule TEXT NOT NULL, reason TEXT NOT NULL,
+    UNIQUE (finger1, finger2));
+"""
+
+
+@contextmanager
+def _transaction(conn: sqlite3.Connection):
+    """BEGIN IMMEDIATE ... COMMIT, or ROLLBACK on any exception (the connection is in autocommit mode)."""
+    conn.execute("BEGIN IMMEDIATE")
+    try:
+        yield conn
+    except BaseException:
+        conn.execute("ROLLBACK")
+        raise
+    conn.execute("COMMIT")
+
+
+def _connect(path: Path) -> sqlite3.Connection:
+    conn = sqlite3.connect(path, timeout=60.0, isolation_level=None)
+    try:
+        conn.execute("PRAGMA journal_mode=WAL")
+    except sqlite3.DatabaseError as exc:
+        conn.close()
+        raise ScenarioError(f"not an SQLite sweep store ({exc})", source=str(path)) from None
+    conn.execute("PRAGMA synchronous=NORMAL")  # with WAL: a killed process loses no commit
+    return conn
+
+
+#: Scenario sections added after the first store format: left out of a store's identity while at
+#: their defaults, so that stores made before them still resume.
+_LATER_SECTIONS = {"mechanics": MechanicsSpec().model_dump(mode="json")}
+
+
+def _identity(scenario: Scenario, options: SweepOptions) -> dict:
+    data = scenario.to_dict()
+    for name, default in _LATER_SECTIONS.items():
+        if data.get(name) == default:
+            del data[name]
+    return {"schema": str(SCHEMA_VERSION), "scenario": canonical_json(data),
+            "options": canonical_json(options.to_dict()), "fingerlift_version": __version__}
+
+
+def _differences(old: dict, new: dict, prefix: str = "") -> list[str]:
+    """Dotted keys where two JSON objects differ."""
+    keys = sorted(set(old) | set(new))
+    out = []
+    for k in keys:
+        a, b = old.get(k), new.get(k)
+        if isinstance(a, dict) and isinstance(b, dict):
+            out += _differences(a, b, f"{prefix}{k}.")
+        elif a != b:
+            out.append(f"{prefix}{k}")
+    return out
+
+
+def _check_identity(path: Path, stored: dict, wanted: dict) -> None:
+    missing = [k for k in wanted if k not in stored]
+    if missing:
+        raise ScenarioError(f"not a fingerlift sweep store (meta lacks {', '.join(missing)})", source=str(path))
+    for key, what in (("schema", "store format"), ("fingerlift_version", "fingerlift version")):
+        if stored[key] != wanted[key]:
+            raise ScenarioError(f"made with {what} {stored[key]}, this is {wanted[key]}; use a new store",
+                                source=str(path))
+    for key in ("scenario", "options"):
+        if stored[key] != wanted[key]:
+            diff = _differences(json.loads(stored[key]), json.loads(wanted[key]))
+            raise ScenarioError(f"made with a different {key} (differs in {', '.join(diff) or 'its text'}); "
+                                f"rerun with the original {key} or choose a new --out", source=str(path))
+
+
+def open_store(path: str | Path, scenario: Scenario, options: SweepOptions) -> sqlite3.Connection:
+    """Create the store, or open an existing one made with the same scenario and options.
+
+    Raises
+    ------
+    ScenarioError
+        The file is not a sweep store, or it was made with another scenario, other options,
+        another store format or another fingerlift version (the message names the store).
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    conn = _connect(path)
+    try:
+        wanted = _identity(scenario, options)
+        with _transaction(conn):
+            for stmt in filter(str.strip, _SCHEMA.split(";")):
+                conn.execute(stmt)
+            stored = dict(conn.execute("SELECT key, value FROM meta"))
+            if not stored:
+                created = ("created", time.strftime("%Y-%m-%dT%H:%M:%S%z"))
+                conn.executemany("INSERT INTO meta VALUES (?, ?)", [*wanted.items(), created])
+                stored = wanted
+        _check_identity(path, stored, wanted)
+    except sqlite3.DatabaseError as exc:
+        conn.close()
+        raise ScenarioError(f"not a fingerlift sweep store ({exc})", source=str(path)) from None
+    except BaseException:
+        conn.close()
+        raise
+    return conn
+
+
+def finished_pairs(conn: sqlite3.Connection, trials: int) -> set[tuple[int, int]]:
+    """Placements already done: excluded, or with all ``trials`` rows."""
+    done = {(i, j) for i, j in conn.execute("SELECT finger1, finger2 FROM excluded")}
+    done |= {(i, j) for i, j in conn.execute(
+        "SELECT finger1, finger2 FROM results GROUP BY finger1, finger2 HAVING COUNT(*) >= ?", (trials,))}
+    return done
+
+
+def write_batch(conn: sqlite3.Connection, rows: Iterable[TrialRow], exclusions: Iterable[Exclusion]) -> None:
+    """Insert one batch in one transaction; rows already present are left as they are."""
+    marks = ", ".join("?" * len(TrialRow._fields))
+    with _transaction(conn):
+        conn.executemany(f"INSERT OR IGNORE INTO results ({', '.join(TrialRow._fields)}) VALUES ({marks})", list(rows))
+        conn.executemany("INSERT OR IGNORE INTO excluded (finger1, finger2, rule, reason) VALUES (?, ?, ?, ?)",
+                         list(exclusions))
+
+
+def _existing(path: str | Path) -> Path:
+    path = Path(path)
+    if not path.is_file():
+        raise ScenarioError("no such sweep store", source=str(path))
+    return path
+
+
+def _query(path: str | Path, sql: str) -> list[dict]:
+    path = _existing(path)
+    conn = _connect(path)
+    try:
+        cur = conn.execute(sql)
+        names = [c[0] for c in cur.description]
+        return [dict(zip(names, r)) for r in cur]
+    except sqlite3.DatabaseError as exc:
+        raise ScenarioError(f"not a fingerlift sweep store ({exc})", source=str(path)) from None
+    finally:
+        conn.close()
+
+
+def read_meta(store: str | Path) -> dict:
+    """The store's ``meta`` table: ``scenario`` and ``options`` (parsed JSON), versions, creation time."""
+    meta = {r["key"]: r["value"] for r in _query(store, "SELECT key, value FROM meta")}
+    for key in ("scenario", "options"):
+        if key in meta:
+            meta[key] = json.loads(meta[key])
+    return meta
+
+
+def read_rows(store: str | Path) -> list[dict]:
+    """Every row of ``results`` (columns of :class:`TrialRow`), ordered by placement and trial."""
+    return _query(store, f"SELECT {', '.join(TrialRow._fields)} FROM results ORDER BY finger1, finger2, trial")
+
+
+def read_exclusions(store: str | Path) -> list[dict]:
+    """Every row of ``excluded`` (finger1, finger2, rule, reason), ordered by placement."""
+    return _query(store, "SELECT finger1, finger2, rule, reason FROM excluded ORDER BY finger1, finger2")

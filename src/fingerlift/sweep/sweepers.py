@@ -1,0 +1,182 @@
+"""The per-object backends of a sweep: plan every trial of one placement (hollow or solid), with
+the exclusion rules of :mod:`fingerlift.sweep` applied first.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from functools import lru_cache
+
+import numpy as np
+
+from ..errors import FingerliftError
+from ..hollow.cspace import HollowCSpace, PreparedRing
+from ..hollow.goal import least_work_goal, straight_squeeze_goal
+from ..hollow.margins import path_min_margin, start_is_isolated
+from ..plan import plan
+from ..scenario import Scenario
+from .placements import placement_scenario, table_exclusion, trial_seed
+from .rows import BatchResult, Exclusion, SweepTask, TrialRow
+
+
+# -- the per-object backends -----------------------------------------------------------
+class HollowSweeper:
+    """Plans every trial of a placement on one ring; the object-wide work is done once.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A hollow scenario; its own finger placement is ignored.
+    """
+
+    def __init__(self, scenario: Scenario):
+        self.scenario = scenario
+        self.obj = scenario.build_object()
+        self.prepared = PreparedRing.of(self.obj, scenario.support_nodes)
+
+    def model(self, pair: tuple[int, int]):
+        """The reduced model of a placement and its two goals (deterministic: once per placement)."""
+        g = self.scenario.spec.grasp
+        space = HollowCSpace.build(self.obj, pair, self.scenario.support_nodes, g.mu, g.kappa, prepared=self.prepared)
+        return space, least_work_goal(space), straight_squeeze_goal(space)
+
+    def placement(self, pair: tuple[int, int], trials: int) -> tuple[list[TrialRow], Exclusion | None]:
+        """All trials of one placement, or the reason it cannot hold the object."""
+        excluded = table_exclusion(self.scenario, pair)
+        if excluded is not None:
+            return [], excluded
+        space, goal, straight_goal = self.model(pair)
+        if not goal.feasible:
+            return [], Exclusion(*pair, "no-lift-off", goal.reason)
+        if start_is_isolated(space):
+            return [], Exclusion(*pair, "isolated-start", "every finger motion from rest pushes a force out of its "
+                                 "narrowed friction cone at once: no path leaves the resting state")
+        margins: dict = {}  # trials often find the same path (always [0, goal] when straight)
+        first = self._trial(pair, 0, space, (goal, straight_goal), margins)
+        if first.planned and first.iterations == 0:  # the goal seen from rest, before any random draw:
+            # every trial plans the same, so the others repeat trial 0 (and take no time)
+            return [first] + [first._replace(trial=t, seconds=0.0) for t in range(1, trials)], None
+        return [first] + [self._trial(pair, trial, space, (goal, straight_goal), margins)
+                          for trial in range(1, trials)], None
+
+    def _trial(self, pair, trial: int, space, goals, margins: dict) -> TrialRow:
+        t0 = time.perf_counter()
+        # with the model and goals given, plan() reads only the planner options from the
+        # scenario: the sweep's own serves (placement_scenario would revalidate it per pair)
+        result = plan(self.scenario, trial_seed(self.scenario, pair, trial), do_replay=False, space=space,
+                      goals=goals)
+        margin = None
+        if result.feasible:
+            key = result.path.path.tobytes()
+            if key not in margins:
+                margins[key] = path_min_margin(space, result.path.path)
+            margin = margins[key]
+        return self._row(pair, trial, result, margin, time.perf_counter() - t0)
+
+    @staticmethod
+    def _row(pair, trial, result, margin, seconds) -> TrialRow:
+        ok, path = bool(result.feasible), result.path
+        return TrialRow(
+            pair[0], pair[1], trial, int(ok), int(bool(result.straight.valid)), result.goal.work,
+            *(float(v) for v in result.goal.psi), result.straight_goal.work,
+            len(path.path) - 1 if ok else None, int(path.iterations), margin, seconds)
+
+
+def solid_min_margin(result) -> float:
+    """Least cone margin (rad) over the replayed states of a solid plan: sampled, not exact.
+
+    The margin of finger j is atan(kappa mu) - atan(|F_t| / F_n) for its aggregate force
+    (F_t, F_n) (eqs. 29, 30); it is evaluated at every path vertex and at
+    ``replay.states_per_segment`` states per segment (the solid C-space has no closed form).
+    States where a finger carries no force beyond the contact model's tolerance (the start)
+    are skipped.
+    """
+    from ..solid.contact import aggregate_forces
+
+    model = result.space.model
+    F = np.array([aggregate_forces(model, rep.state) for rep in result.states])  # (k, 2, 2): (F_t, F_n)
+    loaded = np.linalg.norm(F, axis=-1) > model.tol_f  # not round-off (the start carries ~1e-15 N)
+    angles = np.arctan2(np.abs(F[..., 0]), F[..., 1])[loaded]
+    return float(np.arctan(result.space.kappa * model.mu) - angles.max())
+
+
+class SolidSweeper:
+    """Plans every trial of a placement on one solid (Section IV, :mod:`fingerlift.solid.plan`).
+
+    The mesh, its boundary condensation and the resting state are built once per object (per
+    worker); each placement only places its fingertips, and its trials share that space.
+
+    A placement is excluded when the planner stops before any random choice, which makes every
+    trial alike: ``contact`` (the fingertips cannot touch the resting object there: on a node
+    on the table, overlapping the object, or cutting into the table) or ``no-lift-off`` (no
+    squeeze makes the goal estimate of Section IV-B feasible).
+    """
+
+    def __init__(self, scenario: Scenario):
+        from ..solid.space import SolidSpace
+
+        self.scenario = scenario
+        self.parts = SolidSpace.object_parts(scenario)  # the object-wide work, once
+
+    def placement(self, pair: tuple[int, int], trials: int) -> tuple[list[TrialRow], Exclusion | None]:
+        """All trials of one placement, or the reason it cannot hold the object."""
+        from ..solid.contact import ContactError
+        from ..solid.space import SolidSpace
+
+        sc = placement_scenario(self.scenario, pair)
+        try:
+            space = SolidSpace.of(sc, parts=self.parts)
+        except ContactError as exc:
+            return [], Exclusion(*pair, "contact", str(exc))
+        rows = []
+        for trial in range(trials):
+            t0 = time.perf_counter()
+            result = plan(sc, trial_seed(self.scenario, pair, trial), space=space)
+            if not result.rounds:
+                return [], Exclusion(*pair, "no-lift-off", result.reason)
+            rows.append(self._row(pair, trial, result, time.perf_counter() - t0))
+        return rows, None
+
+    @staticmethod
+    def _row(pair, trial, result, seconds) -> TrialRow:
+        ok = bool(result.feasible)
+        goal = None if result.goal is None or result.goal.phi is None else result.space.basis @ result.goal.phi
+        return TrialRow(
+            pair[0], pair[1], trial, int(ok), int(bool(result.straight["feasible"])), result.work,
+            *((None,) * 4 if goal is None else (float(v) for v in goal)), None,
+            len(result.path) - 1 if ok else None, sum(r["iterations"] for r in result.rounds),
+            solid_min_margin(result) if ok else None, seconds)
+
+
+def sweeper_class(kind: str):
+    """The sweep backend of an object kind: built once per process from a scenario, it answers
+    ``placement(pair, trials) -> (rows, exclusion)``."""
+    return {"hollow": HollowSweeper, "solid": SolidSweeper}[kind]
+
+
+#: Failures of the numerics of one placement, recorded as its ``error`` exclusion (programming
+#: errors such as TypeError still stop the sweep).
+NUMERICAL_ERRORS = (FingerliftError, ValueError, ArithmeticError, np.linalg.LinAlgError)
+
+
+@lru_cache(maxsize=4)
+def _sweeper(scenario_json: str):
+    """The backend for a scenario, built once per process (workers keep it between batches)."""
+    scenario = Scenario.from_dict(json.loads(scenario_json))
+    return sweeper_class(scenario.kind)(scenario)
+
+
+def run_batch(task: SweepTask) -> BatchResult:
+    """Worker entry point: plan every placement of a batch (picklable for processes and Dask)."""
+    sweeper = _sweeper(task.scenario_json)
+    rows, exclusions = [], []
+    for pair in task.pairs:
+        try:
+            r, ex = sweeper.placement(tuple(pair), task.trials)
+        except NUMERICAL_ERRORS as exc:  # deterministic: a rerun would fail alike
+            r, ex = [], Exclusion(*pair, "error", f"{exc.__class__.__name__}: {exc}")
+        rows.extend(r)
+        if ex is not None:
+            exclusions.append(ex)
+    return BatchResult(task.pairs, tuple(rows), tuple(exclusions))
