@@ -230,7 +230,7 @@ def test_not_a_store_refused(toml, tmp_path, capsys):
 
 def test_solid_sweep_rows_agree_with_plan(tmp_path):
     """Solids: a coarse sponge; rows are single plan() runs, impossible contacts are excluded."""
-    solid = fl.load_scenario(Path(__file__).resolve().parents[1] / "examples" / "ellipse_solid.toml")
+    solid = fl.load_scenario(Path(__file__).resolve().parents[2] / "examples" / "ellipse_solid.toml")
     solid = solid.replace(object={"nodes": 26}, planner={"max_iterations": 20})
     store = tmp_path / "solid.sqlite"
     run_sweep(solid, store, SweepOptions(stride=6, trials=2))

@@ -23,7 +23,7 @@ from fingerlift.fem.solid import (
 )
 from fingerlift.geometry import ellipse_outline, resample_polygon, signed_area
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "ellipse_solid.toml"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "ellipse_solid.toml"
 E, NU, RHO, DEPTH = 2.0e5, 0.35, 800.0, 0.015
 
 

@@ -20,7 +20,7 @@ from fingerlift.solid.contact import STICK, aggregate_forces, solve_state
 from fingerlift.solid.goal import LIFT_CLEARANCE, estimate_goal
 from fingerlift.solid.plan import plan_solid
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "ellipse_solid.toml"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "ellipse_solid.toml"
 
 
 def checked(scenario, seed=None):

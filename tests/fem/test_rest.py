@@ -14,7 +14,7 @@ from fingerlift.fem.rest import SolidRest, TableContactError, solid_rest, table_
 from fingerlift.fem.solid import SolidObject, area_switch, default_max_area
 from fingerlift.geometry import ellipse_outline, resample_polygon
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "ellipse_solid.toml"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "ellipse_solid.toml"
 
 
 def on_table(vertices, nb: int, young: float = 1e6, density: float = 1000.0) -> SolidObject:
