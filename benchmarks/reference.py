@@ -7,8 +7,8 @@ Writes (``--write FILE``) or compares against (``--check FILE``) the SHA-256 dig
 * ``sweep_stride12.json``: every row of a stride-12 sweep of ``examples/ellipse_hollow.toml``
   (3 trials, budget 200), timing columns left out.
 
-``python benchmarks/reference.py --check benchmarks/reference.json`` exits 0 when every result is
-identical and 1 naming those that differ. The committed ``benchmarks/reference.json`` was
+``python benchmarks/reference.py --check benchmarks/reference.json`` exits 0 when every result in it is
+identical (results it does not hold, such as a newer example's, are listed) and 1 naming those that differ. The committed ``benchmarks/reference.json`` was
 written before the package was reorganized into sub-packages.
 """
 
@@ -58,11 +58,12 @@ def main(argv=None) -> int:
         print(f"wrote {len(now)} digests to {args.write}")
         return 0
     ref = json.loads(args.check.read_text())
-    differ = sorted(name for name in set(now) | set(ref) if now.get(name) != ref.get(name))
+    differ = sorted(name for name in ref if now.get(name) != ref[name])
     if differ:
         print(f"differ from {args.check}: {', '.join(differ)}")
         return 1
-    print(f"all {len(now)} reference results identical")
+    new = sorted(set(now) - set(ref))
+    print(f"all {len(ref)} reference results identical" + (f" (not in the reference: {', '.join(new)})" if new else ""))
     return 0
 
 
