@@ -11,8 +11,6 @@ import os
 import tempfile
 from pathlib import Path
 
-import numpy as np
-
 
 def dumps(data: dict) -> str:
     """The canonical text of a result: indented, key-sorted JSON."""
@@ -51,39 +49,16 @@ def plan_and_write(scenario, out_dir: Path, seed=None, figures: bool = True, pro
     if figures:
         if progress:
             progress("drawing figures")
-        if scenario.kind == "solid":
-            from .viz.solid import write_figures
-        else:
-            from .viz.hollow import write_figures
+        from .plan import figures as write_figures
+
         write_figures(result, out_dir)
     return result
 
 
 def show_scenario(scenario, out_dir: Path, magnify: float = 1.0) -> list[Path]:
     """Figure of the reference and resting shapes and a JSON summary of the resting state."""
+    from .plan import show
+
     out_dir = Path(out_dir)
-    if scenario.kind == "solid":
-        from .solid.space import SolidSpace
-        from .viz.solid import show_solid
-
-        figure, summary = show_solid(scenario, SolidSpace.of(scenario), out_dir, magnify)
-        return [figure, write_json(out_dir / "summary.json", summary)]
-    from .hollow.cspace import HollowCSpace
-    from .viz.hollow import figure_rest
-
-    g = scenario.spec.grasp
-    obj = scenario.build_object()
-    space = HollowCSpace.build(obj, scenario.finger_nodes, scenario.support_nodes, g.mu, g.kappa)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    fig = figure_rest(space, out_dir / "rest.png", magnify=magnify)
-    disp = np.linalg.norm(space.rest_displacement, axis=1)
-    summary = {
-        "kind": "hollow", "scenario": scenario.name, "nodes": int(obj.n),
-        "weight": space.weight, "length": obj.length,
-        "supports": list(space.supports), "support_forces": space.J.tolist(),
-        "fingers": list(space.fingers),
-        "max_displacement": float(disp.max()), "max_displacement_node": int(disp.argmax()),
-        "gravity_displacement": space.rest_displacement.tolist(),
-    }
-    return [fig, write_json(out_dir / "summary.json", summary)]
-
+    figure, summary = show(scenario, out_dir, magnify)
+    return [figure, write_json(out_dir / "summary.json", summary)]

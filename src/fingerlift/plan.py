@@ -1,20 +1,88 @@
-"""The one dispatch on the object kind: plan any scenario with :func:`plan`.
+"""The one dispatch on the object kind: plan, draw and show any scenario.
 
-Each kind of object (``[object] kind`` in the scenario) has a pipeline of its own:
-:mod:`fingerlift.hollow.plan` for rings, :mod:`fingerlift.solid.plan` for solids. Both results
-share one small interface (``feasible``, ``reason``, ``path``, ``goal``, ``to_json()``).
+Each kind of object (``[object] kind`` in the scenario) has a pipeline of its own,
+:mod:`fingerlift.hollow` for rings and :mod:`fingerlift.solid` for solids, registered here in
+:data:`KINDS`; a new kind plugs in with one more entry. Their results share one small interface,
+:class:`Plan`.
 """
 
 from __future__ import annotations
 
+import importlib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Protocol, runtime_checkable
+
+import numpy as np
+
+from .hollow.cspace import HollowCSpace
 from .hollow.plan import plan_hollow
 from .solid.plan import plan_solid
-
-#: object kind -> its planner, ``planner(scenario, seed=None, progress=None, space=None, ...)``
-PLANNERS = {"hollow": plan_hollow, "solid": plan_solid}
+from .solid.space import SolidSpace
 
 
-def plan(scenario, seed=None, **options):
+@runtime_checkable
+class Plan(Protocol):
+    """What every planner returns, whatever the object (a HollowPlan or a SolidPlan).
+
+    Attributes
+    ----------
+    kind : str
+        The object kind, a key of :data:`KINDS`.
+    feasible : bool
+        A valid path to a valid lift-off goal was found.
+    reason : str or None
+        Why not, otherwise.
+    goal : object
+        The kind's goal (a hollow Goal, a solid GoalEstimate), or None.
+    waypoints : (k, d) ndarray
+        The post-processed path in the kind's state coordinates (m), the start first; empty
+        when infeasible.
+    """
+
+    kind: str
+    feasible: bool
+    reason: str | None
+
+    @property
+    def waypoints(self) -> np.ndarray: ...
+
+    def to_json(self) -> dict:
+        """The plan in the ``plan.json`` format."""
+
+
+@dataclass(frozen=True)
+class ObjectKind:
+    """How one kind of object is planned, modelled and drawn.
+
+    Attributes
+    ----------
+    plan : callable
+        ``plan(scenario, seed=None, progress=None, space=None, ...) -> Plan``.
+    space : callable
+        ``space(scenario)``: the model of the scenario's placement that ``plan`` and the figures take.
+    viz : str
+        The module of its figures, with ``write_figures(plan, out_dir) -> list[Path]`` and
+        ``show(scenario, space, out_dir, magnify) -> (figure, summary)`` (imported when first
+        drawn, so that planning does not load matplotlib).
+    """
+
+    plan: Callable
+    space: Callable
+    viz: str
+
+    def figures_module(self):
+        return importlib.import_module(self.viz)
+
+
+#: object kind -> its pipeline
+KINDS: dict[str, ObjectKind] = {
+    "hollow": ObjectKind(plan_hollow, HollowCSpace.of, "fingerlift.viz.hollow"),
+    "solid": ObjectKind(plan_solid, SolidSpace.of, "fingerlift.viz.solid"),
+}
+
+
+def plan(scenario, seed=None, **options) -> Plan:
     """Plan finger movements that lift the scenario's object.
 
     Parameters
@@ -29,6 +97,19 @@ def plan(scenario, seed=None, **options):
 
     Returns
     -------
-    HollowPlan or SolidPlan
+    Plan
+        A :class:`~fingerlift.hollow.plan.HollowPlan` or a :class:`~fingerlift.solid.plan.SolidPlan`.
     """
-    return PLANNERS[scenario.kind](scenario, seed=seed, **options)
+    return KINDS[scenario.kind].plan(scenario, seed=seed, **options)
+
+
+def figures(result: Plan, out_dir: Path) -> list[Path]:
+    """Draw a plan's figures into ``out_dir``; returns the files written."""
+    return KINDS[result.kind].figures_module().write_figures(result, Path(out_dir))
+
+
+def show(scenario, out_dir: Path, magnify: float = 1.0) -> tuple[Path, dict]:
+    """The object at rest under gravity: the figure ``out_dir/rest.png`` and a JSON-ready summary."""
+    kind = KINDS[scenario.kind]
+    module = kind.figures_module()
+    return module.show(scenario, kind.space(scenario), Path(out_dir), magnify)

@@ -296,6 +296,13 @@ class HollowCSpace:
             response=S, rtol=rtol,
         )
 
+    @classmethod
+    def of(cls, scenario, prepared: "PreparedRing | None" = None) -> "HollowCSpace":
+        """The space of a hollow scenario's placement (its ring, fingers, supports, mu and kappa)."""
+        g = scenario.spec.grasp
+        return cls.build(scenario.build_object(), scenario.finger_nodes, scenario.support_nodes, g.mu, g.kappa,
+                         prepared=prepared)
+
     # -- blocks -------------------------------------------------------------------
     @cached_property
     def C1(self) -> np.ndarray:
@@ -564,12 +571,16 @@ class HollowCSpace:
     def start_cone(self) -> tuple[np.ndarray, float]:
         """The most interior direction of the C-space's tangent cone at rest.
 
-        :func:`fingerlift.hollow.planner.start_cone` (which calls this) explains the method: at Psi = 0
-        the forces vanish, so along Psi = t U q cone constraint j starts as t (A_j . q), A_j =
-        b_j U, and the max-min of A_j . q / |A_j| on the sphere has one, two or three active
-        constraints. Here A comes from :meth:`cone_slopes`, without the quadratic forms, and the
-        candidates' linear combinations of the rows are one product with a matrix built once per
-        number of constraints (tests compare a plain implementation).
+        At Psi = 0 every finger force vanishes, so along Psi = t U q each cone constraint starts as
+        t (A_j . q), A_j = b_j U: valid motions from rest form the polyhedral cone {q : A q >= 0},
+        often thin. Its most interior unit direction maximizes s(q) = min_j A_j . q / |A_j| over
+        |q| = 1. The maximizer of this max-min on the sphere has one, two or three constraints
+        equal and active, so it is among the rows a_j, the bisectors a_j + a_k and the directions
+        +-(a_j - a_k) x (a_j - a_l); all are evaluated at once. s <= 0 means the start is
+        isolated: no path, straight or curved, leaves it. A comes from :meth:`cone_slopes`,
+        without the quadratic forms, and the candidates' linear combinations of the rows are one
+        product with a matrix built once per number of constraints (tests compare a plain
+        implementation). Computed once per space (a sweep's trials share it).
 
         Returns
         -------
@@ -578,9 +589,11 @@ class HollowCSpace:
         margin : float
             The cosine margin of the least-satisfied constraint at q (<= 0: the start is isolated).
         """
-        if "_start_cone" in self.__dict__:  # computed once per space (a sweep's trials share it)
-            q, margin = self.__dict__["_start_cone"]
-            return q.copy(), margin
+        q, margin = self._start_cone
+        return q.copy(), margin
+
+    @cached_property
+    def _start_cone(self) -> tuple[np.ndarray, float]:
         rows = self.cone_slopes(self.U).tolist()  # A_j = b_j U
         norms = [math.sqrt(_dot(a, a)) for a in rows]
         floor = 1e-12 * max(norms)  # constraints that vanish to first order impose nothing here
@@ -596,8 +609,7 @@ class HollowCSpace:
         q = q / size[:, None] if good.all() else q[good] / size[good, None]  # unit candidates (|a_j| = 1: no scale)
         scores = (q @ A.T).min(axis=1)
         best = int(np.argmax(scores))
-        self.__dict__["_start_cone"] = (q[best].copy(), float(scores[best]))
-        return q[best], float(scores[best])
+        return q[best].copy(), float(scores[best])
 
     # -- placement of the fingers -------------------------------------------------
     def finger_positions(self, psi: np.ndarray) -> np.ndarray:

@@ -112,12 +112,6 @@ def _minimize(poly: np.ndarray, w: np.ndarray, rtol: float):
     return min(feasible, key=lambda x: w0 + x * (w1 + x * w2)), intervals
 
 
-def _lift_off_line(space):
-    """Psi_c and V2 of eq. (20), or None for Psi_c when C2 is rank deficient
-    (:attr:`~fingerlift.hollow.cspace.HollowCSpace.lift_off_line`)."""
-    return space.lift_off_line
-
-
 def _work_coefficients(space, psi_c, v2) -> np.ndarray:
     """(a0, a1, a2) / 2 of eq. (21): the work 1/2 Psi^T C1 Psi along Psi_c + beta V2 is
     a0/2 + a1/2 beta + a2/2 beta^2 (for the space's own lift-off line also in
@@ -147,7 +141,7 @@ def _rank_deficient(v2) -> Goal:
 
 def least_work_goal(space) -> Goal:
     """The goal state Psi* of a :class:`~fingerlift.hollow.cspace.HollowCSpace` (eqs. 19-23)."""
-    psi_c, v2 = _lift_off_line(space)
+    psi_c, v2 = space.lift_off_line  # eq. (20); psi_c is None when C2 is rank deficient
     if psi_c is None:
         return _rank_deficient(v2)
     work, poly, _ = space.lift_off_polynomials  # eq. (21); (6, 3), quadratics in beta (eqs. 22, 23)
@@ -163,7 +157,7 @@ def straight_squeeze_goal(space) -> Goal:
     value at Psi(beta), the polynomial of :func:`least_work_goal`. The work saved by planning
     is this goal's work minus :func:`least_work_goal`'s.
     """
-    psi_c, v2 = _lift_off_line(space)
+    psi_c, v2 = space.lift_off_line  # eq. (20); psi_c is None when C2 is rank deficient
     if psi_c is None:
         return _rank_deficient(v2)
     work, values, slopes = space.lift_off_polynomials

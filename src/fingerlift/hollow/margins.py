@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..hollow.planner import start_cone
-
 
 # -- the cone margin along a path -------------------------------------------------------
 def _max_abs_angles(X: np.ndarray, D: np.ndarray) -> np.ndarray:
@@ -59,9 +57,9 @@ def start_is_isolated(space, tol: float = 1e-9) -> bool:
     """Whether the resting state Psi = 0 is an isolated point of a hollow C-space.
 
     At rest every finger force vanishes, so valid motions from rest form the polyhedral cone
-    of :func:`fingerlift.hollow.planner.start_cone`; when it has no interior (margin <= ``tol``)
+    of :meth:`~fingerlift.hollow.cspace.HollowCSpace.start_cone`; when it has no interior (margin <= ``tol``)
     every motion pushes a force out of its narrowed cone at once and no path, straight or
     curved, leaves the start. (A cone with an empty interior but a boundary ray is counted as
     isolated too: the planner could not follow such a ray.)
     """
-    return start_cone(space)[1] <= tol
+    return space.start_cone()[1] <= tol

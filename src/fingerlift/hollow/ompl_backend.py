@@ -39,9 +39,9 @@ from contextlib import contextmanager
 import numpy as np
 
 from ..errors import ScenarioError
-from ..planning.postprocess import minimum_turns, sequential_drop
+from ..planning.protocols import sampling_box
 from .cspace import HollowCSpace
-from .planner import HollowMotionValidator, PathResult
+from .planner import HollowMotionValidator, PathResult, finish_path
 
 #: The ``[planner] algorithm`` values and the OMPL planners they select.
 ALGORITHMS = ("RRT", "RRTConnect", "RRTstar", "BITstar")
@@ -155,8 +155,9 @@ def plan_path_ompl(space: HollowCSpace, goal_psi: np.ndarray, options, seed, *, 
     options : PlannerSpec
         ``algorithm``, ``max_iterations``, ``goal_bias``, ``step``, ``sample_scale`` and
         ``postprocess`` are used (the vulnerability-sampling keys are not: OMPL samples uniformly).
-    seed : int, numpy SeedSequence or Generator
-        Source of OMPL's global seed (:func:`ompl_seed`).
+    seed : numpy Generator (or an int or SeedSequence)
+        Source of OMPL's process-global seed (:func:`ompl_seed`), drawn from the plan's own
+        Generator as every other backend's randomness is.
     keep_tree : bool
         Return the planner's graph in ``tree``/``parents`` (as Psi); otherwise empty arrays
         (``tree_size`` is filled either way).
@@ -182,8 +183,7 @@ def plan_path_ompl(space: HollowCSpace, goal_psi: np.ndarray, options, seed, *, 
     goal_psi = np.asarray(goal_psi, float)
     q_goal = U.T @ goal_psi
     scale = float(np.linalg.norm(q_goal))
-    half = options.sample_scale * scale
-    lo, hi = q_goal / 2 - half, q_goal / 2 + half
+    lo, hi = sampling_box(q_goal, options.sample_scale)
     validator = HollowMotionValidator(space)
     max_iterations = int(options.max_iterations)
 
@@ -260,10 +260,5 @@ def plan_path_ompl(space: HollowCSpace, goal_psi: np.ndarray, options, seed, *, 
         empty = np.empty((0, 4))
         return PathResult(False, empty, empty, empty, iterations, validator.tests, tree_size, tree, parents)
     qs[0], qs[-1] = 0.0, q_goal
-    seq = sequential_drop(qs, validator.valid)
-    chosen = minimum_turns(qs, validator.valid) if options.postprocess == "min-turn" else seq
-    rrt_path = qs @ U.T
-    rrt_path[0] = 0.0
-    rrt_path[-1] = goal_psi  # exact end points, not their round trip through q
-    return PathResult(True, rrt_path, rrt_path[chosen], rrt_path[seq], iterations, validator.tests, tree_size,
-                      tree, parents)
+    rrt_path, path, seq = finish_path(qs, goal_psi, U, validator.valid, options.postprocess)
+    return PathResult(True, rrt_path, path, seq, iterations, validator.tests, tree_size, tree, parents)

@@ -58,6 +58,13 @@ class HollowPlan:
     reason: str | None
     timings: dict = field(default_factory=dict)
 
+    kind = "hollow"
+
+    @property
+    def waypoints(self) -> np.ndarray:
+        """The post-processed path (k, 4) in Psi (m), rest first; empty when infeasible."""
+        return self.path.path if self.path is not None and self.path.success else np.zeros((0, 4))
+
     @property
     def straight_first_violation(self):
         if self.straight is None or self.straight.valid:
@@ -136,12 +143,11 @@ def plan_hollow(scenario: Scenario, seed=None, *, do_replay: bool = True, progre
     say = progress or (lambda msg: None)
     seed_value = scenario.seed if seed is None else seed
     rng = make_rng(seed_value)
-    g = scenario.spec.grasp
     timings = {}
     t0 = time.perf_counter()
     if space is None:
         say("building the reduced model")
-        space = HollowCSpace.build(scenario.build_object(), scenario.finger_nodes, scenario.support_nodes, g.mu, g.kappa)
+        space = HollowCSpace.of(scenario)
     timings["model"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     goal, straight_goal = goals if goals is not None else (least_work_goal(space), straight_squeeze_goal(space))
@@ -155,7 +161,7 @@ def plan_hollow(scenario: Scenario, seed=None, *, do_replay: bool = True, progre
     if opts.backend == "ompl":
         from .ompl_backend import plan_path_ompl
 
-        path = plan_path_ompl(space, goal.psi, opts, seed_value)
+        path = plan_path_ompl(space, goal.psi, opts, rng)  # OMPL's process-global seed drawn from rng
     else:
         path = plan_path(space, goal.psi, opts, rng)
     timings["plan"] = time.perf_counter() - t0

@@ -8,35 +8,16 @@ weighting (eq. 24); edges are certified by the exact segment test.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from weakref import WeakKeyDictionary
 
 import numpy as np
 from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
 from ..planning.postprocess import minimum_turns, sequential_drop
+from ..planning.protocols import SegmentTest, sampling_box
 from ..planning.rrt import RRTOptions, RRTResult, rrt
 from .cspace import HollowCSpace
 from .motion import SegmentModel, exit_fraction, exit_fractions
-
-
-def start_cone(space: HollowCSpace) -> tuple[np.ndarray, float]:
-    """The most interior direction of the C-space's tangent cone at rest.
-
-    At Psi = 0 every finger force vanishes, so along Psi = t U q each cone constraint starts as
-    t (A_j . q): valid motions from rest form the polyhedral cone {q : A q >= 0}, often thin.
-    Its most interior unit direction maximizes s(q) = min_j A_j . q / |A_j| over |q| = 1. The
-    maximizer of this max-min on the sphere has one, two or three constraints equal and
-    active, so it is among the rows a_j, the bisectors a_j + a_k and the directions +-(a_j -
-    a_k) x (a_j - a_l); all are evaluated at once. s <= 0 means the start is isolated: no
-    path, straight or curved, leaves it.
-
-    Returns
-    -------
-    q : (3,) ndarray
-        Unit direction in planning coordinates (Psi = U q).
-    margin : float
-        s at that direction (the cosine margin of the least-satisfied constraint).
-    """
-    return space.start_cone()  # HollowCSpace.start_cone: the candidates above from the cone slopes
 
 
 class HollowMotionValidator:
@@ -69,6 +50,12 @@ class HollowMotionValidator:
         """Whether the whole motion qa -> qb is valid (exactly, as :func:`~fingerlift.hollow.motion.check_segment`)."""
         self.tests += 1
         return exit_fraction(self._model, np.asarray(qa, float).tolist(), np.asarray(qb, float).tolist()) >= 1.0
+
+    def check_motion(self, qa: np.ndarray, qb: np.ndarray) -> tuple[bool, float]:
+        """OMPL's motion check, exactly: (valid, the fraction of qa -> qb before the first violation)."""
+        self.tests += 1
+        t = exit_fraction(self._model, np.asarray(qa, float).tolist(), np.asarray(qb, float).tolist())
+        return t >= 1.0, min(t, 1.0)
 
     def _fraction(self, qa, qb) -> float:
         t = exit_fraction(self._model, qa, qb)
@@ -124,6 +111,10 @@ def support_polytope(space: HollowCSpace, lo: np.ndarray, hi: np.ndarray):
     return tets[keep], volumes[keep]
 
 
+#: space -> {box: support_polytope(space, box)}, for as long as the space lives
+_POLYTOPES: WeakKeyDictionary = WeakKeyDictionary()
+
+
 class VulnerabilitySampler:
     """Rejection sampler whose vulnerability D = (|theta_3|, |theta_4|) / atan(mu) follows a
     normal of mean ``mean`` and deviation ``sigma`` truncated to [0, 1]^2 (eq. 24).
@@ -151,9 +142,7 @@ class VulnerabilitySampler:
                  max_rejections: int = 200, batch: int = 1024):
         self.space = space
         self.U = space.U
-        r = scale * float(np.linalg.norm(q_goal))
-        self.lo = q_goal / 2 - r
-        self.hi = q_goal / 2 + r
+        self.lo, self.hi = sampling_box(q_goal, scale)
         self.sigma, self.mean = sigma, mean
         self.max_rejections, self.batch = max_rejections, batch
         self.drawn = self.fallbacks = self.refills = 0
@@ -167,7 +156,7 @@ class VulnerabilitySampler:
     def tetrahedra(self):
         """The tetrahedra of :func:`support_polytope` (built on first use), or None."""
         if self._polytope is None:  # shared by every sampler of this space and box (a sweep's trials)
-            cache = self.space.__dict__.setdefault("_support_polytopes", {})
+            cache = _POLYTOPES.setdefault(self.space, {})
             key = (self.lo.tobytes(), self.hi.tobytes())
             if key not in cache:
                 cache[key] = support_polytope(self.space, self.lo, self.hi)
@@ -321,13 +310,12 @@ def plan_path(space: HollowCSpace, goal_psi: np.ndarray, options, rng: np.random
     validator = HollowMotionValidator(space)
     sampler = VulnerabilitySampler(space, q_goal, options.sample_scale, options.sigma, options.mean,
                                    options.max_rejections)
-    ropts = RRTOptions(max_iterations=options.max_iterations, goal_bias=options.goal_bias,
-                       step=options.step * scale, min_progress=1e-6 * scale, lookahead=lookahead)
+    ropts = RRTOptions.from_spec(options, scale, lookahead=lookahead)
     # the valid motions from rest form a cone that uniform samples rarely hit: aim the first
     # extension along its most interior ray
     first = []
     if validator.extend(None, np.zeros(3), q_goal)[0] < 1.0:  # (else the RRT's first test succeeds)
-        q0, margin = start_cone(space)
+        q0, margin = space.start_cone()
         first = [q0 * ropts.step] if margin > space.rtol else []
     res: RRTResult = rrt(np.zeros(3), q_goal, sampler, validator, rng, ropts, progress=progress,
                          first_targets=first)
@@ -335,12 +323,36 @@ def plan_path(space: HollowCSpace, goal_psi: np.ndarray, options, rng: np.random
         empty = np.empty((0, 4))
         return PathResult(False, empty, empty, empty, res.iterations, res.extensions + validator.tests, len(res.tree),
                           res.tree @ U.T, res.parents)
-    qs = res.path
-    seq = sequential_drop(qs, validator.valid)
-    chosen = minimum_turns(qs, validator.valid) if options.postprocess == "min-turn" else seq
-    to_psi = lambda q: q @ U.T  # noqa: E731
-    rrt_path = to_psi(qs)
+    rrt_path, path, seq = finish_path(res.path, goal_psi, U, validator.valid, options.postprocess)
+    return PathResult(True, rrt_path, path, seq, res.iterations, res.extensions + validator.tests, len(res.tree),
+                      res.tree @ U.T, res.parents)
+
+
+def finish_path(qs: np.ndarray, goal_psi: np.ndarray, U: np.ndarray, valid: SegmentTest,
+                postprocess: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The post-processing tail of every backend: turn removal (Section III-D) and Psi coordinates.
+
+    Parameters
+    ----------
+    qs : (k, 3) ndarray
+        The planner's path in planning coordinates, rest first and the goal last.
+    goal_psi : (4,) ndarray
+        The goal Psi* (m); the path's end points are set to exactly 0 and Psi* (not their
+        round trip through q).
+    valid : SegmentTest
+        The exact segment test in planning coordinates.
+    postprocess : str
+        ``"min-turn"`` (:func:`~fingerlift.planning.postprocess.minimum_turns`) or ``"sequential"``
+        (the paper's :func:`~fingerlift.planning.postprocess.sequential_drop`).
+
+    Returns
+    -------
+    rrt_path, path, sequential_path : ndarrays (., 4)
+        The planner's states, the post-processed subsequence, and the sequential drop's.
+    """
+    seq = sequential_drop(qs, valid)
+    chosen = minimum_turns(qs, valid) if postprocess == "min-turn" else seq
+    rrt_path = qs @ U.T
     rrt_path[0] = 0.0
-    rrt_path[-1] = goal_psi  # exact end points, not their round trip through q
-    return PathResult(True, rrt_path, rrt_path[chosen], rrt_path[seq], res.iterations, res.extensions + validator.tests,
-                      len(res.tree), to_psi(res.tree), res.parents)
+    rrt_path[-1] = goal_psi
+    return rrt_path, rrt_path[chosen], rrt_path[seq]

@@ -30,7 +30,7 @@ in blocks without changing the other.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
@@ -66,6 +66,15 @@ class RRTOptions:
     min_progress: float = 1e-6
     lookahead: int = 256
 
+    @classmethod
+    def from_spec(cls, spec, scale: float, max_iterations: int | None = None, **over) -> "RRTOptions":
+        """The options of a scenario's ``[planner]`` section (a PlannerSpec) for a problem of size
+        ``scale`` (|goal| in the state space's units): ``step`` is relative to it there, and the
+        shortest edge worth adding is 1e-6 of it. ``max_iterations`` overrides the spec's budget."""
+        budget = spec.max_iterations if max_iterations is None else max_iterations
+        return cls(max_iterations=int(budget), goal_bias=spec.goal_bias, step=spec.step * scale,
+                   min_progress=1e-6 * scale, **over)
+
 
 @dataclass
 class RRTResult:
@@ -96,7 +105,6 @@ class RRTResult:
     extensions: int
     tree: np.ndarray
     parents: np.ndarray
-    extra: dict = field(default_factory=dict)
 
 
 class TargetStream:

@@ -84,6 +84,13 @@ class SolidPlan:
     squeeze: dict = field(default_factory=dict)
     stats: dict = field(default_factory=dict)
 
+    kind = "solid"
+
+    @property
+    def waypoints(self) -> np.ndarray:
+        """The post-processed path (k, 2) in Phi (m), rest first; empty when infeasible."""
+        return self.path
+
     @property
     def work(self) -> float | None:
         """Work done by the fingers along the replayed path (J)."""
@@ -207,8 +214,7 @@ def plan_solid(scenario, seed=None, progress: Callable[[str], None] | None = Non
         goal = est.phi
         say(f"solid: round {r + 1}, goal (s, l) = ({goal[0]:.4g}, {goal[1]:.4g}) m")
         scale = float(np.linalg.norm(goal))
-        ropts = RRTOptions(max_iterations=min(opts.max_iterations, SOLID_ITERATIONS), goal_bias=opts.goal_bias,
-                           step=opts.step * scale, min_progress=1e-6 * scale)
+        ropts = RRTOptions.from_spec(opts, scale, max_iterations=min(opts.max_iterations, SOLID_ITERATIONS))
         res = rrt(np.zeros(2), goal, BoxSampler(goal, opts.sample_scale), extender, rng, ropts,
                   start_payload=space.start)
         record = {"goal": goal.tolist(), "estimated_contacts": [list(c) for c in est.contacts],

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..planning.protocols import sampling_box
 from .contact import BoundaryModel, ContactState, simulate, touching_state
 
 #: Fraction of a failing motion kept as a new tree state (a margin from the C-space boundary).
@@ -119,8 +120,7 @@ class BoxSampler:
     """
 
     def __init__(self, goal: np.ndarray, scale: float):
-        r = scale * float(np.linalg.norm(goal))
-        self.lo, self.hi = goal / 2 - r, goal / 2 + r
+        self.lo, self.hi = sampling_box(goal, scale)
 
     def __call__(self, rng: np.random.Generator) -> np.ndarray:
         return rng.uniform(self.lo, self.hi)

@@ -223,3 +223,24 @@ def write_figures(plan, out_dir: Path) -> list[Path]:
         files += [figure_shapes(plan, out_dir / "shapes.png"), figure_paths(plan, out_dir / "paths.png"),
                   figure_margins(plan, out_dir / "margins.png"), animation_replay(plan, out_dir / "replay.gif")]
     return files
+
+
+def show(scenario, space, out_dir: Path, magnify: float = 1.0) -> tuple[Path, dict]:
+    """The ring at rest: :func:`figure_rest` and the JSON summary of the resting state.
+
+    ``space`` is the scenario's :class:`~fingerlift.hollow.cspace.HollowCSpace`.
+    """
+    obj = scenario.build_object()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    fig = figure_rest(space, out_dir / "rest.png", magnify=magnify)
+    disp = np.linalg.norm(space.rest_displacement, axis=1)
+    summary = {
+        "kind": "hollow", "scenario": scenario.name, "nodes": int(obj.n),
+        "weight": space.weight, "length": obj.length,
+        "supports": list(space.supports), "support_forces": space.J.tolist(),
+        "fingers": list(space.fingers),
+        "max_displacement": float(disp.max()), "max_displacement_node": int(disp.argmax()),
+        "gravity_displacement": space.rest_displacement.tolist(),
+    }
+    return fig, summary

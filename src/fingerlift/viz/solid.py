@@ -263,7 +263,7 @@ def write_figures(plan, out_dir) -> list[Path]:
             figure_forces(plan, out_dir / "solid_forces.png"), animation_replay(plan, out_dir / "solid_replay.gif")]
 
 
-def show_solid(scenario, space, out_dir: Path, magnify: float = 1.0) -> tuple[Path, dict]:
+def show(scenario, space, out_dir: Path, magnify: float = 1.0) -> tuple[Path, dict]:
     """The solid at rest: mesh (displacement magnified), table contacts and forces, fingertips.
 
     ``space`` is the scenario's :class:`~fingerlift.solid.space.SolidSpace`. Returns the figure's
