@@ -30,7 +30,7 @@ def show(scenario: Path = typer.Argument(..., help="scenario TOML file"),
          out: Path = typer.Option(..., "--out", help="output directory"),
          magnify: float = typer.Option(1.0, help="magnification of the drawn displacements")):
     """Draw the object at rest under gravity and write a JSON summary."""
-    from . import load_scenario
+    from .scenario import load_scenario
     from .output import show_scenario
 
     sc = load_scenario(scenario)
@@ -48,7 +48,7 @@ def plan(scenario: Path = typer.Argument(..., help="scenario TOML file"),
          figures: bool = typer.Option(True, "--figures/--no-figures", help="draw the figures"),
          quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress messages")):
     """Plan, replay, and write DIR/plan.json and the figures."""
-    from . import load_scenario
+    from .scenario import load_scenario
     from .output import plan_and_write
 
     sc = load_scenario(scenario)
@@ -75,7 +75,7 @@ def sweep(scenario: Path = typer.Argument(..., help="scenario TOML file"),
               None, help="planner budget per trial, overriding [planner] max_iterations (part of the store's identity)"),
           quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar")):
     """Plan every finger placement (resumable); results go to an SQLite store."""
-    from . import load_scenario
+    from .scenario import load_scenario
     from .sweep import SweepOptions, run_sweep
 
     sc = load_scenario(scenario)

@@ -1,0 +1,140 @@
+"""The package's structure: no import circle, no upward import between the layers of
+docs/architecture.md, no private name imported from another module, hollow/ and solid/ apart."""
+
+from __future__ import annotations
+
+import ast
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGE = ROOT / "src" / "fingerlift"
+
+
+def module_name(path: Path) -> str:
+    parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def imports(path: Path) -> list[tuple[str, list[str], int]]:
+    """(module imported, names taken from it, line) for every import of ``path``, lazy ones too."""
+    name = module_name(path)
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    out = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            out += [(a.name, [], node.lineno) for a in node.names if a.name.split(".")[0] == "fingerlift"]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[: len(package.split(".")) - node.level + 1]
+                target = ".".join(base + ([node.module] if node.module else []))
+            else:
+                target = node.module or ""
+            if target.split(".")[0] != "fingerlift":
+                continue
+            names = [a.name for a in node.names]
+            # "from pkg import mod" imports the module pkg.mod
+            subs = [n for n in names if (PACKAGE.parent / (target + "." + n).replace(".", "/")).with_suffix(".py").exists()
+                    or (PACKAGE.parent / (target + "." + n).replace(".", "/") / "__init__.py").exists()]
+            for n in subs:
+                out.append((f"{target}.{n}", [], node.lineno))
+            rest = [n for n in names if n not in subs]
+            if rest or not subs:
+                out.append((target, rest, node.lineno))
+    return out
+
+
+MODULES = {module_name(p): p for p in PACKAGE.rglob("*.py")}
+GRAPH = {m: imports(p) for m, p in MODULES.items()}
+
+
+def layers() -> dict[str, int]:
+    """Top-level name (module or sub-package) -> layer, from the table in docs/architecture.md."""
+    table = {}
+    for line in (ROOT / "docs" / "architecture.md").read_text().splitlines():
+        m = re.match(r"^\|\s*(\d+)\s*\|(.*)\|\s*$", line)
+        if m:
+            for name in re.findall(r"`([\w.]+)`", m.group(2)):
+                table[name] = int(m.group(1))
+    return table
+
+
+def top(module: str) -> str:
+    return module.split(".")[1] if "." in module else "__init__"
+
+
+def test_every_module_has_a_layer():
+    table = layers()
+    missing = sorted({top(m) for m in MODULES if top(m) != "__init__"} - set(table))
+    assert not missing, f"modules without a layer in docs/architecture.md: {missing}"
+
+
+def test_no_upward_import():
+    table = layers()
+    bad = []
+    for m, deps in GRAPH.items():
+        if m == "fingerlift":
+            continue  # the package's face re-exports the API
+        for dep, _, line in deps:
+            if dep == "fingerlift":
+                bad.append(f"{m}:{line} imports the package's face")
+            elif table[top(dep)] > table[top(m)]:
+                bad.append(f"{m}:{line} (layer {table[top(m)]}) imports {dep} (layer {table[top(dep)]})")
+    assert not bad, "\n".join(bad)
+
+
+def test_hollow_and_solid_do_not_import_each_other():
+    bad = [f"{m}:{line} imports {dep}" for m, deps in GRAPH.items() for dep, _, line in deps
+           if {top(m), top(dep)} == {"hollow", "solid"}]
+    assert not bad, "\n".join(bad)
+
+
+def test_no_private_name_from_another_module():
+    bad = [f"{m}:{line} takes {n} from {dep}" for m, deps in GRAPH.items() for dep, names, line in deps
+           for n in names if n.startswith("_") and dep != m]
+    assert not bad, "\n".join(bad)
+
+
+def test_no_import_circle():
+    edges = {m: {d for d, _, _ in deps if d in MODULES and d != m} for m, deps in GRAPH.items()}
+    # a sub-package's modules import its __init__ implicitly; only explicit imports count here
+    state, stack, circles = {}, [], []
+
+    def visit(m):
+        state[m] = 1
+        stack.append(m)
+        for d in sorted(edges[m]):
+            if state.get(d) == 1:
+                circles.append(stack[stack.index(d):] + [d])
+            elif d not in state:
+                visit(d)
+        stack.pop()
+        state[m] = 2
+
+    for m in sorted(edges):
+        if m not in state:
+            visit(m)
+    assert not circles, "\n".join(" -> ".join(c) for c in circles)
+
+
+@pytest.mark.parametrize("checker", [m for m in MODULES if top(m) == "certcheck"])
+def test_the_certificate_checker_shares_no_code(checker):
+    assert not GRAPH[checker], f"{checker} must import nothing of fingerlift: {GRAPH[checker]}"
+
+
+def test_the_walker_sees_a_planted_upward_import(tmp_path):
+    """The checks can fail: a lower module importing a higher one is reported."""
+    table = layers()
+    assert table["fem"] < table["hollow"]
+    planted = tmp_path / "fingerlift" / "fem" / "x.py"
+    planted.parent.mkdir(parents=True)
+    planted.write_text("from ..hollow.cspace import _U\n")
+    global PACKAGE
+    saved, PACKAGE = PACKAGE, tmp_path / "fingerlift"
+    try:
+        (dep, names, _), = imports(planted)
+    finally:
+        PACKAGE = saved
+    assert dep == "fingerlift.hollow.cspace" and names == ["_U"]
