@@ -38,11 +38,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np  # noqa: E402
 
 import fingerlift as fl  # noqa: E402
-from fingerlift.hollow import (
-    cspace,  # noqa: E402
-    goal,  # noqa: E402
-)
-from fingerlift.hollow import planner as planning  # noqa: E402
+from fingerlift.hollow import cspace, goal  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "ellipse_hollow.toml"
@@ -50,11 +46,26 @@ BASE = "13d53f1"  # the last commit with the per-placement condensation and the 
 STAGES = ("build", "goals", "start_cone", "total")
 
 
+#: the old modules' relative imports, as today's modules
+OLD_IMPORTS = {
+    "from .geometry import ROT90": "from fingerlift.geometry import ROT90",
+    "from .mechanics import Condensation, RingRest, ring_rest":
+        "from fingerlift.fem.mechanics import Condensation\nfrom fingerlift.fem.rest import RingRest, ring_rest",
+    "from .cspace import HollowCSpace": "from fingerlift.hollow.cspace import HollowCSpace",
+    "from .motion import check_segment": "from fingerlift.hollow.motion import check_segment",
+    "from .postprocess import minimum_turns, sequential_drop":
+        "from fingerlift.planning.postprocess import minimum_turns, sequential_drop",
+    "from .rrt import RRTOptions, RRTResult, rrt": "from fingerlift.planning.rrt import RRTOptions, RRTResult, rrt",
+}
+
+
 def load_old(name: str, commit: str = BASE):
     """The module ``fingerlift.<name>`` as it was at ``commit`` (its relative imports resolve to
     the current package; the old cspace needs only Condensation, RingRest and ring_rest)."""
     src = subprocess.run(["git", "-C", str(ROOT), "show", f"{commit}:src/fingerlift/{name}.py"],
                          capture_output=True, text=True, check=True).stdout
+    for old_import, new_import in OLD_IMPORTS.items():  # the flat layout of then -> today's modules
+        src = src.replace(old_import, new_import)
     mod_name = f"fingerlift._old_{name}"
     module = importlib.util.module_from_spec(importlib.util.spec_from_loader(mod_name, loader=None))
     module.__package__ = "fingerlift"
@@ -114,7 +125,7 @@ def main(argv=None) -> None:
                 old_goal.least_work_goal, old_goal.straight_squeeze_goal, old_planning.start_cone)
             t_new, (sn, gn, ssn, cn) = run_pipeline(
                 lambda: cspace.HollowCSpace.build(obj, pair, supports, g.mu, g.kappa, prepared=new_pre),
-                goal.least_work_goal, goal.straight_squeeze_goal, planning.start_cone)
+                goal.least_work_goal, goal.straight_squeeze_goal, lambda space: space.start_cone())
             if rnd == 0:
                 for k in ("C", "J", "n", "L", "response"):
                     worst[k] = max(worst[k], rel(getattr(sn, k), getattr(so, k)))

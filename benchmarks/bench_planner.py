@@ -591,9 +591,9 @@ def prototypes(repeats: int = 7) -> dict:
     out["sampler_weight_us_per_batch_of_32"] = {"core": 1e6 * t_ref / len(batches), "prototype": 1e6 * t_new / len(batches),
                                                "speedup": t_ref / t_new}
     # the goal's minimization
-    from fingerlift.hollow.goal import N_CONE, _lift_off_line, _work_coefficients
+    from fingerlift.hollow.goal import N_CONE, _work_coefficients
 
-    psi_c, v2 = _lift_off_line(space)
+    psi_c, v2 = space.lift_off_line
     poly = space.constraint_polynomials(psi_c, v2)[:N_CONE]
     w = _work_coefficients(space, psi_c, v2)
     b_ref, iv_ref = goal_mod._minimize(poly, w, space.rtol)
