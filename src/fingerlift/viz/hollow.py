@@ -1,7 +1,13 @@
 """Figures of hollow-object plans (the paper's Figs. 3 and 4) and the replay animation.
 
-Every function takes the library's result objects and writes PNG (or GIF) files; nothing
-here computes mechanics. Lengths are drawn in millimetres, forces in newtons.
+Every ``figure_*`` function takes the library's result objects and writes a PNG (or GIF) file;
+the matching ``make_*`` function builds and returns the matplotlib Figure without writing it
+(for tests and notebooks). Nothing here computes mechanics. Lengths are drawn in millimetres,
+forces in newtons.
+
+Rules every figure keeps: a legend entry only for something drawn; limits fitted to everything
+drawn; forces drawn to one scale per figure with a scale bar, and forces too small for that scale
+drawn as unit-direction arrows in their own style with their own legend entry.
 """
 
 from __future__ import annotations
@@ -12,73 +18,143 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.animation import FuncAnimation, PillowWriter
 
-from .common import CONE_COLOR, MM, closed, draw_cone
+from .common import CONE_COLOR, MM, closed, draw_cone, fit_limits, force_scale_bar
 
 COLORS = {"reference": "0.65", "rest": "tab:blue", "shape": "tab:blue", "force": "tab:red",
-          "support": "tab:green", "cone": CONE_COLOR, "rrt": "0.5", "path": "tab:red", "straight": "tab:purple"}
+          "direction": "m", "support": "tab:green", "cone": CONE_COLOR, "rrt": "0.55",
+          "path": "tab:red", "straight": "tab:purple"}
+
+#: Forces below this fraction of the weight are round-off (e.g. the fingers' force at rest): not drawn.
+ZERO_FORCE = 1e-9
+#: An arrow shorter than this fraction of the object's size cannot be seen: drawn as a direction instead.
+TINY_ARROW = 0.03
+#: Length of a unit-direction arrow, as a fraction of the object's size.
+DIRECTION_LENGTH = 0.22
+
+
+def _label_once(ax, label: str) -> str:
+    """``label`` the first time it is used on ``ax``, otherwise a label the legend skips."""
+    used = {a.get_label() for a in (*ax.lines, *ax.patches)}
+    return "_nolegend_" if label in used else label
+
+
+def _arrow(ax, p, vec, color, label, ls="-", lw=1.8):
+    """An arrow from ``p`` along ``vec`` (m): a labelled line for the shaft and an arrow head on it."""
+    a, b = p * MM, (p + vec) * MM
+    ax.plot([a[0], b[0]], [a[1], b[1]], color=color, lw=lw, ls=ls, solid_capstyle="butt",
+            label=_label_once(ax, label), zorder=4)
+    ax.annotate("", xy=b, xytext=b - 0.05 * (b - a), zorder=4,
+                arrowprops=dict(arrowstyle="-|>", color=color, lw=lw, shrinkA=0, shrinkB=0,
+                                mutation_scale=14))
 
 
 def draw_state(ax, sp_, shape, finger_forces, support_forces, normals, force_scale, title, reference=True,
                forces_as_directions=False):
     """One panel of the ring of C-space ``sp_``: deformed shape, finger forces with their cones,
-    support forces, table."""
+    support forces, table.
+
+    Forces (N) are drawn at ``force_scale`` (m/N). A finger force whose arrow would be shorter than
+    :data:`TINY_ARROW` of the size, or every nonzero finger force if ``forces_as_directions``, is
+    drawn as a dashed unit-direction arrow labelled as such; forces below :data:`ZERO_FORCE` times
+    the weight are not drawn. Limits are left to the caller (:func:`~fingerlift.viz.common.fit_limits`).
+    Returns the number of finger forces drawn as directions.
+    """
     size = sp_.size
     if reference:
         ax.plot(*closed(sp_.nodes).T, color=COLORS["reference"], lw=0.8, ls="--", label="reference shape")
-    ax.plot(*closed(shape).T, color=COLORS["shape"], lw=1.6, label="deformed shape")
+    ax.plot(*closed(shape).T, color=COLORS["shape"], lw=1.6, label="deformed shape", zorder=3)
     ax.axhline(0, color="k", lw=1.0)
-    ax.fill_between(np.array([-1, 1]) * 0.75 * size * MM, 0, -0.04 * size * MM, color="0.85", zorder=0)
+    ax.axhspan(-1e6, 0, color="0.85", zorder=0)
+    directions = 0
     for k, i in enumerate(sp_.fingers):
         p = shape[i]
         draw_cone(ax, p, normals[k], sp_.mu, sp_.kappa, 0.18 * size, label=(k == 0))
         f = finger_forces[k]
         nf = np.linalg.norm(f)
-        if nf > (0.0 if forces_as_directions else 1e-6 * sp_.weight):  # no round-off arrows at rest
-            vec = f / nf * 0.22 * size if forces_as_directions else f * force_scale
-            ax.annotate("", xy=(p + vec) * MM, xytext=p * MM,
-                        arrowprops=dict(arrowstyle="-|>", color=COLORS["force"], lw=1.8))
-        ax.plot(*(p * MM), "o", color="k", ms=5, label="finger contact" if k == 0 else None)
+        if nf > (0.0 if forces_as_directions else ZERO_FORCE * sp_.weight):
+            if forces_as_directions or nf * force_scale < TINY_ARROW * size:
+                _arrow(ax, p, f / nf * DIRECTION_LENGTH * size, COLORS["direction"],
+                       "finger force direction (too small to scale)", ls=(0, (4, 2)), lw=1.8)
+                directions += 1
+            else:
+                _arrow(ax, p, f * force_scale, COLORS["force"], "finger force")
+        ax.plot(*(p * MM), "o", color="k", ms=5, label="finger contact" if k == 0 else None, zorder=5)
     for k, i in enumerate(sp_.supports):
         p = shape[i]
-        ax.plot(*(p * MM), "^", color=COLORS["support"], ms=7, label="support" if k == 0 else None)
-        if support_forces[k] > 0 and not forces_as_directions:
-            ax.annotate("", xy=(p + np.array([0, support_forces[k] * force_scale])) * MM, xytext=p * MM,
-                        arrowprops=dict(arrowstyle="-|>", color=COLORS["support"], lw=1.5))
-    ax.plot([], [], color=COLORS["force"], lw=1.8, label="finger force" + (" (direction)" if forces_as_directions else ""))
+        ax.plot(*(p * MM), "^", color=COLORS["support"], ms=7, label="support" if k == 0 else None, zorder=5)
+        if support_forces[k] > ZERO_FORCE * sp_.weight:
+            _arrow(ax, p, np.array([0.0, support_forces[k] * force_scale]), COLORS["support"], "support force",
+                   lw=1.5)
     ax.set_aspect("equal")
     ax.set_title(title, fontsize=10)
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
-    ax.set_xlim(-0.75 * size * MM, 0.75 * size * MM)
-    ax.set_ylim(-0.04 * size * MM, 1.05 * size * MM)
     ax.grid(alpha=0.25)
+    return directions
+
+
+def _table_depth(sp_) -> tuple:
+    """Extra bounds that keep a strip of the table (4 % of the size) in view."""
+    return (0.0, 0.0, -0.04 * sp_.size * MM, 0.0)
+
+
+def _scale_bar(ax, sp_, force_scale):
+    force_scale_bar(ax, force_scale * MM, 0.15 * sp_.size * MM)
 
 
 def _rest_normals(sp_):
     return sp_.n / np.linalg.norm(sp_.n, axis=1, keepdims=True)
 
 
-def figure_rest(sp_, path: Path, magnify: float = 1.0) -> Path:
-    """Reference and resting shapes (Fig. 3a, b) of C-space ``sp_``, with supports, fingers and cones."""
+def make_rest(sp_, magnify: float = 1.0):
+    """Figure of the reference and resting shapes (Fig. 3a, b) of C-space ``sp_``, with supports, fingers and cones."""
     fig, ax = plt.subplots(figsize=(6.5, 5.5))
     shape = sp_.nodes + magnify * sp_.rest_displacement
     scale = 0.25 * sp_.size / max(sp_.J.max(), 1e-300)
     mag = "" if magnify == 1 else f", displacement x{magnify:g}"
     draw_state(ax, sp_, shape, np.zeros((2, 2)), sp_.J, _rest_normals(sp_), scale,
-               f"At rest under gravity (to scale{mag}); weight {sp_.weight:.4g} N")
+               f"At rest under gravity (to scale{mag}); weight {sp_.weight:.4g} N\n"
+               f"no finger force at rest; support forces at {scale * MM:.3g} mm/N")
+    fit_limits([ax], include=_table_depth(sp_))
+    _scale_bar(ax, sp_, scale)
     ax.legend(loc="upper right", fontsize=7, framealpha=0.9)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    return fig
+
+
+def _save(fig, path: Path, dpi: int) -> Path:
+    fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
+
+
+def figure_rest(sp_, path: Path, magnify: float = 1.0) -> Path:
+    """Write :func:`make_rest` to ``path`` (PNG)."""
+    return _save(make_rest(sp_, magnify), path, 130)
 
 
 def _fmt_psi(psi):
     return "(" + ", ".join(f"{v * MM:.2f}" for v in psi) + ") mm"
 
 
-def figure_shapes(plan, path: Path) -> Path:
-    """Shapes at start, each intermediate path vertex and the goal (Fig. 3b-d), and the straight squeeze (Fig. 3e)."""
+def _shared_legend(fig, axes, **kw):
+    """One figure legend with every label drawn on any of ``axes`` (first occurrence wins)."""
+    seen = {}
+    for ax in axes:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            seen.setdefault(lab, h)
+    return fig.legend(list(seen.values()), list(seen.keys()), **kw)
+
+
+def _force_scale(plan) -> float:
+    """m/N so that the largest finger force of the replay is drawn 0.25 of the object's size long."""
+    fmax = max(np.linalg.norm(s.finger_forces, axis=1).max() for s in plan.replay.states)
+    return 0.25 * plan.space.size / (fmax if fmax > 0 else 1.0)
+
+
+def make_shapes(plan):
+    """Figure of the shapes at start, each intermediate path vertex and the goal (Fig. 3b-d), and the
+    straight squeeze (Fig. 3e), all at one force scale."""
     rep = plan.replay
     sp_ = plan.space
     verts = plan.path.path
@@ -86,12 +162,12 @@ def figure_shapes(plan, path: Path) -> Path:
     for k, v in enumerate(verts):
         st = min(rep.path_states, key=lambda s: np.linalg.norm(s.psi - v))
         picks.append((st, ("start" if k == 0 else "goal (lift-off)" if k == len(verts) - 1 else f"turn {k}")))
-    fmax = max(np.abs(s.finger_forces).max() for s in rep.states) or 1.0
-    scale = 0.25 * sp_.size / fmax
+    scale = _force_scale(plan)
     n = len(picks) + 1
     cols = min(n, 3)
     rows = int(np.ceil(n / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(5.0 * cols, 4.6 * rows), squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(5.0 * cols, 4.8 * rows + 0.6), squeeze=False,
+                             layout="constrained")
     for ax, (st, label) in zip(axes.flat, picks):
         draw_state(ax, sp_, st.shape, st.finger_forces, st.support_forces, st.normals, scale,
                    f"{label}: $\\Psi$ = {_fmt_psi(st.psi)}\nwork {st.work * 1e3:.3f} mJ")
@@ -99,47 +175,86 @@ def figure_shapes(plan, path: Path) -> Path:
     t = plan.straight.t_exit if plan.straight is not None and not plan.straight.valid else 1.0
     psi = t * plan.goal.psi
     shape = sp_.shape(psi)
-    ff = sp_.finger_forces(psi) if t > 0 else sp_.finger_forces(plan.goal.psi)
+    ff = sp_.finger_forces(psi)
+    fmag = np.linalg.norm(ff, axis=1).max()
+    if t > 0 and fmag * scale >= TINY_ARROW * sp_.size:
+        note = ""
+    else:  # the forces grow linearly from zero: draw their direction (that of the goal's at t = 0)
+        ff = ff if t > 0 else sp_.finger_forces(plan.goal.psi)
+        note = f"\n|f| = {fmag:.2g} N: finger forces as directions"
     a = sp_.normals(psi)
     verdict = "fails" if t < 1 else "succeeds"
     draw_state(ax, sp_, shape, ff, sp_.support_forces(psi), a / np.linalg.norm(a, axis=1, keepdims=True), scale,
-               f"straight squeeze {verdict}" + (f" at t = {t:.2g}:\nforces leave their cones" if t < 1 else ""),
-               forces_as_directions=True)
+               f"straight squeeze {verdict}" + (f" at t = {t:.2g}: forces leave their cones" if t < 1 else "")
+               + note, forces_as_directions=bool(note))
+    used = list(axes.flat)[:len(picks) + 1]
     for extra in list(axes.flat)[len(picks) + 1:]:
         extra.axis("off")
-    handles, labels = axes.flat[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8)
+    fit_limits(used, include=_table_depth(sp_))
+    for ax in used:
+        _scale_bar(ax, sp_, scale)
+    _shared_legend(fig, used, loc="outside lower center", ncol=5, fontsize=8)
     fig.suptitle(f"{plan.scenario.name}: planned path with {len(verts) - 2} turn(s) "
-                 f"(forces drawn at {scale * MM:.3g} mm/N)", fontsize=11)
-    fig.tight_layout(rect=(0, 0.06, 1, 0.96))
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+                 f"(forces drawn at {scale * MM:.3g} mm/N in every panel)", fontsize=11)
+    return fig
 
 
-def figure_paths(plan, path: Path) -> Path:
-    """Planned paths per finger in the plane (Fig. 4): (a) by RRT, (b) post-processed."""
+def figure_shapes(plan, path: Path) -> Path:
+    """Write :func:`make_shapes` to ``path`` (PNG)."""
+    return _save(make_shapes(plan), path, 120)
+
+
+def off_path_edges(tree: np.ndarray, parents: np.ndarray, path: np.ndarray, rtol: float = 1e-9) -> list:
+    """Indices i of the tree edges (parents[i], i) that are not a segment of ``path``.
+
+    ``tree`` (m, d) and ``path`` (k, d) are points in C-space; an edge counts as on the path when
+    its two ends match two consecutive path vertices (either order) to ``rtol`` of the path's extent.
+    """
+    tol = rtol * max(float(np.abs(path).max()) if len(path) else 0.0, 1e-300)
+    segs = [(a, b) for a, b in zip(path[:-1], path[1:])]
+    out = []
+    for i in range(1, len(tree)):
+        p, q = tree[parents[i]], tree[i]
+        on = any((np.abs(p - a).max() <= tol and np.abs(q - b).max() <= tol)
+                 or (np.abs(p - b).max() <= tol and np.abs(q - a).max() <= tol) for a, b in segs)
+        if not on:
+            out.append(i)
+    return out
+
+
+def make_paths(plan):
+    """Figure of the planned paths per finger in the plane (Fig. 4): (a) by RRT, (b) post-processed.
+
+    The RRT tree is drawn (thin, grey, under the path) only where it leaves the path; when every
+    tree edge is a path edge the panel title says so and the legend has no tree entry.
+    """
     sp_ = plan.space
     base = sp_.finger_positions(np.zeros(4))
     fig, axes = plt.subplots(2, 2, figsize=(9, 8), squeeze=False)
     left_first = base[0, 0] < base[1, 0]
-    tree = plan.path.tree
-    parents = plan.path.parents
+    tree = np.asarray(plan.path.tree)
+    parents = np.asarray(plan.path.parents)
+    off = off_path_edges(tree, parents, np.asarray(plan.path.rrt_path)) if len(tree) > 1 else []
     straight = np.linspace(0, 1, 2)[:, None] * plan.goal.psi
     for row, (pts, name) in enumerate(((plan.path.rrt_path, "(a) RRT"), (plan.path.path, "(b) post-processed"))):
         for k, side in enumerate(("left", "right") if left_first else ("first", "second")):
             ax = axes[row, k]
-            if row == 0 and len(tree) > 1:
-                for i in range(1, len(tree)):
-                    seg = np.array([tree[parents[i]], tree[i]]).reshape(2, 2, 2)[:, k]
-                    ax.plot(*(seg * MM).T, color="0.8", lw=0.6, label="RRT tree" if i == 1 else None)
+            title = f"{name}: {side} finger"
+            if row == 0 and off:
+                seg = np.full((3 * len(off), 2), np.nan)
+                seg[0::3] = tree[parents[off]].reshape(-1, 2, 2)[:, k]
+                seg[1::3] = tree[off].reshape(-1, 2, 2)[:, k]
+                ax.plot(*(seg * MM).T, color=COLORS["rrt"], lw=0.7, zorder=1,
+                        label=f"RRT tree off the path ({len(off)} of {len(tree) - 1} edges)")
+            elif row == 0 and len(tree) > 1:
+                title += f"\n(the RRT tree is the path: {len(tree)} nodes)"
             xy = pts.reshape(-1, 2, 2)[:, k] * MM
-            ax.plot(*xy.T, "-o", color=COLORS["path"], ms=4, lw=1.8, label="path")
+            ax.plot(*xy.T, "-o", color=COLORS["path"], ms=4, lw=1.8, label="path", zorder=3)
             sxy = straight.reshape(-1, 2, 2)[:, k] * MM
-            ax.plot(*sxy.T, "--", color=COLORS["straight"], lw=1.2, label="straight squeeze")
-            ax.plot(0, 0, "ks", ms=6, label="start")
-            ax.plot(*xy[-1], "*", color="gold", mec="k", ms=13, label="goal")
-            ax.set_title(f"{name}: {side} finger", fontsize=10)
+            ax.plot(*sxy.T, "--", color=COLORS["straight"], lw=1.2, label="straight squeeze", zorder=2)
+            ax.plot(0, 0, "ks", ms=6, label="start", zorder=4)
+            ax.plot(*xy[-1], "*", color="gold", mec="k", ms=13, label="goal", zorder=4)
+            ax.set_title(title, fontsize=10)
             ax.set_xlabel(r"$\psi_x$ (mm)")
             ax.set_ylabel(r"$\psi_y$ (mm)")
             ax.set_aspect("equal", adjustable="datalim")
@@ -147,69 +262,137 @@ def figure_paths(plan, path: Path) -> Path:
             ax.legend(fontsize=7, loc="best")
     fig.suptitle("Finger displacements from rest", fontsize=11)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return fig
 
 
-def figure_margins(plan, path: Path) -> Path:
-    """Friction-angle margin and support forces along the planned path and the straight squeeze."""
+def figure_paths(plan, path: Path) -> Path:
+    """Write :func:`make_paths` to ``path`` (PNG)."""
+    return _save(make_paths(plan), path, 120)
+
+
+# Curves of the two fingers (supports) coincide for symmetric placements: the first is drawn wide
+# and pale with round markers, the second narrow on top of it with crosses at other places, so
+# both stay visible wherever they overlap.
+_CURVE_STYLES = (dict(color="tab:blue", lw=3.6, alpha=0.55, marker="o", ms=5, zorder=2),
+                 dict(color="tab:green", lw=1.4, alpha=1.0, marker="x", ms=6, zorder=3))
+
+
+def _styled(ax, x, y, k, label, straight=False):
+    st = dict(_CURVE_STYLES[k])
+    n = len(x)
+    every = max(n // 8, 1)
+    st["markevery"] = (0, every) if k == 0 else (every // 2, every)
+    if straight:
+        st.update(ls=(0, (5, 2)) if k == 0 else (0, (1.5, 1.5)), lw=st["lw"] * 0.8, marker=None)
+    ax.plot(x, y, label=label, **st)
+
+
+def make_margins(plan):
+    """Figure of the friction-angle margin and support forces along the planned path and the straight squeeze.
+
+    States without finger force (rest) have no force direction, hence no margin: they are left out.
+    """
     sp_ = plan.space
     rep = plan.replay
     states = rep.path_states
     # arc length in C-space as the abscissa (mm)
     s = np.concatenate([[0.0], np.cumsum([np.linalg.norm(b.psi - a.psi) for a, b in zip(states[:-1], states[1:])])]) * MM
     margins = np.degrees(np.array([st.margins for st in states]))
+    forced = np.array([np.linalg.norm(st.finger_forces, axis=1) > ZERO_FORCE * sp_.weight for st in states])
+    margins = np.where(forced, margins, np.nan)
     sup = np.array([st.support_forces for st in states])
     ts = np.linspace(0, 1, 200)
     spsi = ts[:, None] * plan.goal.psi
     smarg = np.degrees(sp_.cone_margin(spsi))
+    smarg[0] = np.nan  # rest: no force, no margin
     ssup = sp_.support_forces(spsi)
     ss = ts * np.linalg.norm(plan.goal.psi) * MM
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7.5, 6.5), sharex=False)
-    colors = ("tab:blue", "tab:green")
     for k, name in enumerate(("finger 1", "finger 2")):
-        a1.plot(s[1:], margins[1:, k], lw=1.8, color=colors[k], label=f"planned, {name}")
-        a1.plot(ss[1:], smarg[1:, k], "--", lw=1.2, color=colors[k], label=f"straight, {name}")
+        _styled(a1, s, margins[:, k], k, f"planned, {name}")
+    for k, name in enumerate(("finger 1", "finger 2")):
+        _styled(a1, ss, smarg[:, k], k, f"straight, {name}", straight=True)
     a1.axhline(0, color="k", lw=0.8)
     a1.set_ylabel(r"cone margin $\arctan(\kappa\mu) - |\theta|$ (deg)")
     a1.set_title("Distance of each finger force from the edge of its narrowed cone (< 0: slips)", fontsize=10)
     a1.legend(fontsize=8)
     a1.grid(alpha=0.3)
     for k in range(2):
-        a2.plot(s, sup[:, k], lw=1.8, color=colors[k], label=f"planned, support {k + 1}")
-        a2.plot(ss, ssup[:, k], "--", lw=1.2, color=colors[k], label=f"straight, support {k + 1}")
+        _styled(a2, s, sup[:, k], k, f"planned, support {k + 1}")
+    for k in range(2):
+        _styled(a2, ss, ssup[:, k], k, f"straight, support {k + 1}", straight=True)
     a2.axhline(0, color="k", lw=0.8)
     a2.set_xlabel(r"distance travelled in C-space $|\Delta\Psi|$ (mm)")
     a2.set_ylabel("support force (N)")
     a2.set_title("Table forces: lift-off where both reach zero", fontsize=10)
     a2.legend(fontsize=8)
     a2.grid(alpha=0.3)
+    a1.set_xlabel(r"distance travelled in C-space $|\Delta\Psi|$ (mm)")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return fig
+
+
+def figure_margins(plan, path: Path) -> Path:
+    """Write :func:`make_margins` to ``path`` (PNG)."""
+    return _save(make_margins(plan), path, 120)
+
+
+def frame_title(state, weight: float) -> str:
+    """Title of one replay frame: phase, work and the cone margin of each finger that pushes.
+
+    A finger whose force is below :data:`ZERO_FORCE` times ``weight`` (N) has no force direction,
+    hence no margin; a state where neither pushes (rest) shows none.
+    """
+    phase = "hanging" if state.phase == "hang" else f"segment {state.segment + 1}"
+    pushing = np.linalg.norm(state.finger_forces, axis=1) > ZERO_FORCE * weight
+    text = f"{phase}: work {state.work * 1e3:.3f} mJ"
+    if not pushing.any():
+        return text + ", no finger force"
+    return text + ", margins " + ", ".join(f"{np.degrees(m):.1f}" if p else "-"
+                                           for m, p in zip(state.margins, pushing)) + " deg"
+
+
+def draw_replay_frame(ax, plan, i: int, force_scale: float, limits=None):
+    """Draw replay state ``i`` of ``plan`` on a cleared ``ax`` (forces at ``force_scale`` m/N)."""
+    ax.clear()
+    sp_ = plan.space
+    st = plan.replay.states[i]
+    draw_state(ax, sp_, st.shape, st.finger_forces, st.support_forces, st.normals, force_scale,
+               frame_title(st, sp_.weight))
+    if limits is None:
+        fit_limits([ax], include=_table_depth(sp_))
+    else:
+        ax.set_xlim(*limits[:2])
+        ax.set_ylim(*limits[2:])
+    _scale_bar(ax, sp_, force_scale)
+    ax.legend(loc="upper right", fontsize=6, framealpha=0.9)
+
+
+def make_replay(plan, fps: int = 12):
+    """(Figure, FuncAnimation) of the quasi-static replay, lift-off and hanging included.
+
+    Every frame has the same limits (the union over the frames) and the same force scale.
+    """
+    sp_ = plan.space
+    scale = _force_scale(plan)
+    fig, ax = plt.subplots(figsize=(5.5, 5.0))
+    boxes = []
+    for st in plan.replay.states:  # artists only, nothing rendered: the union of what the frames draw
+        ax.clear()
+        draw_state(ax, sp_, st.shape, st.finger_forces, st.support_forces, st.normals, scale, "")
+        boxes.append(fit_limits([ax], pad=0.0, include=_table_depth(sp_)))
+    b = np.array(boxes)
+    lim = np.array([b[:, 0].min(), b[:, 1].max(), b[:, 2].min(), b[:, 3].max()])
+    m = 0.06 * max(lim[1] - lim[0], lim[3] - lim[2])
+    lim += np.array([-m, m, -m, m])
+    anim = FuncAnimation(fig, lambda i: draw_replay_frame(ax, plan, i, scale, lim) or [],
+                         frames=len(plan.replay.states), blit=False, interval=1000 / fps)
+    return fig, anim
 
 
 def animation_replay(plan, path: Path, fps: int = 12) -> Path:
-    """GIF of the quasi-static replay, lift-off and hanging included."""
-    rep = plan.replay
-    sp_ = plan.space
-    fmax = max(np.abs(s.finger_forces).max() for s in rep.states) or 1.0
-    scale = 0.25 * sp_.size / fmax
-    fig, ax = plt.subplots(figsize=(5.5, 5.0))
-
-    def frame(i):
-        ax.clear()
-        st = rep.states[i]
-        phase = "hanging" if st.phase == "hang" else f"segment {st.segment + 1}"
-        draw_state(ax, sp_, st.shape, st.finger_forces, st.support_forces, st.normals, scale,
-                   f"{phase}: work {st.work * 1e3:.3f} mJ, margins "
-                   + ", ".join(f"{np.degrees(m):.1f}" for m in st.margins) + " deg")
-        ax.legend(loc="upper right", fontsize=6, framealpha=0.9)
-        return []
-
-    anim = FuncAnimation(fig, frame, frames=len(rep.states), blit=False)
+    """Write :func:`make_replay` to ``path`` (GIF)."""
+    fig, anim = make_replay(plan, fps)
     anim.save(path, writer=PillowWriter(fps=fps), dpi=80)
     plt.close(fig)
     return path
