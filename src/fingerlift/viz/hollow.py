@@ -352,39 +352,48 @@ def frame_title(state, weight: float) -> str:
                                            for m, p in zip(state.margins, pushing)) + " deg"
 
 
-def draw_replay_frame(ax, plan, i: int, force_scale: float, limits=None):
-    """Draw replay state ``i`` of ``plan`` on a cleared ``ax`` (forces at ``force_scale`` m/N)."""
+def replay_limits(plan, force_scale: float | None = None) -> np.ndarray:
+    """(xmin, xmax, ymin, ymax) in mm holding what every replay frame draws, padded by 6 %."""
+    sp_ = plan.space
+    scale = _force_scale(plan) if force_scale is None else force_scale
+    fig, ax = plt.subplots()
+    for st in plan.replay.states:  # every frame's artists on one axes, nothing rendered
+        draw_state(ax, sp_, st.shape, st.finger_forces, st.support_forces, st.normals, scale, "")
+    lim = fit_limits([ax], pad=0.0, include=_table_depth(sp_))
+    plt.close(fig)
+    m = 0.06 * max(lim[1] - lim[0], lim[3] - lim[2])
+    return lim + np.array([-m, m, -m, m])
+
+
+def draw_replay_frame(ax, plan, i: int, force_scale: float | None = None, limits=None):
+    """Draw replay state ``i`` of ``plan`` on ``ax`` (cleared first).
+
+    Forces are drawn at ``force_scale`` (m/N; default: that of every hollow figure of the plan),
+    within ``limits`` (mm; default: fitted to this frame).
+    """
     ax.clear()
     sp_ = plan.space
+    scale = _force_scale(plan) if force_scale is None else force_scale
     st = plan.replay.states[i]
-    draw_state(ax, sp_, st.shape, st.finger_forces, st.support_forces, st.normals, force_scale,
+    draw_state(ax, sp_, st.shape, st.finger_forces, st.support_forces, st.normals, scale,
                frame_title(st, sp_.weight))
     if limits is None:
         fit_limits([ax], include=_table_depth(sp_))
     else:
         ax.set_xlim(*limits[:2])
         ax.set_ylim(*limits[2:])
-    _scale_bar(ax, sp_, force_scale)
+    _scale_bar(ax, sp_, scale)
     ax.legend(loc="upper right", fontsize=6, framealpha=0.9)
 
 
 def make_replay(plan, fps: int = 12):
     """(Figure, FuncAnimation) of the quasi-static replay, lift-off and hanging included.
 
-    Every frame has the same limits (the union over the frames) and the same force scale.
+    Every frame has the same limits (:func:`replay_limits`) and the same force scale.
     """
-    sp_ = plan.space
     scale = _force_scale(plan)
+    lim = replay_limits(plan, scale)
     fig, ax = plt.subplots(figsize=(5.5, 5.0))
-    boxes = []
-    for st in plan.replay.states:  # artists only, nothing rendered: the union of what the frames draw
-        ax.clear()
-        draw_state(ax, sp_, st.shape, st.finger_forces, st.support_forces, st.normals, scale, "")
-        boxes.append(fit_limits([ax], pad=0.0, include=_table_depth(sp_)))
-    b = np.array(boxes)
-    lim = np.array([b[:, 0].min(), b[:, 1].max(), b[:, 2].min(), b[:, 3].max()])
-    m = 0.06 * max(lim[1] - lim[0], lim[3] - lim[2])
-    lim += np.array([-m, m, -m, m])
     anim = FuncAnimation(fig, lambda i: draw_replay_frame(ax, plan, i, scale, lim) or [],
                          frames=len(plan.replay.states), blit=False, interval=1000 / fps)
     return fig, anim
