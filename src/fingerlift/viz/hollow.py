@@ -400,9 +400,15 @@ def make_replay(plan, fps: int = 12):
 
 
 def animation_replay(plan, path: Path, fps: int = 12) -> Path:
-    """Write :func:`make_replay` to ``path`` (GIF)."""
-    fig, anim = make_replay(plan, fps)
-    anim.save(path, writer=PillowWriter(fps=fps), dpi=80)
+    """Write the frames of :func:`make_replay` to ``path`` (GIF), rendering each frame once."""
+    scale = _force_scale(plan)
+    lim = replay_limits(plan, scale)
+    fig, ax = plt.subplots(figsize=(5.5, 5.0))
+    writer = PillowWriter(fps=fps)
+    with writer.saving(fig, path, dpi=80):
+        for i in range(len(plan.replay.states)):
+            draw_replay_frame(ax, plan, i, scale, lim)
+            writer.grab_frame()
     plt.close(fig)
     return path
 
