@@ -108,7 +108,7 @@ def _rest_normals(sp_):
 
 def make_rest(sp_, magnify: float = 1.0):
     """Figure of the reference and resting shapes (Fig. 3a, b) of C-space ``sp_``, with supports, fingers and cones."""
-    fig, ax = plt.subplots(figsize=(6.5, 5.5))
+    fig, ax = plt.subplots(figsize=(8.0, 5.5))
     shape = sp_.nodes + magnify * sp_.rest_displacement
     scale = 0.25 * sp_.size / max(sp_.J.max(), 1e-300)
     mag = "" if magnify == 1 else f", displacement x{magnify:g}"
@@ -117,7 +117,7 @@ def make_rest(sp_, magnify: float = 1.0):
                f"no finger force at rest; support forces at {scale * MM:.3g} mm/N")
     fit_limits([ax], include=_table_depth(sp_))
     _scale_bar(ax, sp_, scale)
-    ax.legend(loc="upper right", fontsize=7, framealpha=0.9)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7, framealpha=0.9)  # off the drawing
     fig.tight_layout()
     return fig
 
