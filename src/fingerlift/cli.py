@@ -50,12 +50,16 @@ def plan(scenario: Path = typer.Argument(..., help="scenario TOML file"),
     """Plan, replay, and write DIR/plan.json and the figures."""
     from .scenario import load_scenario
     from .output import plan_and_write
+    from .planning.trust import trust_warning
 
     sc = load_scenario(scenario)
     if seed is not None and seed < 0:
         raise ScenarioError("must be >= 0", key="--seed")
     result = plan_and_write(sc, out, seed=seed, figures=figures, progress=_say(quiet))
     data = result.to_json()
+    warning = trust_warning(data.get("nonlinear"))
+    if warning:
+        typer.echo(warning)
     if data["feasible"]:
         typer.echo(f"plan found: goal work {data['work']:.4g} J, {len(data['path']) - 2} turn(s); "
                    f"straight squeeze {'succeeds' if data['straight']['feasible'] else 'fails'}; wrote {out / 'plan.json'}")

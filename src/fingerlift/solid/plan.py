@@ -28,6 +28,7 @@ import numpy as np
 from ..planning.rrt import RRTOptions, rrt
 from ..planning.seeding import make_rng, seed_json
 from .contact import ContactError, ContactState, aggregate_forces
+from .exact import nonlinear_report
 from .goal import GoalEstimate, estimate_goal, squeeze_estimate
 from .space import BoxSampler, SolidExtender, SolidSpace
 
@@ -137,6 +138,7 @@ class SolidPlan:
         out["basis"] = None if sp_ is None else {"s": lst(sp_.basis[:, 0]), "l": lst(sp_.basis[:, 1])}
         out["weight"] = None if sp_ is None else float(sp_.model.weight)
         out["states"] = [] if sp_ is None else [self.state_json(r) for r in self.states]
+        out["nonlinear"] = nonlinear_report(self)  # the exact-mechanics check (fingerlift.solid.exact)
         return out
 
 
