@@ -45,15 +45,17 @@ constraints, which are what the solid's contact modes need:
 * every other dof load-free.
 
 Newton's method on the reduced unknowns (free dofs, slider angles) with a backtracking line
-search on the residual norm, and load stepping when a full Newton solve fails: the Newton
-homotopy R(z) - (1 - tau) R(z_0) = 0, tau from 0 to 1 in adaptive steps. From the reference
-state (z_0 = 0) this is exactly the incremental loading f_int(u) = tau f_ext.
+search (on the energy slope, :func:`_newton`), and load stepping when a full Newton solve
+fails: the Newton homotopy R_tau(z) - (1 - tau) R_0(z_0) = 0, tau from 0 to 1 in adaptive
+steps, with the prescribed displacements also stepped from the guess's values to theirs.
+From the reference state (z_0 = 0) this is exactly incremental loading, f_int(u) = tau f_ext
+with u_d = tau * value.
 """
 
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
@@ -419,8 +421,9 @@ def solve_equilibrium(model: ExactSolid, cons: Constraints, f_ext: np.ndarray, g
         Starting displacements (m); default zero (the reference). Slider angles start from
         the directions of the guessed node positions to their centres.
     scale : float, optional
-        Force scale (N) of the convergence test (RESIDUAL_TOL * scale); default the largest
-        of |f_ext| summed and the largest internal force at the guess.
+        Force scale (N) of the convergence test (rtol * scale); default the largest of
+        |f_ext| summed, the largest internal force at the guess and the largest residual at
+        the guess with the prescribed displacements applied.
     max_newton : int
         Newton iterations per load step.
     rtol : float
@@ -431,19 +434,27 @@ def solve_equilibrium(model: ExactSolid, cons: Constraints, f_ext: np.ndarray, g
     ExactSolveError
         No convergence even with load steps down to MIN_LOAD_STEP.
     """
-    red = _Reduced(model, cons)
     f_ext = np.asarray(f_ext, float)
     u0 = np.zeros(model.n_dofs) if guess is None else np.asarray(guess, float).ravel()
+    v0 = u0[cons.fixed]
+
+    def at(tau: float) -> _Reduced:  # the prescribed displacements are stepped with the load
+        return _Reduced(model, replace(cons, values=v0 + tau * (cons.values - v0)))
+
+    red = at(0.0)
     z0 = red.z_of(u0)
     R0, _, _, _ = red.residual(z0, f_ext, False)
-    if scale is None:
-        scale = max(float(np.abs(f_ext).sum()), float(np.abs(model.internal_force(u0)).max()), 1e-300)
+    if scale is None:  # the load, or the forces the prescribed displacements cause
+        R1 = at(1.0).residual(z0, f_ext, False)[0]
+        scale = max(float(np.abs(f_ext).sum()), float(np.abs(model.internal_force(u0)).max()),
+                    float(np.abs(R1).max(initial=0.0)), 1e-300)
     tol = rtol * scale
     total_iter, steps = 0, 0
     z, tau, h = z0, 0.0, 1.0
     while True:
         target = min(1.0, tau + h)
         shift = (1.0 - target) * R0
+        red = at(target)
         z_new, ok, it = _newton(red, z, f_ext, shift, tol, max_newton)
         total_iter += it
         if ok:
@@ -558,16 +569,16 @@ class BoundaryChord:
         i = cons.sliders
         z = red.z_of(guess)
         tol = rtol * scale
-        last = np.inf
+        errs = []
         Zs, Fs = [], []  # Anderson history: iterates and their chord updates
         for it in range(max_iter + 1):
             R, u, r, _ = red.residual(z, f_ext, False)
             err = float(np.abs(R).max(initial=0.0))
             if err <= tol:
                 return Equilibrium(u, r, err, it, 1)
-            if not np.isfinite(err) or (it >= 3 and err > 0.5 * last):
-                return None
-            last = err
+            if not np.isfinite(err) or (len(errs) >= 3 and err > 0.5 * errs[-3]):
+                return None  # not halved in three iterations: stalled
+            errs.append(err)
             y = self.lu.solve(r[nb2:])
             rt = r[:nb2] - self.K_Ib.T @ y
             th = z[nf:]
