@@ -159,7 +159,7 @@ def slider_problem(blob, rho):
     """The blob on a frictionless table pressed by two rigid circles whose contact nodes slide."""
     obj, model = blob
     X = obj.nodes
-    low = np.argsort(X[: obj.n_boundary, 1])[:2]
+    low = np.argsort(X[: obj.n_boundary, 1])[:3]  # the lowest node and both neighbours
     side = [int(np.argmin(X[: obj.n_boundary, 0])), int(np.argmax(X[: obj.n_boundary, 0]))]
     R = 0.5  # flat-ish rigid indenters (a node alone on a small convex circle would slide off it)
     centres = X[side] + np.array([[-R + 4e-4, 0.0], [R - 4e-4, 0.0]])  # 0.4 mm into the object

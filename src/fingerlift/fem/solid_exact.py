@@ -59,6 +59,7 @@ from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
+import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
@@ -232,7 +233,11 @@ class ExactSolid:
 
     def jacobians(self, u: np.ndarray) -> np.ndarray:
         """det F (m,) of every triangle: <= 0 means an inverted element."""
-        return np.linalg.det(self.deformation_gradients(u))
+        U = np.asarray(u, float).reshape(-1, 2)
+        ux, uy = U[self.triangles, 0], U[self.triangles, 1]
+        gx, gy = self.grads[:, :, 0], self.grads[:, :, 1]
+        return ((1.0 + np.sum(ux * gx, 1)) * (1.0 + np.sum(uy * gy, 1))
+                - np.sum(ux * gy, 1) * np.sum(uy * gx, 1))
 
 
 def skfem_forms(lam: float, mu: float, depth: float):
@@ -533,16 +538,17 @@ class BoundaryChord:
     boundary dofs and the slider angles exactly as in :func:`solve_equilibrium`
     (du_b = Q dz, rows projected by W), a small dense solve. Each iteration costs one
     internal-force evaluation, two triangular solves and an (m x m) dense solve, m the
-    boundary unknowns, and contracts the error by about |K_0^{-1} (K_t - K_0)|: the strains
+    boundary unknowns (its matrix W^T S Q is formed and factorized once per solve, at the
+    guess's slider angles), and contracts the error by about |K_0^{-1} (K_t - K_0)|: the strains
     and rotations, a few percent for the states of a plan. It gives up (returns None) when
     the residual stops contracting; callers then use :func:`solve_equilibrium`.
     """
 
-    def __init__(self, model: ExactSolid, nb: int):
+    def __init__(self, model: ExactSolid, nb: int, u_ref: np.ndarray | None = None):
         self.model, self.nb = model, int(nb)
         n = model.n_dofs
         b, I = np.arange(2 * nb), np.arange(2 * nb, n)
-        K0 = model.tangent(np.zeros(n))
+        K0 = model.tangent(np.zeros(n) if u_ref is None else np.asarray(u_ref, float).ravel())
         self.lu = spla.splu(K0[I][:, I].tocsc())
         self.K_Ib = K0[I][:, b].toarray()
         self.X = self.lu.solve(self.K_Ib)
@@ -581,23 +587,32 @@ class BoundaryChord:
             errs.append(err)
             y = self.lu.solve(r[nb2:])
             rt = r[:nb2] - self.K_Ib.T @ y
+            if it == 0:  # the chord matrix, at the guess's slider angles, factorized once
+                th = z[nf:]
+                nrm = np.column_stack([np.cos(th), np.sin(th)])
+                t = rot90(nrm)
+                w = t - cons.rho[:, None] * nrm
+                m = len(fb) + ns
+                Q = np.zeros((nb2, m))
+                W = np.zeros((nb2, m))
+                Q[cols_b, np.arange(len(fb))] = W[cols_b, np.arange(len(fb))] = 1.0
+                k = len(fb) + np.arange(ns)
+                for d in range(2):
+                    Q[2 * i + d, k] = cons.radius * t[:, d]
+                    W[2 * i + d, k] = w[:, d]
+                A = W.T @ self.S @ Q
+                if not np.all(np.isfinite(A)):
+                    return None
+                lu_A = la.lu_factor(A, check_finite=False)
+                piv = np.abs(np.diag(lu_A[0]))
+                if piv.min(initial=np.inf) <= 1e-13 * piv.max(initial=0.0):  # the constraints do not hold the object
+                    return None
+            # the right-hand side with the current slider rows (t - rho n) . r, which define R
             th = z[nf:]
             nrm = np.column_stack([np.cos(th), np.sin(th)])
-            t = rot90(nrm)
-            w = t - cons.rho[:, None] * nrm
-            m = len(fb) + ns
-            Q = np.zeros((nb2, m))
-            W = np.zeros((nb2, m))
-            Q[cols_b, np.arange(len(fb))] = W[cols_b, np.arange(len(fb))] = 1.0
-            k = len(fb) + np.arange(ns)
-            for d in range(2):
-                Q[2 * i + d, k] = cons.radius * t[:, d]
-                W[2 * i + d, k] = w[:, d]
-            A = W.T @ self.S @ Q
-            try:
-                dzb = np.linalg.solve(A, -(W.T @ rt))
-            except np.linalg.LinAlgError:
-                return None
+            w_now = rot90(nrm) - cons.rho[:, None] * nrm
+            rhs = np.concatenate([rt[cols_b], np.sum(w_now * rt.reshape(-1, 2)[i], axis=1)])
+            dzb = la.lu_solve(lu_A, -rhs, check_finite=False)
             dub = Q @ dzb
             dz = np.empty_like(z)
             dz[fi] = -y - self.X @ dub

@@ -46,8 +46,9 @@ MODE_FORCE_TOL = 1e-3
 MODE_LENGTH_TOL = 1e-4
 #: The goal lifts when the exact table force is at most this fraction of the weight.
 LIFT_FORCE_TOL = 1e-6
-#: Equilibria are solved to a largest residual of CHECK_RTOL times the (scaled) weight.
-CHECK_RTOL = 1e-9
+#: Equilibria are solved to a largest residual of CHECK_RTOL times the (scaled) weight: a hundred
+#: times below the smallest force the check judges (LIFT_FORCE_TOL weights).
+CHECK_RTOL = 1e-8
 #: Active-set iterations of the table contact set (rest, goal).
 TABLE_ITERATIONS = 20
 
@@ -330,32 +331,45 @@ class Checker:
         if force <= LIFT_FORCE_TOL * self.weight:
             return force, table, None, eq.u
         up = np.asarray(basis_l, float).reshape(2, 2)  # fingertip motion per unit l
+        k = self.weight / (1e-3 * self.size)  # N/m: a force scale per unit of clearance
 
-        def at(dl, u0, tab):
-            moved = _moved(st, up * dl)
-            c = mode_constraints(self.obj.nodes, self.radius, self.mu, moved, table=np.zeros(0, np.int64))
+        def g(dl, u0, tab):
+            """T / k - (lowest height): continuous, decreasing in dl, zero at lift-off."""
+            c = mode_constraints(self.obj.nodes, self.radius, self.mu, _moved(st, up * dl),
+                                 table=np.zeros(0, np.int64))
             e, tb = self.solve_with_table(c, tab, u0)
-            return float(e.reaction[2 * tb + 1].sum()), tb, e.u
+            y_low = float(np.min(self.obj.nodes[: self.nb, 1] + e.u[1: 2 * self.nb: 2]))
+            return float(e.reaction[2 * tb + 1].sum()) / k - max(y_low, 0.0), tb, e.u
 
-        lo, hi, u_lo = 0.0, None, eq.u
-        dl = max(1e-4 * self.size, 1e-9)
-        for _ in range(40):  # bracket: double the extra lift until it lifts
-            f, tb, u = at(dl, u_lo, table)
-            if f <= LIFT_FORCE_TOL * self.weight:
-                hi = dl
+        lo, g_lo, u_lo = 0.0, force / k, eq.u
+        hi = None
+        dl = max(force / k, 1e-4 * self.size)
+        for _ in range(40):  # bracket: grow the extra lift until it lifts
+            v, tb, u = g(dl, u_lo, table)
+            if v <= 0.0:
+                hi, g_hi = dl, v
                 break
-            lo, u_lo, table = dl, u, tb
+            lo, g_lo, u_lo, table = dl, v, u, tb
             dl *= 2.0
         if hi is None:
             return force, table, None, eq.u
-        while hi - lo > 1e-3 * hi:  # bisection to 0.1 %
-            mid = 0.5 * (lo + hi)
-            f, tb, u = at(mid, u_lo, table)
-            if f <= LIFT_FORCE_TOL * self.weight:
-                hi = mid
+        side = 0
+        for _ in range(60):  # Illinois regula falsi to 0.1 % of the lift
+            if hi - lo <= 1e-3 * hi:
+                break
+            mid = hi - g_hi * (hi - lo) / (g_hi - g_lo)
+            v, tb, u = g(mid, u_lo, table)
+            if v <= 0.0:
+                hi, g_hi = mid, v
+                if side == -1:
+                    g_lo *= 0.5
+                side = -1
             else:
-                lo, u_lo, table = mid, u, tb
-        return force, table, float(hi * up[0, 1]), eq.u  # rise of each fingertip
+                lo, g_lo, u_lo, table = mid, v, u, tb
+                if side == 1:
+                    g_hi *= 0.5
+                side = 1
+        return force, table, float(hi * up[0, 1]), eq.u  # the rise of each fingertip (m)
 
 
 def _moved(st, dc: np.ndarray):
@@ -397,13 +411,21 @@ def check_solid_plan(plan, chord: bool = True) -> ExactCheck:
     chk = Checker(space.obj, g.finger_radius, g.mu, g.kappa, chord=chord)
     rest = chk.rest(space.rest)
     chk.place_fingers(space.start, rest)
-    prev_lin, prev_exact, out = None, rest.displacement.ravel(), []
+    out, corrections, prev_modes = [], [], None
     for rep in plan.states:
         lin_u = space.model.full_displacement(rep.state).ravel()
-        guess = prev_exact if prev_lin is None else prev_exact + (lin_u - prev_lin)  # continuation
+        modes = (rep.state.mode.tobytes(), rep.state.finger.tobytes())
+        if not corrections:
+            guess = rest.displacement.ravel()
+        elif len(corrections) >= 2 and modes == prev_modes:  # continuation: the exact - linear
+            guess = lin_u + 2 * corrections[-1] - corrections[-2]  # correction extrapolated
+        else:
+            guess = lin_u + corrections[-1]
         ex, u = chk.state(rep.phi, chk.frame(rep.state), guess)
         out.append(ex)
-        prev_lin, prev_exact = lin_u, u
+        corrections.append(u - lin_u)
+        prev_modes = modes
+        prev_exact = u
     check = ExactCheck(rest, out)
     if plan.feasible:
         force, table, extra, _ = chk.lift_goal(chk.frame(plan.states[-1].state), prev_exact, space.basis[:, 1])
@@ -465,15 +487,21 @@ def _report(chk: Checker, plan, check: ExactCheck) -> dict:
     }
 
 
-def nonlinear_report(plan) -> dict | None:
-    """plan.json's ``nonlinear`` key for a solid plan (None without a rest state); computed once per plan."""
+def exact_check(plan) -> ExactCheck | None:
+    """:func:`check_solid_plan` of ``plan``, computed once per plan (None without a rest state)."""
     if plan.space is None:
         return None
-    cached = getattr(plan, "_nonlinear_report", None)
+    cached = getattr(plan, "_exact_check", None)
     if cached is None:
-        try:
-            cached = check_solid_plan(plan).report
-        except ExactSolveError as exc:
-            cached = {"model": "linear", "ok": False, "error": str(exc)}
-        plan._nonlinear_report = cached
+        cached = check_solid_plan(plan)
+        plan._exact_check = cached
     return cached
+
+
+def nonlinear_report(plan) -> dict | None:
+    """plan.json's ``nonlinear`` key for a solid plan (None without a rest state)."""
+    try:
+        check = exact_check(plan)
+    except ExactSolveError as exc:
+        return {"model": "linear", "ok": False, "error": str(exc)}
+    return None if check is None else check.report
