@@ -8,7 +8,8 @@ This module knows no object kind: it reads only the report's keys
     min_cone_margin_deg, min_true_cone_margin_deg (deg or None), sag (m), sag_ratio,
     rest_stable, self_intersecting, ok
 
-and, when present, ``modes_consistent`` and ``first_inconsistent_state`` (solids).
+and, when present, ``modes_consistent``, ``first_inconsistent_state`` and ``inconsistency``
+(solids: the first state whose contact modes fail under exact mechanics, and how).
 """
 
 from __future__ import annotations
@@ -40,8 +41,13 @@ def trust_warning(report: dict | None) -> str | None:
             advice.append(f"lift the fingers {1e3 * extra:.3g} mm further")
     if report.get("modes_consistent") is False:
         k = report.get("first_inconsistent_state")
-        parts.append("the contact modes of the plan do not hold" + (f" from state {k} on" if k is not None else ""))
-        advice.append("expect the fingertips to slip or separate there")
+        why = report.get("inconsistency")
+        parts.append("the contact modes of the plan do not hold" + (f" from state {k} on" if k is not None else "")
+                     + (f" ({why})" if why else ""))
+        if why and "table" in why:
+            advice.append("the object leaves the table later along the path than planned")
+        else:
+            advice.append("expect the fingertips to slip or separate there")
     for key, cone in (("min_true_cone_margin_deg", "the friction cone"),
                       ("min_cone_margin_deg", "the cone narrowed by kappa")):
         m = report.get(key)
