@@ -50,11 +50,11 @@ def main(argv=None):
     plan_solid(scenario, seed=0)  # warm-up (imports, caches)
     plans, checks, states, last = [], [], [], None
     for seed in range(args.repeats):
-        tp, plan = timed(lambda: plan_solid(scenario, seed=seed))
+        tp, plan = timed(lambda seed=seed: plan_solid(scenario, seed=seed))
         if not plan.feasible:
             print(f"seed {seed}: no plan ({plan.reason})")
             continue
-        tc, check = timed(lambda: check_solid_plan(plan))
+        tc, check = timed(lambda plan=plan: check_solid_plan(plan))
         plans.append(tp)
         checks.append(tc)
         states.append(len(plan.states))
@@ -71,7 +71,7 @@ def main(argv=None):
         chk = Checker(plan.space.obj, g.finger_radius, g.mu, g.kappa, chord=chord)
         chk.place_fingers(plan.space.start, check.rest)
         st = chk.frame(goal.state)
-        one[name] = float(np.median([timed(lambda: chk.state(goal.phi, st, u_lin))[0] for _ in range(5)]))
+        one[name] = float(np.median([timed(lambda c=chk, s=st: c.state(goal.phi, s, u_lin))[0] for _ in range(5)]))
     mp, mc = float(np.median(plans)), float(np.median(checks))
     print(f"example: {EXAMPLE.name}, {plan.space.obj.n} mesh nodes, {len(plan.space.obj.triangles)} triangles, "
           f"median {int(np.median(states))} reported states, {len(plans)} plans")

@@ -9,7 +9,13 @@ import scipy.sparse.linalg as spla
 from scipy.integrate import solve_bvp
 
 from fingerlift.fem.solid import SolidObject
-from fingerlift.fem.solid_exact import BoundaryChord, Constraints, ExactSolid, skfem_forms, solve_equilibrium
+from fingerlift.fem.solid_exact import (
+    BoundaryChord,
+    Constraints,
+    ExactSolid,
+    skfem_forms,
+    solve_equilibrium,
+)
 
 E_, NU, RHO, DEPTH = 1e5, 0.3, 600.0, 0.02
 
@@ -27,7 +33,7 @@ def rectangle(L, H, nx, ny):
     """Structured mesh of [0, L] x [0, H], counter-clockwise triangles (alternating diagonals)."""
     x, y = np.meshgrid(np.linspace(0, L, nx + 1), np.linspace(0, H, ny + 1), indexing="ij")
     nodes = np.column_stack([x.ravel(), y.ravel()])
-    idx = lambda i, j: i * (ny + 1) + j  # noqa: E731
+    idx = lambda i, j: i * (ny + 1) + j
     tris = []
     for i in range(nx):
         for j in range(ny):
@@ -67,7 +73,7 @@ def test_energy_is_exactly_invariant_under_finite_rigid_motions(blob, angle):
 
 
 def test_forces_and_tangent_match_finite_differences(blob):
-    obj, model = blob
+    _, model = blob
     rng = np.random.default_rng(11)
     u = rng.normal(scale=2e-3, size=model.n_dofs)  # strains of several percent, finite rotations
     f = model.internal_force(u)

@@ -14,7 +14,13 @@ import fingerlift as fl
 from fingerlift.fem.solid_exact import Constraints, ExactSolid, solve_equilibrium
 from fingerlift.planning.trust import SAG_RATIO_LIMIT, trust_warning
 from fingerlift.solid.contact import FREE, STICK, TABLE
-from fingerlift.solid.exact import Checker, check_solid_plan, exact_check, mode_constraints, scaled_state
+from fingerlift.solid.exact import (
+    Checker,
+    check_solid_plan,
+    exact_check,
+    mode_constraints,
+    scaled_state,
+)
 from fingerlift.solid.plan import plan_solid
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"

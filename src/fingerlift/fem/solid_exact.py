@@ -114,12 +114,12 @@ class ExactSolid:
     _cols: np.ndarray = field(repr=False)
 
     @classmethod
-    def of(cls, obj) -> "ExactSolid":
+    def of(cls, obj) -> ExactSolid:
         """The exact counterpart of ``obj`` (same mesh, E, nu, depth)."""
         return cls.from_mesh(obj.nodes, obj.triangles, obj.young, obj.poisson, obj.depth)
 
     @classmethod
-    def from_mesh(cls, nodes, triangles, young: float, poisson: float, depth: float) -> "ExactSolid":
+    def from_mesh(cls, nodes, triangles, young: float, poisson: float, depth: float) -> ExactSolid:
         nodes = np.asarray(nodes, float)
         triangles = np.asarray(triangles, np.int64)
         g, area = shape_gradients(nodes, triangles)

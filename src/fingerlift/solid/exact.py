@@ -36,7 +36,13 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import scipy.sparse.linalg as spla
 
-from ..fem.solid_exact import BoundaryChord, Constraints, ExactSolid, ExactSolveError, solve_equilibrium
+from ..fem.solid_exact import (
+    BoundaryChord,
+    Constraints,
+    ExactSolid,
+    ExactSolveError,
+    solve_equilibrium,
+)
 from ..planning.trust import SAG_RATIO_LIMIT
 from .contact import FREE, SLIP, STICK, TABLE, outward_normals, rot90
 
