@@ -417,14 +417,17 @@ def check_solid_plan(plan, chord: bool = True) -> ExactCheck:
     chk = Checker(space.obj, g.finger_radius, g.mu, g.kappa, chord=chord)
     rest = chk.rest(space.rest)
     chk.place_fingers(space.start, rest)
-    out, corrections, prev_modes = [], [], None
+    out, corrections, prev_modes, same = [], [], None, 0
     for rep in plan.states:
         lin_u = space.model.full_displacement(rep.state).ravel()
         modes = (rep.state.mode.tobytes(), rep.state.finger.tobytes())
+        same = same + 1 if modes == prev_modes else 1  # states in a row with these modes, this one included
         if not corrections:
             guess = rest.displacement.ravel()
-        elif len(corrections) >= 2 and modes == prev_modes:  # continuation: the exact - linear
-            guess = lin_u + 2 * corrections[-1] - corrections[-2]  # correction extrapolated
+        elif same >= 4:  # continuation: the exact - linear correction extrapolated (quadratic)
+            guess = lin_u + 3 * corrections[-1] - 3 * corrections[-2] + corrections[-3]
+        elif same == 3:  # (linear)
+            guess = lin_u + 2 * corrections[-1] - corrections[-2]
         else:
             guess = lin_u + corrections[-1]
         ex, u = chk.state(rep.phi, chk.frame(rep.state), guess)
