@@ -238,3 +238,15 @@ def test_plan_json_carries_the_nonlinear_report(example):
     data = plan.to_json()
     assert data["nonlinear"] == check.report
     json.dumps(data["nonlinear"])
+
+
+def test_fingerlift_plan_prints_the_trust_warning_for_a_solid(tmp_path, capsys):
+    """The command line prints the report's one warning line (the example's modes fail at a state)."""
+    from fingerlift.cli import main
+
+    rc = main(["plan", str(EXAMPLES / "ellipse_solid.toml"), "--out", str(tmp_path), "--no-figures", "--quiet"])
+    out = capsys.readouterr().out
+    data = json.loads((tmp_path / "plan.json").read_text())
+    assert rc == 0
+    assert out.splitlines()[0] == trust_warning(data["nonlinear"])
+    assert "warning: under exact mechanics" in out
