@@ -1,0 +1,677 @@
+"""Geometrically exact mechanics of a ring (or an open chain) of line segments.
+
+The discrete strain energy is the one of :class:`~fingerlift.ring.RingObject` (Section II of
+the paper, U = (E w h / 2) * integral of (eps^2 + h^2/12 zeta^2) ds), with exact kinematics
+instead of its linearization about the reference shape:
+
+    U(x) = sum_e (E A / 2 L_e) (l_e - L_e)^2  +  sum_i (E I / 2 s_i) (phi_i - Phi_i)^2,
+
+with l_e = |x_b - x_a| the current length of segment e (reference L_e), phi_i the current
+turning angle at node i, atan2 of the cross and dot products of the directions of its two
+segments (reference Phi_i), and s_i = (L_{i-1} + L_i) / 2 from the reference. E A = E w h,
+E I = E w h^3 / 12. The load is dead: gravity G (N) does the work G . (x - X), so the total
+potential is Pi(x) = U(x) - G . (x - X), and an equilibrium solves grad U = G + F with F the
+reactions at held dofs (external forces on the object, N).
+
+U is invariant under every finite rigid motion (lengths and turning angles are); its Hessian
+at the reference is exactly the linear stiffness K of ``ring.py`` (the linear energy
+1/2 u^T K u is what this U becomes for small u, and is invariant only to first order).
+
+Equilibria come from Newton's method with a residual line search, started from a warm state
+by the tangent predictor, with load stepping (continuation: the step towards the target is
+halved when Newton fails). The gradient and the sparse Hessian are assembled by vectorized
+numpy from per-element blocks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as la
+from scipy.linalg import lapack
+import scipy.sparse as sp
+
+from ..errors import FingerliftError
+from ..geometry import ROT90, polygon_is_simple
+
+#: Newton converges when the largest residual force is below this fraction of the load scale.
+FORCE_RTOL = 1e-10
+#: Newton also stops when its correction moves no node by more than this fraction of the size
+#: (the residual then is at its round-off floor, which for a stiff, lightly loaded chain can
+#: exceed FORCE_RTOL times the load).
+STEP_RTOL = 1e-12
+#: A support pulling by more than this fraction of the weight is released.
+PULL_RTOL = 1e-11
+#: A released support below the table by more than this fraction of the size is put back.
+GAP_RTOL = 1e-11
+#: The rest state is stable when the constrained tangent stiffness's lowest eigenvalue exceeds
+#: this fraction of the same eigenvalue of the linear stiffness K.
+STABLE_RTOL = 1e-6
+
+
+_EYE2 = np.eye(2)
+_SIGN2 = np.array([[1.0, -1.0], [-1.0, 1.0]])  # a segment's two nodes
+# d^2 phi on the node triple (p, i, q): -d^2 theta(d_1) on (p, i) and +d^2 theta(d_2) on (i, q)
+_P1 = np.array([[-1.0, 1.0, 0.0], [1.0, -1.0, 0.0], [0.0, 0.0, 0.0]])
+_P2 = np.array([[0.0, 0.0, 0.0], [0.0, 1.0, -1.0], [0.0, -1.0, 1.0]])
+
+
+class ExactSolveError(FingerliftError, RuntimeError):
+    """Newton's method (with line search and load stepping) found no equilibrium."""
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    """Angles (rad) wrapped into [-pi, pi)."""
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def _theta_hessians(d: np.ndarray, r2: np.ndarray) -> np.ndarray:
+    """Hessians (m, 2, 2) of the direction angle theta(d) = atan2(d_y, d_x) of vectors d.
+
+    grad theta = ROT90 d / |d|^2; its derivative is [[2 dx dy, dy^2 - dx^2], [dy^2 - dx^2, -2 dx dy]] / |d|^4.
+    """
+    dx, dy = d[:, 0], d[:, 1]
+    inv = 1.0 / (r2 * r2)
+    H = np.empty((len(d), 2, 2))
+    H[:, 0, 0] = 2.0 * dx * dy * inv
+    H[:, 1, 1] = -H[:, 0, 0]
+    H[:, 0, 1] = H[:, 1, 0] = (dy * dy - dx * dx) * inv
+    return H
+
+
+@dataclass(eq=False)
+class ExactRing:
+    """The geometrically exact energy of a chain of segments (closed ring by default).
+
+    Parameters
+    ----------
+    nodes : (n, 2) ndarray
+        Reference node positions X (m); counter-clockwise for a ring.
+    axial : float
+        E A (N).
+    bending : float
+        E I (N m^2).
+    load : (2n,) ndarray
+        Dead load G (N), dof order x0, y0, x1, y1, ...
+    closed : bool
+        A ring (segment n-1 joins node n-1 to node 0, every node bends) or an open chain
+        (segments i -> i+1 for i < n-1, bending at the interior nodes 1 .. n-2).
+    """
+
+    nodes: np.ndarray
+    axial: float
+    bending: float
+    load: np.ndarray
+    closed: bool = True
+    _cache: dict = field(default_factory=dict, repr=False)
+
+    def __post_init__(self):
+        X = np.asarray(self.nodes, float)
+        self.nodes = X
+        n = len(X)
+        self.load = np.asarray(self.load, float)
+        if self.load.shape != (2 * n,):
+            raise ValueError(f"load must have {2 * n} entries")
+        i = np.arange(n if self.closed else n - 1)
+        self._a, self._b = i, (i + 1) % n  # segment e runs from node a to node b
+        if self.closed:
+            self._p, self._i, self._q = (np.arange(n) - 1) % n, np.arange(n), (np.arange(n) + 1) % n
+            self._s_in, self._s_out = (np.arange(n) - 1) % n, np.arange(n)
+        else:
+            j = np.arange(1, n - 1)
+            self._p, self._i, self._q = j - 1, j, j + 1
+            self._s_in, self._s_out = j - 1, j
+        d = X[self._b] - X[self._a]
+        self._D0 = d
+        self.L = np.hypot(d[:, 0], d[:, 1])  # reference lengths (m)
+        self.Phi = self._turning(d)  # reference turning angles (rad)
+        self.s = 0.5 * (self.L[self._s_in] + self.L[self._s_out])  # node lengths (m)
+        self.k_axial = self.axial / self.L  # N/m
+        self.k_bend = self.bending / self.s  # N m
+        # sparse pattern: a 4 x 4 block per segment, a 6 x 6 block per bending node
+        dof = lambda nodes: np.column_stack([2 * nodes, 2 * nodes + 1])  # noqa: E731
+        ds = np.hstack([dof(self._a), dof(self._b)])
+        db = np.hstack([dof(self._p), dof(self._i), dof(self._q)])
+        rows = np.concatenate([np.repeat(ds, 4, axis=1).ravel(), np.repeat(db, 6, axis=1).ravel()])
+        cols = np.concatenate([np.tile(ds, (1, 4)).ravel(), np.tile(db, (1, 6)).ravel()])
+        N = 2 * n
+        key = rows * N + cols
+        uniq, self._scatter = np.unique(key, return_inverse=True)
+        self._rows, self._cols = uniq // N, uniq % N
+        counts = np.bincount(self._rows, minlength=N)
+        self._indptr = np.concatenate([[0], np.cumsum(counts)])
+        self._ds, self._db = ds, db
+        self._grad_dofs = np.concatenate([ds.ravel(), db.ravel()])
+        # a node order in which the ring's matrices are banded: 0, n-1, 1, n-2, ... for a ring
+        # (every element couples nodes at most 4 places apart), the natural one for a chain
+        if self.closed:
+            k = np.arange(n)
+            place = np.where(k <= n // 2, 2 * k, 2 * (n - k) - 1)
+        else:
+            place = np.arange(n)
+        self._dof_place = np.column_stack([2 * place, 2 * place + 1]).ravel()  # dof -> banded position
+
+    @classmethod
+    def from_object(cls, obj) -> "ExactRing":
+        """The exact ring of a :class:`~fingerlift.ring.RingObject` (its E A, E I and gravity G)."""
+        return cls(obj.nodes, obj.axial_stiffness, obj.bending_stiffness, obj.gravity())
+
+    # -- kinematics ------------------------------------------------------------------
+    @property
+    def n(self) -> int:
+        return len(self.nodes)
+
+    @property
+    def weight(self) -> float:
+        """The load's scale |sum G_y| (N), or its largest entry if the load has no net y part."""
+        w = abs(float(self.load[1::2].sum()))
+        return w if w > 0 else float(np.abs(self.load).max(initial=0.0))
+
+    @property
+    def size(self) -> float:
+        """Largest extent of the reference shape (m)."""
+        return float(np.ptp(self.nodes, axis=0).max())
+
+    def _turning(self, d: np.ndarray) -> np.ndarray:
+        d1, d2 = d[self._s_in], d[self._s_out]
+        return np.arctan2(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0], d1[:, 0] * d2[:, 0] + d1[:, 1] * d2[:, 1])
+
+    def _kinematics(self, u: np.ndarray):
+        u = np.asarray(u, float).reshape(-1, 2)
+        d = self._D0 + (u[self._b] - u[self._a])  # from displacements: round-off relative to u, not to x
+        x = u
+        r2 = d[:, 0] ** 2 + d[:, 1] ** 2
+        length = np.sqrt(r2)
+        dphi = _wrap(self._turning(d) - self.Phi)
+        return x, d, r2, length, dphi
+
+    def lengths(self, u) -> np.ndarray:
+        """Current segment lengths l_e (m) at displacements u."""
+        return self._kinematics(u)[3]
+
+    def turning_angles(self, u) -> np.ndarray:
+        """Current turning angles phi_i (rad) at the bending nodes."""
+        return _wrap(self._kinematics(u)[4] + self.Phi)
+
+    # -- energy ----------------------------------------------------------------------
+    def energy(self, u) -> float:
+        """Strain energy U (J) at nodal displacements u ((n, 2) or (2n,), m; positions X + u)."""
+        _, _, _, length, dphi = self._kinematics(u)
+        return float(0.5 * (self.k_axial @ (length - self.L) ** 2) + 0.5 * (self.k_bend @ dphi**2))
+
+    def potential(self, u, load: np.ndarray | None = None) -> float:
+        """Total potential Pi = U - G . u (J) under the dead load G (or ``load``)."""
+        G = self.load if load is None else load
+        return self.energy(u) - float(G @ np.ravel(u))
+
+    def gradient(self, u) -> np.ndarray:
+        """grad U (2n,, N) at displacements u: the internal forces at every dof."""
+        _, d, r2, length, dphi = self._kinematics(u)
+        f = (self.k_axial * (1.0 - self.L / length))[:, None] * d  # tension times tangent
+        g = d @ ROT90.T / r2[:, None]  # grad theta of every segment
+        m = (self.k_bend * dphi)[:, None]
+        g1, g2 = g[self._s_in] * m, g[self._s_out] * m
+        vals = np.concatenate([np.hstack([-f, f]).ravel(), np.hstack([g1, -g1 - g2, g2]).ravel()])
+        return np.bincount(self._grad_dofs, vals, 2 * self.n)
+
+    def _block_values(self, u) -> np.ndarray:
+        """The entries of every element's Hessian block, in the order of the sparse pattern.
+
+        Stretching: (E A / L_e) [t t^T + (1 - L_e / l_e)(I - t t^T)] on the pattern
+        [[1, -1], [-1, 1]] of the segment's two nodes. Bending: (E I / s_i) (b b^T + dphi
+        d^2 phi) with b = d phi / d(x_p, x_i, x_q) and phi = theta(d_2) - theta(d_1).
+        """
+        _, d, r2, length, dphi = self._kinematics(u)
+        c = 1.0 - self.L / length
+        tt = (d[:, :, None] * d[:, None, :]) / r2[:, None, None]
+        Ks = self.k_axial[:, None, None] * (c[:, None, None] * _EYE2 + (1.0 - c)[:, None, None] * tt)
+        S = (_SIGN2[None, :, None, :, None] * Ks[:, None, :, None, :]).reshape(-1, 16)
+        g = d @ ROT90.T / r2[:, None]
+        H = _theta_hessians(d, r2)
+        g1, g2 = g[self._s_in], g[self._s_out]
+        b = np.hstack([g1, -g1 - g2, g2])  # d phi / d (x_p, x_i, x_q)
+        kb, m = self.k_bend, (self.k_bend * dphi)[:, None, None]
+        B = (kb[:, None, None] * b[:, :, None]) * b[:, None, :]
+        curv = (_P1[None, :, None, :, None] * (m * H[self._s_in])[:, None, :, None, :]
+                + _P2[None, :, None, :, None] * (m * H[self._s_out])[:, None, :, None, :])
+        B += curv.reshape(-1, 6, 6)
+        return np.concatenate([S.ravel(), B.ravel()])
+
+    def hessian(self, u) -> sp.csr_matrix:
+        """The tangent stiffness d^2 U / du^2 (2n x 2n, N/m) at displacements u, sparse CSR."""
+        data = np.bincount(self._scatter, self._block_values(u), len(self._rows))
+        N = 2 * self.n
+        return sp.csr_matrix((data, self._cols, self._indptr), shape=(N, N))
+
+    # -- equilibria ------------------------------------------------------------------
+    def _free_pattern(self, fixed: np.ndarray):
+        """The Hessian restricted to the dofs not in ``fixed``, as a banded matrix: the free dofs,
+        the entries of the sparse pattern that land in the band, their flat places in LAPACK's
+        general band storage, the bandwidth (cached per set of held dofs)."""
+        key = fixed.tobytes()
+        hit = self._cache.get(key)
+        if hit is None:
+            N = 2 * self.n
+            mask = np.ones(N, bool)
+            mask[fixed] = False
+            free = np.flatnonzero(mask)
+            order = free[np.argsort(self._dof_place[free], kind="stable")]  # free dofs in banded order
+            pos = np.full(N, -1)
+            pos[order] = np.arange(len(order))
+            keep = np.flatnonzero(mask[self._rows] & mask[self._cols])
+            i, j = pos[self._rows[keep]], pos[self._cols[keep]]
+            w = int(np.abs(i - j).max()) if len(keep) else 0
+            m = len(free)
+            flat = (w + i - j) * m + j  # ab[w + i - j, j] = A[i, j] (general band, l = u = w)
+            upper = i <= j
+            flat_u = (w + i[upper] - j[upper]) * m + j[upper]  # the upper form, for eig_banded
+            hit = (free, order, pos[free], keep, flat, w, keep[upper], flat_u)
+            if len(self._cache) > 32:
+                self._cache.clear()
+            self._cache[key] = hit
+        return hit
+
+    def _factor(self, u, fixed: np.ndarray):
+        """The tangent stiffness at u and the LU factors (LAPACK gbtrf) of its band on the free
+        dofs: (H, factors). Raises ExactSolveError when the band is singular."""
+        H = self.hessian(u)
+        free, order, place, keep, flat, w, _, _ = self._free_pattern(fixed)
+        ab = np.zeros((3 * w + 1, len(free)))  # w extra rows for the pivoting's fill
+        ab[w:].flat[flat] = H.data[keep]
+        lu, piv, info = lapack.dgbtrf(ab, w, w, overwrite_ab=True)
+        if info != 0:
+            raise ExactSolveError("singular tangent stiffness")
+        return H, (lu, piv, w, place)
+
+    @staticmethod
+    def _solve(factors, rhs: np.ndarray) -> np.ndarray:
+        """H_ff^{-1} rhs (rhs in the free dofs' order) from :meth:`_factor`'s factors."""
+        lu, piv, w, place = factors
+        b = np.empty_like(rhs)
+        b[place] = rhs
+        y, info = lapack.dgbtrs(lu, w, w, b, piv)
+        return y[place]
+
+    def equilibrium(self, u0, fixed, values, *, load: np.ndarray | None = None, load0: np.ndarray | None = None,
+                    tol: float = FORCE_RTOL, max_iterations: int = 40, max_halvings: int = 12,
+                    max_steps: int = 2000):
+        """Equilibrium grad U = G + F with u[fixed] = values, from the equilibrium u0.
+
+        Continuation from u0 (an equilibrium for its own values of the fixed dofs and for the
+        load ``load0``, the same load by default) to ``values`` and ``load``, both ramped
+        linearly in one continuation parameter: each step predicts by the tangent
+        (the linearization at the last equilibrium: H_ff du_f = -H_fc du_c), then corrects by
+        Newton's method with a backtracking line search on the residual norm. A step that does
+        not converge is halved, up to ``max_halvings`` times in a row.
+
+        Parameters
+        ----------
+        u0 : (n, 2) or (2n,) ndarray
+            Start displacements (m), in equilibrium for u0[fixed] (or near it).
+        fixed : int array
+            Held dofs.
+        values : array
+            Their target displacements (m).
+        load : (2n,) ndarray, optional
+            Dead load (N); the object's G by default.
+        load0 : (2n,) ndarray, optional
+            The load u0 is in equilibrium with (load stepping from it); ``load`` by default.
+        tol : float
+            Convergence: max |grad Pi| over the free dofs below ``tol`` times the load scale.
+
+        Returns
+        -------
+        u : (2n,) ndarray
+            Equilibrium displacements (m).
+        reactions : (len(fixed),) ndarray
+            External forces at the held dofs (N): grad U - G there.
+        info : dict
+            ``newton`` (total iterations), ``steps`` (continuation steps), ``residual`` (N).
+
+        Raises
+        ------
+        ExactSolveError
+            When a step cannot be completed after ``max_halvings`` halvings.
+        """
+        G = self.load if load is None else np.asarray(load, float)
+        G0 = G if load0 is None else np.asarray(load0, float)
+        fixed = np.asarray(fixed, dtype=np.intp)
+        order = np.argsort(fixed)
+        fixed, values = fixed[order], np.asarray(values, float)[order]
+        scale = max(float(np.abs(G).sum()), self.weight, 1e-300)
+        ftol = tol * scale
+        x = np.asarray(u0, float).ravel().copy()
+        start = x[fixed].copy()
+        done, step, info = 0.0, 1.0, {"newton": 0, "steps": 0, "residual": np.nan}
+        halvings = 0
+        while done < 1.0:
+            if info["steps"] >= max_steps:
+                raise ExactSolveError(f"no equilibrium found in {max_steps} continuation steps "
+                                      f"({100 * done:.3g} % of the way)")
+            step = min(step, 1.0 - done)
+            target = start + (done + step) * (values - start)
+            G_step = G0 + (done + step) * (G - G0)
+            try:
+                x_new, res, its = self._newton(x, fixed, target, G_step, ftol, max_iterations, step * (G - G0))
+            except ExactSolveError:
+                halvings += 1
+                if halvings > max_halvings:
+                    raise ExactSolveError(
+                        f"no equilibrium found: Newton failed {halvings} times in a row at "
+                        f"{100 * done:.3g} % of the continuation to the prescribed positions and load (step {step:.3g})") from None
+                step *= 0.5
+                continue
+            info["newton"] += its
+            info["steps"] += 1
+            info["residual"] = res
+            x, done = x_new, done + step
+            if halvings == 0:
+                step *= 2.0
+            halvings = 0
+        reactions = self.gradient(x)[fixed] - G[fixed]
+        back = np.empty_like(order)
+        back[order] = np.arange(len(order))
+        return x, reactions[back], info
+
+    def _newton(self, u, fixed, target, G, ftol, max_iterations, dG=None):
+        """One continuation step from the equilibrium u to u[fixed] = target.
+
+        The tangent at u predicts (H_ff du_f = dG_f - H_fc du_c, dG the load's increment); chord iterations with that same
+        factorization correct while they contract the residual by at least half each; else
+        Newton with a fresh tangent every iteration, plain full steps first and, if they do not
+        converge, again from the prediction with a backtracking line search on the residual
+        norm. Returns (u, residual, iterations).
+        """
+        u = u.copy()
+        free = self._free_pattern(fixed)[0]
+        try:
+            H, factors = self._factor(u, fixed)
+        except ExactSolveError:
+            H, factors = None, None
+        dc = target - u[fixed]
+        moves, loads = bool(np.any(dc)), dG is not None and bool(np.any(dG))
+        if factors is not None and (moves or loads):
+            rhs = np.zeros(len(free))
+            if moves:
+                dfull = np.zeros_like(u)
+                dfull[fixed] = dc
+                rhs -= (H @ dfull)[free]
+            if loads:
+                rhs += dG[free]
+            u[free] += self._solve(factors, rhs)
+        u[fixed] = target
+        start, its = u.copy(), 0
+        if factors is not None:  # chord iterations
+            r = (self.gradient(u) - G)[free]
+            norm = float(np.abs(r).max()) if len(r) else 0.0
+            while its < max_iterations:
+                if norm <= ftol:
+                    return u, norm, its
+                trial = u.copy()
+                du = self._solve(factors, r)
+                trial[free] -= du
+                r_new = (self.gradient(trial) - G)[free]
+                new = float(np.abs(r_new).max())
+                its += 1
+                if not new <= 0.5 * norm:
+                    if np.abs(du).max() <= STEP_RTOL * self.size and new <= 2.0 * norm:  # round-off floor
+                        return trial, new, its
+                    break
+                u, r, norm = trial, r_new, new
+        for search in (False, True):
+            try:
+                u, norm, more = self._iterate(u if not search else start, fixed, G, ftol,
+                                              min(max_iterations, 12) if not search else max_iterations, search)
+                return u, norm, its + more
+            except ExactSolveError:
+                if search:
+                    raise
+        raise AssertionError("unreachable")
+
+    def _iterate(self, u, fixed, G, ftol, max_iterations, search):
+        free = self._free_pattern(fixed)[0]
+        r = (self.gradient(u) - G)[free]
+        norm = float(np.abs(r).max()) if len(r) else 0.0
+        first = norm
+        for it in range(max_iterations):
+            if norm <= ftol:
+                return u, norm, it
+            if not np.isfinite(norm) or norm > 1e6 * max(first, ftol):
+                break
+            du = self._solve(self._factor(u, fixed)[1], -r)
+            if not np.all(np.isfinite(du)):
+                break
+            if np.abs(du).max() <= STEP_RTOL * self.size:  # converged to round-off
+                u = u.copy()
+                u[free] += du
+                return u, float(np.abs((self.gradient(u) - G)[free]).max()), it + 1
+            alpha, r2 = 1.0, float(r @ r)
+            while True:
+                trial = u.copy()
+                trial[free] += alpha * du
+                r_new = (self.gradient(trial) - G)[free]
+                if not search or float(r_new @ r_new) <= (1.0 - 1e-4 * alpha) ** 2 * r2:
+                    break
+                alpha *= 0.5
+                if alpha < 1.0 / 1024:
+                    raise ExactSolveError(f"Newton's line search stalled (residual {norm:.3g} N)")
+            u, r = trial, r_new
+            norm = float(np.abs(r).max())
+        if norm <= ftol:
+            return u, norm, max_iterations
+        raise ExactSolveError(f"Newton did not converge (residual {norm:.3g} N)")
+
+    def tangent_eigenvalues(self, u, fixed, k: int | None = None) -> np.ndarray:
+        """The ``k`` lowest (all by default) eigenvalues (N/m, ascending) of the tangent stiffness
+        at u restricted to the dofs not in ``fixed`` (symmetric band eigensolver)."""
+        fixed = np.asarray(fixed, dtype=np.intp)
+        H = self.hessian(u)
+        free, _, _, _, _, w, keep_u, flat_u = self._free_pattern(fixed)
+        ab = np.zeros((w + 1, len(free)))
+        ab.flat[flat_u] = H.data[keep_u]
+        if k is None:
+            return la.eig_banded(ab, eigvals_only=True, check_finite=False)
+        return la.eig_banded(ab, eigvals_only=True, select="i", select_range=(0, k - 1), check_finite=False)
+
+    def normals(self, u, nodes) -> np.ndarray:
+        """Inward normals (m, unnormalized) at ``nodes``: ROT90 of next minus previous neighbour
+        in the current configuration (eq. 15's definition)."""
+        x = self.nodes + np.asarray(u, float).reshape(-1, 2)
+        nodes = np.asarray(nodes)
+        n = self.n
+        return (x[(nodes + 1) % n] - x[(nodes - 1) % n]) @ ROT90.T
+
+    def self_intersecting(self, u) -> bool:
+        """Whether the ring at displacements u crosses or touches itself."""
+        return not polygon_is_simple(self.nodes + np.asarray(u, float).reshape(-1, 2))
+
+
+@dataclass(frozen=True, eq=False)
+class ExactRest:
+    """The exact ring at rest on its two frictionless supports under gravity.
+
+    Attributes
+    ----------
+    positions : (n, 2) ndarray
+        Deformed node positions (m).
+    displacement : (n, 2) ndarray
+        positions - reference (m); the first support's x is held (the gauge, as ring_rest's).
+    support_forces : (2,) ndarray
+        Upward table forces (N); they sum to the weight. A negative one pulls: the ring would
+        tip over, and it is not at rest on the table.
+    gauge_force : float
+        Reaction of the x gauge (N), zero up to round-off.
+    lowest_eigenvalue : float
+        Lowest eigenvalue of the tangent stiffness restricted to the admissible motions (both
+        supports on the table, the x translation removed by the gauge), N/m.
+    stability : float
+        ``lowest_eigenvalue`` over the same eigenvalue of the linear K at the reference: 1 for
+        the undeformed ring, 0 at the loss of stability.
+    stable : bool
+        stability > STABLE_RTOL and both supports push.
+    self_intersecting : bool
+        The deformed ring crosses itself.
+    sag : float
+        Largest nodal displacement (m).
+    info : dict
+        Newton iterations and load steps.
+    """
+
+    positions: np.ndarray
+    displacement: np.ndarray
+    support_forces: np.ndarray
+    gauge_force: float
+    lowest_eigenvalue: float
+    stability: float
+    stable: bool
+    self_intersecting: bool
+    sag: float
+    info: dict
+
+
+def exact_rest(ring: ExactRing, supports, *, tol: float = FORCE_RTOL) -> ExactRest:
+    """The rest state on two frictionless supports: y = 0 held there, x free, x of the first
+    support held as the gauge (its reaction is zero: gravity has no x part); the supports
+    hold the rotation. Gravity is applied by load stepping from the reference (continuation
+    in the load factor, halved on failure).
+
+    Raises
+    ------
+    ExactSolveError
+        No equilibrium found even with small load steps.
+    """
+    s1, s2 = (int(s) for s in supports)
+    fixed = np.array([2 * s1 + 1, 2 * s2 + 1, 2 * s1])
+    values = np.array([-ring.nodes[s1, 1], -ring.nodes[s2, 1], 0.0])  # on y = 0; the x gauge
+    try:
+        u, R, info = ring.equilibrium(np.zeros(2 * ring.n), fixed, values, load0=np.zeros(2 * ring.n), tol=tol,
+                                      max_halvings=16)
+    except ExactSolveError as exc:
+        raise ExactSolveError(f"no rest state found: {exc}") from None
+    R = ring.gradient(u)[fixed] - ring.load[fixed]
+    lam_u = ring.tangent_eigenvalues(u, fixed, 1)[0]
+    lam_K = ring.tangent_eigenvalues(np.zeros_like(u), fixed, 1)[0]
+    stability = float(lam_u / lam_K)
+    disp = u.reshape(-1, 2)
+    forces = R[:2].copy()
+    stable = bool(stability > STABLE_RTOL and np.all(forces >= -PULL_RTOL * ring.weight))
+    return ExactRest(ring.nodes + disp, disp, forces, float(R[2]), float(lam_u), stability, stable,
+                     ring.self_intersecting(u), float(np.linalg.norm(disp, axis=1).max()), info)
+
+
+@dataclass(frozen=True, eq=False)
+class ExactState:
+    """An equilibrium of the exact ring with both finger nodes prescribed.
+
+    Attributes
+    ----------
+    psi : (4,) ndarray
+        Finger displacement from the exact rest state (m), (f1x, f1y, f2x, f2y).
+    displacement : (n, 2) ndarray
+        Nodal displacements from the reference (m).
+    positions : (n, 2) ndarray
+        Deformed node positions (m).
+    finger_forces : (2, 2) ndarray
+        External forces of the fingers on the object (N).
+    support_forces : (2,) ndarray
+        Upward table forces (N), >= 0; zero at a released support.
+    active : (2,) bool ndarray
+        Which supports touch the table.
+    normals : (2, 2) ndarray
+        Inward normals at the finger nodes (m, unnormalized), eq. (15)'s definition in the
+        current configuration.
+    info : dict
+        ``newton`` iterations, continuation ``steps``, active-set ``rounds``, ``residual`` (N).
+    """
+
+    psi: np.ndarray
+    displacement: np.ndarray
+    positions: np.ndarray
+    finger_forces: np.ndarray
+    support_forces: np.ndarray
+    active: np.ndarray
+    normals: np.ndarray
+    info: dict
+
+    @property
+    def lifted(self) -> bool:
+        """Both supports released: the fingers carry the object."""
+        return not bool(self.active.any())
+
+
+class ExactGrasp:
+    """The exact ring held by two fingers at prescribed positions, on two unilateral supports.
+
+    Parameters
+    ----------
+    ring : ExactRing
+    rest : ExactRest
+        Its rest state (the origin of Psi).
+    fingers, supports : pairs of int
+        Node indices.
+    """
+
+    def __init__(self, ring: ExactRing, rest: ExactRest, fingers, supports):
+        self.ring, self.rest = ring, rest
+        self.fingers = tuple(int(f) for f in fingers)
+        self.supports = tuple(int(s) for s in supports)
+        f1, f2 = self.fingers
+        self._fdofs = np.array([2 * f1, 2 * f1 + 1, 2 * f2, 2 * f2 + 1])
+        self._sdofs = np.array([2 * s + 1 for s in self.supports])
+        self._floor = -ring.nodes[list(self.supports), 1]  # support displacements that put them on y = 0
+        self.base = rest.displacement.ravel()[self._fdofs].copy()  # finger displacements at rest (m)
+
+    def rest_state(self) -> ExactState:
+        """The rest state as a grasp state (Psi = 0, zero finger forces)."""
+        u = self.rest.displacement
+        return ExactState(np.zeros(4), u, self.rest.positions, np.zeros((2, 2)), self.rest.support_forces.copy(),
+                          np.array([True, True]), self.ring.normals(u, self.fingers),
+                          {"newton": 0, "steps": 0, "rounds": 0, "residual": 0.0})
+
+    def solve(self, psi, start: ExactState | None = None, *, max_rounds: int = 8) -> ExactState:
+        """The equilibrium at finger positions rest + ``psi`` (m), by continuation from ``start``
+        (a previous state along the path; the rest state by default).
+
+        The supports are unilateral: an active-set loop releases a support that would pull
+        (reaction below -PULL_RTOL W) and puts back a released one that sinks below the table;
+        each round is a continuation from ``start`` with the round's active set. With both
+        released the object hangs from the fingers (which hold all three rigid modes).
+
+        Raises
+        ------
+        ExactSolveError
+            Newton failed, or the active set did not settle in ``max_rounds`` rounds.
+        """
+        ring, psi = self.ring, np.asarray(psi, float)
+        start = self.rest_state() if start is None else start
+        u0 = start.displacement.ravel()
+        active = start.active.copy()
+        W, size = ring.weight, ring.size
+        total = {"newton": 0, "steps": 0}
+        for rounds in range(1, max_rounds + 1):
+            fixed = np.concatenate([self._fdofs, self._sdofs[active]])
+            values = np.concatenate([self.base + psi, self._floor[active]])
+            u, R, info = ring.equilibrium(u0, fixed, values)
+            total["newton"] += info["newton"]
+            total["steps"] += info["steps"]
+            lam = np.zeros(2)
+            lam[active] = R[4:]
+            gap = u[self._sdofs] - self._floor  # height of each support above the table (m)
+            pulling = active & (lam < -PULL_RTOL * W)
+            sinking = ~active & (gap < -GAP_RTOL * size)
+            if not pulling.any() and not sinking.any():
+                disp = u.reshape(-1, 2)
+                total.update(rounds=rounds, residual=info["residual"])
+                return ExactState(psi.copy(), disp, ring.nodes + disp, R[:4].reshape(2, 2), np.where(active, lam, 0.0),
+                                  active, ring.normals(u, self.fingers), total)
+            active = (active & ~pulling) | sinking
+        raise ExactSolveError(f"the support contact set did not settle in {max_rounds} rounds at Psi = {psi.tolist()}")
+
+    def path(self, psis, start: ExactState | None = None) -> list[ExactState]:
+        """Equilibria along a sequence of states (m), each a warm start for the next."""
+        out, state = [], start
+        for psi in np.asarray(psis, float):
+            state = self.solve(psi, state)
+            out.append(state)
+        return out
