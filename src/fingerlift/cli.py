@@ -6,6 +6,7 @@ and key, no traceback, nothing in the output directory changed).
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 from typing import Optional
@@ -39,6 +40,10 @@ def show(scenario: Path = typer.Argument(..., help="scenario TOML file"),
     files = show_scenario(sc, out, magnify=magnify)
     for f in files:
         typer.echo(str(f))
+    summary = Path(out) / "summary.json"
+    warning = json.loads(summary.read_text()).get("warning") if summary.exists() else None
+    if warning:  # the resting ring is unstable or crosses itself under exact mechanics
+        typer.echo(warning, err=True)
 
 
 @app.command()
@@ -61,6 +66,10 @@ def plan(scenario: Path = typer.Argument(..., help="scenario TOML file"),
                    f"straight squeeze {'succeeds' if data['straight']['feasible'] else 'fails'}; wrote {out / 'plan.json'}")
     else:
         typer.echo(f"no plan: {data['reason']}; wrote {out / 'plan.json'}")
+    nonlinear = data.get("nonlinear") or {}
+    if nonlinear.get("warning") and (data["feasible"] or not nonlinear.get("rest_stable", True)):
+        typer.echo(nonlinear["warning"], err=True)
+    if not data["feasible"]:
         raise typer.Exit(1)
 
 

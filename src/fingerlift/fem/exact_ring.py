@@ -36,7 +36,7 @@ from ..errors import FingerliftError
 from ..geometry import ROT90, polygon_is_simple
 
 #: Newton converges when the largest residual force is below this fraction of the load scale.
-FORCE_RTOL = 1e-10
+FORCE_RTOL = 1e-9
 #: Newton also stops when its correction moves no node by more than this fraction of the size
 #: (the residual then is at its round-off floor, which for a stiff, lightly loaded chain can
 #: exceed FORCE_RTOL times the load).
@@ -52,9 +52,6 @@ STABLE_RTOL = 1e-6
 
 _EYE2 = np.eye(2)
 _SIGN2 = np.array([[1.0, -1.0], [-1.0, 1.0]])  # a segment's two nodes
-# d^2 phi on the node triple (p, i, q): -d^2 theta(d_1) on (p, i) and +d^2 theta(d_2) on (i, q)
-_P1 = np.array([[-1.0, 1.0, 0.0], [1.0, -1.0, 0.0], [0.0, 0.0, 0.0]])
-_P2 = np.array([[0.0, 0.0, 0.0], [0.0, 1.0, -1.0], [0.0, -1.0, 1.0]])
 
 
 class ExactSolveError(FingerliftError, RuntimeError):
@@ -179,6 +176,14 @@ class ExactRing:
 
     def _kinematics(self, u: np.ndarray):
         u = np.asarray(u, float).reshape(-1, 2)
+        last = self._cache.get("kinematics")
+        if last is not None and np.array_equal(last[0], u):  # Newton asks for grad and Hessian at one u
+            return last[1]
+        out = self._kinematics_of(u)
+        self._cache["kinematics"] = (u.copy(), out)
+        return out
+
+    def _kinematics_of(self, u: np.ndarray):
         d = self._D0 + (u[self._b] - u[self._a])  # from displacements: round-off relative to u, not to x
         x = u
         r2 = d[:, 0] ** 2 + d[:, 1] ** 2
@@ -233,16 +238,24 @@ class ExactRing:
         b = np.hstack([g1, -g1 - g2, g2])  # d phi / d (x_p, x_i, x_q)
         kb, m = self.k_bend, (self.k_bend * dphi)[:, None, None]
         B = (kb[:, None, None] * b[:, :, None]) * b[:, None, :]
-        curv = (_P1[None, :, None, :, None] * (m * H[self._s_in])[:, None, :, None, :]
-                + _P2[None, :, None, :, None] * (m * H[self._s_out])[:, None, :, None, :])
-        B += curv.reshape(-1, 6, 6)
+        mH1, mH2 = m * H[self._s_in], m * H[self._s_out]
+        B[:, 0:2, 0:2] -= mH1
+        B[:, 0:2, 2:4] += mH1
+        B[:, 2:4, 0:2] += mH1
+        B[:, 2:4, 2:4] += mH2 - mH1
+        B[:, 2:4, 4:6] -= mH2
+        B[:, 4:6, 2:4] -= mH2
+        B[:, 4:6, 4:6] += mH2
         return np.concatenate([S.ravel(), B.ravel()])
 
     def hessian(self, u) -> sp.csr_matrix:
         """The tangent stiffness d^2 U / du^2 (2n x 2n, N/m) at displacements u, sparse CSR."""
-        data = np.bincount(self._scatter, self._block_values(u), len(self._rows))
         N = 2 * self.n
-        return sp.csr_matrix((data, self._cols, self._indptr), shape=(N, N))
+        return sp.csr_matrix((self._hessian_data(u), self._cols, self._indptr), shape=(N, N))
+
+    def _hessian_data(self, u) -> np.ndarray:
+        """The Hessian's entries on its sparse pattern (rows ``_rows``, columns ``_cols``)."""
+        return np.bincount(self._scatter, self._block_values(u), len(self._rows))
 
     # -- equilibria ------------------------------------------------------------------
     def _free_pattern(self, fixed: np.ndarray):
@@ -273,15 +286,17 @@ class ExactRing:
         return hit
 
     def _factor(self, u, fixed: np.ndarray):
-        """The tangent stiffness at u and the LU factors (LAPACK gbtrf) of its band on the free
-        dofs: (H, factors). Raises ExactSolveError when the band is singular."""
-        H = self.hessian(u)
+        """The tangent stiffness at u (its entries on the sparse pattern) and the LU factors
+        (LAPACK gbtrf) of its band on the free dofs: (H, factors). Raises ExactSolveError when
+        the band is singular."""
+        H = self._hessian_data(u)
         free, order, place, keep, flat, w, _, _ = self._free_pattern(fixed)
         ab = np.zeros((3 * w + 1, len(free)))  # w extra rows for the pivoting's fill
-        ab[w:].flat[flat] = H.data[keep]
+        ab[w:].flat[flat] = H[keep]
         lu, piv, info = lapack.dgbtrf(ab, w, w, overwrite_ab=True)
         if info != 0:
             raise ExactSolveError("singular tangent stiffness")
+        self._cache["factor"] = (fixed.tobytes(), H, (lu, piv, w, place))  # for the next prediction
         return H, (lu, piv, w, place)
 
     @staticmethod
@@ -377,57 +392,36 @@ class ExactRing:
     def _newton(self, u, fixed, target, G, ftol, max_iterations, dG=None):
         """One continuation step from the equilibrium u to u[fixed] = target.
 
-        The tangent at u predicts (H_ff du_f = dG_f - H_fc du_c, dG the load's increment); chord iterations with that same
-        factorization correct while they contract the residual by at least half each; else
-        Newton with a fresh tangent every iteration, plain full steps first and, if they do not
-        converge, again from the prediction with a backtracking line search on the residual
-        norm. Returns (u, residual, iterations).
+        A tangent predicts (H_ff du_f = dG_f - H_fc du_c, dG the load's increment; the tangent
+        of the last Newton iteration for the same held dofs, near u, else the one at u), then
+        Newton corrects with a fresh tangent every iteration: plain full steps first and, if
+        they do not converge, again from the prediction with a backtracking line search on the
+        residual norm. Returns (u, residual, iterations).
         """
         u = u.copy()
         free = self._free_pattern(fixed)[0]
-        try:
-            H, factors = self._factor(u, fixed)
-        except ExactSolveError:
-            H, factors = None, None
         dc = target - u[fixed]
         moves, loads = bool(np.any(dc)), dG is not None and bool(np.any(dG))
-        if factors is not None and (moves or loads):
-            rhs = np.zeros(len(free))
-            if moves:
-                dfull = np.zeros_like(u)
-                dfull[fixed] = dc
-                rhs -= (H @ dfull)[free]
-            if loads:
-                rhs += dG[free]
-            u[free] += self._solve(factors, rhs)
-        u[fixed] = target
-        start, its = u.copy(), 0
-        if factors is not None:  # chord iterations
-            r = (self.gradient(u) - G)[free]
-            norm = float(np.abs(r).max()) if len(r) else 0.0
-            while its < max_iterations:
-                if norm <= ftol:
-                    return u, norm, its
-                trial = u.copy()
-                du = self._solve(factors, r)
-                trial[free] -= du
-                r_new = (self.gradient(trial) - G)[free]
-                new = float(np.abs(r_new).max())
-                its += 1
-                if not new <= 0.5 * norm:
-                    if np.abs(du).max() <= STEP_RTOL * self.size and new <= 2.0 * norm:  # round-off floor
-                        return trial, new, its
-                    break
-                u, r, norm = trial, r_new, new
-        for search in (False, True):
+        if moves or loads:
+            last = self._cache.get("factor")
             try:
-                u, norm, more = self._iterate(u if not search else start, fixed, G, ftol,
-                                              min(max_iterations, 12) if not search else max_iterations, search)
-                return u, norm, its + more
-            except ExactSolveError:
-                if search:
-                    raise
-        raise AssertionError("unreachable")
+                H, factors = last[1:] if last is not None and last[0] == fixed.tobytes() else self._factor(u, fixed)
+            except ExactSolveError:  # singular tangent: no prediction
+                factors = None
+            if factors is not None:
+                rhs = np.zeros(len(free))
+                if moves:
+                    dfull = np.zeros_like(u)
+                    dfull[fixed] = dc
+                    rhs -= np.bincount(self._rows, H * dfull[self._cols], len(u))[free]
+                if loads:
+                    rhs += dG[free]
+                u[free] += self._solve(factors, rhs)
+        u[fixed] = target
+        try:
+            return self._iterate(u, fixed, G, ftol, min(max_iterations, 12), False)
+        except ExactSolveError:
+            return self._iterate(u, fixed, G, ftol, max_iterations, True)
 
     def _iterate(self, u, fixed, G, ftol, max_iterations, search):
         free = self._free_pattern(fixed)[0]

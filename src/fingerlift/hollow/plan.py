@@ -14,6 +14,7 @@ import numpy as np
 from ..planning.seeding import make_rng, seed_json
 from ..scenario import Scenario
 from .cspace import HollowCSpace
+from .exact import nonlinear_report
 from .goal import Goal, least_work_goal, straight_squeeze_goal
 from .motion import SegmentCheck, check_segment
 from .planner import PathResult, plan_path
@@ -44,6 +45,9 @@ class HollowPlan:
         The quasi-static execution of ``path``.
     timings : dict
         Seconds spent in each stage.
+    nonlinear : dict or None
+        The trust report under exact mechanics (plan.json's ``nonlinear``), computed on first
+        use by :meth:`nonlinear_report`.
     """
 
     scenario: Scenario
@@ -57,8 +61,19 @@ class HollowPlan:
     feasible: bool
     reason: str | None
     timings: dict = field(default_factory=dict)
+    nonlinear: dict | None = None
 
     kind = "hollow"
+
+    def nonlinear_report(self) -> dict:
+        """The plan re-examined under geometrically exact mechanics
+        (:func:`~fingerlift.hollow.exact.nonlinear_report`), computed once."""
+        if self.nonlinear is None:
+            path = self.path.path if self.feasible and self.path is not None and self.path.success else None
+            self.nonlinear = nonlinear_report(self.scenario.build_object(), self.space, path,
+                                              model=self.scenario.spec.mechanics.model,
+                                              states_per_segment=self.scenario.spec.replay.states_per_segment)
+        return self.nonlinear
 
     @property
     def waypoints(self) -> np.ndarray:
@@ -107,6 +122,7 @@ class HollowPlan:
                 "best_goal": lst(self.straight_goal.psi), "best_work": self.straight_goal.work,
             },
         }
+        out["nonlinear"] = self.nonlinear_report()
         if self.replay is not None:
             out["replay"] = {
                 "force_mismatch": self.replay.force_mismatch,

@@ -1,0 +1,246 @@
+"""The trust check of a hollow plan: its path replayed under geometrically exact mechanics.
+
+The plan's states Psi (finger displacements from rest, eq. 4) are applied to the exact ring
+(:mod:`fingerlift.fem.exact_ring`: the same discrete energy as the paper's ring, with exact
+kinematics) by continuation from its own exact rest state: rest -> every path vertex, each
+segment at ``states_per_segment`` equally spaced states (each state the warm start of the
+next; the continuation halves its step where Newton fails), the supports unilateral. At the
+goal, if the table still carries the object, the fingers rise on along +y until it lifts
+(the true lift-off state), and those states count too.
+
+At every state with non-zero finger forces, the angle theta_i between finger force f_i and the
+deformed inward normal N_i (eq. 15's definition, current configuration) gives the margins
+
+    narrowed cone: atan(kappa mu) - |theta_i|,   true cone: atan(mu) - |theta_i|   (eq. 14),
+
+and the report (plan.json's ``nonlinear``) carries their minima over the whole path, the table
+force at the goal, the extra lift, the sag, the rest state's stability and self-intersection.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..fem.exact_ring import ExactGrasp, ExactRing, ExactSolveError, ExactState, exact_rest
+
+#: Forces below this fraction of the weight have no direction: their states carry no cone angle.
+ZERO_FORCE_RTOL = 1e-9
+#: A cone margin above -CONE_TOL_DEG degrees counts as inside (round-off of an active cone).
+CONE_TOL_DEG = 1e-6
+#: States on the lift from the goal to the true lift-off.
+LIFT_STATES = 5
+
+_UP = np.array([0.0, 1.0, 0.0, 1.0])
+
+
+def _angles(state: ExactState) -> np.ndarray:
+    """Angles (rad) between each finger force and its deformed inward normal, NaN without force."""
+    f, a = state.finger_forces, state.normals
+    crs = f[:, 0] * a[:, 1] - f[:, 1] * a[:, 0]
+    dot = (f * a).sum(axis=1)
+    return np.arctan2(crs, dot)
+
+
+def _hang(grasp: ExactGrasp, state: ExactState) -> ExactState:
+    """The object hanging from the fingers at ``state``'s finger positions, both supports
+    released: continuation from ``state`` in which the support reactions are ramped off."""
+    ring = grasp.ring
+    u0 = state.displacement.ravel()
+    load0 = ring.load.copy()
+    load0[grasp._sdofs] += state.support_forces  # the table's forces, as loads in equilibrium at u0
+    u, R, _ = ring.equilibrium(u0, grasp._fdofs, u0[grasp._fdofs], load0=load0)
+    disp = u.reshape(-1, 2)
+    return ExactState(state.psi.copy(), disp, ring.nodes + disp, R.reshape(2, 2), np.zeros(2),
+                      np.array([False, False]), ring.normals(u, grasp.fingers), {})
+
+
+def _translated(grasp: ExactGrasp, state: ExactState, lift: float) -> ExactState:
+    """``state`` moved up by ``lift`` (m) (an equilibrium again while hanging: the energy is
+    invariant under translations and gravity's work changes by a constant)."""
+    disp = state.displacement + np.array([0.0, lift])
+    return ExactState(state.psi + lift * _UP, disp, grasp.ring.nodes + disp, state.finger_forces.copy(),
+                      np.zeros(2), np.array([False, False]), state.normals.copy(), state.info)
+
+
+def exact_grasp(obj, space) -> ExactGrasp:
+    """The exact ring of ``obj`` at its exact rest state, held at ``space``'s fingers and supports.
+
+    Raises ExactSolveError when no rest state is found.
+    """
+    ring = ExactRing.from_object(obj)
+    return ExactGrasp(ring, exact_rest(ring, space.supports), space.fingers, space.supports)
+
+
+def replay_exact(grasp: ExactGrasp, space, path, states_per_segment: int = 20):
+    """Replay ``path`` under exact mechanics.
+
+    Parameters
+    ----------
+    grasp : ExactGrasp
+        From :func:`exact_grasp`.
+    space : HollowCSpace
+        The plan's placement (fingers, supports, mu, kappa).
+    path : (k, 4) array or None
+        Path vertices (m), rest (zeros) first, the goal last.
+    states_per_segment : int
+        States per path segment, both ends included.
+
+    Returns
+    -------
+    dict with ``rest`` (ExactRest), ``states`` (ExactStates along the path, the goal last),
+    ``lift`` (ExactStates from the goal up to the true lift-off, which is the last; empty when
+    the goal lifts), ``extra_lift`` (m or None), ``grasp`` (ExactGrasp).
+
+    Raises
+    ------
+    ExactSolveError
+        Newton failed somewhere (the message says where).
+    """
+    out = {"rest": grasp.rest, "grasp": grasp, "states": [], "lift": [], "extra_lift": None}
+    if path is None or len(path) < 2:
+        return out
+    path = np.asarray(path, float)
+    state = grasp.rest_state()
+    ts = np.linspace(0.0, 1.0, max(int(states_per_segment), 2))[1:]
+    for a, b in zip(path[:-1], path[1:]):
+        for t in ts:
+            try:
+                state = grasp.solve((1.0 - t) * a + t * b, state)
+            except ExactSolveError as exc:
+                raise ExactSolveError(f"exact replay failed at Psi = {np.round(1e3 * ((1 - t) * a + t * b), 3).tolist()} mm: {exc}") from None
+            out["states"].append(state)
+    goal = state
+    if not goal.lifted:
+        hang = _hang(grasp, goal)
+        gap = hang.positions[list(space.supports), 1]  # support heights when hanging at the goal (m)
+        extra = max(0.0, -float(gap.min()))
+        out["extra_lift"] = extra
+        lifted = _translated(grasp, hang, extra)
+        for h in np.linspace(0.0, extra, LIFT_STATES + 1)[1:-1]:
+            state = grasp.solve(goal.psi + h * _UP, state)
+            out["lift"].append(state)
+        out["lift"].append(lifted)
+    return out
+
+
+def _margins(states, space) -> tuple[float | None, float | None]:
+    """Smallest narrowed-cone and true-cone margins (degrees) over the states with force."""
+    narrow, true = math.inf, math.inf
+    k_angle, mu_angle = math.atan(space.kappa * space.mu), math.atan(space.mu)
+    floor = ZERO_FORCE_RTOL * space.weight
+    for s in states:
+        th = np.abs(_angles(s))
+        has = np.linalg.norm(s.finger_forces, axis=1) > floor
+        if has.any():
+            narrow = min(narrow, float((k_angle - th[has]).min()))
+            true = min(true, float((mu_angle - th[has]).min()))
+    if not math.isfinite(narrow):
+        return None, None
+    return math.degrees(narrow), math.degrees(true)
+
+
+def nonlinear_report(obj, space, path=None, *, model: str = "linear", states_per_segment: int = 20) -> dict:
+    """The ``nonlinear`` key of plan.json: ``path`` (None for an infeasible plan) re-examined
+    under geometrically exact mechanics.
+
+    Keys: ``model`` (the mechanics that planned it), ``lifts_at_goal``, ``table_force_at_goal``
+    (N, total), ``extra_lift`` (m further along +y until the supports release; None if it lifts),
+    ``min_cone_margin_deg`` and ``min_true_cone_margin_deg`` (kappa-narrowed and mu cones, over
+    the whole path, the lift to the true lift-off included; None without finger forces),
+    ``sag`` (m, largest displacement at rest), ``sag_ratio`` (sag / size), ``rest_stable``,
+    ``self_intersecting`` (any state), ``ok``; and also ``rest_stability`` (the lowest
+    eigenvalue of the constrained tangent stiffness at rest over that of K), ``true_lift_off``
+    (Psi, m), ``states`` (number of exact states), ``error`` (why the replay stopped, or None)
+    and ``warning`` (one plain-English line when not ok, else None).
+    """
+    report = {"model": model, "lifts_at_goal": False, "table_force_at_goal": None, "extra_lift": None,
+              "min_cone_margin_deg": None, "min_true_cone_margin_deg": None, "sag": None, "sag_ratio": None,
+              "rest_stable": False, "rest_stability": None, "self_intersecting": False, "true_lift_off": None,
+              "states": 0, "error": None, "ok": False, "warning": None}
+    try:
+        grasp = exact_grasp(obj, space)
+    except ExactSolveError as exc:
+        report["error"] = str(exc)
+        report["warning"] = warning_line(report)
+        return report
+    rest = grasp.rest
+    report.update(sag=rest.sag, sag_ratio=rest.sag / space.size, rest_stable=rest.stable,
+                  rest_stability=rest.stability, self_intersecting=rest.self_intersecting)
+    if path is not None and len(path) >= 2:
+        try:
+            result = replay_exact(grasp, space, path, states_per_segment)
+        except ExactSolveError as exc:
+            report["error"] = str(exc)
+        else:
+            goal = result["states"][-1]
+            every = result["states"] + result["lift"]
+            narrow, true = _margins(every, space)
+            last = every[-1]
+            report.update(
+                lifts_at_goal=goal.lifted, table_force_at_goal=float(goal.support_forces.sum()),
+                extra_lift=None if goal.lifted else result["extra_lift"],
+                min_cone_margin_deg=narrow, min_true_cone_margin_deg=true,
+                self_intersecting=bool(rest.self_intersecting or any(grasp.ring.self_intersecting(s.displacement)
+                                                                     for s in every)),
+                true_lift_off=last.psi.tolist(), states=len(every))
+    report["ok"] = bool(report["error"] is None and report["rest_stable"] and not report["self_intersecting"]
+                        and report["lifts_at_goal"] and report["min_cone_margin_deg"] is not None
+                        and report["min_cone_margin_deg"] >= -CONE_TOL_DEG)
+    if path is None:
+        report["ok"] = False
+    report["warning"] = None if report["ok"] else warning_line(report, has_path=path is not None)
+    return report
+
+
+def rest_report(obj, supports) -> dict:
+    """The exact rest state in a few numbers (for ``fingerlift show``): ``sag`` (m),
+    ``sag_ratio``, ``rest_stable``, ``rest_stability``, ``self_intersecting``, ``error`` and
+    ``warning`` (one line when the rest is unstable or crosses itself, else None)."""
+    size = float(np.ptp(obj.nodes, axis=0).max())
+    out = {"sag": None, "sag_ratio": None, "rest_stable": False, "rest_stability": None,
+           "self_intersecting": False, "error": None, "warning": None}
+    try:
+        rest = exact_rest(ExactRing.from_object(obj), supports)
+    except ExactSolveError as exc:
+        out["error"] = str(exc)
+        out["warning"] = f"warning: the exact mechanics found no rest state ({exc})"
+        return out
+    out.update(sag=rest.sag, sag_ratio=rest.sag / size, rest_stable=rest.stable, rest_stability=rest.stability,
+               self_intersecting=rest.self_intersecting)
+    if not rest.stable or rest.self_intersecting:
+        what = [f"the ring is not stable at rest on its supports (stability {rest.stability:.2g} of the undeformed "
+                f"ring's)"] if not rest.stable else []
+        what += ["the resting ring crosses itself"] if rest.self_intersecting else []
+        out["warning"] = ("warning: under exact mechanics " + " and ".join(what) +
+                          f" (sag {1e3 * rest.sag:.3g} mm, {100 * rest.sag / size:.2g} % of its size); "
+                          "a stiffer wall or other supports are needed")
+    return out
+
+
+def warning_line(report: dict, has_path: bool = True) -> str:
+    """One plain-English line: what fails under exact mechanics, how badly, and what to do."""
+    if report.get("error") and report.get("sag") is None:
+        return f"warning: the exact mechanics found no rest state ({report['error']}); the linear plan is untested"
+    parts = []
+    if not report["rest_stable"]:
+        parts.append(f"the ring is not stable at rest on its supports (stability {report['rest_stability']:.2g} of the "
+                     f"undeformed ring's); a stiffer wall or other supports are needed")
+    if report["self_intersecting"]:
+        parts.append("the deformed ring crosses itself")
+    if report.get("error"):
+        parts.append(f"the exact replay stopped: {report['error']}")
+    elif has_path:
+        if not report["lifts_at_goal"] and report["table_force_at_goal"] is not None:
+            parts.append(f"the object does not lift at the goal (table still carries {report['table_force_at_goal']:.2g} N); "
+                         f"lift {1e3 * report['extra_lift']:.2g} mm more")
+        m, t = report["min_cone_margin_deg"], report["min_true_cone_margin_deg"]
+        if m is not None and m < -CONE_TOL_DEG:
+            where = (f"{-t:.2g} degrees outside the true friction cone: the fingers slip" if t < 0 else
+                     f"inside the true cone by only {t:.2g} degrees")
+            parts.append(f"a finger force leaves the narrowed cone by {-m:.2g} degrees ({where})")
+    if not parts:
+        return "warning: the plan has no path to check under exact mechanics"
+    advice = 'plan with [mechanics] model = "nonlinear"' if report["model"] == "linear" else "replan"
+    return "warning: under exact mechanics " + "; ".join(parts) + f"; {advice}"
