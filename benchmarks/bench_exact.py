@@ -1,0 +1,88 @@
+"""Geometrically exact mechanics: the trust check of a hollow plan and one exact equilibrium,
+each beside the linear plan of the same scenario.
+
+Run from the repository root::
+
+    python benchmarks/bench_exact.py [SCENARIO.toml] [--seeds N]
+
+Prints medians (with min and max) of wall-clock time (``time.perf_counter``) and of process CPU
+time (``time.process_time``; on the shared 2-core machine other processes inflate wall clock),
+over N repetitions interleaved in one process, and each as a multiple of the linear plan's median:
+
+* linear plan: ``plan(scenario, seed=s, do_replay=False)`` for seeds 0..N-1 (model, goal, RRT);
+* trust check: :func:`fingerlift.hollow.exact.nonlinear_report` of the seed-0 plan (exact rest state,
+  replay of the path at the scenario's states per segment, lift to the true lift-off);
+* one exact solve: :meth:`ExactGrasp.solve` at the linear goal straight from the exact rest state.
+
+Targets (issue #12): the trust check < 0.3 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")  # before numpy is imported
+
+import fingerlift as fl  # noqa: E402
+from fingerlift.hollow.exact import exact_grasp, nonlinear_report  # noqa: E402
+from fingerlift.plan import plan  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+TARGET_CHECK_S = 0.3
+
+
+def timed(fn):
+    w, c = time.perf_counter(), time.process_time()
+    out = fn()
+    return out, time.perf_counter() - w, time.process_time() - c
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("scenario", nargs="?", default=str(ROOT / "examples" / "ellipse_hollow.toml"))
+    ap.add_argument("--seeds", type=int, default=20)
+    args = ap.parse_args(argv)
+    sc = fl.load_scenario(args.scenario)
+    obj = sc.build_object()
+    base = plan(sc, seed=0, do_replay=False)  # warm-up, and the plan that is checked
+    if not base.feasible:
+        print(f"{args.scenario}: no linear plan ({base.reason})")
+        return 1
+    path, psi = base.path.path, base.goal.psi
+    nonlinear_report(obj, base.space, path)  # warm-up
+    rows = {"linear plan": [], "trust check": [], "one exact solve": []}
+    successes = 0
+    report = None
+    for seed in range(args.seeds):
+        p, w, c = timed(lambda: plan(sc, seed=seed, do_replay=False))
+        successes += bool(p.feasible)
+        rows["linear plan"].append((w, c))
+        report, w, c = timed(lambda: nonlinear_report(obj, base.space, path, states_per_segment=sc.spec.replay.states_per_segment))
+        rows["trust check"].append((w, c))
+        grasp = exact_grasp(obj, base.space)
+        _, w, c = timed(lambda: grasp.solve(psi))
+        rows["one exact solve"].append((w, c))
+    lin_w = statistics.median(w for w, _ in rows["linear plan"])
+    lin_c = statistics.median(c for _, c in rows["linear plan"])
+    print(f"{Path(args.scenario).name}: {obj.n} nodes, {args.seeds} repetitions; linear plans found {successes}/{args.seeds}")
+    print(f"{'':18s} {'wall median':>12s} {'(min-max)':>17s} {'x linear':>9s} {'cpu median':>11s} {'x linear':>9s}")
+    for name, vals in rows.items():
+        ws, cs = [w for w, _ in vals], [c for _, c in vals]
+        mw, mc = statistics.median(ws), statistics.median(cs)
+        print(f"{name:18s} {1e3 * mw:9.1f} ms {1e3 * min(ws):7.1f}-{1e3 * max(ws):7.1f} ms {mw / lin_w:8.1f}x "
+              f"{1e3 * mc:8.1f} ms {mc / lin_c:8.1f}x")
+    check = statistics.median(w for w, _ in rows["trust check"])
+    print(f"trust check: {report['states']} exact states; target < {TARGET_CHECK_S} s: "
+          f"{'PASS' if check < TARGET_CHECK_S else 'FAIL'} (wall), "
+          f"{'PASS' if statistics.median(c for _, c in rows['trust check']) < TARGET_CHECK_S else 'FAIL'} (cpu)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
