@@ -29,9 +29,9 @@ from pathlib import Path
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")  # before numpy is imported
 
-import fingerlift as fl  # noqa: E402
-from fingerlift.hollow.exact import exact_grasp, nonlinear_report  # noqa: E402
-from fingerlift.plan import plan  # noqa: E402
+import fingerlift as fl
+from fingerlift.hollow.exact import exact_grasp, nonlinear_report
+from fingerlift.plan import plan
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGET_CHECK_S = 0.3
@@ -60,13 +60,13 @@ def main(argv=None) -> int:
     successes = 0
     report = None
     for seed in range(args.seeds):
-        p, w, c = timed(lambda: plan(sc, seed=seed, do_replay=False))
+        p, w, c = timed(lambda s=seed: plan(sc, seed=s, do_replay=False))
         successes += bool(p.feasible)
         rows["linear plan"].append((w, c))
         report, w, c = timed(lambda: nonlinear_report(obj, base.space, path, states_per_segment=sc.spec.replay.states_per_segment))
         rows["trust check"].append((w, c))
         grasp = exact_grasp(obj, base.space)
-        _, w, c = timed(lambda: grasp.solve(psi))
+        _, w, c = timed(lambda g=grasp: g.solve(psi))
         rows["one exact solve"].append((w, c))
     lin_w = statistics.median(w for w, _ in rows["linear plan"])
     lin_c = statistics.median(c for _, c in rows["linear plan"])

@@ -16,6 +16,7 @@ from typing import Callable, Protocol, runtime_checkable
 import numpy as np
 
 from .hollow.cspace import HollowCSpace
+from .hollow.exact import rest_check
 from .hollow.plan import plan_hollow
 from .solid.plan import plan_solid
 from .solid.space import SolidSpace
@@ -65,11 +66,15 @@ class ObjectKind:
         The module of its figures, with ``write_figures(plan, out_dir) -> list[Path]`` and
         ``show(scenario, space, out_dir, magnify) -> (figure, summary)`` (imported when first
         drawn, so that planning does not load matplotlib).
+    rest_check : callable or None
+        ``rest_check(scenario, space) -> dict``: more about the resting state for the summary of
+        ``fingerlift show`` (hollow: the rest under exact mechanics, with a ``warning``).
     """
 
     plan: Callable
     space: Callable
     viz: str
+    rest_check: Callable | None = None
 
     def figures_module(self):
         return importlib.import_module(self.viz)
@@ -77,7 +82,7 @@ class ObjectKind:
 
 #: object kind -> its pipeline
 KINDS: dict[str, ObjectKind] = {
-    "hollow": ObjectKind(plan_hollow, HollowCSpace.of, "fingerlift.viz.hollow"),
+    "hollow": ObjectKind(plan_hollow, HollowCSpace.of, "fingerlift.viz.hollow", rest_check),
     "solid": ObjectKind(plan_solid, SolidSpace.of, "fingerlift.viz.solid"),
 }
 
@@ -112,4 +117,8 @@ def show(scenario, out_dir: Path, magnify: float = 1.0) -> tuple[Path, dict]:
     """The object at rest under gravity: the figure ``out_dir/rest.png`` and a JSON-ready summary."""
     kind = KINDS[scenario.kind]
     module = kind.figures_module()
-    return module.show(scenario, kind.space(scenario), Path(out_dir), magnify)
+    space = kind.space(scenario)
+    figure, summary = module.show(scenario, space, Path(out_dir), magnify)
+    if kind.rest_check is not None:
+        summary.update(kind.rest_check(scenario, space))
+    return figure, summary

@@ -12,9 +12,8 @@ import scipy.optimize as opt
 from scipy.special import ellipe, ellipeinc, ellipk, ellipkinc
 
 import fingerlift as fl
-from fingerlift.hollow.cspace import HollowCSpace
 from fingerlift.fem.exact_ring import ExactGrasp, ExactRing, ExactSolveError, exact_rest
-from fingerlift.fem.ring import RingObject
+from fingerlift.hollow.cspace import HollowCSpace
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "ellipse_hollow.toml"
 LINEAR_GOAL = np.array([0.00732519, 0.01210456, -0.00732519, 0.01210456])  # the example plan's goal (m)
@@ -104,8 +103,8 @@ def elastica(P: float, EI: float, L: float):
     F(phi0, k); x = sqrt(2 EI sin theta0 / P); y = L - 2 sqrt(EI / P) (E(k) - E(phi0, k)).
     """
     a = np.sqrt(P / EI) * L
-    m = lambda th: (1 + np.sin(th)) / 2  # noqa: E731
-    f = lambda th: ellipk(m(th)) - ellipkinc(np.arcsin(1 / np.sqrt(2 * m(th))), m(th)) - a  # noqa: E731
+    m = lambda th: (1 + np.sin(th)) / 2
+    f = lambda th: ellipk(m(th)) - ellipkinc(np.arcsin(1 / np.sqrt(2 * m(th))), m(th)) - a
     th0 = opt.brentq(f, 1e-9, np.pi / 2 - 1e-12)
     mm, phi0 = m(th0), np.arcsin(1 / np.sqrt(2 * m(th0)))
     return th0, np.sqrt(2 * EI * np.sin(th0) / P), L - 2 * np.sqrt(EI / P) * (ellipe(mm) - ellipeinc(phi0, mm))

@@ -10,9 +10,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import fingerlift as fl
 from fingerlift.cli import main
-from fingerlift.hollow.exact import exact_grasp, nonlinear_report, replay_exact, rest_report
+from fingerlift.hollow.exact import (
+    exact_grasp,
+    nonlinear_report,
+    replay_exact,
+    rest_report,
+)
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 SPEC_KEYS = {"model", "lifts_at_goal", "table_force_at_goal", "extra_lift", "min_cone_margin_deg",

@@ -29,8 +29,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg as la
-from scipy.linalg import lapack
 import scipy.sparse as sp
+from scipy.linalg import lapack
 
 from ..errors import FingerliftError
 from ..geometry import ROT90, polygon_is_simple
@@ -127,7 +127,7 @@ class ExactRing:
         self.k_axial = self.axial / self.L  # N/m
         self.k_bend = self.bending / self.s  # N m
         # sparse pattern: a 4 x 4 block per segment, a 6 x 6 block per bending node
-        dof = lambda nodes: np.column_stack([2 * nodes, 2 * nodes + 1])  # noqa: E731
+        dof = lambda nodes: np.column_stack([2 * nodes, 2 * nodes + 1])
         ds = np.hstack([dof(self._a), dof(self._b)])
         db = np.hstack([dof(self._p), dof(self._i), dof(self._q)])
         rows = np.concatenate([np.repeat(ds, 4, axis=1).ravel(), np.repeat(db, 6, axis=1).ravel()])
@@ -150,7 +150,7 @@ class ExactRing:
         self._dof_place = np.column_stack([2 * place, 2 * place + 1]).ravel()  # dof -> banded position
 
     @classmethod
-    def from_object(cls, obj) -> "ExactRing":
+    def from_object(cls, obj) -> ExactRing:
         """The exact ring of a :class:`~fingerlift.ring.RingObject` (its E A, E I and gravity G)."""
         return cls(obj.nodes, obj.axial_stiffness, obj.bending_stiffness, obj.gravity())
 
@@ -290,7 +290,7 @@ class ExactRing:
         (LAPACK gbtrf) of its band on the free dofs: (H, factors). Raises ExactSolveError when
         the band is singular."""
         H = self._hessian_data(u)
-        free, order, place, keep, flat, w, _, _ = self._free_pattern(fixed)
+        free, _, place, keep, flat, w, _, _ = self._free_pattern(fixed)
         ab = np.zeros((3 * w + 1, len(free)))  # w extra rows for the pivoting's fill
         ab[w:].flat[flat] = H[keep]
         lu, piv, info = lapack.dgbtrf(ab, w, w, overwrite_ab=True)
@@ -305,7 +305,7 @@ class ExactRing:
         lu, piv, w, place = factors
         b = np.empty_like(rhs)
         b[place] = rhs
-        y, info = lapack.dgbtrs(lu, w, w, b, piv)
+        y, _ = lapack.dgbtrs(lu, w, w, b, piv)
         return y[place]
 
     def equilibrium(self, u0, fixed, values, *, load: np.ndarray | None = None, load0: np.ndarray | None = None,

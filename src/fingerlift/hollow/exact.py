@@ -23,7 +23,13 @@ import math
 
 import numpy as np
 
-from ..fem.exact_ring import ExactGrasp, ExactRing, ExactSolveError, ExactState, exact_rest
+from ..fem.exact_ring import (
+    ExactGrasp,
+    ExactRing,
+    ExactSolveError,
+    ExactState,
+    exact_rest,
+)
 
 #: Forces below this fraction of the weight have no direction: their states carry no cone angle.
 ZERO_FORCE_RTOL = 1e-9
@@ -217,6 +223,13 @@ def rest_report(obj, supports) -> dict:
                           f" (sag {1e3 * rest.sag:.3g} mm, {100 * rest.sag / size:.2g} % of its size); "
                           "a stiffer wall or other supports are needed")
     return out
+
+
+def rest_check(scenario, space) -> dict:
+    """The summary keys of ``fingerlift show`` from :func:`rest_report`: ``sag``, ``sag_ratio``,
+    ``rest_stable``, ``rest_stability``, ``self_intersecting``, ``warning``."""
+    exact = rest_report(scenario.build_object(), space.supports)
+    return {k: exact[k] for k in ("sag", "sag_ratio", "rest_stable", "rest_stability", "self_intersecting", "warning")}
 
 
 def warning_line(report: dict, has_path: bool = True) -> str:
