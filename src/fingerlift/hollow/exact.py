@@ -35,6 +35,8 @@ from ..fem.exact_ring import (
 ZERO_FORCE_RTOL = 1e-9
 #: A cone margin above -CONE_TOL_DEG degrees counts as inside (round-off of an active cone).
 CONE_TOL_DEG = 1e-6
+#: The object lifts at a state where the table carries at most this fraction of its weight.
+LIFT_RTOL = 1e-6
 #: States on the lift from the goal to the true lift-off.
 LIFT_STATES = 5
 
@@ -118,7 +120,7 @@ def replay_exact(grasp: ExactGrasp, space, path, states_per_segment: int = 20):
                 raise ExactSolveError(f"exact replay failed at Psi = {np.round(1e3 * ((1 - t) * a + t * b), 3).tolist()} mm: {exc}") from None
             out["states"].append(state)
     goal = state
-    if not goal.lifted:
+    if not goal.lifted and goal.support_forces.sum() > LIFT_RTOL * space.weight:
         hang = _hang(grasp, goal)
         gap = hang.positions[list(space.supports), 1]  # support heights when hanging at the goal (m)
         extra = max(0.0, -float(gap.min()))
@@ -184,9 +186,11 @@ def nonlinear_report(obj, space, path=None, *, model: str = "linear", states_per
             every = result["states"] + result["lift"]
             narrow, true = _margins(every, space)
             last = every[-1]
+            table = float(goal.support_forces.sum())
+            lifts = goal.lifted or table <= LIFT_RTOL * space.weight
             report.update(
-                lifts_at_goal=goal.lifted, table_force_at_goal=float(goal.support_forces.sum()),
-                extra_lift=None if goal.lifted else result["extra_lift"],
+                lifts_at_goal=lifts, table_force_at_goal=table,
+                extra_lift=None if lifts else result["extra_lift"],
                 min_cone_margin_deg=narrow, min_true_cone_margin_deg=true,
                 self_intersecting=bool(rest.self_intersecting or any(grasp.ring.self_intersecting(s.displacement)
                                                                      for s in every)),

@@ -15,6 +15,7 @@ from ..planning.seeding import make_rng, seed_json
 from ..scenario import Scenario
 from .cspace import HollowCSpace
 from .exact import nonlinear_report
+from .exact_plan import plan_exact
 from .goal import Goal, least_work_goal, straight_squeeze_goal
 from .motion import SegmentCheck, check_segment
 from .planner import PathResult, plan_path
@@ -168,9 +169,13 @@ def plan_hollow(scenario: Scenario, seed=None, *, do_replay: bool = True, progre
     t0 = time.perf_counter()
     goal, straight_goal = goals if goals is not None else (least_work_goal(space), straight_squeeze_goal(space))
     timings["goal"] = time.perf_counter() - t0
+    if not goal.feasible and scenario.spec.mechanics.model == "nonlinear":
+        return _plan_nonlinear(scenario, seed_value, space, goal, straight_goal, rng, do_replay, say, timings)
     if not goal.feasible:
         return HollowPlan(scenario, seed_value, space, goal, straight_goal, None, None, None, False, goal.reason, timings)
     straight = check_segment(space, np.zeros(4), goal.psi)
+    if scenario.spec.mechanics.model == "nonlinear":
+        return _plan_nonlinear(scenario, seed_value, space, goal, straight_goal, rng, do_replay, say, timings)
     t0 = time.perf_counter()
     say("planning")
     opts = scenario.spec.planner
@@ -192,3 +197,34 @@ def plan_hollow(scenario: Scenario, seed=None, *, do_replay: bool = True, progre
         rep = replay(scenario.build_object(), space, path.path, r.states_per_segment, r.hang, r.hang_states)
         timings["replay"] = time.perf_counter() - t0
     return HollowPlan(scenario, seed_value, space, goal, straight_goal, path, straight, rep, True, None, timings)
+
+
+def _plan_nonlinear(scenario, seed_value, space, goal, straight_goal, rng, do_replay, say, timings):
+    """``[mechanics] model = "nonlinear"``: the goal and the path under exact mechanics
+    (:func:`~fingerlift.hollow.exact_plan.plan_exact`); the linear plan's path is one candidate."""
+    linear_path = None
+    if goal.feasible:
+        say("planning (linear, a candidate path)")
+        lp = plan_path(space, goal.psi, scenario.spec.planner, rng)
+        linear_path = lp.path if lp.success else None
+    t0 = time.perf_counter()
+    say("planning under exact mechanics")
+    r = plan_exact(scenario.build_object(), space, goal, linear_path, scenario.spec.replay.states_per_segment)
+    timings["plan"] = time.perf_counter() - t0
+    eg = r["goal"]
+    exact = Goal(eg.feasible, eg.psi, None, eg.work, [], [], eg.reason, goal.psi_c, goal.v2)
+    st = r["straight"]
+    straight = None if st is None else SegmentCheck(st.valid, st.t_exit, -1)
+    if r["path"] is None:
+        return HollowPlan(scenario, seed_value, space, exact, straight_goal, None, straight, None, False, r["reason"],
+                          timings)
+    path = r["path"]
+    result = PathResult(True, path, path, path, 0, len(path) - 1, 0, np.zeros((0, 4)), np.zeros(0, dtype=int))
+    rep = None
+    if do_replay:
+        t0 = time.perf_counter()
+        say("replaying")
+        rr = scenario.spec.replay
+        rep = replay(scenario.build_object(), space, path, rr.states_per_segment, rr.hang, rr.hang_states)
+        timings["replay"] = time.perf_counter() - t0
+    return HollowPlan(scenario, seed_value, space, exact, straight_goal, result, straight, rep, True, None, timings)

@@ -1,0 +1,304 @@
+"""The least-work lift-off state under geometrically exact mechanics (the exact analogue of
+eqs. 19-23) and a path to it that holds under exact mechanics.
+
+Lift-off: the object hangs from the fingers with both supports touching the table at zero
+force. A hanging equilibrium depends only on where the fingers are relative to each other (the
+energy is translation invariant and gravity a dead load), so with the x translation removed
+(alpha = 0 in eq. 20: psi_3x + psi_4x = 0) the lift-off states are a one-parameter family in
+the squeeze s = psi_3x = -psi_4x:
+
+    Psi(s) = (s, b, -s, b + tau(s)),
+
+tau(s) levelling the two supports of the hanging ring (equal heights) and b putting them on
+y = 0. The work the fingers do from rest is the change of the total potential,
+W(s) = Pi(u(s)) - Pi(u_rest), Pi = U - G . u (the supports do no work). The goal minimizes
+W(s) subject to both finger forces inside their kappa-narrowed cones at the lift-off state
+(eq. 14 with the deformed normals): W is scanned on a grid of s (continuation from state to
+state); when the best feasible grid point borders an infeasible one, the constrained minimum
+is refined by bisection on the cone margin between them (else it is the grid point).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..fem.exact_ring import ExactGrasp, ExactSolveError, ExactState
+
+#: Scan of the squeeze: this many states up to SCAN_FACTOR times the linear goal's squeeze.
+SCAN_STATES = 24
+SCAN_FACTOR = 2.0
+
+
+@dataclass(frozen=True)
+class ExactGoal:
+    """The least-work lift-off state of the exact model.
+
+    Attributes
+    ----------
+    feasible : bool
+    psi : (4,) ndarray or None
+        The goal (m), finger displacement from the exact rest state.
+    work : float or None
+        W (J), the fingers' work from rest.
+    margin_deg : float or None
+        Smallest narrowed-cone margin at the goal (degrees).
+    reason : str or None
+    """
+
+    feasible: bool
+    psi: np.ndarray | None
+    work: float | None
+    margin_deg: float | None
+    reason: str | None
+
+
+def _hang_at(grasp: ExactGrasp, start: ExactState, s: float, tau: float) -> ExactState:
+    """Hanging equilibrium with finger 1 at rest + (s, 0) and finger 2 at rest + (-s, tau),
+    by continuation from the hanging state ``start``."""
+    ring = grasp.ring
+    values = grasp.base + np.array([s, 0.0, -s, tau])
+    u, R, _ = ring.equilibrium(start.displacement.ravel(), grasp._fdofs, values)
+    disp = u.reshape(-1, 2)
+    return ExactState(np.array([s, 0.0, -s, tau]), disp, ring.nodes + disp, R.reshape(2, 2), np.zeros(2),
+                      np.array([False, False]), ring.normals(u, grasp.fingers), {})
+
+
+def _gaps(grasp: ExactGrasp, state: ExactState) -> np.ndarray:
+    return state.positions[list(grasp.supports), 1]
+
+
+def _margin(grasp: ExactGrasp, state: ExactState, k: float) -> float:
+    """Smallest narrowed-cone margin (rad) of a state with finger forces."""
+    f, a = state.finger_forces, state.normals
+    th = np.abs(np.arctan2(f[:, 0] * a[:, 1] - f[:, 1] * a[:, 0], (f * a).sum(axis=1)))
+    return float(math.atan(k) - th.max())
+
+
+def _level(grasp: ExactGrasp, start: ExactState, s: float, tau0: float, size: float):
+    """The hanging state at squeeze s with tau solving gap_1 = gap_2 (secant from tau0)."""
+    t0, st0 = tau0, _hang_at(grasp, start, s, tau0)
+    d0 = float(np.diff(_gaps(grasp, st0))[0])
+    t1 = tau0 + (1e-4 * size if d0 > 0 else -1e-4 * size)
+    st1 = _hang_at(grasp, st0, s, t1)
+    d1 = float(np.diff(_gaps(grasp, st1))[0])
+    for _ in range(30):
+        if abs(d1) <= 1e-12 * size:
+            return st1, t1
+        if d1 == d0:
+            break
+        t2 = t1 - d1 * (t1 - t0) / (d1 - d0)
+        t0, d0, st0 = t1, d1, st1
+        t1, st1 = t2, _hang_at(grasp, st1, s, t2)
+        d1 = float(np.diff(_gaps(grasp, st1))[0])
+    if abs(d1) <= 1e-9 * size:
+        return st1, t1
+    raise ExactSolveError(f"the hanging ring could not be levelled at squeeze {1e3 * s:.3g} mm")
+
+
+def _hang_rest(grasp: ExactGrasp) -> ExactState:
+    """The ring hanging from the fingers at their rest positions (the supports' loads released
+    gradually)."""
+    ring, rest = grasp.ring, grasp.rest_state()
+    load0 = ring.load.copy()
+    load0[grasp._sdofs] += rest.support_forces
+    u, R, _ = ring.equilibrium(rest.displacement.ravel(), grasp._fdofs, grasp.base, load0=load0)
+    return ExactState(np.zeros(4), u.reshape(-1, 2), ring.nodes + u.reshape(-1, 2), R.reshape(2, 2),
+                      np.zeros(2), np.array([False, False]), ring.normals(u, grasp.fingers), {})
+
+
+def lift_off_family(grasp: ExactGrasp, s_values, space, start=None):
+    """The exact lift-off states along the squeezes ``s_values`` (m), in order (continuation
+    from ``start`` = (hanging state, tau), the hanging ring at the rest finger positions by default).
+
+    Returns a list of (s, Psi (4,), work W (J), narrowed margin (rad), hanging state, tau).
+    """
+    ring = grasp.ring
+    size, k = ring.size, space.kappa * space.mu
+    pi_rest = ring.potential(grasp.rest.displacement.ravel())
+    state, tau = start if start is not None else (_hang_rest(grasp), 0.0)
+    out = []
+    for s in s_values:
+        state, tau = _level(grasp, state, float(s), tau, size)
+        b = -float(_gaps(grasp, state)[0])  # lift both supports onto y = 0
+        psi = np.array([s, b, -s, b + tau])
+        u = state.displacement.ravel().copy()
+        u[1::2] += b
+        out.append((float(s), psi, ring.potential(u) - pi_rest, _margin(grasp, state, k), state, tau))
+    return out
+
+
+def exact_goal(grasp: ExactGrasp, space, s_hint: float) -> ExactGoal:
+    """The least-work exact lift-off state with both finger forces in their narrowed cones.
+
+    ``s_hint`` (m, > 0 squeezes): the scale of the squeeze to scan (the linear goal's psi_3x).
+    """
+    size = grasp.ring.size
+    s_max = SCAN_FACTOR * abs(s_hint) if s_hint else 0.05 * size
+    sign = 1.0 if s_hint >= 0 else -1.0
+    grid = sign * np.linspace(0.0, s_max, SCAN_STATES + 1)
+    try:
+        fam = lift_off_family(grasp, grid, space)
+    except ExactSolveError as exc:
+        return ExactGoal(False, None, None, None, f"the exact lift-off states could not be followed: {exc}")
+    ok = [i for i, f in enumerate(fam) if f[3] >= 0]
+    if not ok:
+        best = max(f[3] for f in fam)
+        return ExactGoal(False, None, None, None, "no exact lift-off state keeps both forces in their narrowed cones "
+                                                  f"(best margin {math.degrees(best):.2g} degrees)")
+    i = min(ok, key=lambda j: fam[j][2])
+    j = i - 1 if i > 0 and fam[i - 1][3] < 0 else (i + 1 if i + 1 < len(fam) and fam[i + 1][3] < 0 else None)
+    best = fam[i]
+    if j is not None:  # regula falsi (Illinois) on the margin between the infeasible j and the feasible i
+        a, b = fam[j], fam[i]
+        fa, fb = a[3], b[3]
+        side = 0
+        for _ in range(60):
+            s = (a[0] * fb - b[0] * fa) / (fb - fa)
+            c = lift_off_family(grasp, [s], space, start=(b[4], b[5]))[0]
+            if c[3] >= 0:
+                b, fb = c, c[3]
+                if side == 1:
+                    fa *= 0.5
+                side = 1
+            else:
+                a, fa = c, c[3]
+                if side == -1:
+                    fb *= 0.5
+                side = -1
+            if abs(b[0] - a[0]) <= 1e-9 * size or 0 <= b[3] <= 1e-9:
+                break
+        best = b
+    return ExactGoal(True, best[1], best[2], math.degrees(best[3]), None)
+
+
+#: Adaptive continuation along an edge: the largest error (degrees) allowed between a state's
+#: cone margins and their linear prediction from the two states before it.
+PREDICTION_TOL_DEG = 0.05
+#: Smallest step, as a fraction of the edge.
+MIN_STEP = 1.0 / 4096
+
+
+@dataclass
+class EdgeCheck:
+    """An edge Psi(t) = a + t (b - a) followed under exact mechanics.
+
+    Attributes
+    ----------
+    valid : bool
+        Every accepted state keeps both forces in their narrowed cones (margins >= -1e-6 deg)
+        and the table pushes (by construction of the unilateral solve).
+    t_exit : float
+        The first accepted t with a margin below zero (1.0 when valid).
+    states : list of ExactState
+        The accepted states, t > 0, in order.
+    ts : list of float
+    """
+
+    valid: bool
+    t_exit: float
+    states: list
+    ts: list
+
+
+def _margins_deg(state: ExactState, k: float, floor: float) -> np.ndarray | None:
+    f, a = state.finger_forces, state.normals
+    if np.linalg.norm(f, axis=1).min() <= floor:
+        return None
+    th = np.abs(np.arctan2(f[:, 0] * a[:, 1] - f[:, 1] * a[:, 0], (f * a).sum(axis=1)))
+    return np.degrees(math.atan(k) - th)
+
+
+def check_edge(grasp: ExactGrasp, space, a, b, start: ExactState, h0: float = 0.05,
+               tol_deg: float = PREDICTION_TOL_DEG) -> EdgeCheck:
+    """Follow the edge from ``a`` (where ``start`` is the equilibrium) to ``b`` by adaptive continuation.
+
+    Each step from t to t + h is accepted when the computed cone margins differ from their
+    linear extrapolation through the last two accepted states by at most ``tol_deg`` (then the
+    step may double); otherwise h is halved (down to MIN_STEP). What this guarantees: every
+    accepted state is an exact equilibrium (Newton to 1e-9 W) whose margins are evaluated
+    exactly; between accepted states the margins are estimated to stay within ``tol_deg`` of
+    the straight line through their end values (a local second-difference estimate of the
+    margins' curvature, not a bound: a margin dip narrower than the step can escape it).
+    """
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    k, floor = space.kappa * space.mu, 1e-9 * space.weight
+    t, h, state = 0.0, h0, start
+    hist = []  # (t, margins) of the last accepted states
+    m0 = _margins_deg(start, k, floor)
+    if m0 is not None:
+        hist.append((0.0, m0))
+    states, ts = [], []
+    while t < 1.0 - 1e-12:
+        h = min(h, 1.0 - t)
+        trial = grasp.solve(a + (t + h) * (b - a), state)
+        m = _margins_deg(trial, k, floor)
+        if m is not None and len(hist) >= 2 and h > MIN_STEP:
+            (t1, m1), (t2, m2) = hist[-2], hist[-1]
+            pred = m2 + (m2 - m1) * (t + h - t2) / (t2 - t1)
+            if np.abs(pred - m).max() > tol_deg:
+                h *= 0.5
+                continue
+            grow = np.abs(pred - m).max() < 0.25 * tol_deg
+        else:
+            grow = False
+        t, state = t + h, trial
+        states.append(state)
+        ts.append(t)
+        if m is not None:
+            hist.append((t, m))
+            if m.min() < -1e-6:
+                return EdgeCheck(False, t, states, ts)
+        if grow:
+            h *= 2.0
+    return EdgeCheck(True, 1.0, states, ts)
+
+
+def plan_exact(obj, space, linear_goal, linear_path, states_per_segment: int = 20):
+    """A plan under exact mechanics: the exact goal (:func:`exact_goal`), then the first
+    candidate path whose every edge :func:`check_edge` accepts: the straight squeeze from rest,
+    then the linear plan's path with its goal replaced by the exact one. (No tree search under
+    exact mechanics yet: when neither holds, there is no plan.)
+
+    Returns
+    -------
+    dict with ``grasp``, ``goal`` (ExactGoal), ``path`` ((k, 4) ndarray or None), ``straight``
+    (EdgeCheck of the straight squeeze or None), ``reason`` (None when a path was found).
+    """
+    from .exact import exact_grasp
+
+    grasp = exact_grasp(obj, space)
+    hint = float(linear_goal.psi[0]) if linear_goal is not None and linear_goal.feasible else 0.0
+    goal = exact_goal(grasp, space, hint)
+    out = {"grasp": grasp, "goal": goal, "path": None, "straight": None, "reason": goal.reason}
+    if not goal.feasible:
+        return out
+    candidates = [np.array([np.zeros(4), goal.psi])]
+    if linear_path is not None and len(linear_path) > 2:
+        p = np.array(linear_path, float)
+        p[-1] = goal.psi
+        candidates.append(p)
+    for n, path in enumerate(candidates):
+        state, good = grasp.rest_state(), True
+        for a, b in zip(path[:-1], path[1:]):
+            try:
+                edge = check_edge(grasp, space, a, b, state)
+            except ExactSolveError as exc:
+                out["reason"] = f"exact mechanics failed along a path: {exc}"
+                good = False
+                break
+            if n == 0:
+                out["straight"] = edge
+            if not edge.valid:
+                good = False
+                break
+            state = edge.states[-1]
+        if good:
+            out["path"], out["reason"] = path, None
+            return out
+    t = out["straight"].t_exit if out["straight"] is not None else None
+    out["reason"] = out["reason"] or ("no path valid under exact mechanics found (the straight squeeze leaves "
+                                      f"the narrowed cone at t = {t:.3g}; the linear plan's path re-targeted fails too)")
+    return out
