@@ -12,9 +12,11 @@ over N repetitions interleaved in one process, and each as a multiple of the lin
 * linear plan: ``plan(scenario, seed=s, do_replay=False)`` for seeds 0..N-1 (model, goal, RRT);
 * trust check: :func:`fingerlift.hollow.exact.nonlinear_report` of the seed-0 plan (exact rest state,
   replay of the path at the scenario's states per segment, lift to the true lift-off);
-* one exact solve: :meth:`ExactGrasp.solve` at the linear goal straight from the exact rest state.
+* one exact solve: :meth:`ExactGrasp.solve` at the linear goal straight from the exact rest state;
+* exact-model plan: ``plan`` with ``[mechanics] model = "nonlinear"`` for seeds 0..N-1 (exact rest,
+  exact goal, edges checked by adaptive continuation, no linear replay), with its success count.
 
-Targets (issue #12): the trust check < 0.3 s.
+Targets (issue #12): the trust check < 0.3 s, the exact-model plan < 2 s with 19 of 20 seeds.
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ from fingerlift.plan import plan
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGET_CHECK_S = 0.3
+TARGET_PLAN_S = 2.0
 
 
 def timed(fn):
@@ -56,8 +59,9 @@ def main(argv=None) -> int:
         return 1
     path, psi = base.path.path, base.goal.psi
     nonlinear_report(obj, base.space, path)  # warm-up
-    rows = {"linear plan": [], "trust check": [], "one exact solve": []}
-    successes = 0
+    rows = {"linear plan": [], "trust check": [], "one exact solve": [], "exact-model plan": []}
+    successes = exact_successes = 0
+    sc_nl = sc.replace(mechanics={"model": "nonlinear"})
     report = None
     for seed in range(args.seeds):
         p, w, c = timed(lambda s=seed: plan(sc, seed=s, do_replay=False))
@@ -68,6 +72,9 @@ def main(argv=None) -> int:
         grasp = exact_grasp(obj, base.space)
         _, w, c = timed(lambda g=grasp: g.solve(psi))
         rows["one exact solve"].append((w, c))
+        q, w, c = timed(lambda s=seed: plan(sc_nl, seed=s, do_replay=False))
+        exact_successes += bool(q.feasible and q.nonlinear_report()["ok"])
+        rows["exact-model plan"].append((w, c))
     lin_w = statistics.median(w for w, _ in rows["linear plan"])
     lin_c = statistics.median(c for _, c in rows["linear plan"])
     print(f"{Path(args.scenario).name}: {obj.n} nodes, {args.seeds} repetitions; linear plans found {successes}/{args.seeds}")
@@ -78,6 +85,11 @@ def main(argv=None) -> int:
         print(f"{name:18s} {1e3 * mw:9.1f} ms {1e3 * min(ws):7.1f}-{1e3 * max(ws):7.1f} ms {mw / lin_w:8.1f}x "
               f"{1e3 * mc:8.1f} ms {mc / lin_c:8.1f}x")
     check = statistics.median(w for w, _ in rows["trust check"])
+    nl_w = statistics.median(w for w, _ in rows["exact-model plan"])
+    nl_c = statistics.median(c for _, c in rows["exact-model plan"])
+    print(f"exact-model plan: {exact_successes}/{args.seeds} seeds planned and passed their own check; target < "
+          f"{TARGET_PLAN_S} s with 19/20: {'PASS' if nl_w < TARGET_PLAN_S else 'FAIL'} (wall), "
+          f"{'PASS' if nl_c < TARGET_PLAN_S else 'FAIL'} (cpu)")
     print(f"trust check: {report['states']} exact states; target < {TARGET_CHECK_S} s: "
           f"{'PASS' if check < TARGET_CHECK_S else 'FAIL'} (wall), "
           f"{'PASS' if statistics.median(c for _, c in rows['trust check']) < TARGET_CHECK_S else 'FAIL'} (cpu)")
