@@ -662,6 +662,22 @@ class ExactGrasp:
             active = (active & ~pulling) | sinking
         raise ExactSolveError(f"the support contact set did not settle in {max_rounds} rounds at Psi = {psi.tolist()}")
 
+    def hang(self, psi, start: ExactState | None = None) -> ExactState:
+        """The object hanging from the fingers at rest + ``psi`` (m), both supports released, by
+        continuation from ``start`` (the rest state by default): the table's forces at
+        ``start`` are ramped off as loads while the fingers move to ``psi``.
+
+        Raises ExactSolveError when Newton fails.
+        """
+        ring, psi = self.ring, np.asarray(psi, float)
+        start = self.rest_state() if start is None else start
+        load0 = ring.load.copy()
+        load0[self._sdofs] += start.support_forces  # in equilibrium at start
+        u, R, info = ring.equilibrium(start.displacement.ravel(), self._fdofs, self.base + psi, load0=load0)
+        disp = u.reshape(-1, 2)
+        return ExactState(psi.copy(), disp, ring.nodes + disp, R.reshape(2, 2), np.zeros(2), np.array([False, False]),
+                          ring.normals(u, self.fingers), {**info, "rounds": 0})
+
     def path(self, psis, start: ExactState | None = None) -> list[ExactState]:
         """Equilibria along a sequence of states (m), each a warm start for the next."""
         out, state = [], start

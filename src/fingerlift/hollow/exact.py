@@ -51,19 +51,6 @@ def _angles(state: ExactState) -> np.ndarray:
     return np.arctan2(crs, dot)
 
 
-def _hang(grasp: ExactGrasp, state: ExactState) -> ExactState:
-    """The object hanging from the fingers at ``state``'s finger positions, both supports
-    released: continuation from ``state`` in which the support reactions are ramped off."""
-    ring = grasp.ring
-    u0 = state.displacement.ravel()
-    load0 = ring.load.copy()
-    load0[grasp._sdofs] += state.support_forces  # the table's forces, as loads in equilibrium at u0
-    u, R, _ = ring.equilibrium(u0, grasp._fdofs, u0[grasp._fdofs], load0=load0)
-    disp = u.reshape(-1, 2)
-    return ExactState(state.psi.copy(), disp, ring.nodes + disp, R.reshape(2, 2), np.zeros(2),
-                      np.array([False, False]), ring.normals(u, grasp.fingers), {})
-
-
 def _translated(grasp: ExactGrasp, state: ExactState, lift: float) -> ExactState:
     """``state`` moved up by ``lift`` (m) (an equilibrium again while hanging: the energy is
     invariant under translations and gravity's work changes by a constant)."""
@@ -121,7 +108,7 @@ def replay_exact(grasp: ExactGrasp, space, path, states_per_segment: int = 20):
             out["states"].append(state)
     goal = state
     if not goal.lifted and goal.support_forces.sum() > LIFT_RTOL * space.weight:
-        hang = _hang(grasp, goal)
+        hang = grasp.hang(goal.psi, goal)  # the supports released at the goal's finger positions
         gap = hang.positions[list(space.supports), 1]  # support heights when hanging at the goal (m)
         extra = max(0.0, -float(gap.min()))
         out["extra_lift"] = extra

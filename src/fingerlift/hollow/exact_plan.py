@@ -58,12 +58,7 @@ class ExactGoal:
 def _hang_at(grasp: ExactGrasp, start: ExactState, s: float, tau: float) -> ExactState:
     """Hanging equilibrium with finger 1 at rest + (s, 0) and finger 2 at rest + (-s, tau),
     by continuation from the hanging state ``start``."""
-    ring = grasp.ring
-    values = grasp.base + np.array([s, 0.0, -s, tau])
-    u, R, _ = ring.equilibrium(start.displacement.ravel(), grasp._fdofs, values)
-    disp = u.reshape(-1, 2)
-    return ExactState(np.array([s, 0.0, -s, tau]), disp, ring.nodes + disp, R.reshape(2, 2), np.zeros(2),
-                      np.array([False, False]), ring.normals(u, grasp.fingers), {})
+    return grasp.hang(np.array([s, 0.0, -s, tau]), start)
 
 
 def _gaps(grasp: ExactGrasp, state: ExactState) -> np.ndarray:
@@ -98,17 +93,6 @@ def _level(grasp: ExactGrasp, start: ExactState, s: float, tau0: float, size: fl
     raise ExactSolveError(f"the hanging ring could not be levelled at squeeze {1e3 * s:.3g} mm")
 
 
-def _hang_rest(grasp: ExactGrasp) -> ExactState:
-    """The ring hanging from the fingers at their rest positions (the supports' loads released
-    gradually)."""
-    ring, rest = grasp.ring, grasp.rest_state()
-    load0 = ring.load.copy()
-    load0[grasp._sdofs] += rest.support_forces
-    u, R, _ = ring.equilibrium(rest.displacement.ravel(), grasp._fdofs, grasp.base, load0=load0)
-    return ExactState(np.zeros(4), u.reshape(-1, 2), ring.nodes + u.reshape(-1, 2), R.reshape(2, 2),
-                      np.zeros(2), np.array([False, False]), ring.normals(u, grasp.fingers), {})
-
-
 def lift_off_family(grasp: ExactGrasp, s_values, space, start=None):
     """The exact lift-off states along the squeezes ``s_values`` (m), in order (continuation
     from ``start`` = (hanging state, tau), the hanging ring at the rest finger positions by default).
@@ -118,7 +102,7 @@ def lift_off_family(grasp: ExactGrasp, s_values, space, start=None):
     ring = grasp.ring
     size, k = ring.size, space.kappa * space.mu
     pi_rest = ring.potential(grasp.rest.displacement.ravel())
-    state, tau = start if start is not None else (_hang_rest(grasp), 0.0)
+    state, tau = start if start is not None else (grasp.hang(np.zeros(4)), 0.0)
     out = []
     for s in s_values:
         state, tau = _level(grasp, state, float(s), tau, size)
