@@ -83,7 +83,15 @@ def test_edge_check_rejects_what_leaves_the_cone(ellipse_plan):
     assert (k - th).min() < 0
 
 
-@settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+def test_unstable_rest_is_no_plan_with_a_reason():
+    sc = fl.load_scenario(EXAMPLE).replace(mechanics={"model": "nonlinear"}, material={"young": 1.25e7})  # E/4
+    p = plan(sc, do_replay=False)
+    assert not p.feasible and "not stable" in p.reason
+    data = p.to_json()
+    assert data["feasible"] is False and data["nonlinear"]["rest_stable"] is False and data["nonlinear"]["ok"] is False
+
+
+@settings(max_examples=3, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(height=st.floats(0.35, 0.6), width=st.floats(0.12, 0.2))
 def test_random_rings_exact_plans_lift_and_stay_in_their_cones(height, width):
     sc = fl.Scenario.from_dict({

@@ -1,6 +1,6 @@
 """Geometrically exact mechanics of a ring (or an open chain) of line segments.
 
-The discrete strain energy is the one of :class:`~fingerlift.ring.RingObject` (Section II of
+The discrete strain energy is the one of :class:`~fingerlift.fem.ring.RingObject` (Section II of
 the paper, U = (E w h / 2) * integral of (eps^2 + h^2/12 zeta^2) ds), with exact kinematics
 instead of its linearization about the reference shape:
 
@@ -9,18 +9,21 @@ instead of its linearization about the reference shape:
 with l_e = |x_b - x_a| the current length of segment e (reference L_e), phi_i the current
 turning angle at node i, atan2 of the cross and dot products of the directions of its two
 segments (reference Phi_i), and s_i = (L_{i-1} + L_i) / 2 from the reference. E A = E w h,
-E I = E w h^3 / 12. The load is dead: gravity G (N) does the work G . (x - X), so the total
-potential is Pi(x) = U(x) - G . (x - X), and an equilibrium solves grad U = G + F with F the
+E I = E w h^3 / 12. The load is dead: gravity G (N) does the work G . u, u = x - X, so the total
+potential is Pi = U - G . u, and an equilibrium solves grad U = G + F with F the
 reactions at held dofs (external forces on the object, N).
 
 U is invariant under every finite rigid motion (lengths and turning angles are); its Hessian
 at the reference is exactly the linear stiffness K of ``ring.py`` (the linear energy
 1/2 u^T K u is what this U becomes for small u, and is invariant only to first order).
 
-Equilibria come from Newton's method with a residual line search, started from a warm state
-by the tangent predictor, with load stepping (continuation: the step towards the target is
-halved when Newton fails). The gradient and the sparse Hessian are assembled by vectorized
-numpy from per-element blocks.
+The state is the displacement u = x - X (m), so that round-off scales with u, not with x.
+Equilibria come from Newton's method (full steps, then a residual line search if they fail),
+started from a warm state by the tangent predictor, with load stepping (continuation: the step
+towards the target is halved when Newton fails). The gradient and the sparse Hessian are
+assembled by vectorized numpy from per-element blocks; the Hessian restricted to the free dofs
+is banded in the node order 0, n-1, 1, n-2, ... (bandwidth 9 dofs for a ring) and solved by
+LAPACK's banded LU.
 """
 
 from __future__ import annotations

@@ -246,5 +246,7 @@ def warning_line(report: dict, has_path: bool = True) -> str:
             parts.append(f"a finger force leaves the narrowed cone by {-m:.2g} degrees ({where})")
     if not parts:
         return "warning: the plan has no path to check under exact mechanics"
-    advice = 'plan with [mechanics] model = "nonlinear"' if report["model"] == "linear" else "replan"
-    return "warning: under exact mechanics " + "; ".join(parts) + f"; {advice}"
+    path_fails = len(parts) > (not report["rest_stable"]) + bool(report["self_intersecting"])
+    if path_fails:
+        parts.append('plan with [mechanics] model = "nonlinear"' if report["model"] == "linear" else "replan")
+    return "warning: under exact mechanics " + "; ".join(parts)

@@ -253,7 +253,18 @@ def plan_exact(obj, space, linear_goal, linear_path, states_per_segment: int = 2
     """
     from .exact import exact_grasp
 
-    grasp = exact_grasp(obj, space)
+    none = ExactGoal(False, None, None, None, None)
+    try:
+        grasp = exact_grasp(obj, space)
+    except ExactSolveError as exc:
+        return {"grasp": None, "goal": none, "path": None, "straight": None,
+                "reason": f"under exact mechanics no rest state was found: {exc}"}
+    rest = grasp.rest
+    if not rest.stable or rest.self_intersecting:
+        why = "crosses itself" if rest.self_intersecting else (
+            f"is not stable on its supports (lowest constrained stiffness {rest.stability:.2g} of the undeformed ring's)")
+        return {"grasp": grasp, "goal": none, "path": None, "straight": None,
+                "reason": f"under exact mechanics the ring at rest {why}: it cannot be lifted from this rest state"}
     hint = float(linear_goal.psi[0]) if linear_goal is not None and linear_goal.feasible else 0.0
     goal = exact_goal(grasp, space, hint)
     out = {"grasp": grasp, "goal": goal, "path": None, "straight": None, "reason": goal.reason}
