@@ -245,8 +245,9 @@ def test_fingerlift_plan_prints_the_trust_warning_for_a_solid(tmp_path, capsys):
     from fingerlift.cli import main
 
     rc = main(["plan", str(EXAMPLES / "ellipse_solid.toml"), "--out", str(tmp_path), "--no-figures", "--quiet"])
-    out = capsys.readouterr().out
+    err = capsys.readouterr().err
     data = json.loads((tmp_path / "plan.json").read_text())
     assert rc == 0
-    assert out.splitlines()[0] == trust_warning(data["nonlinear"])
-    assert "warning: under exact mechanics" in out
+    warnings = [line for line in err.splitlines() if line.startswith("warning:")]
+    assert warnings == [trust_warning(data["nonlinear"])]  # one line, on stderr
+    assert "warning: under exact mechanics" in warnings[0]
