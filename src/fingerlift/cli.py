@@ -1,22 +1,45 @@
 """The ``fingerlift`` command line: a thin layer over the library.
 
-Exit status: 0 success; 1 valid scenario but no plan; 2 bad input (message naming the file
-and key, no traceback, nothing in the output directory changed).
+Exit status, for every command: 0 success; 1 only "valid input, no plan" (plan.json says
+why); 2 every bad input or unusable output location, with one line naming the file, key or
+option, no traceback (``--debug`` shows one), nothing in the output folder changed; 3 an
+internal error (a bug: please report it with the ``--debug`` traceback); 130 interrupted.
 """
 
 from __future__ import annotations
 
 import json
+import math
+import signal
 import sys
+import threading
+import traceback
 from pathlib import Path
 from typing import Optional
 
 import typer
 
-from .errors import ScenarioError
+from .constants import VERSION
+from .errors import InputError, ScenarioError
+
+#: exit statuses of the command line
+EXIT_OK, EXIT_NO_PLAN, EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Plan two-finger movements that lift a deformable 2D object off a table.")
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"fingerlift {VERSION}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                       help="print the version and exit"),
+          debug: bool = typer.Option(False, "--debug", help="on an error, show the traceback (any position)")):
+    """Plan two-finger movements that lift a deformable 2D object off a table."""
 
 
 def _say(quiet: bool):
@@ -35,8 +58,8 @@ def show(scenario: Path = typer.Argument(..., help="scenario TOML file"),
     from .output import show_scenario
 
     sc = load_scenario(scenario)
-    if magnify <= 0:
-        raise ScenarioError("must be > 0", key="--magnify")
+    if not (math.isfinite(magnify) and magnify > 0):
+        raise ScenarioError(f"must be a finite number > 0 (got {magnify!r})", key="--magnify")
     files = show_scenario(sc, out, magnify=magnify)
     for f in files:
         typer.echo(str(f))
@@ -86,10 +109,12 @@ def sweep(scenario: Path = typer.Argument(..., help="scenario TOML file"),
               None, help="planner budget per trial, overriding [planner] max_iterations (part of the store's identity)"),
           quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar")):
     """Plan every finger placement (resumable); results go to an SQLite store."""
+    from .output import check_store_out
     from .scenario import load_scenario
     from .sweep import SweepOptions, run_sweep
 
     sc = load_scenario(scenario)
+    check_store_out(out)
     for key, value in (("--stride", stride), ("--trials", trials), ("--workers", workers),
                        ("--max-iterations", 1 if max_iterations is None else max_iterations)):
         if value < 1:
@@ -106,30 +131,66 @@ def report(store: Path = typer.Argument(..., help="SQLite store written by `fing
            out: Path = typer.Option(..., "--out", help="output directory"),
            csv: bool = typer.Option(True, "--csv/--no-csv", help="also export the rows as CSV")):
     """Maps, statistics and a Markdown summary of a sweep."""
+    from .output import check_out_dir, check_store_in
     from .sweep.report import write_report
 
+    check_store_in(store)
+    check_out_dir(out)
     for f in write_report(store, out, csv=csv):
         typer.echo(str(f))
 
 
+def _message(exc: BaseException) -> str:
+    """One line: the error's text with line breaks folded."""
+    return " ".join(str(exc).split())
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point: runs the app, turning input errors into exit status 2 without traceback."""
+    """Entry point: runs the app and turns every failure into its exit status (module docstring).
+
+    ``--debug`` (anywhere on the line) prints the traceback of an error as well.
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    argv = [a for a in argv if a != "--debug"]
+
+    def trace() -> None:
+        if debug:
+            traceback.print_exc()
+
+    def terminated(signum, frame):  # SIGTERM unwinds like an interrupt: staging folders are removed
+        raise KeyboardInterrupt
+
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, terminated) if in_main_thread else None
     try:
-        rc = app(args=argv, standalone_mode=False)
-    except ScenarioError as exc:
-        typer.echo(f"fingerlift: error: {exc}", err=True)
-        return 2
+        rc = app(args=argv, standalone_mode=False, prog_name="fingerlift")
+    except InputError as exc:
+        trace()
+        typer.echo(f"fingerlift: error: {_message(exc)}", err=True)
+        return EXIT_BAD_INPUT
     except typer.Exit as exc:
         return exc.exit_code
-    except typer.Abort:
-        typer.echo("fingerlift: aborted", err=True)
-        return 130
-    except Exception as exc:  # usage errors (click's, or typer's vendored click) carry exit code 2
-        if hasattr(exc, "exit_code") and hasattr(exc, "show"):
+    except (typer.Abort, KeyboardInterrupt):
+        typer.echo("fingerlift: interrupted", err=True)
+        return EXIT_INTERRUPTED
+    except OSError as exc:  # reading or writing a file failed while working: name it
+        trace()
+        where = exc.filename or ""
+        typer.echo(f"fingerlift: error: {where}{': ' if where else ''}{exc.strerror or _message(exc)}", err=True)
+        return EXIT_BAD_INPUT
+    except Exception as exc:
+        if hasattr(exc, "exit_code") and hasattr(exc, "show"):  # usage errors (click's, or typer's vendored click)
             exc.show()
             return exc.exit_code
-        raise
-    return rc if isinstance(rc, int) else 0
+        trace()
+        typer.echo(f"fingerlift: internal error: {type(exc).__name__}: {_message(exc)} "
+                   "(a bug; run again with --debug for the traceback)", err=True)
+        return EXIT_INTERNAL
+    finally:
+        if in_main_thread:
+            signal.signal(signal.SIGTERM, previous)
+    return rc if isinstance(rc, int) else EXIT_OK
 
 
 if __name__ == "__main__":

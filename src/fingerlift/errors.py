@@ -1,7 +1,9 @@
 """Exception types.
 
-Every error caused by the user's input is a :class:`ScenarioError`; the CLI prints its
-message (one or a few lines naming the file and key) and exits with status 2.
+Every error caused by the user's input is an :class:`InputError`: a :class:`ScenarioError`
+for the scenario (an unreadable file, bad TOML, an invalid or unknown value) or an
+:class:`OutputError` for an unusable output location. The CLI prints its message (one line
+naming the file, key or option) and exits with status 2; anything else is a bug.
 """
 
 from __future__ import annotations
@@ -11,17 +13,17 @@ class FingerliftError(Exception):
     """Base class of all fingerlift errors."""
 
 
-class ScenarioError(FingerliftError, ValueError):
-    """Invalid user input: an unreadable file, bad TOML, or an invalid or unknown value.
+class InputError(FingerliftError, ValueError):
+    """Bad user input (exit status 2 on the command line).
 
     Parameters
     ----------
     message
         What is wrong, in one short sentence.
     key
-        Dotted name of the offending key (``"object.wall"``), if any.
+        Dotted name of the offending key (``"object.wall"``) or option (``"--out"``), if any.
     source
-        File the value came from, if any.
+        File or folder the value came from or names, if any.
     """
 
     def __init__(self, message: str, key: str | None = None, source: str | None = None):
@@ -30,3 +32,16 @@ class ScenarioError(FingerliftError, ValueError):
         self.detail = message
         parts = [p for p in (source, key) if p]
         super().__init__(": ".join(parts + [message]))
+
+
+class ScenarioError(InputError):
+    """Invalid scenario: an unreadable file, bad TOML, or an invalid or unknown value."""
+
+
+class OutputError(InputError):
+    """An output location that cannot be used (a file where a folder is wanted, no write
+    permission, a folder that holds something other than fingerlift results)."""
+
+
+class LimitError(ScenarioError):
+    """The scenario asks for more work than a stated limit (``[limits]``) allows."""

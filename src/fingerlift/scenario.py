@@ -1,16 +1,25 @@
 """Scenario files: read, validate and place the object on the table.
 
-A scenario is a TOML file (format in ``shared/spec/interfaces.md``). :func:`load_scenario`
-validates every value and raises :class:`~fingerlift.errors.ScenarioError` naming the file
-and the key. Units are SI: metres, pascals, kilograms per cubic metre.
+A scenario is a TOML file; every section and key, with its type, unit, default and range, and
+the frames the points are given in, is documented in ``docs/scenario.md`` (generated from and
+tested against the models below). :func:`load_scenario` validates every value and raises
+:class:`~fingerlift.errors.ScenarioError` naming the file and the key. Units are SI: metres,
+pascals, kilograms per cubic metre.
+
+Numbers are strict: a string or a boolean is never read as a number, an integer key does not
+take a float, and every number must be finite. Beyond each key's own range, the material must be
+neither absurdly soft nor absurdly stiff for the object's size, on the dimensionless stiffness
+(:data:`STIFFNESS_RANGE`).
 """
 
 from __future__ import annotations
 
+import difflib
+import math
 import tomllib
 from functools import cached_property
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
@@ -21,10 +30,22 @@ from .errors import ScenarioError
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
-Point = tuple[float, float]
+#: a coordinate (m): a finite number, never a string or a boolean
+Coord = Annotated[float, Field(strict=True)]
+Point = tuple[Coord, Coord]
+
+#: largest length of any kind (m) accepted anywhere in a scenario
+MAX_LENGTH = 1e3
+
+#: sane range of the dimensionless stiffness, by object kind: a ring's bending stiffness over its
+#: weight, E h^3 / (rho g L^4), and a solid's modulus over the gravity stress, E / (rho g L),
+#: with L the object's largest extent. Below the range gravity alone folds the object (strains
+#: far outside linear elasticity); above it the object is rigid to round-off.
+STIFFNESS_RANGE = {"hollow": (1e-6, 1e10), "solid": (10.0, 1e8)}
+STIFFNESS_NAME = {"hollow": "E h^3 / (rho g L^4)", "solid": "E / (rho g L)"}
 
 
 class ObjectSpec(_Strict):
@@ -32,31 +53,31 @@ class ObjectSpec(_Strict):
 
     kind: Literal["hollow", "solid"]
     shape: Literal["ellipse", "polygon"]
-    width: float | None = Field(default=None, gt=0, description="ellipse: full extent along x (m)")
-    height: float | None = Field(default=None, gt=0, description="ellipse: full extent along y (m)")
+    width: float | None = Field(strict=True, default=None, gt=0, le=MAX_LENGTH, description="ellipse: full extent along x (m)")
+    height: float | None = Field(strict=True, default=None, gt=0, le=MAX_LENGTH, description="ellipse: full extent along y (m)")
     vertices: list[Point] | None = Field(default=None, description="polygon outline (m)")
-    nodes: int = Field(ge=8, description="ring nodes (hollow) or boundary nodes (solid)")
-    wall: float | None = Field(default=None, gt=0, description="hollow: in-plane wall thickness h (m)")
-    depth: float = Field(gt=0, description="extent along z (m)")
-    max_area: float | None = Field(default=None, gt=0, description="solid: largest triangle area (m^2)")
+    nodes: int = Field(strict=True, ge=8, description="ring nodes (hollow) or boundary nodes (solid)")
+    wall: float | None = Field(strict=True, default=None, gt=0, le=MAX_LENGTH, description="hollow: in-plane wall thickness h (m)")
+    depth: float = Field(strict=True, gt=0, le=MAX_LENGTH, description="extent along z (m)")
+    max_area: float | None = Field(strict=True, default=None, gt=0, le=MAX_LENGTH**2, description="solid: largest triangle area (m^2)")
 
 
 class MaterialSpec(_Strict):
     """``[material]``: linear elastic, isotropic."""
 
-    young: float = Field(gt=0, description="Young's modulus E (Pa)")
-    poisson: float = Field(default=0.3, gt=-1.0, lt=0.5, description="Poisson's ratio")
-    density: float = Field(gt=0, description="density rho (kg/m^3)")
+    young: float = Field(strict=True, gt=0, le=1e15, description="Young's modulus E (Pa)")
+    poisson: float = Field(strict=True, default=0.3, gt=-1.0, lt=0.5, description="Poisson's ratio")
+    density: float = Field(strict=True, gt=0, le=1e6, description="density rho (kg/m^3)")
 
 
 class GraspSpec(_Strict):
     """``[grasp]``: friction, safety factor and finger placement."""
 
-    mu: float = Field(ge=0, description="finger friction coefficient")
-    kappa: float = Field(gt=0, le=1, description="safety factor on the friction cone")
+    mu: float = Field(strict=True, ge=0, le=100, description="finger friction coefficient")
+    kappa: float = Field(strict=True, gt=0, le=1, description="safety factor on the friction cone")
     fingers: tuple[Point, Point]
     supports: tuple[Point, Point] | None = None
-    finger_radius: float | None = Field(default=None, gt=0, description="solid: fingertip radius (m)")
+    finger_radius: float | None = Field(strict=True, default=None, gt=0, le=MAX_LENGTH, description="solid: fingertip radius (m)")
 
 
 class PlannerSpec(_Strict):
@@ -64,22 +85,22 @@ class PlannerSpec(_Strict):
 
     backend: Literal["rrt", "ompl"] = "rrt"
     algorithm: Literal["RRT", "RRTConnect", "RRTstar", "BITstar"] = "RRT"
-    max_iterations: int = Field(default=20000, ge=1, description="RRT iterations (samples drawn)")
-    goal_bias: float = Field(default=0.1, ge=0, le=1, description="probability of sampling the goal")
-    step: float = Field(default=0.3, gt=0, description="largest edge, as a fraction of |goal|")
-    sample_scale: float = Field(default=1.5, gt=0, description="half-width of the sampling box, in |goal|")
-    sigma: float = Field(default=0.5, gt=0, description="std. dev. of the vulnerability sampling, eq. (24)")
-    mean: float = Field(default=0.0, ge=0, le=1, description="mean of the vulnerability sampling, eq. (24)")
-    max_rejections: int = Field(default=200, ge=1, description="rejection-sampling tries per sample")
+    max_iterations: int = Field(strict=True, default=20000, ge=1, description="RRT iterations (samples drawn)")
+    goal_bias: float = Field(strict=True, default=0.1, ge=0, le=1, description="probability of sampling the goal")
+    step: float = Field(strict=True, default=0.3, gt=0, description="largest edge, as a fraction of |goal|")
+    sample_scale: float = Field(strict=True, default=1.5, gt=0, description="half-width of the sampling box, in |goal|")
+    sigma: float = Field(strict=True, default=0.5, gt=0, description="std. dev. of the vulnerability sampling, eq. (24)")
+    mean: float = Field(strict=True, default=0.0, ge=0, le=1, description="mean of the vulnerability sampling, eq. (24)")
+    max_rejections: int = Field(strict=True, default=200, ge=1, description="rejection-sampling tries per sample")
     postprocess: Literal["min-turn", "sequential"] = "min-turn"
 
 
 class ReplaySpec(_Strict):
     """``[replay]``: the quasi-static execution of the path."""
 
-    states_per_segment: int = Field(default=20, ge=2)
-    hang: float = Field(default=0.01, ge=0, description="lift past lift-off, along +y (m)")
-    hang_states: int = Field(default=5, ge=0)
+    states_per_segment: int = Field(strict=True, default=20, ge=2)
+    hang: float = Field(strict=True, default=0.01, ge=0, description="lift past lift-off, along +y (m)")
+    hang_states: int = Field(strict=True, default=5, ge=0)
 
 
 class MechanicsSpec(_Strict):
@@ -92,13 +113,47 @@ class MechanicsSpec(_Strict):
 
 class ScenarioModel(_Strict):
     name: str = "scenario"
-    seed: int = Field(default=0, ge=0)
+    seed: int = Field(strict=True, default=0, ge=0)
     object: ObjectSpec
     material: MaterialSpec
     grasp: GraspSpec
     planner: PlannerSpec = PlannerSpec()
     replay: ReplaySpec = ReplaySpec()
     mechanics: MechanicsSpec = MechanicsSpec()
+
+
+SECTIONS = {"object": ObjectSpec, "material": MaterialSpec, "grasp": GraspSpec, "planner": PlannerSpec,
+            "replay": ReplaySpec, "mechanics": MechanicsSpec}
+
+
+def _dotted(loc) -> str:
+    """``("grasp", "fingers", 0, 1)`` -> ``"grasp.fingers[0][1]"``."""
+    out = ""
+    for part in loc:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out
+
+
+def _first_error(exc: ValidationError, source: str | None) -> ScenarioError:
+    """One clear message for pydantic's errors: an unknown key first (it explains a missing one)."""
+    errors = exc.errors()
+    err = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
+    loc, key = err["loc"], _dotted(err["loc"]) or None
+    if err["type"] == "extra_forbidden":
+        model = SECTIONS.get(loc[0], ScenarioModel) if len(loc) == 2 else ScenarioModel
+        hint = difflib.get_close_matches(str(loc[-1]), list(model.model_fields), n=1, cutoff=0.6)
+        message = f"unknown key {key}" + (f"; did you mean {hint[0]}?" if hint else "")
+        error = ScenarioError(message, source=source)
+        error.key = key
+        return error
+    value = err.get("input")
+    if err["type"] == "finite_number":
+        message = f"is not finite (got {value!r})"
+    elif err["type"] in ("float_type", "int_type", "int_from_float", "bool_type", "string_type") and not isinstance(value, dict):
+        message = f"{err['msg']} (got {type(value).__name__} {value!r})"
+    else:
+        message = err["msg"]
+    return ScenarioError(message, key=key, source=source)
 
 
 class Scenario:
@@ -131,10 +186,7 @@ class Scenario:
         try:
             spec = ScenarioModel.model_validate(data)
         except ValidationError as exc:
-            err = exc.errors()[0]
-            key = ".".join(str(p) for p in err["loc"]) or None
-            msg = "unknown key" if err["type"] == "extra_forbidden" else err["msg"]
-            raise ScenarioError(msg, key=key, source=source) from None
+            raise _first_error(exc, source) from None
         return cls(spec, source=source)
 
     def replace(self, **sections) -> "Scenario":
@@ -219,6 +271,7 @@ class Scenario:
                 raise self._error("only for kind = 'hollow' (a solid finds its table contacts)", "grasp.supports")
             if g.finger_radius is None:
                 raise self._error("required for kind = 'solid'", "grasp.finger_radius")
+        self._check_stiffness()
         tol_y = 1e-6 * self.size
 
         # place on the table: supports (hollow) or the lowest node (solid) at y = 0
@@ -264,6 +317,21 @@ class Scenario:
             raise self._error("a finger snaps to a support node", "grasp.fingers")
         self.finger_nodes = tuple(fingers)
 
+    def _check_stiffness(self) -> None:
+        """Refuse materials absurdly soft or stiff for the object's size (:data:`STIFFNESS_RANGE`)."""
+        o, m = self.spec.object, self.spec.material
+        weight_stress = m.density * GRAVITY * self.size  # Pa
+        if o.kind == "hollow":
+            value = m.young / weight_stress * (o.wall / self.size) ** 3
+        else:
+            value = m.young / weight_stress
+        lo, hi = STIFFNESS_RANGE[o.kind]
+        if not (lo <= value <= hi) or not math.isfinite(value):
+            word = "soft" if not value >= lo else "stiff"
+            raise self._error(f"young = {m.young:g} Pa with density = {m.density:g} kg/m^3 is too {word} for the object: "
+                              f"the dimensionless stiffness {STIFFNESS_NAME[o.kind]} = {value:.3g} (L = {self.size:.3g} m) "
+                              f"must lie in [{lo:g}, {hi:g}]", "material")
+
     # -- the object ---------------------------------------------------------------
     @cached_property
     def _object(self):
@@ -291,11 +359,15 @@ def load_scenario(path: str | Path) -> Scenario:
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"cannot read file ({exc.__class__.__name__}: {exc.strerror or exc})", source=str(path)) from None
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise ScenarioError(f"cannot read file ({exc.strerror or exc})", source=str(path)) from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"not a UTF-8 text file (byte {exc.start}: {exc.reason})", source=str(path)) from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"invalid TOML ({exc})", source=str(path)) from None
+        raise ScenarioError(f"invalid TOML ({str(exc).splitlines()[0]})", source=str(path)) from None
     return Scenario.from_dict(data, source=str(path))
