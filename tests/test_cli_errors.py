@@ -100,6 +100,13 @@ CASES = {
     "misspelt section": ({**hollow_dict(), "planer": {"max_iterations": 5}}, PLAN, 2,
                          "unknown key planer; did you mean planner?"),
     "unknown key, no near name": (with_("grasp", colour="red"), PLAN, 2, "unknown key grasp.colour"),
+    # size limits, refused before any work
+    "mesh too fine": (solid(max_area=1e-9), PLAN, 2, "object.max_area: the mesh would have about"),
+    "solid with 100,000 boundary nodes": (solid(nodes=100_000), PLAN, 2, "[limits] triangles"),
+    "ring with 10^9 nodes": (with_("object", nodes=10**9), PLAN, 2, "object.nodes: 1,000,000,000 nodes"),
+    "10^6 replay states per segment": ({**hollow_dict(), "replay": {"states_per_segment": 10**6}}, PLAN, 2,
+                                       "replay.states_per_segment"),
+    "limits key misspelt": ({**hollow_dict(), "limits": {"triangle": 5}}, PLAN, 2, "did you mean triangles?"),
     # bad options
     "negative seed": (hollow_dict(), PLAN + " --seed -3", 2, "--seed"),
     "seed not a number": (hollow_dict(), PLAN + " --seed abc", 2, "--seed"),
@@ -226,3 +233,25 @@ def test_kill_9_during_plan_leaves_the_earlier_folder_whole(tmp_path):
     sc.write_text((EXAMPLES / "ellipse_hollow.toml").read_text().replace("mu = 0.8", "mu = 0.05"))
     assert main(["plan", str(sc), "--out", str(out), "--no-figures", "-q"]) == 1
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "slippery.toml"]
+
+
+def test_a_raised_limit_admits_the_scenario():
+    import fingerlift as fl
+
+    d = solid(max_area=2e-6)
+    with pytest.raises(fl.ScenarioError, match="limits"):
+        fl.Scenario.from_dict({**d, "limits": {"triangles": 1000}})
+    sc = fl.Scenario.from_dict({**d, "limits": {"triangles": 100_000}})
+    est, actual = sc.estimated_triangles(), len(sc.build_object().triangles)
+    assert 0.7 * actual <= est <= 1.5 * actual  # the estimate is a fair one
+
+
+def test_more_workers_than_cores_warns(tmp_path, capsys, monkeypatch):
+    import fingerlift.sweep as sweep_module
+
+    monkeypatch.setattr(sweep_module, "run_sweep", lambda *a, **k: "swept")
+    sc = tmp_path / "s.toml"
+    sc.write_text(to_toml(hollow_dict()))
+    assert main(["sweep", str(sc), "--out", str(tmp_path / "s.sqlite"), "--workers", "999", "-q"]) == 0
+    err = capsys.readouterr().err
+    assert "warning: --workers 999 is more than the" in err

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import signal
 import sys
 import threading
@@ -119,6 +120,10 @@ def sweep(scenario: Path = typer.Argument(..., help="scenario TOML file"),
                        ("--max-iterations", 1 if max_iterations is None else max_iterations)):
         if value < 1:
             raise ScenarioError("must be >= 1", key=key)
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    if scheduler is None and workers > cores:
+        typer.echo(f"fingerlift: warning: --workers {workers} is more than the {cores} core(s) available; "
+                   "the extra processes only add memory and switching", err=True)
     if max_iterations is not None:
         sc = sc.replace(planner={"max_iterations": max_iterations})
     summary = run_sweep(sc, out, SweepOptions(stride=stride, trials=trials), workers=workers,

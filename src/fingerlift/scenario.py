@@ -26,7 +26,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from . import geometry
 from .constants import GRAVITY  # noqa: F401  (re-exported: fingerlift.scenario.GRAVITY)
-from .errors import ScenarioError
+from .errors import LimitError, ScenarioError
 
 
 class _Strict(BaseModel):
@@ -111,6 +111,19 @@ class MechanicsSpec(_Strict):
         description="linear: the paper's, about the undeformed shape; nonlinear: geometrically exact")
 
 
+class LimitsSpec(_Strict):
+    """``[limits]``: the largest problem a run accepts, checked when the scenario is read.
+
+    Each limit refuses, with a message naming it, a scenario that would take minutes and
+    gigabytes; raise it here to run such a scenario anyway.
+    """
+
+    nodes: int = Field(strict=True, default=100_000, ge=8, description="most outline nodes ([object] nodes)")
+    triangles: int = Field(strict=True, default=200_000, ge=1,
+                           description="most triangles of a solid's mesh, as estimated from the outline's area and max_area")
+    replay_states: int = Field(strict=True, default=1000, ge=2, description="most [replay] states_per_segment")
+
+
 class ScenarioModel(_Strict):
     name: str = "scenario"
     seed: int = Field(strict=True, default=0, ge=0)
@@ -120,10 +133,11 @@ class ScenarioModel(_Strict):
     planner: PlannerSpec = PlannerSpec()
     replay: ReplaySpec = ReplaySpec()
     mechanics: MechanicsSpec = MechanicsSpec()
+    limits: LimitsSpec = LimitsSpec()
 
 
 SECTIONS = {"object": ObjectSpec, "material": MaterialSpec, "grasp": GraspSpec, "planner": PlannerSpec,
-            "replay": ReplaySpec, "mechanics": MechanicsSpec}
+            "replay": ReplaySpec, "mechanics": MechanicsSpec, "limits": LimitsSpec}
 
 
 def _dotted(loc) -> str:
@@ -227,6 +241,7 @@ class Scenario:
                     raise self._error("required for shape = 'ellipse'", f"object.{key}")
             if o.vertices is not None:
                 raise self._error("only for shape = 'polygon'", "object.vertices")
+            self._check_limits()
             return geometry.ellipse_outline(o.width, o.height, o.nodes)
         if o.vertices is None:
             raise self._error("required for shape = 'polygon'", "object.vertices")
@@ -248,7 +263,51 @@ class Scenario:
             raise self._error("polygon is not simple (it crosses itself)", "object.vertices")
         if o.nodes < len(v):
             raise self._error(f"must be at least the number of vertices ({len(v)})", "object.nodes")
+        self._check_limits()
         return geometry.resample_polygon(v, o.nodes)
+
+    def _limit(self, message: str, key: str, limit: str) -> LimitError:
+        value = getattr(self.spec.limits, limit)
+        return LimitError(f"{message}, above the limit of {value:,} ([limits] {limit}; raise it to allow this)",
+                          key=key, source=self.source)
+
+    def estimated_triangles(self) -> int:
+        """About how many triangles a solid's quality mesh has, from the outline alone.
+
+        Triangle's meshes have, as measured, about 1.6 times the outline's area over the
+        triangle area bound: ``max_area``, or by default that of an equilateral triangle on the
+        boundary spacing (:func:`fingerlift.fem.solid.default_max_area`); a ``max_area`` coarser
+        than that grades the mesh towards the boundary instead (about 4 triangles per
+        boundary node more).
+        """
+        o = self.spec.object
+        if o.shape == "ellipse":
+            a, b = o.width / 2, o.height / 2
+            area = math.pi * a * b
+            r = ((a - b) / (a + b)) ** 2
+            perimeter = math.pi * (a + b) * (1 + 3 * r / (10 + math.sqrt(4 - 3 * r)))  # Ramanujan
+        else:
+            v = np.asarray(o.vertices, float)
+            area = abs(geometry.signed_area(v))
+            perimeter = float(np.hypot(*(np.roll(v, -1, axis=0) - v).T).sum())
+        fine = math.sqrt(3.0) / 4.0 * (perimeter / o.nodes) ** 2
+        if o.max_area is None or o.max_area <= fine:
+            return int(1.6 * area / (fine if o.max_area is None else o.max_area))
+        return int(1.6 * area / o.max_area + 4 * o.nodes)
+
+    def _check_limits(self) -> None:
+        """The stated size limits (:class:`LimitsSpec`), before any work (and before the outline)."""
+        o, lim = self.spec.object, self.spec.limits
+        if o.nodes > lim.nodes:
+            raise self._limit(f"{o.nodes:,} nodes", "object.nodes", "nodes")
+        if self.spec.replay.states_per_segment > lim.replay_states:
+            raise self._limit(f"{self.spec.replay.states_per_segment:,} states per segment", "replay.states_per_segment",
+                              "replay_states")
+        if o.kind == "solid":
+            tris = self.estimated_triangles()
+            if tris > lim.triangles:
+                key = "object.max_area" if o.max_area is not None else "object.nodes"
+                raise self._limit(f"the mesh would have about {tris:,} triangles", key, "triangles")
 
     def _validate_geometry(self) -> None:
         o, g = self.spec.object, self.spec.grasp

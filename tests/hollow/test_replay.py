@@ -44,3 +44,18 @@ def test_hanging_object_is_lifted_rigidly_by_the_fingers(ellipse, ellipse_plan):
     assert np.allclose(top.shape, goal_state.shape + np.array([0, h]), atol=1e-9)
     assert top.shape[:, 1].min() == pytest.approx(h, abs=1e-6)
     assert top.finger_forces[:, 1].sum() == pytest.approx(W, rel=1e-8)
+
+
+def test_a_zero_force_state_has_no_cone_angle(ellipse_plan):
+    first, second = ellipse_plan.replay.states[:2]
+    assert np.allclose(first.psi, 0) and np.isnan(first.angles).all() and np.isnan(first.margins).all()
+    assert np.isfinite(second.margins).all()  # a finger pushes once Psi != 0
+    assert np.isfinite(ellipse_plan.replay.min_margin)
+
+
+def test_a_long_replay_reports_progress(ellipse, ellipse_plan):
+    from fingerlift.hollow.replay import replay
+
+    lines = []
+    replay(ellipse.build_object(), ellipse_plan.space, ellipse_plan.path.path, 500, progress=lines.append)
+    assert len(lines) >= 5 and lines[0].startswith("replaying: ") and "states" in lines[-1]

@@ -194,7 +194,8 @@ def plan_hollow(scenario: Scenario, seed=None, *, do_replay: bool = True, progre
         t0 = time.perf_counter()
         say("replaying")
         r = scenario.spec.replay
-        rep = replay(scenario.build_object(), space, path.path, r.states_per_segment, r.hang, r.hang_states)
+        rep = replay(scenario.build_object(), space, path.path, r.states_per_segment, r.hang, r.hang_states,
+                     progress=progress)
         timings["replay"] = time.perf_counter() - t0
     return HollowPlan(scenario, seed_value, space, goal, straight_goal, path, straight, rep, True, None, timings)
 

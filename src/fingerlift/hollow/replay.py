@@ -108,8 +108,12 @@ def _solve(K, G, space: HollowCSpace, psi: np.ndarray, hold_supports: bool):
     return u.reshape(-1, 2), F[:4].reshape(2, 2), sup, residual
 
 
+#: a finger force below this fraction of the weight is zero (round-off): it has no cone angle
+ZERO_FORCE = 1e-9
+
+
 def replay(obj, space: HollowCSpace, path: np.ndarray, states_per_segment: int = 20,
-           hang: float = 0.01, hang_states: int = 5) -> Replay:
+           hang: float = 0.01, hang_states: int = 5, progress=None) -> Replay:
     """Execute ``path`` (k, 4) quasi-statically, then lift by ``hang`` metres.
 
     Parameters
@@ -124,6 +128,11 @@ def replay(obj, space: HollowCSpace, path: np.ndarray, states_per_segment: int =
         Lift (m) along +y of both fingers after the goal.
     hang_states : int
         States while hanging.
+    progress : callable, optional
+        Called with a status string at every tenth of the states (when there are 1,000 or more).
+
+    Each state's finger angles and cone margins are NaN for a finger whose force is below
+    :data:`ZERO_FORCE` times the weight (the resting state): a zero force has no direction.
     """
     K, G = obj.stiffness(), obj.gravity()
     nodes = obj.nodes
@@ -140,7 +149,10 @@ def replay(obj, space: HollowCSpace, path: np.ndarray, states_per_segment: int =
     lift = np.array([0.0, 1.0, 0.0, 1.0])
     for h in np.linspace(0, hang, hang_states + 1)[1:]:
         samples.append((-1, path[-1] + h * lift, "hang"))
-    for seg, psi, phase in samples:
+    tick = max(len(samples) // 10, 1) if progress is not None and len(samples) >= 1000 else 0
+    for k, (seg, psi, phase) in enumerate(samples):
+        if tick and k % tick == 0 and k:
+            progress(f"replaying: {k:,} of {len(samples):,} states")
         u, ff, sf, res = _solve(K, G, space, psi, hold_supports=(phase == "path"))
         shape = nodes + u
         if prev is not None:  # trapezoid rule: exact, forces are linear along a segment
@@ -149,6 +161,8 @@ def replay(obj, space: HollowCSpace, path: np.ndarray, states_per_segment: int =
         normals = np.array([ROT90 @ (shape[(i + 1) % n] - shape[(i - 1) % n]) for i in space.fingers])
         normals /= np.linalg.norm(normals, axis=1, keepdims=True)
         angles = np.arctan2(cross2(ff, normals), np.einsum("ki,ki->k", ff, normals))
+        # a force of round-off size has no direction: no angle, no margin (NaN)
+        angles[np.linalg.norm(ff, axis=1) <= ZERO_FORCE * space.weight] = np.nan
         if phase == "path":
             mismatch = max(mismatch, float(np.abs(ff - space.finger_forces(psi)).max()),
                            float(np.abs(sf - space.support_forces(psi)).max()))
@@ -158,7 +172,7 @@ def replay(obj, space: HollowCSpace, path: np.ndarray, states_per_segment: int =
     return Replay(
         states=states,
         force_mismatch=mismatch / space.weight,
-        min_margin=float(min(s.margins.min() for s in path_states if np.linalg.norm(s.finger_forces) > 1e-9 * space.weight)
+        min_margin=float(min(np.nanmin(s.margins) for s in path_states if not np.isnan(s.margins).all())
                          ) if len(path_states) > 1 else float("nan"),
         min_support_force=float(min(s.support_forces.min() for s in path_states)) / space.weight,
         max_penetration=float(max(0.0, -min(s.shape[:, 1].min() for s in path_states))),

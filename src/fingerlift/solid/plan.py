@@ -198,6 +198,8 @@ def plan_solid(scenario, seed=None, progress: Callable[[str], None] | None = Non
     seed = scenario.seed if seed is None else seed
     rng = make_rng(seed)
     if space is None:
+        if scenario.kind == "solid":
+            say(f"meshing (about {scenario.estimated_triangles():,} triangles) and the resting state")
         try:
             space = SolidSpace.of(scenario)
         except ContactError as exc:
