@@ -3,10 +3,12 @@
 import numpy as np
 from conftest import hollow_dict
 from hollow_checker import DirectModel
-from hypothesis import HealthCheck, given, settings
+import pytest
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import fingerlift as fl
+from fingerlift.hollow.goal import least_work_goal, straight_squeeze_goal
 from fingerlift.hollow.motion import check_segment
 from fingerlift.output import dumps
 from fingerlift.plan import plan
@@ -68,3 +70,55 @@ def test_random_scenarios_obey_the_invariants(sc):
             assert check_segment(sp_, a, b).valid
         assert DirectModel(sc.build_object(), sp_).check_path(path, samples=25) == []
         assert dumps(plan(sc, do_replay=False).to_json()) == dumps(r.to_json())
+
+
+def issue_case(density=1420.0) -> fl.Scenario:
+    """The goal the validity check once refused: a soft, thin ellipse 0.0762 x 0.0381 m on 58 nodes,
+    wall 0.387 mm, E = 1e6, mu = kappa = 0.5, fingers at nodes 44 and 46 (its least-work goal
+    sits on a cone edge where the constraint's terms are 1e4 times the weight, so the root
+    evaluated at the rounded Psi fell to -3e-9 < -rtol)."""
+    d = hollow_dict(object={"width": 0.0762, "height": 0.0381, "nodes": 58, "wall": 0.000387, "depth": 0.012},
+                    material={"young": 1e6, "density": density},
+                    grasp={"mu": 0.5, "kappa": 0.5, "fingers": [[-0.0381, 0.019], [0.0381, 0.019]]})
+    base = fl.Scenario.from_dict(d)
+    return base.replace(grasp={"fingers": [base.outline[44].tolist(), base.outline[46].tolist()]})
+
+
+def assert_feasible_goals_are_valid(sc):
+    from fingerlift.hollow.cspace import HollowCSpace
+
+    g = sc.spec.grasp
+    space = HollowCSpace.build(sc.build_object(), sc.finger_nodes, sc.support_nodes, g.mu, g.kappa)
+    for goal in (least_work_goal(space), straight_squeeze_goal(space)):
+        if goal.feasible:
+            assert space.is_valid(goal.psi), space.constraints(goal.psi)
+            assert np.abs(space.support_forces(goal.psi)).max() < 1e-8 * space.weight
+
+
+def test_the_issue_case_is_a_valid_goal():
+    sc = issue_case()
+    assert_feasible_goals_are_valid(sc)
+    from fingerlift.hollow.cspace import HollowCSpace
+
+    g = sc.spec.grasp
+    space = HollowCSpace.build(sc.build_object(), sc.finger_nodes, sc.support_nodes, g.mu, g.kappa)
+    goal = least_work_goal(space)
+    assert goal.feasible and 0 in goal.active  # on the cone edge: the case where round-off bites
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(scenarios())
+@example(issue_case())
+def test_every_feasible_goal_passes_is_valid(sc):
+    assert_feasible_goals_are_valid(sc)
+
+
+@pytest.mark.slow
+@settings(max_examples=1500, deadline=None, derandomize=False, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(scenarios())
+@example(issue_case())
+@example(issue_case(1170.0))
+def test_every_feasible_goal_passes_is_valid_fresh_seed(sc):
+    """The same property with a fresh random seed every run (never derandomized)."""
+    assert_feasible_goals_are_valid(sc)

@@ -8,6 +8,14 @@ quadratic in beta (eqs. 22, 23 after the factorization in :mod:`fingerlift.hollo
 goal minimizes the work over the feasible set, a finite union of closed intervals whose
 ends are roots of the constraints: the minimizer is the unconstrained vertex, if feasible,
 or one of those roots. No grid.
+
+One tolerance rule: a goal reported feasible passes the space's own validity test,
+:meth:`~fingerlift.hollow.cspace.HollowCSpace.is_valid` (every constraint >= -rtol, evaluated
+at Psi itself). A root of a constraint polynomial is exact only up to round-off, and where the
+constraint's terms are large (a soft ring, a goal far from rest) the constraint evaluated at
+the rounded Psi can fall a little below -rtol; the goal is then moved from the root into its
+feasible interval by the smallest step, doubling from a few ulps of beta, that passes
+:meth:`is_valid` (:func:`_valid_beta`). The work changes by round-off only.
 """
 
 from __future__ import annotations
@@ -121,8 +129,31 @@ def _work_coefficients(space, psi_c, v2) -> np.ndarray:
     return np.array([0.5 * pcp, pcv, 0.5 * vv])  # eq. (21)
 
 
+def _valid_beta(space, psi_c, v2, beta: float, intervals) -> float | None:
+    """``beta`` itself when Psi(beta) passes ``space.is_valid``, else the nearest point inside its
+    feasible interval that does (steps doubling from 4 ulps of |beta|, at most to mid-interval);
+    None when there is none."""
+    if space.is_valid(psi_c + beta * v2):
+        return beta
+    inside = [(a, b) for a, b in intervals if a - 1e-9 * max(1.0, abs(a)) <= beta <= b + 1e-9 * max(1.0, abs(b))]
+    if not inside:
+        return None
+    a, b = inside[0]
+    span = b - a if math.isfinite(b - a) else 2.0 * max(1.0, abs(beta))
+    direction = 1.0 if abs(beta - a) <= abs(b - beta) else -1.0
+    step = 4.0 * math.ulp(max(abs(beta), 1e-300))
+    while step <= 0.5 * span:
+        x = beta + direction * step
+        if space.is_valid(psi_c + x * v2):
+            return x
+        step *= 2.0
+    return None
+
+
 def _goal(space, psi_c, v2, poly, w, what: str) -> Goal:
     beta, intervals = _minimize(poly, w, space.rtol)
+    if beta is not None:
+        beta = _valid_beta(space, psi_c, v2, beta, intervals)
     if beta is None:
         return Goal(False, None, None, None, intervals, [],
                     f"no lift-off state {what} keeps both finger forces inside their friction cones "
