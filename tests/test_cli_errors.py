@@ -127,10 +127,11 @@ CASES = {
     "sweep --out a folder": (hollow_dict(), "sweep {sc} --out {out}", 2, "is a folder"),
     "sweep --out below a file": (hollow_dict(), "sweep {sc} --out {file}/s.sqlite", 2, "file.txt"),
     "sweep --out a text file": (hollow_dict(), "sweep {sc} --out {file}", 2, "not an SQLite sweep store"),
-    "report on a missing store": (None, "report {tmp}/none.sqlite --out {out}", 2, "none.sqlite: STORE: no such file"),
-    "report on a 0-byte store": (None, "report {store} --out {out}", 2, "empty.sqlite: STORE: is empty"),
+    "report on a missing store": (None, "report {tmp}/none.sqlite --out {out}", 2, "none.sqlite: no such sweep store"),
+    "report on a 0-byte store": (None, "report {store} --out {out}", 2, "empty.sqlite: empty file"),
+    "report --out an existing file": (None, "report {store} --out {file}", 2, "file.txt: --out"),
     "report on a text file": (None, "report {file} --out {out}", 2, "not an SQLite sweep store"),
-    "report on a folder": (None, "report {out} --out {tmp}/rep", 2, "is not a file"),
+    "report on a folder": (None, "report {out} --out {tmp}/rep", 2, "no such sweep store"),
 }
 
 
@@ -255,3 +256,22 @@ def test_more_workers_than_cores_warns(tmp_path, capsys, monkeypatch):
     assert main(["sweep", str(sc), "--out", str(tmp_path / "s.sqlite"), "--workers", "999", "-q"]) == 0
     err = capsys.readouterr().err
     assert "warning: --workers 999 is more than the" in err
+
+
+@pytest.mark.parametrize("missing", [True, False])
+def test_an_unreachable_scheduler_creates_nothing(tmp_path, capsys, monkeypatch, missing):
+    import fingerlift.sweep.executors as executors
+    import fingerlift.sweep.run as run_module
+
+    if missing:
+        monkeypatch.setitem(sys.modules, "distributed", None)  # makes `import distributed` fail
+    else:
+        pytest.importorskip("distributed")
+        monkeypatch.setattr(run_module, "dask_client", lambda address: executors.dask_client(address, timeout="1s"))
+    sc = tmp_path / "s.toml"
+    sc.write_text(to_toml(hollow_dict()))
+    store = tmp_path / "deep" / "s.sqlite"
+    rc = main(["sweep", str(sc), "--out", str(store), "--scheduler", "tcp://127.0.0.1:9", "-q"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "--scheduler" in err and "Traceback" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]

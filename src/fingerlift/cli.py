@@ -110,12 +110,10 @@ def sweep(scenario: Path = typer.Argument(..., help="scenario TOML file"),
               None, help="planner budget per trial, overriding [planner] max_iterations (part of the store's identity)"),
           quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar")):
     """Plan every finger placement (resumable); results go to an SQLite store."""
-    from .output import check_store_out
     from .scenario import load_scenario
     from .sweep import SweepOptions, run_sweep
 
     sc = load_scenario(scenario)
-    check_store_out(out)
     for key, value in (("--stride", stride), ("--trials", trials), ("--workers", workers),
                        ("--max-iterations", 1 if max_iterations is None else max_iterations)):
         if value < 1:
@@ -136,12 +134,10 @@ def report(store: Path = typer.Argument(..., help="SQLite store written by `fing
            out: Path = typer.Option(..., "--out", help="output directory"),
            csv: bool = typer.Option(True, "--csv/--no-csv", help="also export the rows as CSV")):
     """Maps, statistics and a Markdown summary of a sweep."""
-    from .output import check_out_dir, check_store_in
     from .sweep.report import write_report
 
-    check_store_in(store)
-    check_out_dir(out)
-    for f in write_report(store, out, csv=csv):
+    warn = lambda msg: typer.echo(f"fingerlift: warning: {msg}", err=True)  # noqa: E731
+    for f in write_report(store, out, csv=csv, warn=warn):
         typer.echo(str(f))
 
 

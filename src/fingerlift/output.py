@@ -119,45 +119,6 @@ def remove_stale_partials(out: Path) -> None:
             shutil.rmtree(p, ignore_errors=True)
 
 
-SQLITE_HEADER = b"SQLite format 3\x00"
-
-
-def check_store_in(path: Path, option: str = "STORE") -> Path:
-    """Check that ``path`` is an existing SQLite file (a sweep store to read); never touch it."""
-    path = Path(path)
-    if not path.exists():
-        raise OutputError("no such file", key=option, source=str(path))
-    if not path.is_file():
-        raise OutputError("is not a file", key=option, source=str(path))
-    try:
-        with open(path, "rb") as fh:
-            head = fh.read(len(SQLITE_HEADER))
-    except OSError as exc:
-        raise OutputError(f"cannot read the file ({exc.strerror})", key=option, source=str(path)) from None
-    if head != SQLITE_HEADER:
-        raise OutputError("is empty" if not head else "is not an SQLite sweep store", key=option, source=str(path))
-    return path
-
-
-def check_store_out(path: Path, option: str = "--out") -> Path:
-    """Check that ``path`` can hold a sweep store (an SQLite file, created or resumed) before any work."""
-    path = Path(path).expanduser().absolute()
-    if path.is_dir():
-        raise OutputError("is a folder; give the store's file name (e.g. sweep.sqlite)", key=option, source=str(path))
-    if path.exists():
-        check_store_in(path, option)
-        if not os.access(path, os.R_OK | os.W_OK):
-            raise OutputError("no permission to read and write the store", key=option, source=str(path))
-    parent = path.parent
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir():
-        raise OutputError(f"{parent} is not a folder", key=option, source=str(path))
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise OutputError(f"no permission to write in {parent}", key=option, source=str(path))
-    return path
-
-
 class RunFolder:
     """A run's output folder, staged beside ``out`` and swapped in by :meth:`commit`.
 

@@ -55,16 +55,24 @@ def _local_results(tasks: list[SweepTask], workers: int) -> Iterator[BatchResult
                 fut.cancel()
 
 
-def _dask_results(tasks: list[SweepTask], address: str) -> Iterator[BatchResult]:
-    """Connect to the scheduler now (errors are ScenarioErrors), then stream the batches."""
+def dask_client(address: str, timeout: str = "20s"):
+    """A ``distributed.Client`` connected to ``address``; ScenarioErrors when Dask is missing or the
+    scheduler cannot be reached."""
     try:
         import distributed
     except ImportError:
         raise ScenarioError("needs Dask: pip install 'fingerlift[dask]'", key="--scheduler") from None
     try:
-        client = distributed.Client(address, timeout="20s")
+        return distributed.Client(address, timeout=timeout)
     except (OSError, TimeoutError, ValueError) as exc:
         raise ScenarioError(f"cannot connect to the Dask scheduler {address!r} ({exc})", key="--scheduler") from None
+
+
+def _dask_results(tasks: list[SweepTask], scheduler) -> Iterator[BatchResult]:
+    """Connect to the scheduler now (an address; or use a connected client), then stream the batches."""
+    client = dask_client(scheduler) if isinstance(scheduler, str) else scheduler
+    import distributed
+
     return _dask_stream(client, tasks, distributed.as_completed)
 
 
@@ -88,8 +96,9 @@ def iter_results(scenario: Scenario, pairs: list[tuple[int, int]], trials: int, 
     trials : int
     workers : int
         Local worker processes (1: in this process). Ignored with ``scheduler``.
-    scheduler : str, optional
-        Address of a Dask distributed scheduler, e.g. ``"tcp://10.0.0.5:8786"``.
+    scheduler : str or distributed.Client, optional
+        Address of a Dask distributed scheduler, e.g. ``"tcp://10.0.0.5:8786"`` (or a client
+        connected to one: :func:`dask_client`).
     batch_size : int, optional
         Placements per task; :func:`default_batch_size` when omitted.
     """

@@ -30,7 +30,7 @@ from matplotlib.patches import Patch
 
 from ..scenario import Scenario
 from ..viz.common import MM
-from .placements import candidate_nodes
+from .placements import candidate_nodes, placements
 from .rows import SweepOptions, TrialRow
 from .stats import SweepSummary, placement_stats, summarize
 from .store import read_exclusions, read_meta, read_rows
@@ -39,7 +39,7 @@ MJ = 1e3  # J -> mJ
 
 #: Outcome classes of a placement: (label, colour), in the order of their codes 0, 1, ...
 OUTCOMES = (
-    ("not a placement / not swept", "white"),
+    ("not a placement (i = j)", "white"),
     ("planning and straight squeeze", "tab:green"),
     ("planning only", "tab:blue"),
     ("straight squeeze only", "tab:orange"),
@@ -49,7 +49,9 @@ OUTCOMES = (
     ("excluded: finger on a support", "0.4"),
     ("excluded: fingertip cannot touch there", "0.25"),
     ("excluded: numerical error", "black"),
+    ("not swept yet (the sweep did not finish)", "violet"),
 )
+_UNSWEPT_CODE = len(OUTCOMES) - 1
 _EXCLUDED_CODE = {"no-lift-off": 5, "isolated-start": 6, "support": 7, "contact": 8, "error": 9}
 
 
@@ -82,9 +84,23 @@ class SweepData:
         self.stats = placement_stats(self.rows)
         self.summary: SweepSummary = summarize(store)
         self.nodes = candidate_nodes(self.scenario, self.options.stride)
+        seen = {(s.finger1, s.finger2) for s in self.stats} | {(e["finger1"], e["finger2"]) for e in self.exclusions}
+        #: placements with no row and no exclusion: the sweep has not reached them
+        self.unswept = [p for p in placements(self.scenario, self.options.stride) if p not in seen]
+        #: swept placements with fewer rows than trials
+        self.incomplete = [s for s in self.stats if s.trials < self.options.trials]
 
-    def matrix(self, value_of_stats, value_of_exclusion, fill) -> np.ndarray:
-        """A symmetric (m, m) matrix over candidate nodes, one value per placement."""
+    def partial(self) -> str | None:
+        """A one-line warning when the store is partial (the sweep has not finished), else None."""
+        if not self.unswept and not self.incomplete:
+            return None
+        total = len(placements(self.scenario, self.options.stride))
+        return (f"the store is partial: {len(self.unswept)} of {total} placements not swept yet, "
+                f"{len(self.incomplete)} with trials missing; rerun the same sweep command to finish it")
+
+    def matrix(self, value_of_stats, value_of_exclusion, fill, value_of_unswept=None) -> np.ndarray:
+        """A symmetric (m, m) matrix over candidate nodes, one value per placement (``fill`` on the
+        diagonal, and for unswept placements unless ``value_of_unswept`` is given)."""
         index = {int(n): k for k, n in enumerate(self.nodes)}
         M = np.full((len(self.nodes), len(self.nodes)), fill, dtype=float)
         for s in self.stats:
@@ -92,6 +108,9 @@ class SweepData:
         for e in self.exclusions:
             i, j = index[e["finger1"]], index[e["finger2"]]
             M[i, j] = M[j, i] = value_of_exclusion(e)
+        if value_of_unswept is not None:
+            for a, b in self.unswept:
+                M[index[a], index[b]] = M[index[b], index[a]] = value_of_unswept
         return M
 
     def node_share(self) -> np.ndarray:
@@ -154,7 +173,7 @@ def _matrix_axes(ax, data: SweepData, title: str) -> None:
 
 def plot_placements(data: SweepData, path: Path) -> Path:
     """The map of outcomes: finger x finger matrix and the outline (see the module docstring)."""
-    M = data.matrix(_outcome, lambda e: _EXCLUDED_CODE[e["rule"]], 0)
+    M = data.matrix(_outcome, lambda e: _EXCLUDED_CODE[e["rule"]], 0, _UNSWEPT_CODE)
     cmap = ListedColormap([c for _, c in OUTCOMES])
     norm = BoundaryNorm(np.arange(len(OUTCOMES) + 1) - 0.5, len(OUTCOMES))
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(13, 5.6), gridspec_kw={"width_ratios": [1, 1.15]})
@@ -245,6 +264,7 @@ def summary_markdown(data: SweepData) -> str:
         ("placements (unordered pairs)", s.candidates),
         *[(f"excluded: {rule}", n) for rule, n in sorted(s.excluded.items())],
         ("swept placements (complete)", f"{s.swept} ({s.complete})"),
+        ("not swept yet", len(data.unswept)),
         (f"graspable by planning (any of {T} trials)", s.by_planning),
         ("graspable by straight squeeze (best lift-off it reaches)", s.by_straight),
         ("graspable by straight squeeze to the least-work goal", s.by_straight_to_goal),
@@ -268,7 +288,7 @@ def _write_csv(path: Path, columns, rows) -> Path:
     return path
 
 
-def write_report(store: str | Path, out_dir: str | Path, csv: bool = True) -> list[Path]:
+def write_report(store: str | Path, out_dir: str | Path, csv: bool = True, warn=None) -> list[Path]:
     """Write the maps, statistics and summary of a sweep store into ``out_dir``.
 
     Parameters
@@ -279,6 +299,12 @@ def write_report(store: str | Path, out_dir: str | Path, csv: bool = True) -> li
         Output directory (created).
     csv : bool
         Also export ``rows.csv`` and ``excluded.csv``.
+    warn : callable, optional
+        Called with a one-line warning when the store is partial (unswept placements are
+        counted in ``summary.md`` and drawn as their own category).
+
+    The store is read read-only; ``out_dir`` is checked before any work and receives this
+    report's files only, swapped in at the end (:class:`fingerlift.output.RunFolder`).
 
     Returns
     -------
@@ -289,10 +315,24 @@ def write_report(store: str | Path, out_dir: str | Path, csv: bool = True) -> li
     ------
     ScenarioError
         The store is missing or not a sweep store (nothing is written).
+    OutputError
+        ``out_dir`` cannot receive the report.
     """
+    from ..output import RunFolder, check_out_dir
+
+    check_out_dir(out_dir)
     data = SweepData(store)  # reads and validates before anything is written
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    run = RunFolder(out_dir, "report")
+    with run:
+        files = _write(data, run.path, csv)
+        run.commit()
+    message = data.partial()
+    if message and warn is not None:
+        warn(message)
+    return [run.final(f) for f in files]
+
+
+def _write(data: SweepData, out: Path, csv: bool) -> list[Path]:
     files = [plot_placements(data, out / "placements.png"), plot_success_rate(data, out / "success_rate.png"),
              plot_work_saved(data, out / "work_saved.png")]
     (out / "summary.md").write_text(summary_markdown(data), encoding="utf-8")

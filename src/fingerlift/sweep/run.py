@@ -11,11 +11,11 @@ import numpy as np
 
 from ..errors import ScenarioError
 from ..scenario import Scenario
-from .executors import iter_results
+from .executors import dask_client, iter_results
 from .placements import placements, table_exclusion
 from .rows import SweepOptions
 from .stats import summarize
-from .store import finished_pairs, open_store, write_batch
+from .store import check_store_location, close_store, finished_pairs, open_store, write_batch
 from .sweepers import sweeper_class
 
 
@@ -65,7 +65,8 @@ def run_sweep(scenario: Scenario, store: str | Path, options: SweepOptions = Swe
     workers : int
         Local worker processes (not part of the store's identity).
     scheduler : str, optional
-        Dask distributed scheduler address; ``workers`` is then ignored.
+        Dask distributed scheduler address; ``workers`` is then ignored. It is connected to
+        before the store is opened, so an unreachable scheduler creates nothing.
     progress : bool
         Show a progress bar with rate and ETA on stderr.
     batch_size : int, optional
@@ -75,12 +76,20 @@ def run_sweep(scenario: Scenario, store: str | Path, options: SweepOptions = Swe
     ------
     ScenarioError
         Unsupported object kind, bad store, store made with another scenario or options,
-        Dask missing or unreachable.
+        store being written by another sweep, Dask missing or unreachable.
     """
     if not isinstance(workers, int) or workers < 1:
         raise ScenarioError("must be an integer >= 1", key="workers")
     sweeper_class(scenario.kind)
-    conn = open_store(store, scenario, options)
+    check_store_location(store)
+    # the scheduler is reached before the store is touched: an unreachable one creates nothing
+    client = dask_client(scheduler) if scheduler else None
+    try:
+        conn = open_store(store, scenario, options)
+    except BaseException:
+        if client is not None:
+            client.close()
+        raise
     try:
         pairs = placements(scenario, options.stride)
         write_batch(conn, [], [e for e in (table_exclusion(scenario, p) for p in pairs) if e is not None])
@@ -90,10 +99,12 @@ def run_sweep(scenario: Scenario, store: str | Path, options: SweepOptions = Swe
         todo = [todo[k] for k in np.random.default_rng(0).permutation(len(todo))]
         t0 = time.perf_counter()
         with _progress(progress, len(todo)) as advance:
-            for batch in iter_results(scenario, todo, options.trials, workers, scheduler, batch_size):
+            for batch in iter_results(scenario, todo, options.trials, workers, client, batch_size):
                 write_batch(conn, batch.rows, batch.exclusions)
                 advance(len(batch.pairs))
         elapsed = time.perf_counter() - t0
     finally:
-        conn.close()
+        close_store(conn)
+        if client is not None:
+            client.close()
     return f"{summarize(store).text()}; {len(todo)} placements planned now in {elapsed:.1f} s; store {store}"

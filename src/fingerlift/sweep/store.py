@@ -5,12 +5,23 @@ The store is written as results arrive, one transaction per batch of placements,
 any moment loses only the batches in flight, and rerunning the same command resumes. The
 ``meta`` table keeps the canonical JSON of the scenario and of the options and the
 fingerlift version; a store is refused for any other (the number of workers is free).
+
+One sweep writes a store at a time: :func:`open_store` takes an exclusive ``flock`` on the
+store file for the run (the kernel drops it when the process ends, even by SIGKILL, so a
+killed sweep never blocks its resume), and a second sweep on the same store is refused with a
+:class:`~fingerlift.errors.ScenarioError` instead of planning every placement again. Readers
+(:func:`read_meta`, :func:`read_rows`, :func:`read_exclusions`, hence reports) open the store
+read-only (SQLite URI ``mode=ro``) and check its header first: they never create, grow or
+change a file.
 """
 
 from __future__ import annotations
 
+import fcntl
 import json
+import os
 import sqlite3
+import urllib.parse
 import time
 from contextlib import contextmanager
 from pathlib import Path
@@ -106,6 +117,50 @@ def _check_identity(path: Path, stored: dict, wanted: dict) -> None:
                                 f"rerun with the original {key} or choose a new --out", source=str(path))
 
 
+def check_store_location(path: str | Path) -> Path:
+    """Check, before any work and touching nothing, that ``path`` can hold a sweep store: an
+    existing SQLite file (or an empty one), or a new file in a folder that can be written."""
+    path = Path(path)
+    if path.is_dir():
+        raise ScenarioError("is a folder; give the store's file name (e.g. sweep.sqlite)", key="--out",
+                            source=str(path))
+    if path.exists() and path.stat().st_size > 0:  # (SQLite takes a 0-byte file for an empty database)
+        _existing(path)  # an SQLite file (a foreign file is refused untouched)
+        if not os.access(path, os.R_OK | os.W_OK):
+            raise ScenarioError("no permission to write the store", key="--out", source=str(path))
+    parent = path.absolute().parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ScenarioError(f"{parent} is not a folder", key="--out", source=str(path))
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ScenarioError(f"no permission to write in {parent}", key="--out", source=str(path))
+    return path
+
+
+def _lock(path: Path, conn: sqlite3.Connection) -> None:
+    """Hold an exclusive flock on the store file while ``conn`` is open (released at close or exit)."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        os.close(fd)
+        raise ScenarioError("another sweep is writing this store now; wait for it to finish (then rerun to "
+                            "resume) or choose another --out", source=str(path)) from None
+    _LOCKS[id(conn)] = fd
+
+
+_LOCKS: dict[int, int] = {}
+
+
+def close_store(conn: sqlite3.Connection) -> None:
+    """Close a connection from :func:`open_store` and release its lock."""
+    conn.close()
+    fd = _LOCKS.pop(id(conn), None)
+    if fd is not None:
+        os.close(fd)
+
+
 def open_store(path: str | Path, scenario: Scenario, options: SweepOptions) -> sqlite3.Connection:
     """Create the store, or open an existing one made with the same scenario and options.
 
@@ -116,9 +171,11 @@ def open_store(path: str | Path, scenario: Scenario, options: SweepOptions) -> s
         another store format or another fingerlift version (the message names the store).
     """
     path = Path(path)
+    check_store_location(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     conn = _connect(path)
     try:
+        _lock(path, conn)
         wanted = _identity(scenario, options)
         with _transaction(conn):
             for stmt in filter(str.strip, _SCHEMA.split(";")):
@@ -130,10 +187,10 @@ def open_store(path: str | Path, scenario: Scenario, options: SweepOptions) -> s
                 stored = wanted
         _check_identity(path, stored, wanted)
     except sqlite3.DatabaseError as exc:
-        conn.close()
+        close_store(conn)
         raise ScenarioError(f"not a fingerlift sweep store ({exc})", source=str(path)) from None
     except BaseException:
-        conn.close()
+        close_store(conn)
         raise
     return conn
 
@@ -155,16 +212,41 @@ def write_batch(conn: sqlite3.Connection, rows: Iterable[TrialRow], exclusions: 
                          list(exclusions))
 
 
+SQLITE_HEADER = b"SQLite format 3\x00"
+
+
 def _existing(path: str | Path) -> Path:
+    """``path`` if it is an SQLite file; a ScenarioError naming it otherwise (nothing touched)."""
     path = Path(path)
     if not path.is_file():
         raise ScenarioError("no such sweep store", source=str(path))
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(len(SQLITE_HEADER))
+    except OSError as exc:
+        raise ScenarioError(f"cannot read the store ({exc.strerror})", source=str(path)) from None
+    if head != SQLITE_HEADER:
+        raise ScenarioError("empty file, not a sweep store" if not head else "not an SQLite sweep store",
+                            source=str(path))
     return path
+
+
+def _connect_read_only(path: Path) -> sqlite3.Connection:
+    """A read-only connection (URI ``mode=ro``): the store is never created, grown or changed.
+
+    A store whose write-ahead log is gone (every sweep on it ended cleanly) is opened
+    ``immutable`` as well, so that not even the log's index files appear beside it; one with a
+    log (a sweep is running, or was killed) is read through the log, which already exists.
+    """
+    wal = path.with_name(path.name + "-wal")
+    flags = "mode=ro" if wal.exists() else "mode=ro&immutable=1"
+    uri = f"file:{urllib.parse.quote(str(path.absolute()))}?{flags}"
+    return sqlite3.connect(uri, uri=True, timeout=60.0, isolation_level=None)
 
 
 def _query(path: str | Path, sql: str) -> list[dict]:
     path = _existing(path)
-    conn = _connect(path)
+    conn = _connect_read_only(path)
     try:
         cur = conn.execute(sql)
         names = [c[0] for c in cur.description]
