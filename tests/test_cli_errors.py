@@ -275,3 +275,21 @@ def test_an_unreachable_scheduler_creates_nothing(tmp_path, capsys, monkeypatch,
     err = capsys.readouterr().err
     assert rc == 2 and "--scheduler" in err and "Traceback" not in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+
+
+def test_kill_9_during_report_leaves_the_earlier_folder_whole(tmp_path):
+    import fingerlift as fl
+    from fingerlift.sweep import SweepOptions, run_sweep
+
+    d = hollow_dict(object={"nodes": 24}, planner={"max_iterations": 30})
+    store = tmp_path / "s.sqlite"
+    run_sweep(fl.Scenario.from_dict(d), store, SweepOptions(stride=4, trials=1))
+    out = tmp_path / "rep"
+    out.mkdir()
+    earlier = {"summary.md": b"an earlier report\n", "placements.png": b"\x89PNG earlier", MARKER: b"report\n"}
+    for k, v in earlier.items():
+        (out / k).write_bytes(v)
+    before, store_bytes = snapshot(out), store.read_bytes()
+    rc = _kill_when_staging(["report", str(store), "--out", str(out)], tmp_path, ".rep.partial-*")
+    assert rc == -signal.SIGKILL
+    assert snapshot(out) == before and store.read_bytes() == store_bytes
