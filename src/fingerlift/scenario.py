@@ -51,15 +51,16 @@ STIFFNESS_NAME = {"hollow": "E h^3 / (rho g L^4)", "solid": "E / (rho g L)"}
 class ObjectSpec(_Strict):
     """``[object]``: the shape, its discretization and its depth (all lengths in m)."""
 
-    kind: Literal["hollow", "solid"]
-    shape: Literal["ellipse", "polygon"]
+    kind: Literal["hollow", "solid"] = Field(
+        description="hollow: a ring of line segments (the outline is the wall's centre line); solid: a plane-stress triangle mesh")
+    shape: Literal["ellipse", "polygon"] = Field(description="ellipse (give width and height) or polygon (give vertices)")
     width: float | None = Field(strict=True, default=None, gt=0, le=MAX_LENGTH, description="ellipse: full extent along x (m)")
     height: float | None = Field(strict=True, default=None, gt=0, le=MAX_LENGTH, description="ellipse: full extent along y (m)")
-    vertices: list[Point] | None = Field(default=None, description="polygon outline (m)")
-    nodes: int = Field(strict=True, ge=8, description="ring nodes (hollow) or boundary nodes (solid)")
-    wall: float | None = Field(strict=True, default=None, gt=0, le=MAX_LENGTH, description="hollow: in-plane wall thickness h (m)")
-    depth: float = Field(strict=True, gt=0, le=MAX_LENGTH, description="extent along z (m)")
-    max_area: float | None = Field(strict=True, default=None, gt=0, le=MAX_LENGTH**2, description="solid: largest triangle area (m^2)")
+    vertices: list[Point] | None = Field(default=None, description="polygon: the outline [[x, y], ...], either orientation, as given (m)")
+    nodes: int = Field(strict=True, ge=8, description="nodes on the ring (hollow) or on the boundary (solid), equally spaced; at least the polygon's vertices")
+    wall: float | None = Field(strict=True, default=None, gt=0, le=MAX_LENGTH, description="hollow: in-plane wall thickness h, thinner than a fifth of the smaller extent (m)")
+    depth: float = Field(strict=True, gt=0, le=MAX_LENGTH, description="extent along z: the ring's width w, the solid's thickness (m)")
+    max_area: float | None = Field(strict=True, default=None, gt=0, le=MAX_LENGTH**2, description="solid: largest triangle area; default: an equilateral triangle on the boundary spacing (m^2)")
 
 
 class MaterialSpec(_Strict):
@@ -75,16 +76,18 @@ class GraspSpec(_Strict):
 
     mu: float = Field(strict=True, ge=0, le=100, description="finger friction coefficient")
     kappa: float = Field(strict=True, gt=0, le=1, description="safety factor on the friction cone")
-    fingers: tuple[Point, Point]
-    supports: tuple[Point, Point] | None = None
+    fingers: tuple[Point, Point] = Field(
+        description="two points [[x, y], [x, y]] on or near the outline (within 5 % of the smaller extent), in the placed frame (m)")
+    supports: tuple[Point, Point] | None = Field(
+        default=None, description="hollow: the two table supports, in the placed frame; default: the two nodes straddling the lowest point (m)")
     finger_radius: float | None = Field(strict=True, default=None, gt=0, le=MAX_LENGTH, description="solid: fingertip radius (m)")
 
 
 class PlannerSpec(_Strict):
     """``[planner]``: the randomized planner. Lengths are relative to the goal's norm."""
 
-    backend: Literal["rrt", "ompl"] = "rrt"
-    algorithm: Literal["RRT", "RRTConnect", "RRTstar", "BITstar"] = "RRT"
+    backend: Literal["rrt", "ompl"] = Field(default="rrt", description="rrt: the paper's modified RRT; ompl: OMPL's planners (extra fingerlift[ompl])")
+    algorithm: Literal["RRT", "RRTConnect", "RRTstar", "BITstar"] = Field(default="RRT", description="OMPL planner (backend = 'ompl' only)")
     max_iterations: int = Field(strict=True, default=20000, ge=1, description="RRT iterations (samples drawn)")
     goal_bias: float = Field(strict=True, default=0.1, ge=0, le=1, description="probability of sampling the goal")
     step: float = Field(strict=True, default=0.3, gt=0, description="largest edge, as a fraction of |goal|")
@@ -92,15 +95,15 @@ class PlannerSpec(_Strict):
     sigma: float = Field(strict=True, default=0.5, gt=0, description="std. dev. of the vulnerability sampling, eq. (24)")
     mean: float = Field(strict=True, default=0.0, ge=0, le=1, description="mean of the vulnerability sampling, eq. (24)")
     max_rejections: int = Field(strict=True, default=200, ge=1, description="rejection-sampling tries per sample")
-    postprocess: Literal["min-turn", "sequential"] = "min-turn"
+    postprocess: Literal["min-turn", "sequential"] = Field(default="min-turn", description="turn removal: fewest turns, or the paper's sequential pass")
 
 
 class ReplaySpec(_Strict):
     """``[replay]``: the quasi-static execution of the path."""
 
-    states_per_segment: int = Field(strict=True, default=20, ge=2)
-    hang: float = Field(strict=True, default=0.01, ge=0, description="lift past lift-off, along +y (m)")
-    hang_states: int = Field(strict=True, default=5, ge=0)
+    states_per_segment: int = Field(strict=True, default=20, ge=2, description="replayed states per path segment, both ends included (at most [limits] replay_states)")
+    hang: float = Field(strict=True, default=0.01, ge=0, le=MAX_LENGTH, description="lift past lift-off, along +y (m)")
+    hang_states: int = Field(strict=True, default=5, ge=0, description="replayed states while hanging")
 
 
 class MechanicsSpec(_Strict):
@@ -125,8 +128,10 @@ class LimitsSpec(_Strict):
 
 
 class ScenarioModel(_Strict):
-    name: str = "scenario"
-    seed: int = Field(strict=True, default=0, ge=0)
+    """A whole scenario file: top-level keys and sections."""
+
+    name: str = Field(default="scenario", description="free text")
+    seed: int = Field(strict=True, default=0, ge=0, description="every random choice derives from it")
     object: ObjectSpec
     material: MaterialSpec
     grasp: GraspSpec
@@ -376,14 +381,18 @@ class Scenario:
             raise self._error("a finger snaps to a support node", "grasp.fingers")
         self.finger_nodes = tuple(fingers)
 
-    def _check_stiffness(self) -> None:
-        """Refuse materials absurdly soft or stiff for the object's size (:data:`STIFFNESS_RANGE`)."""
+    def dimensionless_stiffness(self) -> float:
+        """E h^3 / (rho g L^4) for a ring, E / (rho g L) for a solid, L the largest extent (m)."""
         o, m = self.spec.object, self.spec.material
         weight_stress = m.density * GRAVITY * self.size  # Pa
         if o.kind == "hollow":
-            value = m.young / weight_stress * (o.wall / self.size) ** 3
-        else:
-            value = m.young / weight_stress
+            return m.young / weight_stress * (o.wall / self.size) ** 3
+        return m.young / weight_stress
+
+    def _check_stiffness(self) -> None:
+        """Refuse materials absurdly soft or stiff for the object's size (:data:`STIFFNESS_RANGE`)."""
+        o, m = self.spec.object, self.spec.material
+        value = self.dimensionless_stiffness()
         lo, hi = STIFFNESS_RANGE[o.kind]
         if not (lo <= value <= hi) or not math.isfinite(value):
             word = "soft" if not value >= lo else "stiff"
