@@ -53,9 +53,12 @@ def test_a_zero_force_state_has_no_cone_angle(ellipse_plan):
     assert np.isfinite(ellipse_plan.replay.min_margin)
 
 
-def test_a_long_replay_reports_progress(ellipse, ellipse_plan):
-    from fingerlift.hollow.replay import replay
+def test_a_long_replay_reports_progress(ellipse, ellipse_plan, monkeypatch):
+    import fingerlift.hollow.replay as replay_module
 
     lines = []
-    replay(ellipse.build_object(), ellipse_plan.space, ellipse_plan.path.path, 500, progress=lines.append)
-    assert len(lines) >= 5 and lines[0].startswith("replaying: ") and "states" in lines[-1]
+    replay_module.replay(ellipse.build_object(), ellipse_plan.space, ellipse_plan.path.path, 20, progress=lines.append)
+    assert lines == []  # a short replay is quiet
+    monkeypatch.setattr(replay_module, "PROGRESS_STATES", 40)
+    replay_module.replay(ellipse.build_object(), ellipse_plan.space, ellipse_plan.path.path, 20, progress=lines.append)
+    assert len(lines) >= 5 and lines[0].startswith("replaying: ") and lines[-1].endswith("states")

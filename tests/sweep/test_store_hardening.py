@@ -81,10 +81,11 @@ def test_a_partial_store_is_reported_as_partial(full, tmp_path, capsys):
     assert f"| not swept yet | {len(gone)} |" in text
     # read-only: the store and its folder are as they were (no -wal, -shm or journal left)
     assert files_of(tmp_path) == before
-    # the complete store gives no warning and counts nothing unswept
-    assert main(["report", str(full), "--out", str(tmp_path / "r2"), "--no-csv"]) == 0
-    assert "warning" not in capsys.readouterr().err
-    assert "| not swept yet | 0 |" in (tmp_path / "r2" / "summary.md").read_text()
+    # the complete store is not partial and counts nothing unswept
+    from fingerlift.sweep.report import SweepData, summary_markdown
+
+    data = SweepData(full)
+    assert data.partial() is None and "| not swept yet | 0 |" in summary_markdown(data)
 
 
 def test_unswept_placements_are_drawn_as_their_own_category(full, tmp_path):

@@ -110,6 +110,8 @@ def _solve(K, G, space: HollowCSpace, psi: np.ndarray, hold_supports: bool):
 
 #: a finger force below this fraction of the weight is zero (round-off): it has no cone angle
 ZERO_FORCE = 1e-9
+#: a replay of at least this many states reports its progress
+PROGRESS_STATES = 1000
 
 
 def replay(obj, space: HollowCSpace, path: np.ndarray, states_per_segment: int = 20,
@@ -129,7 +131,8 @@ def replay(obj, space: HollowCSpace, path: np.ndarray, states_per_segment: int =
     hang_states : int
         States while hanging.
     progress : callable, optional
-        Called with a status string at every tenth of the states (when there are 1,000 or more).
+        Called with a status string at every tenth of the states (when there are at least
+        :data:`PROGRESS_STATES`).
 
     Each state's finger angles and cone margins are NaN for a finger whose force is below
     :data:`ZERO_FORCE` times the weight (the resting state): a zero force has no direction.
@@ -149,7 +152,7 @@ def replay(obj, space: HollowCSpace, path: np.ndarray, states_per_segment: int =
     lift = np.array([0.0, 1.0, 0.0, 1.0])
     for h in np.linspace(0, hang, hang_states + 1)[1:]:
         samples.append((-1, path[-1] + h * lift, "hang"))
-    tick = max(len(samples) // 10, 1) if progress is not None and len(samples) >= 1000 else 0
+    tick = max(len(samples) // 10, 1) if progress is not None and len(samples) >= PROGRESS_STATES else 0
     for k, (seg, psi, phase) in enumerate(samples):
         if tick and k % tick == 0 and k:
             progress(f"replaying: {k:,} of {len(samples):,} states")
