@@ -26,7 +26,7 @@ import fingerlift.sweep.sweepers as sweepers
 from fingerlift.cli import main
 from fingerlift.output import MARKER
 from fingerlift.sweep import placements, read_rows, run_sweep
-from fingerlift.sweep.store import close_store, open_store
+from fingerlift.sweep.store import open_store
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -115,7 +115,7 @@ def test_a_second_sweep_on_a_store_being_written_is_refused(scenario, toml, tmp_
             assert ro.execute("SELECT COUNT(*) FROM results").fetchone()[0] == 0  # nothing planned twice
         assert store.stat().st_size == size
     finally:
-        close_store(conn)
+        conn.close()  # releases the lock (close_store does the same)
     assert main(["sweep", str(toml), "--out", str(store), *ARGS]) == 0  # free again
 
 

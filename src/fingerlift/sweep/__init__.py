@@ -90,6 +90,7 @@ from .stats import (  # noqa: F401
 )
 from .store import (  # noqa: F401
     SCHEMA_VERSION,
+    close_store,
     finished_pairs,
     open_store,
     read_exclusions,

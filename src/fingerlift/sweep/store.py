@@ -65,7 +65,7 @@ def _transaction(conn: sqlite3.Connection):
 
 
 def _connect(path: Path) -> sqlite3.Connection:
-    conn = sqlite3.connect(path, timeout=60.0, isolation_level=None)
+    conn = sqlite3.connect(path, timeout=60.0, isolation_level=None, factory=_StoreConnection)
     try:
         conn.execute("PRAGMA journal_mode=WAL")
     except sqlite3.DatabaseError as exc:
@@ -138,7 +138,19 @@ def check_store_location(path: str | Path) -> Path:
     return path
 
 
-def _lock(path: Path, conn: sqlite3.Connection) -> None:
+class _StoreConnection(sqlite3.Connection):
+    """A store's connection; closing it releases the writer's lock (:func:`_lock`)."""
+
+    lock_fd: int | None = None
+
+    def close(self) -> None:
+        super().close()
+        if self.lock_fd is not None:
+            os.close(self.lock_fd)
+            self.lock_fd = None
+
+
+def _lock(path: Path, conn: _StoreConnection) -> None:
     """Hold an exclusive flock on the store file while ``conn`` is open (released at close or exit)."""
     fd = os.open(path, os.O_RDONLY)
     try:
@@ -147,18 +159,12 @@ def _lock(path: Path, conn: sqlite3.Connection) -> None:
         os.close(fd)
         raise ScenarioError("another sweep is writing this store now; wait for it to finish (then rerun to "
                             "resume) or choose another --out", source=str(path)) from None
-    _LOCKS[id(conn)] = fd
-
-
-_LOCKS: dict[int, int] = {}
+    conn.lock_fd = fd
 
 
 def close_store(conn: sqlite3.Connection) -> None:
-    """Close a connection from :func:`open_store` and release its lock."""
+    """Close a connection from :func:`open_store` (``conn.close()`` does the same): releases its lock."""
     conn.close()
-    fd = _LOCKS.pop(id(conn), None)
-    if fd is not None:
-        os.close(fd)
 
 
 def open_store(path: str | Path, scenario: Scenario, options: SweepOptions) -> sqlite3.Connection:
