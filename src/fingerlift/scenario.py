@@ -61,6 +61,33 @@ class ObjectSpec(_Strict):
     wall: float | None = Field(strict=True, default=None, gt=0, le=MAX_LENGTH, description="hollow: in-plane wall thickness h, thinner than a fifth of the smaller extent (m)")
     depth: float = Field(strict=True, gt=0, le=MAX_LENGTH, description="extent along z: the ring's width w, the solid's thickness (m)")
     max_area: float | None = Field(strict=True, default=None, gt=0, le=MAX_LENGTH**2, description="solid: largest triangle area; default: an equilateral triangle on the boundary spacing (m^2)")
+    grading: bool = Field(
+        strict=True, default=False,
+        description=(
+            "solid: grade the mesh toward the contacts. The boundary spacing is fine around each finger's "
+            "contact point and the table contact (the lowest point) and grows to the coarse spacing "
+            "perimeter / nodes elsewhere; the interior triangles follow (Triangle's 20 degree quality bound), "
+            "up to max_area (default: an equilateral triangle of the coarse spacing). The fine spacing comes "
+            "from the expected plane Hertz half-width a = sqrt(4 P R* / (pi E depth)) of each contact, with "
+            "P = contact_load, 1/R* = 1/finger_radius + the outline's curvature there (the table: 1/R* = the "
+            "curvature). Off (the default): nodes equally spaced in arc length, as before. "
+            "With grading on, 'nodes' is the number of boundary nodes of the coarse spacing, the fingers snap "
+            "to that coarse outline, and the boundary gets more nodes"))
+    patch_nodes: float = Field(
+        default=8.0, ge=1, le=1000,
+        description="solid, with grading: boundary nodes across the expected patch width 2 a (fine spacing 2 a / patch_nodes)")
+    grading_extent: float = Field(
+        default=3.0, ge=0, le=1000,
+        description="solid, with grading: the fine spacing holds within this many expected half-widths a "
+                    "(arc length) of each contact point; the patch grows as the fingers squeeze")
+    grading_growth: float = Field(
+        default=0.25, gt=0, le=1000,
+        description="solid, with grading: beyond the fine zone the spacing grows by this many metres per metre "
+                    "of arc length (about this ratio between neighbouring edges)")
+    contact_load: float | None = Field(
+        default=None, gt=0,
+        description="solid, with grading: the normal load (N) of the Hertz estimate of every contact; "
+                    "default the object's weight")
 
 
 class MaterialSpec(_Strict):
@@ -324,8 +351,11 @@ class Scenario:
                 raise self._error("required for kind = 'hollow'", "object.wall")
             if o.wall >= ext.min() / 5:
                 raise self._error(f"wall must be thinner than a fifth of the smaller axis ({ext.min() / 5:.4g} m)", "object.wall")
-            if o.max_area is not None:
-                raise self._error("only for kind = 'solid'", "object.max_area")
+            for key in ("max_area", "contact_load"):
+                if getattr(o, key) is not None:
+                    raise self._error("only for kind = 'solid'", f"object.{key}")
+            if o.grading:
+                raise self._error("only for kind = 'solid'", "object.grading")
             if g.finger_radius is not None:
                 raise self._error("only for kind = 'solid'", "grasp.finger_radius")
         else:
@@ -380,6 +410,63 @@ class Scenario:
         if self.support_nodes is not None and set(fingers) & set(self.support_nodes):
             raise self._error("a finger snaps to a support node", "grasp.fingers")
         self.finger_nodes = tuple(fingers)
+        self.grading = None
+        if o.kind == "solid":
+            if o.grading:
+                self._grade(base)
+            self._check_spacing()
+
+    def _dense_shape(self) -> tuple[np.ndarray, tuple]:
+        """The true outline, densely sampled in the raw frame, and the indices of its corners."""
+        o = self.spec.object
+        if o.shape == "ellipse":
+            return geometry.ellipse_outline(o.width, o.height, max(16384, 64 * o.nodes)), ()
+        v = np.asarray(o.vertices, dtype=float)
+        if len(v) >= 2 and np.allclose(v[0], v[-1]):
+            v = v[:-1]
+        v = geometry.ensure_ccw(v)
+        return v, tuple(range(len(v)))
+
+    def _grade(self, base: float) -> None:
+        """Replace the solid's outline by one graded toward the fingers and the table contact."""
+        from .constants import GRAVITY
+        from .fem.solid import Grading, effective_radius, graded_outline, hertz_half_width, outline_curvature
+
+        o, m, g = self.spec.object, self.spec.material, self.spec.grasp
+        shape, corners = self._dense_shape()
+        shape = shape - np.array([0.0, base])
+        coarse = float(np.hypot(*(np.roll(self.outline, -1, axis=0) - self.outline).T).mean())
+        weight = m.density * GRAVITY * o.depth * abs(geometry.signed_area(self.outline))
+        load = weight if o.contact_load is None else o.contact_load
+        low = int(np.argmin(shape[:, 1]))
+        points = np.vstack([self.outline[list(self.finger_nodes)], shape[low]])
+        # curvature of the true shape at each point (nearest dense node; zero on polygon edges)
+        near = [int(np.argmin(np.hypot(*(shape - p).T))) for p in points]
+        curv = np.maximum(outline_curvature(shape, np.array(near)), 0.0) if not corners else np.zeros(3)
+        radii = [effective_radius(g.finger_radius, curv[k], self.size) for k in range(2)]
+        radii.append(effective_radius(np.inf, curv[2], self.size))
+        a = np.array([hertz_half_width(load, r, m.young, o.depth) for r in radii])
+        self.grading = Grading(points, a, o.patch_nodes, o.grading_extent, o.grading_growth, coarse)
+        nodes, fixed = graded_outline(shape, self.grading, corners)
+        shift = nodes[:, 1].min()
+        self.outline = nodes - np.array([0.0, shift])
+        self.finger_nodes = (int(fixed[0]), int(fixed[1]))
+        self.coarse_spacing = coarse
+
+    def _check_spacing(self) -> None:
+        """A fingertip must not fit between two boundary nodes: with node-to-circle contact, a
+        fingertip as wide as the gap between two neighbouring nodes could pass between them.
+        Refuses a boundary edge within 2 R of a finger node that is at least 2 R long."""
+        R = self.spec.grasp.finger_radius
+        pts = self.outline
+        edge = np.hypot(*(np.roll(pts, -1, axis=0) - pts).T)
+        for j, i in enumerate(self.finger_nodes):
+            near = np.hypot(*(pts - pts[i]).T) <= 2 * R
+            h = float(edge[near | np.roll(near, -1)].max())  # edges with an end within 2 R
+            if h >= 2 * R:
+                raise self._error(
+                    f"the boundary spacing near finger {j + 1} ({h:.3g} m) is at least the fingertip diameter: "
+                    f"a fingertip could pass between nodes; use more object.nodes or object.grading", "grasp.finger_radius")
 
     def dimensionless_stiffness(self) -> float:
         """E h^3 / (rho g L^4) for a ring, E / (rho g L) for a solid, L the largest extent (m)."""

@@ -81,6 +81,9 @@ def run_sweep(scenario: Scenario, store: str | Path, options: SweepOptions = Swe
     if not isinstance(workers, int) or workers < 1:
         raise ScenarioError("must be an integer >= 1", key="workers")
     sweeper_class(scenario.kind)
+    if getattr(scenario, "grading", None) is not None:  # the mesh follows the fingers: not one per object
+        raise ScenarioError("a sweep shares one mesh over all placements; a mesh graded toward the fingers "
+                            "cannot be shared (set grading = false)", key="object.grading", source=scenario.source)
     check_store_location(store)
     # the scheduler is reached before the store is touched: an unreachable one creates nothing
     client = dask_client(scheduler) if scheduler else None
