@@ -254,37 +254,42 @@ def _system(model: BoundaryModel, state: ContactState) -> _System:
     cd = np.empty(2 * k, dtype=np.int64)
     cd[0::2], cd[1::2] = 2 * nodes, 2 * nodes + 1
     kinds = state.mode[nodes]
-    m = int(np.sum(np.where(kinds == TABLE, 1, 2)))
+    width = np.where(kinds == TABLE, 1, 2)
+    m = int(np.sum(width))
     B, D, E = np.zeros((m, 2 * k)), np.zeros((2 * k, m)), np.zeros((m, m))
     g0, Gc, angle = np.zeros(m), np.zeros((m, 4)), np.zeros(m, bool)
     R, mu, p = model.radius, model.mu, model.reference
-    normals = contact_normals(model, state)
-    row = 0
-    for local, (i, kind) in enumerate(zip(nodes, kinds)):
-        a = 2 * local
-        j = int(state.finger[i])
-        if kind == TABLE:
-            B[row, a + 1] = D[a + 1, row] = 1.0
-            g0[row] = -p[i, 1]
-            row += 1
-            continue
+    row0 = np.concatenate([[0], np.cumsum(width)[:-1]]).astype(np.int64)  # first row of each node
+    a = 2 * np.arange(k)  # its first local dof
+    tab, fin = kinds == TABLE, kinds != TABLE
+    # TABLE: u_y = -y, force F_y
+    rt, at = row0[tab], a[tab] + 1
+    B[rt, at] = D[at, rt] = 1.0
+    g0[rt] = -p[nodes[tab], 1]
+    # STICK and SLIP: the node's position follows its fingertip centre
+    rf, af, nf = row0[fin], a[fin], nodes[fin]
+    j = state.finger[nf].astype(np.int64)
+    for d in range(2):
+        B[rf + d, af + d] = 1.0
+        Gc[rf + d, 2 * j + d] = 1.0
+    st = kinds[fin] == STICK
+    rs, as_, ns = rf[st], af[st], nf[st]
+    D[as_, rs] = D[as_ + 1, rs + 1] = 1.0
+    g0[rs], g0[rs + 1] = (state.offset[ns] - p[ns]).T
+    sl = ~st
+    if np.any(sl):  # SLIP on the circle at angle theta + delta
+        rl, al, nl = rf[sl], af[sl], nf[sl]
+        n = contact_normals(model, state)[nl]
+        t = rot90(n)
+        sg = state.sigma[nl].astype(float)[:, None]
+        fn0 = (state.force[nl][:, None, :] @ n[:, :, None])[:, 0]  # as the scalar dot, to the last bit
+        c0, c1 = n + mu * sg * t, fn0 * (t - mu * sg * n)
         for d in range(2):
-            B[row + d, a + d] = 1.0
-            Gc[row + d, 2 * j + d] = 1.0
-        if kind == STICK:
-            D[a, row] = D[a + 1, row + 1] = 1.0
-            g0[row: row + 2] = state.offset[i] - p[i]
-        else:  # SLIP on the circle at angle theta + delta
-            n = normals[i]
-            t = rot90(n)
-            s = state.sigma[i]
-            fn0 = float(state.force[i] @ n)
-            D[a: a + 2, row] = n + mu * s * t
-            D[a: a + 2, row + 1] = fn0 * (t - mu * s * n)
-            E[row: row + 2, row + 1] = -R * t
-            g0[row: row + 2] = R * n - p[i]
-            angle[row + 1] = True
-        row += 2
+            D[al + d, rl] = c0[:, d]
+            D[al + d, rl + 1] = c1[:, d]
+            E[rl + d, rl + 1] = -R * t[:, d]
+            g0[rl + d] = R * n[:, d] - p[nl, d]
+        angle[rl + 1] = True
     return _System(nodes, cd, B, D, E, g0, Gc, angle)
 
 
