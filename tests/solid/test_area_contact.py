@@ -1,0 +1,60 @@
+"""Area contact in a solid plan (Section IV): the graded example's patches and slipping nodes.
+
+The plan of ``examples/ellipse_solid_area.toml`` goes through the independent state checker
+(equilibrium, no penetration, Coulomb cones, stick/slip consistency) at every reported state,
+and the checks are shown to be exercised: multi-node patches and slipping nodes are present.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from solid_checker import check_plan
+
+import fingerlift as fl
+from fingerlift.solid.plan import plan_solid
+
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "ellipse_solid_area.toml"
+
+
+@pytest.fixture(scope="module")
+def area_plan():
+    scenario = fl.load_scenario(EXAMPLE)
+    result = plan_solid(scenario)
+    data = json.loads(json.dumps(result.to_json()))
+    return scenario, result, data
+
+
+def test_the_graded_example_plans_and_passes_the_checker_at_every_state(area_plan):
+    scenario, result, data = area_plan
+    assert result.feasible, result.reason
+    check_plan(data, scenario.build_object(), scenario.spec.replay.states_per_segment)
+
+
+def test_patches_span_at_least_five_nodes_per_finger_at_the_goal(area_plan):
+    _, result, data = area_plan
+    goal = data["states"][-1]
+    assert goal["phi"] == data["goal"] and goal["table_contacts"] == []
+    sizes = [len(c) for c in goal["finger_contacts"]]
+    assert min(sizes) >= 5, sizes
+    # each patch is a contiguous arc of boundary nodes
+    nb = result.space.model.nb
+    for c in goal["finger_contacts"]:
+        gaps = np.diff(sorted(c))
+        assert np.all(gaps == 1) or sorted(np.diff(sorted((np.asarray(c) + nb // 2) % nb))) == [1] * (len(c) - 1)
+
+
+def test_some_nodes_slip_along_the_plan_and_the_checker_sees_them(area_plan):
+    _, result, data = area_plan
+    slipping = [s["slipping"] for s in data["states"]]
+    assert any(slipping), "no node slips anywhere along the plan"
+    # at some state a patch sticks in part and slips in part (partial slip)
+    partial = [s for s in data["states"] for c in s["finger_contacts"]
+               if set(s["slipping"]) & set(c) and set(c) - set(s["slipping"])]
+    assert partial
+    # slipping nodes carry forces exactly on their cone edge (what the checker verifies)
+    st = partial[0]
+    assert any(len(c) >= 3 for c in st["finger_contacts"])
