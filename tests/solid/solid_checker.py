@@ -61,9 +61,23 @@ def check_state(plan: dict, state: dict, obj, K=None, G=None, goal: bool = False
     assert P[:, 1].min() >= -tol, f"node below the table by {-P[:, 1].min():.3g} m"
     for j in range(2):
         dist = np.linalg.norm(P - c[j], axis=1)
-        assert dist.min() >= R - tol, f"node {int(np.argmin(dist))} inside fingertip {j + 1} by {R - dist.min():.3g} m"
+        # the contact surface is the boundary: its nodes never inside a fingertip, its segments away
+        # from the patch neither (below); interior nodes are not tested (under the large squeezes the
+        # linear model allows, an element next to a patch may reach past the boundary chord)
+        assert dist[:nb].min() >= R - tol, f"node {int(np.argmin(dist[:nb]))} inside fingertip {j + 1} by {R - dist[:nb].min():.3g} m"
         assert np.all(np.abs(dist[fingers[j]] - R) <= tol), "finger contact node off the fingertip surface"
         assert c[j, 1] >= R - tol, "fingertip below the table"
+        # between nodes: no boundary segment away from the patch inside the fingertip
+        Pb = P[:nb]
+        on = np.zeros(nb, bool)
+        on[fingers[j]] = True
+        seg = np.flatnonzero(~on & ~np.roll(on, -1))
+        a, b = Pb[seg], Pb[(seg + 1) % nb]
+        e = b - a
+        t = np.clip(np.einsum("ij,ij->i", c[j] - a, e) / np.einsum("ij,ij->i", e, e), 0.0, 1.0)
+        gap = np.linalg.norm(a + t[:, None] * e - c[j], axis=1) - R
+        assert len(gap) == 0 or gap.min() >= -tol, f"fingertip {j + 1} cuts a boundary segment by {-gap.min():.3g} m"
+    assert np.linalg.norm(c[0] - c[1]) >= 2 * R - tol, "the fingertips overlap"
 
     # table: on it, vertical, pushing
     ftol = FORCE_TOL * W

@@ -422,12 +422,63 @@ def touching_state(model: BoundaryModel, rest, finger_nodes) -> ContactState:
             raise ContactError(f"fingertip {j + 1} (radius {R:g} m) overlaps the object at node {int(np.argmin(gap))}")
         if centres[j, 1] < R:
             raise ContactError(f"fingertip {j + 1} (radius {R:g} m) would cut into the table")
+    if np.linalg.norm(centres[0] - centres[1]) < 2 * R:
+        raise ContactError(f"the two fingertips (radius {R:g} m) overlap each other")
+    clear, _, first, which = segment_clearance(model, st, np.zeros_like(st.u), np.zeros((2, 2)))
+    if len(clear) and clear.min() < -1e-6 * model.size:
+        k = int(np.argmin(clear))
+        raise ContactError(f"fingertip {int(which[k]) + 1} (radius {R:g} m) cuts the boundary between nodes "
+                           f"{int(first[k])} and {(int(first[k]) + 1) % nb}")
     return st
 
 
 # -- events -------------------------------------------------------------------------------
-Q_HEIGHT, Q_TABLE, Q_NORMAL, Q_CONE_POS, Q_CONE_NEG, Q_GRASP_POS, Q_GRASP_NEG, Q_FINGER_TABLE, Q_GAP = range(9)
-_VALIDITY = (Q_GRASP_POS, Q_GRASP_NEG, Q_FINGER_TABLE)
+(Q_HEIGHT, Q_TABLE, Q_NORMAL, Q_CONE_POS, Q_CONE_NEG, Q_GRASP_POS, Q_GRASP_NEG, Q_FINGER_TABLE, Q_GAP,
+ Q_SEGMENT, Q_FINGERS) = range(11)
+_VALIDITY = (Q_GRASP_POS, Q_GRASP_NEG, Q_FINGER_TABLE, Q_SEGMENT, Q_FINGERS)
+#: Quantities checked after each step only (never shorten a step by a prediction): they stop a
+#: motion where they cross, located by the step's crossing test.
+_CHECKED = (Q_SEGMENT, Q_FINGERS)
+
+
+def segment_clearance(model: BoundaryModel, st: ContactState, du: np.ndarray, cdot: np.ndarray):
+    """Distance (m) from each fingertip circle to the boundary segments away from its patch,
+    with its rate: the contact between nodes.
+
+    Node-to-circle contact keeps every node out of the fingertips; a fingertip could still cut
+    into a boundary segment between two free nodes (or pass between them). For fingertip j and
+    every segment (i, i + 1) with neither end touching fingertip j, the clearance is
+    |c_j - x| - R with x the segment's point nearest the centre (clamped to the segment); its
+    rate along the motion is q^ . (cdot_j - xdot) (the nearest point's own motion along the
+    segment does not change the distance to first order). Segments of the patch itself (an
+    end touching fingertip j) are left out: between two contact nodes on the circle a segment
+    lies inside it by the sag h^2 / (8 R), the discretization's.
+
+    Returns
+    -------
+    value, rate : (k,) ndarrays
+    first : (k,) ints, the segment's first node i
+    finger : (k,) ints
+    """
+    P = model.reference + st.u
+    nb = model.nb
+    nxt = (np.arange(nb) + 1) % nb
+    vals, rates, firsts, fingers = [], [], [], []
+    for j in range(2):
+        on = (st.finger == j) & (st.mode >= STICK)
+        seg = np.flatnonzero(~on & ~on[nxt])
+        a, b = P[seg], P[nxt[seg]]
+        e = b - a
+        t = np.clip(np.einsum("ij,ij->i", st.centres[j] - a, e) / np.maximum(np.einsum("ij,ij->i", e, e), 1e-300), 0, 1)
+        x = a + t[:, None] * e
+        q = st.centres[j] - x
+        d = np.linalg.norm(q, axis=1)
+        xd = du[seg] + t[:, None] * (du[nxt[seg]] - du[seg])
+        vals.append(d - model.radius)
+        rates.append(np.einsum("ij,ij->i", q, cdot[j] - xd) / np.maximum(d, 1e-300))
+        firsts.append(seg)
+        fingers.append(np.full(len(seg), j))
+    return tuple(np.concatenate(v) for v in (vals, rates, firsts, fingers))
 
 
 @dataclass
@@ -493,6 +544,13 @@ def _monitor(model: BoundaryModel, st: ContactState, du: np.ndarray, dF: np.ndar
     gap_rate = np.einsum("fki,fki->fk", q, qd) / np.maximum(dist, 1e-300)
     for j in range(2):
         add(dist[j] - R, gap_rate[j], tx, Q_GAP, free, np.full(len(free), j))
+    # contact between nodes: the fingertips against the segments away from their patches, and
+    # against each other
+    sv, sr, sn, sf = segment_clearance(model, st, du, cdot)
+    add(sv, sr, tx, Q_SEGMENT, sn, sf)
+    dc = st.centres[0] - st.centres[1]
+    dist_c = float(np.linalg.norm(dc))
+    add(dist_c - 2 * R, dc @ (cdot[0] - cdot[1]) / max(dist_c, 1e-300), tx, Q_FINGERS, 0)
     mon = _Monitor(*(np.concatenate(a) for a in (vals, rates, tols, kinds, nodes, fingers)),
                    q.reshape(-1, 2), qd.reshape(-1, 2))
     return mon
@@ -501,7 +559,7 @@ def _monitor(model: BoundaryModel, st: ContactState, du: np.ndarray, dF: np.ndar
 def _event_step(model: BoundaryModel, mon: _Monitor, st: ContactState, du: np.ndarray, cdot: np.ndarray) -> float:
     """Largest lam-step (<= inf) before the first predicted event, with the rates fixed."""
     h = np.inf
-    lin = (mon.kind != Q_GAP) & (mon.value > mon.tol) & (mon.rate < 0)
+    lin = (mon.kind != Q_GAP) & ~np.isin(mon.kind, _CHECKED) & (mon.value > mon.tol) & (mon.rate < 0)
     if np.any(lin):
         h = float(np.min(mon.value[lin] / -mon.rate[lin]))
     gaps = np.flatnonzero(mon.kind == Q_GAP)
@@ -653,7 +711,7 @@ def _advance(model: BoundaryModel, st: ContactState, centres: np.ndarray, guess:
     return replace(new, work=st.work + float(work))
 
 
-def _violation(mon: _Monitor) -> str | None:
+def _violation(mon: _Monitor, nb: int) -> str | None:
     bad = np.isin(mon.kind, _VALIDITY) & (mon.value <= mon.tol) & (mon.rate < -1e-2 * mon.tol)
     if not np.any(bad):
         return None
@@ -661,6 +719,11 @@ def _violation(mon: _Monitor) -> str | None:
     j = int(mon.node[k]) + 1
     if mon.kind[k] == Q_FINGER_TABLE:
         return f"fingertip {j} reaches the table"
+    if mon.kind[k] == Q_FINGERS:
+        return "the fingertips touch each other"
+    if mon.kind[k] == Q_SEGMENT:
+        i = int(mon.node[k])
+        return f"fingertip {int(mon.finger[k]) + 1} would cut the boundary between nodes {i} and {(i + 1) % nb}"
     return f"finger {j}'s force leaves the friction cone narrowed by kappa"
 
 
@@ -686,7 +749,7 @@ def simulate(model: BoundaryModel, state: ContactState, target: np.ndarray, kapp
     except ContactError as exc:
         return stop(state, str(exc))
     while True:
-        why = _violation(mon)
+        why = _violation(mon, model.nb)
         if why is not None:
             return stop(st, why)
         if lam >= 1.0:
