@@ -123,6 +123,23 @@ class PlannerSpec(_Strict):
     mean: float = Field(strict=True, default=0.0, ge=0, le=1, description="mean of the vulnerability sampling, eq. (24)")
     max_rejections: int = Field(strict=True, default=200, ge=1, description="rejection-sampling tries per sample")
     postprocess: Literal["min-turn", "sequential"] = Field(default="min-turn", description="turn removal: fewest turns, or the paper's sequential pass")
+    solid_iterations: int = Field(
+        strict=True, default=400, ge=1,
+        description="solid: RRT iterations per planning round, at most max_iterations (each edge is a contact simulation)")
+    max_rounds: int = Field(
+        strict=True, default=4, ge=1,
+        description="solid: goal-estimate / planning rounds (Section IV-C) until the contact regions agree")
+    squeeze_limit: float = Field(
+        strict=True, default=0.1, gt=0, le=1,
+        description="solid: the first squeeze for a contact region goes up to this fraction of the fingertip distance")
+    squeeze_samples: int = Field(
+        strict=True, default=40, ge=1,
+        description="solid: equal squeeze motions up to squeeze_limit, the goal estimated after each")
+    solid_sampler: Literal["uniform", "vulnerability"] = Field(
+        default="uniform",
+        description="solid: 'uniform' samples the box of sample_scale; 'vulnerability' (eq. 24) accepts a "
+                    "sample with the truncated normal density (mean, sigma) of the vulnerability D of the "
+                    "contact state simulated at the nearest tree state, tried up to max_rejections times")
 
 
 class ReplaySpec(_Strict):

@@ -152,21 +152,22 @@ def estimate_goal(space: SolidSpace, state: ContactState, phi) -> GoalEstimate:
     return GoalEstimate(False, None, contacts, nan2, (np.nan, np.nan), None, None, low, "no lowest node at lift-off")
 
 
-def squeeze_estimate(space: SolidSpace):
+def squeeze_estimate(space: SolidSpace, limit: float = SQUEEZE_LIMIT, samples: int = SQUEEZE_SAMPLES):
     """Squeeze (Phi = (s, 0)) until the goal estimate is feasible (IV-C, first step).
 
-    The squeeze advances in SQUEEZE_SAMPLES equal motions up to SQUEEZE_LIMIT times the
-    fingertip distance, estimating the goal from the contact region after each. Returns the
-    first feasible estimate (or the last infeasible one, or None) and a report dict.
+    The squeeze advances in ``samples`` equal motions up to ``limit`` times the fingertip
+    distance (the ``[planner]`` keys squeeze_samples, squeeze_limit), estimating the goal from
+    the contact region after each. Returns the first feasible estimate (or the last infeasible
+    one, or None) and a report dict.
     """
-    s_max = SQUEEZE_LIMIT * float(np.linalg.norm(space.start.centres[1] - space.start.centres[0]))
+    s_max = limit * float(np.linalg.norm(space.start.centres[1] - space.start.centres[0]))
     state, last = space.start, None
-    for k in range(1, SQUEEZE_SAMPLES + 1):
-        phi = np.array([k * s_max / SQUEEZE_SAMPLES, 0.0])
+    for k in range(1, samples + 1):
+        phi = np.array([k * s_max / samples, 0.0])
         seg = space.motion(state, phi)
         if seg.t < 1.0:
             reason = (f"squeezing never makes the object liftable (the squeeze stops at s = "
-                      f"{phi[0] - (1 - seg.t) * s_max / SQUEEZE_SAMPLES:.4g} m: {seg.violation})")
+                      f"{phi[0] - (1 - seg.t) * s_max / samples:.4g} m: {seg.violation})")
             break
         state = seg.state
         last = estimate_goal(space, state, phi)

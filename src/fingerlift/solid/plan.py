@@ -3,7 +3,7 @@
 * Planning (IV-C). Squeeze (Phi = (s, 0)) until the goal estimate from the contact region
   reached is feasible; plan to that goal with the RRT of :mod:`fingerlift.planning.rrt`, whose edges
   are simulated from their parent's contact state; estimate the goal again from the contact
-  region actually reached; repeat until the two regions agree (at most MAX_ROUNDS rounds).
+  region actually reached; repeat until the two regions agree (at most ``[planner] max_rounds`` rounds).
 * Post-processing. :func:`~fingerlift.planning.postprocess.sequential_drop` and
   :func:`~fingerlift.planning.postprocess.minimum_turns` assume that an edge is valid whatever the path
   before it, which friction breaks. Here the shortcut pass is redone along the path with the
@@ -30,11 +30,11 @@ from ..planning.seeding import make_rng, seed_json
 from .contact import ContactError, ContactState, aggregate_forces
 from .exact import nonlinear_report
 from .goal import GoalEstimate, estimate_goal, squeeze_estimate
-from .space import BoxSampler, SolidExtender, SolidSpace
+from .space import BoxSampler, SolidExtender, SolidSpace, VulnerabilitySampler
 
-#: Goal-estimate / planning rounds (IV-C).
+#: Defaults of the ``[planner]`` keys max_rounds (goal-estimate / planning rounds, IV-C) and
+#: solid_iterations (RRT iterations per round, at most planner.max_iterations; each edge a simulation).
 MAX_ROUNDS = 4
-#: RRT iterations per round: min(planner.max_iterations, SOLID_ITERATIONS), each edge a simulation.
 SOLID_ITERATIONS = 400
 
 
@@ -206,24 +206,31 @@ def plan_solid(scenario, seed=None, progress: Callable[[str], None] | None = Non
             return SolidPlan(scenario, seed, None, False, str(exc))
     plan = SolidPlan(scenario, seed, space, False, None)
     say("solid: squeezing for the contact region")
-    est, plan.squeeze = squeeze_estimate(space)
+    opts = scenario.spec.planner
+    est, plan.squeeze = squeeze_estimate(space, opts.squeeze_limit, opts.squeeze_samples)
     if est is None or not est.feasible:
         plan.goal, plan.reason = est, plan.squeeze["reason"]
         plan.states = [ReportedState(np.zeros(2), space.start, True)]
         return plan
-    opts = scenario.spec.planner
     extender = SolidExtender(space)
+    rejections = 0
     best = None
-    for r in range(MAX_ROUNDS):
+    for r in range(opts.max_rounds):
         goal = est.phi
         say(f"solid: round {r + 1}, goal (s, l) = ({goal[0]:.4g}, {goal[1]:.4g}) m")
         scale = float(np.linalg.norm(goal))
-        ropts = RRTOptions.from_spec(opts, scale, max_iterations=min(opts.max_iterations, SOLID_ITERATIONS))
-        res = rrt(np.zeros(2), goal, BoxSampler(goal, opts.sample_scale), extender, rng, ropts,
+        ropts = RRTOptions.from_spec(opts, scale, max_iterations=min(opts.max_iterations, opts.solid_iterations))
+        if opts.solid_sampler == "vulnerability":
+            sampler = VulnerabilitySampler(space, goal, opts.sample_scale, opts.mean, opts.sigma, opts.max_rejections)
+            extender.observer = sampler.add
+        else:
+            sampler, extender.observer = BoxSampler(goal, opts.sample_scale), None
+        res = rrt(np.zeros(2), goal, sampler, extender, rng, ropts,
                   start_payload=space.start)
         record = {"goal": goal.tolist(), "estimated_contacts": [list(c) for c in est.contacts],
                   "path_found": bool(res.success), "iterations": int(res.iterations)}
         plan.rounds.append(record)
+        rejections += getattr(sampler, "rejections", 0)
         if not res.success:
             break
         reached = res.payloads[-1]
@@ -241,6 +248,8 @@ def plan_solid(scenario, seed=None, progress: Callable[[str], None] | None = Non
             break
         est = nxt
     plan.stats = {"simulations": extender.simulations, "events": extender.events, "rounds": len(plan.rounds)}
+    if opts.solid_sampler == "vulnerability":
+        plan.stats["rejections"] = rejections
     if best is None:
         last = plan.rounds[-1]
         plan.goal = est

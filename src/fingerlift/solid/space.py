@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..planning.protocols import sampling_box
-from .contact import BoundaryModel, ContactState, simulate, touching_state
+from .contact import BoundaryModel, ContactState, aggregate_forces, simulate, touching_state
 
 #: Fraction of a failing motion kept as a new tree state (a margin from the C-space boundary).
 BACKOFF = 0.9
@@ -96,20 +96,22 @@ class SolidExtender:
     there is the simulation's own (dense output of the same trajectory).
     """
 
-    def __init__(self, space: SolidSpace, backoff: float = BACKOFF):
+    def __init__(self, space: SolidSpace, backoff: float = BACKOFF, observer=None):
         self.space = space
         self.backoff = backoff
         self.simulations = 0
         self.events = 0
+        self.observer = observer  # observer(phi, state) of every new tree state, e.g. VulnerabilitySampler.add
 
     def extend(self, payload: ContactState, a: np.ndarray, b: np.ndarray):
         seg = self.space.motion(payload, b)
         self.simulations += 1
         self.events += seg.events
-        if seg.t >= 1.0:
-            return 1.0, seg.state
-        lam = self.backoff * seg.t
-        return lam, seg.state_at(lam)
+        lam = 1.0 if seg.t >= 1.0 else self.backoff * seg.t
+        state = seg.state if seg.t >= 1.0 else seg.state_at(lam)
+        if self.observer is not None and lam > 0:
+            self.observer(np.asarray(a, float) + lam * (np.asarray(b, float) - np.asarray(a, float)), state)
+        return lam, state
 
 
 class BoxSampler:
@@ -124,3 +126,55 @@ class BoxSampler:
 
     def __call__(self, rng: np.random.Generator) -> np.ndarray:
         return rng.uniform(self.lo, self.hi)
+
+
+def vulnerability(space: SolidSpace, state: ContactState) -> np.ndarray:
+    """D = (theta_1, theta_2) / theta_mu of a contact state (Section III-D, eq. 24, with the
+    aggregate forces F_a of IV-B): theta_j = atan2(|F_at|, F_an) is the angle of finger j's
+    aggregate force from its normal, theta_mu = atan(mu). Zero for an unloaded finger; above 1
+    outside the cone."""
+    agg = aggregate_forces(space.model, state)
+    theta = np.where(np.hypot(agg[:, 0], agg[:, 1]) > space.model.tol_f, np.arctan2(np.abs(agg[:, 0]), agg[:, 1]), 0.0)
+    return theta / max(np.arctan(space.model.mu), 1e-300)
+
+
+class VulnerabilitySampler(BoxSampler):
+    """Eq. (24) for solids: samples in the box of :class:`BoxSampler`, rejection-sampled so that
+    the vulnerability D of the tree state nearest each sample follows the truncated 2-variate
+    normal g(D) of eq. (24) (mean ``mean``, std ``sigma``, on [0, 1]^2).
+
+    A solid's forces depend on the path, so D is known only at simulated states: the tree's.
+    The sampler is told of each new tree state (:meth:`add`, the extender's observer) with its
+    simulated contact state, and accepts a uniform draw with probability
+    g(D_nearest) / max g = exp(-|D - mean|^2 / (2 sigma^2)) (0 outside [0, 1]^2); after
+    ``max_rejections`` refusals the last draw is taken.
+    """
+
+    def __init__(self, space: SolidSpace, goal: np.ndarray, scale: float, mean: float = 0.0, sigma: float = 0.5,
+                 max_rejections: int = 200):
+        super().__init__(goal, scale)
+        self.space = space
+        self.mean, self.sigma, self.max_rejections = float(mean), float(sigma), int(max_rejections)
+        self.phis = [np.zeros(2)]
+        self.D = [vulnerability(space, space.start)]
+        self.rejections = 0
+
+    def add(self, phi: np.ndarray, state: ContactState) -> None:
+        self.phis.append(np.asarray(phi, float))
+        self.D.append(vulnerability(self.space, state))
+
+    def acceptance(self, D: np.ndarray) -> float:
+        """g(D) / max g of eq. (24)."""
+        if np.any(D < 0) or np.any(D > 1):
+            return 0.0
+        return float(np.exp(-np.sum((D - self.mean) ** 2) / (2 * self.sigma**2)))
+
+    def __call__(self, rng: np.random.Generator) -> np.ndarray:
+        phis = np.asarray(self.phis)
+        for _ in range(self.max_rejections):
+            x = rng.uniform(self.lo, self.hi)
+            near = int(np.argmin(np.sum((phis - x) ** 2, axis=1)))
+            if rng.uniform() < self.acceptance(self.D[near]):
+                return x
+            self.rejections += 1
+        return x
