@@ -58,3 +58,22 @@ def test_some_nodes_slip_along_the_plan_and_the_checker_sees_them(area_plan):
     # slipping nodes carry forces exactly on their cone edge (what the checker verifies)
     st = partial[0]
     assert any(len(c) >= 3 for c in st["finger_contacts"])
+
+
+def test_patch_figures_draw_only_the_categories_present(area_plan, tmp_path):
+    import matplotlib.pyplot as plt
+    from PIL import Image
+
+    from fingerlift.viz.solid import animation_patch, draw_state, figure_patch
+
+    _, result, _ = area_plan
+    png = figure_patch(result, tmp_path / "patch.png")
+    gif = animation_patch(result, tmp_path / "patch.gif")
+    assert png.stat().st_size > 10_000 and Image.open(gif).n_frames > 10
+    # the start: nothing slips, so the legend has no "slipping" entry; the goal has one
+    for rep, want in ((result.states[0], False), (result.states[-1], True)):
+        fig, ax = plt.subplots()
+        draw_state(ax, result, rep, 1e-3, "")
+        labels = [t.get_text() for t in ax.get_legend().get_texts()]
+        assert ("slipping" in labels) == want and ("slipping" in labels) == bool(len(rep.state.slipping))
+        plt.close(fig)

@@ -113,7 +113,7 @@ def test_figures(example, tmp_path):
 
     _, result, _ = example
     files = write_figures(result, tmp_path)
-    assert {f.suffix for f in files} == {".png", ".gif"} and len(files) == 4
+    assert {f.suffix for f in files} == {".png", ".gif"} and len(files) == 6
     for f in files:
         assert f.stat().st_size > 10_000
     assert Image.open([f for f in files if f.suffix == ".gif"][0]).n_frames > 10

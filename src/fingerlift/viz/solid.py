@@ -49,13 +49,19 @@ def draw_state(ax, plan, rep, force_scale, title, legend=True, zoom=None, mesh=T
     stick = np.flatnonzero(st.mode == 2)
     slip = st.slipping
     table = st.table_nodes
-    ax.plot(*(P[stick] * MM).T, "o", color=COLORS["stick"], ms=4, zorder=6, label="sticking")
-    ax.plot(*(P[slip] * MM).T, "o", color=COLORS["slip"], ms=4, zorder=6, label="slipping")
-    ax.plot(*(P[table] * MM).T, "s", color=COLORS["table"], ms=3, zorder=6, label="on the table")
+    # a legend entry only for what is drawn (no "slipping" when nothing slips)
+    ms = 4 if zoom is None else 6
+    for idx, mark, key, name in ((stick, "o", "stick", "sticking"), (slip, "o", "slip", "slipping"),
+                                 (table, "s", "table", "on the table")):
+        if len(idx):
+            ax.plot(*(P[idx] * MM).T, mark, color=COLORS[key], ms=ms if mark == "o" else ms - 1, zorder=6,
+                    label=name)
     F = st.force
-    for k, i in enumerate(np.concatenate([stick, slip, table])):
+    labelled = False
+    for i in np.concatenate([stick, slip, table]):
         if np.linalg.norm(F[i]) > 1e-6 * model.weight:
-            _arrow(ax, P[i], F[i] * force_scale, COLORS["force"], 1.0, label="nodal force" if k == 0 else None)
+            _arrow(ax, P[i], F[i] * force_scale, COLORS["force"], 1.0, label=None if labelled else "nodal force")
+            labelled = True
     n = contact_normals(model, st)
     for j in range(2):
         idx = st.nodes_of(j)
@@ -63,7 +69,8 @@ def draw_state(ax, plan, rep, force_scale, title, legend=True, zoom=None, mesh=T
             continue
         apex = P[idx].mean(axis=0)
         normal = n[idx].sum(axis=0)
-        draw_cone(ax, apex, normal, model.mu, sp_.kappa, 0.16 * size, label=(j == 0))
+        draw_cone(ax, apex, normal, model.mu, sp_.kappa, 0.16 * size if zoom is None else 0.5 * zoom[1],
+                  label=(j == 0))
         f = st.finger_force(j)
         if np.linalg.norm(f) > 1e-6 * model.weight:
             _arrow(ax, apex, f * force_scale, COLORS["aggregate"], 2.0, label="finger force" if j == 0 else None)
@@ -253,14 +260,91 @@ def animation_replay(plan, path: Path, fps: int = 8, max_frames: int = 30) -> Pa
     return path
 
 
+def _patch_window(plan, rep, j):
+    """Centre and half-width (m) of a zoom on fingertip j's patch: the patch's nodes with a margin,
+    at least a third of the fingertip radius."""
+    model, st = plan.space.model, rep.state
+    P = model.reference + st.u
+    idx = st.nodes_of(j)
+    if not len(idx):
+        toward = plan.space.start.centres[1 - j] - plan.space.start.centres[j]
+        return st.centres[j] + model.radius * toward / np.linalg.norm(toward), model.radius / 3
+    lo, hi = P[idx].min(axis=0), P[idx].max(axis=0)
+    return 0.5 * (lo + hi), max(0.8 * float(np.max(hi - lo)), model.radius / 3)
+
+
+def _patch_pick(plan):
+    """The first reported state where a node slips (else the middle one), and the goal."""
+    last = len(plan.states) - 1
+    slip = [k for k, r in enumerate(plan.states[:last]) if len(r.state.slipping)]
+    first = (slip[0], "first slip") if slip else (last // 2, "intermediate")
+    return [first, (last, "goal" if plan.feasible else "last state")]
+
+
+def _patch_scale(plan, rep, j, half):
+    """Force scale (m per N) so that the fingertip's aggregate force spans half the zoom."""
+    f = max(np.linalg.norm(rep.state.finger_force(j)), 1e-300)
+    return 0.5 * half / f
+
+
+def figure_patch(plan, path: Path) -> Path:
+    """Zoom on each fingertip's contact patch (columns) at the state with the most slipping nodes
+    and at the goal (rows): sticking (green) and slipping (red) nodes, nodal forces (red arrows)
+    and the aggregate finger force (black) with its friction cone (narrowed by kappa)."""
+    picks = _patch_pick(plan)
+    fig, axes = plt.subplots(len(picks), 2, figsize=(9.0, 4.4 * len(picks)), squeeze=False)
+    for row, (k, name) in enumerate(picks):
+        rep = plan.states[k]
+        for j in range(2):
+            centre, half = _patch_window(plan, rep, j)
+            scale = _patch_scale(plan, rep, j, half)
+            st = rep.state
+            idx = st.nodes_of(j)
+            n_slip = int(np.sum(st.mode[idx] == 3))
+            draw_state(axes[row, j], plan, rep, scale,
+                       f"{name} (state {k + 1}/{len(plan.states)}), finger {j + 1}: {len(idx)} nodes, "
+                       f"{n_slip} slipping\n{_phi(rep)}; arrows {1 / scale / MM:.3g} N per mm",
+                       legend=True, zoom=(centre, half))
+    fig.suptitle(f"{plan.scenario.name}: the contact patches", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def animation_patch(plan, path: Path, finger: int = 0, fps: int = 6, max_frames: int = 41) -> Path:
+    """GIF of one fingertip's patch along the replay (fixed zoom around the patch at every state)."""
+    reps = plan.states
+    picks = np.unique(np.linspace(0, len(reps) - 1, min(max_frames, len(reps))).round().astype(int))
+    windows = [_patch_window(plan, reps[k], finger) for k in picks]
+    lo = np.min([c - h for c, h in windows], axis=0)
+    hi = np.max([c + h for c, h in windows], axis=0)
+    centre, half = 0.5 * (lo + hi), 0.5 * float(np.max(hi - lo))
+    scale = min(_patch_scale(plan, reps[k], finger, half) for k in picks if len(reps[k].state.nodes_of(finger)))
+    fig, ax = plt.subplots(figsize=(5.0, 5.0))
+    writer = PillowWriter(fps=fps)
+    with writer.saving(fig, str(path), dpi=80):
+        for k in picks:
+            ax.clear()
+            rep = reps[k]
+            st = rep.state
+            idx = st.nodes_of(finger)
+            draw_state(ax, plan, rep, scale, f"finger {finger + 1}, state {k + 1}/{len(reps)}: {len(idx)} nodes, "
+                       f"{int(np.sum(st.mode[idx] == 3))} slipping\n{_phi(rep)}", legend=True, zoom=(centre, half))
+            writer.grab_frame()
+    plt.close(fig)
+    return path
+
+
 def write_figures(plan, out_dir) -> list[Path]:
-    """Write the solid plan's figures into ``out_dir``: three PNGs and the replay GIF."""
+    """Write the solid plan's figures into ``out_dir``: four PNGs and two GIFs (replay, patch)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     if plan.space is None or not plan.states:
         return []
     return [figure_states(plan, out_dir / "solid_states.png"), figure_paths(plan, out_dir / "solid_paths.png"),
-            figure_forces(plan, out_dir / "solid_forces.png"), animation_replay(plan, out_dir / "solid_replay.gif")]
+            figure_forces(plan, out_dir / "solid_forces.png"), figure_patch(plan, out_dir / "solid_patch.png"),
+            animation_replay(plan, out_dir / "solid_replay.gif"), animation_patch(plan, out_dir / "solid_patch.gif")]
 
 
 def show(scenario, space, out_dir: Path, magnify: float = 1.0) -> tuple[Path, dict]:
