@@ -68,8 +68,8 @@ def test_patch_figures_draw_only_the_categories_present(area_plan, tmp_path):
 
     _, result, _ = area_plan
     png = figure_patch(result, tmp_path / "patch.png")
-    gif = animation_patch(result, tmp_path / "patch.gif")
-    assert png.stat().st_size > 10_000 and Image.open(gif).n_frames > 10
+    gif = animation_patch(result, tmp_path / "patch.gif", max_frames=4)
+    assert png.stat().st_size > 10_000 and Image.open(gif).n_frames == 4
     # the start: nothing slips, so the legend has no "slipping" entry; the goal has one
     for rep, want in ((result.states[0], False), (result.states[-1], True)):
         fig, ax = plt.subplots()

@@ -312,7 +312,7 @@ def figure_patch(plan, path: Path) -> Path:
     return path
 
 
-def animation_patch(plan, path: Path, finger: int = 0, fps: int = 6, max_frames: int = 41) -> Path:
+def animation_patch(plan, path: Path, finger: int = 0, fps: int = 6, max_frames: int = 30) -> Path:
     """GIF of one fingertip's patch along the replay (fixed zoom around the patch at every state)."""
     reps = plan.states
     picks = np.unique(np.linspace(0, len(reps) - 1, min(max_frames, len(reps))).round().astype(int))
@@ -330,7 +330,8 @@ def animation_patch(plan, path: Path, finger: int = 0, fps: int = 6, max_frames:
             st = rep.state
             idx = st.nodes_of(finger)
             draw_state(ax, plan, rep, scale, f"finger {finger + 1}, state {k + 1}/{len(reps)}: {len(idx)} nodes, "
-                       f"{int(np.sum(st.mode[idx] == 3))} slipping\n{_phi(rep)}", legend=True, zoom=(centre, half))
+                       f"{int(np.sum(st.mode[idx] == 3))} slipping\n{_phi(rep)}", legend=True, zoom=(centre, half),
+                       mesh=False)
             writer.grab_frame()
     plt.close(fig)
     return path
