@@ -107,3 +107,12 @@ def test_grading_keys_are_solid_only():
     with pytest.raises(ScenarioError) as err:
         Scenario.from_dict(hollow_dict(object={"grading": True}))
     assert err.value.key == "object.grading"
+
+
+def test_a_sweep_refuses_a_graded_mesh(tmp_path):
+    from fingerlift.sweep import run_sweep
+
+    sc = Scenario.from_dict(solid(object={"grading": True}))
+    with pytest.raises(ScenarioError) as err:
+        run_sweep(sc, tmp_path / "store.sqlite")
+    assert err.value.key == "object.grading"
