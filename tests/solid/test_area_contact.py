@@ -22,9 +22,15 @@ EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "ellipse_solid_area
 
 @pytest.fixture(scope="module")
 def area_plan():
+    import fingerlift.solid.plan as plan_module
+
     scenario = fl.load_scenario(EXAMPLE)
     result = plan_solid(scenario)
-    data = json.loads(json.dumps(result.to_json()))
+    # the plan.json without its exact-mechanics report (tested in test_solid_exact_check.py; on this
+    # 1,666-node mesh it costs more than the plan): the checker reads only the linear states
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(plan_module, "nonlinear_report", lambda plan: None)
+        data = json.loads(json.dumps(result.to_json()))
     return scenario, result, data
 
 
