@@ -38,6 +38,15 @@ cone narrowed by kappa, a fingertip reaches the table), steps there, re-solves t
 exactly (Newton on the circle constraints of slipping nodes), and switches modes until
 the rates are consistent (a slipping node whose slip would reverse sticks again). Slipping
 nodes re-linearize the circle geometry at least every ``SLIP_ANGLE`` radians of slip.
+
+Contact between nodes. The contact is node-to-circle; what lies between nodes is checked,
+not modelled: a motion stops (a validity violation, like a finger force leaving its narrowed
+cone) where a fingertip would cut a boundary segment away from its patch
+(:func:`segment_clearance`) or touch the other fingertip. These checks never shorten a
+step by a prediction; the step's crossing test locates them. A fingertip at most as wide as
+the boundary spacing near its node is refused by the scenario (``grasp.finger_radius``), so
+no fingertip fits between two nodes; graded meshes (``[object] grading``) make the spacing
+under a patch a fraction of its width.
 """
 
 from __future__ import annotations

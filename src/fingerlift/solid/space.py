@@ -118,7 +118,8 @@ class BoxSampler:
     """Uniform samples in the box of half-width ``scale`` |Phi*| around Phi*/2.
 
     The paper's vulnerability sampling (eq. 24) needs the forces at a sampled state, which
-    for solids depend on the path to it, so samples are uniform.
+    for solids depend on the path to it; :class:`VulnerabilitySampler` uses the forces of the
+    nearest simulated tree state instead (``[planner] solid_sampler = "vulnerability"``).
     """
 
     def __init__(self, goal: np.ndarray, scale: float):
