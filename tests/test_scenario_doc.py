@@ -34,7 +34,7 @@ def type_name(annotation) -> tuple[str, bool]:
         return "list of points `[[x, y], ...]`", False
     if origin is typing.Annotated:
         return type_name(typing.get_args(annotation)[0])
-    return {float: "number", int: "integer", str: "string"}[annotation], False
+    return {float: "number", int: "integer", str: "string", bool: "boolean"}[annotation], False
 
 
 def value_range(field) -> str:
@@ -52,6 +52,8 @@ def default_text(field, optional: bool) -> str:
         return "**required**"
     if field.default is None:
         return "none"
+    if isinstance(field.default, bool):
+        return f"`{str(field.default).lower()}`"
     if isinstance(field.default, str):
         return f'`"{field.default}"`'
     return f"`{field.default:,}`".replace(",", " ") if isinstance(field.default, int) else f"`{field.default:g}`"
