@@ -11,7 +11,8 @@ constraints g_j(Psi) = Psi^T Q_j Psi + b_j . Psi + c_j, it checks:
    whose volumes add up to the whole: they tile the cube exactly;
 3. every removed cell is invalid on its whole closed box: an upper bound of
    lambda g_j + (1 - lambda) g_k over the box, computed exactly, is < -rtol (then no point of it
-   satisfies both g_j >= -rtol and g_k >= -rtol);
+   satisfies both g_j >= -rtol and g_k >= -rtol); or the cell lies outside the box: on all of
+   it, sign (P w)_i > half_width (proof [-1, i, sign]);
 4. the start w = 0 and the goal w = P^-1 q_goal each lie in some kept cell, and no chain of kept
    cells touching at faces, edges or corners joins a cell containing the start to one containing
    the goal.
@@ -153,6 +154,16 @@ def check(data) -> tuple[bool, str]:
     combined = {}
     for cell in removed:
         lev, i, j, k, c1, c2, lam = cell
+        h = F(1, 1 << lev)
+        m = [-1 + (2 * x + 1) * h for x in (i, j, k)]
+        if c1 == -1:  # outside the box: sign (P w)_axis > half_width on the whole cell
+            if c2 not in (0, 1, 2) or lam not in (1, -1):
+                raise BadInput("removed: an outside proof is [-1, axis, +-1]")
+            row = P[c2]
+            low = lam * sum(x * y for x, y in zip(row, m)) - h * sum(abs(x) for x in row)
+            if not low > half:
+                return False, f"removed cell {cell[:4]} is not outside the box"
+            continue
         if isinstance(c1, bool) or isinstance(c2, bool) or not (isinstance(c1, int) and isinstance(c2, int)) \
                 or not (0 <= c1 < len(forms) and 0 <= c2 < len(forms)):
             raise BadInput("removed: constraint indices out of range")
@@ -164,8 +175,6 @@ def check(data) -> tuple[bool, str]:
             (Qa, ba, ca), (Qb, bb, cb) = forms[c1], forms[c2]
             combined[key] = ([[lam * x + (1 - lam) * y for x, y in zip(ra, rb)] for ra, rb in zip(Qa, Qb)],
                              [lam * x + (1 - lam) * y for x, y in zip(ba, bb)], lam * ca + (1 - lam) * cb)
-        h = F(1, 1 << lev)
-        m = [-1 + (2 * x + 1) * h for x in (i, j, k)]
         if not upper_bound(*combined[key], m, h) < -rtol:
             return False, f"removed cell {cell[:4]} is not proven invalid (constraints {c1}, {c2})"
     # 4. the start's and the goal's groups of kept cells do not touch

@@ -292,10 +292,17 @@ class _Forms:
             self._combinations(rest, g, p, a, off, lo, up, status, proofs)
         return status, proofs
 
+    #: Pairs are tried among this many constraints per cell.
+    TOP = 8
+
     def _combinations(self, rest, g, p, a, off, lo, up, status, proofs):
         """Try lambda g_j + (1 - lambda) g_k < -rtol on the whole cell for pairs that both may fail."""
         r = self.rtol
         cand = lo[rest] < -r  # (m, 8): constraints not surely satisfied
+        # the most promising: the TOP constraints with the lowest centre value relative to their range
+        rel = np.where(cand, g[rest] / np.maximum(up[rest] - lo[rest], 1e-300), np.inf)
+        rank = np.argsort(np.argsort(rel, axis=1), axis=1)
+        cand &= rank < self.TOP
         jj, kk = _PAIRS[:, 0], _PAIRS[:, 1]
         use = cand[:, jj] & cand[:, kk]  # (m, 28)
         rows, pairs = np.nonzero(use)
@@ -311,11 +318,8 @@ class _Forms:
         comb = lambda x: lam[..., None] * x[cells, j][:, None] + mu[..., None] * x[cells, k][:, None]  # noqa: E731
         gc = lam * g[cells, j][:, None] + mu * g[cells, k][:, None]
         pc, ac = comb(p), comb(a)
-        # cross terms: |lambda Q_j + (1 - lambda) Q_k| per entry, times h^2
-        Qj, Qk = self.Q[j], self.Q[k]  # (t, 3, 3)
-        Qc = np.abs(lam[..., None, None] * Qj[:, None] + mu[..., None, None] * Qk[:, None])
-        offc = (Qc.sum(axis=(-1, -2)) - np.einsum("tlii->tli", Qc).sum(axis=-1))
-        offc = offc * self._h2[cells][:, None]
+        # cross terms: |lambda Q_j + (1 - lambda) Q_k|_ik <= lambda |Q_j|_ik + (1 - lambda) |Q_k|_ik
+        offc = lam * off[cells, j][:, None] + mu * off[cells, k][:, None]
         _, upc = self.bounds(gc, pc, ac, offc)
         allow = lam * self.allow[j][:, None] + mu * self.allow[k][:, None] + 64 * _EPS * (
             np.abs(gc) + np.abs(pc).sum(-1) + np.abs(ac).sum(-1) + offc)
@@ -333,132 +337,179 @@ class _Forms:
         proofs[c] = np.column_stack([j[t], k[t], lam[t, best[t]]])
 
     def classify_cells(self, m, h):
-        self._h2 = h * h
-        return self.classify(m, h)
+        """:meth:`classify`, after removing the cells outside the proven box.
+
+        The claim is about paths inside |q_i| <= r, q = P w: a cell on which some (P w)_i > r
+        (or < -r) everywhere holds no state of such a path. It is removed with the proof
+        (-1, i, +-1). (P w)_i ranges over (P m)_i +- h sum_k |P_ik| exactly; 1e-9 covers rounding.
+        """
+        status, proofs = self.classify(m, h)
+        if self.P is not None:
+            qc, qr = m @ self.P.T, h[:, None] * np.abs(self.P).sum(axis=1)[None]
+            r = self.r * (1 + 1e-9)
+            above, below = qc - qr > r, qc + qr < -r
+            out = (above | below).any(axis=1)
+            axis = np.argmax(above | below, axis=1)
+            sign = np.where(above[np.arange(len(m)), axis], 1.0, -1.0)
+            status[out] = _REMOVED
+            proofs[out] = np.column_stack([np.full(len(m), -1.0), axis, sign])[out]
+        return status, proofs
+
+    #: q = P w and the box's half-width r (set by :func:`certify`; None: no box test).
+    P, r = None, 0.0
 
 
 # -- the search ---------------------------------------------------------------------------
+def _touch(lev_a, ijk_a, lev_b, ijk_b) -> np.ndarray:
+    """Whether closed dyadic cells (level, ijk) a[n] and b[n] intersect (faces, edges, corners)."""
+    level = np.maximum(lev_a, lev_b)
+    sa, sb = (level - lev_a)[:, None], (level - lev_b)[:, None]
+    alo, blo = ijk_a << sa, ijk_b << sb
+    ahi, bhi = alo + (np.int64(1) << sa), blo + (np.int64(1) << sb)
+    return np.all((alo <= bhi) & (blo <= ahi), axis=1)
+
+
 class _Octree:
-    """Leaves of an octree over w in [-1, 1]^3 with the touching graph of the kept ones."""
+    """Leaves of an octree over w in [-1, 1]^3 and the touching graph of the kept ones.
 
-    def __init__(self, forms: _Forms, max_level: int):
-        self.forms, self.max_level = forms, max_level
-        self.lev = np.empty(0, np.int64)
-        self.ijk = np.empty((0, 3), np.int64)
-        self.status = np.empty(0, np.int8)
-        self.proofs = np.empty((0, 3))
-        self.leaf = np.empty(0, bool)
-        self.adj: list[set] = []
-        self.created = 0
+    Cell n is the cube of level lev[n] and integer position ijk[n]: w_a in
+    [-1 + 2 ijk_a / 2^lev, -1 + 2 (ijk_a + 1) / 2^lev]. Edges join kept leaves whose closed cubes
+    intersect; they are kept as arrays (u < v) with an alive flag, and when a cell is split its
+    children's edges are found among its siblings and its neighbours' (children), vectorized.
+    """
 
-    def geometry(self, lev, ijk):
-        h = np.ldexp(1.0, -lev.astype(np.int64))  # half-width 2^-level in w (the box is 2 wide)
-        m = -1.0 + (2 * ijk + 1) * h[:, None]
-        return m, h
+    def __init__(self, forms: _Forms, level: int):
+        self.forms = forms
+        n = 1 << level
+        ijk = np.array(np.meshgrid(*(np.arange(n),) * 3, indexing="ij")).reshape(3, -1).T.astype(np.int64)
+        self.lev = np.full(len(ijk), level, np.int64)
+        self.ijk = ijk
+        self.status, self.proofs = self._classify(self.lev, ijk)
+        self.leaf = np.ones(len(ijk), bool)
+        # the uniform grid's 13 forward neighbour offsets (of 26)
+        off = np.array([(a, b, c) for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1)
+                        if (a, b, c) > (0, 0, 0)], dtype=np.int64)
+        nb = ijk[:, None, :] + off[None]
+        ok = np.all((nb >= 0) & (nb < n), axis=2)
+        u = np.repeat(np.arange(len(ijk)), len(off)).reshape(len(ijk), len(off))[ok]
+        v = (nb[..., 0] * n * n + nb[..., 1] * n + nb[..., 2])[ok]
+        keep = (self.status[u] != _REMOVED) & (self.status[v] != _REMOVED)
+        self.eu, self.ev = u[keep], v[keep]
+        self.alive = np.ones(len(self.eu), bool)
 
-    def add(self, lev, ijk) -> np.ndarray:
+    @property
+    def created(self) -> int:
+        return len(self.lev)
+
+    def _classify(self, lev, ijk):
         m, h = self.geometry(lev, ijk)
-        status, proofs = self.forms.classify_cells(m, h)
+        return self.forms.classify_cells(m, h)
+
+    @staticmethod
+    def geometry(lev, ijk):
+        h = np.ldexp(1.0, -lev)  # half-width 2^-level in w (the box is 2 wide)
+        return -1.0 + (2 * ijk + 1) * h[:, None], h
+
+    def kept_leaves(self) -> np.ndarray:
+        return np.flatnonzero(self.leaf & (self.status != _REMOVED))
+
+    def containing(self, w: np.ndarray, slack: float = 0.0) -> np.ndarray:
+        """Kept leaves whose closed cell contains w (within ``slack`` in w)."""
+        ids = self.kept_leaves()
+        m, h = self.geometry(self.lev[ids], self.ijk[ids])
+        return ids[np.all(np.abs(w[None] - m) <= h[:, None] + slack, axis=1)]
+
+    def graph(self, cost: np.ndarray):
+        """The directed touching graph, CSR, with the head's cost on every edge."""
+        from scipy.sparse import csr_matrix
+
+        u, v = self.eu[self.alive], self.ev[self.alive]
+        rows, cols = np.concatenate([u, v]), np.concatenate([v, u])
+        n = len(self.lev)
+        return csr_matrix((cost[cols], (rows, cols)), shape=(n, n))
+
+    def split(self, cells: np.ndarray) -> None:
+        """Split kept leaves in eight; their children inherit the touching graph."""
+        cells = np.asarray(cells, np.int64)
         first = len(self.lev)
+        lev = np.repeat(self.lev[cells] + 1, 8)
+        ijk = (2 * self.ijk[cells][:, None, :] + _CHILD[None]).reshape(-1, 3)
+        status, proofs = self._classify(lev, ijk)
         self.lev = np.concatenate([self.lev, lev])
         self.ijk = np.concatenate([self.ijk, ijk])
         self.status = np.concatenate([self.status, status])
         self.proofs = np.concatenate([self.proofs, proofs])
         self.leaf = np.concatenate([self.leaf, np.ones(len(lev), bool)])
-        self.adj.extend(set() for _ in range(len(lev)))
-        self.created += len(lev)
-        return np.arange(first, first + len(lev))
-
-    def intervals(self, ids, level):
-        """Integer extents [lo, hi] (ids, 3) at a common level."""
-        shift = level - self.lev[ids]
-        lo = self.ijk[ids] << shift[:, None]
-        return lo, lo + (np.int64(1) << shift)[:, None]
-
-    def touching(self, a_ids, b_ids) -> np.ndarray:
-        """(len(a), len(b)) bool: closed cells intersect (faces, edges, corners)."""
-        level = int(max(self.lev[a_ids].max(), self.lev[b_ids].max()))
-        alo, ahi = self.intervals(a_ids, level)
-        blo, bhi = self.intervals(b_ids, level)
-        return np.all((alo[:, None] <= bhi[None]) & (blo[None] <= ahi[:, None]), axis=-1)
-
-    def link(self, ids):
-        """Neighbour sets of kept cells among ``ids`` (a fresh uniform grid)."""
-        kept = ids[self.status[ids] != _REMOVED]
-        if len(kept) == 0:
-            return
-        T = self.touching(kept, kept)
-        for a, row in zip(kept.tolist(), T):
-            s = self.adj[a]
-            s.update(kept[row].tolist())
-            s.discard(a)
-
-    def split(self, cells: list[int]) -> None:
-        """Split kept cells in eight; children inherit the touching graph."""
-        cells = np.asarray(cells, np.int64)
-        lev = np.repeat(self.lev[cells] + 1, 8)
-        ijk = (2 * self.ijk[cells][:, None, :] + _CHILD[None]).reshape(-1, 3)
-        kids = self.add(lev, ijk).reshape(-1, 8)
         self.leaf[cells] = False
-        for c, ch in zip(cells.tolist(), kids):
-            old = self.adj[c]
-            self.adj[c] = set()
-            for nb in old:
-                self.adj[nb].discard(c)
-            keep = ch[self.status[ch] != _REMOVED]
-            if not len(keep):
-                continue
-            ks = keep.tolist()
-            for a in ks:  # siblings all share the parent's centre
-                self.adj[a].update(ks)
-                self.adj[a].discard(a)
-            if old:
-                nbs = np.fromiter(old, np.int64, len(old))
-                T = self.touching(keep, nbs)
-                for a, row in zip(ks, T):
-                    hits = nbs[row].tolist()
-                    self.adj[a].update(hits)
-                    for nb in hits:
-                        self.adj[nb].add(a)
+        rank = np.full(len(self.lev), -1, np.int64)
+        rank[cells] = np.arange(len(cells))
+        # edges at the split cells die; their other ends (or those ends' children) inherit them
+        hit = self.alive & ((rank[self.eu] >= 0) | (rank[self.ev] >= 0))
+        u, v = self.eu[hit], self.ev[hit]
+        self.alive[hit] = False
+        su, sv = rank[u] >= 0, rank[v] >= 0
+        # orient one-sided edges as (split cell, other)
+        a = np.where(su, u, v)[su ^ sv]
+        b = np.where(su, v, u)[su ^ sv]
+        ch = np.arange(8)
+        kids = lambda c: first + 8 * rank[c]  # noqa: E731  (first child)
+        new_u, new_v = [], []
+        if len(a):
+            cu = (kids(a)[:, None] + ch[None]).ravel()
+            cv = np.repeat(b, 8)
+            new_u.append(cu)
+            new_v.append(cv)
+        both = su & sv
+        if both.any():
+            ku, kv = kids(u[both]), kids(v[both])
+            cu = np.repeat(ku[:, None] + ch[None], 8, axis=1).ravel()
+            cv = np.tile(kv[:, None] + ch[None], (1, 8)).ravel()
+            new_u.append(cu)
+            new_v.append(cv)
+        jj, kk = _PAIRS[:, 0], _PAIRS[:, 1]
+        base = first + 8 * np.arange(len(cells))
+        new_u.append((base[:, None] + jj[None]).ravel())  # siblings: all share the parent's centre
+        new_v.append((base[:, None] + kk[None]).ravel())
+        nu, nv = np.concatenate(new_u), np.concatenate(new_v)
+        ok = (self.status[nu] != _REMOVED) & (self.status[nv] != _REMOVED)
+        nu, nv = nu[ok], nv[ok]
+        t = _touch(self.lev[nu], self.ijk[nu], self.lev[nv], self.ijk[nv])
+        nu, nv = nu[t], nv[t]
+        if (~self.alive).sum() > len(self.alive) // 2:  # compact
+            self.eu, self.ev = self.eu[self.alive], self.ev[self.alive]
+            self.alive = self.alive[self.alive]
+        self.eu = np.concatenate([self.eu, nu])
+        self.ev = np.concatenate([self.ev, nv])
+        self.alive = np.concatenate([self.alive, np.ones(len(nu), bool)])
 
-    def containing(self, w: np.ndarray, slack: float = 0.0) -> list[int]:
-        """Kept leaves whose closed cell contains w (within ``slack`` in w)."""
-        ids = np.flatnonzero(self.leaf & (self.status != _REMOVED))
-        m, h = self.geometry(self.lev[ids], self.ijk[ids])
-        inside = np.all(np.abs(w[None] - m) <= h[:, None] + slack, axis=1)
-        return ids[inside].tolist()
+
+#: Cost of passing a cell: mixed cells need refining; full ones count a little (fewest cells).
+_COST = np.array([1e-3, 1.0, 0.0])
 
 
-def _chain(tree: _Octree, starts: list[int], goals: set[int]) -> list[int] | None:
-    """Fewest-mixed-cells chain of touching kept cells from a start cell to a goal cell (0-1 BFS)."""
-    status = tree.status
-    dist = {s: int(status[s] == _MIXED) for s in starts}
-    prev = {s: -1 for s in starts}
-    dq = deque(sorted(starts, key=dist.get))
-    done = set()
-    while dq:
-        u = dq.popleft()
-        if u in done:
-            continue
-        done.add(u)
-        if u in goals:
-            out = []
-            while u >= 0:
-                out.append(u)
-                u = prev[u]
-            return out[::-1]
-        du = dist[u]
-        for v in tree.adj[u]:
-            w = int(status[v] == _MIXED)
-            nd = du + w
-            if nd < dist.get(v, 1 << 60):
-                dist[v] = nd
-                prev[v] = u
-                if w:
-                    dq.append(v)
-                else:
-                    dq.appendleft(v)
-    return None
+def _chains(tree: _Octree, starts: np.ndarray, goals: np.ndarray):
+    """The cheapest chains of touching kept cells from a start cell to a goal cell.
+
+    Returns (chain, on): one cheapest chain (cell ids, start first) and the mask of cells on any
+    chain of that cost (those worth refining); (None, None) when no chain exists.
+    """
+    from scipy.sparse.csgraph import dijkstra
+
+    cost = _COST[tree.status]
+    G = tree.graph(cost)
+    ds, pred, _ = dijkstra(G, indices=starts, min_only=True, return_predecessors=True)
+    ds = ds + cost[starts].min() if len(starts) else ds  # (the start cells' own costs are equal: mixed)
+    best_goal = goals[np.argmin(ds[goals])]
+    if not np.isfinite(ds[best_goal]):
+        return None, None
+    dg = dijkstra(G.T.tocsr(), indices=goals, min_only=True)  # the goal's cost included, the cell's not
+    total = ds + dg
+    on = total <= ds[best_goal] * (1 + 1e-9) + 1e-12
+    chain, u = [], int(best_goal)
+    while u >= 0:
+        chain.append(u)
+        u = int(pred[u])
+    return chain[::-1], on
 
 
 def _polyline_valid(space, pts: np.ndarray) -> bool:
@@ -497,7 +548,8 @@ def _chain_witness(space, tree: _Octree, chain: list[int], T: np.ndarray, goal_p
     """A polyline through the chain: rest, the centres of consecutive cells' common parts, the goal."""
     lev, ijk = tree.lev[chain], tree.ijk[chain]
     level = int(lev.max())
-    lo, hi = tree.intervals(np.asarray(chain), level)
+    lo = ijk << (level - lev)[:, None]
+    hi = lo + (np.int64(1) << (level - lev))[:, None]
     scale = 2.0 ** (-level)
     pts_w = []
     for a in range(len(chain) - 1):
@@ -566,12 +618,9 @@ def certify(space, goal=None, options: CertifyOptions | None = None) -> Verdict:
     Q, b, c = space.quadratic_forms
     T = U @ P
     forms = _Forms(*transformed_forms(Q, b, T), c, space.rtol)
+    forms.P, forms.r = P, half
     w_goal = np.linalg.solve(P, q_goal)
-    tree = _Octree(forms, opts.max_level)
-    L = opts.start_level
-    n = 1 << L
-    grid = np.array(np.meshgrid(np.arange(n), np.arange(n), np.arange(n), indexing="ij")).reshape(3, -1).T
-    tree.link(tree.add(np.full(len(grid), L, np.int64), grid.astype(np.int64)))
+    tree = _Octree(forms, opts.start_level)
     tries = 0
     slack = 1e-9 * (1 + np.abs(w_goal).max())
 
@@ -580,25 +629,25 @@ def certify(space, goal=None, options: CertifyOptions | None = None) -> Verdict:
 
     while True:
         starts = tree.containing(np.zeros(3))
-        goals = set(tree.containing(w_goal, slack))
-        if not goals:  # cannot happen for a valid goal inside the box: be honest rather than claim a proof
+        goals = tree.containing(w_goal, slack)
+        if not len(goals):  # cannot happen for a valid goal inside the box: be honest rather than claim a proof
             return stop(UNKNOWN, "the goal lies in no kept cell (outside the box or invalid)")
-        chain = _chain(tree, starts, goals) if starts else None
+        chain, on = _chains(tree, starts, goals) if len(starts) else (None, None)
         if chain is None:
             cert = _certificate(space, tree, P, half, q_goal, opts)
             return stop(UNREACHABLE, f"no path exists: no continuous path of valid states from rest to the goal "
                         f"inside |q_i| <= {opts.box:g} |q_goal| (rtol {space.rtol:g}, linear model)",
                         certificate=cert)
-        mixed = [u for u in chain if tree.status[u] == _MIXED]
-        inner_mixed = [u for u in mixed if u not in goals and u not in starts]
-        if tries < opts.witness_tries and len(inner_mixed) <= 2:
+        ends = set(starts.tolist()) | set(goals.tolist())
+        inner_mixed = sum(1 for u in chain if tree.status[u] == _MIXED and u not in ends)
+        if tries < opts.witness_tries and inner_mixed <= 2:
             tries += 1
             path = _chain_witness(space, tree, chain, T, goal_psi)
             if path is not None:
                 return stop(REACHABLE, f"a witness path of {len(path) - 1} exactly valid segments through "
                             f"{len(chain)} cells", path=path, found_by="cells")
-        can = [u for u in mixed if tree.lev[u] < opts.max_level]
-        if not can:
+        can = np.flatnonzero(on & tree.leaf & (tree.status == _MIXED) & (tree.lev < opts.max_level))
+        if not len(can):
             return stop(UNKNOWN, f"budget exhausted: cells at the finest level ({opts.max_level}) on every chain")
         if tree.created + 8 * len(can) > opts.max_cells:
             return stop(UNKNOWN, f"budget exhausted: {tree.created} cells (max_cells {opts.max_cells})")
