@@ -141,6 +141,37 @@ def report(store: Path = typer.Argument(..., help="SQLite store written by `fing
         typer.echo(str(f))
 
 
+@app.command()
+def certify(scenario: Path = typer.Argument(..., help="scenario TOML file"),
+            out: Path = typer.Option(..., "--out", help="output directory for certificate.json and summary.json"),
+            box: float = typer.Option(3.0, help="half-width of the proven box, in |q_goal|"),
+            max_cells: int = typer.Option(200_000, "--max-cells", help="budget: cells"),
+            max_seconds: float = typer.Option(20.0, "--max-seconds", help="budget: seconds")):
+    """Decide whether the placement's goal is reachable; write the certificate (exit 0 decided, 1 unknown)."""
+    from .hollow.certify import CertifyOptions, certify_scenario, write_outcome
+    from .scenario import load_scenario
+
+    sc = load_scenario(scenario)
+    for key, value in (("--box", box), ("--max-cells", max_cells), ("--max-seconds", max_seconds)):
+        if not (value > 0 and (key == "--max-seconds" or math.isfinite(value))):
+            raise ScenarioError(f"must be a finite number > 0 (got {value!r})", key=key)
+    verdict, _, _ = certify_scenario(sc, CertifyOptions(box=box, max_cells=max_cells, max_seconds=max_seconds))
+    files = write_outcome(verdict, out)
+    typer.echo(f"{verdict.verdict}: {verdict.reason}; wrote {', '.join(str(f) for f in files)}")
+    if verdict.verdict == "unknown":
+        raise typer.Exit(EXIT_NO_PLAN)
+
+
+@app.command("check-certificate")
+def check_certificate(file: Path = typer.Argument(..., help="certificate.json written by `fingerlift certify`")):
+    """Re-check a certificate in exact rational arithmetic (exit 0 valid, 1 invalid, 2 bad input)."""
+    from .certcheck import check_file
+
+    rc, message = check_file(file)
+    typer.echo(message, err=rc == 2)
+    raise typer.Exit(rc)
+
+
 def _message(exc: BaseException) -> str:
     """One line: the error's text with line breaks folded."""
     return " ".join(str(exc).split())

@@ -160,9 +160,20 @@ class Certificate:
 
     def write(self, path) -> Path:
         """Write the certificate as compact JSON to ``path``."""
+        import os
+        import tempfile
+
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(self.to_json(), separators=(",", ":"), allow_nan=False) + "\n", encoding="utf-8")
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as fh:
+                fh.write(json.dumps(self.to_json(), separators=(",", ":"), allow_nan=False) + "\n")
+            os.chmod(tmp, 0o644)
+            os.replace(tmp, path)  # atomic: a killed run never leaves half a file
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
         return path
 
 
@@ -664,3 +675,85 @@ def _certificate(space, tree: _Octree, P, half, q_goal, opts) -> Certificate:
     cells = lambda ids: np.column_stack([tree.lev[ids], tree.ijk[ids]])  # noqa: E731
     return Certificate(space.U.copy(), P, Q.copy(), b.copy(), c.copy(), float(space.rtol), float(opts.box),
                        float(half), q_goal.copy(), cells(kept), cells(rem), tree.proofs[rem])
+
+
+# -- scenarios, sweeps ----------------------------------------------------------------------
+def not_certifiable_reason(scenario) -> str | None:
+    """Why a scenario's placement cannot be certified, or None when it can.
+
+    Only hollow objects under the linear model have a C-space cut by quadratics (the
+    factorized eqs. 17-18 and eq. 19) that cells can bound rigorously. A solid's contact set
+    changes with the state (Section IV: the C-space is only estimated, per state, by an event
+    driven contact solve), and the geometrically exact (nonlinear) model's forces are the
+    solution of a nonlinear equilibrium, not polynomials of Psi: neither has closed-form bounds
+    on a cell.
+    """
+    if scenario.kind != "hollow":
+        return ("not certifiable: a solid's C-space comes from a contact solve per state, with no closed-form "
+                "bounds on a cell")
+    model = getattr(getattr(scenario.spec, "mechanics", None), "model", "linear")
+    if model != "linear":
+        return (f"not certifiable: under the {model} model the forces solve a nonlinear equilibrium and are not "
+                f"polynomials of Psi, so no cell bound is rigorous")
+    return None
+
+
+def certify_scenario(scenario, options: CertifyOptions | None = None):
+    """Build the scenario's placement and certify it. Returns (verdict, space, goal); space and
+    goal are None when the scenario is not certifiable."""
+    why = not_certifiable_reason(scenario)
+    if why is not None:
+        return Verdict(UNKNOWN, why, box=(options or CertifyOptions()).box), None, None
+    from ..cspace import HollowCSpace
+
+    g = scenario.spec.grasp
+    space = HollowCSpace.build(scenario.build_object(), scenario.finger_nodes, scenario.support_nodes, g.mu, g.kappa)
+    goal = least_work_goal(space)
+    return certify(space, goal, options), space, goal
+
+
+def placement_verdict(space, goal, planned: bool, straight: bool = False,
+                      options: CertifyOptions | None = None) -> tuple[str, str, str]:
+    """One row of a sweep's ``verdicts`` table for a placement that is not excluded.
+
+    Parameters
+    ----------
+    space, goal : HollowCSpace and its least-work Goal (feasible)
+    planned : bool
+        Some trial of the sweep planned it.
+    straight : bool
+        The straight squeeze from rest to the goal is valid.
+
+    Returns
+    -------
+    (verdict, found_by, detail)
+        ('planned', 'straight' or 'rrt', ...) when planned; else the certifier's:
+        ('planned', 'certificate', ...) for a witness, ('unreachable', 'certificate', proof) or
+        ('unknown', 'certificate', why). A planned placement is never 'unreachable'.
+    """
+    if planned:
+        return "planned", "straight" if straight else "rrt", "planned by the sweep's trials"
+    v = certify(space, goal, options)
+    if v.verdict == REACHABLE:
+        return "planned", "certificate", f"{v.reason} ({v.cells} cells, {v.seconds:.3g} s)"
+    if v.verdict == UNREACHABLE:
+        return "unreachable", "certificate", f"{v.reason}; {v.cells} cells, {v.seconds:.3g} s"
+    return "unknown", "certificate", v.reason
+
+
+def write_outcome(verdict: Verdict, out_dir) -> list[Path]:
+    """Write ``out_dir/summary.json`` (the verdict) and, for ``unreachable``, ``out_dir/certificate.json``;
+    for ``reachable`` the witness is in the summary. Returns the files written."""
+    from ..output import write_json
+
+    out_dir = Path(out_dir)
+    summary = verdict.summary()
+    summary["found_by"] = verdict.found_by
+    summary["witness"] = None if verdict.path is None else np.asarray(verdict.path, float).tolist()
+    files = []
+    if verdict.certificate is not None:
+        files.append(verdict.certificate.write(out_dir / "certificate.json"))
+    else:
+        (out_dir / "certificate.json").unlink(missing_ok=True)  # never leave an earlier run's proof beside this verdict
+    files.append(write_json(out_dir / "summary.json", summary))
+    return files

@@ -16,6 +16,7 @@ from ..scenario import Scenario
 from .cspace import HollowCSpace
 from .exact import nonlinear_report
 from .exact_plan import plan_exact
+from ..planning.postprocess import minimum_turns, sequential_drop
 from .goal import Goal, least_work_goal, straight_squeeze_goal
 from .motion import SegmentCheck, check_segment
 from .planner import PathResult, plan_path
@@ -63,6 +64,8 @@ class HollowPlan:
     reason: str | None
     timings: dict = field(default_factory=dict)
     nonlinear: dict | None = None
+    found_by: str | None = None  # "rrt" or "certificate" when feasible
+    certificate: object = None  # the certifier's Verdict, when it ran
 
     kind = "hollow"
 
@@ -100,7 +103,7 @@ class HollowPlan:
             "weight": sp_.weight,
             "gravity_displacement": lst(sp_.rest_displacement),
             "rest_support_forces": lst(sp_.J),
-            "feasible": self.feasible, "reason": self.reason,
+            "feasible": self.feasible, "reason": self.reason, "found_by": self.found_by,
             "goal": lst(g.psi), "work": g.work,
             "goal_beta": g.beta,
             "goal_beta_intervals": [[float(a), float(b)] if np.isfinite(a) and np.isfinite(b) else
@@ -124,6 +127,8 @@ class HollowPlan:
             },
         }
         out["nonlinear"] = self.nonlinear_report()
+        if self.certificate is not None:
+            out["certificate"] = self.certificate.summary()
         if self.replay is not None:
             out["replay"] = {
                 "force_mismatch": self.replay.force_mismatch,
@@ -135,7 +140,7 @@ class HollowPlan:
 
 
 def plan_hollow(scenario: Scenario, seed=None, *, do_replay: bool = True, progress=None, space=None,
-                goals: tuple[Goal, Goal] | None = None):
+                goals: tuple[Goal, Goal] | None = None, certify: bool = True):
     """Plan finger movements that lift the scenario's hollow object.
 
     Parameters
@@ -152,6 +157,11 @@ def plan_hollow(scenario: Scenario, seed=None, *, do_replay: bool = True, progre
     goals : (Goal, Goal), optional
         Precomputed :func:`least_work_goal` and :func:`straight_squeeze_goal` of ``space``
         (they do not depend on the seed).
+    certify : bool
+        When the RRT fails (linear model), decide with :func:`fingerlift.hollow.certify.certify`: a
+        witness is post-processed and replayed like the RRT's path (``found_by`` "certificate"), a
+        proof makes the reason "no path exists ..." (else "budget exhausted ..."). Sweeps pass
+        False and decide once per placement instead.
 
     Returns
     -------
@@ -186,9 +196,21 @@ def plan_hollow(scenario: Scenario, seed=None, *, do_replay: bool = True, progre
     else:
         path = plan_path(space, goal.psi, opts, rng)
     timings["plan"] = time.perf_counter() - t0
+    found_by, verdict = "rrt", None
+    if not path.success and certify:
+        say("certifying")
+        t0 = time.perf_counter()
+        path, verdict = _certify_after_rrt(scenario, space, goal, path)
+        timings["certify"] = time.perf_counter() - t0
+        found_by = "certificate"
     if not path.success:
-        return HollowPlan(scenario, seed_value, space, goal, straight_goal, path, straight, None, False,
-                          f"no path found within {opts.max_iterations} planner iterations", timings)
+        reason = f"budget exhausted: no path found within {opts.max_iterations} planner iterations"
+        if verdict is not None and verdict.verdict == "unreachable":
+            reason = verdict.reason
+        elif verdict is not None:
+            reason += f"; certifier: unknown ({verdict.reason})"
+        return HollowPlan(scenario, seed_value, space, goal, straight_goal, path, straight, None, False, reason,
+                          timings, certificate=verdict)
     rep = None
     if do_replay:
         t0 = time.perf_counter()
@@ -197,7 +219,27 @@ def plan_hollow(scenario: Scenario, seed=None, *, do_replay: bool = True, progre
         rep = replay(scenario.build_object(), space, path.path, r.states_per_segment, r.hang, r.hang_states,
                      progress=progress)
         timings["replay"] = time.perf_counter() - t0
-    return HollowPlan(scenario, seed_value, space, goal, straight_goal, path, straight, rep, True, None, timings)
+    return HollowPlan(scenario, seed_value, space, goal, straight_goal, path, straight, rep, True, None, timings,
+                      found_by=found_by, certificate=verdict)
+
+
+def _certify_after_rrt(scenario: Scenario, space, goal: Goal, failed: PathResult):
+    """Run the certifier after a failed RRT; a witness becomes a :class:`PathResult` (post-processed
+    like the planner's path), anything else leaves ``failed`` as it is. Returns (path, verdict)."""
+    from .certify import UNKNOWN, Verdict, certify, not_certifiable_reason
+
+    why = not_certifiable_reason(scenario)
+    if why is not None:
+        return failed, Verdict(UNKNOWN, why)
+    verdict = certify(space, goal)
+    if verdict.verdict != "reachable":
+        return failed, verdict
+    states = verdict.path
+    valid = lambda a, b: check_segment(space, a, b).valid  # noqa: E731
+    seq = sequential_drop(states, valid)
+    chosen = minimum_turns(states, valid) if scenario.spec.planner.postprocess == "min-turn" else seq
+    return PathResult(True, states, states[chosen], states[seq], failed.iterations, failed.segment_tests,
+                      failed.tree_size, failed.tree, failed.parents), verdict
 
 
 def _plan_nonlinear(scenario, seed_value, space, goal, straight_goal, rng, do_replay, say, timings):

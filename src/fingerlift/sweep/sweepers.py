@@ -65,7 +65,7 @@ class HollowSweeper:
         # with the model and goals given, plan() reads only the planner options from the
         # scenario: the sweep's own serves (placement_scenario would revalidate it per pair)
         result = plan(self.scenario, trial_seed(self.scenario, pair, trial), do_replay=False, space=space,
-                      goals=goals)
+                      goals=goals, certify=False)  # a trial's row is the RRT's; verdicts are per placement
         margin = None
         if result.feasible:
             key = result.path.path.tobytes()
