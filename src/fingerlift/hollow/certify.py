@@ -49,7 +49,7 @@ from pathlib import Path
 import numpy as np
 
 from ..goal import least_work_goal
-from ..motion import check_segment
+from ..motion import check_segment, segments_valid
 
 #: The verdicts of :func:`certify`.
 REACHABLE, UNREACHABLE, UNKNOWN = "reachable", "unreachable", "unknown"
@@ -122,6 +122,7 @@ class Certificate:
         The goal in planning coordinates (m); the start is q = 0.
     kept : (k, 4) int ndarray
         Kept cells (level, i, j, k): w_a in [-1 + 2 i_a / 2^level, -1 + 2 (i_a + 1) / 2^level].
+        :func:`cell_boxes` gives their centres and half-widths.
     removed : (r, 4) int ndarray
         Removed cells.
     proofs : (r, 3) ndarray
@@ -142,6 +143,7 @@ class Certificate:
     removed: np.ndarray
     proofs: np.ndarray
     model: str = "linear"
+    full: np.ndarray | None = None  # (k,) bool: kept cells proven valid everywhere (not needed by the checker)
 
     def to_json(self) -> dict:
         """The compact certificate file's content (floats are exact binary64 values)."""
@@ -154,6 +156,7 @@ class Certificate:
             "rtol": float(self.rtol), "box": float(self.box), "half_width": float(self.half_width),
             "q_goal": f(self.q_goal),
             "kept": np.asarray(self.kept, int).tolist(),
+            "kept_full": None if self.full is None else np.flatnonzero(self.full).tolist(),
             "removed": [[*map(int, cell), int(j), int(k), float(lam)]
                         for cell, (j, k, lam) in zip(np.asarray(self.removed).tolist(), np.asarray(self.proofs).tolist())],
         }
@@ -215,6 +218,13 @@ class Verdict:
         return {"verdict": self.verdict, "box": float(self.box), "cells": int(self.cells),
                 "seconds": float(self.seconds), "rtol": float(self.rtol), "reason": self.reason,
                 "witness_segments": None if self.path is None else int(len(self.path) - 1)}
+
+
+def cell_boxes(cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centres (n, 3) and half-widths (n,) in w of cells given as rows (level, i, j, k)."""
+    cells = np.asarray(cells, np.int64).reshape(-1, 4)
+    h = np.ldexp(1.0, -cells[:, 0])
+    return -1.0 + (2 * cells[:, 1:] + 1) * h[:, None], h
 
 
 # -- the constraints in cell coordinates --------------------------------------------------
@@ -555,29 +565,118 @@ def _cheap_witness(space, goal_psi: np.ndarray) -> np.ndarray | None:
     return None
 
 
-def _chain_witness(space, tree: _Octree, chain: list[int], T: np.ndarray, goal_psi: np.ndarray) -> np.ndarray | None:
-    """A polyline through the chain: rest, the centres of consecutive cells' common parts, the goal."""
+def _chain_witness(space, tree: _Octree, chain: list[int], T: np.ndarray, goal_psi: np.ndarray,
+                   window: int = 6) -> np.ndarray | None:
+    """A polyline through the chain of cells, every segment exactly valid, or None.
+
+    Candidates: in every cell its centre, its children's centres and points near its corners, and
+    the centre of each consecutive pair's common part; the valid ones, most interior first (three
+    per cell). Candidates are joined by exact segment tests to later ones within ``window`` cells
+    ahead (rest and the goal to all), a breadth-first search over the chain's order; then shortcut.
+    """
     lev, ijk = tree.lev[chain], tree.ijk[chain]
+    m, h = tree.geometry(lev, ijk)
+    offs = np.vstack([np.zeros(3), 0.5 * (2 * _CHILD - 1), 0.9 * (2 * _CHILD - 1)])  # centre, children's, corners
+    cand = m[:, None] + h[:, None, None] * offs[None]  # (c, 9, 3)
     level = int(lev.max())
     lo = ijk << (level - lev)[:, None]
     hi = lo + (np.int64(1) << (level - lev))[:, None]
-    scale = 2.0 ** (-level)
-    pts_w = []
-    for a in range(len(chain) - 1):
-        mid = 0.5 * (np.maximum(lo[a], lo[a + 1]) + np.minimum(hi[a], hi[a + 1]))
-        pts_w.append(-1.0 + 2.0 * mid * scale)
-        if a + 1 < len(chain) - 1:
-            pts_w.append(-1.0 + (lo[a + 1] + hi[a + 1]) * scale)  # the next cell's centre
-    pts = [np.zeros(4)] + [T @ w for w in pts_w] + [goal_psi]
-    pts = np.array(pts)
-    # drop points that are invalid states (mixed cells' centres), keep the ends
-    ok = np.concatenate([[True], space.is_valid(pts[1:-1]), [True]])
-    pts = pts[ok]
-    if not _polyline_valid(space, pts):
-        pts = _shortcut_or_none(space, pts)
-        if pts is None:
-            return None
-    return _shortcut(space, pts)
+    common = -1.0 + (np.maximum(lo[:-1], lo[1:]) + np.minimum(hi[:-1], hi[1:])) * 2.0 ** (-level)
+    psi = cand.reshape(-1, 3) @ T.T
+    slack = space.constraints(psi).min(axis=-1).reshape(len(chain), -1)
+    order = np.argsort(-slack, axis=1)[:, :3]
+    pts, where = [np.zeros(4)], [-1]
+    for c in range(len(chain)):
+        for k in order[c]:
+            if slack[c, k] >= 0:
+                pts.append(psi.reshape(len(chain), -1, 4)[c, k])
+                where.append(c)
+        if c < len(chain) - 1:
+            p = T @ common[c]
+            if space.is_valid(p):
+                pts.append(p)
+                where.append(c + 0.5)
+    pts.append(goal_psi)
+    where.append(len(chain))
+    pts, where = np.array(pts), np.array(where, float)
+    n = len(pts)
+    prev = np.full(n, -1)
+    reached = np.zeros(n, bool)
+    reached[0] = True
+    for i in range(n - 1):
+        if not reached[i]:
+            continue
+        # rest sees far along its cone, the goal is seen from far inside its wedge: no window for them
+        near = (where <= where[i] + window) | (i == 0) | (np.arange(n) == n - 1)
+        js = np.flatnonzero((where > where[i]) & near & ~reached)
+        if not len(js):
+            continue
+        ok = segments_valid(space, np.repeat(pts[i][None], len(js), axis=0), pts[js])
+        for j in js[ok]:
+            reached[j], prev[j] = True, i
+        if reached[-1]:
+            break
+    if not reached[-1]:
+        return None
+    out, i = [], n - 1
+    while i >= 0:
+        out.append(i)
+        i = prev[i]
+    path = pts[out[::-1]]
+    if not _polyline_valid(space, path):  # the batched and the scalar test agree; be sure
+        return None
+    return _shortcut(space, path)
+
+
+def _roadmap_witness(space, tree: _Octree, T: np.ndarray, goal_psi: np.ndarray) -> np.ndarray | None:
+    """A polyline over the whole tree, every segment exactly valid, or None.
+
+    Each kept leaf contributes its most interior valid candidate point (centre, children's
+    centres, points near the corners); touching cells' points are joined when the segment between
+    them is exactly valid, rest and the goal to every point they see (batched exact tests). The
+    shortest chain of hops from rest to the goal is shortcut.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import breadth_first_order
+
+    ids = tree.kept_leaves()
+    m, h = tree.geometry(tree.lev[ids], tree.ijk[ids])
+    offs = np.vstack([np.zeros(3), 0.5 * (2 * _CHILD - 1), 0.9 * (2 * _CHILD - 1)])
+    psi = ((m[:, None] + h[:, None, None] * offs[None]).reshape(-1, 3) @ T.T).reshape(len(ids), len(offs), 4)
+    slack = space.constraints(psi).min(axis=-1)
+    best = np.argmax(slack, axis=1)
+    has = slack[np.arange(len(ids)), best] >= 0
+    node = np.full(len(tree.lev), -1, np.int64)
+    node[ids[has]] = np.arange(int(has.sum()))
+    pts = psi[np.arange(len(ids)), best][has]
+    n = len(pts)
+    if n == 0:
+        return None
+    u, v = node[tree.eu[tree.alive]], node[tree.ev[tree.alive]]
+    keep = (u >= 0) & (v >= 0)
+    u, v = u[keep], v[keep]
+    ok = segments_valid(space, pts[u], pts[v])
+    zero = np.zeros((n, 4))
+    from_rest = segments_valid(space, zero, pts)
+    to_goal = segments_valid(space, pts, np.broadcast_to(goal_psi, (n, 4)))
+    rest, goal = n, n + 1
+    rows = np.concatenate([u[ok], np.full(int(from_rest.sum()), rest), np.flatnonzero(to_goal)])
+    cols = np.concatenate([v[ok], np.flatnonzero(from_rest), np.full(int(to_goal.sum()), goal)])
+    G = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n + 2, n + 2)).tocsr()
+    G = G + G.T
+    _, pred = breadth_first_order(G, rest, directed=False, return_predecessors=True)
+    if pred[goal] < 0:
+        return None
+    every = np.vstack([pts, np.zeros((1, 4)), goal_psi[None]])
+    chain, i = [], goal
+    while i >= 0:
+        chain.append(i)
+        i = pred[i]
+    path = every[chain[::-1]]
+    path[0], path[-1] = 0.0, goal_psi
+    if not _polyline_valid(space, path):  # the batched and the scalar test agree; be sure
+        return None
+    return _shortcut(space, path)
 
 
 def _shortcut_or_none(space, pts):
@@ -632,7 +731,7 @@ def certify(space, goal=None, options: CertifyOptions | None = None) -> Verdict:
     forms.P, forms.r = P, half
     w_goal = np.linalg.solve(P, q_goal)
     tree = _Octree(forms, opts.start_level)
-    tries = 0
+    tries, next_try = 0, 0
     slack = 1e-9 * (1 + np.abs(w_goal).max())
 
     def stop(verdict, reason, **kw):
@@ -649,11 +748,10 @@ def certify(space, goal=None, options: CertifyOptions | None = None) -> Verdict:
             return stop(UNREACHABLE, f"no path exists: no continuous path of valid states from rest to the goal "
                         f"inside |q_i| <= {opts.box:g} |q_goal| (rtol {space.rtol:g}, linear model)",
                         certificate=cert)
-        ends = set(starts.tolist()) | set(goals.tolist())
-        inner_mixed = sum(1 for u in chain if tree.status[u] == _MIXED and u not in ends)
-        if tries < opts.witness_tries and inner_mixed <= 2:
+        if tries < opts.witness_tries and tree.created >= next_try:
             tries += 1
-            path = _chain_witness(space, tree, chain, T, goal_psi)
+            next_try = 1.5 * tree.created
+            path = _roadmap_witness(space, tree, T, goal_psi)
             if path is not None:
                 return stop(REACHABLE, f"a witness path of {len(path) - 1} exactly valid segments through "
                             f"{len(chain)} cells", path=path, found_by="cells")
@@ -674,7 +772,8 @@ def _certificate(space, tree: _Octree, P, half, q_goal, opts) -> Certificate:
     kept = leaves[tree.status[leaves] != _REMOVED]
     cells = lambda ids: np.column_stack([tree.lev[ids], tree.ijk[ids]])  # noqa: E731
     return Certificate(space.U.copy(), P, Q.copy(), b.copy(), c.copy(), float(space.rtol), float(opts.box),
-                       float(half), q_goal.copy(), cells(kept), cells(rem), tree.proofs[rem])
+                       float(half), q_goal.copy(), cells(kept), cells(rem), tree.proofs[rem],
+                       full=tree.status[kept] == _FULL)
 
 
 # -- scenarios, sweeps ----------------------------------------------------------------------
@@ -757,3 +856,19 @@ def write_outcome(verdict: Verdict, out_dir) -> list[Path]:
         (out_dir / "certificate.json").unlink(missing_ok=True)  # never leave an earlier run's proof beside this verdict
     files.append(write_json(out_dir / "summary.json", summary))
     return files
+
+
+def classify_cells(space, q_goal: np.ndarray, cells: np.ndarray, box: float = 3.0):
+    """The search's verdict on arbitrary cells (rows level, i, j, k) of the box around ``q_goal``.
+
+    Returns (status, proofs, P, half_width): status (n,) of "removed", "full" or "mixed" (see the
+    module doc), the proofs as in :class:`Certificate`, and q = P w with the box |q_i| <= half_width.
+    For tests and diagnostics.
+    """
+    P, half = cell_coordinates(space, q_goal, box)
+    Q, b, c = space.quadratic_forms
+    forms = _Forms(*transformed_forms(Q, b, space.U @ P), c, space.rtol)
+    forms.P, forms.r = P, half
+    m, h = cell_boxes(cells)
+    status, proofs = forms.classify_cells(m, h)
+    return np.array(["full", "mixed", "removed"])[status], proofs, P, half

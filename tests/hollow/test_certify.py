@@ -1,0 +1,264 @@
+"""The certifier: sound verdicts (never 'unreachable' where a path exists), exact witnesses,
+cells that are what they claim, and agreement with a brute-force flood fill."""
+
+from __future__ import annotations
+
+import json
+from functools import lru_cache
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import fingerlift as fl
+from fingerlift.certcheck import check
+from fingerlift.cspace import HollowCSpace, PreparedRing
+from fingerlift.goal import least_work_goal
+from fingerlift.hollow.certify import (REACHABLE, UNKNOWN, UNREACHABLE, CertifyOptions, cell_boxes, certify,
+                                       certify_scenario, not_certifiable_reason, placement_verdict, write_outcome)
+from fingerlift.motion import check_segment, segments_valid
+from fingerlift.planning import plan_path
+
+from conftest import EXAMPLES, hollow_dict
+
+FAST = CertifyOptions(max_seconds=5.0)
+
+
+@lru_cache(maxsize=None)
+def ring(name: str):
+    """(scenario, object, prepared ring) of a few test rings: ellipses and polygons, coarse and fine."""
+    if name == "ellipse-36":
+        sc = fl.Scenario.from_dict(hollow_dict(object={"nodes": 36}))
+    elif name == "flat-32":
+        sc = fl.Scenario.from_dict(hollow_dict(object={"width": 0.2, "height": 0.07, "nodes": 32}))
+    elif name == "polygon-40":
+        sc = fl.load_scenario(EXAMPLES / "polygon_hollow.toml").replace(object={"nodes": 40})
+    elif name == "ellipse-example":
+        sc = fl.load_scenario(EXAMPLES / "ellipse_hollow.toml")
+    else:
+        raise KeyError(name)
+    obj = sc.build_object()
+    return sc, obj, PreparedRing.of(obj, sc.support_nodes)
+
+
+def placement(name: str, pair):
+    sc, obj, pre = ring(name)
+    g = sc.spec.grasp
+    space = HollowCSpace.build(obj, pair, sc.support_nodes, g.mu, g.kappa, prepared=pre)
+    return space, least_work_goal(space)
+
+
+def random_placements(name: str, count: int, rng: np.random.Generator):
+    """Up to ``count`` random placements with a goal and a start that is not isolated."""
+    sc, obj, _ = ring(name)
+    n, sup = len(obj.nodes), set(sc.support_nodes)
+    out, tries = [], 0
+    while len(out) < count and tries < 20 * count:
+        tries += 1
+        pair = tuple(int(i) for i in rng.choice(n, 2, replace=False))
+        if sup & set(pair):
+            continue
+        space, goal = placement(name, pair)
+        if goal.feasible and space.start_cone()[1] > space.rtol:
+            out.append((pair, space, goal))
+    return out
+
+
+def rrt_solves(name: str, space, goal, budget: int, seeds) -> bool:
+    sc = ring(name)[0]
+    opts = sc.spec.planner.model_copy(update={"max_iterations": budget})
+    return any(plan_path(space, goal.psi, opts, np.random.default_rng(s)).success for s in seeds)
+
+
+def assert_witness(space, goal, verdict):
+    """Rest first, the exact goal last, every segment through the exact segment test."""
+    path = verdict.path
+    assert np.array_equal(path[0], np.zeros(4))
+    assert np.array_equal(path[-1], goal.psi)
+    for a, b in zip(path[:-1], path[1:]):
+        assert check_segment(space, a, b).valid
+
+
+# -- soundness -----------------------------------------------------------------------------
+@pytest.mark.parametrize("name", ["ellipse-36", "flat-32", "polygon-40", "ellipse-example"])
+def test_solved_placements_are_never_unreachable(name):
+    """Any placement the RRT solves is reachable or unknown, and every witness is exact."""
+    rng = np.random.default_rng(abs(hash(name)) % 2**32)
+    solved = 0
+    for pair, space, goal in random_placements(name, 8, rng):
+        v = certify(space, goal, FAST)
+        if v.verdict == REACHABLE:
+            assert_witness(space, goal, v)
+        if rrt_solves(name, space, goal, 1000, [0, 1]):
+            solved += 1
+            assert v.verdict != UNREACHABLE, (name, pair)
+        if v.verdict == UNREACHABLE:
+            assert check(json.loads(json.dumps(v.certificate.to_json())))[0], (name, pair)
+    assert solved > 0  # the test can fail
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["ellipse-36", "flat-32", "polygon-40", "ellipse-example"])
+def test_solved_placements_are_never_unreachable_many(name):
+    """>= 300 placements in all (80 per ring), RRT budgets up to 20,000, three seeds."""
+    rng = np.random.default_rng()
+    for pair, space, goal in random_placements(name, 80, rng):
+        v = certify(space, goal, CertifyOptions(max_seconds=10.0))
+        if v.verdict == REACHABLE:
+            assert_witness(space, goal, v)
+        if v.verdict == UNREACHABLE:
+            assert not rrt_solves(name, space, goal, 20_000, [0, 1, 2]), (name, pair)
+            assert check(json.loads(json.dumps(v.certificate.to_json())))[0], (name, pair)
+
+
+# -- the cells are what they claim -----------------------------------------------------------
+def _failing(name="ellipse-example", pair=(7, 15)):
+    space, goal = placement(name, pair)
+    v = certify(space, goal, FAST)
+    assert v.verdict == UNREACHABLE
+    return space, goal, v
+
+
+def sample_cells(cert, cells, rng, per_cell):
+    m, h = cell_boxes(cells)
+    u = rng.uniform(-1, 1, (len(m), per_cell, 3))
+    w = m[:, None] + h[:, None, None] * u
+    return w, (w @ cert.P.T) @ cert.U.T  # w and Psi = U P w
+
+
+def test_points_in_cells_are_what_the_cells_claim():
+    """10^5 random points: in removed cells they violate (or leave the box); in full cells they are valid."""
+    space, goal, v = _failing()
+    cert, rng = v.certificate, np.random.default_rng(7)
+    per = max(1, 60_000 // len(cert.removed))
+    w, psi = sample_cells(cert, cert.removed, rng, per)
+    outside = cert.proofs[:, 0] < 0
+    low = space.constraints(psi).min(axis=-1)  # (cells, per)
+    assert np.all(low[~outside] < -space.rtol)
+    q = w[outside] @ cert.P.T
+    assert np.all(np.abs(q).max(axis=-1) > cert.half_width)
+    full = cert.kept[cert.full]
+    assert len(full) > 0
+    w, psi = sample_cells(cert, full, rng, max(1, 40_000 // len(full)))
+    assert np.all(space.is_valid(psi))
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 2**32 - 1))
+def test_property_random_points_of_random_cells(seed):
+    """Whatever cell is drawn, a point of a removed cell is invalid, one of a full cell valid."""
+    space, goal, v = _failing()
+    cert, rng = v.certificate, np.random.default_rng(seed)
+    i = rng.integers(len(cert.removed))
+    w, psi = sample_cells(cert, cert.removed[i:i + 1], rng, 50)
+    if cert.proofs[i, 0] >= 0:
+        assert np.all(space.constraints(psi[0]).min(axis=-1) < -space.rtol)
+    else:
+        assert np.all(np.abs(w[0] @ cert.P.T).max(axis=-1) > cert.half_width)
+    full = cert.kept[cert.full]
+    k = rng.integers(len(full))
+    assert np.all(space.is_valid(sample_cells(cert, full[k:k + 1], rng, 50)[1]))
+
+
+def test_goal_and_start_lie_in_kept_cells_and_box_contains_sampling_box():
+    space, goal, v = _failing()
+    cert = v.certificate
+    m, h = cell_boxes(cert.kept)
+    w_goal = np.linalg.solve(cert.P, cert.q_goal)
+    assert np.any(np.all(np.abs(m - w_goal) <= h[:, None], axis=1))
+    assert np.any(np.all(np.abs(m) <= h[:, None], axis=1))
+    # the RRT's sampling box, q_goal/2 +- 1.5 |q_goal|, lies in |q_i| <= 3 |q_goal| <= half_width
+    assert 2.0 * np.linalg.norm(cert.q_goal) < cert.half_width
+    assert v.box == 3.0 and cert.box == 3.0
+
+
+# -- brute force ---------------------------------------------------------------------------
+def flood_fill_connects(space, goal, n: int = 9) -> bool:
+    """A grid of n^3 states in force coordinates over the box, rest and the goal; neighbours (26) joined
+    when the segment between them is exactly valid; do rest and the goal meet?"""
+    from fingerlift.hollow.certify import cell_coordinates
+
+    q_goal = space.U.T @ goal.psi
+    P, r = cell_coordinates(space, q_goal, 3.0)
+    g = np.linspace(-1, 1, n)
+    W = np.array(np.meshgrid(g, g, g, indexing="ij")).reshape(3, -1).T
+    pts = np.vstack([W @ P.T, [np.zeros(3), q_goal]])
+    pts = pts[np.abs(pts).max(axis=1) <= r * (1 + 1e-9)]
+    psi = pts @ space.U.T
+    N = len(psi)
+    start, end = N - 2, N - 1
+    valid = space.is_valid(psi)
+    valid[[start, end]] = True
+    # neighbours: grid offsets in w, and rest / goal to every state in their cells' neighbourhood
+    wpts = np.linalg.solve(P, pts.T).T
+    step = 2.0 / (n - 1)
+    i, j = np.triu_indices(N, 1)
+    near = np.abs(wpts[i] - wpts[j]).max(axis=1) <= step * (1 + 1e-9)
+    i, j = i[near], j[near]
+    keep = valid[i] & valid[j]
+    i, j = i[keep], j[keep]
+    ok = segments_valid(space, psi[i], psi[j])
+    parent = list(range(N))
+
+    def find(a):
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    for a, b in zip(i[ok], j[ok]):
+        parent[find(a)] = find(b)
+    return find(start) == find(end)
+
+
+def test_flood_fill_agrees_on_small_rings():
+    """Whenever a grid flood fill with exact segment tests joins rest and the goal, the verdict is
+    not unreachable (and some placements do connect, so the test can fail)."""
+    rng = np.random.default_rng(11)
+    connected = 0
+    for name in ("ellipse-36", "flat-32"):
+        for pair, space, goal in random_placements(name, 6, rng):
+            if flood_fill_connects(space, goal):
+                connected += 1
+                assert certify(space, goal, FAST).verdict != UNREACHABLE, (name, pair)
+    assert connected > 0
+
+
+# -- scope, scenarios, sweeps --------------------------------------------------------------
+def test_not_certifiable_models():
+    sc = fl.Scenario.from_dict(hollow_dict(mechanics={"model": "nonlinear"}))
+    assert "not certifiable" in not_certifiable_reason(sc)
+    v, space, _ = certify_scenario(sc)
+    assert v.verdict == UNKNOWN and "not certifiable" in v.reason and space is None
+    solid = fl.load_scenario(EXAMPLES / "ellipse_solid.toml")
+    assert "not certifiable" in not_certifiable_reason(solid)
+    assert not_certifiable_reason(fl.Scenario.from_dict(hollow_dict())) is None
+
+
+def test_budget_gives_unknown():
+    space, goal = placement("ellipse-example", (7, 15))
+    v = certify(space, goal, CertifyOptions(max_cells=100))
+    assert v.verdict == UNKNOWN and "budget exhausted" in v.reason and v.certificate is None
+
+
+def test_straight_placement_is_reachable():
+    sc = fl.load_scenario(EXAMPLES / "ellipse_hollow.toml")
+    v, space, goal = certify_scenario(sc)
+    assert v.verdict == REACHABLE
+    assert_witness(space, goal, v)
+
+
+def test_placement_verdict():
+    space, goal = placement("ellipse-example", (7, 15))
+    assert placement_verdict(space, goal, planned=True, straight=True)[:2] == ("planned", "straight")
+    verdict, found_by, detail = placement_verdict(space, goal, planned=False, options=FAST)
+    assert (verdict, found_by) == ("unreachable", "certificate") and "no path exists" in detail
+
+
+def test_write_outcome(tmp_path):
+    space, goal, v = _failing()
+    files = write_outcome(v, tmp_path)
+    assert {f.name for f in files} == {"certificate.json", "summary.json"}
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["verdict"] == UNREACHABLE and summary["box"] == 3.0 and summary["cells"] == v.cells
