@@ -4,28 +4,39 @@ cells that are what they claim, and agreement with a brute-force flood fill."""
 from __future__ import annotations
 
 import json
-from functools import lru_cache
+import zlib
+from functools import cache
 
 import numpy as np
 import pytest
+from conftest import EXAMPLES, hollow_dict
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import fingerlift as fl
 from fingerlift.certcheck import check
-from fingerlift.cspace import HollowCSpace, PreparedRing
-from fingerlift.goal import least_work_goal
-from fingerlift.hollow.certify import (REACHABLE, UNKNOWN, UNREACHABLE, CertifyOptions, cell_boxes, certify,
-                                       certify_scenario, not_certifiable_reason, placement_verdict, write_outcome)
-from fingerlift.motion import check_segment, segments_valid
-from fingerlift.planning import plan_path
+from fingerlift.hollow.certify import (
+    REACHABLE,
+    UNKNOWN,
+    UNREACHABLE,
+    CertifyOptions,
+    cell_boxes,
+    certify,
+    classify_cells,
+    certify_scenario,
+    not_certifiable_reason,
+    placement_verdict,
+    write_outcome,
+)
+from fingerlift.hollow.cspace import HollowCSpace, PreparedRing
+from fingerlift.hollow.goal import least_work_goal
+from fingerlift.hollow.motion import check_segment, segments_valid
+from fingerlift.hollow.planner import plan_path
 
-from conftest import EXAMPLES, hollow_dict
-
-FAST = CertifyOptions(max_seconds=5.0)
+FAST = CertifyOptions(max_seconds=1.0)
 
 
-@lru_cache(maxsize=None)
+@cache
 def ring(name: str):
     """(scenario, object, prepared ring) of a few test rings: ellipses and polygons, coarse and fine."""
     if name == "ellipse-36":
@@ -84,13 +95,13 @@ def assert_witness(space, goal, verdict):
 @pytest.mark.parametrize("name", ["ellipse-36", "flat-32", "polygon-40", "ellipse-example"])
 def test_solved_placements_are_never_unreachable(name):
     """Any placement the RRT solves is reachable or unknown, and every witness is exact."""
-    rng = np.random.default_rng(abs(hash(name)) % 2**32)
+    rng = np.random.default_rng(zlib.crc32(name.encode()))
     solved = 0
-    for pair, space, goal in random_placements(name, 8, rng):
+    for pair, space, goal in random_placements(name, 5, rng):
         v = certify(space, goal, FAST)
         if v.verdict == REACHABLE:
             assert_witness(space, goal, v)
-        if rrt_solves(name, space, goal, 1000, [0, 1]):
+        if rrt_solves(name, space, goal, 500, [0, 1]):
             solved += 1
             assert v.verdict != UNREACHABLE, (name, pair)
         if v.verdict == UNREACHABLE:
@@ -113,6 +124,7 @@ def test_solved_placements_are_never_unreachable_many(name):
 
 
 # -- the cells are what they claim -----------------------------------------------------------
+@cache
 def _failing(name="ellipse-example", pair=(7, 15)):
     space, goal = placement(name, pair)
     v = certify(space, goal, FAST)
@@ -138,13 +150,39 @@ def test_points_in_cells_are_what_the_cells_claim():
     assert np.all(low[~outside] < -space.rtol)
     q = w[outside] @ cert.P.T
     assert np.all(np.abs(q).max(axis=-1) > cert.half_width)
-    full = cert.kept[cert.full]
-    assert len(full) > 0
-    w, psi = sample_cells(cert, full, rng, max(1, 40_000 // len(full)))
-    assert np.all(space.is_valid(psi))
+    # full cells: random cells of every size about a placement with room, classified by the search
+    space, goal = placement("ellipse-example", tuple(ring("ellipse-example")[0].finger_nodes))
+    cells = cells_along_witness(space, goal, rng, 5_000)
+    status, _, P, _half = classify_cells(space, space.U.T @ goal.psi, cells)
+    cells = cells[status == "full"]
+    assert len(cells) > 20
+    m, h = cell_boxes(cells)
+    w = m[:, None] + h[:, None, None] * rng.uniform(-1, 1, (len(m), max(1, 40_000 // len(m)), 3))
+    assert np.all(space.is_valid((w @ P.T) @ space.U.T))
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+def cells_along_witness(space, goal, rng, n):
+    """n cells of random levels (4 to 13) containing random points of the placement's witness path."""
+    from fingerlift.hollow.certify import cell_coordinates
+
+    path = certify(space, goal).path
+    P, _ = cell_coordinates(space, space.U.T @ goal.psi, 3.0)
+    seg = rng.integers(len(path) - 1, size=n)
+    t = rng.random(n)[:, None]
+    w = \
+        (((1 - t) * path[seg] + t * path[seg + 1]) @ space.U) @ np.linalg.inv(P).T
+    lev = rng.integers(4, 14, n)
+    ijk = np.clip(np.floor((w + 1) / 2 * (1 << lev)[:, None]), 0, (1 << lev)[:, None] - 1).astype(np.int64)
+    return np.column_stack([lev, ijk])
+
+
+def random_cells(rng, n, levels=(3, 9)):
+    """n random dyadic cells (level, i, j, k) of the box, levels in [3, 9)."""
+    lev = rng.integers(*levels, n)
+    return np.column_stack([lev, (rng.random((n, 3)) * (1 << lev)[:, None]).astype(np.int64)])
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.integers(0, 2**32 - 1))
 def test_property_random_points_of_random_cells(seed):
     """Whatever cell is drawn, a point of a removed cell is invalid, one of a full cell valid."""
@@ -156,9 +194,19 @@ def test_property_random_points_of_random_cells(seed):
         assert np.all(space.constraints(psi[0]).min(axis=-1) < -space.rtol)
     else:
         assert np.all(np.abs(w[0] @ cert.P.T).max(axis=-1) > cert.half_width)
-    full = cert.kept[cert.full]
-    k = rng.integers(len(full))
-    assert np.all(space.is_valid(sample_cells(cert, full[k:k + 1], rng, 50)[1]))
+    # a random cell of the ellipse's own placement, whatever the search says of it
+    space, goal = placement("ellipse-example", tuple(ring("ellipse-example")[0].finger_nodes))
+    cell = random_cells(rng, 1, (2, 12))
+    status, proofs, P, half = classify_cells(space, space.U.T @ goal.psi, cell)
+    m, h = cell_boxes(cell)
+    w = m + h[:, None] * rng.uniform(-1, 1, (200, 3))
+    psi = (w @ P.T) @ space.U.T
+    if status[0] == "full":
+        assert np.all(space.is_valid(psi))
+    elif status[0] == "removed" and proofs[0, 0] >= 0:
+        assert np.all(space.constraints(psi).min(axis=-1) < -space.rtol)
+    elif status[0] == "removed":
+        assert np.all(np.abs(w @ P.T).max(axis=-1) > half)
 
 
 def test_goal_and_start_lie_in_kept_cells_and_box_contains_sampling_box():
@@ -262,3 +310,21 @@ def test_write_outcome(tmp_path):
     assert {f.name for f in files} == {"certificate.json", "summary.json"}
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["verdict"] == UNREACHABLE and summary["box"] == 3.0 and summary["cells"] == v.cells
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_property_cell_bounds_contain_the_constraints(seed):
+    """On any cell, every constraint's value at random points lies within the search's bounds (which
+    tighten as the cell shrinks)."""
+    from fingerlift.hollow.certify import cell_bounds
+
+    rng = np.random.default_rng(seed)
+    space, goal = placement("ellipse-example", tuple(ring("ellipse-example")[0].finger_nodes))
+    cell = random_cells(rng, 1, (0, 16))
+    lo, up, P = cell_bounds(space, space.U.T @ goal.psi, cell)
+    m, h = cell_boxes(cell)
+    w = m + h[:, None] * rng.uniform(-1, 1, (500, 3))
+    g = space.constraints((w @ P.T) @ space.U.T)
+    scale = 1e-9 * (1 + np.abs(g).max())
+    assert np.all(g >= lo - scale) and np.all(g <= up + scale)

@@ -40,16 +40,16 @@ Method (docs/certificates.md has the soundness argument step by step):
 from __future__ import annotations
 
 import json
-import math
+import os
+import tempfile
 import time
-from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ..goal import least_work_goal
-from ..motion import check_segment, segments_valid
+from .goal import least_work_goal
+from .motion import check_segment, segments_valid
 
 #: The verdicts of :func:`certify`.
 REACHABLE, UNREACHABLE, UNKNOWN = "reachable", "unreachable", "unknown"
@@ -147,7 +147,7 @@ class Certificate:
 
     def to_json(self) -> dict:
         """The compact certificate file's content (floats are exact binary64 values)."""
-        f = lambda a: np.asarray(a, float).tolist()  # noqa: E731
+        f = lambda a: np.asarray(a, float).tolist()
         return {
             "format": FORMAT, "model": self.model,
             "claim": (f"no continuous path of valid states (every constraint >= -rtol) from q = 0 to q_goal "
@@ -163,21 +163,23 @@ class Certificate:
 
     def write(self, path) -> Path:
         """Write the certificate as compact JSON to ``path``."""
-        import os
-        import tempfile
+        return _write_atomic(path, json.dumps(self.to_json(), separators=(",", ":"), allow_nan=False) + "\n")
 
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as fh:
-                fh.write(json.dumps(self.to_json(), separators=(",", ":"), allow_nan=False) + "\n")
-            os.chmod(tmp, 0o644)
-            os.replace(tmp, path)  # atomic: a killed run never leaves half a file
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        return path
+
+def _write_atomic(path, text: str) -> Path:
+    """Write ``text`` to ``path`` via a temporary file and a rename: a killed run never leaves half a file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
 
 
 @dataclass
@@ -246,10 +248,10 @@ def cell_coordinates(space, q_goal: np.ndarray, box: float) -> tuple[np.ndarray,
     return P, r
 
 
-def transformed_forms(Q: np.ndarray, b: np.ndarray, T: np.ndarray):
-    """The constraints in w (Psi = T w): Q_w = T^T Q T, b_w = T^T b, and a bound on their rounding.
+def transformed_forms(Q: np.ndarray, b: np.ndarray, T: np.ndarray, c: np.ndarray):
+    """The constraints in w (Psi = T w): Q_w = T^T Q T, b_w = T^T b, c, and a bound on their rounding.
 
-    Returns Q_w (8, 3, 3), b_w (8, 3) and err (8,): |computed - exact| of the constraint's value
+    Returns Q_w (8, 3, 3), b_w (8, 3), c (8,) and err (8,): |computed - exact| of the constraint's value
     is at most err_j anywhere in |w_i| <= 1 (each product of n terms is within n eps of exact
     relative to the sum of absolute terms; 64 eps covers the two products and the symmetrization).
     """
@@ -258,7 +260,7 @@ def transformed_forms(Q: np.ndarray, b: np.ndarray, T: np.ndarray):
     bw = b @ T
     aT = np.abs(T)
     err = 64 * _EPS * (np.einsum("ai,jab,bk->j", aT, np.abs(Q), aT) + (np.abs(b) @ aT).sum(axis=1))
-    return Qw, bw, err
+    return Qw, bw, np.asarray(c, float), err
 
 
 class _Forms:
@@ -336,7 +338,7 @@ class _Forms:
         lam = _LAMBDAS[None, :] / s_j[:, None]
         lam = lam / (lam + (1 - _LAMBDAS[None, :]) / s_k[:, None])  # (t, L): weights of the normalized pair
         mu = 1.0 - lam
-        comb = lambda x: lam[..., None] * x[cells, j][:, None] + mu[..., None] * x[cells, k][:, None]  # noqa: E731
+        comb = lambda x: lam[..., None] * x[cells, j][:, None] + mu[..., None] * x[cells, k][:, None]
         gc = lam * g[cells, j][:, None] + mu * g[cells, k][:, None]
         pc, ac = comb(p), comb(a)
         # cross terms: |lambda Q_j + (1 - lambda) Q_k|_ik <= lambda |Q_j|_ik + (1 - lambda) |Q_k|_ik
@@ -473,7 +475,7 @@ class _Octree:
         a = np.where(su, u, v)[su ^ sv]
         b = np.where(su, v, u)[su ^ sv]
         ch = np.arange(8)
-        kids = lambda c: first + 8 * rank[c]  # noqa: E731  (first child)
+        kids = lambda c: first + 8 * rank[c]
         new_u, new_v = [], []
         if len(a):
             cu = (kids(a)[:, None] + ch[None]).ravel()
@@ -565,69 +567,6 @@ def _cheap_witness(space, goal_psi: np.ndarray) -> np.ndarray | None:
     return None
 
 
-def _chain_witness(space, tree: _Octree, chain: list[int], T: np.ndarray, goal_psi: np.ndarray,
-                   window: int = 6) -> np.ndarray | None:
-    """A polyline through the chain of cells, every segment exactly valid, or None.
-
-    Candidates: in every cell its centre, its children's centres and points near its corners, and
-    the centre of each consecutive pair's common part; the valid ones, most interior first (three
-    per cell). Candidates are joined by exact segment tests to later ones within ``window`` cells
-    ahead (rest and the goal to all), a breadth-first search over the chain's order; then shortcut.
-    """
-    lev, ijk = tree.lev[chain], tree.ijk[chain]
-    m, h = tree.geometry(lev, ijk)
-    offs = np.vstack([np.zeros(3), 0.5 * (2 * _CHILD - 1), 0.9 * (2 * _CHILD - 1)])  # centre, children's, corners
-    cand = m[:, None] + h[:, None, None] * offs[None]  # (c, 9, 3)
-    level = int(lev.max())
-    lo = ijk << (level - lev)[:, None]
-    hi = lo + (np.int64(1) << (level - lev))[:, None]
-    common = -1.0 + (np.maximum(lo[:-1], lo[1:]) + np.minimum(hi[:-1], hi[1:])) * 2.0 ** (-level)
-    psi = cand.reshape(-1, 3) @ T.T
-    slack = space.constraints(psi).min(axis=-1).reshape(len(chain), -1)
-    order = np.argsort(-slack, axis=1)[:, :3]
-    pts, where = [np.zeros(4)], [-1]
-    for c in range(len(chain)):
-        for k in order[c]:
-            if slack[c, k] >= 0:
-                pts.append(psi.reshape(len(chain), -1, 4)[c, k])
-                where.append(c)
-        if c < len(chain) - 1:
-            p = T @ common[c]
-            if space.is_valid(p):
-                pts.append(p)
-                where.append(c + 0.5)
-    pts.append(goal_psi)
-    where.append(len(chain))
-    pts, where = np.array(pts), np.array(where, float)
-    n = len(pts)
-    prev = np.full(n, -1)
-    reached = np.zeros(n, bool)
-    reached[0] = True
-    for i in range(n - 1):
-        if not reached[i]:
-            continue
-        # rest sees far along its cone, the goal is seen from far inside its wedge: no window for them
-        near = (where <= where[i] + window) | (i == 0) | (np.arange(n) == n - 1)
-        js = np.flatnonzero((where > where[i]) & near & ~reached)
-        if not len(js):
-            continue
-        ok = segments_valid(space, np.repeat(pts[i][None], len(js), axis=0), pts[js])
-        for j in js[ok]:
-            reached[j], prev[j] = True, i
-        if reached[-1]:
-            break
-    if not reached[-1]:
-        return None
-    out, i = [], n - 1
-    while i >= 0:
-        out.append(i)
-        i = prev[i]
-    path = pts[out[::-1]]
-    if not _polyline_valid(space, path):  # the batched and the scalar test agree; be sure
-        return None
-    return _shortcut(space, path)
-
-
 def _roadmap_witness(space, tree: _Octree, T: np.ndarray, goal_psi: np.ndarray) -> np.ndarray | None:
     """A polyline over the whole tree, every segment exactly valid, or None.
 
@@ -679,20 +618,6 @@ def _roadmap_witness(space, tree: _Octree, T: np.ndarray, goal_psi: np.ndarray) 
     return _shortcut(space, path)
 
 
-def _shortcut_or_none(space, pts):
-    """Repair a polyline with invalid segments by jumping over points: greedy farthest valid."""
-    out, i, n = [0], 0, len(pts)
-    while i < n - 1:
-        for j in range(n - 1, i, -1):
-            if check_segment(space, pts[i], pts[j]).valid:
-                out.append(j)
-                i = j
-                break
-        else:
-            return None
-    return pts[out]
-
-
 def certify(space, goal=None, options: CertifyOptions | None = None) -> Verdict:
     """Decide whether the goal of a hollow placement is reachable from rest (see the module doc).
 
@@ -727,7 +652,7 @@ def certify(space, goal=None, options: CertifyOptions | None = None) -> Verdict:
         return Verdict(UNKNOWN, f"not certifiable: {exc}", seconds=time.perf_counter() - t0, **base)
     Q, b, c = space.quadratic_forms
     T = U @ P
-    forms = _Forms(*transformed_forms(Q, b, T), c, space.rtol)
+    forms = _Forms(*transformed_forms(Q, b, T, c), space.rtol)
     forms.P, forms.r = P, half
     w_goal = np.linalg.solve(P, q_goal)
     tree = _Octree(forms, opts.start_level)
@@ -770,7 +695,7 @@ def _certificate(space, tree: _Octree, P, half, q_goal, opts) -> Certificate:
     leaves = np.flatnonzero(tree.leaf)
     rem = leaves[tree.status[leaves] == _REMOVED]
     kept = leaves[tree.status[leaves] != _REMOVED]
-    cells = lambda ids: np.column_stack([tree.lev[ids], tree.ijk[ids]])  # noqa: E731
+    cells = lambda ids: np.column_stack([tree.lev[ids], tree.ijk[ids]])
     return Certificate(space.U.copy(), P, Q.copy(), b.copy(), c.copy(), float(space.rtol), float(opts.box),
                        float(half), q_goal.copy(), cells(kept), cells(rem), tree.proofs[rem],
                        full=tree.status[kept] == _FULL)
@@ -803,7 +728,7 @@ def certify_scenario(scenario, options: CertifyOptions | None = None):
     why = not_certifiable_reason(scenario)
     if why is not None:
         return Verdict(UNKNOWN, why, box=(options or CertifyOptions()).box), None, None
-    from ..cspace import HollowCSpace
+    from .cspace import HollowCSpace
 
     g = scenario.spec.grasp
     space = HollowCSpace.build(scenario.build_object(), scenario.finger_nodes, scenario.support_nodes, g.mu, g.kappa)
@@ -843,8 +768,6 @@ def placement_verdict(space, goal, planned: bool, straight: bool = False,
 def write_outcome(verdict: Verdict, out_dir) -> list[Path]:
     """Write ``out_dir/summary.json`` (the verdict) and, for ``unreachable``, ``out_dir/certificate.json``;
     for ``reachable`` the witness is in the summary. Returns the files written."""
-    from ..output import write_json
-
     out_dir = Path(out_dir)
     summary = verdict.summary()
     summary["found_by"] = verdict.found_by
@@ -854,7 +777,7 @@ def write_outcome(verdict: Verdict, out_dir) -> list[Path]:
         files.append(verdict.certificate.write(out_dir / "certificate.json"))
     else:
         (out_dir / "certificate.json").unlink(missing_ok=True)  # never leave an earlier run's proof beside this verdict
-    files.append(write_json(out_dir / "summary.json", summary))
+    files.append(_write_atomic(out_dir / "summary.json", json.dumps(summary, indent=1, sort_keys=True) + "\n"))
     return files
 
 
@@ -867,8 +790,19 @@ def classify_cells(space, q_goal: np.ndarray, cells: np.ndarray, box: float = 3.
     """
     P, half = cell_coordinates(space, q_goal, box)
     Q, b, c = space.quadratic_forms
-    forms = _Forms(*transformed_forms(Q, b, space.U @ P), c, space.rtol)
+    forms = _Forms(*transformed_forms(Q, b, space.U @ P, c), space.rtol)
     forms.P, forms.r = P, half
     m, h = cell_boxes(cells)
     status, proofs = forms.classify_cells(m, h)
     return np.array(["full", "mixed", "removed"])[status], proofs, P, half
+
+
+def cell_bounds(space, q_goal: np.ndarray, cells: np.ndarray, box: float = 3.0):
+    """Lower and upper bounds (n, 8) of the eight constraints on cells (rows level, i, j, k), and P
+    (q = P w). For tests and diagnostics: :func:`classify_cells` decides from these."""
+    P, _ = cell_coordinates(space, q_goal, box)
+    Q, b, c = space.quadratic_forms
+    forms = _Forms(*transformed_forms(Q, b, space.U @ P, c), space.rtol)
+    m, h = cell_boxes(cells)
+    lo, up = forms.bounds(*forms.parts(m, h))
+    return lo, up, P

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..planning.postprocess import minimum_turns, sequential_drop
 from ..planning.seeding import make_rng, seed_json
 from ..scenario import Scenario
 from .cspace import HollowCSpace
@@ -93,7 +94,7 @@ class HollowPlan:
     def to_json(self) -> dict:
         """The plan in the ``plan.json`` format of the interfaces spec (plus extra fields)."""
         sp_, g = self.space, self.goal
-        lst = lambda a: None if a is None else np.asarray(a, float).tolist()  # noqa: E731
+        lst = lambda a: None if a is None else np.asarray(a, float).tolist()
         out = {
             "kind": "hollow",
             "scenario": self.scenario.name,
@@ -235,7 +236,7 @@ def _certify_after_rrt(scenario: Scenario, space, goal: Goal, failed: PathResult
     if verdict.verdict != "reachable":
         return failed, verdict
     states = verdict.path
-    valid = lambda a, b: check_segment(space, a, b).valid  # noqa: E731
+    valid = lambda a, b: check_segment(space, a, b).valid
     seq = sequential_drop(states, valid)
     chosen = minimum_turns(states, valid) if scenario.spec.planner.postprocess == "min-turn" else seq
     return PathResult(True, states, states[chosen], states[seq], failed.iterations, failed.segment_tests,
