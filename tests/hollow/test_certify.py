@@ -328,3 +328,27 @@ def test_property_cell_bounds_contain_the_constraints(seed):
     g = space.constraints((w @ P.T) @ space.U.T)
     scale = 1e-9 * (1 + np.abs(g).max())
     assert np.all(g >= lo - scale) and np.all(g <= up + scale)
+
+
+def test_plan_after_a_failed_rrt(tmp_path):
+    """The RRT fails, the certifier proves it final: 'no path exists', the certificate entry, exit 1."""
+    from fingerlift.cli import main
+    from fingerlift.plan import plan
+
+    sc = ring("ellipse-example")[0]
+    pts = sc.outline
+    failing = sc.replace(grasp={"fingers": [pts[7].tolist(), pts[15].tolist()]}, planner={"max_iterations": 200})
+    data = plan(failing, do_replay=False).to_json()
+    assert not data["feasible"] and data["reason"].startswith("no path exists")
+    assert data["certificate"]["verdict"] == UNREACHABLE and data["certificate"]["box"] == 3.0
+    assert data["found_by"] is None
+    # without the certifier, the same failure is only a budget
+    plain = plan(failing, do_replay=False, certify=False).to_json()
+    assert plain["reason"].startswith("budget exhausted") and "certificate" not in plain
+    ok = plan(sc, do_replay=False).to_json()
+    assert ok["feasible"] and ok["found_by"] == "rrt" and "certificate" not in ok
+    text = (EXAMPLES / "ellipse_hollow.toml").read_text().replace(
+        "fingers = [[-0.082, 0.057], [0.082, 0.057]]", f"fingers = [{pts[7].tolist()}, {pts[15].tolist()}]")
+    (tmp_path / "fail.toml").write_text(text + "\n[planner]\nmax_iterations = 200\n")
+    assert main(["plan", str(tmp_path / "fail.toml"), "--out", str(tmp_path / "out"), "--no-figures", "-q"]) == 1
+    assert json.loads((tmp_path / "out" / "plan.json").read_text())["certificate"]["verdict"] == UNREACHABLE
