@@ -126,11 +126,13 @@ def test_exclusions_are_exact(scenario, clean):
 
 
 def test_rows_agree_with_plan(scenario, clean):
-    """Every row is what a single plan() with the trial's seed and no shared model gives."""
+    """Every row is what a single plan() with the trial's seed and no shared model gives (the RRT's
+    own outcome: a trial row is not certified)."""
     rows = read_rows(clean)
     for r in rows[:: max(1, len(rows) // 12)]:
         pair = (r["finger1"], r["finger2"])
-        p = plan(placement_scenario(scenario, pair), trial_seed(scenario, pair, r["trial"]), do_replay=False)
+        p = plan(placement_scenario(scenario, pair), trial_seed(scenario, pair, r["trial"]), do_replay=False,
+                 certify=False)
         assert r["planned"] == int(p.feasible) and r["straight"] == int(p.straight.valid)
         assert r["work"] == p.goal.work and r["straight_work"] == p.straight_goal.work
         assert [r[c] for c in ("goal_1x", "goal_1y", "goal_2x", "goal_2y")] == p.goal.psi.tolist()
