@@ -61,7 +61,7 @@ _EPS = np.finfo(float).eps
 # a cell's 8 children: offsets (0/1 per axis)
 _CHILD = np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)], dtype=np.int64)
 _PAIRS = np.array([(j, k) for j in range(8) for k in range(j + 1, 8)], dtype=np.int64)
-_LAMBDAS = np.array([1, 2, 3, 4, 5, 6, 7]) / 8.0
+_LAMBDAS = np.array([1, 2, 3]) / 4.0
 
 
 @dataclass(frozen=True)
@@ -443,13 +443,17 @@ class _Octree:
         return ids[np.all(np.abs(w[None] - m) <= h[:, None] + slack, axis=1)]
 
     def graph(self, cost: np.ndarray):
-        """The directed touching graph, CSR, with the head's cost on every edge."""
+        """The touching graph, symmetric CSR, an edge weighing the mean of its ends' costs."""
         from scipy.sparse import csr_matrix
 
         u, v = self.eu[self.alive], self.ev[self.alive]
         rows, cols = np.concatenate([u, v]), np.concatenate([v, u])
+        order = np.argsort(rows, kind="stable")
         n = len(self.lev)
-        return csr_matrix((cost[cols], (rows, cols)), shape=(n, n))
+        indptr = np.zeros(n + 1, np.int64)
+        np.cumsum(np.bincount(rows, minlength=n), out=indptr[1:])
+        data = 0.5 * (cost[rows] + cost[cols])[order]
+        return csr_matrix((data, cols[order], indptr), shape=(n, n))
 
     def split(self, cells: np.ndarray) -> None:
         """Split kept leaves in eight; their children inherit the touching graph."""
@@ -518,16 +522,14 @@ def _chains(tree: _Octree, starts: np.ndarray, goals: np.ndarray):
     """
     from scipy.sparse.csgraph import dijkstra
 
-    cost = _COST[tree.status]
-    G = tree.graph(cost)
+    # a chain's cost: its cells' costs, the two ends' halved (edges weigh the mean of their ends)
+    G = tree.graph(_COST[tree.status])
     ds, pred, _ = dijkstra(G, indices=starts, min_only=True, return_predecessors=True)
-    ds = ds + cost[starts].min() if len(starts) else ds  # (the start cells' own costs are equal: mixed)
     best_goal = goals[np.argmin(ds[goals])]
     if not np.isfinite(ds[best_goal]):
         return None, None
-    dg = dijkstra(G.T.tocsr(), indices=goals, min_only=True)  # the goal's cost included, the cell's not
-    total = ds + dg
-    on = total <= ds[best_goal] * (1 + 1e-9) + 1e-12
+    dg = dijkstra(G, indices=goals, min_only=True)
+    on = ds + dg <= ds[best_goal] * (1 + 1e-9) + 1e-12  # on some cheapest chain
     chain, u = [], int(best_goal)
     while u >= 0:
         chain.append(u)
@@ -675,7 +677,7 @@ def certify(space, goal=None, options: CertifyOptions | None = None) -> Verdict:
                         certificate=cert)
         if tries < opts.witness_tries and tree.created >= next_try:
             tries += 1
-            next_try = 1.5 * tree.created
+            next_try = 2 * tree.created
             path = _roadmap_witness(space, tree, T, goal_psi)
             if path is not None:
                 return stop(REACHABLE, f"a witness path of {len(path) - 1} exactly valid segments through "
