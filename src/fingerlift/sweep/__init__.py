@@ -43,6 +43,12 @@ Exclusion rule (pairs that cannot hold the object; table ``excluded``)
     because the deformation turns the normals. Same-side pairs below the centre of mass are
     excluded when an exact rule says so (13 of 49 there) and planned otherwise.
 
+Verdicts (table ``verdicts``, one row per placement)
+    'excluded' with the rule; 'planned' when a trial planned it (``found_by`` 'straight' or
+    'rrt'); otherwise the certifier decides (:func:`fingerlift.hollow.certify.placement_verdict`):
+    'planned' by a witness path, 'unreachable' with a proof (docs/certificates.md) or 'unknown'
+    (``found_by`` 'certificate'). A placement planned in any trial is never 'unreachable'.
+
 Every other pair is planned ``trials`` times. Heavy per-object work (the object, its
 stiffness, gravity load and resting state) is done once per object per worker process;
 per placement the reduced model and the two goals (deterministic) are built once and shared
@@ -77,6 +83,7 @@ from .rows import (  # noqa: F401
     SweepOptions,
     SweepTask,
     TrialRow,
+    VerdictRow,
     canonical_json,
 )
 from .run import (  # noqa: F401
@@ -96,6 +103,7 @@ from .store import (  # noqa: F401
     read_exclusions,
     read_meta,
     read_rows,
+    read_verdicts,
     write_batch,
 )
 from .sweepers import (  # noqa: F401

@@ -79,6 +79,22 @@ class Exclusion(NamedTuple):
     reason: str
 
 
+class VerdictRow(NamedTuple):
+    """One row of the ``verdicts`` table: the final word on placement (``finger1``, ``finger2``).
+
+    ``verdict`` is 'planned' (some trial planned it, or the certifier found a witness path),
+    'unreachable' (proven: no path exists inside the certifier's box, docs/certificates.md),
+    'unknown' (no trial planned it and the certifier did not decide) or 'excluded';
+    ``found_by`` is 'straight', 'rrt', 'certificate', or for 'excluded' the exclusion rule.
+    """
+
+    finger1: int
+    finger2: int
+    verdict: str
+    found_by: str
+    detail: str
+
+
 @dataclass(frozen=True)
 class SweepTask:
     """A picklable batch of placements for a worker: the scenario travels as canonical JSON."""
@@ -95,6 +111,7 @@ class BatchResult:
     pairs: tuple[tuple[int, int], ...]
     rows: tuple[TrialRow, ...]
     exclusions: tuple[Exclusion, ...]
+    verdicts: tuple[VerdictRow, ...] = ()
 
 
 def canonical_json(data) -> str:

@@ -13,7 +13,7 @@ from ..errors import ScenarioError
 from ..scenario import Scenario
 from .executors import dask_client, iter_results
 from .placements import placements, table_exclusion
-from .rows import SweepOptions
+from .rows import SweepOptions, VerdictRow
 from .stats import summarize
 from .store import check_store_location, close_store, finished_pairs, open_store, write_batch
 from .sweepers import sweeper_class
@@ -95,7 +95,8 @@ def run_sweep(scenario: Scenario, store: str | Path, options: SweepOptions = Swe
         raise
     try:
         pairs = placements(scenario, options.stride)
-        write_batch(conn, [], [e for e in (table_exclusion(scenario, p) for p in pairs) if e is not None])
+        table = [e for e in (table_exclusion(scenario, p) for p in pairs) if e is not None]
+        write_batch(conn, [], table, [VerdictRow(e.finger1, e.finger2, "excluded", e.rule, e.reason) for e in table])
         done = finished_pairs(conn, options.trials)
         todo = [p for p in pairs if p not in done]
         # a fixed shuffle spreads costly regions of the outline over the run: steadier ETA and load
@@ -103,7 +104,7 @@ def run_sweep(scenario: Scenario, store: str | Path, options: SweepOptions = Swe
         t0 = time.perf_counter()
         with _progress(progress, len(todo)) as advance:
             for batch in iter_results(scenario, todo, options.trials, workers, client, batch_size):
-                write_batch(conn, batch.rows, batch.exclusions)
+                write_batch(conn, batch.rows, batch.exclusions, batch.verdicts)
                 advance(len(batch.pairs))
         elapsed = time.perf_counter() - t0
     finally:

@@ -30,7 +30,7 @@ from typing import Iterable
 from ..constants import VERSION as __version__
 from ..errors import ScenarioError
 from ..scenario import MechanicsSpec, Scenario
-from .rows import Exclusion, SweepOptions, TrialRow, canonical_json
+from .rows import Exclusion, SweepOptions, TrialRow, VerdictRow, canonical_json
 
 #: Version of the store's tables (bumped when columns change).
 SCHEMA_VERSION = 1
@@ -48,6 +48,8 @@ CREATE TABLE IF NOT EXISTS results ({_KEY}, trial INTEGER NOT NULL,
     {", ".join(f"{c} {_COLUMN_TYPES.get(c, 'REAL')}" for c in TrialRow._fields[3:])},
     UNIQUE (finger1, finger2, trial));
 CREATE TABLE IF NOT EXISTS excluded ({_KEY}, rule TEXT NOT NULL, reason TEXT NOT NULL,
+    UNIQUE (finger1, finger2));
+CREATE TABLE IF NOT EXISTS verdicts ({_KEY}, verdict TEXT NOT NULL, found_by TEXT NOT NULL, detail TEXT NOT NULL,
     UNIQUE (finger1, finger2));
 """
 
@@ -209,13 +211,16 @@ def finished_pairs(conn: sqlite3.Connection, trials: int) -> set[tuple[int, int]
     return done
 
 
-def write_batch(conn: sqlite3.Connection, rows: Iterable[TrialRow], exclusions: Iterable[Exclusion]) -> None:
+def write_batch(conn: sqlite3.Connection, rows: Iterable[TrialRow], exclusions: Iterable[Exclusion],
+                verdicts: Iterable[VerdictRow] = ()) -> None:
     """Insert one batch in one transaction; rows already present are left as they are."""
     marks = ", ".join("?" * len(TrialRow._fields))
     with _transaction(conn):
         conn.executemany(f"INSERT OR IGNORE INTO results ({', '.join(TrialRow._fields)}) VALUES ({marks})", list(rows))
         conn.executemany("INSERT OR IGNORE INTO excluded (finger1, finger2, rule, reason) VALUES (?, ?, ?, ?)",
                          list(exclusions))
+        conn.executemany("INSERT OR IGNORE INTO verdicts (finger1, finger2, verdict, found_by, detail) "
+                         "VALUES (?, ?, ?, ?, ?)", list(verdicts))
 
 
 SQLITE_HEADER = b"SQLite format 3\x00"
@@ -275,6 +280,13 @@ def read_meta(store: str | Path) -> dict:
 def read_rows(store: str | Path) -> list[dict]:
     """Every row of ``results`` (columns of :class:`TrialRow`), ordered by placement and trial."""
     return _query(store, f"SELECT {', '.join(TrialRow._fields)} FROM results ORDER BY finger1, finger2, trial")
+
+
+def read_verdicts(store: str | Path) -> list[dict]:
+    """Every row of ``verdicts`` (finger1, finger2, verdict, found_by, detail), ordered by placement.
+
+    A store made before the table existed has verdicts only for the placements swept since."""
+    return _query(store, "SELECT finger1, finger2, verdict, found_by, detail FROM verdicts ORDER BY finger1, finger2")
 
 
 def read_exclusions(store: str | Path) -> list[dict]:

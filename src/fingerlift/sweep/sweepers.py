@@ -17,7 +17,7 @@ from ..hollow.margins import path_min_margin, start_is_isolated
 from ..plan import plan
 from ..scenario import Scenario
 from .placements import placement_scenario, table_exclusion, trial_seed
-from .rows import BatchResult, Exclusion, SweepTask, TrialRow
+from .rows import BatchResult, Exclusion, SweepTask, TrialRow, VerdictRow
 
 
 # -- the per-object backends -----------------------------------------------------------
@@ -36,10 +36,29 @@ class HollowSweeper:
         self.prepared = PreparedRing.of(self.obj, scenario.support_nodes)
 
     def model(self, pair: tuple[int, int]):
-        """The reduced model of a placement and its two goals (deterministic: once per placement)."""
+        """The reduced model of a placement and its two goals (deterministic: once per placement;
+        the last placement's is kept for :meth:`verdict`)."""
+        last = getattr(self, "_last", None)
+        if last is not None and last[0] == pair:
+            return last[1]
         g = self.scenario.spec.grasp
         space = HollowCSpace.build(self.obj, pair, self.scenario.support_nodes, g.mu, g.kappa, prepared=self.prepared)
-        return space, least_work_goal(space), straight_squeeze_goal(space)
+        self._last = (pair, (space, least_work_goal(space), straight_squeeze_goal(space)))
+        return self._last[1]
+
+    def verdict(self, pair: tuple[int, int], rows: list[TrialRow], excluded: Exclusion | None) -> VerdictRow:
+        """The placement's row of the ``verdicts`` table: its trials' outcome, or the certifier's
+        (:func:`fingerlift.hollow.certify.placement_verdict`) when every trial failed."""
+        from ..hollow.certify import not_certifiable_reason, placement_verdict
+
+        if excluded is not None:
+            return VerdictRow(*pair, "excluded", excluded.rule, excluded.reason)
+        planned = any(r.planned for r in rows)
+        why = None if planned else not_certifiable_reason(self.scenario)
+        if why is not None:
+            return VerdictRow(*pair, "unknown", "certificate", why)
+        space, goal, _ = self.model(pair)
+        return VerdictRow(*pair, *placement_verdict(space, goal, planned, bool(rows and rows[0].straight)))
 
     def placement(self, pair: tuple[int, int], trials: int) -> tuple[list[TrialRow], Exclusion | None]:
         """All trials of one placement, or the reason it cannot hold the object."""
@@ -139,6 +158,16 @@ class SolidSweeper:
         return rows, None
 
     @staticmethod
+    def verdict(pair: tuple[int, int], rows: list[TrialRow], excluded: Exclusion | None) -> VerdictRow:
+        """The placement's ``verdicts`` row: a solid's C-space has no certificate (docs/certificates.md)."""
+        if excluded is not None:
+            return VerdictRow(*pair, "excluded", excluded.rule, excluded.reason)
+        if any(r.planned for r in rows):
+            return VerdictRow(*pair, "planned", "straight" if rows[0].straight else "rrt", "planned by the sweep's trials")
+        return VerdictRow(*pair, "unknown", "certificate", "not certifiable: a solid's C-space comes from a contact "
+                          "solve per state, with no closed-form bounds on a cell")
+
+    @staticmethod
     def _row(pair, trial, result, seconds) -> TrialRow:
         ok = bool(result.feasible)
         goal = None if result.goal is None or result.goal.phi is None else result.space.basis @ result.goal.phi
@@ -170,13 +199,18 @@ def _sweeper(scenario_json: str):
 def run_batch(task: SweepTask) -> BatchResult:
     """Worker entry point: plan every placement of a batch (picklable for processes and Dask)."""
     sweeper = _sweeper(task.scenario_json)
-    rows, exclusions = [], []
+    rows, exclusions, verdicts = [], [], []
     for pair in task.pairs:
+        pair = tuple(pair)
         try:
-            r, ex = sweeper.placement(tuple(pair), task.trials)
+            r, ex = sweeper.placement(pair, task.trials)
         except NUMERICAL_ERRORS as exc:  # deterministic: a rerun would fail alike
             r, ex = [], Exclusion(*pair, "error", f"{exc.__class__.__name__}: {exc}")
+        try:
+            verdicts.append(sweeper.verdict(pair, r, ex))
+        except NUMERICAL_ERRORS as exc:
+            verdicts.append(VerdictRow(*pair, "unknown", "certificate", f"{exc.__class__.__name__}: {exc}"))
         rows.extend(r)
         if ex is not None:
             exclusions.append(ex)
-    return BatchResult(task.pairs, tuple(rows), tuple(exclusions))
+    return BatchResult(task.pairs, tuple(rows), tuple(exclusions), tuple(verdicts))
