@@ -83,7 +83,9 @@ class CertifyOptions:
     max_level : int
         Cells are never split below 2^-max_level of the box.
     witness_tries : int
-        At most this many witness polylines are tried through chains of cells.
+        At most this many witness roadmaps are built (each when the cells have tripled).
+    max_split : int
+        At most this many cells (count) are split per round (the cheapest chain's, then the largest).
     """
 
     box: float = 3.0
@@ -92,6 +94,7 @@ class CertifyOptions:
     start_level: int = 2
     max_level: int = 40
     witness_tries: int = 40
+    max_split: int = 2048
 
     def __post_init__(self):
         if not self.box > 0 or self.max_cells < 1 or not self.max_seconds > 0:
@@ -660,6 +663,16 @@ def certify(space, goal=None, options: CertifyOptions | None = None) -> Verdict:
     tree = _Octree(forms, opts.start_level)
     tries, next_try = 0, 0
     slack = 1e-9 * (1 + np.abs(w_goal).max())
+    # rest and the goal are close in w: split the mixed cells holding either until no cell holds both
+    # (every chain runs through them; no need to search for chains meanwhile)
+    while True:
+        starts = tree.containing(np.zeros(3))
+        goals = tree.containing(w_goal, slack)
+        both = np.intersect1d(starts, goals)
+        both = both[(tree.status[both] == _MIXED) & (tree.lev[both] < opts.max_level)]
+        if not len(both):
+            break
+        tree.split(np.union1d(starts, goals)[tree.lev[np.union1d(starts, goals)] < opts.max_level])
 
     def stop(verdict, reason, **kw):
         return Verdict(verdict, reason, cells=tree.created, seconds=time.perf_counter() - t0, **base, **kw)
@@ -677,12 +690,16 @@ def certify(space, goal=None, options: CertifyOptions | None = None) -> Verdict:
                         certificate=cert)
         if tries < opts.witness_tries and tree.created >= next_try:
             tries += 1
-            next_try = 2 * tree.created
+            next_try = 3 * tree.created
             path = _roadmap_witness(space, tree, T, goal_psi)
             if path is not None:
                 return stop(REACHABLE, f"a witness path of {len(path) - 1} exactly valid segments through "
                             f"{len(chain)} cells", path=path, found_by="cells")
         can = np.flatnonzero(on & tree.leaf & (tree.status == _MIXED) & (tree.lev < opts.max_level))
+        if len(can) > opts.max_split:  # a plateau of equally cheap chains: the found chain and the largest cells
+            chain_mixed = [u for u in chain if tree.status[u] == _MIXED and tree.lev[u] < opts.max_level]
+            big = can[np.argsort(tree.lev[can], kind="stable")[:opts.max_split]]
+            can = np.union1d(big, np.asarray(chain_mixed, np.int64))
         if not len(can):
             return stop(UNKNOWN, f"budget exhausted: cells at the finest level ({opts.max_level}) on every chain")
         if tree.created + 8 * len(can) > opts.max_cells:
