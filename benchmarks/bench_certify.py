@@ -2,7 +2,8 @@
 
 A placement counts as failing when all 5 sweep trials fail at a budget of 200 planner
 iterations (the sweep's seeds). Prints the verdict counts and the distribution (median, p90,
-max) of the certifier's wall-clock time, and how many cells it needed.
+max) of the certifier's wall-clock and CPU time (CPU time is steadier on a shared machine), and
+how many cells it needed.
 
     PYTHONPATH=src python benchmarks/bench_certify.py [--placements N] [--seed S]
 """
@@ -52,17 +53,20 @@ def main() -> None:
     sc = fl.load_scenario(ROOT / "examples" / "ellipse_hollow.toml").replace(planner={"max_iterations": 200})
     cases = failing_placements(sc, args.placements, np.random.default_rng(args.seed))
     opts = CertifyOptions()
-    times, cells, verdicts = [], [], Counter()
+    times, cpu, cells, verdicts = [], [], [], Counter()
     for pair, space, goal in cases:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         v = certify(space, goal, opts)
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
         cells.append(v.cells)
         verdicts[v.verdict] += 1
-    t = np.array(times) * 1e3
     print(f"{len(cases)} failing placements of the ellipse (budget 200, 5 trials), seed {args.seed}")
     print("verdicts: " + ", ".join(f"{k} {n}" for k, n in sorted(verdicts.items())))
-    print(f"certifier time (ms): median {np.median(t):.0f}, p90 {np.percentile(t, 90):.0f}, max {t.max():.0f}")
+    for what, values in (("wall-clock", times), ("CPU", cpu)):
+        t = np.array(values) * 1e3
+        print(f"certifier {what} time (ms): median {np.median(t):.0f}, p90 {np.percentile(t, 90):.0f}, "
+              f"max {t.max():.0f}")
     print(f"cells: median {np.median(cells):.0f}, p90 {np.percentile(cells, 90):.0f}, max {max(cells)}")
 
 
