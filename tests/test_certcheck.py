@@ -16,16 +16,45 @@ from fingerlift.hollow.certify import cell_boxes, certify
 from fingerlift.hollow.cspace import HollowCSpace, PreparedRing
 from fingerlift.hollow.goal import least_work_goal
 
-from conftest import EXAMPLES
+from conftest import hollow_dict
+
+
+RING = """
+name = "ring-36"
+[object]
+kind = "hollow"
+shape = "ellipse"
+width = 0.164
+height = 0.118
+nodes = 36
+wall = 0.0018
+depth = 0.012
+[material]
+young = 5e7
+density = 1000
+[grasp]
+mu = 0.8
+kappa = 0.9
+fingers = [{f1}, {f2}]
+"""
+PAIR = (18, 15)  # a placement of the 36-node ellipse with no path (about 700 cells)
+
+
+def ring_scenario(path):
+    """The 36-node ellipse with the fingers on PAIR, as a TOML file."""
+    sc = fl.Scenario.from_dict(hollow_dict(object={"nodes": 36}))
+    f1, f2 = (sc.outline[i].tolist() for i in PAIR)
+    path.write_text(RING.format(f1=f1, f2=f2))
+    return path
 
 
 @cache
 def certificate() -> str:
-    """A failing placement of the shipped ellipse, certified unreachable (as JSON text)."""
-    sc = fl.load_scenario(EXAMPLES / "ellipse_hollow.toml")
+    """A failing placement of a 36-node ellipse, certified unreachable (as JSON text)."""
+    sc = fl.Scenario.from_dict(hollow_dict(object={"nodes": 36}))
     obj = sc.build_object()
     g = sc.spec.grasp
-    space = HollowCSpace.build(obj, (7, 15), sc.support_nodes, g.mu, g.kappa, prepared=PreparedRing.of(obj, sc.support_nodes))
+    space = HollowCSpace.build(obj, PAIR, sc.support_nodes, g.mu, g.kappa, prepared=PreparedRing.of(obj, sc.support_nodes))
     v = certify(space, least_work_goal(space))
     assert v.verdict == "unreachable"
     return json.dumps(v.certificate.to_json())
@@ -128,12 +157,7 @@ def test_independent_of_the_package():
 
 
 def test_certify_command(tmp_path):
-    sc = fl.load_scenario(EXAMPLES / "ellipse_hollow.toml")
-    pts = sc.outline
-    text = (EXAMPLES / "ellipse_hollow.toml").read_text().replace(
-        "fingers = [[-0.082, 0.057], [0.082, 0.057]]", f"fingers = [{pts[7].tolist()}, {pts[15].tolist()}]")
-    scenario = tmp_path / "fail.toml"
-    scenario.write_text(text)
+    scenario = ring_scenario(tmp_path / "fail.toml")
     assert main(["certify", str(scenario), "--out", str(tmp_path / "out")]) == 0
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["verdict"] == "unreachable"
