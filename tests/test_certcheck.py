@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-import copy
 import json
 from functools import cache
 
 import numpy as np
-import pytest
 
 import fingerlift as fl
 from fingerlift.certcheck import check, check_file
