@@ -16,6 +16,7 @@ import sys
 import threading
 import traceback
 from pathlib import Path
+from typing import Optional
 
 import typer
 
@@ -72,7 +73,7 @@ def show(scenario: Path = typer.Argument(..., help="scenario TOML file"),
 @app.command()
 def plan(scenario: Path = typer.Argument(..., help="scenario TOML file"),
          out: Path = typer.Option(..., "--out", help="output directory for plan.json and figures"),
-         seed: int | None = typer.Option(None, help="override the scenario's seed"),
+         seed: Optional[int] = typer.Option(None, help="override the scenario's seed"),
          figures: bool = typer.Option(True, "--figures/--no-figures", help="draw the figures"),
          quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress messages")):
     """Plan, replay, and write DIR/plan.json and the figures."""
@@ -104,8 +105,8 @@ def sweep(scenario: Path = typer.Argument(..., help="scenario TOML file"),
           stride: int = typer.Option(1, help="every K-th node is a candidate finger node"),
           trials: int = typer.Option(5, help="planning attempts per placement"),
           workers: int = typer.Option(1, help="local worker processes"),
-          scheduler: str | None = typer.Option(None, help="Dask distributed scheduler address"),
-          max_iterations: int | None = typer.Option(
+          scheduler: Optional[str] = typer.Option(None, help="Dask distributed scheduler address"),
+          max_iterations: Optional[int] = typer.Option(
               None, help="planner budget per trial, overriding [planner] max_iterations (part of the store's identity)"),
           quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar")):
     """Plan every finger placement (resumable); results go to an SQLite store."""
