@@ -3,14 +3,14 @@
 The RRT (Section III-D) can only fail to find a path; this module decides. The C-space of a
 hollow placement is cut by eight quadratic constraints g_j(Psi) = Psi^T Q_j Psi + b_j . Psi + c_j
 (the factorized eqs. 17-18 and the support forces of eq. 19, scaled dimensionless: see
-:meth:`~fingerlift.cspace.HollowCSpace.quadratic_forms`); a state is valid when every
+:meth:`~fingerlift.hollow.cspace.HollowCSpace.quadratic_forms`); a state is valid when every
 g_j >= -rtol. Translating both fingers along x (V1) changes nothing, so everything lives in
 the 3-D planning coordinates q, Psi = U q.
 
 :func:`certify` returns
 
 * ``reachable`` with a polyline from rest to the goal whose every segment passes the exact
-  segment test :func:`~fingerlift.motion.check_segment`;
+  segment test :func:`~fingerlift.hollow.motion.check_segment`;
 * ``unreachable`` with a :class:`Certificate`: a tiling of a box around rest by cells, every
   removed cell proven invalid on the whole closed cell, and the kept cells around the start and
   around the goal in groups that do not touch. Then no continuous path of valid states from rest
@@ -29,12 +29,16 @@ Method (docs/certificates.md has the soundness argument step by step):
    p = 2 Q m + b; each coordinate's part a_i u_i^2 + p_i u_i is bounded exactly on [-1, 1] and
    the cross terms by |Q_ik| h^2. A cell is removed when some g_j is < -rtol on the whole cell
    (upper bound plus rounding allowance), or when a convex combination
-   lambda g_j + (1 - lambda) g_k is (then no point of the cell satisfies both). A cell is *full*
-   when every lower bound is >= -rtol (all of it valid), else *mixed*.
-3. Connectivity: kept cells touching at a face, an edge or a corner are neighbours. The shortest
-   chain of kept cells from the start's cells to the goal's cells (fewest mixed cells) is found;
-   its mixed cells are split in eight; repeat. No chain: unreachable. A chain through full cells:
-   a witness polyline through it is tried with the exact segment test.
+   lambda g_j + (1 - lambda) g_k is (then no point of the cell satisfies both), or when it lies
+   outside the box. A cell is *full* when every lower bound is >= -rtol (all of it valid), else
+   *mixed*.
+3. Connectivity: kept cells touching at a face, an edge or a corner are neighbours. The cheapest
+   chains of kept cells from the start's cells to the goal's cells (fewest mixed cells) are
+   found; their mixed cells are split in eight; repeat. No chain: unreachable.
+4. Witnesses: whenever the cells have tripled, a roadmap over the kept cells (each cell's most
+   interior valid point, joined to its neighbours' by the exact segment test, rest and the goal
+   to every point they see) is searched for a path; found: reachable. Before any cell, the
+   straight segment and two-segment polylines along the start cone's most interior ray are tried.
 """
 
 from __future__ import annotations
