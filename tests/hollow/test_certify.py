@@ -352,3 +352,21 @@ def test_plan_after_a_failed_rrt(tmp_path):
     (tmp_path / "fail.toml").write_text(text + "\n[planner]\nmax_iterations = 200\n")
     assert main(["plan", str(tmp_path / "fail.toml"), "--out", str(tmp_path / "out"), "--no-figures", "-q"]) == 1
     assert json.loads((tmp_path / "out" / "plan.json").read_text())["certificate"]["verdict"] == UNREACHABLE
+
+
+def test_plan_found_by_the_certificate():
+    """A placement the RRT misses at 200 iterations: the witness is post-processed and replayed."""
+    from fingerlift.plan import plan
+
+    sc = ring("ellipse-example")[0]
+    pts = sc.outline
+    missed = sc.replace(grasp={"fingers": [pts[55].tolist(), pts[86].tolist()]}, planner={"max_iterations": 200})
+    result = plan(missed)
+    data = result.to_json()
+    assert data["feasible"] and data["found_by"] == "certificate" and data["certificate"]["verdict"] == REACHABLE
+    assert result.replay is not None and "replay" in data
+    path = np.array(data["path"])
+    assert np.array_equal(path[0], np.zeros(4)) and np.array_equal(path[-1], result.goal.psi)
+    for a, b in zip(path[:-1], path[1:]):
+        assert check_segment(result.space, a, b).valid
+    assert len(path) <= len(data["rrt_path"])  # a subsequence of the witness
