@@ -17,7 +17,6 @@ from ..scenario import Scenario
 from .cspace import HollowCSpace
 from .exact import nonlinear_report
 from .exact_plan import plan_exact
-from ..planning.postprocess import minimum_turns, sequential_drop
 from .goal import Goal, least_work_goal, straight_squeeze_goal
 from .motion import SegmentCheck, check_segment
 from .planner import PathResult, plan_path
@@ -94,7 +93,7 @@ class HollowPlan:
     def to_json(self) -> dict:
         """The plan in the ``plan.json`` format of the interfaces spec (plus extra fields)."""
         sp_, g = self.space, self.goal
-        lst = lambda a: None if a is None else np.asarray(a, float).tolist()
+        lst = lambda a: None if a is None else np.asarray(a, float).tolist()  # noqa: E731
         out = {
             "kind": "hollow",
             "scenario": self.scenario.name,
