@@ -5,6 +5,7 @@ the exclusion rules of :mod:`fingerlift.sweep` applied first.
 from __future__ import annotations
 
 import json
+import math
 import time
 from functools import lru_cache
 
@@ -49,7 +50,7 @@ class HollowSweeper:
     def verdict(self, pair: tuple[int, int], rows: list[TrialRow], excluded: Exclusion | None) -> VerdictRow:
         """The placement's row of the ``verdicts`` table: its trials' outcome, or the certifier's
         (:func:`fingerlift.hollow.certify.placement_verdict`) when every trial failed."""
-        from ..hollow.certify import not_certifiable_reason, placement_verdict
+        from ..hollow.certify import CertifyOptions, not_certifiable_reason, placement_verdict
 
         if excluded is not None:
             return VerdictRow(*pair, "excluded", excluded.rule, excluded.reason)
@@ -58,7 +59,9 @@ class HollowSweeper:
         if why is not None:
             return VerdictRow(*pair, "unknown", "certificate", why)
         space, goal, _ = self.model(pair)
-        return VerdictRow(*pair, *placement_verdict(space, goal, planned, bool(rows and rows[0].straight)))
+        # a budget of cells only, no seconds: the verdict must not depend on the machine or its load
+        options = CertifyOptions(max_seconds=math.inf)
+        return VerdictRow(*pair, *placement_verdict(space, goal, planned, bool(rows and rows[0].straight), options))
 
     def placement(self, pair: tuple[int, int], trials: int) -> tuple[list[TrialRow], Exclusion | None]:
         """All trials of one placement, or the reason it cannot hold the object."""
