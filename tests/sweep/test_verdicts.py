@@ -85,3 +85,23 @@ def test_resume_keeps_verdicts(swept):
     run_sweep(scenario, store, SweepOptions(stride=3, trials=2))
     assert read_verdicts(store) == before
     assert Path(store).exists()
+
+
+def test_summary_and_report_count_the_verdicts(swept, tmp_path):
+    """The summary line, summary.md and the map show planned / proven unreachable / unknown apart."""
+    from fingerlift.sweep import summarize
+    from fingerlift.sweep.report import _VERDICT_CODE, SweepData, _outcome, write_report
+
+    _, store = swept
+    counts = {}
+    for v in read_verdicts(store):
+        counts[v["verdict"]] = counts.get(v["verdict"], 0) + 1
+    s = summarize(store)
+    assert {k: s.verdicts.get(k, 0) for k in counts} == counts
+    assert f"{counts.get('unreachable', 0)} proven unreachable" in s.text()
+    write_report(store, tmp_path)
+    md = (tmp_path / "summary.md").read_text()
+    assert " / ".join(str(counts.get(k, 0)) for k in ("planned", "unreachable", "unknown", "excluded")) in md
+    data = SweepData(store)
+    codes = {_outcome(st, data.verdicts.get((st.finger1, st.finger2))) for st in data.stats}
+    assert _VERDICT_CODE["unreachable"] in codes  # drawn apart from "neither"

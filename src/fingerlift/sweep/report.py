@@ -33,7 +33,7 @@ from ..viz.common import MM
 from .placements import candidate_nodes, placements
 from .rows import SweepOptions, TrialRow
 from .stats import SweepSummary, placement_stats, summarize
-from .store import read_exclusions, read_meta, read_rows
+from .store import read_exclusions, read_meta, read_rows, read_verdicts
 
 MJ = 1e3  # J -> mJ
 
@@ -43,21 +43,31 @@ OUTCOMES = (
     ("planning and straight squeeze", "tab:green"),
     ("planning only", "tab:blue"),
     ("straight squeeze only", "tab:orange"),
-    ("neither (planning failed in every trial)", "tab:red"),
+    ("neither (planning failed in every trial; no verdict stored)", "tab:red"),
     ("excluded: no lift-off state", "0.85"),
     ("excluded: no motion leaves the rest state", "0.65"),
     ("excluded: finger on a support", "0.4"),
     ("excluded: fingertip cannot touch there", "0.25"),
     ("excluded: numerical error", "black"),
     ("not swept yet (the sweep did not finish)", "violet"),
+    ("planned by the certifier's witness only (every RRT trial failed)", "tab:cyan"),
+    ("proven unreachable (certificate)", "darkred"),
+    ("unknown (RRT and certifier gave up)", "gold"),
 )
-_UNSWEPT_CODE = len(OUTCOMES) - 1
+_UNSWEPT_CODE = 10
+_VERDICT_CODE = {"certificate": 11, "unreachable": 12, "unknown": 13}
 _EXCLUDED_CODE = {"no-lift-off": 5, "isolated-start": 6, "support": 7, "contact": 8, "error": 9}
 
 
-def _outcome(stats) -> int:
-    return {(True, True): 1, (True, False): 2, (False, True): 3, (False, False): 4}[(stats.by_planning,
-                                                                                      stats.by_straight)]
+def _outcome(stats, verdict: dict | None = None) -> int:
+    """The outcome class of a swept placement; where every trial failed, its verdict decides."""
+    code = {(True, True): 1, (True, False): 2, (False, True): 3, (False, False): 4}[(stats.by_planning,
+                                                                                    stats.by_straight)]
+    if code == 4 and verdict is not None:
+        if verdict["verdict"] == "planned" and verdict["found_by"] == "certificate":
+            return _VERDICT_CODE["certificate"]
+        return _VERDICT_CODE.get(verdict["verdict"], code)
+    return code
 
 
 class SweepData:
@@ -81,6 +91,8 @@ class SweepData:
         self.options = SweepOptions(**self.meta["options"])
         self.rows = read_rows(store)
         self.exclusions = read_exclusions(store)
+        #: placement -> its row of the ``verdicts`` table (stores made before it have none)
+        self.verdicts = {(v["finger1"], v["finger2"]): v for v in read_verdicts(store)}
         self.stats = placement_stats(self.rows)
         self.summary: SweepSummary = summarize(store)
         self.nodes = candidate_nodes(self.scenario, self.options.stride)
@@ -173,7 +185,8 @@ def _matrix_axes(ax, data: SweepData, title: str) -> None:
 
 def plot_placements(data: SweepData, path: Path) -> Path:
     """The map of outcomes: finger x finger matrix and the outline (see the module docstring)."""
-    M = data.matrix(_outcome, lambda e: _EXCLUDED_CODE[e["rule"]], 0, _UNSWEPT_CODE)
+    M = data.matrix(lambda s: _outcome(s, data.verdicts.get((s.finger1, s.finger2))),
+                    lambda e: _EXCLUDED_CODE[e["rule"]], 0, _UNSWEPT_CODE)
     cmap = ListedColormap([c for _, c in OUTCOMES])
     norm = BoundaryNorm(np.arange(len(OUTCOMES) + 1) - 0.5, len(OUTCOMES))
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(13, 5.6), gridspec_kw={"width_ratios": [1, 1.15]})
@@ -184,8 +197,10 @@ def plot_placements(data: SweepData, path: Path) -> Path:
               loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2, fontsize=8)
     _draw_outline(ax2, data, data.node_share(), "share of the node's placements graspable\nby planning")
     s = data.summary
+    verdicts = (f"\nverdicts: {s.verdicts.get('planned', 0)} planned, {s.verdicts.get('unreachable', 0)} proven "
+                f"unreachable, {s.verdicts.get('unknown', 0)} unknown" if s.verdicts else "")
     ax2.set_title(f"{s.name}: of {s.candidates} placements, graspable\nby planning {s.by_planning}, "
-                  f"by straight squeeze {s.by_straight}", fontsize=10)
+                  f"by straight squeeze {s.by_straight}{verdicts}", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -265,6 +280,9 @@ def summary_markdown(data: SweepData) -> str:
         *[(f"excluded: {rule}", n) for rule, n in sorted(s.excluded.items())],
         ("swept placements (complete)", f"{s.swept} ({s.complete})"),
         ("not swept yet", len(data.unswept)),
+        *([("verdicts: planned / proven unreachable / unknown / excluded",
+            " / ".join(str(s.verdicts.get(k, 0)) for k in ("planned", "unreachable", "unknown", "excluded"))),
+           ("planned by the certifier's witness only", s.verdicts.get("certificate_only", 0))] if s.verdicts else []),
         (f"graspable by planning (any of {T} trials)", s.by_planning),
         ("graspable by straight squeeze (best lift-off it reaches)", s.by_straight),
         ("graspable by straight squeeze to the least-work goal", s.by_straight_to_goal),

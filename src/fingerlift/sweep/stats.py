@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +12,7 @@ import numpy as np
 from ..scenario import Scenario
 from .placements import placements
 from .rows import SweepOptions
-from .store import read_exclusions, read_meta, read_rows
+from .store import read_exclusions, read_meta, read_rows, read_verdicts
 
 
 # -- statistics -------------------------------------------------------------------------
@@ -100,6 +100,9 @@ class SweepSummary:
         best lift-off it reaches, and by a straight squeeze to the least-work goal.
     median_saved : float or None
         Median over placements graspable both ways of the work saved by planning.
+    verdicts : dict
+        Placements per verdict of the ``verdicts`` table ('planned', 'unreachable', 'unknown',
+        'excluded'), and ``certificate_only``: planned by the certifier's witness alone.
     """
 
     name: str
@@ -113,6 +116,7 @@ class SweepSummary:
     by_straight: int
     by_straight_to_goal: int
     median_saved: float | None
+    verdicts: dict = field(default_factory=dict)
 
     @property
     def enlargement(self) -> float | None:
@@ -127,7 +131,14 @@ class SweepSummary:
         return (f"{self.name}: {self.candidates} placements (stride {self.stride}), excluded {sum(self.excluded.values())} "
                 f"({excl}); {self.complete}/{self.swept} swept placements complete x {self.trials} trials; "
                 f"graspable by planning {self.by_planning}, by straight squeeze {self.by_straight} ({factor}); "
-                f"median work saved {saved}")
+                f"median work saved {saved}" + (f"; verdicts: {self.verdict_text()}" if self.verdicts else ""))
+
+    def verdict_text(self) -> str:
+        """The verdict counts: planned (by the certifier only), proven unreachable, unknown, excluded."""
+        v = self.verdicts
+        return (f"{v.get('planned', 0)} planned ({v.get('certificate_only', 0)} by the certifier only), "
+                f"{v.get('unreachable', 0)} proven unreachable, {v.get('unknown', 0)} unknown, "
+                f"{v.get('excluded', 0)} excluded")
 
 
 def summarize(store: str | Path) -> SweepSummary:
@@ -140,7 +151,12 @@ def summarize(store: str | Path) -> SweepSummary:
     for e in read_exclusions(store):
         excluded[e["rule"]] = excluded.get(e["rule"], 0) + 1
     saved = [s.saved for s in stats if s.saved is not None]
+    verdicts: dict[str, int] = {}
+    for v in read_verdicts(store):
+        verdicts[v["verdict"]] = verdicts.get(v["verdict"], 0) + 1
+        if v["verdict"] == "planned" and v["found_by"] == "certificate":
+            verdicts["certificate_only"] = verdicts.get("certificate_only", 0) + 1
     return SweepSummary(scenario.name, opts.stride, opts.trials, len(placements(scenario, opts.stride)), excluded,
                         len(stats), sum(s.trials >= opts.trials for s in stats), sum(s.by_planning for s in stats),
                         sum(s.by_straight for s in stats), sum(s.straight for s in stats),
-                        float(np.median(saved)) if saved else None)
+                        float(np.median(saved)) if saved else None, verdicts)
