@@ -89,12 +89,12 @@ def test_a_partial_store_is_reported_as_partial(full, tmp_path, capsys):
 
 
 def test_unswept_placements_are_drawn_as_their_own_category(full, tmp_path):
-    from fingerlift.sweep.report import OUTCOMES, SweepData
+    from fingerlift.sweep.report import OUTCOMES, UNSWEPT_CODE, SweepData
 
     store, gone = partial_copy(full, tmp_path)
     data = SweepData(store)
     assert sorted(data.unswept) == sorted(gone)
-    code = len(OUTCOMES) - 1
+    code = UNSWEPT_CODE
     assert "not swept" in OUTCOMES[code][0]
     M = data.matrix(lambda s: 1, lambda e: 5, 0, code)
     index = {int(n): k for k, n in enumerate(data.nodes)}

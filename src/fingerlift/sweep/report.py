@@ -54,7 +54,7 @@ OUTCOMES = (
     ("proven unreachable (certificate)", "darkred"),
     ("unknown (RRT and certifier gave up)", "gold"),
 )
-_UNSWEPT_CODE = 10
+UNSWEPT_CODE = 10
 _VERDICT_CODE = {"certificate": 11, "unreachable": 12, "unknown": 13}
 _EXCLUDED_CODE = {"no-lift-off": 5, "isolated-start": 6, "support": 7, "contact": 8, "error": 9}
 
@@ -186,7 +186,7 @@ def _matrix_axes(ax, data: SweepData, title: str) -> None:
 def plot_placements(data: SweepData, path: Path) -> Path:
     """The map of outcomes: finger x finger matrix and the outline (see the module docstring)."""
     M = data.matrix(lambda s: _outcome(s, data.verdicts.get((s.finger1, s.finger2))),
-                    lambda e: _EXCLUDED_CODE[e["rule"]], 0, _UNSWEPT_CODE)
+                    lambda e: _EXCLUDED_CODE[e["rule"]], 0, UNSWEPT_CODE)
     cmap = ListedColormap([c for _, c in OUTCOMES])
     norm = BoundaryNorm(np.arange(len(OUTCOMES) + 1) - 0.5, len(OUTCOMES))
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(13, 5.6), gridspec_kw={"width_ratios": [1, 1.15]})
