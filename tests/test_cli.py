@@ -65,3 +65,14 @@ def test_show_solid_writes_the_resting_state(tmp_path):
     assert min(s["table_forces"]) >= 0 and len(s["table_nodes"]) >= 2
     assert len(s["gravity_displacement"]) == s["nodes"]
     assert (out / "rest.png").stat().st_size > 10_000
+
+
+def test_an_unreachable_placement_exits_1_and_its_certificate_checks(tmp_path, capsys):
+    """The README's certificate example: plan says 'no path exists', certify writes a proof that
+    the independent checker accepts."""
+    sc = str(EXAMPLES / "certify" / "ellipse_unreachable.toml")
+    assert main(["plan", sc, "--out", str(tmp_path / "p"), "--no-figures", "-q"]) == 1
+    data = json.loads((tmp_path / "p" / "plan.json").read_text())
+    assert data["reason"].startswith("no path exists") and data["certificate"]["verdict"] == "unreachable"
+    assert main(["certify", sc, "--out", str(tmp_path / "c")]) == 0
+    assert main(["check-certificate", str(tmp_path / "c" / "certificate.json")]) == 0

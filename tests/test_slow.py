@@ -26,3 +26,42 @@ def test_planning_enlarges_the_ellipses_graspable_region(tmp_path, ellipse):
         per.setdefault((r["finger1"], r["finger2"]), []).append(r["planned"])
     mixed = sum(1 for v in per.values() if 0 < sum(v) < len(v))
     assert mixed < 0.05 * len(per)
+
+
+def _number(text: str, pattern: str) -> int:
+    import re
+
+    m = re.search(pattern, text, flags=re.S)
+    assert m, f"README no longer says {pattern!r}"
+    return int(m.group(1).replace(",", ""))
+
+
+def test_the_readmes_whole_map_numbers(tmp_path, ellipse):
+    """Every count the README gives for the whole map, re-derived by its own command (about 5 to 8
+    minutes on 2 cores): they cannot drift from what the code computes."""
+    from conftest import ROOT
+    from fingerlift.sweep.report import SweepData
+
+    text = (ROOT / "README.md").read_text()
+    text = text[text.index("## Graspable regions"):text.index("## Solid objects")]
+    store = tmp_path / "ellipse.sqlite"
+    run_sweep(ellipse.replace(planner={"max_iterations": 200}), store, SweepOptions(stride=1, trials=5), workers=2)
+    s = summarize(store)
+    data = SweepData(store)
+    counts = [p.successes for p in data.stats]
+    assert _number(text, r"of the ([\d,]+) placements") == s.candidates
+    assert _number(text, r"([\d,]+) are excluded exactly") == sum(s.excluded.values())
+    assert _number(text, r"\(([\d,]+) with\s+a finger on a support") == s.excluded["support"]
+    assert _number(text, r"([\d,]+) with no valid lift-off state") == s.excluded["no-lift-off"]
+    assert _number(text, r"([\d,]+) whose resting state is an\s+isolated point") == s.excluded["isolated-start"]
+    assert _number(text, r"\*\*([\d,]+) are graspable by a planned path\*\*") == s.by_planning
+    assert _number(text, r"\*\*([\d,]+) by a\s+straight squeeze\*\*") == s.by_straight
+    assert _number(text, r"\(([\d,]+) if it must\s+reach the least-work goal\)") == s.by_straight_to_goal
+    assert _number(text, r"([\d,]+) placements succeed in all\s+5 trials") == counts.count(5)
+    assert _number(text, r"([\d,]+) in none") == counts.count(0)
+    assert _number(text, r"([\d,]+) in some") == len(counts) - counts.count(5) - counts.count(0)
+    v = s.verdicts
+    assert _number(text, r"Verdicts: ([\d,]+) planned") == v.get("planned", 0)
+    assert _number(text, r"\(([\d,]+) of them by the certifier's witness alone\)") == v.get("certificate_only", 0)
+    assert _number(text, r"([\d,]+) proven\s+unreachable, [\d,]+ unknown") == v.get("unreachable", 0)
+    assert _number(text, r"unreachable, ([\d,]+) unknown") == v.get("unknown", 0)
