@@ -43,6 +43,13 @@ def dense_lift_off(space, goal, span=5.0, n=20001):
     return psi[ok]
 
 
+def untimed(data: dict) -> dict:
+    """plan.json without what is measured rather than computed (the certifier's wall seconds)."""
+    if data.get("certificate"):
+        data = {**data, "certificate": {k: v for k, v in data["certificate"].items() if k != "seconds"}}
+    return data
+
+
 @settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(scenarios())
 def test_random_scenarios_obey_the_invariants(sc):
@@ -69,7 +76,7 @@ def test_random_scenarios_obey_the_invariants(sc):
         for a, b in zip(path[:-1], path[1:]):
             assert check_segment(sp_, a, b).valid
         assert DirectModel(sc.build_object(), sp_).check_path(path, samples=25) == []
-        assert dumps(plan(sc, do_replay=False).to_json()) == dumps(r.to_json())
+        assert dumps(untimed(plan(sc, do_replay=False).to_json())) == dumps(untimed(r.to_json()))
 
 
 def issue_case(density=1420.0) -> fl.Scenario:
