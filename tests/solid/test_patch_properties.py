@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from solid_checker import check_state
 from test_solid_contact import as_report, motion
@@ -14,7 +14,7 @@ from test_solid_contact import as_report, motion
 from fingerlift.errors import ScenarioError
 from fingerlift.fem.rest import solid_rest
 from fingerlift.scenario import Scenario
-from fingerlift.solid.contact import BoundaryModel, simulate, touching_state
+from fingerlift.solid.contact import BoundaryModel, ContactError, simulate, touching_state
 
 
 @settings(max_examples=2, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -33,7 +33,11 @@ def test_random_graded_solids_make_patches_of_more_than_three_nodes(size, aspect
         return  # a fingertip wider than the coarse spacing allows, or a finger off the outline
     obj = sc.build_object()
     model = BoundaryModel.of(obj, mu, radius)
-    stt = touching_state(model, solid_rest(obj), sc.finger_nodes)
+    try:
+        stt = touching_state(model, solid_rest(obj), sc.finger_nodes)
+    except ContactError as exc:  # a large fingertip low on a flat object: refused, rightly, before any motion
+        assume("would cut" not in str(exc))
+        raise
     step = 0.05 * sc.grading.half_widths[:2].min()
     for _ in range(400):  # squeeze until each finger pushes with the weight (the grading's load)
         if min(np.linalg.norm(stt.finger_force(j)) for j in range(2)) >= obj.weight:
