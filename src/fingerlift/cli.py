@@ -108,6 +108,8 @@ def sweep(scenario: Path = typer.Argument(..., help="scenario TOML file"),
           scheduler: Optional[str] = typer.Option(None, help="Dask distributed scheduler address"),
           max_iterations: Optional[int] = typer.Option(
               None, help="planner budget per trial, overriding [planner] max_iterations (part of the store's identity)"),
+          mechanics: Optional[str] = typer.Option(
+              None, help="linear or nonlinear: overrides [mechanics] model (default: the scenario's own)"),
           quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar")):
     """Plan every finger placement (resumable); results go to an SQLite store."""
     from .scenario import load_scenario
@@ -122,8 +124,12 @@ def sweep(scenario: Path = typer.Argument(..., help="scenario TOML file"),
     if scheduler is None and workers > cores:
         typer.echo(f"fingerlift: warning: --workers {workers} is more than the {cores} core(s) available; "
                    "the extra processes only add memory and switching", err=True)
+    if mechanics is not None and mechanics not in ("linear", "nonlinear"):
+        raise ScenarioError(f"must be 'linear' or 'nonlinear', not {mechanics!r}", key="--mechanics")
     if max_iterations is not None:
         sc = sc.replace(planner={"max_iterations": max_iterations})
+    if mechanics is not None:
+        sc = sc.replace(mechanics={"model": mechanics})
     summary = run_sweep(sc, out, SweepOptions(stride=stride, trials=trials), workers=workers,
                         scheduler=scheduler, progress=not quiet)
     typer.echo(summary)
@@ -132,12 +138,15 @@ def sweep(scenario: Path = typer.Argument(..., help="scenario TOML file"),
 @app.command()
 def report(store: Path = typer.Argument(..., help="SQLite store written by `fingerlift sweep`"),
            out: Path = typer.Option(..., "--out", help="output directory"),
-           csv: bool = typer.Option(True, "--csv/--no-csv", help="also export the rows as CSV")):
+           csv: bool = typer.Option(True, "--csv/--no-csv", help="also export the rows as CSV"),
+           compare: Optional[Path] = typer.Option(
+               None, "--compare", help="a second store of the same object and stride (the other mechanics): "
+               "also write compare.png and compare.md")):
     """Maps, statistics and a Markdown summary of a sweep."""
     from .sweep.report import write_report
 
     warn = lambda msg: typer.echo(f"fingerlift: warning: {msg}", err=True)  # noqa: E731
-    for f in write_report(store, out, csv=csv, warn=warn):
+    for f in write_report(store, out, csv=csv, warn=warn, compare=compare):
         typer.echo(str(f))
 
 

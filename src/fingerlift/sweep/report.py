@@ -12,7 +12,10 @@
 * ``work_saved.png``: the distribution of the work saved by the planned (least-work) goal
   against the best goal a straight squeeze reaches, where both lift the object;
 * ``summary.md``: the counts, the enlargement factor and the median work saved;
-* ``rows.csv`` and ``excluded.csv`` (optional): every row of the store.
+* ``rows.csv`` and ``excluded.csv`` (optional): every row of the store;
+* ``compare.png`` and ``compare.md`` (optional, :func:`compare_stores`): the placements
+  graspable in both of two stores of the same object and stride (e.g. swept under the linear
+  and under the exact mechanics), in one only, or in neither.
 
 Lengths are drawn in millimetres and work in millijoules; the store itself is SI.
 """
@@ -306,7 +309,111 @@ def _write_csv(path: Path, columns, rows) -> Path:
     return path
 
 
-def write_report(store: str | Path, out_dir: str | Path, csv: bool = True, warn=None) -> list[Path]:
+#: Classes of a placement in a comparison of two stores: (label, colour), codes 1.. (0: i = j)
+COMPARE_CLASSES = (
+    ("graspable in both", "tab:green"),
+    ("graspable under {a} only", "tab:blue"),
+    ("graspable under {b} only", "tab:orange"),
+    ("graspable in neither", "0.8"),
+)
+
+
+def graspable(data: SweepData) -> dict[tuple[int, int], bool]:
+    """Every placement of the store's object and stride -> whether it is graspable: a trial
+    planned it, or its verdict is 'planned' (a certifier's witness); excluded, failed and
+    unswept placements are not."""
+    planned = {(s.finger1, s.finger2) for s in data.stats if s.by_planning}
+    planned |= {p for p, v in data.verdicts.items() if v["verdict"] == "planned"}
+    return {p: p in planned for p in placements(data.scenario, data.options.stride)}
+
+
+def _model_name(data: SweepData) -> str:
+    return f"the {data.scenario.spec.mechanics.model} model"
+
+
+def compare_counts(a: SweepData, b: SweepData) -> dict[str, int]:
+    """The placements of two stores of the same object and stride by class: ``both``,
+    ``a_only``, ``b_only``, ``neither`` (they add up to the placements).
+
+    Raises
+    ------
+    ScenarioError
+        The stores differ in object, supports or stride.
+    """
+    from ..errors import ScenarioError
+
+    if a.scenario.spec.object != b.scenario.spec.object or a.scenario.support_nodes != b.scenario.support_nodes:
+        raise ScenarioError("the two stores sweep different objects or supports: nothing to compare", key="--compare")
+    if a.options.stride != b.options.stride:
+        raise ScenarioError(f"the two stores have different strides ({a.options.stride} and {b.options.stride})",
+                            key="--compare")
+    ga, gb = graspable(a), graspable(b)
+    counts = {"both": 0, "a_only": 0, "b_only": 0, "neither": 0}
+    for p, x in ga.items():
+        y = gb[p]
+        counts["both" if x and y else "a_only" if x else "b_only" if y else "neither"] += 1
+    return counts
+
+
+def _compare_files(a: SweepData, b: SweepData, out: Path, names: tuple[str, str]) -> list[Path]:
+    counts = compare_counts(a, b)
+    la, lb = _model_name(a), _model_name(b)
+    if la == lb:
+        la, lb = names
+    labels = [label.format(a=la, b=lb) for label, _ in COMPARE_CLASSES]
+    ga, gb = graspable(a), graspable(b)
+    code = {p: 1 if x and gb[p] else 2 if x else 3 if gb[p] else 4 for p, x in ga.items()}
+    index = {int(n): k for k, n in enumerate(a.nodes)}
+    M = np.zeros((len(a.nodes), len(a.nodes)))
+    for (i, j), c in code.items():
+        M[index[i], index[j]] = M[index[j], index[i]] = c
+    cmap = ListedColormap(["white"] + [c for _, c in COMPARE_CLASSES])
+    norm = BoundaryNorm(np.arange(len(COMPARE_CLASSES) + 2) - 0.5, len(COMPARE_CLASSES) + 1)
+    fig, ax = plt.subplots(figsize=(6.4, 6.6))
+    ax.imshow(M, cmap=cmap, norm=norm, origin="lower", interpolation="nearest")
+    _matrix_axes(ax, a, f"{a.scenario.name}: {len(code)} placements, graspable under\n{la} and under {lb}")
+    present = sorted(set(code.values()))  # no legend entry for an empty class
+    ax.legend(handles=[Patch(facecolor=COMPARE_CLASSES[c - 1][1], edgecolor="0.3",
+                             label=f"{labels[c - 1]} ({list(counts.values())[c - 1]})") for c in present],
+              loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2, fontsize=8)
+    fig.tight_layout()
+    png = out / "compare.png"
+    fig.savefig(png, dpi=120)
+    plt.close(fig)
+    md = out / "compare.md"
+    lines = [f"# {a.scenario.name}: graspable placements under {la} and {lb}", "",
+             f"{len(code)} placements (stride {a.options.stride}); graspable means a trial planned it or its "
+             "verdict is 'planned'.", "", "| class | placements |", "|---|---|"]
+    lines += [f"| {label} | {n} |" for label, n in zip(labels, counts.values())]
+    md.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return [png, md]
+
+
+def compare_stores(a: str | Path, b: str | Path, out_dir: str | Path) -> list[Path]:
+    """Compare two sweep stores of the same object and stride (e.g. one swept under the linear
+    model, one under the exact one): write ``compare.png`` (finger x finger matrix: graspable in
+    both, in one only, in neither) and ``compare.md`` (the counts) into ``out_dir`` (created;
+    other files in it are kept).
+
+    Returns
+    -------
+    list of Path
+        The files written.
+
+    Raises
+    ------
+    ScenarioError
+        A store is missing or not a sweep store, or the two differ in object or stride.
+    """
+    da, db = SweepData(a), SweepData(b)
+    compare_counts(da, db)  # checks before anything is written
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    return _compare_files(da, db, out, (Path(a).name, Path(b).name))
+
+
+def write_report(store: str | Path, out_dir: str | Path, csv: bool = True, warn=None,
+                 compare: str | Path | None = None) -> list[Path]:
     """Write the maps, statistics and summary of a sweep store into ``out_dir``.
 
     Parameters
@@ -320,6 +427,9 @@ def write_report(store: str | Path, out_dir: str | Path, csv: bool = True, warn=
     warn : callable, optional
         Called with a one-line warning when the store is partial (unswept placements are
         counted in ``summary.md`` and drawn as their own category).
+    compare : path, optional
+        A second store of the same object and stride: also write ``compare.png`` and
+        ``compare.md`` (:func:`compare_stores`).
 
     The store is read read-only; ``out_dir`` is checked before any work and receives this
     report's files only, swapped in at the end (:class:`fingerlift.output.RunFolder`).
@@ -340,9 +450,15 @@ def write_report(store: str | Path, out_dir: str | Path, csv: bool = True, warn=
 
     check_out_dir(out_dir)
     data = SweepData(store)  # reads and validates before anything is written
+    other = None
+    if compare is not None:
+        other = SweepData(compare)
+        compare_counts(data, other)
     run = RunFolder(out_dir, "report")
     with run:
         files = _write(data, run.path, csv)
+        if other is not None:
+            files += _compare_files(data, other, run.path, (Path(store).name, Path(compare).name))
         run.commit()
     message = data.partial()
     if message and warn is not None:

@@ -25,6 +25,12 @@ from .rows import BatchResult, Exclusion, SweepTask, TrialRow, VerdictRow
 class HollowSweeper:
     """Plans every trial of a placement on one ring; the object-wide work is done once.
 
+    Under ``[mechanics] model = "nonlinear"`` every trial is planned under geometrically exact
+    mechanics (:func:`fingerlift.hollow.exact_plan.plan_exact`): only the support rule excludes
+    (no-lift-off and isolated-start are facts of the linear model), a trial row's ``planned`` and
+    ``straight`` are the exact plan's and the exact straight squeeze's, and an unplanned
+    placement's verdict is 'unknown' (the certificates prove linear-model facts).
+
     Parameters
     ----------
     scenario : Scenario
@@ -33,6 +39,7 @@ class HollowSweeper:
 
     def __init__(self, scenario: Scenario):
         self.scenario = scenario
+        self.exact = scenario.spec.mechanics.model == "nonlinear"
         self.obj = scenario.build_object()
         self.prepared = PreparedRing.of(self.obj, scenario.support_nodes)
 
@@ -55,6 +62,9 @@ class HollowSweeper:
         if excluded is not None:
             return VerdictRow(*pair, "excluded", excluded.rule, excluded.reason)
         planned = any(r.planned for r in rows)
+        if planned and self.exact:
+            return VerdictRow(*pair, "planned", "straight" if rows[0].straight else "rrt",
+                              "planned by the sweep's trials under exact mechanics")
         why = None if planned else not_certifiable_reason(self.scenario)
         if why is not None:
             return VerdictRow(*pair, "unknown", "certificate", why)
@@ -69,6 +79,8 @@ class HollowSweeper:
         if excluded is not None:
             return [], excluded
         space, goal, straight_goal = self.model(pair)
+        if self.exact:
+            return self._exact_trials(pair, trials, space, (goal, straight_goal)), None
         if not goal.feasible:
             return [], Exclusion(*pair, "no-lift-off", goal.reason)
         if start_is_isolated(space):
@@ -81,6 +93,23 @@ class HollowSweeper:
             return [first] + [first._replace(trial=t, seconds=0.0) for t in range(1, trials)], None
         return [first] + [self._trial(pair, trial, space, (goal, straight_goal), margins)
                           for trial in range(1, trials)], None
+
+    def _exact_trials(self, pair, trials: int, space, goals) -> list[TrialRow]:
+        """The trials under exact mechanics. The exact plan draws random numbers only through the
+        linear RRT path it may re-target, which it uses only when the exact goal is feasible, the
+        exact straight squeeze fails and the linear goal is feasible; otherwise every trial plans
+        like trial 0, and the others repeat its row (and take no time)."""
+        rows = []
+        for trial in range(trials):
+            t0 = time.perf_counter()
+            result = plan(self.scenario, trial_seed(self.scenario, pair, trial), do_replay=False, space=space,
+                          goals=goals, certify=False)
+            # the linear margin (path_min_margin) is a linear-model number: not recorded here
+            rows.append(self._row(pair, trial, result, None, time.perf_counter() - t0))
+            straight_ok = result.straight is not None and bool(result.straight.valid)
+            if trial == 0 and (not result.goal.feasible or straight_ok or not goals[0].feasible):
+                return rows + [rows[0]._replace(trial=t, seconds=0.0) for t in range(1, trials)]
+        return rows
 
     def _trial(self, pair, trial: int, space, goals, margins: dict) -> TrialRow:
         t0 = time.perf_counter()
@@ -99,10 +128,11 @@ class HollowSweeper:
     @staticmethod
     def _row(pair, trial, result, margin, seconds) -> TrialRow:
         ok, path = bool(result.feasible), result.path
+        straight = result.straight is not None and bool(result.straight.valid)
+        psi = (None,) * 4 if result.goal.psi is None else (float(v) for v in result.goal.psi)
         return TrialRow(
-            pair[0], pair[1], trial, int(ok), int(bool(result.straight.valid)), result.goal.work,
-            *(float(v) for v in result.goal.psi), result.straight_goal.work,
-            len(path.path) - 1 if ok else None, int(path.iterations), margin, seconds)
+            pair[0], pair[1], trial, int(ok), int(straight), result.goal.work, *psi, result.straight_goal.work,
+            len(path.path) - 1 if ok else None, int(path.iterations) if path is not None else 0, margin, seconds)
 
 
 def solid_min_margin(result) -> float:
