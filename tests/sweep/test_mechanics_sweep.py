@@ -1,0 +1,126 @@
+"""Sweeps under exact mechanics (``fingerlift sweep --mechanics``) and the comparison of two maps
+(``fingerlift report --compare``, :func:`fingerlift.sweep.report.compare_stores`)."""
+
+from __future__ import annotations
+
+import pytest
+
+import fingerlift as fl
+from fingerlift.cli import main
+from fingerlift.hollow.certify import not_certifiable_reason
+from fingerlift.scenario import load_scenario
+from fingerlift.sweep import placement_scenario, placements, read_exclusions, read_meta, read_rows, trial_seed
+from fingerlift.sweep.report import compare_stores
+from fingerlift.sweep.store import read_verdicts
+
+# A 24-node ring (the paper's ellipse, coarsely meshed); stride 4 gives 15 placements
+SMALL = """
+name = "small-ring"
+seed = 3
+[object]
+kind = "hollow"
+shape = "ellipse"
+width = 0.164
+height = 0.118
+nodes = 24
+wall = 0.0018
+depth = 0.012
+[material]
+young = 5e7
+density = 1000
+[grasp]
+mu = 0.8
+kappa = 0.9
+fingers = [[-0.082, 0.059], [0.082, 0.059]]
+[planner]
+max_iterations = 30
+"""
+ARGS = ["--stride", "4", "--trials", "1", "--quiet"]
+
+
+@pytest.fixture(scope="module")
+def stores(tmp_path_factory):
+    """The same ring swept through the CLI under the linear and under the exact model."""
+    d = tmp_path_factory.mktemp("mech")
+    toml = d / "small.toml"
+    toml.write_text(SMALL)
+    lin, nl = d / "lin.sqlite", d / "nl.sqlite"
+    assert main(["sweep", str(toml), "--out", str(lin), *ARGS]) == 0
+    assert main(["sweep", str(toml), "--out", str(nl), "--mechanics", "nonlinear", *ARGS]) == 0
+    return toml, lin, nl
+
+
+def test_cli_option_sets_the_model(stores):
+    toml, lin, nl = stores
+    assert read_meta(nl)["scenario"]["mechanics"]["model"] == "nonlinear"
+    # the default mechanics is left out of the store's identity (stores made before it stay valid)
+    assert read_meta(lin)["scenario"].get("mechanics", {"model": "linear"})["model"] == "linear"
+
+
+def test_bad_mechanics_exits_2(tmp_path, capsys):
+    toml = tmp_path / "small.toml"
+    toml.write_text(SMALL)
+    assert main(["sweep", str(toml), "--out", str(tmp_path / "s.sqlite"), "--mechanics", "exact", *ARGS]) == 2
+    assert "--mechanics" in capsys.readouterr().err
+    assert not (tmp_path / "s.sqlite").exists()
+
+
+def test_rows_are_the_exact_plans(stores):
+    """Re-plan a planned and an unplanned placement with fl.plan on the placement's own scenario."""
+    toml, _, nl = stores
+    sc = load_scenario(toml).replace(mechanics={"model": "nonlinear"})
+    rows = {(r["finger1"], r["finger2"]): r for r in read_rows(nl)}
+    planned = [p for p, r in rows.items() if r["planned"]]
+    failed = [p for p, r in rows.items() if not r["planned"]]
+    assert planned and failed  # the check below sees both outcomes
+    for pair in (planned[0], failed[0]):
+        result = fl.plan(placement_scenario(sc, pair), trial_seed(sc, pair, 0), do_replay=False, certify=False)
+        straight = result.straight is not None and bool(result.straight.valid)
+        assert (rows[pair]["planned"], rows[pair]["straight"]) == (int(result.feasible), int(straight))
+
+
+def test_no_linear_exclusion_in_a_nonlinear_store(stores):
+    toml, lin, nl = stores
+    assert {e["rule"] for e in read_exclusions(lin)} - {"support"}  # the linear rules do exclude here
+    assert {e["rule"] for e in read_exclusions(nl)} == {"support"}
+    sc = load_scenario(toml).replace(mechanics={"model": "nonlinear"})
+    rows = {(r["finger1"], r["finger2"]): r for r in read_rows(nl)}
+    for v in read_verdicts(nl):
+        pair = (v["finger1"], v["finger2"])
+        if v["verdict"] == "excluded":
+            assert v["found_by"] == "support" and pair not in rows
+        elif rows[pair]["planned"]:
+            assert v["verdict"] == "planned" and v["found_by"] == ("straight" if rows[pair]["straight"] else "rrt")
+        else:
+            assert (v["verdict"], v["detail"]) == ("unknown", not_certifiable_reason(sc))
+
+
+def test_comparison_counts_add_up(stores, tmp_path):
+    toml, lin, nl = stores
+    out = tmp_path / "cmp"
+    assert main(["report", str(lin), "--out", str(out), "--no-csv", "--compare", str(nl)]) == 0
+    assert (out / "compare.png").stat().st_size > 0 and (out / "placements.png").exists()
+
+    def good(store):  # independently: a trial planned it, or its verdict is 'planned'
+        return ({(r["finger1"], r["finger2"]) for r in read_rows(store) if r["planned"]}
+                | {(v["finger1"], v["finger2"]) for v in read_verdicts(store) if v["verdict"] == "planned"})
+
+    a, b = good(lin), good(nl)
+    every = set(placements(load_scenario(toml), 4))
+    expected = [len(a & b), len(a - b), len(b - a), len(every - a - b)]
+    assert sum(expected) == len(every) == 15
+    counts = [int(line.rsplit("|", 2)[1]) for line in (out / "compare.md").read_text().splitlines()
+              if line.startswith("| graspable")]
+    assert counts == expected
+    # the library function writes the same into an existing folder
+    files = compare_stores(lin, nl, tmp_path / "again")
+    assert [f.name for f in files] == ["compare.png", "compare.md"]
+    assert (tmp_path / "again" / "compare.md").read_text() == (out / "compare.md").read_text()
+
+
+def test_compare_refuses_another_stride(stores, tmp_path):
+    toml, lin, _ = stores
+    other = tmp_path / "s3.sqlite"
+    assert main(["sweep", str(toml), "--out", str(other), "--stride", "6", "--trials", "1", "--quiet"]) == 0
+    assert main(["report", str(lin), "--out", str(tmp_path / "r"), "--compare", str(other)]) == 2
+    assert not (tmp_path / "r").exists()
