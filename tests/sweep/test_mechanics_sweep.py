@@ -3,6 +3,9 @@
 
 from __future__ import annotations
 
+import shutil
+import sqlite3
+
 import pytest
 
 import fingerlift as fl
@@ -10,7 +13,7 @@ from fingerlift.cli import main
 from fingerlift.hollow.certify import not_certifiable_reason
 from fingerlift.scenario import load_scenario
 from fingerlift.sweep import placement_scenario, placements, read_exclusions, read_meta, read_rows, trial_seed
-from fingerlift.sweep.report import compare_stores
+from fingerlift.sweep.report import SweepData, compare_counts, compare_stores
 from fingerlift.sweep.store import read_verdicts
 
 # A 24-node ring (the paper's ellipse, coarsely meshed); stride 4 gives 15 placements
@@ -116,6 +119,20 @@ def test_comparison_counts_add_up(stores, tmp_path):
     files = compare_stores(lin, nl, tmp_path / "again")
     assert [f.name for f in files] == ["compare.png", "compare.md"]
     assert (tmp_path / "again" / "compare.md").read_text() == (out / "compare.md").read_text()
+
+
+def test_a_placement_not_swept_is_its_own_class(stores, tmp_path):
+    """A partial store: the placement it has not reached is neither graspable nor not."""
+    _, lin, nl = stores
+    partial = tmp_path / "partial.sqlite"
+    shutil.copy(nl, partial)
+    pair = next((r["finger1"], r["finger2"]) for r in read_rows(nl))
+    with sqlite3.connect(partial) as conn:
+        for table in ("results", "excluded", "verdicts"):
+            conn.execute(f"DELETE FROM {table} WHERE finger1 = ? AND finger2 = ?", pair)
+    full, part = compare_counts(SweepData(lin), SweepData(nl)), compare_counts(SweepData(lin), SweepData(partial))
+    assert full["unswept"] == 0 and part["unswept"] == 1
+    assert sum(part.values()) == sum(full.values()) == 15
 
 
 def test_compare_refuses_another_stride(stores, tmp_path):

@@ -315,16 +315,25 @@ COMPARE_CLASSES = (
     ("graspable under {a} only", "tab:blue"),
     ("graspable under {b} only", "tab:orange"),
     ("graspable in neither", "0.8"),
+    ("not swept yet in one of the stores", "violet"),
 )
 
 
-def graspable(data: SweepData) -> dict[tuple[int, int], bool]:
+def graspable(data: SweepData) -> dict[tuple[int, int], bool | None]:
     """Every placement of the store's object and stride -> whether it is graspable: a trial
-    planned it, or its verdict is 'planned' (a certifier's witness); excluded, failed and
-    unswept placements are not."""
+    planned it, or its verdict is 'planned' (a certifier's witness); excluded and failed
+    placements are not; None for a placement the sweep has not reached."""
     planned = {(s.finger1, s.finger2) for s in data.stats if s.by_planning}
     planned |= {p for p, v in data.verdicts.items() if v["verdict"] == "planned"}
-    return {p: p in planned for p in placements(data.scenario, data.options.stride)}
+    unswept = set(data.unswept)
+    return {p: None if p in unswept else p in planned for p in placements(data.scenario, data.options.stride)}
+
+
+def _class(x: bool | None, y: bool | None) -> int:
+    """The COMPARE_CLASSES code (1-based) of a placement graspable (x, y) in the two stores."""
+    if x is None or y is None:
+        return 5
+    return 1 if x and y else 2 if x else 3 if y else 4
 
 
 def _model_name(data: SweepData) -> str:
@@ -333,7 +342,8 @@ def _model_name(data: SweepData) -> str:
 
 def compare_counts(a: SweepData, b: SweepData) -> dict[str, int]:
     """The placements of two stores of the same object and stride by class: ``both``,
-    ``a_only``, ``b_only``, ``neither`` (they add up to the placements).
+    ``a_only``, ``b_only``, ``neither``, ``unswept`` (not swept yet in one of them); they add
+    up to the placements.
 
     Raises
     ------
@@ -348,10 +358,10 @@ def compare_counts(a: SweepData, b: SweepData) -> dict[str, int]:
         raise ScenarioError(f"the two stores have different strides ({a.options.stride} and {b.options.stride})",
                             key="--compare")
     ga, gb = graspable(a), graspable(b)
-    counts = {"both": 0, "a_only": 0, "b_only": 0, "neither": 0}
+    names = ("both", "a_only", "b_only", "neither", "unswept")
+    counts = dict.fromkeys(names, 0)
     for p, x in ga.items():
-        y = gb[p]
-        counts["both" if x and y else "a_only" if x else "b_only" if y else "neither"] += 1
+        counts[names[_class(x, gb[p]) - 1]] += 1
     return counts
 
 
@@ -362,7 +372,7 @@ def _compare_files(a: SweepData, b: SweepData, out: Path, names: tuple[str, str]
         la, lb = names
     labels = [label.format(a=la, b=lb) for label, _ in COMPARE_CLASSES]
     ga, gb = graspable(a), graspable(b)
-    code = {p: 1 if x and gb[p] else 2 if x else 3 if gb[p] else 4 for p, x in ga.items()}
+    code = {p: _class(x, gb[p]) for p, x in ga.items()}
     index = {int(n): k for k, n in enumerate(a.nodes)}
     M = np.zeros((len(a.nodes), len(a.nodes)))
     for (i, j), c in code.items():
@@ -384,7 +394,7 @@ def _compare_files(a: SweepData, b: SweepData, out: Path, names: tuple[str, str]
     lines = [f"# {a.scenario.name}: graspable placements under {la} and {lb}", "",
              f"{len(code)} placements (stride {a.options.stride}); graspable means a trial planned it or its "
              "verdict is 'planned'.", "", "| class | placements |", "|---|---|"]
-    lines += [f"| {label} | {n} |" for label, n in zip(labels, counts.values())]
+    lines += [f"| {label} | {n} |" for label, n in zip(labels, counts.values()) if n or label != labels[-1]]
     md.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return [png, md]
 
