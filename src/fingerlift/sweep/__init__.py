@@ -49,6 +49,14 @@ Verdicts (table ``verdicts``, one row per placement)
     'planned' by a witness path, 'unreachable' with a proof (docs/certificates.md) or 'unknown'
     (``found_by`` 'certificate'). A placement planned in any trial is never 'unreachable'.
 
+Under exact mechanics (``[mechanics] model = "nonlinear"``, ``fingerlift sweep --mechanics
+nonlinear``)
+    only the ``support`` rule excludes (no-lift-off and isolated-start are facts of the linear
+    model); every other placement is planned under the exact model, and its trial rows record
+    the exact plan (``planned``) and the exact straight squeeze (``straight``); ``min_margin`` is
+    left empty (the linear margin would not describe the exact path). An unplanned placement's
+    verdict is 'unknown': the certificates prove linear-model facts.
+
 Every other pair is planned ``trials`` times. Heavy per-object work (the object, its
 stiffness, gravity load and resting state) is done once per object per worker process;
 per placement the reduced model and the two goals (deterministic) are built once and shared
