@@ -337,7 +337,8 @@ def _class(x: bool | None, y: bool | None) -> int:
 
 
 def _model_name(data: SweepData) -> str:
-    return f"the {data.scenario.spec.mechanics.model} model"
+    model = data.scenario.spec.mechanics.model
+    return "the exact (nonlinear) model" if model == "nonlinear" else f"the {model} model"
 
 
 def compare_counts(a: SweepData, b: SweepData) -> dict[str, int]:
