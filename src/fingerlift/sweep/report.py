@@ -393,8 +393,8 @@ def _compare_files(a: SweepData, b: SweepData, out: Path, names: tuple[str, str]
     plt.close(fig)
     md = out / "compare.md"
     lines = [f"# {a.scenario.name}: graspable placements under {la} and {lb}", "",
-             f"{len(code)} placements (stride {a.options.stride}); graspable means a trial planned it or its "
-             "verdict is 'planned'.", "", "| class | placements |", "|---|---|"]
+             (f"{len(code)} placements (stride {a.options.stride}); graspable means a trial planned it or its "
+              "verdict is 'planned'; excluded placements are graspable in neither."), "", "| class | placements |", "|---|---|"]
     lines += [f"| {label} | {n} |" for label, n in zip(labels, counts.values()) if n or label != labels[-1]]
     md.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return [png, md]
