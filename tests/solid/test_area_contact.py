@@ -83,3 +83,41 @@ def test_patch_figures_draw_only_the_categories_present(area_plan, tmp_path):
         labels = [t.get_text() for t in ax.get_legend().get_texts()]
         assert ("slipping" in labels) == want and ("slipping" in labels) == bool(len(rep.state.slipping))
         plt.close(fig)
+
+
+def _inside(points, ax) -> bool:
+    (x0, x1), (y0, y1) = sorted(ax.get_xlim()), sorted(ax.get_ylim())
+    p = np.atleast_2d(points)
+    return bool(np.any((p[:, 0] >= x0) & (p[:, 0] <= x1) & (p[:, 1] >= y0) & (p[:, 1] <= y1)))
+
+
+def test_zoomed_patch_panels_name_only_what_the_window_shows(area_plan):
+    """A zoomed panel's legend has no ghost entries: every labelled marker set, fingertip and
+    cone it names has something inside the window (the table nodes lie far outside a fingertip's
+    patch window, so "on the table" must not be listed there)."""
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle
+
+    from fingerlift.viz.solid import draw_state, patch_window
+
+    _, result, _ = area_plan
+    rep = result.states[0]  # at rest: table nodes carry the weight, the fingertips only touch
+    assert len(rep.state.table_nodes)
+    for j in range(2):
+        fig, ax = plt.subplots()
+        draw_state(ax, result, rep, 1e-3, "", zoom=patch_window(result, rep, j))
+        labels = {t.get_text() for t in ax.get_legend().get_texts()}
+        assert "on the table" not in labels and "fingertip" in labels
+        for art in ax.lines + ax.patches:
+            label = art.get_label()
+            if label not in labels:
+                continue
+            if isinstance(art, Circle):
+                c, r = np.asarray(art.center), art.radius
+                xs, ys = np.clip(c[0], *sorted(ax.get_xlim())), np.clip(c[1], *sorted(ax.get_ylim()))
+                assert np.hypot(xs - c[0], ys - c[1]) <= r, label
+            elif hasattr(art, "get_xy"):
+                assert _inside(art.get_xy(), ax), label
+            elif len(art.get_xydata()):  # empty lines are the arrows' legend proxies
+                assert _inside(art.get_xydata(), ax), label
+        plt.close(fig)

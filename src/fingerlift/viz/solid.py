@@ -43,16 +43,29 @@ def draw_state(ax, plan, rep, force_scale, title, legend=True, zoom=None, mesh=T
     size = model.size
     ax.axhline(0, color="k", lw=1.0)
     ax.fill_between(np.array([-2, 2]) * size * MM, 0, -0.05 * size * MM, color="0.88", zorder=0)
+    def shown(points):
+        """Which points lie in the panel: all of them, or those inside the zoom window."""
+        points = np.atleast_2d(points)
+        if zoom is None:
+            return np.ones(len(points), bool)
+        return np.all(np.abs(points - zoom[0]) <= zoom[1], axis=1)
+
+    finger_labelled = False
     for j, c in enumerate(st.centres):
+        # a fingertip counts as drawn when its circle reaches into the panel
+        near = zoom is None or bool(np.all(np.abs(c - zoom[0]) <= zoom[1] + model.radius))
         ax.add_patch(Circle(c * MM, model.radius * MM, fc="0.9", ec=COLORS["finger"], lw=1.2, zorder=4,
-                            label="fingertip" if j == 0 else None))
+                            label="fingertip" if near and not finger_labelled else None))
+        finger_labelled |= near
     stick = np.flatnonzero(st.mode == 2)
     slip = st.slipping
     table = st.table_nodes
-    # a legend entry only for what is drawn (no "slipping" when nothing slips)
+    # a legend entry only for what is drawn (no "slipping" when nothing slips, no "on the table"
+    # when the zoom window holds no table node)
     ms = 4 if zoom is None else 6
     for idx, mark, key, name in ((stick, "o", "stick", "sticking"), (slip, "o", "slip", "slipping"),
                                  (table, "s", "table", "on the table")):
+        idx = idx[shown(P[idx])] if len(idx) else idx
         if len(idx):
             ax.plot(*(P[idx] * MM).T, mark, color=COLORS[key], ms=ms if mark == "o" else ms - 1, zorder=6,
                     label=name)
@@ -60,20 +73,25 @@ def draw_state(ax, plan, rep, force_scale, title, legend=True, zoom=None, mesh=T
     labelled = False
     for i in np.concatenate([stick, slip, table]):
         if np.linalg.norm(F[i]) > 1e-6 * model.weight:
-            _arrow(ax, P[i], F[i] * force_scale, COLORS["force"], 1.0, label=None if labelled else "nodal force")
-            labelled = True
+            visible = bool(shown(P[i])[0])
+            _arrow(ax, P[i], F[i] * force_scale, COLORS["force"], 1.0,
+                   label="nodal force" if visible and not labelled else None)
+            labelled |= visible
     n = contact_normals(model, st)
+    cone_labelled = False
     for j in range(2):
         idx = st.nodes_of(j)
         if not len(idx):
             continue
         apex = P[idx].mean(axis=0)
         normal = n[idx].sum(axis=0)
+        first = bool(shown(apex)[0]) and not cone_labelled  # the legend names the first cone drawn
         draw_cone(ax, apex, normal, model.mu, sp_.kappa, 0.16 * size if zoom is None else 0.5 * zoom[1],
-                  label=(j == 0))
+                  label=first)
         f = st.finger_force(j)
         if np.linalg.norm(f) > 1e-6 * model.weight:
-            _arrow(ax, apex, f * force_scale, COLORS["aggregate"], 2.0, label="finger force" if j == 0 else None)
+            _arrow(ax, apex, f * force_scale, COLORS["aggregate"], 2.0, label="finger force" if first else None)
+        cone_labelled |= first
     ax.set_aspect("equal")
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
@@ -260,7 +278,7 @@ def animation_replay(plan, path: Path, fps: int = 8, max_frames: int = 30) -> Pa
     return path
 
 
-def _patch_window(plan, rep, j):
+def patch_window(plan, rep, j):
     """Centre and half-width (m) of a zoom on fingertip j's patch: the patch's nodes with a margin,
     at least a third of the fingertip radius."""
     model, st = plan.space.model, rep.state
@@ -296,7 +314,7 @@ def figure_patch(plan, path: Path) -> Path:
     for row, (k, name) in enumerate(picks):
         rep = plan.states[k]
         for j in range(2):
-            centre, half = _patch_window(plan, rep, j)
+            centre, half = patch_window(plan, rep, j)
             scale = _patch_scale(plan, rep, j, half)
             st = rep.state
             idx = st.nodes_of(j)
@@ -316,7 +334,7 @@ def animation_patch(plan, path: Path, finger: int = 0, fps: int = 6, max_frames:
     """GIF of one fingertip's patch along the replay (fixed zoom around the patch at every state)."""
     reps = plan.states
     picks = np.unique(np.linspace(0, len(reps) - 1, min(max_frames, len(reps))).round().astype(int))
-    windows = [_patch_window(plan, reps[k], finger) for k in picks]
+    windows = [patch_window(plan, reps[k], finger) for k in picks]
     lo = np.min([c - h for c, h in windows], axis=0)
     hi = np.max([c + h for c, h in windows], axis=0)
     centre, half = 0.5 * (lo + hi), 0.5 * float(np.max(hi - lo))
