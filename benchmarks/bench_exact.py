@@ -46,24 +46,23 @@ def timed(fn):
     return out, time.perf_counter() - w, time.process_time() - c
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("scenario", nargs="?", default=str(ROOT / "examples" / "ellipse_hollow.toml"))
-    ap.add_argument("--seeds", type=int, default=20)
-    args = ap.parse_args(argv)
-    sc = fl.load_scenario(args.scenario)
+def measure(sc, seeds: int) -> dict | None:
+    """Interleaved repetitions of the four timings; None when the scenario has no linear plan.
+
+    Returns ``{"rows": {name: [(wall s, cpu s), ...]}, "linear_successes", "exact_successes",
+    "states" (the trust check's exact states), "nodes"}``.
+    """
     obj = sc.build_object()
     base = plan(sc, seed=0, do_replay=False)  # warm-up, and the plan that is checked
     if not base.feasible:
-        print(f"{args.scenario}: no linear plan ({base.reason})")
-        return 1
+        return None
     path, psi = base.path.path, base.goal.psi
     nonlinear_report(obj, base.space, path)  # warm-up
     rows = {"linear plan": [], "trust check": [], "one exact solve": [], "exact-model plan": []}
     successes = exact_successes = 0
     sc_nl = sc.replace(mechanics={"model": "nonlinear"})
     report = None
-    for seed in range(args.seeds):
+    for seed in range(seeds):
         p, w, c = timed(lambda s=seed: plan(sc, seed=s, do_replay=False))
         successes += bool(p.feasible)
         rows["linear plan"].append((w, c))
@@ -75,24 +74,49 @@ def main(argv=None) -> int:
         q, w, c = timed(lambda s=seed: plan(sc_nl, seed=s, do_replay=False))
         exact_successes += bool(q.feasible and q.nonlinear_report()["ok"])
         rows["exact-model plan"].append((w, c))
+    return {"rows": rows, "linear_successes": successes, "exact_successes": exact_successes,
+            "states": report["states"], "nodes": obj.n}
+
+
+def print_measured(m: dict, seeds: int, indent: str = "") -> list[tuple[str, bool, bool]]:
+    """Print the table (medians, min-max, multiples of the linear plan) and the two target lines;
+    return the targets as (name, PASS by wall, PASS by cpu)."""
+    rows = m["rows"]
     lin_w = statistics.median(w for w, _ in rows["linear plan"])
     lin_c = statistics.median(c for _, c in rows["linear plan"])
-    print(f"{Path(args.scenario).name}: {obj.n} nodes, {args.seeds} repetitions; linear plans found {successes}/{args.seeds}")
-    print(f"{'':18s} {'wall median':>12s} {'(min-max)':>17s} {'x linear':>9s} {'cpu median':>11s} {'x linear':>9s}")
+    print(f"{indent}{'':18s} {'wall median':>12s} {'(min-max)':>17s} {'x linear':>9s} {'cpu median':>11s} {'x linear':>9s}")
     for name, vals in rows.items():
         ws, cs = [w for w, _ in vals], [c for _, c in vals]
         mw, mc = statistics.median(ws), statistics.median(cs)
-        print(f"{name:18s} {1e3 * mw:9.1f} ms {1e3 * min(ws):7.1f}-{1e3 * max(ws):7.1f} ms {mw / lin_w:8.1f}x "
+        print(f"{indent}{name:18s} {1e3 * mw:9.1f} ms {1e3 * min(ws):7.1f}-{1e3 * max(ws):7.1f} ms {mw / lin_w:8.1f}x "
               f"{1e3 * mc:8.1f} ms {mc / lin_c:8.1f}x")
-    check = statistics.median(w for w, _ in rows["trust check"])
-    nl_w = statistics.median(w for w, _ in rows["exact-model plan"])
-    nl_c = statistics.median(c for _, c in rows["exact-model plan"])
-    print(f"exact-model plan: {exact_successes}/{args.seeds} seeds planned and passed their own check; target < "
-          f"{TARGET_PLAN_S} s with 19/20: {'PASS' if nl_w < TARGET_PLAN_S else 'FAIL'} (wall), "
-          f"{'PASS' if nl_c < TARGET_PLAN_S else 'FAIL'} (cpu)")
-    print(f"trust check: {report['states']} exact states; target < {TARGET_CHECK_S} s: "
-          f"{'PASS' if check < TARGET_CHECK_S else 'FAIL'} (wall), "
-          f"{'PASS' if statistics.median(c for _, c in rows['trust check']) < TARGET_CHECK_S else 'FAIL'} (cpu)")
+    med = {name: (statistics.median(w for w, _ in vals), statistics.median(c for _, c in vals))
+           for name, vals in rows.items()}
+    enough = m["exact_successes"] >= round(0.95 * seeds)
+    plan_ok = tuple(t < TARGET_PLAN_S and enough for t in med["exact-model plan"])
+    check_ok = tuple(t < TARGET_CHECK_S for t in med["trust check"])
+    print(f"{indent}exact-model plan: {m['exact_successes']}/{seeds} seeds planned and passed their own check; "
+          f"target < {TARGET_PLAN_S} s with 19/20: {'PASS' if plan_ok[0] else 'FAIL'} (wall), "
+          f"{'PASS' if plan_ok[1] else 'FAIL'} (cpu)")
+    print(f"{indent}trust check: {m['states']} exact states; target < {TARGET_CHECK_S} s: "
+          f"{'PASS' if check_ok[0] else 'FAIL'} (wall), {'PASS' if check_ok[1] else 'FAIL'} (cpu)")
+    return [(f"exact-model plan median < {TARGET_PLAN_S} s with 19/20 seeds", *plan_ok),
+            (f"trust check median < {TARGET_CHECK_S} s", *check_ok)]
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("scenario", nargs="?", default=str(ROOT / "examples" / "ellipse_hollow.toml"))
+    ap.add_argument("--seeds", type=int, default=20)
+    args = ap.parse_args(argv)
+    sc = fl.load_scenario(args.scenario)
+    m = measure(sc, args.seeds)
+    if m is None:
+        print(f"{args.scenario}: no linear plan")
+        return 1
+    print(f"{Path(args.scenario).name}: {m['nodes']} nodes, {args.seeds} repetitions; linear plans found "
+          f"{m['linear_successes']}/{args.seeds}")
+    print_measured(m, args.seeds)
     return 0
 
 

@@ -1,5 +1,6 @@
 """fingerlift planner benchmarks: plan latency (ours vs OMPL), state and segment throughput, the
-factorization floor, the solid plan, the sweep, and the targets of issue #6 as PASS/FAIL lines.
+factorization floor, the solid plan, the sweep, exact mechanics, and the targets of issues #6 and
+#12 as PASS/FAIL lines.
 
 Run from the repository root::
 
@@ -28,6 +29,8 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+import bench_exact as be  # noqa: E402
+import fingerlift as fl  # noqa: E402
 import bench_planner as bp  # noqa: E402
 import numpy as np  # noqa: E402
 import scipy  # noqa: E402
@@ -191,7 +194,15 @@ def main(argv=None) -> int:
                 print(f"    {name:<8} trials: {part['trials']:>4}, median {ms(part['seconds']['median']).strip()} ms, "
                       f"total {part['total']:.2f} s")
 
-    # 6. targets
+    # 6. exact mechanics (issue #12): the trust check, one exact solve and the exact-model plan,
+    # interleaved seed by seed with the linear plan they are multiples of
+    exact_seeds = 5 if args.quick else 20
+    ex = be.measure(fl.load_scenario(bp.ROOT / "examples" / "ellipse_hollow.toml"), exact_seeds)
+    print(f"\nExact mechanics (examples/ellipse_hollow.toml, {exact_seeds} seeds interleaved; see bench_exact.py)")
+    exact_targets = be.print_measured(ex, exact_seeds, indent="    ") if ex is not None else []
+    report["exact"] = None if ex is None else {"rows": ex["rows"], "exact_successes": ex["exact_successes"]}
+
+    # 7. targets
     print("\nTargets")
     targets = []
 
@@ -226,6 +237,8 @@ def main(argv=None) -> int:
     else:
         target(f"solid example plan < {TARGETS['solid_s']:.0f} s", None,
                "not available" if not solid.get("available") else f"error: {solid.get('error')}")
+    for name, by_wall, by_cpu in exact_targets:
+        target(name + " (cpu)", by_cpu, "by wall clock " + ("PASS" if by_wall else "FAIL"))
     report["targets"] = targets
     report["load_end"] = os.getloadavg()
     report["seconds"] = time.perf_counter() - t_start
