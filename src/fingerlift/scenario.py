@@ -122,6 +122,13 @@ class PlannerSpec(_Strict):
     sigma: float = Field(strict=True, default=0.5, gt=0, description="std. dev. of the vulnerability sampling, eq. (24)")
     mean: float = Field(strict=True, default=0.0, ge=0, le=1, description="mean of the vulnerability sampling, eq. (24)")
     max_rejections: int = Field(strict=True, default=200, ge=1, description="rejection-sampling tries per sample")
+    coordinates: Literal["displacement", "force"] = Field(
+        default="displacement",
+        description="hollow, backend 'rrt': where the RRT samples, measures distances and steers: 'displacement', "
+                    "the finger displacements (the paper's); 'force', the finger forces they cause (eq. 16), where "
+                    "the valid cone at rest is wide. The sampling box is the displacement one cut to the force box "
+                    "of the same sample_scale; step is relative to the goal's force; edges are certified exactly "
+                    "either way")
     postprocess: Literal["min-turn", "sequential"] = Field(default="min-turn", description="turn removal: fewest turns, or the paper's sequential pass")
     solid_iterations: int = Field(
         strict=True, default=400, ge=1,

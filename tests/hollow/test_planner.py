@@ -215,3 +215,173 @@ def test_non_finite_motions_are_never_certified(ellipse_space):
     one = np.array([v.extend(None, x, y)[0] for x, y in zip(a, b)])
     assert np.array_equal(many, one) and np.all(many[:3] == 0.0) and np.all(many[3:] == many[3])
     assert not v.valid(a[0], b[0]) and not v.valid(a[1], b[1])
+
+
+# -- [planner] coordinates = "force": the RRT in force coordinates --------------------------
+from functools import cache  # noqa: E402
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+#: placements of the ellipse: its own, and two the displacement RRT misses at budget 200 (5 sweep trials)
+FORCE_PLACEMENTS = [None, (56, 85), (33, 64)]
+
+
+@cache
+def force_case(fingers):
+    import fingerlift as fl
+    from conftest import EXAMPLES
+    from fingerlift.hollow.cspace import HollowCSpace
+    from fingerlift.hollow.goal import least_work_goal
+
+    sc = fl.load_scenario(EXAMPLES / "ellipse_hollow.toml")
+    g = sc.spec.grasp
+    space = HollowCSpace.build(sc.build_object(), fingers or sc.finger_nodes, sc.support_nodes, g.mu, g.kappa)
+    return sc, space, least_work_goal(space)
+
+
+def force_options(sc, budget=2000, **over):
+    return sc.spec.planner.model_copy(update={"max_iterations": budget, "coordinates": "force", **over})
+
+
+def assert_force_plan_invariants(space, goal, res, opts):
+    """Rest and the exact goal at the ends, every edge (tree path and post-processed) exactly valid,
+    every tree state inside the box |q_i| <= 2 sample_scale |q*| (the certifier's, by default)."""
+    assert res.success
+    for path in (res.rrt_path, res.path, res.sequential_path):
+        assert np.array_equal(path[0], np.zeros(4)) and np.array_equal(path[-1], goal.psi)
+        for a, b in zip(path[:-1], path[1:]):
+            assert check_segment(space, a, b).valid
+    q = res.tree @ space.U
+    half = 2 * opts.sample_scale * np.linalg.norm(space.U.T @ goal.psi)
+    assert np.all(np.abs(q) <= half * (1 + 1e-9))
+
+
+@pytest.mark.parametrize("fingers", FORCE_PLACEMENTS)
+def test_force_coordinates_plan_exactly_valid_reproducible_paths(fingers):
+    from fingerlift.hollow.planner import plan_path
+
+    sc, space, goal = force_case(fingers)
+    opts = force_options(sc)
+    a = plan_path(space, goal.psi, opts, np.random.default_rng(2))
+    b = plan_path(space, goal.psi, opts, np.random.default_rng(2))
+    assert_force_plan_invariants(space, goal, a, opts)
+    assert np.array_equal(a.rrt_path, b.rrt_path) and np.array_equal(a.tree, b.tree)
+    assert (a.iterations, a.segment_tests) == (b.iterations, b.segment_tests)
+
+
+def test_force_coordinates_plan_where_displacement_coordinates_fail():
+    """The placement (56, 85): no sweep trial of the default RRT plans at budget 200; in force
+    coordinates most do (the benchmark's false negatives, benchmarks/bench_force_rrt.py)."""
+    from fingerlift.hollow.planner import plan_path
+    from fingerlift.sweep import trial_seed
+
+    sc, space, goal = force_case((56, 85))
+    rng = lambda t: np.random.default_rng(trial_seed(sc, (56, 85), t))  # noqa: E731
+    default = sc.spec.planner.model_copy(update={"max_iterations": 200})
+    assert not any(plan_path(space, goal.psi, default, rng(t)).success for t in range(5))
+    assert any(plan_path(space, goal.psi, force_options(sc, 200), rng(t)).success for t in range(5))
+
+
+@pytest.mark.parametrize("fingers", [None, (56, 85)])
+def test_force_coordinates_batched_rrt_plans_as_the_sequential_loop(fingers):
+    from fingerlift.hollow.planner import plan_path
+
+    sc, space, goal = force_case(fingers)
+    opts = force_options(sc, 800)
+    a, b = (plan_path(space, goal.psi, opts, np.random.default_rng(9), lookahead=k) for k in (1, 256))
+    assert (a.success, a.iterations, a.segment_tests, a.tree_size) == (b.success, b.iterations, b.segment_tests,
+                                                                       b.tree_size)
+    assert np.array_equal(a.tree, b.tree) and np.array_equal(a.path, b.path)
+
+
+def test_mapped_validator_certifies_the_mapped_segments_exactly():
+    """Its fractions are the displacement validator's on q = A^-1 z, batched or one at a time, the
+    goal mapped to q* exactly; they agree with check_segment."""
+    from fingerlift.hollow.planner import HollowMotionValidator, MappedMotionValidator, force_map, plan_path
+
+    sc, space, goal = force_case((56, 85))
+    A = force_map(space)
+    q_goal = space.U.T @ goal.psi
+    base = HollowMotionValidator(space)
+    m = MappedMotionValidator(base, np.linalg.inv(A), A @ q_goal, q_goal)
+    rng = np.random.default_rng(4)
+    s = np.linalg.norm(A @ q_goal)
+    tree = plan_path(space, goal.psi, force_options(sc), np.random.default_rng(2)).tree @ space.U @ A.T  # valid
+    za = tree[rng.integers(len(tree), size=300)]
+    za[:60] = 0.0  # from rest
+    zb = za + rng.normal(0, 0.02 * s, (300, 3))
+    zb[60:90] = A @ q_goal  # to the goal
+    many = m.extend_many(za, zb)
+    one = np.array([m.extend(None, a, b)[0] for a, b in zip(za, zb)])
+    assert np.array_equal(many, one)
+    qa, qb = m.to_q_many(za), m.to_q_many(zb)
+    assert np.array_equal(qb[60:90], np.broadcast_to(q_goal, (30, 3))) and np.array_equal(qa[:60], np.zeros((60, 3)))
+    assert np.array_equal(many, base.extend_many(qa, qb))
+    for a, b, t in zip(qa, qb, many):
+        assert (t == 1.0) == check_segment(space, space.U @ a, space.U @ b).valid
+    assert 0.05 < np.mean(many == 1.0) < 0.95
+
+
+def test_force_map_is_the_finger_forces():
+    """f = C1 U q = U (A q): A holds the whole force state; symmetric positive definite."""
+    from fingerlift.hollow.planner import force_map
+
+    _, space, _ = force_case(None)
+    A = force_map(space)
+    q = np.random.default_rng(0).normal(size=(20, 3))
+    np.testing.assert_allclose((q @ space.U.T) @ space.C1.T, (q @ A.T) @ space.U.T,
+                               atol=1e-12 * np.abs(space.C1).max())
+    assert np.array_equal(A, A.T) and np.all(np.linalg.eigvalsh(A) > 0)
+
+
+def test_force_sampler_draws_inside_its_region():
+    """Candidates lie in the force box, in |q_i| <= 2 scale |q*| and where both supports push; the
+    served samples too; the region holds rest and the goal."""
+    from fingerlift.hollow.planner import VulnerabilitySampler, force_map
+
+    _, space, goal = force_case((33, 64))
+    q_goal = space.U.T @ goal.psi
+    f = VulnerabilitySampler(space, q_goal, 1.5, 0.5, 0.0, coordinates="force")
+    assert f.tetrahedra is not None
+    z = np.vstack([f.candidates(np.random.default_rng(0), 50_000), f.take(np.random.default_rng(1), 2000)])
+    span = f.hi - f.lo
+    assert np.all(z >= f.lo - 1e-12 * span) and np.all(z <= f.hi + 1e-12 * span)
+    q = z @ f.basis.T
+    half = 3.0 * np.linalg.norm(q_goal)
+    assert np.all(np.abs(q) <= half * (1 + 1e-9))
+    assert np.all(space.support_forces(q @ space.U.T) >= -1e-9 * space.weight)
+    zg = force_map(space) @ q_goal
+    assert np.all((f.lo < 0) & (f.hi > 0) & (f.lo < zg) & (zg < f.hi))
+    with pytest.raises(ValueError, match="coordinates"):
+        VulnerabilitySampler(space, q_goal, 1.5, 0.5, 0.0, coordinates="polar")
+
+
+def test_force_coordinates_through_the_scenario(ellipse):
+    """The key reaches the planner through plan(); the default stays the displacement planner."""
+    assert ellipse.spec.planner.coordinates == "displacement"
+    sc = ellipse.replace(planner={"coordinates": "force"})
+    a, b = plan(sc, seed=4, do_replay=False), plan(ellipse, seed=4, do_replay=False)
+    assert a.feasible and b.feasible
+    assert not np.array_equal(a.path.tree, b.path.tree)  # another tree: the option took effect
+    for p, q in zip(a.path.path[:-1], a.path.path[1:]):
+        assert check_segment(a.space, p, q).valid
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 2**32 - 1), st.sampled_from(FORCE_PLACEMENTS))
+def test_property_force_plans_are_exactly_valid(seed, fingers):
+    """Whatever the seed: a success has rest and the goal at its ends and exactly valid edges, the
+    tree stays in the certifier's box, and the same seed plans the same."""
+    from fingerlift.hollow.planner import plan_path
+
+    sc, space, goal = force_case(fingers)
+    opts = force_options(sc, 400)
+    a = plan_path(space, goal.psi, opts, np.random.default_rng(seed))
+    if a.success:
+        assert_force_plan_invariants(space, goal, a, opts)
+    else:
+        q = a.tree @ space.U
+        assert np.all(np.abs(q) <= 3 * np.linalg.norm(space.U.T @ goal.psi) * (1 + 1e-9))
+    b = plan_path(space, goal.psi, opts, np.random.default_rng(seed))
+    assert a.success == b.success and np.array_equal(a.tree, b.tree)

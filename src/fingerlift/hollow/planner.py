@@ -73,7 +73,77 @@ class HollowMotionValidator:
         return self._fraction(np.asarray(qa, float).tolist(), np.asarray(qb, float).tolist()), None
 
 
-def support_polytope(space: HollowCSpace, lo: np.ndarray, hi: np.ndarray):
+def force_map(space: HollowCSpace) -> np.ndarray:
+    """A = U^T C1 U (3, 3, N/m): the finger forces of eq. (16) in planning coordinates, z = A q.
+
+    C1 V1 = 0 (translating both fingers along x loads nothing), so z holds the whole force
+    state: f = C1 U q = U z. A is symmetric, and positive definite for a ring held on its
+    supports. At rest the valid motions form a cone {q : A_j . q >= 0} (the slopes of
+    :meth:`~fingerlift.hollow.cspace.HollowCSpace.start_cone`), which is thin in q wherever A is
+    far from isotropic, and wide in z: to first order the cone constraints depend on the
+    forces alone.
+    """
+    U = space.U
+    A = U.T @ space.C1 @ U
+    return 0.5 * (A + A.T)
+
+
+class MappedMotionValidator:
+    """:class:`HollowMotionValidator` for states in other coordinates x, q = T x.
+
+    Every motion x_a -> x_b is mapped to q_a -> q_b and certified by the very same exact test
+    (:func:`~fingerlift.hollow.motion.exit_fraction`): a linear map keeps segments segments and
+    fractions along them, so the tree's edges are the planning-coordinate segments between the
+    mapped states, certified as in the default planner. The goal maps to ``q_goal`` exactly
+    (not its round trip through x); the start x = 0 to q = 0.
+
+    Parameters
+    ----------
+    base : HollowMotionValidator
+    basis : (3, 3) ndarray
+        T.
+    x_goal, q_goal : (3,) ndarrays
+        The goal in both coordinates.
+    """
+
+    def __init__(self, base: HollowMotionValidator, basis: np.ndarray, x_goal: np.ndarray, q_goal: np.ndarray):
+        self.base = base
+        self.basis = np.asarray(basis, float)
+        self._T = self.basis.tolist()
+        self.x_goal, self.q_goal = np.asarray(x_goal, float), np.asarray(q_goal, float)
+        self._xg, self._qg = self.x_goal.tolist(), self.q_goal.tolist()
+
+    @property
+    def tests(self) -> int:
+        return self.base.tests
+
+    def to_q(self, x: list) -> list:
+        """q = T x of one state (plain floats), the goal to ``q_goal`` exactly."""
+        if x == self._xg:
+            return list(self._qg)
+        x0, x1, x2 = x
+        return [t0 * x0 + t1 * x1 + t2 * x2 for t0, t1, t2 in self._T]
+
+    def to_q_many(self, x: np.ndarray) -> np.ndarray:
+        """:meth:`to_q` of states (m, 3): the same float operations, the same numbers."""
+        x = np.asarray(x, float)
+        T = self.basis
+        q = x[:, 0, None] * T[:, 0] + x[:, 1, None] * T[:, 1] + x[:, 2, None] * T[:, 2]
+        at_goal = np.all(x == self.x_goal, axis=1)
+        q[at_goal] = self.q_goal
+        return q
+
+    def extend(self, payload, xa: np.ndarray, xb: np.ndarray):
+        return self.base._fraction(self.to_q(np.asarray(xa, float).tolist()),
+                                   self.to_q(np.asarray(xb, float).tolist())), None
+
+    def extend_many(self, xa: np.ndarray, xb: np.ndarray) -> np.ndarray:
+        """As :meth:`HollowMotionValidator.extend_many`, bit for bit equal to :meth:`extend`."""
+        return self.base.extend_many(self.to_q_many(xa), self.to_q_many(xb))
+
+
+def support_polytope(space: HollowCSpace, lo: np.ndarray, hi: np.ndarray, basis: np.ndarray | None = None,
+                     q_box: tuple[np.ndarray, np.ndarray] | None = None):
     """The box [lo, hi] (planning coordinates, m) cut to where both supports push, as tetrahedra.
 
     The support forces are affine, F_sy = C2 U q + J (eq. 19), so the region is a convex
@@ -81,19 +151,34 @@ def support_polytope(space: HollowCSpace, lo: np.ndarray, hi: np.ndarray):
     weight, J > 0). Its vertices come from a half-space intersection about q = 0, its
     tetrahedra from the hull's triangles and the vertices' centroid.
 
+    With ``basis`` T the box [lo, hi] is one of other coordinates x, q = T x (the force
+    coordinates of :func:`force_map`: x in N), the support forces are C2 U T x + J, and
+    ``q_box`` = (q_lo, q_hi) cuts the region further to q_lo <= T x <= q_hi: still a convex
+    polytope about x = 0.
+
     Returns
     -------
     tetrahedra : (k, 4, 3) ndarray or None
-        None when the region cannot be built (q = 0 not strictly inside, or degenerate).
+        None when the region cannot be built (x = 0 not strictly inside, or degenerate).
     volumes : (k,) ndarray or None
-        Their volumes (m^3).
+        Their volumes (units of x cubed: m^3 for planning coordinates).
     """
     if np.any(space.J <= 0) or np.any(lo >= 0) or np.any(hi <= 0):
         return None, None
     scale = float(np.max(hi - lo))
     S = space.C2 @ space.U  # support forces per unit q (N/m)
-    A = np.vstack([np.eye(3), -np.eye(3), -S * scale])  # rows: A x + b <= 0, with q = scale x
-    b = np.concatenate([-hi / scale, lo / scale, -space.J])
+    if basis is None:
+        A = np.vstack([np.eye(3), -np.eye(3), -S * scale])  # rows: A x + b <= 0, with q = scale x
+        b = np.concatenate([-hi / scale, lo / scale, -space.J])
+    else:
+        q_lo, q_hi = q_box
+        if np.any(q_lo >= 0) or np.any(q_hi <= 0):
+            return None, None
+        T = np.asarray(basis, float)
+        # rows: x in [lo, hi], q = T x in [q_lo, q_hi] (each row scaled to the q box), both supports push
+        qs = np.maximum(q_hi, -q_lo)
+        A = np.vstack([np.eye(3), -np.eye(3), T * scale / qs[:, None], -T * scale / qs[:, None], -S @ T * scale])
+        b = np.concatenate([-hi / scale, lo / scale, -q_hi / qs, q_lo / qs, -space.J])
     norm = np.linalg.norm(A, axis=1)
     try:
         hs = HalfspaceIntersection(np.column_stack([A, b]) / norm[:, None], np.zeros(3))
@@ -136,13 +221,34 @@ class VulnerabilitySampler:
     up to 16 ``batch``) and served in order, so one call of :meth:`weight` serves many
     samples; the stream depends only on the generator, not on how many samples each call
     (:meth:`take`) asks for.
+
+    ``coordinates = "force"`` ([planner] coordinates): samples live in the force coordinates
+    z = A q of :func:`force_map` (N) and are drawn uniformly from the force box (centre z*/2,
+    half-width ``scale`` |z*|) cut to the displacements |q_i| <= 2 ``scale`` |q*| (which hold
+    the displacement sampling box; with the default 1.5, the certifier's box |q_i| <= 3 |q*|)
+    and to where both supports push; the weight is that of q = A^-1 z. :attr:`basis` is
+    A^-1 (None in displacement coordinates), :attr:`lo`, :attr:`hi` the box in the sampler's
+    coordinates.
     """
 
     def __init__(self, space: HollowCSpace, q_goal: np.ndarray, scale: float, sigma: float, mean: float,
-                 max_rejections: int = 200, batch: int = 1024):
+                 max_rejections: int = 200, batch: int = 1024, coordinates: str = "displacement"):
         self.space = space
         self.U = space.U
-        self.lo, self.hi = sampling_box(q_goal, scale)
+        self.coordinates = coordinates
+        self.basis = self.q_box = None
+        if coordinates == "force":
+            A = force_map(space)
+            self.basis = np.linalg.inv(A)
+            A = force_map(space)
+            self.basis = np.linalg.inv(A)
+            self.lo, self.hi = sampling_box(A @ q_goal, scale)
+            half = 2.0 * scale * float(np.linalg.norm(q_goal))
+            self.q_box = (np.full(3, -half), np.full(3, half))
+        elif coordinates == "displacement":
+            self.lo, self.hi = sampling_box(q_goal, scale)
+        else:
+            raise ValueError(f"unknown coordinates {coordinates!r}")
         self.sigma, self.mean = sigma, mean
         self.max_rejections, self.batch = max_rejections, batch
         self.drawn = self.fallbacks = self.refills = 0
@@ -157,9 +263,9 @@ class VulnerabilitySampler:
         """The tetrahedra of :func:`support_polytope` (built on first use), or None."""
         if self._polytope is None:  # shared by every sampler of this space and box (a sweep's trials)
             cache = _POLYTOPES.setdefault(self.space, {})
-            key = (self.lo.tobytes(), self.hi.tobytes())
+            key = (self.coordinates, self.lo.tobytes(), self.hi.tobytes())
             if key not in cache:
-                cache[key] = support_polytope(self.space, self.lo, self.hi)
+                cache[key] = support_polytope(self.space, self.lo, self.hi, self.basis, self.q_box)
             self._polytope = cache[key]
         return self._polytope[0]
 
@@ -169,9 +275,12 @@ class VulnerabilitySampler:
         return self._polytope[1] if self.tetrahedra is not None else None
 
     def candidates(self, rng: np.random.Generator, n: int) -> np.ndarray:
-        """``n`` states uniform in the box where both supports push, (n, 3)."""
-        if self.tetrahedra is None:  # fall back to the whole box
-            return self.lo + (self.hi - self.lo) * rng.random((n, len(self.lo)))
+        """``n`` states uniform in the box where both supports push, (n, 3), in the sampler's coordinates."""
+        if self.tetrahedra is None:  # fall back to the whole box (in force coordinates: the image of q's box)
+            if self.basis is None:
+                return self.lo + (self.hi - self.lo) * rng.random((n, len(self.lo)))
+            q_lo, q_hi = self.q_box
+            return np.linalg.solve(self.basis, (q_lo + (q_hi - q_lo) * rng.random((n, 3))).T).T
         if not hasattr(self, "_table"):
             self._cum = np.cumsum(self.volumes)
             v = self.tetrahedra  # (k, 4, 3): corner v0 and edges v1 - v0, v2 - v0, v3 - v0 as 12 rows
@@ -241,7 +350,7 @@ class VulnerabilitySampler:
         q = self.candidates(rng, n)
         u = rng.random(n)
         self._q = np.vstack([self._q, q])
-        self._ok = np.concatenate([self._ok, u < self._weight_q(q)])
+        self._ok = np.concatenate([self._ok, u < self._weight_q(q if self.basis is None else q @ self.basis.T)])
         self.drawn += n
         self.refills += 1
         run = self.max_rejections + 1
@@ -303,29 +412,47 @@ def plan_path(space: HollowCSpace, goal_psi: np.ndarray, options, rng: np.random
 
     ``options`` is a :class:`~fingerlift.scenario.PlannerSpec`; ``lookahead`` is
     :attr:`RRTOptions.lookahead` (the path does not depend on it).
+
+    With ``options.coordinates == "force"`` the tree grows in the force coordinates z = A q of
+    :func:`force_map`: the sampler draws there (:class:`VulnerabilitySampler`), nearest states
+    and the step (``step`` |z*|) are measured there, and every motion is mapped back to q and
+    certified by the same exact test (:class:`MappedMotionValidator`). At rest the valid motions
+    form a cone that is thin in q and wide in z, so trees that cannot leave rest in q can in z.
+    The path, the tree and the post-processing are in q (Psi) as always.
     """
     U = space.U
     q_goal = U.T @ goal_psi
-    scale = float(np.linalg.norm(q_goal))
+    coordinates = getattr(options, "coordinates", "displacement")
     validator = HollowMotionValidator(space)
     sampler = VulnerabilitySampler(space, q_goal, options.sample_scale, options.sigma, options.mean,
-                                   options.max_rejections)
-    ropts = RRTOptions.from_spec(options, scale, lookahead=lookahead)
+                                   options.max_rejections, coordinates=coordinates)
+    if coordinates == "force":  # the tree lives in z = A q; every motion is certified in q
+        x_goal = force_map(space) @ q_goal
+        extender = MappedMotionValidator(validator, sampler.basis, x_goal, q_goal)
+        to_q = extender.to_q_many
+    else:
+        x_goal, extender, to_q = q_goal, validator, None
+    ropts = RRTOptions.from_spec(options, float(np.linalg.norm(x_goal)), lookahead=lookahead)
     # the valid motions from rest form a cone that uniform samples rarely hit: aim the first
     # extension along its most interior ray
     first = []
     if validator.extend(None, np.zeros(3), q_goal)[0] < 1.0:  # (else the RRT's first test succeeds)
         q0, margin = space.start_cone()
-        first = [q0 * ropts.step] if margin > space.rtol else []
-    res: RRTResult = rrt(np.zeros(3), q_goal, sampler, validator, rng, ropts, progress=progress,
+        if margin > space.rtol and to_q is None:
+            first = [q0 * ropts.step]
+        elif margin > space.rtol:  # the same target, in force coordinates
+            first = [force_map(space) @ (q0 * (options.step * float(np.linalg.norm(q_goal))))]
+    res: RRTResult = rrt(np.zeros(3), x_goal, sampler, extender, rng, ropts, progress=progress,
                          first_targets=first)
+    tree = res.tree if to_q is None else to_q(res.tree)
     if not res.success:
         empty = np.empty((0, 4))
         return PathResult(False, empty, empty, empty, res.iterations, res.extensions + validator.tests, len(res.tree),
-                          res.tree @ U.T, res.parents)
-    rrt_path, path, seq = finish_path(res.path, goal_psi, U, validator.valid, options.postprocess)
+                          tree @ U.T, res.parents)
+    qs = res.path if to_q is None else to_q(res.path)
+    rrt_path, path, seq = finish_path(qs, goal_psi, U, validator.valid, options.postprocess)
     return PathResult(True, rrt_path, path, seq, res.iterations, res.extensions + validator.tests, len(res.tree),
-                      res.tree @ U.T, res.parents)
+                      tree @ U.T, res.parents)
 
 
 def finish_path(qs: np.ndarray, goal_psi: np.ndarray, U: np.ndarray, valid: SegmentTest,
