@@ -83,9 +83,17 @@ def force_map(space: HollowCSpace) -> np.ndarray:
     far from isotropic, and wide in z: to first order the cone constraints depend on the
     forces alone.
     """
-    U = space.U
-    A = U.T @ space.C1 @ U
-    return 0.5 * (A + A.T)
+    A = _FORCE_MAPS.get(space)
+    if A is None:  # once per space (a sweep's trials share it)
+        U = space.U
+        A = U.T @ space.C1 @ U
+        A = _FORCE_MAPS[space] = 0.5 * (A + A.T)
+        A.flags.writeable = False
+    return A
+
+
+#: space -> force_map(space), for as long as the space lives
+_FORCE_MAPS: WeakKeyDictionary = WeakKeyDictionary()
 
 
 class MappedMotionValidator:
