@@ -196,3 +196,23 @@ def test_report_output_folder_is_one_reports(full, tmp_path):
     assert main(["report", str(full), "--out", str(out), "--no-csv"]) == 0
     assert sorted(p.name for p in out.iterdir()) == sorted([MARKER, "placements.png", "success_rate.png",
                                                             "work_saved.png", "summary.md"])
+
+
+def test_planner_coordinates_key_keeps_old_stores_resumable(toml, tmp_path):
+    """[planner] coordinates came after the first store format: at its default it is left out of the
+    store's identity (stores made before it resume); set to "force" it is a different scenario."""
+    from fingerlift.errors import ScenarioError
+    from fingerlift.sweep import read_meta
+
+    sc = fl.load_scenario(toml)
+    old, new = tmp_path / "default.sqlite", tmp_path / "force.sqlite"
+    open_store(old, sc, OPTIONS).close()
+    assert "coordinates" not in read_meta(old)["scenario"]["planner"]
+    open_store(old, sc, OPTIONS).close()  # resumes
+    force = sc.replace(planner={"coordinates": "force"})
+    open_store(new, force, OPTIONS).close()
+    assert read_meta(new)["scenario"]["planner"]["coordinates"] == "force"
+    with pytest.raises(ScenarioError, match="planner.coordinates"):
+        open_store(old, force, OPTIONS)
+    with pytest.raises(ScenarioError, match="planner.coordinates"):
+        open_store(new, sc, OPTIONS)

@@ -80,6 +80,8 @@ def _connect(path: Path) -> sqlite3.Connection:
 #: Scenario sections added after the first store format: left out of a store's identity while at
 #: their defaults, so that stores made before them still resume.
 _LATER_SECTIONS = {"mechanics": MechanicsSpec().model_dump(mode="json")}
+#: Keys added to a section after the first store format: left out likewise while at their defaults.
+_LATER_KEYS = {"planner": {"coordinates": "displacement"}}
 
 
 def _identity(scenario: Scenario, options: SweepOptions) -> dict:
@@ -87,6 +89,11 @@ def _identity(scenario: Scenario, options: SweepOptions) -> dict:
     for name, default in _LATER_SECTIONS.items():
         if data.get(name) == default:
             del data[name]
+    for name, keys in _LATER_KEYS.items():
+        section = data.get(name, {})
+        for key, default in keys.items():
+            if section.get(key) == default:
+                del section[key]
     return {"schema": str(SCHEMA_VERSION), "scenario": canonical_json(data),
             "options": canonical_json(options.to_dict()), "fingerlift_version": __version__}
 
