@@ -283,13 +283,15 @@ def test_force_coordinates_plan_where_displacement_coordinates_fail():
     assert any(plan_path(space, goal.psi, force_options(sc, 200), rng(t)).success for t in range(5))
 
 
-@pytest.mark.parametrize("fingers", [None, (56, 85)])
+@pytest.mark.parametrize("fingers", [None, (56, 85), (51, 62)])
 def test_force_coordinates_batched_rrt_plans_as_the_sequential_loop(fingers):
+    """(51, 62) is proven unreachable: the whole budget runs and the tree grows."""
     from fingerlift.hollow.planner import plan_path
 
     sc, space, goal = force_case(fingers)
     opts = force_options(sc, 800)
     a, b = (plan_path(space, goal.psi, opts, np.random.default_rng(9), lookahead=k) for k in (1, 256))
+    assert fingers != (51, 62) or (not a.success and a.tree_size > 50)
     assert (a.success, a.iterations, a.segment_tests, a.tree_size) == (b.success, b.iterations, b.segment_tests,
                                                                        b.tree_size)
     assert np.array_equal(a.tree, b.tree) and np.array_equal(a.path, b.path)
