@@ -15,7 +15,7 @@ import numpy as np
 
 import fingerlift as fl
 from fingerlift.hollow.exact import exact_grasp, nonlinear_report
-from fingerlift.hollow.exact_plan import check_edge
+from fingerlift.hollow.exact_edge import check_edge
 
 ROOT = Path(__file__).resolve().parents[1]
 MM = 1e-3

@@ -12,7 +12,8 @@ from hypothesis import strategies as st
 
 import fingerlift as fl
 from fingerlift.hollow.exact import exact_grasp, nonlinear_report
-from fingerlift.hollow.exact_plan import check_edge, exact_goal, lift_off_family
+from fingerlift.hollow.exact_edge import check_edge
+from fingerlift.hollow.exact_plan import exact_goal, lift_off_family
 from fingerlift.plan import plan
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "ellipse_hollow.toml"
