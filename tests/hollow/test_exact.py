@@ -111,7 +111,7 @@ def test_cli_prints_one_warning_line(tmp_path, capsys):
     err = capsys.readouterr().err
     lines = [line for line in err.splitlines() if line.startswith("warning:")]
     assert len(lines) == 1
-    assert "does not lift" in lines[0] and "mm more" in lines[0] and 'model = "nonlinear"' in lines[0]
+    assert "does not lift" in lines[0] and "mm further" in lines[0] and 'model = "nonlinear"' in lines[0]
 
 
 def test_show_reports_sag_and_warns_when_the_rest_is_unstable(tmp_path, capsys):

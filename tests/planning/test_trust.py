@@ -27,3 +27,42 @@ def test_solid_mode_inconsistency_and_sag():
     line = trust_warning(bad)
     assert "from state 23 on" in line and "4.92e-05 m" in line and "leaves the table later" in line
     assert "sags" in line and 'model = "nonlinear"' in line
+
+
+def _one_line_with_advice(line):
+    assert line.startswith("warning: under exact mechanics ") and "\n" not in line
+    assert line.endswith(".") and ": " in line[len("warning: under exact mechanics "):]  # what fails: what to do
+
+
+def test_every_failure_gets_one_line_saying_what_to_do():
+    cases = {
+        "no rest state": ({**FINE, "ok": False, "sag": None, "sag_ratio": None, "error": "Newton did not converge"},
+                          ["no rest state", "Newton did not converge", "stiffer"]),
+        "unstable rest": ({**FINE, "ok": False, "rest_stable": False, "rest_stability": -0.031},
+                          ["not stable", "-0.031", "stiffer material or other supports"]),
+        "replay stopped": ({**FINE, "ok": False, "error": "exact replay failed at Psi = [1, 2, 3, 4] mm"},
+                           ["replay stopped", "[1, 2, 3, 4] mm", 'model = "nonlinear"']),
+        "narrowed cone only": ({**FINE, "ok": False, "min_cone_margin_deg": -1.5, "min_true_cone_margin_deg": 0.8},
+                               ["by 1.5 degrees", "inside the true friction cone by only 0.8 degrees", "lower kappa"]),
+        "exact plan fails": ({**FINE, "model": "nonlinear", "ok": False, "min_cone_margin_deg": -0.5}, ["replan"]),
+    }
+    for name, (report, words) in cases.items():
+        line = trust_warning(report)
+        _one_line_with_advice(line)
+        for w in words:
+            assert w in line, (name, w, line)
+
+
+def test_a_rest_check_without_a_path_gives_no_planning_advice():
+    line = trust_warning({**FINE, "ok": False, "rest_stable": False, "rest_stability": 0.0, "sag_ratio": 0.2},
+                         has_path=False)
+    _one_line_with_advice(line)
+    assert "not stable" in line and "sags 20 %" in line and "nonlinear" not in line
+
+
+def test_rings_use_the_shared_writer():
+    """One writer: the hollow report's line is trust_warning's, and hollow.exact has no writer of its own."""
+    import fingerlift.hollow.exact as hexact
+
+    assert not hasattr(hexact, "warning_line")
+    assert hexact.trust_warning is trust_warning

@@ -30,11 +30,10 @@ from ..fem.exact_ring import (
     ExactState,
     exact_rest,
 )
+from ..planning.trust import CONE_TOL_DEG, trust_warning
 
 #: Forces below this fraction of the weight have no direction: their states carry no cone angle.
 ZERO_FORCE_RTOL = 1e-9
-#: A cone margin above -CONE_TOL_DEG degrees counts as inside (round-off of an active cone).
-CONE_TOL_DEG = 1e-6
 #: The object lifts at a state where the table carries at most this fraction of its weight.
 LIFT_RTOL = 1e-6
 #: States on the lift from the goal to the true lift-off.
@@ -158,7 +157,7 @@ def nonlinear_report(obj, space, path=None, *, model: str = "linear", states_per
         grasp = exact_grasp(obj, space)
     except ExactSolveError as exc:
         report["error"] = str(exc)
-        report["warning"] = warning_line(report)
+        report["warning"] = trust_warning(report)
         return report
     rest = grasp.rest
     report.update(sag=rest.sag, sag_ratio=rest.sag / space.size, rest_stable=rest.stable,
@@ -187,7 +186,7 @@ def nonlinear_report(obj, space, path=None, *, model: str = "linear", states_per
                         and report["min_cone_margin_deg"] >= -CONE_TOL_DEG)
     if path is None:
         report["ok"] = False
-    report["warning"] = None if report["ok"] else warning_line(report, has_path=path is not None)
+    report["warning"] = trust_warning(report, has_path=path is not None)
     return report
 
 
@@ -202,17 +201,11 @@ def rest_report(obj, supports) -> dict:
         rest = exact_rest(ExactRing.from_object(obj), supports)
     except ExactSolveError as exc:
         out["error"] = str(exc)
-        out["warning"] = f"warning: the exact mechanics found no rest state ({exc})"
+        out["warning"] = trust_warning({**out, "ok": False}, has_path=False)
         return out
     out.update(sag=rest.sag, sag_ratio=rest.sag / size, rest_stable=rest.stable, rest_stability=rest.stability,
                self_intersecting=rest.self_intersecting)
-    if not rest.stable or rest.self_intersecting:
-        what = [f"the ring is not stable at rest on its supports (stability {rest.stability:.2g} of the undeformed "
-                f"ring's)"] if not rest.stable else []
-        what += ["the resting ring crosses itself"] if rest.self_intersecting else []
-        out["warning"] = ("warning: under exact mechanics " + " and ".join(what) +
-                          f" (sag {1e3 * rest.sag:.3g} mm, {100 * rest.sag / size:.2g} % of its size); "
-                          "a stiffer wall or other supports are needed")
+    out["warning"] = trust_warning({**out, "ok": rest.stable and not rest.self_intersecting}, has_path=False)
     return out
 
 
@@ -221,32 +214,3 @@ def rest_check(scenario, space) -> dict:
     ``rest_stable``, ``rest_stability``, ``self_intersecting``, ``warning``."""
     exact = rest_report(scenario.build_object(), space.supports)
     return {k: exact[k] for k in ("sag", "sag_ratio", "rest_stable", "rest_stability", "self_intersecting", "warning")}
-
-
-def warning_line(report: dict, has_path: bool = True) -> str:
-    """One plain-English line: what fails under exact mechanics, how badly, and what to do."""
-    if report.get("error") and report.get("sag") is None:
-        return f"warning: the exact mechanics found no rest state ({report['error']}); the linear plan is untested"
-    parts = []
-    if not report["rest_stable"]:
-        parts.append(f"the ring is not stable at rest on its supports (stability {report['rest_stability']:.2g} of the "
-                     f"undeformed ring's); a stiffer wall or other supports are needed")
-    if report["self_intersecting"]:
-        parts.append("the deformed ring crosses itself")
-    if report.get("error"):
-        parts.append(f"the exact replay stopped: {report['error']}")
-    elif has_path:
-        if not report["lifts_at_goal"] and report["table_force_at_goal"] is not None:
-            parts.append(f"the object does not lift at the goal (table still carries {report['table_force_at_goal']:.2g} N); "
-                         f"lift {1e3 * report['extra_lift']:.2g} mm more")
-        m, t = report["min_cone_margin_deg"], report["min_true_cone_margin_deg"]
-        if m is not None and m < -CONE_TOL_DEG:
-            where = (f"{-t:.2g} degrees outside the true friction cone: the fingers slip" if t < 0 else
-                     f"inside the true cone by only {t:.2g} degrees")
-            parts.append(f"a finger force leaves the narrowed cone by {-m:.2g} degrees ({where})")
-    if not parts:
-        return "warning: the plan has no path to check under exact mechanics"
-    path_fails = len(parts) > (not report["rest_stable"]) + bool(report["self_intersecting"])
-    if path_fails:
-        parts.append('plan with [mechanics] model = "nonlinear"' if report["model"] == "linear" else "replan")
-    return "warning: under exact mechanics " + "; ".join(parts)

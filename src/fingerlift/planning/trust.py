@@ -1,6 +1,6 @@
 """The trust report of a plan under geometrically exact mechanics: shared limits and the
 one-line warning the command line prints when a plan does not hold (plan.json's
-``nonlinear`` key, for hollow and solid objects alike).
+``nonlinear`` key, for hollow and solid objects alike, and ``fingerlift show``'s rest check).
 
 This module knows no object kind: it reads only the report's keys
 
@@ -8,59 +8,87 @@ This module knows no object kind: it reads only the report's keys
     min_cone_margin_deg, min_true_cone_margin_deg (deg or None), sag (m), sag_ratio,
     rest_stable, self_intersecting, ok
 
-and, when present, ``modes_consistent``, ``first_inconsistent_state`` and ``inconsistency``
-(solids: the first state whose contact modes fail under exact mechanics, and how).
+and, when present, ``rest_stability`` (the rest state's lowest constrained stiffness over the
+undeformed object's), ``error`` (why the exact computation stopped), ``modes_consistent``,
+``first_inconsistent_state`` and ``inconsistency`` (solids: the first state whose contact
+modes fail under exact mechanics, and how).
 """
 
 from __future__ import annotations
 
 #: Largest rest sag, relative to the object's size, below which the linear model is trusted.
 SAG_RATIO_LIMIT = 0.05
+#: A cone margin above -CONE_TOL_DEG degrees counts as inside (round-off of an active cone).
+CONE_TOL_DEG = 1e-6
 
 
-def trust_warning(report: dict | None) -> str | None:
-    """One plain-English line saying what fails under exact mechanics, how badly, and what to do;
-    None when ``report`` is missing or ``report["ok"]`` is true."""
+def trust_warning(report: dict | None, has_path: bool = True) -> str | None:
+    """One plain-English line: what fails under exact mechanics, how badly, and what to do.
+
+    Parameters
+    ----------
+    report : dict or None
+        A ``nonlinear`` report (the keys of the module docstring).
+    has_path : bool
+        Whether the report's plan had a path to check (False: only the rest state is judged).
+
+    Returns
+    -------
+    str or None
+        ``"warning: under exact mechanics <what fails, how badly>: <what to do>."``; None when
+        ``report`` is missing or ``report["ok"]`` is true.
+    """
     if not report or report.get("ok", True):
         return None
+    error = report.get("error")
+    if error and report.get("sag") is None:
+        return (f"warning: under exact mechanics no rest state was found ({error}): the plan is untested there; "
+                "use a stiffer material or another outline.")
     parts, advice = [], []
     if not report.get("rest_stable", True):
-        parts.append("the resting state is not stable under exact mechanics")
-        advice.append("use a stiffer material or another outline")
+        s = report.get("rest_stability")
+        parts.append("the object is not stable at rest on its supports"
+                     + (f" (stability {s:.2g} of the undeformed object's)" if s is not None else ""))
+        advice.append("use a stiffer material or other supports")
     if report.get("self_intersecting"):
         parts.append("the deformed object crosses itself")
         advice.append("use a stiffer material")
-    if not report.get("lifts_at_goal", True):
-        force = report.get("table_force_at_goal")
-        extra = report.get("extra_lift")
-        msg = "the goal does not lift the object"
-        if force is not None:
-            msg += f" (the table still carries {force:.3g} N)"
-        parts.append(msg)
-        if extra is not None:
-            advice.append(f"lift the fingers {1e3 * extra:.3g} mm further")
-    if report.get("modes_consistent") is False:
-        k = report.get("first_inconsistent_state")
-        why = report.get("inconsistency")
-        parts.append("the contact modes of the plan do not hold" + (f" from state {k} on" if k is not None else "")
-                     + (f" ({why})" if why else ""))
-        if why and "table" in why:
-            advice.append("the object leaves the table later along the path than planned")
-        else:
-            advice.append("expect the fingertips to slip or separate there")
-    for key, cone in (("min_true_cone_margin_deg", "the friction cone"),
-                      ("min_cone_margin_deg", "the cone narrowed by kappa")):
-        m = report.get(key)
-        if m is not None and m < 0:
-            parts.append(f"a finger force leaves {cone} by {-m:.2g} degrees")
+    path_fails = False
+    if error:
+        parts.append(f"the exact replay stopped: {error}")
+        path_fails = True
+    elif has_path:
+        if not report.get("lifts_at_goal", True) and report.get("table_force_at_goal") is not None:
+            parts.append(f"the object does not lift at the goal (the table still carries "
+                         f"{report['table_force_at_goal']:.2g} N)")
+            extra = report.get("extra_lift")
+            if extra is not None:
+                advice.append(f"lift the fingers {1e3 * extra:.2g} mm further")
+            path_fails = True
+        if report.get("modes_consistent") is False:
+            k = report.get("first_inconsistent_state")
+            why = report.get("inconsistency")
+            parts.append("the contact modes of the plan do not hold" + (f" from state {k} on" if k is not None else "")
+                         + (f" ({why})" if why else ""))
+            advice.append("the object leaves the table later along the path than planned" if why and "table" in why
+                          else "expect the fingertips to slip or separate there")
+            path_fails = True
+        m, t = report.get("min_cone_margin_deg"), report.get("min_true_cone_margin_deg")
+        if m is not None and m < -CONE_TOL_DEG:
+            where = ("" if t is None else f" ({-t:.2g} degrees outside the true friction cone: the fingers slip)"
+                     if t < 0 else f" (inside the true friction cone by only {t:.2g} degrees)")
+            parts.append(f"a finger force leaves the cone narrowed by kappa by {-m:.2g} degrees{where}")
             advice.append("lower kappa or move the fingers")
-            break
+            path_fails = True
     sag = report.get("sag_ratio")
     if sag is not None and sag > SAG_RATIO_LIMIT:
         parts.append(f"the object sags {100 * sag:.2g} % of its size at rest, beyond the linear model's range")
-        advice.append('plan with [mechanics] model = "nonlinear"')
+        path_fails = path_fails or has_path
+    if path_fails:
+        advice.append('plan with [mechanics] model = "nonlinear"' if report.get("model", "linear") == "linear"
+                      else "replan")
     if not parts:
-        parts.append("the plan fails the exact-mechanics check")
+        parts.append("the plan has no path to check" if not has_path else "the plan fails the exact-mechanics check")
     advice = list(dict.fromkeys(advice))  # once each, in order
     line = "warning: under exact mechanics " + "; ".join(parts)
     return line + (": " + "; ".join(advice) + "." if advice else ".")
