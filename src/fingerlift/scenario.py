@@ -142,6 +142,10 @@ class PlannerSpec(_Strict):
     squeeze_samples: int = Field(
         strict=True, default=40, ge=1,
         description="solid: equal squeeze motions up to squeeze_limit, the goal estimated after each")
+    exact_iterations: int = Field(
+        strict=True, default=200, ge=0,
+        description="hollow, [mechanics] model = 'nonlinear': iterations of the tree search under exact mechanics, "
+                    "at most max_iterations (each edge is an exact continuation); 0: no tree search")
     solid_sampler: Literal["uniform", "vulnerability"] = Field(
         default="uniform",
         description="solid: 'uniform' samples the box of sample_scale; 'vulnerability' (eq. 24) accepts a "

@@ -267,3 +267,25 @@ def test_independent_recomputation_of_the_example(example):
     state = grasp.solve(LINEAR_GOAL)
     assert state.support_forces == pytest.approx(support, rel=1e-4)
     assert state.finger_forces.ravel() == pytest.approx(g_goal[fdofs], rel=1e-4)
+
+
+@pytest.mark.parametrize("psi_mm", [(3.0, 4.0, -3.0, 5.0), (7.8, 14.5, -7.8, 14.5)])  # on the table; hanging
+def test_rates_are_the_derivatives_of_the_equilibrium_path(example, psi_mm):
+    """ExactGrasp.rates (the tangent of the equilibrium path) against central differences of
+    full equilibrium solves, on the table and hanging from the fingers."""
+    sc, obj, ring, rest = example
+    grasp = ExactGrasp(ring, rest, sc.finger_nodes, sc.support_nodes)
+    W = ring.weight
+    psi = 1e-3 * np.array(psi_mm)
+    state = grasp.solve(psi)
+    d = np.array([1.0, 0.3, -0.7, 0.2])
+    h = 1e-6
+    r = grasp.rates(state, d)
+    plus, minus = grasp.solve(psi + h * d, state), grasp.solve(psi - h * d, state)
+    assert np.array_equal(plus.active, state.active) and np.array_equal(minus.active, state.active)
+    F = lambda s: s.finger_forces  # noqa: E731
+    assert np.allclose(r["finger_forces"], (F(plus) - F(minus)) / (2 * h), rtol=1e-5, atol=1e-3 * W)
+    assert np.allclose(r["support_forces"], (plus.support_forces - minus.support_forces) / (2 * h),
+                       rtol=1e-5, atol=1e-3 * W)
+    assert np.allclose(r["normals"], (plus.normals - minus.normals) / (2 * h), rtol=1e-5, atol=1e-9)
+    assert np.allclose(r["displacement"], (plus.displacement - minus.displacement) / (2 * h), rtol=1e-4, atol=1e-8)

@@ -74,9 +74,12 @@ def test_edge_check_rejects_what_leaves_the_cone(ellipse_plan):
     sp_ = ellipse_plan.space
     grasp = exact_grasp(ellipse_plan.scenario.build_object(), sp_)
     goal = exact_goal(grasp, sp_, ellipse_plan.goal.psi[0]).psi
-    beyond = goal * np.array([0.8, 1.0, 0.8, 1.0])  # less squeeze at the same height: the forces tilt out
+    beyond = goal * np.array([1.0, 1.2, 1.0, 1.2])  # more lift at the same squeeze: the forces tilt out
     edge = check_edge(grasp, sp_, np.zeros(4), beyond, grasp.rest_state())
     assert not edge.valid and 0 < edge.t_exit <= 1
+    # less squeeze at the same height leaves at once: the start cone's limit margin is negative
+    at_once = check_edge(grasp, sp_, np.zeros(4), goal * np.array([0.8, 1.0, 0.8, 1.0]), grasp.rest_state())
+    assert not at_once.valid and at_once.t_exit == 0.0 and at_once.solves == 0
     k = math.degrees(math.atan(sp_.kappa * sp_.mu))
     last = edge.states[-1]
     f, a = last.finger_forces, last.normals
@@ -108,3 +111,119 @@ def test_random_rings_exact_plans_lift_and_stay_in_their_cones(height, width):
     r = nonlinear_report(sc.build_object(), p.space, p.path.path, model="nonlinear", states_per_segment=40)
     assert r["lifts_at_goal"] and r["table_force_at_goal"] <= 1e-6 * p.space.weight
     assert r["min_cone_margin_deg"] >= -1e-6
+
+
+def test_edge_continuation_keeps_its_prediction_error_within_the_tolerance(nonlinear_plan):
+    """On the example's straight squeeze: re-solved independently at every step's midpoint, the
+    cone margins lie within the tolerance of the chord through the step's accepted end states
+    (the step control's estimate), and a tighter tolerance takes more steps."""
+    from fingerlift.hollow.exact_edge import ANGLE_TOL, check_edge
+
+    p = nonlinear_plan
+    sp_ = p.space
+    grasp = exact_grasp(p.scenario.build_object(), sp_)
+    goal = p.goal.psi
+    edge = check_edge(grasp, sp_, np.zeros(4), goal, grasp.rest_state())
+    assert edge.valid and edge.unresolved == 0 and edge.ts[-1] == pytest.approx(1.0)
+    k = math.atan(sp_.kappa * sp_.mu)
+
+    def margins(state):
+        f, a = state.finger_forces, state.normals
+        return k - np.abs(np.arctan2(f[:, 0] * a[:, 1] - f[:, 1] * a[:, 0], (f * a).sum(axis=1)))
+
+    ts = [0.0] + edge.ts
+    states = [grasp.rest_state()] + edge.states
+    worst = 0.0
+    for i in range(1, len(ts) - 1):  # from the second step on (the first starts without force)
+        mid = grasp.solve(0.5 * (ts[i] + ts[i + 1]) * goal, states[i])
+        chord = 0.5 * (margins(states[i]) + margins(states[i + 1]))
+        worst = max(worst, float(np.abs(margins(mid) - chord).max()))
+        assert margins(mid).min() >= -1e-8
+    assert worst <= ANGLE_TOL
+    tight = check_edge(grasp, sp_, np.zeros(4), goal, grasp.rest_state(), angle_tol=ANGLE_TOL / 8)
+    assert tight.valid and len(tight.ts) > len(edge.ts)
+
+
+def test_edge_exit_brackets_the_first_crossing(ellipse_plan):
+    """A failing edge's exit: the state before it is inside the narrowed cone, the exit state
+    outside, and a bisection on independent solves finds the crossing between them."""
+    from fingerlift.hollow.exact_edge import check_edge
+
+    sp_ = ellipse_plan.space
+    grasp = exact_grasp(ellipse_plan.scenario.build_object(), sp_)
+    goal = exact_goal(grasp, sp_, ellipse_plan.goal.psi[0]).psi
+    beyond = goal * np.array([1.0, 1.2, 1.0, 1.2])
+    edge = check_edge(grasp, sp_, np.zeros(4), beyond, grasp.rest_state())
+    assert not edge.valid and 0 < edge.t_valid < edge.t_exit
+    k = math.atan(sp_.kappa * sp_.mu)
+
+    def least(t, start):
+        s = grasp.solve(t * beyond, start)
+        f, a = s.finger_forces, s.normals
+        return float((k - np.abs(np.arctan2(f[:, 0] * a[:, 1] - f[:, 1] * a[:, 0], (f * a).sum(axis=1)))).min()), s
+
+    lo, hi = edge.t_valid, edge.t_exit
+    m_lo, s_lo = least(lo, edge.last_valid)
+    assert m_lo >= -1e-8 and least(hi, s_lo)[0] < 0
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        m, s = least(mid, s_lo)
+        lo, hi, s_lo = (mid, hi, s) if m >= 0 else (lo, mid, s_lo)
+    assert edge.t_valid <= lo <= edge.t_exit
+
+
+@pytest.fixture(scope="module")
+def tree_plan():
+    """A placement of the example where the exact straight squeeze and the linear path re-targeted
+    both fail but the exact goal is feasible: the tree search under exact mechanics plans it."""
+    from fingerlift.sweep.placements import placement_scenario, trial_seed
+
+    base = fl.load_scenario(EXAMPLE).replace(mechanics={"model": "nonlinear"}, planner={"max_iterations": 200})
+    sc = placement_scenario(base, (18, 102))
+    return plan(sc, trial_seed(base, (18, 102), 0), do_replay=False)
+
+
+def test_tree_search_plans_where_straight_and_linear_paths_fail(tree_plan):
+    from fingerlift.hollow.exact_edge import check_edge
+
+    p = tree_plan
+    assert p.feasible and p.straight is not None and not p.straight.valid
+    assert p.path.iterations > 0 and len(p.path.path) > 2
+    grasp = exact_grasp(p.scenario.build_object(), p.space)
+    # every edge valid under exact mechanics, followed again from the state the path reaches
+    state = grasp.rest_state()
+    for a, b in zip(p.path.path[:-1], p.path.path[1:]):
+        edge = check_edge(grasp, p.space, a, b, state)
+        assert edge.valid
+        state = edge.states[-1]
+    # and a dense fixed-step replay (no adaptivity) agrees: it lifts and stays in the cones
+    dense = nonlinear_report(p.scenario.build_object(), p.space, p.path.path, model="nonlinear", states_per_segment=80)
+    assert dense["ok"] is True and dense["table_force_at_goal"] <= 1e-6 * p.space.weight
+    assert dense["min_cone_margin_deg"] >= -1e-6
+
+
+@pytest.mark.slow
+def test_tree_search_is_reproducible_and_draws_only_from_its_generator(tree_plan):
+    from fingerlift.hollow.exact_tree import tree_search
+
+    p = tree_plan
+    grasp = exact_grasp(p.scenario.build_object(), p.space)
+    runs = [tree_search(grasp, p.space, p.goal.psi, p.scenario.spec.planner, np.random.default_rng(7), 12)
+            for _ in range(2)]
+    assert runs[0].success == runs[1].success and runs[0].iterations == runs[1].iterations
+    assert np.array_equal(runs[0].rrt_path, runs[1].rrt_path)
+
+
+def test_project_is_the_nearest_motion_in_the_linearized_cone():
+    from fingerlift.hollow.exact_tree import project
+
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        G, h, delta = rng.normal(size=(2, 3)), rng.normal(size=2) * 0.1, rng.normal(size=3)
+        d = project(G, h, delta)
+        assert d is not None and np.all(G @ d >= h - 1e-9)
+        # no feasible point nearer: random feasible points are farther away
+        pts = delta + rng.normal(size=(2000, 3))
+        ok = np.all(pts @ G.T >= h, axis=1)
+        if ok.any():
+            assert np.linalg.norm(pts[ok] - delta, axis=1).min() >= np.linalg.norm(d - delta) - 1e-9

@@ -459,6 +459,34 @@ class ExactRing:
             return u, norm, max_iterations
         raise ExactSolveError(f"Newton did not converge (residual {norm:.3g} N)")
 
+    def rate(self, u, fixed, dvalues) -> tuple[np.ndarray, np.ndarray]:
+        """The tangent of the equilibrium path at the equilibrium u: the rate du (2n,) when the held
+        dofs ``fixed`` move at rates ``dvalues`` (the load held), and the rates of their reactions.
+
+        Differentiating grad U(u) - G = F (F zero on the free dofs) gives H_ff du_f = -H_fc du_c
+        and dF_c = H_cf du_f + H_cc du_c, H the tangent stiffness at u (the predictor of
+        :meth:`equilibrium`).
+
+        Returns
+        -------
+        du : (2n,) ndarray
+            Displacement rate (m per unit of the path parameter).
+        dreactions : (len(fixed),) ndarray
+            Reaction rates (N per unit), in the order of ``fixed``.
+        """
+        u = np.asarray(u, float).ravel()
+        fixed = np.asarray(fixed, dtype=np.intp)
+        order = np.argsort(fixed)
+        fs = fixed[order]
+        H, factors = self._factor(u, fs)
+        free = self._free_pattern(fs)[0]
+        du = np.zeros_like(u)
+        du[fs] = np.asarray(dvalues, float)[order]
+        rhs = -np.bincount(self._rows, H * du[self._cols], len(u))[free]
+        du[free] = self._solve(factors, rhs)
+        dR = np.bincount(self._rows, H * du[self._cols], len(u))
+        return du, dR[fixed]
+
     def tangent_eigenvalues(self, u, fixed, k: int | None = None) -> np.ndarray:
         """The ``k`` lowest (all by default) eigenvalues (N/m, ascending) of the tangent stiffness
         at u restricted to the dofs not in ``fixed`` (symmetric band eigensolver)."""
@@ -664,6 +692,28 @@ class ExactGrasp:
                                   active, ring.normals(u, self.fingers), total)
             active = (active & ~pulling) | sinking
         raise ExactSolveError(f"the support contact set did not settle in {max_rounds} rounds at Psi = {psi.tolist()}")
+
+    def rates(self, state: ExactState, dpsi) -> dict:
+        """How ``state`` changes when the fingers move at rate ``dpsi`` (4,), its contact set held:
+        the tangent of the equilibrium path (:meth:`ExactRing.rate`).
+
+        Returns
+        -------
+        dict with ``displacement`` ((n, 2), m per unit), ``finger_forces`` ((2, 2), N per unit),
+        ``support_forces`` ((2,), N per unit; zero at a released support) and ``normals``
+        ((2, 2), m per unit: the rate of eq. (15)'s unnormalized inward normals).
+        """
+        ring, active = self.ring, np.asarray(state.active, bool)
+        fixed = np.concatenate([self._fdofs, self._sdofs[active]])
+        dvalues = np.concatenate([np.asarray(dpsi, float), np.zeros(int(active.sum()))])
+        du, dR = ring.rate(state.displacement, fixed, dvalues)
+        dlam = np.zeros(2)
+        dlam[active] = dR[4:]
+        f = np.asarray(self.fingers)
+        d = du.reshape(-1, 2)
+        n = ring.n
+        return {"displacement": d, "finger_forces": dR[:4].reshape(2, 2), "support_forces": dlam,
+                "normals": (d[(f + 1) % n] - d[(f - 1) % n]) @ ROT90.T}
 
     def hang(self, psi, start: ExactState | None = None) -> ExactState:
         """The object hanging from the fingers at rest + ``psi`` (m), both supports released, by

@@ -159,60 +159,79 @@ def exact_goal(grasp: ExactGrasp, space, s_hint: float) -> ExactGoal:
     return ExactGoal(True, best[1], best[2], math.degrees(best[3]), None)
 
 
-def plan_exact(obj, space, linear_goal, linear_path, states_per_segment: int = 20):
+def plan_exact(obj, space, linear_goal, linear_path, states_per_segment: int = 20, *, rng=None, options=None,
+               max_iterations: int = 0):
     """A plan under exact mechanics: the exact goal (:func:`exact_goal`), then the first
-    candidate path whose every edge :func:`check_edge` accepts: the straight squeeze from rest,
-    then the linear plan's path with its goal replaced by the exact one. (No tree search under
-    exact mechanics yet: when neither holds, there is no plan.)
+    candidate path whose every edge :func:`~fingerlift.hollow.exact_edge.check_edge` accepts:
+    the straight squeeze from rest, then the linear plan's path with its goal replaced by the
+    exact one; when neither holds and ``max_iterations`` > 0, the tree search under exact
+    mechanics (:func:`~fingerlift.hollow.exact_tree.tree_search`, drawing from ``rng`` with the
+    ``[planner]`` ``options``).
 
     Returns
     -------
-    dict with ``grasp``, ``goal`` (ExactGoal), ``path`` ((k, 4) ndarray or None), ``straight``
-    (EdgeCheck of the straight squeeze or None), ``reason`` (None when a path was found).
+    dict with ``grasp``, ``goal`` (ExactGoal), ``path`` ((k, 4) ndarray or None), ``rrt_path``
+    (the tree's path before shortening, or ``path``), ``straight`` (EdgeCheck of the straight
+    squeeze or None), ``found_by`` ("straight", "linear path" or "rrt"), ``tree`` (TreeResult
+    or None) and ``reason`` (None when a path was found).
     """
     from .exact import exact_grasp
+    from .exact_tree import tree_search
 
     none = ExactGoal(False, None, None, None, None)
+    base = {"grasp": None, "goal": none, "path": None, "rrt_path": None, "straight": None, "found_by": None,
+            "tree": None}
     try:
         grasp = exact_grasp(obj, space)
     except ExactSolveError as exc:
-        return {"grasp": None, "goal": none, "path": None, "straight": None,
-                "reason": f"under exact mechanics no rest state was found: {exc}"}
+        return {**base, "reason": f"under exact mechanics no rest state was found: {exc}"}
     rest = grasp.rest
     if not rest.stable or rest.self_intersecting:
         why = "crosses itself" if rest.self_intersecting else (
             f"is not stable on its supports (lowest constrained stiffness {rest.stability:.2g} of the undeformed ring's)")
-        return {"grasp": grasp, "goal": none, "path": None, "straight": None,
+        return {**base, "grasp": grasp,
                 "reason": f"under exact mechanics the ring at rest {why}: it cannot be lifted from this rest state"}
     hint = float(linear_goal.psi[0]) if linear_goal is not None and linear_goal.feasible else 0.0
     goal = exact_goal(grasp, space, hint)
-    out = {"grasp": grasp, "goal": goal, "path": None, "straight": None, "reason": goal.reason}
+    out = {**base, "grasp": grasp, "goal": goal, "reason": goal.reason}
     if not goal.feasible:
         return out
-    candidates = [np.array([np.zeros(4), goal.psi])]
+    candidates = [("straight", np.array([np.zeros(4), goal.psi]))]
     if linear_path is not None and len(linear_path) > 2:
         p = np.array(linear_path, float)
         p[-1] = goal.psi
-        candidates.append(p)
-    for n, path in enumerate(candidates):
-        state, good = grasp.rest_state(), True
+        candidates.append(("linear path", p))
+    start = grasp.rest_state()
+    failed = None
+    for name, path in candidates:
+        state, good = start, True
         for a, b in zip(path[:-1], path[1:]):
             try:
                 edge = check_edge(grasp, space, a, b, state)
             except ExactSolveError as exc:
-                out["reason"] = f"exact mechanics failed along a path: {exc}"
+                failed = f"exact mechanics failed along a path: {exc}"
                 good = False
                 break
-            if n == 0:
+            if name == "straight":
                 out["straight"] = edge
             if not edge.valid:
                 good = False
                 break
             state = edge.states[-1]
         if good:
-            out["path"], out["reason"] = path, None
+            out.update(path=path, rrt_path=path, found_by=name, reason=None)
             return out
-    t = out["straight"].t_exit if out["straight"] is not None else None
-    out["reason"] = out["reason"] or ("no path valid under exact mechanics found (the straight squeeze leaves "
-                                      f"the narrowed cone at t = {t:.3g}; the linear plan's path re-targeted fails too)")
+    st = out["straight"]
+    what = ("the straight squeeze leaves the narrowed cone at t = " + f"{st.t_exit:.3g}" if st is not None
+            else failed or "the straight squeeze could not be followed")
+    if len(candidates) > 1:
+        what += "; the linear plan's path re-targeted fails too"
+    if max_iterations > 0 and rng is not None and options is not None:
+        tree = tree_search(grasp, space, goal.psi, options, rng, max_iterations, known={"rest": start, "straight": st})
+        out["tree"] = tree
+        if tree.success:
+            out.update(path=tree.path, rrt_path=tree.rrt_path, found_by="rrt", reason=None)
+            return out
+        what += f"; the tree search under exact mechanics found none in {max_iterations} iterations"
+    out["reason"] = f"no path valid under exact mechanics found ({what})"
     return out

@@ -252,7 +252,9 @@ def _plan_nonlinear(scenario, seed_value, space, goal, straight_goal, rng, do_re
         linear_path = lp.path if lp.success else None
     t0 = time.perf_counter()
     say("planning under exact mechanics")
-    r = plan_exact(scenario.build_object(), space, goal, linear_path, scenario.spec.replay.states_per_segment)
+    spec = scenario.spec.planner
+    r = plan_exact(scenario.build_object(), space, goal, linear_path, scenario.spec.replay.states_per_segment,
+                   rng=rng, options=spec, max_iterations=min(spec.exact_iterations, spec.max_iterations))
     timings["plan"] = time.perf_counter() - t0
     eg = r["goal"]
     exact = Goal(eg.feasible, eg.psi, None, eg.work, [], [], eg.reason, goal.psi_c, goal.v2)
@@ -261,8 +263,12 @@ def _plan_nonlinear(scenario, seed_value, space, goal, straight_goal, rng, do_re
     if r["path"] is None:
         return HollowPlan(scenario, seed_value, space, exact, straight_goal, None, straight, None, False, r["reason"],
                           timings)
-    path = r["path"]
-    result = PathResult(True, path, path, path, 0, len(path) - 1, 0, np.zeros((0, 4)), np.zeros(0, dtype=int))
+    path, tree = r["path"], r["tree"]
+    if tree is not None and tree.success:
+        result = PathResult(True, r["rrt_path"], path, path, tree.iterations, tree.edges, tree.tree_size,
+                            np.zeros((0, 4)), np.zeros(0, dtype=int))
+    else:
+        result = PathResult(True, path, path, path, 0, len(path) - 1, 0, np.zeros((0, 4)), np.zeros(0, dtype=int))
     rep = None
     if do_replay:
         t0 = time.perf_counter()
