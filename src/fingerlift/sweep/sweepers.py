@@ -95,10 +95,10 @@ class HollowSweeper:
                           for trial in range(1, trials)], None
 
     def _exact_trials(self, pair, trials: int, space, goals) -> list[TrialRow]:
-        """The trials under exact mechanics. The exact plan draws random numbers only through the
-        linear RRT path it may re-target, which it uses only when the exact goal is feasible, the
-        exact straight squeeze fails and the linear goal is feasible; otherwise every trial plans
-        like trial 0, and the others repeat its row (and take no time)."""
+        """The trials under exact mechanics. The exact plan draws random numbers only when the
+        exact goal is feasible and the exact straight squeeze fails (the linear RRT path it may
+        re-target, the tree search under exact mechanics); otherwise every trial plans like
+        trial 0, and the others repeat its row (and take no time)."""
         rows = []
         for trial in range(trials):
             t0 = time.perf_counter()
@@ -107,7 +107,8 @@ class HollowSweeper:
             # the linear margin (path_min_margin) is a linear-model number: not recorded here
             rows.append(self._row(pair, trial, result, None, time.perf_counter() - t0))
             straight_ok = result.straight is not None and bool(result.straight.valid)
-            if trial == 0 and (not result.goal.feasible or straight_ok or not goals[0].feasible):
+            random = goals[0].feasible or self.scenario.spec.planner.exact_iterations > 0
+            if trial == 0 and (not result.goal.feasible or straight_ok or not random):
                 return rows + [rows[0]._replace(trial=t, seconds=0.0) for t in range(1, trials)]
         return rows
 
