@@ -110,6 +110,9 @@ def sweep(scenario: Path = typer.Argument(..., help="scenario TOML file"),
               None, help="planner budget per trial, overriding [planner] max_iterations (part of the store's identity)"),
           mechanics: Optional[str] = typer.Option(
               None, help="linear or nonlinear: overrides [mechanics] model (default: the scenario's own)"),
+          exact_check: bool = typer.Option(
+              False, "--exact-check", help="hollow, linear: also check each planned placement's plan under exact "
+              "mechanics (verdicts.exact_ok; about 0.24 s a placement)"),
           quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar")):
     """Plan every finger placement (resumable); results go to an SQLite store."""
     from .scenario import load_scenario
@@ -131,7 +134,7 @@ def sweep(scenario: Path = typer.Argument(..., help="scenario TOML file"),
     if mechanics is not None:
         sc = sc.replace(mechanics={"model": mechanics})
     summary = run_sweep(sc, out, SweepOptions(stride=stride, trials=trials), workers=workers,
-                        scheduler=scheduler, progress=not quiet)
+                        scheduler=scheduler, progress=not quiet, exact_check=exact_check)
     typer.echo(summary)
 
 

@@ -48,6 +48,9 @@ Verdicts (table ``verdicts``, one row per placement)
     'rrt'); otherwise the certifier decides (:func:`fingerlift.hollow.certify.placement_verdict`):
     'planned' by a witness path, 'unreachable' with a proof (docs/certificates.md) or 'unknown'
     (``found_by`` 'certificate'). A placement planned in any trial is never 'unreachable'.
+    With ``fingerlift sweep --exact-check`` (linear sweeps of rings) the nullable column
+    ``exact_ok`` says whether a planned placement's plan survives the exact-mechanics check
+    (plan.json's ``nonlinear.ok``; :mod:`~fingerlift.sweep.exact_column`); NULL otherwise.
 
 Under exact mechanics (``[mechanics] model = "nonlinear"``, ``fingerlift sweep --mechanics
 nonlinear``)

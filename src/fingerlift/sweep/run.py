@@ -11,6 +11,7 @@ import numpy as np
 
 from ..errors import ScenarioError
 from ..scenario import Scenario
+from .exact_column import check_exact_column_scenario, fill_exact_column
 from .executors import dask_client, iter_results
 from .placements import placements, table_exclusion
 from .rows import SweepOptions, VerdictRow
@@ -51,7 +52,8 @@ def _progress(enabled: bool, total: int):
 
 
 def run_sweep(scenario: Scenario, store: str | Path, options: SweepOptions = SweepOptions(), workers: int = 1,
-              scheduler: str | None = None, progress: bool = False, batch_size: int | None = None) -> str:
+              scheduler: str | None = None, progress: bool = False, batch_size: int | None = None,
+              exact_check: bool = False) -> str:
     """Sweep every placement of ``scenario`` into ``store`` (created, or resumed), return a summary line.
 
     Parameters
@@ -71,6 +73,11 @@ def run_sweep(scenario: Scenario, store: str | Path, options: SweepOptions = Swe
         Show a progress bar with rate and ETA on stderr.
     batch_size : int, optional
         Placements per task (and per transaction).
+    exact_check : bool
+        Also fill the verdicts' exact-mechanics column for the planned placements
+        (:func:`~fingerlift.sweep.exact_column.fill_exact_column`, on ``workers`` local processes;
+        hollow objects under linear mechanics only). Not part of the store's identity: a resumed
+        sweep may ask for it later.
 
     Raises
     ------
@@ -81,6 +88,8 @@ def run_sweep(scenario: Scenario, store: str | Path, options: SweepOptions = Swe
     if not isinstance(workers, int) or workers < 1:
         raise ScenarioError("must be an integer >= 1", key="workers")
     sweeper_class(scenario.kind)
+    if exact_check:
+        check_exact_column_scenario(scenario)
     if getattr(scenario, "grading", None) is not None:  # the mesh follows the fingers: not one per object
         raise ScenarioError("a sweep shares one mesh over all placements; a mesh graded toward the fingers "
                             "cannot be shared (set grading = false)", key="object.grading", source=scenario.source)
@@ -106,6 +115,8 @@ def run_sweep(scenario: Scenario, store: str | Path, options: SweepOptions = Swe
             for batch in iter_results(scenario, todo, options.trials, workers, client, batch_size):
                 write_batch(conn, batch.rows, batch.exclusions, batch.verdicts)
                 advance(len(batch.pairs))
+        if exact_check:
+            fill_exact_column(conn, scenario, workers)
         elapsed = time.perf_counter() - t0
     finally:
         close_store(conn)

@@ -50,7 +50,7 @@ CREATE TABLE IF NOT EXISTS results ({_KEY}, trial INTEGER NOT NULL,
 CREATE TABLE IF NOT EXISTS excluded ({_KEY}, rule TEXT NOT NULL, reason TEXT NOT NULL,
     UNIQUE (finger1, finger2));
 CREATE TABLE IF NOT EXISTS verdicts ({_KEY}, verdict TEXT NOT NULL, found_by TEXT NOT NULL, detail TEXT NOT NULL,
-    UNIQUE (finger1, finger2));
+    exact_ok INTEGER, UNIQUE (finger1, finger2));
 """
 
 
@@ -290,10 +290,16 @@ def read_rows(store: str | Path) -> list[dict]:
 
 
 def read_verdicts(store: str | Path) -> list[dict]:
-    """Every row of ``verdicts`` (finger1, finger2, verdict, found_by, detail), ordered by placement.
+    """Every row of ``verdicts`` (finger1, finger2, verdict, found_by, detail, exact_ok), ordered by
+    placement.
 
-    A store made before the table existed has verdicts only for the placements swept since."""
-    return _query(store, "SELECT finger1, finger2, verdict, found_by, detail FROM verdicts ORDER BY finger1, finger2")
+    A store made before the table existed has verdicts only for the placements swept since;
+    ``exact_ok`` (:mod:`fingerlift.sweep.exact_column`) is None where it was not checked, and in
+    stores made before the column."""
+    columns = {r["name"] for r in _query(store, "PRAGMA table_info(verdicts)")}
+    exact = "exact_ok" if "exact_ok" in columns else "NULL AS exact_ok"
+    return _query(store, f"SELECT finger1, finger2, verdict, found_by, detail, {exact} FROM verdicts "
+                         "ORDER BY finger1, finger2")
 
 
 def read_exclusions(store: str | Path) -> list[dict]:
