@@ -141,3 +141,16 @@ def test_compare_refuses_another_stride(stores, tmp_path):
     assert main(["sweep", str(toml), "--out", str(other), "--stride", "6", "--trials", "1", "--quiet"]) == 0
     assert main(["report", str(lin), "--out", str(tmp_path / "r"), "--compare", str(other)]) == 2
     assert not (tmp_path / "r").exists()
+
+
+def test_summary_counts_the_exact_straight_squeeze_in_a_nonlinear_store(stores):
+    """In a nonlinear store the rows' straight_work is the linear model's: the summary counts the
+    exact straight squeeze to the exact goal instead, and no work saved."""
+    from fingerlift.sweep import placement_stats, summarize
+
+    _, lin, nl = stores
+    s = summarize(nl)
+    assert s.mechanics == "nonlinear" and s.median_saved is None
+    assert s.by_straight == s.by_straight_to_goal == sum(st.straight for st in placement_stats(read_rows(nl)))
+    assert "the exact straight squeeze to the exact goal" in s.text()
+    assert "exact straight squeeze" not in summarize(lin).text() and summarize(lin).mechanics == "linear"

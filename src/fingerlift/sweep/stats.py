@@ -103,6 +103,14 @@ class SweepSummary:
     verdicts : dict
         Placements per verdict of the ``verdicts`` table ('planned', 'unreachable', 'unknown',
         'excluded'), and ``certificate_only``: planned by the certifier's witness alone.
+    mechanics : str
+        The store's ``[mechanics] model``. Under "nonlinear" the rows' ``straight_work`` is the
+        linear model's straight-squeeze goal, which says nothing of the exact model: there
+        ``by_straight`` counts the exact straight squeeze to the exact goal (``by_straight_to_goal``)
+        and ``median_saved`` is None.
+    exact_checked, exact_ok : int
+        Planned placements whose plan was checked under exact mechanics (``verdicts.exact_ok``,
+        :mod:`~fingerlift.sweep.exact_column`), and how many of them hold.
     """
 
     name: str
@@ -117,6 +125,9 @@ class SweepSummary:
     by_straight_to_goal: int
     median_saved: float | None
     verdicts: dict = field(default_factory=dict)
+    mechanics: str = "linear"
+    exact_checked: int = 0
+    exact_ok: int = 0
 
     @property
     def enlargement(self) -> float | None:
@@ -130,8 +141,12 @@ class SweepSummary:
         saved = "n/a" if self.median_saved is None else f"{self.median_saved:.3g} J"
         return (f"{self.name}: {self.candidates} placements (stride {self.stride}), excluded {sum(self.excluded.values())} "
                 f"({excl}); {self.complete}/{self.swept} swept placements complete x {self.trials} trials; "
-                f"graspable by planning {self.by_planning}, by straight squeeze {self.by_straight} ({factor}); "
-                f"median work saved {saved}" + (f"; verdicts: {self.verdict_text()}" if self.verdicts else ""))
+                f"graspable by planning {self.by_planning}, by straight squeeze {self.by_straight} ({factor}"
+                + ("; under exact mechanics: the exact straight squeeze to the exact goal" if self.mechanics == "nonlinear"
+                   else "") + f"); median work saved {saved}"
+                + (f"; verdicts: {self.verdict_text()}" if self.verdicts else "")
+                + (f"; exact check: {self.exact_ok} of {self.exact_checked} checked plans hold"
+                   if self.exact_checked else ""))
 
     def verdict_text(self) -> str:
         """The verdict counts: planned (by the certifier only), proven unreachable, unknown, excluded."""
@@ -150,13 +165,20 @@ def summarize(store: str | Path) -> SweepSummary:
     excluded: dict[str, int] = {}
     for e in read_exclusions(store):
         excluded[e["rule"]] = excluded.get(e["rule"], 0) + 1
-    saved = [s.saved for s in stats if s.saved is not None]
+    exact = scenario.spec.mechanics.model == "nonlinear"
+    saved = [] if exact else [s.saved for s in stats if s.saved is not None]
     verdicts: dict[str, int] = {}
+    checked = holds = 0
     for v in read_verdicts(store):
         verdicts[v["verdict"]] = verdicts.get(v["verdict"], 0) + 1
         if v["verdict"] == "planned" and v["found_by"] == "certificate":
             verdicts["certificate_only"] = verdicts.get("certificate_only", 0) + 1
+        if v.get("exact_ok") is not None:
+            checked += 1
+            holds += int(v["exact_ok"])
+    to_goal = sum(s.straight for s in stats)
     return SweepSummary(scenario.name, opts.stride, opts.trials, len(placements(scenario, opts.stride)), excluded,
                         len(stats), sum(s.trials >= opts.trials for s in stats), sum(s.by_planning for s in stats),
-                        sum(s.by_straight for s in stats), sum(s.straight for s in stats),
-                        float(np.median(saved)) if saved else None, verdicts)
+                        to_goal if exact else sum(s.by_straight for s in stats), to_goal,
+                        float(np.median(saved)) if saved else None, verdicts, scenario.spec.mechanics.model,
+                        checked, holds)
