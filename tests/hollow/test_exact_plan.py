@@ -227,3 +227,24 @@ def test_project_is_the_nearest_motion_in_the_linearized_cone():
         ok = np.all(pts @ G.T >= h, axis=1)
         if ok.any():
             assert np.linalg.norm(pts[ok] - delta, axis=1).min() >= np.linalg.norm(d - delta) - 1e-9
+
+
+@pytest.mark.parametrize("pair", [None, (12, 108), (42, 84)])  # the example's own fingers, two sweep placements
+def test_the_goal_search_step_bound_leaves_normal_goals_unchanged(monkeypatch, pair):
+    """HANG_STEPS only cuts short a family that is not being followed: where the exact goal exists,
+    the bound changes nothing (the same goal, bit for bit, as with the old 2000 steps)."""
+    import fingerlift.hollow.exact_plan as ep
+    from fingerlift.hollow.cspace import HollowCSpace
+    from fingerlift.hollow.goal import least_work_goal
+    from fingerlift.sweep.placements import placement_scenario
+
+    sc = fl.load_scenario(EXAMPLE)
+    if pair is not None:
+        sc = placement_scenario(sc, pair)
+    sp_ = HollowCSpace.of(sc)
+    hint = float(least_work_goal(sp_).psi[0])
+    bounded = exact_goal(exact_grasp(sc.build_object(), sp_), sp_, hint)  # a fresh ring each: its caches start alike
+    monkeypatch.setattr(ep, "HANG_STEPS", 2000)
+    unbounded = exact_goal(exact_grasp(sc.build_object(), sp_), sp_, hint)
+    assert bounded.feasible and unbounded.feasible
+    assert np.array_equal(bounded.psi, unbounded.psi) and bounded.work == unbounded.work

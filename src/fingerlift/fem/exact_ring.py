@@ -715,10 +715,12 @@ class ExactGrasp:
         return {"displacement": d, "finger_forces": dR[:4].reshape(2, 2), "support_forces": dlam,
                 "normals": (d[(f + 1) % n] - d[(f - 1) % n]) @ ROT90.T}
 
-    def hang(self, psi, start: ExactState | None = None) -> ExactState:
+    def hang(self, psi, start: ExactState | None = None, *, max_steps: int = 2000) -> ExactState:
         """The object hanging from the fingers at rest + ``psi`` (m), both supports released, by
         continuation from ``start`` (the rest state by default): the table's forces at
         ``start`` are ramped off as loads while the fingers move to ``psi``.
+
+        ``max_steps`` bounds the continuation steps (:meth:`ExactRing.equilibrium`).
 
         Raises ExactSolveError when Newton fails.
         """
@@ -726,7 +728,8 @@ class ExactGrasp:
         start = self.rest_state() if start is None else start
         load0 = ring.load.copy()
         load0[self._sdofs] += start.support_forces  # in equilibrium at start
-        u, R, info = ring.equilibrium(start.displacement.ravel(), self._fdofs, self.base + psi, load0=load0)
+        u, R, info = ring.equilibrium(start.displacement.ravel(), self._fdofs, self.base + psi, load0=load0,
+                                      max_steps=max_steps)
         disp = u.reshape(-1, 2)
         return ExactState(psi.copy(), disp, ring.nodes + disp, R.reshape(2, 2), np.zeros(2), np.array([False, False]),
                           ring.normals(u, self.fingers), {**info, "rounds": 0})

@@ -28,6 +28,11 @@ import numpy as np
 from ..fem.exact_ring import ExactGrasp, ExactSolveError, ExactState
 from .exact_edge import check_edge
 
+#: Most continuation steps from one lift-off state to the next. Following the family takes at
+#: most 86 on the stride-6 placements of examples/ellipse_hollow.toml whose exact goal exists; a
+#: family that needs far more is not being followed (the search used to grind through 2000 steps
+#: there before giving up, most of the slowest placements' time).
+HANG_STEPS = 400
 #: Scan of the squeeze: this many states up to SCAN_FACTOR times the linear goal's squeeze.
 SCAN_STATES = 24
 SCAN_FACTOR = 2.0
@@ -59,7 +64,7 @@ class ExactGoal:
 def _hang_at(grasp: ExactGrasp, start: ExactState, s: float, tau: float) -> ExactState:
     """Hanging equilibrium with finger 1 at rest + (s, 0) and finger 2 at rest + (-s, tau),
     by continuation from the hanging state ``start``."""
-    return grasp.hang(np.array([s, 0.0, -s, tau]), start)
+    return grasp.hang(np.array([s, 0.0, -s, tau]), start, max_steps=HANG_STEPS)
 
 
 def _gaps(grasp: ExactGrasp, state: ExactState) -> np.ndarray:
