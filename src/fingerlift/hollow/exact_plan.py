@@ -26,7 +26,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..fem.exact_ring import ExactGrasp, ExactSolveError, ExactState
+from .exact_edge import check_edge
 
+#: Most continuation steps from one lift-off state to the next. Following the family takes at
+#: most 86 on the stride-6 placements of examples/ellipse_hollow.toml whose exact goal exists; a
+#: family that needs far more is not being followed (the search used to grind through 2000 steps
+#: there before giving up, most of the slowest placements' time).
+HANG_STEPS = 400
 #: Scan of the squeeze: this many states up to SCAN_FACTOR times the linear goal's squeeze.
 SCAN_STATES = 24
 SCAN_FACTOR = 2.0
@@ -58,7 +64,7 @@ class ExactGoal:
 def _hang_at(grasp: ExactGrasp, start: ExactState, s: float, tau: float) -> ExactState:
     """Hanging equilibrium with finger 1 at rest + (s, 0) and finger 2 at rest + (-s, tau),
     by continuation from the hanging state ``start``."""
-    return grasp.hang(np.array([s, 0.0, -s, tau]), start)
+    return grasp.hang(np.array([s, 0.0, -s, tau]), start, max_steps=HANG_STEPS)
 
 
 def _gaps(grasp: ExactGrasp, state: ExactState) -> np.ndarray:
@@ -158,142 +164,79 @@ def exact_goal(grasp: ExactGrasp, space, s_hint: float) -> ExactGoal:
     return ExactGoal(True, best[1], best[2], math.degrees(best[3]), None)
 
 
-#: Adaptive continuation along an edge: the largest error (degrees) allowed between a state's
-#: cone margins and their linear prediction from the two states before it.
-PREDICTION_TOL_DEG = 0.05
-#: Smallest step, as a fraction of the edge.
-MIN_STEP = 1.0 / 4096
-
-
-@dataclass
-class EdgeCheck:
-    """An edge Psi(t) = a + t (b - a) followed under exact mechanics.
-
-    Attributes
-    ----------
-    valid : bool
-        Every accepted state keeps both forces in their narrowed cones (margins >= -1e-6 deg)
-        and the table pushes (by construction of the unilateral solve).
-    t_exit : float
-        The first accepted t with a margin below zero (1.0 when valid).
-    states : list of ExactState
-        The accepted states, t > 0, in order.
-    ts : list of float
-    """
-
-    valid: bool
-    t_exit: float
-    states: list
-    ts: list
-
-
-def _margins_deg(state: ExactState, k: float, floor: float) -> np.ndarray | None:
-    f, a = state.finger_forces, state.normals
-    if np.linalg.norm(f, axis=1).min() <= floor:
-        return None
-    th = np.abs(np.arctan2(f[:, 0] * a[:, 1] - f[:, 1] * a[:, 0], (f * a).sum(axis=1)))
-    return np.degrees(math.atan(k) - th)
-
-
-def check_edge(grasp: ExactGrasp, space, a, b, start: ExactState, h0: float = 0.05,
-               tol_deg: float = PREDICTION_TOL_DEG) -> EdgeCheck:
-    """Follow the edge from ``a`` (where ``start`` is the equilibrium) to ``b`` by adaptive continuation.
-
-    Each step from t to t + h is accepted when the computed cone margins differ from their
-    linear extrapolation through the last two accepted states by at most ``tol_deg`` (then the
-    step may double); otherwise h is halved (down to MIN_STEP). What this guarantees: every
-    accepted state is an exact equilibrium (Newton to 1e-9 W) whose margins are evaluated
-    exactly; between accepted states the margins are estimated to stay within ``tol_deg`` of
-    the straight line through their end values (a local second-difference estimate of the
-    margins' curvature, not a bound: a margin dip narrower than the step can escape it).
-    """
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    k, floor = space.kappa * space.mu, 1e-9 * space.weight
-    t, h, state = 0.0, h0, start
-    hist = []  # (t, margins) of the last accepted states
-    m0 = _margins_deg(start, k, floor)
-    if m0 is not None:
-        hist.append((0.0, m0))
-    states, ts = [], []
-    while t < 1.0 - 1e-12:
-        h = min(h, 1.0 - t)
-        trial = grasp.solve(a + (t + h) * (b - a), state)
-        m = _margins_deg(trial, k, floor)
-        if m is not None and len(hist) >= 2 and h > MIN_STEP:
-            (t1, m1), (t2, m2) = hist[-2], hist[-1]
-            pred = m2 + (m2 - m1) * (t + h - t2) / (t2 - t1)
-            if np.abs(pred - m).max() > tol_deg:
-                h *= 0.5
-                continue
-            grow = np.abs(pred - m).max() < 0.25 * tol_deg
-        else:
-            grow = False
-        t, state = t + h, trial
-        states.append(state)
-        ts.append(t)
-        if m is not None:
-            hist.append((t, m))
-            if m.min() < -1e-6:
-                return EdgeCheck(False, t, states, ts)
-        if grow:
-            h *= 2.0
-    return EdgeCheck(True, 1.0, states, ts)
-
-
-def plan_exact(obj, space, linear_goal, linear_path, states_per_segment: int = 20):
+def plan_exact(obj, space, linear_goal, linear_path, states_per_segment: int = 20, *, rng=None, options=None,
+               max_iterations: int = 0):
     """A plan under exact mechanics: the exact goal (:func:`exact_goal`), then the first
-    candidate path whose every edge :func:`check_edge` accepts: the straight squeeze from rest,
-    then the linear plan's path with its goal replaced by the exact one. (No tree search under
-    exact mechanics yet: when neither holds, there is no plan.)
+    candidate path whose every edge :func:`~fingerlift.hollow.exact_edge.check_edge` accepts:
+    the straight squeeze from rest, then the linear plan's path with its goal replaced by the
+    exact one; when neither holds and ``max_iterations`` > 0, the tree search under exact
+    mechanics (:func:`~fingerlift.hollow.exact_tree.tree_search`, drawing from ``rng`` with the
+    ``[planner]`` ``options``).
 
     Returns
     -------
-    dict with ``grasp``, ``goal`` (ExactGoal), ``path`` ((k, 4) ndarray or None), ``straight``
-    (EdgeCheck of the straight squeeze or None), ``reason`` (None when a path was found).
+    dict with ``grasp``, ``goal`` (ExactGoal), ``path`` ((k, 4) ndarray or None), ``rrt_path``
+    (the tree's path before shortening, or ``path``), ``straight`` (EdgeCheck of the straight
+    squeeze or None), ``found_by`` ("straight", "linear path" or "rrt"), ``tree`` (TreeResult
+    or None) and ``reason`` (None when a path was found).
     """
     from .exact import exact_grasp
+    from .exact_tree import tree_search
 
     none = ExactGoal(False, None, None, None, None)
+    base = {"grasp": None, "goal": none, "path": None, "rrt_path": None, "straight": None, "found_by": None,
+            "tree": None}
     try:
         grasp = exact_grasp(obj, space)
     except ExactSolveError as exc:
-        return {"grasp": None, "goal": none, "path": None, "straight": None,
-                "reason": f"under exact mechanics no rest state was found: {exc}"}
+        return {**base, "reason": f"under exact mechanics no rest state was found: {exc}"}
     rest = grasp.rest
     if not rest.stable or rest.self_intersecting:
         why = "crosses itself" if rest.self_intersecting else (
             f"is not stable on its supports (lowest constrained stiffness {rest.stability:.2g} of the undeformed ring's)")
-        return {"grasp": grasp, "goal": none, "path": None, "straight": None,
+        return {**base, "grasp": grasp,
                 "reason": f"under exact mechanics the ring at rest {why}: it cannot be lifted from this rest state"}
     hint = float(linear_goal.psi[0]) if linear_goal is not None and linear_goal.feasible else 0.0
     goal = exact_goal(grasp, space, hint)
-    out = {"grasp": grasp, "goal": goal, "path": None, "straight": None, "reason": goal.reason}
+    out = {**base, "grasp": grasp, "goal": goal, "reason": goal.reason}
     if not goal.feasible:
         return out
-    candidates = [np.array([np.zeros(4), goal.psi])]
+    candidates = [("straight", np.array([np.zeros(4), goal.psi]))]
     if linear_path is not None and len(linear_path) > 2:
         p = np.array(linear_path, float)
         p[-1] = goal.psi
-        candidates.append(p)
-    for n, path in enumerate(candidates):
-        state, good = grasp.rest_state(), True
+        candidates.append(("linear path", p))
+    start = grasp.rest_state()
+    failed = None
+    for name, path in candidates:
+        state, good = start, True
         for a, b in zip(path[:-1], path[1:]):
             try:
                 edge = check_edge(grasp, space, a, b, state)
             except ExactSolveError as exc:
-                out["reason"] = f"exact mechanics failed along a path: {exc}"
+                failed = f"exact mechanics failed along a path: {exc}"
                 good = False
                 break
-            if n == 0:
+            if name == "straight":
                 out["straight"] = edge
             if not edge.valid:
                 good = False
                 break
             state = edge.states[-1]
         if good:
-            out["path"], out["reason"] = path, None
+            out.update(path=path, rrt_path=path, found_by=name, reason=None)
             return out
-    t = out["straight"].t_exit if out["straight"] is not None else None
-    out["reason"] = out["reason"] or ("no path valid under exact mechanics found (the straight squeeze leaves "
-                                      f"the narrowed cone at t = {t:.3g}; the linear plan's path re-targeted fails too)")
+    st = out["straight"]
+    what = ("the straight squeeze leaves the narrowed cone at t = " + f"{st.t_exit:.3g}" if st is not None
+            else failed or "the straight squeeze could not be followed")
+    if len(candidates) > 1:
+        what += "; the linear plan's path re-targeted fails too"
+    if max_iterations > 0 and rng is not None and options is not None:
+        tree = tree_search(grasp, space, goal.psi, options, rng, max_iterations, known={"rest": start, "straight": st})
+        out["tree"] = tree
+        if tree.success:
+            out.update(path=tree.path, rrt_path=tree.rrt_path, found_by="rrt", reason=None)
+            return out
+        what += f"; the tree search under exact mechanics found none in {max_iterations} iterations"
+    out["reason"] = f"no path valid under exact mechanics found ({what})"
     return out
