@@ -25,11 +25,17 @@ def centres_of(plan: dict, phi) -> np.ndarray:
 def check_state(plan: dict, state: dict, obj, K=None, G=None, goal: bool = False) -> None:
     """Assert that one reported state is a valid quasi-static contact state.
 
-    Checks: K u = G + F with F only on contact nodes; no node inside a fingertip or below
-    the table; contact nodes on the fingertip surface; table forces vertical and pushing;
-    finger forces inside their Coulomb cones and slipping ones on its edge; the aggregate
-    finger force inside the cone narrowed by kappa; at the goal no table force and the
-    fingers carry the weight.
+    Checks: K u = G + F with F only on contact nodes (the nodes touching something and the
+    two nodes of every segment contact); no node inside a fingertip or below the table;
+    contact nodes on the fingertip surface; no boundary segment inside a fingertip (away from
+    a node patch, whose chords lie inside by the sag) and, next to a single contact node, no
+    segment at least R long turned into its fingertip; segment contacts: the contact point
+    (1 - xi) P_i + xi P_i+1 recomputed from the displacements lies on the fingertip circle,
+    the circle is tangent to the segment there, and the two nodes carry (1 - xi) and xi of
+    its force; table forces vertical and pushing; finger forces (nodes and segment contacts)
+    inside their Coulomb cones and slipping ones on its edge; the aggregate finger force
+    inside the cone narrowed by kappa; at the goal no table force and the fingers carry the
+    weight.
     """
     K = obj.stiffness() if K is None else K
     G = obj.gravity() if G is None else G
@@ -47,12 +53,30 @@ def check_state(plan: dict, state: dict, obj, K=None, G=None, goal: bool = False
     assert slipping <= set(np.concatenate(fingers).tolist())
     nb = len(obj.boundary)
     assert np.all(contact < nb), "a contact off the boundary"
+    segs = state.get("segment_contacts", [[], []])
+    assert len(segs) == 2
 
     # equilibrium, forces only on contact nodes
     res = K @ u.ravel() - G - F.ravel()
     assert np.abs(res).max() <= EQUILIBRIUM_TOL * W, f"equilibrium residual {np.abs(res).max():.3g} N"
-    off = np.setdiff1d(np.arange(len(F)), contact)
+    F = F.copy()  # the node contacts' own forces: the segment contacts' shares taken off
+    seg_nodes = []
+    for j in range(2):
+        for sc in segs[j]:
+            i, i2 = sc["segment"]
+            assert 0 <= i < nb and i2 == (i + 1) % nb, "a segment contact off a boundary segment"
+            slack = GEOMETRY_TOL * L / np.linalg.norm(obj.nodes[i2] + u[i2] - obj.nodes[i] - u[i])
+            assert -slack <= sc["xi"] <= 1.0 + slack, "a segment contact point off its segment"
+            assert i not in fingers[j] and i2 not in fingers[j], "a segment contact next to its own fingertip's node"
+            f = np.asarray(sc["force"], float)
+            F[i] -= (1 - sc["xi"]) * f
+            F[i2] -= sc["xi"] * f
+            seg_nodes += [i, i2]
+    off = np.setdiff1d(np.arange(len(F)), np.concatenate([contact, np.asarray(seg_nodes, int)]))
     assert np.all(F[off] == 0.0), "force on a node out of contact"
+    free_seg_nodes = np.setdiff1d(np.asarray(seg_nodes, int), contact)
+    assert np.abs(F[free_seg_nodes]).max(initial=0.0) <= FORCE_TOL * W, \
+        "a segment contact's nodes carry other than (1 - xi) and xi of its force"
 
     # geometry
     P = obj.nodes + u
@@ -77,6 +101,24 @@ def check_state(plan: dict, state: dict, obj, K=None, G=None, goal: bool = False
         t = np.clip(np.einsum("ij,ij->i", c[j] - a, e) / np.einsum("ij,ij->i", e, e), 0.0, 1.0)
         gap = np.linalg.norm(a + t[:, None] * e - c[j], axis=1) - R
         assert len(gap) == 0 or gap.min() >= -tol, f"fingertip {j + 1} cuts a boundary segment by {-gap.min():.3g} m"
+        # a single contact node: its segments at least R long stay out of the fingertip
+        ref_len = np.linalg.norm(np.roll(obj.nodes[:nb], -1, axis=0) - obj.nodes[:nb], axis=1)
+        for i in fingers[j]:
+            if on[(i - 1) % nb] or on[(i + 1) % nb]:
+                continue
+            nrm = (Pb[i] - c[j]) / np.linalg.norm(Pb[i] - c[j])
+            for k, first in (((i - 1) % nb, (i - 1) % nb), ((i + 1) % nb, i)):
+                if ref_len[first] >= R and not any(sc["segment"][0] == first for sc in segs[j]):
+                    assert nrm @ (Pb[k] - Pb[i]) >= -tol, f"fingertip {j + 1} rides on node {i} into segment {first}"
+        # segment contacts: on the circle, tangent to the segment, force in the cone
+        for sc in segs[j]:
+            i, i2 = sc["segment"]
+            e = Pb[i2] - Pb[i]
+            x = Pb[i] + sc["xi"] * e
+            assert np.allclose(x, sc["point"], rtol=0, atol=tol), "segment contact point misreported"
+            assert abs(np.linalg.norm(x - c[j]) - R) <= tol, "segment contact point off the fingertip surface"
+            nrm = np.array([-e[1], e[0]]) / np.linalg.norm(e)  # into the object (counter-clockwise outline)
+            assert np.linalg.norm(x - c[j] - R * nrm) <= tol, "the fingertip is not tangent to the segment at its contact"
     assert np.linalg.norm(c[0] - c[1]) >= 2 * R - tol, "the fingertips overlap"
 
     # table: on it, vertical, pushing
@@ -86,22 +128,31 @@ def check_state(plan: dict, state: dict, obj, K=None, G=None, goal: bool = False
     assert np.all(F[table, 1] >= -ftol), "table pulls"
 
     # fingers: Coulomb cones, slip on the edge, aggregate in the narrowed cone
+    carried = 0.0
     for j in range(2):
         idx = fingers[j]
         n = (P[idx] - c[j]) / np.linalg.norm(P[idx] - c[j], axis=1, keepdims=True)
+        f_all = F[idx]
+        slip_all = [int(i) in slipping for i in idx]
+        for sc in segs[j]:  # a segment contact's normal is its segment's
+            i, i2 = sc["segment"]
+            e = P[i2] - P[i]
+            n = np.vstack([n, np.array([-e[1], e[0]]) / np.linalg.norm(e)])
+            f_all = np.vstack([f_all, np.asarray(sc["force"], float)])
+            slip_all.append(bool(sc["slipping"]))
         t = np.column_stack([-n[:, 1], n[:, 0]])
-        fn, ft = np.sum(F[idx] * n, 1), np.sum(F[idx] * t, 1)
+        fn, ft = np.sum(f_all * n, 1), np.sum(f_all * t, 1)
         assert np.all(fn >= -ftol), "finger pulls"
         assert np.all(np.abs(ft) <= mu * fn + ftol), "finger force outside its Coulomb cone"
-        for k, i in enumerate(idx):
-            if int(i) in slipping:
-                assert abs(abs(ft[k]) - mu * fn[k]) <= SLIP_EDGE_TOL * abs(fn[k]) + ftol, "slipping node inside the cone"
+        for k, s_ in enumerate(slip_all):
+            if s_:
+                assert abs(abs(ft[k]) - mu * fn[k]) <= SLIP_EDGE_TOL * abs(fn[k]) + ftol, "slipping contact inside the cone"
         if plan["feasible"]:
             assert abs(ft.sum()) <= kappa * mu * fn.sum() + ftol, f"finger {j + 1} outside the cone narrowed by kappa"
+        carried += f_all[:, 1].sum()
 
     if goal:
         assert len(table) == 0, "the goal still touches the table"
-        carried = sum(F[f, 1].sum() for f in fingers)
         assert abs(carried - W) <= 1e-9 * W, "the fingers do not carry the weight at the goal"
 
 

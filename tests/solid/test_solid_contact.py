@@ -12,7 +12,8 @@ from solid_checker import check_state
 from fingerlift.fem.rest import solid_rest
 from fingerlift.fem.solid import SolidObject
 from fingerlift.geometry import ellipse_outline
-from fingerlift.solid.contact import FREE, SLIP, STICK, TABLE, BoundaryModel, aggregate_forces, simulate, touching_state
+from fingerlift.solid.contact import (FREE, SLIP, STICK, TABLE, BoundaryModel, aggregate_forces, segment_contacts_json,
+                                      simulate, touching_state)
 
 
 def small_ellipse(nb=24, young=2e5, mu=0.3, radius=0.03):
@@ -36,7 +37,7 @@ def as_report(model, st, kappa=None):
             "basis": {"s": [1.0, 0, 0, 0], "l": [0, 1.0, 0, 0]}, "finger_centres": st.centres.tolist()}
     state = {"phi": [0.0, 0.0], "displacement": model.full_displacement(st), "forces": model.full_forces(st),
              "finger_contacts": [st.nodes_of(0), st.nodes_of(1)], "table_contacts": st.table_nodes,
-             "slipping": st.slipping}
+             "slipping": st.slipping, "segment_contacts": segment_contacts_json(model, st)}
     return plan, state
 
 

@@ -18,6 +18,8 @@ F_b the external forces on the boundary nodes. Every boundary node is in one mod
 * SLIP   on fingertip j's circle |p + u - c_j| = R, with F = F_n (n + mu sigma t), F_n >= 0,
          sigma = +-1 opposite to the slip (n points from the centre to the node, t = rot90 n).
 
+and the fingertips may also touch the segments between nodes (below, "Contact between nodes").
+
 For a fixed set of modes the equilibrium is a small saddle-point system in the contact
 forces only. With S+ the pseudo-inverse of S (computed once), u_b = S+ (D lam - F0) + V a,
 
@@ -39,14 +41,30 @@ exactly (Newton on the circle constraints of slipping nodes), and switches modes
 the rates are consistent (a slipping node whose slip would reverse sticks again). Slipping
 nodes re-linearize the circle geometry at least every ``SLIP_ANGLE`` radians of slip.
 
-Contact between nodes. The contact is node-to-circle; what lies between nodes is checked,
-not modelled: a motion stops (a validity violation, like a finger force leaving its narrowed
-cone) where a fingertip would cut a boundary segment away from its patch
-(:func:`segment_clearance`) or touch the other fingertip. These checks never shorten a
-step by a prediction; the step's crossing test locates them. A fingertip at most as wide as
-the boundary spacing near its node is refused by the scenario (``grasp.finger_radius``), so
-no fingertip fits between two nodes; graded meshes (``[object] grading``) make the spacing
-under a patch a fraction of its width.
+Contact between nodes (node-to-segment). Besides its nodes, the boundary's segments touch
+the fingertips: a segment contact is a point x = (1 - xi) P_i + xi P_{i+1} of the segment
+(i, i + 1), where the fingertip circle is tangent to the segment (x - R n = c_j, eq. S1 of
+:func:`_segment_rows`, n the segment's normal), with a force f shared by the two nodes as the
+linear shape functions share it, (1 - xi) f and xi f (eq. S2). It is STICK (xi fixed, f inside
+the cone |f . t| <= mu f . n) or SLIP (xi moves, f = F_n (n + mu sigma t)), with the events of
+the nodes (release, slip onset, slip reversal) and its own:
+
+* a fingertip reaching a segment between its nodes (:func:`segment_clearance`) makes a
+  sticking contact point there;
+* a slipping contact point reaching an end of its segment hands over to that node (slipping);
+* a fingertip riding on a single node whose next segment (at least ``VERTEX_RATIO`` R long)
+  turns tangent to it hands its contact over to a point at that end of the segment
+  (:func:`vertex_clearance`), so that it slides on along the boundary.
+
+So a patch is the arc of the fingertip between its first and last contact points, nodes and
+segment points alike, and no fingertip passes between two nodes. Patch chords (segments
+between two contact nodes, or from a contact node to its neighbour when the segment is
+shorter than ``VERTEX_RATIO`` R) may lie inside the circle by their sag h^2 / (8 R), the
+discretization's. The fingertips are checked against each other (a motion stops where they
+touch; :func:`touching_state` refuses overlapping ones) and the boundary against itself
+(:func:`self_contact`: a motion stops where two segments that are not neighbours would
+touch; self-contact is detected, not modelled). No fingertip centre moves by more than
+``MAX_STEP_RADIUS`` R in a step, so that no segment is passed over between two checks.
 """
 
 from __future__ import annotations
@@ -69,6 +87,8 @@ SLIP_ANGLE = 0.05
 #: Largest condition number of the equilibrated contact system.
 MAX_CONDITION = 1e12
 MAX_STEPS = 1000
+#: Largest motion of a fingertip centre in one step, in fingertip radii.
+MAX_STEP_RADIUS = 0.5
 #: A node that starts sticking within this many length tolerances of the fingertip circle is glued
 #: where it is (no force jump); farther off, it is put on the circle.
 STICK_SNAP = 100
@@ -155,9 +175,11 @@ class BoundaryModel:
         return self.condensation.displacement(state.u.ravel()).reshape(-1, 2)
 
     def full_forces(self, state: "ContactState") -> np.ndarray:
-        """External contact force (n, 2) on every mesh node (N): zero off the boundary contacts."""
+        """External contact force (n, 2) on every mesh node (N): the node contacts' forces plus
+        each segment contact's force shared by its two nodes (eq. 2's load vector); zero off
+        the boundary contacts."""
         F = np.zeros((self.condensation.n_dofs // 2, 2))
-        F[: self.nb] = state.force
+        F[: self.nb] = boundary_forces(self, state)
         return F
 
 
@@ -183,6 +205,17 @@ class ContactState:
         External force on each boundary node (N).
     work : float
         Work done by the fingers since the start (J), sum over fingers of integral F_j . dc_j.
+    seg_first : (k,) ints
+        Segment contacts (contact between nodes): the first node i of the boundary segment
+        (i, i + 1 mod nb) that fingertip ``seg_finger`` touches at the point
+        x = (1 - xi) P_i + xi P_{i+1}, ``seg_xi`` in [0, 1] (:func:`segment_frames`).
+    seg_finger, seg_mode, seg_sigma : (k,) int8
+        Its fingertip, STICK or SLIP, and for SLIP the sign of the friction force along t.
+    seg_xi : (k,) floats
+        The contact point's position on the segment (the shape-function coordinate).
+    seg_force : (k, 2)
+        The contact point's force on the object (N); node i receives (1 - xi) of it and node
+        i + 1 xi of it (these shares are not in ``force``, which holds the node contacts').
     """
 
     centres: np.ndarray
@@ -193,10 +226,24 @@ class ContactState:
     sigma: np.ndarray
     force: np.ndarray
     work: float = 0.0
+    seg_first: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    seg_finger: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int8))
+    seg_mode: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int8))
+    seg_sigma: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int8))
+    seg_xi: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    seg_force: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
     def nodes_of(self, finger: int) -> np.ndarray:
         """Boundary nodes touching fingertip ``finger`` (sticking or slipping), sorted."""
         return np.flatnonzero((self.finger == finger) & (self.mode >= STICK))
+
+    def segments_of(self, finger: int) -> np.ndarray:
+        """Indices (into the ``seg_*`` arrays) of the segment contacts of fingertip ``finger``."""
+        return np.flatnonzero(self.seg_finger == finger)
+
+    @property
+    def n_segments(self) -> int:
+        return len(self.seg_first)
 
     @property
     def table_nodes(self) -> np.ndarray:
@@ -207,8 +254,9 @@ class ContactState:
         return np.flatnonzero(self.mode == SLIP)
 
     def finger_force(self, finger: int) -> np.ndarray:
-        """Total force (2,) of fingertip ``finger`` on the object (N)."""
-        return self.force[self.nodes_of(finger)].sum(axis=0)
+        """Total force (2,) of fingertip ``finger`` on the object (N): its nodes and its segment
+        contact points."""
+        return self.force[self.nodes_of(finger)].sum(axis=0) + self.seg_force[self.segments_of(finger)].sum(axis=0)
 
 
 def contact_normals(model: BoundaryModel, state: ContactState) -> np.ndarray:
@@ -224,59 +272,134 @@ def contact_normals(model: BoundaryModel, state: ContactState) -> np.ndarray:
     return n
 
 
-def aggregate_forces(model: BoundaryModel, state: ContactState) -> np.ndarray:
-    """F_a of Section IV-B for both fingers, (2, 2): (tangential, normal) sums of the node
-    forces, each rotated so that its node's normal is (0, 1)."""
+def segment_frames(model: BoundaryModel, state: ContactState, u: np.ndarray | None = None):
+    """The geometry of the segment contacts (node-to-segment contact).
+
+    For segment contact k on the boundary segment (i, i2 = i + 1 mod nb) with the deformed
+    ends P_i, P_i2 (m): e = P_i2 - P_i, L = |e|, the unit normal n = rot90(e) / L (into the
+    object: the outline is counter-clockwise), t = rot90(n) = -e / L (the tangent of the node
+    convention: a node's t is rot90 of its n), and the contact point x = P_i + xi e.
+
+    Returns
+    -------
+    i, i2 : (k,) ints
+    e : (k, 2), L : (k,), n, t, x : (k, 2)
+    """
+    u = state.u if u is None else u
+    i = np.asarray(state.seg_first, np.int64)
+    i2 = (i + 1) % model.nb
+    P = model.reference + u
+    e = P[i2] - P[i]
+    L = np.linalg.norm(e, axis=1)
+    n = rot90(e) / np.maximum(L, 1e-300)[:, None]
+    t = rot90(n)
+    x = P[i] + state.seg_xi[:, None] * e
+    return i, i2, e, L, n, t, x
+
+
+def boundary_forces(model: BoundaryModel, state: ContactState, force: np.ndarray | None = None,
+                    seg_force: np.ndarray | None = None) -> np.ndarray:
+    """External force (nb, 2) on every boundary node (N): the node contacts' plus the segment
+    contacts' shared by the linear shape functions, (1 - xi) f to node i and xi f to node i + 1."""
+    F = np.array(state.force if force is None else force, float, copy=True)
+    if state.n_segments:
+        S = state.seg_force if seg_force is None else seg_force
+        i = np.asarray(state.seg_first, np.int64)
+        xi = state.seg_xi[:, None]
+        np.add.at(F, i, (1 - xi) * S)
+        np.add.at(F, (i + 1) % model.nb, xi * S)
+    return F
+
+
+def aggregate_forces(model: BoundaryModel, state: ContactState, force: np.ndarray | None = None,
+                     seg_force: np.ndarray | None = None) -> np.ndarray:
+    """F_a of Section IV-B for both fingers, (2, 2): (tangential, normal) sums of the contact
+    forces, each rotated so that its contact's normal is (0, 1): F_a = sum_i R_i F_i over the
+    finger's nodes and its segment contact points (normal n of the segment). ``force`` (nb, 2)
+    and ``seg_force`` (k, 2) replace the state's forces (N), at the state's normals (F_a is
+    linear in the forces)."""
+    F = state.force if force is None else force
     n = contact_normals(model, state)
     t = rot90(n)
     out = np.zeros((2, 2))
     for j in range(2):
         idx = state.nodes_of(j)
-        f = state.force[idx]
+        f = F[idx]
         out[j] = [np.sum(f * t[idx]), np.sum(f * n[idx])]
+    if state.n_segments:
+        S = state.seg_force if seg_force is None else seg_force
+        _, _, _, _, ns, ts, _ = segment_frames(model, state)
+        for j in range(2):
+            k = state.segments_of(j)
+            out[j] += [np.sum(S[k] * ts[k]), np.sum(S[k] * ns[k])]
+    return out
+
+
+def segment_contacts_json(model: BoundaryModel, state: ContactState) -> list:
+    """The segment contacts of a state for ``plan.json``: per fingertip a list of
+    ``{"segment": [i, i + 1], "xi": xi, "point": [x, y] (m), "force": [fx, fy] (N), "slipping": bool}``.
+    The force is the contact point's (on the object); ``forces`` holds its shares on the two nodes."""
+    out = [[], []]
+    if state.n_segments:
+        i, i2, _, _, _, _, x = segment_frames(model, state)
+        for k in range(state.n_segments):
+            out[int(state.seg_finger[k])].append({
+                "segment": [int(i[k]), int(i2[k])], "xi": float(state.seg_xi[k]), "point": x[k].tolist(),
+                "force": state.seg_force[k].tolist(), "slipping": bool(state.seg_mode[k] == SLIP)})
     return out
 
 
 # -- the equilibrium for fixed modes ----------------------------------------------------
 @dataclass
 class _System:
-    """Constraints B u_c = g0 + Gc c (+ E lam), forces D lam on the contact dofs cd.
+    """Constraints B u_c + E lam = g0 + Gc c, forces D lam on the contact dofs cd.
 
-    Unknowns lam: TABLE F_y; STICK F_x, F_y; SLIP (F_n, delta), the Newton update delta of
-    the node's angle on its circle: position c + R (n + delta t), force
-    F_n (n + mu sigma t) + F_n0 delta (t - mu sigma n), linearized at (n, F_n0).
+    Unknowns lam, first the node contacts' (``m_node`` of them): TABLE F_y; STICK F_x, F_y;
+    SLIP (F_n, delta), the Newton update delta of the node's angle on its circle: position
+    c + R (n + delta t), force F_n (n + mu sigma t) + F_n0 delta (t - mu sigma n), linearized
+    at (n, F_n0). Then two per segment contact (:func:`_segment_rows`): STICK f_x, f_y; SLIP
+    (F_n, dxi), the Newton update of the contact point's coordinate on the segment.
     """
 
-    nodes: np.ndarray  # contact nodes, sorted
+    nodes: np.ndarray  # contact nodes and the ends of contact segments, sorted
     cd: np.ndarray  # their dofs (2 per node)
     B: np.ndarray  # (m, 2k) constraint rows on cd
     D: np.ndarray  # (2k, m) force columns on cd
-    E: np.ndarray  # (m, m) direct dependence of the constraints on lam (slip angles)
+    E: np.ndarray  # (m, m) direct dependence of the constraints on lam (slip angles, dxi)
     g0: np.ndarray  # (m,) constraint values at c = 0
     Gc: np.ndarray  # (m, 4) dependence of the constraint values on the centres
-    angle: np.ndarray  # (m,) True at the unknowns that are slip angle updates
+    angle: np.ndarray  # (m,) True at the unknowns that are node slip angle updates
+    dxi: np.ndarray  # (m,) True at the unknowns that are segment slip updates dxi
+    ell: np.ndarray  # (m,) length scale (m) of the update unknowns: R for angles, L for dxi
+    m_node: int  # number of node-contact unknowns
 
 
 def _system(model: BoundaryModel, state: ContactState) -> _System:
-    nodes = np.flatnonzero(state.mode != FREE)
+    cn = np.flatnonzero(state.mode != FREE)
+    si, si2 = np.asarray(state.seg_first, np.int64), (np.asarray(state.seg_first, np.int64) + 1) % model.nb
+    nodes = np.union1d(cn, np.concatenate([si, si2])).astype(np.int64)
     k = len(nodes)
+    loc = np.full(model.nb, -1, np.int64)
+    loc[nodes] = np.arange(k)
     cd = np.empty(2 * k, dtype=np.int64)
     cd[0::2], cd[1::2] = 2 * nodes, 2 * nodes + 1
-    kinds = state.mode[nodes]
+    kinds = state.mode[cn]
     width = np.where(kinds == TABLE, 1, 2)
-    m = int(np.sum(width))
+    m_node = int(np.sum(width))
+    m = m_node + 2 * len(si)
     B, D, E = np.zeros((m, 2 * k)), np.zeros((2 * k, m)), np.zeros((m, m))
     g0, Gc, angle = np.zeros(m), np.zeros((m, 4)), np.zeros(m, bool)
+    dxi, ell = np.zeros(m, bool), np.ones(m)
     R, mu, p = model.radius, model.mu, model.reference
     row0 = np.concatenate([[0], np.cumsum(width)[:-1]]).astype(np.int64)  # first row of each node
-    a = 2 * np.arange(k)  # its first local dof
+    a = 2 * loc[cn]  # its first local dof
     tab, fin = kinds == TABLE, kinds != TABLE
     # TABLE: u_y = -y, force F_y
     rt, at = row0[tab], a[tab] + 1
     B[rt, at] = D[at, rt] = 1.0
-    g0[rt] = -p[nodes[tab], 1]
+    g0[rt] = -p[cn[tab], 1]
     # STICK and SLIP: the node's position follows its fingertip centre
-    rf, af, nf = row0[fin], a[fin], nodes[fin]
+    rf, af, nf = row0[fin], a[fin], cn[fin]
     j = state.finger[nf].astype(np.int64)
     for d in range(2):
         B[rf + d, af + d] = 1.0
@@ -299,19 +422,77 @@ def _system(model: BoundaryModel, state: ContactState) -> _System:
             E[rl + d, rl + 1] = -R * t[:, d]
             g0[rl + d] = R * n[:, d] - p[nl, d]
         angle[rl + 1] = True
-    return _System(nodes, cd, B, D, E, g0, Gc, angle)
+        ell[rl + 1] = R
+    if len(si):
+        _segment_rows(model, state, loc, m_node, B, D, E, g0, Gc, dxi, ell)
+    return _System(nodes, cd, B, D, E, g0, Gc, angle, dxi, ell, m_node)
+
+
+def _segment_rows(model, state, loc, m_node, B, D, E, g0, Gc, dxi, ell) -> None:
+    """The node-to-segment rows: the fingertip circle tangent to the segment at the contact point.
+
+    Segment contact k of fingertip j on (i, i2), contact point x(xi) = (1 - xi) P_i + xi P_i2
+    (the linear shape functions N_1 = 1 - xi, N_2 = xi of the segment). The fingertip touches
+    the segment where its centre projects onto it:
+
+        h(u, xi) = x(xi) - R n(u) = c_j,                                          (S1)
+
+    n the segment's unit normal into the object, so the circle is tangent to the segment at
+    x (its normal component is the gap g_N = (P_i - c_j) . n - R = 0, its tangential one says
+    that x is the centre's projection). The contact force f (N) on the object is shared by
+    the same shape functions (the consistent load of eq. 2):
+
+        F_i += (1 - xi) f,    F_i2 += xi f.                                         (S2)
+
+    STICK keeps the material point xi (the classical node-to-segment stick g_T = 0, the
+    fingertip's centre as the slave point), f free inside the cone |f . t| <= mu f . n;
+    SLIP lets xi move, f = F_n (n + mu sigma t). With delta n = (n . delta e / L) t,
+    (S1) linearized at (u*, xi*) reads
+
+        [N_1 I + (R/L) t n^T] du_i + [N_2 I - (R/L) t n^T] du_i2 + e dxi = c - h(u*, xi*).
+
+    (S1) is solved by Newton in :func:`solve_state` (the slip force's direction lagged one
+    iteration).
+    """
+    R, mu = model.radius, model.mu
+    i, i2, e, L, n, t, x = segment_frames(model, state)
+    u = state.u
+    for k in range(len(i)):
+        r = m_node + 2 * k
+        ai, ai2 = 2 * loc[i[k]], 2 * loc[i2[k]]
+        xi = float(state.seg_xi[k])
+        tn = (R / L[k]) * np.outer(t[k], n[k])
+        Ji, Ji2 = (1 - xi) * np.eye(2) + tn, xi * np.eye(2) - tn
+        B[r:r + 2, ai:ai + 2] += Ji
+        B[r:r + 2, ai2:ai2 + 2] += Ji2
+        g0[r:r + 2] = Ji @ u[i[k]] + Ji2 @ u[i2[k]] - (x[k] - R * n[k])
+        j = int(state.seg_finger[k])
+        Gc[r, 2 * j] = Gc[r + 1, 2 * j + 1] = 1.0
+        if state.seg_mode[k] == STICK:
+            D[ai:ai + 2, r:r + 2] += (1 - xi) * np.eye(2)
+            D[ai2:ai2 + 2, r:r + 2] += xi * np.eye(2)
+        else:
+            w = n[k] + mu * float(state.seg_sigma[k]) * t[k]
+            fn0 = float(state.seg_force[k] @ n[k])
+            D[ai:ai + 2, r] += (1 - xi) * w
+            D[ai2:ai2 + 2, r] += xi * w
+            D[ai:ai + 2, r + 1] += -fn0 * w
+            D[ai2:ai2 + 2, r + 1] += fn0 * w
+            E[r:r + 2, r + 1] = e[k]
+            dxi[r + 1] = True
+            ell[r + 1] = L[k]
 
 
 def _solve(model: BoundaryModel, sys: _System, rhs_c: np.ndarray, rhs_e: np.ndarray, a_x: float,
-           homogeneous: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Solve the saddle-point system: boundary u (nb, 2), forces (nb, 2) and lam."""
+           homogeneous: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Solve the saddle-point system: boundary u (nb, 2) and lam."""
     V = model.V
     Vc = V[sys.cd]
     Sc = model.S_plus[np.ix_(sys.cd, sys.cd)]
     m = sys.B.shape[0]
     W = model.weight
     d = W / (np.trace(model.S) / len(model.S))  # displacement scale (m), to equilibrate
-    unit = np.where(sys.angle, d / model.radius, W)  # scale of each unknown
+    unit = np.where(sys.angle | sys.dxi, d / sys.ell, W)  # scale of each unknown
     A = np.zeros((m + 3, m + 3))
     A[:m, :m] = (sys.B @ Sc @ sys.D + sys.E) * (unit / d)
     BV = sys.B @ Vc
@@ -336,46 +517,139 @@ def _solve(model: BoundaryModel, sys: _System, rhs_c: np.ndarray, rhs_e: np.ndar
     u = model.S_plus[:, sys.cd] @ f_c + V @ a
     if not homogeneous:
         u = u - model.w0
+    return u.reshape(-1, 2), lam
+
+
+def _node_forces(model: BoundaryModel, sys: _System, lam: np.ndarray) -> np.ndarray:
+    """The node contacts' forces (nb, 2) from lam (without the segment contacts' shares)."""
     F = np.zeros(2 * model.nb)
-    F[sys.cd] = f_c
-    return u.reshape(-1, 2), F.reshape(-1, 2), lam
+    F[sys.cd] = sys.D[:, : sys.m_node] @ lam[: sys.m_node]
+    return F.reshape(-1, 2)
+
+
+def _segment_forces(model: BoundaryModel, state: ContactState, sys: _System, lam: np.ndarray,
+                    u: np.ndarray | None = None) -> np.ndarray:
+    """The segment contacts' forces (k, 2) from lam: STICK (f_x, f_y), SLIP F_n (n + mu sigma t)
+    at the normals of displacement ``u`` (default the state's)."""
+    k = state.n_segments
+    if not k:
+        return np.zeros((0, 2))
+    lam_s = lam[sys.m_node:].reshape(k, 2)
+    _, _, _, _, n, t, _ = segment_frames(model, state, u)
+    slip = state.seg_mode == SLIP
+    w = n + model.mu * state.seg_sigma[:, None] * t
+    return np.where(slip[:, None], lam_s[:, :1] * w, lam_s)
+
+
+def _segment_residual(model: BoundaryModel, state: ContactState) -> float:
+    """Largest |h(u, xi) - c_j| (m) of eq. (S1) over the segment contacts."""
+    if not state.n_segments:
+        return 0.0
+    _, _, _, _, n, _, x = segment_frames(model, state)
+    h = x - model.radius * n - state.centres[state.seg_finger.astype(np.int64)]
+    return float(np.abs(h).max())
 
 
 def solve_state(model: BoundaryModel, state: ContactState, centres: np.ndarray, guess: np.ndarray | None = None) -> ContactState:
     """The equilibrium with ``state``'s modes at fingertip centres ``centres`` (2, 2), in m.
 
-    Slipping nodes are put on their circles by Newton iterations on their angles,
-    starting from ``guess`` (nb, 2) or ``state.u``. The work is not updated.
+    Slipping nodes are put on their circles by Newton iterations on their angles, segment
+    contacts made tangent to their fingertips (eq. S1) by Newton iterations on u and, for
+    slipping ones, xi, starting from ``guess`` (nb, 2) or ``state.u``. The work is not updated.
     """
     centres = np.asarray(centres, float)
     trial = replace(state, centres=centres, u=state.u if guess is None else guess)
     a_x = float(model.V[:, 0] @ state.u.ravel())
+    segs = state.n_segments > 0
     for _ in range(30):
         sys = _system(model, trial)
         g = sys.g0 + sys.Gc @ centres.ravel()
-        u, F, lam = _solve(model, sys, g + sys.B @ model.w0[sys.cd], model.V.T @ model.F0, a_x, homogeneous=False)
-        trial = replace(trial, u=u, force=F)
-        if not np.any(sys.angle):
+        u, lam = _solve(model, sys, g + sys.B @ model.w0[sys.cd], model.V.T @ model.F0, a_x, homogeneous=False)
+        xi = trial.seg_xi
+        if segs and np.any(sys.dxi):
+            xi = xi.copy()
+            xi[trial.seg_mode == SLIP] += lam[sys.dxi]
+        trial = replace(trial, u=u, force=_node_forces(model, sys, lam), seg_xi=xi,
+                        seg_force=_segment_forces(model, trial, sys, lam))
+        if not np.any(sys.angle) and not segs:
             return trial
-        if np.abs(lam[sys.angle]).max() <= 1e-12:
+        upd = np.abs(lam[sys.angle | sys.dxi]).max() if np.any(sys.angle | sys.dxi) else 0.0
+        if upd <= 1e-12 and _segment_residual(model, trial) <= 1e-2 * model.tol_x:
             break
     else:
         raise ContactError("slipping nodes did not settle on the fingertip circles")
-    # the slipping forces exactly on the cone edge, at the final normals
+    F = trial.force
     idx = trial.slipping
-    n = contact_normals(model, trial)[idx]
-    fn = lam[np.flatnonzero(sys.angle) - 1]
-    F = F.copy()
-    F[idx] = fn[:, None] * (n + model.mu * trial.sigma[idx, None] * rot90(n))
-    return replace(trial, force=F)
+    if len(idx):  # the slipping forces exactly on the cone edge, at the final normals
+        n = contact_normals(model, trial)[idx]
+        fn = lam[np.flatnonzero(sys.angle) - 1]
+        F = F.copy()
+        F[idx] = fn[:, None] * (n + model.mu * trial.sigma[idx, None] * rot90(n))
+    S = _segment_forces(model, trial, sys, lam) if segs else trial.seg_force
+    return replace(trial, force=F, seg_force=S)
+
+
+@dataclass
+class Rates:
+    """Rates along the motion (per unit lam) of the equilibrium with fixed modes.
+
+    Attributes
+    ----------
+    du, dF : (nb, 2)
+        Boundary displacements (m) and node-contact forces (N).
+    dS : (k, 2)
+        Segment contact forces (N).
+    dxi : (k,)
+        Segment contact coordinates (zero for STICK).
+    """
+
+    du: np.ndarray
+    dF: np.ndarray
+    dS: np.ndarray
+    dxi: np.ndarray
+
+    @classmethod
+    def zero(cls, model: BoundaryModel, state: ContactState) -> "Rates":
+        k = state.n_segments
+        return cls(np.zeros((model.nb, 2)), np.zeros((model.nb, 2)), np.zeros((k, 2)), np.zeros(k))
+
+
+def segment_turn(model: BoundaryModel, state: ContactState, du: np.ndarray) -> np.ndarray:
+    """Rate (k,) at which each contact segment turns (rad per unit lam): n . (du_i2 - du_i) / L,
+    so that dn = turn t and dt = -turn n."""
+    if not state.n_segments:
+        return np.zeros(0)
+    i, i2, _, L, n, _, _ = segment_frames(model, state)
+    return np.sum(n * (du[i2] - du[i]), axis=1) / L
+
+
+def state_rates(model: BoundaryModel, state: ContactState, cdot: np.ndarray) -> Rates:
+    """:class:`Rates` of the equilibrium with fixed modes when the centres move at ``cdot``
+    (2, 2) per unit lam (slipping nodes turning on their circles, slipping segment contacts
+    moving along their segments)."""
+    sys = _system(model, state)
+    du, lam = _solve(model, sys, sys.Gc @ np.asarray(cdot, float).ravel(), np.zeros(3), 0.0, homogeneous=True)
+    dF = _node_forces(model, sys, lam)
+    k = state.n_segments
+    if not k:
+        return Rates(du, dF, np.zeros((0, 2)), np.zeros(0))
+    lam_s = lam[sys.m_node:].reshape(k, 2)
+    _, _, _, _, n, t, _ = segment_frames(model, state)
+    slip = state.seg_mode == SLIP
+    sg = state.seg_sigma[:, None].astype(float)
+    fn = np.sum(state.seg_force * n, axis=1)[:, None]
+    turn = segment_turn(model, state, du)[:, None]
+    w, dw = n + model.mu * sg * t, turn * (t - model.mu * sg * n)
+    dS = np.where(slip[:, None], lam_s[:, :1] * w + fn * dw, lam_s)
+    return Rates(du, dF, dS, np.where(slip, lam_s[:, 1], 0.0))
 
 
 def solve_rates(model: BoundaryModel, state: ContactState, cdot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Rates (du/dlam, dF/dlam), each (nb, 2), of the equilibrium with fixed modes when the
-    centres move at ``cdot`` (2, 2) per unit lam (slipping nodes turning on their circles)."""
-    sys = _system(model, state)
-    du, dF, _ = _solve(model, sys, sys.Gc @ np.asarray(cdot, float).ravel(), np.zeros(3), 0.0, homogeneous=True)
-    return du, dF
+    centres move at ``cdot`` (2, 2) per unit lam; dF holds the node contacts' forces (the
+    segment contacts' are in :func:`state_rates`)."""
+    r = state_rates(model, state, cdot)
+    return r.du, r.dF
 
 
 # -- the start: fingertips touching the resting object ------------------------------------
@@ -433,6 +707,9 @@ def touching_state(model: BoundaryModel, rest, finger_nodes) -> ContactState:
             raise ContactError(f"fingertip {j + 1} (radius {R:g} m) would cut into the table")
     if np.linalg.norm(centres[0] - centres[1]) < 2 * R:
         raise ContactError(f"the two fingertips (radius {R:g} m) overlap each other")
+    pair = self_contact(model, st)
+    if pair is not None:
+        raise ContactError(_self_contact_reason(pair, nb))
     clear, _, first, which = segment_clearance(model, st, np.zeros_like(st.u), np.zeros((2, 2)))
     if len(clear) and clear.min() < -1e-6 * model.size:
         k = int(np.argmin(clear))
@@ -443,23 +720,70 @@ def touching_state(model: BoundaryModel, rest, finger_nodes) -> ContactState:
 
 # -- events -------------------------------------------------------------------------------
 (Q_HEIGHT, Q_TABLE, Q_NORMAL, Q_CONE_POS, Q_CONE_NEG, Q_GRASP_POS, Q_GRASP_NEG, Q_FINGER_TABLE, Q_GAP,
- Q_SEGMENT, Q_FINGERS) = range(11)
-_VALIDITY = (Q_GRASP_POS, Q_GRASP_NEG, Q_FINGER_TABLE, Q_SEGMENT, Q_FINGERS)
-#: Quantities checked after each step only (never shorten a step by a prediction): they stop a
-#: motion where they cross, located by the step's crossing test.
+ Q_SEGMENT, Q_FINGERS, Q_SEG_NORMAL, Q_SEG_CONE_POS, Q_SEG_CONE_NEG, Q_SEG_END0, Q_SEG_END1, Q_VERTEX) = range(17)
+_VALIDITY = (Q_GRASP_POS, Q_GRASP_NEG, Q_FINGER_TABLE, Q_FINGERS)
+#: Quantities checked after each step only (never shorten a step by a prediction): the step's
+#: crossing test locates where they cross (a fingertip reaching a segment between its nodes, an
+#: event; the fingertips reaching each other, which stops the motion).
 _CHECKED = (Q_SEGMENT, Q_FINGERS)
+#: Segments shorter than this many fingertip radii (undeformed) next to a single contact node may
+#: become chords of the circle as the patch grows (node-to-circle: the chord lies inside the circle
+#: by its sag h^2 / (8 R) < R / 8, the discretization's); longer ones take the contact over from the
+#: node where they turn tangent (node-to-segment, :func:`vertex_clearance`).
+VERTEX_RATIO = 1.0
+#: A segment contact is made only where the centre projects inside the segment by this fraction of
+#: it; nearer an end, the end node's own gap makes the contact (node-to-circle).
+END_FRACTION = 1e-6
+
+
+def _clearance(model: BoundaryModel, st: ContactState, du: np.ndarray, cdot: np.ndarray):
+    """:func:`segment_clearance` with the projection coordinate of each centre on its segment."""
+    P = model.reference + st.u
+    nb = model.nb
+    nxt = (np.arange(nb) + 1) % nb
+    vals, rates, firsts, fingers, projs = [], [], [], [], []
+    for j in range(2):
+        on = (st.finger == j) & (st.mode >= STICK)
+        busy = np.zeros(nb, bool)
+        busy[st.seg_first[st.seg_finger == j]] = True
+        seg = np.flatnonzero(~on & ~on[nxt] & ~busy)
+        a, b = P[seg], P[nxt[seg]]
+        e = b - a
+        raw = np.einsum("ij,ij->i", st.centres[j] - a, e) / np.maximum(np.einsum("ij,ij->i", e, e), 1e-300)
+        t = np.clip(raw, 0, 1)
+        x = a + t[:, None] * e
+        q = st.centres[j] - x
+        d = np.linalg.norm(q, axis=1)
+        xd = du[seg] + t[:, None] * (du[nxt[seg]] - du[seg])
+        # inside the segment the distance is signed (negative once the centre has crossed the
+        # fingertip's offset of the segment's line); segments the centre is more than R behind
+        # (the far side of the object) are out of reach
+        inside = (raw > 0) & (raw < 1)
+        n_out = -rot90(e) / np.maximum(np.linalg.norm(e, axis=1), 1e-300)[:, None]
+        sd = np.einsum("ij,ij->i", q, n_out)
+        reach = sd > -model.radius
+        val = np.where(inside, np.where(reach, sd - model.radius, model.size), d - model.radius)
+        rate = np.where(inside, np.where(reach, np.einsum("ij,ij->i", n_out, cdot[j] - xd), 0.0),
+                        np.einsum("ij,ij->i", q, cdot[j] - xd) / np.maximum(d, 1e-300))
+        vals.append(val)
+        rates.append(rate)
+        firsts.append(seg)
+        fingers.append(np.full(len(seg), j))
+        projs.append(raw)
+    return tuple(np.concatenate(v) for v in (vals, rates, firsts, fingers, projs))
 
 
 def segment_clearance(model: BoundaryModel, st: ContactState, du: np.ndarray, cdot: np.ndarray):
-    """Distance (m) from each fingertip circle to the boundary segments away from its patch,
-    with its rate: the contact between nodes.
+    """Distance (m) from each fingertip circle to the boundary segments it does not touch, with
+    its rate: where a segment contact (:func:`_segment_rows`) is made.
 
-    Node-to-circle contact keeps every node out of the fingertips; a fingertip could still cut
-    into a boundary segment between two free nodes (or pass between them). For fingertip j and
-    every segment (i, i + 1) with neither end touching fingertip j, the clearance is
-    |c_j - x| - R with x the segment's point nearest the centre (clamped to the segment); its
-    rate along the motion is q^ . (cdot_j - xdot) (the nearest point's own motion along the
-    segment does not change the distance to first order). Segments of the patch itself (an
+    Node-to-circle contact keeps every node out of the fingertips; node-to-segment contact keeps
+    the segments out: for fingertip j and every segment (i, i + 1) with neither end touching
+    fingertip j and no segment contact of fingertip j, the clearance is |c_j - x| - R with x
+    the segment's point nearest the centre (clamped to the segment); its rate along the
+    motion is q^ . (cdot_j - xdot) (the nearest point's own motion along the segment does not
+    change the distance to first order). Where it reaches zero with the centre projecting
+    inside the segment, the segment gets a contact point there. Segments of a node patch (an
     end touching fingertip j) are left out: between two contact nodes on the circle a segment
     lies inside it by the sag h^2 / (8 R), the discretization's.
 
@@ -469,25 +793,55 @@ def segment_clearance(model: BoundaryModel, st: ContactState, du: np.ndarray, cd
     first : (k,) ints, the segment's first node i
     finger : (k,) ints
     """
-    P = model.reference + st.u
+    return _clearance(model, st, du, cdot)[:4]
+
+
+def vertex_clearance(model: BoundaryModel, st: ContactState, du: np.ndarray, cdot: np.ndarray):
+    """How far the segments next to a single contact node stay out of its fingertip.
+
+    A node i touching fingertip j alone (neither neighbour touching it) is a vertex the
+    circle rides on, with normal n_i = (P_i - c_j) / R. A segment to a neighbour k that is
+    free of fingertip j (and carries no contact point of it) and at least ``VERTEX_RATIO`` R
+    long (undeformed) stays outside the circle while
+
+        w = n_i . (P_k - P_i) >= 0    (m);
+
+    at w = 0 it is tangent at P_i, and the contact moves from the node onto the segment
+    (:func:`_switches`). The rate is n_i . (du_k - du_i) + dn_i . (P_k - P_i), with dn_i = 0
+    for a sticking node and theta' t_i, theta' = t_i . (du_i - dc_j) / R, for a slipping one.
+
+    Returns
+    -------
+    value, rate : (k,) ndarrays
+    node : (k,) ints, the contact node i
+    neighbour : (k,) ints, k
+    """
     nb = model.nb
-    nxt = (np.arange(nb) + 1) % nb
-    vals, rates, firsts, fingers = [], [], [], []
-    for j in range(2):
-        on = (st.finger == j) & (st.mode >= STICK)
-        seg = np.flatnonzero(~on & ~on[nxt])
-        a, b = P[seg], P[nxt[seg]]
-        e = b - a
-        t = np.clip(np.einsum("ij,ij->i", st.centres[j] - a, e) / np.maximum(np.einsum("ij,ij->i", e, e), 1e-300), 0, 1)
-        x = a + t[:, None] * e
-        q = st.centres[j] - x
-        d = np.linalg.norm(q, axis=1)
-        xd = du[seg] + t[:, None] * (du[nxt[seg]] - du[seg])
-        vals.append(d - model.radius)
-        rates.append(np.einsum("ij,ij->i", q, cdot[j] - xd) / np.maximum(d, 1e-300))
-        firsts.append(seg)
-        fingers.append(np.full(len(seg), j))
-    return tuple(np.concatenate(v) for v in (vals, rates, firsts, fingers))
+    touch = np.flatnonzero(st.mode >= STICK)
+    if not len(touch):
+        z = np.zeros(0)
+        return z, z, z.astype(int), z.astype(int)
+    P = model.reference + st.u
+    n = contact_normals(model, st)
+    t = rot90(n)
+    long_ = np.linalg.norm(np.roll(model.reference, -1, axis=0) - model.reference, axis=1)
+    vals, rates, nodes, nbrs = [], [], [], []
+    for i in touch:
+        j = st.finger[i]
+        prev, nxt = (i - 1) % nb, (i + 1) % nb
+        if (st.finger[prev] == j and st.mode[prev] >= STICK) or (st.finger[nxt] == j and st.mode[nxt] >= STICK):
+            continue
+        busy = st.seg_first[st.seg_finger == j]
+        for k, first in ((prev, prev), (nxt, i)):
+            if first in busy or long_[first] < VERTEX_RATIO * model.radius:
+                continue
+            q = P[k] - P[i]
+            turn = 0.0 if st.mode[i] == STICK else float(t[i] @ (du[i] - cdot[j])) / model.radius
+            vals.append(float(n[i] @ q))
+            rates.append(float(n[i] @ (du[k] - du[i])) + turn * float(t[i] @ q))
+            nodes.append(int(i))
+            nbrs.append(int(k))
+    return np.array(vals), np.array(rates), np.array(nodes, int), np.array(nbrs, int)
 
 
 @dataclass
@@ -498,19 +852,20 @@ class _Monitor:
     rate: np.ndarray
     tol: np.ndarray
     kind: np.ndarray
-    node: np.ndarray  # boundary node, or finger for the grasp and fingertip-table quantities
-    finger: np.ndarray  # gaps: the fingertip; -1 otherwise
+    node: np.ndarray  # boundary node, segment contact index (Q_SEG_*), or finger for the grasp quantities
+    finger: np.ndarray  # gaps and clearances: the fingertip; -1 otherwise
+    aux: np.ndarray  # Q_SEGMENT: the centre's projection coordinate on the segment; nan otherwise
     gap_q: np.ndarray  # gaps: relative position and velocity (k, 2) for the exact event time
     gap_qd: np.ndarray
 
 
-def _monitor(model: BoundaryModel, st: ContactState, du: np.ndarray, dF: np.ndarray, cdot: np.ndarray,
-             kappa: float | None) -> _Monitor:
+def _monitor(model: BoundaryModel, st: ContactState, rt: Rates, cdot: np.ndarray, kappa: float | None) -> _Monitor:
     mu, R = model.mu, model.radius
     tf, tx = model.tol_f, model.tol_x
-    vals, rates, tols, kinds, nodes, fingers = [], [], [], [], [], []
+    du, dF = rt.du, rt.dF
+    vals, rates, tols, kinds, nodes, fingers, auxs = [], [], [], [], [], [], []
 
-    def add(v, r, tol, kind, node, finger=None):
+    def add(v, r, tol, kind, node, finger=None, aux=None):
         v = np.atleast_1d(np.asarray(v, float))
         vals.append(v)
         rates.append(np.atleast_1d(np.asarray(r, float)))
@@ -518,6 +873,7 @@ def _monitor(model: BoundaryModel, st: ContactState, du: np.ndarray, dF: np.ndar
         kinds.append(np.full(len(v), kind))
         nodes.append(np.atleast_1d(np.asarray(node, int)))
         fingers.append(np.full(len(v), -1) if finger is None else np.atleast_1d(np.asarray(finger, int)))
+        auxs.append(np.full(len(v), np.nan) if aux is None else np.atleast_1d(np.asarray(aux, float)))
 
     P = model.reference + st.u
     free = np.flatnonzero(st.mode == FREE)
@@ -538,29 +894,60 @@ def _monitor(model: BoundaryModel, st: ContactState, du: np.ndarray, dF: np.ndar
     fn_s, dfn_s, ft_s, dft_s = f_n[stick], df_n[stick], f_t[stick], df_t[stick]
     add(mu * fn_s - ft_s, mu * dfn_s - dft_s, tf, Q_CONE_POS, stick)
     add(mu * fn_s + ft_s, mu * dfn_s + dft_s, tf, Q_CONE_NEG, stick)
+    # segment contacts: pushing, inside the cone (STICK), inside the segment (SLIP)
+    ks = np.arange(st.n_segments)
+    if st.n_segments:
+        _, _, _, L, ns, ts, _ = segment_frames(model, st)
+        sturn = segment_turn(model, st, du)
+        S, dS = st.seg_force, rt.dS
+        s_n, s_t = np.sum(S * ns, 1), np.sum(S * ts, 1)
+        ds_n, ds_t = np.sum(dS * ns, 1) + sturn * s_t, np.sum(dS * ts, 1) - sturn * s_n
+        add(s_n, ds_n, tf, Q_SEG_NORMAL, ks)
+        sk = ks[st.seg_mode == STICK]
+        add(mu * s_n[sk] - s_t[sk], mu * ds_n[sk] - ds_t[sk], tf, Q_SEG_CONE_POS, sk)
+        add(mu * s_n[sk] + s_t[sk], mu * ds_n[sk] + ds_t[sk], tf, Q_SEG_CONE_NEG, sk)
+        sl = ks[st.seg_mode == SLIP]
+        add(st.seg_xi[sl] * L[sl], rt.dxi[sl] * L[sl], tx, Q_SEG_END0, sl)
+        add((1 - st.seg_xi[sl]) * L[sl], -rt.dxi[sl] * L[sl], tx, Q_SEG_END1, sl)
+    else:
+        s_n = s_t = ds_n = ds_t = np.zeros(0)
     for j in range(2):
         idx = st.nodes_of(j)
-        if kappa is not None and len(idx):
-            an, dan, at, dat = f_n[idx].sum(), df_n[idx].sum(), f_t[idx].sum(), df_t[idx].sum()
+        kj = st.segments_of(j)
+        if kappa is not None and len(idx) + len(kj):
+            an = f_n[idx].sum() + s_n[kj].sum()
+            dan = df_n[idx].sum() + ds_n[kj].sum()
+            at = f_t[idx].sum() + s_t[kj].sum()
+            dat = df_t[idx].sum() + ds_t[kj].sum()
             k = kappa * mu
             add(k * an - at, k * dan - dat, tf, Q_GRASP_POS, j)
             add(k * an + at, k * dan + dat, tf, Q_GRASP_NEG, j)
         add(st.centres[j, 1] - R, cdot[j, 1], tx, Q_FINGER_TABLE, j)
-    # free nodes against both fingertips
+    # a fingertip riding on a single node: the segments to its free neighbours must not turn into
+    # the circle (a patch's own chords are the discretization's sag)
+    vv, vr, vn, vk = vertex_clearance(model, st, du, cdot)
+    add(vv, vr, tx, Q_VERTEX, vn, aux=vk)
+    # free nodes against both fingertips (not the ends of a segment that fingertip touches: the
+    # segment contact keeps them on its tangent, outside the circle)
     q = P[free][None, :, :] - st.centres[:, None, :]  # (2, k, 2)
     qd = du[free][None, :, :] - cdot[:, None, :]
+    if st.n_segments:
+        for j in range(2):
+            kj = st.segments_of(j)
+            ends = np.isin(free, np.concatenate([st.seg_first[kj], (st.seg_first[kj] + 1) % model.nb]))
+            q[j, ends], qd[j, ends] = (10 * model.size + R, 0.0), 0.0
     dist = np.linalg.norm(q, axis=2)
     gap_rate = np.einsum("fki,fki->fk", q, qd) / np.maximum(dist, 1e-300)
     for j in range(2):
         add(dist[j] - R, gap_rate[j], tx, Q_GAP, free, np.full(len(free), j))
-    # contact between nodes: the fingertips against the segments away from their patches, and
-    # against each other
-    sv, sr, sn, sf = segment_clearance(model, st, du, cdot)
-    add(sv, sr, tx, Q_SEGMENT, sn, sf)
+    # contact between nodes: the fingertips against the segments they do not touch, and against
+    # each other
+    sv, sr, sn, sf, sp = _clearance(model, st, du, cdot)
+    add(sv, sr, tx, Q_SEGMENT, sn, sf, sp)
     dc = st.centres[0] - st.centres[1]
     dist_c = float(np.linalg.norm(dc))
     add(dist_c - 2 * R, dc @ (cdot[0] - cdot[1]) / max(dist_c, 1e-300), tx, Q_FINGERS, 0)
-    mon = _Monitor(*(np.concatenate(a) for a in (vals, rates, tols, kinds, nodes, fingers)),
+    mon = _Monitor(*(np.concatenate(a) for a in (vals, rates, tols, kinds, nodes, fingers, auxs)),
                    q.reshape(-1, 2), qd.reshape(-1, 2))
     return mon
 
@@ -587,13 +974,32 @@ def _event_step(model: BoundaryModel, mon: _Monitor, st: ContactState, du: np.nd
         v = np.abs(np.sum(t * (du[slip] - cdot[st.finger[slip]]), axis=1)).max()
         if v > 0:
             h = min(h, SLIP_ANGLE * model.radius / v)
+    # no fingertip moves by more than MAX_STEP_RADIUS R in a step: the crossing test then sees
+    # every segment it reaches (none is passed over between two checks)
+    speed = float(np.linalg.norm(cdot, axis=1).max())
+    if speed > 0:
+        h = min(h, MAX_STEP_RADIUS * model.radius / speed)
     return h
 
 
-def _switches(model: BoundaryModel, st: ContactState, mon: _Monitor, du: np.ndarray, cdot: np.ndarray):
-    """Mode changes demanded by inconsistent rates at a state: (node, mode, finger, sigma, urgency)."""
-    out = {}
+def _switches(model: BoundaryModel, st: ContactState, mon: _Monitor, rt: Rates, cdot: np.ndarray):
+    """Mode changes demanded by inconsistent rates at a state.
+
+    Returns (node changes, segment changes): node changes are (node, mode, finger, sigma,
+    urgency); segment changes are ("remove", k, node or -1), ("mode", k, mode, sigma) and
+    ("add", first node, finger, xi, mode, sigma, node handing over or -1). A slipping segment contact that reaches an end of its
+    segment hands over to that node (SLIP, the same sigma: the node's n and t are the
+    segment's there); one whose normal force stops pushing is released; a sticking one whose
+    force reaches its cone edge slips; a slipping one whose slip would reverse sticks; a
+    segment a fingertip reaches between its nodes gets a sticking contact point there; a
+    single contact node whose neighbouring segment turns tangent to the fingertip
+    (:func:`vertex_clearance`) hands its contact (mode, sigma and force) over to a contact
+    point at that end of the segment.
+    """
+    du = rt.du
+    out, segs = {}, {}
     at = (mon.value <= mon.tol) & (mon.rate < -1e-2 * mon.tol)
+    nb = model.nb
     for k in np.flatnonzero(at):
         kind, i = mon.kind[k], int(mon.node[k])
         urgency = float(-mon.rate[k] / mon.tol[k])
@@ -605,6 +1011,17 @@ def _switches(model: BoundaryModel, st: ContactState, mon: _Monitor, du: np.ndar
             out.setdefault(i, (i, SLIP, int(st.finger[i]), 1 if kind == Q_CONE_POS else -1, urgency))
         elif kind == Q_GAP:
             out.setdefault(i, (i, STICK, int(mon.finger[k]), 0, urgency))
+        elif kind == Q_SEG_NORMAL:
+            segs[i] = ("remove", i, -1)
+        elif kind in (Q_SEG_CONE_POS, Q_SEG_CONE_NEG):
+            segs.setdefault(i, ("mode", i, SLIP, 1 if kind == Q_SEG_CONE_POS else -1))
+        elif kind in (Q_SEG_END0, Q_SEG_END1):
+            v = int(st.seg_first[i]) if kind == Q_SEG_END0 else (int(st.seg_first[i]) + 1) % nb
+            if segs.get(i, ("",))[0] != "remove":
+                segs[i] = ("remove", i, v)
+                if st.mode[v] != FREE:
+                    raise ContactError(f"a segment contact reaches node {v}, which touches the table or the other fingertip")
+                out[v] = (v, SLIP, int(st.seg_finger[i]), int(st.seg_sigma[i]), urgency)
     slip = st.slipping
     if len(slip):
         t = rot90(contact_normals(model, st)[slip])
@@ -613,23 +1030,81 @@ def _switches(model: BoundaryModel, st: ContactState, mon: _Monitor, du: np.ndar
         for i, vi in zip(slip, v):
             if st.sigma[i] * vi > scale and int(i) not in out:  # the slip would reverse: stick
                 out[int(i)] = (int(i), STICK, int(st.finger[i]), 0, float(st.sigma[i] * vi / scale))
-    return list(out.values())
+    if st.n_segments:
+        _, _, _, L, _, _, _ = segment_frames(model, st)
+        scale = 1e-2 * model.tol_x
+        for k in np.flatnonzero(st.seg_mode == SLIP):
+            # the object slides along +t relative to the fingertip where xi grows: sigma xi' < 0
+            if st.seg_sigma[k] * rt.dxi[k] * L[k] > scale and int(k) not in segs:
+                segs[int(k)] = ("mode", int(k), STICK, 0)
+    # a fingertip riding on a node reaching the next segment's tangent: the contact moves onto it
+    adds = {}
+    for k in np.flatnonzero(at & (mon.kind == Q_VERTEX)):
+        i, nbr = int(mon.node[k]), int(mon.aux[k])
+        if i in out:
+            continue
+        j = int(st.finger[i])
+        first, xi = (i, 0.0) if nbr == (i + 1) % nb else (nbr, 1.0)
+        out[i] = (i, FREE, -1, 0, float(-mon.rate[k] / mon.tol[k]))
+        adds[(first, j)] = ("add", first, j, xi, int(st.mode[i]), int(st.sigma[i]), i)
+    # a fingertip reaching a segment between its nodes
+    for k in np.flatnonzero(at & (mon.kind == Q_SEGMENT)):
+        xi, i, j = float(mon.aux[k]), int(mon.node[k]), int(mon.finger[k])
+        if END_FRACTION < xi < 1 - END_FRACTION and i not in out and (i + 1) % nb not in out:
+            adds.setdefault((i, j), ("add", i, j, xi, STICK, 0, -1))
+    return list(out.values()), list(segs.values()) + list(adds.values())
 
 
 def _apply(model: BoundaryModel, st: ContactState, changes) -> ContactState:
+    node_changes, seg_changes = changes
     mode, finger, sigma, offset = st.mode.copy(), st.finger.copy(), st.sigma.copy(), st.offset.copy()
+    force = st.force
     P = model.reference + st.u
-    for i, new, j, s, _ in changes:
+    for i, new, j, s, _ in node_changes:
         mode[i], finger[i], sigma[i] = new, j, s
         if new == STICK:  # glued where it is: snapping a node that the event located within
             q = P[i] - st.centres[j]  # tolerance of the circle onto it would jump its force by
             r = np.linalg.norm(q)  # stiffness x gap, far above the force tolerance
             offset[i] = q if abs(r - model.radius) <= STICK_SNAP * model.tol_x else model.radius * q / r
-    return replace(st, mode=mode, finger=finger, sigma=sigma, offset=offset)
+    out = replace(st, mode=mode, finger=finger, sigma=sigma, offset=offset)
+    if not seg_changes:
+        return out
+    first, fing, smode = list(st.seg_first), list(st.seg_finger), list(st.seg_mode)
+    ssig, sxi, sforce = list(st.seg_sigma), list(st.seg_xi), [f for f in st.seg_force]
+    keep = np.ones(st.n_segments, bool)
+    force = force.copy()
+    for ch in seg_changes:
+        if ch[0] == "remove":
+            keep[ch[1]] = False
+            if ch[2] >= 0:  # handed over to the end node: it takes the force (continuity)
+                force[ch[2]] = st.seg_force[ch[1]]
+        elif ch[0] == "mode":
+            smode[ch[1]], ssig[ch[1]] = ch[2], ch[3]
+    idx = np.flatnonzero(keep)
+    first = [first[k] for k in idx]
+    fing, smode, ssig, sxi, sforce = ([a[k] for k in idx] for a in (fing, smode, ssig, sxi, sforce))
+    for ch in seg_changes:
+        if ch[0] == "add":
+            first.append(ch[1])
+            fing.append(ch[2])
+            smode.append(ch[4])
+            ssig.append(ch[5])
+            sxi.append(ch[3])
+            sforce.append(st.force[ch[6]].copy() if ch[6] >= 0 else np.zeros(2))  # a node's force moves with it
+            if ch[6] >= 0:
+                force[ch[6]] = 0.0
+    return replace(out, force=force, seg_first=np.asarray(first, np.int64), seg_finger=np.asarray(fing, np.int8),
+                   seg_mode=np.asarray(smode, np.int8), seg_sigma=np.asarray(ssig, np.int8),
+                   seg_xi=np.asarray(sxi, float), seg_force=np.asarray(sforce, float).reshape(-1, 2))
+
+
+def _key(st: ContactState) -> bytes:
+    return b"|".join(a.tobytes() for a in (st.mode, st.finger, st.sigma, st.seg_first, st.seg_finger,
+                                             st.seg_mode, st.seg_sigma))
 
 
 def _settle(model: BoundaryModel, st: ContactState, cdot: np.ndarray, kappa: float | None):
-    """Switch modes at a state until the rates are consistent; returns (state, du, dF, monitor, switches).
+    """Switch modes at a state until the rates are consistent; returns (state, rates, monitor, switches).
 
     Inconsistent modes are switched all at once. If that cycles (a node touching a fingertip
     may neither stick nor separate consistently, but slip), the modes of the nodes that took
@@ -637,24 +1112,24 @@ def _settle(model: BoundaryModel, st: ContactState, cdot: np.ndarray, kappa: flo
     """
     seen, count, touched = set(), 0, {}
     for _ in range(8 * model.nb + 16):
-        st, du, dF, mon, changes = _consistency(model, st, cdot, kappa)
-        if not changes:
-            return st, du, dF, mon, count
-        key = st.mode.tobytes() + st.finger.tobytes() + st.sigma.tobytes()
+        st, rt, mon, changes = _consistency(model, st, cdot, kappa)
+        if not (changes[0] or changes[1]):
+            return st, rt, mon, count
+        key = _key(st)
         if key in seen:
             return (*_enumerate(model, st, touched, cdot, kappa), count + 1)
         seen.add(key)
-        touched.update({c[0]: c[2] if c[2] >= 0 else int(st.finger[c[0]]) for c in changes})
+        touched.update({c[0]: c[2] if c[2] >= 0 else int(st.finger[c[0]]) for c in changes[0]})
         st = _apply(model, st, changes)
-        count += len(changes)
+        count += len(changes[0]) + len(changes[1])
     raise ContactError("the contact modes did not settle")
 
 
 def _consistency(model: BoundaryModel, st: ContactState, cdot: np.ndarray, kappa: float | None):
     st = solve_state(model, st, st.centres)
-    du, dF = solve_rates(model, st, cdot)
-    mon = _monitor(model, st, du, dF, cdot, kappa)
-    return st, du, dF, mon, _switches(model, st, mon, du, cdot)
+    rt = state_rates(model, st, cdot)
+    mon = _monitor(model, st, rt, cdot, kappa)
+    return st, rt, mon, _switches(model, st, mon, rt, cdot)
 
 
 def _enumerate(model: BoundaryModel, st: ContactState, touched: dict, cdot: np.ndarray, kappa: float | None):
@@ -665,11 +1140,11 @@ def _enumerate(model: BoundaryModel, st: ContactState, touched: dict, cdot: np.n
     for combo in itertools.product(options, repeat=len(nodes)):
         changes = [(i, mode, touched[i] if mode != FREE else -1, s, 0.0) for i, (mode, _, s) in zip(nodes, combo)]
         try:
-            cand, du, dF, mon, left = _consistency(model, _apply(model, st, changes), cdot, kappa)
+            cand, rt, mon, left = _consistency(model, _apply(model, st, (changes, [])), cdot, kappa)
         except ContactError:
             continue
-        if not left:
-            return cand, du, dF, mon
+        if not (left[0] or left[1]):
+            return cand, rt, mon
     raise ContactError("the contact modes cycle: no consistent stick/slip pattern")
 
 
@@ -713,8 +1188,10 @@ class Segment:
         raise ValueError(f"lam = {lam} outside the simulated motion")
 
 
-def _advance(model: BoundaryModel, st: ContactState, centres: np.ndarray, guess: np.ndarray) -> ContactState:
-    new = solve_state(model, st, centres, guess)
+def _advance(model: BoundaryModel, st: ContactState, centres: np.ndarray, guess: np.ndarray,
+             xi_guess: np.ndarray | None = None) -> ContactState:
+    start = st if xi_guess is None or not st.n_segments else replace(st, seg_xi=np.clip(xi_guess, 0.0, 1.0))
+    new = solve_state(model, start, centres, guess)
     dc = centres - st.centres
     work = sum(0.5 * (st.finger_force(j) + new.finger_force(j)) @ dc[j] for j in range(2))
     return replace(new, work=st.work + float(work))
@@ -730,10 +1207,68 @@ def _violation(mon: _Monitor, nb: int) -> str | None:
         return f"fingertip {j} reaches the table"
     if mon.kind[k] == Q_FINGERS:
         return "the fingertips touch each other"
-    if mon.kind[k] == Q_SEGMENT:
-        i = int(mon.node[k])
-        return f"fingertip {int(mon.finger[k]) + 1} would cut the boundary between nodes {i} and {(i + 1) % nb}"
     return f"finger {j}'s force leaves the friction cone narrowed by kappa"
+
+
+#: Self-contact: two boundary segments that are not neighbours touch when their distance falls
+#: below this fraction of their distance in the undeformed object.
+SELF_RATIO = 0.05
+
+
+def self_contact(model: BoundaryModel, state: ContactState) -> tuple[int, int] | None:
+    """Two boundary segments that touch each other (self-contact), or None.
+
+    Self-contact is not modelled: it is detected. Segments (a, a + 1) and (b, b + 1) that
+    share no node touch when their distance (m, zero if they cross) falls below
+    ``SELF_RATIO`` times their distance in the undeformed object. Candidates are the pairs
+    whose midpoints are within the longest segment of each other (every crossing pair is).
+
+    Returns
+    -------
+    (a, b) : the first nodes of the two segments, a < b; None if no segments touch.
+    """
+    from scipy.spatial import cKDTree
+
+    nb = model.nb
+    P = model.reference + state.u
+    Q = np.roll(P, -1, axis=0)
+    lmax = float(np.linalg.norm(Q - P, axis=1).max())
+    pairs = cKDTree(0.5 * (P + Q)).query_pairs(lmax, output_type="ndarray")
+    if not len(pairs):
+        return None
+    a, b = pairs[:, 0], pairs[:, 1]
+    sep = (b - a) % nb
+    ok = (sep >= 2) & (sep <= nb - 2)
+    a, b = a[ok], b[ok]
+    if not len(a):
+        return None
+    d = _segment_distance(P[a], Q[a], P[b], Q[b])
+    R0, S0 = model.reference, np.roll(model.reference, -1, axis=0)
+    d0 = _segment_distance(R0[a], S0[a], R0[b], S0[b])
+    bad = np.flatnonzero(d < SELF_RATIO * d0)
+    if not len(bad):
+        return None
+    k = bad[np.argmin(d[bad] / d0[bad])]
+    return int(min(a[k], b[k])), int(max(a[k], b[k]))
+
+
+def _segment_distance(p0, p1, q0, q1) -> np.ndarray:
+    """Distance (k,) between the segments p0-p1 and q0-q1 (each (k, 2)); zero where they cross."""
+    def point_seg(x, a, b):
+        e = b - a
+        t = np.clip(np.einsum("ij,ij->i", x - a, e) / np.maximum(np.einsum("ij,ij->i", e, e), 1e-300), 0, 1)
+        return np.linalg.norm(a + t[:, None] * e - x, axis=1)
+
+    d = np.minimum.reduce([point_seg(p0, q0, q1), point_seg(p1, q0, q1), point_seg(q0, p0, p1), point_seg(q1, p0, p1)])
+    cross = lambda o, a, b: (a[:, 0] - o[:, 0]) * (b[:, 1] - o[:, 1]) - (a[:, 1] - o[:, 1]) * (b[:, 0] - o[:, 0])  # noqa: E731
+    d1, d2, d3, d4 = cross(q0, q1, p0), cross(q0, q1, p1), cross(p0, p1, q0), cross(p0, p1, q1)
+    return np.where((d1 * d2 < 0) & (d3 * d4 < 0), 0.0, d)
+
+
+def _self_contact_reason(pair: tuple[int, int], nb: int) -> str:
+    a, b = pair
+    return (f"the object's boundary touches itself (segments {a}-{(a + 1) % nb} and {b}-{(b + 1) % nb}): "
+            "self-contact is not modelled")
 
 
 def simulate(model: BoundaryModel, state: ContactState, target: np.ndarray, kappa: float | None = None) -> Segment:
@@ -742,8 +1277,9 @@ def simulate(model: BoundaryModel, state: ContactState, target: np.ndarray, kapp
     Event-driven quasi-static stepping (module docstring). With ``kappa``, the motion also
     stops where an aggregate finger force would leave the friction cone narrowed by kappa
     (eqs. 29, 30: |F_ax| <= kappa mu F_ay), as it does where a fingertip would reach the
-    table or the contact problem has no consistent solution; :attr:`Segment.t` is then
-    the valid fraction.
+    table or the other fingertip, where the object's boundary would touch itself
+    (:func:`self_contact`) or the contact problem has no consistent solution;
+    :attr:`Segment.t` is then the valid fraction.
     """
     start = np.asarray(state.centres, float)
     target = np.asarray(target, float)
@@ -753,8 +1289,11 @@ def simulate(model: BoundaryModel, state: ContactState, target: np.ndarray, kapp
     def stop(st, why):
         return Segment(model, start, target, lam, st, why, events, steps)
 
+    pair = self_contact(model, state)
+    if pair is not None:
+        return stop(state, _self_contact_reason(pair, model.nb))
     try:
-        st, du, dF, mon, events = _settle(model, state, cdot, kappa)
+        st, rt, mon, events = _settle(model, state, cdot, kappa)
     except ContactError as exc:
         return stop(state, str(exc))
     while True:
@@ -765,17 +1304,19 @@ def simulate(model: BoundaryModel, state: ContactState, target: np.ndarray, kapp
             return stop(st, None)
         if len(steps) >= MAX_STEPS:
             return stop(st, "too many events along the motion")
+        du = rt.du
         h = min(_event_step(model, mon, st, du, cdot), 1.0 - lam)
         if not (np.isfinite(h) and h > 0.0):  # never step by NaN or backwards
             return stop(st, "the contact rates are degenerate (no finite event step)")
+        zero = Rates.zero(model, st)
         for _ in range(30):
             lam1 = 1.0 if lam + h >= 1.0 - 1e-12 else lam + h
             try:
-                new = _advance(model, st, start + lam1 * cdot, st.u + h * du)
+                new = _advance(model, st, start + lam1 * cdot, st.u + h * du, st.seg_xi + h * rt.dxi)
             except ContactError:  # no equilibrium with these modes this far: shorter
                 h *= 0.5
                 continue
-            after = _monitor(model, new, np.zeros_like(du), np.zeros_like(dF), cdot, kappa)
+            after = _monitor(model, new, zero, cdot, kappa)
             if len(after.value) != len(mon.value):
                 break
             # A quantity crosses when it ends below -10 tol, or, if it started already below zero
@@ -791,13 +1332,31 @@ def simulate(model: BoundaryModel, state: ContactState, target: np.ndarray, kapp
             h *= float(np.clip(np.min(ratio), 0.05, 0.95))
         else:
             return stop(st, "cannot locate an event along the motion")
+        pair = self_contact(model, new)
+        if pair is not None:  # bisect for the last state without self-contact, and stop there
+            lo, hi, good = lam, lam1, st
+            for _ in range(20):
+                mid = 0.5 * (lo + hi)
+                try:
+                    cand = _advance(model, st, start + mid * cdot, st.u + (mid - lam) * du)
+                except ContactError:
+                    hi = mid
+                    continue
+                if self_contact(model, cand) is None:
+                    lo, good = mid, cand
+                else:
+                    hi = mid
+            if lo > lam:
+                steps.append((lam, st, lo))
+            lam = lo
+            return stop(good, _self_contact_reason(pair, model.nb))
         steps.append((lam, st, lam1))
         stalled = stalled + 1 if lam1 - lam <= 1e-9 else 0
         if stalled > 20:
             return stop(new, "the motion stalls at an event (no consistent progress)")
         lam = lam1
         try:
-            st, du, dF, mon, n = _settle(model, new, cdot, kappa)
+            st, rt, mon, n = _settle(model, new, cdot, kappa)
         except ContactError as exc:
             return stop(new, str(exc))
         events += n
