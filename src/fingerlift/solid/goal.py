@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .contact import FREE, STICK, ContactError, ContactState, solve_rates, solve_state
+from .contact import FREE, STICK, ContactError, ContactState, aggregate_forces, solve_state, state_rates
 from .space import SolidSpace
 
 #: The goal lifts the lowest node this far above the table, relative to the object's size.
@@ -36,7 +36,8 @@ class GoalEstimate:
     phi : (2,) ndarray or None
         Phi* (m).
     contacts : tuple of two tuples
-        The contact set T_1, T_2 (boundary nodes) the estimate holds.
+        The contact set T_1, T_2 the estimate holds (:meth:`SolidSpace.contacts`: boundary
+        nodes, and i + 0.5 for a contact point on the segment (i, i + 1)).
     line : ((2,), (2,)) ndarrays
         Phi_0 and the unit direction V0 of the lift-off line, eq. (27).
     interval : (float, float)
@@ -71,7 +72,9 @@ def _stick_all(space: SolidSpace, state: ContactState) -> ContactState:
     finger = np.where(mode == STICK, state.finger, -1).astype(np.int8)
     q = space.model.reference + state.u - state.centres[np.maximum(state.finger, 0)]
     offset = np.where((mode == STICK)[:, None], R * q / np.linalg.norm(q, axis=1, keepdims=True), 0.0)
-    return replace(state, mode=mode, finger=finger, offset=offset, sigma=np.zeros_like(state.sigma))
+    k = state.n_segments  # segment contacts stick where they are too
+    return replace(state, mode=mode, finger=finger, offset=offset, sigma=np.zeros_like(state.sigma),
+                   seg_mode=np.full(k, STICK, np.int8), seg_sigma=np.zeros(k, np.int8))
 
 
 def estimate_goal(space: SolidSpace, state: ContactState, phi) -> GoalEstimate:
@@ -86,17 +89,16 @@ def estimate_goal(space: SolidSpace, state: ContactState, phi) -> GoalEstimate:
                             "a finger touches nothing: no lift-off with this contact region")
     try:
         base = solve_state(model, glued, space.centres(phi))
-        rates = [solve_rates(model, base, space.basis[:, k].reshape(2, 2)) for k in range(2)]
+        rates = [state_rates(model, base, space.basis[:, k].reshape(2, 2)) for k in range(2)]
     except ContactError as exc:
         return GoalEstimate(False, None, contacts, nan2, (np.nan, np.nan), None, None, -1, str(exc))
-    du = np.stack([r[0] for r in rates], axis=-1)  # (nb, 2, 2): d u / d Phi, eq. (26)
-    dF = np.stack([r[1] for r in rates], axis=-1)
+    du = np.stack([r.du for r in rates], axis=-1)  # (nb, 2, 2): d u / d Phi, eq. (26)
+    dF = np.stack([r.dF for r in rates], axis=-1)
+    dS = np.stack([r.dS for r in rates], axis=-1)  # the segment contacts' forces (k, 2, 2)
     y = model.reference[:, 1] + base.u[:, 1]
     clearance = LIFT_CLEARANCE * model.size
     cond = model.condensation
     kmu = space.kappa * model.mu
-    n = base.offset / model.radius
-    t_dir = np.stack([-n[:, 1], n[:, 0]], axis=1)
     low = int(np.argmin(y))
     for _ in range(model.nb):
         D = du[low, 1]  # d y_low / d Phi, eq. (25)
@@ -108,13 +110,14 @@ def estimate_goal(space: SolidSpace, state: ContactState, phi) -> GoalEstimate:
         at = lambda dphi, X, base_: base_ + X @ dphi  # noqa: E731
         u0, u1 = at(phi0 - phi, du, base.u), du @ V0
         F0, F1 = at(phi0 - phi, dF, base.force), dF @ V0
+        S0, S1 = at(phi0 - phi, dS, base.seg_force), dS @ V0
+        # the aggregate forces F_a = agg0 + t agg1 (nodes and segment contacts, at the glued normals)
+        agg0, agg1 = aggregate_forces(model, base, F0, S0), aggregate_forces(model, base, F1, S1)
         # linear constraints a + b t >= 0: eqs. (29), (30) as the two edges of each narrowed cone,
         # and both fingertips above the table
         a_, b_ = [], []
         for j in range(2):
-            idx = base.nodes_of(j)
-            an, bn = np.sum(F0[idx] * n[idx]), np.sum(F1[idx] * n[idx])
-            at_, bt = np.sum(F0[idx] * t_dir[idx]), np.sum(F1[idx] * t_dir[idx])
+            (at_, an), (bt, bn) = agg0[j], agg1[j]
             a_ += [kmu * an - at_, kmu * an + at_]
             b_ += [kmu * bn - bt, kmu * bn + bt]
             c0 = space.centres(phi0)[j, 1] - model.radius

@@ -85,7 +85,11 @@ class SolidSpace:
         return simulate(self.model, state, self.centres(phi_b), kappa=self.kappa)
 
     def contacts(self, state: ContactState) -> tuple:
-        return tuple(tuple(int(i) for i in state.nodes_of(j)) for j in range(2))
+        """The contact region of each finger as sorted boundary positions: node i is i, a segment
+        contact on (i, i + 1) is i + 0.5."""
+        return tuple(tuple(sorted([int(i) for i in state.nodes_of(j)] +
+                                  [int(state.seg_first[k]) + 0.5 for k in state.segments_of(j)]))
+                     for j in range(2))
 
 
 # -- the planner's plug-ins -------------------------------------------------------------------
