@@ -27,7 +27,7 @@ import numpy as np
 
 from ..planning.rrt import RRTOptions, rrt
 from ..planning.seeding import make_rng, seed_json
-from .contact import ContactError, ContactState, aggregate_forces
+from .contact import ContactError, ContactState, aggregate_forces, segment_contacts_json
 from .exact import nonlinear_report
 from .goal import GoalEstimate, estimate_goal, squeeze_estimate
 from .space import BoxSampler, SolidExtender, SolidSpace, VulnerabilitySampler
@@ -107,6 +107,7 @@ class SolidPlan:
             "finger_contacts": [st.nodes_of(j).tolist() for j in range(2)],
             "table_contacts": st.table_nodes.tolist(),
             "slipping": st.slipping.tolist(),
+            "segment_contacts": segment_contacts_json(model, st),
             "finger_forces": [st.finger_force(j).tolist() for j in range(2)],
             "aggregate_forces": agg.tolist(),
             "work": float(st.work),
