@@ -127,9 +127,14 @@ def slide(small, n_pieces=1):
     return st, states, segs
 
 
-def test_a_contact_point_slides_along_segments_and_across_nodes(small):
+@pytest.fixture(scope="module")
+def one_slide(small):
+    return slide(small)
+
+
+def test_a_contact_point_slides_along_segments_and_across_nodes(small, one_slide):
     obj, model, rest = small
-    end, states, _ = slide(small)
+    _, states, _ = one_slide
     seen = {"segment slip": False, "node slip": False, "segments": set()}
     for s in states:
         for k in s.segments_of(0):
@@ -143,12 +148,12 @@ def test_a_contact_point_slides_along_segments_and_across_nodes(small):
     assert seen["segment slip"] and seen["node slip"], seen
 
 
-def test_event_driven_matches_small_steps_across_a_node(small):
+def test_event_driven_matches_small_steps_across_a_node(small, one_slide):
     """The same sliding motion in one event-driven simulation and in 80 short straight pieces
     (each started from the last's state): the same contacts and, to the event location, the
     same state at every piece's end."""
     obj, model, rest = small
-    one, _, (seg,) = slide(small, 1)
+    one, _, (seg,) = one_slide
     many, states, pieces = slide(small, 80)
     # compare at the end and on the way, where the one-shot trajectory gives dense output
     scale = np.abs(one.u - rest.displacement[: model.nb]).max()
@@ -220,3 +225,242 @@ def test_a_squeeze_that_closes_a_slot_stops_at_the_self_contact():
     assert self_contact(model, folded) is not None
     again = simulate(model, folded, st.centres)
     assert again.t == 0.0 and "touches itself" in again.violation
+
+
+# -- an independent reference with segment contacts: small steps on the full mesh -----------------
+class SegmentIncremental:
+    """Small-step incremental quasi-static contact on the full mesh with node and segment contacts.
+
+    Each step moves the fingertips by 1/N of the motion and solves [K -D; B 0] with a trial set of
+    contacts whose normals are those at the start of the step, then fixes the contacts that break
+    a condition at the end of the step (a node inside a fingertip or below the table, a segment
+    cut between its nodes, a long segment turned into a fingertip riding on a single node, a
+    pulling force, a force outside its cone, a slipping contact point past its segment's end, a
+    slip against friction) until none does. A segment contact point is x = (1 - xi) P_i + xi P_i2
+    with its force shared (1 - xi) : xi; sticking, xi stays and x - c = R n0; slipping, only
+    n0 . (x - c) = R with f = F_n (n0 + mu sigma t0), and xi is the centre's projection after the
+    step. It shares no code with fingerlift.solid.contact.
+    """
+
+    def __init__(self, obj, rest, mu, radius, state):
+        self.K, self.G = obj.stiffness().tocsc(), obj.gravity()
+        self.p, self.nb = obj.nodes, len(obj.boundary)
+        self.mu, self.R = mu, radius
+        self.ftol = 1e-9 * obj.weight
+        self.length = np.linalg.norm(np.roll(self.p[: self.nb], -1, axis=0) - self.p[: self.nb], axis=1)
+        self.c = np.array(state.centres, float)
+        self.u = rest.displacement.copy()
+        self.table = set(int(i) for i in rest.table_nodes)
+        P = self.p + self.u
+        self.nodes = {int(i): ["stick", j, P[i] - self.c[j], 0] for j, i in enumerate(state.nodes_of(0).tolist() +
+                                                                                     state.nodes_of(1).tolist())}
+        self.segs = {}  # first node -> [kind, finger, xi, sigma]
+        self.F = np.zeros_like(self.u)
+
+    def _frame(self, P, i):
+        e = P[(i + 1) % self.nb] - P[i]
+        n = np.array([-e[1], e[0]]) / np.linalg.norm(e)  # into the object
+        return e, n, np.array([-n[1], n[0]])
+
+    def _solve(self, c, P0, nodes, segs):
+        import scipy.sparse as sp
+        import scipy.sparse.linalg as spla
+
+        rows, cols, vals, g, drows, dcols, dvals = [], [], [], [], [], [], []
+
+        def row(entries, value):
+            for dof, v in entries:
+                rows.append(len(g)); cols.append(dof); vals.append(v)  # noqa: E702
+            g.append(value)
+            return len(g) - 1
+
+        def force(r, entries):
+            for dof, v in entries:
+                drows.append(dof); dcols.append(r); dvals.append(v)  # noqa: E702
+
+        for i in sorted(self.table):
+            r = row([(2 * i + 1, 1.0)], -self.p[i, 1])
+            force(r, [(2 * i + 1, 1.0)])
+        for i, (kind, j, anchor, sigma) in sorted(nodes.items()):
+            if kind == "stick":
+                for d in range(2):
+                    r = row([(2 * i + d, 1.0)], c[j, d] + anchor[d] - self.p[i, d])
+                    force(r, [(2 * i + d, 1.0)])
+            else:
+                n = (P0[i] - self.c[j]) / np.linalg.norm(P0[i] - self.c[j])
+                w = n + self.mu * sigma * np.array([-n[1], n[0]])
+                r = row([(2 * i, n[0]), (2 * i + 1, n[1])], self.R + n @ (c[j] - self.p[i]))
+                force(r, [(2 * i, w[0]), (2 * i + 1, w[1])])
+        for i, (kind, j, xi, sigma) in sorted(segs.items()):
+            i2 = (i + 1) % self.nb
+            _, n, t = self._frame(P0, i)
+            ref = (1 - xi) * self.p[i] + xi * self.p[i2]
+            if kind == "stick":
+                for d in range(2):
+                    r = row([(2 * i + d, 1 - xi), (2 * i2 + d, xi)], c[j, d] + self.R * n[d] - ref[d])
+                    force(r, [(2 * i + d, 1 - xi), (2 * i2 + d, xi)])
+            else:
+                w = n + self.mu * sigma * t
+                r = row([(2 * i, (1 - xi) * n[0]), (2 * i + 1, (1 - xi) * n[1]), (2 * i2, xi * n[0]),
+                         (2 * i2 + 1, xi * n[1])], self.R + n @ (c[j] - ref))
+                force(r, [(2 * i, (1 - xi) * w[0]), (2 * i + 1, (1 - xi) * w[1]), (2 * i2, xi * w[0]),
+                          (2 * i2 + 1, xi * w[1])])
+        n2, m = 2 * len(self.p), len(g)
+        B = sp.csr_matrix((vals, (rows, cols)), shape=(m, n2))
+        D = sp.csr_matrix((dvals, (drows, dcols)), shape=(n2, m))
+        x = spla.splu(sp.bmat([[self.K, -D], [B, None]], format="csc")).solve(np.concatenate([self.G, g]))
+        lam = x[n2:]
+        return x[:n2].reshape(-1, 2), lam, (D @ lam).reshape(-1, 2)
+
+    def _seg_forces(self, lam, segs, P0):
+        """Each segment contact's force (2,) from lam, in the order of _solve's rows."""
+        k = len(self.table) + sum(2 if v[0] == "stick" else 1 for v in self.nodes.values())
+        out = {}
+        for i, (kind, j, xi, sigma) in sorted(segs.items()):
+            if kind == "stick":
+                out[i], k = lam[k:k + 2].copy(), k + 2
+            else:
+                _, n, t = self._frame(P0, i)
+                out[i], k = lam[k] * (n + self.mu * sigma * t), k + 1
+        return out
+
+    def step(self, c_new):
+        P0 = self.p + self.u
+        start_xi = {i: v[2] for i, v in self.segs.items()}
+        self.flips = {}
+        for _ in range(100):
+            u, lam, F = self._solve(c_new, P0, self.nodes, self.segs)
+            P = self.p + u
+            fseg = self._seg_forces(lam, self.segs, P0)
+            change = self._fix(c_new, P0, P, F, fseg, start_xi)
+            if not change:
+                break
+        else:
+            raise RuntimeError("incremental active set did not converge")
+        for i, v in self.segs.items():  # a slipping point is the centre's projection after the step
+            if v[0] == "slip":
+                e = P[(i + 1) % self.nb] - P[i]
+                v[2] = float((c_new[v[1]] - P[i]) @ e / (e @ e))
+        self.u, self.F, self.c, self.fseg = u, F, np.array(c_new, float), fseg
+
+    def _fix(self, c, P0, P, F, fseg, start_xi):
+        nb, R, mu, ftol = self.nb, self.R, self.mu, self.ftol
+        # forces of the node contacts alone: the segment shares taken off
+        Fn = F.copy()
+        for i, f in fseg.items():
+            xi = self.segs[i][2]
+            Fn[i] -= (1 - xi) * f
+            Fn[(i + 1) % nb] -= xi * f
+        ends = {j: set() for j in range(2)}
+        for i, v in self.segs.items():
+            ends[v[1]] |= {i, (i + 1) % nb}
+        for i in range(nb):  # free nodes reaching a fingertip or the table
+            if i in self.nodes or i in self.table:
+                continue
+            for j in range(2):
+                q = P[i] - c[j]
+                if i not in ends[j] and np.linalg.norm(q) < R * (1 - 1e-9):
+                    self.nodes[i] = ["stick", j, R * q / np.linalg.norm(q), 0]
+                    return True
+            if P[i, 1] < -1e-9 * R:
+                self.table.add(i)
+                return True
+        for i in sorted(self.table):
+            if F[i, 1] < -ftol:
+                self.table.discard(i)
+                return True
+        on = {j: {i for i, v in self.nodes.items() if v[1] == j} for j in range(2)}
+        for j in range(2):  # free segments cut between their nodes
+            for i in range(nb):
+                i2 = (i + 1) % nb
+                if i in on[j] or i2 in on[j] or (i in self.segs and self.segs[i][1] == j):
+                    continue
+                e = P[i2] - P[i]
+                xi = (c[j] - P[i]) @ e / (e @ e)
+                if 1e-6 < xi < 1 - 1e-6:
+                    _, n, _ = self._frame(P, i)
+                    depth = R - n @ (P[i] - c[j])  # > 0: the circle crosses the segment's line
+                    if 0 < depth < R and i not in self.segs:
+                        self.segs[i] = ["stick", j, float(xi), 0]
+                        return True
+        for i, (kind, j, anchor, sigma) in list(self.nodes.items()):
+            q = P[i] - c[j]
+            n = q / np.linalg.norm(q)
+            t = np.array([-n[1], n[0]])
+            fn, ft = Fn[i] @ n, Fn[i] @ t
+            if fn < -ftol:
+                del self.nodes[i]
+                return True
+            if kind == "stick" and abs(ft) > mu * fn + ftol:
+                self.nodes[i] = ["slip", j, anchor, np.sign(ft)]
+                return True
+            if kind == "slip" and sigma * (t @ (q - (P0[i] - self.c[j]))) > 1e-12 * R:
+                self.nodes[i] = ["stick", j, R * n, 0]
+                return True
+            # a fingertip riding on a single node: a long neighbouring segment turned into it
+            if (i - 1) % nb in on[j] or (i + 1) % nb in on[j]:
+                continue
+            for k, first, xi in (((i - 1) % nb, (i - 1) % nb, 1.0), ((i + 1) % nb, i, 0.0)):
+                if self.length[first] >= R and first not in self.segs and n @ (P[k] - P[i]) < -1e-9 * R:
+                    del self.nodes[i]
+                    self.segs[first] = [kind, j, xi, sigma]
+                    return True
+        for i, (kind, j, xi, sigma) in list(self.segs.items()):
+            _, n, t = self._frame(P, i)
+            fn, ft = fseg[i] @ n, fseg[i] @ t
+            if fn < -ftol:
+                del self.segs[i]
+                return True
+            if kind == "stick" and abs(ft) > mu * fn + ftol:
+                self.segs[i] = ["slip", j, xi, np.sign(ft)]
+                return True
+            if kind == "slip":
+                e = P[(i + 1) % nb] - P[i]
+                new = (c[j] - P[i]) @ e / (e @ e)
+                if new < 0 or new > 1:  # past an end: the contact is at that node
+                    v = i if new < 0 else (i + 1) % nb
+                    del self.segs[i]
+                    self.nodes[v] = ["slip", j, None, sigma]
+                    return True
+                # the slip would reverse (beyond 1e-4 of the step's motion, the linearization's noise);
+                # a contact that has flipped between stick and slip twice in this step is on its cone
+                # edge with no slip: it stays slipping
+                if (sigma * (new - start_xi.get(i, xi)) * np.linalg.norm(e) > 1e-4 * np.linalg.norm(c[j] - self.c[j])
+                        and self.flips.get(i, 0) < 2):
+                    self.flips[i] = self.flips.get(i, 0) + 1
+                    self.segs[i] = ["stick", j, float(start_xi.get(i, xi)), 0]
+                    return True
+        return False
+
+    def run(self, target, steps):
+        c0 = self.c.copy()
+        for k in range(1, steps + 1):
+            self.step(c0 + k / steps * (target - c0))
+
+
+def test_event_driven_matches_an_independent_incremental_solve_across_nodes(small):
+    obj, model, rest = small
+    P = model.reference + np.asarray(rest.displacement)[: model.nb]
+    top, right = int(np.argmax(P[:, 1])), int(np.argmax(P[:, 0]))
+    st = touching_state(model, rest, (top, right))
+    ref = SegmentIncremental(obj, rest, model.mu, model.radius, st)
+    scale = 2e-4  # the press (m)
+    kinds = set()
+    for move, steps in (([[0.0, -2e-4], [0.0, 0.0]], 40), ([[3e-3, 0.0], [0.0, 0.0]], 150)):
+        target = st.centres + np.array(move)
+        seg = simulate(model, st, target)
+        assert seg.t == 1.0, seg.violation
+        st = seg.state
+        ref.run(target, steps)
+        for _, s, _ in seg.steps:
+            kinds |= {"segment " + ("slip" if m == SLIP else "stick") for m in s.seg_mode[s.segments_of(0)]}
+            kinds |= {"node " + ("slip" if m == SLIP else "stick") for m in s.mode[s.nodes_of(0)]}
+        du = np.abs(model.full_displacement(st) - ref.u).max() / scale
+        assert du <= 2e-2, f"displacements differ by {du:.2%} of the press"
+        f_ref = [sum((ref.F[i] for i, v in ref.nodes.items() if v[1] == j), np.zeros(2)) +
+                 sum((ref.fseg[i] for i, v in ref.segs.items() if v[1] == j), np.zeros(2)) for j in range(2)]
+        for j in range(2):
+            assert np.linalg.norm(st.finger_force(j) - f_ref[j]) <= 2e-2 * max(np.linalg.norm(f_ref[j]), 0.1 * model.weight)
+        assert sorted(st.seg_first.tolist()) == sorted(ref.segs), (st.seg_first, ref.segs)
+        assert sorted(np.concatenate([st.nodes_of(0), st.nodes_of(1)]).tolist()) == sorted(ref.nodes)
+    assert {"segment slip", "node slip"} <= kinds, kinds
