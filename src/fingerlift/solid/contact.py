@@ -127,6 +127,11 @@ class BoundaryModel:
         Fingertip radius R (m).
     weight, size : float
         Weight (N) and largest extent (m) of the object: the scales of every tolerance.
+    long_segments : (nb,) bool
+        Segment (i, i + 1) at least ``VERTEX_RATIO`` R long (undeformed): :func:`vertex_clearance`.
+    pairs : ((k,) ints, (k,) ints, (k,) floats)
+        Every two boundary segments (a, a + 1), (b, b + 1) that share no node, with their
+        undeformed distance d0 (m), sorted by d0: :func:`self_contact`.
     """
 
     reference: np.ndarray
@@ -140,6 +145,8 @@ class BoundaryModel:
     radius: float
     weight: float
     size: float
+    long_segments: np.ndarray = field(repr=False, default=None)
+    pairs: tuple = field(repr=False, default=None)
 
     @classmethod
     def of(cls, obj, mu: float, radius: float) -> "BoundaryModel":
@@ -153,8 +160,15 @@ class BoundaryModel:
         S_plus = np.linalg.inv(S + s0 * V @ V.T) - V @ V.T / s0  # S V = 0, V orthonormal
         S_plus = 0.5 * (S_plus + S_plus.T)
         size = float(np.ptp(obj.nodes, axis=0).max())
+        nxt = np.roll(ref, -1, axis=0)
+        long_segments = np.linalg.norm(nxt - ref, axis=1) >= VERTEX_RATIO * radius
+        a, b = np.triu_indices(nb, 2)
+        keep = (b - a) <= nb - 2  # the last segment and the first share node 0
+        a, b = a[keep], b[keep]
+        d0 = _segment_distance(ref[a], nxt[a], ref[b], nxt[b])
+        order = np.argsort(d0, kind="stable")
         return cls(ref, S, cond.F0, S_plus, V, S_plus @ cond.F0, cond, float(mu), float(radius),
-                   float(obj.weight), size)
+                   float(obj.weight), size, long_segments, (a[order], b[order], d0[order]))
 
     @property
     def nb(self) -> int:
@@ -377,7 +391,7 @@ class _System:
 def _system(model: BoundaryModel, state: ContactState) -> _System:
     cn = np.flatnonzero(state.mode != FREE)
     si, si2 = np.asarray(state.seg_first, np.int64), (np.asarray(state.seg_first, np.int64) + 1) % model.nb
-    nodes = np.union1d(cn, np.concatenate([si, si2])).astype(np.int64)
+    nodes = np.union1d(cn, np.concatenate([si, si2])).astype(np.int64) if len(si) else cn
     k = len(nodes)
     loc = np.full(model.nb, -1, np.int64)
     loc[nodes] = np.arange(k)
@@ -744,9 +758,13 @@ def _clearance(model: BoundaryModel, st: ContactState, du: np.ndarray, cdot: np.
     vals, rates, firsts, fingers, projs = [], [], [], [], []
     for j in range(2):
         on = (st.finger == j) & (st.mode >= STICK)
-        busy = np.zeros(nb, bool)
-        busy[st.seg_first[st.seg_finger == j]] = True
-        seg = np.flatnonzero(~on & ~on[nxt] & ~busy)
+        if st.n_segments:
+            on = on.copy()
+            busy = np.zeros(nb, bool)
+            busy[st.seg_first[st.seg_finger == j]] = True
+            seg = np.flatnonzero(~on & ~on[nxt] & ~busy)
+        else:
+            seg = np.flatnonzero(~on & ~on[nxt])
         a, b = P[seg], P[nxt[seg]]
         e = b - a
         raw = np.einsum("ij,ij->i", st.centres[j] - a, e) / np.maximum(np.einsum("ij,ij->i", e, e), 1e-300)
@@ -818,13 +836,15 @@ def vertex_clearance(model: BoundaryModel, st: ContactState, du: np.ndarray, cdo
     """
     nb = model.nb
     touch = np.flatnonzero(st.mode >= STICK)
+    long_ = model.long_segments
+    if len(touch):
+        touch = touch[long_[touch] | long_[(touch - 1) % nb]]
     if not len(touch):
         z = np.zeros(0)
         return z, z, z.astype(int), z.astype(int)
     P = model.reference + st.u
     n = contact_normals(model, st)
     t = rot90(n)
-    long_ = np.linalg.norm(np.roll(model.reference, -1, axis=0) - model.reference, axis=1)
     vals, rates, nodes, nbrs = [], [], [], []
     for i in touch:
         j = st.finger[i]
@@ -833,7 +853,7 @@ def vertex_clearance(model: BoundaryModel, st: ContactState, du: np.ndarray, cdo
             continue
         busy = st.seg_first[st.seg_finger == j]
         for k, first in ((prev, prev), (nxt, i)):
-            if first in busy or long_[first] < VERTEX_RATIO * model.radius:
+            if first in busy or not long_[first]:
                 continue
             q = P[k] - P[i]
             turn = 0.0 if st.mode[i] == STICK else float(t[i] @ (du[i] - cdot[j])) / model.radius
@@ -926,7 +946,8 @@ def _monitor(model: BoundaryModel, st: ContactState, rt: Rates, cdot: np.ndarray
     # a fingertip riding on a single node: the segments to its free neighbours must not turn into
     # the circle (a patch's own chords are the discretization's sag)
     vv, vr, vn, vk = vertex_clearance(model, st, du, cdot)
-    add(vv, vr, tx, Q_VERTEX, vn, aux=vk)
+    if len(vv):
+        add(vv, vr, tx, Q_VERTEX, vn, aux=vk)
     # free nodes against both fingertips (not the ends of a segment that fingertip touches: the
     # segment contact keeps them on its tangent, outside the circle)
     q = P[free][None, :, :] - st.centres[:, None, :]  # (2, k, 2)
@@ -1220,36 +1241,34 @@ def self_contact(model: BoundaryModel, state: ContactState) -> tuple[int, int] |
 
     Self-contact is not modelled: it is detected. Segments (a, a + 1) and (b, b + 1) that
     share no node touch when their distance (m, zero if they cross) falls below
-    ``SELF_RATIO`` times their distance in the undeformed object. Candidates are the pairs
-    whose midpoints are within the longest segment of each other (every crossing pair is).
+    ``SELF_RATIO`` times their distance d0 in the undeformed object. A distance d0 changes
+    by at most delta + theta^2 / 2 d0, with delta = 2 max_i |u_i - V V^T u| (the deformation:
+    the rigid motion V V^T u taken off) and theta its (linearized) rotation, which stretches
+    distances by sqrt(1 + theta^2). So only the pairs with (1 - SELF_RATIO - theta^2 / 2) d0
+    <= delta (``model.pairs``, sorted by d0) can touch and are measured.
 
     Returns
     -------
     (a, b) : the first nodes of the two segments, a < b; None if no segments touch.
     """
-    from scipy.spatial import cKDTree
-
-    nb = model.nb
+    u = state.u.ravel()
+    rigid = model.V.T @ u
+    delta = 2.0 * float(np.linalg.norm((u - model.V @ rigid).reshape(-1, 2), axis=1).max())
+    arm = np.sqrt(np.sum((model.reference - model.reference.mean(axis=0)) ** 2))  # |rotation field| per radian
+    room = 1.0 - SELF_RATIO - 0.5 * (rigid[2] / arm) ** 2
+    a, b, d0 = model.pairs
+    k = len(d0) if room <= 0 else int(np.searchsorted(d0, delta / room, side="right"))
+    if k == 0:
+        return None
+    a, b, d0 = a[:k], b[:k], d0[:k]
     P = model.reference + state.u
     Q = np.roll(P, -1, axis=0)
-    lmax = float(np.linalg.norm(Q - P, axis=1).max())
-    pairs = cKDTree(0.5 * (P + Q)).query_pairs(lmax, output_type="ndarray")
-    if not len(pairs):
-        return None
-    a, b = pairs[:, 0], pairs[:, 1]
-    sep = (b - a) % nb
-    ok = (sep >= 2) & (sep <= nb - 2)
-    a, b = a[ok], b[ok]
-    if not len(a):
-        return None
     d = _segment_distance(P[a], Q[a], P[b], Q[b])
-    R0, S0 = model.reference, np.roll(model.reference, -1, axis=0)
-    d0 = _segment_distance(R0[a], S0[a], R0[b], S0[b])
     bad = np.flatnonzero(d < SELF_RATIO * d0)
     if not len(bad):
         return None
-    k = bad[np.argmin(d[bad] / d0[bad])]
-    return int(min(a[k], b[k])), int(max(a[k], b[k]))
+    j = bad[np.argmin(d[bad] / d0[bad])]
+    return int(a[j]), int(b[j])
 
 
 def _segment_distance(p0, p1, q0, q1) -> np.ndarray:
