@@ -12,6 +12,11 @@ constraints of :func:`~fingerlift.fem.solid_exact.solve_equilibrium`:
 * TABLE node i: on the frictionless table, y_i = 0 (x free);
 * FREE node: load-free, as is every interior node; gravity G is a dead load.
 
+Segment contacts (a fingertip touching a boundary segment between its nodes,
+:mod:`fingerlift.solid.contact`) have no exact counterpart here: their nodes are free in the
+exact model, the report counts the states that have them (``states_with_segment_contacts``)
+and a plan with any is not ``ok``.
+
 The states are solved in order along the path, each from the previous exact state plus the
 linear replay's increment (continuation; Newton with load stepping when needed). The modes
 are consistent under exact mechanics when, at every state and to the tolerances below,
@@ -475,8 +480,11 @@ def _report(chk: Checker, plan, check: ExactCheck) -> dict:
     sag = rest.sag
     crossing = bool(rest.self_intersecting or any(s.self_intersecting for s in states))
     consistent = first is None
+    # segment contacts (contact between nodes) are not in the exact model's constraints: a plan
+    # that makes them is not confirmed
+    with_segments = sum(1 for r in plan.states if r.state.n_segments)
     ok = bool(lifts and consistent and rest.stable and not crossing and narrowed is not None and narrowed >= 0
-              and true is not None and true >= 0 and sag / chk.size <= SAG_RATIO_LIMIT)
+              and true is not None and true >= 0 and sag / chk.size <= SAG_RATIO_LIMIT and not with_segments)
     return {
         "model": "linear",
         "lifts_at_goal": lifts,
@@ -493,6 +501,7 @@ def _report(chk: Checker, plan, check: ExactCheck) -> dict:
         "first_inconsistent_state": first,
         "inconsistency": None if first is None else "; ".join(states[first].violations),
         "mechanics": "St. Venant-Kirchhoff plane stress, total Lagrangian, same mesh",
+        "states_with_segment_contacts": with_segments,
     }
 
 
@@ -508,7 +517,14 @@ def exact_check(plan) -> ExactCheck | None:
 
 
 def nonlinear_report(plan) -> dict | None:
-    """plan.json's ``nonlinear`` key for a solid plan (None without a rest state)."""
+    """plan.json's ``nonlinear`` key for a solid plan (None without a rest state).
+
+    A plan whose states touch boundary segments between nodes is not re-examined: the exact
+    model has no segment contacts, and without them a finger may hold nothing."""
+    with_segments = sum(1 for r in plan.states if r.state.n_segments)
+    if plan.space is not None and with_segments:
+        return {"model": "linear", "ok": False, "states_with_segment_contacts": with_segments,
+                "error": "the exact check does not model contact between nodes (segment contacts)"}
     try:
         check = exact_check(plan)
     except ExactSolveError as exc:
