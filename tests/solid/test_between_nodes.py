@@ -149,17 +149,17 @@ def test_a_contact_point_slides_along_segments_and_across_nodes(small, one_slide
 
 
 def test_event_driven_matches_small_steps_across_a_node(small, one_slide):
-    """The same sliding motion in one event-driven simulation and in 80 short straight pieces
+    """The same sliding motion in one event-driven simulation and in 40 short straight pieces
     (each started from the last's state): the same contacts and, to the event location, the
     same state at every piece's end."""
     obj, model, rest = small
     one, _, (seg,) = one_slide
-    many, states, pieces = slide(small, 80)
+    many, states, pieces = slide(small, 40)
     # compare at the end and on the way, where the one-shot trajectory gives dense output
     scale = np.abs(one.u - rest.displacement[: model.nb]).max()
-    for k in (20, 40, 60):
+    for k in (10, 20, 30):
         ref = pieces[k - 1].state
-        st = seg.state_at(k / 80)
+        st = seg.state_at(k / 40)
         assert np.abs(st.u - ref.u).max() <= 1e-3 * scale
         assert set(st.nodes_of(0)) == set(ref.nodes_of(0)) and list(st.seg_first) == list(ref.seg_first)
         assert np.linalg.norm(st.finger_force(0) - ref.finger_force(0)) <= 1e-3 * model.weight
@@ -464,3 +464,23 @@ def test_event_driven_matches_an_independent_incremental_solve_across_nodes(smal
         assert sorted(st.seg_first.tolist()) == sorted(ref.segs), (st.seg_first, ref.segs)
         assert sorted(np.concatenate([st.nodes_of(0), st.nodes_of(1)]).tolist()) == sorted(ref.nodes)
     assert {"segment slip", "node slip"} <= kinds, kinds
+
+
+# -- a whole plan with segment contacts -----------------------------------------------------------
+def test_a_plan_whose_fingertips_touch_segments_passes_the_checker_at_every_state():
+    """A coarse mesh (40 boundary nodes, 7.9 mm apart) and 5 mm fingertips: the fingertips' contacts
+    move from their nodes onto the segments, and every reported state passes the checker; the
+    exact-mechanics report says that it does not model them."""
+    from solid_checker import check_plan
+
+    from fingerlift.solid.plan import plan_solid
+
+    sc = fl.load_scenario(EXAMPLE).replace(object={"nodes": 40}, grasp={"finger_radius": 0.005, "mu": 0.45})
+    res = plan_solid(sc)
+    assert res.feasible, res.reason
+    js = res.to_json()
+    check_plan(js, sc.build_object())
+    with_segments = [st for st in js["states"] if any(st["segment_contacts"])]
+    assert with_segments, "no segment contact along the plan"
+    assert js["nonlinear"]["states_with_segment_contacts"] == len(with_segments)
+    assert not js["nonlinear"]["ok"]
