@@ -15,7 +15,7 @@ import numpy as np
 from matplotlib.animation import PillowWriter
 from matplotlib.patches import Circle
 
-from ..solid.contact import contact_normals
+from ..solid.contact import contact_normals, segment_frames
 from .common import CONE_COLOR, MM, closed, draw_cone
 
 COLORS = {"reference": "0.6", "shape": "tab:blue", "mesh": "0.82", "finger": "0.35", "stick": "tab:green",
@@ -69,22 +69,34 @@ def draw_state(ax, plan, rep, force_scale, title, legend=True, zoom=None, mesh=T
         if len(idx):
             ax.plot(*(P[idx] * MM).T, mark, color=COLORS[key], ms=ms if mark == "o" else ms - 1, zorder=6,
                     label=name)
+    # contact points on segments between nodes: diamonds, coloured by stick or slip
+    if st.n_segments:
+        _, _, _, _, seg_n, _, seg_x = segment_frames(model, st)
+        for slipping, key, name in ((False, "stick", "sticking on a segment"), (True, "slip", "slipping on a segment")):
+            k = np.flatnonzero((st.seg_mode == 3) == slipping)
+            k = k[shown(seg_x[k])] if len(k) else k
+            if len(k):
+                ax.plot(*(seg_x[k] * MM).T, "D", color=COLORS[key], ms=ms - 1, zorder=6, label=name)
+    else:
+        seg_n = seg_x = np.zeros((0, 2))
     F = st.force
     labelled = False
-    for i in np.concatenate([stick, slip, table]):
-        if np.linalg.norm(F[i]) > 1e-6 * model.weight:
-            visible = bool(shown(P[i])[0])
-            _arrow(ax, P[i], F[i] * force_scale, COLORS["force"], 1.0,
+    points = [(P[i], F[i]) for i in np.concatenate([stick, slip, table])] + list(zip(seg_x, st.seg_force))
+    for x, f in points:
+        if np.linalg.norm(f) > 1e-6 * model.weight:
+            visible = bool(shown(x)[0])
+            _arrow(ax, x, f * force_scale, COLORS["force"], 1.0,
                    label="nodal force" if visible and not labelled else None)
             labelled |= visible
     n = contact_normals(model, st)
     cone_labelled = False
     for j in range(2):
         idx = st.nodes_of(j)
-        if not len(idx):
+        ks = st.segments_of(j)
+        if not len(idx) + len(ks):
             continue
-        apex = P[idx].mean(axis=0)
-        normal = n[idx].sum(axis=0)
+        apex = np.vstack([P[idx], seg_x[ks]]).mean(axis=0)
+        normal = n[idx].sum(axis=0) + seg_n[ks].sum(axis=0)
         first = bool(shown(apex)[0]) and not cone_labelled  # the legend names the first cone drawn
         draw_cone(ax, apex, normal, model.mu, sp_.kappa, 0.16 * size if zoom is None else 0.5 * zoom[1],
                   label=first)
@@ -279,15 +291,18 @@ def animation_replay(plan, path: Path, fps: int = 8, max_frames: int = 30) -> Pa
 
 
 def patch_window(plan, rep, j):
-    """Centre and half-width (m) of a zoom on fingertip j's patch: the patch's nodes with a margin,
-    at least a third of the fingertip radius."""
+    """Centre and half-width (m) of a zoom on fingertip j's patch: the patch's nodes and segment
+    contact points with a margin, at least a third of the fingertip radius."""
     model, st = plan.space.model, rep.state
     P = model.reference + st.u
     idx = st.nodes_of(j)
-    if not len(idx):
+    pts = P[idx]
+    if st.n_segments:
+        pts = np.vstack([pts, segment_frames(model, st)[6][st.segments_of(j)]])
+    if not len(pts):
         toward = plan.space.start.centres[1 - j] - plan.space.start.centres[j]
         return st.centres[j] + model.radius * toward / np.linalg.norm(toward), model.radius / 3
-    lo, hi = P[idx].min(axis=0), P[idx].max(axis=0)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
     return 0.5 * (lo + hi), max(0.8 * float(np.max(hi - lo)), model.radius / 3)
 
 
@@ -319,8 +334,11 @@ def figure_patch(plan, path: Path) -> Path:
             st = rep.state
             idx = st.nodes_of(j)
             n_slip = int(np.sum(st.mode[idx] == 3))
+            ks = st.segments_of(j)
+            on_segments = f", {len(ks)} on segments" if len(ks) else ""
+            n_slip += int(np.sum(st.seg_mode[ks] == 3))
             draw_state(axes[row, j], plan, rep, scale,
-                       f"{name} (state {k + 1}/{len(plan.states)}), finger {j + 1}: {len(idx)} nodes, "
+                       f"{name} (state {k + 1}/{len(plan.states)}), finger {j + 1}: {len(idx)} nodes{on_segments}, "
                        f"{n_slip} slipping\n{_phi(rep)}; arrows {1 / scale / MM:.3g} N per mm",
                        legend=True, zoom=(centre, half))
     fig.suptitle(f"{plan.scenario.name}: the contact patches", fontsize=10)
@@ -338,7 +356,8 @@ def animation_patch(plan, path: Path, finger: int = 0, fps: int = 6, max_frames:
     lo = np.min([c - h for c, h in windows], axis=0)
     hi = np.max([c + h for c, h in windows], axis=0)
     centre, half = 0.5 * (lo + hi), 0.5 * float(np.max(hi - lo))
-    scale = min(_patch_scale(plan, reps[k], finger, half) for k in picks if len(reps[k].state.nodes_of(finger)))
+    scale = min(_patch_scale(plan, reps[k], finger, half) for k in picks
+                if len(reps[k].state.nodes_of(finger)) + len(reps[k].state.segments_of(finger)))
     fig, ax = plt.subplots(figsize=(5.0, 5.0))
     writer = PillowWriter(fps=fps)
     with writer.saving(fig, str(path), dpi=80):
