@@ -101,10 +101,14 @@ def check_state(plan: dict, state: dict, obj, K=None, G=None, goal: bool = False
         t = np.clip(np.einsum("ij,ij->i", c[j] - a, e) / np.einsum("ij,ij->i", e, e), 0.0, 1.0)
         gap = np.linalg.norm(a + t[:, None] * e - c[j], axis=1) - R
         assert len(gap) == 0 or gap.min() >= -tol, f"fingertip {j + 1} cuts a boundary segment by {-gap.min():.3g} m"
-        # a single contact node: its segments at least R long stay out of the fingertip
-        ref_len = np.linalg.norm(np.roll(obj.nodes[:nb], -1, axis=0) - obj.nodes[:nb], axis=1)
+        # a single contact node at a corner of the outline (turning by 0.02 rad or more): its
+        # segments at least R long stay out of the fingertip
+        X = obj.nodes[:nb]
+        ref_len = np.linalg.norm(np.roll(X, -1, axis=0) - X, axis=1)
+        e_in, e_out = X - np.roll(X, 1, axis=0), np.roll(X, -1, axis=0) - X
+        turn = np.arctan2(e_in[:, 0] * e_out[:, 1] - e_in[:, 1] * e_out[:, 0], np.sum(e_in * e_out, axis=1))
         for i in fingers[j]:
-            if on[(i - 1) % nb] or on[(i + 1) % nb]:
+            if on[(i - 1) % nb] or on[(i + 1) % nb] or turn[i] < 0.02:
                 continue
             nrm = (Pb[i] - c[j]) / np.linalg.norm(Pb[i] - c[j])
             for k, first in (((i - 1) % nb, (i - 1) % nb), ((i + 1) % nb, i)):

@@ -52,15 +52,15 @@ the nodes (release, slip onset, slip reversal) and its own:
 * a fingertip reaching a segment between its nodes (:func:`segment_clearance`) makes a
   sticking contact point there;
 * a slipping contact point reaching an end of its segment hands over to that node (slipping);
-* a fingertip riding on a single node whose next segment (at least ``VERTEX_RATIO`` R long)
-  turns tangent to it hands its contact over to a point at that end of the segment
-  (:func:`vertex_clearance`), so that it slides on along the boundary.
+* a fingertip riding on a single node at a corner of the outline whose next segment (at
+  least ``VERTEX_RATIO`` R long) turns tangent to it hands its contact over to a point at
+  that end of the segment (:func:`vertex_clearance`), so that it slides on along the boundary.
 
 So a patch is the arc of the fingertip between its first and last contact points, nodes and
 segment points alike, and no fingertip passes between two nodes. Patch chords (segments
 between two contact nodes, or from a contact node to its neighbour when the segment is
-shorter than ``VERTEX_RATIO`` R) may lie inside the circle by their sag h^2 / (8 R), the
-discretization's. The fingertips are checked against each other (a motion stops where they
+shorter than ``VERTEX_RATIO`` R or the node is on a straight stretch of the outline) may lie
+inside the circle by their sag h^2 / (8 R), the discretization's. The fingertips are checked against each other (a motion stops where they
 touch; :func:`touching_state` refuses overlapping ones) and the boundary against itself
 (:func:`self_contact`: a motion stops where two segments that are not neighbours would
 touch; self-contact is detected, not modelled). No fingertip centre moves by more than
@@ -129,6 +129,8 @@ class BoundaryModel:
         Weight (N) and largest extent (m) of the object: the scales of every tolerance.
     long_segments : (nb,) bool
         Segment (i, i + 1) at least ``VERTEX_RATIO`` R long (undeformed): :func:`vertex_clearance`.
+    vertices : (nb,) bool
+        Node i where the undeformed outline turns by at least ``VERTEX_ANGLE``: :func:`vertex_clearance`.
     pairs : ((k,) ints, (k,) ints, (k,) floats)
         Every two boundary segments (a, a + 1), (b, b + 1) that share no node, with their
         undeformed distance d0 (m), sorted by d0: :func:`self_contact`.
@@ -146,6 +148,7 @@ class BoundaryModel:
     weight: float
     size: float
     long_segments: np.ndarray = field(repr=False, default=None)
+    vertices: np.ndarray = field(repr=False, default=None)
     pairs: tuple = field(repr=False, default=None)
 
     @classmethod
@@ -162,13 +165,16 @@ class BoundaryModel:
         size = float(np.ptp(obj.nodes, axis=0).max())
         nxt = np.roll(ref, -1, axis=0)
         long_segments = np.linalg.norm(nxt - ref, axis=1) >= VERTEX_RATIO * radius
+        e_in, e_out = ref - np.roll(ref, 1, axis=0), nxt - ref
+        turn = np.arctan2(e_in[:, 0] * e_out[:, 1] - e_in[:, 1] * e_out[:, 0], np.sum(e_in * e_out, axis=1))
+        vertices = turn >= VERTEX_ANGLE  # convex corners of the counter-clockwise outline
         a, b = np.triu_indices(nb, 2)
         keep = (b - a) <= nb - 2  # the last segment and the first share node 0
         a, b = a[keep], b[keep]
         d0 = _segment_distance(ref[a], nxt[a], ref[b], nxt[b])
         order = np.argsort(d0, kind="stable")
         return cls(ref, S, cond.F0, S_plus, V, S_plus @ cond.F0, cond, float(mu), float(radius),
-                   float(obj.weight), size, long_segments, (a[order], b[order], d0[order]))
+                   float(obj.weight), size, long_segments, vertices, (a[order], b[order], d0[order]))
 
     @property
     def nb(self) -> int:
@@ -745,6 +751,10 @@ _CHECKED = (Q_SEGMENT, Q_FINGERS)
 #: by its sag h^2 / (8 R) < R / 8, the discretization's); longer ones take the contact over from the
 #: node where they turn tangent (node-to-segment, :func:`vertex_clearance`).
 VERTEX_RATIO = 1.0
+#: Nodes where the undeformed outline turns by less than this (rad) keep node-to-circle contact with
+#: a fingertip riding on them alone: on a straight stretch both neighbouring segments turn into the
+#: circle at once as a squeeze dents the boundary, and the contact does not leave the node for one.
+VERTEX_ANGLE = 0.02
 #: A segment contact is made only where the centre projects inside the segment by this fraction of
 #: it; nearer an end, the end node's own gap makes the contact (node-to-circle).
 END_FRACTION = 1e-6
@@ -817,8 +827,9 @@ def segment_clearance(model: BoundaryModel, st: ContactState, du: np.ndarray, cd
 def vertex_clearance(model: BoundaryModel, st: ContactState, du: np.ndarray, cdot: np.ndarray):
     """How far the segments next to a single contact node stay out of its fingertip.
 
-    A node i touching fingertip j alone (neither neighbour touching it) is a vertex the
-    circle rides on, with normal n_i = (P_i - c_j) / R. A segment to a neighbour k that is
+    A node i touching fingertip j alone (neither neighbour touching it) at a convex corner of
+    the outline (turning by at least ``VERTEX_ANGLE``) is a vertex the circle rides on, with
+    normal n_i = (P_i - c_j) / R. A segment to a neighbour k that is
     free of fingertip j (and carries no contact point of it) and at least ``VERTEX_RATIO`` R
     long (undeformed) stays outside the circle while
 
@@ -838,7 +849,7 @@ def vertex_clearance(model: BoundaryModel, st: ContactState, du: np.ndarray, cdo
     touch = np.flatnonzero(st.mode >= STICK)
     long_ = model.long_segments
     if len(touch):
-        touch = touch[long_[touch] | long_[(touch - 1) % nb]]
+        touch = touch[(long_[touch] | long_[(touch - 1) % nb]) & model.vertices[touch]]
     if not len(touch):
         z = np.zeros(0)
         return z, z, z.astype(int), z.astype(int)
