@@ -482,8 +482,10 @@ class Scenario:
         self.coarse_spacing = coarse
 
     def _check_spacing(self) -> None:
-        """A fingertip must not fit between two boundary nodes: with node-to-circle contact, a
-        fingertip as wide as the gap between two neighbouring nodes could pass between them.
+        """A fingertip must not fit between two boundary nodes. Node-to-segment contact keeps a
+        fingertip out of the segments between nodes, but where it rides on a node of a straight
+        stretch of the outline the contact stays node-to-circle (fingerlift.solid.contact), and a
+        fingertip as wide as the gap to the next node would cut into that segment.
         Refuses a boundary edge within 2 R of a finger node that is at least 2 R long."""
         R = self.spec.grasp.finger_radius
         pts = self.outline
@@ -494,7 +496,7 @@ class Scenario:
             if h >= 2 * R:
                 raise self._error(
                     f"the boundary spacing near finger {j + 1} ({h:.3g} m) is at least the fingertip diameter: "
-                    f"a fingertip could pass between nodes; use more object.nodes or object.grading", "grasp.finger_radius")
+                    f"a fingertip could cut the boundary between nodes; use more object.nodes or object.grading", "grasp.finger_radius")
 
     def dimensionless_stiffness(self) -> float:
         """E h^3 / (rho g L^4) for a ring, E / (rho g L) for a solid, L the largest extent (m)."""
