@@ -1,5 +1,6 @@
-"""Contact between nodes: a fingertip never cuts a boundary segment or passes between two nodes,
-and the two fingertips never overlap (fingerlift.solid.contact.segment_clearance)."""
+"""Contact between nodes (fingerlift.solid.contact): a fingertip pressed between two nodes is held
+by the segment (node-to-segment contact), a contact point slides along segments and across nodes,
+the two fingertips never overlap, and self-contact of the boundary stops a motion."""
 
 from __future__ import annotations
 
@@ -7,13 +8,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from solid_checker import check_state
+from test_solid_contact import as_report
 
 import fingerlift as fl
 from fingerlift.fem.rest import solid_rest
-from fingerlift.solid.contact import (FREE, TABLE, BoundaryModel, ContactError, ContactState, segment_clearance,
-                                      simulate, solve_state, touching_state)
+from fingerlift.fem.solid import SolidObject
+from fingerlift.solid.contact import (FREE, SLIP, STICK, TABLE, BoundaryModel, ContactError, ContactState,
+                                      SELF_RATIO, boundary_forces, segment_clearance, self_contact, simulate,
+                                      solve_state, touching_state)
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "ellipse_solid.toml"
+SMALL = 0.5e-3  # a fingertip radius (m) well below the example's 3.6 mm node spacing
 
 
 @pytest.fixture(scope="module")
@@ -22,6 +28,13 @@ def parts():
     obj = sc.build_object()
     model = BoundaryModel.of(obj, sc.spec.grasp.mu, sc.spec.grasp.finger_radius)
     return sc, obj, model, solid_rest(obj)
+
+
+@pytest.fixture(scope="module")
+def small(parts):
+    """The example's object with fingertips of radius SMALL and mu = 0.3."""
+    sc, obj, _, rest = parts
+    return obj, BoundaryModel.of(obj, 0.3, SMALL), rest
 
 
 def free_state(model, rest, centres):
@@ -33,25 +46,125 @@ def free_state(model, rest, centres):
     return solve_state(model, st, st.centres)
 
 
-def test_a_fingertip_aimed_between_two_nodes_stops_at_the_segment(parts):
-    sc, obj, model, rest = parts
-    R = model.radius
+def top_segment(model, rest):
+    """The segment (i, i + 1) at the top of the resting object, its ends and outward normal."""
     P = model.reference + np.asarray(rest.displacement)[: model.nb]
-    i = sc.finger_nodes[0]  # left side, mid-height: the segment (i, i + 1)
-    mid = 0.5 * (P[i] + P[i + 1])
+    i = int(np.argmax(P[:, 1]))
     e = P[i + 1] - P[i]
-    out = np.array([e[1], -e[0]]) / np.linalg.norm(e)  # outward normal of the segment (CCW outline)
+    return i, P, np.array([e[1], -e[0]]) / np.linalg.norm(e)
+
+
+def check(model, st, obj):
+    check_state(*as_report(model, st), obj)
+
+
+@pytest.mark.parametrize("xi0", [0.3, 0.75])
+def test_a_small_fingertip_pressed_between_two_nodes_is_held_by_the_segment(small, xi0):
+    """A rigid circle pressed onto a straight segment between its nodes: it stops on the segment
+    (tangent there, nothing passes), and the two nodes share its force as the linear shape
+    functions do: (1 - xi) to node i, xi to node i + 1, xi the centre's projection."""
+    obj, model, rest = small
+    R = model.radius
+    i, P, out = top_segment(model, rest)
+    x0 = P[i] + xi0 * (P[i + 1] - P[i])
     far = np.array([0.5, 0.5])  # the other fingertip far from the object
-    start = free_state(model, rest, [mid + (R + 1e-3) * out, far])
-    seg = simulate(model, start, np.array([mid + (R - 1e-3) * out, far]))
-    assert seg.t < 1.0 and "cut the boundary between nodes" in seg.violation, seg.violation
-    # it stops where the fingertip meets the segment: 1 mm of the 2 mm approach
-    assert seg.t == pytest.approx(0.5, abs=1e-6)
-    clear, *_ = segment_clearance(model, seg.state, np.zeros_like(seg.state.u), np.zeros((2, 2)))
+    start = free_state(model, rest, [x0 + (R + 1e-3) * out, far])
+    seg = simulate(model, start, np.array([x0 + (R - 1e-3) * out, far]))  # the centre aimed 0.5 mm inside
+    assert seg.t == 1.0 and seg.violation is None, seg.violation
+    st = seg.state
+    assert len(st.nodes_of(0)) == 0 and st.n_segments == 1 and st.seg_first[0] == i and st.seg_mode[0] == STICK
+    # the contact was made where the fingertip reached the segment: half way
+    made = min(l0 for l0, s, _ in seg.steps if s.n_segments)
+    assert made == pytest.approx(0.5, abs=1e-6)
+    # closed form, recomputed from the displacements: tangent at the centre's projection
+    Pd = model.reference + st.u
+    e = Pd[i + 1] - Pd[i]
+    c = st.centres[0]
+    xi = float((c - Pd[i]) @ e / (e @ e))
+    assert st.seg_xi[0] == pytest.approx(xi, abs=1e-9)
+    assert xi == pytest.approx(xi0, abs=1e-3)  # pressed along the normal, the point hardly moves
+    foot = Pd[i] + xi * e
+    assert np.linalg.norm(c - foot) == pytest.approx(R, abs=1e-9 * model.size)
+    F = boundary_forces(model, st)
+    f = st.finger_force(0)
+    assert f[1] < -0.5 * model.weight  # it really presses
+    assert np.allclose(F[i], (1 - xi) * f, rtol=0, atol=1e-12 * model.weight)
+    assert np.allclose(F[i + 1], xi * f, rtol=0, atol=1e-12 * model.weight)
+    # nothing else touches the fingertip: no node reached it (node-to-circle alone would let it in)
+    assert np.linalg.norm(Pd - c, axis=1).min() > R + 1e-5
+    # the table carries the weight and the push
+    assert st.force[st.table_nodes, 1].sum() == pytest.approx(model.weight - f[1], rel=1e-9)
+    clear, *_ = segment_clearance(model, st, np.zeros_like(st.u), np.zeros((2, 2)))
     assert clear.min() >= -10 * model.tol_x
-    # no node was reached: node-to-circle contact alone would have let the fingertip on
-    Pend = model.reference + seg.state.u
-    assert np.linalg.norm(Pend - seg.state.centres[0], axis=1).min() > R + 1e-5
+    for _, s, _ in seg.steps:
+        check(model, s, obj)
+    check(model, st, obj)
+    # released again, the contact point lets go
+    back = simulate(model, st, start.centres)
+    assert back.t == 1.0 and back.state.n_segments == 0
+    check(model, back.state, obj)
+
+
+def slide(small, n_pieces=1):
+    """Press a small fingertip on the top node, the other on the right-hand node, then move the
+    first along the boundary toward the other: its contact rides over the node onto a segment,
+    slides along it, across the next node onto the next segment, until the curving top leaves it.
+    ``n_pieces`` > 1 moves in that many equal straight pieces (small steps)."""
+    obj, model, rest = small
+    P = model.reference + np.asarray(rest.displacement)[: model.nb]
+    top, right = int(np.argmax(P[:, 1])), int(np.argmax(P[:, 0]))
+    st = touching_state(model, rest, (top, right))
+    st = simulate(model, st, st.centres + np.array([[0.0, -2e-4], [-1e-4, 0.0]])).state
+    c0 = st.centres
+    c1 = c0 + np.array([[4e-3, 0.0], [0.0, 0.0]])
+    states, segs = [st], []
+    for k in range(1, n_pieces + 1):
+        seg = simulate(model, st, c0 + k / n_pieces * (c1 - c0))
+        assert seg.t == 1.0, seg.violation
+        segs.append(seg)
+        st = seg.state
+        states += [s for _, s, _ in seg.steps] + [st]
+    return st, states, segs
+
+
+@pytest.fixture(scope="module")
+def one_slide(small):
+    return slide(small)
+
+
+def test_a_contact_point_slides_along_segments_and_across_nodes(small, one_slide):
+    obj, model, rest = small
+    _, states, _ = one_slide
+    seen = {"segment slip": False, "node slip": False, "segments": set()}
+    for s in states:
+        for k in s.segments_of(0):
+            seen["segments"].add(int(s.seg_first[k]))
+            seen["segment slip"] |= bool(s.seg_mode[k] == SLIP)
+        seen["node slip"] |= bool(np.any(s.mode[s.nodes_of(0)] == SLIP))
+        check(model, s, obj)
+    # it left the top node for the segment toward the right, slid across the next node and on
+    top = int(np.argmax((model.reference + rest.displacement[: model.nb])[:, 1]))
+    assert {top - 1, top - 2} <= seen["segments"], seen
+    assert seen["segment slip"] and seen["node slip"], seen
+
+
+def test_event_driven_matches_small_steps_across_a_node(small, one_slide):
+    """The same sliding motion in one event-driven simulation and in 40 short straight pieces
+    (each started from the last's state): the same contacts and, to the event location, the
+    same state at every piece's end."""
+    obj, model, rest = small
+    one, _, (seg,) = one_slide
+    many, states, pieces = slide(small, 40)
+    # compare at the end and on the way, where the one-shot trajectory gives dense output
+    scale = np.abs(one.u - rest.displacement[: model.nb]).max()
+    for k in (10, 20, 30):
+        ref = pieces[k - 1].state
+        st = seg.state_at(k / 40)
+        assert np.abs(st.u - ref.u).max() <= 1e-3 * scale
+        assert set(st.nodes_of(0)) == set(ref.nodes_of(0)) and list(st.seg_first) == list(ref.seg_first)
+        assert np.linalg.norm(st.finger_force(0) - ref.finger_force(0)) <= 1e-3 * model.weight
+    assert np.abs(one.u - many.u).max() <= 1e-3 * scale
+    assert np.linalg.norm(one.finger_force(1) - many.finger_force(1)) <= 1e-3 * model.weight
 
 
 def test_overlapping_fingertips_are_refused(parts):
@@ -67,3 +180,307 @@ def test_the_fingertips_never_pass_through_each_other(parts):
     seg = simulate(model, start, np.array([[0.2 + 2 * R, 0.5], [0.2 + 3 * R, 0.5]]))
     assert seg.violation == "the fingertips touch each other"
     assert seg.t == pytest.approx(0.5, abs=1e-6)
+
+
+# -- self-contact --------------------------------------------------------------------------------
+def slotted_block(gap=2e-3):
+    """A 60 x 40 mm block with a slot ``gap`` wide cut from the top down to 10 mm, meshed."""
+    corners = np.array([[0, 0], [60, 0], [60, 40], [30 + gap * 500, 40], [30 + gap * 500, 10],
+                        [30 - gap * 500, 10], [30 - gap * 500, 40], [0, 40]]) * 1e-3
+    pts = []
+    for a, b in zip(corners, np.roll(corners, -1, axis=0)):
+        k = max(1, int(np.ceil(np.linalg.norm(b - a) / 2.5e-3)))
+        pts += [a + (b - a) * s for s in np.arange(k) / k]
+    outline = np.array(pts)
+    return SolidObject.from_outline(outline, 2e5, 0.3, 1000.0, 0.02), outline
+
+
+def test_a_squeeze_that_closes_a_slot_stops_at_the_self_contact():
+    obj, outline = slotted_block()
+    rest = solid_rest(obj)
+    model = BoundaryModel.of(obj, 0.8, 5e-3)
+    # the nodes at 35 mm height on the outer sides
+    left = int(np.argmin(np.linalg.norm(outline - [0.0, 0.035], axis=1)))
+    right = int(np.argmin(np.linalg.norm(outline - [0.06, 0.035], axis=1)))
+    st = touching_state(model, rest, (left, right))
+    assert self_contact(model, st) is None
+    seg = simulate(model, st, st.centres + np.array([[5e-3, 0.0], [-5e-3, 0.0]]))
+    assert seg.t < 1.0 and "touches itself" in seg.violation, seg.violation
+    assert "self-contact is not modelled" in seg.violation
+    # it stopped just before: the slot's mouth nearly closed, still open
+    P = model.reference + seg.state.u
+    assert self_contact(model, seg.state) is None
+    check(model, seg.state, obj)
+    mouth = np.flatnonzero(np.isclose(outline[:, 1], 0.04) & (np.abs(outline[:, 0] - 0.03) < 2e-3))
+    assert len(mouth) == 2
+    width = abs(P[mouth[0], 0] - P[mouth[1], 0])
+    assert width < SELF_RATIO * 2e-3 * 1.5
+    # a state already in self-contact is refused before any motion: a node of one wall moved onto the other
+    walls = [np.flatnonzero(np.isclose(outline[:, 0], x) & np.isclose(outline[:, 1], 0.025)) for x in (0.029, 0.031)]
+    a, b = int(walls[0][0]), int(walls[1][0])
+    u = seg.state.u.copy()
+    u[a] = P[b] - model.reference[a]
+    folded = ContactState(st.centres, u, seg.state.mode, seg.state.finger, seg.state.offset, seg.state.sigma,
+                          seg.state.force)
+    assert self_contact(model, folded) is not None
+    again = simulate(model, folded, st.centres)
+    assert again.t == 0.0 and "touches itself" in again.violation
+
+
+# -- an independent reference with segment contacts: small steps on the full mesh -----------------
+class SegmentIncremental:
+    """Small-step incremental quasi-static contact on the full mesh with node and segment contacts.
+
+    Each step moves the fingertips by 1/N of the motion and solves [K -D; B 0] with a trial set of
+    contacts whose normals are those at the start of the step, then fixes the contacts that break
+    a condition at the end of the step (a node inside a fingertip or below the table, a segment
+    cut between its nodes, a long segment turned into a fingertip riding on a single node, a
+    pulling force, a force outside its cone, a slipping contact point past its segment's end, a
+    slip against friction) until none does. A segment contact point is x = (1 - xi) P_i + xi P_i2
+    with its force shared (1 - xi) : xi; sticking, xi stays and x - c = R n0; slipping, only
+    n0 . (x - c) = R with f = F_n (n0 + mu sigma t0), and xi is the centre's projection after the
+    step. It shares no code with fingerlift.solid.contact.
+    """
+
+    def __init__(self, obj, rest, mu, radius, state):
+        self.K, self.G = obj.stiffness().tocsc(), obj.gravity()
+        self.p, self.nb = obj.nodes, len(obj.boundary)
+        self.mu, self.R = mu, radius
+        self.ftol = 1e-9 * obj.weight
+        self.length = np.linalg.norm(np.roll(self.p[: self.nb], -1, axis=0) - self.p[: self.nb], axis=1)
+        self.c = np.array(state.centres, float)
+        self.u = rest.displacement.copy()
+        self.table = set(int(i) for i in rest.table_nodes)
+        P = self.p + self.u
+        self.nodes = {int(i): ["stick", j, P[i] - self.c[j], 0] for j, i in enumerate(state.nodes_of(0).tolist() +
+                                                                                     state.nodes_of(1).tolist())}
+        self.segs = {}  # first node -> [kind, finger, xi, sigma]
+        self.F = np.zeros_like(self.u)
+
+    def _frame(self, P, i):
+        e = P[(i + 1) % self.nb] - P[i]
+        n = np.array([-e[1], e[0]]) / np.linalg.norm(e)  # into the object
+        return e, n, np.array([-n[1], n[0]])
+
+    def _solve(self, c, P0, nodes, segs):
+        import scipy.sparse as sp
+        import scipy.sparse.linalg as spla
+
+        rows, cols, vals, g, drows, dcols, dvals = [], [], [], [], [], [], []
+
+        def row(entries, value):
+            for dof, v in entries:
+                rows.append(len(g)); cols.append(dof); vals.append(v)  # noqa: E702
+            g.append(value)
+            return len(g) - 1
+
+        def force(r, entries):
+            for dof, v in entries:
+                drows.append(dof); dcols.append(r); dvals.append(v)  # noqa: E702
+
+        for i in sorted(self.table):
+            r = row([(2 * i + 1, 1.0)], -self.p[i, 1])
+            force(r, [(2 * i + 1, 1.0)])
+        for i, (kind, j, anchor, sigma) in sorted(nodes.items()):
+            if kind == "stick":
+                for d in range(2):
+                    r = row([(2 * i + d, 1.0)], c[j, d] + anchor[d] - self.p[i, d])
+                    force(r, [(2 * i + d, 1.0)])
+            else:
+                n = (P0[i] - self.c[j]) / np.linalg.norm(P0[i] - self.c[j])
+                w = n + self.mu * sigma * np.array([-n[1], n[0]])
+                r = row([(2 * i, n[0]), (2 * i + 1, n[1])], self.R + n @ (c[j] - self.p[i]))
+                force(r, [(2 * i, w[0]), (2 * i + 1, w[1])])
+        for i, (kind, j, xi, sigma) in sorted(segs.items()):
+            i2 = (i + 1) % self.nb
+            _, n, t = self._frame(P0, i)
+            ref = (1 - xi) * self.p[i] + xi * self.p[i2]
+            if kind == "stick":
+                for d in range(2):
+                    r = row([(2 * i + d, 1 - xi), (2 * i2 + d, xi)], c[j, d] + self.R * n[d] - ref[d])
+                    force(r, [(2 * i + d, 1 - xi), (2 * i2 + d, xi)])
+            else:
+                w = n + self.mu * sigma * t
+                r = row([(2 * i, (1 - xi) * n[0]), (2 * i + 1, (1 - xi) * n[1]), (2 * i2, xi * n[0]),
+                         (2 * i2 + 1, xi * n[1])], self.R + n @ (c[j] - ref))
+                force(r, [(2 * i, (1 - xi) * w[0]), (2 * i + 1, (1 - xi) * w[1]), (2 * i2, xi * w[0]),
+                          (2 * i2 + 1, xi * w[1])])
+        n2, m = 2 * len(self.p), len(g)
+        B = sp.csr_matrix((vals, (rows, cols)), shape=(m, n2))
+        D = sp.csr_matrix((dvals, (drows, dcols)), shape=(n2, m))
+        x = spla.splu(sp.bmat([[self.K, -D], [B, None]], format="csc")).solve(np.concatenate([self.G, g]))
+        lam = x[n2:]
+        return x[:n2].reshape(-1, 2), lam, (D @ lam).reshape(-1, 2)
+
+    def _seg_forces(self, lam, segs, P0):
+        """Each segment contact's force (2,) from lam, in the order of _solve's rows."""
+        k = len(self.table) + sum(2 if v[0] == "stick" else 1 for v in self.nodes.values())
+        out = {}
+        for i, (kind, j, xi, sigma) in sorted(segs.items()):
+            if kind == "stick":
+                out[i], k = lam[k:k + 2].copy(), k + 2
+            else:
+                _, n, t = self._frame(P0, i)
+                out[i], k = lam[k] * (n + self.mu * sigma * t), k + 1
+        return out
+
+    def step(self, c_new):
+        P0 = self.p + self.u
+        start_xi = {i: v[2] for i, v in self.segs.items()}
+        self.flips = {}
+        for _ in range(100):
+            u, lam, F = self._solve(c_new, P0, self.nodes, self.segs)
+            P = self.p + u
+            fseg = self._seg_forces(lam, self.segs, P0)
+            change = self._fix(c_new, P0, P, F, fseg, start_xi)
+            if not change:
+                break
+        else:
+            raise RuntimeError("incremental active set did not converge")
+        for i, v in self.segs.items():  # a slipping point is the centre's projection after the step
+            if v[0] == "slip":
+                e = P[(i + 1) % self.nb] - P[i]
+                v[2] = float((c_new[v[1]] - P[i]) @ e / (e @ e))
+        self.u, self.F, self.c, self.fseg = u, F, np.array(c_new, float), fseg
+
+    def _fix(self, c, P0, P, F, fseg, start_xi):
+        nb, R, mu, ftol = self.nb, self.R, self.mu, self.ftol
+        # forces of the node contacts alone: the segment shares taken off
+        Fn = F.copy()
+        for i, f in fseg.items():
+            xi = self.segs[i][2]
+            Fn[i] -= (1 - xi) * f
+            Fn[(i + 1) % nb] -= xi * f
+        ends = {j: set() for j in range(2)}
+        for i, v in self.segs.items():
+            ends[v[1]] |= {i, (i + 1) % nb}
+        for i in range(nb):  # free nodes reaching a fingertip or the table
+            if i in self.nodes or i in self.table:
+                continue
+            for j in range(2):
+                q = P[i] - c[j]
+                if i not in ends[j] and np.linalg.norm(q) < R * (1 - 1e-9):
+                    self.nodes[i] = ["stick", j, R * q / np.linalg.norm(q), 0]
+                    return True
+            if P[i, 1] < -1e-9 * R:
+                self.table.add(i)
+                return True
+        for i in sorted(self.table):
+            if F[i, 1] < -ftol:
+                self.table.discard(i)
+                return True
+        on = {j: {i for i, v in self.nodes.items() if v[1] == j} for j in range(2)}
+        for j in range(2):  # free segments cut between their nodes
+            for i in range(nb):
+                i2 = (i + 1) % nb
+                if i in on[j] or i2 in on[j] or (i in self.segs and self.segs[i][1] == j):
+                    continue
+                e = P[i2] - P[i]
+                xi = (c[j] - P[i]) @ e / (e @ e)
+                if 1e-6 < xi < 1 - 1e-6:
+                    _, n, _ = self._frame(P, i)
+                    depth = R - n @ (P[i] - c[j])  # > 0: the circle crosses the segment's line
+                    if 0 < depth < R and i not in self.segs:
+                        self.segs[i] = ["stick", j, float(xi), 0]
+                        return True
+        for i, (kind, j, anchor, sigma) in list(self.nodes.items()):
+            q = P[i] - c[j]
+            n = q / np.linalg.norm(q)
+            t = np.array([-n[1], n[0]])
+            fn, ft = Fn[i] @ n, Fn[i] @ t
+            if fn < -ftol:
+                del self.nodes[i]
+                return True
+            if kind == "stick" and abs(ft) > mu * fn + ftol:
+                self.nodes[i] = ["slip", j, anchor, np.sign(ft)]
+                return True
+            if kind == "slip" and sigma * (t @ (q - (P0[i] - self.c[j]))) > 1e-12 * R:
+                self.nodes[i] = ["stick", j, R * n, 0]
+                return True
+            # a fingertip riding on a single node: a long neighbouring segment turned into it
+            if (i - 1) % nb in on[j] or (i + 1) % nb in on[j]:
+                continue
+            for k, first, xi in (((i - 1) % nb, (i - 1) % nb, 1.0), ((i + 1) % nb, i, 0.0)):
+                if self.length[first] >= R and first not in self.segs and n @ (P[k] - P[i]) < -1e-9 * R:
+                    del self.nodes[i]
+                    self.segs[first] = [kind, j, xi, sigma]
+                    return True
+        for i, (kind, j, xi, sigma) in list(self.segs.items()):
+            _, n, t = self._frame(P, i)
+            fn, ft = fseg[i] @ n, fseg[i] @ t
+            if fn < -ftol:
+                del self.segs[i]
+                return True
+            if kind == "stick" and abs(ft) > mu * fn + ftol:
+                self.segs[i] = ["slip", j, xi, np.sign(ft)]
+                return True
+            if kind == "slip":
+                e = P[(i + 1) % nb] - P[i]
+                new = (c[j] - P[i]) @ e / (e @ e)
+                if new < 0 or new > 1:  # past an end: the contact is at that node
+                    v = i if new < 0 else (i + 1) % nb
+                    del self.segs[i]
+                    self.nodes[v] = ["slip", j, None, sigma]
+                    return True
+                # the slip would reverse (beyond 1e-4 of the step's motion, the linearization's noise);
+                # a contact that has flipped between stick and slip twice in this step is on its cone
+                # edge with no slip: it stays slipping
+                if (sigma * (new - start_xi.get(i, xi)) * np.linalg.norm(e) > 1e-4 * np.linalg.norm(c[j] - self.c[j])
+                        and self.flips.get(i, 0) < 2):
+                    self.flips[i] = self.flips.get(i, 0) + 1
+                    self.segs[i] = ["stick", j, float(start_xi.get(i, xi)), 0]
+                    return True
+        return False
+
+    def run(self, target, steps):
+        c0 = self.c.copy()
+        for k in range(1, steps + 1):
+            self.step(c0 + k / steps * (target - c0))
+
+
+def test_event_driven_matches_an_independent_incremental_solve_across_nodes(small):
+    obj, model, rest = small
+    P = model.reference + np.asarray(rest.displacement)[: model.nb]
+    top, right = int(np.argmax(P[:, 1])), int(np.argmax(P[:, 0]))
+    st = touching_state(model, rest, (top, right))
+    ref = SegmentIncremental(obj, rest, model.mu, model.radius, st)
+    scale = 2e-4  # the press (m)
+    kinds = set()
+    for move, steps in (([[0.0, -2e-4], [0.0, 0.0]], 40), ([[3e-3, 0.0], [0.0, 0.0]], 150)):
+        target = st.centres + np.array(move)
+        seg = simulate(model, st, target)
+        assert seg.t == 1.0, seg.violation
+        st = seg.state
+        ref.run(target, steps)
+        for _, s, _ in seg.steps:
+            kinds |= {"segment " + ("slip" if m == SLIP else "stick") for m in s.seg_mode[s.segments_of(0)]}
+            kinds |= {"node " + ("slip" if m == SLIP else "stick") for m in s.mode[s.nodes_of(0)]}
+        du = np.abs(model.full_displacement(st) - ref.u).max() / scale
+        assert du <= 2e-2, f"displacements differ by {du:.2%} of the press"
+        f_ref = [sum((ref.F[i] for i, v in ref.nodes.items() if v[1] == j), np.zeros(2)) +
+                 sum((ref.fseg[i] for i, v in ref.segs.items() if v[1] == j), np.zeros(2)) for j in range(2)]
+        for j in range(2):
+            assert np.linalg.norm(st.finger_force(j) - f_ref[j]) <= 2e-2 * max(np.linalg.norm(f_ref[j]), 0.1 * model.weight)
+        assert sorted(st.seg_first.tolist()) == sorted(ref.segs), (st.seg_first, ref.segs)
+        assert sorted(np.concatenate([st.nodes_of(0), st.nodes_of(1)]).tolist()) == sorted(ref.nodes)
+    assert {"segment slip", "node slip"} <= kinds, kinds
+
+
+# -- a whole plan with segment contacts -----------------------------------------------------------
+def test_a_plan_whose_fingertips_touch_segments_passes_the_checker_at_every_state():
+    """A coarse mesh (40 boundary nodes, 7.9 mm apart) and 5 mm fingertips: the fingertips' contacts
+    move from their nodes onto the segments, and every reported state passes the checker; the
+    exact-mechanics report says that it does not model them."""
+    from solid_checker import check_plan
+
+    from fingerlift.solid.plan import plan_solid
+
+    sc = fl.load_scenario(EXAMPLE).replace(object={"nodes": 40}, grasp={"finger_radius": 0.005, "mu": 0.45})
+    res = plan_solid(sc)
+    assert res.feasible, res.reason
+    js = res.to_json()
+    check_plan(js, sc.build_object())
+    with_segments = [st for st in js["states"] if any(st["segment_contacts"])]
+    assert with_segments, "no segment contact along the plan"
+    assert js["nonlinear"]["states_with_segment_contacts"] == len(with_segments)
+    assert not js["nonlinear"]["ok"]
