@@ -127,17 +127,27 @@ def test_exclusions_are_exact(scenario, clean):
 
 def test_rows_agree_with_plan(scenario, clean):
     """Every row is what a single plan() with the trial's seed and no shared model gives (the RRT's
-    own outcome: a trial row is not certified)."""
+    own outcome: a trial row is not certified). A trial skipped because the pre-pass proved the
+    placement unreachable records no iterations, and the RRT indeed fails there."""
+    from fingerlift.sweep import read_verdicts
+
     rows = read_rows(clean)
-    for r in rows[:: max(1, len(rows) // 12)]:
+    verdicts = {(v["finger1"], v["finger2"]): v["verdict"] for v in read_verdicts(clean)}
+    skipped = [r for r in rows if r["iterations"] is None]
+    ran = [r for r in rows if r["iterations"] is not None]
+    assert skipped and ran  # the test can fail both ways
+    for r in ran[:: max(1, len(ran) // 10)] + skipped[:: max(1, len(skipped) // 4)]:
         pair = (r["finger1"], r["finger2"])
         p = plan(placement_scenario(scenario, pair), trial_seed(scenario, pair, r["trial"]), do_replay=False,
                  certify=False)
         assert r["planned"] == int(p.feasible) and r["straight"] == int(p.straight.valid)
         assert r["work"] == p.goal.work and r["straight_work"] == p.straight_goal.work
         assert [r[c] for c in ("goal_1x", "goal_1y", "goal_2x", "goal_2y")] == p.goal.psi.tolist()
-        assert r["iterations"] == p.path.iterations
         assert r["segments"] == (len(p.path.path) - 1 if p.feasible else None)
+        if r["iterations"] is None:
+            assert verdicts[pair] == "unreachable" and r["seconds"] == 0.0 and r["min_margin"] is None
+        else:
+            assert r["iterations"] == p.path.iterations
 
 
 def test_min_margin_is_exact(scenario, clean):

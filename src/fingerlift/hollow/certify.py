@@ -627,6 +627,137 @@ def _roadmap_witness(space, tree: _Octree, T: np.ndarray, goal_psi: np.ndarray) 
     return _shortcut(space, path)
 
 
+class Certifier:
+    """A resumable :func:`certify`: :meth:`run` searches until a verdict or its cell budget, and a
+    later :meth:`run` with a larger budget continues where the last one stopped.
+
+    The search is deterministic (no random numbers, no clock unless ``max_seconds`` is finite), so
+    runs with budgets n_1 < n_2 < ... of one Certifier take exactly the steps of one run with the
+    last budget and end with its verdict. A sweep uses this to decide most unreachable placements
+    with a small budget before any RRT trial, and to finish the others only when every trial failed.
+
+    Parameters
+    ----------
+    space : HollowCSpace
+        The placement's C-space (linear mechanics).
+    goal : Goal, optional
+        Its :func:`~fingerlift.goal.least_work_goal` (computed when omitted).
+    options : CertifyOptions, optional
+    """
+
+    def __init__(self, space, goal=None, options: CertifyOptions | None = None):
+        self.space, self.opts = space, options or CertifyOptions()
+        self.seconds = 0.0  # wall time spent in runs so far (s)
+        self.verdict: Verdict | None = None  # set once decided (reachable or unreachable)
+        self.tree = None
+        t0 = time.perf_counter()
+        self.goal = least_work_goal(space) if goal is None else goal
+        self._base = dict(box=float(self.opts.box), rtol=float(space.rtol))
+        try:
+            self._start()
+        finally:
+            self.seconds += time.perf_counter() - t0
+
+    def _start(self) -> None:
+        space, opts, goal = self.space, self.opts, self.goal
+        if not goal.feasible:
+            self.verdict = Verdict(UNKNOWN, f"no goal: {goal.reason}", **self._base)
+            return
+        goal_psi = self.goal_psi = np.asarray(goal.psi, float)
+        witness = _cheap_witness(space, goal_psi)
+        if witness is not None:
+            self.verdict = Verdict(REACHABLE, f"a witness path of {len(witness) - 1} exactly valid segment(s)",
+                                   path=witness, found_by="straight" if len(witness) == 2 else "cone", **self._base)
+            return
+        U = space.U
+        self.q_goal = U.T @ goal_psi
+        try:
+            self.P, self.half = cell_coordinates(space, self.q_goal, opts.box)
+        except (ArithmeticError, np.linalg.LinAlgError) as exc:
+            self.verdict = Verdict(UNKNOWN, f"not certifiable: {exc}", **self._base)
+            return
+        Q, b, c = space.quadratic_forms
+        self.T = U @ self.P
+        forms = _Forms(*transformed_forms(Q, b, self.T, c), space.rtol)
+        forms.P, forms.r = self.P, self.half
+        self.w_goal = np.linalg.solve(self.P, self.q_goal)
+        tree = self.tree = _Octree(forms, opts.start_level)
+        self.tries, self.next_try = 0, 0
+        self.slack = 1e-9 * (1 + np.abs(self.w_goal).max())
+        # rest and the goal are close in w: split the mixed cells holding either until no cell holds both
+        # (every chain runs through them; no need to search for chains meanwhile)
+        while True:
+            starts = tree.containing(np.zeros(3))
+            goals = tree.containing(self.w_goal, self.slack)
+            both = np.intersect1d(starts, goals)
+            both = both[(tree.status[both] == _MIXED) & (tree.lev[both] < opts.max_level)]
+            if not len(both):
+                break
+            ends = np.union1d(starts, goals)
+            tree.split(ends[tree.lev[ends] < opts.max_level])
+
+    @property
+    def cells(self) -> int:
+        """Cells created so far (count)."""
+        return 0 if self.tree is None else self.tree.created
+
+    def run(self, max_cells: int | None = None) -> Verdict:
+        """Search on until a verdict, ``max_cells`` cells (default: the options') or the options'
+        ``max_seconds`` (counted over all runs). A decided verdict is returned again unchanged."""
+        if self.verdict is not None and self.verdict.verdict != UNKNOWN or self.tree is None:
+            return self._stamp(self.verdict)
+        t0 = time.perf_counter()
+        try:
+            v = self._search(self.opts.max_cells if max_cells is None else int(max_cells), t0)
+        finally:
+            self.seconds += time.perf_counter() - t0
+        if v.verdict != UNKNOWN:
+            self.verdict = v
+        return self._stamp(v)
+
+    def _stamp(self, v: Verdict) -> Verdict:
+        v.cells, v.seconds = self.cells, self.seconds
+        return v
+
+    def _search(self, max_cells: int, t0: float) -> Verdict:
+        space, opts, tree = self.space, self.opts, self.tree
+        spent = self.seconds
+
+        def stop(verdict, reason, **kw):
+            return Verdict(verdict, reason, **self._base, **kw)
+
+        while True:
+            starts = tree.containing(np.zeros(3))
+            goals = tree.containing(self.w_goal, self.slack)
+            if not len(goals):  # cannot happen for a valid goal inside the box: be honest rather than claim a proof
+                return stop(UNKNOWN, "the goal lies in no kept cell (outside the box or invalid)")
+            chain, on = _chains(tree, starts, goals) if len(starts) else (None, None)
+            if chain is None:
+                cert = _certificate(space, tree, self.P, self.half, self.q_goal, opts)
+                return stop(UNREACHABLE, f"no path exists: no continuous path of valid states from rest to the goal "
+                            f"inside |q_i| <= {opts.box:g} |q_goal| (rtol {space.rtol:g}, linear model)",
+                            certificate=cert)
+            if self.tries < opts.witness_tries and tree.created >= self.next_try:
+                self.tries += 1
+                self.next_try = 3 * tree.created
+                path = _roadmap_witness(space, tree, self.T, self.goal_psi)
+                if path is not None:
+                    return stop(REACHABLE, f"a witness path of {len(path) - 1} exactly valid segments through "
+                                f"{len(chain)} cells", path=path, found_by="cells")
+            can = np.flatnonzero(on & tree.leaf & (tree.status == _MIXED) & (tree.lev < opts.max_level))
+            if len(can) > opts.max_split:  # a plateau of equally cheap chains: the found chain and the largest cells
+                chain_mixed = [u for u in chain if tree.status[u] == _MIXED and tree.lev[u] < opts.max_level]
+                big = can[np.argsort(tree.lev[can], kind="stable")[:opts.max_split]]
+                can = np.union1d(big, np.asarray(chain_mixed, np.int64))
+            if not len(can):
+                return stop(UNKNOWN, f"budget exhausted: cells at the finest level ({opts.max_level}) on every chain")
+            if tree.created + 8 * len(can) > max_cells:
+                return stop(UNKNOWN, f"budget exhausted: {tree.created} cells (max_cells {max_cells})")
+            if spent + time.perf_counter() - t0 > opts.max_seconds:
+                return stop(UNKNOWN, f"budget exhausted: {opts.max_seconds:g} s")
+            tree.split(can)
+
+
 def certify(space, goal=None, options: CertifyOptions | None = None) -> Verdict:
     """Decide whether the goal of a hollow placement is reachable from rest (see the module doc).
 
@@ -642,75 +773,7 @@ def certify(space, goal=None, options: CertifyOptions | None = None) -> Verdict:
     -------
     Verdict
     """
-    opts = options or CertifyOptions()
-    t0 = time.perf_counter()
-    goal = least_work_goal(space) if goal is None else goal
-    base = dict(box=float(opts.box), rtol=float(space.rtol))
-    if not goal.feasible:
-        return Verdict(UNKNOWN, f"no goal: {goal.reason}", seconds=time.perf_counter() - t0, **base)
-    goal_psi = np.asarray(goal.psi, float)
-    witness = _cheap_witness(space, goal_psi)
-    if witness is not None:
-        return Verdict(REACHABLE, f"a witness path of {len(witness) - 1} exactly valid segment(s)", path=witness,
-                       seconds=time.perf_counter() - t0, found_by="straight" if len(witness) == 2 else "cone", **base)
-    U = space.U
-    q_goal = U.T @ goal_psi
-    try:
-        P, half = cell_coordinates(space, q_goal, opts.box)
-    except (ArithmeticError, np.linalg.LinAlgError) as exc:
-        return Verdict(UNKNOWN, f"not certifiable: {exc}", seconds=time.perf_counter() - t0, **base)
-    Q, b, c = space.quadratic_forms
-    T = U @ P
-    forms = _Forms(*transformed_forms(Q, b, T, c), space.rtol)
-    forms.P, forms.r = P, half
-    w_goal = np.linalg.solve(P, q_goal)
-    tree = _Octree(forms, opts.start_level)
-    tries, next_try = 0, 0
-    slack = 1e-9 * (1 + np.abs(w_goal).max())
-    # rest and the goal are close in w: split the mixed cells holding either until no cell holds both
-    # (every chain runs through them; no need to search for chains meanwhile)
-    while True:
-        starts = tree.containing(np.zeros(3))
-        goals = tree.containing(w_goal, slack)
-        both = np.intersect1d(starts, goals)
-        both = both[(tree.status[both] == _MIXED) & (tree.lev[both] < opts.max_level)]
-        if not len(both):
-            break
-        tree.split(np.union1d(starts, goals)[tree.lev[np.union1d(starts, goals)] < opts.max_level])
-
-    def stop(verdict, reason, **kw):
-        return Verdict(verdict, reason, cells=tree.created, seconds=time.perf_counter() - t0, **base, **kw)
-
-    while True:
-        starts = tree.containing(np.zeros(3))
-        goals = tree.containing(w_goal, slack)
-        if not len(goals):  # cannot happen for a valid goal inside the box: be honest rather than claim a proof
-            return stop(UNKNOWN, "the goal lies in no kept cell (outside the box or invalid)")
-        chain, on = _chains(tree, starts, goals) if len(starts) else (None, None)
-        if chain is None:
-            cert = _certificate(space, tree, P, half, q_goal, opts)
-            return stop(UNREACHABLE, f"no path exists: no continuous path of valid states from rest to the goal "
-                        f"inside |q_i| <= {opts.box:g} |q_goal| (rtol {space.rtol:g}, linear model)",
-                        certificate=cert)
-        if tries < opts.witness_tries and tree.created >= next_try:
-            tries += 1
-            next_try = 3 * tree.created
-            path = _roadmap_witness(space, tree, T, goal_psi)
-            if path is not None:
-                return stop(REACHABLE, f"a witness path of {len(path) - 1} exactly valid segments through "
-                            f"{len(chain)} cells", path=path, found_by="cells")
-        can = np.flatnonzero(on & tree.leaf & (tree.status == _MIXED) & (tree.lev < opts.max_level))
-        if len(can) > opts.max_split:  # a plateau of equally cheap chains: the found chain and the largest cells
-            chain_mixed = [u for u in chain if tree.status[u] == _MIXED and tree.lev[u] < opts.max_level]
-            big = can[np.argsort(tree.lev[can], kind="stable")[:opts.max_split]]
-            can = np.union1d(big, np.asarray(chain_mixed, np.int64))
-        if not len(can):
-            return stop(UNKNOWN, f"budget exhausted: cells at the finest level ({opts.max_level}) on every chain")
-        if tree.created + 8 * len(can) > opts.max_cells:
-            return stop(UNKNOWN, f"budget exhausted: {tree.created} cells (max_cells {opts.max_cells})")
-        if time.perf_counter() - t0 > opts.max_seconds:
-            return stop(UNKNOWN, f"budget exhausted: {opts.max_seconds:g} s")
-        tree.split(can)
+    return Certifier(space, goal, options).run()
 
 
 def _certificate(space, tree: _Octree, P, half, q_goal, opts) -> Certificate:
@@ -760,7 +823,8 @@ def certify_scenario(scenario, options: CertifyOptions | None = None):
 
 
 def placement_verdict(space, goal, planned: bool, straight: bool = False,
-                      options: CertifyOptions | None = None) -> tuple[str, str, str]:
+                      options: CertifyOptions | None = None, certifier: Certifier | None = None
+                      ) -> tuple[str, str, str]:
     """One row of a sweep's ``verdicts`` table for a placement that is not excluded.
 
     Parameters
@@ -770,6 +834,12 @@ def placement_verdict(space, goal, planned: bool, straight: bool = False,
         Some trial of the sweep planned it.
     straight : bool
         The straight squeeze from rest to the goal is valid.
+    options : CertifyOptions, optional
+        The certifier's options (its ``max_cells`` is the budget).
+    certifier : Certifier, optional
+        A :class:`Certifier` of this space and goal that already ran with a smaller budget (a
+        sweep's pre-pass): it is continued up to ``options.max_cells`` rather than started afresh,
+        which gives the same verdict (the search is deterministic).
 
     Returns
     -------
@@ -780,7 +850,9 @@ def placement_verdict(space, goal, planned: bool, straight: bool = False,
     """
     if planned:
         return "planned", "straight" if straight else "rrt", "planned by the sweep's trials"
-    v = certify(space, goal, options)
+    if certifier is None:
+        certifier = Certifier(space, goal, options)
+    v = certifier.run((options or CertifyOptions()).max_cells)
     if v.verdict == REACHABLE:
         return "planned", "certificate", f"{v.reason} ({v.cells} cells, {v.seconds:.3g} s)"
     if v.verdict == UNREACHABLE:

@@ -12,6 +12,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..errors import FingerliftError
+from ..hollow.certify import UNREACHABLE, Certifier, CertifyOptions, not_certifiable_reason, placement_verdict
 from ..hollow.cspace import HollowCSpace, PreparedRing
 from ..hollow.goal import least_work_goal, straight_squeeze_goal
 from ..hollow.margins import path_min_margin, start_is_isolated
@@ -31,17 +32,55 @@ class HollowSweeper:
     ``straight`` are the exact plan's and the exact straight squeeze's, and an unplanned
     placement's verdict is 'unknown' (the certificates prove linear-model facts).
 
+    Under the linear model a placement that is not excluded is first given to the certifier
+    (:class:`fingerlift.hollow.certify.Certifier`) with a small budget of :attr:`PREPASS_CELLS`
+    cells. When that proves it unreachable, no RRT trial can succeed (every state the planner
+    visits lies in its sampling box, inside the proven box: checked, see :meth:`prepass_applies`),
+    so the trials are not run: their rows record ``planned`` 0 and ``straight`` 0 with the goals
+    as usual, ``iterations`` NULL (the planner did not run) and ``seconds`` 0, and the placement's
+    verdict is that proof. Otherwise the trials run as usual and, when all of them fail, the
+    verdict continues the same search up to the full budget (the same verdict as a search
+    started afresh: it is deterministic).
+
     Parameters
     ----------
     scenario : Scenario
         A hollow scenario; its own finger placement is ignored.
     """
 
+    #: The pre-pass's budget (cells) before the trials. A fixed number, not seconds, so that
+    #: which trials are skipped does not depend on the machine. 8,192 cells decide most
+    #: unreachable placements of the shipped ellipse and cap the pre-pass's cost on placements
+    #: the RRT plans anyway.
+    PREPASS_CELLS = 8192
+    #: The certifier's budget for a placement whose trials all failed (cells only, no seconds:
+    #: a verdict must not depend on the machine or its load).
+    CERTIFY_OPTIONS = CertifyOptions(max_seconds=math.inf)
+
     def __init__(self, scenario: Scenario):
         self.scenario = scenario
         self.exact = scenario.spec.mechanics.model == "nonlinear"
         self.obj = scenario.build_object()
         self.prepared = PreparedRing.of(self.obj, scenario.support_nodes)
+        self._certifier = None  # (pair, Certifier) of the last placement's pre-pass
+
+    def prepass_applies(self) -> bool:
+        """Whether an unreachable verdict proves that every trial fails: linear mechanics, and the
+        planner's sampling box (centre q_goal / 2, half-width ``sample_scale`` |q_goal|, so
+        |q_i| <= (1/2 + sample_scale) |q_goal|), which holds every state of its tree, lies inside
+        the certifier's box |q_i| <= R |q_goal|."""
+        return (not_certifiable_reason(self.scenario) is None
+                and 0.5 + self.scenario.spec.planner.sample_scale <= self.CERTIFY_OPTIONS.box)
+
+    def certifier(self, pair: tuple[int, int]) -> "Certifier":
+        """The certifier of a placement (kept for the last placement, so that the pre-pass's search
+        is continued by :meth:`verdict`)."""
+        last = self._certifier
+        if last is not None and last[0] == pair:
+            return last[1]
+        space, goal, _ = self.model(pair)
+        self._certifier = (pair, Certifier(space, goal, self.CERTIFY_OPTIONS))
+        return self._certifier[1]
 
     def model(self, pair: tuple[int, int]):
         """The reduced model of a placement and its two goals (deterministic: once per placement;
@@ -57,8 +96,6 @@ class HollowSweeper:
     def verdict(self, pair: tuple[int, int], rows: list[TrialRow], excluded: Exclusion | None) -> VerdictRow:
         """The placement's row of the ``verdicts`` table: its trials' outcome, or the certifier's
         (:func:`fingerlift.hollow.certify.placement_verdict`) when every trial failed."""
-        from ..hollow.certify import CertifyOptions, not_certifiable_reason, placement_verdict
-
         if excluded is not None:
             return VerdictRow(*pair, "excluded", excluded.rule, excluded.reason)
         planned = any(r.planned for r in rows)
@@ -69,9 +106,9 @@ class HollowSweeper:
         if why is not None:
             return VerdictRow(*pair, "unknown", "certificate", why)
         space, goal, _ = self.model(pair)
-        # a budget of cells only, no seconds: the verdict must not depend on the machine or its load
-        options = CertifyOptions(max_seconds=math.inf)
-        return VerdictRow(*pair, *placement_verdict(space, goal, planned, bool(rows and rows[0].straight), options))
+        certifier = None if planned else self.certifier(pair)
+        return VerdictRow(*pair, *placement_verdict(space, goal, planned, bool(rows and rows[0].straight),
+                                                    self.CERTIFY_OPTIONS, certifier))
 
     def placement(self, pair: tuple[int, int], trials: int) -> tuple[list[TrialRow], Exclusion | None]:
         """All trials of one placement, or the reason it cannot hold the object."""
@@ -86,6 +123,8 @@ class HollowSweeper:
         if start_is_isolated(space):
             return [], Exclusion(*pair, "isolated-start", "every finger motion from rest pushes a force out of its "
                                  "narrowed friction cone at once: no path leaves the resting state")
+        if self.prepass_applies() and self.certifier(pair).run(self.PREPASS_CELLS).verdict == UNREACHABLE:
+            return self._skipped_trials(pair, trials, goal, straight_goal), None
         margins: dict = {}  # trials often find the same path (always [0, goal] when straight)
         first = self._trial(pair, 0, space, (goal, straight_goal), margins)
         if first.planned and first.iterations == 0:  # the goal seen from rest, before any random draw:
@@ -93,6 +132,15 @@ class HollowSweeper:
             return [first] + [first._replace(trial=t, seconds=0.0) for t in range(1, trials)], None
         return [first] + [self._trial(pair, trial, space, (goal, straight_goal), margins)
                           for trial in range(1, trials)], None
+
+    @staticmethod
+    def _skipped_trials(pair, trials: int, goal, straight_goal) -> list[TrialRow]:
+        """The rows of trials not run because the placement is proven unreachable: nothing planned
+        (no path exists), the straight squeeze invalid (the certifier tried it first), the goals as
+        any trial records them, ``iterations`` NULL and ``seconds`` 0 (no planner ran)."""
+        psi = [float(v) for v in goal.psi]
+        return [TrialRow(pair[0], pair[1], t, 0, 0, goal.work, *psi, straight_goal.work, None, None, None, 0.0)
+                for t in range(trials)]
 
     def _exact_trials(self, pair, trials: int, space, goals) -> list[TrialRow]:
         """The trials under exact mechanics. The exact plan draws random numbers only when the
