@@ -2,15 +2,24 @@
 
 A placement counts as failing when all 5 sweep trials fail at a budget of 200 planner
 iterations (the sweep's seeds). Prints the verdict counts and the distribution (median, p90,
-max) of the certifier's wall-clock and CPU time (CPU time is steadier on a shared machine), and
-how many cells it needed.
+max, mean) of the certifier's CPU time (``time.process_time``: steadier on a shared machine) and
+wall-clock time, and how many cells it needed.
 
-    PYTHONPATH=src python benchmarks/bench_certify.py [--placements N] [--seed S]
+With ``--baseline REV`` the certifier of git revision REV (``src/fingerlift/hollow/certify.py``
+as committed there) runs on the same placements, alternating with the current one placement by
+placement, so that both see the same machine load; the two distributions are printed side by
+side with their ratio, and the verdicts are compared (they must agree wherever both decided).
+
+    PYTHONPATH=src python benchmarks/bench_certify.py [--placements N] [--seed S] [--baseline REV]
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
+import subprocess
+import sys
+import tempfile
 import time
 from collections import Counter
 from pathlib import Path
@@ -18,7 +27,8 @@ from pathlib import Path
 import numpy as np
 
 import fingerlift as fl
-from fingerlift.hollow.certify import CertifyOptions, certify
+import fingerlift.hollow
+from fingerlift.hollow import certify as current
 from fingerlift.plan import plan
 from fingerlift.sweep import HollowSweeper, placements, start_is_isolated, table_exclusion, trial_seed
 
@@ -45,29 +55,67 @@ def failing_placements(sc, count: int, rng: np.random.Generator):
     return out
 
 
+def baseline_module(rev: str):
+    """hollow/certify.py of git revision ``rev``, imported inside the package (its relative imports
+    resolve to the current package's other modules)."""
+    text = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:src/fingerlift/hollow/certify.py"],
+                          check=True, capture_output=True, text=True).stdout
+    path = Path(tempfile.mkdtemp()) / "certify_baseline.py"
+    path.write_text(text)
+    name = "fingerlift.hollow._certify_baseline"
+    spec = importlib.util.spec_from_file_location(name, path, submodule_search_locations=None)
+    module = importlib.util.module_from_spec(spec)
+    module.__package__ = "fingerlift.hollow"
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def measure(module, space, goal):
+    t0, c0 = time.perf_counter(), time.process_time()
+    v = module.certify(space, goal, module.CertifyOptions())
+    return v, time.perf_counter() - t0, time.process_time() - c0
+
+
+def stats(values) -> str:
+    t = np.array(values) * 1e3
+    return f"median {np.median(t):6.1f}, p90 {np.percentile(t, 90):6.1f}, max {t.max():7.1f}, mean {t.mean():6.1f}"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--placements", type=int, default=60)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--baseline", help="git revision whose certifier runs side by side (e.g. main)")
     args = ap.parse_args()
     sc = fl.load_scenario(ROOT / "examples" / "ellipse_hollow.toml").replace(planner={"max_iterations": 200})
     cases = failing_placements(sc, args.placements, np.random.default_rng(args.seed))
-    opts = CertifyOptions()
-    times, cpu, cells, verdicts = [], [], [], Counter()
-    for pair, space, goal in cases:
-        t0, c0 = time.perf_counter(), time.process_time()
-        v = certify(space, goal, opts)
-        times.append(time.perf_counter() - t0)
-        cpu.append(time.process_time() - c0)
-        cells.append(v.cells)
-        verdicts[v.verdict] += 1
+    runs = {"current": current}
+    if args.baseline:
+        runs = {f"baseline {args.baseline}": baseline_module(args.baseline), **runs}
+    got = {name: {"wall": [], "cpu": [], "cells": [], "verdict": []} for name in runs}
+    for _pair, space, goal in cases:
+        for name, module in runs.items():
+            v, wall, cpu = measure(module, space, goal)
+            for key, value in (("wall", wall), ("cpu", cpu), ("cells", v.cells), ("verdict", v.verdict)):
+                got[name][key].append(value)
     print(f"{len(cases)} failing placements of the ellipse (budget 200, 5 trials), seed {args.seed}")
-    print("verdicts: " + ", ".join(f"{k} {n}" for k, n in sorted(verdicts.items())))
-    for what, values in (("wall-clock", times), ("CPU", cpu)):
-        t = np.array(values) * 1e3
-        print(f"certifier {what} time (ms): median {np.median(t):.0f}, p90 {np.percentile(t, 90):.0f}, "
-              f"max {t.max():.0f}")
-    print(f"cells: median {np.median(cells):.0f}, p90 {np.percentile(cells, 90):.0f}, max {max(cells)}")
+    for name, g in got.items():
+        print(f"\n{name}: verdicts " + ", ".join(f"{k} {n}" for k, n in sorted(Counter(g['verdict']).items())))
+        print(f"   CPU time (ms):        {stats(g['cpu'])}")
+        print(f"   wall-clock time (ms): {stats(g['wall'])}")
+        c = np.array(g["cells"])
+        print(f"   cells: median {np.median(c):.0f}, p90 {np.percentile(c, 90):.0f}, max {c.max()}, "
+              f"total {c.sum()}")
+    if args.baseline:
+        (nb, b), (nc, c) = got.items()
+        ratio = lambda key, f: f(np.array(b[key])) / f(np.array(c[key]))
+        print(f"\nbaseline / current: CPU median x{ratio('cpu', np.median):.2f}, mean x{ratio('cpu', np.mean):.2f}, "
+              f"max x{ratio('cpu', np.max):.2f}; cells total x{ratio('cells', np.sum):.2f}")
+        clash = [i for i, (x, y) in enumerate(zip(b["verdict"], c["verdict"]))
+                 if {x, y} == {"reachable", "unreachable"}]
+        differ = sum(x != y for x, y in zip(b["verdict"], c["verdict"]))
+        print(f"verdicts differ on {differ} placements; reachable against unreachable on {len(clash)} (must be 0)")
 
 
 if __name__ == "__main__":

@@ -322,19 +322,15 @@ class _Forms:
             self._combinations(rest, g, p, a, off, lo, up, status, proofs)
         return status, proofs
 
-    #: Pairs are tried among this many constraints per cell.
-    TOP = 8
-
     def _combinations(self, rest, g, p, a, off, lo, up, status, proofs):
         """Try lambda g_j + (1 - lambda) g_k < -rtol on the whole cell for pairs that both may fail."""
         r = self.rtol
         cand = lo[rest] < -r  # (m, 8): constraints not surely satisfied
-        # the most promising: the TOP constraints with the lowest centre value relative to their range
-        rel = np.where(cand, g[rest] / np.maximum(up[rest] - lo[rest], 1e-300), np.inf)
-        rank = np.argsort(np.argsort(rel, axis=1), axis=1)
-        cand &= rank < self.TOP
+        gr = g[rest]
         jj, kk = _PAIRS[:, 0], _PAIRS[:, 1]
-        use = cand[:, jj] & cand[:, kk]  # (m, 28)
+        # any combination is at least min(g_j, g_k) at the centre: unless one of them is < -rtol there,
+        # no lambda can succeed (a filter only: it skips pairs the test below would reject)
+        use = cand[:, jj] & cand[:, kk] & (np.minimum(gr[:, jj], gr[:, kk]) < -r)  # (m, 28)
         rows, pairs = np.nonzero(use)
         if not len(rows):
             return
