@@ -19,6 +19,7 @@ from fingerlift.hollow.certify import (
     REACHABLE,
     UNKNOWN,
     UNREACHABLE,
+    Certifier,
     CertifyOptions,
     cell_boxes,
     certify,
@@ -288,6 +289,52 @@ def test_budget_gives_unknown():
     space, goal = placement("ellipse-example", (7, 15))
     v = certify(space, goal, CertifyOptions(max_cells=100))
     assert v.verdict == UNKNOWN and "budget exhausted" in v.reason and v.certificate is None
+
+
+def _same(a, b):
+    """Two verdicts say the same: verdict, reason, cells, and the same proof or witness."""
+    assert (a.verdict, a.reason, a.cells, a.found_by) == (b.verdict, b.reason, b.cells, b.found_by)
+    assert (a.path is None) == (b.path is None) and (a.path is None or np.array_equal(a.path, b.path))
+    assert (a.certificate is None) == (b.certificate is None)
+    if a.certificate is not None:
+        assert a.certificate.to_json() == b.certificate.to_json()
+
+
+@pytest.mark.parametrize("name", ["ellipse-36", "polygon-40", "ellipse-example"])
+def test_a_resumed_search_is_the_search_in_one_run(name):
+    """Runs with budgets 300 < 2,000 < the full one end exactly as one full run: same verdict, same
+    cells, same certificate or witness (what a sweep's pre-pass relies on)."""
+    rng = np.random.default_rng(zlib.crc32(name.encode()) + 1)
+    opts = CertifyOptions(max_seconds=np.inf, max_cells=60_000)
+    kinds = set()
+    for _pair, space, goal in random_placements(name, 4, rng):
+        whole = certify(space, goal, opts)
+        c = Certifier(space, goal, opts)
+        first = c.run(300)
+        assert first.verdict in (whole.verdict, UNKNOWN) and first.cells <= max(300, c.cells)
+        c.run(2_000)
+        _same(c.run(), whole)
+        _same(c.run(), whole)  # decided: returned again
+        kinds.add((first.verdict, whole.verdict))
+    assert any(f == UNKNOWN and w != UNKNOWN for f, w in kinds) or name != "ellipse-example"
+
+
+def test_a_small_budget_never_says_unreachable_where_the_rrt_plans():
+    """The sweep's pre-pass budget (HollowSweeper.PREPASS_CELLS): wherever it proves a placement
+    unreachable the RRT fails at a budget 10 times the sweep's, and wherever the RRT plans, the
+    pre-pass says reachable or unknown."""
+    from fingerlift.sweep import HollowSweeper
+
+    rng = np.random.default_rng(7)
+    proven = solved = 0
+    for name in ("ellipse-36", "polygon-40"):
+        for _pair, space, goal in random_placements(name, 8, rng):
+            v = Certifier(space, goal, CertifyOptions(max_seconds=np.inf)).run(HollowSweeper.PREPASS_CELLS)
+            plans = rrt_solves(name, space, goal, 2_000, [0, 1])
+            solved += plans
+            proven += v.verdict == UNREACHABLE
+            assert not (plans and v.verdict == UNREACHABLE), (name, _pair)
+    assert proven and solved  # the test can fail both ways
 
 
 def test_straight_placement_is_reachable():

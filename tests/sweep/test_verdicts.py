@@ -105,3 +105,59 @@ def test_summary_and_report_count_the_verdicts(swept, tmp_path):
     data = SweepData(store)
     codes = {_outcome(st, data.verdicts.get((st.finger1, st.finger2))) for st in data.stats}
     assert _VERDICT_CODE["unreachable"] in codes  # drawn apart from "neither"
+
+
+def test_proven_placements_skip_their_trials(swept):
+    """A placement proven unreachable by the pre-pass has rows for every trial that plan nothing,
+    record no iterations and no time, and carry the goals of the model; every other non-excluded
+    placement's trials ran."""
+    scenario, store = swept
+    sweeper = HollowSweeper(scenario)
+    verdicts = {(v["finger1"], v["finger2"]): v for v in read_verdicts(store)}
+    by_pair = {}
+    for r in read_rows(store):
+        by_pair.setdefault((r["finger1"], r["finger2"]), []).append(r)
+    skipped = [p for p, rows in by_pair.items() if any(r["iterations"] is None for r in rows)]
+    assert skipped and len(skipped) < len(by_pair)  # the test can fail both ways
+    for pair, rows in by_pair.items():
+        if pair not in skipped:
+            assert all(r["iterations"] is not None for r in rows)
+            continue
+        assert verdicts[pair]["verdict"] == "unreachable" and verdicts[pair]["found_by"] == "certificate"
+        _space, goal, straight_goal = sweeper.model(pair)
+        assert [r["trial"] for r in rows] == [0, 1]
+        for r in rows:
+            assert (r["planned"], r["straight"], r["segments"], r["min_margin"], r["seconds"]) == (0, 0, None, None, 0.0)
+            assert r["iterations"] is None
+            assert r["work"] == goal.work and r["straight_work"] == straight_goal.work
+            assert [r[c] for c in ("goal_1x", "goal_1y", "goal_2x", "goal_2y")] == goal.psi.tolist()
+
+
+def test_the_pre_pass_changes_no_verdict_and_no_outcome(swept, tmp_path, monkeypatch):
+    """The same sweep with the pre-pass switched off runs every trial: every verdict is the same
+    (the pre-pass continues into the same deterministic search), and every row too, but for the
+    iterations the skipped trials did not spend."""
+    from fingerlift.sweep import OUTCOME_COLUMNS
+
+    scenario, store = swept
+    monkeypatch.setattr(HollowSweeper, "prepass_applies", lambda self: False)
+    other = tmp_path / "without.sqlite"
+    run_sweep(scenario, other, SweepOptions(stride=3, trials=2))  # one worker: in this process
+    key = lambda v: (v["finger1"], v["finger2"])
+    strip = lambda v: (v["verdict"], v["found_by"])
+    assert {key(v): strip(v) for v in read_verdicts(store)} == {key(v): strip(v) for v in read_verdicts(other)}
+    cols = [c for c in OUTCOME_COLUMNS if c != "iterations"]
+    row = lambda r: tuple(r[c] for c in cols)
+    with_pre = sorted(read_rows(store), key=lambda r: (r["finger1"], r["finger2"], r["trial"]))
+    without = sorted(read_rows(other), key=lambda r: (r["finger1"], r["finger2"], r["trial"]))
+    assert [row(r) for r in with_pre] == [row(r) for r in without]
+    skipped = [(a, b) for a, b in zip(with_pre, without) if a["iterations"] is None]
+    assert skipped and all(b["iterations"] is not None and not b["planned"] for _, b in skipped)
+    assert all(a["iterations"] == b["iterations"] for a, b in zip(with_pre, without) if a["iterations"] is not None)
+
+
+def test_the_pre_pass_needs_the_sampling_box_inside_the_proven_box(swept):
+    scenario, _ = swept
+    assert HollowSweeper(scenario).prepass_applies()
+    assert not HollowSweeper(scenario.replace(planner={"sample_scale": 2.75})).prepass_applies()
+    assert not HollowSweeper(scenario.replace(mechanics={"model": "nonlinear"})).prepass_applies()
