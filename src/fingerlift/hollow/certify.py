@@ -300,6 +300,15 @@ class _Forms:
         lo = np.where((a > 0) & (ap < 2 * a), vert, a - ap)
         return g + lo.sum(axis=-1) - off, g + up.sum(axis=-1) + off
 
+    @staticmethod
+    def upper(g, p, a, off):
+        """The upper bound of :meth:`bounds` alone (the same arithmetic)."""
+        ap = np.abs(p)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            vert = -p * p / (4 * a)
+        up = np.where((a < 0) & (ap < -2 * a), vert, a + ap)
+        return g + up.sum(axis=-1) + off
+
     def classify(self, m: np.ndarray, h: np.ndarray):
         """Status (n,) and proofs (n, 3) of cells with centres m (n, 3) and half-widths h (n,)."""
         n = len(m)
@@ -341,12 +350,18 @@ class _Forms:
         lam = _LAMBDAS[None, :] / s_j[:, None]
         lam = lam / (lam + (1 - _LAMBDAS[None, :]) / s_k[:, None])  # (t, L): weights of the normalized pair
         mu = 1.0 - lam
-        comb = lambda x: lam[..., None] * x[cells, j][:, None] + mu[..., None] * x[cells, k][:, None]
         gc = lam * g[cells, j][:, None] + mu * g[cells, k][:, None]
+        # the bound is at least the combination's centre value: only rows where that is < -rtol for some
+        # lambda can succeed (a filter only; the rows kept are tested exactly as before)
+        keep = (gc < -r).any(axis=1)
+        if not keep.any():
+            return
+        cells, j, k, lam, mu, gc = cells[keep], j[keep], k[keep], lam[keep], mu[keep], gc[keep]
+        comb = lambda x: lam[..., None] * x[cells, j][:, None] + mu[..., None] * x[cells, k][:, None]
         pc, ac = comb(p), comb(a)
         # cross terms: |lambda Q_j + (1 - lambda) Q_k|_ik <= lambda |Q_j|_ik + (1 - lambda) |Q_k|_ik
         offc = lam * off[cells, j][:, None] + mu * off[cells, k][:, None]
-        _, upc = self.bounds(gc, pc, ac, offc)
+        upc = self.upper(gc, pc, ac, offc)
         allow = lam * self.allow[j][:, None] + mu * self.allow[k][:, None] + 64 * _EPS * (
             np.abs(gc) + np.abs(pc).sum(-1) + np.abs(ac).sum(-1) + offc)
         ok = upc + allow < -r  # (t, L)
