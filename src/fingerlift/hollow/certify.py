@@ -345,33 +345,39 @@ class _Forms:
             return
         cells = rest[rows]
         j, k = jj[pairs], kk[pairs]
-        s_j = np.maximum(up[cells, j] - lo[cells, j], 1e-300)
-        s_k = np.maximum(up[cells, k] - lo[cells, k], 1e-300)
+        nc = g.shape[1]
+        fj, fk = cells * nc + j, cells * nc + k  # flat indices of (cell, constraint)
+        gf, lof, upf, offf = g.ravel(), lo.ravel(), up.ravel(), off.ravel()
+        pf, af = p.reshape(-1, p.shape[-1]), a.reshape(-1, a.shape[-1])
+        s_j = np.maximum(upf[fj] - lof[fj], 1e-300)
+        s_k = np.maximum(upf[fk] - lof[fk], 1e-300)
         lam = _LAMBDAS[None, :] / s_j[:, None]
         lam = lam / (lam + (1 - _LAMBDAS[None, :]) / s_k[:, None])  # (t, L): weights of the normalized pair
         mu = 1.0 - lam
-        gc = lam * g[cells, j][:, None] + mu * g[cells, k][:, None]
-        # the bound is at least the combination's centre value: only rows where that is < -rtol for some
-        # lambda can succeed (a filter only; the rows kept are tested exactly as before)
-        keep = (gc < -r).any(axis=1)
-        if not keep.any():
-            return
-        cells, j, k, lam, mu, gc = cells[keep], j[keep], k[keep], lam[keep], mu[keep], gc[keep]
-        comb = lambda x: lam[..., None] * x[cells, j][:, None] + mu[..., None] * x[cells, k][:, None]
-        pc, ac = comb(p), comb(a)
-        # cross terms: |lambda Q_j + (1 - lambda) Q_k|_ik <= lambda |Q_j|_ik + (1 - lambda) |Q_k|_ik
-        offc = lam * off[cells, j][:, None] + mu * off[cells, k][:, None]
-        upc = self.upper(gc, pc, ac, offc)
-        allow = lam * self.allow[j][:, None] + mu * self.allow[k][:, None] + 64 * _EPS * (
-            np.abs(gc) + np.abs(pc).sum(-1) + np.abs(ac).sum(-1) + offc)
-        ok = upc + allow < -r  # (t, L)
+        gc = lam * gf[fj][:, None] + mu * gf[fk][:, None]
+        # the bound is at least the combination's centre value: only (row, lambda) where that is < -rtol
+        # can succeed (a filter only; those kept are tested exactly as before), one lambda at a time
+        ok = np.zeros(lam.shape, bool)
+        for L in range(lam.shape[1]):
+            t = np.flatnonzero(gc[:, L] < -r)
+            if not len(t):
+                continue
+            x, y, tj, tk = lam[t, L], mu[t, L], fj[t], fk[t]
+            gx = gc[t, L]
+            pc = x[:, None] * pf[tj] + y[:, None] * pf[tk]
+            ac = x[:, None] * af[tj] + y[:, None] * af[tk]
+            # cross terms: |lambda Q_j + (1 - lambda) Q_k|_ik <= lambda |Q_j|_ik + (1 - lambda) |Q_k|_ik
+            offc = x * offf[tj] + y * offf[tk]
+            upc = self.upper(gx, pc, ac, offc)
+            allow = x * self.allow[j[t]] + y * self.allow[k[t]] + 64 * _EPS * (
+                np.abs(gx) + np.abs(pc).sum(-1) + np.abs(ac).sum(-1) + offc)
+            ok[t, L] = upc + allow < -r
         hit = ok.any(axis=1)
         if not hit.any():
             return
         best = np.argmax(ok, axis=1)
         t = np.flatnonzero(hit)
-        cells_hit = cells[t]
-        first = np.unique(cells_hit, return_index=True)[1]
+        first = np.unique(cells[t], return_index=True)[1]  # the first pair (in order) that removes the cell
         t = t[first]
         c = cells[t]
         status[c] = _REMOVED
