@@ -598,11 +598,13 @@ def _roadmap_witness(space, tree: _Octree, T: np.ndarray, goal_psi: np.ndarray) 
 
     Each kept leaf contributes its most interior valid candidate point (centre, children's
     centres, points near the corners); touching cells' points are joined when the segment between
-    them is exactly valid, rest and the goal to every point they see (batched exact tests). The
-    shortest chain of hops from rest to the goal is shortcut.
+    them is exactly valid, rest to every point it sees, every point to the goal when it sees it.
+    The graph is searched breadth first from rest, testing the segments (batched exact tests)
+    only as the search reaches them, one frontier at a time: the goal is found exactly when it is
+    connected to rest in the whole graph, at the cost of the segments of rest's part alone (where
+    no path exists, rest's part is small). The chain of hops found is shortcut.
     """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import breadth_first_order
+    from scipy.sparse import csr_matrix
 
     ids = tree.kept_leaves()
     m, h = tree.geometry(tree.lev[ids], tree.ijk[ids])
@@ -620,25 +622,38 @@ def _roadmap_witness(space, tree: _Octree, T: np.ndarray, goal_psi: np.ndarray) 
     u, v = node[tree.eu[tree.alive]], node[tree.ev[tree.alive]]
     keep = (u >= 0) & (v >= 0)
     u, v = u[keep], v[keep]
-    ok = segments_valid(space, pts[u], pts[v])
-    zero = np.zeros((n, 4))
-    from_rest = segments_valid(space, zero, pts)
-    to_goal = segments_valid(space, pts, np.broadcast_to(goal_psi, (n, 4)))
-    rest, goal = n, n + 1
-    rows = np.concatenate([u[ok], np.full(int(from_rest.sum()), rest), np.flatnonzero(to_goal)])
-    cols = np.concatenate([v[ok], np.flatnonzero(from_rest), np.full(int(to_goal.sum()), goal)])
-    G = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n + 2, n + 2)).tocsr()
-    G = G + G.T
-    _, pred = breadth_first_order(G, rest, directed=False, return_predecessors=True)
-    if pred[goal] < 0:
+    adj = csr_matrix((np.ones(2 * len(u), np.int8), (np.concatenate([u, v]), np.concatenate([v, u]))), shape=(n, n))
+    adj.sum_duplicates()
+    pred = np.full(n, -2, np.int64)  # -2 unseen, -1 joined to rest, else the previous node
+    seen_rest = segments_valid(space, np.zeros((n, 4)), pts)
+    pred[seen_rest] = -1
+    frontier = np.flatnonzero(seen_rest)
+    last = -1
+    while len(frontier):
+        to_goal = segments_valid(space, pts[frontier], np.broadcast_to(goal_psi, (len(frontier), 4)))
+        if to_goal.any():
+            last = int(frontier[np.argmax(to_goal)])
+            break
+        # the frontier's touching neighbours not reached yet, each edge tested once
+        starts, ends = adj.indptr[frontier], adj.indptr[frontier + 1]
+        counts = ends - starts
+        src = np.repeat(frontier, counts)
+        dst = adj.indices[np.repeat(ends - counts.cumsum(), counts) + np.arange(counts.sum())] if len(src) else src
+        new = pred[dst] == -2
+        src, dst = src[new], dst[new]
+        ok = segments_valid(space, pts[src], pts[dst]) if len(src) else np.zeros(0, bool)
+        src, dst = src[ok], dst[ok]
+        dst, first = np.unique(dst, return_index=True)  # the first valid edge reaching each new node
+        pred[dst] = src[first]
+        frontier = dst
+    if last < 0:
         return None
-    every = np.vstack([pts, np.zeros((1, 4)), goal_psi[None]])
-    chain, i = [], goal
+    chain, i = [goal_psi], last
     while i >= 0:
-        chain.append(i)
-        i = pred[i]
-    path = every[chain[::-1]]
-    path[0], path[-1] = 0.0, goal_psi
+        chain.append(pts[i])
+        i = int(pred[i])
+    chain.append(np.zeros(4))
+    path = np.array(chain[::-1])
     if not _polyline_valid(space, path):  # the batched and the scalar test agree; be sure
         return None
     return _shortcut(space, path)
