@@ -443,6 +443,7 @@ class _Octree:
         keep = (self.status[u] != _REMOVED) & (self.status[v] != _REMOVED)
         self.eu, self.ev = u[keep], v[keep]
         self.alive = np.ones(len(self.eu), bool)
+        self.witness_cache = {"pt": np.zeros((0, 4)), "state": np.zeros(0, np.int8)}  # see _roadmap_witness
 
     @property
     def created(self) -> int:
@@ -607,15 +608,31 @@ def _roadmap_witness(space, tree: _Octree, T: np.ndarray, goal_psi: np.ndarray) 
     from scipy.sparse import csr_matrix
 
     ids = tree.kept_leaves()
-    m, h = tree.geometry(tree.lev[ids], tree.ijk[ids])
-    offs = np.vstack([np.zeros(3), 0.5 * (2 * _CHILD - 1), 0.9 * (2 * _CHILD - 1)])
-    psi = ((m[:, None] + h[:, None, None] * offs[None]).reshape(-1, 3) @ T.T).reshape(len(ids), len(offs), 4)
-    slack = space.constraints(psi).min(axis=-1)
-    best = np.argmax(slack, axis=1)
-    has = slack[np.arange(len(ids)), best] >= 0
+    # each cell's point and whether rest sees it never change: computed once per cell, over all tries
+    cache = tree.witness_cache
+    if len(cache["pt"]) < len(tree.lev):
+        grow = len(tree.lev) - len(cache["pt"])
+        cache["pt"] = np.concatenate([cache["pt"], np.zeros((grow, 4))])
+        cache["state"] = np.concatenate([cache["state"], np.full(grow, -1, np.int8)])  # -1: not computed
+    todo = ids[cache["state"][ids] < 0]
+    if len(todo):
+        m, h = tree.geometry(tree.lev[todo], tree.ijk[todo])
+        offs = np.vstack([np.zeros(3), 0.5 * (2 * _CHILD - 1), 0.9 * (2 * _CHILD - 1)])
+        psi = ((m[:, None] + h[:, None, None] * offs[None]).reshape(-1, 3) @ T.T).reshape(len(todo), len(offs), 4)
+        slack = space.constraints(psi).min(axis=-1)
+        best = np.argmax(slack, axis=1)
+        ok = slack[np.arange(len(todo)), best] >= 0
+        cache["pt"][todo] = psi[np.arange(len(todo)), best]
+        cache["state"][todo] = 0  # 0: no valid point, 1: a point rest does not see, 2: a point rest sees
+        sees = np.zeros(len(todo), bool)
+        sees[ok] = segments_valid(space, np.zeros((int(ok.sum()), 4)), cache["pt"][todo[ok]])
+        cache["state"][todo[ok]] = np.where(sees[ok], 2, 1)
+    state = cache["state"][ids]
+    has = state > 0
     node = np.full(len(tree.lev), -1, np.int64)
     node[ids[has]] = np.arange(int(has.sum()))
-    pts = psi[np.arange(len(ids)), best][has]
+    pts = cache["pt"][ids[has]]
+    seen_rest = state[has] == 2
     n = len(pts)
     if n == 0:
         return None
@@ -625,7 +642,6 @@ def _roadmap_witness(space, tree: _Octree, T: np.ndarray, goal_psi: np.ndarray) 
     adj = csr_matrix((np.ones(2 * len(u), np.int8), (np.concatenate([u, v]), np.concatenate([v, u]))), shape=(n, n))
     adj.sum_duplicates()
     pred = np.full(n, -2, np.int64)  # -2 unseen, -1 joined to rest, else the previous node
-    seen_rest = segments_valid(space, np.zeros((n, 4)), pts)
     pred[seen_rest] = -1
     frontier = np.flatnonzero(seen_rest)
     last = -1
