@@ -18,7 +18,12 @@ Four measurements on the paper's ellipse (``examples/ellipse_hollow.toml``, 120 
 Times are wall seconds on this machine (shared: expect noise). BLAS runs single-threaded
 unless OPENBLAS_NUM_THREADS (or OMP_/MKL_NUM_THREADS) says otherwise.
 
-Run ``python benchmarks/bench_sweep.py [--quick] [--json FILE]``.
+``--verdicts`` measures only the whole map *with its verdicts* (the README's command: every
+node, 5 trials, budget 200, 2 workers): wall seconds, and CPU seconds of this process and its
+worker processes together (``resource.getrusage``; steadier than wall time on a busy machine),
+the verdict counts, and how many trials the certifier's pre-pass made unnecessary.
+
+Run ``python benchmarks/bench_sweep.py [--quick] [--verdicts] [--json FILE]``.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ import argparse
 import json
 import os
 import platform
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -79,6 +85,27 @@ def whole_map(scenario, workers: int = 2) -> dict:
             "trial_seconds": float(sum(r["seconds"] for r in rows))}
 
 
+def cpu_seconds() -> float:
+    """CPU seconds (user + system) of this process and of its finished children (the workers)."""
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+def verdict_map(scenario, workers: int = 2) -> dict:
+    """The whole map with a verdict for every placement: wall and CPU seconds, counts."""
+    with tempfile.TemporaryDirectory() as tmp:
+        store = Path(tmp) / "map.sqlite"
+        c0, t0 = cpu_seconds(), time.perf_counter()
+        run_sweep(scenario, store, SweepOptions(stride=1, trials=TRIALS), workers=workers)
+        seconds, cpu = time.perf_counter() - t0, cpu_seconds() - c0
+        s = summarize(store)
+        rows = read_rows(store)
+    skipped = sum(r["iterations"] is None for r in rows)
+    return {"seconds": seconds, "cpu_seconds": cpu, "pairs": s.candidates, "verdicts": s.verdicts,
+            "excluded": sum(s.excluded.values()), "by_planning": s.by_planning, "by_straight": s.by_straight,
+            "skipped_trials": skipped, "trials": len(rows), "trial_seconds": float(sum(r["seconds"] for r in rows))}
+
+
 def full_budget(scenario, pairs: list) -> dict:
     """One trial of each placement at the scenario's own budget: solved count."""
     sc = scenario
@@ -119,6 +146,7 @@ def line(name: str, m: dict) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="no reference map, smaller samples and rings")
+    ap.add_argument("--verdicts", action="store_true", help="only the whole map with its verdicts, wall and CPU time")
     ap.add_argument("--json", type=Path, help="also write the results here")
     args = ap.parse_args()
     base = fl.load_scenario(EXAMPLE)
@@ -126,6 +154,24 @@ def main() -> None:
     out: dict = {"fast": FAST, "reference": REFERENCE}
     print(f"fingerlift {fl.__version__}, Python {platform.python_version()}, {os.cpu_count()} cores, "
           f"BLAS threads {os.environ['OPENBLAS_NUM_THREADS']}")
+    if args.verdicts:
+        m = verdict_map(fast)
+        v = m["verdicts"]
+        non_excluded = m["pairs"] - m["excluded"]
+        print(f"\nthe whole map with verdicts: every node of the ellipse, {TRIALS} trials, budget "
+              f"{FAST['max_iterations']}, 2 workers")
+        print(f"   wall {m['seconds']:.1f} s, CPU {m['cpu_seconds']:.1f} s (this process and its workers)")
+        print(f"   verdicts: {v.get('planned', 0)} planned ({v.get('certificate_only', 0)} by the certifier only), "
+              f"{v.get('unreachable', 0)} proven unreachable, {v.get('unknown', 0)} unknown "
+              f"({100 * v.get('unknown', 0) / max(non_excluded, 1):.2f} % of {non_excluded} not excluded), "
+              f"{v.get('excluded', 0)} excluded")
+        print(f"   graspable by planning {m['by_planning']}, by straight squeeze {m['by_straight']}; "
+              f"{m['skipped_trials']} of {m['trials']} trials skipped (proven unreachable before them)")
+        print(f"   targets: < 180 s wall: {'PASS' if m['seconds'] < 180 else 'FAIL'}; "
+              f"< 360 CPU s (180 s on 2 idle cores): {'PASS' if m['cpu_seconds'] < 360 else 'FAIL'}")
+        if args.json:
+            args.json.write_text(json.dumps({"verdict_map": m}, indent=1))
+        return
 
     print(f"\n1. map: every node of the ellipse, {TRIALS} trials, 2 workers")
     m_fast = whole_map(fast)
