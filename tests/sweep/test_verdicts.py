@@ -160,4 +160,8 @@ def test_the_pre_pass_needs_the_sampling_box_inside_the_proven_box(swept):
     scenario, _ = swept
     assert HollowSweeper(scenario).prepass_applies()
     assert not HollowSweeper(scenario.replace(planner={"sample_scale": 2.75})).prepass_applies()
+    assert HollowSweeper(scenario.replace(planner={"sample_scale": 1.6})).prepass_applies()  # 2.1 <= 3
+    # in force coordinates the samples are cut to |q_i| <= 2 sample_scale |q_goal|
+    assert HollowSweeper(scenario.replace(planner={"coordinates": "force"})).prepass_applies()
+    assert not HollowSweeper(scenario.replace(planner={"coordinates": "force", "sample_scale": 1.6})).prepass_applies()
     assert not HollowSweeper(scenario.replace(mechanics={"model": "nonlinear"})).prepass_applies()

@@ -65,12 +65,22 @@ class HollowSweeper:
         self._certifier = None  # (pair, Certifier) of the last placement's pre-pass
 
     def prepass_applies(self) -> bool:
-        """Whether an unreachable verdict proves that every trial fails: linear mechanics, and the
-        planner's sampling box (centre q_goal / 2, half-width ``sample_scale`` |q_goal|, so
-        |q_i| <= (1/2 + sample_scale) |q_goal|), which holds every state of its tree, lies inside
-        the certifier's box |q_i| <= R |q_goal|."""
-        return (not_certifiable_reason(self.scenario) is None
-                and 0.5 + self.scenario.spec.planner.sample_scale <= self.CERTIFY_OPTIONS.box)
+        """Whether an unreachable verdict proves that every trial fails: linear mechanics, and every
+        state the planner can reach lies inside the certifier's box |q_i| <= R |q_goal|.
+
+        The tree holds rest, the goal and states on segments from tree states towards samples, so
+        it stays in any convex set holding those (in force coordinates z = A q too: A is linear).
+        In displacement coordinates the samples lie in the box of centre q_goal / 2 and half-width
+        ``sample_scale`` |q_goal|, so |q_i| <= (1/2 + sample_scale) |q_goal|; in force coordinates
+        they come from a box of forces cut to |q_i| <= 2 ``sample_scale`` |q_goal| (both lie inside
+        R = 3 with the default 1.5).
+        """
+        if not_certifiable_reason(self.scenario) is not None:
+            return False
+        planner = self.scenario.spec.planner
+        scale = planner.sample_scale
+        reach = 2.0 * scale if planner.coordinates == "force" else 0.5 + scale
+        return reach <= self.CERTIFY_OPTIONS.box
 
     def certifier(self, pair: tuple[int, int]) -> "Certifier":
         """The certifier of a placement (kept for the last placement, so that the pre-pass's search
