@@ -52,6 +52,16 @@ Verdicts (table ``verdicts``, one row per placement)
     ``exact_ok`` says whether a planned placement's plan survives the exact-mechanics check
     (plan.json's ``nonlinear.ok``; :mod:`~fingerlift.sweep.exact_column`); NULL otherwise.
 
+    Proven-impossible placements cost no trial: under the linear model each placement that is
+    not excluded first goes to the certifier with a small budget of cells
+    (``HollowSweeper.PREPASS_CELLS``); when that proves it unreachable, no trial can plan (the
+    planner never leaves the proven box), so the trials are not run and their rows record
+    ``planned`` 0, ``straight`` 0, ``iterations`` NULL and ``seconds`` 0. Otherwise the trials
+    run, and if all fail the same search continues up to the full budget. The search is
+    deterministic and counted in cells, not seconds, so the verdicts, and which trials are
+    skipped, depend neither on the machine nor on its load, and are those of a sweep that ran
+    every trial first.
+
 Under exact mechanics (``[mechanics] model = "nonlinear"``, ``fingerlift sweep --mechanics
 nonlinear``)
     only the ``support`` rule excludes (no-lift-off and isolated-start are facts of the linear

@@ -47,6 +47,13 @@ class TrialRow(NamedTuple):
     When trial 0 of a ring placement reaches the goal from rest in one segment, the planner has
     drawn no random number, so every trial plans the same: the other trials repeat its row
     with ``seconds`` 0.
+
+    When the certifier's pre-pass proves a ring placement unreachable before its trials
+    (:class:`~fingerlift.sweep.sweepers.HollowSweeper`), no trial runs, since none can plan: every
+    trial's row has ``planned`` 0, ``straight`` 0, the goals (``work``, ``goal_*``,
+    ``straight_work``) as any trial records them, ``segments`` and ``min_margin`` NULL,
+    ``iterations`` NULL (the planner did not run; 0 would mean it ran and drew no sample) and
+    ``seconds`` 0 (the certifier's time is in the placement's ``verdicts`` row).
     """
 
     finger1: int
@@ -61,9 +68,9 @@ class TrialRow(NamedTuple):
     goal_2y: float | None
     straight_work: float | None  # least work of a lift-off reachable by a straight squeeze
     segments: int | None  # segments of the post-processed path
-    iterations: int | None  # planner iterations (samples drawn)
+    iterations: int | None  # planner iterations (samples drawn); NULL: the trial was not run (proven unreachable)
     min_margin: float | None  # least cone margin along the path (rad), exact
-    seconds: float  # wall time of the trial (0 when it repeats trial 0, see below): not reproducible
+    seconds: float  # wall time of the trial (0 when it repeats trial 0 or was not run, see below): not reproducible
 
 
 #: Columns whose values are reproducible (everything but the timing).

@@ -1,4 +1,9 @@
-"""The sweep store: SQLite tables ``meta``, ``results`` and ``excluded``, created or resumed.
+"""The sweep store: SQLite tables ``meta``, ``results``, ``excluded`` and ``verdicts``, created or resumed.
+
+``results`` holds one row per (placement, trial) (:class:`~fingerlift.sweep.rows.TrialRow`
+describes the columns). A trial that was not run because the certifier proved the placement
+unreachable before any trial has ``iterations`` NULL and ``seconds`` 0, with ``planned`` and
+``straight`` 0 and the goals filled in as usual.
 
 The store is written as results arrive, one transaction per batch of placements, with
 ``INSERT OR IGNORE`` under ``UNIQUE(finger1, finger2, trial)``, in WAL mode: a run killed at
