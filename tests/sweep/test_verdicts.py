@@ -165,3 +165,26 @@ def test_the_pre_pass_needs_the_sampling_box_inside_the_proven_box(swept):
     assert HollowSweeper(scenario.replace(planner={"coordinates": "force"})).prepass_applies()
     assert not HollowSweeper(scenario.replace(planner={"coordinates": "force", "sample_scale": 1.6})).prepass_applies()
     assert not HollowSweeper(scenario.replace(mechanics={"model": "nonlinear"})).prepass_applies()
+
+
+def test_a_failing_pre_pass_leaves_the_trials_and_the_verdict_as_before(swept, monkeypatch):
+    """A numerical failure of the certifier does not exclude the placement: its trials run, and its
+    verdict is 'unknown' naming the failure (what the sweep did before it had a pre-pass)."""
+    from fingerlift.hollow import certify
+
+    scenario, store = swept
+    pair = next((v["finger1"], v["finger2"]) for v in read_verdicts(store) if v["verdict"] == "unreachable")
+
+    def broken(self, max_cells=None):
+        raise ArithmeticError("broken on purpose")
+
+    monkeypatch.setattr(certify.Certifier, "run", broken)
+    sweeper = HollowSweeper(scenario)
+    rows, excluded = sweeper.placement(pair, 2)
+    assert excluded is None and len(rows) == 2 and all(r.iterations is not None and not r.planned for r in rows)
+    from fingerlift.sweep.sweepers import run_batch  # the worker's handling of a failing verdict
+    from fingerlift.sweep.rows import SweepTask, canonical_json
+
+    result = run_batch(SweepTask(canonical_json(scenario.to_dict()), 2, (pair,)))
+    assert result.exclusions == () and len(result.rows) == 2
+    assert result.verdicts[0].verdict == "unknown" and "broken on purpose" in result.verdicts[0].detail

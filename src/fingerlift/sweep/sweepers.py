@@ -133,7 +133,7 @@ class HollowSweeper:
         if start_is_isolated(space):
             return [], Exclusion(*pair, "isolated-start", "every finger motion from rest pushes a force out of its "
                                  "narrowed friction cone at once: no path leaves the resting state")
-        if self.prepass_applies() and self.certifier(pair).run(self.PREPASS_CELLS).verdict == UNREACHABLE:
+        if self.prepass_applies() and self._prepass(pair) == UNREACHABLE:
             return self._skipped_trials(pair, trials, goal, straight_goal), None
         margins: dict = {}  # trials often find the same path (always [0, goal] when straight)
         first = self._trial(pair, 0, space, (goal, straight_goal), margins)
@@ -142,6 +142,16 @@ class HollowSweeper:
             return [first] + [first._replace(trial=t, seconds=0.0) for t in range(1, trials)], None
         return [first] + [self._trial(pair, trial, space, (goal, straight_goal), margins)
                           for trial in range(1, trials)], None
+
+    def _prepass(self, pair) -> str | None:
+        """The pre-pass's verdict, or None when the certifier fails numerically: then the trials run
+        as usual and :meth:`verdict` meets the failure again (an 'unknown' row naming it), as
+        without a pre-pass."""
+        try:
+            return self.certifier(pair).run(self.PREPASS_CELLS).verdict
+        except NUMERICAL_ERRORS:
+            self._certifier = None
+            return None
 
     @staticmethod
     def _skipped_trials(pair, trials: int, goal, straight_goal) -> list[TrialRow]:
