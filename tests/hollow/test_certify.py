@@ -34,7 +34,8 @@ from fingerlift.hollow.goal import least_work_goal
 from fingerlift.hollow.motion import check_segment, segments_valid
 from fingerlift.hollow.planner import plan_path
 
-FAST = CertifyOptions(max_seconds=1.0)
+# a budget of cells, not seconds: the verdicts the tests expect must not depend on the machine's load
+FAST = CertifyOptions(max_seconds=np.inf, max_cells=30_000)
 
 
 @cache
