@@ -300,6 +300,15 @@ class _Forms:
         lo = np.where((a > 0) & (ap < 2 * a), vert, a - ap)
         return g + lo.sum(axis=-1) - off, g + up.sum(axis=-1) + off
 
+    @staticmethod
+    def upper(g, p, a, off):
+        """The upper bound of :meth:`bounds` alone (the same arithmetic)."""
+        ap = np.abs(p)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            vert = -p * p / (4 * a)
+        up = np.where((a < 0) & (ap < -2 * a), vert, a + ap)
+        return g + up.sum(axis=-1) + off
+
     def classify(self, m: np.ndarray, h: np.ndarray):
         """Status (n,) and proofs (n, 3) of cells with centres m (n, 3) and half-widths h (n,)."""
         n = len(m)
@@ -322,45 +331,53 @@ class _Forms:
             self._combinations(rest, g, p, a, off, lo, up, status, proofs)
         return status, proofs
 
-    #: Pairs are tried among this many constraints per cell.
-    TOP = 8
-
     def _combinations(self, rest, g, p, a, off, lo, up, status, proofs):
         """Try lambda g_j + (1 - lambda) g_k < -rtol on the whole cell for pairs that both may fail."""
         r = self.rtol
         cand = lo[rest] < -r  # (m, 8): constraints not surely satisfied
-        # the most promising: the TOP constraints with the lowest centre value relative to their range
-        rel = np.where(cand, g[rest] / np.maximum(up[rest] - lo[rest], 1e-300), np.inf)
-        rank = np.argsort(np.argsort(rel, axis=1), axis=1)
-        cand &= rank < self.TOP
+        gr = g[rest]
         jj, kk = _PAIRS[:, 0], _PAIRS[:, 1]
-        use = cand[:, jj] & cand[:, kk]  # (m, 28)
+        # any combination is at least min(g_j, g_k) at the centre: unless one of them is < -rtol there,
+        # no lambda can succeed (a filter only: it skips pairs the test below would reject)
+        use = cand[:, jj] & cand[:, kk] & (np.minimum(gr[:, jj], gr[:, kk]) < -r)  # (m, 28)
         rows, pairs = np.nonzero(use)
         if not len(rows):
             return
         cells = rest[rows]
         j, k = jj[pairs], kk[pairs]
-        s_j = np.maximum(up[cells, j] - lo[cells, j], 1e-300)
-        s_k = np.maximum(up[cells, k] - lo[cells, k], 1e-300)
+        nc = g.shape[1]
+        fj, fk = cells * nc + j, cells * nc + k  # flat indices of (cell, constraint)
+        gf, lof, upf, offf = g.ravel(), lo.ravel(), up.ravel(), off.ravel()
+        pf, af = p.reshape(-1, p.shape[-1]), a.reshape(-1, a.shape[-1])
+        s_j = np.maximum(upf[fj] - lof[fj], 1e-300)
+        s_k = np.maximum(upf[fk] - lof[fk], 1e-300)
         lam = _LAMBDAS[None, :] / s_j[:, None]
         lam = lam / (lam + (1 - _LAMBDAS[None, :]) / s_k[:, None])  # (t, L): weights of the normalized pair
         mu = 1.0 - lam
-        comb = lambda x: lam[..., None] * x[cells, j][:, None] + mu[..., None] * x[cells, k][:, None]
-        gc = lam * g[cells, j][:, None] + mu * g[cells, k][:, None]
-        pc, ac = comb(p), comb(a)
-        # cross terms: |lambda Q_j + (1 - lambda) Q_k|_ik <= lambda |Q_j|_ik + (1 - lambda) |Q_k|_ik
-        offc = lam * off[cells, j][:, None] + mu * off[cells, k][:, None]
-        _, upc = self.bounds(gc, pc, ac, offc)
-        allow = lam * self.allow[j][:, None] + mu * self.allow[k][:, None] + 64 * _EPS * (
-            np.abs(gc) + np.abs(pc).sum(-1) + np.abs(ac).sum(-1) + offc)
-        ok = upc + allow < -r  # (t, L)
+        gc = lam * gf[fj][:, None] + mu * gf[fk][:, None]
+        # the bound is at least the combination's centre value: only (row, lambda) where that is < -rtol
+        # can succeed (a filter only; those kept are tested exactly as before), one lambda at a time
+        ok = np.zeros(lam.shape, bool)
+        for L in range(lam.shape[1]):
+            t = np.flatnonzero(gc[:, L] < -r)
+            if not len(t):
+                continue
+            x, y, tj, tk = lam[t, L], mu[t, L], fj[t], fk[t]
+            gx = gc[t, L]
+            pc = x[:, None] * pf[tj] + y[:, None] * pf[tk]
+            ac = x[:, None] * af[tj] + y[:, None] * af[tk]
+            # cross terms: |lambda Q_j + (1 - lambda) Q_k|_ik <= lambda |Q_j|_ik + (1 - lambda) |Q_k|_ik
+            offc = x * offf[tj] + y * offf[tk]
+            upc = self.upper(gx, pc, ac, offc)
+            allow = x * self.allow[j[t]] + y * self.allow[k[t]] + 64 * _EPS * (
+                np.abs(gx) + np.abs(pc).sum(-1) + np.abs(ac).sum(-1) + offc)
+            ok[t, L] = upc + allow < -r
         hit = ok.any(axis=1)
         if not hit.any():
             return
         best = np.argmax(ok, axis=1)
         t = np.flatnonzero(hit)
-        cells_hit = cells[t]
-        first = np.unique(cells_hit, return_index=True)[1]
+        first = np.unique(cells[t], return_index=True)[1]  # the first pair (in order) that removes the cell
         t = t[first]
         c = cells[t]
         status[c] = _REMOVED
@@ -426,6 +443,7 @@ class _Octree:
         keep = (self.status[u] != _REMOVED) & (self.status[v] != _REMOVED)
         self.eu, self.ev = u[keep], v[keep]
         self.alive = np.ones(len(self.eu), bool)
+        self.witness_cache = {"pt": np.zeros((0, 4)), "state": np.zeros(0, np.int8)}  # see _roadmap_witness
 
     @property
     def created(self) -> int:
@@ -581,50 +599,211 @@ def _roadmap_witness(space, tree: _Octree, T: np.ndarray, goal_psi: np.ndarray) 
 
     Each kept leaf contributes its most interior valid candidate point (centre, children's
     centres, points near the corners); touching cells' points are joined when the segment between
-    them is exactly valid, rest and the goal to every point they see (batched exact tests). The
-    shortest chain of hops from rest to the goal is shortcut.
+    them is exactly valid, rest to every point it sees, every point to the goal when it sees it.
+    The graph is searched breadth first from rest, testing the segments (batched exact tests)
+    only as the search reaches them, one frontier at a time: the goal is found exactly when it is
+    connected to rest in the whole graph, at the cost of the segments of rest's part alone (where
+    no path exists, rest's part is small). The chain of hops found is shortcut.
     """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import breadth_first_order
+    from scipy.sparse import csr_matrix
 
     ids = tree.kept_leaves()
-    m, h = tree.geometry(tree.lev[ids], tree.ijk[ids])
-    offs = np.vstack([np.zeros(3), 0.5 * (2 * _CHILD - 1), 0.9 * (2 * _CHILD - 1)])
-    psi = ((m[:, None] + h[:, None, None] * offs[None]).reshape(-1, 3) @ T.T).reshape(len(ids), len(offs), 4)
-    slack = space.constraints(psi).min(axis=-1)
-    best = np.argmax(slack, axis=1)
-    has = slack[np.arange(len(ids)), best] >= 0
+    # each cell's point and whether rest sees it never change: computed once per cell, over all tries
+    cache = tree.witness_cache
+    if len(cache["pt"]) < len(tree.lev):
+        grow = len(tree.lev) - len(cache["pt"])
+        cache["pt"] = np.concatenate([cache["pt"], np.zeros((grow, 4))])
+        cache["state"] = np.concatenate([cache["state"], np.full(grow, -1, np.int8)])  # -1: not computed
+    todo = ids[cache["state"][ids] < 0]
+    if len(todo):
+        m, h = tree.geometry(tree.lev[todo], tree.ijk[todo])
+        offs = np.vstack([np.zeros(3), 0.5 * (2 * _CHILD - 1), 0.9 * (2 * _CHILD - 1)])
+        psi = ((m[:, None] + h[:, None, None] * offs[None]).reshape(-1, 3) @ T.T).reshape(len(todo), len(offs), 4)
+        slack = space.constraints(psi).min(axis=-1)
+        best = np.argmax(slack, axis=1)
+        ok = slack[np.arange(len(todo)), best] >= 0
+        cache["pt"][todo] = psi[np.arange(len(todo)), best]
+        cache["state"][todo] = 0  # 0: no valid point, 1: a point rest does not see, 2: a point rest sees
+        sees = np.zeros(len(todo), bool)
+        sees[ok] = segments_valid(space, np.zeros((int(ok.sum()), 4)), cache["pt"][todo[ok]])
+        cache["state"][todo[ok]] = np.where(sees[ok], 2, 1)
+    state = cache["state"][ids]
+    has = state > 0
     node = np.full(len(tree.lev), -1, np.int64)
     node[ids[has]] = np.arange(int(has.sum()))
-    pts = psi[np.arange(len(ids)), best][has]
+    pts = cache["pt"][ids[has]]
+    seen_rest = state[has] == 2
     n = len(pts)
     if n == 0:
         return None
     u, v = node[tree.eu[tree.alive]], node[tree.ev[tree.alive]]
     keep = (u >= 0) & (v >= 0)
     u, v = u[keep], v[keep]
-    ok = segments_valid(space, pts[u], pts[v])
-    zero = np.zeros((n, 4))
-    from_rest = segments_valid(space, zero, pts)
-    to_goal = segments_valid(space, pts, np.broadcast_to(goal_psi, (n, 4)))
-    rest, goal = n, n + 1
-    rows = np.concatenate([u[ok], np.full(int(from_rest.sum()), rest), np.flatnonzero(to_goal)])
-    cols = np.concatenate([v[ok], np.flatnonzero(from_rest), np.full(int(to_goal.sum()), goal)])
-    G = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n + 2, n + 2)).tocsr()
-    G = G + G.T
-    _, pred = breadth_first_order(G, rest, directed=False, return_predecessors=True)
-    if pred[goal] < 0:
+    adj = csr_matrix((np.ones(2 * len(u), np.int8), (np.concatenate([u, v]), np.concatenate([v, u]))), shape=(n, n))
+    adj.sum_duplicates()
+    pred = np.full(n, -2, np.int64)  # -2 unseen, -1 joined to rest, else the previous node
+    pred[seen_rest] = -1
+    frontier = np.flatnonzero(seen_rest)
+    last = -1
+    while len(frontier):
+        to_goal = segments_valid(space, pts[frontier], np.broadcast_to(goal_psi, (len(frontier), 4)))
+        if to_goal.any():
+            last = int(frontier[np.argmax(to_goal)])
+            break
+        # the frontier's touching neighbours not reached yet, each edge tested once
+        starts, ends = adj.indptr[frontier], adj.indptr[frontier + 1]
+        counts = ends - starts
+        src = np.repeat(frontier, counts)
+        dst = adj.indices[np.repeat(ends - counts.cumsum(), counts) + np.arange(counts.sum())] if len(src) else src
+        new = pred[dst] == -2
+        src, dst = src[new], dst[new]
+        ok = segments_valid(space, pts[src], pts[dst]) if len(src) else np.zeros(0, bool)
+        src, dst = src[ok], dst[ok]
+        dst, first = np.unique(dst, return_index=True)  # the first valid edge reaching each new node
+        pred[dst] = src[first]
+        frontier = dst
+    if last < 0:
         return None
-    every = np.vstack([pts, np.zeros((1, 4)), goal_psi[None]])
-    chain, i = [], goal
+    chain, i = [goal_psi], last
     while i >= 0:
-        chain.append(i)
-        i = pred[i]
-    path = every[chain[::-1]]
-    path[0], path[-1] = 0.0, goal_psi
+        chain.append(pts[i])
+        i = int(pred[i])
+    chain.append(np.zeros(4))
+    path = np.array(chain[::-1])
     if not _polyline_valid(space, path):  # the batched and the scalar test agree; be sure
         return None
     return _shortcut(space, path)
+
+
+class Certifier:
+    """A resumable :func:`certify`: :meth:`run` searches until a verdict or its cell budget, and a
+    later :meth:`run` with a larger budget continues where the last one stopped.
+
+    The search is deterministic (no random numbers, no clock unless ``max_seconds`` is finite), so
+    runs with budgets n_1 < n_2 < ... of one Certifier take exactly the steps of one run with the
+    last budget and end with its verdict. A sweep uses this to decide most unreachable placements
+    with a small budget before any RRT trial, and to finish the others only when every trial failed.
+
+    Parameters
+    ----------
+    space : HollowCSpace
+        The placement's C-space (linear mechanics).
+    goal : Goal, optional
+        Its :func:`~fingerlift.goal.least_work_goal` (computed when omitted).
+    options : CertifyOptions, optional
+    """
+
+    def __init__(self, space, goal=None, options: CertifyOptions | None = None):
+        self.space, self.opts = space, options or CertifyOptions()
+        self.seconds = 0.0  # wall time spent in runs so far (s)
+        self.verdict: Verdict | None = None  # set once decided (reachable or unreachable)
+        self.tree = None
+        t0 = time.perf_counter()
+        self.goal = least_work_goal(space) if goal is None else goal
+        self._base = dict(box=float(self.opts.box), rtol=float(space.rtol))
+        try:
+            self._start()
+        finally:
+            self.seconds += time.perf_counter() - t0
+
+    def _start(self) -> None:
+        space, opts, goal = self.space, self.opts, self.goal
+        if not goal.feasible:
+            self.verdict = Verdict(UNKNOWN, f"no goal: {goal.reason}", **self._base)
+            return
+        goal_psi = self.goal_psi = np.asarray(goal.psi, float)
+        witness = _cheap_witness(space, goal_psi)
+        if witness is not None:
+            self.verdict = Verdict(REACHABLE, f"a witness path of {len(witness) - 1} exactly valid segment(s)",
+                                   path=witness, found_by="straight" if len(witness) == 2 else "cone", **self._base)
+            return
+        U = space.U
+        self.q_goal = U.T @ goal_psi
+        try:
+            self.P, self.half = cell_coordinates(space, self.q_goal, opts.box)
+        except (ArithmeticError, np.linalg.LinAlgError) as exc:
+            self.verdict = Verdict(UNKNOWN, f"not certifiable: {exc}", **self._base)
+            return
+        Q, b, c = space.quadratic_forms
+        self.T = U @ self.P
+        forms = _Forms(*transformed_forms(Q, b, self.T, c), space.rtol)
+        forms.P, forms.r = self.P, self.half
+        self.w_goal = np.linalg.solve(self.P, self.q_goal)
+        tree = self.tree = _Octree(forms, opts.start_level)
+        self.tries, self.next_try = 0, 0
+        self.slack = 1e-9 * (1 + np.abs(self.w_goal).max())
+        # rest and the goal are close in w: split the mixed cells holding either until no cell holds both
+        # (every chain runs through them; no need to search for chains meanwhile)
+        while True:
+            starts = tree.containing(np.zeros(3))
+            goals = tree.containing(self.w_goal, self.slack)
+            both = np.intersect1d(starts, goals)
+            both = both[(tree.status[both] == _MIXED) & (tree.lev[both] < opts.max_level)]
+            if not len(both):
+                break
+            ends = np.union1d(starts, goals)
+            tree.split(ends[tree.lev[ends] < opts.max_level])
+
+    @property
+    def cells(self) -> int:
+        """Cells created so far (count)."""
+        return 0 if self.tree is None else self.tree.created
+
+    def run(self, max_cells: int | None = None) -> Verdict:
+        """Search on until a verdict, ``max_cells`` cells (default: the options') or the options'
+        ``max_seconds`` (counted over all runs). A decided verdict is returned again unchanged."""
+        if self.verdict is not None and self.verdict.verdict != UNKNOWN or self.tree is None:
+            return self._stamp(self.verdict)
+        t0 = time.perf_counter()
+        try:
+            v = self._search(self.opts.max_cells if max_cells is None else int(max_cells), t0)
+        finally:
+            self.seconds += time.perf_counter() - t0
+        if v.verdict != UNKNOWN:
+            self.verdict = v
+        return self._stamp(v)
+
+    def _stamp(self, v: Verdict) -> Verdict:
+        v.cells, v.seconds = self.cells, self.seconds
+        return v
+
+    def _search(self, max_cells: int, t0: float) -> Verdict:
+        space, opts, tree = self.space, self.opts, self.tree
+        spent = self.seconds
+
+        def stop(verdict, reason, **kw):
+            return Verdict(verdict, reason, **self._base, **kw)
+
+        while True:
+            starts = tree.containing(np.zeros(3))
+            goals = tree.containing(self.w_goal, self.slack)
+            if not len(goals):  # cannot happen for a valid goal inside the box: be honest rather than claim a proof
+                return stop(UNKNOWN, "the goal lies in no kept cell (outside the box or invalid)")
+            chain, on = _chains(tree, starts, goals) if len(starts) else (None, None)
+            if chain is None:
+                cert = _certificate(space, tree, self.P, self.half, self.q_goal, opts)
+                return stop(UNREACHABLE, f"no path exists: no continuous path of valid states from rest to the goal "
+                            f"inside |q_i| <= {opts.box:g} |q_goal| (rtol {space.rtol:g}, linear model)",
+                            certificate=cert)
+            if self.tries < opts.witness_tries and tree.created >= self.next_try:
+                self.tries += 1
+                self.next_try = 3 * tree.created
+                path = _roadmap_witness(space, tree, self.T, self.goal_psi)
+                if path is not None:
+                    return stop(REACHABLE, f"a witness path of {len(path) - 1} exactly valid segments through "
+                                f"{len(chain)} cells", path=path, found_by="cells")
+            can = np.flatnonzero(on & tree.leaf & (tree.status == _MIXED) & (tree.lev < opts.max_level))
+            if len(can) > opts.max_split:  # a plateau of equally cheap chains: the found chain and the largest cells
+                chain_mixed = [u for u in chain if tree.status[u] == _MIXED and tree.lev[u] < opts.max_level]
+                big = can[np.argsort(tree.lev[can], kind="stable")[:opts.max_split]]
+                can = np.union1d(big, np.asarray(chain_mixed, np.int64))
+            if not len(can):
+                return stop(UNKNOWN, f"budget exhausted: cells at the finest level ({opts.max_level}) on every chain")
+            if tree.created + 8 * len(can) > max_cells:
+                return stop(UNKNOWN, f"budget exhausted: {tree.created} cells (max_cells {max_cells})")
+            if spent + time.perf_counter() - t0 > opts.max_seconds:
+                return stop(UNKNOWN, f"budget exhausted: {opts.max_seconds:g} s")
+            tree.split(can)
 
 
 def certify(space, goal=None, options: CertifyOptions | None = None) -> Verdict:
@@ -642,75 +821,7 @@ def certify(space, goal=None, options: CertifyOptions | None = None) -> Verdict:
     -------
     Verdict
     """
-    opts = options or CertifyOptions()
-    t0 = time.perf_counter()
-    goal = least_work_goal(space) if goal is None else goal
-    base = dict(box=float(opts.box), rtol=float(space.rtol))
-    if not goal.feasible:
-        return Verdict(UNKNOWN, f"no goal: {goal.reason}", seconds=time.perf_counter() - t0, **base)
-    goal_psi = np.asarray(goal.psi, float)
-    witness = _cheap_witness(space, goal_psi)
-    if witness is not None:
-        return Verdict(REACHABLE, f"a witness path of {len(witness) - 1} exactly valid segment(s)", path=witness,
-                       seconds=time.perf_counter() - t0, found_by="straight" if len(witness) == 2 else "cone", **base)
-    U = space.U
-    q_goal = U.T @ goal_psi
-    try:
-        P, half = cell_coordinates(space, q_goal, opts.box)
-    except (ArithmeticError, np.linalg.LinAlgError) as exc:
-        return Verdict(UNKNOWN, f"not certifiable: {exc}", seconds=time.perf_counter() - t0, **base)
-    Q, b, c = space.quadratic_forms
-    T = U @ P
-    forms = _Forms(*transformed_forms(Q, b, T, c), space.rtol)
-    forms.P, forms.r = P, half
-    w_goal = np.linalg.solve(P, q_goal)
-    tree = _Octree(forms, opts.start_level)
-    tries, next_try = 0, 0
-    slack = 1e-9 * (1 + np.abs(w_goal).max())
-    # rest and the goal are close in w: split the mixed cells holding either until no cell holds both
-    # (every chain runs through them; no need to search for chains meanwhile)
-    while True:
-        starts = tree.containing(np.zeros(3))
-        goals = tree.containing(w_goal, slack)
-        both = np.intersect1d(starts, goals)
-        both = both[(tree.status[both] == _MIXED) & (tree.lev[both] < opts.max_level)]
-        if not len(both):
-            break
-        tree.split(np.union1d(starts, goals)[tree.lev[np.union1d(starts, goals)] < opts.max_level])
-
-    def stop(verdict, reason, **kw):
-        return Verdict(verdict, reason, cells=tree.created, seconds=time.perf_counter() - t0, **base, **kw)
-
-    while True:
-        starts = tree.containing(np.zeros(3))
-        goals = tree.containing(w_goal, slack)
-        if not len(goals):  # cannot happen for a valid goal inside the box: be honest rather than claim a proof
-            return stop(UNKNOWN, "the goal lies in no kept cell (outside the box or invalid)")
-        chain, on = _chains(tree, starts, goals) if len(starts) else (None, None)
-        if chain is None:
-            cert = _certificate(space, tree, P, half, q_goal, opts)
-            return stop(UNREACHABLE, f"no path exists: no continuous path of valid states from rest to the goal "
-                        f"inside |q_i| <= {opts.box:g} |q_goal| (rtol {space.rtol:g}, linear model)",
-                        certificate=cert)
-        if tries < opts.witness_tries and tree.created >= next_try:
-            tries += 1
-            next_try = 3 * tree.created
-            path = _roadmap_witness(space, tree, T, goal_psi)
-            if path is not None:
-                return stop(REACHABLE, f"a witness path of {len(path) - 1} exactly valid segments through "
-                            f"{len(chain)} cells", path=path, found_by="cells")
-        can = np.flatnonzero(on & tree.leaf & (tree.status == _MIXED) & (tree.lev < opts.max_level))
-        if len(can) > opts.max_split:  # a plateau of equally cheap chains: the found chain and the largest cells
-            chain_mixed = [u for u in chain if tree.status[u] == _MIXED and tree.lev[u] < opts.max_level]
-            big = can[np.argsort(tree.lev[can], kind="stable")[:opts.max_split]]
-            can = np.union1d(big, np.asarray(chain_mixed, np.int64))
-        if not len(can):
-            return stop(UNKNOWN, f"budget exhausted: cells at the finest level ({opts.max_level}) on every chain")
-        if tree.created + 8 * len(can) > opts.max_cells:
-            return stop(UNKNOWN, f"budget exhausted: {tree.created} cells (max_cells {opts.max_cells})")
-        if time.perf_counter() - t0 > opts.max_seconds:
-            return stop(UNKNOWN, f"budget exhausted: {opts.max_seconds:g} s")
-        tree.split(can)
+    return Certifier(space, goal, options).run()
 
 
 def _certificate(space, tree: _Octree, P, half, q_goal, opts) -> Certificate:
@@ -760,7 +871,8 @@ def certify_scenario(scenario, options: CertifyOptions | None = None):
 
 
 def placement_verdict(space, goal, planned: bool, straight: bool = False,
-                      options: CertifyOptions | None = None) -> tuple[str, str, str]:
+                      options: CertifyOptions | None = None, certifier: Certifier | None = None
+                      ) -> tuple[str, str, str]:
     """One row of a sweep's ``verdicts`` table for a placement that is not excluded.
 
     Parameters
@@ -770,6 +882,12 @@ def placement_verdict(space, goal, planned: bool, straight: bool = False,
         Some trial of the sweep planned it.
     straight : bool
         The straight squeeze from rest to the goal is valid.
+    options : CertifyOptions, optional
+        The certifier's options (its ``max_cells`` is the budget).
+    certifier : Certifier, optional
+        A :class:`Certifier` of this space and goal that already ran with a smaller budget (a
+        sweep's pre-pass): it is continued up to ``options.max_cells`` rather than started afresh,
+        which gives the same verdict (the search is deterministic).
 
     Returns
     -------
@@ -780,7 +898,9 @@ def placement_verdict(space, goal, planned: bool, straight: bool = False,
     """
     if planned:
         return "planned", "straight" if straight else "rrt", "planned by the sweep's trials"
-    v = certify(space, goal, options)
+    if certifier is None:
+        certifier = Certifier(space, goal, options)
+    v = certifier.run((options or CertifyOptions()).max_cells)
     if v.verdict == REACHABLE:
         return "planned", "certificate", f"{v.reason} ({v.cells} cells, {v.seconds:.3g} s)"
     if v.verdict == UNREACHABLE:
