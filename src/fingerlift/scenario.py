@@ -246,6 +246,13 @@ class Scenario:
         Indices into ``outline`` of the two finger contacts, in scenario order.
     support_nodes : tuple of int or None
         Hollow only: indices into ``outline`` of the two table supports.
+    finger_outline : (k, 2) ndarray
+        The outline whose nodes the fingers snap to (m, table frame): ``outline`` itself, except
+        for a graded solid (``[object] grading``), where it is the coarse outline of ``nodes``
+        equally spaced nodes (``outline`` is then graded toward the fingers, so it depends on
+        where they are). Sweeps place their fingers on its nodes.
+    finger_outline_nodes : tuple of int
+        Indices into ``finger_outline`` of the two finger contacts (``finger_nodes`` unless graded).
     """
 
     def __init__(self, spec: ScenarioModel, source: str | None = None):
@@ -438,6 +445,7 @@ class Scenario:
         if self.support_nodes is not None and set(fingers) & set(self.support_nodes):
             raise self._error("a finger snaps to a support node", "grasp.fingers")
         self.finger_nodes = tuple(fingers)
+        self.finger_outline, self.finger_outline_nodes = self.outline, self.finger_nodes
         self.grading = None
         if o.kind == "solid":
             if o.grading:

@@ -109,10 +109,13 @@ def test_grading_keys_are_solid_only():
     assert err.value.key == "object.grading"
 
 
-def test_a_sweep_refuses_a_graded_mesh(tmp_path):
-    from fingerlift.sweep import run_sweep
-
+def test_fingers_snap_to_the_coarse_outline():
+    """A graded solid keeps the coarse outline its fingers snap to (sweeps place fingers on its
+    nodes); the graded outline holds both finger points as nodes."""
+    plain = Scenario.from_dict(solid())
     sc = Scenario.from_dict(solid(object={"grading": True}))
-    with pytest.raises(ScenarioError) as err:
-        run_sweep(sc, tmp_path / "store.sqlite")
-    assert err.value.key == "object.grading"
+    assert plain.finger_outline is plain.outline and plain.finger_outline_nodes == plain.finger_nodes
+    assert np.array_equal(sc.finger_outline, plain.outline) and sc.finger_outline_nodes == plain.finger_nodes
+    assert len(sc.outline) > len(sc.finger_outline)
+    d = sc.outline[list(sc.finger_nodes)] - sc.finger_outline[list(sc.finger_outline_nodes)]
+    assert np.allclose(d[:, 0], 0, atol=1e-7 * sc.size) and abs(d[0, 1] - d[1, 1]) <= 1e-7 * sc.size
