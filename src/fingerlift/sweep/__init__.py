@@ -75,6 +75,13 @@ stiffness, gravity load and resting state) is done once per object per worker pr
 per placement the reduced model and the two goals (deterministic) are built once and shared
 by its trials.
 
+Solids on a mesh graded toward the contacts (``[object] grading``)
+    The mesh depends on where the fingers are, so the candidate nodes are those of the coarse
+    outline the fingers snap to (``scenario.finger_outline``, ``nodes`` equally spaced nodes),
+    and each placement is graded, meshed, condensed and put to rest once, in its worker; its
+    trials share that. Each placement is planned as ``fingerlift plan`` plans the scenario with
+    its fingers there.
+
 The store is written as results arrive, one transaction per batch of placements, with
 ``INSERT OR IGNORE`` under ``UNIQUE(finger1, finger2, trial)``, in WAL mode: a run killed at
 any moment loses only the batches in flight, and rerunning the same command resumes. The

@@ -1,6 +1,7 @@
 """Placements: the candidate finger pairs, the table rule and each trial's seed.
 
-Finger 1 is the lower node index of the pair. Trial ``t`` of placement ``(i, j)`` draws all its
+Placements are pairs of nodes of ``scenario.finger_outline`` (the outline, or a graded solid's
+coarse outline, whose mesh is then made per placement). Finger 1 is the lower node index of the pair. Trial ``t`` of placement ``(i, j)`` draws all its
 randomness from ``numpy.random.SeedSequence([seed, i, j, t])``, with ``seed`` the scenario's, so
 outcomes depend neither on the order of the work nor on the number of workers.
 """
@@ -17,8 +18,9 @@ from .rows import Exclusion
 
 # -- placements -----------------------------------------------------------------------
 def candidate_nodes(scenario: Scenario, stride: int) -> np.ndarray:
-    """Indices of the candidate finger nodes: every ``stride``-th outline node, from node 0."""
-    return np.arange(0, len(scenario.outline), stride)
+    """Indices of the candidate finger nodes: every ``stride``-th node of the outline the fingers
+    snap to (``scenario.finger_outline``: the outline, or a graded solid's coarse outline), from node 0."""
+    return np.arange(0, len(scenario.finger_outline), stride)
 
 
 def placements(scenario: Scenario, stride: int) -> list[tuple[int, int]]:
@@ -41,6 +43,8 @@ def trial_seed(scenario: Scenario, pair: tuple[int, int], trial: int) -> np.rand
 
 
 def placement_scenario(scenario: Scenario, pair: tuple[int, int]) -> Scenario:
-    """The scenario with its fingers on the nodes of ``pair`` (finger order as in the pair)."""
-    pts = scenario.outline
+    """The scenario with its fingers on the nodes of ``pair`` of ``scenario.finger_outline``
+    (finger order as in the pair). A graded solid's placement scenario is graded toward its own
+    fingers: its ``outline`` (and mesh) is the placement's."""
+    pts = scenario.finger_outline
     return scenario.replace(grasp={"fingers": [pts[pair[0]].tolist(), pts[pair[1]].tolist()]})

@@ -150,7 +150,7 @@ def _node_ticks(ax, nodes: np.ndarray, count: int = 8) -> None:
 def _draw_outline(ax, data: SweepData, values: np.ndarray, label: str):
     """The outline (mm) with candidate nodes coloured by ``values`` in [0, 1], supports and centre of mass."""
     sc = data.scenario
-    pts = sc.outline * MM
+    pts = sc.finger_outline * MM
     closed = np.vstack([pts, pts[:1]])
     ax.plot(*closed.T, color="0.6", lw=1.0, zorder=1)
     ax.axhline(0, color="k", lw=1.0)
@@ -278,7 +278,7 @@ def summary_markdown(data: SweepData) -> str:
     fmt = lambda v, unit="": "n/a" if v is None else f"{v:.4g}{unit}"  # noqa: E731
     counts = np.bincount([p.successes for p in data.stats], minlength=T + 1)
     rows = [
-        ("candidate finger nodes", f"{len(data.nodes)} (every {data.options.stride}-th of {len(sc.outline)} outline nodes)"),
+        ("candidate finger nodes", f"{len(data.nodes)} (every {data.options.stride}-th of {len(sc.finger_outline)} outline nodes)"),
         ("placements (unordered pairs)", s.candidates),
         *[(f"excluded: {rule}", n) for rule, n in sorted(s.excluded.items())],
         ("swept placements (complete)", f"{s.swept} ({s.complete})"),

@@ -90,9 +90,6 @@ def run_sweep(scenario: Scenario, store: str | Path, options: SweepOptions = Swe
     sweeper_class(scenario.kind)
     if exact_check:
         check_exact_column_scenario(scenario)
-    if getattr(scenario, "grading", None) is not None:  # the mesh follows the fingers: not one per object
-        raise ScenarioError("a sweep shares one mesh over all placements; a mesh graded toward the fingers "
-                            "cannot be shared (set grading = false)", key="object.grading", source=scenario.source)
     check_store_location(store)
     # the scheduler is reached before the store is touched: an unreachable one creates nothing
     client = dask_client(scheduler) if scheduler else None

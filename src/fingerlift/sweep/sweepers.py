@@ -226,7 +226,12 @@ class SolidSweeper:
     """Plans every trial of a placement on one solid (Section IV, :mod:`fingerlift.solid.plan`).
 
     The mesh, its boundary condensation and the resting state are built once per object (per
-    worker); each placement only places its fingertips, and its trials share that space.
+    worker); each placement only places its fingertips, and its trials share that space. A mesh
+    graded toward the contacts (``[object] grading``) depends on where the fingers are, so it is
+    made per placement: the placement scenario (:func:`placement_scenario`, fingers on two nodes
+    of the coarse outline ``scenario.finger_outline``) is graded toward its own fingers and
+    meshed, condensed and put to rest once, and its trials share that space. Every placement is
+    then planned exactly as ``fingerlift plan`` plans the scenario with its fingers there.
 
     A placement is excluded when the planner stops before any random choice, which makes every
     trial alike: ``contact`` (the fingertips cannot touch the resting object there: on a node
@@ -238,7 +243,8 @@ class SolidSweeper:
         from ..solid.space import SolidSpace
 
         self.scenario = scenario
-        self.parts = SolidSpace.object_parts(scenario)  # the object-wide work, once
+        #: the object-wide work, once; None for a graded mesh (made per placement)
+        self.parts = None if scenario.grading is not None else SolidSpace.object_parts(scenario)
 
     def placement(self, pair: tuple[int, int], trials: int) -> tuple[list[TrialRow], Exclusion | None]:
         """All trials of one placement, or the reason it cannot hold the object."""
