@@ -7,6 +7,12 @@ finds a contact region to estimate it from (IV-C).
   constraints (29), (30) bound t to an interval, and the total potential energy (31) is a
   quadratic in t: the goal is its minimizer on the interval. The lowest node is raised by a
   clearance LIFT_CLEARANCE * size so that the goal has left the table.
+* Margin. The energy's minimum usually lies outside the interval, so the minimizer is an end of
+  it: a state whose aggregate force is exactly on the edge of the narrowed cone. A simulated
+  path reaching it is then valid or not by the details of its slip (and of the mesh): the
+  estimate's cones (29), (30) are narrowed once more, by GOAL_CONE_MARGIN of kappa mu (a
+  dimensionless tolerance, the same on every mesh), so that the goal lies inside the cone the
+  motions are checked against (the solid form of the rule that a goal called feasible is valid).
 """
 
 from __future__ import annotations
@@ -20,6 +26,8 @@ from .space import SolidSpace
 
 #: The goal lifts the lowest node this far above the table, relative to the object's size.
 LIFT_CLEARANCE = 1e-3
+#: The goal's aggregate forces keep this fraction of kappa mu (in tan) inside the narrowed cones.
+GOAL_CONE_MARGIN = 0.03
 #: Squeeze explored for the first contact region, relative to the distance between the fingertips.
 SQUEEZE_LIMIT = 0.1
 SQUEEZE_SAMPLES = 40
@@ -98,7 +106,7 @@ def estimate_goal(space: SolidSpace, state: ContactState, phi) -> GoalEstimate:
     y = model.reference[:, 1] + base.u[:, 1]
     clearance = LIFT_CLEARANCE * model.size
     cond = model.condensation
-    kmu = space.kappa * model.mu
+    kmu = (1.0 - GOAL_CONE_MARGIN) * space.kappa * model.mu  # inside the narrowed cone (module docstring)
     low = int(np.argmin(y))
     for _ in range(model.nb):
         D = du[low, 1]  # d y_low / d Phi, eq. (25)

@@ -1,9 +1,17 @@
 """Grasp planning for solid objects (Section IV-C): the planning loop, post-processing, replay.
 
 * Planning (IV-C). Squeeze (Phi = (s, 0)) until the goal estimate from the contact region
-  reached is feasible; plan to that goal with the RRT of :mod:`fingerlift.planning.rrt`, whose edges
-  are simulated from their parent's contact state; estimate the goal again from the contact
-  region actually reached; repeat until the two regions agree (at most ``[planner] max_rounds`` rounds).
+  reached is feasible; plan to that goal Phi* = (s*, l*); estimate the goal again from the
+  contact region actually reached; repeat until the two regions agree (at most ``[planner]
+  max_rounds`` rounds). Each round first tries the squeeze-then-lift path 0 -> (s*, 0) -> Phi*
+  (two simulated motions, no random draw); if it leaves the C-space, the RRT of
+  :mod:`fingerlift.planning.rrt` plans, its edges simulated from their parent's contact state.
+* Agreement. The regions "stay the same" when the goal estimated from the region reached
+  moves by at most GOAL_AGREEMENT of |Phi*| and the reached state has lifted the object. The
+  test is on the goal, not on the sets of nodes: a patch spans more nodes on a finer mesh and
+  its edge nodes, barely pressed, come and go, so equal node sets would be a mesh-dependent
+  test (on fine meshes they never agree). The planned goal is the agreeing round's, otherwise
+  the last round that lifted.
 * Post-processing. :func:`~fingerlift.planning.postprocess.sequential_drop` and
   :func:`~fingerlift.planning.postprocess.minimum_turns` assume that an edge is valid whatever the path
   before it, which friction breaks. Here the shortcut pass is redone along the path with the
@@ -25,7 +33,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..planning.rrt import RRTOptions, rrt
+from ..planning.rrt import RRTOptions, RRTResult, rrt
 from ..planning.seeding import make_rng, seed_json
 from .contact import ContactError, ContactState, aggregate_forces, segment_contacts_json
 from .exact import nonlinear_report
@@ -36,6 +44,9 @@ from .space import BoxSampler, SolidExtender, SolidSpace, VulnerabilitySampler
 #: solid_iterations (RRT iterations per round, at most planner.max_iterations; each edge a simulation).
 MAX_ROUNDS = 4
 SOLID_ITERATIONS = 400
+#: Two rounds agree when the goal estimated from the region reached moves by at most this
+#: fraction of |Phi*| (module docstring).
+GOAL_AGREEMENT = 5e-3
 
 
 # -- the result ---------------------------------------------------------------------------------
@@ -160,6 +171,31 @@ def shortcut(space: SolidSpace, states: np.ndarray, payloads: list) -> list[int]
     return keep
 
 
+def squeeze_then_lift(space: SolidSpace, goal: np.ndarray, extender: SolidExtender) -> RRTResult | None:
+    """The path 0 -> (s*, 0) -> Phi* (squeeze to the goal's squeeze, then lift and squeeze
+    together to the goal), simulated; None when a motion leaves the C-space (or s* <= 0).
+
+    It draws no random number, and its two motions converge with the mesh like any simulated
+    motion, so a round that it serves plans the same path on every mesh fine enough. The
+    simulations are counted in ``extender``'s statistics.
+    """
+    goal = np.asarray(goal, float)
+    if not goal[0] > 0:
+        return None
+    path, payloads, state = [np.zeros(2)], [space.start], space.start
+    for target in (np.array([goal[0], 0.0]), goal):
+        seg = space.motion(state, target)
+        extender.simulations += 1
+        extender.events += seg.events
+        if seg.t < 1.0:
+            return None
+        path.append(target)
+        payloads.append(seg.state)
+        state = seg.state
+    tree = np.array(path)
+    return RRTResult(True, tree, payloads, 0, 2, tree, np.array([-1, 0, 1]))
+
+
 def replay_path(space: SolidSpace, path: np.ndarray, per_segment: int) -> tuple[list, str | None]:
     """Simulate ``path`` from the start; report every vertex and ``per_segment`` states per segment."""
     out = [ReportedState(np.zeros(2), space.start, True)]
@@ -226,10 +262,12 @@ def plan_solid(scenario, seed=None, progress: Callable[[str], None] | None = Non
             extender.observer = sampler.add
         else:
             sampler, extender.observer = BoxSampler(goal, opts.sample_scale), None
-        res = rrt(np.zeros(2), goal, sampler, extender, rng, ropts,
-                  start_payload=space.start)
+        res = squeeze_then_lift(space, goal, extender)
+        found_by = "squeeze-lift"
+        if res is None:
+            res, found_by = rrt(np.zeros(2), goal, sampler, extender, rng, ropts, start_payload=space.start), "rrt"
         record = {"goal": goal.tolist(), "estimated_contacts": [list(c) for c in est.contacts],
-                  "path_found": bool(res.success), "iterations": int(res.iterations)}
+                  "path_found": bool(res.success), "iterations": int(res.iterations), "found_by": found_by}
         plan.rounds.append(record)
         rejections += getattr(sampler, "rejections", 0)
         if not res.success:
@@ -239,11 +277,14 @@ def plan_solid(scenario, seed=None, progress: Callable[[str], None] | None = Non
         record.update(reached_contacts=[list(c) for c in space.contacts(reached)], lifted=bool(lifted))
         if lifted:
             best = (est, res)
-        if lifted and space.contacts(reached) == est.contacts:
-            record["agree"] = True
-            break
-        record["agree"] = False
         nxt = estimate_goal(space, reached, goal)
+        if nxt.feasible:
+            moved = float(np.linalg.norm(nxt.phi - goal) / np.linalg.norm(goal))
+            record.update(next_goal=nxt.phi.tolist(), goal_change=moved)
+            if lifted and moved <= GOAL_AGREEMENT:
+                record["agree"] = True
+                break
+        record["agree"] = False
         if not nxt.feasible:
             record["next_estimate"] = nxt.reason
             break
