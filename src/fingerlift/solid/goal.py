@@ -85,8 +85,13 @@ def _stick_all(space: SolidSpace, state: ContactState) -> ContactState:
                    seg_mode=np.full(k, STICK, np.int8), seg_sigma=np.zeros(k, np.int8))
 
 
-def estimate_goal(space: SolidSpace, state: ContactState, phi) -> GoalEstimate:
-    """Goal estimate of Section IV-B from the contact region of ``state`` (reached at ``phi``)."""
+def estimate_goal(space: SolidSpace, state: ContactState, phi, max_squeeze: float = np.inf) -> GoalEstimate:
+    """Goal estimate of Section IV-B from the contact region of ``state`` (reached at ``phi``).
+
+    ``max_squeeze`` (m): a goal squeezing farther (s* > max_squeeze) is infeasible, outside the
+    range the linear model and the planner explore (the planner passes the squeeze limit of
+    :func:`squeeze_estimate`, :func:`squeeze_range`).
+    """
     model, K, G = space.model, space.obj.stiffness(), space.obj.gravity()
     phi = np.asarray(phi, float)
     glued = _stick_all(space, state)
@@ -157,10 +162,21 @@ def estimate_goal(space: SolidSpace, state: ContactState, phi) -> GoalEstimate:
         lower = int(np.argmin(y_goal))
         if y_goal[lower] >= y_goal[low] - 1e-9 * model.size:
             energy = float(e0 + t * (e1 + t * e2))
-            return GoalEstimate(True, phi0 + t * V0, contacts, (phi0, V0), (float(lo), float(hi)), t, energy, low, None,
+            goal = phi0 + t * V0
+            if goal[0] > max_squeeze:
+                return GoalEstimate(False, None, contacts, (phi0, V0), (float(lo), float(hi)), t, energy, low,
+                                    f"the lift-off goal squeezes by {goal[0]:.4g} m, beyond the squeeze limit "
+                                    f"({max_squeeze:.4g} m)")
+            return GoalEstimate(True, goal, contacts, (phi0, V0), (float(lo), float(hi)), t, energy, low, None,
                                 base)
         low = lower  # another node is lower at lift-off: it is the one of eq. (25)
     return GoalEstimate(False, None, contacts, nan2, (np.nan, np.nan), None, None, low, "no lowest node at lift-off")
+
+
+def squeeze_range(space: SolidSpace, limit: float = SQUEEZE_LIMIT) -> float:
+    """The largest squeeze (m) the planner explores and accepts in a goal: ``limit`` times the
+    distance between the fingertip centres at the start."""
+    return limit * float(np.linalg.norm(space.start.centres[1] - space.start.centres[0]))
 
 
 def squeeze_estimate(space: SolidSpace, limit: float = SQUEEZE_LIMIT, samples: int = SQUEEZE_SAMPLES):
@@ -168,10 +184,11 @@ def squeeze_estimate(space: SolidSpace, limit: float = SQUEEZE_LIMIT, samples: i
 
     The squeeze advances in ``samples`` equal motions up to ``limit`` times the fingertip
     distance (the ``[planner]`` keys squeeze_samples, squeeze_limit), estimating the goal from
-    the contact region after each. Returns the first feasible estimate (or the last infeasible
-    one, or None) and a report dict.
+    the contact region after each. An estimate whose goal squeezes beyond that limit is not
+    feasible either. Returns the first feasible estimate (or the last infeasible one, or None)
+    and a report dict.
     """
-    s_max = limit * float(np.linalg.norm(space.start.centres[1] - space.start.centres[0]))
+    s_max = squeeze_range(space, limit)
     state, last = space.start, None
     for k in range(1, samples + 1):
         phi = np.array([k * s_max / samples, 0.0])
@@ -181,7 +198,7 @@ def squeeze_estimate(space: SolidSpace, limit: float = SQUEEZE_LIMIT, samples: i
                       f"{phi[0] - (1 - seg.t) * s_max / samples:.4g} m: {seg.violation})")
             break
         state = seg.state
-        last = estimate_goal(space, state, phi)
+        last = estimate_goal(space, state, phi, s_max)
         if last.feasible:
             return last, {"s": float(phi[0]), "contacts": [list(c) for c in last.contacts]}
     else:

@@ -37,7 +37,7 @@ from ..planning.rrt import RRTOptions, RRTResult, rrt
 from ..planning.seeding import make_rng, seed_json
 from .contact import ContactError, ContactState, aggregate_forces, segment_contacts_json
 from .exact import nonlinear_report
-from .goal import GoalEstimate, estimate_goal, squeeze_estimate
+from .goal import GoalEstimate, estimate_goal, squeeze_estimate, squeeze_range
 from .space import BoxSampler, SolidExtender, SolidSpace, VulnerabilitySampler
 
 #: Defaults of the ``[planner]`` keys max_rounds (goal-estimate / planning rounds, IV-C) and
@@ -277,7 +277,7 @@ def plan_solid(scenario, seed=None, progress: Callable[[str], None] | None = Non
         record.update(reached_contacts=[list(c) for c in space.contacts(reached)], lifted=bool(lifted))
         if lifted:
             best = (est, res)
-        nxt = estimate_goal(space, reached, goal)
+        nxt = estimate_goal(space, reached, goal, squeeze_range(space, opts.squeeze_limit))
         if nxt.feasible:
             moved = float(np.linalg.norm(nxt.phi - goal) / np.linalg.norm(goal))
             record.update(next_goal=nxt.phi.tolist(), goal_change=moved)
