@@ -233,6 +233,9 @@ class SolidSweeper:
     meshed, condensed and put to rest once, and its trials share that space. Every placement is
     then planned exactly as ``fingerlift plan`` plans the scenario with its fingers there.
 
+    A round served by the squeeze-then-lift path (:func:`fingerlift.solid.plan.squeeze_then_lift`)
+    draws no random number: when every round of trial 0 is, the other trials repeat its row.
+
     A placement is excluded when the planner stops before any random choice, which makes every
     trial alike: ``contact`` (the fingertips cannot touch the resting object there: on a node
     on the table, overlapping the object, or cutting into the table) or ``no-lift-off`` (no
@@ -263,6 +266,10 @@ class SolidSweeper:
             if not result.rounds:
                 return [], Exclusion(*pair, "no-lift-off", result.reason)
             rows.append(self._row(pair, trial, result, time.perf_counter() - t0))
+            if trial == 0 and all(r.get("found_by") != "rrt" for r in result.rounds):
+                # every round took the squeeze-then-lift path: no random draw, so every trial plans
+                # the same and the others repeat trial 0's row (and take no time)
+                return rows + [rows[0]._replace(trial=t, seconds=0.0) for t in range(1, trials)], None
         return rows, None
 
     @staticmethod
