@@ -9,13 +9,16 @@ estimate (the first squeeze's, eqs. 25-31), the plan time and the cost per conta
 last line gives the relative change between the two finest levels (the plan's answer should
 change by less than 2 %).
 
-The plan draws the same random numbers at every level (same seed), but its tree depends on the
-validity of each edge, so a level may take another path: the work is path dependent (friction),
-the goal is not.
+Every round of the planning loop first tries the squeeze-then-lift path 0 -> (s*, 0) -> Phi*
+(:func:`fingerlift.solid.plan.squeeze_then_lift`, no random draw); the ``path`` column says which
+rounds it served (``S``) and which the RRT planned (``R``). The RRT's tree depends on the validity
+of each edge, which changes with the mesh, so only rounds served by the deterministic path are
+expected to converge; the work is path dependent (friction). Rounds agree when the re-estimated
+goal moves by at most 0.5 % of |Phi*| (``GOAL_AGREEMENT``), a test that does not depend on the mesh.
 
 BLAS runs single-threaded unless OPENBLAS_NUM_THREADS (or OMP_/MKL_NUM_THREADS) says otherwise.
 
-Run ``python benchmarks/bench_solid_convergence.py [--levels 4,6,9,13]``.
+Run ``python benchmarks/bench_solid_convergence.py [--levels 4,6,9,13]`` (about a minute of CPU).
 """
 
 from __future__ import annotations
@@ -45,11 +48,11 @@ def level(patch_nodes: float):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--levels", default="4,6,9", help="patch_nodes of each level, comma separated")
+    ap.add_argument("--levels", default="4,6,9,13", help="patch_nodes of each level, comma separated")
     args = ap.parse_args()
     levels = [float(v) for v in args.levels.split(",")]
     print(f"{'patch_nodes':>11} {'nb':>4} {'nodes':>6} | {'goal s mm':>9} {'goal l mm':>9} {'work mJ':>8} "
-          f"{'patch':>7} {'slip':>4} | {'squeeze s mm':>12} {'est l mm':>8} | {'plan s':>6} {'events':>6} {'ms/event':>8}")
+          f"{'patch':>7} {'slip':>4} {'path':>5} | {'squeeze s mm':>12} {'est l mm':>8} | {'plan s':>6} {'events':>6} {'ms/event':>8}")
     rows = []
     for pn in levels:
         sc = level(pn)
@@ -64,9 +67,10 @@ def main():
         work = res.work * 1e3 if res.feasible else np.nan
         first = res.rounds[0]["goal"] if res.rounds else [np.nan, np.nan]
         ev = max(res.stats.get("events", 0), 1)
+        how = "".join("S" if r.get("found_by") == "squeeze-lift" else "R" for r in res.rounds)
         rows.append((g, work, np.array(first) * 1e3))
         print(f"{pn:>11g} {obj.n_boundary:>4} {obj.n:>6} | {g[0]:>9.4f} {g[1]:>9.4f} {work:>8.4f} "
-              f"{patch[0]:>3},{patch[1]:>3} {slip:>4} | {res.squeeze.get('s', np.nan) * 1e3:>12.4f} {first[1] * 1e3:>8.4f} | "
+              f"{patch[0]:>3},{patch[1]:>3} {slip:>4} {how:>5} | {res.squeeze.get('s', np.nan) * 1e3:>12.4f} {first[1] * 1e3:>8.4f} | "
               f"{t:>6.2f} {ev:>6} {1e3 * t / ev:>8.2f}")
     if len(rows) >= 2:
         (g1, w1, e1), (g2, w2, e2) = rows[-2], rows[-1]
