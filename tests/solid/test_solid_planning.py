@@ -17,8 +17,8 @@ from solid_checker import check_plan
 import fingerlift as fl
 from fingerlift.scenario import Scenario
 from fingerlift.solid.contact import STICK, aggregate_forces, solve_state
-from fingerlift.solid.goal import LIFT_CLEARANCE, estimate_goal
-from fingerlift.solid.plan import plan_solid
+from fingerlift.solid.goal import GOAL_CONE_MARGIN, LIFT_CLEARANCE, estimate_goal
+from fingerlift.solid.plan import GOAL_AGREEMENT, plan_solid
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "ellipse_solid.toml"
 
@@ -94,9 +94,30 @@ def test_goal_estimate_minimizes_energy_on_the_lift_off_line(example):
         if lo <= t <= hi:
             assert probe(t)[1] >= e_star - 1e-12 * abs(e_star)
     agg = aggregate_forces(model, s_star)
-    k = space.kappa * model.mu
+    k = (1 - GOAL_CONE_MARGIN) * space.kappa * model.mu  # inside the narrowed cone by the margin
     assert np.all(np.abs(agg[:, 0]) <= k * agg[:, 1] + 1e-9 * model.weight)  # eqs. (29, 30)
     assert agg[:, 1].sum() > 0
+    if est.t == hi:  # the energy's minimum beyond the interval: the goal is on the margin's cone edge
+        assert np.max(np.abs(agg[:, 0]) / agg[:, 1]) == pytest.approx(k, rel=1e-6)
+
+
+def test_rounds_agree_on_the_goal(example):
+    """The loop stops when the goal re-estimated from the region reached moves by at most
+    GOAL_AGREEMENT of |Phi*|; the planned goal is that round's, reached by the squeeze-then-lift
+    path 0 -> (s*, 0) -> Phi* when it served the round."""
+    scenario, result, data = example
+    last = data["rounds"][-1]
+    assert last["agree"] and last["lifted"] and last["goal_change"] <= GOAL_AGREEMENT
+    assert np.linalg.norm(np.subtract(last["next_goal"], last["goal"])) == pytest.approx(
+        last["goal_change"] * np.linalg.norm(last["goal"]), rel=1e-9)
+    assert all(not r["agree"] and r["goal_change"] > GOAL_AGREEMENT for r in data["rounds"][:-1] if "goal_change" in r)
+    assert data["goal"] == last["goal"]
+    for before, after in zip(data["rounds"][:-1], data["rounds"][1:]):
+        assert after["goal"] == before["next_goal"]  # each round's goal is the previous one's re-estimate
+    if last["found_by"] == "squeeze-lift":
+        assert last["iterations"] == 0
+        s, l = data["goal"]
+        assert data["rrt_path"] == [[0.0, 0.0], [s, 0.0], [s, l]]
 
 
 def test_estimate_needs_both_fingers(example):
@@ -228,3 +249,21 @@ def test_plan_json_keeps_the_spec_keys_for_sweep_seeds_and_unplaceable_fingertip
     assert data["feasible"] is False and data["reason"]
     for key in ("finger_centres", "basis", "goal", "work", "rrt_path", "path", "straight", "states"):
         assert key in data
+
+
+@pytest.mark.slow
+def test_the_graded_example_converges_under_refinement():
+    """Issue #14's criterion on the graded example (benchmarks/bench_solid_convergence.py): the
+    planned goal and the work change by less than 2 % between the two finest of three levels
+    (patch_nodes 6, 9, 13 with the coarse spacing refined alike; about 30 s)."""
+    base = fl.load_scenario(Path(__file__).resolve().parents[2] / "examples" / "ellipse_solid_area.toml")
+    out = []
+    for pn in (6.0, 9.0, 13.0):
+        coarse = int(round(50 * pn / 6))
+        res = plan_solid(base.replace(object={"patch_nodes": pn, "nodes": 4 * (coarse // 4) + 2}))
+        assert res.feasible and res.rounds[-1]["agree"]
+        out.append((res.goal.phi, res.work, [len(res.states[-1].state.nodes_of(j)) for j in range(2)]))
+    (g1, w1, p1), (g2, w2, p2) = out[-2:]
+    assert np.linalg.norm(g2 - g1) < 0.02 * np.linalg.norm(g2)
+    assert abs(w2 - w1) < 0.02 * w2
+    assert min(p2) > min(p1) >= 5  # the patch spans more nodes as the mesh is refined
