@@ -2,6 +2,7 @@
 
 import pytest
 
+import fingerlift as fl
 from fingerlift.sweep import SweepOptions, read_rows, run_sweep, summarize
 
 pytestmark = pytest.mark.slow
@@ -65,3 +66,31 @@ def test_the_readmes_whole_map_numbers(tmp_path, ellipse):
     assert _number(text, r"\(([\d,]+) of them by the certifier's witness alone\)") == v.get("certificate_only", 0)
     assert _number(text, r"([\d,]+) proven\s+unreachable, [\d,]+ unknown") == v.get("unreachable", 0)
     assert _number(text, r"unreachable, ([\d,]+) unknown") == v.get("unknown", 0)
+
+
+def test_the_readmes_solid_sweep_numbers(tmp_path):
+    """Every count the README gives for the graded solid's graspable regions, re-derived by its
+    own command (every 2nd coarse node, 5 trials, budget 20; about 10 CPU minutes)."""
+    from conftest import EXAMPLES, ROOT
+
+    text = (ROOT / "README.md").read_text()
+    text = text[text.index("**Graspable regions of the solid.**"):text.index("![graspable placements of the solid")]
+    sc = fl.load_scenario(EXAMPLES / "ellipse_solid_area.toml").replace(planner={"max_iterations": 20})
+    store = tmp_path / "solid.sqlite"
+    run_sweep(sc, store, SweepOptions(stride=2, trials=5), workers=2)
+    s = summarize(store)
+    rows = read_rows(store)
+    planned = {(r["finger1"], r["finger2"]) for r in rows if r["planned"]}
+    no_rrt = {(r["finger1"], r["finger2"]) for r in rows if r["planned"] and r["iterations"] == 0}
+    per = {}
+    for r in rows:
+        per.setdefault((r["finger1"], r["finger2"]), []).append(r["planned"])
+    assert _number(text, r"of the ([\d,]+) placements") == s.candidates
+    assert _number(text, r"([\d,]+) are excluded") == sum(s.excluded.values())
+    assert _number(text, r"\(([\d,]+) where a fingertip cannot touch") == s.excluded.get("contact", 0)
+    assert _number(text, r"([\d,]+) where no squeeze makes") == s.excluded.get("no-lift-off", 0)
+    assert _number(text, r"\*\*([\d,]+) are graspable by a planned path\*\*") == s.by_planning == len(planned)
+    assert _number(text, r"([\d,]+) of them by the squeeze-then-lift path") == len(no_rrt)
+    assert _number(text, r"\*\*([\d,]+) by a\s+straight squeeze\*\*") == s.by_straight
+    assert _number(text, r"([\d,]+) placements succeed in all\s+5 trials") == sum(1 for v in per.values() if all(v))
+    assert _number(text, r"([\d,]+) in none") == sum(1 for v in per.values() if not any(v))
