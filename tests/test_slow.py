@@ -89,8 +89,8 @@ def test_the_readmes_solid_sweep_numbers(tmp_path):
     assert _number(text, r"([\d,]+) are excluded") == sum(s.excluded.values())
     assert _number(text, r"\(([\d,]+) where a fingertip cannot touch") == s.excluded.get("contact", 0)
     assert _number(text, r"([\d,]+) where no squeeze makes") == s.excluded.get("no-lift-off", 0)
-    assert _number(text, r"\*\*([\d,]+) are graspable by a planned path\*\*") == s.by_planning == len(planned)
-    assert _number(text, r"([\d,]+) of them by the squeeze-then-lift path") == len(no_rrt)
+    assert _number(text, r"\*\*([\d,]+) are graspable by\s+a\s+planned\s+path\*\*") == s.by_planning == len(planned)
+    assert _number(text, r"([\d,]+) of them by the\s+squeeze-then-lift\s+path") == len(no_rrt)
     assert _number(text, r"\*\*([\d,]+) by a\s+straight squeeze\*\*") == s.by_straight
     assert _number(text, r"([\d,]+) placements succeed in all\s+5 trials") == sum(1 for v in per.values() if all(v))
     assert _number(text, r"([\d,]+) in none") == sum(1 for v in per.values() if not any(v))
