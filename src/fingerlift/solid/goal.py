@@ -7,6 +7,12 @@ finds a contact region to estimate it from (IV-C).
   constraints (29), (30) bound t to an interval, and the total potential energy (31) is a
   quadratic in t: the goal is its minimizer on the interval. The lowest node is raised by a
   clearance LIFT_CLEARANCE * size so that the goal has left the table.
+* Margin. The energy's minimum usually lies outside the interval, so the minimizer is an end of
+  it: a state whose aggregate force is exactly on the edge of the narrowed cone. A simulated
+  path reaching it is then valid or not by the details of its slip (and of the mesh): the
+  estimate's cones (29), (30) are narrowed once more, by GOAL_CONE_MARGIN of kappa mu (a
+  dimensionless tolerance, the same on every mesh), so that the goal lies inside the cone the
+  motions are checked against (the solid form of the rule that a goal called feasible is valid).
 """
 
 from __future__ import annotations
@@ -20,6 +26,8 @@ from .space import SolidSpace
 
 #: The goal lifts the lowest node this far above the table, relative to the object's size.
 LIFT_CLEARANCE = 1e-3
+#: The goal's aggregate forces keep this fraction of kappa mu (in tan) inside the narrowed cones.
+GOAL_CONE_MARGIN = 0.03
 #: Squeeze explored for the first contact region, relative to the distance between the fingertips.
 SQUEEZE_LIMIT = 0.1
 SQUEEZE_SAMPLES = 40
@@ -77,8 +85,13 @@ def _stick_all(space: SolidSpace, state: ContactState) -> ContactState:
                    seg_mode=np.full(k, STICK, np.int8), seg_sigma=np.zeros(k, np.int8))
 
 
-def estimate_goal(space: SolidSpace, state: ContactState, phi) -> GoalEstimate:
-    """Goal estimate of Section IV-B from the contact region of ``state`` (reached at ``phi``)."""
+def estimate_goal(space: SolidSpace, state: ContactState, phi, max_squeeze: float = np.inf) -> GoalEstimate:
+    """Goal estimate of Section IV-B from the contact region of ``state`` (reached at ``phi``).
+
+    ``max_squeeze`` (m): a goal squeezing farther (s* > max_squeeze) is infeasible, outside the
+    range the linear model and the planner explore (the planner passes the squeeze limit of
+    :func:`squeeze_estimate`, :func:`squeeze_range`).
+    """
     model, K, G = space.model, space.obj.stiffness(), space.obj.gravity()
     phi = np.asarray(phi, float)
     glued = _stick_all(space, state)
@@ -98,7 +111,7 @@ def estimate_goal(space: SolidSpace, state: ContactState, phi) -> GoalEstimate:
     y = model.reference[:, 1] + base.u[:, 1]
     clearance = LIFT_CLEARANCE * model.size
     cond = model.condensation
-    kmu = space.kappa * model.mu
+    kmu = (1.0 - GOAL_CONE_MARGIN) * space.kappa * model.mu  # inside the narrowed cone (module docstring)
     low = int(np.argmin(y))
     for _ in range(model.nb):
         D = du[low, 1]  # d y_low / d Phi, eq. (25)
@@ -149,10 +162,21 @@ def estimate_goal(space: SolidSpace, state: ContactState, phi) -> GoalEstimate:
         lower = int(np.argmin(y_goal))
         if y_goal[lower] >= y_goal[low] - 1e-9 * model.size:
             energy = float(e0 + t * (e1 + t * e2))
-            return GoalEstimate(True, phi0 + t * V0, contacts, (phi0, V0), (float(lo), float(hi)), t, energy, low, None,
+            goal = phi0 + t * V0
+            if goal[0] > max_squeeze:
+                return GoalEstimate(False, None, contacts, (phi0, V0), (float(lo), float(hi)), t, energy, low,
+                                    f"the lift-off goal squeezes by {goal[0]:.4g} m, beyond the squeeze limit "
+                                    f"({max_squeeze:.4g} m)")
+            return GoalEstimate(True, goal, contacts, (phi0, V0), (float(lo), float(hi)), t, energy, low, None,
                                 base)
         low = lower  # another node is lower at lift-off: it is the one of eq. (25)
     return GoalEstimate(False, None, contacts, nan2, (np.nan, np.nan), None, None, low, "no lowest node at lift-off")
+
+
+def squeeze_range(space: SolidSpace, limit: float = SQUEEZE_LIMIT) -> float:
+    """The largest squeeze (m) the planner explores and accepts in a goal: ``limit`` times the
+    distance between the fingertip centres at the start."""
+    return limit * float(np.linalg.norm(space.start.centres[1] - space.start.centres[0]))
 
 
 def squeeze_estimate(space: SolidSpace, limit: float = SQUEEZE_LIMIT, samples: int = SQUEEZE_SAMPLES):
@@ -160,10 +184,11 @@ def squeeze_estimate(space: SolidSpace, limit: float = SQUEEZE_LIMIT, samples: i
 
     The squeeze advances in ``samples`` equal motions up to ``limit`` times the fingertip
     distance (the ``[planner]`` keys squeeze_samples, squeeze_limit), estimating the goal from
-    the contact region after each. Returns the first feasible estimate (or the last infeasible
-    one, or None) and a report dict.
+    the contact region after each. An estimate whose goal squeezes beyond that limit is not
+    feasible either. Returns the first feasible estimate (or the last infeasible one, or None)
+    and a report dict.
     """
-    s_max = limit * float(np.linalg.norm(space.start.centres[1] - space.start.centres[0]))
+    s_max = squeeze_range(space, limit)
     state, last = space.start, None
     for k in range(1, samples + 1):
         phi = np.array([k * s_max / samples, 0.0])
@@ -173,7 +198,7 @@ def squeeze_estimate(space: SolidSpace, limit: float = SQUEEZE_LIMIT, samples: i
                       f"{phi[0] - (1 - seg.t) * s_max / samples:.4g} m: {seg.violation})")
             break
         state = seg.state
-        last = estimate_goal(space, state, phi)
+        last = estimate_goal(space, state, phi, s_max)
         if last.feasible:
             return last, {"s": float(phi[0]), "contacts": [list(c) for c in last.contacts]}
     else:
