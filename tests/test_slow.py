@@ -94,3 +94,34 @@ def test_the_readmes_solid_sweep_numbers(tmp_path):
     assert _number(text, r"\*\*([\d,]+) by a\s+straight squeeze\*\*") == s.by_straight
     assert _number(text, r"([\d,]+) placements succeed in all\s+5 trials") == sum(1 for v in per.values() if all(v))
     assert _number(text, r"([\d,]+) in none") == sum(1 for v in per.values() if not any(v))
+
+
+def test_the_readmes_linear_against_exact_counts(tmp_path, ellipse):
+    """The four counts of the README's linear-against-exact comparison (stride 6, one trial, budget
+    200), re-derived by its own commands: about 30 minutes of the exact sweep on 2 cores."""
+    import re
+
+    from conftest import ROOT
+    from fingerlift.sweep.report import compare_stores
+
+    text = (ROOT / "README.md").read_text()
+    text = text[text.index("The whole map under both models"):text.index("![graspable under the linear and the exact")]
+    sc = ellipse.replace(planner={"max_iterations": 200})
+    stores = {}
+    for model in ("linear", "nonlinear"):
+        stores[model] = tmp_path / f"{model}.sqlite"
+        run_sweep(sc.replace(mechanics={"model": model}), stores[model], SweepOptions(stride=6, trials=1),
+                  workers=2, progress=False)
+    compare_stores(stores["linear"], stores["nonlinear"], tmp_path / "cmp")
+    table = (tmp_path / "cmp" / "compare.md").read_text()
+
+    def counted(row: str) -> int:
+        return int(re.search(rf"\| {re.escape(row)} \| (\d+) \|", table).group(1))
+
+    assert _number(text, r"Of the ([\d,]+) placements") == 190
+    assert _number(text, r"placements, ([\d,]+) are graspable under both") == counted("graspable in both")
+    assert _number(text, r"\*\*([\d,]+) are graspable under the linear model but fail") == \
+        counted("graspable under the linear model only")
+    assert _number(text, r"([\d,]+) are graspable\s+under the exact model only") == \
+        counted("graspable under the exact (nonlinear) model only")
+    assert _number(text, r"and ([\d,]+) under neither") == counted("graspable in neither")
