@@ -12,10 +12,9 @@ import re
 import sqlite3
 
 import pytest
+from conftest import EXAMPLES, ROOT
 
 import fingerlift as fl
-
-from conftest import EXAMPLES, ROOT
 
 DOC = ROOT / "docs" / "outputs.md"
 
@@ -114,3 +113,19 @@ def test_sweep_store_columns_match_doc(tmp_path, ellipse):
     finally:
         conn.close()
     assert meta == set(doc_table("rows: meta"))
+
+
+def test_solid_segment_contact_keys_match_doc():
+    """A coarse mesh with 5 mm fingertips (as tests/solid/test_between_nodes.py): contacts move onto
+    the segments between nodes, so ``segment_contacts`` has elements and the exact check is refused."""
+    from fingerlift.solid.plan import plan_solid
+
+    sc = fl.load_scenario(EXAMPLES / "ellipse_solid.toml").replace(object={"nodes": 40},
+                                                                   grasp={"finger_radius": 0.005, "mu": 0.45})
+    js = plan_solid(sc).to_json()
+    documented = doc_table("keys: solid")
+    check(js, documented, "solid plan.json with segment contacts")
+    keys, _ = flatten(js)
+    prefix = "states[].segment_contacts[][]."
+    assert {k for k in keys if k.startswith(prefix)} == {k for k in documented if k.startswith(prefix)}
+    assert {"nonlinear.error", "nonlinear.states_with_segment_contacts"} <= keys
