@@ -17,27 +17,9 @@ from fingerlift.sweep import (
     trial_seed,
 )
 
-SMALL = """
-name = "small-ring"
-seed = 3
-[object]
-kind = "hollow"
-shape = "ellipse"
-width = 0.164
-height = 0.118
-nodes = 24
-wall = 0.0018
-depth = 0.012
-[material]
-young = 5e7
-density = 1000
-[grasp]
-mu = 0.8
-kappa = 0.9
-fingers = [[-0.082, 0.059], [0.082, 0.059]]
-[planner]
-max_iterations = 30
-"""
+from test_sweep import SMALL as RING
+
+SMALL = RING.format(mu=0.8)  # the 24-node ring of test_sweep.py
 OPTIONS = SweepOptions(stride=4, trials=2)
 
 # the verdicts table as stores made before the column wrote it

@@ -15,29 +15,10 @@ from fingerlift.scenario import load_scenario
 from fingerlift.sweep import placement_scenario, placements, read_exclusions, read_meta, read_rows, trial_seed
 from fingerlift.sweep.report import SweepData, compare_counts, compare_stores
 from fingerlift.sweep.store import read_verdicts
+from test_sweep import SMALL as RING
 
 # A 24-node ring (the paper's ellipse, coarsely meshed); stride 4 gives 15 placements
-SMALL = """
-name = "small-ring"
-seed = 3
-[object]
-kind = "hollow"
-shape = "ellipse"
-width = 0.164
-height = 0.118
-nodes = 24
-wall = 0.0018
-depth = 0.012
-[material]
-young = 5e7
-density = 1000
-[grasp]
-mu = 0.8
-kappa = 0.9
-fingers = [[-0.082, 0.059], [0.082, 0.059]]
-[planner]
-max_iterations = 30
-"""
+SMALL = RING.format(mu=0.8)  # the 24-node ring of test_sweep.py
 ARGS = ["--stride", "4", "--trials", "1", "--quiet"]
 
 
