@@ -689,7 +689,7 @@ class Certifier:
     space : HollowCSpace
         The placement's C-space (linear mechanics).
     goal : Goal, optional
-        Its :func:`~fingerlift.goal.least_work_goal` (computed when omitted).
+        Its :func:`~fingerlift.hollow.goal.least_work_goal` (computed when omitted).
     options : CertifyOptions, optional
     """
 
@@ -814,7 +814,7 @@ def certify(space, goal=None, options: CertifyOptions | None = None) -> Verdict:
     space : HollowCSpace
         The placement's C-space (linear mechanics).
     goal : Goal, optional
-        Its :func:`~fingerlift.goal.least_work_goal` (computed when omitted).
+        Its :func:`~fingerlift.hollow.goal.least_work_goal` (computed when omitted).
     options : CertifyOptions, optional
 
     Returns
