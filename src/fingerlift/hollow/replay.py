@@ -134,6 +134,8 @@ def replay(obj, space: HollowCSpace, path: np.ndarray, states_per_segment: int =
         Called with a status string at every tenth of the states (when there are at least
         :data:`PROGRESS_STATES`).
 
+    Notes
+    -----
     Each state's finger angles and cone margins are NaN for a finger whose force is below
     :data:`ZERO_FORCE` times the weight (the resting state): a zero force has no direction.
     """

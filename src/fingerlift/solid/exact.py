@@ -171,6 +171,8 @@ def mode_constraints(nodes: np.ndarray, radius: float, mu: float, state, table=N
     table : array of ints, optional
         Table nodes to use instead of ``state``'s.
 
+    Notes
+    -----
     Segment contacts (module docstring): STICK ones carry their material point at the offset
     R n^lin (the linear state's segment normal, from ``state.u``: independent of where the
     centres are, so :meth:`Checker.frame`'s shift moves the point with its fingertip), SLIP

@@ -442,6 +442,8 @@ def write_report(store: str | Path, out_dir: str | Path, csv: bool = True, warn=
         A second store of the same object and stride: also write ``compare.png`` and
         ``compare.md`` (:func:`compare_stores`).
 
+    Notes
+    -----
     The store is read read-only; ``out_dir`` is checked before any work and receives this
     report's files only, swapped in at the end (:class:`fingerlift.output.RunFolder`).
 
