@@ -1,6 +1,6 @@
 """Exact-mechanics planning per placement, as the exact sweep plans it, optionally old beside new.
 
-The README's exact sweep (``fingerlift sweep examples/ellipse_hollow.toml --stride 6 --trials 1
+The exact sweep of docs/exact-mechanics.md (``fingerlift sweep examples/ellipse_hollow.toml --stride 6 --trials 1
 --max-iterations 200 --mechanics nonlinear``) plans every placement's trial 0 with
 ``fingerlift.plan.plan(scenario, trial_seed(scenario, pair, 0), do_replay=False, space=space,
 goals=goals, certify=False)`` under ``[mechanics] model = "nonlinear"`` (exact rest, exact goal,
@@ -47,7 +47,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "ellipse_hollow.toml"
-MAX_ITERATIONS = 200  # the README's exact sweep (--max-iterations 200)
+MAX_ITERATIONS = 200  # docs/exact-mechanics.md's exact sweep (--max-iterations 200)
 
 
 # -- the worker: one process per revision, plans the placements it is sent -------------------------

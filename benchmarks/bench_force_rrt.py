@@ -1,7 +1,7 @@
 """The RRT in force coordinates ([planner] coordinates = "force") against the default, side by side.
 
 On examples/ellipse_hollow.toml, with the sweep's seeds (:func:`fingerlift.sweep.trial_seed`, trial
-0..trials-1) and its budget (``--budget``, 200 as in the README's whole map):
+0..trials-1) and its budget (``--budget``, 200 as in the whole map of docs/sweeps.md):
 
 * the RRT's false negatives (benchmarks/data/ellipse_false_negatives.txt): placements the certifier
   planned and 5 default trials did not; how many the force option plans (any trial) and in how many trials;

@@ -18,7 +18,7 @@ Four measurements on the paper's ellipse (``examples/ellipse_hollow.toml``, 120 
 Times are wall seconds on this machine (shared: expect noise). BLAS runs single-threaded
 unless OPENBLAS_NUM_THREADS (or OMP_/MKL_NUM_THREADS) says otherwise.
 
-``--verdicts`` measures only the whole map *with its verdicts* (the README's command: every
+``--verdicts`` measures only the whole map *with its verdicts* (docs/sweeps.md's command: every
 node, 5 trials, budget 200, 2 workers): wall seconds, and CPU seconds of this process and its
 worker processes together (``resource.getrusage``; steadier than wall time on a busy machine),
 the verdict counts, and how many trials the certifier's pre-pass made unnecessary.

@@ -1,6 +1,6 @@
 """The tree search under exact mechanics on the placements an exact sweep could not plan.
 
-Reads a nonlinear sweep store (the README's ``fingerlift sweep examples/ellipse_hollow.toml --out
+Reads a nonlinear sweep store (docs/exact-mechanics.md's ``fingerlift sweep examples/ellipse_hollow.toml --out
 nl.sqlite --stride 6 --trials 1 --workers 2 --max-iterations 200 --mechanics nonlinear``), takes the
 placements whose exact goal is feasible (a goal is stored) but that no trial planned, plans each
 again like the sweep's trial 0 (same seed, same budget) and, for every plan found, replays it

@@ -19,7 +19,7 @@ from fingerlift.hollow.exact_edge import check_edge
 
 ROOT = Path(__file__).resolve().parents[1]
 MM = 1e-3
-# the paper's path in our finger order (its finger 3 is our right finger; README, "The paper's ellipse")
+# the paper's path in our finger order (its finger 3 is our right finger; docs/paper.md)
 PAPER_PATH = MM * np.array([[0, 0, 0, 0], [5.21, -2.23, -5.21, -1.84], [15.21, 11.64, -15.21, 11.62]])
 
 

@@ -68,7 +68,7 @@ def test_show_solid_writes_the_resting_state(tmp_path):
 
 
 def test_an_unreachable_placement_exits_1_and_its_certificate_checks(tmp_path, capsys):
-    """The README's certificate example: plan says 'no path exists', certify writes a proof that
+    """docs/verdicts.md's certificate example: plan says 'no path exists', certify writes a proof that
     the independent checker accepts."""
     sc = str(EXAMPLES / "certify" / "ellipse_unreachable.toml")
     assert main(["plan", sc, "--out", str(tmp_path / "p"), "--no-figures", "-q"]) == 1

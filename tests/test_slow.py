@@ -9,7 +9,8 @@ pytestmark = pytest.mark.slow
 
 
 def test_planning_enlarges_the_ellipses_graspable_region(tmp_path, ellipse):
-    """The README's map (every node, 5 trials, budget 200, about a minute): planning grasps more placements."""
+    """The whole map of docs/sweeps.md (every node, 5 trials, budget 200, about a minute): planning
+    grasps more placements."""
     sc = ellipse.replace(planner={"max_iterations": 200})
     store = tmp_path / "ellipse.sqlite"
     run_sweep(sc, store, SweepOptions(stride=1, trials=5), workers=2, progress=False)
@@ -20,7 +21,7 @@ def test_planning_enlarges_the_ellipses_graspable_region(tmp_path, ellipse):
     s = summarize(store)
     assert s.candidates == 7140 and s.complete == s.swept == s.candidates - sum(s.excluded.values())
     assert s.by_planning == len(planned) and s.by_straight_to_goal == len(straight_to_goal)
-    assert s.by_planning > 1.15 * s.by_straight  # the paper's claim, measured: x1.18 in the README
+    assert s.by_planning > 1.15 * s.by_straight  # the paper's claim, measured: x1.18 in docs/sweeps.md
     # success is nearly all or nothing per placement (the paper's observation): few mixed placements
     per = {}
     for r in rows:
@@ -33,18 +34,24 @@ def _number(text: str, pattern: str) -> int:
     import re
 
     m = re.search(pattern, text, flags=re.S)
-    assert m, f"README no longer says {pattern!r}"
+    assert m, f"the page no longer says {pattern!r}"
     return int(m.group(1).replace(",", ""))
 
 
-def test_the_readmes_whole_map_numbers(tmp_path, ellipse):
-    """Every count the README gives for the whole map, re-derived by its own command (about 5 to 8
-    minutes on 2 cores): they cannot drift from what the code computes."""
+def _page(name: str, start: str, end: str) -> str:
+    """The part of docs/NAME from ``start`` up to ``end``, where a page quotes a run's counts."""
     from conftest import ROOT
+
+    text = (ROOT / "docs" / name).read_text(encoding="utf-8")
+    return text[text.index(start):text.index(end)]
+
+
+def test_the_sweeps_pages_whole_map_numbers(tmp_path, ellipse):
+    """Every count docs/sweeps.md gives for the whole map, re-derived by its own command (about 5 to 8
+    minutes on 2 cores): they cannot drift from what the code computes."""
     from fingerlift.sweep.report import SweepData
 
-    text = (ROOT / "README.md").read_text()
-    text = text[text.index("## Graspable regions"):text.index("## Solid objects")]
+    text = _page("sweeps.md", "## The whole map of the ellipse", "## Sampling in force coordinates")
     store = tmp_path / "ellipse.sqlite"
     run_sweep(ellipse.replace(planner={"max_iterations": 200}), store, SweepOptions(stride=1, trials=5), workers=2)
     s = summarize(store)
@@ -68,13 +75,12 @@ def test_the_readmes_whole_map_numbers(tmp_path, ellipse):
     assert _number(text, r"unreachable, ([\d,]+) unknown") == v.get("unknown", 0)
 
 
-def test_the_readmes_solid_sweep_numbers(tmp_path):
-    """Every count the README gives for the graded solid's graspable regions, re-derived by its
+def test_the_solids_pages_sweep_numbers(tmp_path):
+    """Every count docs/solids.md gives for the graded solid's graspable regions, re-derived by its
     own command (every 2nd coarse node, 5 trials, budget 20; about 10 CPU minutes)."""
-    from conftest import EXAMPLES, ROOT
+    from conftest import EXAMPLES
 
-    text = (ROOT / "README.md").read_text()
-    text = text[text.index("**Graspable regions of the solid.**"):text.index("![graspable placements of the solid")]
+    text = _page("solids.md", "## Graspable regions of the solid", "![graspable placements of the solid")
     sc = fl.load_scenario(EXAMPLES / "ellipse_solid_area.toml").replace(planner={"max_iterations": 20})
     store = tmp_path / "solid.sqlite"
     run_sweep(sc, store, SweepOptions(stride=2, trials=5), workers=2)
@@ -96,16 +102,14 @@ def test_the_readmes_solid_sweep_numbers(tmp_path):
     assert _number(text, r"([\d,]+) in none") == sum(1 for v in per.values() if not any(v))
 
 
-def test_the_readmes_linear_against_exact_counts(tmp_path, ellipse):
-    """The four counts of the README's linear-against-exact comparison (stride 6, one trial, budget
-    200), re-derived by its own commands: about 30 minutes of the exact sweep on 2 cores."""
+def test_the_exact_mechanics_pages_linear_against_exact_counts(tmp_path, ellipse):
+    """The four counts of docs/exact-mechanics.md's linear-against-exact comparison (stride 6, one
+    trial, budget 200), re-derived by its own commands: about 30 minutes of the exact sweep on 2 cores."""
     import re
 
-    from conftest import ROOT
     from fingerlift.sweep.report import compare_stores
 
-    text = (ROOT / "README.md").read_text()
-    text = text[text.index("The whole map under both models"):text.index("![graspable under the linear and the exact")]
+    text = _page("exact-mechanics.md", "## The whole map under both models", "![graspable under the linear and the exact")
     sc = ellipse.replace(planner={"max_iterations": 200})
     stores = {}
     for model in ("linear", "nonlinear"):

@@ -140,8 +140,9 @@ def test_example_plans_with_the_cli(tmp_path):
     assert np.all(np.abs(err) < 5e-3)
 
 
-def test_the_readmes_exact_mechanics_numbers_for_the_papers_plan():
-    """README, "What the exact model says about the paper's plan" (benchmarks/paper_fig3_exact.py):
+def test_the_paper_pages_exact_mechanics_numbers():
+    """docs/paper.md, "What the exact (geometrically nonlinear) model says about the paper's plan"
+    (benchmarks/paper_fig3_exact.py):
     the exact rest sags 6.39 mm; our plan and the paper's path lift but leave the narrowed cone by
     7.2 and 7.0 degrees (the true cone by 5.9 and 5.7); the exact straight squeeze leaves the
     narrowed cone between t = 0.300 and 0.325; the exact-model plan's goal is (18.00, 11.56) mm,
