@@ -1,4 +1,5 @@
-"""The README's library snippet runs as written when saved as a script."""
+"""The README runs as written: its library snippet saved as a script, and its five-minute tour
+(whose own shape and commands are the tutorial's, tests/test_tutorial.py)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,10 @@ import sys
 
 import pytest
 from conftest import ROOT
+from doc_commands import commands, prepare, run_steps, steps
+
+README = ROOT / "README.md"
+TUTORIAL = ROOT / "docs" / "tutorial.md"
 
 
 def library_snippet() -> str:
@@ -41,3 +46,37 @@ def test_the_snippet_runs_as_a_script(tmp_path):
     first, second = done.stdout.strip().splitlines()[-2:]
     assert first.startswith("True ")
     assert "7140 placements" in second and int(second.split()[-1]) % 5 == 0  # 5 trials per swept placement
+
+
+def test_the_tours_own_shape_is_the_tutorials():
+    """The README's scenario and its commands are the tutorial's (which runs them and compares
+    their output by default), apart from the Quick start and the paper example's plan.json."""
+    readme, tutorial = steps(README), steps(TUTORIAL)
+    files = {s.target: s.text for s in readme if s.kind == "write"}
+    assert files and all(files[s.target] == s.text for s in tutorial if s.kind == "write" and s.target in files)
+    ours = commands(README)
+    quick_start = ours[:2]
+    assert quick_start == ["pip install -e . && fingerlift plan examples/paper_fig3.toml --out out/paper",
+                           "pip install -e '.[test,ompl,dask]' && python -m pytest -q"]
+    others = [c for c in ours[2:] if "out/paper/" not in c]
+    assert others and set(others) <= set(commands(TUTORIAL)), set(others) - set(commands(TUTORIAL))
+
+
+def test_ci_runs_the_quick_starts_test_command():
+    """.ci/run installs and tests as the Quick start's second command does (with at least its extras)."""
+    import re
+
+    def extras(line: str) -> set[str]:
+        m = re.fullmatch(r"pip install -e '\.\[([\w,-]+)\]' && python -m pytest -q", line.strip())
+        return set(m.group(1).split(",")) if m else set()
+
+    ours = extras(commands(README)[1])
+    ci = [extras(line) for line in (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()]
+    assert ours and any(ours <= theirs for theirs in ci)
+
+
+@pytest.mark.slow
+def test_the_readme_runs_as_written(tmp_path):
+    """The Quick start's plan (without its installation), the tour's plan.json one-liner, the own
+    shape and the sweep, in order in a fresh folder (about a minute)."""
+    run_steps(steps(README), prepare(tmp_path))
