@@ -1,0 +1,82 @@
+# The documentation site: `pip install -e '.[docs]' && mkdocs build --strict` (or `mkdocs serve`).
+# The pages are the Markdown files under docs/; the API reference is generated from the docstrings.
+site_name: fingerlift
+site_description: Plan two-finger movements that lift deformable 2D objects off a table.
+docs_dir: docs
+site_dir: site
+strict: true
+
+theme:
+  name: material
+  font: false          # no web fonts: the built site needs no network
+  features:
+    - navigation.sections
+    - navigation.top
+    - content.code.copy
+
+markdown_extensions:
+  - admonition
+  - attr_list
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.highlight
+  - pymdownx.superfences
+
+plugins:
+  - search
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          paths: [src]
+          options:
+            docstring_style: numpy
+            show_source: false
+            show_root_heading: true
+            heading_level: 2
+            members_order: source
+            filters: ["!^_"]
+
+validation:
+  links:
+    not_found: warn
+    anchors: warn
+    absolute_links: warn
+    unrecognized_links: warn
+
+nav:
+  - Home: index.md
+  - Start here:
+      - Tutorial, your own object: tutorial.md
+      - The example ellipse: ellipse.md
+      - The paper's Fig. 3: paper.md
+  - Guides:
+      - Exact mechanics: exact-mechanics.md
+      - Verdicts: verdicts.md
+      - Certificates: certificates.md
+      - Solid objects: solids.md
+      # - Solids on the table (area contact): table-contact.md    (being written)
+      # - 3-D solids: solid3d.md                                  (being written)
+      # - 3-D contact: contact3d.md                               (being written)
+      - Sweeps and clusters: sweeps.md
+      # - Engines: engines.md                                     (being written)
+      # - The HTML viewer: viewer.md                              (being written)
+  - Reference:
+      - Scenario file: scenario.md
+      - Outputs: outputs.md
+      - Command line: cli.md
+      - API:
+          - Overview: api/index.md
+          - The package: api/package.md
+          - fem: api/fem.md
+          - planning: api/planning.md
+          - hollow: api/hollow.md
+          - solid: api/solid.md
+          - sweep: api/sweep.md
+          - certcheck: api/certcheck.md
+  - Inside:
+      - How it works: how-it-works.md
+      - Architecture: architecture.md
+      - Benchmarks: benchmarks.md
+      - Limits: limits.md
