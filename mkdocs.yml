@@ -5,6 +5,8 @@ site_description: Plan two-finger movements that lift deformable 2D objects off 
 docs_dir: docs
 site_dir: site
 strict: true
+exclude_docs: |
+  tools/
 
 theme:
   name: material
@@ -37,6 +39,8 @@ plugins:
             heading_level: 2
             members_order: source
             filters: ["!^_"]
+            extensions:
+              - docs/tools/rst_roles.py:RstRoles   # Sphinx roles of the docstrings as inline code
 
 validation:
   links:
