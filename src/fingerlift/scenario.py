@@ -167,6 +167,10 @@ class MechanicsSpec(_Strict):
     model: Literal["linear", "nonlinear"] = Field(
         default="linear",
         description="linear: the paper's, about the undeformed shape; nonlinear: geometrically exact")
+    table: Literal["supports", "nodes"] = Field(
+        default="supports",
+        description="hollow: 'supports', the paper's table (two support nodes held, docs/table-contact.md); "
+                    "'nodes', every node a unilateral frictionless table contact (linear model)")
 
 
 class LimitsSpec(_Strict):

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from fingerlift.hollow.goal import _minimize
+from fingerlift.hollow.goal import minimize_on_line
 from fingerlift.planning.rrt import RRTOptions, rrt
 
 
@@ -11,7 +11,7 @@ def test_least_work_minimizer_is_the_vertex_when_no_constraint_binds():
     # work (b - 0.2)^2 on the feasible set |b| <= 1 (1 - b^2 >= 0): the unconstrained vertex 0.2 wins;
     # a root of a constraint (+-1) is never cheaper than a feasible vertex
     poly = np.array([[1.0, 0.0, -1.0]])
-    beta, intervals = _minimize(poly, np.array([0.04, -0.4, 1.0]), 1e-12)
+    beta, intervals = minimize_on_line(poly, np.array([0.04, -0.4, 1.0]), 1e-12)
     assert beta == pytest.approx(0.2)
     assert intervals == [(-1.0, 1.0)]
 

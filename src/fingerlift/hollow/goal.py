@@ -15,7 +15,7 @@ at Psi itself). A root of a constraint polynomial is exact only up to round-off,
 constraint's terms are large (a soft ring, a goal far from rest) the constraint evaluated at
 the rounded Psi can fall a little below -rtol; the goal is then moved from the root into its
 feasible interval by the smallest step, doubling from a few ulps of beta, that passes
-:meth:`is_valid` (:func:`_valid_beta`). The work changes by round-off only.
+:meth:`is_valid` (:func:`valid_beta`). The work changes by round-off only.
 """
 
 from __future__ import annotations
@@ -85,7 +85,7 @@ def _real_roots(poly: np.ndarray) -> list[float]:
     return sorted(roots)
 
 
-def _minimize(poly: np.ndarray, w: np.ndarray, rtol: float):
+def minimize_on_line(poly: np.ndarray, w: np.ndarray, rtol: float):
     """Minimize w0 + w1 b + w2 b^2 (w2 > 0) subject to every poly[j] (c0, c1, c2) >= 0.
 
     The minimizer is the unconstrained vertex, if feasible, or a root of a constraint. The
@@ -129,11 +129,11 @@ def _work_coefficients(space, psi_c, v2) -> np.ndarray:
     return np.array([0.5 * pcp, pcv, 0.5 * vv])  # eq. (21)
 
 
-def _valid_beta(space, psi_c, v2, beta: float, intervals) -> float | None:
-    """``beta`` itself when Psi(beta) passes ``space.is_valid``, else the nearest point inside its
+def valid_beta(is_valid, psi_c, v2, beta: float, intervals) -> float | None:
+    """``beta`` itself when Psi(beta) passes ``is_valid`` (a space's validity test), else the nearest point inside its
     feasible interval that does (steps doubling from 4 ulps of |beta|, at most to mid-interval);
     None when there is none."""
-    if space.is_valid(psi_c + beta * v2):
+    if is_valid(psi_c + beta * v2):
         return beta
     inside = [(a, b) for a, b in intervals if a - 1e-9 * max(1.0, abs(a)) <= beta <= b + 1e-9 * max(1.0, abs(b))]
     if not inside:
@@ -144,16 +144,16 @@ def _valid_beta(space, psi_c, v2, beta: float, intervals) -> float | None:
     step = 4.0 * math.ulp(max(abs(beta), 1e-300))
     while step <= 0.5 * span:
         x = beta + direction * step
-        if space.is_valid(psi_c + x * v2):
+        if is_valid(psi_c + x * v2):
             return x
         step *= 2.0
     return None
 
 
 def _goal(space, psi_c, v2, poly, w, what: str) -> Goal:
-    beta, intervals = _minimize(poly, w, space.rtol)
+    beta, intervals = minimize_on_line(poly, w, space.rtol)
     if beta is not None:
-        beta = _valid_beta(space, psi_c, v2, beta, intervals)
+        beta = valid_beta(space.is_valid, psi_c, v2, beta, intervals)
     if beta is None:
         return Goal(False, None, None, None, intervals, [],
                     f"no lift-off state {what} keeps both finger forces inside their friction cones "

@@ -20,7 +20,7 @@ from .exact_plan import plan_exact
 from .goal import Goal, least_work_goal, straight_squeeze_goal
 from .motion import SegmentCheck, check_segment
 from .planner import PathResult, plan_path
-from .replay import Replay, replay
+from .replay import Replay, replay, replay_table
 
 
 @dataclass
@@ -66,6 +66,7 @@ class HollowPlan:
     nonlinear: dict | None = None
     found_by: str | None = None  # "rrt" or "certificate" when feasible
     certificate: object = None  # the certifier's Verdict, when it ran
+    table: object = None  # the TableSpace of [mechanics] table = "nodes" (None: the paper's supports)
 
     kind = "hollow"
 
@@ -89,6 +90,22 @@ class HollowPlan:
         if self.straight is None or self.straight.valid:
             return None
         return self.straight.t_exit * self.goal.psi
+
+    def _table_json(self) -> dict:
+        """plan.json's ``table`` key ([mechanics] table = "nodes", docs/outputs.md)."""
+        t = self.table
+        out = {"model": "nodes", "rest_contacts": None, "rest_table_forces": None, "goal_contacts": None,
+               "max_penetration": None, "min_table_force": None}
+        if t is None:
+            return out
+        out["rest_contacts"] = t.rest.table_nodes.tolist()
+        out["rest_table_forces"] = t.rest.table_forces.tolist()
+        if self.goal.feasible:
+            out["goal_contacts"] = list(self.goal.active)
+        if self.replay is not None:
+            out["max_penetration"] = self.replay.max_penetration
+            out["min_table_force"] = self.replay.min_support_force * self.space.weight
+        return out
 
     def to_json(self) -> dict:
         """The plan in the ``plan.json`` format of the interfaces spec (plus extra fields)."""
@@ -126,6 +143,8 @@ class HollowPlan:
                 "best_goal": lst(self.straight_goal.psi), "best_work": self.straight_goal.work,
             },
         }
+        if self.scenario.spec.mechanics.table == "nodes":
+            out["table"] = self._table_json()
         out["nonlinear"] = self.nonlinear_report()
         if self.certificate is not None:
             out["certificate"] = self.certificate.summary()
@@ -177,8 +196,12 @@ def plan_hollow(scenario: Scenario, seed=None, *, do_replay: bool = True, progre
         space = HollowCSpace.of(scenario)
     timings["model"] = time.perf_counter() - t0
     t0 = time.perf_counter()
+    if scenario.spec.mechanics.table == "nodes":
+        goals = (None, None)  # (the table model's goal, in _plan_table)
     goal, straight_goal = goals if goals is not None else (least_work_goal(space), straight_squeeze_goal(space))
     timings["goal"] = time.perf_counter() - t0
+    if scenario.spec.mechanics.table == "nodes":
+        return _plan_table(scenario, seed_value, space, rng, do_replay, say, timings)
     if not goal.feasible and scenario.spec.mechanics.model == "nonlinear":
         return _plan_nonlinear(scenario, seed_value, space, goal, straight_goal, rng, do_replay, say, timings)
     if not goal.feasible:
@@ -277,3 +300,52 @@ def _plan_nonlinear(scenario, seed_value, space, goal, straight_goal, rng, do_re
         rep = replay(scenario.build_object(), space, path, rr.states_per_segment, rr.hang, rr.hang_states)
         timings["replay"] = time.perf_counter() - t0
     return HollowPlan(scenario, seed_value, space, exact, straight_goal, result, straight, rep, True, None, timings)
+
+
+def _plan_table(scenario, seed_value, space, rng, do_replay, say, timings):
+    """``[mechanics] table = "nodes"`` (linear model): every node a unilateral table contact
+    (:mod:`fingerlift.hollow.table`): its rest state, least-work goal, certified segments and
+    replay. The sampler still weights by ``space`` (the paper's model of the placement)."""
+    from ..fem.rest import TableContactError
+    from .table import TableMotionValidator, TableSpace
+
+    none = Goal(False, None, None, None, [], [], "not computed with [mechanics] table = 'nodes'",
+                np.full(4, np.nan), np.full(4, np.nan))
+    if scenario.spec.mechanics.model != "linear":
+        reason = ("[mechanics] table = 'nodes' is implemented for model = 'linear' only; "
+                  "the exact model keeps the paper's two supports")
+        return HollowPlan(scenario, seed_value, space, none, none, None, None, None, False, reason, timings)
+    g = scenario.spec.grasp
+    t0 = time.perf_counter()
+    say("the rest state with every node on the table")
+    try:
+        table = TableSpace.build(scenario.build_object(), scenario.finger_nodes, g.mu, g.kappa)
+    except TableContactError as exc:
+        reason = f"no rest state on the table (every node a unilateral contact): {exc}"
+        return HollowPlan(scenario, seed_value, space, none, none, None, None, None, False, reason, timings)
+    goal = table.goal()
+    timings["goal"] = time.perf_counter() - t0
+    if not goal.feasible:
+        return HollowPlan(scenario, seed_value, space, goal, none, None, None, None, False, goal.reason, timings,
+                          table=table)
+    straight = table.check_segment(np.zeros(4), goal.psi)
+    t0 = time.perf_counter()
+    say("planning (every node on the table)")
+    opts = scenario.spec.planner
+    path = plan_path(space, goal.psi, opts, rng, validator=TableMotionValidator(table))
+    timings["plan"] = time.perf_counter() - t0
+    if not path.success:
+        reason = (f"budget exhausted: no path found within {opts.max_iterations} planner iterations; certifier: "
+                  "unknown (it decides the paper's two-support table only, not a changing contact set)")
+        return HollowPlan(scenario, seed_value, space, goal, none, path, straight, None, False, reason, timings,
+                          table=table)
+    rep = None
+    if do_replay:
+        t0 = time.perf_counter()
+        say("replaying")
+        r = scenario.spec.replay
+        rep = replay_table(scenario.build_object(), space, table, path.path, r.states_per_segment, r.hang,
+                           r.hang_states)
+        timings["replay"] = time.perf_counter() - t0
+    return HollowPlan(scenario, seed_value, space, goal, none, path, straight, rep, True, None, timings,
+                      found_by="rrt", table=table)

@@ -415,7 +415,7 @@ class PathResult:
 
 
 def plan_path(space: HollowCSpace, goal_psi: np.ndarray, options, rng: np.random.Generator,
-              progress=None, lookahead: int = RRTOptions.lookahead) -> PathResult:
+              progress=None, lookahead: int = RRTOptions.lookahead, validator=None) -> PathResult:
     """Plan from Psi = 0 to ``goal_psi`` with the RRT, then remove turns.
 
     ``options`` is a :class:`~fingerlift.scenario.PlannerSpec`; ``lookahead`` is
@@ -427,11 +427,15 @@ def plan_path(space: HollowCSpace, goal_psi: np.ndarray, options, rng: np.random
     certified by the same exact test (:class:`MappedMotionValidator`). At rest the valid motions
     form a cone that is thin in q and wide in z, so trees that cannot leave rest in q can in z.
     The path, the tree and the post-processing are in q (Psi) as always.
+
+    ``validator``: the motion validator (default :class:`HollowMotionValidator` of ``space``;
+    ``[mechanics] table = "nodes"`` passes :class:`~fingerlift.hollow.table.TableMotionValidator`,
+    the sampler still weighting by ``space``).
     """
     U = space.U
     q_goal = U.T @ goal_psi
     coordinates = getattr(options, "coordinates", "displacement")
-    validator = HollowMotionValidator(space)
+    validator = HollowMotionValidator(space) if validator is None else validator
     sampler = VulnerabilitySampler(space, q_goal, options.sample_scale, options.sigma, options.mean,
                                    options.max_rejections, coordinates=coordinates)
     if coordinates == "force":  # the tree lives in z = A q; every motion is certified in q

@@ -59,6 +59,7 @@ class ReplayState:
     margins: np.ndarray
     work: float
     residual: float
+    table_forces: np.ndarray | None = None  # (n,) N, every node's table force ([mechanics] table = "nodes")
 
 
 @dataclass
@@ -114,6 +115,27 @@ ZERO_FORCE = 1e-9
 PROGRESS_STATES = 1000
 
 
+def _samples(path: np.ndarray, states_per_segment: int, hang: float, hang_states: int) -> list:
+    """(segment, Psi, phase) of every replayed state: each segment's states, then the hang."""
+    samples = []
+    for seg in range(len(path) - 1):
+        ts = np.linspace(0.0, 1.0, states_per_segment)
+        for t in ts if seg == 0 else ts[1:]:
+            samples.append((seg, (1 - t) * path[seg] + t * path[seg + 1], "path"))
+    lift = np.array([0.0, 1.0, 0.0, 1.0])
+    for h in np.linspace(0, hang, hang_states + 1)[1:]:
+        samples.append((-1, path[-1] + h * lift, "hang"))
+    return samples
+
+
+def _normals_angles(fingers, shape: np.ndarray, ff: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit inward normals at the fingers from the deformed neighbours, and each force's angle to its normal."""
+    n = len(shape)
+    normals = np.array([ROT90 @ (shape[(i + 1) % n] - shape[(i - 1) % n]) for i in fingers])
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    return normals, np.arctan2(cross2(ff, normals), np.einsum("ki,ki->k", ff, normals))
+
+
 def replay(obj, space: HollowCSpace, path: np.ndarray, states_per_segment: int = 20,
            hang: float = 0.01, hang_states: int = 5, progress=None) -> Replay:
     """Execute ``path`` (k, 4) quasi-statically, then lift by ``hang`` metres.
@@ -144,14 +166,7 @@ def replay(obj, space: HollowCSpace, path: np.ndarray, states_per_segment: int =
     work = 0.0
     prev = None
     mismatch = 0.0
-    samples = []
-    for seg in range(len(path) - 1):
-        ts = np.linspace(0.0, 1.0, states_per_segment)
-        for t in ts if seg == 0 else ts[1:]:
-            samples.append((seg, (1 - t) * path[seg] + t * path[seg + 1], "path"))
-    lift = np.array([0.0, 1.0, 0.0, 1.0])
-    for h in np.linspace(0, hang, hang_states + 1)[1:]:
-        samples.append((-1, path[-1] + h * lift, "hang"))
+    samples = _samples(path, states_per_segment, hang, hang_states)
     tick = max(len(samples) // 10, 1) if progress is not None and len(samples) >= PROGRESS_STATES else 0
     for k, (seg, psi, phase) in enumerate(samples):
         if tick and k % tick == 0 and k:
@@ -161,9 +176,7 @@ def replay(obj, space: HollowCSpace, path: np.ndarray, states_per_segment: int =
         if prev is not None:  # trapezoid rule: exact, forces are linear along a segment
             work += 0.5 * float(np.sum((prev[1] + ff) * (psi - prev[0]).reshape(2, 2)))
         prev = (psi, ff)
-        normals = np.array([ROT90 @ (shape[(i + 1) % n] - shape[(i - 1) % n]) for i in space.fingers])
-        normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-        angles = np.arctan2(cross2(ff, normals), np.einsum("ki,ki->k", ff, normals))
+        normals, angles = _normals_angles(space.fingers, shape, ff)
         # a force of round-off size has no direction: no angle, no margin (NaN)
         angles[np.linalg.norm(ff, axis=1) <= ZERO_FORCE * space.weight] = np.nan
         if phase == "path":
@@ -179,4 +192,59 @@ def replay(obj, space: HollowCSpace, path: np.ndarray, states_per_segment: int =
                          ) if len(path_states) > 1 else float("nan"),
         min_support_force=float(min(s.support_forces.min() for s in path_states)) / space.weight,
         max_penetration=float(max(0.0, -min(s.shape[:, 1].min() for s in path_states))),
+    )
+
+
+def replay_table(obj, space: HollowCSpace, table, path: np.ndarray, states_per_segment: int = 20,
+                 hang: float = 0.01, hang_states: int = 5) -> Replay:
+    """:func:`replay` with every node a unilateral table contact (``[mechanics] table = "nodes"``).
+
+    Each state's contact set comes from ``table`` (a :class:`~fingerlift.hollow.table.TableSpace`);
+    the state itself is a direct constrained solve of the full system with the fingers at their
+    positions and the contact nodes on the table (:func:`~fingerlift.fem.mechanics.solve_constrained`),
+    so the reduced model's forces are checked against it, and the solve's own table forces and
+    every node's height are what ``min_support_force`` (the smallest table force of any node,
+    over the weight) and ``max_penetration`` report. ``support_forces`` are the table forces at
+    the space's two supports (for the figures).
+    """
+    K, G = obj.stiffness(), obj.gravity()
+    nodes = obj.nodes
+    n = len(nodes)
+    f1, f2 = space.fingers
+    u_rest = table.rest.displacement.ravel()
+    fdofs = [2 * f1, 2 * f1 + 1, 2 * f2, 2 * f2 + 1]
+    samples = _samples(path, states_per_segment, hang, hang_states)
+    states, work, prev, mismatch = [], 0.0, None, 0.0
+    low_force, depth = np.inf, 0.0
+    for seg, psi, phase in samples:
+        st = table.state(psi)
+        on = st.contacts
+        dofs = fdofs + [2 * int(i) + 1 for i in on]
+        values = list(u_rest[fdofs] + psi) + [-float(nodes[i, 1]) for i in on]
+        u, F = solve_constrained(K, G, dofs, values)
+        full = np.zeros_like(G)
+        full[dofs] = F
+        residual = float(np.linalg.norm(K @ u - G - full)) / space.weight
+        ff = F[:4].reshape(2, 2)
+        lam = np.zeros(n)
+        lam[on] = F[4:]
+        shape = nodes + u.reshape(-1, 2)
+        mismatch = max(mismatch, float(np.abs(ff - st.finger_forces).max()), float(np.abs(lam - st.table_forces).max()))
+        low_force = min(low_force, float(lam.min()))
+        depth = max(depth, -float(shape[:, 1].min()))
+        if prev is not None:
+            work += 0.5 * float(np.sum((prev[1] + ff) * (psi - prev[0]).reshape(2, 2)))
+        prev = (psi, ff)
+        normals, angles = _normals_angles(space.fingers, shape, ff)
+        angles[np.linalg.norm(ff, axis=1) <= ZERO_FORCE * space.weight] = np.nan
+        states.append(ReplayState(psi, phase, seg, shape, ff, lam[list(space.supports)], normals, angles,
+                                  np.arctan(space.k) - np.abs(angles), work, residual, lam))
+    path_states = [s for s in states if s.phase == "path"]
+    return Replay(
+        states=states,
+        force_mismatch=mismatch / space.weight,
+        min_margin=float(min(np.nanmin(s.margins) for s in path_states if not np.isnan(s.margins).all())
+                         ) if len(path_states) > 1 else float("nan"),
+        min_support_force=low_force / space.weight,
+        max_penetration=max(0.0, depth),
     )
