@@ -198,6 +198,32 @@ def table_rest(
     return SolidRest(u.reshape(-1, 2), table_nodes, table_forces, residual, gauge, float(gauge_forces[0]), iteration)
 
 
+#: a rest state whose largest displacement exceeds this fraction of the object's height is refused
+COLLAPSE_RATIO = 0.5
+
+
+def ring_table_rest(obj) -> SolidRest:
+    """A ring at rest on the table with every node a unilateral contact (:func:`table_rest` over
+    all its nodes; ``[mechanics] table = "nodes"``).
+
+    Raises
+    ------
+    TableContactError
+        No rest state: the active-set iteration does not settle or the table cannot balance the
+        load (the ring tips over on its contact patch), or the ring collapses under its own weight
+        (its largest displacement exceeds ``COLLAPSE_RATIO`` of its height: the linear model is
+        meaningless there, and the top may have sunk onto the bottom).
+    """
+    nodes = np.asarray(obj.nodes, float)
+    rest = table_rest(obj.stiffness(), obj.gravity(), nodes, np.arange(len(nodes)))
+    height = float(np.ptp(nodes[:, 1]))
+    sag = float(np.abs(rest.displacement).max())
+    if sag > COLLAPSE_RATIO * height:
+        raise TableContactError(f"the object collapses under its own weight: at rest it would move by {1e3 * sag:.3g} mm,"
+                                f" {sag / height:.2g} of its height (use a stiffer material or a thicker wall)")
+    return rest
+
+
 def solid_rest(obj) -> SolidRest:
     """Resting state of a :class:`~fingerlift.fem.solid.SolidObject` on the table (see :func:`table_rest`)."""
     return table_rest(obj.stiffness(), obj.gravity(), obj.nodes, obj.boundary)

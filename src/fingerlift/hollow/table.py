@@ -71,7 +71,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.optimize import nnls
 
-from ..fem.rest import SolidRest, table_rest
+from ..fem.rest import SolidRest, ring_table_rest
 from ..geometry import ROT90
 from .cspace import RTOL
 from .goal import Goal, minimize_on_line, valid_beta
@@ -85,14 +85,6 @@ LOOKAHEAD = 1e-7
 #: most pieces one segment is followed through (then it is certified only up to there)
 MAX_PIECES_PER_NODE = 8
 _U = np.array([[1 / math.sqrt(2), 0.0, 0.0], [0.0, 1.0, 0.0], [-1 / math.sqrt(2), 0.0, 0.0], [0.0, 0.0, 1.0]])
-
-
-def ring_table_rest(obj) -> SolidRest:
-    """The ring at rest on the table with every node a unilateral contact (:func:`table_rest`).
-
-    Raises :class:`~fingerlift.fem.rest.TableContactError` when no rest state exists (the
-    active-set iteration does not settle, or the table cannot balance the load)."""
-    return table_rest(obj.stiffness(), obj.gravity(), obj.nodes, np.arange(len(obj.nodes)))
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,262 @@
+"""[mechanics] table = "nodes": every node a unilateral table contact (fingerlift.hollow.table).
+
+The rest state and held states of a soft box are re-computed by a small solver of this file
+that shares no code with the planner: its own ring stiffness and gravity (the energy of
+fingerlift.fem.ring's docstring, assembled element by element into a dense matrix), the
+equilibrium with unilateral contacts by an active-set iteration on the dense KKT system of the
+whole ring (the planner condenses onto the fingers and uses the nodes' flexibility instead).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import fingerlift as fl
+from fingerlift.hollow.replay import replay_table
+from fingerlift.fem.rest import ring_table_rest
+from fingerlift.hollow.table import TableSpace
+
+G_ACC = 9.81
+
+
+def _soft_box(young=3e6, nodes=40, mechanics=None):
+    sc = fl.load_scenario("examples/box_hollow_soft.toml")
+    return sc.replace(material={"young": young}, object={"nodes": nodes}, **({"mechanics": mechanics}
+                                                                             if mechanics else {}))
+
+
+# -- the independent solver -------------------------------------------------------------
+def ring_energy_matrices(nodes, E, h, w, rho):
+    """Dense K (2n x 2n) and G (2n,) of the ring, element by element."""
+    n = len(nodes)
+    K = np.zeros((2 * n, 2 * n))
+    G = np.zeros(2 * n)
+    seg_len, seg_t = [], []
+    for i in range(n):
+        d = nodes[(i + 1) % n] - nodes[i]
+        seg_len.append(math.hypot(*d))
+        seg_t.append(d / seg_len[-1])
+    for i in range(n):  # stretching of segment i -> i+1
+        j = (i + 1) % n
+        b = np.zeros(2 * n)
+        b[2 * i:2 * i + 2] = -seg_t[i]
+        b[2 * j:2 * j + 2] = seg_t[i]
+        K += E * w * h / seg_len[i] * np.outer(b, b)
+    for i in range(n):  # bending at node i: change of the turning angle
+        p, q = (i - 1) % n, (i + 1) % n
+        n1 = np.array([-seg_t[p][1], seg_t[p][0]])
+        n2 = np.array([-seg_t[i][1], seg_t[i][0]])
+        l1, l2 = seg_len[p], seg_len[i]
+        b = np.zeros(2 * n)
+        b[2 * p:2 * p + 2] += n1 / l1
+        b[2 * i:2 * i + 2] += -n2 / l2 - n1 / l1
+        b[2 * q:2 * q + 2] += n2 / l2
+        K += E * w * h**3 / 12 / (0.5 * (l1 + l2)) * np.outer(b, b)
+        G[2 * i + 1] = -rho * G_ACC * w * h * 0.5 * (l1 + l2)
+    return K, G
+
+
+def unilateral_equilibrium(K, G, nodes, fixed: dict, table_nodes):
+    """K u = G + F with u[dof] = value for ``fixed`` and the table under ``table_nodes``: y + u_y >= 0,
+    F_y >= 0, complementarity; by a plain active-set iteration on the dense KKT system of the whole
+    ring (add the penetrating nodes, drop the pulling ones).
+
+    Returns u, the contact set (sorted), its upward forces (N) and the reactions at ``fixed``."""
+    N = len(G)
+    fix_dofs = np.array(sorted(fixed))
+    fix_vals = np.array([fixed[k] for k in fix_dofs])
+
+    def full(z):
+        u = np.zeros(N)
+        u[free] = scale * z
+        u[fix_dofs] = fix_vals
+        return u
+
+    def energy(z):
+        u = full(z)
+        return (0.5 * u @ K @ u - G @ u) / (scale * scale * np.abs(np.diag(K)).mean())
+
+    def grad(z):
+        u = full(z)
+        return (K @ u - G)[free] * scale / (scale * scale * np.abs(np.diag(K)).mean())
+
+    u = np.zeros(N)
+    u[fix_dofs] = fix_vals
+    size = np.ptp(nodes, axis=0).max()
+    # start from the nodes within 1e-3 of the size of the lowest one
+    y = nodes[table_nodes, 1]
+    on = [i for i, yi in zip(table_nodes, y) if yi <= y.min() + 1e-3 * size]
+    weight = -G.sum()
+    for _ in range(200):
+        dofs = list(fix_dofs) + [2 * i + 1 for i in on]
+        vals = list(fix_vals) + [-nodes[i, 1] for i in on]
+        m = len(dofs)
+        B = np.zeros((m, N))
+        B[np.arange(m), dofs] = 1.0
+        kkt = np.block([[K, B.T], [B, np.zeros((m, m))]])
+        sol = np.linalg.solve(kkt, np.concatenate([G, vals]))
+        u, reactions = sol[:N], -sol[N:]
+        lam = reactions[len(fix_dofs):]
+        gaps = nodes[table_nodes, 1] + u[2 * np.asarray(table_nodes) + 1]
+        pull = [i for i, f in zip(on, lam) if f < -1e-12 * weight]
+        pen = [i for i, g in zip(table_nodes, gaps) if g < -1e-12 * size and i not in on]
+        if not pull and not pen:
+            break
+        on = sorted((set(on) - set(pull)) | set(pen))
+    else:
+        raise AssertionError("the reference active-set iteration did not settle")
+    by_dof = dict(zip(fix_dofs.tolist(), reactions[:len(fix_dofs)]))
+    return u, np.array(sorted(on)), dict(zip(on, lam)), np.array([by_dof[d] for d in fixed])
+
+
+@pytest.fixture(scope="module")
+def box():
+    sc = _soft_box()
+    obj = sc.build_object()
+    K, G = ring_energy_matrices(obj.nodes, obj.young, obj.wall, obj.depth, obj.density)
+    return sc, obj, K, G
+
+
+def test_soft_box_rest_independent(box):
+    sc, obj, K, G = box
+    n = len(obj.nodes)
+    low = int(np.argmin(obj.nodes[:, 1]))
+    u, on, lam, _ = unilateral_equilibrium(K, G, obj.nodes, {2 * low: 0.0}, list(range(n)))
+    rest = ring_table_rest(obj)
+    W = -G.sum()
+    assert len(on) > 2  # a soft flat bottom rests on a patch
+    assert rest.table_nodes.tolist() == on.tolist()
+    assert np.allclose(rest.table_forces, [lam[i] for i in on], atol=1e-6 * W, rtol=0)
+    assert abs(rest.table_forces.sum() - W) <= 1e-9 * W
+
+
+def _angles(u, nodes, fingers, forces):
+    shape = nodes + u.reshape(-1, 2)
+    n = len(nodes)
+    out = []
+    for k, f in enumerate(fingers):
+        d = shape[(f + 1) % n] - shape[(f - 1) % n]
+        a = np.array([-d[1], d[0]])
+        F = forces[2 * k:2 * k + 2]
+        out.append(math.degrees(math.atan2(F[0] * a[1] - F[1] * a[0], F @ a)))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("fraction", [0.4, 0.8])
+def test_soft_box_held_state_independent(box, fraction):
+    """A state on the way to the goal: contact set, table forces and finger angles."""
+    sc, obj, K, G = box
+    g = sc.spec.grasp
+    ts = TableSpace.build(obj, sc.finger_nodes, g.mu, g.kappa)
+    goal = ts.goal()
+    assert goal.feasible
+    psi = fraction * goal.psi
+    f1, f2 = sc.finger_nodes
+    fdofs = [2 * f1, 2 * f1 + 1, 2 * f2, 2 * f2 + 1]
+    u_r = ts.rest.displacement.ravel()
+    fixed = {d: u_r[d] + p for d, p in zip(fdofs, psi)}
+    others = [i for i in range(len(obj.nodes)) if i not in (f1, f2)]
+    u, on, lam, fingers = unilateral_equilibrium(K, G, obj.nodes, fixed, others)
+    st_ = ts.state(psi)
+    W = ts.weight
+    assert st_.contacts.tolist() == on.tolist()
+    expect = np.zeros(len(obj.nodes))
+    expect[on] = [lam[i] for i in on]
+    assert np.allclose(st_.table_forces, expect, atol=1e-6 * W, rtol=0)
+    assert np.allclose(st_.finger_forces.ravel(), fingers, atol=1e-6 * W, rtol=0)
+    ours = np.degrees(np.arctan2(st_.finger_forces[:, 0] * st_.normals[:, 1] - st_.finger_forces[:, 1]
+                                 * st_.normals[:, 0], (st_.finger_forces * st_.normals).sum(axis=1)))
+    assert np.allclose(ours, _angles(u, obj.nodes, (f1, f2), fingers), atol=0.01)
+
+
+def test_goal_is_lift_off(box):
+    sc, obj, _, _ = box
+    g = sc.spec.grasp
+    ts = TableSpace.build(obj, sc.finger_nodes, g.mu, g.kappa)
+    goal = ts.goal()
+    st_ = ts.state(goal.psi)
+    assert ts.is_valid(goal.psi)
+    assert st_.table_forces.max() <= 1e-9 * ts.weight  # nothing left on the table
+    assert st_.gaps.min() >= -1e-9 * ts.size
+    assert np.abs(st_.gaps[goal.active]).max() <= 1e-9 * ts.size  # the touching nodes just touch
+
+
+def test_segment_check_is_sound(box):
+    """A segment certified valid has every one of 201 states valid; a failing one fails at t_exit."""
+    sc, obj, _, _ = box
+    g = sc.spec.grasp
+    ts = TableSpace.build(obj, sc.finger_nodes, g.mu, g.kappa)
+    plan = fl.plan(sc.replace(mechanics={"table": "nodes"}), seed=3, do_replay=False)
+    assert plan.feasible
+    path = plan.waypoints
+    rng = np.random.default_rng(7)
+    valid = 0
+
+    def on_path(x):
+        k = min(int(x), len(path) - 2)
+        return path[k] + (x - k) * (path[k + 1] - path[k])
+
+    for _ in range(30):
+        x = np.sort(rng.uniform(0, len(path) - 1, 2))
+        a, b = on_path(x[0]), on_path(x[1]) + rng.normal(0, 2e-4, 4) * rng.integers(0, 2)
+        r = ts.check_segment(a, b)
+        if r.valid:
+            valid += 1
+            assert all(ts.is_valid(a + t * (b - a)) for t in np.linspace(0, 1, 201))
+        elif r.constraint != 7:
+            assert all(ts.is_valid(a + t * (b - a)) for t in np.linspace(0, r.t_exit, 20)[:-1])
+            assert not ts.is_valid(a + min(1.0, r.t_exit + 1e-6) * (b - a))
+    assert valid > 0
+
+
+def test_nodes_mode_on_the_paper_ellipse_agrees():
+    """A stiff ring resting on its two supports, no third node touching: the same goal and path."""
+    sc = fl.load_scenario("examples/paper_fig3.toml")
+    a = fl.plan(sc, seed=1).to_json()
+    b = fl.plan(sc.replace(mechanics={"table": "nodes"}), seed=1).to_json()
+    assert b["table"]["rest_contacts"] == sorted(a["supports"])
+    assert np.allclose(a["goal"], b["goal"], rtol=0, atol=1e-12)
+    assert abs(a["work"] - b["work"]) <= 1e-9 * a["work"]
+    assert np.allclose(a["path"], b["path"], rtol=0, atol=1e-12)
+
+
+def test_collapsing_ring_has_no_rest_state():
+    plan = fl.plan(_soft_box(young=3e5, mechanics={"table": "nodes"}), seed=1)
+    assert not plan.feasible
+    assert "collapses under its own weight" in plan.reason
+
+
+@pytest.mark.slow  # (the CLI's exact-mechanics report of the collapsing ring takes ~15 s)
+def test_collapsing_ring_is_refused_with_exit_1(tmp_path):
+    from fingerlift.cli import main
+
+    path = tmp_path / "s.toml"
+    text = open("examples/box_hollow_soft.toml").read().replace("young = 1e7", "young = 3e5")
+    path.write_text(text)
+    code = main(["plan", str(path), "--out", str(tmp_path / "out"), "--no-figures", "-q"])
+    assert code == 1
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(aspect=st.floats(0.5, 1.6), log_young=st.floats(6.5, 9.0), seed=st.integers(0, 2**31 - 1))
+def test_property_no_ok_plan_goes_through_the_table(aspect, log_young, seed):
+    """Random rings, soft and stiff: a feasible plan's replay (direct solves with the model's
+    contact set, every node's height checked) has no node below the table by more than 1e-9 of
+    the size and no table force pulling."""
+    sc = fl.load_scenario("examples/ellipse_hollow.toml")
+    width = 0.1
+    sc = sc.replace(object={"width": width, "height": width * aspect, "nodes": 48},
+                    material={"young": 10.0**log_young}, mechanics={"table": "nodes"},
+                    grasp={"fingers": [[-0.05, 0.05 * aspect], [0.05, 0.05 * aspect]]},
+                    planner={"max_iterations": 300}, replay={"states_per_segment": 40})
+    plan = fl.plan(sc, seed=seed)
+    if not plan.feasible:
+        return
+    assert plan.replay.max_penetration <= 1e-9 * plan.table.size
+    assert plan.replay.min_support_force >= -1e-9
+    assert plan.replay.force_mismatch <= 1e-6
