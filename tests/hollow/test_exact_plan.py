@@ -25,6 +25,18 @@ def nonlinear_plan():
     return plan(sc, do_replay=False)
 
 
+def test_found_by_names_the_exact_path_source(nonlinear_plan):
+    """An exact-model plan says which candidate held: the straight squeeze when it is valid under
+    exact mechanics, else the re-targeted linear path (two or more segments) or the tree."""
+    p = nonlinear_plan
+    assert p.feasible
+    assert p.found_by == p.to_json()["found_by"]
+    if p.straight is not None and p.straight.valid:
+        assert p.found_by == "straight" and len(p.path.path) == 2
+    else:
+        assert p.found_by in ("retargeted", "tree") and len(p.path.path) > 2
+
+
 def test_exact_goal_is_the_least_work_valid_lift_off(nonlinear_plan):
     p = nonlinear_plan
     sp_ = p.space
@@ -188,6 +200,7 @@ def test_tree_search_plans_where_straight_and_linear_paths_fail(tree_plan):
 
     p = tree_plan
     assert p.feasible and p.straight is not None and not p.straight.valid
+    assert p.found_by == "tree" and p.to_json()["found_by"] == "tree"
     assert p.path.iterations > 0 and len(p.path.path) > 2
     grasp = exact_grasp(p.scenario.build_object(), p.space)
     # every edge valid under exact mechanics, followed again from the state the path reaches

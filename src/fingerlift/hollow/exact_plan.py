@@ -177,7 +177,8 @@ def plan_exact(obj, space, linear_goal, linear_path, states_per_segment: int = 2
     -------
     dict with ``grasp``, ``goal`` (ExactGoal), ``path`` ((k, 4) ndarray or None), ``rrt_path``
     (the tree's path before shortening, or ``path``), ``straight`` (EdgeCheck of the straight
-    squeeze or None), ``found_by`` ("straight", "linear path" or "rrt"), ``tree`` (TreeResult
+    squeeze or None), ``found_by`` ("straight": the straight squeeze, "retargeted": the linear
+    plan's path with its goal replaced, "tree": the tree search), ``tree`` (TreeResult
     or None) and ``reason`` (None when a path was found).
     """
     from .exact import exact_grasp
@@ -205,7 +206,7 @@ def plan_exact(obj, space, linear_goal, linear_path, states_per_segment: int = 2
     if linear_path is not None and len(linear_path) > 2:
         p = np.array(linear_path, float)
         p[-1] = goal.psi
-        candidates.append(("linear path", p))
+        candidates.append(("retargeted", p))
     start = grasp.rest_state()
     failed = None
     for name, path in candidates:
@@ -235,7 +236,7 @@ def plan_exact(obj, space, linear_goal, linear_path, states_per_segment: int = 2
         tree = tree_search(grasp, space, goal.psi, options, rng, max_iterations, known={"rest": start, "straight": st})
         out["tree"] = tree
         if tree.success:
-            out.update(path=tree.path, rrt_path=tree.rrt_path, found_by="rrt", reason=None)
+            out.update(path=tree.path, rrt_path=tree.rrt_path, found_by="tree", reason=None)
             return out
         what += f"; the tree search under exact mechanics found none in {max_iterations} iterations"
     out["reason"] = f"no path valid under exact mechanics found ({what})"

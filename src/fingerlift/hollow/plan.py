@@ -64,7 +64,7 @@ class HollowPlan:
     reason: str | None
     timings: dict = field(default_factory=dict)
     nonlinear: dict | None = None
-    found_by: str | None = None  # "rrt" or "certificate" when feasible
+    found_by: str | None = None  # when feasible: "rrt" or "certificate"; exact model: "straight", "retargeted", "tree"
     certificate: object = None  # the certifier's Verdict, when it ran
     table: object = None  # the TableSpace of [mechanics] table = "nodes" (None: the paper's supports)
 
@@ -299,7 +299,8 @@ def _plan_nonlinear(scenario, seed_value, space, goal, straight_goal, rng, do_re
         rr = scenario.spec.replay
         rep = replay(scenario.build_object(), space, path, rr.states_per_segment, rr.hang, rr.hang_states)
         timings["replay"] = time.perf_counter() - t0
-    return HollowPlan(scenario, seed_value, space, exact, straight_goal, result, straight, rep, True, None, timings)
+    return HollowPlan(scenario, seed_value, space, exact, straight_goal, result, straight, rep, True, None, timings,
+                      found_by=r["found_by"])
 
 
 def _plan_table(scenario, seed_value, space, rng, do_replay, say, timings):
