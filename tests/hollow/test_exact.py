@@ -133,3 +133,24 @@ def test_unstable_rest_fails_the_check(ellipse):
     obj = dataclasses.replace(ellipse.build_object(), young=ellipse.build_object().young / 4)  # E/4
     r = rest_report(obj, ellipse.support_nodes)
     assert r["rest_stable"] is False and r["rest_stability"] < 0 and "not stable" in r["warning"]
+
+
+def test_worst_margin_is_located_within_0_05_degrees_of_a_dense_replay():
+    """The paper's ellipse: the reported worst margins (sampled states plus the located worst ones)
+    agree with a 200-states-per-segment replay within 0.05 degrees and are not more optimistic
+    than it by more than round-off; mu_required is tan of the largest finger angle."""
+    import fingerlift as fl
+    from fingerlift.hollow.exact import _margins
+
+    sc = fl.load_scenario(EXAMPLES / "paper_fig3.toml")
+    p = fl.plan(sc, seed=1, do_replay=False)
+    obj = sc.build_object()
+    rep = nonlinear_report(obj, p.space, p.path.path)
+    dense = replay_exact(exact_grasp(obj, p.space), p.space, p.path.path, 200)
+    narrow, true = _margins(dense["states"] + dense["lift"], p.space)
+    assert abs(rep["min_cone_margin_deg"] - narrow) <= 0.05
+    assert abs(rep["min_true_cone_margin_deg"] - true) <= 0.05
+    assert rep["min_cone_margin_deg"] <= narrow + 1e-9
+    assert math.isclose(math.degrees(math.atan(rep["mu_required"])), math.degrees(math.atan(p.space.mu)) - true,
+                        abs_tol=0.05)
+    assert rep["verdict"] == "fails" and rep["max_penetration"] >= 0.0

@@ -66,3 +66,27 @@ def test_rings_use_the_shared_writer():
 
     assert not hasattr(hexact, "warning_line")
     assert hexact.trust_warning is trust_warning
+
+
+def test_verdict_holds_marginal_fails_by_the_documented_thresholds():
+    from fingerlift.planning.trust import (
+        MARGINAL_MU_RATIO,
+        MARGINAL_PENETRATION_RATIO,
+        MARGINAL_TABLE_RATIO,
+        trust_verdict,
+    )
+
+    mu, W, size = 0.5, 1.0, 0.1
+    assert trust_verdict(FINE, mu, W, size) == "holds"
+    near = {**FINE, "ok": False, "mu_required": 0.99 * MARGINAL_MU_RATIO * mu, "table_force_at_goal": 0.0,
+            "max_penetration": 0.0}
+    assert trust_verdict(near, mu, W, size) == "marginal"
+    assert trust_verdict({**near, "mu_required": 1.01 * MARGINAL_MU_RATIO * mu}, mu, W, size) == "fails"
+    assert trust_verdict({**near, "table_force_at_goal": 0.99 * MARGINAL_TABLE_RATIO * W}, mu, W, size) == "marginal"
+    assert trust_verdict({**near, "table_force_at_goal": 1.01 * MARGINAL_TABLE_RATIO * W}, mu, W, size) == "fails"
+    assert trust_verdict({**near, "max_penetration": 1.01 * MARGINAL_PENETRATION_RATIO * size}, mu, W, size) == "fails"
+    assert trust_verdict({**near, "rest_stable": False}, mu, W, size) == "fails"
+    assert trust_verdict({**near, "error": "Newton"}, mu, W, size) == "fails"
+    line = trust_warning({**near, "verdict": "marginal"})
+    _one_line_with_advice(line)
+    assert "Verdict: marginal" in line

@@ -30,7 +30,7 @@ from ..fem.exact_ring import (
     ExactState,
     exact_rest,
 )
-from ..planning.trust import CONE_TOL_DEG, trust_warning
+from ..planning.trust import CONE_TOL_DEG, trust_verdict, trust_warning
 
 #: Forces below this fraction of the weight have no direction: their states carry no cone angle.
 ZERO_FORCE_RTOL = 1e-9
@@ -38,6 +38,11 @@ ZERO_FORCE_RTOL = 1e-9
 LIFT_RTOL = 1e-6
 #: States on the lift from the goal to the true lift-off.
 LIFT_STATES = 5
+#: worst_states: the fraction of the first edge standing for t -> 0+
+T0_FRACTION = 1e-6
+#: worst_states: how many sampled minima of the margin are refined, and to what fraction of a segment
+REFINE_MINIMA = 3
+XATOL = 1e-5
 
 _UP = np.array([0.0, 1.0, 0.0, 1.0])
 
@@ -85,14 +90,15 @@ def replay_exact(grasp: ExactGrasp, space, path, states_per_segment: int = 20):
     -------
     dict with ``rest`` (ExactRest), ``states`` (ExactStates along the path, the goal last),
     ``lift`` (ExactStates from the goal up to the true lift-off, which is the last; empty when
-    the goal lifts), ``extra_lift`` (m or None), ``grasp`` (ExactGrasp).
+    the goal lifts), ``refined`` (the extra states of :func:`worst_states`), ``extra_lift`` (m or
+    None), ``grasp`` (ExactGrasp).
 
     Raises
     ------
     ExactSolveError
         Newton failed somewhere (the message says where).
     """
-    out = {"rest": grasp.rest, "grasp": grasp, "states": [], "lift": [], "extra_lift": None}
+    out = {"rest": grasp.rest, "grasp": grasp, "states": [], "lift": [], "refined": [], "extra_lift": None}
     if path is None or len(path) < 2:
         return out
     path = np.asarray(path, float)
@@ -106,6 +112,7 @@ def replay_exact(grasp: ExactGrasp, space, path, states_per_segment: int = 20):
                 raise ExactSolveError(f"exact replay failed at Psi = {np.round(1e3 * ((1 - t) * a + t * b), 3).tolist()} mm: {exc}") from None
             out["states"].append(state)
     goal = state
+    out["refined"] = worst_states(grasp, space, path, out["states"], len(ts) + 1)
     if not goal.lifted and goal.support_forces.sum() > LIFT_RTOL * space.weight:
         hang = grasp.hang(goal.psi, goal)  # the supports released at the goal's finger positions
         gap = hang.positions[list(space.supports), 1]  # support heights when hanging at the goal (m)
@@ -117,6 +124,71 @@ def replay_exact(grasp: ExactGrasp, space, path, states_per_segment: int = 20):
             out["lift"].append(state)
         out["lift"].append(lifted)
     return out
+
+
+def _worst_angle(state: ExactState, floor: float) -> float | None:
+    """Largest |angle| (rad) between a finger force and its normal, None without finger force."""
+    th = np.abs(_angles(state))
+    has = np.linalg.norm(state.finger_forces, axis=1) > floor
+    return float(th[has].max()) if has.any() else None
+
+
+def worst_states(grasp: ExactGrasp, space, path, states, per_segment: int) -> list:
+    """Exact states where the cone margins are least, located rather than sampled.
+
+    The sampled replay misses the worst state, which is usually at an event: a support
+    releasing or touching (where the angle has a kink), or t -> 0+ along the first edge (the
+    forces vanish at rest, their direction has a limit). Two searches add states:
+
+    * t = T0_FRACTION along the first edge (the limit t -> 0+, up to O(T0_FRACTION));
+    * around each of the REFINE_MINIMA lowest sampled local minima of the margin, a bounded
+      scalar minimization (Brent's, scipy) of the largest finger angle over the two sampling
+      intervals beside it, to XATOL of the segment; each trial state is an exact equilibrium
+      continued from the sampled state before the interval. A kink (an event) is a minimum
+      Brent's method brackets too.
+
+    Returns the states evaluated (their minima are the report's margins).
+    """
+    from scipy.optimize import minimize_scalar
+
+    floor = ZERO_FORCE_RTOL * space.weight
+    path = np.asarray(path, float)
+    if len(path) < 2 or not states:
+        return []
+    extra = []
+    rest = grasp.rest_state()
+    try:
+        extra.append(grasp.solve(path[0] + T0_FRACTION * (path[1] - path[0]), rest))
+    except ExactSolveError:
+        pass
+    ts = np.linspace(0.0, 1.0, per_segment)
+    per = per_segment - 1  # states per segment in ``states`` (t = ts[1:])
+    angles = [_worst_angle(st, floor) for st in states]
+    minima = []
+    for i, th in enumerate(angles):
+        if th is None:
+            continue
+        left = angles[i - 1] if i > 0 and angles[i - 1] is not None else -math.inf
+        right = angles[i + 1] if i + 1 < len(angles) and angles[i + 1] is not None else -math.inf
+        if th >= left and th >= right:
+            minima.append((th, i))
+    for _, i in sorted(minima, reverse=True)[:REFINE_MINIMA]:
+        seg, j = divmod(i, per)
+        a, b = path[seg], path[seg + 1]
+        lo, hi = ts[j], ts[min(j + 2, per)]  # the intervals beside t = ts[j + 1]
+        warm = states[i - 1] if j > 0 else (states[i - 1] if i > 0 else rest)
+
+        def negative_angle(t, a=a, b=b, warm=warm):
+            try:
+                st = grasp.solve(a + t * (b - a), warm)
+            except ExactSolveError:
+                return 0.0
+            extra.append(st)
+            th = _worst_angle(st, floor)
+            return -th if th is not None else 0.0
+
+        minimize_scalar(negative_angle, bounds=(lo, hi), method="bounded", options={"xatol": XATOL})
+    return extra
 
 
 def _margins(states, space) -> tuple[float | None, float | None]:
@@ -146,13 +218,19 @@ def nonlinear_report(obj, space, path=None, *, model: str = "linear", states_per
     ``sag`` (m, largest displacement at rest), ``sag_ratio`` (sag / size), ``rest_stable``,
     ``self_intersecting`` (any state), ``ok``; and also ``rest_stability`` (the lowest
     eigenvalue of the constrained tangent stiffness at rest over that of K), ``true_lift_off``
-    (Psi, m), ``states`` (number of exact states), ``error`` (why the replay stopped, or None)
-    and ``warning`` (one plain-English line when not ok, else None).
+    (Psi, m), ``states`` (number of exact states), ``error`` (why the replay stopped, or None),
+    ``mu_required`` (the friction coefficient the plan needs, tan of its largest finger angle),
+    ``max_penetration`` (m, deepest any node goes below the table; the exact model holds only
+    the two supports), ``verdict`` ("holds", "marginal" or "fails":
+    :func:`~fingerlift.planning.trust.trust_verdict`) and ``warning`` (one plain-English line
+    when not ok, else None). The margins include the located worst states of
+    :func:`worst_states`, not only the samples.
     """
     report = {"model": model, "lifts_at_goal": False, "table_force_at_goal": None, "extra_lift": None,
               "min_cone_margin_deg": None, "min_true_cone_margin_deg": None, "sag": None, "sag_ratio": None,
               "rest_stable": False, "rest_stability": None, "self_intersecting": False, "true_lift_off": None,
-              "states": 0, "error": None, "ok": False, "warning": None}
+              "states": 0, "error": None, "ok": False, "mu_required": None, "max_penetration": None,
+              "verdict": "fails", "warning": None}
     try:
         grasp = exact_grasp(obj, space)
     except ExactSolveError as exc:
@@ -170,7 +248,7 @@ def nonlinear_report(obj, space, path=None, *, model: str = "linear", states_per
         else:
             goal = result["states"][-1]
             every = result["states"] + result["lift"]
-            narrow, true = _margins(every, space)
+            narrow, true = _margins(every + result["refined"], space)
             last = every[-1]
             table = float(goal.support_forces.sum())
             lifts = goal.lifted or table <= LIFT_RTOL * space.weight
@@ -180,12 +258,16 @@ def nonlinear_report(obj, space, path=None, *, model: str = "linear", states_per
                 min_cone_margin_deg=narrow, min_true_cone_margin_deg=true,
                 self_intersecting=bool(rest.self_intersecting or any(grasp.ring.self_intersecting(s.displacement)
                                                                      for s in every)),
-                true_lift_off=last.psi.tolist(), states=len(every))
+                true_lift_off=last.psi.tolist(), states=len(every),
+                max_penetration=max(0.0, -min(float(st.positions[:, 1].min()) for st in every)))
+            if true is not None:  # the friction the plan needs: tan of its largest finger angle
+                report["mu_required"] = math.tan(math.atan(space.mu) - math.radians(true))
     report["ok"] = bool(report["error"] is None and report["rest_stable"] and not report["self_intersecting"]
                         and report["lifts_at_goal"] and report["min_cone_margin_deg"] is not None
                         and report["min_cone_margin_deg"] >= -CONE_TOL_DEG)
     if path is None:
         report["ok"] = False
+    report["verdict"] = trust_verdict(report, space.mu, space.weight, space.size)
     report["warning"] = trust_warning(report, has_path=path is not None)
     return report
 

@@ -8,7 +8,8 @@ This module knows no object kind: it reads only the report's keys
     min_cone_margin_deg, min_true_cone_margin_deg (deg or None), sag (m), sag_ratio,
     rest_stable, self_intersecting, ok
 
-and, when present, ``rest_stability`` (the rest state's lowest constrained stiffness over the
+and, when present, ``verdict`` (:func:`trust_verdict`, appended to the line), ``mu_required``,
+``rest_stability`` (the rest state's lowest constrained stiffness over the
 undeformed object's), ``error`` (why the exact computation stopped), ``modes_consistent``,
 ``first_inconsistent_state`` and ``inconsistency`` (solids: the first state whose contact
 modes fail under exact mechanics, and how).
@@ -20,6 +21,34 @@ from __future__ import annotations
 SAG_RATIO_LIMIT = 0.05
 #: A cone margin above -CONE_TOL_DEG degrees counts as inside (round-off of an active cone).
 CONE_TOL_DEG = 1e-6
+#: trust_verdict's "marginal": at most this much more friction than mu ...
+MARGINAL_MU_RATIO = 1.05
+#: ... at most this fraction of the weight left on the table at the goal ...
+MARGINAL_TABLE_RATIO = 0.01
+#: ... and no node deeper below the table than this fraction of the object's size.
+MARGINAL_PENETRATION_RATIO = 1e-3
+
+
+def trust_verdict(report: dict, mu: float, weight: float, size: float) -> str:
+    """"holds", "marginal" or "fails": what a user can act on (docs/outputs.md).
+
+    "holds" when ``report["ok"]``. "marginal" when the exact computation ran, the rest is
+    stable, nothing crosses itself, and what fails is small: ``mu_required`` at most
+    MARGINAL_MU_RATIO mu, at most MARGINAL_TABLE_RATIO of the weight on the table at the goal,
+    ``max_penetration`` at most MARGINAL_PENETRATION_RATIO of the size. Otherwise "fails".
+    """
+    if report.get("ok"):
+        return "holds"
+    if report.get("error") or not report.get("rest_stable", True) or report.get("self_intersecting"):
+        return "fails"
+    need = report.get("mu_required")
+    table = report.get("table_force_at_goal")
+    depth = report.get("max_penetration")
+    if need is None or table is None:
+        return "fails"
+    small = (need <= MARGINAL_MU_RATIO * mu and table <= MARGINAL_TABLE_RATIO * weight
+             and (depth is None or depth <= MARGINAL_PENETRATION_RATIO * size))
+    return "marginal" if small else "fails"
 
 
 def trust_warning(report: dict | None, has_path: bool = True) -> str | None:
@@ -91,4 +120,9 @@ def trust_warning(report: dict | None, has_path: bool = True) -> str | None:
         parts.append("the plan has no path to check" if not has_path else "the plan fails the exact-mechanics check")
     advice = list(dict.fromkeys(advice))  # once each, in order
     line = "warning: under exact mechanics " + "; ".join(parts)
-    return line + (": " + "; ".join(advice) + "." if advice else ".")
+    line += ": " + "; ".join(advice) + "." if advice else "."
+    verdict = report.get("verdict")
+    if verdict is not None:
+        line += f" Verdict: {verdict}" + (f" (needs mu = {report['mu_required']:.3g})"
+                                          if report.get("mu_required") is not None else "") + "."
+    return line
