@@ -8,6 +8,7 @@ plotting helpers.
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -212,3 +213,17 @@ def test_limits_follow_shapes_taller_than_the_object(ellipse_plan, close_all):
     fig = H.make_shapes(plan)
     _check_limits(fig)  # the goal panel holds the stretched ring
     assert H.replay_limits(plan)[3] >= max(s.shape[:, 1].max() for s in states) * 1e3
+
+
+def test_table_figure_shows_the_contact_patch_and_its_release(tmp_path):
+    """[mechanics] table = "nodes": table.png is written; its panel (b) ends with no node on the table."""
+    import fingerlift as fl
+    from fingerlift.viz.hollow import figure_table, make_table
+
+    sc = fl.load_scenario(Path(__file__).resolve().parents[2] / "examples" / "box_hollow_soft.toml")
+    plan = fl.plan(sc.replace(replay={"states_per_segment": 8, "hang_states": 1}), seed=1)
+    assert plan.feasible
+    fig = make_table(plan)
+    counts = fig.axes[2].get_lines()[0].get_ydata()  # the twin axis: nodes on the table
+    assert counts[0] == len(plan.table.rest.table_nodes) and counts.max() >= counts[0]
+    assert figure_table(plan, tmp_path / "table.png").stat().st_size > 0

@@ -413,13 +413,81 @@ def animation_replay(plan, path: Path, fps: int = 12) -> Path:
     return path
 
 
+def make_table(plan):
+    """``[mechanics] table = "nodes"``: the table contact patch and its release.
+
+    (a) The ring at rest, at the replayed state with the most nodes on the table and at the last
+    one before lift-off, with the nodes on the table and their upward table forces (one scale,
+    with a scale bar). (b) Along the
+    replay: the table's total force over the weight and the number of nodes on the table.
+    """
+    rep, sp_, table = plan.replay, plan.space, plan.table
+    path_states = [st for st in rep.states if st.phase == "path"]
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(12.0, 6.4))
+    rest_shape = table.nodes + table.rest.displacement
+    rest_forces = np.zeros(len(table.nodes))
+    rest_forces[table.rest.table_nodes] = table.rest.table_forces
+    floor = ZERO_FORCE * sp_.weight
+    touching = [k for k, st in enumerate(path_states) if st.table_forces.max() > floor]
+    count = np.array([int((st.table_forces > floor).sum()) for st in path_states])
+    widest = int(np.argmax(count))
+    last = touching[-1] if touching else 0
+    fmax = max(rest_forces.max(), path_states[widest].table_forces.max(), 1e-30)
+    scale = 0.15 * sp_.size / fmax  # m/N
+    for shape, forces, color, fcolor, name in (
+            (rest_shape, rest_forces, COLORS["rest"], COLORS["support"], "at rest"),
+            (path_states[widest].shape, path_states[widest].table_forces, "tab:purple", "tab:olive",
+             f"widest patch (state {widest})"),
+            (path_states[last].shape, path_states[last].table_forces, "tab:brown", "tab:pink",
+             f"last state on the table (state {last})")):
+        ax.plot(*closed(shape).T, color=color, lw=1.4, label=name)
+        on = np.flatnonzero(forces > ZERO_FORCE * sp_.weight)
+        ax.plot(*(shape[on] * MM).T, "o", color=color, ms=4, label=f"nodes on the table, {name}")
+        for i in on:
+            _arrow(ax, shape[i], np.array([0.0, forces[i] * scale]), fcolor, f"table force, {name}", lw=1.2)
+    lo = min(rest_shape[:, 1].min(), path_states[widest].shape[:, 1].min())
+    ax.axhline(0.0, color="k", lw=1.0, label="table")
+    ax.set_ylim((lo - 0.05 * sp_.size) * MM, (lo + 0.45 * sp_.size) * MM)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.set_title("(a) the table contact patch")
+    force_scale_bar(ax, scale * MM, 0.15 * sp_.size * MM)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
+    k = np.arange(len(path_states))
+    total = np.array([st.table_forces.sum() for st in path_states]) / sp_.weight
+    bx.plot(k, total, color="tab:green", label="table force / weight")
+    bx.set_xlabel("replayed state along the path")
+    bx.set_ylabel("total table force / weight")
+    bx.set_ylim(bottom=-0.05)
+    cx = bx.twinx()
+    cx.step(k, count, where="mid", color="tab:purple", label="nodes on the table")
+    cx.set_ylabel("nodes on the table")
+    cx.set_ylim(bottom=0)
+    if touching and last + 1 < len(k):
+        bx.axvline(last + 1, color="0.4", ls="--", label="lift-off (the last node leaves)")
+    lines = bx.get_lines() + cx.get_lines()
+    bx.legend(lines, [ln.get_label() for ln in lines], fontsize=8, loc="upper right")
+    bx.set_title("(b) its release along the path")
+    fig.tight_layout()
+    return fig
+
+
+def figure_table(plan, path: Path) -> Path:
+    """Write :func:`make_table` to ``path`` (PNG)."""
+    return _save(make_table(plan), path, 120)
+
+
 def write_figures(plan, out_dir: Path) -> list[Path]:
-    """All figures of a feasible hollow plan into ``out_dir``."""
+    """All figures of a feasible hollow plan into ``out_dir`` (and ``table.png`` with
+    ``[mechanics] table = "nodes"``)."""
     out_dir = Path(out_dir)
     files = [figure_rest(plan.space, out_dir / "rest.png")]
     if plan.feasible and plan.replay is not None:
         files += [figure_shapes(plan, out_dir / "shapes.png"), figure_paths(plan, out_dir / "paths.png"),
                   figure_margins(plan, out_dir / "margins.png"), animation_replay(plan, out_dir / "replay.gif")]
+        if getattr(plan, "table", None) is not None and plan.replay.states[0].table_forces is not None:
+            files.append(figure_table(plan, out_dir / "table.png"))
     return files
 
 
