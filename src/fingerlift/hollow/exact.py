@@ -41,8 +41,8 @@ LIFT_STATES = 5
 #: worst_states: the fraction of the first edge standing for t -> 0+
 T0_FRACTION = 1e-6
 #: worst_states: how many sampled minima of the margin are refined, and to what fraction of a segment
-REFINE_MINIMA = 3
-XATOL = 1e-5
+REFINE_MINIMA = 1
+XATOL = 1e-3
 
 _UP = np.array([0.0, 1.0, 0.0, 1.0])
 
@@ -143,8 +143,9 @@ def worst_states(grasp: ExactGrasp, space, path, states, per_segment: int) -> li
     * t = T0_FRACTION along the first edge (the limit t -> 0+, up to O(T0_FRACTION));
     * around each of the REFINE_MINIMA lowest sampled local minima of the margin, a bounded
       scalar minimization (Brent's, scipy) of the largest finger angle over the two sampling
-      intervals beside it, to XATOL of the segment; each trial state is an exact equilibrium
-      continued from the sampled state before the interval. A kink (an event) is a minimum
+      intervals beside it, to XATOL of the segment (at a kink the angle's slope is a few
+      degrees per segment: a few thousandths of a degree); each trial state is an exact
+      equilibrium continued from the nearest state already known. A kink (an event) is a minimum
       Brent's method brackets too.
 
     Returns the states evaluated (their minima are the report's margins).
@@ -176,14 +177,16 @@ def worst_states(grasp: ExactGrasp, space, path, states, per_segment: int) -> li
         seg, j = divmod(i, per)
         a, b = path[seg], path[seg + 1]
         lo, hi = ts[j], ts[min(j + 2, per)]  # the intervals beside t = ts[j + 1]
-        warm = states[i - 1] if j > 0 else (states[i - 1] if i > 0 else rest)
+        known = [(lo, states[i - 1] if i > 0 else rest), (ts[j + 1], states[i])]
 
-        def negative_angle(t, a=a, b=b, warm=warm):
+        def negative_angle(t, a=a, b=b, known=known):
+            warm = min(known, key=lambda ks: abs(ks[0] - t))[1]  # continue from the nearest state
             try:
                 st = grasp.solve(a + t * (b - a), warm)
             except ExactSolveError:
                 return 0.0
             extra.append(st)
+            known.append((t, st))
             th = _worst_angle(st, floor)
             return -th if th is not None else 0.0
 
