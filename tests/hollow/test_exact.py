@@ -154,3 +154,24 @@ def test_worst_margin_is_located_within_0_05_degrees_of_a_dense_replay():
     assert math.isclose(math.degrees(math.atan(rep["mu_required"])), math.degrees(math.atan(p.space.mu)) - true,
                         abs_tol=0.05)
     assert rep["verdict"] == "fails" and rep["max_penetration"] >= 0.0
+
+
+def test_every_node_on_the_table_under_exact_mechanics():
+    """[mechanics] table = "nodes": the exact trust check has every node unilateral too. On the
+    paper's ellipse (two nodes touch) it agrees with the two-support check to round-off; on the
+    soft box its exact states keep every node above the table (the two-support check lets the
+    bottom sink through it)."""
+    import fingerlift as fl
+
+    sc = fl.load_scenario(EXAMPLES / "paper_fig3.toml")
+    a = fl.plan(sc, seed=1).to_json()["nonlinear"]
+    b = fl.plan(sc.replace(mechanics={"table": "nodes"}), seed=1).to_json()["nonlinear"]
+    assert b["table"] == "nodes" and "table" not in a
+    assert abs(a["min_cone_margin_deg"] - b["min_cone_margin_deg"]) <= 1e-6
+    assert abs(a["min_true_cone_margin_deg"] - b["min_true_cone_margin_deg"]) <= 1e-6
+    box = fl.load_scenario(EXAMPLES / "box_hollow_soft.toml")
+    plan = fl.plan(box, seed=1, do_replay=False)
+    r = plan.to_json()["nonlinear"]
+    assert r["error"] is None and r["lifts_at_goal"]
+    assert r["max_penetration"] <= 1e-9 * plan.space.size
+    assert r["verdict"] in ("holds", "marginal", "fails") and r["mu_required"] > 0

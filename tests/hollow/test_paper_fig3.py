@@ -143,7 +143,7 @@ def test_example_plans_with_the_cli(tmp_path):
 def test_the_readmes_exact_mechanics_numbers_for_the_papers_plan():
     """README, "What the exact model says about the paper's plan" (benchmarks/paper_fig3_exact.py):
     the exact rest sags 6.39 mm; our plan and the paper's path lift but leave the narrowed cone by
-    7.2 and 7.0 degrees (the true cone by 5.9 and 5.7); the exact straight squeeze leaves the
+    7.7 and 7.2 degrees (the true cone by 6.4 and 6.0; the worst states located, not sampled); the exact straight squeeze leaves the
     narrowed cone between t = 0.300 and 0.325; the exact-model plan's goal is (18.00, 11.56) mm,
     2.999 mJ, 1.27 degrees inside the true cone at worst."""
     import fingerlift as fl
@@ -156,7 +156,7 @@ def test_the_readmes_exact_mechanics_numbers_for_the_papers_plan():
     paper_path = 1e-3 * np.array([[0, 0, 0, 0], [5.21, -2.23, -5.21, -1.84], [15.21, 11.64, -15.21, 11.62]])
     r_ours, r_paper = (nonlinear_report(obj, ours.space, p) for p in (ours.path.path, paper_path))
     assert round(r_ours["sag"] * 1e3, 2) == 6.39 and r_ours["rest_stable"]
-    for r, cone, true in ((r_ours, -7.2, -5.9), (r_paper, -7.0, -5.7)):
+    for r, cone, true in ((r_ours, -7.7, -6.4), (r_paper, -7.2, -6.0)):
         assert r["lifts_at_goal"] and not r["ok"]
         assert round(r["min_cone_margin_deg"], 1) == cone and round(r["min_true_cone_margin_deg"], 1) == true
     grasp = exact_grasp(obj, ours.space)

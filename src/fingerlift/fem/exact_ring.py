@@ -771,10 +771,12 @@ class ExactGrasp:
     rest : ExactRest
         Its rest state (the origin of Psi).
     fingers, supports : pairs of int
-        Node indices.
+        Node indices (``supports``: every table contact node, see :func:`exact_table_grasp`).
+    rest_active : bool array, optional
+        Which supports touch at rest (default: both).
     """
 
-    def __init__(self, ring: ExactRing, rest: ExactRest, fingers, supports):
+    def __init__(self, ring: ExactRing, rest: ExactRest, fingers, supports, rest_active=None):
         self.ring, self.rest = ring, rest
         self.fingers = tuple(int(f) for f in fingers)
         self.supports = tuple(int(s) for s in supports)
@@ -783,12 +785,14 @@ class ExactGrasp:
         self._sdofs = np.array([2 * s + 1 for s in self.supports])
         self._floor = -ring.nodes[list(self.supports), 1]  # support displacements that put them on y = 0
         self.base = rest.displacement.ravel()[self._fdofs].copy()  # finger displacements at rest (m)
+        # which of the supports touch at rest (both of the paper's two; exact_table_grasp: its patch)
+        self._rest_active = np.array([True, True]) if rest_active is None else np.asarray(rest_active, bool).copy()
 
     def rest_state(self) -> ExactState:
         """The rest state as a grasp state (Psi = 0, zero finger forces)."""
         u = self.rest.displacement
         return ExactState(np.zeros(4), u, self.rest.positions, np.zeros((2, 2)), self.rest.support_forces.copy(),
-                          np.array([True, True]), self.ring.normals(u, self.fingers),
+                          self._rest_active.copy(), self.ring.normals(u, self.fingers),
                           {"newton": 0, "steps": 0, "rounds": 0, "residual": 0.0})
 
     def solve(self, psi, start: ExactState | None = None, *, max_rounds: int = 8) -> ExactState:
@@ -811,13 +815,15 @@ class ExactGrasp:
         active = start.active.copy()
         W, size = ring.weight, ring.size
         total = {"newton": 0, "steps": 0}
+        if len(active) > 2:  # every node on the table: a patch may need a round per node it gains or loses
+            max_rounds = max(max_rounds, len(active))
         for rounds in range(1, max_rounds + 1):
             fixed = np.concatenate([self._fdofs, self._sdofs[active]])
             values = np.concatenate([self.base + psi, self._floor[active]])
             u, R, info = ring.equilibrium(u0, fixed, values)
             total["newton"] += info["newton"]
             total["steps"] += info["steps"]
-            lam = np.zeros(2)
+            lam = np.zeros(len(active))
             lam[active] = R[4:]
             gap = u[self._sdofs] - self._floor  # height of each support above the table (m)
             pulling = active & (lam < -PULL_RTOL * W)
@@ -844,7 +850,7 @@ class ExactGrasp:
         fixed = np.concatenate([self._fdofs, self._sdofs[active]])
         dvalues = np.concatenate([np.asarray(dpsi, float), np.zeros(int(active.sum()))])
         du, dR = ring.rate(state.displacement, fixed, dvalues)
-        dlam = np.zeros(2)
+        dlam = np.zeros(len(active))
         dlam[active] = dR[4:]
         f = np.asarray(self.fingers)
         d = du.reshape(-1, 2)
@@ -868,7 +874,8 @@ class ExactGrasp:
         u, R, info = ring.equilibrium(start.displacement.ravel(), self._fdofs, self.base + psi, load0=load0,
                                       max_steps=max_steps)
         disp = u.reshape(-1, 2)
-        return ExactState(psi.copy(), disp, ring.nodes + disp, R.reshape(2, 2), np.zeros(2), np.array([False, False]),
+        k = len(self.supports)
+        return ExactState(psi.copy(), disp, ring.nodes + disp, R.reshape(2, 2), np.zeros(k), np.zeros(k, bool),
                           ring.normals(u, self.fingers), {**info, "rounds": 0})
 
     def path(self, psis, start: ExactState | None = None) -> list[ExactState]:
@@ -878,3 +885,57 @@ class ExactGrasp:
             state = self.solve(psi, state)
             out.append(state)
         return out
+
+
+def exact_table_grasp(ring: ExactRing, fingers, start_contacts, *, max_rounds: int = 12) -> ExactGrasp:
+    """The exact ring with every node but the fingers a unilateral, frictionless table contact
+    (``[mechanics] table = "nodes"``), at its exact rest state, held at ``fingers``.
+
+    The rest state is found by an active-set loop over all nodes, starting from
+    ``start_contacts`` (the linear rest state's contact set): each round is an equilibrium by
+    load stepping from the reference with the round's contact nodes on y = 0 and the first
+    one's x held (the gauge; the table is frictionless), then the nodes that pull (reaction
+    below -PULL_RTOL W) leave and the ones that sink below the table (by GAP_RTOL of the size)
+    join. The grasp's "supports" are then every node but the fingers; its states carry a force
+    and a flag per node (:class:`ExactState`'s ``support_forces`` and ``active``).
+
+    Raises
+    ------
+    ExactSolveError
+        Newton failed, the set did not settle in ``max_rounds`` rounds, or fewer than two nodes
+        apart hold the rotation.
+    """
+    f1, f2 = (int(f) for f in fingers)
+    cand = np.array([i for i in range(ring.n) if i not in (f1, f2)])
+    active = np.isin(cand, np.asarray(start_contacts, int))
+    W, size = ring.weight, ring.size
+    for _ in range(max_rounds):
+        on = cand[active]
+        if len(on) < 2 or np.ptp(ring.nodes[on, 0]) <= 1e-9 * size:
+            raise ExactSolveError("no exact rest state: fewer than two table contacts apart hold the rotation")
+        fixed = np.concatenate([2 * on + 1, [2 * on[0]]])
+        values = np.concatenate([-ring.nodes[on, 1], [0.0]])
+        try:
+            u, R, info = ring.equilibrium(np.zeros(2 * ring.n), fixed, values, load0=np.zeros(2 * ring.n),
+                                          max_halvings=16)
+        except ExactSolveError as exc:
+            raise ExactSolveError(f"no exact rest state with every node on the table: {exc}") from None
+        R = ring.gradient(u)[fixed] - ring.load[fixed]
+        lam = np.zeros(len(cand))
+        lam[active] = R[:-1]
+        gap = ring.nodes[cand, 1] + u[2 * cand + 1]
+        pulling = active & (lam < -PULL_RTOL * W)
+        sinking = ~active & (gap < -GAP_RTOL * size)
+        if not pulling.any() and not sinking.any():
+            break
+        active = (active & ~pulling) | sinking
+    else:
+        raise ExactSolveError(f"the exact rest contact set did not settle in {max_rounds} rounds")
+    lam_u = ring.tangent_eigenvalues(u, fixed, 1)[0]
+    lam_K = ring.tangent_eigenvalues(np.zeros_like(u), fixed, 1)[0]
+    stability = float(lam_u / lam_K)
+    disp = u.reshape(-1, 2)
+    rest = ExactRest(ring.nodes + disp, disp, np.where(active, lam, 0.0), float(R[-1]), float(lam_u), stability,
+                     bool(stability > STABLE_RTOL), ring.self_intersecting(u), float(np.linalg.norm(disp, axis=1).max()),
+                     info)
+    return ExactGrasp(ring, rest, (f1, f2), tuple(int(c) for c in cand), rest_active=active)

@@ -29,6 +29,7 @@ from ..fem.exact_ring import (
     ExactSolveError,
     ExactState,
     exact_rest,
+    exact_table_grasp,
 )
 from ..planning.trust import CONE_TOL_DEG, trust_verdict, trust_warning
 
@@ -59,16 +60,22 @@ def _translated(grasp: ExactGrasp, state: ExactState, lift: float) -> ExactState
     """``state`` moved up by ``lift`` (m) (an equilibrium again while hanging: the energy is
     invariant under translations and gravity's work changes by a constant)."""
     disp = state.displacement + np.array([0.0, lift])
+    k = len(grasp.supports)
     return ExactState(state.psi + lift * _UP, disp, grasp.ring.nodes + disp, state.finger_forces.copy(),
-                      np.zeros(2), np.array([False, False]), state.normals.copy(), state.info)
+                      np.zeros(k), np.zeros(k, bool), state.normals.copy(), state.info)
 
 
-def exact_grasp(obj, space) -> ExactGrasp:
-    """The exact ring of ``obj`` at its exact rest state, held at ``space``'s fingers and supports.
+def exact_grasp(obj, space, table_contacts=None) -> ExactGrasp:
+    """The exact ring of ``obj`` at its exact rest state, held at ``space``'s fingers and supports;
+    with ``table_contacts`` (the linear rest contact set of ``[mechanics] table = "nodes"``)
+    every node but the fingers is a unilateral table contact instead
+    (:func:`~fingerlift.fem.exact_ring.exact_table_grasp`, starting from that set).
 
     Raises ExactSolveError when no rest state is found.
     """
     ring = ExactRing.from_object(obj)
+    if table_contacts is not None:
+        return exact_table_grasp(ring, space.fingers, table_contacts)
     return ExactGrasp(ring, exact_rest(ring, space.supports), space.fingers, space.supports)
 
 
@@ -115,7 +122,7 @@ def replay_exact(grasp: ExactGrasp, space, path, states_per_segment: int = 20):
     out["refined"] = worst_states(grasp, space, path, out["states"], len(ts) + 1)
     if not goal.lifted and goal.support_forces.sum() > LIFT_RTOL * space.weight:
         hang = grasp.hang(goal.psi, goal)  # the supports released at the goal's finger positions
-        gap = hang.positions[list(space.supports), 1]  # support heights when hanging at the goal (m)
+        gap = hang.positions[list(grasp.supports), 1]  # support heights when hanging at the goal (m)
         extra = max(0.0, -float(gap.min()))
         out["extra_lift"] = extra
         lifted = _translated(grasp, hang, extra)
@@ -210,7 +217,8 @@ def _margins(states, space) -> tuple[float | None, float | None]:
     return math.degrees(narrow), math.degrees(true)
 
 
-def nonlinear_report(obj, space, path=None, *, model: str = "linear", states_per_segment: int = 20) -> dict:
+def nonlinear_report(obj, space, path=None, *, model: str = "linear", states_per_segment: int = 20,
+                     table_contacts=None) -> dict:
     """The ``nonlinear`` key of plan.json: ``path`` (None for an infeasible plan) re-examined
     under geometrically exact mechanics.
 
@@ -227,15 +235,20 @@ def nonlinear_report(obj, space, path=None, *, model: str = "linear", states_per
     the two supports), ``verdict`` ("holds", "marginal" or "fails":
     :func:`~fingerlift.planning.trust.trust_verdict`) and ``warning`` (one plain-English line
     when not ok, else None). The margins include the located worst states of
-    :func:`worst_states`, not only the samples.
+    :func:`worst_states`, not only the samples. With ``table_contacts`` (``[mechanics] table =
+    "nodes"``: the linear rest contact set) every node is a unilateral table contact in the exact
+    model too (:func:`exact_grasp`), ``table`` is "nodes" and ``table_force_at_goal`` sums every
+    node's force.
     """
     report = {"model": model, "lifts_at_goal": False, "table_force_at_goal": None, "extra_lift": None,
               "min_cone_margin_deg": None, "min_true_cone_margin_deg": None, "sag": None, "sag_ratio": None,
               "rest_stable": False, "rest_stability": None, "self_intersecting": False, "true_lift_off": None,
               "states": 0, "error": None, "ok": False, "mu_required": None, "max_penetration": None,
               "verdict": "fails", "warning": None}
+    if table_contacts is not None:
+        report["table"] = "nodes"
     try:
-        grasp = exact_grasp(obj, space)
+        grasp = exact_grasp(obj, space, table_contacts)
     except ExactSolveError as exc:
         report["error"] = str(exc)
         report["warning"] = trust_warning(report)

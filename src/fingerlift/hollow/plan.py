@@ -75,9 +75,11 @@ class HollowPlan:
         (:func:`~fingerlift.hollow.exact.nonlinear_report`), computed once."""
         if self.nonlinear is None:
             path = self.path.path if self.feasible and self.path is not None and self.path.success else None
+            contacts = None if self.table is None else self.table.rest.table_nodes
             self.nonlinear = nonlinear_report(self.scenario.build_object(), self.space, path,
                                               model=self.scenario.spec.mechanics.model,
-                                              states_per_segment=self.scenario.spec.replay.states_per_segment)
+                                              states_per_segment=self.scenario.spec.replay.states_per_segment,
+                                              table_contacts=contacts)
         return self.nonlinear
 
     @property
