@@ -175,3 +175,60 @@ def test_every_node_on_the_table_under_exact_mechanics():
     assert r["error"] is None and r["lifts_at_goal"]
     assert r["max_penetration"] <= 1e-9 * plan.space.size
     assert r["verdict"] in ("holds", "marginal", "fails") and r["mu_required"] > 0
+
+
+@pytest.mark.slow  # (five random rings, each replayed densely under exact mechanics: ~1 min)
+def test_property_worst_margin_within_0_05_degrees_of_a_dense_replay():
+    """Random rings, soft and stiff: the trust check's worst narrowed-cone margin is within 0.05
+    degrees of a 200-states-per-segment exact replay with its support events added (each located
+    by 40 bisections between the dense states where a support's contact changes: a kink there is
+    steep, and 200 states alone miss it by up to 0.06 degrees on a stiff tall ring), and never
+    more optimistic than the 200 states alone."""
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+
+    import fingerlift as fl
+    from fingerlift.hollow.exact import _margins
+
+    @settings(max_examples=5, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    @given(aspect=st.floats(0.6, 1.5), log_young=st.floats(7.0, 9.0))
+    def check(aspect, log_young):
+        sc = fl.load_scenario(EXAMPLES / "ellipse_hollow.toml").replace(
+            object={"width": 0.1, "height": 0.1 * aspect, "nodes": 60}, material={"young": 10.0**log_young},
+            grasp={"fingers": [[-0.05, 0.05 * aspect], [0.05, 0.05 * aspect]]})
+        p = fl.plan(sc, seed=1, do_replay=False)
+        if not p.feasible:
+            return
+        obj = sc.build_object()
+        try:
+            dense = replay_exact(exact_grasp(obj, p.space), p.space, p.path.path, 200)
+        except Exception:  # no exact rest or replay: nothing to compare
+            return
+        rep = nonlinear_report(obj, p.space, p.path.path)
+        grasp = exact_grasp(obj, p.space)
+        states = dense["states"]
+        events = []  # the states where a support releases or touches, by bisection between dense states
+        path, per = p.path.path, 199
+        for i in range(1, len(states)):
+            if (states[i].active != states[i - 1].active).any():
+                seg = (i - 1) // per
+                a, b = path[seg], path[seg + 1]
+                lo, hi = ((i - 1) % per) / per, (((i - 1) % per) + 1) / per
+                lo_state = states[i - 1] if i - 1 >= 0 else grasp.rest_state()
+                for _ in range(40):
+                    mid = 0.5 * (lo + hi)
+                    st_ = grasp.solve(a + mid * (b - a), lo_state)
+                    if (st_.active == states[i - 1].active).all():
+                        lo, lo_state = mid, st_
+                    else:
+                        hi = mid
+                    events.append(st_)
+        narrow, _ = _margins(states + dense["lift"] + events, p.space)
+        if narrow is None or rep["min_cone_margin_deg"] is None:
+            return
+        assert abs(rep["min_cone_margin_deg"] - narrow) <= 0.05
+        # never more optimistic than the dense replay itself (the located states are real states)
+        sampled, _ = _margins(states + dense["lift"], p.space)
+        assert rep["min_cone_margin_deg"] <= sampled + 1e-6  # (continuation round-off)
+
+    check()
