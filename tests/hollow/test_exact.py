@@ -133,3 +133,102 @@ def test_unstable_rest_fails_the_check(ellipse):
     obj = dataclasses.replace(ellipse.build_object(), young=ellipse.build_object().young / 4)  # E/4
     r = rest_report(obj, ellipse.support_nodes)
     assert r["rest_stable"] is False and r["rest_stability"] < 0 and "not stable" in r["warning"]
+
+
+def test_worst_margin_is_located_within_0_05_degrees_of_a_dense_replay():
+    """The paper's ellipse: the reported worst margins (sampled states plus the located worst ones)
+    agree with a 200-states-per-segment replay within 0.05 degrees and are not more optimistic
+    than it by more than round-off; mu_required is tan of the largest finger angle."""
+    import fingerlift as fl
+    from fingerlift.hollow.exact import _margins
+
+    sc = fl.load_scenario(EXAMPLES / "paper_fig3.toml")
+    p = fl.plan(sc, seed=1, do_replay=False)
+    obj = sc.build_object()
+    rep = nonlinear_report(obj, p.space, p.path.path)
+    dense = replay_exact(exact_grasp(obj, p.space), p.space, p.path.path, 200)
+    narrow, true = _margins(dense["states"] + dense["lift"], p.space)
+    assert abs(rep["min_cone_margin_deg"] - narrow) <= 0.05
+    assert abs(rep["min_true_cone_margin_deg"] - true) <= 0.05
+    assert rep["min_cone_margin_deg"] <= narrow + 1e-9
+    assert math.isclose(math.degrees(math.atan(rep["mu_required"])), math.degrees(math.atan(p.space.mu)) - true,
+                        abs_tol=0.05)
+    assert rep["verdict"] == "fails" and rep["max_penetration"] >= 0.0
+
+
+def test_every_node_on_the_table_under_exact_mechanics():
+    """[mechanics] table = "nodes": the exact trust check has every node unilateral too. On the
+    paper's ellipse (two nodes touch) it agrees with the two-support check to round-off; on the
+    soft box its exact states keep every node above the table (the two-support check lets the
+    bottom sink through it)."""
+    import fingerlift as fl
+
+    sc = fl.load_scenario(EXAMPLES / "paper_fig3.toml")
+    a = fl.plan(sc, seed=1).to_json()["nonlinear"]
+    b = fl.plan(sc.replace(mechanics={"table": "nodes"}), seed=1).to_json()["nonlinear"]
+    assert b["table"] == "nodes" and "table" not in a
+    assert abs(a["min_cone_margin_deg"] - b["min_cone_margin_deg"]) <= 1e-6
+    assert abs(a["min_true_cone_margin_deg"] - b["min_true_cone_margin_deg"]) <= 1e-6
+    box = fl.load_scenario(EXAMPLES / "box_hollow_soft.toml")
+    plan = fl.plan(box, seed=1, do_replay=False)
+    r = plan.to_json()["nonlinear"]
+    assert r["error"] is None and r["lifts_at_goal"]
+    assert r["max_penetration"] <= 1e-9 * plan.space.size
+    assert r["verdict"] in ("holds", "marginal", "fails") and r["mu_required"] > 0
+
+
+@pytest.mark.slow  # (five random rings, each replayed densely under exact mechanics: ~1 min)
+def test_property_worst_margin_within_0_05_degrees_of_a_dense_replay():
+    """Random rings, soft and stiff: the trust check's worst narrowed-cone margin is within 0.05
+    degrees of a 200-states-per-segment exact replay with its support events added (each located
+    by 40 bisections between the dense states where a support's contact changes: a kink there is
+    steep, and 200 states alone miss it by up to 0.06 degrees on a stiff tall ring), and never
+    more optimistic than the 200 states alone."""
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+
+    import fingerlift as fl
+    from fingerlift.hollow.exact import _margins
+
+    @settings(max_examples=5, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    @given(aspect=st.floats(0.6, 1.5), log_young=st.floats(7.0, 9.0))
+    def check(aspect, log_young):
+        sc = fl.load_scenario(EXAMPLES / "ellipse_hollow.toml").replace(
+            object={"width": 0.1, "height": 0.1 * aspect, "nodes": 60}, material={"young": 10.0**log_young},
+            grasp={"fingers": [[-0.05, 0.05 * aspect], [0.05, 0.05 * aspect]]})
+        p = fl.plan(sc, seed=1, do_replay=False)
+        if not p.feasible:
+            return
+        obj = sc.build_object()
+        try:
+            dense = replay_exact(exact_grasp(obj, p.space), p.space, p.path.path, 200)
+        except Exception:  # no exact rest or replay: nothing to compare
+            return
+        rep = nonlinear_report(obj, p.space, p.path.path)
+        grasp = exact_grasp(obj, p.space)
+        states = dense["states"]
+        events = []  # the states where a support releases or touches, by bisection between dense states
+        path, per = p.path.path, 199
+        for i in range(1, len(states)):
+            if (states[i].active != states[i - 1].active).any():
+                seg = (i - 1) // per
+                a, b = path[seg], path[seg + 1]
+                lo, hi = ((i - 1) % per) / per, (((i - 1) % per) + 1) / per
+                lo_state = states[i - 1] if i - 1 >= 0 else grasp.rest_state()
+                for _ in range(40):
+                    mid = 0.5 * (lo + hi)
+                    st_ = grasp.solve(a + mid * (b - a), lo_state)
+                    if (st_.active == states[i - 1].active).all():
+                        lo, lo_state = mid, st_
+                    else:
+                        hi = mid
+                    events.append(st_)
+        narrow, _ = _margins(states + dense["lift"] + events, p.space)
+        if narrow is None or rep["min_cone_margin_deg"] is None:
+            return
+        assert abs(rep["min_cone_margin_deg"] - narrow) <= 0.05
+        # never more optimistic than the dense replay itself (the located states are real states)
+        sampled, _ = _margins(states + dense["lift"], p.space)
+        assert rep["min_cone_margin_deg"] <= sampled + 1e-6  # (continuation round-off)
+
+    check()
