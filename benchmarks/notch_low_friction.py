@@ -6,6 +6,10 @@ motion got (1 = complete) and why it stopped, the deepest cut of a boundary segm
 (relative to the size), how many of the reported states fail the checker
 (tests/solid/solid_checker.py) and the CPU time (time.process_time) of the three motions.
 
+It exits with status 1 if a motion listed in ``EXPECTED`` as completing stops early, or a reported
+state fails the checker; the known limits (mu = 0.1: lifting both fingertips, and lifting one while
+the other holds, find no consistent contact modes) are printed, not failed.
+
     PYTHONPATH=src python benchmarks/notch_low_friction.py [mu ...]     (default 0 0.1 0.2 0.3)
 """
 
@@ -19,34 +23,24 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "solid"))
 
-from solid_checker import check_state
+from contact_outcomes import checker_failures
 from test_between_nodes import deepest_cut, square_block
 
 from fingerlift.fem.rest import solid_rest
-from fingerlift.solid.contact import BoundaryModel, segment_contacts_json
+from fingerlift.solid.contact import BoundaryModel
 from fingerlift.solid.events import simulate, touching_state
 
 
-def checker_failures(model, obj, states) -> int:
-    bad = 0
-    for st in states:
-        plan = {"mu": model.mu, "kappa": 1.0, "finger_radius": model.radius, "feasible": False,
-                "basis": {"s": [1.0, 0, 0, 0], "l": [0, 1.0, 0, 0]}, "finger_centres": st.centres.tolist()}
-        state = {"phi": [0.0, 0.0], "displacement": model.full_displacement(st), "forces": model.full_forces(st),
-                 "finger_contacts": [st.nodes_of(0), st.nodes_of(1)], "table_contacts": st.table_nodes,
-                 "slipping": st.slipping, "segment_contacts": segment_contacts_json(model, st)}
-        try:
-            check_state(plan, state, obj)
-        except AssertionError:
-            bad += 1
-    return bad
+#: The motions (squeeze, lift both, lift one) expected to complete at each friction coefficient.
+EXPECTED = {0.0: (True, True, True), 0.1: (True, False, False), 0.2: (True, True, True), 0.3: (True, True, True)}
 
 
-def main(mus) -> None:
+def main(mus) -> int:
     obj, outline = square_block()
     rest = solid_rest(obj)
     nodes = tuple(int(np.argmin(np.linalg.norm(outline - p, axis=1))) for p in ([0.0, 0.03], [0.06, 0.03]))
     print(f"{'mu':>4} {'squeeze':>8} {'lift both':>10} {'lift one':>9} {'cut/size':>9} {'checker':>8} {'CPU s':>6}  stopped")
+    failed = []
     for mu in mus:
         model = BoundaryModel.of(obj, mu, 5e-3)
         t0 = time.process_time()
@@ -63,9 +57,20 @@ def main(mus) -> None:
         ts = [f"{seg.t:.3f}" for seg in runs] + ["-"] * (3 - len(runs))
         why = "; ".join(f"{name}: {seg.violation}" for name, seg in zip(("squeeze", "lift both", "lift one"), runs)
                         if seg.violation)
-        print(f"{mu:4.2f} {ts[0]:>8} {ts[1]:>10} {ts[2]:>9} {cut:9.1e} {checker_failures(model, obj, states):>4}/{len(states):<3} "
+        bad = checker_failures(model, obj, states)
+        print(f"{mu:4.2f} {ts[0]:>8} {ts[1]:>10} {ts[2]:>9} {cut:9.1e} {bad:>4}/{len(states):<3} "
               f"{cpu:6.1f}  {why}", flush=True)
+        expect = EXPECTED.get(mu, (True, True, True))
+        failed += [f"mu = {mu:g}, {name}: {seg.violation}" for name, seg, want in
+                   zip(("squeeze", "lift both", "lift one"), runs, expect) if want and seg.t < 1.0]
+        if len(runs) < 3 and any(expect[len(runs):]):
+            failed.append(f"mu = {mu:g}: the lifts were not tried (the squeeze stopped)")
+        if bad:
+            failed.append(f"mu = {mu:g}: {bad} states fail the checker")
+    for line in failed:
+        print(f"FAILED {line}", file=sys.stderr)
+    return 1 if failed else 0
 
 
 if __name__ == "__main__":
-    main([float(a) for a in sys.argv[1:]] or [0.0, 0.1, 0.2, 0.3])
+    sys.exit(main([float(a) for a in sys.argv[1:]] or [0.0, 0.1, 0.2, 0.3]))

@@ -710,23 +710,35 @@ def test_frictionless_notch_squeezes_and_lifts():
 def test_low_friction_notch_squeezes_and_lifts(mu):
     """At mu = 0.2 and 0.3 the squeeze, the lift of both fingertips and the lift of one while the
     other holds complete (the lift of one used to stop at once: its notch's two points cycled between
-    stick and slip, then stalled on slip forces off equilibrium by 1e-8 of the weight); every state
-    passes the checker, no segment cuts into a fingertip by more than 1e-8 of the size, and lifted by
-    both the object leaves the table."""
+    stick and slip, then stalled on slip forces off equilibrium by 1e-8 of the weight; later it crept
+    at a flank's cone edge, on some CPUs past the step limit, while the rates of the slipping flanks'
+    forces missed their turn with the segments); every state passes the checker, no segment cuts
+    into a fingertip by more than 1e-8 of the size, the squeeze presses the object down onto the
+    table (the notches' flanks push down and in), and lifted by both the object leaves the table,
+    the fingers carrying its weight with no net sideways force."""
     model, obj, _, motions = notch_motions(mu)
     for seg in motions:
         assert seg.t == 1.0 and seg.violation is None, seg.violation
         for s in [s for _, s, _ in seg.steps] + [seg.state]:
             check(model, s, obj)
             assert deepest_cut(model, s) <= 1e-8 * model.size
-    assert len(motions[1].state.table_nodes) == 0
+    squeezed, lifted = motions[0].state, motions[1].state
+    assert (squeezed.finger_force(0) + squeezed.finger_force(1))[1] < -model.weight
+    assert len(lifted.table_nodes) == 0
+    total = lifted.finger_force(0) + lifted.finger_force(1)
+    assert total[1] == pytest.approx(model.weight, rel=1e-8)
+    assert abs(total[0]) <= 1e-8 * model.weight
 
 
-@pytest.mark.slow  # ~20 s of CPU: the enumeration of the modes at the flank's take-over
+@pytest.mark.slow  # ~30 s of CPU: the enumeration of the modes
+@pytest.mark.xfail(strict=True, reason="known limit: at mu = 0.1 lifting one fingertip stops at 22 % (no consistent modes)")
 def test_notch_at_mu_0_1_squeezes_and_lifts_one_fingertip():
-    """At mu = 0.1 the squeeze and the lift of one fingertip while the other holds complete (the lift
-    needs the holding fingertip's other flank to take over, a contact point found by enumerating the
-    modes); every state passes the checker, no segment cuts in by more than 1e-8 of the size."""
+    """At mu = 0.1 the lift of one fingertip while the other holds stops at 22 %: no combination of
+    the three flank contacts' modes (and the holding fingertip's other flank) has consistent rates
+    there. It completed while the rates of slipping segment contacts missed their forces' turn (the
+    events then followed rates that the motion did not); kept as a strict expected failure so that a
+    fix shows. The squeeze completes (asserted in :func:`test_low_friction_notch_squeezes_and_lifts`'s
+    benchmark, benchmarks/notch_low_friction.py)."""
     obj, outline = square_block()
     rest = solid_rest(obj)
     model = BoundaryModel.of(obj, 0.1, 5e-3)

@@ -444,8 +444,10 @@ def test_a_slipping_segment_contact_stays_tangent_with_its_force_on_the_cone_edg
         assert ex.worst["segment_slip_normal"] == pytest.approx(fn.min(), abs=1e-12)
         assert ex.worst["segment_end"] == pytest.approx(np.min(np.minimum(ex.seg_xi, 1 - ex.seg_xi) * L), abs=1e-15)
         flagged = [v for v in ex.violations if "segment contact" in v]
-        expected = (fn.min() < -chk.tol_f) + (ex.worst["segment_end"] < -chk.tol_x) + (
-            ex.worst["segment_stick_cone"] < -chk.tol_f) + (ex.worst["segment_stick_normal"] < -chk.tol_f)
+        # (summed as ints: NumPy booleans add as "or")
+        expected = sum(int(v) for v in (fn.min() < -chk.tol_f, ex.worst["segment_end"] < -chk.tol_x,
+                                         ex.worst["segment_stick_cone"] < -chk.tol_f,
+                                         ex.worst["segment_stick_normal"] < -chk.tol_f))
         assert len(flagged) == expected
         ex2, _ = newton.state([0.0, 0.0], st, guess)
         assert np.abs(ex2.displacement - ex.displacement).max() <= 1e-7 * np.abs(ex.displacement).max()

@@ -508,8 +508,11 @@ def _segment_rows(model, state, loc, m_node, B, D, E, g0, Gc, dxi, ell) -> None:
 
 
 def _solve(model: BoundaryModel, sys: _System, rhs_c: np.ndarray, rhs_e: np.ndarray, a_x: float,
-           homogeneous: bool) -> tuple[np.ndarray, np.ndarray]:
-    """Solve the saddle-point system: boundary u (nb, 2) and lam."""
+           homogeneous: bool, f_extra: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Solve the saddle-point system: boundary u (nb, 2) and lam.
+
+    ``f_extra`` (2k,) is a known force (N, or N per unit lam) on the contact dofs ``sys.cd`` besides
+    ``D lam`` (the turn of the slipping segment forces in :func:`state_rates`)."""
     V = model.V
     Vc = V[sys.cd]
     Sc = model.S_plus[np.ix_(sys.cd, sys.cd)]
@@ -522,6 +525,9 @@ def _solve(model: BoundaryModel, sys: _System, rhs_c: np.ndarray, rhs_e: np.ndar
     BV = sys.B @ Vc
     A[:m, m:] = BV
     A[m:, :m] = (Vc.T @ sys.D) * (unit / W)
+    if f_extra is not None:
+        rhs_c = rhs_c - sys.B @ (Sc @ f_extra)
+        rhs_e = rhs_e - Vc.T @ f_extra
     b = np.concatenate([rhs_c / d, rhs_e / W])
     x_free = m == 0 or np.linalg.norm(BV[:, 0]) <= 1e-9 * max(np.linalg.norm(BV), 1e-300)
     if x_free:  # hold the x translation: a_x given, its equilibrium row must hold by itself
@@ -537,7 +543,7 @@ def _solve(model: BoundaryModel, sys: _System, rhs_c: np.ndarray, rhs_e: np.ndar
             raise ContactError("the contact set does not hold the object (a free rigid-body motion)")
         x = np.linalg.solve(A, b)
     lam, a = x[:m] * unit, x[m:] * d
-    f_c = sys.D @ lam
+    f_c = sys.D @ lam if f_extra is None else sys.D @ lam + f_extra
     u = model.S_plus[:, sys.cd] @ f_c + V @ a
     if not homogeneous:
         u = u - model.w0
@@ -670,11 +676,33 @@ def segment_turn(model: BoundaryModel, state: ContactState, du: np.ndarray) -> n
 def state_rates(model: BoundaryModel, state: ContactState, cdot: np.ndarray) -> Rates:
     """:class:`Rates` of the equilibrium with fixed modes when the centres move at ``cdot``
     (2, 2) per unit lam (slipping nodes turning on their circles, slipping segment contacts
-    moving along their segments)."""
+    moving along their segments).
+
+    A slipping segment contact's force F_n (n + mu sigma t) turns with its segment: its rate
+    holds F_n0 turn (t - mu sigma n), turn = n . (du_i2 - du_i) / L (:func:`segment_turn`), a
+    force on the segment's nodes (shared as in eq. S2) that depends on du itself. It is taken
+    into the equilibrium by a fixed-point iteration on du (the same linear contraction that
+    :func:`solve_state` iterates on the force directions), to ``RATE_TOL`` of the rates' scale;
+    without it the force rates of a notch's flanks are wrong by their own size, and the events
+    predicted from them miss (a sticking flank's cone edge reached while its rate says it
+    recedes).
+    """
     sys = _system(model, state)
-    du, lam = _solve(model, sys, sys.Gc @ np.asarray(cdot, float).ravel(), np.zeros(3), 0.0, homogeneous=True)
-    dF = _node_forces(model, sys, lam)
+    rhs = sys.Gc @ np.asarray(cdot, float).ravel()
     k = state.n_segments
+    du, lam = _solve(model, sys, rhs, np.zeros(3), 0.0, homogeneous=True)
+    if k and np.any(state.seg_mode == SLIP):
+        loc = {int(v): q for q, v in enumerate(sys.nodes)}
+        for _ in range(RATE_ITERATIONS):
+            extra = _slip_turn_forces(model, state, du, loc, len(sys.cd))
+            du_new, lam = _solve(model, sys, rhs, np.zeros(3), 0.0, homogeneous=True, f_extra=extra)
+            change = float(np.abs(du_new - du).max())
+            du = du_new
+            if change <= RATE_TOL * max(float(np.abs(du).max()), 1e-300):
+                break
+        else:
+            raise ContactError("the rates of the slipping segment contacts did not converge")
+    dF = _node_forces(model, sys, lam)
     if not k:
         return Rates(du, dF, np.zeros((0, 2)), np.zeros(0))
     lam_s = lam[sys.m_node:].reshape(k, 2)
@@ -686,6 +714,28 @@ def state_rates(model: BoundaryModel, state: ContactState, cdot: np.ndarray) -> 
     w, dw = n + model.mu * sg * t, turn * (t - model.mu * sg * n)
     dS = np.where(slip[:, None], lam_s[:, :1] * w + fn * dw, lam_s)
     return Rates(du, dF, dS, np.where(slip, lam_s[:, 1], 0.0))
+
+
+#: Most fixed-point iterations, and their relative tolerance, of the slipping segment forces'
+#: turn in :func:`state_rates`.
+RATE_ITERATIONS = 200
+RATE_TOL = 1e-12
+
+
+def _slip_turn_forces(model: BoundaryModel, state: ContactState, du: np.ndarray, loc: dict, size: int) -> np.ndarray:
+    """The slipping segment contacts' force turn F_n0 turn (t - mu sigma n) (N per unit lam),
+    shared by the nodes as in eq. (S2), on the contact dofs (``loc`` maps a node to its place)."""
+    i, i2, _, _, n, t, _ = segment_frames(model, state)
+    turn = segment_turn(model, state, du)
+    out = np.zeros(size)
+    for k in np.flatnonzero(state.seg_mode == SLIP):
+        fn0 = float(state.seg_force[k] @ n[k])
+        f = fn0 * turn[k] * (t[k] - model.mu * float(state.seg_sigma[k]) * n[k])
+        xi = float(state.seg_xi[k])
+        a, b = 2 * loc[int(i[k])], 2 * loc[int(i2[k])]
+        out[a:a + 2] += (1 - xi) * f
+        out[b:b + 2] += xi * f
+    return out
 
 
 def solve_rates(model: BoundaryModel, state: ContactState, cdot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

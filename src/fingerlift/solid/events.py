@@ -750,6 +750,12 @@ def _violation(mon: _Monitor, nb: int) -> str | None:
 
 
 
+#: A motion whose last ``STALL_STEPS`` steps together advance it by less than ``STALL_PROGRESS``
+#: (a fraction of the motion) stops as stalled, rather than creeping on to ``MAX_STEPS``.
+STALL_STEPS = 50
+STALL_PROGRESS = 1e-6
+
+
 def simulate(model: BoundaryModel, state: ContactState, target: np.ndarray, kappa: float | None = None) -> Segment:
     """Move the fingertip centres straight from ``state.centres`` to ``target`` (2, 2), in m.
 
@@ -831,7 +837,10 @@ def simulate(model: BoundaryModel, state: ContactState, target: np.ndarray, kapp
             return stop(good, self_contact_reason(pair, model.nb))
         steps.append((lam, st, lam1))
         stalled = stalled + 1 if lam1 - lam <= 1e-9 else 0
-        if stalled > 20:
+        # creeping: STALL_STEPS steps in a row that together advance the motion by less than
+        # STALL_PROGRESS of it (an event the rates keep predicting that the step keeps missing)
+        creep = len(steps) >= STALL_STEPS and lam1 - steps[-STALL_STEPS][0] < STALL_PROGRESS
+        if stalled > 20 or creep:
             return stop(new, "the motion stalls at an event (no consistent progress)")
         lam = lam1
         try:
