@@ -16,6 +16,12 @@ it slips the other way). Where switching cycles, the modes of the contacts invol
 enumerated (:func:`_enumerate`). Slipping
 nodes re-linearize the circle geometry at least every ``SLIP_ANGLE`` radians of slip.
 
+Mode decisions do not follow round-off: a force counts as at its bound (pushing, inside its cone)
+within ``DECISION_MARGIN`` force tolerances, wider than the round-off of a switched state's forces
+(which differs from one CPU or BLAS kernel to another), and a motion that creeps (``STALL_STEPS``
+steps advancing it by under ``STALL_PROGRESS`` in all) stops as stalled instead of counting
+events to ``MAX_STEPS``.
+
 Contact between nodes has the events of the nodes (release, slip onset, slip reversal) and its own:
 
 * a fingertip reaching a segment between its nodes (:func:`segment_clearance`) makes a
@@ -408,11 +414,12 @@ def _switches(model: BoundaryModel, st: ContactState, mon: _Monitor, rt: Rates, 
     """
     du = rt.du
     out, segs = {}, {}
-    at = (mon.value <= mon.tol) & (mon.rate < -1e-2 * mon.tol)
-    # a segment contact point pulling by more than ten force tolerances lets go whatever its rate
-    at |= (mon.kind == Q_SEG_NORMAL) & (mon.value < -10 * mon.tol)
+    at = (mon.value <= _edge(mon)) & (mon.rate < -1e-2 * mon.tol)
+    # a segment contact point pulling by more than DECISION_MARGIN force tolerances (beyond the
+    # round-off of a switched state's forces) lets go whatever its rate
+    at |= (mon.kind == Q_SEG_NORMAL) & (mon.value < -_edge(mon))
     # and one outside its cone by as much slips (a contact taking over from another may start there)
-    at |= np.isin(mon.kind, (Q_SEG_CONE_POS, Q_SEG_CONE_NEG)) & (mon.value < -10 * mon.tol)
+    at |= np.isin(mon.kind, (Q_SEG_CONE_POS, Q_SEG_CONE_NEG)) & (mon.value < -_edge(mon))
     nb = model.nb
     for k in np.flatnonzero(at):
         kind, i = mon.kind[k], int(mon.node[k])
@@ -736,8 +743,24 @@ def _advance(model: BoundaryModel, st: ContactState, centres: np.ndarray, guess:
     return replace(new, work=st.work + float(work))
 
 
+#: A force quantity (a contact force pushing, inside its cone, the aggregate inside the narrowed
+#: cone) counts as at its bound within this many force tolerances: the forces of a state just
+#: switched (a sticking force put on its cone edge, a contact point taking over) sit on the bound up
+#: to the round-off of the solve, several force tolerances that differ from one CPU (and BLAS
+#: kernel) to another, so a bound of one tolerance decided the modes on round-off.
+DECISION_MARGIN = 100.0
+_FORCE_BOUNDS = (Q_TABLE, Q_NORMAL, Q_CONE_POS, Q_CONE_NEG, Q_GRASP_POS, Q_GRASP_NEG, Q_SEG_NORMAL, Q_SEG_CONE_POS,
+                 Q_SEG_CONE_NEG)
+
+
+def _edge(mon: _Monitor) -> np.ndarray:
+    """The value at or below which each quantity is at its bound: its tolerance, times
+    ``DECISION_MARGIN`` for the forces."""
+    return mon.tol * np.where(np.isin(mon.kind, _FORCE_BOUNDS), DECISION_MARGIN, 1.0)
+
+
 def _violation(mon: _Monitor, nb: int) -> str | None:
-    bad = np.isin(mon.kind, _VALIDITY) & (mon.value <= mon.tol) & (mon.rate < -1e-2 * mon.tol)
+    bad = np.isin(mon.kind, _VALIDITY) & (mon.value <= _edge(mon)) & (mon.rate < -1e-2 * mon.tol)
     if not np.any(bad):
         return None
     k = int(np.flatnonzero(bad)[0])
