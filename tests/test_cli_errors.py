@@ -8,6 +8,7 @@ folder stays byte-identical and no file or folder appears (a 0-byte store does n
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -22,8 +23,13 @@ from test_scenario import POLY, POLY_FINGERS, to_toml
 from fingerlift.cli import main
 from fingerlift.output import MARKER
 
+def manifest(command: str, files) -> bytes:
+    """The manifest an earlier run of ``command`` that wrote ``files`` left (fingerlift.output)."""
+    return json.dumps({"command": command, "files": sorted(files)}).encode()
+
+
 EARLIER = {"plan.json": b'{"earlier": true}\n', "shapes.png": b"\x89PNG earlier", "replay.gif": b"GIF89a earlier",
-           MARKER: b"plan\n"}
+           MARKER: manifest("plan", ["plan.json", "shapes.png", "replay.gif"])}
 
 
 def snapshot(root: Path) -> dict:
@@ -122,7 +128,8 @@ CASES = {
     "plan --out an existing file": (hollow_dict(), "plan {sc} --out {file} --no-figures", 2, "file.txt: --out"),
     "plan --out below a file": (hollow_dict(), "plan {sc} --out {file}/run --no-figures", 2, "file.txt"),
     "plan --out a folder of other files": (hollow_dict(), "plan {sc} --out {tmp}/docs --no-figures", 2,
-                                           "not a fingerlift result"),
+                                           "docs/thesis.tex); give a new or empty folder, or --force"),
+    "report --out a folder of other files": (None, "report {store} --out {tmp}/docs", 2, "no fingerlift run wrote"),
     "show --out an existing file": (hollow_dict(), "show {sc} --out {file}", 2, "file.txt: --out"),
     "sweep --out a folder": (hollow_dict(), "sweep {sc} --out {out}", 2, "is a folder"),
     "sweep --out below a file": (hollow_dict(), "sweep {sc} --out {file}/s.sqlite", 2, "file.txt"),
@@ -286,7 +293,8 @@ def test_kill_9_during_report_leaves_the_earlier_folder_whole(tmp_path):
     run_sweep(fl.Scenario.from_dict(d), store, SweepOptions(stride=4, trials=1))
     out = tmp_path / "rep"
     out.mkdir()
-    earlier = {"summary.md": b"an earlier report\n", "placements.png": b"\x89PNG earlier", MARKER: b"report\n"}
+    earlier = {"summary.md": b"an earlier report\n", "placements.png": b"\x89PNG earlier",
+               MARKER: manifest("report", ["summary.md", "placements.png"])}
     for k, v in earlier.items():
         (out / k).write_bytes(v)
     before, store_bytes = snapshot(out), store.read_bytes()

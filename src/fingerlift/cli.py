@@ -53,7 +53,9 @@ def _say(quiet: bool):
 @app.command()
 def show(scenario: Path = typer.Argument(..., help="scenario TOML file"),
          out: Path = typer.Option(..., "--out", help="output directory"),
-         magnify: float = typer.Option(1.0, help="magnification of the drawn displacements")):
+         magnify: float = typer.Option(1.0, help="magnification of the drawn displacements"),
+         force: bool = typer.Option(False, "--force", help="write into a folder that holds files no fingerlift run wrote "
+                                           "(they are kept; a file with the name of one this run writes is replaced)")):
     """Draw the object at rest under gravity and write a JSON summary."""
     from .scenario import load_scenario
     from .output import show_scenario
@@ -61,7 +63,7 @@ def show(scenario: Path = typer.Argument(..., help="scenario TOML file"),
     sc = load_scenario(scenario)
     if not (math.isfinite(magnify) and magnify > 0):
         raise ScenarioError(f"must be a finite number > 0 (got {magnify!r})", key="--magnify")
-    files = show_scenario(sc, out, magnify=magnify)
+    files = show_scenario(sc, out, magnify=magnify, force=force, inputs=[scenario])
     for f in files:
         typer.echo(str(f))
     summary = Path(out) / "summary.json"
@@ -75,7 +77,9 @@ def plan(scenario: Path = typer.Argument(..., help="scenario TOML file"),
          out: Path = typer.Option(..., "--out", help="output directory for plan.json and figures"),
          seed: Optional[int] = typer.Option(None, help="override the scenario's seed"),
          figures: bool = typer.Option(True, "--figures/--no-figures", help="draw the figures"),
-         quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress messages")):
+         quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress messages"),
+         force: bool = typer.Option(False, "--force", help="write into a folder that holds files no fingerlift run wrote "
+                                           "(they are kept; a file with the name of one this run writes is replaced)")):
     """Plan, replay, and write DIR/plan.json and the figures."""
     from .scenario import load_scenario
     from .output import plan_and_write
@@ -84,7 +88,7 @@ def plan(scenario: Path = typer.Argument(..., help="scenario TOML file"),
     sc = load_scenario(scenario)
     if seed is not None and seed < 0:
         raise ScenarioError("must be >= 0", key="--seed")
-    result = plan_and_write(sc, out, seed=seed, figures=figures, progress=_say(quiet))
+    result = plan_and_write(sc, out, seed=seed, figures=figures, progress=_say(quiet), force=force, inputs=[scenario])
     data = result.to_json()
     if data["feasible"]:
         typer.echo(f"plan found: goal work {data['work']:.4g} J, {len(data['path']) - 2} turn(s); "
@@ -144,12 +148,14 @@ def report(store: Path = typer.Argument(..., help="SQLite store written by `fing
            csv: bool = typer.Option(True, "--csv/--no-csv", help="also export the rows as CSV"),
            compare: Optional[Path] = typer.Option(
                None, "--compare", help="a second store of the same object and stride (the other mechanics): "
-               "also write compare.png and compare.md")):
+               "also write compare.png and compare.md"),
+           force: bool = typer.Option(False, "--force", help="write into a folder that holds files no fingerlift run wrote "
+                                           "(they are kept; a file with the name of one this run writes is replaced)")):
     """Maps, statistics and a Markdown summary of a sweep."""
     from .sweep.report import write_report
 
     warn = lambda msg: typer.echo(f"fingerlift: warning: {msg}", err=True)  # noqa: E731
-    for f in write_report(store, out, csv=csv, warn=warn, compare=compare):
+    for f in write_report(store, out, csv=csv, warn=warn, compare=compare, force=force):
         typer.echo(str(f))
 
 

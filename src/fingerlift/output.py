@@ -1,11 +1,16 @@
 """Writing results to an output folder: plan.json and figures, one run's files only.
 
-An output folder holds the files of exactly one run. :class:`RunFolder` checks the location
-before any work (a file where a folder is wanted, no write permission, a folder that holds
-something other than fingerlift results: :class:`~fingerlift.errors.OutputError`), writes the
-run into a temporary folder beside it and swaps that in at the end with one atomic rename. A
-run that fails or is killed (even with SIGKILL) leaves the earlier result whole; a finished run
-leaves nothing of an earlier one.
+Every run writes a manifest, :data:`MARKER` (JSON: the command and the files it wrote), into its
+folder; only the files an earlier run listed there count as fingerlift's. :class:`RunFolder`
+checks the location before any work (a file where a folder is wanted, no write permission, a
+folder holding files that no earlier run's manifest lists: :class:`~fingerlift.errors.OutputError`,
+unless ``force``), writes the run into a staging folder beside it and puts it in place at the
+end. A folder holding only an earlier run's files is swapped for the new one with one atomic
+rename, so a run that fails or is killed (even with SIGKILL) leaves the earlier result whole.
+With other files present (the run's own input, or anything else under ``force``) only the
+earlier manifest's files are replaced, one by one, and the manifest last; every other file is
+left alone (under ``force``, a file with the name of one the run writes is replaced). The run's
+own input files are never deleted, and no staging folder is left behind.
 """
 
 from __future__ import annotations
@@ -21,10 +26,9 @@ from pathlib import Path
 
 from .errors import OutputError
 
-#: the file that marks a folder as a fingerlift run's (its content: the command that wrote it)
+#: the manifest that marks a folder as a fingerlift run's: JSON {"command": ..., "files": [...]},
+#: the files (relative paths) that run wrote
 MARKER = ".fingerlift-run"
-#: files whose presence marks a folder written before the marker existed
-LEGACY_MARKERS = ("plan.json", "summary.json", "summary.md")
 
 
 def _renameat2():
@@ -57,20 +61,59 @@ def exchange(a: Path, b: Path) -> bool:
     raise OSError(err, os.strerror(err), str(a))
 
 
-def is_run_folder(path: Path) -> bool:
-    """An empty folder, or one a fingerlift command wrote."""
-    names = {p.name for p in path.iterdir()}
-    return not names or MARKER in names or bool(names & set(LEGACY_MARKERS))
+def read_manifest(path: Path) -> set[str] | None:
+    """The files (relative paths, with the manifest itself) an earlier run listed in ``path``'s
+    manifest, or None where there is no readable manifest."""
+    try:
+        data = json.loads((Path(path) / MARKER).read_text(encoding="utf-8"))
+        files = {str(f) for f in data["files"]}
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    if any(Path(f).is_absolute() or ".." in Path(f).parts for f in files):
+        return None
+    return files | {MARKER}
 
 
-def check_out_dir(out: Path, option: str = "--out") -> Path:
+def _files_under(path: Path) -> set[str]:
+    """Every file (and symbolic link) under ``path``, as relative paths."""
+    out = set()
+    for root, dirs, files in os.walk(path):
+        rel = Path(root).relative_to(path)
+        out.update(str(rel / f) if str(rel) != "." else f for f in files)
+        out.update(str(rel / d) if str(rel) != "." else d for d in dirs if (Path(root) / d).is_symlink())
+    return out
+
+
+def foreign_files(path: Path, inputs=()) -> list[str]:
+    """The files in ``path`` that no earlier fingerlift run's manifest lists (sorted), leaving out
+    the run's own ``inputs`` (paths) that lie inside it."""
+    listed = read_manifest(path) or set()
+    return sorted(_files_under(path) - listed - _inside(path, inputs))
+
+
+def _inside(path: Path, inputs) -> set[str]:
+    out = set()
+    base = Path(path).resolve()
+    for f in inputs:
+        try:
+            out.add(str(Path(f).resolve().relative_to(base)))
+        except ValueError:
+            continue
+    return out
+
+
+def check_out_dir(out: Path, option: str = "--out", force: bool = False, inputs=()) -> Path:
     """Check that ``out`` can receive a run's folder; return its absolute path.
+
+    ``inputs`` are the files the run reads: they may lie inside ``out`` (they are kept), but not
+    be files of the earlier run there (the run would replace what it reads).
 
     Raises
     ------
     OutputError
-        ``out`` is a file, a folder holding something other than a fingerlift result, the
-        current folder (or holds it), or lies where no folder can be written.
+        ``out`` is a file, a folder holding files no earlier fingerlift run wrote (unless
+        ``force``), the current folder (or holds it), a folder without write permission, or
+        lies where no folder can be written.
     """
     out = Path(out).expanduser().absolute()
     if out.is_symlink():
@@ -79,15 +122,23 @@ def check_out_dir(out: Path, option: str = "--out") -> Path:
         raise OutputError("exists and is not a folder", key=option, source=str(out))
     if out.is_dir():
         try:
-            ours = is_run_folder(out)
+            foreign = foreign_files(out, inputs)
         except OSError as exc:
             raise OutputError(f"cannot list the folder ({exc.strerror})", key=option, source=str(out)) from None
-        if not ours:
-            raise OutputError("the folder holds files that are not a fingerlift result; give a new or empty folder",
+        if foreign and not force:
+            raise OutputError(f"the folder holds {len(foreign)} file(s) that no fingerlift run wrote (such as "
+                              f"{out / foreign[0]}); give a new or empty folder, or --force to write beside them",
+                              key=option, source=str(out))
+        listed = read_manifest(out) or set()
+        for f in sorted(_inside(out, inputs) & listed):
+            raise OutputError(f"holds this run's input {out / f}, a file of the earlier run that would be replaced",
                               key=option, source=str(out))
         cwd = Path.cwd().absolute()
         if cwd == out or out in cwd.parents:
             raise OutputError("is the current folder (or holds it); give another folder", key=option, source=str(out))
+        # (the owner's write bit too: a folder made read-only is refused even where root could write)
+        if not os.access(out, os.W_OK | os.X_OK) or not out.stat().st_mode & 0o200:
+            raise OutputError("no permission to write in the folder (it is read-only)", key=option, source=str(out))
     parent = out.parent
     while not parent.exists():
         parent = parent.parent
@@ -135,11 +186,17 @@ class RunFolder:
         The command writing it (recorded in the marker file).
     option : str
         The option that named ``out``, for messages.
+    force : bool
+        Write into a folder that holds files no fingerlift run wrote (they are kept).
+    inputs : sequence of paths
+        The files the run reads (kept where they lie inside ``out``).
     """
 
-    def __init__(self, out, command: str, option: str = "--out"):
-        self.out = check_out_dir(out, option)
+    def __init__(self, out, command: str, option: str = "--out", force: bool = False, inputs=()):
+        self.out = check_out_dir(out, option, force, inputs)
         self.command = command
+        self.force = force
+        self.inputs = tuple(inputs)
         try:
             self.out.parent.mkdir(parents=True, exist_ok=True)
             remove_stale_partials(self.out)
@@ -160,22 +217,39 @@ class RunFolder:
         return self.out / Path(path).relative_to(self.path)
 
     def commit(self) -> Path:
-        """Swap the staged folder in for ``out`` (atomically) and remove the earlier content."""
-        (self.path / MARKER).write_text(self.command + "\n", encoding="utf-8")
+        """Put the staged files in place of the earlier run's (module docstring) and remove the
+        staging folder."""
+        files = sorted(_files_under(self.path))
+        (self.path / MARKER).write_text(json.dumps({"command": self.command, "files": files}, indent=1) + "\n",
+                                        encoding="utf-8")
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(self.path, 0o777 & ~umask)  # mkdtemp makes it private; give it a normal folder's mode
-        if not self.out.exists():
-            os.rename(self.path, self.out)
-        elif exchange(self.path, self.out):
-            shutil.rmtree(self.path, ignore_errors=True)  # now the earlier run's files
-        else:  # no atomic exchange here: the earlier folder is set aside first, then removed
-            old = Path(tempfile.mkdtemp(prefix=f".{self.out.name}.old-", dir=self.out.parent))
-            os.rename(self.out, old / "run")
-            os.rename(self.path, self.out)
-            shutil.rmtree(old, ignore_errors=True)
+        try:
+            if not self.out.exists():
+                os.rename(self.path, self.out)
+            elif not foreign_files(self.out) and not _inside(self.out, self.inputs) and exchange(self.path, self.out):
+                shutil.rmtree(self.path)  # now the earlier run's files, and only those
+            else:
+                self._replace_files(files)
+        finally:
+            if self.path.exists():
+                shutil.rmtree(self.path, ignore_errors=True)
         self.committed = True
         return self.out
+
+    def _replace_files(self, files: list[str]) -> None:
+        """Replace the earlier manifest's files by the staged ones, file by file, the manifest last."""
+        earlier = (read_manifest(self.out) or {MARKER}) - {MARKER}
+        keep = _inside(self.out, self.inputs)
+        for f in sorted(earlier - set(files) - keep):
+            target = self.out / f
+            if target.is_file() or target.is_symlink():
+                target.unlink()
+        for f in files + [MARKER]:
+            target = self.out / f
+            target.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(self.path / f, target)
 
 
 def dumps(data: dict) -> str:
@@ -201,16 +275,17 @@ def write_json(path: Path, data: dict) -> Path:
     return path
 
 
-def plan_and_write(scenario, out_dir: Path, seed=None, figures: bool = True, progress=None):
+def plan_and_write(scenario, out_dir: Path, seed=None, figures: bool = True, progress=None, force: bool = False,
+                   inputs=()):
     """Plan ``scenario``, write ``out_dir/plan.json`` and (optionally) the figures.
 
     ``out_dir`` is checked before any work and receives this run's files only
-    (:class:`RunFolder`). Returns the plan result (a :class:`~fingerlift.plan.HollowPlan` or a
+    (:class:`RunFolder`; ``force`` and ``inputs`` as there). Returns the plan result (a :class:`~fingerlift.plan.HollowPlan` or a
     solid plan).
     """
     from .plan import plan
 
-    with RunFolder(out_dir, "plan") as run:
+    with RunFolder(out_dir, "plan", force=force, inputs=inputs) as run:
         result = plan(scenario, seed=seed, progress=progress)
         write_json(run.path / "plan.json", result.to_json())
         if figures:
@@ -223,14 +298,15 @@ def plan_and_write(scenario, out_dir: Path, seed=None, figures: bool = True, pro
     return result
 
 
-def show_scenario(scenario, out_dir: Path, magnify: float = 1.0) -> list[Path]:
+def show_scenario(scenario, out_dir: Path, magnify: float = 1.0, force: bool = False, inputs=()) -> list[Path]:
     """Figure of the reference and resting shapes and a JSON summary of the resting state.
 
-    Returns the files written, at their final place in ``out_dir`` (:class:`RunFolder`).
+    Returns the files written, at their final place in ``out_dir`` (:class:`RunFolder`; ``force``
+    and ``inputs`` as there).
     """
     from .plan import show
 
-    with RunFolder(out_dir, "show") as run:
+    with RunFolder(out_dir, "show", force=force, inputs=inputs) as run:
         figure, summary = show(scenario, run.path, magnify)
         files = [figure, write_json(run.path / "summary.json", summary)]
         run.commit()

@@ -7,6 +7,8 @@ seed, and resuming with every placement instead of the missing ones, both fail t
 
 from __future__ import annotations
 
+import json
+
 import os
 import shutil
 import signal
@@ -193,9 +195,29 @@ def test_report_output_folder_is_one_reports(full, tmp_path):
     out.mkdir()
     (out / "summary.md").write_text("an earlier report\n")
     (out / "stale.png").write_bytes(b"old")
+    (out / MARKER).write_text(json.dumps({"command": "report", "files": ["stale.png", "summary.md"]}))
     assert main(["report", str(full), "--out", str(out), "--no-csv"]) == 0
     assert sorted(p.name for p in out.iterdir()) == sorted([MARKER, "placements.png", "success_rate.png",
                                                             "work_saved.png", "summary.md"])
+
+
+def test_report_refuses_a_folder_of_foreign_files_and_force_keeps_them(full, tmp_path, capsys):
+    """A folder with a summary.md and other files that no run's manifest lists (docs/) survives
+    untouched with exit 2; with --force the report is written beside them and they are kept."""
+    out = tmp_path / "docs"
+    (out / "img").mkdir(parents=True)
+    (out / "design.md").write_text("design\n")
+    (out / "summary.md").write_text("mine\n")
+    (out / "img" / "a.png").write_bytes(b"png")
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    assert main(["report", str(full), "--out", str(out), "--no-csv"]) == 2
+    err = capsys.readouterr().err
+    assert str(out) in err and "--force" in err and len(err.strip().splitlines()) == 1
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+    assert main(["report", str(full), "--out", str(out), "--no-csv", "--force"]) == 0
+    assert (out / "design.md").read_text() == "design\n" and (out / "img" / "a.png").read_bytes() == b"png"
+    assert (out / "placements.png").exists()
+    assert not list(tmp_path.glob(".docs.partial-*"))
 
 
 def test_planner_coordinates_key_keeps_old_stores_resumable(toml, tmp_path):
@@ -216,3 +238,23 @@ def test_planner_coordinates_key_keeps_old_stores_resumable(toml, tmp_path):
         open_store(old, force, OPTIONS)
     with pytest.raises(ScenarioError, match="planner.coordinates"):
         open_store(new, sc, OPTIONS)
+
+
+@pytest.mark.parametrize("table", ["notes", "results"])
+def test_sweep_refuses_an_sqlite_database_that_is_not_a_store_and_leaves_it_unchanged(tmp_path, capsys, table):
+    """An unrelated database (a table of its own, or one named like a store's) is refused with exit
+    2 naming it; its bytes are unchanged and no file appears beside it."""
+    db = tmp_path / "mine.sqlite"
+    conn = sqlite3.connect(db)
+    conn.execute(f"CREATE TABLE {table} (x TEXT)")
+    conn.execute(f"INSERT INTO {table} VALUES ('keep')")
+    conn.commit()
+    conn.close()
+    sc = tmp_path / "s.toml"
+    sc.write_text((Path(__file__).resolve().parents[2] / "examples" / "ellipse_hollow.toml").read_text())
+    before = db.read_bytes()
+    assert main(["sweep", str(sc), "--out", str(db), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert "mine.sqlite" in err and "not a fingerlift sweep store" in err and "Traceback" not in err
+    assert db.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mine.sqlite", "s.toml"]

@@ -424,7 +424,7 @@ def compare_stores(a: str | Path, b: str | Path, out_dir: str | Path) -> list[Pa
 
 
 def write_report(store: str | Path, out_dir: str | Path, csv: bool = True, warn=None,
-                 compare: str | Path | None = None) -> list[Path]:
+                 compare: str | Path | None = None, force: bool = False) -> list[Path]:
     """Write the maps, statistics and summary of a sweep store into ``out_dir``.
 
     Parameters
@@ -441,6 +441,8 @@ def write_report(store: str | Path, out_dir: str | Path, csv: bool = True, warn=
     compare : path, optional
         A second store of the same object and stride: also write ``compare.png`` and
         ``compare.md`` (:func:`compare_stores`).
+    force : bool
+        Write into a folder holding files no fingerlift run wrote (:class:`fingerlift.output.RunFolder`).
 
     The store is read read-only; ``out_dir`` is checked before any work and receives this
     report's files only, swapped in at the end (:class:`fingerlift.output.RunFolder`).
@@ -459,13 +461,14 @@ def write_report(store: str | Path, out_dir: str | Path, csv: bool = True, warn=
     """
     from ..output import RunFolder, check_out_dir
 
-    check_out_dir(out_dir)
+    inputs = [store] + ([compare] if compare is not None else [])
+    check_out_dir(out_dir, force=force, inputs=inputs)
     data = SweepData(store)  # reads and validates before anything is written
     other = None
     if compare is not None:
         other = SweepData(compare)
         compare_counts(data, other)
-    run = RunFolder(out_dir, "report")
+    run = RunFolder(out_dir, "report", force=force, inputs=inputs)
     with run:
         files = _write(data, run.path, csv)
         if other is not None:

@@ -140,6 +140,7 @@ def check_store_location(path: str | Path) -> Path:
                             source=str(path))
     if path.exists() and path.stat().st_size > 0:  # (SQLite takes a 0-byte file for an empty database)
         _existing(path)  # an SQLite file (a foreign file is refused untouched)
+        _foreign_tables(path)  # and a store, or an empty database (another database is refused untouched)
         if not os.access(path, os.R_OK | os.W_OK):
             raise ScenarioError("no permission to write the store", key="--out", source=str(path))
     parent = path.absolute().parent
@@ -150,6 +151,28 @@ def check_store_location(path: str | Path) -> Path:
     if not os.access(parent, os.W_OK | os.X_OK):
         raise ScenarioError(f"no permission to write in {parent}", key="--out", source=str(path))
     return path
+
+
+_TABLES = {"meta", "results", "excluded", "verdicts"}
+
+
+def _foreign_tables(path: Path) -> None:
+    """Refuse (read-only, touching nothing) an SQLite database that holds anything but a sweep
+    store's tables, or whose ``meta`` table is not a store's."""
+    try:
+        conn = _connect_read_only(path)
+        try:
+            names = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type IN ('table', 'view')")}
+            keys = {r[0] for r in conn.execute("SELECT key FROM meta")} if "meta" in names else set()
+        finally:
+            conn.close()
+    except sqlite3.DatabaseError as exc:
+        raise ScenarioError(f"not an SQLite sweep store ({exc})", key="--out", source=str(path)) from None
+    other = sorted(names - _TABLES)
+    if other or (names and not {"schema", "scenario", "options"} <= keys):
+        what = f"it holds the table(s) {', '.join(other)}" if other else "its meta table is not a store's"
+        raise ScenarioError(f"not a fingerlift sweep store ({what}); nothing was written, choose a new --out",
+                            key="--out", source=str(path))
 
 
 class _StoreConnection(sqlite3.Connection):
