@@ -76,3 +76,33 @@ def test_an_unreachable_placement_exits_1_and_its_certificate_checks(tmp_path, c
     assert data["reason"].startswith("no path exists") and data["certificate"]["verdict"] == "unreachable"
     assert main(["certify", sc, "--out", str(tmp_path / "c")]) == 0
     assert main(["check-certificate", str(tmp_path / "c" / "certificate.json")]) == 0
+
+
+# -- the smaller defects of issue 19 ------------------------------------------------------------
+def test_an_interrupt_masked_by_a_clean_up_error_is_still_an_interrupt(tmp_path, capsys, monkeypatch):
+    """Ctrl-C as the GIF starts once gave exit 3 (the GIF writer's clean-up raised IndexError while
+    the KeyboardInterrupt unwound): it is exit 130 and "interrupted", and the output folder is untouched."""
+    import fingerlift.output as output
+
+    def gif_writer(*args, **kwargs):
+        try:
+            raise KeyboardInterrupt
+        finally:
+            [].pop()  # IndexError: pop from empty list, with the interrupt as its context
+
+    monkeypatch.setattr(output, "plan_and_write", gif_writer)
+    from conftest import EXAMPLES
+
+    rc = main(["plan", str(EXAMPLES / "ellipse_hollow.toml"), "--out", str(tmp_path / "out"), "-q"])
+    err = capsys.readouterr().err
+    assert rc == 130 and "interrupted" in err and "internal error" not in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_sweep_help_keeps_the_section_names_and_shows_no_bool_metavars(capsys):
+    """The help text is plain text: "[planner]" and "[mechanics]" are not swallowed as markup,
+    flags show no "<bool>", and the usage names the argument in capitals."""
+    assert main(["sweep", "--help"]) == 0
+    out = capsys.readouterr().out
+    assert "[planner] max_iterations" in " ".join(out.split()) and "[mechanics] model" in " ".join(out.split())
+    assert "<bool>" not in out and "SCENARIO" in out

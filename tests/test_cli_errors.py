@@ -139,6 +139,17 @@ CASES = {
     "report --out an existing file": (None, "report {store} --out {file}", 2, "file.txt: --out"),
     "report on a text file": (None, "report {file} --out {out}", 2, "not an SQLite sweep store"),
     "report on a folder": (None, "report {out} --out {tmp}/rep", 2, "no such sweep store"),
+    # the smaller defects of issue 19
+    "show magnify 1e308": (hollow_dict(), "show {sc} --out {out} --magnify 1e308", 2, "--magnify: must be a finite"),
+    "certify box 0.5": (hollow_dict(), "certify {sc} --out {tmp}/cert --box 0.5", 2, "--box: must be > 1"),
+    "certify max-seconds inf": (hollow_dict(), "certify {sc} --out {tmp}/cert --max-seconds inf", 2, "--max-seconds"),
+    "sweep stride 1000": (hollow_dict(), "sweep {sc} --out {tmp}/new.sqlite --stride 1000", 2,
+                          "--stride: must be less than the object's 48 boundary nodes"),
+    "bow-tie outline": (polygon([[0.0, 0.0], [0.1, 0.1], [0.1, 0.0], [0.0, 0.1]]), PLAN, 2, "crosses itself"),
+    "ring on a corner": (polygon([[0.0, -0.05], [0.05, 0.0], [0.0, 0.05], [-0.05, 0.0]]), PLAN, 2,
+                         "a single corner it would balance on: turn the outline"),
+    "algorithm with the rrt backend": (hollow_dict(planner={"algorithm": "BITstar"}), PLAN, 2,
+                                       "planner.algorithm: only for backend = 'ompl'"),
 }
 
 

@@ -113,3 +113,15 @@ def test_plan_refuses_a_folder_with_foreign_files_with_exit_2(tmp_path, capsys):
     assert len(err.strip().splitlines()) == 1
     assert snapshot(notes) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["notes"]
+
+
+def test_a_full_disk_names_the_output_folder(tmp_path):
+    """"No space left on device" from a writer that gives no file name is an OutputError naming
+    the folder (exit 2), and the staging folder is removed."""
+    import errno
+
+    out = tmp_path / "out"
+    with pytest.raises(OutputError, match=rf"{out}: --out: No space left on device while writing"):
+        with RunFolder(out, "test"):
+            raise OSError(errno.ENOSPC, "No space left on device")
+    assert list(tmp_path.iterdir()) == []

@@ -1,6 +1,7 @@
 """Scenario validation: every rule gives exit status 2, names the key, and writes nothing."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -153,3 +154,87 @@ def test_clockwise_polygon_is_reoriented_and_keeps_its_corners():
         assert np.min(np.hypot(*(sc.outline - corner).T)) < 1e-12
     assert len(sc.outline) == 40
     assert sc.outline[list(sc.support_nodes), 1] == pytest.approx([0, 0])
+
+
+# -- limits with grading ----------------------------------------------------------------------
+def _graded(**over):
+    import tomllib
+
+    d = tomllib.loads((EXAMPLES / "ellipse_solid_area.toml").read_text())
+    return {**d, "object": {**d["object"], **over}}
+
+
+@pytest.mark.parametrize("over", [{}, {"patch_nodes": 16}, {"grading_growth": 0.05}])
+def test_the_graded_estimate_bounds_the_graded_mesh(over):
+    """The estimate of a graded mesh (patch_nodes, grading_growth included) is an upper one within
+    a factor of two (the boundary nodes within 10 % below, 50 % above), against the mesh actually built."""
+    sc = fl.Scenario.from_dict(_graded(**over))
+    nodes, tris = sc.graded_estimate()
+    actual = len(sc.build_object().triangles)
+    assert actual <= tris <= 2 * actual
+    assert 0.9 * len(sc.outline) <= nodes <= 1.5 * len(sc.outline)
+
+
+@pytest.mark.parametrize("over, key, limit", [({"patch_nodes": 1000}, "object.patch_nodes", "triangles"),
+                                              ({"grading_growth": 1e-6}, "object.grading_growth", "memory_mb")])
+def test_grading_that_would_exhaust_memory_is_refused_up_front(over, key, limit):
+    """patch_nodes = 1000 (once "about 701 triangles", then 6.8 GB) and grading_growth = 1e-6 (60,670
+    triangles, a 2 GB condensation) are refused when the scenario is read, in well under a second,
+    naming the key and the limit."""
+    import time
+
+    t0 = time.process_time()
+    with pytest.raises(fl.ScenarioError, match=rf"{key}: .*\[limits\] {limit}"):
+        fl.Scenario.from_dict(_graded(**over))
+    assert time.process_time() - t0 < 5.0
+
+
+def test_a_fingertip_far_smaller_than_the_object_is_refused():
+    """finger_radius = 1e-6 m on a solid ran for more than 15 minutes without a line (the contact
+    simulation moves a fingertip by at most half its radius a step): refused, naming the key, the
+    bound and the number of steps; the bound's step fraction is the contact model's."""
+    import fingerlift.scenario as scenario_module
+    from fingerlift.solid.contact import MAX_STEP_RADIUS
+
+    assert scenario_module.MAX_STEP_RADIUS == MAX_STEP_RADIUS
+    d = _graded()
+    d["grasp"] = {**d["grasp"], "finger_radius": 1e-6}
+    with pytest.raises(fl.ScenarioError, match=r"grasp.finger_radius: must be at least 0.001 of the object's size"):
+        fl.Scenario.from_dict(d)
+    d["grasp"]["finger_radius"] = 2e-3 * fl.Scenario.from_dict(_graded()).size
+    fl.Scenario.from_dict(d)
+
+
+def test_a_ring_whose_linear_rest_state_sags_beyond_half_its_size_is_warned_about(tmp_path, capsys):
+    """E = 1e4 Pa on the paper's ring lies inside the stiffness range, but its linear resting state
+    sags 357 times the ring's size (58 m below the table): the warning names material.young and the
+    sag, and `fingerlift show` prints it before it works; the paper's ring (0.071 L) gets none; the
+    sag is re-measured independently (the support-pinned solve of K u = G)."""
+    import scipy.sparse.linalg as spla
+
+    sc = fl.load_scenario(EXAMPLES / "ellipse_hollow.toml")
+    assert sc.linear_sag() == pytest.approx(0.0714 * sc.size, rel=1e-2) and sc.rest_warning() is None
+    d = sc.to_dict()
+    d["material"]["young"] = 1e4
+    soft = fl.Scenario.from_dict(d)
+    assert re.search(r"material.young = 10000 Pa is too soft .*sags by 58.5 m, 357 times its size", soft.rest_warning())
+    obj = soft.build_object()
+    K, G = obj.stiffness().tocsc(), obj.gravity()
+    s1, s2 = soft.support_nodes
+    free = np.setdiff1d(np.arange(K.shape[0]), [2 * s1, 2 * s1 + 1, 2 * s2 + 1])
+    u = np.zeros(K.shape[0])
+    u[free] = spla.spsolve(K[free][:, free], G[free])
+    assert np.abs(u).max() == pytest.approx(soft.linear_sag(), rel=1e-9)
+    path = tmp_path / "soft.toml"
+    path.write_text((EXAMPLES / "ellipse_hollow.toml").read_text().replace("young = 5e7", "young = 1e4"))
+    assert fl.load_scenario(path).spec.material.young == 1e4
+    assert main(["show", str(path), "--out", str(tmp_path / "show")]) == 0
+    assert "warning: material.young = 10000 Pa is too soft" in capsys.readouterr().err
+
+
+def test_a_utf8_byte_order_mark_is_accepted(tmp_path):
+    """A scenario saved with a UTF-8 byte-order mark (some editors write one) reads as without it."""
+    text = (EXAMPLES / "ellipse_hollow.toml").read_text()
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + text.encode())
+    assert fl.load_scenario(path).to_dict() == fl.load_scenario(EXAMPLES / "ellipse_hollow.toml").to_dict()

@@ -23,10 +23,14 @@ import typer
 from .constants import VERSION
 from .errors import InputError, ScenarioError
 
+#: largest ``show --magnify``: the drawn displacements stay finite (1e308 overflowed to inf)
+MAX_MAGNIFY = 1e6
 #: exit statuses of the command line
 EXIT_OK, EXIT_NO_PLAN, EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+# rich_markup_mode=None: help texts are plain text ("[planner] max_iterations" is a key, not markup),
+# and flags show no "<bool>" metavar
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, rich_markup_mode=None,
                   help="Plan two-finger movements that lift a deformable 2D object off a table.")
 
 
@@ -51,7 +55,7 @@ def _say(quiet: bool):
 
 
 @app.command()
-def show(scenario: Path = typer.Argument(..., help="scenario TOML file"),
+def show(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scenario TOML file"),
          out: Path = typer.Option(..., "--out", help="output directory"),
          magnify: float = typer.Option(1.0, help="magnification of the drawn displacements"),
          force: bool = typer.Option(False, "--force", help="write into a folder that holds files no fingerlift run wrote "
@@ -61,8 +65,9 @@ def show(scenario: Path = typer.Argument(..., help="scenario TOML file"),
     from .output import show_scenario
 
     sc = load_scenario(scenario)
-    if not (math.isfinite(magnify) and magnify > 0):
-        raise ScenarioError(f"must be a finite number > 0 (got {magnify!r})", key="--magnify")
+    if not (math.isfinite(magnify) and 0 < magnify <= MAX_MAGNIFY):
+        raise ScenarioError(f"must be a finite number > 0 and at most {MAX_MAGNIFY:g} (got {magnify!r})", key="--magnify")
+    _rest_warning(sc)
     files = show_scenario(sc, out, magnify=magnify, force=force, inputs=[scenario])
     for f in files:
         typer.echo(str(f))
@@ -72,8 +77,23 @@ def show(scenario: Path = typer.Argument(..., help="scenario TOML file"),
         typer.echo(warning, err=True)
 
 
+def _rest_warning(sc) -> None:
+    """Warn (one line) when a ring's linear resting state lies far outside the linear range."""
+    line = sc.rest_warning()
+    if line:
+        typer.echo(f"fingerlift: {line}", err=True)
+
+
+def _solid_is_linear(sc) -> None:
+    """Say so when ``[mechanics] model = "nonlinear"`` is set on a solid: it is planned linear."""
+    if sc.kind == "solid" and sc.spec.mechanics.model == "nonlinear":
+        typer.echo('fingerlift: warning: [mechanics] model = "nonlinear" plans rings only; this solid is planned '
+                   "under linear mechanics (and its plan checked under exact mechanics: plan.json's nonlinear)",
+                   err=True)
+
+
 @app.command()
-def plan(scenario: Path = typer.Argument(..., help="scenario TOML file"),
+def plan(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scenario TOML file"),
          out: Path = typer.Option(..., "--out", help="output directory for plan.json and figures"),
          seed: Optional[int] = typer.Option(None, help="override the scenario's seed"),
          figures: bool = typer.Option(True, "--figures/--no-figures", help="draw the figures"),
@@ -88,6 +108,8 @@ def plan(scenario: Path = typer.Argument(..., help="scenario TOML file"),
     sc = load_scenario(scenario)
     if seed is not None and seed < 0:
         raise ScenarioError("must be >= 0", key="--seed")
+    _solid_is_linear(sc)
+    _rest_warning(sc)
     result = plan_and_write(sc, out, seed=seed, figures=figures, progress=_say(quiet), force=force, inputs=[scenario])
     data = result.to_json()
     if data["feasible"]:
@@ -96,7 +118,8 @@ def plan(scenario: Path = typer.Argument(..., help="scenario TOML file"),
     else:
         typer.echo(f"no plan: {data['reason']}; wrote {out / 'plan.json'}")
     nonlinear = data.get("nonlinear") or {}
-    warning = nonlinear.get("warning") or trust_warning(nonlinear)  # one line: what fails under exact mechanics
+    # one line: what fails under exact mechanics (solids are planned linear: no advice to plan them exactly)
+    warning = nonlinear.get("warning") or trust_warning(nonlinear, exact_planning=sc.kind == "hollow")
     if warning and (data["feasible"] or not nonlinear.get("rest_stable", True)):
         typer.echo(warning, err=True)
     if not data["feasible"]:
@@ -104,7 +127,7 @@ def plan(scenario: Path = typer.Argument(..., help="scenario TOML file"),
 
 
 @app.command()
-def sweep(scenario: Path = typer.Argument(..., help="scenario TOML file"),
+def sweep(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scenario TOML file"),
           out: Path = typer.Option(..., "--out", help="SQLite store (created or resumed)"),
           stride: int = typer.Option(1, help="every K-th node is a candidate finger node"),
           trials: int = typer.Option(5, help="planning attempts per placement"),
@@ -133,17 +156,22 @@ def sweep(scenario: Path = typer.Argument(..., help="scenario TOML file"),
                    "the extra processes only add memory and switching", err=True)
     if mechanics is not None and mechanics not in ("linear", "nonlinear"):
         raise ScenarioError(f"must be 'linear' or 'nonlinear', not {mechanics!r}", key="--mechanics")
+    if stride >= len(sc.outline):  # one candidate node at most: no placement to sweep
+        raise ScenarioError(f"must be less than the object's {len(sc.outline)} boundary nodes (every K-th node is a "
+                            f"candidate; {stride} leaves no pair of fingers)", key="--stride")
     if max_iterations is not None:
         sc = sc.replace(planner={"max_iterations": max_iterations})
     if mechanics is not None:
         sc = sc.replace(mechanics={"model": mechanics})
+    _solid_is_linear(sc)
+    _rest_warning(sc)
     summary = run_sweep(sc, out, SweepOptions(stride=stride, trials=trials), workers=workers,
                         scheduler=scheduler, progress=not quiet, exact_check=exact_check)
     typer.echo(summary)
 
 
 @app.command()
-def report(store: Path = typer.Argument(..., help="SQLite store written by `fingerlift sweep`"),
+def report(store: Path = typer.Argument(..., metavar="STORE", help="SQLite store written by `fingerlift sweep`"),
            out: Path = typer.Option(..., "--out", help="output directory"),
            csv: bool = typer.Option(True, "--csv/--no-csv", help="also export the rows as CSV"),
            compare: Optional[Path] = typer.Option(
@@ -160,7 +188,7 @@ def report(store: Path = typer.Argument(..., help="SQLite store written by `fing
 
 
 @app.command()
-def certify(scenario: Path = typer.Argument(..., help="scenario TOML file"),
+def certify(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scenario TOML file"),
             out: Path = typer.Option(..., "--out", help="output directory for certificate.json and summary.json"),
             box: float = typer.Option(3.0, help="half-width of the proven box, in |q_goal|"),
             max_cells: int = typer.Option(200_000, "--max-cells", help="budget: cells"),
@@ -171,8 +199,12 @@ def certify(scenario: Path = typer.Argument(..., help="scenario TOML file"),
 
     sc = load_scenario(scenario)
     for key, value in (("--box", box), ("--max-cells", max_cells), ("--max-seconds", max_seconds)):
-        if not (value > 0 and (key == "--max-seconds" or math.isfinite(value))):
+        if not (value > 0 and math.isfinite(value)):
             raise ScenarioError(f"must be a finite number > 0 (got {value!r})", key=key)
+    if not box > 1:  # the goal lies at 1 (the unit is |q_goal|): a smaller box cannot hold it
+        raise ScenarioError(f"must be > 1: the box's half-width is in units of |q_goal|, so a box of {box!r} "
+                            "does not contain the goal", key="--box")
+    _rest_warning(sc)
     verdict, _, _ = certify_scenario(sc, CertifyOptions(box=box, max_cells=max_cells, max_seconds=max_seconds))
     files = write_outcome(verdict, out)
     typer.echo(f"{verdict.verdict}: {verdict.reason}; wrote {', '.join(str(f) for f in files)}")
@@ -181,13 +213,25 @@ def certify(scenario: Path = typer.Argument(..., help="scenario TOML file"),
 
 
 @app.command("check-certificate")
-def check_certificate(file: Path = typer.Argument(..., help="certificate.json written by `fingerlift certify`")):
+def check_certificate(file: Path = typer.Argument(..., metavar="FILE", help="certificate.json written by `fingerlift certify`")):
     """Re-check a certificate in exact rational arithmetic (exit 0 valid, 1 invalid, 2 bad input)."""
     from .certcheck import check_file
 
     rc, message = check_file(file)
     typer.echo(message, err=rc == 2)
     raise typer.Exit(rc)
+
+
+def _interrupted(exc: BaseException) -> bool:
+    """Whether ``exc`` was raised while handling an interrupt (Ctrl-C or SIGTERM): an error in a
+    library's clean-up then hides the KeyboardInterrupt, which stays in its context chain."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__context__ or exc.__cause__
+    return False
 
 
 def _message(exc: BaseException) -> str:
@@ -225,11 +269,17 @@ def main(argv: list[str] | None = None) -> int:
         typer.echo("fingerlift: interrupted", err=True)
         return EXIT_INTERRUPTED
     except OSError as exc:  # reading or writing a file failed while working: name it
+        if _interrupted(exc):
+            typer.echo("fingerlift: interrupted", err=True)
+            return EXIT_INTERRUPTED
         trace()
         where = exc.filename or ""
         typer.echo(f"fingerlift: error: {where}{': ' if where else ''}{exc.strerror or _message(exc)}", err=True)
         return EXIT_BAD_INPUT
     except Exception as exc:
+        if _interrupted(exc):  # an interrupt that a library's clean-up masked (the GIF writer's IndexError)
+            typer.echo("fingerlift: interrupted", err=True)
+            return EXIT_INTERRUPTED
         if hasattr(exc, "exit_code") and hasattr(exc, "show"):  # usage errors (click's, or typer's vendored click)
             exc.show()
             return exc.exit_code

@@ -195,6 +195,7 @@ class RunFolder:
     def __init__(self, out, command: str, option: str = "--out", force: bool = False, inputs=()):
         self.out = check_out_dir(out, option, force, inputs)
         self.command = command
+        self.option = option
         self.force = force
         self.inputs = tuple(inputs)
         try:
@@ -208,9 +209,13 @@ class RunFolder:
     def __enter__(self) -> "RunFolder":
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, exc_type, exc, tb) -> None:
         if not self.committed:
             shutil.rmtree(self.path, ignore_errors=True)
+        if isinstance(exc, OSError) and not exc.filename and exc.errno in (errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EIO):
+            # a write failed without a file name (a full disk, e.g. in a figure writer): name the folder
+            raise OutputError(f"{exc.strerror or exc} while writing the results; nothing was changed",
+                              key=self.option, source=str(self.out)) from exc
 
     def final(self, path: Path) -> Path:
         """Where a file written in the staging folder ends up after :meth:`commit`."""

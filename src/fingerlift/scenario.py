@@ -46,6 +46,11 @@ MAX_LENGTH = 1e3
 #: far outside linear elasticity); above it the object is rigid to round-off.
 STIFFNESS_RANGE = {"hollow": (1e-6, 1e10), "solid": (10.0, 1e8)}
 STIFFNESS_NAME = {"hollow": "E h^3 / (rho g L^4)", "solid": "E / (rho g L)"}
+#: Largest displacement of a ring's linear resting state, as a fraction of its size L, beyond which
+#: the command line warns (:meth:`Scenario.rest_warning`): the paper's ellipse sags by 0.071 L; a
+#: softer ring of the same shape at E = 1e4 Pa sagged by 357 L (58 m below the table) and still got
+#: a "proven" verdict without a word.
+SAG_LIMIT = 0.5
 
 
 class ObjectSpec(_Strict):
@@ -169,6 +174,15 @@ class MechanicsSpec(_Strict):
         description="linear: the paper's, about the undeformed shape; nonlinear: geometrically exact")
 
 
+#: A solid's fingertip radius must be at least this fraction of the object's size: the contact
+#: simulation moves a fingertip by at most ``MAX_STEP_RADIUS`` R a step (so that it passes over no
+#: boundary segment between two checks), and a 1e-6 m fingertip on a 0.1 m object took more than
+#: 15 minutes to plan.
+MIN_FINGER_RATIO = 1e-3
+#: :data:`fingerlift.solid.contact.MAX_STEP_RADIUS` (a value handed down, not imported upward).
+MAX_STEP_RADIUS = 0.5
+
+
 class LimitsSpec(_Strict):
     """``[limits]``: the largest problem a run accepts, checked when the scenario is read.
 
@@ -180,6 +194,9 @@ class LimitsSpec(_Strict):
     triangles: int = Field(strict=True, default=200_000, ge=1,
                            description="most triangles of a solid's mesh, as estimated from the outline's area and max_area")
     replay_states: int = Field(strict=True, default=1000, ge=2, description="most [replay] states_per_segment")
+    memory_mb: int = Field(strict=True, default=1000, ge=1,
+                           description="most memory (MB) of a solid's condensation onto its boundary nodes: about "
+                                       "16 bytes x triangles x boundary nodes, as estimated")
 
 
 class ScenarioModel(_Strict):
@@ -324,10 +341,10 @@ class Scenario:
         edges = np.hypot(*(np.roll(v, -1, axis=0) - v).T)
         if size <= 0 or edges.min() <= 1e-9 * size:
             raise self._error("repeated vertex (zero-length edge)", "object.vertices")
+        if not geometry.polygon_is_simple(v):  # first: a bow-tie's signed area is zero as well
+            raise self._error("polygon is not simple (it crosses itself)", "object.vertices")
         if abs(geometry.signed_area(v)) <= 1e-9 * size**2:
             raise self._error("degenerate polygon (zero area)", "object.vertices")
-        if not geometry.polygon_is_simple(v):
-            raise self._error("polygon is not simple (it crosses itself)", "object.vertices")
         if o.nodes < len(v):
             raise self._error(f"must be at least the number of vertices ({len(v)})", "object.nodes")
         self._check_limits()
@@ -362,6 +379,48 @@ class Scenario:
             return int(1.6 * area / (fine if o.max_area is None else o.max_area))
         return int(1.6 * area / o.max_area + 4 * o.nodes)
 
+    def graded_estimate(self) -> tuple[int, int]:
+        """About how many boundary nodes and triangles the graded mesh has (with grading on).
+
+        Around each graded point k (fingers and table contact) the spacing is
+        h_k(r) = min(h0_k + growth max(0, r - extent a_k), coarse) at distance r
+        (:class:`fingerlift.fem.solid.Grading`); the boundary then has about
+        2 integral_0^(P/2) (1 / h_k(r) - 1 / coarse) dr nodes more than the coarse spacing gives (P
+        the perimeter), and the part of the object within r of it (about a half-disk, pi r^2 / 2, at
+        most the object's area) about 1.6 dA / min(sqrt(3)/4 h_k(r)^2, max_area) triangles (as
+        :meth:`estimated_triangles` counts an ungraded mesh) instead of the coarse mesh's. Overlaps
+        are counted twice: an upper estimate (1.2 to 1.8 times the mesh of the graded example's
+        variations, tests/test_scenario.py).
+        """
+        gr, o = self.grading, self.spec.object
+        area = abs(geometry.signed_area(self.outline))
+        perimeter = float(np.hypot(*(np.roll(self.outline, -1, axis=0) - self.outline).T).sum())
+        c = math.sqrt(3.0) / 4.0
+        cap = c * gr.coarse**2 if o.max_area is None else o.max_area
+        nodes, tris = float(o.nodes), 1.6 * area / cap + 4 * o.nodes
+        for h0, a in zip(gr.fine_spacing(), gr.half_widths):
+            w = gr.extent * a
+            r = np.concatenate([[0.0], np.geomspace(max(1e-3 * h0, 1e-12), perimeter / 2, 4000)])
+            h = np.minimum(h0 + gr.growth * np.maximum(r - w, 0.0), gr.coarse)
+            dr = np.diff(r)
+            hm = 0.5 * (h[1:] + h[:-1])
+            nodes += 2 * float(np.sum(dr * (1.0 / hm - 1.0 / gr.coarse)))  # beyond the coarse count
+            dA = np.diff(np.minimum(0.5 * math.pi * r**2, area))
+            tris += 1.6 * float(np.sum(dA * (1.0 / np.minimum(c * hm**2, cap) - 1.0 / cap)))
+        return int(min(nodes, 1e18)), int(min(tris, 1e18))
+
+    def _check_graded_limits(self) -> None:
+        """The size limits against the graded mesh's estimate (:meth:`graded_estimate`)."""
+        lim = self.spec.limits
+        nodes, tris = self.graded_estimate()
+        if nodes > lim.nodes:
+            raise self._limit(f"the graded boundary would have about {nodes:,} nodes", "object.patch_nodes", "nodes")
+        if tris > lim.triangles:
+            key = "object.patch_nodes" if self.spec.object.patch_nodes > 8.0 else "object.grading_growth"
+            raise self._limit(f"the graded mesh would have about {tris:,} triangles", key, "triangles")
+        growth = "object.grading_growth" if self.spec.object.grading_growth < 0.25 else "object.patch_nodes"
+        self._check_memory(tris, nodes, growth)
+
     def _check_limits(self) -> None:
         """The stated size limits (:class:`LimitsSpec`), before any work (and before the outline)."""
         o, lim = self.spec.object, self.spec.limits
@@ -372,9 +431,18 @@ class Scenario:
                               "replay_states")
         if o.kind == "solid":
             tris = self.estimated_triangles()
+            key = "object.max_area" if o.max_area is not None else "object.nodes"
             if tris > lim.triangles:
-                key = "object.max_area" if o.max_area is not None else "object.nodes"
                 raise self._limit(f"the mesh would have about {tris:,} triangles", key, "triangles")
+            self._check_memory(tris, o.nodes, key)
+
+    def _check_memory(self, triangles: int, boundary_nodes: int, key: str) -> None:
+        """The condensation onto the boundary (:class:`fingerlift.fem.mechanics.Condensation`) holds
+        a dense block of (about triangles / 2 mesh nodes x 2) x (2 boundary nodes) values."""
+        mb = 8.0 * triangles * 2 * boundary_nodes / 1e6
+        if mb > self.spec.limits.memory_mb:
+            raise self._limit(f"the condensation onto {boundary_nodes:,} boundary nodes would take about {mb:,.0f} MB",
+                              key, "memory_mb")
 
     def _validate_geometry(self) -> None:
         o, g = self.spec.object, self.spec.grasp
@@ -400,7 +468,13 @@ class Scenario:
                 raise self._error("only for kind = 'hollow' (a solid finds its table contacts)", "grasp.supports")
             if g.finger_radius is None:
                 raise self._error("required for kind = 'solid'", "grasp.finger_radius")
+            if g.finger_radius < MIN_FINGER_RATIO * self.size:
+                steps = int(self.size / (MAX_STEP_RADIUS * g.finger_radius))
+                raise self._error(f"must be at least {MIN_FINGER_RATIO:g} of the object's size ({MIN_FINGER_RATIO * self.size:.3g} m): "
+                                  f"the contact simulation moves a fingertip by at most {MAX_STEP_RADIUS:g} R a step, so a "
+                                  f"motion across the object would take about {steps:,} steps", "grasp.finger_radius")
         self._check_stiffness()
+        self._check_planner()
         tol_y = 1e-6 * self.size
 
         # place on the table: supports (hollow) or the lowest node (solid) at y = 0
@@ -423,7 +497,12 @@ class Scenario:
             if sup[0] == sup[1]:
                 raise self._error("the two supports snap to the same node", key)
             if abs(pts[sup[0], 1] - pts[sup[1], 1]) > tol_y:
-                raise self._error("the two supports are not at the same height; give grasp.supports", key)
+                if g.supports is None:  # the lowest point is a single node: a corner the ring balances on
+                    low = pts[sup[0]] if pts[sup[0], 1] < pts[sup[1], 1] else pts[sup[1]]
+                    raise self._error(f"the ring's lowest point ({low[0]:.4g}, {low[1]:.4g}) is a single corner it would "
+                                      "balance on: turn the outline so that it rests on two nodes at the same lowest "
+                                      "height (a flat side)", "object")
+                raise self._error("the two supports are not at the same height", key)
             base = pts[sup[0], 1]
             if np.any(pts[:, 1] < base - tol_y):
                 raise self._error("nodes lie below the supports (the object would sink into the table)", key)
@@ -483,6 +562,7 @@ class Scenario:
         radii.append(effective_radius(np.inf, curv[2], self.size))
         a = np.array([hertz_half_width(load, r, m.young, o.depth) for r in radii])
         self.grading = Grading(points, a, o.patch_nodes, o.grading_extent, o.grading_growth, coarse)
+        self._check_graded_limits()  # before the graded outline is built: it may be what is too large
         nodes, fixed = graded_outline(shape, self.grading, corners)
         shift = nodes[:, 1].min()
         self.outline = nodes - np.array([0.0, shift])
@@ -496,6 +576,36 @@ class Scenario:
         if o.kind == "hollow":
             return m.young / weight_stress * (o.wall / self.size) ** 3
         return m.young / weight_stress
+
+    def linear_sag(self) -> float:
+        """The largest displacement (m) of a ring's linear resting state on its two supports
+        (:func:`fingerlift.fem.rest.ring_rest`), the measure of :data:`SAG_LIMIT`."""
+        from .fem.rest import ring_rest
+
+        obj = self.build_object()
+        rest = ring_rest(obj.stiffness(), obj.gravity(), self.support_nodes)
+        return float(np.abs(rest.displacement).max())
+
+    def rest_warning(self) -> str | None:
+        """A warning when a ring's linear resting state lies far outside the linear range: its
+        sag (:meth:`linear_sag`) above :data:`SAG_LIMIT` of its size; None otherwise (and for
+        solids). Computed on demand (one solve of the ring), not when the scenario is read."""
+        if self.kind != "hollow":
+            return None
+        sag = self.linear_sag()
+        if sag <= SAG_LIMIT * self.size:
+            return None
+        m = self.spec.material
+        return (f"warning: material.young = {m.young:g} Pa is too soft for this ring: its linear resting state sags by "
+                f"{sag:.3g} m, {sag / self.size:.3g} times its size L = {self.size:.3g} m (the linear range ends about "
+                f"{SAG_LIMIT:g} L): linear mechanics, and every verdict on it, says little about this ring")
+
+    def _check_planner(self) -> None:
+        """Keys that the chosen planner backend would ignore are refused, not ignored silently."""
+        p = self.spec.planner
+        if p.backend == "rrt" and p.algorithm != type(p).model_fields["algorithm"].default:
+            raise self._error(f"only for backend = 'ompl' (the 'rrt' backend is the paper's RRT; "
+                              f"algorithm = {p.algorithm!r} would be ignored)", "planner.algorithm")
 
     def _check_stiffness(self) -> None:
         """Refuse materials absurdly soft or stiff for the object's size (:data:`STIFFNESS_RANGE`)."""
@@ -539,7 +649,7 @@ def load_scenario(path: str | Path) -> Scenario:
     except OSError as exc:
         raise ScenarioError(f"cannot read file ({exc.strerror or exc})", source=str(path)) from None
     try:
-        text = raw.decode("utf-8")
+        text = raw.decode("utf-8-sig")  # a byte-order mark (editors on Windows write one) is not TOML's
     except UnicodeDecodeError as exc:
         raise ScenarioError(f"not a UTF-8 text file (byte {exc.start}: {exc.reason})", source=str(path)) from None
     try:

@@ -252,8 +252,9 @@ def test_fingerlift_plan_prints_the_trust_warning_for_a_solid(tmp_path, capsys):
     data = json.loads((tmp_path / "plan.json").read_text())
     assert rc == 0
     warnings = [line for line in err.splitlines() if line.startswith("warning:")]
-    assert warnings == [trust_warning(data["nonlinear"])]  # one line, on stderr
+    assert warnings == [trust_warning(data["nonlinear"], exact_planning=False)]  # one line, on stderr
     assert "warning: under exact mechanics" in warnings[0]
+    assert "nonlinear" not in warnings[0]  # no advice to plan a solid exactly: it would be planned linear
 
 
 # -- segment contacts (contact between nodes) -------------------------------------------------------
@@ -452,3 +453,22 @@ def test_a_slipping_segment_contact_stays_tangent_with_its_force_on_the_cone_edg
         ex2, _ = newton.state([0.0, 0.0], st, guess)
         assert np.abs(ex2.displacement - ex.displacement).max() <= 1e-7 * np.abs(ex.displacement).max()
         np.testing.assert_allclose(ex2.seg_forces, ex.seg_forces, atol=1e-7 * chk.weight)
+
+
+def test_a_solid_with_model_nonlinear_is_said_to_be_planned_linear(capsys):
+    """``[mechanics] model = "nonlinear"`` on a solid prints one warning that it is planned under
+    linear mechanics; on a ring, and with the linear model, nothing is printed; the solid's trust
+    warning advises what applies to it."""
+    from fingerlift.cli import _solid_is_linear
+
+    solid = fl.load_scenario(EXAMPLES / "ellipse_solid.toml")
+    _solid_is_linear(solid.replace(mechanics={"model": "nonlinear"}))
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "planned under linear mechanics" in err[0]
+    _solid_is_linear(solid)
+    _solid_is_linear(fl.load_scenario(EXAMPLES / "ellipse_hollow.toml").replace(mechanics={"model": "nonlinear"}))
+    assert capsys.readouterr().err == ""
+    rep = {"ok": False, "model": "linear", "lifts_at_goal": True, "modes_consistent": False}
+    assert 'model = "nonlinear"' in trust_warning(rep)
+    line = trust_warning(rep, exact_planning=False)
+    assert "nonlinear" not in line and "linear mechanics only" in line

@@ -267,3 +267,23 @@ def test_the_graded_example_converges_under_refinement():
     assert np.linalg.norm(g2 - g1) < 0.02 * np.linalg.norm(g2)
     assert abs(w2 - w1) < 0.02 * w2
     assert min(p2) > min(p1) >= 5  # the patch spans more nodes as the mesh is refined
+
+
+def test_the_extender_reports_progress_while_it_simulates(monkeypatch):
+    """The RRT's edge simulations print a progress line (motions, events, seconds) at most every
+    PROGRESS_SECONDS: a long solid plan is never silent."""
+    import fingerlift.solid.space as space_module
+
+    class Space:  # motions that complete at once, three events each
+        def motion(self, payload, b):
+            return type("Seg", (), {"events": 3, "t": 1.0, "state": None})()
+
+    lines = []
+    monkeypatch.setattr(space_module, "PROGRESS_SECONDS", 0.0)
+    ext = space_module.SolidExtender(Space(), progress=lines.append)
+    for _ in range(2):
+        ext.extend(None, np.zeros(2), np.ones(2))
+    assert lines[-1].startswith("solid: 2 motions simulated (6 contact events), ")
+    monkeypatch.setattr(space_module, "PROGRESS_SECONDS", 3600.0)
+    ext.extend(None, np.zeros(2), np.ones(2))
+    assert len(lines) == 2

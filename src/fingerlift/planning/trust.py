@@ -22,7 +22,7 @@ SAG_RATIO_LIMIT = 0.05
 CONE_TOL_DEG = 1e-6
 
 
-def trust_warning(report: dict | None, has_path: bool = True) -> str | None:
+def trust_warning(report: dict | None, has_path: bool = True, exact_planning: bool = True) -> str | None:
     """One plain-English line: what fails under exact mechanics, how badly, and what to do.
 
     Parameters
@@ -31,6 +31,9 @@ def trust_warning(report: dict | None, has_path: bool = True) -> str | None:
         A ``nonlinear`` report (the keys of the module docstring).
     has_path : bool
         Whether the report's plan had a path to check (False: only the rest state is judged).
+    exact_planning : bool
+        Whether the object's kind can be planned under exact mechanics (rings; solids are planned
+        linear only): only then is ``[mechanics] model = "nonlinear"`` advised.
 
     Returns
     -------
@@ -85,8 +88,12 @@ def trust_warning(report: dict | None, has_path: bool = True) -> str | None:
         parts.append(f"the object sags {100 * sag:.2g} % of its size at rest, beyond the linear model's range")
         path_fails = path_fails or has_path
     if path_fails:
-        advice.append('plan with [mechanics] model = "nonlinear"' if report.get("model", "linear") == "linear"
-                      else "replan")
+        if not exact_planning:
+            advice.append("solids are planned under linear mechanics only: a stiffer material or a smaller "
+                          "squeeze keeps the plan in the linear range")
+        else:
+            advice.append('plan with [mechanics] model = "nonlinear"' if report.get("model", "linear") == "linear"
+                          else "replan")
     if not parts:
         parts.append("the plan has no path to check" if not has_path else "the plan fails the exact-mechanics check")
     advice = list(dict.fromkeys(advice))  # once each, in order

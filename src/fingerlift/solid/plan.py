@@ -249,7 +249,7 @@ def plan_solid(scenario, seed=None, progress: Callable[[str], None] | None = Non
         plan.goal, plan.reason = est, plan.squeeze["reason"]
         plan.states = [ReportedState(np.zeros(2), space.start, True)]
         return plan
-    extender = SolidExtender(space)
+    extender = SolidExtender(space, progress=progress)
     rejections = 0
     best = None
     for r in range(opts.max_rounds):

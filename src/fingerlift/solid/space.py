@@ -14,6 +14,7 @@ RRT's plug-ins for it: the motion validator and the sampler.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +25,8 @@ from .events import simulate, touching_state
 
 #: Fraction of a failing motion kept as a new tree state (a margin from the C-space boundary).
 BACKOFF = 0.9
+#: Seconds between the extender's progress lines.
+PROGRESS_SECONDS = 10.0
 
 
 # -- the C-space ---------------------------------------------------------------------------
@@ -101,17 +104,24 @@ class SolidExtender:
     there is the simulation's own (dense output of the same trajectory).
     """
 
-    def __init__(self, space: SolidSpace, backoff: float = BACKOFF, observer=None):
+    def __init__(self, space: SolidSpace, backoff: float = BACKOFF, observer=None, progress=None):
         self.space = space
         self.backoff = backoff
         self.simulations = 0
         self.events = 0
         self.observer = observer  # observer(phi, state) of every new tree state, e.g. VulnerabilitySampler.add
+        self.progress = progress  # progress(str): a line at most every PROGRESS_SECONDS of simulating
+        self._started = self._said = time.monotonic()
 
     def extend(self, payload: ContactState, a: np.ndarray, b: np.ndarray):
         seg = self.space.motion(payload, b)
         self.simulations += 1
         self.events += seg.events
+        now = time.monotonic()
+        if self.progress is not None and now - self._said >= PROGRESS_SECONDS:
+            self._said = now
+            self.progress(f"solid: {self.simulations:,} motions simulated ({self.events:,} contact events), "
+                          f"{now - self._started:.0f} s")
         lam = 1.0 if seg.t >= 1.0 else self.backoff * seg.t
         state = seg.state if seg.t >= 1.0 else seg.state_at(lam)
         if self.observer is not None and lam > 0:
