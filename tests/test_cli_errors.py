@@ -312,3 +312,28 @@ def test_kill_9_during_report_leaves_the_earlier_folder_whole(tmp_path):
     rc = _kill_when_staging(["report", str(store), "--out", str(out)], tmp_path, ".rep.partial-*")
     assert rc == -signal.SIGKILL
     assert snapshot(out) == before and store.read_bytes() == store_bytes
+
+
+def test_sigterm_during_plan_is_an_interrupt_and_leaves_nothing_half_written(tmp_path):
+    """SIGTERM is honoured like Ctrl-C: exit 130, "interrupted", the staging folder removed and the
+    earlier run's folder byte-identical."""
+    out = tmp_path / "out"
+    out.mkdir()
+    for k, v in EARLIER.items():
+        (out / k).write_bytes(v)
+    before = snapshot(out)
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    proc = subprocess.Popen([sys.executable, "-m", "fingerlift.cli", "plan", str(EXAMPLES / "ellipse_hollow.toml"),
+                             "--out", str(out), "-q"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True)
+    t0 = time.monotonic()
+    while not list(tmp_path.glob(".out.partial-*")):
+        assert proc.poll() is None, "the run ended before it could be terminated"
+        assert time.monotonic() - t0 < 60
+        time.sleep(0.02)
+    time.sleep(0.3)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err
+    assert snapshot(out) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]

@@ -264,6 +264,9 @@ def main(argv: list[str] | None = None) -> int:
         typer.echo(f"fingerlift: error: {_message(exc)}", err=True)
         return EXIT_BAD_INPUT
     except typer.Exit as exc:
+        if _interrupted(exc):  # typer turns an interrupt into Exit(130), silently
+            typer.echo("fingerlift: interrupted", err=True)
+            return EXIT_INTERRUPTED
         return exc.exit_code
     except (typer.Abort, KeyboardInterrupt):
         typer.echo("fingerlift: interrupted", err=True)
@@ -290,6 +293,8 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if in_main_thread:
             signal.signal(signal.SIGTERM, previous)
+    if rc == EXIT_INTERRUPTED:  # typer turned an interrupt into Exit(130) and click returned it, silently
+        typer.echo("fingerlift: interrupted", err=True)
     return rc if isinstance(rc, int) else EXIT_OK
 
 
