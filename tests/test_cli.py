@@ -106,3 +106,21 @@ def test_sweep_help_keeps_the_section_names_and_shows_no_bool_metavars(capsys):
     out = capsys.readouterr().out
     assert "[planner] max_iterations" in " ".join(out.split()) and "[mechanics] model" in " ".join(out.split())
     assert "<bool>" not in out and "SCENARIO" in out
+
+
+def test_an_ompl_algorithm_with_the_rrt_backend_is_warned_about(tmp_path, capsys):
+    """planner.algorithm names an OMPL planner; with the 'rrt' backend it was ignored silently: the
+    command line now says so (one warning line), and the default says nothing."""
+    import fingerlift as fl
+    from conftest import hollow_dict
+
+    sc = fl.Scenario.from_dict(hollow_dict(planner={"algorithm": "BITstar"}))
+    assert "planner.algorithm = 'BITstar' is for backend = 'ompl' only" in sc.planner_warning()
+    assert fl.Scenario.from_dict(hollow_dict()).planner_warning() is None
+    assert fl.Scenario.from_dict(hollow_dict(planner={"algorithm": "BITstar", "backend": "ompl"})).planner_warning() is None
+    path = tmp_path / "s.toml"
+    path.write_text((EXAMPLES / "ellipse_hollow.toml").read_text() + '\n[planner]\nalgorithm = "BITstar"\n'
+                    if "[planner]" not in (EXAMPLES / "ellipse_hollow.toml").read_text() else
+                    (EXAMPLES / "ellipse_hollow.toml").read_text().replace("[planner]", '[planner]\nalgorithm = "BITstar"', 1))
+    assert main(["show", str(path), "--out", str(tmp_path / "show")]) == 0
+    assert "warning: planner.algorithm = 'BITstar'" in capsys.readouterr().err

@@ -148,8 +148,7 @@ CASES = {
     "bow-tie outline": (polygon([[0.0, 0.0], [0.1, 0.1], [0.1, 0.0], [0.0, 0.1]]), PLAN, 2, "crosses itself"),
     "ring on a corner": (polygon([[0.0, -0.05], [0.05, 0.0], [0.0, 0.05], [-0.05, 0.0]]), PLAN, 2,
                          "a single corner it would balance on: turn the outline"),
-    "algorithm with the rrt backend": (hollow_dict(planner={"algorithm": "BITstar"}), PLAN, 2,
-                                       "planner.algorithm: only for backend = 'ompl'"),
+
 }
 
 

@@ -78,10 +78,11 @@ def show(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scenario
 
 
 def _rest_warning(sc) -> None:
-    """Warn (one line) when a ring's linear resting state lies far outside the linear range."""
-    line = sc.rest_warning()
-    if line:
-        typer.echo(f"fingerlift: {line}", err=True)
+    """Warn (one line each) when a ring's linear resting state lies far outside the linear range,
+    and for a planner key that the backend ignores."""
+    for line in (sc.rest_warning(), sc.planner_warning()):
+        if line:
+            typer.echo(f"fingerlift: {line}", err=True)
 
 
 def _solid_is_linear(sc) -> None:

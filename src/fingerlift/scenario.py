@@ -474,7 +474,6 @@ class Scenario:
                                   f"the contact simulation moves a fingertip by at most {MAX_STEP_RADIUS:g} R a step, so a "
                                   f"motion across the object would take about {steps:,} steps", "grasp.finger_radius")
         self._check_stiffness()
-        self._check_planner()
         tol_y = 1e-6 * self.size
 
         # place on the table: supports (hollow) or the lowest node (solid) at y = 0
@@ -600,12 +599,14 @@ class Scenario:
                 f"{sag:.3g} m, {sag / self.size:.3g} times its size L = {self.size:.3g} m (the linear range ends about "
                 f"{SAG_LIMIT:g} L): linear mechanics, and every verdict on it, says little about this ring")
 
-    def _check_planner(self) -> None:
-        """Keys that the chosen planner backend would ignore are refused, not ignored silently."""
+    def planner_warning(self) -> str | None:
+        """A warning for a planner key that the chosen backend ignores (``algorithm`` names an OMPL
+        planner; the 'rrt' backend is the paper's RRT), None otherwise."""
         p = self.spec.planner
         if p.backend == "rrt" and p.algorithm != type(p).model_fields["algorithm"].default:
-            raise self._error(f"only for backend = 'ompl' (the 'rrt' backend is the paper's RRT; "
-                              f"algorithm = {p.algorithm!r} would be ignored)", "planner.algorithm")
+            return (f"warning: planner.algorithm = {p.algorithm!r} is for backend = 'ompl' only; the 'rrt' backend "
+                    "(the paper's RRT) ignores it")
+        return None
 
     def _check_stiffness(self) -> None:
         """Refuse materials absurdly soft or stiff for the object's size (:data:`STIFFNESS_RANGE`)."""
