@@ -153,24 +153,30 @@ def check_store_location(path: str | Path) -> Path:
     return path
 
 
-_TABLES = {"meta", "results", "excluded", "verdicts"}
+#: The store's tables and the columns each has in every store format (an older store may lack later ones).
+_TABLES = {"meta": {"key", "value"}, "results": {"finger1", "finger2", "trial"},
+           "excluded": {"finger1", "finger2", "rule"}, "verdicts": {"finger1", "finger2", "verdict"}}
 
 
 def _foreign_tables(path: Path) -> None:
     """Refuse (read-only, touching nothing) an SQLite database that holds anything but a sweep
-    store's tables, or whose ``meta`` table is not a store's."""
+    store's tables: another table, a table of a store's name without a store's columns, or a
+    ``meta`` table with rows that are not a store's identity."""
     try:
         conn = _connect_read_only(path)
         try:
             names = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type IN ('table', 'view')")}
-            keys = {r[0] for r in conn.execute("SELECT key FROM meta")} if "meta" in names else set()
+            columns = {n: {r[1] for r in conn.execute(f'PRAGMA table_info("{n}")')} for n in names & set(_TABLES)}
+            keys = {r[0] for r in conn.execute("SELECT key FROM meta")} if "key" in columns.get("meta", ()) else set()
         finally:
             conn.close()
     except sqlite3.DatabaseError as exc:
         raise ScenarioError(f"not an SQLite sweep store ({exc})", key="--out", source=str(path)) from None
-    other = sorted(names - _TABLES)
-    if other or (names and not {"schema", "scenario", "options"} <= keys):
-        what = f"it holds the table(s) {', '.join(other)}" if other else "its meta table is not a store's"
+    other = sorted(names - set(_TABLES))
+    unlike = sorted(n for n, cols in columns.items() if not _TABLES[n] <= cols)
+    if other or unlike or (keys and not {"schema", "scenario", "options"} <= keys):
+        what = (f"it holds the table(s) {', '.join(other)}" if other else
+                f"its table(s) {', '.join(unlike)} lack a store's columns" if unlike else "its meta table is not a store's")
         raise ScenarioError(f"not a fingerlift sweep store ({what}); nothing was written, choose a new --out",
                             key="--out", source=str(path))
 
