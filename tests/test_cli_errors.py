@@ -8,6 +8,7 @@ folder stays byte-identical and no file or folder appears (a 0-byte store does n
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -22,8 +23,13 @@ from test_scenario import POLY, POLY_FINGERS, to_toml
 from fingerlift.cli import main
 from fingerlift.output import MARKER
 
+def manifest(command: str, files) -> bytes:
+    """The manifest an earlier run of ``command`` that wrote ``files`` left (fingerlift.output)."""
+    return json.dumps({"command": command, "files": sorted(files)}).encode()
+
+
 EARLIER = {"plan.json": b'{"earlier": true}\n', "shapes.png": b"\x89PNG earlier", "replay.gif": b"GIF89a earlier",
-           MARKER: b"plan\n"}
+           MARKER: manifest("plan", ["plan.json", "shapes.png", "replay.gif"])}
 
 
 def snapshot(root: Path) -> dict:
@@ -122,7 +128,8 @@ CASES = {
     "plan --out an existing file": (hollow_dict(), "plan {sc} --out {file} --no-figures", 2, "file.txt: --out"),
     "plan --out below a file": (hollow_dict(), "plan {sc} --out {file}/run --no-figures", 2, "file.txt"),
     "plan --out a folder of other files": (hollow_dict(), "plan {sc} --out {tmp}/docs --no-figures", 2,
-                                           "not a fingerlift result"),
+                                           "docs/thesis.tex); give a new or empty folder, or --force"),
+    "report --out a folder of other files": (None, "report {store} --out {tmp}/docs", 2, "no fingerlift run wrote"),
     "show --out an existing file": (hollow_dict(), "show {sc} --out {file}", 2, "file.txt: --out"),
     "sweep --out a folder": (hollow_dict(), "sweep {sc} --out {out}", 2, "is a folder"),
     "sweep --out below a file": (hollow_dict(), "sweep {sc} --out {file}/s.sqlite", 2, "file.txt"),
@@ -132,6 +139,16 @@ CASES = {
     "report --out an existing file": (None, "report {store} --out {file}", 2, "file.txt: --out"),
     "report on a text file": (None, "report {file} --out {out}", 2, "not an SQLite sweep store"),
     "report on a folder": (None, "report {out} --out {tmp}/rep", 2, "no such sweep store"),
+    # the smaller defects of issue 19
+    "show magnify 1e308": (hollow_dict(), "show {sc} --out {out} --magnify 1e308", 2, "--magnify: must be a finite"),
+    "certify box 0.5": (hollow_dict(), "certify {sc} --out {tmp}/cert --box 0.5", 2, "--box: must be > 1"),
+    "certify max-seconds inf": (hollow_dict(), "certify {sc} --out {tmp}/cert --max-seconds inf", 2, "--max-seconds"),
+    "sweep stride 1000": (hollow_dict(), "sweep {sc} --out {tmp}/new.sqlite --stride 1000", 2,
+                          "--stride: must be less than the object's 48 boundary nodes"),
+    "bow-tie outline": (polygon([[0.0, 0.0], [0.1, 0.1], [0.1, 0.0], [0.0, 0.1]]), PLAN, 2, "crosses itself"),
+    "ring on a corner": (polygon([[0.0, -0.05], [0.05, 0.0], [0.0, 0.05], [-0.05, 0.0]]), PLAN, 2,
+                         "a single corner it would balance on: turn the outline"),
+
 }
 
 
@@ -286,10 +303,36 @@ def test_kill_9_during_report_leaves_the_earlier_folder_whole(tmp_path):
     run_sweep(fl.Scenario.from_dict(d), store, SweepOptions(stride=4, trials=1))
     out = tmp_path / "rep"
     out.mkdir()
-    earlier = {"summary.md": b"an earlier report\n", "placements.png": b"\x89PNG earlier", MARKER: b"report\n"}
+    earlier = {"summary.md": b"an earlier report\n", "placements.png": b"\x89PNG earlier",
+               MARKER: manifest("report", ["summary.md", "placements.png"])}
     for k, v in earlier.items():
         (out / k).write_bytes(v)
     before, store_bytes = snapshot(out), store.read_bytes()
     rc = _kill_when_staging(["report", str(store), "--out", str(out)], tmp_path, ".rep.partial-*")
     assert rc == -signal.SIGKILL
     assert snapshot(out) == before and store.read_bytes() == store_bytes
+
+
+def test_sigterm_during_plan_is_an_interrupt_and_leaves_nothing_half_written(tmp_path):
+    """SIGTERM is honoured like Ctrl-C: exit 130, "interrupted", the staging folder removed and the
+    earlier run's folder byte-identical."""
+    out = tmp_path / "out"
+    out.mkdir()
+    for k, v in EARLIER.items():
+        (out / k).write_bytes(v)
+    before = snapshot(out)
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    proc = subprocess.Popen([sys.executable, "-m", "fingerlift.cli", "plan", str(EXAMPLES / "ellipse_hollow.toml"),
+                             "--out", str(out), "-q"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            text=True)
+    t0 = time.monotonic()
+    while not list(tmp_path.glob(".out.partial-*")):
+        assert proc.poll() is None, "the run ended before it could be terminated"
+        assert time.monotonic() - t0 < 60
+        time.sleep(0.02)
+    time.sleep(0.3)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err
+    assert snapshot(out) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
