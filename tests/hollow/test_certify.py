@@ -19,6 +19,7 @@ from fingerlift.hollow.certify import (
     REACHABLE,
     UNKNOWN,
     UNREACHABLE,
+    UNREACHABLE_WITHIN,
     Certifier,
     CertifyOptions,
     cell_boxes,
@@ -53,6 +54,17 @@ def ring(name: str):
         raise KeyError(name)
     obj = sc.build_object()
     return sc, obj, PreparedRing.of(obj, sc.support_nodes)
+
+
+#: The verdicts that are proofs.
+PROOFS = (UNREACHABLE, UNREACHABLE_WITHIN)
+
+
+def bound(name: str, pair) -> dict:
+    """The validated scenario of ring ``name`` with the fingers on nodes ``pair`` (what a certificate binds)."""
+    sc = ring(name)[0]
+    pts = sc.outline
+    return sc.replace(grasp={"fingers": [pts[pair[0]].tolist(), pts[pair[1]].tolist()]}).to_dict()
 
 
 def placement(name: str, pair):
@@ -100,13 +112,13 @@ def test_solved_placements_are_never_unreachable(name):
     rng = np.random.default_rng(zlib.crc32(name.encode()))
     solved = 0
     for pair, space, goal in random_placements(name, 5, rng):
-        v = certify(space, goal, FAST)
+        v = certify(space, goal, FAST, bound(name, pair))
         if v.verdict == REACHABLE:
             assert_witness(space, goal, v)
         if rrt_solves(name, space, goal, 500, [0, 1]):
             solved += 1
-            assert v.verdict != UNREACHABLE, (name, pair)
-        if v.verdict == UNREACHABLE:
+            assert v.verdict not in PROOFS, (name, pair)
+        if v.verdict in PROOFS:
             assert check(json.loads(json.dumps(v.certificate.to_json())))[0], (name, pair)
     assert solved > 0  # the test can fail
 
@@ -117,10 +129,10 @@ def test_solved_placements_are_never_unreachable_many(name):
     """>= 300 placements in all (80 per ring), RRT budgets up to 20,000, three seeds."""
     rng = np.random.default_rng()
     for pair, space, goal in random_placements(name, 80, rng):
-        v = certify(space, goal, CertifyOptions(max_seconds=10.0))
+        v = certify(space, goal, CertifyOptions(max_seconds=10.0), bound(name, pair))
         if v.verdict == REACHABLE:
             assert_witness(space, goal, v)
-        if v.verdict == UNREACHABLE:
+        if v.verdict in PROOFS:
             assert not rrt_solves(name, space, goal, 20_000, [0, 1, 2]), (name, pair)
             assert check(json.loads(json.dumps(v.certificate.to_json())))[0], (name, pair)
 
@@ -129,7 +141,7 @@ def test_solved_placements_are_never_unreachable_many(name):
 @cache
 def _failing(name="ellipse-example", pair=(7, 15)):
     space, goal = placement(name, pair)
-    v = certify(space, goal, FAST)
+    v = certify(space, goal, FAST, bound(name, pair))
     assert v.verdict == UNREACHABLE
     return space, goal, v
 
@@ -271,7 +283,7 @@ def test_flood_fill_agrees_on_small_rings():
         for pair, space, goal in random_placements(name, 6, rng):
             if flood_fill_connects(space, goal):
                 connected += 1
-                assert certify(space, goal, FAST).verdict != UNREACHABLE, (name, pair)
+                assert certify(space, goal, FAST).verdict not in PROOFS, (name, pair)
     assert connected > 0
 
 
@@ -333,8 +345,8 @@ def test_a_small_budget_never_says_unreachable_where_the_rrt_plans():
             v = Certifier(space, goal, CertifyOptions(max_seconds=np.inf)).run(HollowSweeper.PREPASS_CELLS)
             plans = rrt_solves(name, space, goal, 2_000, [0, 1])
             solved += plans
-            proven += v.verdict == UNREACHABLE
-            assert not (plans and v.verdict == UNREACHABLE), (name, _pair)
+            proven += v.verdict in PROOFS
+            assert not (plans and v.verdict in PROOFS), (name, _pair)
     assert proven and solved  # the test can fail both ways
 
 

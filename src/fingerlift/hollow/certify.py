@@ -43,6 +43,7 @@ Method (docs/certificates.md has the soundness argument step by step):
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import tempfile
@@ -55,10 +56,17 @@ import numpy as np
 from .goal import least_work_goal
 from .motion import check_segment, segments_valid
 
-#: The verdicts of :func:`certify`.
-REACHABLE, UNREACHABLE, UNKNOWN = "reachable", "unreachable", "unknown"
+#: The verdicts of :func:`certify`. ``unreachable``: no valid lift-off state can be reached from rest
+#: at all (under the linear model); ``unreachable_within``: none can be reached without the fingers
+#: moving farther than ``within_mm`` from rest (a weaker, bounded claim).
+REACHABLE, UNREACHABLE, UNREACHABLE_WITHIN, UNKNOWN = "reachable", "unreachable", "unreachable_within", "unknown"
 #: Certificate file format (``format`` key).
-FORMAT = "fingerlift-certificate/1"
+FORMAT = "fingerlift-certificate/2"
+#: The table models the certifier accepts: the paper's two supports, or every ring node a
+#: unilateral table contact (certified only where both models coincide).
+TABLE_MODELS = ("supports", "nodes")
+#: Growth of the box when the start's valid set reaches its boundary.
+BOX_GROWTH = 4.0
 
 _FULL, _MIXED, _REMOVED = 0, 1, 2
 _EPS = np.finfo(float).eps
@@ -75,11 +83,15 @@ class CertifyOptions:
     Attributes
     ----------
     box : float
-        Half-width R of the proven box |q_i| <= R |q_goal| (planning coordinates, a multiple of
+        Half-width R of the first box, |q_i| <= R |q_goal| (planning coordinates, a multiple of
         |q_goal|, dimensionless). The default 3 contains the planner's sampling box (centre
         q_goal / 2, half-width ``sample_scale`` = 1.5 times |q_goal|).
+    max_box : float
+        Where the start's valid set reaches the box's boundary, the box grows by
+        :data:`BOX_GROWTH` up to this half-width (a multiple of |q_goal|); beyond it the verdict
+        is at best ``unreachable_within``.
     max_cells : int
-        Budget: cells created (count), the search stops with ``unknown`` beyond it.
+        Budget: cells created (count, over every box), the search stops with ``unknown`` beyond it.
     max_seconds : float
         Budget: wall-clock seconds.
     start_level : int
@@ -93,6 +105,7 @@ class CertifyOptions:
     """
 
     box: float = 3.0
+    max_box: float = 48.0
     max_cells: int = 200_000
     max_seconds: float = 20.0
     start_level: int = 2
@@ -103,30 +116,38 @@ class CertifyOptions:
     def __post_init__(self):
         if not self.box > 0 or self.max_cells < 1 or not self.max_seconds > 0:
             raise ValueError("box, max_cells and max_seconds must be positive")
+        if not self.max_box >= self.box:
+            raise ValueError("max_box must be at least box")
         if not 0 <= self.start_level <= self.max_level <= 60:
             raise ValueError("need 0 <= start_level <= max_level <= 60")
 
 
 @dataclass
 class Certificate:
-    """What an ``unreachable`` verdict rests on, in a form an independent checker re-verifies.
+    """What an ``unreachable`` or ``unreachable_within`` verdict rests on, for an independent checker.
 
     Attributes
     ----------
+    verdict : str
+        ``unreachable`` (the start's kept cells reach neither the region's boundary nor the
+        lift-off line) or ``unreachable_within`` (they may reach the boundary, not the line).
     U : (4, 3) ndarray
         Psi = U q (planning coordinates).
     P : (3, 3) ndarray
         q = P w: the cells are dyadic cubes of w in [-1, 1]^3.
-    Q, b, c : (8, 4, 4), (8, 4), (8,) ndarrays
-        The constraints g_j(Psi) = Psi^T Q_j Psi + b_j . Psi + c_j (dimensionless).
+    model : dict
+        The reduced model the constraints are built from (eqs. 4, 15, 16, 19): ``C1`` (4, 4) N/m,
+        ``C2`` (2, 4) N/m, ``J`` (2,) N, ``n`` (2, 2) m, ``L`` (4, 4) (rows: the normals' x, y of
+        finger 1, then finger 2), ``weight`` W (N), ``mu``, ``kappa``, and ``scale`` (2,): the
+        floats 1 / (|n_i| W) (1/(m N)) that scale the cone constraints.
     rtol : float
-        A state is valid when every g_j >= -rtol.
+        A state is valid when every scaled constraint is >= -rtol.
     box : float
-        R: the proven box is |q_i| <= R |q_goal|.
+        R: the cube |q_i| <= R |q_goal| lies inside the region q = P w, |w_i| <= 1.
     half_width : float
         R |q_goal| (m), rounded up.
     q_goal : (3,) ndarray
-        The goal in planning coordinates (m); the start is q = 0.
+        The least-work goal in planning coordinates (m); the start is q = 0.
     kept : (k, 4) int ndarray
         Kept cells (level, i, j, k): w_a in [-1 + 2 i_a / 2^level, -1 + 2 (i_a + 1) / 2^level].
         :func:`cell_boxes` gives their centres and half-widths.
@@ -135,13 +156,22 @@ class Certificate:
     proofs : (r, 3) ndarray
         Per removed cell (j, k, lambda): lambda g_j + (1 - lambda) g_k < -rtol on the whole
         cell (k = j, lambda = 1 for a single constraint).
+    scenario : dict or None
+        The validated scenario (:meth:`fingerlift.scenario.Scenario.to_dict`) the placement is of.
+    placement : dict
+        ``fingers``, ``supports`` (node indices) and ``nodes`` (the ring's node count).
+    table : str
+        The table model (:data:`TABLE_MODELS`).
+    heights : (m, 5) ndarray or None
+        For the ``nodes`` table model: per node that is no support, (node, h0, s) with its linear
+        height above the table h0 + s . q (m, s (3,) per m of q), >= 0 on every kept cell of the
+        start's group (then both table models coincide there).
     """
 
+    verdict: str
     U: np.ndarray
     P: np.ndarray
-    Q: np.ndarray
-    b: np.ndarray
-    c: np.ndarray
+    model: dict
     rtol: float
     box: float
     half_width: float
@@ -149,28 +179,58 @@ class Certificate:
     kept: np.ndarray
     removed: np.ndarray
     proofs: np.ndarray
-    model: str = "linear"
+    scenario: dict | None = None
+    placement: dict | None = None
+    table: str = "supports"
+    heights: np.ndarray | None = None
+    mechanics: str = "linear"
     full: np.ndarray | None = None  # (k,) bool: kept cells proven valid everywhere (not needed by the checker)
 
     def to_json(self) -> dict:
-        """The compact certificate file's content (floats are exact binary64 values)."""
-        f = lambda a: np.asarray(a, float).tolist()
-        return {
-            "format": FORMAT, "model": self.model,
-            "claim": (f"no continuous path of valid states (every constraint >= -rtol) from q = 0 to q_goal "
-                      f"inside |q_i| <= {self.box:g} |q_goal|, Psi = U q"),
-            "U": f(self.U), "P": f(self.P), "Q": f(self.Q), "b": f(self.b), "c": f(self.c),
+        """The compact certificate file's content (floats are exact binary64 values), with its digest."""
+        f = lambda a: np.asarray(a, float).tolist()  # noqa: E731
+        data = {
+            "format": FORMAT, "kind": "hollow", "mechanics": self.mechanics, "table": self.table,
+            "verdict": self.verdict,
+            "claim": claim_text(self.verdict, self.half_width, self.box),
+            "scenario": self.scenario, "placement": self.placement,
+            "model": {k: (f(v) if k not in ("mu", "kappa", "weight") else float(v)) for k, v in self.model.items()},
+            "U": f(self.U), "P": f(self.P),
             "rtol": float(self.rtol), "box": float(self.box), "half_width": float(self.half_width),
             "q_goal": f(self.q_goal),
             "kept": np.asarray(self.kept, int).tolist(),
             "kept_full": None if self.full is None else np.flatnonzero(self.full).tolist(),
             "removed": [[*map(int, cell), int(j), int(k), float(lam)]
                         for cell, (j, k, lam) in zip(np.asarray(self.removed).tolist(), np.asarray(self.proofs).tolist())],
+            "heights": None if self.heights is None else [[int(r[0]), *map(float, r[1:])] for r in self.heights],
         }
+        data["digest"] = digest(data)
+        return data
 
     def write(self, path) -> Path:
         """Write the certificate as compact JSON to ``path``."""
         return _write_atomic(path, json.dumps(self.to_json(), separators=(",", ":"), allow_nan=False) + "\n")
+
+
+def digest(data: dict) -> str:
+    """SHA-256 (hex) of a certificate's content: key-sorted compact JSON of every key but ``digest``.
+
+    The checker recomputes it (the same rule, :func:`fingerlift.certcheck.digest`), so an edit of
+    the scenario, the placement, the model or a cell that leaves the digest as it was is refused.
+    """
+    body = {k: v for k, v in data.items() if k != "digest"}
+    return hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False)
+                          .encode("utf-8")).hexdigest()
+
+
+def claim_text(verdict: str, half_width: float, box: float) -> str:
+    """The certificate's claim in words (the checker writes its own from what it proved)."""
+    if verdict == UNREACHABLE:
+        return ("no continuous path of valid states (every constraint >= -rtol) leads from rest to any valid "
+                "lift-off state, however far the fingers move (linear model, planning coordinates)")
+    return (f"no continuous path of valid states (every constraint >= -rtol) leads from rest to any valid "
+            f"lift-off state while the fingers stay within {1e3 * half_width:.4g} mm of rest "
+            f"(|q| <= {half_width:.6g} m, {box:g} |q_goal|; linear model, planning coordinates)")
 
 
 def _write_atomic(path, text: str) -> Path:
@@ -196,20 +256,26 @@ class Verdict:
     Attributes
     ----------
     verdict : str
-        ``reachable``, ``unreachable`` or ``unknown``.
+        ``reachable``, ``unreachable``, ``unreachable_within`` or ``unknown``.
     reason : str
         One sentence: what was found or proven, or why unknown.
     path : (k, 4) ndarray or None
         For ``reachable``: the witness polyline in Psi (m), rest first, the exact goal last.
     certificate : Certificate or None
-        For ``unreachable``.
+        For ``unreachable`` and ``unreachable_within``.
     box : float
-        R, the box half-width in |q_goal|.
+        R, the (last) box half-width in |q_goal|.
     cells : int
         Cells created by the search (count).
     seconds : float
         Wall-clock time (s).
     rtol : float
+    within_mm : float or None
+        For ``unreachable_within``: the fingers' travel (mm; the Euclidean norm of the finger
+        displacements with the common x-translation removed, |q|) within which no valid lift-off
+        state can be reached.
+    final : bool
+        Whether a larger budget could change the verdict (False: it could).
     """
 
     verdict: str
@@ -221,11 +287,14 @@ class Verdict:
     seconds: float = 0.0
     rtol: float = 0.0
     found_by: str | None = None
+    within_mm: float | None = None
+    final: bool = True
 
     def summary(self) -> dict:
         """The plan.json ``certificate`` entry: verdict, box, cells, seconds (and the reason)."""
         return {"verdict": self.verdict, "box": float(self.box), "cells": int(self.cells),
                 "seconds": float(self.seconds), "rtol": float(self.rtol), "reason": self.reason,
+                "within_mm": None if self.within_mm is None else float(self.within_mm),
                 "witness_segments": None if self.path is None else int(len(self.path) - 1)}
 
 
@@ -314,6 +383,7 @@ class _Forms:
         n = len(m)
         status = np.full(n, _MIXED, np.int8)
         proofs = np.zeros((n, 3))
+        self.cone_full = np.zeros(n, bool)
         if n == 0:
             return status, proofs
         g, p, a, off = self.parts(m, h)
@@ -324,7 +394,9 @@ class _Forms:
         j = np.argmax(dead, axis=1)
         proofs[single] = np.column_stack([j, j, np.ones(n)])[single]
         status[single] = _REMOVED
-        full = ~single & (lo >= -self.rtol + self.allow[None]).all(axis=1)
+        sure = lo >= -self.rtol + self.allow[None]
+        self.cone_full = ~single & sure[:, :6].all(axis=1)  # the six cone constraints hold on the whole cell
+        full = ~single & sure.all(axis=1)
         status[full] = _FULL
         rest = np.flatnonzero(~single & ~full)
         if len(rest):
@@ -402,8 +474,43 @@ class _Forms:
             proofs[out] = np.column_stack([np.full(len(m), -1.0), axis, sign])[out]
         return status, proofs
 
-    #: q = P w and the box's half-width r (set by :func:`certify`; None: no box test).
+    def meets_line(self, m: np.ndarray, h: np.ndarray, bounded: bool = False) -> np.ndarray:
+        """Whether the lift-off line w_c + beta d (:attr:`line`) may meet the closed cells (n,) of
+        centres m and half-widths h: each cell widened by :attr:`line_slack` (over-approximated, so
+        that the checker's exact line meets no cell this calls clear). ``bounded``: only the
+        line's part inside the box |q_i| <= r (beta in :attr:`cube_beta`, widened likewise)."""
+        wc, d = self.line
+        s = self.line_slack
+        lo, hi = np.full(len(m), -np.inf), np.full(len(m), np.inf)
+        if bounded:
+            lo[:], hi[:] = self.cube_beta
+        ok = np.ones(len(m), bool)
+        for i in range(3):
+            a, b = m[:, i] - h - s - wc[i], m[:, i] + h + s - wc[i]
+            if d[i] != 0:
+                t1, t2 = a / d[i], b / d[i]
+                lo, hi = np.maximum(lo, np.minimum(t1, t2)), np.minimum(hi, np.maximum(t1, t2))
+            else:
+                ok &= (a <= 0) & (b >= 0)
+        return ok & (lo <= hi)
+
+    def outside(self, m: np.ndarray, h: np.ndarray) -> np.ndarray:
+        """Whether cells lie entirely outside the box |q_i| <= r (q = :attr:`Pq` w, r = :attr:`rq`):
+        (q)_i ranges over (Pq m)_i +- h sum_k |Pq_ik| exactly; 1e-9 of r covers rounding. Such a
+        cell holds no state of a path inside the box (the ``unreachable_within`` claim)."""
+        if self.Pq is None:
+            return np.zeros(len(m), bool)
+        qc, qr = m @ self.Pq.T, h[:, None] * np.abs(self.Pq).sum(axis=1)[None]
+        r = self.rq * (1 + 1e-9)
+        return ((qc - qr > r) | (qc + qr < -r)).any(axis=1)
+
+    #: The box of the bounded claim: q = Pq w, |q_i| <= rq (None: no cell is outside).
+    Pq, rq = None, 0.0
+    #: q = P w and the box's half-width r (set by :func:`classify_cells`' callers; None: no box test).
     P, r = None, 0.0
+    #: The lift-off line in w, (w_c, d), and the slack (in w) by which cells are widened to meet it;
+    #: the range of beta (widened) where the line lies in the box |q_i| <= r.
+    line, line_slack, cube_beta = None, 0.0, (-np.inf, np.inf)
 
 
 # -- the search ---------------------------------------------------------------------------
@@ -432,6 +539,7 @@ class _Octree:
         self.lev = np.full(len(ijk), level, np.int64)
         self.ijk = ijk
         self.status, self.proofs = self._classify(self.lev, ijk)
+        self.edge, self.line, self.line_in, self.lift, self.lift_in, self.out = self._flags(self.lev, ijk)
         self.leaf = np.ones(len(ijk), bool)
         # the uniform grid's 13 forward neighbour offsets (of 26)
         off = np.array([(a, b, c) for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1)
@@ -453,6 +561,17 @@ class _Octree:
         m, h = self.geometry(lev, ijk)
         return self.forms.classify_cells(m, h)
 
+    def _flags(self, lev, ijk):
+        """Per cell: whether it touches the boundary of [-1, 1]^3, and whether the lift-off line may meet it."""
+        top = (np.int64(1) << lev) - 1
+        edge = np.any((ijk == 0) | (ijk == top[:, None]), axis=1)
+        # a cell of the line whose cone constraints hold throughout holds a valid lift-off state
+        # (its part with both support forces >= 0 is convex, valid, and holds the line's points)
+        cone_full = self.forms.cone_full
+        m, h = self.geometry(lev, ijk)
+        line, line_in = self.forms.meets_line(m, h), self.forms.meets_line(m, h, bounded=True)
+        return edge, line, line_in, line & cone_full, line_in & cone_full, self.forms.outside(m, h)
+
     @staticmethod
     def geometry(lev, ijk):
         h = np.ldexp(1.0, -lev)  # half-width 2^-level in w (the box is 2 wide)
@@ -467,11 +586,15 @@ class _Octree:
         m, h = self.geometry(self.lev[ids], self.ijk[ids])
         return ids[np.all(np.abs(w[None] - m) <= h[:, None] + slack, axis=1)]
 
-    def graph(self, cost: np.ndarray):
-        """The touching graph, symmetric CSR, an edge weighing the mean of its ends' costs."""
+    def graph(self, cost: np.ndarray, drop: np.ndarray | None = None):
+        """The touching graph, symmetric CSR, an edge weighing the mean of its ends' costs; cells
+        where ``drop`` is set have no edges."""
         from scipy.sparse import csr_matrix
 
         u, v = self.eu[self.alive], self.ev[self.alive]
+        if drop is not None:
+            keep = ~(drop[u] | drop[v])
+            u, v = u[keep], v[keep]
         rows, cols = np.concatenate([u, v]), np.concatenate([v, u])
         order = np.argsort(rows, kind="stable")
         n = len(self.lev)
@@ -491,6 +614,8 @@ class _Octree:
         self.ijk = np.concatenate([self.ijk, ijk])
         self.status = np.concatenate([self.status, status])
         self.proofs = np.concatenate([self.proofs, proofs])
+        for name, flag in zip(("edge", "line", "line_in", "lift", "lift_in", "out"), self._flags(lev, ijk)):
+            setattr(self, name, np.concatenate([getattr(self, name), flag]))
         self.leaf = np.concatenate([self.leaf, np.ones(len(lev), bool)])
         self.leaf[cells] = False
         rank = np.full(len(self.lev), -1, np.int64)
@@ -539,7 +664,7 @@ class _Octree:
 _COST = np.array([1e-3, 1.0, 0.0])
 
 
-def _chains(tree: _Octree, starts: np.ndarray, goals: np.ndarray):
+def _chains(tree: _Octree, starts: np.ndarray, goals: np.ndarray, drop: np.ndarray | None = None):
     """The cheapest chains of touching kept cells from a start cell to a goal cell.
 
     Returns (chain, on): one cheapest chain (cell ids, start first) and the mask of cells on any
@@ -548,7 +673,7 @@ def _chains(tree: _Octree, starts: np.ndarray, goals: np.ndarray):
     from scipy.sparse.csgraph import dijkstra
 
     # a chain's cost: its cells' costs, the two ends' halved (edges weigh the mean of their ends)
-    G = tree.graph(_COST[tree.status])
+    G = tree.graph(np.where(tree.lift, _COST[_FULL], _COST[tree.status]), drop)
     ds, pred, _ = dijkstra(G, indices=starts, min_only=True, return_predecessors=True)
     best_goal = goals[np.argmin(ds[goals])]
     if not np.isfinite(ds[best_goal]):
@@ -560,6 +685,25 @@ def _chains(tree: _Octree, starts: np.ndarray, goals: np.ndarray):
         chain.append(u)
         u = int(pred[u])
     return chain[::-1], on
+
+
+def _reached(tree: _Octree, chain, glob: bool = True) -> str | None:
+    """Whether a chain of cells (start first) suggests the start's valid set reaches a target:
+    every cell after the leading mixed ones (around rest, where every cone constraint vanishes
+    and the valid set may be thin at every scale) is valid throughout, and the chain ends in a
+    cell of the line whose cone constraints hold throughout ("line") or on the region's boundary
+    ("edge"). A decision of where to search only, never part of a proof.
+    """
+    status = tree.status[np.asarray(chain, np.int64)]
+    full = np.flatnonzero(status == _FULL)
+    end = chain[-1]
+    if len(chain) > 1 and (not len(full) or not np.all(status[full[0]:-1] == _FULL)):
+        return None
+    if (tree.lift if glob else tree.lift_in)[end]:
+        return "line"
+    if glob and tree.edge[end] and tree.status[end] == _FULL:
+        return "edge"
+    return None
 
 
 def _polyline_valid(space, pts: np.ndarray) -> bool:
@@ -594,8 +738,36 @@ def _cheap_witness(space, goal_psi: np.ndarray) -> np.ndarray | None:
     return None
 
 
-def _roadmap_witness(space, tree: _Octree, T: np.ndarray, goal_psi: np.ndarray) -> np.ndarray | None:
+def _lift_off_witness(space, tree: _Octree, T: np.ndarray, goal_psi: np.ndarray, bounded: bool = False
+                      ) -> np.ndarray | None:
+    """:func:`_roadmap_witness` to any valid lift-off state: the roadmap searched towards the cells
+    of the line whose cone constraints hold throughout, its last point joined to the line's point
+    in that cell (both ends have support forces >= 0 and the cell is cone-valid, so the segment
+    is valid; it is tested exactly anyway). ``bounded``: only cells meeting the line inside the
+    box. The polyline, ending on the line, or None."""
+    wc, d = tree.forms.line
+    ids = np.flatnonzero(tree.leaf & (tree.lift_in if bounded else tree.lift))
+    if not len(ids):
+        return None
+    m, h = tree.geometry(tree.lev[ids], tree.ijk[ids])
+    # the line's point nearest each cell's centre (in w), then clipped into the cell
+    beta = ((m - wc) @ d) / (d @ d)
+    x = np.clip(wc + beta[:, None] * d, m - h[:, None], m + h[:, None])
+    beta = ((x - wc) @ d) / (d @ d)
+    ends = (wc + beta[:, None] * d) @ T.T
+    ok = (space.constraints(ends) >= -space.rtol).all(axis=1)
+    if not ok.any():
+        return None
+    target = np.full(len(tree.lev), -1, np.int64)
+    target[ids[ok]] = np.flatnonzero(ok)
+    return _roadmap_witness(space, tree, T, goal_psi, (target, ends))
+
+
+def _roadmap_witness(space, tree: _Octree, T: np.ndarray, goal_psi: np.ndarray, lift=None) -> np.ndarray | None:
     """A polyline over the whole tree, every segment exactly valid, or None.
+
+    With ``lift`` = (target (cells,) int, ends (t, 4)): a node of a cell whose target is >= 0 is
+    also an end, joined to its lift-off state ``ends[target]`` when that segment is valid.
 
     Each kept leaf contributes its most interior valid candidate point (centre, children's
     centres, points near the corners); touching cells' points are joined when the segment between
@@ -645,11 +817,22 @@ def _roadmap_witness(space, tree: _Octree, T: np.ndarray, goal_psi: np.ndarray) 
     pred[seen_rest] = -1
     frontier = np.flatnonzero(seen_rest)
     last = -1
+    end_psi = goal_psi
+    cell_of = ids[has]
     while len(frontier):
         to_goal = segments_valid(space, pts[frontier], np.broadcast_to(goal_psi, (len(frontier), 4)))
         if to_goal.any():
             last = int(frontier[np.argmax(to_goal)])
             break
+        if lift is not None:
+            tgt = lift[0][cell_of[frontier]]
+            at = np.flatnonzero(tgt >= 0)
+            if len(at):
+                okl = segments_valid(space, pts[frontier[at]], lift[1][tgt[at]])
+                if okl.any():
+                    i = int(np.argmax(okl))
+                    last, end_psi = int(frontier[at[i]]), lift[1][tgt[at[i]]]
+                    break
         # the frontier's touching neighbours not reached yet, each edge tested once
         starts, ends = adj.indptr[frontier], adj.indptr[frontier + 1]
         counts = ends - starts
@@ -664,7 +847,7 @@ def _roadmap_witness(space, tree: _Octree, T: np.ndarray, goal_psi: np.ndarray) 
         frontier = dst
     if last < 0:
         return None
-    chain, i = [goal_psi], last
+    chain, i = [end_psi], last
     while i >= 0:
         chain.append(pts[i])
         i = int(pred[i])
@@ -673,6 +856,9 @@ def _roadmap_witness(space, tree: _Octree, T: np.ndarray, goal_psi: np.ndarray) 
     if not _polyline_valid(space, path):  # the batched and the scalar test agree; be sure
         return None
     return _shortcut(space, path)
+
+
+_GLOBAL, _WITHIN = "global", "within"
 
 
 class Certifier:
@@ -684,6 +870,13 @@ class Certifier:
     last budget and end with its verdict. A sweep uses this to decide most unreachable placements
     with a small budget before any RRT trial, and to finish the others only when every trial failed.
 
+    The search (docs/certificates.md) separates the start's kept cells from two targets: cells the
+    lift-off line may meet, and cells on the boundary of the region. Separated from both: no valid
+    lift-off state can be reached at all (``unreachable``). When a chain of cells proven valid
+    reaches the boundary, the start's valid set leaves the region: the search then separates it
+    from the line alone (``unreachable_within`` the region) and grows the box by
+    :data:`BOX_GROWTH` up to ``max_box``, a fresh search in each.
+
     Parameters
     ----------
     space : HollowCSpace
@@ -691,75 +884,106 @@ class Certifier:
     goal : Goal, optional
         Its :func:`~fingerlift.hollow.goal.least_work_goal` (computed when omitted).
     options : CertifyOptions, optional
+    scenario : dict, optional
+        The validated scenario (:meth:`~fingerlift.scenario.Scenario.to_dict`) the placement is
+        of, written into the certificate (the checker refuses certificates without one).
+    table : str
+        The table model (:data:`TABLE_MODELS`): ``supports`` (the paper's two support nodes) or
+        ``nodes`` (every node a unilateral table contact). Under ``nodes`` a proof stands only
+        when every other node's linear height stays >= 0 on every kept cell of the start's
+        group (there the two models coincide); else the verdict is ``unknown``.
     """
 
-    def __init__(self, space, goal=None, options: CertifyOptions | None = None):
+    def __init__(self, space, goal=None, options: CertifyOptions | None = None, scenario: dict | None = None,
+                 table: str = "supports"):
+        if table not in TABLE_MODELS:
+            raise ValueError(f"table must be one of {TABLE_MODELS}, not {table!r}")
         self.space, self.opts = space, options or CertifyOptions()
+        self.scenario, self.table = scenario, table
         self.seconds = 0.0  # wall time spent in runs so far (s)
-        self.verdict: Verdict | None = None  # set once decided (reachable or unreachable)
+        self.verdict: Verdict | None = None  # set once final
+        self.within: Verdict | None = None  # the widest unreachable_within proven so far
+        self.lift_witness: str | None = None  # a witness path to a valid lift-off state beyond the box
         self.tree = None
+        self.spent_cells = 0  # cells of the boxes left behind
         t0 = time.perf_counter()
         self.goal = least_work_goal(space) if goal is None else goal
-        self._base = dict(box=float(self.opts.box), rtol=float(space.rtol))
+        self.box = float(self.opts.box)
+        self._base = dict(rtol=float(space.rtol))
         try:
             self._start()
         finally:
             self.seconds += time.perf_counter() - t0
 
+    def _stop(self, verdict, reason, final=True, **kw) -> Verdict:
+        return Verdict(verdict, reason, box=self.box, final=final, **self._base, **kw)
+
     def _start(self) -> None:
-        space, opts, goal = self.space, self.opts, self.goal
+        space, goal = self.space, self.goal
         if not goal.feasible:
-            self.verdict = Verdict(UNKNOWN, f"no goal: {goal.reason}", **self._base)
+            self.verdict = self._stop(UNKNOWN, f"no goal: {goal.reason}")
             return
         goal_psi = self.goal_psi = np.asarray(goal.psi, float)
         witness = _cheap_witness(space, goal_psi)
         if witness is not None:
-            self.verdict = Verdict(REACHABLE, f"a witness path of {len(witness) - 1} exactly valid segment(s)",
-                                   path=witness, found_by="straight" if len(witness) == 2 else "cone", **self._base)
+            self.verdict = self._stop(REACHABLE, f"a witness path of {len(witness) - 1} exactly valid segment(s)",
+                                      path=witness, found_by="straight" if len(witness) == 2 else "cone")
+            return
+        if space.lift_off_line[0] is None:
+            self.verdict = self._stop(UNKNOWN, "not certifiable: C2 is rank deficient, the lift-off states are no line")
+            return
+        self.q_goal = space.U.T @ goal_psi
+        self._new_box(self.box)
+
+    def _new_box(self, box: float) -> None:
+        """A fresh search in the box |q_i| <= box |q_goal| (its region q = P w, |w_i| <= 1)."""
+        space, opts = self.space, self.opts
+        if self.tree is not None:
+            self.spent_cells += self.tree.created
+        self.box, self.tree, self.phase = float(box), None, _GLOBAL
+        try:
+            self.P, self.half = cell_coordinates(space, self.q_goal, box)
+        except (ArithmeticError, np.linalg.LinAlgError) as exc:
+            self.verdict = self._stop(UNKNOWN, f"not certifiable: {exc}")
             return
         U = space.U
-        self.q_goal = U.T @ goal_psi
-        try:
-            self.P, self.half = cell_coordinates(space, self.q_goal, opts.box)
-        except (ArithmeticError, np.linalg.LinAlgError) as exc:
-            self.verdict = Verdict(UNKNOWN, f"not certifiable: {exc}", **self._base)
-            return
         Q, b, c = space.quadratic_forms
         self.T = U @ self.P
         forms = _Forms(*transformed_forms(Q, b, self.T, c), space.rtol)
-        forms.P, forms.r = self.P, self.half
+        psi_c, v2 = space.lift_off_line
+        forms.line = (np.linalg.solve(self.P, U.T @ psi_c), np.linalg.solve(self.P, U.T @ v2))
+        forms.line_slack = 1e-8 * (1.0 + np.abs(forms.line[0]).max())
+        forms.cube_beta = _cube_beta(U.T @ psi_c, U.T @ v2, self.half)
+        forms.Pq, forms.rq = self.P, self.half
         self.w_goal = np.linalg.solve(self.P, self.q_goal)
         tree = self.tree = _Octree(forms, opts.start_level)
         self.tries, self.next_try = 0, 0
+        self.lift_tries, self.next_lift = 0, 0
         self.slack = 1e-9 * (1 + np.abs(self.w_goal).max())
-        # rest and the goal are close in w: split the mixed cells holding either until no cell holds both
-        # (every chain runs through them; no need to search for chains meanwhile)
+        # the start's own cells first: split those the line may meet while they are mixed
         while True:
             starts = tree.containing(np.zeros(3))
-            goals = tree.containing(self.w_goal, self.slack)
-            both = np.intersect1d(starts, goals)
-            both = both[(tree.status[both] == _MIXED) & (tree.lev[both] < opts.max_level)]
-            if not len(both):
+            hit = starts[tree.line[starts] & (tree.status[starts] == _MIXED) & (tree.lev[starts] < opts.max_level)]
+            if not len(hit):
                 break
-            ends = np.union1d(starts, goals)
-            tree.split(ends[tree.lev[ends] < opts.max_level])
+            tree.split(hit)
 
     @property
     def cells(self) -> int:
-        """Cells created so far (count)."""
-        return 0 if self.tree is None else self.tree.created
+        """Cells created so far (count, every box)."""
+        return self.spent_cells + (0 if self.tree is None else self.tree.created)
 
     def run(self, max_cells: int | None = None) -> Verdict:
-        """Search on until a verdict, ``max_cells`` cells (default: the options') or the options'
-        ``max_seconds`` (counted over all runs). A decided verdict is returned again unchanged."""
-        if self.verdict is not None and self.verdict.verdict != UNKNOWN or self.tree is None:
+        """Search on until a final verdict, ``max_cells`` cells (default: the options') or the options'
+        ``max_seconds`` (counted over all runs). A final verdict is returned again unchanged."""
+        if self.verdict is not None or self.tree is None:
             return self._stamp(self.verdict)
         t0 = time.perf_counter()
         try:
             v = self._search(self.opts.max_cells if max_cells is None else int(max_cells), t0)
         finally:
             self.seconds += time.perf_counter() - t0
-        if v.verdict != UNKNOWN:
+        if v.final:
             self.verdict = v
         return self._stamp(v)
 
@@ -767,47 +991,166 @@ class Certifier:
         v.cells, v.seconds = self.cells, self.seconds
         return v
 
+    def _exhausted(self, why: str) -> Verdict:
+        """Out of budget: the widest bounded proof so far, else unknown (not final either way)."""
+        if self.within is not None:
+            w = self.within
+            return Verdict(w.verdict, f"{w.reason}; {why} in a box of {self.box:g} |q_goal|", certificate=w.certificate,
+                           box=w.box, rtol=w.rtol, within_mm=w.within_mm, final=False)
+        return self._stop(UNKNOWN, why, final=False)
+
     def _search(self, max_cells: int, t0: float) -> Verdict:
-        space, opts, tree = self.space, self.opts, self.tree
+        space, opts = self.space, self.opts
         spent = self.seconds
-
-        def stop(verdict, reason, **kw):
-            return Verdict(verdict, reason, **self._base, **kw)
-
         while True:
+            tree = self.tree
             starts = tree.containing(np.zeros(3))
-            goals = tree.containing(self.w_goal, self.slack)
-            if not len(goals):  # cannot happen for a valid goal inside the box: be honest rather than claim a proof
-                return stop(UNKNOWN, "the goal lies in no kept cell (outside the box or invalid)")
-            chain, on = _chains(tree, starts, goals) if len(starts) else (None, None)
+            if not len(starts):  # rest is valid: cannot happen; be honest rather than claim a proof
+                return self._stop(UNKNOWN, "rest lies in no kept cell")
+            kept = tree.kept_leaves()
+            glob = self.phase == _GLOBAL
+            aim = (tree.line[kept] | tree.edge[kept]) if glob else tree.line_in[kept] & ~tree.out[kept]
+            targets = kept[aim]
+            drop = None if glob else tree.out  # a path inside the box never enters a cell outside it
+            chain, on = _chains(tree, starts, targets, drop) if len(targets) else (None, None)
             if chain is None:
-                cert = _certificate(space, tree, self.P, self.half, self.q_goal, opts)
-                return stop(UNREACHABLE, f"no path exists: no continuous path of valid states from rest to the goal "
-                            f"inside |q_i| <= {opts.box:g} |q_goal| (rtol {space.rtol:g}, linear model)",
-                            certificate=cert)
+                proven = self._proof()
+                if proven is not None:
+                    return proven
+                continue  # a larger box
             if self.tries < opts.witness_tries and tree.created >= self.next_try:
                 self.tries += 1
                 self.next_try = 3 * tree.created
                 path = _roadmap_witness(space, tree, self.T, self.goal_psi)
                 if path is not None:
-                    return stop(REACHABLE, f"a witness path of {len(path) - 1} exactly valid segments through "
-                                f"{len(chain)} cells", path=path, found_by="cells")
-            can = np.flatnonzero(on & tree.leaf & (tree.status == _MIXED) & (tree.lev < opts.max_level))
+                    return self._stop(REACHABLE, f"a witness path of {len(path) - 1} exactly valid segments through "
+                                      f"{len(chain)} cells", path=path, found_by="cells")
+            reached = _reached(tree, chain, glob)
+            if reached == "line" and self.lift_tries < opts.witness_tries and tree.created >= self.next_lift:
+                # cells proven valid (but those near rest) join rest to a valid lift-off state: look for a witness
+                self.lift_tries += 1
+                self.next_lift = 2 * tree.created
+                path = _lift_off_witness(space, tree, self.T, self.goal_psi, bounded=not glob)
+                if path is not None:
+                    if np.array_equal(path[-1], self.goal_psi):
+                        return self._stop(REACHABLE, f"a witness path of {len(path) - 1} exactly valid segments",
+                                          path=path, found_by="cells")
+                    far = 1e3 * float(np.abs(path @ space.U).max())
+                    self.lift_witness = (f"a witness path of {len(path) - 1} exactly valid segments reaches a valid "
+                                         f"lift-off state other than the least-work goal, the fingers moving up to "
+                                         f"{far:.4g} mm ({far / (1e3 * space.size):.2g} ring sizes)")
+                    if far <= 1e3 * self.half:  # inside the box: no bounded proof either
+                        return self._stop(UNKNOWN, f"not unreachable: {self.lift_witness}")
+                    self.phase = _WITHIN  # no global proof can exist; a bounded one may
+                    continue
+            if reached == "edge":  # the start's valid set reaches the boundary: no global proof in this box
+                self.phase = _WITHIN
+                continue
+            lift = tree.lift if glob else tree.lift_in
+            can = np.flatnonzero(on & tree.leaf & (tree.status == _MIXED) & ~lift & (tree.lev < opts.max_level))
             if len(can) > opts.max_split:  # a plateau of equally cheap chains: the found chain and the largest cells
                 chain_mixed = [u for u in chain if tree.status[u] == _MIXED and tree.lev[u] < opts.max_level]
                 big = can[np.argsort(tree.lev[can], kind="stable")[:opts.max_split]]
                 can = np.union1d(big, np.asarray(chain_mixed, np.int64))
             if not len(can):
-                return stop(UNKNOWN, f"budget exhausted: cells at the finest level ({opts.max_level}) on every chain")
-            if tree.created + 8 * len(can) > max_cells:
-                return stop(UNKNOWN, f"budget exhausted: {tree.created} cells (max_cells {max_cells})")
+                return self._exhausted(f"budget exhausted: cells at the finest level ({opts.max_level}) on every chain")
+            if self.cells + 8 * len(can) > max_cells:
+                return self._exhausted(f"budget exhausted: {self.cells} cells (max_cells {max_cells})")
             if spent + time.perf_counter() - t0 > opts.max_seconds:
-                return stop(UNKNOWN, f"budget exhausted: {opts.max_seconds:g} s")
+                return self._exhausted(f"budget exhausted: {opts.max_seconds:g} s")
             tree.split(can)
 
+    def _proof(self) -> Verdict | None:
+        """No chain to the targets of this phase: the verdict it proves (final), or None after
+        recording an ``unreachable_within`` and growing the box."""
+        tree, space = self.tree, self.space
+        heights = None
+        if self.table == "nodes":
+            heights, low = _heights_on_start_group(space, tree, self.P, None if self.phase == _GLOBAL else tree.out)
+            if low is not None:
+                return self._stop(UNKNOWN, f"not certifiable: under the 'nodes' table model node {low} may reach below "
+                                  f"the table on the start's cells, where the two table models differ")
+        if self.phase == _GLOBAL:
+            cert = _certificate(self, UNREACHABLE, heights)
+            return self._stop(UNREACHABLE, "no path exists: the start's valid set reaches no valid lift-off state "
+                              f"and does not leave a bounded region (linear model, rtol {space.rtol:g})",
+                              certificate=cert)
+        within_mm = 1e3 * self.half
+        cert = _certificate(self, UNREACHABLE_WITHIN, heights)
+        size = space.size
+        self.within = self._stop(
+            UNREACHABLE_WITHIN,
+            f"unreachable within {within_mm:.4g} mm: no path of valid states from rest reaches a valid lift-off "
+            f"state while the fingers stay within {within_mm:.4g} mm of rest ({self.half / size:.2g} ring sizes, "
+            f"{self.box:g} |q_goal|; displacements of that size are where the linear model's small-displacement "
+            f"assumption fails)", certificate=cert, within_mm=within_mm)
+        if self.lift_witness is not None:  # a valid lift-off state is reachable farther: a larger box cannot help
+            self.within.reason += f"; farther, {self.lift_witness}"
+            return self.within
+        nxt = self.box * BOX_GROWTH
+        if nxt > self.opts.max_box * (1 + 1e-12):
+            self.within.reason += (f"; the start's valid set reaches the boundary of the largest region tried "
+                                   f"({self.box:g} |q_goal|)")
+            return self.within
+        self._new_box(nxt)
+        if self.verdict is not None:  # the larger box is not certifiable: the bounded proof stands
+            self.verdict = None
+            return self.within
+        return None
 
-def certify(space, goal=None, options: CertifyOptions | None = None) -> Verdict:
-    """Decide whether the goal of a hollow placement is reachable from rest (see the module doc).
+
+def _cube_beta(qc: np.ndarray, mq: np.ndarray, r: float) -> tuple[float, float]:
+    """The range of beta where qc + beta mq lies in |q_i| <= r, widened by 1e-6 of r's scale."""
+    lo, hi = -np.inf, np.inf
+    pad = 1e-6 * (r + np.abs(qc).max())
+    for c, m in zip(qc, mq):
+        if m != 0:
+            a, b = (-r - pad - c) / m, (r + pad - c) / m
+            lo, hi = max(lo, min(a, b)), min(hi, max(a, b))
+        elif abs(c) > r + pad:
+            return 1.0, -1.0  # never in the box
+    return lo, hi
+
+
+def _heights_on_start_group(space, tree: _Octree, P: np.ndarray, drop: np.ndarray | None = None):
+    """The linear heights above the table of every node but the supports, and the first node whose
+    height may be negative on a kept cell of the start's group (None when none).
+
+    Height of node k: y_k + u_ky(rest) - y_table + (S Psi)_{2k+1} (m, S the response with the
+    supports held), affine in q; its minimum over a cell is exact up to rounding, which is
+    allowed for by 64 eps times the terms and 1e-12 of the ring's size.
+    """
+    from scipy.sparse.csgraph import breadth_first_order
+
+    sup = list(space.supports)
+    rest = space.nodes + space.rest_displacement
+    table_y = float(np.mean(rest[sup, 1]))
+    nodes = np.array([k for k in range(len(rest)) if k not in sup])
+    h0 = rest[nodes, 1] - table_y
+    s_q = space.response[2 * nodes + 1] @ space.U  # (m, 3): per m of q
+    heights = np.column_stack([nodes, h0, s_q])
+    # the start's group of kept leaves
+    kept = tree.kept_leaves()
+    starts = tree.containing(np.zeros(3))
+    G = tree.graph(np.ones(len(tree.lev)), drop)
+    group = set()
+    for s0 in starts.tolist():
+        if s0 not in group:
+            group.update(breadth_first_order(G, s0, directed=False, return_predecessors=False).tolist())
+    if drop is not None:
+        kept = kept[~drop[kept]]
+    ids = np.array(sorted(group & set(kept.tolist())), np.int64)
+    m, h = tree.geometry(tree.lev[ids], tree.ijk[ids])
+    s_w = s_q @ P  # (nodes, 3)
+    low = h0[None] + m @ s_w.T - h[:, None] * np.abs(s_w).sum(axis=1)[None]
+    allow = 64 * _EPS * (np.abs(h0)[None] + np.abs(s_w).sum(axis=1)[None]) + 1e-12 * space.size
+    bad = np.flatnonzero((low < allow).any(axis=0))
+    return heights, (None if not len(bad) else int(nodes[bad[0]]))
+
+
+def certify(space, goal=None, options: CertifyOptions | None = None, scenario: dict | None = None,
+            table: str = "supports") -> Verdict:
+    """Decide whether a valid lift-off state of a hollow placement is reachable from rest (see the module doc).
 
     Parameters
     ----------
@@ -816,50 +1159,82 @@ def certify(space, goal=None, options: CertifyOptions | None = None) -> Verdict:
     goal : Goal, optional
         Its :func:`~fingerlift.hollow.goal.least_work_goal` (computed when omitted).
     options : CertifyOptions, optional
+    scenario : dict, optional
+        The validated scenario, bound into the certificate.
+    table : str
+        The table model, ``supports`` or ``nodes`` (:class:`Certifier`).
 
     Returns
     -------
     Verdict
     """
-    return Certifier(space, goal, options).run()
+    return Certifier(space, goal, options, scenario, table).run()
 
 
-def _certificate(space, tree: _Octree, P, half, q_goal, opts) -> Certificate:
-    Q, b, c = space.quadratic_forms
+def reduced_model(space) -> dict:
+    """The reduced model a certificate's constraints are built from (see :class:`Certificate`)."""
+    return {"C1": space.C1.copy(), "C2": space.C2.copy(), "J": space.J.copy(), "n": space.n.copy(),
+            "L": space.L.reshape(4, 4).copy(), "weight": float(space.weight), "mu": float(space.mu),
+            "kappa": float(space.kappa), "scale": 1.0 / (space.normal_scale * space.weight)}
+
+
+def _certificate(cz: "Certifier", verdict: str, heights) -> Certificate:
+    space, tree = cz.space, cz.tree
     leaves = np.flatnonzero(tree.leaf)
-    rem = leaves[tree.status[leaves] == _REMOVED]
-    kept = leaves[tree.status[leaves] != _REMOVED]
-    cells = lambda ids: np.column_stack([tree.lev[ids], tree.ijk[ids]])
-    return Certificate(space.U.copy(), P, Q.copy(), b.copy(), c.copy(), float(space.rtol), float(opts.box),
-                       float(half), q_goal.copy(), cells(kept), cells(rem), tree.proofs[rem],
-                       full=tree.status[kept] == _FULL)
+    gone = tree.status[leaves] == _REMOVED
+    proofs = tree.proofs[leaves[gone]]
+    rem = leaves[gone]
+    if verdict == UNREACHABLE_WITHIN:  # cells outside the box: removed with the proof (-1, axis, sign)
+        out = leaves[~gone & tree.out[leaves]]
+        m, h = tree.geometry(tree.lev[out], tree.ijk[out])
+        qc, qr = m @ cz.P.T, h[:, None] * np.abs(cz.P).sum(axis=1)[None]
+        r = cz.half * (1 + 1e-9)
+        above, below = qc - qr > r, qc + qr < -r
+        axis = np.argmax(above | below, axis=1)
+        sign = np.where(above[np.arange(len(out)), axis], 1.0, -1.0)
+        rem = np.concatenate([rem, out])
+        proofs = np.concatenate([proofs, np.column_stack([np.full(len(out), -1.0), axis, sign])])
+        gone = gone | tree.out[leaves]
+    kept = leaves[~gone]
+    cells = lambda ids: np.column_stack([tree.lev[ids], tree.ijk[ids]])  # noqa: E731
+    placement = {"fingers": [int(f) for f in space.fingers], "supports": [int(x) for x in space.supports],
+                 "nodes": int(len(space.nodes))}
+    return Certificate(verdict, space.U.copy(), cz.P.copy(), reduced_model(space), float(space.rtol), float(cz.box),
+                       float(cz.half), cz.q_goal.copy(), cells(kept), cells(rem), proofs,
+                       scenario=cz.scenario, placement=placement, table=cz.table,
+                       heights=heights if cz.table == "nodes" else None, full=tree.status[kept] == _FULL)
 
 
 # -- scenarios, sweeps ----------------------------------------------------------------------
-def not_certifiable_reason(scenario) -> str | None:
+def not_certifiable_reason(scenario, table: str = "supports") -> str | None:
     """Why a scenario's placement cannot be certified, or None when it can.
 
-    Only hollow objects under the linear model have a C-space cut by quadratics (the
+    Only hollow (2-D ring) objects under the linear model have a C-space cut by quadratics (the
     factorized eqs. 17-18 and eq. 19) that cells can bound rigorously. A solid's contact set
     changes with the state (Section IV: the C-space is only estimated, per state, by an event
-    driven contact solve), and the geometrically exact (nonlinear) model's forces are the
-    solution of a nonlinear equilibrium, not polynomials of Psi: neither has closed-form bounds
-    on a cell.
+    driven contact solve), a 3-D object's contact is a solid's, and the geometrically exact
+    (nonlinear) model's forces are the solution of a nonlinear equilibrium, not polynomials of
+    Psi: none has closed-form bounds on a cell. ``table`` is the table model handed down
+    (:data:`TABLE_MODELS`); any other is refused.
     """
-    if scenario.kind != "hollow":
-        return ("not certifiable: a solid's C-space comes from a contact solve per state, with no closed-form "
+    kind = scenario.kind
+    if kind != "hollow":
+        what = "a 3-D object's" if "3d" in str(kind) else "a solid's"
+        return (f"not certifiable: {what} C-space comes from a contact solve per state, with no closed-form "
                 "bounds on a cell")
     model = getattr(getattr(scenario.spec, "mechanics", None), "model", "linear")
     if model != "linear":
         return (f"not certifiable: under the {model} model the forces solve a nonlinear equilibrium and are not "
                 f"polynomials of Psi, so no cell bound is rigorous")
+    if table not in TABLE_MODELS:
+        return f"not certifiable: the table model {table!r} is none of {', '.join(TABLE_MODELS)}"
     return None
 
 
-def certify_scenario(scenario, options: CertifyOptions | None = None):
-    """Build the scenario's placement and certify it. Returns (verdict, space, goal); space and
-    goal are None when the scenario is not certifiable."""
-    why = not_certifiable_reason(scenario)
+def certify_scenario(scenario, options: CertifyOptions | None = None, table: str = "supports"):
+    """Build the scenario's placement and certify it, the certificate bound to the scenario.
+    Returns (verdict, space, goal); space and goal are None when the scenario is not certifiable."""
+    why = not_certifiable_reason(scenario, table)
     if why is not None:
         return Verdict(UNKNOWN, why, box=(options or CertifyOptions()).box), None, None
     from .cspace import HollowCSpace
@@ -867,7 +1242,7 @@ def certify_scenario(scenario, options: CertifyOptions | None = None):
     g = scenario.spec.grasp
     space = HollowCSpace.build(scenario.build_object(), scenario.finger_nodes, scenario.support_nodes, g.mu, g.kappa)
     goal = least_work_goal(space)
-    return certify(space, goal, options), space, goal
+    return certify(space, goal, options, scenario.to_dict(), table), space, goal
 
 
 def placement_verdict(space, goal, planned: bool, straight: bool = False,
@@ -893,8 +1268,10 @@ def placement_verdict(space, goal, planned: bool, straight: bool = False,
     -------
     (verdict, found_by, detail)
         ('planned', 'straight' or 'rrt', ...) when planned; else the certifier's:
-        ('planned', 'certificate', ...) for a witness, ('unreachable', 'certificate', proof) or
-        ('unknown', 'certificate', why). A planned placement is never 'unreachable'.
+        ('planned', 'certificate', ...) for a witness, ('unreachable', 'certificate', proof),
+        ('unreachable_within', 'certificate', the bounded proof with its range in mm) or
+        ('unknown', 'certificate', why). A planned placement is never 'unreachable' nor
+        'unreachable_within'.
     """
     if planned:
         return "planned", "straight" if straight else "rrt", "planned by the sweep's trials"
@@ -903,13 +1280,13 @@ def placement_verdict(space, goal, planned: bool, straight: bool = False,
     v = certifier.run((options or CertifyOptions()).max_cells)
     if v.verdict == REACHABLE:
         return "planned", "certificate", f"{v.reason} ({v.cells} cells, {v.seconds:.3g} s)"
-    if v.verdict == UNREACHABLE:
-        return "unreachable", "certificate", f"{v.reason}; {v.cells} cells, {v.seconds:.3g} s"
+    if v.verdict in (UNREACHABLE, UNREACHABLE_WITHIN):
+        return v.verdict, "certificate", f"{v.reason}; {v.cells} cells, {v.seconds:.3g} s"
     return "unknown", "certificate", v.reason
 
 
 def write_outcome(verdict: Verdict, out_dir) -> list[Path]:
-    """Write ``out_dir/summary.json`` (the verdict) and, for ``unreachable``, ``out_dir/certificate.json``;
+    """Write ``out_dir/summary.json`` (the verdict) and, with a proof, ``out_dir/certificate.json``;
     for ``reachable`` the witness is in the summary. Returns the files written."""
     out_dir = Path(out_dir)
     summary = verdict.summary()

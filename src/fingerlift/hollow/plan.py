@@ -205,7 +205,7 @@ def plan_hollow(scenario: Scenario, seed=None, *, do_replay: bool = True, progre
         found_by = "certificate"
     if not path.success:
         reason = f"budget exhausted: no path found within {opts.max_iterations} planner iterations"
-        if verdict is not None and verdict.verdict == "unreachable":
+        if verdict is not None and verdict.verdict in ("unreachable", "unreachable_within"):
             reason = verdict.reason
         elif verdict is not None:
             reason += f"; certifier: unknown ({verdict.reason})"
@@ -231,7 +231,7 @@ def _certify_after_rrt(scenario: Scenario, space, goal: Goal, failed: PathResult
     why = not_certifiable_reason(scenario)
     if why is not None:
         return failed, Verdict(UNKNOWN, why)
-    verdict = certify(space, goal)
+    verdict = certify(space, goal, scenario=scenario.to_dict())
     if verdict.verdict != "reachable":
         return failed, verdict
     states = verdict.path
