@@ -1,124 +1,189 @@
-"""The independent checker: it accepts the certifier's certificates and rejects tampered ones."""
+"""The independent checker: it accepts the certifier's certificates and refuses every tampered one,
+each with its reason named (exit 1), and what is no certificate at all (exit 2)."""
 
 from __future__ import annotations
 
+import copy
 import json
 from functools import cache
 
 import numpy as np
+import pytest
+from conftest import EXAMPLES
 
 import fingerlift as fl
-from fingerlift.certcheck import check, check_file
+from fingerlift.certcheck import check, check_file, digest
 from fingerlift.cli import main
-from fingerlift.hollow.certify import cell_boxes, certify
-from fingerlift.hollow.cspace import HollowCSpace, PreparedRing
-from fingerlift.hollow.goal import least_work_goal
+from fingerlift.hollow.certify import Certifier, CertifyOptions, certify, certify_scenario
+from fingerlift.hollow.cspace import HollowCSpace
 
-from conftest import hollow_dict
-
-
-RING = """
-name = "ring-36"
-[object]
-kind = "hollow"
-shape = "ellipse"
-width = 0.164
-height = 0.118
-nodes = 36
-wall = 0.0018
-depth = 0.012
-[material]
-young = 5e7
-density = 1000
-[grasp]
-mu = 0.8
-kappa = 0.9
-fingers = [{f1}, {f2}]
-"""
-PAIR = (18, 15)  # a placement of the 36-node ellipse with no path (about 700 cells)
+PAIR = (7, 15)  # a placement of the shipped ellipse with no path to any valid lift-off state
+OTHER = (8, 15)  # another one, for swapping certificates
+BUDGET = CertifyOptions(max_seconds=np.inf)
 
 
-def ring_scenario(path):
-    """The 36-node ellipse with the fingers on PAIR, as a TOML file."""
-    sc = fl.Scenario.from_dict(hollow_dict(object={"nodes": 36}))
-    f1, f2 = (sc.outline[i].tolist() for i in PAIR)
-    path.write_text(RING.format(f1=f1, f2=f2))
-    return path
+def scenario(pair):
+    sc = fl.load_scenario(EXAMPLES / "ellipse_hollow.toml")
+    pts = sc.outline
+    return sc.replace(grasp={"fingers": [pts[pair[0]].tolist(), pts[pair[1]].tolist()]})
 
 
 @cache
-def certificate() -> str:
-    """A failing placement of a 36-node ellipse, certified unreachable (as JSON text)."""
-    sc = fl.Scenario.from_dict(hollow_dict(object={"nodes": 36}))
-    obj = sc.build_object()
-    g = sc.spec.grasp
-    space = HollowCSpace.build(obj, PAIR, sc.support_nodes, g.mu, g.kappa, prepared=PreparedRing.of(obj, sc.support_nodes))
-    v = certify(space, least_work_goal(space))
-    assert v.verdict == "unreachable"
+def certificate(pair=PAIR) -> str:
+    """The certificate of ``pair`` (as JSON text)."""
+    v, _, _ = certify_scenario(scenario(pair), BUDGET)
+    assert v.verdict == "unreachable", v.reason
     return json.dumps(v.certificate.to_json())
 
 
-def data():
-    return json.loads(certificate())
+def data(pair=PAIR):
+    return json.loads(certificate(pair))
+
+
+def redigest(d):
+    d["digest"] = digest(d)
+    return d
+
+
+def refused(d, reason):
+    ok, msg = check(d)
+    assert not ok and reason in msg, msg
 
 
 def test_accepts_the_certifier_certificate():
     ok, msg = check(data())
     assert ok, msg
+    assert "however far the fingers move" in msg and "[7, 15]" in msg  # the checker's own claim
 
 
-def test_rejects_a_removed_cell_that_is_partly_valid():
+def scale(d, key, factor):
+    """Every number of model[key] times factor."""
+    d["model"][key] = (np.asarray(d["model"][key]) * factor).tolist()
+    return d
+
+
+# -- edits that leave the digest stale: refused by the binding --------------------------------
+STALE = {
+    "C1 x (1 + 1e-9)": lambda d: scale(d, "C1", 1 + 1e-9),
+    "C1 x (1 + 1e-3)": lambda d: scale(d, "C1", 1 + 1e-3),
+    "L x (1 + 1e-9)": lambda d: scale(d, "L", 1 + 1e-9),
+    "L x (1 + 1e-3)": lambda d: scale(d, "L", 1 + 1e-3),
+    "C2 x (1 + 1e-9)": lambda d: scale(d, "C2", 1 + 1e-9),
+    "J x (1 + 1e-3)": lambda d: scale(d, "J", 1 + 1e-3),
+    "E": lambda d: d["scenario"]["material"].update(young=2 * d["scenario"]["material"]["young"]),
+    "a finger": lambda d: d["placement"].update(fingers=[8, 15]),
+    "the scenario text": lambda d: d["scenario"].update(name="another ring"),
+    "a cell": lambda d: d["kept"].__setitem__(0, [d["kept"][0][0], *d["kept"][1][1:]]),
+    "the digest": lambda d: d.update(digest="0" * 64),
+}
+
+
+@pytest.mark.parametrize("edit", list(STALE))
+def test_refuses_edits_with_a_stale_digest(edit):
     d = data()
-    kept_cell = d["kept"].pop()  # a kept cell (partly valid or holding rest or the goal), claimed invalid
-    d["removed"].append([*kept_cell, 0, 0, 1.0])
+    STALE[edit](d)
+    if edit == "the digest":
+        assert d["digest"] != data()["digest"]
+    refused(d, "digest mismatch")
+
+
+def test_refuses_another_placements_certificate():
+    """The certificate of another placement, its scenario and placement swapped for this one's."""
+    d, mine = data(OTHER), data()
+    d["scenario"], d["placement"] = mine["scenario"], mine["placement"]
+    refused(d, "digest mismatch")
+
+
+# -- edits with the digest recomputed: refused by what the checker derives itself --------------
+def _kept_removed(d):
+    d["removed"].append([*d["kept"].pop(), 0, 0, 1.0])  # a kept cell (holding rest or valid states) claimed invalid
+
+
+def _extra_constraint(d):
+    lev, i, j, k = d["kept"].pop()
+    d["removed"].append([lev, i, j, k, 8, 8, 1.0])  # a ninth constraint
+
+
+def _goal_away(d):
+    d["q_goal"] = (np.asarray(d["q_goal"]) * 1e3).tolist()
+
+
+SEMANTIC = {
+    "mu": (lambda d: d["scenario"]["grasp"].update(mu=0.7), "grasp.mu is not the model's mu"),
+    "kappa": (lambda d: d["scenario"]["grasp"].update(kappa=0.8), "grasp.kappa is not the model's kappa"),
+    "model mu": (lambda d: d["model"].update(mu=0.7), "grasp.mu is not the model's mu"),
+    "the node count": (lambda d: d["placement"].update(nodes=121), "node count"),
+    "rtol": (lambda d: d.update(rtol=-1.0), "rtol is not the documented"),
+    "rtol x 10": (lambda d: d.update(rtol=1e-8), "rtol is not the documented"),
+    "the box": (lambda d: d.update(box=10 * d["box"]), "half_width is smaller"),
+    "the box and half_width": (lambda d: d.update(box=10 * d["box"], half_width=10 * d["half_width"]),
+                               "the cells do not cover the box"),
+    "half_width": (lambda d: d.update(half_width=d["half_width"] / 10), "half_width is smaller"),
+    "the goal outside the box": (_goal_away, "half_width is smaller"),
+    "a negative support force at rest": (lambda d: d["model"].update(J=[-d["model"]["J"][0], d["model"]["J"][1]]),
+                                         "the start is not valid"),
+    "n x (1 + 1e-9)": (lambda d: scale(d, "n", 1 + 1e-9), "model.scale[0] is not"),
+    "a cone scale": (lambda d: d["model"].update(scale=[d["model"]["scale"][0] * (1 + 1e-6), d["model"]["scale"][1]]),
+                     "model.scale[0] is not"),
+    "the weight": (lambda d: d["model"].update(weight=2 * d["model"]["weight"]), "model.scale[0] is not"),
+    "a missing cell": (lambda d: d["removed"].pop(len(d["removed"]) // 2), "a cell is missing"),
+    "an overlapping cell": (lambda d: d["kept"].append([d["kept"][0][0] + 1, *(2 * x for x in d["kept"][0][1:])]),
+                            "lies inside cell"),
+    "a kept cell claimed removed": (_kept_removed, "not proven invalid"),
+    "an added constraint": (_extra_constraint, "there are 8 constraints"),
+    "a lambda": (lambda d: d["removed"][0].__setitem__(6, 1.5), "is not in [0, 1]"),
+    "the label": (lambda d: d.update(verdict="reachable"), "verdict 'reachable'"),
+    "the claim": (lambda d: d.update(claim=d["claim"].replace("however far", "as far as")), "the claim is not"),
+    "the model": (lambda d: d.update(mechanics="nonlinear"), "not certifiable: mechanics 'nonlinear'"),
+    "the scenario's model": (lambda d: d["scenario"]["mechanics"].update(model="nonlinear"),
+                             "mechanics model 'nonlinear' is not certifiable"),
+    "a solid": (lambda d: d.update(kind="solid"), "not certifiable: kind 'solid'"),
+    "a 3-D object": (lambda d: d["scenario"]["object"].update(kind="solid3d"), "object kind 'solid3d'"),
+    "another table model": (lambda d: d.update(table="glued"), "not certifiable: table model 'glued'"),
+    "no scenario": (lambda d: d.update(scenario=None), "no scenario"),
+    "a finger on a support": (lambda d: d["placement"].update(fingers=[119, 15]), "four distinct nodes"),
+    "an outside proof in a global claim": (lambda d: d["removed"][0].__setitem__(slice(4, 7), [-1, 0, 1]),
+                                           "proves nothing for a global claim"),
+    "the start's group joined to the line": (lambda d: (d["kept"].extend(c[:4] for c in d["removed"]),
+                                                        d.update(removed=[])), "the start's group"),
+}
+
+
+@pytest.mark.parametrize("edit", list(SEMANTIC))
+def test_refuses_edits_with_a_fresh_digest(edit):
+    d = data()
+    change, reason = SEMANTIC[edit]
+    change(d)
+    refused(redigest(d), reason)
+
+
+def test_at_least_twenty_distinct_edits():
+    assert len(STALE) + len(SEMANTIC) + 1 >= 20
+
+
+def test_refuses_a_certificate_without_its_scenario():
+    """certify() without a scenario writes a certificate the checker does not accept as proof."""
+    sc = scenario(PAIR)
+    v = certify(HollowCSpace.of(sc), options=BUDGET)
+    assert v.verdict == "unreachable"
+    refused(v.certificate.to_json(), "no scenario")
+
+
+def test_table_model_nodes_is_checked():
+    """Under the 'nodes' table model the certificate carries the heights, and the checker proves them
+    >= 0 on the start's group; a height pushed below the table is refused."""
+    sc = scenario(PAIR)
+    bound = sc.to_dict()
+    bound["mechanics"]["table"] = "nodes"
+    v = Certifier(HollowCSpace.of(sc), None, BUDGET, bound, table="nodes").run()
+    if v.verdict == "unknown":  # the two table models differ on the start's cells: refused with the reason
+        assert v.reason.startswith("not certifiable: under the 'nodes' table model")
+        return
+    d = json.loads(json.dumps(v.certificate.to_json()))
     ok, msg = check(d)
-    assert not ok and "not proven invalid" in msg
-
-
-def test_rejects_a_missing_cell():
-    d = data()
-    d["removed"].pop(len(d["removed"]) // 2)
-    ok, msg = check(d)
-    assert not ok and "missing" in msg
-
-
-def test_rejects_overlapping_cells():
-    d = data()
-    lev, i, j, k = d["kept"][0]
-    d["kept"].append([lev + 1, 2 * i, 2 * j, 2 * k])
-    assert not check(d)[0]
-
-
-def test_rejects_a_goal_that_misses_the_goal_cells():
-    """Moving the goal into the removed region: it lies in no kept cell."""
-    d = data()
-    P = np.array(d["P"])
-    m, h = cell_boxes(np.array([c[:4] for c in d["removed"] if c[4] >= 0]))
-    d["q_goal"] = (P @ m[0]).tolist()  # the centre of an invalid cell
-    ok, msg = check(d)
-    assert not ok
-
-
-def test_rejects_changed_constraints():
-    d = data()
-    d["c"] = [x + 1.0 for x in d["c"]]  # every constraint more lenient: the removals no longer hold
-    assert not check(d)[0]
-
-
-def test_rejects_a_larger_claimed_box():
-    d = data()
-    d["box"] = 10 * d["box"]
-    ok, msg = check(d)
-    assert not ok and "half_width" in msg
-
-
-def test_rejects_joined_groups():
-    """Keeping every removed cell whose proof is a constraint: rest and the goal are then joined."""
-    d = data()
-    d["kept"] += [c[:4] for c in d["removed"]]
-    d["removed"] = []
-    ok, msg = check(d)
-    assert not ok and "joins" in msg
+    assert ok and "nodes table model" in msg, msg
+    d["heights"][0][1] = -1.0
+    refused(redigest(d), "may reach below the table")
 
 
 def test_file_and_command_line(tmp_path):
@@ -129,15 +194,23 @@ def test_file_and_command_line(tmp_path):
     bad = tmp_path / "tampered.json"
     d = data()
     d["removed"].pop()
-    bad.write_text(json.dumps(d))
+    bad.write_text(json.dumps(redigest(d)))
     assert main(["check-certificate", str(bad)]) == 1
+    empty = tmp_path / "empty.json"
+    d = data()
+    d["kept"], d["removed"] = [], []
+    empty.write_text(json.dumps(redigest(d)))
+    assert main(["check-certificate", str(empty)]) == 2  # no cells: not a certificate
     junk = tmp_path / "junk.json"
     junk.write_text("{not json")
     assert main(["check-certificate", str(junk)]) == 2
     assert main(["check-certificate", str(tmp_path / "missing.json")]) == 2
     other = tmp_path / "other.json"
-    other.write_text(json.dumps({"format": "fingerlift-certificate/1", "U": 3}))
-    assert check_file(other)[0] == 2
+    other.write_text(json.dumps({"format": "fingerlift-certificate/2", "U": 3}))
+    assert check_file(other)[0] in (1, 2)
+    old = tmp_path / "old.json"
+    old.write_text(json.dumps({"format": "fingerlift-certificate/1"}))
+    assert check_file(old)[0] == 2
 
 
 def test_independent_of_the_package():
@@ -150,14 +223,19 @@ def test_independent_of_the_package():
     tree = ast.parse(inspect.getsource(cc))
     names = {a.name.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
     names |= {n.module.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.level == 0}
-    assert names <= {"json", "sys", "fractions", "__future__"}
+    assert names <= {"json", "sys", "fractions", "hashlib", "__future__"}
     assert not any(isinstance(n, ast.ImportFrom) and n.level > 0 for n in ast.walk(tree))
 
 
 def test_certify_command(tmp_path):
-    scenario = ring_scenario(tmp_path / "fail.toml")
-    assert main(["certify", str(scenario), "--out", str(tmp_path / "out")]) == 0
+    path = tmp_path / "fail.toml"
+    text = (EXAMPLES / "ellipse_hollow.toml").read_text()
+    sc = scenario(PAIR)
+    f1, f2 = sc.spec.grasp.fingers
+    text = text.replace("fingers = [[-0.082, 0.057], [0.082, 0.057]]", f"fingers = [{list(f1)}, {list(f2)}]")
+    path.write_text(text)
+    assert main(["certify", str(path), "--out", str(tmp_path / "out"), "--max-seconds", "600"]) == 0
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["verdict"] == "unreachable"
     assert main(["check-certificate", str(tmp_path / "out" / "certificate.json")]) == 0
-    assert main(["certify", str(scenario), "--out", str(tmp_path / "o2"), "--box", "-1"]) == 2
+    assert main(["certify", str(path), "--out", str(tmp_path / "o2"), "--box", "-1"]) == 2

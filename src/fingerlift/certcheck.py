@@ -80,6 +80,16 @@ def digest(data: dict) -> str:
                           .encode("utf-8")).hexdigest()
 
 
+def claim_text(verdict: str, half_width: float, box: float) -> str:
+    """The claim a certificate makes, in words: written by the certifier, re-written and compared here."""
+    if verdict == "unreachable":
+        return ("no continuous path of valid states (every constraint >= -rtol) leads from rest to any valid "
+                "lift-off state, however far the fingers move (linear model, planning coordinates)")
+    return (f"no continuous path of valid states (every constraint >= -rtol) leads from rest to any valid "
+            f"lift-off state while the fingers stay within {1e3 * half_width:.4g} mm of rest "
+            f"(|q| <= {half_width:.6g} m, {box:g} |q_goal|; linear model, planning coordinates)")
+
+
 def _inverse3(A):
     """Exact inverse of a 3 x 3 rational matrix (adjugate over the determinant)."""
     det = (A[0][0] * (A[1][1] * A[2][2] - A[1][2] * A[2][1]) - A[0][1] * (A[1][0] * A[2][2] - A[1][2] * A[2][0])
@@ -288,7 +298,11 @@ def _check(data) -> str:
     w_goal = [_dot(row, q_goal) for row in Pinv]
     if any(abs(x) > 1 for x in w_goal):
         raise Invalid("the goal lies outside the region")
+    if data.get("claim") != claim_text(verdict, float(half), float(box)):
+        raise Invalid("the claim is not what the cells prove")
     # 3. the tiling
+    if not kept and not removed:
+        raise BadInput("no cells")
     if not kept:
         raise Invalid("no kept cell: rest lies in none")
     every = [tuple(c[:4]) for c in kept] + [tuple(c[:4]) for c in removed]
@@ -320,7 +334,7 @@ def _check(data) -> str:
             continue
         if not (isinstance(c1, int) and isinstance(c2, int)) or isinstance(c1, bool) or isinstance(c2, bool) \
                 or not (0 <= c1 < 8 and 0 <= c2 < 8):
-            raise BadInput("removed: constraint indices out of range")
+            raise Invalid(f"removed cell {cell[:4]}: constraint indices {c1}, {c2} (there are 8 constraints)")
         lam = _num(lam, "removed: lambda")
         if not 0 <= lam <= 1:
             raise Invalid(f"removed cell {cell[:4]}: lambda {lam} is not in [0, 1]")

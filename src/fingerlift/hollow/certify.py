@@ -43,7 +43,6 @@ Method (docs/certificates.md has the soundness argument step by step):
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import tempfile
@@ -53,6 +52,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..certcheck import claim_text, digest
 from .goal import least_work_goal
 from .motion import check_segment, segments_valid
 
@@ -210,27 +210,6 @@ class Certificate:
     def write(self, path) -> Path:
         """Write the certificate as compact JSON to ``path``."""
         return _write_atomic(path, json.dumps(self.to_json(), separators=(",", ":"), allow_nan=False) + "\n")
-
-
-def digest(data: dict) -> str:
-    """SHA-256 (hex) of a certificate's content: key-sorted compact JSON of every key but ``digest``.
-
-    The checker recomputes it (the same rule, :func:`fingerlift.certcheck.digest`), so an edit of
-    the scenario, the placement, the model or a cell that leaves the digest as it was is refused.
-    """
-    body = {k: v for k, v in data.items() if k != "digest"}
-    return hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False)
-                          .encode("utf-8")).hexdigest()
-
-
-def claim_text(verdict: str, half_width: float, box: float) -> str:
-    """The certificate's claim in words (the checker writes its own from what it proved)."""
-    if verdict == UNREACHABLE:
-        return ("no continuous path of valid states (every constraint >= -rtol) leads from rest to any valid "
-                "lift-off state, however far the fingers move (linear model, planning coordinates)")
-    return (f"no continuous path of valid states (every constraint >= -rtol) leads from rest to any valid "
-            f"lift-off state while the fingers stay within {1e3 * half_width:.4g} mm of rest "
-            f"(|q| <= {half_width:.6g} m, {box:g} |q_goal|; linear model, planning coordinates)")
 
 
 def _write_atomic(path, text: str) -> Path:
