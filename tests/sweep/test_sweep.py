@@ -145,7 +145,7 @@ def test_rows_agree_with_plan(scenario, clean):
         assert [r[c] for c in ("goal_1x", "goal_1y", "goal_2x", "goal_2y")] == p.goal.psi.tolist()
         assert r["segments"] == (len(p.path.path) - 1 if p.feasible else None)
         if r["iterations"] is None:
-            assert verdicts[pair] == "unreachable" and r["seconds"] == 0.0 and r["min_margin"] is None
+            assert verdicts[pair] in ("unreachable", "unreachable_within") and r["seconds"] == 0.0 and r["min_margin"] is None
         else:
             assert r["iterations"] == p.path.iterations
 

@@ -63,7 +63,8 @@ def test_one_verdict_per_placement(swept):
         elif pair in planned:
             assert v["verdict"] == "planned" and v["found_by"] in ("straight", "rrt")
         else:
-            assert v["verdict"] in ("planned", "unreachable", "unknown") and v["found_by"] == "certificate"
+            assert v["verdict"] in ("planned", "unreachable", "unreachable_within", "unknown")
+            assert v["found_by"] == "certificate"
     kinds = {v["verdict"] for v in verdicts}
     assert {"planned", "unreachable", "excluded"} <= kinds  # the test can fail
 
@@ -101,7 +102,8 @@ def test_summary_and_report_count_the_verdicts(swept, tmp_path):
     assert f"{counts.get('unreachable', 0)} proven unreachable" in s.text()
     write_report(store, tmp_path)
     md = (tmp_path / "summary.md").read_text()
-    assert " / ".join(str(counts.get(k, 0)) for k in ("planned", "unreachable", "unknown", "excluded")) in md
+    keys = ("planned", "unreachable", "unreachable_within", "unknown", "excluded")
+    assert " / ".join(str(counts.get(k, 0)) for k in keys) in md
     data = SweepData(store)
     codes = {_outcome(st, data.verdicts.get((st.finger1, st.finger2))) for st in data.stats}
     assert _VERDICT_CODE["unreachable"] in codes  # drawn apart from "neither"
@@ -123,7 +125,8 @@ def test_proven_placements_skip_their_trials(swept):
         if pair not in skipped:
             assert all(r["iterations"] is not None for r in rows)
             continue
-        assert verdicts[pair]["verdict"] == "unreachable" and verdicts[pair]["found_by"] == "certificate"
+        assert verdicts[pair]["verdict"] in ("unreachable", "unreachable_within")
+        assert verdicts[pair]["found_by"] == "certificate"
         _space, goal, straight_goal = sweeper.model(pair)
         assert [r["trial"] for r in rows] == [0, 1]
         for r in rows:

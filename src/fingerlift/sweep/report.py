@@ -56,9 +56,10 @@ OUTCOMES = (
     ("planned by the certifier's witness only (every RRT trial failed)", "tab:cyan"),
     ("proven unreachable (certificate)", "darkred"),
     ("unknown (RRT and certifier gave up)", "gold"),
+    ("proven unreachable within a range of finger travel (bounded certificate)", "lightcoral"),
 )
 UNSWEPT_CODE = 10
-_VERDICT_CODE = {"certificate": 11, "unreachable": 12, "unknown": 13}
+_VERDICT_CODE = {"certificate": 11, "unreachable": 12, "unknown": 13, "unreachable_within": 14}
 _EXCLUDED_CODE = {"no-lift-off": 5, "isolated-start": 6, "support": 7, "contact": 8, "error": 9}
 
 
@@ -201,7 +202,8 @@ def plot_placements(data: SweepData, path: Path) -> Path:
     _draw_outline(ax2, data, data.node_share(), "share of the node's placements graspable\nby planning")
     s = data.summary
     verdicts = (f"\nverdicts: {s.verdicts.get('planned', 0)} planned, {s.verdicts.get('unreachable', 0)} proven "
-                f"unreachable, {s.verdicts.get('unknown', 0)} unknown" if s.verdicts else "")
+                f"unreachable, {s.verdicts.get('unreachable_within', 0)} within a range, "
+                f"{s.verdicts.get('unknown', 0)} unknown" if s.verdicts else "")
     ax2.set_title(f"{s.name}: of {s.candidates} placements, graspable\nby planning {s.by_planning}, "
                   f"by straight squeeze {s.by_straight}{verdicts}", fontsize=10)
     fig.tight_layout()
@@ -283,8 +285,9 @@ def summary_markdown(data: SweepData) -> str:
         *[(f"excluded: {rule}", n) for rule, n in sorted(s.excluded.items())],
         ("swept placements (complete)", f"{s.swept} ({s.complete})"),
         ("not swept yet", len(data.unswept)),
-        *([("verdicts: planned / proven unreachable / unknown / excluded",
-            " / ".join(str(s.verdicts.get(k, 0)) for k in ("planned", "unreachable", "unknown", "excluded"))),
+        *([("verdicts: planned / proven unreachable / unreachable within a range / unknown / excluded",
+            " / ".join(str(s.verdicts.get(k, 0))
+                       for k in ("planned", "unreachable", "unreachable_within", "unknown", "excluded"))),
            ("planned by the certifier's witness only", s.verdicts.get("certificate_only", 0))] if s.verdicts else []),
         (f"graspable by planning (any of {T} trials)", s.by_planning),
         ("graspable by straight squeeze (best lift-off it reaches)", s.by_straight),

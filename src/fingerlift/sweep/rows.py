@@ -90,7 +90,9 @@ class VerdictRow(NamedTuple):
     """One row of the ``verdicts`` table: the final word on placement (``finger1``, ``finger2``).
 
     ``verdict`` is 'planned' (some trial planned it, or the certifier found a witness path),
-    'unreachable' (proven: no path exists inside the certifier's box, docs/certificates.md),
+    'unreachable' (proven: no valid lift-off state can be reached from rest, however far the
+    fingers move, docs/certificates.md), 'unreachable_within' (proven only for paths along which
+    the fingers stay within the range in mm that ``detail`` states),
     'unknown' (no trial planned it and the certifier did not decide) or 'excluded';
     ``found_by`` is 'straight', 'rrt', 'certificate', or for 'excluded' the exclusion rule.
     """

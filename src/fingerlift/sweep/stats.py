@@ -149,10 +149,12 @@ class SweepSummary:
                    if self.exact_checked else ""))
 
     def verdict_text(self) -> str:
-        """The verdict counts: planned (by the certifier only), proven unreachable, unknown, excluded."""
+        """The verdict counts: planned (by the certifier only), proven unreachable, proven unreachable
+        within a range of finger travel, unknown, excluded."""
         v = self.verdicts
         return (f"{v.get('planned', 0)} planned ({v.get('certificate_only', 0)} by the certifier only), "
-                f"{v.get('unreachable', 0)} proven unreachable, {v.get('unknown', 0)} unknown, "
+                f"{v.get('unreachable', 0)} proven unreachable, {v.get('unreachable_within', 0)} proven unreachable "
+                f"within a range, {v.get('unknown', 0)} unknown, "
                 f"{v.get('excluded', 0)} excluded")
 
 

@@ -12,7 +12,14 @@ from functools import lru_cache
 import numpy as np
 
 from ..errors import FingerliftError
-from ..hollow.certify import UNREACHABLE, Certifier, CertifyOptions, not_certifiable_reason, placement_verdict
+from ..hollow.certify import (
+    UNREACHABLE,
+    UNREACHABLE_WITHIN,
+    Certifier,
+    CertifyOptions,
+    not_certifiable_reason,
+    placement_verdict,
+)
 from ..hollow.cspace import HollowCSpace, PreparedRing
 from ..hollow.goal import least_work_goal, straight_squeeze_goal
 from ..hollow.margins import path_min_margin, start_is_isolated
@@ -73,7 +80,8 @@ class HollowSweeper:
         In displacement coordinates the samples lie in the box of centre q_goal / 2 and half-width
         ``sample_scale`` |q_goal|, so |q_i| <= (1/2 + sample_scale) |q_goal|; in force coordinates
         they come from a box of forces cut to |q_i| <= 2 ``sample_scale`` |q_goal| (both lie inside
-        R = 3 with the default 1.5).
+        R = 3 with the default 1.5). An ``unreachable_within`` verdict is proven for a box at least
+        that large (the box only grows), so it applies too.
         """
         if not_certifiable_reason(self.scenario) is not None:
             return False
@@ -133,7 +141,7 @@ class HollowSweeper:
         if start_is_isolated(space):
             return [], Exclusion(*pair, "isolated-start", "every finger motion from rest pushes a force out of its "
                                  "narrowed friction cone at once: no path leaves the resting state")
-        if self.prepass_applies() and self._prepass(pair) == UNREACHABLE:
+        if self.prepass_applies() and self._prepass(pair) in (UNREACHABLE, UNREACHABLE_WITHIN):
             return self._skipped_trials(pair, trials, goal, straight_goal), None
         margins: dict = {}  # trials often find the same path (always [0, goal] when straight)
         first = self._trial(pair, 0, space, (goal, straight_goal), margins)
