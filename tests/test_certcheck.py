@@ -9,7 +9,7 @@ from functools import cache
 
 import numpy as np
 import pytest
-from conftest import EXAMPLES
+from conftest import EXAMPLES, hollow_dict
 
 import fingerlift as fl
 from fingerlift.certcheck import check, check_file, digest
@@ -17,13 +17,18 @@ from fingerlift.cli import main
 from fingerlift.hollow.certify import Certifier, CertifyOptions, certify, certify_scenario
 from fingerlift.hollow.cspace import HollowCSpace
 
-PAIR = (7, 15)  # a placement of the shipped ellipse with no path to any valid lift-off state
-OTHER = (8, 15)  # another one, for swapping certificates
+PAIR = (22, 25)  # a placement of a 36-node ellipse with no path to any valid lift-off state
+OTHER = (27, 33)  # another one, for swapping certificates
 BUDGET = CertifyOptions(max_seconds=np.inf)
 
 
+@cache
+def ring():
+    return fl.Scenario.from_dict(hollow_dict(object={"nodes": 36}))
+
+
 def scenario(pair):
-    sc = fl.load_scenario(EXAMPLES / "ellipse_hollow.toml")
+    sc = ring()
     pts = sc.outline
     return sc.replace(grasp={"fingers": [pts[pair[0]].tolist(), pts[pair[1]].tolist()]})
 
@@ -53,7 +58,7 @@ def refused(d, reason):
 def test_accepts_the_certifier_certificate():
     ok, msg = check(data())
     assert ok, msg
-    assert "however far the fingers move" in msg and "[7, 15]" in msg  # the checker's own claim
+    assert "however far the fingers move" in msg and "[22, 25]" in msg  # the checker's own claim
 
 
 def scale(d, key, factor):
@@ -71,7 +76,7 @@ STALE = {
     "C2 x (1 + 1e-9)": lambda d: scale(d, "C2", 1 + 1e-9),
     "J x (1 + 1e-3)": lambda d: scale(d, "J", 1 + 1e-3),
     "E": lambda d: d["scenario"]["material"].update(young=2 * d["scenario"]["material"]["young"]),
-    "a finger": lambda d: d["placement"].update(fingers=[8, 15]),
+    "a finger": lambda d: d["placement"].update(fingers=[21, 25]),
     "the scenario text": lambda d: d["scenario"].update(name="another ring"),
     "a cell": lambda d: d["kept"].__setitem__(0, [d["kept"][0][0], *d["kept"][1][1:]]),
     "the digest": lambda d: d.update(digest="0" * 64),
@@ -92,6 +97,27 @@ def test_refuses_another_placements_certificate():
     d, mine = data(OTHER), data()
     d["scenario"], d["placement"] = mine["scenario"], mine["placement"]
     refused(d, "digest mismatch")
+    refused(redigest(d), "model.C1 is not the scenario's")  # what the checker derives from the ring
+
+
+def test_refuses_a_forged_certificate_for_a_placement_the_project_plans():
+    """This certificate, relabelled as the shipped example's own placement (which plans straight)."""
+    sc = ring()  # its own fingers plan with a straight squeeze
+    assert certify_scenario(sc)[0].verdict == "reachable"
+    d = data()
+    d["scenario"] = sc.to_dict()
+    d["placement"]["fingers"] = list(sc.finger_nodes)
+    refused(redigest(d), "model.C1 is not the scenario's")
+    d["model"], d["nodes"] = _model_of(sc), sc.outline.tolist()  # its own model as well
+    ok, msg = check(redigest(d))
+    assert not ok and ("not proven invalid" in msg or "the start's group" in msg), msg
+
+
+def _model_of(sc):
+    from fingerlift.hollow.certify import reduced_model
+
+    m = reduced_model(HollowCSpace.of(sc))
+    return {k: np.asarray(v).tolist() if not isinstance(v, float) else v for k, v in m.items()}
 
 
 # -- edits with the digest recomputed: refused by what the checker derives itself --------------
@@ -109,6 +135,21 @@ def _goal_away(d):
 
 
 SEMANTIC = {
+    "C1 x (1 + 1e-3)": (lambda d: scale(d, "C1", 1 + 1e-3), "model.C1 is not the scenario's"),
+    "L x (1 + 1e-3)": (lambda d: scale(d, "L", 1 + 1e-3), "model.L is not the scenario's"),
+    "C2 x (1 + 1e-3)": (lambda d: scale(d, "C2", 1 + 1e-3), "model.C2 is not the scenario's"),
+    "J x (1 + 1e-3)": (lambda d: scale(d, "J", 1 + 1e-3), "model.J is not the scenario's"),
+    "E": (lambda d: d["scenario"]["material"].update(young=2 * d["scenario"]["material"]["young"]),
+          "model.C1 is not the scenario's"),
+    "the wall": (lambda d: d["scenario"]["object"].update(wall=1.1 * d["scenario"]["object"]["wall"]),
+                 "is not the scenario's"),
+    "a node x (1 + 1e-3)": (lambda d: d["nodes"][9].__setitem__(1, d["nodes"][9][1] * (1 + 1e-3)),
+                            "is not the scenario's"),
+    "a finger": (lambda d: d["placement"].update(fingers=[21, 25]), "finger 1 is not the node nearest"),
+    "the finger points": (lambda d: d["scenario"]["grasp"].update(fingers=[d["nodes"][20], d["nodes"][25]]),
+                          "finger 1 is not the node nearest"),
+    "a support": (lambda d: d["placement"].update(supports=[d["placement"]["supports"][0], 3]),
+                  "does not rest on its two supports"),
     "mu": (lambda d: d["scenario"]["grasp"].update(mu=0.7), "grasp.mu is not the model's mu"),
     "kappa": (lambda d: d["scenario"]["grasp"].update(kappa=0.8), "grasp.kappa is not the model's kappa"),
     "model mu": (lambda d: d["model"].update(mu=0.7), "grasp.mu is not the model's mu"),
@@ -121,11 +162,10 @@ SEMANTIC = {
     "half_width": (lambda d: d.update(half_width=d["half_width"] / 10), "half_width is smaller"),
     "the goal outside the box": (_goal_away, "half_width is smaller"),
     "a negative support force at rest": (lambda d: d["model"].update(J=[-d["model"]["J"][0], d["model"]["J"][1]]),
-                                         "the start is not valid"),
-    "n x (1 + 1e-9)": (lambda d: scale(d, "n", 1 + 1e-9), "model.scale[0] is not"),
-    "a cone scale": (lambda d: d["model"].update(scale=[d["model"]["scale"][0] * (1 + 1e-6), d["model"]["scale"][1]]),
-                     "model.scale[0] is not"),
-    "the weight": (lambda d: d["model"].update(weight=2 * d["model"]["weight"]), "model.scale[0] is not"),
+                                         "model.J is not the scenario's"),
+    "n x (1 + 1e-3)": (lambda d: scale(d, "n", 1 + 1e-3), "model.n is not the scenario's"),
+    "the weight": (lambda d: d["model"].update(weight=2 * d["model"]["weight"]), "model.weight is not"),
+    "the density": (lambda d: d["scenario"]["material"].update(density=2000.0), "model.J is not the scenario's"),
     "a missing cell": (lambda d: d["removed"].pop(len(d["removed"]) // 2), "a cell is missing"),
     "an overlapping cell": (lambda d: d["kept"].append([d["kept"][0][0] + 1, *(2 * x for x in d["kept"][0][1:])]),
                             "lies inside cell"),
@@ -141,7 +181,8 @@ SEMANTIC = {
     "a 3-D object": (lambda d: d["scenario"]["object"].update(kind="solid3d"), "object kind 'solid3d'"),
     "another table model": (lambda d: d.update(table="glued"), "not certifiable: table model 'glued'"),
     "no scenario": (lambda d: d.update(scenario=None), "no scenario"),
-    "a finger on a support": (lambda d: d["placement"].update(fingers=[119, 15]), "four distinct nodes"),
+    "a finger on a support": (lambda d: d["placement"].update(fingers=[d["placement"]["supports"][0], 25]),
+                              "four distinct nodes"),
     "an outside proof in a global claim": (lambda d: d["removed"][0].__setitem__(slice(4, 7), [-1, 0, 1]),
                                            "proves nothing for a global claim"),
     "the start's group joined to the line": (lambda d: (d["kept"].extend(c[:4] for c in d["removed"]),
@@ -214,7 +255,7 @@ def test_file_and_command_line(tmp_path):
 
 
 def test_independent_of_the_package():
-    """The checker imports only the standard library."""
+    """The checker imports only the standard library and python-flint (its balls)."""
     import ast
     import inspect
 
@@ -223,15 +264,15 @@ def test_independent_of_the_package():
     tree = ast.parse(inspect.getsource(cc))
     names = {a.name.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
     names |= {n.module.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.level == 0}
-    assert names <= {"json", "sys", "fractions", "hashlib", "__future__"}
+    assert names <= {"json", "sys", "fractions", "hashlib", "flint", "__future__"}
     assert not any(isinstance(n, ast.ImportFrom) and n.level > 0 for n in ast.walk(tree))
 
 
 def test_certify_command(tmp_path):
     path = tmp_path / "fail.toml"
     text = (EXAMPLES / "ellipse_hollow.toml").read_text()
-    sc = scenario(PAIR)
-    f1, f2 = sc.spec.grasp.fingers
+    pts = fl.load_scenario(EXAMPLES / "ellipse_hollow.toml").outline
+    f1, f2 = pts[7].tolist(), pts[15].tolist()  # the shipped ellipse's placement (7, 15): no path at all
     text = text.replace("fingers = [[-0.082, 0.057], [0.082, 0.057]]", f"fingers = [{list(f1)}, {list(f2)}]")
     path.write_text(text)
     assert main(["certify", str(path), "--out", str(tmp_path / "out"), "--max-seconds", "600"]) == 0

@@ -45,7 +45,6 @@ from fractions import Fraction as F
 
 FORMAT = "fingerlift-certificate/2"
 RTOL = 1e-9  # the documented tolerance of every scaled constraint
-SCALE_TOL = F(1, 10**12)  # how far the file's cone scales may be from 1 / (|n_i| W)
 VERDICTS = ("unreachable", "unreachable_within")
 
 
@@ -109,6 +108,105 @@ def _dot(a, b):
     return sum(x * y for x, y in zip(a, b))
 
 
+# -- the model, derived from the scenario (python-flint's arb balls) ----------------------------
+GRAVITY = 9.81  # m/s^2, along -y (the value fingerlift's model uses)
+PREC = 160  # bits of the balls
+
+
+def derive(scenario: dict, nodes, fingers, supports):
+    """The reduced model of a ring placement, derived from the scenario alone, in arb balls.
+
+    The ring (Section II): strain energy (E w h / 2) integral (eps^2 + h^2/12 zeta^2) ds, the
+    elongation constant per segment (K_e = (E w h / l_e) b b^T, b = (-t_e, t_e)) and the change
+    of turning angle lumped at each node over s_i = (l_{i-1} + l_i) / 2 (K_i = (E w h^3 / 12 / s_i)
+    b b^T, b = (n_1 / l_1, -n_2 / l_2 - n_1 / l_1, n_2 / l_2) on nodes i-1, i, i+1, n the
+    segments' left normals); gravity rho g w h times half of each adjacent segment. The rest
+    state u pins both supports' y and the first support's x (eq. 1); J are the pins' y
+    reactions. Condensing K onto the contact dofs c = (f1x, f1y, f2x, f2y, s1y, s2y) gives
+    C = K_cc - K_co K_oo^-1 K_oc (eq. 4), whose blocks are C1 (fingers) and C2 (supports), and
+    the response S = du/dPsi with the supports held; the normals at the fingers are
+    n_i = ROT90 (x_{i+1} - x_{i-1}) at rest and turn by L = ROT90 (S_{i+1} - S_{i-1}) (eq. 15).
+
+    Returns a dict of balls: C1 (4 x 4), C2 (2 x 4), J (2), n (2 x 2), L (4 x 4), weight.
+    """
+    from flint import arb, arb_mat, ctx
+
+    ctx.prec = PREC
+    obj, mat = scenario["object"], scenario["material"]
+    E, rho = arb(mat["young"]), arb(mat["density"])
+    h, w = arb(obj["wall"]), arb(obj["depth"])
+    X = [(arb(x), arb(y)) for x, y in nodes]
+    n = len(X)
+    d = [(X[(i + 1) % n][0] - X[i][0], X[(i + 1) % n][1] - X[i][1]) for i in range(n)]
+    ln = [(dx * dx + dy * dy).sqrt() for dx, dy in d]
+    t = [(dx / l, dy / l) for (dx, dy), l in zip(d, ln)]
+    nrm = [(-ty, tx) for tx, ty in t]  # ROT90 t: inward for a counter-clockwise ring
+    EA, EI = E * w * h, E * w * h * h * h / 12
+    K = [[arb(0)] * (2 * n) for _ in range(2 * n)]
+
+    def add(dofs, b, k):
+        for a, ba in zip(dofs, b):
+            for c, bc in zip(dofs, b):
+                K[a][c] += k * ba * bc
+
+    for i in range(n):
+        j = (i + 1) % n
+        add([2 * i, 2 * i + 1, 2 * j, 2 * j + 1], [-t[i][0], -t[i][1], t[i][0], t[i][1]], EA / ln[i])
+        p = (i - 1) % n
+        l1, n1, l2, n2 = ln[p], nrm[p], ln[i], nrm[i]
+        b = [n1[0] / l1, n1[1] / l1, -n2[0] / l2 - n1[0] / l1, -n2[1] / l2 - n1[1] / l1, n2[0] / l2, n2[1] / l2]
+        add([2 * p, 2 * p + 1, 2 * i, 2 * i + 1, 2 * j, 2 * j + 1], b, EI / ((l1 + l2) / 2))
+    G = [arb(0)] * (2 * n)
+    for i in range(n):
+        G[2 * i + 1] = -rho * arb(GRAVITY) * w * h * (ln[i] + ln[(i - 1) % n]) / 2
+    weight = -sum(G[1::2], arb(0))
+
+    def solve(free, rhs_cols):
+        A = arb_mat([[K[a][c] for c in free] for a in free])
+        B = arb_mat([[col[a] for col in rhs_cols] for a in free])
+        return A.solve(B)
+
+    s1, s2 = supports
+    f1, f2 = fingers
+    # the rest state (eq. 1)
+    pins = {2 * s1 + 1, 2 * s2 + 1, 2 * s1}
+    free = [a for a in range(2 * n) if a not in pins]
+    sol = solve(free, [G])
+    u = [arb(0)] * (2 * n)
+    for r, a in enumerate(free):
+        u[a] = sol[r, 0]
+    J = [sum((K[a][c] * u[c] for c in range(2 * n)), arb(0)) - G[a] for a in (2 * s1 + 1, 2 * s2 + 1)]
+    # condensation onto the contact dofs (eq. 4) and the response with the supports held
+    c = [2 * f1, 2 * f1 + 1, 2 * f2, 2 * f2 + 1, 2 * s1 + 1, 2 * s2 + 1]
+    o = [a for a in range(2 * n) if a not in set(c)]
+    Xoc = solve(o, [[K[a][cc] for a in range(2 * n)] for cc in c])  # K_oo^-1 K_oc
+    C = [[K[a][b] - sum((K[a][oo] * Xoc[r, k] for r, oo in enumerate(o)), arb(0)) for k, b in enumerate(c)] for a in c]
+    S = [[arb(0)] * 4 for _ in range(2 * n)]
+    for k in range(4):
+        S[c[k]][k] = arb(1)
+        for r, oo in enumerate(o):
+            S[oo][k] = -Xoc[r, k]
+    rot = lambda v: (-v[1], v[0])  # noqa: E731
+    normals, L = [], []
+    for f in (f1, f2):
+        a, b = (f + 1) % n, (f - 1) % n
+        normals.append(list(rot((X[a][0] + u[2 * a] - X[b][0] - u[2 * b], X[a][1] + u[2 * a + 1] - X[b][1] - u[2 * b + 1]))))
+        dx = [S[2 * a][k] - S[2 * b][k] for k in range(4)]
+        dy = [S[2 * a + 1][k] - S[2 * b + 1][k] for k in range(4)]
+        L += [[-x for x in dy], dx]  # ROT90 (dx, dy) = (-dy, dx)
+    return {"C1": [row[:4] for row in C[:4]], "C2": [row[:4] for row in C[4:]], "J": J, "n": normals, "L": L,
+            "weight": weight}
+
+
+def _rational(x):
+    """The exact rational value of an arb's midpoint, and an upper bound of its radius."""
+    mm, me = x.mid().man_exp()
+    rm, re = x.rad().man_exp()
+    mid = F(int(mm)) * (F(2) ** int(me))
+    rad = F(int(rm)) * (F(2) ** int(re))
+    return mid, rad
+
+
 # -- 0, 1: the binding and the model -----------------------------------------------------------
 def _binding(data):
     if not isinstance(data, dict) or data.get("format") != FORMAT:
@@ -150,46 +248,82 @@ def _binding(data):
 
 
 def _model(data):
-    """The eight constraints g_j(q) = q^T Q_j q + b_j . q + c_j in planning coordinates, exactly."""
-    m = data["model"]
-    C1, C2 = _matrix(m.get("C1"), "model.C1", 4, 4), _matrix(m.get("C2"), "model.C2", 2, 4)
-    J, n = _vector(m.get("J"), "model.J", 2), _matrix(m.get("n"), "model.n", 2, 2)
-    L, W = _matrix(m.get("L"), "model.L", 4, 4), _num(m.get("weight"), "model.weight")
-    k = _num(m.get("mu"), "model.mu") * _num(m.get("kappa"), "model.kappa")
-    scale = _vector(m.get("scale"), "model.scale", 2)
+    """The eight constraints g_j(q) = q^T Q_j q + b_j . q + c_j in planning coordinates, as balls
+    derived from the scenario (:func:`derive`), and the support rows C2 U, J."""
+    from flint import arb
+
+    sc, pl = data["scenario"], data["placement"]
+    nodes = data.get("nodes")
+    if not isinstance(nodes, list) or len(nodes) != pl["nodes"]:
+        raise Invalid("nodes: one (x, y) per ring node expected")
+    nodes = _matrix(nodes, "nodes", len(nodes), 2)
+    _geometry(sc, nodes, pl)
     U = _matrix(data.get("U"), "U", 4, 3)
     a = U[0][0]
     if not (a > 0 and U == [[a, 0, 0], [0, 1, 0], [-a, 0, 0], [0, 0, 1]]):
         raise Invalid("U does not span the complement of the fingers' common x translation")
-    if not W > 0 or not k > 0:
-        raise Invalid("the model's weight and kappa mu must be positive")
-    for i in range(2):  # s_i |n_i| W within 1e-12 of 1, squared to stay rational
-        t = scale[i] * scale[i] * (n[i][0] ** 2 + n[i][1] ** 2) * W * W
-        if not (1 - SCALE_TOL) ** 2 <= t <= (1 + SCALE_TOL) ** 2:
-            raise Invalid(f"model.scale[{i}] is not 1 / (|n_{i}| W)")
-    if any(j < 0 for j in J):
-        raise Invalid("the start is not valid: a support force at rest is negative")
-    # in q: f = C1 U q, a = n + L U q
-    CU = [[_dot(C1[r], [U[c][i] for c in range(4)]) for i in range(3)] for r in range(4)]
-    LU = [[_dot(L[r], [U[c][i] for c in range(4)]) for i in range(3)] for r in range(4)]
+    mdl = derive(sc, [[float(x), float(y)] for x, y in nodes], pl["fingers"], pl["supports"])
+    _agrees(data["model"], mdl)
+    k = arb(sc["grasp"]["mu"]) * arb(sc["grasp"]["kappa"])
+    W = mdl["weight"]
+    Ua = [[arb(x.numerator) / arb(x.denominator) for x in row] for row in U]  # exact: binary64 values
+    CU = [[sum((mdl["C1"][r][c] * Ua[c][i] for c in range(4)), arb(0)) for i in range(3)] for r in range(4)]
+    LU = [[sum((mdl["L"][r][c] * Ua[c][i] for c in range(4)), arb(0)) for i in range(3)] for r in range(4)]
     forms = []
     for i in range(2):
         fx, fy, lx, ly = CU[2 * i], CU[2 * i + 1], LU[2 * i], LU[2 * i + 1]
-        nx, ny = n[i]
+        nx, ny = mdl["n"][i]
 
         def prod(f, l, nb):  # f . q times (nb + l . q): quadratic part f l^T (symmetrized), linear nb f
             return [[(f[r] * l[c] + f[c] * l[r]) / 2 for c in range(3)] for r in range(3)], [nb * x for x in f]
 
         xx, yy, xy, yx = prod(fx, lx, nx), prod(fy, ly, ny), prod(fx, ly, ny), prod(fy, lx, nx)
-        dot = _add([(1, xx), (1, yy)])
-        crs = _add([(1, xy), (-1, yx)])
-        s = scale[i]
+        dot, crs = _add([(1, xx), (1, yy)]), _add([(1, xy), (-1, yx)])
+        s = 1 / ((nx * nx + ny * ny).sqrt() * W)  # the cone constraints over |n_i| W
         for combo in (_add([(k * s, dot), (-s, crs)]), _add([(k * s, dot), (s, crs)]), _add([(s, dot)])):
-            forms.append((combo[0], combo[1], F(0)))
-    C2U = [[_dot(C2[r], [U[c][i] for c in range(4)]) for i in range(3)] for r in range(2)]
+            forms.append((combo[0], combo[1], arb(0)))
+    C2U = [[sum((mdl["C2"][r][c] * Ua[c][i] for c in range(4)), arb(0)) for i in range(3)] for r in range(2)]
     for r in range(2):
-        forms.append(([[F(0)] * 3 for _ in range(3)], [x / W for x in C2U[r]], J[r] / W))
+        forms.append(([[arb(0)] * 3 for _ in range(3)], [x / W for x in C2U[r]], mdl["J"][r] / W))
+    J = mdl["J"]
+    if not all(j > 0 for j in J):
+        raise Invalid("the start is not valid: a support force at rest is not positive")
     return forms, C2U, J, a
+
+
+#: How far (relative to each family's largest entry) the certificate's model may be from the derived one.
+MODEL_RTOL = 1e-8
+
+
+def _agrees(model, derived):
+    """The certificate's model numbers (the certifier's floats) agree with the derivation."""
+    if not isinstance(model, dict):
+        raise BadInput("model: expected an object")
+    for key in ("C1", "C2", "J", "n", "L", "weight"):
+        ref = derived[key]
+        flat = lambda v: [y for x in v for y in flat(x)] if isinstance(v, list) else [v]  # noqa: E731
+        mine, theirs = [float(_rational(x)[0]) for x in flat(ref)], flat(model.get(key))
+        if len(theirs) != len(mine) or any(isinstance(x, bool) or not isinstance(x, (int, float)) for x in theirs):
+            raise BadInput(f"model.{key}: expected {len(mine)} numbers")
+        top = max(abs(x) for x in mine) or 1.0
+        if max(abs(x - y) for x, y in zip(mine, theirs)) > MODEL_RTOL * top:
+            raise Invalid(f"model.{key} is not the scenario's (derived from the ring, its material and the placement)")
+
+
+def _geometry(sc, nodes, pl):
+    """The nodes are the scenario's ring as placed: each finger point's nearest node is the
+    placement's finger, and the ring rests on the two supports (both at the lowest height)."""
+    size = max(max(x for x, _ in nodes) - min(x for x, _ in nodes), max(y for _, y in nodes) - min(y for _, y in nodes))
+    for k, (point, f) in enumerate(zip(sc["grasp"]["fingers"], pl["fingers"])):
+        px, py = (_num(v, "scenario grasp.fingers") for v in point)
+        dist = [(x - px) ** 2 + (y - py) ** 2 for x, y in nodes]
+        if dist[f] != min(dist):
+            raise Invalid(f"placement: finger {k + 1} is not the node nearest the scenario's finger point")
+    s1, s2 = pl["supports"]
+    low = min(nodes[s1][1], nodes[s2][1])
+    tol = size * F(1, 10**9)
+    if abs(nodes[s1][1] - nodes[s2][1]) > tol or any(y < low - tol for _, y in nodes):
+        raise Invalid("placement: the ring does not rest on its two supports (a node lies lower)")
 
 
 def _add(terms):
@@ -206,6 +340,23 @@ def _in_w(forms, P):
         QP = [[_dot(Q[r], [P[x][col] for x in range(3)]) for col in range(3)] for r in range(3)]
         Qw = [[sum(P[x][i] * QP[x][j] for x in range(3)) for j in range(3)] for i in range(3)]
         out.append((Qw, [sum(b[x] * P[x][i] for x in range(3)) for i in range(3)], c))
+    return out
+
+
+def _ball(x):
+    from flint import arb
+
+    return arb(x.numerator) / arb(x.denominator)
+
+
+def _enclose(forms):
+    """Balls to rationals: per form its midpoints (Q, b, c) and eps >= |g - g_mid| on |w_i| <= 1."""
+    out = []
+    for Q, b, c in forms:
+        Qr = [[_rational(x) for x in row] for row in Q]
+        br, cr = [_rational(x) for x in b], _rational(c)
+        eps = sum(r for row in Qr for _, r in row) + sum(r for _, r in br) + cr[1]
+        out.append(([[m for m, _ in row] for row in Qr], [m for m, _ in br], cr[0], eps))
     return out
 
 
@@ -253,9 +404,11 @@ def _contains(cell, w):
     return all(abs(x - c) <= h for x, c in zip(w, m))
 
 
-def _meets_line(cell, wc, d, beta):
-    """Whether the line wc + t d, t in [beta[0], beta[1]] (None: unbounded), meets the closed cell."""
+def _meets_line(cell, wc, d, beta, widen=0):
+    """Whether the line wc + t d, t in [beta[0], beta[1]] (None: unbounded), meets the closed cell
+    widened by ``widen``."""
     m, h = _box(cell)
+    h = h + widen
     lo, hi = beta
     for c, x, y in zip(m, wc, d):
         a, b = c - h - x, c + h - x
@@ -317,8 +470,7 @@ def _check(data) -> str:
     if sum(1 << 3 * (top - c[0]) for c in every) != 1 << 3 * top:
         raise Invalid("the cells do not tile the region (a cell is missing)")
     # 4. every removed cell is invalid on its closed box
-    wforms = _in_w(forms, P)
-    floor = -rtol * (1 + SCALE_TOL)
+    wforms = _enclose(_in_w(forms, [[_ball(x) for x in row] for row in P]))
     combined = {}
     for cell in removed:
         c1, c2, lam = cell[4:]
@@ -340,28 +492,34 @@ def _check(data) -> str:
             raise Invalid(f"removed cell {cell[:4]}: lambda {lam} is not in [0, 1]")
         key = (c1, c2, lam)
         if key not in combined:
-            (Qa, ba, ca), (Qb, bb, cb) = wforms[c1], wforms[c2]
+            (Qa, ba, ca, ea), (Qb, bb, cb, eb) = wforms[c1], wforms[c2]
             combined[key] = ([[lam * x + (1 - lam) * y for x, y in zip(ra, rb)] for ra, rb in zip(Qa, Qb)],
-                             [lam * x + (1 - lam) * y for x, y in zip(ba, bb)], lam * ca + (1 - lam) * cb)
-        if not upper_bound(*combined[key], m, h) < floor:
+                             [lam * x + (1 - lam) * y for x, y in zip(ba, bb)], lam * ca + (1 - lam) * cb,
+                             lam * ea + (1 - lam) * eb)
+        Qc, bc, cc, ec = combined[key]
+        if not upper_bound(Qc, bc, cc, m, h) + ec < -rtol:
             raise Invalid(f"removed cell {cell[:4]} is not proven invalid (constraints {c1}, {c2})")
-    # 5. the lift-off line: C2 U q + J = 0
-    r1, r2 = C2U
+    # 5. the lift-off line: C2 U q + J = 0, the midpoints' line and how far the true one can be
+    (r1, r2), (J1, J2) = ([[_rational(x)[0] for x in row] for row in C2U], [_rational(j)[0] for j in J])
     mq = _cross(r1, r2)
     m2 = _dot(mq, mq)
     if m2 == 0:
         raise Invalid("not certifiable: C2 is rank deficient, the lift-off states are no line")
-    qc = [-(J[0] * x + J[1] * y) / m2 for x, y in zip(_cross(r2, mq), _cross(mq, r1))]
+    qc = [-(J1 * x + J2 * y) / m2 for x, y in zip(_cross(r2, mq), _cross(mq, r1))]
+    reach = max(sum(abs(x) for x in row) for row in P)  # |q_i| <= reach on the region
+    delta = [sum(_rational(x)[1] for x in row) * reach + _rational(j)[1] for row, j in zip(C2U, J)]
+    shift = (delta[0] * max(abs(x) for x in _cross(r2, mq)) + delta[1] * max(abs(x) for x in _cross(mq, r1))) / m2
+    widen = shift * max(sum(abs(x) for x in row) for row in Pinv)  # in w
     wc, d = [_dot(row, qc) for row in Pinv], [_dot(row, mq) for row in Pinv]
     beta = (None, None)
-    if verdict == "unreachable_within":  # the line's part inside |q_i| <= half
+    if verdict == "unreachable_within":  # the line's part inside |q_i| <= half (widened by the shift)
         lo = hi = None
         for c, x in zip(qc, mq):
             if x == 0:
-                if abs(c) > half:
+                if abs(c) > half + shift:
                     lo, hi = F(1), F(-1)
                 continue
-            t1, t2 = sorted(((-half - c) / x, (half - c) / x))
+            t1, t2 = sorted(((-half - shift - c) / x, (half + shift - c) / x))
             lo, hi = (t1 if lo is None else max(lo, t1)), (t2 if hi is None else min(hi, t2))
         beta = (lo, hi)
     # 6. the start's group
@@ -373,7 +531,7 @@ def _check(data) -> str:
         cell = kept[n]
         if verdict == "unreachable" and (any(x == 0 or x == (1 << cell[0]) - 1 for x in cell[1:4])):
             raise Invalid(f"the start's group reaches the region's boundary (cell {cell[:4]})")
-        if _meets_line(cell, wc, d, beta):
+        if _meets_line(cell, wc, d, beta, widen):
             raise Invalid(f"the start's group meets the lift-off line (cell {cell[:4]}): a valid lift-off state "
                           "may be reachable")
     if data["table"] == "nodes":

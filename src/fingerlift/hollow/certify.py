@@ -70,6 +70,8 @@ BOX_GROWTH = 4.0
 
 _FULL, _MIXED, _REMOVED = 0, 1, 2
 _EPS = np.finfo(float).eps
+#: Relative allowance for the difference between the float model and the exact one (see _Forms).
+MODEL_ALLOWANCE = 1e-8
 # a cell's 8 children: offsets (0/1 per axis)
 _CHILD = np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)], dtype=np.int64)
 _PAIRS = np.array([(j, k) for j in range(8) for k in range(j + 1, 8)], dtype=np.int64)
@@ -160,6 +162,8 @@ class Certificate:
         The validated scenario (:meth:`fingerlift.scenario.Scenario.to_dict`) the placement is of.
     placement : dict
         ``fingers``, ``supports`` (node indices) and ``nodes`` (the ring's node count).
+    nodes : (n, 2) ndarray
+        The ring's nodes as placed on the table (m): what the checker derives the model from.
     table : str
         The table model (:data:`TABLE_MODELS`).
     heights : (m, 5) ndarray or None
@@ -183,6 +187,7 @@ class Certificate:
     placement: dict | None = None
     table: str = "supports"
     heights: np.ndarray | None = None
+    nodes: np.ndarray | None = None
     mechanics: str = "linear"
     full: np.ndarray | None = None  # (k,) bool: kept cells proven valid everywhere (not needed by the checker)
 
@@ -194,6 +199,7 @@ class Certificate:
             "verdict": self.verdict,
             "claim": claim_text(self.verdict, self.half_width, self.box),
             "scenario": self.scenario, "placement": self.placement,
+            "nodes": None if self.nodes is None else f(self.nodes),
             "model": {k: (f(v) if k not in ("mu", "kappa", "weight") else float(v)) for k, v in self.model.items()},
             "U": f(self.U), "P": f(self.P),
             "rtol": float(self.rtol), "box": float(self.box), "half_width": float(self.half_width),
@@ -327,7 +333,10 @@ class _Forms:
         self.off = np.abs(Qw).sum(axis=(1, 2)) - np.abs(self.diag).sum(axis=1)  # sum_{i != k} |Q_ik|
         # rounding of the bound's own evaluation: every term is at most the magnitude below (|w| <= 1)
         mag = np.abs(Qw).sum(axis=(1, 2)) + np.abs(bw).sum(axis=1) + np.abs(self.c)
-        self.allow = err + 64 * _EPS * mag
+        # the checker derives the model from the scenario itself, exactly; the float model this one
+        # is built from agrees with it to about 1e-10 of its size (the FEM solves' rounding): 1e-8 of
+        # every term more keeps the proofs valid for the exact model
+        self.allow = err + (64 * _EPS + MODEL_ALLOWANCE) * mag
 
     def parts(self, m: np.ndarray, h: np.ndarray):
         """g(m) (n, 8), h p (n, 8, 3), h^2 diag (n, 8, 3), h^2 off (n, 8) for centres m and half-widths h."""
@@ -1181,7 +1190,8 @@ def _certificate(cz: "Certifier", verdict: str, heights) -> Certificate:
     return Certificate(verdict, space.U.copy(), cz.P.copy(), reduced_model(space), float(space.rtol), float(cz.box),
                        float(cz.half), cz.q_goal.copy(), cells(kept), cells(rem), proofs,
                        scenario=cz.scenario, placement=placement, table=cz.table,
-                       heights=heights if cz.table == "nodes" else None, full=tree.status[kept] == _FULL)
+                       heights=heights if cz.table == "nodes" else None, nodes=np.asarray(space.nodes, float).copy(),
+                       full=tree.status[kept] == _FULL)
 
 
 # -- scenarios, sweeps ----------------------------------------------------------------------
