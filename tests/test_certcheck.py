@@ -280,3 +280,29 @@ def test_certify_command(tmp_path):
     assert summary["verdict"] == "unreachable"
     assert main(["check-certificate", str(tmp_path / "out" / "certificate.json")]) == 0
     assert main(["certify", str(path), "--out", str(tmp_path / "o2"), "--box", "-1"]) == 2
+
+
+def test_integer_bounds_are_the_rational_ones():
+    """IntForm.below decides as the exact rational bound does (away from its 2^E rounding), on random
+    forms and dyadic cells; and never says 'below' where the rational bound is not below."""
+    from fractions import Fraction as F
+
+    from fingerlift.certcheck import IntForm, upper_bound
+
+    rng = np.random.default_rng(11)
+    agree = 0
+    for _ in range(300):
+        Q = [[F(float(x)) for x in row] for row in rng.normal(size=(3, 3)) * 10.0 ** rng.integers(-6, 6)]
+        Q = [[(Q[i][k] + Q[k][i]) / 2 for k in range(3)] for i in range(3)]
+        b = [F(float(x)) for x in rng.normal(size=3)]
+        c = F(float(rng.normal()))
+        level = int(rng.integers(0, 30))
+        ijk = [int(x) for x in rng.integers(0, 1 << level, 3)]
+        h = F(1, 1 << level)
+        m = [-1 + (2 * x + 1) * h for x in ijk]
+        up = upper_bound(Q, b, c, m, h)
+        for limit in (up * (1 + F(1, 10**6)) + F(1, 10**6), up - abs(up) * F(1, 10**6) - F(1, 10**6)):
+            said = IntForm(Q, b, c, F(0), limit).below(level, ijk)
+            assert said == (up < limit)
+            agree += 1
+    assert agree == 600

@@ -110,7 +110,7 @@ def _dot(a, b):
 
 # -- the model, derived from the scenario (python-flint's arb balls) ----------------------------
 GRAVITY = 9.81  # m/s^2, along -y (the value fingerlift's model uses)
-PREC = 160  # bits of the balls
+PREC = 96  # bits of the balls
 
 
 def derive(scenario: dict, nodes, fingers, supports):
@@ -168,19 +168,23 @@ def derive(scenario: dict, nodes, fingers, supports):
 
     s1, s2 = supports
     f1, f2 = fingers
-    # the rest state (eq. 1)
-    pins = {2 * s1 + 1, 2 * s2 + 1, 2 * s1}
-    free = [a for a in range(2 * n) if a not in pins]
-    sol = solve(free, [G])
-    u = [arb(0)] * (2 * n)
-    for r, a in enumerate(free):
-        u[a] = sol[r, 0]
-    J = [sum((K[a][c] * u[c] for c in range(2 * n)), arb(0)) - G[a] for a in (2 * s1 + 1, 2 * s2 + 1)]
-    # condensation onto the contact dofs (eq. 4) and the response with the supports held
+    # condensation onto the contact dofs (eq. 4), gravity condensed with it: one solve
     c = [2 * f1, 2 * f1 + 1, 2 * f2, 2 * f2 + 1, 2 * s1 + 1, 2 * s2 + 1]
     o = [a for a in range(2 * n) if a not in set(c)]
-    Xoc = solve(o, [[K[a][cc] for a in range(2 * n)] for cc in c])  # K_oo^-1 K_oc
-    C = [[K[a][b] - sum((K[a][oo] * Xoc[r, k] for r, oo in enumerate(o)), arb(0)) for k, b in enumerate(c)] for a in c]
+    Y = solve(o, [[K[a][cc] for a in range(2 * n)] for cc in c] + [G])  # K_oo^-1 (K_oc, G_o)
+    Xoc = Y
+    C = [[K[a][b] - sum((K[a][oo] * Y[r, k] for r, oo in enumerate(o)), arb(0)) for k, b in enumerate(c)] for a in c]
+    Gc = [G[a] - sum((K[a][oo] * Y[r, 6] for r, oo in enumerate(o)), arb(0)) for a in c]
+    # the rest state (eq. 1): supports' y at 0; the fingers carry nothing, C1 u_f = G_f condensed.
+    # C1 is singular (translating the ring along x), so f1x is held at 0: another gauge of x than
+    # fingerlift's, which moves the ring rigidly and changes neither the normals nor J.
+    uf = [arb(0)] + list(_solve3([[C[r][k] for k in (1, 2, 3)] for r in (1, 2, 3)], [Gc[r] for r in (1, 2, 3)]))
+    u = [arb(0)] * (2 * n)
+    for k in range(4):
+        u[c[k]] = uf[k]
+    for r, oo in enumerate(o):
+        u[oo] = Y[r, 6] - sum((Y[r, k] * uf[k] for k in range(4)), arb(0))
+    J = [sum((K[a][cc] * u[cc] for cc in range(2 * n)), arb(0)) - G[a] for a in (2 * s1 + 1, 2 * s2 + 1)]
     S = [[arb(0)] * 4 for _ in range(2 * n)]
     for k in range(4):
         S[c[k]][k] = arb(1)
@@ -196,6 +200,17 @@ def derive(scenario: dict, nodes, fingers, supports):
         L += [[-x for x in dy], dx]  # ROT90 (dx, dy) = (-dy, dx)
     return {"C1": [row[:4] for row in C[:4]], "C2": [row[:4] for row in C[4:]], "J": J, "n": normals, "L": L,
             "weight": weight}
+
+
+def _solve3(A, y):
+    """x with A x = y, 3 x 3, by Cramer's rule (balls)."""
+    det = lambda M: (M[0][0] * (M[1][1] * M[2][2] - M[1][2] * M[2][1])  # noqa: E731
+                     - M[0][1] * (M[1][0] * M[2][2] - M[1][2] * M[2][0])
+                     + M[0][2] * (M[1][0] * M[2][1] - M[1][1] * M[2][0]))
+    D = det(A)
+    if D.contains(0):
+        raise Invalid("the fingers cannot hold the ring at rest (a singular reduced stiffness)")
+    return [det([[y[r] if k == col else A[r][k] for k in range(3)] for r in range(3)]) / D for col in range(3)]
 
 
 def _rational(x):
@@ -360,6 +375,47 @@ def _enclose(forms):
     return out
 
 
+class IntForm:
+    """A quadratic form w^T Q w + b . w + c (rationals, eps >= its error on |w_i| <= 1) held as
+    integers N 2^E (about 62 bits; the rounding, at most 13 halves of 2^E, joins eps), and the
+    test ``below``: its exact upper bound on a dyadic cell (:func:`upper_bound`) plus eps is
+    < ``limit``, in integer arithmetic.
+
+    For the cell of level L at integer position (i, j, k): w = M / 2^L with M_a = 2 i_a + 1 - 2^L
+    and h = 2^-L. Times 4^L / 2^E the bound is the integer-valued
+    sum_i M_i (Q M)_i + 2^L b . M + 4^L c + sum_i max_i + sum_{i != k} |Q_ik|, where max_i is
+    A + |P| with A = Q_ii, P = 2 (Q M)_i + 2^L b_i, unless A < 0 and |P| < -2 A: then
+    P^2 / (-4 A), rounded up.
+    """
+
+    def __init__(self, Q, b, c, eps, limit):
+        Q = [[(Q[i][k] + Q[k][i]) / 2 for k in range(3)] for i in range(3)]  # the same form, symmetric
+        top = max([abs(x) for row in Q for x in row] + [abs(x) for x in b] + [abs(c)])
+        e = (top.numerator.bit_length() - top.denominator.bit_length() - 62) if top else 0
+        unit = F(2) ** e
+        rnd = lambda x: round(x / unit)  # noqa: E731
+        self.Q = [[rnd(x) for x in row] for row in Q]
+        self.b, self.c = [rnd(x) for x in b], rnd(c)
+        self.off = sum(abs(self.Q[i][k]) for i in range(3) for k in range(3) if i != k)
+        t = (limit - eps - 13 * unit / 2) / unit  # the threshold in units of 2^E
+        self.tn, self.td = t.numerator, t.denominator
+
+    def below(self, level, ijk) -> bool:
+        Q, b = self.Q, self.b
+        s = 1 << level
+        M = [2 * x + 1 - s for x in ijk]
+        Qm = [Q[i][0] * M[0] + Q[i][1] * M[1] + Q[i][2] * M[2] for i in range(3)]
+        value = M[0] * Qm[0] + M[1] * Qm[1] + M[2] * Qm[2] + s * (b[0] * M[0] + b[1] * M[1] + b[2] * M[2]) \
+            + s * s * self.c + self.off
+        for i in range(3):
+            A, P = Q[i][i], 2 * Qm[i] + s * b[i]
+            if A < 0 and abs(P) < -2 * A:
+                value += -((P * P) // (4 * A))  # ceil(P^2 / (-4 A))
+            else:
+                value += A + abs(P)
+        return value * self.td < self.tn * s * s
+
+
 def upper_bound(Q, b, c, m, h):
     """An upper bound of w^T Q w + b . w + c over the cube |w - m|_inf <= h, exactly.
 
@@ -474,8 +530,8 @@ def _check(data) -> str:
     combined = {}
     for cell in removed:
         c1, c2, lam = cell[4:]
-        m, h = _box(cell)
         if c1 == -1:  # outside the box: sign (P w)_axis > half_width on the whole cell
+            m, h = _box(cell)
             if verdict != "unreachable_within":
                 raise Invalid(f"removed cell {cell[:4]}: 'outside the box' proves nothing for a global claim")
             if c2 not in (0, 1, 2) or isinstance(lam, bool) or lam not in (1, -1):
@@ -493,11 +549,10 @@ def _check(data) -> str:
         key = (c1, c2, lam)
         if key not in combined:
             (Qa, ba, ca, ea), (Qb, bb, cb, eb) = wforms[c1], wforms[c2]
-            combined[key] = ([[lam * x + (1 - lam) * y for x, y in zip(ra, rb)] for ra, rb in zip(Qa, Qb)],
-                             [lam * x + (1 - lam) * y for x, y in zip(ba, bb)], lam * ca + (1 - lam) * cb,
-                             lam * ea + (1 - lam) * eb)
-        Qc, bc, cc, ec = combined[key]
-        if not upper_bound(Qc, bc, cc, m, h) + ec < -rtol:
+            combined[key] = IntForm([[lam * x + (1 - lam) * y for x, y in zip(ra, rb)] for ra, rb in zip(Qa, Qb)],
+                                    [lam * x + (1 - lam) * y for x, y in zip(ba, bb)], lam * ca + (1 - lam) * cb,
+                                    lam * ea + (1 - lam) * eb, -rtol)
+        if not combined[key].below(cell[0], cell[1:4]):
             raise Invalid(f"removed cell {cell[:4]} is not proven invalid (constraints {c1}, {c2})")
     # 5. the lift-off line: C2 U q + J = 0, the midpoints' line and how far the true one can be
     (r1, r2), (J1, J2) = ([[_rational(x)[0] for x in row] for row in C2U], [_rational(j)[0] for j in J])
