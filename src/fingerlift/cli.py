@@ -8,6 +8,7 @@ internal error (a bug: please report it with the ``--debug`` traceback); 130 int
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -175,10 +176,23 @@ def certify(scenario: Path = typer.Argument(..., help="scenario TOML file"),
 
 
 @app.command("check-certificate")
-def check_certificate(file: Path = typer.Argument(..., help="certificate.json written by `fingerlift certify`")):
-    """Re-check a certificate in exact rational arithmetic (exit 0 valid, 1 invalid, 2 bad input)."""
+def check_certificate(file: Path = typer.Argument(..., help="certificate.json, or a sweep store (.sqlite)"),
+                      sample: int = typer.Option(None, "--sample", help="store: re-check this many proven verdicts")):
+    """Re-check a certificate, or a sweep store's proven verdicts (exit 0 valid, 1 invalid, 2 bad input)."""
     from .certcheck import check_file
 
+    is_store = False
+    with contextlib.suppress(OSError), file.open("rb") as fh:
+        is_store = fh.read(16) == b"SQLite format 3\x00"
+    if file.is_file() and is_store:
+        from .sweep.certificates import check_store
+
+        if sample is not None and sample < 1:
+            raise ScenarioError(f"must be an integer >= 1 (got {sample})", key="--sample")
+        rc, lines = check_store(file, sample)
+        for line in lines:
+            typer.echo(line)
+        raise typer.Exit(rc)
     rc, message = check_file(file)
     typer.echo(message, err=rc == 2)
     raise typer.Exit(rc)

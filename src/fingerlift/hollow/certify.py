@@ -92,6 +92,9 @@ class CertifyOptions:
         Where the start's valid set reaches the box's boundary, the box grows by
         :data:`BOX_GROWTH` up to this half-width (a multiple of |q_goal|); beyond it the verdict
         is at best ``unreachable_within``.
+    grow_cells : int
+        Budget of the larger boxes: once a bounded proof stands, at most this many more cells
+        (count) are spent looking for a proof in larger boxes; then the bounded proof is final.
     max_cells : int
         Budget: cells created (count, over every box), the search stops with ``unknown`` beyond it.
     max_seconds : float
@@ -108,6 +111,7 @@ class CertifyOptions:
 
     box: float = 3.0
     max_box: float = 48.0
+    grow_cells: int = 16_384
     max_cells: int = 200_000
     max_seconds: float = 20.0
     start_level: int = 2
@@ -893,6 +897,7 @@ class Certifier:
         self.within: Verdict | None = None  # the widest unreachable_within proven so far
         self.lift_witness: str | None = None  # a witness path to a valid lift-off state beyond the box
         self.tree = None
+        self.last: Verdict | None = None  # the verdict of the last run
         self.spent_cells = 0  # cells of the boxes left behind
         t0 = time.perf_counter()
         self.goal = least_work_goal(space) if goal is None else goal
@@ -965,6 +970,7 @@ class Certifier:
         """Search on until a final verdict, ``max_cells`` cells (default: the options') or the options'
         ``max_seconds`` (counted over all runs). A final verdict is returned again unchanged."""
         if self.verdict is not None or self.tree is None:
+            self.last = self.verdict
             return self._stamp(self.verdict)
         t0 = time.perf_counter()
         try:
@@ -973,6 +979,7 @@ class Certifier:
             self.seconds += time.perf_counter() - t0
         if v.final:
             self.verdict = v
+        self.last = v
         return self._stamp(v)
 
     def _stamp(self, v: Verdict) -> Verdict:
@@ -1046,6 +1053,11 @@ class Certifier:
                 return self._exhausted(f"budget exhausted: {self.cells} cells (max_cells {max_cells})")
             if spent + time.perf_counter() - t0 > opts.max_seconds:
                 return self._exhausted(f"budget exhausted: {opts.max_seconds:g} s")
+            if self.within is not None and self.cells + 8 * len(can) > self.within_cells + opts.grow_cells:
+                w = self.within
+                w.reason += (f"; in a box of {self.box:g} |q_goal| the search did not decide within "
+                             f"{opts.grow_cells} more cells")
+                return w
             tree.split(can)
 
     def _proof(self) -> Verdict | None:
@@ -1072,6 +1084,7 @@ class Certifier:
             f"state while the fingers stay within {within_mm:.4g} mm of rest ({self.half / size:.2g} ring sizes, "
             f"{self.box:g} |q_goal|; displacements of that size are where the linear model's small-displacement "
             f"assumption fails)", certificate=cert, within_mm=within_mm)
+        self.within_cells = self.cells
         if self.lift_witness is not None:  # a valid lift-off state is reachable farther: a larger box cannot help
             self.within.reason += f"; farther, {self.lift_witness}"
             return self.within

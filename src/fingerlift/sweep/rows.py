@@ -121,6 +121,8 @@ class BatchResult:
     rows: tuple[TrialRow, ...]
     exclusions: tuple[Exclusion, ...]
     verdicts: tuple[VerdictRow, ...] = ()
+    #: (finger1, finger2, zlib-compressed certificate JSON) of each 'unreachable' or 'unreachable_within' verdict
+    certificates: tuple[tuple[int, int, bytes], ...] = ()
 
 
 def canonical_json(data) -> str:

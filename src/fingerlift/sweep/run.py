@@ -110,7 +110,7 @@ def run_sweep(scenario: Scenario, store: str | Path, options: SweepOptions = Swe
         t0 = time.perf_counter()
         with _progress(progress, len(todo)) as advance:
             for batch in iter_results(scenario, todo, options.trials, workers, client, batch_size):
-                write_batch(conn, batch.rows, batch.exclusions, batch.verdicts)
+                write_batch(conn, batch.rows, batch.exclusions, batch.verdicts, batch.certificates)
                 advance(len(batch.pairs))
         if exact_check:
             fill_exact_column(conn, scenario, workers)

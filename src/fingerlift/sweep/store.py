@@ -56,6 +56,7 @@ CREATE TABLE IF NOT EXISTS excluded ({_KEY}, rule TEXT NOT NULL, reason TEXT NOT
     UNIQUE (finger1, finger2));
 CREATE TABLE IF NOT EXISTS verdicts ({_KEY}, verdict TEXT NOT NULL, found_by TEXT NOT NULL, detail TEXT NOT NULL,
     exact_ok INTEGER, UNIQUE (finger1, finger2));
+CREATE TABLE IF NOT EXISTS certificates ({_KEY}, data BLOB NOT NULL, UNIQUE (finger1, finger2));
 """
 
 
@@ -224,8 +225,9 @@ def finished_pairs(conn: sqlite3.Connection, trials: int) -> set[tuple[int, int]
 
 
 def write_batch(conn: sqlite3.Connection, rows: Iterable[TrialRow], exclusions: Iterable[Exclusion],
-                verdicts: Iterable[VerdictRow] = ()) -> None:
-    """Insert one batch in one transaction; rows already present are left as they are."""
+                verdicts: Iterable[VerdictRow] = (), certificates: Iterable[tuple] = ()) -> None:
+    """Insert one batch in one transaction; rows already present are left as they are.
+    ``certificates``: (finger1, finger2, zlib-compressed certificate JSON) of the proven verdicts."""
     marks = ", ".join("?" * len(TrialRow._fields))
     with _transaction(conn):
         conn.executemany(f"INSERT OR IGNORE INTO results ({', '.join(TrialRow._fields)}) VALUES ({marks})", list(rows))
@@ -233,6 +235,8 @@ def write_batch(conn: sqlite3.Connection, rows: Iterable[TrialRow], exclusions: 
                          list(exclusions))
         conn.executemany("INSERT OR IGNORE INTO verdicts (finger1, finger2, verdict, found_by, detail) "
                          "VALUES (?, ?, ?, ?, ?)", list(verdicts))
+        conn.executemany("INSERT OR IGNORE INTO certificates (finger1, finger2, data) VALUES (?, ?, ?)",
+                         list(certificates))
 
 
 SQLITE_HEADER = b"SQLite format 3\x00"

@@ -12,6 +12,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..errors import FingerliftError
+from .certificates import compress_certificate
 from ..hollow.certify import (
     UNREACHABLE,
     UNREACHABLE_WITHIN,
@@ -90,6 +91,17 @@ class HollowSweeper:
         reach = 2.0 * scale if planner.coordinates == "force" else 0.5 + scale
         return reach <= self.CERTIFY_OPTIONS.box
 
+    def placement_dict(self, pair: tuple[int, int]) -> dict:
+        """The placement's scenario as a dictionary, the fingers on the nodes of ``pair`` (what its
+        certificate binds; :func:`placement_scenario` without validating it again per pair)."""
+        data = self.scenario.to_dict()
+        pts = self.scenario.finger_outline
+        data["grasp"]["fingers"] = [pts[pair[0]].tolist(), pts[pair[1]].tolist()]
+        return data
+
+    #: The compressed certificate of the last proven verdict (run_batch stores it), or None.
+    last_certificate: bytes | None = None
+
     def certifier(self, pair: tuple[int, int]) -> "Certifier":
         """The certifier of a placement (kept for the last placement, so that the pre-pass's search
         is continued by :meth:`verdict`)."""
@@ -97,7 +109,7 @@ class HollowSweeper:
         if last is not None and last[0] == pair:
             return last[1]
         space, goal, _ = self.model(pair)
-        self._certifier = (pair, Certifier(space, goal, self.CERTIFY_OPTIONS))
+        self._certifier = (pair, Certifier(space, goal, self.CERTIFY_OPTIONS, scenario=self.placement_dict(pair)))
         return self._certifier[1]
 
     def model(self, pair: tuple[int, int]):
@@ -125,8 +137,12 @@ class HollowSweeper:
             return VerdictRow(*pair, "unknown", "certificate", why)
         space, goal, _ = self.model(pair)
         certifier = None if planned else self.certifier(pair)
-        return VerdictRow(*pair, *placement_verdict(space, goal, planned, bool(rows and rows[0].straight),
-                                                    self.CERTIFY_OPTIONS, certifier))
+        row = VerdictRow(*pair, *placement_verdict(space, goal, planned, bool(rows and rows[0].straight),
+                                                   self.CERTIFY_OPTIONS, certifier))
+        last = None if certifier is None else certifier.last
+        if row.verdict in (UNREACHABLE, UNREACHABLE_WITHIN) and last is not None and last.certificate is not None:
+            self.last_certificate = compress_certificate(last.certificate)  # kept in the store's certificates table
+        return row
 
     def placement(self, pair: tuple[int, int], trials: int) -> tuple[list[TrialRow], Exclusion | None]:
         """All trials of one placement, or the reason it cannot hold the object."""
@@ -322,18 +338,21 @@ def _sweeper(scenario_json: str):
 def run_batch(task: SweepTask) -> BatchResult:
     """Worker entry point: plan every placement of a batch (picklable for processes and Dask)."""
     sweeper = _sweeper(task.scenario_json)
-    rows, exclusions, verdicts = [], [], []
+    rows, exclusions, verdicts, certificates = [], [], [], []
     for pair in task.pairs:
         pair = tuple(pair)
+        sweeper.last_certificate = None
         try:
             r, ex = sweeper.placement(pair, task.trials)
         except NUMERICAL_ERRORS as exc:  # deterministic: a rerun would fail alike
             r, ex = [], Exclusion(*pair, "error", f"{exc.__class__.__name__}: {exc}")
         try:
             verdicts.append(sweeper.verdict(pair, r, ex))
+            if getattr(sweeper, "last_certificate", None) is not None:
+                certificates.append((*pair, sweeper.last_certificate))
         except NUMERICAL_ERRORS as exc:
             verdicts.append(VerdictRow(*pair, "unknown", "certificate", f"{exc.__class__.__name__}: {exc}"))
         rows.extend(r)
         if ex is not None:
             exclusions.append(ex)
-    return BatchResult(task.pairs, tuple(rows), tuple(exclusions), tuple(verdicts))
+    return BatchResult(task.pairs, tuple(rows), tuple(exclusions), tuple(verdicts), tuple(certificates))
