@@ -210,21 +210,36 @@ def test_refuses_a_certificate_without_its_scenario():
     refused(v.certificate.to_json(), "no scenario")
 
 
-def test_table_model_nodes_is_checked():
-    """Under the 'nodes' table model the certificate carries the heights, and the checker proves them
-    >= 0 on the start's group; a height pushed below the table is refused."""
+def test_table_model_nodes():
+    """Under the 'nodes' table model the certifier proves nothing here: the node beside a support
+    sinks below the table on the start's cells (the two table models differ there), so 'unknown'
+    with the reason."""
     sc = scenario(PAIR)
     bound = sc.to_dict()
     bound["mechanics"]["table"] = "nodes"
     v = Certifier(HollowCSpace.of(sc), None, BUDGET, bound, table="nodes").run()
-    if v.verdict == "unknown":  # the two table models differ on the start's cells: refused with the reason
-        assert v.reason.startswith("not certifiable: under the 'nodes' table model")
-        return
-    d = json.loads(json.dumps(v.certificate.to_json()))
-    ok, msg = check(d)
+    assert v.verdict == "unknown" and v.reason.startswith("not certifiable: under the 'nodes' table model node")
+    with pytest.raises(ValueError):
+        Certifier(HollowCSpace.of(sc), None, BUDGET, bound, table="glued")
+
+
+def test_the_checker_proves_the_nodes_heights():
+    """A 'nodes' certificate: heights that stay above the table on the start's group are accepted,
+    one that dips below is refused, and a missing row is refused."""
+    d = data()
+    d["table"] = "nodes"
+    d["scenario"]["mechanics"]["table"] = "nodes"
+    sup = d["placement"]["supports"]
+    rows = [[k, 0.01, 0.0, 0.0, 0.0] for k in range(d["placement"]["nodes"]) if k not in sup]
+    d["heights"] = rows
+    d["claim"] = data()["claim"]
+    ok, msg = check(redigest(d))
     assert ok and "nodes table model" in msg, msg
-    d["heights"][0][1] = -1.0
+    d["heights"] = [list(r) for r in rows]
+    d["heights"][3][2] = -1.0  # dips 1 m per m of q_0: below the table somewhere near rest
     refused(redigest(d), "may reach below the table")
+    d["heights"] = rows[1:]
+    refused(redigest(d), "one row per node")
 
 
 def test_file_and_command_line(tmp_path):

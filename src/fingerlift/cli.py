@@ -157,7 +157,7 @@ def report(store: Path = typer.Argument(..., help="SQLite store written by `fing
 @app.command()
 def certify(scenario: Path = typer.Argument(..., help="scenario TOML file"),
             out: Path = typer.Option(..., "--out", help="output directory for certificate.json and summary.json"),
-            box: float = typer.Option(3.0, help="half-width of the proven box, in |q_goal|"),
+            box: float = typer.Option(3.0, help="half-width of the first box, in |q_goal| (it grows where needed)"),
             max_cells: int = typer.Option(200_000, "--max-cells", help="budget: cells"),
             max_seconds: float = typer.Option(20.0, "--max-seconds", help="budget: seconds")):
     """Decide whether the placement's goal is reachable; write the certificate (exit 0 decided, 1 unknown)."""

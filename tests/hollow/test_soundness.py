@@ -24,7 +24,7 @@ from conftest import EXAMPLES, hollow_dict
 
 import fingerlift as fl
 from fingerlift.certcheck import check
-from fingerlift.hollow.certify import REACHABLE, UNREACHABLE, CertifyOptions, certify
+from fingerlift.hollow.certify import REACHABLE, UNREACHABLE, UNREACHABLE_WITHIN, CertifyOptions, certify
 from fingerlift.hollow.cspace import HollowCSpace, PreparedRing
 from fingerlift.hollow.goal import least_work_goal
 from fingerlift.hollow.motion import check_segment
@@ -80,6 +80,13 @@ def random_placements(name: str, count: int, rng: np.random.Generator):
     return out
 
 
+def bound(name: str, pair) -> dict:
+    """The ring's scenario with the fingers on ``pair`` (what a certificate binds)."""
+    sc = ring(name)[0]
+    pts = sc.outline
+    return sc.replace(grasp={"fingers": [pts[pair[0]].tolist(), pts[pair[1]].tolist()]}).to_dict()
+
+
 def assert_exact_path(space, goal, path, what):
     assert np.array_equal(path[0], np.zeros(4)), what
     assert np.array_equal(path[-1], goal.psi), what
@@ -113,17 +120,18 @@ def test_rrt_successes_are_never_certified_unreachable(name):
     rng = np.random.default_rng(entropy)
     placements = random_placements(name, PER_RING, rng)
     assert len(placements) >= 0.8 * PER_RING, (name, entropy)
-    tally = {"placements": len(placements), REACHABLE: 0, UNREACHABLE: 0, "unknown": 0,
+    tally = {"placements": len(placements), REACHABLE: 0, UNREACHABLE: 0, UNREACHABLE_WITHIN: 0, "unknown": 0,
              "rrt displacement": 0, "rrt force": 0, "force only": 0, "displacement only": 0,
              "budget 20,000": 0}
     for pair, space, goal in placements:
         what = (name, pair, f"placement seed {entropy}")
-        v = certify(space, goal, CertifyOptions(max_seconds=10.0))
+        v = certify(space, goal, CertifyOptions(max_seconds=10.0), bound(name, pair))
         tally[v.verdict] += 1
+        proof = v.verdict in (UNREACHABLE, UNREACHABLE_WITHIN)  # either covers the RRT's box
         if v.verdict == REACHABLE:
             assert_exact_path(space, goal, v.path, what)
         runs = OTHER_RUNS
-        if v.verdict == UNREACHABLE:
+        if proof:
             runs = UNREACHABLE_RUNS + ([LONG_RUN] if tally[UNREACHABLE] % LONG_EVERY == 1 else [])
             tally["budget 20,000"] += len(runs) > len(UNREACHABLE_RUNS)
         solved = rrt_solves(name, space, goal, runs, what)
@@ -131,8 +139,8 @@ def test_rrt_successes_are_never_certified_unreachable(name):
             tally[f"rrt {c}"] += solved[c]
         tally["force only"] += solved["force"] and not solved["displacement"]
         tally["displacement only"] += solved["displacement"] and not solved["force"]
-        if v.verdict == UNREACHABLE:
+        if proof:
             assert not any(solved.values()), what
             assert check(json.loads(json.dumps(v.certificate.to_json())))[0], what
     print(f"\n{name}: {tally} (placement seed {entropy})")
-    assert tally["rrt displacement"] > 0 and tally[UNREACHABLE] > 0  # the test can fail
+    assert tally["rrt displacement"] > 0 and tally[UNREACHABLE] + tally[UNREACHABLE_WITHIN] > 0  # can fail
