@@ -11,12 +11,20 @@ the 3-D planning coordinates q, Psi = U q.
 
 * ``reachable`` with a polyline from rest to the goal whose every segment passes the exact
   segment test :func:`~fingerlift.hollow.motion.check_segment`;
-* ``unreachable`` with a :class:`Certificate`: a tiling of a box around rest by cells, every
-  removed cell proven invalid on the whole closed cell, and the kept cells around the start and
-  around the goal in groups that do not touch. Then no continuous path of valid states from rest
-  to the goal stays inside the box (|q_i| <= R |q_goal|, R = 3 by default: it contains the
-  planner's sampling box, so no seed and no budget can succeed);
-* ``unknown`` when the budget (cells, seconds) runs out first.
+* ``unreachable`` with a :class:`Certificate`: a tiling of a region around rest by cells, every
+  removed cell proven invalid on the whole closed cell, and the start's group of kept cells
+  touching neither the region's boundary nor the lift-off line (both support forces zero,
+  eq. 19). Then no continuous path of valid states from rest reaches any valid lift-off state,
+  however far the fingers move;
+* ``unreachable_within`` with a :class:`Certificate` of the bounded claim: the start's group,
+  inside the box |q_i| <= R |q_goal|, meets no point of the line there; no path along which the
+  fingers stay within ``within_mm`` of rest reaches a valid lift-off state (the box grows by
+  :data:`BOX_GROWTH` where the start's valid set reaches its boundary, up to ``max_box``);
+* ``unknown`` when the budget (cells, seconds) runs out first, or when a witness reaches a valid
+  lift-off state other than the goal.
+
+Certificates are bound to their scenario (the validated dict, the placement, the ring's nodes, a
+digest) and re-checked by :mod:`fingerlift.certcheck`, which derives the model itself.
 
 Method (docs/certificates.md has the soundness argument step by step):
 
@@ -29,12 +37,14 @@ Method (docs/certificates.md has the soundness argument step by step):
    p = 2 Q m + b; each coordinate's part a_i u_i^2 + p_i u_i is bounded exactly on [-1, 1] and
    the cross terms by |Q_ik| h^2. A cell is removed when some g_j is < -rtol on the whole cell
    (upper bound plus rounding allowance), or when a convex combination
-   lambda g_j + (1 - lambda) g_k is (then no point of the cell satisfies both), or when it lies
-   outside the box. A cell is *full* when every lower bound is >= -rtol (all of it valid), else
-   *mixed*.
+   lambda g_j + (1 - lambda) g_k is (then no point of the cell satisfies both); for the bounded
+   claim also when it lies outside the box. A cell is *full* when every lower bound is >= -rtol
+   (all of it valid), else *mixed*. The allowance includes 1e-8 of every term for the float
+   model's difference from the exact one the checker derives.
 3. Connectivity: kept cells touching at a face, an edge or a corner are neighbours. The cheapest
-   chains of kept cells from the start's cells to the goal's cells (fewest mixed cells) are
-   found; their mixed cells are split in eight; repeat. No chain: unreachable.
+   chains of kept cells from the start's cells to the targets (cells the lift-off line may meet;
+   for the global claim also the region's boundary cells; fewest mixed cells) are found; their
+   mixed cells are split in eight; repeat. No chain: a proof.
 4. Witnesses: whenever the cells have tripled, a roadmap over the kept cells (each cell's most
    interior valid point, joined to its neighbours' by the exact segment test, rest and the goal
    to every point they see) is searched for a path; found: reachable. Before any cell, the
