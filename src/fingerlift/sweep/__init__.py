@@ -46,16 +46,22 @@ Exclusion rule (pairs that cannot hold the object; table ``excluded``)
 Verdicts (table ``verdicts``, one row per placement)
     'excluded' with the rule; 'planned' when a trial planned it (``found_by`` 'straight' or
     'rrt'); otherwise the certifier decides (:func:`fingerlift.hollow.certify.placement_verdict`):
-    'planned' by a witness path, 'unreachable' with a proof (docs/certificates.md) or 'unknown'
-    (``found_by`` 'certificate'). A placement planned in any trial is never 'unreachable'.
+    'planned' by a witness path, 'unreachable' with a proof that no valid lift-off state can be
+    reached at all (docs/certificates.md), 'unreachable_within' with the bounded proof (no valid
+    lift-off state while the fingers stay within the range in mm that ``detail`` states) or
+    'unknown' (``found_by`` 'certificate'). A placement planned in any trial is never
+    'unreachable' nor 'unreachable_within'. Each proof's certificate is kept, compressed, in the
+    table ``certificates`` (:mod:`~fingerlift.sweep.certificates`; ``fingerlift
+    check-certificate STORE.sqlite`` re-checks them).
     With ``fingerlift sweep --exact-check`` (linear sweeps of rings) the nullable column
     ``exact_ok`` says whether a planned placement's plan survives the exact-mechanics check
     (plan.json's ``nonlinear.ok``; :mod:`~fingerlift.sweep.exact_column`); NULL otherwise.
 
     Proven-impossible placements cost no trial: under the linear model each placement that is
     not excluded first goes to the certifier with a small budget of cells
-    (``HollowSweeper.PREPASS_CELLS``); when that proves it unreachable, no trial can plan (the
-    planner never leaves the proven box), so the trials are not run and their rows record
+    (``HollowSweeper.PREPASS_CELLS``); when that proves it unreachable (or unreachable within a
+    box that holds the planner's), no trial can plan (the planner never leaves that box), so the
+    trials are not run and their rows record
     ``planned`` 0, ``straight`` 0, ``iterations`` NULL and ``seconds`` 0. Otherwise the trials
     run, and if all fail the same search continues up to the full budget. The search is
     deterministic and counted in cells, not seconds, so the verdicts, and which trials are
