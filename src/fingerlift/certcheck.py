@@ -142,12 +142,13 @@ def derive(scenario: dict, nodes, fingers, supports):
     t = [(dx / l, dy / l) for (dx, dy), l in zip(d, ln)]
     nrm = [(-ty, tx) for tx, ty in t]  # ROT90 t: inward for a counter-clockwise ring
     EA, EI = E * w * h, E * w * h * h * h / 12
-    K = [[arb(0)] * (2 * n) for _ in range(2 * n)]
+    K = [{} for _ in range(2 * n)]  # sparse rows: dof -> {dof: ball}
 
     def add(dofs, b, k):
         for a, ba in zip(dofs, b):
+            row = K[a]
             for c, bc in zip(dofs, b):
-                K[a][c] += k * ba * bc
+                row[c] = row.get(c, 0) + k * ba * bc
 
     for i in range(n):
         j = (i + 1) % n
@@ -161,20 +162,26 @@ def derive(scenario: dict, nodes, fingers, supports):
         G[2 * i + 1] = -rho * arb(GRAVITY) * w * h * (ln[i] + ln[(i - 1) % n]) / 2
     weight = -sum(G[1::2], arb(0))
 
-    def solve(free, rhs_cols):
-        A = arb_mat([[K[a][c] for c in free] for a in free])
-        B = arb_mat([[col[a] for col in rhs_cols] for a in free])
-        return A.solve(B)
+    def solve(free, rhs_cols):  # a dense ball solve (preconditioned: its enclosure stays tight)
+        at = {d: r for r, d in enumerate(free)}
+        A = arb_mat(len(free), len(free))
+        for r, a in enumerate(free):
+            for cc, v in K[a].items():
+                if cc in at:
+                    A[r, at[cc]] = v
+        X = A.solve(arb_mat([[col[a] for col in rhs_cols] for a in free]))
+        return [[X[r, k] for k in range(len(rhs_cols))] for r in range(len(free))]
 
     s1, s2 = supports
     f1, f2 = fingers
     # condensation onto the contact dofs (eq. 4), gravity condensed with it: one solve
     c = [2 * f1, 2 * f1 + 1, 2 * f2, 2 * f2 + 1, 2 * s1 + 1, 2 * s2 + 1]
     o = [a for a in range(2 * n) if a not in set(c)]
-    Y = solve(o, [[K[a][cc] for a in range(2 * n)] for cc in c] + [G])  # K_oo^-1 (K_oc, G_o)
-    Xoc = Y
-    C = [[K[a][b] - sum((K[a][oo] * Y[r, k] for r, oo in enumerate(o)), arb(0)) for k, b in enumerate(c)] for a in c]
-    Gc = [G[a] - sum((K[a][oo] * Y[r, 6] for r, oo in enumerate(o)), arb(0)) for a in c]
+    Y = solve(o, [[K[a].get(cc, 0) for a in range(2 * n)] for cc in c] + [G])  # K_oo^-1 (K_oc, G_o)
+    at = {oo: r for r, oo in enumerate(o)}
+    C = [[K[a].get(b, arb(0)) - sum((v * Y[at[oo]][k] for oo, v in K[a].items() if oo in at), arb(0))
+          for k, b in enumerate(c)] for a in c]
+    Gc = [G[a] - sum((v * Y[at[oo]][6] for oo, v in K[a].items() if oo in at), arb(0)) for a in c]
     # the rest state (eq. 1): supports' y at 0; the fingers carry nothing, C1 u_f = G_f condensed.
     # C1 is singular (translating the ring along x), so f1x is held at 0: another gauge of x than
     # fingerlift's, which moves the ring rigidly and changes neither the normals nor J.
@@ -183,13 +190,13 @@ def derive(scenario: dict, nodes, fingers, supports):
     for k in range(4):
         u[c[k]] = uf[k]
     for r, oo in enumerate(o):
-        u[oo] = Y[r, 6] - sum((Y[r, k] * uf[k] for k in range(4)), arb(0))
-    J = [sum((K[a][cc] * u[cc] for cc in range(2 * n)), arb(0)) - G[a] for a in (2 * s1 + 1, 2 * s2 + 1)]
+        u[oo] = Y[r][6] - sum((Y[r][k] * uf[k] for k in range(4)), arb(0))
+    J = [sum((v * u[cc] for cc, v in K[a].items()), arb(0)) - G[a] for a in (2 * s1 + 1, 2 * s2 + 1)]
     S = [[arb(0)] * 4 for _ in range(2 * n)]
     for k in range(4):
         S[c[k]][k] = arb(1)
         for r, oo in enumerate(o):
-            S[oo][k] = -Xoc[r, k]
+            S[oo][k] = -Y[r][k]
     rot = lambda v: (-v[1], v[0])  # noqa: E731
     normals, L = [], []
     for f in (f1, f2):
