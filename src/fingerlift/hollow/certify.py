@@ -347,10 +347,18 @@ class _Forms:
         self.off = np.abs(Qw).sum(axis=(1, 2)) - np.abs(self.diag).sum(axis=1)  # sum_{i != k} |Q_ik|
         # rounding of the bound's own evaluation: every term is at most the magnitude below (|w| <= 1)
         mag = np.abs(Qw).sum(axis=(1, 2)) + np.abs(bw).sum(axis=1) + np.abs(self.c)
+        self.allow = err + 64 * _EPS * mag
         # the checker derives the model from the scenario itself, exactly; the float model this one
         # is built from agrees with it to about 1e-10 of its size (the FEM solves' rounding): 1e-8 of
-        # every term more keeps the proofs valid for the exact model
-        self.allow = err + (64 * _EPS + MODEL_ALLOWANCE) * mag
+        # every term's size on the cell more keeps the proofs valid for the exact model
+        self.sizes = (np.abs(Qw).sum(axis=(1, 2)), np.abs(bw).sum(axis=1), np.abs(self.c))
+
+    def cell_allow(self, m: np.ndarray, h: np.ndarray) -> np.ndarray:
+        """The rounding allowance (n, 8) of each constraint on cells: the forms' own rounding and
+        MODEL_ALLOWANCE of the size its terms can reach there (|w_i| <= max |m_i| + h)."""
+        r = (np.abs(m).max(axis=1) + h)[:, None]
+        sq, sb, sc = self.sizes
+        return self.allow[None] + MODEL_ALLOWANCE * (sq[None] * r * r + sb[None] * r + sc[None])
 
     def parts(self, m: np.ndarray, h: np.ndarray):
         """g(m) (n, 8), h p (n, 8, 3), h^2 diag (n, 8, 3), h^2 off (n, 8) for centres m and half-widths h."""
@@ -390,22 +398,23 @@ class _Forms:
             return status, proofs
         g, p, a, off = self.parts(m, h)
         lo, up = self.bounds(g, p, a, off)
-        floor = -self.rtol - self.allow[None]
+        allow = self.cell_allow(m, h)
+        floor = -self.rtol - allow
         dead = up < floor  # (n, 8)
         single = dead.any(axis=1)
         j = np.argmax(dead, axis=1)
         proofs[single] = np.column_stack([j, j, np.ones(n)])[single]
         status[single] = _REMOVED
-        sure = lo >= -self.rtol + self.allow[None]
+        sure = lo >= -self.rtol + allow
         self.cone_full = ~single & sure[:, :6].all(axis=1)  # the six cone constraints hold on the whole cell
         full = ~single & sure.all(axis=1)
         status[full] = _FULL
         rest = np.flatnonzero(~single & ~full)
         if len(rest):
-            self._combinations(rest, g, p, a, off, lo, up, status, proofs)
+            self._combinations(rest, g, p, a, off, lo, up, status, proofs, allow)
         return status, proofs
 
-    def _combinations(self, rest, g, p, a, off, lo, up, status, proofs):
+    def _combinations(self, rest, g, p, a, off, lo, up, status, proofs, allow_cells):
         """Try lambda g_j + (1 - lambda) g_k < -rtol on the whole cell for pairs that both may fail."""
         r = self.rtol
         cand = lo[rest] < -r  # (m, 8): constraints not surely satisfied
@@ -443,7 +452,8 @@ class _Forms:
             # cross terms: |lambda Q_j + (1 - lambda) Q_k|_ik <= lambda |Q_j|_ik + (1 - lambda) |Q_k|_ik
             offc = x * offf[tj] + y * offf[tk]
             upc = self.upper(gx, pc, ac, offc)
-            allow = x * self.allow[j[t]] + y * self.allow[k[t]] + 64 * _EPS * (
+            ct = cells[t]
+            allow = x * allow_cells[ct, j[t]] + y * allow_cells[ct, k[t]] + 64 * _EPS * (
                 np.abs(gx) + np.abs(pc).sum(-1) + np.abs(ac).sum(-1) + offc)
             ok[t, L] = upc + allow < -r
         hit = ok.any(axis=1)
