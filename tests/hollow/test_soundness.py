@@ -16,6 +16,7 @@ The placements are drawn with a fresh seed every run; it is printed (and named i
 from __future__ import annotations
 
 import json
+import zlib
 from functools import cache
 
 import numpy as np
@@ -144,3 +145,27 @@ def test_rrt_successes_are_never_certified_unreachable(name):
             assert check(json.loads(json.dumps(v.certificate.to_json())))[0], what
     print(f"\n{name}: {tally} (placement seed {entropy})")
     assert tally["rrt displacement"] > 0 and tally[UNREACHABLE] + tally[UNREACHABLE_WITHIN] > 0  # can fail
+
+
+@pytest.mark.parametrize("name", ["ellipse-36", "flat-32", "round-40", "ellipse-example"])
+def test_globally_unreachable_placements_resist_every_documented_option(name):
+    """An 'unreachable' placement (no valid lift-off state at all) is planned neither by the RRT with
+    force coordinates, sample_scale 10 and 30,000 iterations (two seeds), nor by the certifier with
+    a box ten times larger; its certificate checks."""
+    rng = np.random.default_rng(zlib.crc32(name.encode()))
+    proven = 0
+    for pair, space, goal in random_placements(name, 30, rng):
+        if proven == 3:
+            break
+        v = certify(space, goal, CertifyOptions(max_seconds=np.inf, max_cells=30_000), bound(name, pair))
+        if v.verdict != UNREACHABLE:
+            continue
+        proven += 1
+        assert check(json.loads(json.dumps(v.certificate.to_json())))[0], (name, pair)
+        opts = ring(name)[0].spec.planner.model_copy(
+            update={"max_iterations": 30_000, "coordinates": "force", "sample_scale": 10.0})
+        for seed in (0, 1):
+            assert not plan_path(space, goal.psi, opts, np.random.default_rng(seed)).success, (name, pair, seed)
+        big = certify(space, goal, CertifyOptions(max_seconds=np.inf, max_cells=60_000, box=30.0, max_box=30.0))
+        assert big.verdict != REACHABLE and not big.reason.startswith("not unreachable"), (name, pair, big.reason)
+    assert proven  # the test can fail
