@@ -351,7 +351,7 @@ class _Forms:
         # the checker derives the model from the scenario itself, exactly; the float model this one
         # is built from agrees with it to about 1e-10 of its size (the FEM solves' rounding): 1e-8 of
         # every term's size on the cell more keeps the proofs valid for the exact model
-        self.sizes = (np.abs(Qw).sum(axis=(1, 2)), np.abs(bw).sum(axis=1), np.abs(self.c))
+        self.sizes = (np.abs(Qw).sum(axis=(1, 2)), np.abs(bw).sum(axis=1), np.abs(self.c))  # see term_sizes
 
     def cell_allow(self, m: np.ndarray, h: np.ndarray) -> np.ndarray:
         """The rounding allowance (n, 8) of each constraint on cells: the forms' own rounding and
@@ -963,6 +963,7 @@ class Certifier:
         Q, b, c = space.quadratic_forms
         self.T = U @ self.P
         forms = _Forms(*transformed_forms(Q, b, self.T, c), space.rtol)
+        forms.sizes = term_sizes(space, self.T)
         psi_c, v2 = space.lift_off_line
         forms.line = (np.linalg.solve(self.P, U.T @ psi_c), np.linalg.solve(self.P, U.T @ v2))
         forms.line_slack = 1e-8 * (1.0 + np.abs(forms.line[0]).max())
@@ -1118,6 +1119,30 @@ class Certifier:
             self.verdict = None
             return self.within
         return None
+
+
+def term_sizes(space, T: np.ndarray):
+    """Upper bounds of the size of every constraint's terms in w (Psi = T w), from the sizes of
+    its ingredients: per constraint (sq, sb, sc) with |quadratic part| <= sq |w|_inf^2, |linear
+    part| <= sb |w|_inf, |constant| <= sc.
+
+    Each of the float model's numbers (C1, L, n, C2, J) is off the exact model by a fraction of
+    its family's largest entry (about 1e-10: the FEM solves' rounding); a cone constraint sums
+    four products f_a a_b weighted by at most (k, k, 1, 1), so its terms are at most
+    (2 k + 2) s_i max|C1| max|L| (quadratic) and (2 k + 2) s_i max|C1| max|n| (linear) per unit
+    Psi, and the supports' max|C2| / W and |J| / W. The allowance MODEL_ALLOWANCE of these (not of
+    the constraint's own coefficients, which may cancel) covers the model's error.
+    """
+    c1, l4, nn = np.abs(space.C1).max(), np.abs(space.L).max(), np.abs(space.n).max()
+    scale, k = 1.0 / (space.normal_scale * space.weight), space.k
+    t1 = np.abs(T).sum()  # |Psi|_1 <= t1 |w|_inf, summed over every component
+    sq, sb, sc = np.zeros(8), np.zeros(8), np.zeros(8)
+    for i in range(2):
+        sq[3 * i:3 * i + 3] = (2 * k + 2) * scale[i] * c1 * l4 * 16 * t1 * t1
+        sb[3 * i:3 * i + 3] = (2 * k + 2) * scale[i] * c1 * nn * 4 * t1
+    sb[6:] = np.abs(space.C2).max() / space.weight * 4 * t1
+    sc[6:] = np.abs(space.J) / space.weight
+    return sq, sb, sc
 
 
 def _cube_beta(qc: np.ndarray, mq: np.ndarray, r: float) -> tuple[float, float]:
