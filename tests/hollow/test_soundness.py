@@ -16,6 +16,7 @@ The placements are drawn with a fresh seed every run; it is printed (and named i
 from __future__ import annotations
 
 import json
+import zlib
 from functools import cache
 
 import numpy as np
@@ -24,7 +25,7 @@ from conftest import EXAMPLES, hollow_dict
 
 import fingerlift as fl
 from fingerlift.certcheck import check
-from fingerlift.hollow.certify import REACHABLE, UNREACHABLE, CertifyOptions, certify
+from fingerlift.hollow.certify import REACHABLE, UNREACHABLE, UNREACHABLE_WITHIN, CertifyOptions, certify
 from fingerlift.hollow.cspace import HollowCSpace, PreparedRing
 from fingerlift.hollow.goal import least_work_goal
 from fingerlift.hollow.motion import check_segment
@@ -80,6 +81,13 @@ def random_placements(name: str, count: int, rng: np.random.Generator):
     return out
 
 
+def bound(name: str, pair) -> dict:
+    """The ring's scenario with the fingers on ``pair`` (what a certificate binds)."""
+    sc = ring(name)[0]
+    pts = sc.outline
+    return sc.replace(grasp={"fingers": [pts[pair[0]].tolist(), pts[pair[1]].tolist()]}).to_dict()
+
+
 def assert_exact_path(space, goal, path, what):
     assert np.array_equal(path[0], np.zeros(4)), what
     assert np.array_equal(path[-1], goal.psi), what
@@ -113,17 +121,18 @@ def test_rrt_successes_are_never_certified_unreachable(name):
     rng = np.random.default_rng(entropy)
     placements = random_placements(name, PER_RING, rng)
     assert len(placements) >= 0.8 * PER_RING, (name, entropy)
-    tally = {"placements": len(placements), REACHABLE: 0, UNREACHABLE: 0, "unknown": 0,
+    tally = {"placements": len(placements), REACHABLE: 0, UNREACHABLE: 0, UNREACHABLE_WITHIN: 0, "unknown": 0,
              "rrt displacement": 0, "rrt force": 0, "force only": 0, "displacement only": 0,
              "budget 20,000": 0}
     for pair, space, goal in placements:
         what = (name, pair, f"placement seed {entropy}")
-        v = certify(space, goal, CertifyOptions(max_seconds=10.0))
+        v = certify(space, goal, CertifyOptions(max_seconds=10.0), bound(name, pair))
         tally[v.verdict] += 1
+        proof = v.verdict in (UNREACHABLE, UNREACHABLE_WITHIN)  # either covers the RRT's box
         if v.verdict == REACHABLE:
             assert_exact_path(space, goal, v.path, what)
         runs = OTHER_RUNS
-        if v.verdict == UNREACHABLE:
+        if proof:
             runs = UNREACHABLE_RUNS + ([LONG_RUN] if tally[UNREACHABLE] % LONG_EVERY == 1 else [])
             tally["budget 20,000"] += len(runs) > len(UNREACHABLE_RUNS)
         solved = rrt_solves(name, space, goal, runs, what)
@@ -131,8 +140,32 @@ def test_rrt_successes_are_never_certified_unreachable(name):
             tally[f"rrt {c}"] += solved[c]
         tally["force only"] += solved["force"] and not solved["displacement"]
         tally["displacement only"] += solved["displacement"] and not solved["force"]
-        if v.verdict == UNREACHABLE:
+        if proof:
             assert not any(solved.values()), what
             assert check(json.loads(json.dumps(v.certificate.to_json())))[0], what
     print(f"\n{name}: {tally} (placement seed {entropy})")
-    assert tally["rrt displacement"] > 0 and tally[UNREACHABLE] > 0  # the test can fail
+    assert tally["rrt displacement"] > 0 and tally[UNREACHABLE] + tally[UNREACHABLE_WITHIN] > 0  # can fail
+
+
+@pytest.mark.parametrize("name", ["ellipse-36", "flat-32", "round-40", "ellipse-example"])
+def test_globally_unreachable_placements_resist_every_documented_option(name):
+    """An 'unreachable' placement (no valid lift-off state at all) is planned neither by the RRT with
+    force coordinates, sample_scale 10 and 30,000 iterations (two seeds), nor by the certifier with
+    a box ten times larger; its certificate checks."""
+    rng = np.random.default_rng(zlib.crc32(name.encode()))
+    proven = 0
+    for pair, space, goal in random_placements(name, 30, rng):
+        if proven == 3:
+            break
+        v = certify(space, goal, CertifyOptions(max_seconds=np.inf, max_cells=30_000), bound(name, pair))
+        if v.verdict != UNREACHABLE:
+            continue
+        proven += 1
+        assert check(json.loads(json.dumps(v.certificate.to_json())))[0], (name, pair)
+        opts = ring(name)[0].spec.planner.model_copy(
+            update={"max_iterations": 30_000, "coordinates": "force", "sample_scale": 10.0})
+        for seed in (0, 1):
+            assert not plan_path(space, goal.psi, opts, np.random.default_rng(seed)).success, (name, pair, seed)
+        big = certify(space, goal, CertifyOptions(max_seconds=np.inf, max_cells=60_000, box=30.0, max_box=30.0))
+        assert big.verdict != REACHABLE and not big.reason.startswith("not unreachable"), (name, pair, big.reason)
+    assert proven  # the test can fail

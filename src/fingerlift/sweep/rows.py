@@ -90,7 +90,9 @@ class VerdictRow(NamedTuple):
     """One row of the ``verdicts`` table: the final word on placement (``finger1``, ``finger2``).
 
     ``verdict`` is 'planned' (some trial planned it, or the certifier found a witness path),
-    'unreachable' (proven: no path exists inside the certifier's box, docs/certificates.md),
+    'unreachable' (proven: no valid lift-off state can be reached from rest, however far the
+    fingers move, docs/certificates.md), 'unreachable_within' (proven only for paths along which
+    the fingers stay within the range in mm that ``detail`` states),
     'unknown' (no trial planned it and the certifier did not decide) or 'excluded';
     ``found_by`` is 'straight', 'rrt', 'certificate', or for 'excluded' the exclusion rule.
     """
@@ -119,6 +121,8 @@ class BatchResult:
     rows: tuple[TrialRow, ...]
     exclusions: tuple[Exclusion, ...]
     verdicts: tuple[VerdictRow, ...] = ()
+    #: (finger1, finger2, zlib-compressed certificate JSON) of each 'unreachable' or 'unreachable_within' verdict
+    certificates: tuple[tuple[int, int, bytes], ...] = ()
 
 
 def canonical_json(data) -> str:
