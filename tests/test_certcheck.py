@@ -223,6 +223,20 @@ def test_table_model_nodes():
         Certifier(HollowCSpace.of(sc), None, BUDGET, bound, table="glued")
 
 
+def test_the_scenario_table_model_reaches_the_certifier():
+    """``[mechanics] table = "nodes"`` is handed down: certify_scenario (and so ``fingerlift
+    certify``) and a failed plan run the certifier under the scenario's table model, which here
+    cannot prove the placement (a node sinks below the table on the start's cells)."""
+    sc = scenario(PAIR).replace(mechanics={"table": "nodes"}, planner={"max_iterations": 200})
+    v, _, _ = certify_scenario(sc, BUDGET)
+    assert v.verdict == "unknown" and "under the 'nodes' table model node" in v.reason
+    plan = fl.plan(sc, seed=1)
+    assert not plan.feasible and plan.certificate is not None
+    assert plan.certificate.verdict == "unknown"
+    assert "certifier: unknown (not certifiable: under the 'nodes' table model" in plan.reason
+    assert plan.to_json()["certificate"]["verdict"] == "unknown"
+
+
 def test_the_checker_proves_the_nodes_heights():
     """A 'nodes' certificate: heights that stay above the table on the start's group are accepted,
     one that dips below is refused, and a missing row is refused."""

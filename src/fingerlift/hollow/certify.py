@@ -1278,9 +1278,13 @@ def not_certifiable_reason(scenario, table: str = "supports") -> str | None:
     return None
 
 
-def certify_scenario(scenario, options: CertifyOptions | None = None, table: str = "supports"):
+def certify_scenario(scenario, options: CertifyOptions | None = None, table: str | None = None):
     """Build the scenario's placement and certify it, the certificate bound to the scenario.
-    Returns (verdict, space, goal); space and goal are None when the scenario is not certifiable."""
+    ``table`` is the table model (:data:`TABLE_MODELS`), by default the scenario's
+    ``[mechanics] table``. Returns (verdict, space, goal); space and goal are None when the
+    scenario is not certifiable."""
+    if table is None:
+        table = scenario.spec.mechanics.table
     why = not_certifiable_reason(scenario, table)
     if why is not None:
         return Verdict(UNKNOWN, why, box=(options or CertifyOptions()).box), None, None

@@ -203,7 +203,7 @@ def plan_hollow(scenario: Scenario, seed=None, *, do_replay: bool = True, progre
     goal, straight_goal = goals if goals is not None else (least_work_goal(space), straight_squeeze_goal(space))
     timings["goal"] = time.perf_counter() - t0
     if scenario.spec.mechanics.table == "nodes":
-        return _plan_table(scenario, seed_value, space, rng, do_replay, say, timings)
+        return _plan_table(scenario, seed_value, space, rng, do_replay, say, timings, certify)
     if not goal.feasible and scenario.spec.mechanics.model == "nonlinear":
         return _plan_nonlinear(scenario, seed_value, space, goal, straight_goal, rng, do_replay, say, timings)
     if not goal.feasible:
@@ -305,10 +305,13 @@ def _plan_nonlinear(scenario, seed_value, space, goal, straight_goal, rng, do_re
                       found_by=r["found_by"])
 
 
-def _plan_table(scenario, seed_value, space, rng, do_replay, say, timings):
+def _plan_table(scenario, seed_value, space, rng, do_replay, say, timings, certify=True):
     """``[mechanics] table = "nodes"`` (linear model): every node a unilateral table contact
     (:mod:`fingerlift.hollow.table`): its rest state, least-work goal, certified segments and
-    replay. The sampler still weights by ``space`` (the paper's model of the placement)."""
+    replay. The sampler still weights by ``space`` (the paper's model of the placement). After a
+    failed search the certifier runs under the ``nodes`` table model: it proves a placement
+    unreachable only where every other node stays above the table on the start's cells, where
+    both table models coincide."""
     from ..fem.rest import TableContactError
     from .table import TableMotionValidator, TableSpace
 
@@ -338,10 +341,24 @@ def _plan_table(scenario, seed_value, space, rng, do_replay, say, timings):
     path = plan_path(space, goal.psi, opts, rng, validator=TableMotionValidator(table))
     timings["plan"] = time.perf_counter() - t0
     if not path.success:
-        reason = (f"budget exhausted: no path found within {opts.max_iterations} planner iterations; certifier: "
-                  "unknown (it decides the paper's two-support table only, not a changing contact set)")
+        reason = f"budget exhausted: no path found within {opts.max_iterations} planner iterations"
+        verdict = None
+        if certify:
+            from .certify import certify as run_certifier
+
+            say("certifying (the nodes table model)")
+            t0 = time.perf_counter()
+            verdict = run_certifier(space, least_work_goal(space), scenario=scenario.to_dict(), table="nodes")
+            timings["certify"] = time.perf_counter() - t0
+            if verdict.verdict in ("unreachable", "unreachable_within"):
+                reason = verdict.reason
+            elif verdict.verdict == "reachable":  # a path of the two-support model, not re-planned here
+                reason += ("; certifier: reachable under the two-support model where the table models coincide "
+                           "(its path is not re-planned with every node on the table)")
+            else:
+                reason += f"; certifier: unknown ({verdict.reason})"
         return HollowPlan(scenario, seed_value, space, goal, none, path, straight, None, False, reason, timings,
-                          table=table)
+                          table=table, certificate=verdict)
     rep = None
     if do_replay:
         t0 = time.perf_counter()
