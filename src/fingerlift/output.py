@@ -202,7 +202,7 @@ def write_json(path: Path, data: dict) -> Path:
 
 
 def plan_and_write(scenario, out_dir: Path, seed=None, figures: bool = True, progress=None):
-    """Plan ``scenario``, write ``out_dir/plan.json`` and (optionally) the figures.
+    """Plan ``scenario``, write ``out_dir/plan.json`` and (optionally) the figures and ``index.html``.
 
     ``out_dir`` is checked before any work and receives this run's files only
     (:class:`RunFolder`). Returns the plan result (a :class:`~fingerlift.plan.HollowPlan` or a
@@ -217,8 +217,10 @@ def plan_and_write(scenario, out_dir: Path, seed=None, figures: bool = True, pro
             if progress:
                 progress("drawing figures")
             from .plan import figures as write_figures
+            from .viz.viewer import write_plan_viewer
 
             write_figures(result, run.path)
+            write_plan_viewer(result, run.path)  # index.html: the plan in a browser, offline
         run.commit()
     return result
 

@@ -195,7 +195,7 @@ def test_report_output_folder_is_one_reports(full, tmp_path):
     (out / "stale.png").write_bytes(b"old")
     assert main(["report", str(full), "--out", str(out), "--no-csv"]) == 0
     assert sorted(p.name for p in out.iterdir()) == sorted([MARKER, "placements.png", "success_rate.png",
-                                                            "work_saved.png", "summary.md"])
+                                                            "work_saved.png", "summary.md", "index.html"])
 
 
 def test_planner_coordinates_key_keeps_old_stores_resumable(toml, tmp_path):

@@ -13,6 +13,8 @@
   against the best goal a straight squeeze reaches, where both lift the object;
 * ``summary.md``: the counts, the enlargement factor and the median work saved;
 * ``rows.csv`` and ``excluded.csv`` (optional): every row of the store;
+* ``index.html``: the viewer page (:mod:`fingerlift.viz.viewer.sweep`): the map of placements
+  coloured by outcome, with hover details and, on a click, the placement's trials and verdict;
 * ``compare.png`` and ``compare.md`` (optional, :func:`compare_stores`): the placements
   graspable in both of two stores of the same object and stride (e.g. swept under the linear
   and under the exact mechanics), in one only, or in neither.
@@ -28,11 +30,12 @@ from pathlib import Path
 import matplotlib
 import matplotlib.pyplot as plt
 import numpy as np
-from matplotlib.colors import BoundaryNorm, ListedColormap
+from matplotlib.colors import BoundaryNorm, ListedColormap, to_hex
 from matplotlib.patches import Patch
 
 from ..scenario import Scenario
 from ..viz.common import MM
+from ..viz.viewer import write_sweep_viewer
 from .placements import candidate_nodes, placements
 from .rows import SweepOptions, TrialRow
 from .stats import SweepSummary, placement_stats, summarize
@@ -186,10 +189,15 @@ def _matrix_axes(ax, data: SweepData, title: str) -> None:
     ax.set_title(title, fontsize=10)
 
 
+def outcome_matrix(data: SweepData) -> np.ndarray:
+    """The (m, m) matrix of :data:`OUTCOMES` codes over the candidate nodes (0 on the diagonal)."""
+    return data.matrix(lambda s: _outcome(s, data.verdicts.get((s.finger1, s.finger2))),
+                       lambda e: _EXCLUDED_CODE[e["rule"]], 0, UNSWEPT_CODE)
+
+
 def plot_placements(data: SweepData, path: Path) -> Path:
     """The map of outcomes: finger x finger matrix and the outline (see the module docstring)."""
-    M = data.matrix(lambda s: _outcome(s, data.verdicts.get((s.finger1, s.finger2))),
-                    lambda e: _EXCLUDED_CODE[e["rule"]], 0, UNSWEPT_CODE)
+    M = outcome_matrix(data)
     cmap = ListedColormap([c for _, c in OUTCOMES])
     norm = BoundaryNorm(np.arange(len(OUTCOMES) + 1) - 0.5, len(OUTCOMES))
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(13, 5.6), gridspec_kw={"width_ratios": [1, 1.15]})
@@ -477,11 +485,76 @@ def write_report(store: str | Path, out_dir: str | Path, csv: bool = True, warn=
     return [run.final(f) for f in files]
 
 
+def _num(value, unit: str = "", factor: float = 1.0, digits: int = 4) -> str:
+    return "null" if value is None else f"{value * factor:.{digits}g}{' ' + unit if unit else ''}"
+
+
+def viewer_page(data: SweepData):
+    """The values the sweep's viewer page draws (:class:`fingerlift.viz.viewer.sweep.SweepPage`):
+    every placement's outcome, its trials (lengths in mm, work in mJ, margins in degrees) and
+    its verdict or exclusion."""
+    from ..viz.viewer.sweep import Placement, SweepPage
+
+    M = outcome_matrix(data)
+    index = {int(n): k for k, n in enumerate(data.nodes)}
+    stats = {(s.finger1, s.finger2): s for s in data.stats}
+    excluded = {(e["finger1"], e["finger2"]): e for e in data.exclusions}
+    trials: dict = {}
+    for r in data.rows:
+        trials.setdefault((r["finger1"], r["finger2"]), []).append(r)
+    out = []
+    for a, b in placements(data.scenario, data.options.stride):
+        label, color = OUTCOMES[int(M[index[a], index[b]])]
+        v = data.verdicts.get((a, b))
+        rows = []
+        if v is not None:
+            rows += [("verdict", v["verdict"]), ("found by", v["found_by"] or "null"), ("detail", v["detail"] or "")]
+            if v.get("exact_ok") is not None:
+                rows.append(("holds under exact mechanics", "yes" if v["exact_ok"] else "no"))
+        s = stats.get((a, b))
+        if s is not None:
+            rows += [("planned in trials", f"{s.successes} of {s.trials}"),
+                     ("work of the goal", _num(s.work, "mJ", MJ)),
+                     ("least work a straight squeeze reaches", _num(s.straight_work, "mJ", MJ)),
+                     ("work saved by planning", _num(s.saved, "mJ", MJ))]
+        e = excluded.get((a, b))
+        if e is not None:
+            rows += [("excluded by rule", e["rule"]), ("why", e["reason"])]
+        if (a, b) in data.unswept:
+            rows.append(("state", "not swept yet"))
+        tr = [{"trial": r["trial"], "planned": "yes" if r["planned"] else "no",
+               "straight": "yes" if r["straight"] else "no", "work (mJ)": _num(r["work"], "", MJ),
+               "goal (mm)": "null" if r["goal_1x"] is None else
+               "(" + ", ".join(f"{r[k] * MM:.3g}" for k in ("goal_1x", "goal_1y", "goal_2x", "goal_2y")) + ")",
+               "segments": _num(r["segments"]), "iterations": _num(r["iterations"]),
+               "min margin (deg)": _num(r["min_margin"], "", float(np.degrees(1.0))),
+               "seconds": _num(r["seconds"], "", 1.0, 3)} for r in sorted(trials.get((a, b), []),
+                                                                         key=lambda r: r["trial"])]
+        hover = label + (f"; {s.successes}/{s.trials} trials planned" if s is not None else "")
+        if v is not None and v["verdict"] in ("unreachable", "unknown"):
+            hover += f"; {v['verdict']}"
+        out.append(Placement(a, b, label, to_hex(color), hover, rows, tr))
+    sm = data.summary
+    summary = [("placements", sm.candidates), ("graspable by planning", sm.by_planning),
+               ("graspable by a straight squeeze", sm.by_straight),
+               ("trials per placement, stride", f"{data.options.trials}, {data.options.stride}")]
+    if sm.verdicts:
+        summary.append(("verdicts: planned / proven unreachable / unknown / excluded",
+                        " / ".join(str(sm.verdicts.get(k, 0)) for k in ("planned", "unreachable", "unknown",
+                                                                        "excluded"))))
+    if data.unswept:
+        summary.append(("not swept yet", len(data.unswept)))
+    support = data.scenario.support_nodes
+    return SweepPage(data.scenario.name, [int(n) for n in data.nodes], np.asarray(data.scenario.finger_outline),
+                     None if support is None else list(support), data.node_share(), out, summary)
+
+
 def _write(data: SweepData, out: Path, csv: bool) -> list[Path]:
     files = [plot_placements(data, out / "placements.png"), plot_success_rate(data, out / "success_rate.png"),
              plot_work_saved(data, out / "work_saved.png")]
     (out / "summary.md").write_text(summary_markdown(data), encoding="utf-8")
     files.append(out / "summary.md")
+    files.append(write_sweep_viewer(viewer_page(data), out / "index.html"))
     if csv:
         files.append(_write_csv(out / "rows.csv", TrialRow._fields, data.rows))
         files.append(_write_csv(out / "excluded.csv", ("finger1", "finger2", "rule", "reason"), data.exclusions))

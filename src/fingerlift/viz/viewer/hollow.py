@@ -62,14 +62,15 @@ def _text(plan, k: int, st, n: int) -> str:
 def _object_figure(plan, states, layers: Layers, scale: float):
     sp_ = plan.space
     fig = page.plane_figure("the ring at the chosen state (forces to scale, cones: narrowed filled, "
-                            "full dashed)", width=700, height=560)
+                            "full dashed)", width=700, height=560, name="object-figure")
     every = np.array([s.shape for s in states])
     lo, hi = every.reshape(-1, 2).min(axis=0) * MM, every.reshape(-1, 2).max(axis=0) * MM
     span = float(max(hi - lo))
     page.table_strip(fig, lo[0] - 0.25 * span, hi[0] + 0.25 * span, 0.05 * span)
     ref = page.closed_mm(sp_.nodes)
     fig.line(ref[:, 0], ref[:, 1], line_color=COLORS["reference"], line_dash="dashed", legend_label="reference shape")
-    shape = layers.add([{"x": page.closed_mm(s.shape)[:, 0], "y": page.closed_mm(s.shape)[:, 1]} for s in states])
+    shape = layers.add([{"x": page.closed_mm(s.shape)[:, 0], "y": page.closed_mm(s.shape)[:, 1]} for s in states],
+                       "deformed")
     fig.line("x", "y", source=shape, line_color=COLORS["shape"], line_width=2.2, legend_label="deformed shape")
     fingers = list(sp_.fingers)
     tips = np.array([s.shape[fingers] for s in states])  # (n, 2, 2)

@@ -160,10 +160,11 @@ class Layers:
     frames: list = field(default_factory=list)
     owners: list = field(default_factory=list)
 
-    def add(self, frames: list) -> object:
-        """A new source showing ``frames[0]``; returns it (draw glyphs on it)."""
+    def add(self, frames: list, name: str | None = None) -> object:
+        """A new source showing ``frames[0]`` (named ``name``, for the tests); returns it (draw
+        glyphs on it)."""
         _, models, _ = bokeh()
-        src = models.ColumnDataSource(data=dict(frames[0]))
+        src = models.ColumnDataSource(data=dict(frames[0]), name=name)
         self.sources.append(src)
         self.frames.append(list(frames))
         self.owners.append(None)

@@ -104,7 +104,7 @@ def _draw_state(fig, layers: Layers, sources: dict, frames, key_scale, mesh_src=
     """The state-dependent glyphs on ``fig`` (shared sources where already made)."""
     def src(name, make):
         if name not in sources:
-            sources[name] = layers.add(make())
+            sources[name] = layers.add(make(), {"outline": "deformed", "slip": "slipping"}.get(name))
         return sources[name]
 
     kw = (lambda text: {"legend_label": text}) if label else (lambda text: {})
@@ -142,7 +142,7 @@ def _object_figures(plan, layers: Layers):
     lo, hi = allP.min(axis=0), allP.max(axis=0)
     span = float(max(hi - lo))
     main = page.plane_figure("the solid at the chosen state (forces to scale; cones at each fingertip's patch)",
-                             width=700, height=520)
+                             width=700, height=520, name="object-figure")
     page.table_strip(main, lo[0] - 0.3 * span, hi[0] + 0.3 * span, 0.05 * span)
     ref = page.closed_mm(obj.nodes[:model.nb])
     main.line(ref[:, 0], ref[:, 1], line_color=COLORS["reference"], line_dash="dashed", legend_label="undeformed")
