@@ -506,7 +506,8 @@ def viewer_page(data: SweepData):
     for a, b in placements(data.scenario, data.options.stride):
         label, color = OUTCOMES[int(M[index[a], index[b]])]
         v = data.verdicts.get((a, b))
-        rows = []
+        xy = np.asarray(data.scenario.finger_outline)[[a, b]]
+        rows = [("fingers = (the scenario's key, m)", "[[%.6g, %.6g], [%.6g, %.6g]]" % tuple(xy.ravel()))]
         if v is not None:
             rows += [("verdict", v["verdict"]), ("found by", v["found_by"] or "null"), ("detail", v["detail"] or "")]
             if v.get("exact_ok") is not None:

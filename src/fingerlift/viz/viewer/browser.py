@@ -80,6 +80,13 @@ class Browser:
             time.sleep(0.02)
         raise TimeoutError(f"{page} was not drawn within {timeout} s")
 
+    def busy(self) -> float:
+        """Seconds the page's main thread has spent running tasks so far (Chrome's TaskDuration
+        metric: CPU work, far steadier than wall time on a shared machine)."""
+        self.driver.execute_cdp_cmd("Performance.enable", {})
+        metrics = self.driver.execute_cdp_cmd("Performance.getMetrics", {})["metrics"]
+        return float(next(m["value"] for m in metrics if m["name"] == "TaskDuration"))
+
     def console(self) -> list[dict]:
         """The browser console's entries since the last call."""
         return self.driver.get_log("browser")
