@@ -62,16 +62,23 @@ def _text(plan, k: int, st, n: int) -> str:
 def _object_figure(plan, states, layers: Layers, scale: float):
     sp_ = plan.space
     fig = page.plane_figure("the ring at the chosen state (forces to scale, cones: narrowed filled, "
-                            "full dashed)", width=700, height=560, name="object-figure")
+                            "full dashed)", width=700, height=500, name="object-figure")
     every = np.array([s.shape for s in states])
     lo, hi = every.reshape(-1, 2).min(axis=0) * MM, every.reshape(-1, 2).max(axis=0) * MM
     span = float(max(hi - lo))
     page.table_strip(fig, lo[0] - 0.25 * span, hi[0] + 0.25 * span, 0.05 * span)
+    reach = 0.25 * sp_.size * MM  # forces are drawn at most this long, cones 0.18 of the size
+    page.fix_view(fig, lo - reach, hi + reach)
     ref = page.closed_mm(sp_.nodes)
     fig.line(ref[:, 0], ref[:, 1], line_color=COLORS["reference"], line_dash="dashed", legend_label="reference shape")
     shape = layers.add([{"x": page.closed_mm(s.shape)[:, 0], "y": page.closed_mm(s.shape)[:, 1]} for s in states],
                        "deformed")
     fig.line("x", "y", source=shape, line_color=COLORS["shape"], line_width=2.2, legend_label="deformed shape")
+    path_states = [s for s in states if s.phase == "path"]
+    if plan.feasible and path_states:
+        goal = page.closed_mm(path_states[-1].shape)
+        fig.line(goal[:, 0], goal[:, 1], line_color=COLORS["goal"], line_width=1.6, line_dash="dotdash",
+                 legend_label="shape at the goal Ψ* (lift-off)")
     fingers = list(sp_.fingers)
     tips = np.array([s.shape[fingers] for s in states])  # (n, 2, 2)
     for j in range(2):
@@ -125,6 +132,8 @@ def _psi_figure(plan, states, layers: Layers):
                         legend_label=f"straight squeeze leaves the cones (t = {st.t_exit:.2g})")
         fig.scatter(g[:, 0], g[:, 1], marker="star", size=16, color=COLORS["goal"], line_color="black",
                     legend_label="goal \u03a8* (least-work lift-off)")
+    every = np.array([s.psi for s in states]).reshape(-1, 2) * MM
+    page.fix_view(fig, np.minimum(every.min(axis=0), 0), np.maximum(every.max(axis=0), 0))
     fig.scatter([0], [0], marker="square", size=8, color="black", legend_label="rest")
     now = layers.add([page.points(np.asarray(s.psi).reshape(2, 2)) for s in states])
     fig.scatter("x", "y", source=now, size=11, fill_color="white", line_color="black", line_width=2,
@@ -223,7 +232,7 @@ def build(plan):
               ("replay: least support force before lift-off (over the weight)",
                page.fmt(rep.get("min_support_force"))),
               ("replay: largest force mismatch (over the weight)", page.fmt(rep.get("force_mismatch")))] if rep else []
-    trust = page.div(page.trust_html(data.get("nonlinear"), linear), width=620, name="trust-report")
+    trust = page.div(page.trust_html(data.get("nonlinear"), linear), width=560, name="trust-report")
     summary = page.div(_summary(plan, data), width=560)
-    return layouts.column(head, layouts.row(obj, psi), layouts.row(button, slider), info,
-                          layouts.row(layouts.column(m, t), layouts.column(summary)), trust)
+    return layouts.column(head, layouts.row(button, slider), info, layouts.row(obj, psi),
+                          layouts.row(layouts.column(m, t), layouts.column(summary, trust)))

@@ -76,6 +76,24 @@ def plane_figure(title: str, width: int = 620, height: int = 520, **kw):
     return fig
 
 
+def fix_view(fig, lo, hi) -> None:
+    """Keep the box ``lo``-``hi`` (mm), which holds every state, in ``fig``'s view (an invisible
+    glyph at its corners; see :func:`static_ranges`)."""
+    fig.scatter([lo[0], hi[0]], [lo[1], hi[1]], alpha=0, size=1)
+
+
+def static_ranges(fig, layers: "Layers") -> None:
+    """Fit ``fig``'s ranges once, to the glyphs that do not change with the state: the view
+    stays put while the player swaps the data, and nothing is refitted at every state."""
+    _, models, _ = bokeh()
+    static = [r for r in fig.renderers if getattr(r, "data_source", None) not in layers.sources]
+    if len(static) == len(fig.renderers):
+        return  # nothing changes with the state here
+    for rng in (fig.x_range, fig.y_range):
+        if isinstance(rng, models.DataRange1d):
+            rng.renderers = static
+
+
 def line_figure(title: str, x_label: str, y_label: str, width: int = 620, height: int = 250, **kw):
     """A figure of quantities along the path, with axis labels that carry their units."""
     plotting, _, _ = bokeh()
@@ -231,7 +249,7 @@ for (let k = 0; k < sources.length; k++) {
   sources[k].data = d;
   const cols = Object.values(d);
   const n = cols.length ? cols[0].length : 0;
-  for (const item of items[k]) item.visible = n > 0;
+  for (const item of items[k]) if (item.visible !== (n > 0)) item.visible = n > 0;  // a change re-lays the legend
 }
 for (const c of cursors) c.location = positions[i];
 const M = (mesh instanceof Map) ? Object.fromEntries(mesh) : mesh;
@@ -298,7 +316,7 @@ def player(layers: Layers, figs, cursors, positions, texts, interval_ms: int = 1
     n = len(texts)
     slider = models.Slider(start=0, end=max(n - 1, 1), value=0, step=1, title="replayed state",
                            width=520, name="state-slider", disabled=n < 2)
-    info = div(texts[0], width=900, name="state-info")
+    info = div(texts[0], width=900, height=40, name="state-info")  # a fixed size: no re-layout per state
     items = legend_map(figs, layers)
     cb = models.CustomJS(args=dict(slider=slider, sources=layers.sources, frames=layers.frames, items=items,
                                    cursors=list(cursors), positions=[float(p) for p in positions], texts=texts,
@@ -310,6 +328,8 @@ def player(layers: Layers, figs, cursors, positions, texts, interval_ms: int = 1
     button = models.Button(label="\u25b6 play", width=90, name="play-button", button_type="primary")
     button.js_on_event("button_click", models.CustomJS(args=dict(slider=slider, button=button,
                                                                  interval=int(interval_ms)), code=PLAY_JS))
+    for fig in figs:
+        static_ranges(fig, layers)
     for k, src in enumerate(layers.sources):  # the first state's legend, as the callback would set it
         d = layers.frames[k][0]
         for item in items[k]:

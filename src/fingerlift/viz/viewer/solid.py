@@ -144,6 +144,10 @@ def _object_figures(plan, layers: Layers):
     main = page.plane_figure("the solid at the chosen state (forces to scale; cones at each fingertip's patch)",
                              width=700, height=520, name="object-figure")
     page.table_strip(main, lo[0] - 0.3 * span, hi[0] + 0.3 * span, 0.05 * span)
+    c = np.array([r.state.centres for r in plan.states]).reshape(-1, 2) * MM
+    r_mm = model.radius * MM
+    page.fix_view(main, np.minimum(lo, c.min(axis=0) - r_mm) - 0.05 * span,
+                  np.maximum(hi, c.max(axis=0) + r_mm) + 0.05 * span)
     ref = page.closed_mm(obj.nodes[:model.nb])
     main.line(ref[:, 0], ref[:, 1], line_color=COLORS["reference"], line_dash="dashed", legend_label="undeformed")
     _, models, _ = page.bokeh()
@@ -239,6 +243,8 @@ def _cspace(plan, layers: Layers):
                         legend_label="straight motion: first violation")
         fig.scatter([g[0]], [g[1]], marker="star", size=16, color=COLORS["goal"], line_color="black",
                     legend_label="goal \u03a6*")
+    every = np.array([r.phi for r in plan.states]) * MM
+    page.fix_view(fig, np.minimum(every.min(axis=0), 0), np.maximum(every.max(axis=0), 0))
     fig.scatter([0], [0], marker="square", size=8, color="black", legend_label="rest")
     now = layers.add([page.points(np.asarray(r.phi)[None]) for r in plan.states])
     fig.scatter("x", "y", source=now, size=11, fill_color="white", line_color="black", line_width=2,
@@ -307,6 +313,6 @@ def build(plan):
                     + ("" if ok or ok is None else "<p class='fl-bad'>exact mechanics does not confirm this plan: "
                        "see the trust report below</p>") + "</div>", width=1200)
     trust = page.div(page.trust_html(data.get("nonlinear"), []), width=620, name="trust-report")
-    return layouts.column(head, layouts.row(main, layouts.column(*zooms)), layouts.row(button, slider), info,
+    return layouts.column(head, layouts.row(button, slider), info, layouts.row(main, layouts.column(*zooms)),
                           layouts.row(layouts.column(u, f), layouts.column(cs, page.div(_summary(data), width=460))),
                           trust)
