@@ -19,7 +19,7 @@ def test_plan_writes_plan_json_and_figures(tmp_path, capsys):
     assert len(data["gravity_displacement"]) == 120 and len(data["goal"]) == 4
     assert data["path"][0] == [0, 0, 0, 0] and data["path"][-1] == data["goal"] == data["rrt_path"][-1]
     assert data["straight"]["feasible"] is False and len(data["straight"]["first_violation"]) == 4
-    for name in ("rest.png", "shapes.png", "paths.png", "margins.png", "replay.gif"):
+    for name in ("rest.png", "shapes.png", "paths.png", "margins.png", "replay.gif", "index.html"):
         assert (out / name).stat().st_size > 10_000
     assert "plan found" in capsys.readouterr().out
 

@@ -1,8 +1,8 @@
 """The viewer pages (index.html) in a real browser: headless Chromium driven by Selenium.
 
-`fingerlift plan` writes the page of the example plan (examples/ellipse_hollow.toml) and of
-the solid area example (examples/ellipse_solid_area.toml), `fingerlift report` that of a small
-sweep; each page must load offline with no console error and no network request, the slider
+The pages of the example plan (examples/ellipse_hollow.toml), the solid area example
+(examples/ellipse_solid_area.toml) and a small sweep report (written by `fingerlift report`'s
+writer); each page must load offline with no console error and no network request, the slider
 must change the drawn state (the data and the pixels), the play button must advance it, a
 legend must not name a layer that draws nothing, and a click on the sweep map must show that
 placement. One browser session serves every test; each example is planned once.
@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 
 import fingerlift as fl
-from fingerlift.output import plan_and_write
 from fingerlift.viz.viewer import browser as chromium
+from fingerlift.viz.viewer import write_plan_viewer
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = ROOT / "examples"
@@ -38,17 +38,15 @@ def browser():
 
 
 @pytest.fixture(scope="module")
-def hollow_page(tmp_path_factory):
-    out = tmp_path_factory.mktemp("viewer") / "hollow"
-    plan = plan_and_write(fl.load_scenario(EXAMPLES / "ellipse_hollow.toml"), out)
-    return plan, out / "index.html"
+def hollow_page(ellipse_plan, tmp_path_factory):
+    # the session's plan of the example; `fingerlift plan` writing index.html: tests/test_cli.py
+    return ellipse_plan, write_plan_viewer(ellipse_plan, tmp_path_factory.mktemp("viewer"))
 
 
 @pytest.fixture(scope="module")
 def solid_page(tmp_path_factory):
-    out = tmp_path_factory.mktemp("viewer") / "solid"
-    plan = plan_and_write(fl.load_scenario(EXAMPLES / "ellipse_solid_area.toml"), out)
-    return plan, out / "index.html"
+    plan = fl.plan(fl.load_scenario(EXAMPLES / "ellipse_solid_area.toml"))
+    return plan, write_plan_viewer(plan, tmp_path_factory.mktemp("viewer"))
 
 
 @pytest.fixture(scope="module")
