@@ -11,8 +11,9 @@ import pytest
 
 pytest.importorskip("bokeh")
 
-from bokeh.models import ColumnDataSource, CustomJS, Plot  # noqa: E402
+from bokeh.models import ColumnDataSource, CustomJS, Plot, Slider  # noqa: E402
 
+import fingerlift as fl  # noqa: E402
 from fingerlift.viz.viewer import hollow, write_plan_viewer  # noqa: E402
 from fingerlift.viz.viewer.page import Layers, arrows, cone_patches  # noqa: E402
 
@@ -39,7 +40,10 @@ def test_every_axis_has_a_unit(layout):
 
 
 def test_no_legend_entry_names_an_empty_layer(layout):
-    player = next(cb for cb in layout.select({"type": CustomJS}) if "frames" in cb.args)
+    player = next(cb for cb in layout.select({"type": CustomJS}) if "frames" in cb.args) if list(
+        layout.select({"type": Slider})) else None
+    if player is None:  # no player: every source is static
+        player = CustomJS(args=dict(sources=[], frames=[]))
     frames = dict(zip(player.args["sources"], player.args["frames"]))
     for plot in layout.select({"type": Plot}):
         for legend in plot.legend:
@@ -76,3 +80,14 @@ def test_arrows_are_drawn_to_scale_and_tiny_ones_left_out():
     d = arrows(np.array([[0.0, 0.0], [1.0, 0.0]]), np.array([[0.0, 2.0], [1e-12, 0.0]]), 0.01, floor=1e-9)
     assert np.allclose(d["y1"], [20.0]) and np.allclose(d["f"], [2.0]) and len(d["x0"]) == 1
     assert Layers().sources == []
+
+
+def test_a_ring_without_a_plan_is_drawn_at_rest_without_a_player(ellipse):
+    plan = fl.plan(ellipse.replace(grasp={"mu": 0.05}))  # no lift-off state inside the cones
+    assert not plan.feasible and plan.replay is None
+    layout = hollow.build(plan)
+    assert [p.name for p in layout.select({"type": Plot})] == ["object-figure"]
+    assert list(layout.select({"type": Slider})) == []
+    test_no_legend_entry_names_an_empty_layer(layout)
+    labels = {item.label.value for p in layout.select({"type": Plot}) for leg in p.legend for item in leg.items}
+    assert "support force" in labels and "finger force" not in labels and not any("path" in x for x in labels)

@@ -81,7 +81,7 @@ def _object_figure(plan, states, layers: Layers, scale: float):
                  legend_label="shape at the goal Ψ* (lift-off)")
     fingers = list(sp_.fingers)
     tips = np.array([s.shape[fingers] for s in states])  # (n, 2, 2)
-    for j in range(2):
+    for j in range(2 if len(states) > 1 else 0):
         t = tips[:, j] * MM
         fig.line(t[:, 0], t[:, 1], line_color=COLORS[f"finger{j + 1}"], line_width=1.5, line_alpha=0.8,
                  legend_label=f"fingertip path {j + 1}")
@@ -189,7 +189,7 @@ def _summary(plan, data: dict) -> str:
             ("work at the goal", page.fmt(data["work"] * 1e3 if data.get("work") is not None else None, "mJ")),
             ("turns of the planned path", page.fmt(data.get("turns"))), ("found by", page.fmt(data.get("found_by")))]
     st = data.get("straight") or {}
-    rows.append(("straight squeeze to the goal", "valid" if st.get("feasible") else
+    rows.append(("straight squeeze to the goal", "valid" if st.get("feasible") else "no goal" if not g else
                  f"leaves the valid set at t = {page.fmt(st.get('t_exit'))}"))
     if st.get("best_work") is not None:
         rows.append(("least-work lift-off a straight squeeze reaches", page.fmt([v * MM for v in st["best_goal"]], "mm")
@@ -210,11 +210,15 @@ def build(plan):
     fmax = max(fmax, float(np.max(states[0].support_forces)))
     scale = 0.25 * plan.space.size / (fmax if fmax > 0 else 1.0)
     obj = _object_figure(plan, states, layers, scale)
-    psi = _psi_figure(plan, states, layers)
-    arc = _arc(states)
-    m, t = _along_figures(plan, states, arc)
-    cursors = [page.cursor(m), page.cursor(t)]
-    figs = [obj, psi, m, t]
+    replayed = plan.replay is not None and bool(plan.replay.states)
+    if replayed:
+        psi = _psi_figure(plan, states, layers)
+        arc = _arc(states)
+        m, t = _along_figures(plan, states, arc)
+        cursors = [page.cursor(m), page.cursor(t)]
+        figs = [obj, psi, m, t]
+    else:  # no plan: the ring at rest, nothing to play
+        arc, cursors, figs = np.zeros(1), [], [obj]
     for f in figs:
         page.drop_unused_legend_items(f, layers)
     texts = [_text(plan, k, s, len(states)) for k, s in enumerate(states)]
@@ -222,8 +226,9 @@ def build(plan):
     name = html.escape(plan.scenario.name)
     ok = (data.get("nonlinear") or {}).get("ok")
     head = page.div(f"<div class='fl-head'><h1>{name}: hollow ring, {'planned' if plan.feasible else 'no plan'}</h1>"
-                    f"<p>{len(states)} replayed states; forces drawn at {scale * MM:.3g} mm per N; drag the slider "
-                    "or press play; click a legend entry to hide it; scroll to zoom.</p>"
+                    + (f"<p>{len(states)} replayed states; forces drawn at {scale * MM:.3g} mm per N; drag the "
+                       "slider or press play; click a legend entry to hide it; scroll to zoom.</p>" if replayed else
+                       f"<p>no path to replay: the ring at rest (support forces at {scale * MM:.3g} mm per N)</p>")
                     + ("" if plan.feasible else f"<p class='fl-bad'>{html.escape(str(plan.reason))}</p>")
                     + ("" if ok or ok is None else "<p class='fl-bad'>exact mechanics does not confirm this plan: "
                        "see the trust report below</p>") + "</div>", width=1200)
@@ -234,5 +239,7 @@ def build(plan):
               ("replay: largest force mismatch (over the weight)", page.fmt(rep.get("force_mismatch")))] if rep else []
     trust = page.div(page.trust_html(data.get("nonlinear"), linear), width=560, name="trust-report")
     summary = page.div(_summary(plan, data), width=560)
+    if not replayed:
+        return layouts.column(head, layouts.row(obj, layouts.column(summary, trust)))
     return layouts.column(head, layouts.row(button, slider), info, layouts.row(obj, psi),
                           layouts.row(layouts.column(m, t), layouts.column(summary, trust)))

@@ -295,6 +295,12 @@ def build(plan):
                         + page.trust_html(data.get("nonlinear"), []), width=900)
     layers = Layers()
     main, zooms, mesh, scale = _object_figures(plan, layers)
+    trust = page.div(page.trust_html(data.get("nonlinear"), []), width=620, name="trust-report")
+    if len(plan.states) < 2:  # no plan: the solid at the start, nothing to play
+        page.player(layers, [main, *zooms], [], [0.0], [_text(plan, 0, plan.states[0])], mesh=mesh)
+        return layouts.column(page.div(f"<h1>{name}: solid, no plan</h1><p class='fl-bad'>"
+                                       f"{html.escape(str(plan.reason))}</p>", width=1200),
+                              layouts.row(main, layouts.column(*zooms)), page.div(_summary(data), width=460), trust)
     cs = _cspace(plan, layers)
     arc = _arc(plan)
     u, f = _along(plan, arc)
@@ -312,7 +318,6 @@ def build(plan):
                     + ("" if plan.feasible else f"<p class='fl-bad'>{html.escape(str(plan.reason))}</p>")
                     + ("" if ok or ok is None else "<p class='fl-bad'>exact mechanics does not confirm this plan: "
                        "see the trust report below</p>") + "</div>", width=1200)
-    trust = page.div(page.trust_html(data.get("nonlinear"), []), width=620, name="trust-report")
     return layouts.column(head, layouts.row(button, slider), info, layouts.row(main, layouts.column(*zooms)),
                           layouts.row(layouts.column(u, f), layouts.column(cs, page.div(_summary(data), width=460))),
                           trust)
