@@ -198,7 +198,7 @@ def test_report_output_folder_is_one_reports(full, tmp_path):
     (out / MARKER).write_text(json.dumps({"command": "report", "files": ["stale.png", "summary.md"]}))
     assert main(["report", str(full), "--out", str(out), "--no-csv"]) == 0
     assert sorted(p.name for p in out.iterdir()) == sorted([MARKER, "placements.png", "success_rate.png",
-                                                            "work_saved.png", "summary.md"])
+                                                            "work_saved.png", "summary.md", "index.html"])
 
 
 def test_report_refuses_a_folder_of_foreign_files_and_force_keeps_them(full, tmp_path, capsys):
