@@ -184,6 +184,65 @@ def check_certificate(file: Path = typer.Argument(..., help="certificate.json wr
     raise typer.Exit(rc)
 
 
+# -- physics engines: export a plan and replay it in MuJoCo or Drake (fingerlift.engines) ---------
+def _timing(speed: float, hold: float, extra_lift: float):
+    from .engines.timeline import Timing
+
+    for key, value in (("--speed", speed), ("--hold", hold), ("--extra-lift", extra_lift)):
+        if not (math.isfinite(value) and (value > 0 or (key != "--speed" and value == 0))):
+            raise ScenarioError(f"must be a finite number > 0 (got {value!r})", key=key)
+    return Timing(speed=speed, hold=hold, extra_lift=extra_lift)
+
+
+@app.command()
+def export(plan_dir: Path = typer.Argument(..., help="folder written by `fingerlift plan` (its plan.json)"),
+           to: str = typer.Option(..., "--to", help="mujoco or drake"),
+           out: Optional[Path] = typer.Option(None, "--out", help="output folder (default PLAN_DIR/<engine>-export)"),
+           motion: str = typer.Option("path", help="path (the planned path) or straight (the straight squeeze)"),
+           speed: float = typer.Option(0.005, help="speed along the motion in the plan's coordinates (m/s)"),
+           hold: float = typer.Option(1.0, help="hold at the end (s)"),
+           extra_lift: float = typer.Option(0.005, "--extra-lift", help="rise of both fingertips after the goal (m)"),
+           scenario: Optional[Path] = typer.Option(None, "--scenario", help="the scenario TOML, for a plan.json "
+                                                   "without scenario_input")):
+    """Write the plan's scene (object, table, fingertips, trajectory) in an engine's format."""
+    from .engines.run import export_plan
+
+    files = export_plan(plan_dir, to if to in ("mujoco", "drake") else _bad_engine(to, "--to"), out, motion,
+                        _timing(speed, hold, extra_lift), scenario_file=scenario)
+    for f in files:
+        typer.echo(str(f))
+
+
+def _bad_engine(value: str, key: str):
+    raise ScenarioError(f"must be mujoco or drake (got {value!r})", key=key)
+
+
+@app.command("engine-replay")
+def engine_replay(plan_dir: Path = typer.Argument(..., help="folder written by `fingerlift plan` (its plan.json)"),
+                  engine: str = typer.Option(..., "--engine", help="mujoco or drake"),
+                  out: Optional[Path] = typer.Option(None, "--out", help="output folder "
+                                                     "(default PLAN_DIR/<engine>-replay-<motion>)"),
+                  motion: str = typer.Option("path", help="path (the planned path) or straight (the straight squeeze)"),
+                  speed: float = typer.Option(0.005, help="speed along the motion in the plan's coordinates (m/s)"),
+                  hold: float = typer.Option(1.0, help="hold at the end (s)"),
+                  extra_lift: float = typer.Option(0.005, "--extra-lift", help="rise of both fingertips after the goal (m)"),
+                  scenario: Optional[Path] = typer.Option(None, "--scenario", help="the scenario TOML, for a plan.json "
+                                                          "without scenario_input"),
+                  quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress messages")):
+    """Drive the fingertips along the plan in an engine; compare with fingerlift (comparison.json, .png)."""
+    from .engines.run import replay_plan
+
+    if engine not in ("mujoco", "drake"):
+        _bad_engine(engine, "--engine")
+    data, files = replay_plan(plan_dir, engine, out, motion, _timing(speed, hold, extra_lift),
+                              scenario_file=scenario, progress=_say(quiet))
+    e = data["engine_result"]
+    onset = ", ".join("none" if x is None else f"{x:.3f}" for x in e["slip_onset"])
+    lift = "none" if e["lift_off"] is None else f"{e['lift_off']:.3f}"
+    typer.echo(f"{engine}: lift-off at {lift} of the motion; slip onset (fingers 1, 2) {onset}; "
+               f"{'lifted and held' if e['lifted_and_held'] else 'not lifted and held'}; wrote {files[0]}")
+
+
 def _message(exc: BaseException) -> str:
     """One line: the error's text with line breaks folded."""
     return " ".join(str(exc).split())

@@ -212,7 +212,9 @@ def plan_and_write(scenario, out_dir: Path, seed=None, figures: bool = True, pro
 
     with RunFolder(out_dir, "plan") as run:
         result = plan(scenario, seed=seed, progress=progress)
-        write_json(run.path / "plan.json", result.to_json())
+        data = result.to_json()
+        data["scenario_input"] = scenario.to_dict()  # the whole scenario, so the run can be exported (engines/)
+        write_json(run.path / "plan.json", data)
         if figures:
             if progress:
                 progress("drawing figures")

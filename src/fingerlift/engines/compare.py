@@ -1,0 +1,144 @@
+"""An engine replay beside fingerlift's prediction: the comparison JSON and its figure.
+
+Engine quantities, from a :class:`~fingerlift.engines.timeline.Record`:
+
+* lift-off: the first motion fraction at which the table force falls below
+  :data:`LIFT_TOL` of the weight;
+* slip onset: the first motion fraction at which a fingertip's contacts slide, i.e. their
+  force-weighted tangential speed relative to the fingertip exceeds :data:`SLIP_RATIO` times
+  the fingertip's own speed (a sticking contact creeps far slower in both engines' regularised
+  friction; a slipping one moves at the order of the fingertip speed);
+* friction use: |f_t| / (mu f_n) of each fingertip's summed contact force;
+* lifted and held: at the end of the hold the table carries under :data:`LIFT_TOL` of the
+  weight, the object has risen by at least half of the extra lift since the goal, and during
+  the hold it sank by less than :data:`HOLD_TOL` of the extra lift.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .timeline import PHASES
+
+#: table force (of the weight) under which the object is off the table
+LIFT_TOL = 0.01
+#: relative tangential speed (of the fingertip's speed) above which a contact slides
+SLIP_RATIO = 0.5
+#: largest sinking during the hold (of the extra lift) of a held object
+HOLD_TOL = 0.1
+
+
+def _first(values, condition):
+    idx = np.flatnonzero(condition)
+    return None if len(idx) == 0 else float(values[idx[0]])
+
+
+def engine_summary(scene, rec: dict, timing) -> dict:
+    """The engine's lift-off, slip onset, peak force and end state (see the module docstring)."""
+    w = scene.weight
+    phase = rec["phase"]
+    motion = phase == PHASES.index("motion")
+    frac = rec["fraction"]
+    table = rec["table_force"][:, 1]
+    force = rec["finger_force"][:, :, :2]
+    dt = np.diff(rec["time"], prepend=rec["time"][0] - (rec["time"][1] - rec["time"][0]))
+    drive = np.linalg.norm(np.diff(rec["centres"], axis=0, prepend=rec["centres"][:1]), axis=2) / dt[:, None]
+    touching = rec["finger_normal"] > 1e-3 * w
+    ratio = np.divide(rec["slip_speed"], drive, out=np.zeros_like(drive), where=drive > 0)
+    sliding = (ratio > SLIP_RATIO) & touching
+    use = np.divide(rec["finger_tangential"], scene.mu * rec["finger_normal"], out=np.zeros_like(drive),
+                    where=touching & (scene.mu > 0))
+    goal = np.flatnonzero(phase >= PHASES.index("lift"))
+    h_goal = rec["height"][goal[0]] if len(goal) else rec["height"][-1]
+    hold = np.flatnonzero(phase == PHASES.index("hold"))
+    h_hold0 = rec["height"][hold[0]] if len(hold) else rec["height"][-1]
+    end = {"table_force": float(table[-1]), "height_gain": float(rec["height"][-1] - h_goal),
+           "sink_during_hold": float(h_hold0 - rec["height"][-1]),
+           "finger_forces": force[-1].tolist()}
+    held = bool(table[-1] <= LIFT_TOL * w and end["height_gain"] >= 0.5 * timing.extra_lift
+                and end["sink_during_hold"] <= HOLD_TOL * timing.extra_lift)
+    return {"lift_off": _first(frac[motion], table[motion] <= LIFT_TOL * w),
+            "slip_onset": [_first(frac[motion], sliding[motion, k]) for k in range(2)],
+            "slip_onset_after_motion": bool(sliding[~motion & (phase > PHASES.index("settle"))].any()),
+            "peak_force": float(np.linalg.norm(force[motion], axis=2).max()) if motion.any() else None,
+            "max_friction_use": float(use[motion].max()) if motion.any() else None,
+            "lifted_and_held": held, "end": end}
+
+
+def forces_at(rec: dict, fractions: np.ndarray) -> np.ndarray:
+    """The engine's finger forces (k, 2, 2) at motion fractions (interpolated in the motion phase)."""
+    motion = rec["phase"] == PHASES.index("motion")
+    fr, f = rec["fraction"][motion], rec["finger_force"][motion][:, :, :2]
+    order = np.argsort(fr, kind="stable")
+    fr, f = fr[order], f[order]
+    return np.stack([[np.interp(fractions, fr, f[:, k, j]) for j in range(2)] for k in range(2)], axis=0).transpose(2, 0, 1)
+
+
+def comparison(scene, rec: dict, prediction: dict, timing, settings: dict, engine: str, wall: float) -> dict:
+    """The comparison JSON of one replay."""
+    eng = engine_summary(scene, rec, timing)
+    models = {}
+    for name, p in prediction.items():
+        if not isinstance(p, dict):
+            continue
+        entry = {k: p.get(k) for k in ("lift_off", "cone_exit", "narrow_cone_exit", "peak_force", "reason", "extra_lift")
+                 if k in p}
+        if len(p["fraction"]):
+            ours = p["finger_forces"]
+            theirs = forces_at(rec, p["fraction"])
+            diff = np.linalg.norm(theirs - ours, axis=2)
+            entry["force_difference_max"] = float(diff.max())
+            entry["force_difference_at_goal"] = float(diff[-1].max())
+            entry["goal_forces"] = ours[-1].tolist()
+            entry["engine_goal_forces"] = theirs[-1].tolist()
+        models[name] = entry
+    return {"engine": engine, "scenario": scene.name, "kind": scene.kind, "motion": scene.motion,
+            "weight": scene.weight, "mu": scene.mu, "kappa": scene.kappa,
+            "timing": {"speed": timing.speed, "settle": timing.settle, "extra_lift": timing.extra_lift,
+                       "hold": timing.hold},
+            "settings": settings, "wall_seconds": wall, "engine_result": eng, "prediction": models,
+            "thresholds": {"lift_tol": LIFT_TOL, "slip_ratio": SLIP_RATIO, "hold_tol": HOLD_TOL}}
+
+
+def figure(scene, rec: dict, prediction: dict, path, engine: str):
+    """Finger forces, table force and slip along the motion: engine (solid) against ours (dashed)."""
+    from ..viz import common  # noqa: F401  (selects the Agg backend)
+    import matplotlib.pyplot as pyplot
+
+    motion = rec["phase"] == PHASES.index("motion")
+    fr = rec["fraction"][motion]
+    fig, ax = pyplot.subplots(1, 3, figsize=(14, 4.2))
+    colours = ("tab:blue", "tab:orange")
+    styles = {"linear": "--", "exact": ":"}
+    for k in range(2):
+        ax[0].plot(fr, np.linalg.norm(rec["finger_force"][motion][:, k, :2], axis=1), color=colours[k],
+                   label=f"{engine}, finger {k + 1}")
+    for name, p in prediction.items():
+        if isinstance(p, dict) and len(p["fraction"]):
+            ax[0].plot(p["fraction"], np.linalg.norm(p["finger_forces"][:, 0], axis=1), styles.get(name, "-."),
+                       color="k", label=f"fingerlift ({name}), finger 1")
+            ax[1].plot(p["fraction"], p["table_force"], styles.get(name, "-."), color="k", label=f"fingerlift ({name})")
+    ax[0].set(xlabel="motion fraction", ylabel="finger force |f| (N)", title="finger forces")
+    ax[1].plot(fr, rec["table_force"][motion][:, 1], color="tab:green", label=engine)
+    ax[1].set(xlabel="motion fraction", ylabel="table force (N)", title="table force")
+    dt = np.gradient(rec["time"])
+    drive = np.linalg.norm(np.gradient(rec["centres"], axis=0), axis=2) / dt[:, None]
+    ratio = np.divide(rec["slip_speed"], drive, out=np.zeros_like(drive), where=drive > 0)[motion]
+    for k in range(2):
+        ax[2].plot(fr, ratio[:, k], color=colours[k], label=f"{engine}, finger {k + 1}")
+    ax[2].axhline(SLIP_RATIO, color="grey", lw=0.8, label="slip threshold")
+    for name, p in prediction.items():
+        if isinstance(p, dict) and p.get("cone_exit") is not None:
+            ax[2].axvline(p["cone_exit"], ls=styles.get(name, "-."), color="r", label=f"mu-cone exit ({name})")
+    ax[2].set(xlabel="motion fraction", ylabel="slip speed / fingertip speed", title="fingertip slip",
+              ylim=(0, max(1.2, float(np.nanmax(ratio)) * 1.05 if ratio.size else 1.2)))
+    for a in ax:
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7)
+    fig.suptitle(f"{scene.name}, {scene.motion}: {engine} against fingerlift")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    pyplot.close(fig)
+    return path
