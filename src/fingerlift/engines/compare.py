@@ -6,9 +6,11 @@ Engine quantities, from a :class:`~fingerlift.engines.timeline.Record`:
   :data:`LIFT_TOL` of the weight;
 * slip onset: the first motion fraction at which a fingertip's contacts slide, i.e. their
   force-weighted tangential speed relative to the fingertip exceeds :data:`SLIP_RATIO` times
-  the fingertip's own speed (a sticking contact creeps far slower in both engines' regularised
+  the fingertip's own speed in most of the next :data:`SLIP_WINDOW` of the motion (a sticking contact creeps far slower in both engines' regularised
   friction; a slipping one moves at the order of the fingertip speed);
 * friction use: |f_t| / (mu f_n) of each fingertip's summed contact force;
+  both slip and friction use count only where the fingertip presses with more than
+  :data:`TOUCH_TOL` of the weight;
 * lifted and held: at the end of the hold the table carries under :data:`LIFT_TOL` of the
   weight, the object has risen by at least half of the extra lift since the goal, and during
   the hold it sank by less than :data:`HOLD_TOL` of the extra lift.
@@ -26,6 +28,11 @@ from .timeline import PHASES
 LIFT_TOL = 0.01
 #: relative tangential speed (of the fingertip's speed) above which a contact slides
 SLIP_RATIO = 0.5
+#: normal force (of the weight) above which a fingertip's slip and friction use count (the first
+#: touch, at a vanishing force, slides by the contact's own regularisation)
+TOUCH_TOL = 0.05
+#: how much of the motion a slip must last to count as its onset
+SLIP_WINDOW = 0.02
 #: largest sinking during the hold (of the extra lift) of a held object
 HOLD_TOL = 0.1
 
@@ -33,6 +40,18 @@ HOLD_TOL = 0.1
 def _first(values, condition):
     idx = np.flatnonzero(condition)
     return None if len(idx) == 0 else float(values[idx[0]])
+
+
+def _sustained(fraction, condition, window: float = None):
+    """The first fraction from which ``condition`` holds in most rows of the next ``window`` of the
+    motion (a lone spike, such as the first touch's bounce, is no onset); None when never."""
+    window = SLIP_WINDOW if window is None else window
+    condition = np.asarray(condition, bool)
+    for i in np.flatnonzero(condition):
+        ahead = (fraction >= fraction[i]) & (fraction <= fraction[i] + window)
+        if condition[ahead].mean() > 0.5:
+            return float(fraction[i])
+    return None
 
 
 def engine_summary(scene, rec: dict, timing) -> dict:
@@ -45,7 +64,7 @@ def engine_summary(scene, rec: dict, timing) -> dict:
     force = rec["finger_force"][:, :, :2]
     dt = np.diff(rec["time"], prepend=rec["time"][0] - (rec["time"][1] - rec["time"][0]))
     drive = np.linalg.norm(np.diff(rec["centres"], axis=0, prepend=rec["centres"][:1]), axis=2) / dt[:, None]
-    touching = rec["finger_normal"] > 1e-3 * w
+    touching = rec["finger_normal"] > TOUCH_TOL * w
     ratio = np.divide(rec["slip_speed"], drive, out=np.zeros_like(drive), where=drive > 0)
     sliding = (ratio > SLIP_RATIO) & touching
     use = np.divide(rec["finger_tangential"], scene.mu * rec["finger_normal"], out=np.zeros_like(drive),
@@ -60,7 +79,7 @@ def engine_summary(scene, rec: dict, timing) -> dict:
     held = bool(table[-1] <= LIFT_TOL * w and end["height_gain"] >= 0.5 * timing.extra_lift
                 and end["sink_during_hold"] <= HOLD_TOL * timing.extra_lift)
     return {"lift_off": _first(frac[motion], table[motion] <= LIFT_TOL * w),
-            "slip_onset": [_first(frac[motion], sliding[motion, k]) for k in range(2)],
+            "slip_onset": [_sustained(frac[motion], sliding[motion, k]) for k in range(2)],
             "slip_onset_after_motion": bool(sliding[~motion & (phase > PHASES.index("settle"))].any()),
             "peak_force": float(np.linalg.norm(force[motion], axis=2).max()) if motion.any() else None,
             "max_friction_use": float(use[motion].max()) if motion.any() else None,

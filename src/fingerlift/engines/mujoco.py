@@ -49,7 +49,8 @@ class MujocoSettings:
     Attributes
     ----------
     timestep : float or None
-        Time step (s); None: 1 ms.
+        Time step (s); None: 1 ms for solids, 0.25 ms for rings (whose light segments
+        chatter on the table at 1 ms).
     cone : str
         ``"elliptic"`` or ``"pyramidal"``.
     impratio : float
@@ -67,8 +68,8 @@ class MujocoSettings:
     armature : float
         Rings: added rotational inertia of every hinge (kg m^2); it slows the chain's bending
         waves so that a larger step is stable, and does not change a quasi-static equilibrium.
-    record_every : int
-        Steps between recorded rows.
+    record_every : int or None
+        Steps between recorded rows; None: every millisecond.
     """
 
     timestep: float | None = None
@@ -79,12 +80,12 @@ class MujocoSettings:
     solimp: tuple = (0.99, 0.999, 0.001)
     damping: float = 0.002
     armature: float = 1e-7
-    record_every: int = 5
+    record_every: int | None = None
 
     def step(self, scene: Scene) -> float:
         if self.timestep is not None:
             return self.timestep
-        return 1e-3
+        return 1e-3 if scene.kind != "hollow" else 2.5e-4
 
     def contact_time(self, scene: Scene) -> float:
         return self.solref if self.solref is not None else 2.0 * self.step(scene)
@@ -186,7 +187,7 @@ def export(scene: Scene, out: Path, settings: MujocoSettings = MujocoSettings(),
     out = Path(out)
     model = out / "model.xml"
     model.write_text(mjcf(scene, settings), encoding="utf-8")
-    return [model, write_trajectory(scene, timing, out / "trajectory.csv", settings.step(scene) * settings.record_every)]
+    return [model, write_trajectory(scene, timing, out / "trajectory.csv", 1e-3)]
 
 
 def write_trajectory(scene: Scene, timing: Timing, path: Path, every: float) -> Path:
@@ -285,7 +286,7 @@ def replay(scene: Scene, settings: MujocoSettings = MujocoSettings(), timing: Ti
     centres, phase, fraction = fingertip_schedule(scene, timing, times)
     velocity = np.diff(centres, axis=0, prepend=centres[:1]) / dt
     rec = Record()
-    every = max(int(settings.record_every), 1)
+    every = settings.record_every or max(int(round(1e-3 / dt)), 1)
     report = max(steps // 20, 1)
     for s in range(1, steps + 1):
         model.eq_data[drives, 0] = (centres[s] - scene.finger_start).ravel()
