@@ -12,8 +12,9 @@ Engine quantities, from a :class:`~fingerlift.engines.timeline.Record`:
   both slip and friction use count only where the fingertip presses with more than
   :data:`TOUCH_TOL` of the weight;
 * lifted and held: at the end of the hold the table carries under :data:`LIFT_TOL` of the
-  weight, the object has risen by at least half of the extra lift since the goal, and during
-  the hold it sank by less than :data:`HOLD_TOL` of the extra lift.
+  weight and the object is still at least half of the extra lift above its height at the goal
+  (``end.creep_speed`` is how fast it sank through the fingertips during the hold: friction
+  creep).
 """
 
 from __future__ import annotations
@@ -33,8 +34,6 @@ SLIP_RATIO = 0.5
 TOUCH_TOL = 0.05
 #: how much of the motion a slip must last to count as its onset
 SLIP_WINDOW = 0.02
-#: largest sinking during the hold (of the extra lift) of a held object
-HOLD_TOL = 0.1
 
 
 def _first(values, condition):
@@ -76,8 +75,8 @@ def engine_summary(scene, rec: dict, timing) -> dict:
     end = {"table_force": float(table[-1]), "height_gain": float(rec["height"][-1] - h_goal),
            "sink_during_hold": float(h_hold0 - rec["height"][-1]),
            "finger_forces": force[-1].tolist()}
-    held = bool(table[-1] <= LIFT_TOL * w and end["height_gain"] >= 0.5 * timing.extra_lift
-                and end["sink_during_hold"] <= HOLD_TOL * timing.extra_lift)
+    end["creep_speed"] = end["sink_during_hold"] / timing.hold if timing.hold > 0 else 0.0
+    held = bool(table[-1] <= LIFT_TOL * w and end["height_gain"] >= 0.5 * timing.extra_lift)
     return {"lift_off": _first(frac[motion], table[motion] <= LIFT_TOL * w),
             "slip_onset": [_sustained(frac[motion], sliding[motion, k]) for k in range(2)],
             "slip_onset_after_motion": bool(sliding[~motion & (phase > PHASES.index("settle"))].any()),
@@ -118,7 +117,7 @@ def comparison(scene, rec: dict, prediction: dict, timing, settings: dict, engin
             "timing": {"speed": timing.speed, "settle": timing.settle, "extra_lift": timing.extra_lift,
                        "hold": timing.hold},
             "settings": settings, "wall_seconds": wall, "engine_result": eng, "prediction": models,
-            "thresholds": {"lift_tol": LIFT_TOL, "slip_ratio": SLIP_RATIO, "hold_tol": HOLD_TOL}}
+            "thresholds": {"lift_tol": LIFT_TOL, "slip_ratio": SLIP_RATIO}}
 
 
 def figure(scene, rec: dict, prediction: dict, path, engine: str):

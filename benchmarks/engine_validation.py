@@ -1,0 +1,154 @@
+"""Validation of fingerlift's plans in physics engines: every number of docs/engines.md.
+
+For the hollow and solid examples and the paper's ellipse, plans each (``fingerlift plan``),
+then replays in MuJoCo (``fingerlift engine-replay``'s library side) the planned path and the
+straight squeeze to the goal, and prints one table row per replay: lifted and held, the engine's
+lift-off and slip onset against fingerlift's lift-off and cone exits (linear and exact models),
+the peak finger force against ours, the largest force difference along the motion, and the
+replay's wall time.
+
+    python benchmarks/engine_validation.py                   # the validation table (about 10 min on 2 cores)
+    python benchmarks/engine_validation.py --settings        # MuJoCo settings that matter, on the paper's plan and the solid
+    python benchmarks/engine_validation.py --speeds          # quasi-static check: the same replays at half the speed
+    python benchmarks/engine_validation.py --json FILE       # also write every result
+
+Run from the repository root with ``PYTHONPATH=src``. Default motion speed 5 mm/s in the plan's
+coordinates, 0.5 s of settling, 5 mm of extra lift, 1 s of hold.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+
+import numpy as np  # noqa: E402
+
+import fingerlift as fl  # noqa: E402
+from fingerlift.engines import mujoco as M  # noqa: E402
+from fingerlift.engines.run import replay_plan  # noqa: E402
+from fingerlift.engines.timeline import Timing  # noqa: E402
+from fingerlift.output import plan_and_write  # noqa: E402
+
+EXAMPLES = ("ellipse_hollow", "ellipse_solid", "paper_fig3")
+
+
+def plans(where: Path) -> dict:
+    out = {}
+    for name in EXAMPLES:
+        d = where / name
+        if not (d / "plan.json").exists():
+            plan_and_write(fl.load_scenario(ROOT / "examples" / f"{name}.toml"), d, figures=False)
+        out[name] = d
+    return out
+
+
+def fmt(x, spec=".3f"):
+    if x is None:
+        return "none"
+    if isinstance(x, list):
+        return ", ".join(fmt(v, spec) for v in x)
+    return format(x, spec)
+
+
+def row(name, data) -> str:
+    e, p = data["engine_result"], data["prediction"]
+    lin, ex = p.get("linear", {}), p.get("exact", {})
+    cone = f"{fmt(lin.get('cone_exit'))} / {fmt(ex.get('cone_exit')) if ex else '-'}"
+    narrow = f"{fmt(lin.get('narrow_cone_exit'))} / {fmt(ex.get('narrow_cone_exit')) if ex else '-'}"
+    lift = f"{fmt(lin.get('lift_off'))} / {fmt(ex.get('lift_off')) if ex else '-'}"
+    peak = f"{fmt(e['peak_force'], '.3f')} / {fmt(lin.get('peak_force'))} / {fmt(ex.get('peak_force')) if ex else '-'}"
+    diff = f"{fmt(lin.get('force_difference_max'))} / {fmt(ex.get('force_difference_max')) if ex else '-'}"
+    return (f"| {name} | {data['motion']} | {'yes' if e['lifted_and_held'] else 'no'} | {fmt(e['lift_off'])} | {lift} | "
+            f"{fmt(e['slip_onset'])} | {cone} | {narrow} | {peak} | {diff} | {data['weight']:.4f} | "
+            f"{1e3 * e['end']['sink_during_hold']:.2f} | {data['wall_seconds']:.0f} |")
+
+
+HEADER = ("| example | motion | lifted and held | engine lift-off | our lift-off (linear / exact) | engine slip onset "
+          "(finger 1, 2) | our mu-cone exit (linear / exact) | narrowed-cone exit (linear / exact) | peak |f| (N): "
+          "engine / linear / exact | largest |f| difference (N): linear / exact | weight (N) | sink in hold (mm) | "
+          "wall (s) |\n|" + "---|" * 13)
+
+
+def replay(plan_dir, motion, out, settings=None, timing=Timing()):
+    data, _ = replay_plan(plan_dir, "mujoco", out, motion, timing, settings, figure=True)
+    return data
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--settings", action="store_true", help="MuJoCo's cone, impratio, noslip and time step")
+    ap.add_argument("--speeds", action="store_true", help="the quasi-static check at half the speed")
+    ap.add_argument("--only", nargs="*", default=None, help="examples to run (default all)")
+    ap.add_argument("--work", type=Path, default=None, help="folder for the plans and replays (default: a temporary one)")
+    ap.add_argument("--json", type=Path, default=None)
+    args = ap.parse_args(argv)
+    work = args.work or Path(tempfile.mkdtemp(prefix="engine-validation-"))
+    dirs = plans(work)
+    names = args.only or list(EXAMPLES)
+    results = {}
+    if not (args.settings or args.speeds):
+        print(HEADER)
+        for name in names:
+            for motion in ("path", "straight"):
+                data = replay(dirs[name], motion, work / f"{name}-{motion}")
+                results[f"{name}/{motion}"] = data
+                print(row(name, data), flush=True)
+    if args.speeds:
+        print("| example | motion | speed (mm/s) | slip onset | lift-off | held | largest change of |f| at the same "
+              "fraction, of the weight | wall (s) |\n|---|---|---|---|---|---|---|---|")
+        for name in names:
+            for motion in ("path", "straight"):
+                runs = []
+                for speed in (0.005, 0.0025):
+                    out = work / f"{name}-{motion}-speed{speed}"
+                    data = replay(dirs[name], motion, out, timing=Timing(speed=speed))
+                    rec = np.load(out / "record.npz")
+                    runs.append((speed, data, rec))
+                from fingerlift.engines.compare import forces_at
+
+                grid = np.linspace(0.02, 0.98, 49)
+                fa = forces_at({k: runs[0][2][k] for k in runs[0][2].files}, grid)
+                fb = forces_at({k: runs[1][2][k] for k in runs[1][2].files}, grid)
+                change = float(np.abs(fa - fb).max() / runs[0][1]["weight"])
+                for speed, data, _ in runs:
+                    e = data["engine_result"]
+                    print(f"| {name} | {motion} | {1e3 * speed:g} | {fmt(e['slip_onset'])} | {fmt(e['lift_off'])} | "
+                          f"{'yes' if e['lifted_and_held'] else 'no'} | {change:.3f} | {data['wall_seconds']:.0f} |", flush=True)
+                results[f"{name}/{motion}/speeds"] = {"change_over_weight": change,
+                                                      "runs": [r[1] for r in runs]}
+    if args.settings:
+        variants = {"default (elliptic, impratio 10, no noslip, 0.25 ms ring / 1 ms solid)": {},
+                    "pyramidal cone": {"cone": "pyramidal"},
+                    "impratio 1": {"impratio": 1.0},
+                    "noslip 20 iterations": {"noslip_iterations": 20},
+                    "time step 1 ms (ring)": {"timestep": 1e-3}}
+        print("| example | motion | settings | held | slip onset | lift-off | peak |f| (N) | sink in hold (mm) | "
+              "largest |f| difference to exact (N) | wall (s) |\n|---|---|---|---|---|---|---|---|---|---|")
+        for name, motion in (("paper_fig3", "path"), ("ellipse_solid", "path")):
+            if args.only and name not in args.only:
+                continue
+            for label, change in variants.items():
+                if name == "ellipse_solid" and "ring" in label:
+                    continue
+                st = M.with_settings(M.default_settings(), **change)
+                data = replay(dirs[name], motion, work / f"{name}-{motion}-{abs(hash(label))}", st)
+                e = data["engine_result"]
+                ref = data["prediction"].get("exact", data["prediction"]["linear"])
+                print(f"| {name} | {motion} | {label} | {'yes' if e['lifted_and_held'] else 'no'} | {fmt(e['slip_onset'])} | "
+                      f"{fmt(e['lift_off'])} | {e['peak_force']:.3f} | {1e3 * e['end']['sink_during_hold']:.2f} | "
+                      f"{fmt(ref.get('force_difference_max'))} | {data['wall_seconds']:.0f} |", flush=True)
+                results[f"{name}/{motion}/{label}"] = data
+    if args.json:
+        args.json.write_text(json.dumps(results, indent=1, default=float))
+    print(f"(work folder: {work})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
