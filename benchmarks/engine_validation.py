@@ -137,7 +137,11 @@ def main(argv=None) -> int:
                 if name == "ellipse_solid" and "ring" in label:
                     continue
                 st = M.with_settings(M.default_settings(), **change)
-                data = replay(dirs[name], motion, work / f"{name}-{motion}-{abs(hash(label))}", st)
+                try:
+                    data = replay(dirs[name], motion, work / f"{name}-{motion}-{abs(hash(label))}", st)
+                except M.EngineDiverged as exc:
+                    print(f"| {name} | {motion} | {label} | diverged: {exc} | | | | | | |", flush=True)
+                    continue
                 e = data["engine_result"]
                 ref = data["prediction"].get("exact", data["prediction"]["linear"])
                 print(f"| {name} | {motion} | {label} | {'yes' if e['lifted_and_held'] else 'no'} | {fmt(e['slip_onset'])} | "

@@ -108,3 +108,27 @@ def test_cli_names_the_extra_when_the_engine_is_missing(planned, tmp_path, monke
     err = capsys.readouterr().err
     assert rc == 2 and "fingerlift[mujoco]" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.slow  # a minute of MuJoCo
+def test_solid_goal_forces_agree(tmp_path):
+    """The solid example's planned path in MuJoCo: at the goal the object hangs from the fingertips.
+
+    Tolerances from the engine's model: the vertical components carry the weight (equilibrium,
+    whatever the contact model: 3 % of the weight for the soft contacts' remaining table force
+    and the lifting's inertia); the squeeze components come from the squeeze displacement times
+    the stiffness, and the engine's linear tetrahedra on an interior mesh 10 times coarser
+    (ENGINE_COARSENING) are stiffer than the planner's triangles, so they agree within 25 %.
+    """
+    from fingerlift.engines.compare import forces_at
+    from fingerlift.engines.predict import predict
+
+    out = tmp_path / "plan"
+    plan_and_write(fl.load_scenario(EXAMPLES / "ellipse_solid.toml"), out, figures=False)
+    scene = scene_from_plan(out)
+    rec = M.replay(scene, M.MujocoSettings(), Timing()).arrays()
+    ours = predict(scene)["linear"]["finger_forces"][-1]
+    theirs = forces_at(rec, np.array([0.999]))[0]
+    assert np.abs(theirs[:, 1] - ours[:, 1]).max() <= 0.03 * scene.weight, (theirs, ours)
+    assert np.abs(np.abs(theirs[:, 0]) / np.abs(ours[:, 0]) - 1).max() <= 0.25, (theirs, ours)
+    assert engine_summary(scene, rec, Timing())["lifted_and_held"]

@@ -5,9 +5,11 @@ Engine quantities, from a :class:`~fingerlift.engines.timeline.Record`:
 * lift-off: the first motion fraction at which the table force falls below
   :data:`LIFT_TOL` of the weight;
 * slip onset: the first motion fraction at which a fingertip's contacts slide, i.e. their
-  force-weighted tangential speed relative to the fingertip exceeds :data:`SLIP_RATIO` times
-  the fingertip's own speed in most of the next :data:`SLIP_WINDOW` of the motion (a sticking contact creeps far slower in both engines' regularised
-  friction; a slipping one moves at the order of the fingertip speed);
+  force-weighted tangential speed relative to the fingertip, integrated over the next
+  :data:`SLIP_WINDOW` of the motion, exceeds :data:`SLIP_RATIO` times the fingertip's own travel
+  there (a sticking contact creeps far slower in both engines' regularised
+  friction; a slipping one moves at the order of the fingertip speed); ``slip_in_lift`` is
+  each fingertip's slip (m) during the extra lift;
 * friction use: |f_t| / (mu f_n) of each fingertip's summed contact force;
   both slip and friction use count only where the fingertip presses with more than
   :data:`TOUCH_TOL` of the weight;
@@ -41,14 +43,16 @@ def _first(values, condition):
     return None if len(idx) == 0 else float(values[idx[0]])
 
 
-def _sustained(fraction, condition, window: float = None):
-    """The first fraction from which ``condition`` holds in most rows of the next ``window`` of the
-    motion (a lone spike, such as the first touch's bounce, is no onset); None when never."""
+def _slip_onset(fraction, slip, drive, window: float | None = None):
+    """The first fraction from which the contacts slide by more than :data:`SLIP_RATIO` of the
+    fingertip's own travel over the next ``window`` of the motion (slip and travel per row
+    summed: an intermittent slide counts, a lone spike such as the first touch does not); None
+    when never."""
     window = SLIP_WINDOW if window is None else window
-    condition = np.asarray(condition, bool)
-    for i in np.flatnonzero(condition):
+    for i in range(len(fraction)):
         ahead = (fraction >= fraction[i]) & (fraction <= fraction[i] + window)
-        if condition[ahead].mean() > 0.5:
+        travel = drive[ahead].sum()
+        if travel > 0 and slip[i] > 0 and slip[ahead].sum() > SLIP_RATIO * travel:
             return float(fraction[i])
     return None
 
@@ -64,8 +68,7 @@ def engine_summary(scene, rec: dict, timing) -> dict:
     dt = np.diff(rec["time"], prepend=rec["time"][0] - (rec["time"][1] - rec["time"][0]))
     drive = np.linalg.norm(np.diff(rec["centres"], axis=0, prepend=rec["centres"][:1]), axis=2) / dt[:, None]
     touching = rec["finger_normal"] > TOUCH_TOL * w
-    ratio = np.divide(rec["slip_speed"], drive, out=np.zeros_like(drive), where=drive > 0)
-    sliding = (ratio > SLIP_RATIO) & touching
+    slip = np.where(touching, rec["slip_speed"], 0.0) * dt[:, None]
     use = np.divide(rec["finger_tangential"], scene.mu * rec["finger_normal"], out=np.zeros_like(drive),
                     where=touching & (scene.mu > 0))
     goal = np.flatnonzero(phase >= PHASES.index("lift"))
@@ -78,8 +81,8 @@ def engine_summary(scene, rec: dict, timing) -> dict:
     end["creep_speed"] = end["sink_during_hold"] / timing.hold if timing.hold > 0 else 0.0
     held = bool(table[-1] <= LIFT_TOL * w and end["height_gain"] >= 0.5 * timing.extra_lift)
     return {"lift_off": _first(frac[motion], table[motion] <= LIFT_TOL * w),
-            "slip_onset": [_sustained(frac[motion], sliding[motion, k]) for k in range(2)],
-            "slip_onset_after_motion": bool(sliding[~motion & (phase > PHASES.index("settle"))].any()),
+            "slip_onset": [_slip_onset(frac[motion], slip[motion, k], drive[motion, k] * dt[motion]) for k in range(2)],
+            "slip_in_lift": [float(slip[phase == PHASES.index("lift"), k].sum()) for k in range(2)],
             "peak_force": float(np.linalg.norm(force[motion], axis=2).max()) if motion.any() else None,
             "max_friction_use": float(use[motion].max()) if motion.any() else None,
             "lifted_and_held": held, "end": end}

@@ -38,6 +38,10 @@ from .scene import Scene, require
 from .timeline import Record, Timing, fingertip_schedule, total_time
 
 
+class EngineDiverged(RuntimeError):
+    """The simulation became unstable (MuJoCo reset it); its results would be meaningless."""
+
+
 #: mass of each fingertip (kg); gravity-compensated, its motion prescribed by joint equalities
 FINGER_MASS = 0.05
 
@@ -291,8 +295,8 @@ def replay(scene: Scene, settings: MujocoSettings = MujocoSettings(), timing: Ti
     for s in range(1, steps + 1):
         model.eq_data[drives, 0] = (centres[s] - scene.finger_start).ravel()
         mj.mj_step(model, data)
-        if not np.isfinite(data.qacc).all():
-            raise RuntimeError(f"MuJoCo diverged at t = {times[s]:.4g} s (lower the time step)")
+        if not np.isfinite(data.qacc).all() or data.warning[mj.mjtWarning.mjWARN_BADQACC].number:
+            raise EngineDiverged(f"MuJoCo diverged at t = {times[s]:.4g} s (lower the time step)")
         if s % every == 0 or s == steps:
             r = probe.read(data, velocity[s])
             f = r["force"]
