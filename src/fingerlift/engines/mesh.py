@@ -92,30 +92,3 @@ def extrude(nodes2d: np.ndarray, triangles: np.ndarray, depth: float, layers: in
                  np.column_stack([v2 + b, v0 + t, v1 + t, v2 + t])]
     return TetMesh(nodes, oriented(nodes, np.concatenate(tets)))
 
-
-def wall_triangles(centre: np.ndarray, wall: float) -> tuple[np.ndarray, np.ndarray]:
-    """The closed wall of a ring as a 2-D triangle mesh: its centre line offset by +-wall/2.
-
-    Parameters
-    ----------
-    centre : (n, 2) ndarray
-        The wall's centre line, counter-clockwise (m).
-    wall : float
-        In-plane wall thickness h (m).
-
-    Returns
-    -------
-    nodes : (2n, 2) ndarray
-        Outer nodes first (``i``), then inner (``n + i``).
-    triangles : (2n, 3) int ndarray
-    """
-    centre = np.asarray(centre, float)
-    n = len(centre)
-    tangent = np.roll(centre, -1, axis=0) - np.roll(centre, 1, axis=0)
-    outward = np.column_stack([tangent[:, 1], -tangent[:, 0]])
-    outward /= np.linalg.norm(outward, axis=1, keepdims=True)
-    nodes = np.concatenate([centre + 0.5 * wall * outward, centre - 0.5 * wall * outward])
-    i = np.arange(n)
-    j = (i + 1) % n
-    tris = np.concatenate([np.column_stack([i, j, n + j]), np.column_stack([i, n + j, n + i])])
-    return nodes, tris
