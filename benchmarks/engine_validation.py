@@ -85,6 +85,9 @@ def main(argv=None) -> int:
     ap.add_argument("--settings", action="store_true", help="MuJoCo's cone, impratio, noslip and time step")
     ap.add_argument("--speeds", action="store_true", help="the quasi-static check at half the speed")
     ap.add_argument("--only", nargs="*", default=None, help="examples to run (default all)")
+    ap.add_argument("--motions", nargs="*", default=["path", "straight"], help="motions to run (default both)")
+    ap.add_argument("--variants", nargs="*", default=None,
+                    help="--settings: the variants to run (default all): pyramidal impratio1 noslip timestep1ms")
     ap.add_argument("--work", type=Path, default=None, help="folder for the plans and replays (default: a temporary one)")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
@@ -95,7 +98,7 @@ def main(argv=None) -> int:
     if not (args.settings or args.speeds):
         print(HEADER)
         for name in names:
-            for motion in ("path", "straight"):
+            for motion in args.motions:
                 data = replay(dirs[name], motion, work / f"{name}-{motion}")
                 results[f"{name}/{motion}"] = data
                 print(row(name, data), flush=True)
@@ -103,7 +106,7 @@ def main(argv=None) -> int:
         print("| example | motion | speed (mm/s) | slip onset | lift-off | held | largest change of |f| at the same "
               "fraction, of the weight | wall (s) |\n|---|---|---|---|---|---|---|---|")
         for name in names:
-            for motion in ("path", "straight"):
+            for motion in args.motions:
                 runs = []
                 for speed in (0.005, 0.0025):
                     out = work / f"{name}-{motion}-speed{speed}"
@@ -123,11 +126,13 @@ def main(argv=None) -> int:
                 results[f"{name}/{motion}/speeds"] = {"change_over_weight": change,
                                                       "runs": [r[1] for r in runs]}
     if args.settings:
-        variants = {"default (elliptic, impratio 10, no noslip, 0.25 ms ring / 1 ms solid)": {},
-                    "pyramidal cone": {"cone": "pyramidal"},
-                    "impratio 1": {"impratio": 1.0},
-                    "noslip 20 iterations": {"noslip_iterations": 20},
-                    "time step 1 ms (ring)": {"timestep": 1e-3}}
+        variants = {"default": ("default (elliptic, impratio 10, no noslip, 0.25 ms ring / 1 ms solid)", {}),
+                    "pyramidal": ("pyramidal cone", {"cone": "pyramidal"}),
+                    "impratio1": ("impratio 1", {"impratio": 1.0}),
+                    "noslip": ("noslip 20 iterations", {"noslip_iterations": 20}),
+                    "timestep1ms": ("time step 1 ms (ring)", {"timestep": 1e-3})}
+        chosen = args.variants or list(variants)
+        variants = dict(variants[v] for v in chosen)
         print("| example | motion | settings | held | slip onset | lift-off | peak |f| (N) | sink in hold (mm) | "
               "largest |f| difference to exact (N) | wall (s) |\n|---|---|---|---|---|---|---|---|---|---|")
         for name, motion in (("paper_fig3", "path"), ("ellipse_solid", "path")):

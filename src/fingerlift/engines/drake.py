@@ -26,8 +26,7 @@ import numpy as np
 
 from ..errors import InputError
 from .scene import Scene, require
-from .timeline import Record, Timing, fingertip_schedule, total_time
-from .mujoco import write_trajectory
+from .timeline import Record, Timing, fingertip_schedule, total_time, write_trajectory
 
 
 @dataclass(frozen=True)
@@ -154,7 +153,7 @@ print(plant.num_bodies(), "rigid bodies,", plant.deformable_model().num_bodies()
 '''
 
 
-def _material(pd, name: str):
+def _material(name: str):
     from pydrake.multibody.fem import MaterialModel
 
     table = {"corotated": MaterialModel.kCorotated, "linear": MaterialModel.kLinear,
@@ -207,7 +206,7 @@ def build(scene: Scene, settings: DrakeSettings, folder: Path):
     config.set_youngs_modulus(scene.young)
     config.set_poissons_ratio(scene.poisson)
     config.set_mass_density(scene.density)
-    config.set_material_model(_material(None, settings.material))
+    config.set_material_model(_material(settings.material))
     config.set_stiffness_damping_coefficient(settings.stiffness_damping)
     geometry = GeometryInstance(RigidTransform(), Mesh(str(folder / "object.vtk")), "object")
     props = ProximityProperties()

@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from .scene import Scene, require
-from .timeline import Record, Timing, fingertip_schedule, total_time
+from .timeline import Record, Timing, fingertip_schedule, total_time, write_trajectory
 
 
 class EngineDiverged(RuntimeError):
@@ -194,16 +194,6 @@ def export(scene: Scene, out: Path, settings: MujocoSettings = MujocoSettings(),
     return [model, write_trajectory(scene, timing, out / "trajectory.csv", 1e-3)]
 
 
-def write_trajectory(scene: Scene, timing: Timing, path: Path, every: float) -> Path:
-    """The fingertip centres (m) against time (s) as CSV, one row per ``every`` seconds."""
-    times = np.arange(0.0, total_time(scene, timing) + 0.5 * every, every)
-    centres, phase, fraction = fingertip_schedule(scene, timing, times)
-    rows = np.column_stack([times, phase, fraction, centres.reshape(len(times), 6)])
-    np.savetxt(path, rows, delimiter=",", fmt="%.9g",
-               header="time_s,phase,fraction,finger1_x,finger1_y,finger1_z,finger2_x,finger2_y,finger2_z", comments="")
-    return path
-
-
 class _Probe:
     """Reads contact forces and slip speeds from MuJoCo's data, per fingertip and the table."""
 
@@ -216,7 +206,7 @@ class _Probe:
         self.f6 = np.zeros(6)
         self.pyramid = model.opt.cone == mj.mjtCone.mjCONE_PYRAMIDAL
 
-    def tangential_velocity(self, d, c, frame) -> np.ndarray:
+    def tangential_velocity(self, d, c) -> np.ndarray:
         """Velocity of side 2 relative to side 1 along the contact's two tangents (m/s)."""
         a = c.efc_address
         if a < 0:
@@ -227,10 +217,12 @@ class _Probe:
             return np.array([(v[0] - v[1]) / (2 * mu), (v[2] - v[3]) / (2 * mu)])
         return np.array(d.efc_vel[a + 1:a + 3])
 
-    def read(self, d, finger_velocity: np.ndarray) -> dict:
+    def read(self, d) -> dict:
+        """Per fingertip its total force on the object, summed normal force and force-weighted
+        relative tangential speed; the table's total force on the object."""
         mj = self.mj
         force = np.zeros((2, 3))
-        normal, tangential = np.zeros(2), np.zeros(2)
+        normal = np.zeros(2)
         slip_w = np.zeros(2)
         table = np.zeros(3)
         for i in range(d.ncon):
@@ -247,12 +239,8 @@ class _Probe:
                     on_obj = world if g == g1 else -world  # side 1 is the fingertip: side 2 the object
                     force[k] += on_obj
                     normal[k] += self.f6[0]
-                    tangential[k] += 0.0
-                    vt = self.tangential_velocity(d, c, frame)
+                    vt = self.tangential_velocity(d, c)
                     slip_w[k] += self.f6[0] * float(np.linalg.norm(vt))  # relative tangential speed
-        for k in range(2):
-            if normal[k] > 0:
-                tangential[k] = 0.0
         return {"force": force, "normal": normal, "slip": np.divide(slip_w, normal, out=np.zeros(2), where=normal > 0),
                 "table": table}
 
@@ -288,7 +276,6 @@ def replay(scene: Scene, settings: MujocoSettings = MujocoSettings(), timing: Ti
     steps = int(math.ceil(total_time(scene, timing) / dt))
     times = (np.arange(steps + 1)) * dt
     centres, phase, fraction = fingertip_schedule(scene, timing, times)
-    velocity = np.diff(centres, axis=0, prepend=centres[:1]) / dt
     rec = Record()
     every = settings.record_every or max(int(round(1e-3 / dt)), 1)
     report = max(steps // 20, 1)
@@ -298,16 +285,14 @@ def replay(scene: Scene, settings: MujocoSettings = MujocoSettings(), timing: Ti
         if not np.isfinite(data.qacc).all() or data.warning[mj.mjtWarning.mjWARN_BADQACC].number:
             raise EngineDiverged(f"MuJoCo diverged at t = {times[s]:.4g} s (lower the time step)")
         if s % every == 0 or s == steps:
-            r = probe.read(data, velocity[s])
+            r = probe.read(data)
             f = r["force"]
-            nrm = np.linalg.norm(f[:, :2], axis=1)
             com, low = probe.height(data)
             rec.time.append(times[s]); rec.phase.append(int(phase[s])); rec.fraction.append(fraction[s])
             rec.centres.append(centres[s]); rec.finger_force.append(f); rec.finger_normal.append(r["normal"])
             rec.finger_tangential.append(np.sqrt(np.maximum(np.linalg.norm(f, axis=1) ** 2 - r["normal"] ** 2, 0.0)))
             rec.slip_speed.append(r["slip"]); rec.table_force.append(r["table"])
             rec.height.append(com); rec.lowest.append(low)
-            del nrm
         if progress and s % report == 0:
             progress(f"mujoco: t = {times[s]:.2f} of {times[-1]:.2f} s")
     return rec

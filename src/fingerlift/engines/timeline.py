@@ -11,6 +11,7 @@ unchanged (checked by ``benchmarks/engine_validation.py --speeds``).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -69,6 +70,16 @@ def fingertip_schedule(scene, timing: Timing, times: np.ndarray) -> tuple[np.nda
 def total_time(scene, timing: Timing) -> float:
     """End of the hold (s)."""
     return float(sum(timing.durations(scene.path_length).values()))
+
+
+def write_trajectory(scene, timing: Timing, path: Path, every: float) -> Path:
+    """The fingertip centres (m) against time (s) as CSV, one row per ``every`` seconds."""
+    times = np.arange(0.0, total_time(scene, timing) + 0.5 * every, every)
+    centres, phase, fraction = fingertip_schedule(scene, timing, times)
+    rows = np.column_stack([times, phase, fraction, centres.reshape(len(times), 6)])
+    np.savetxt(path, rows, delimiter=",", fmt="%.9g",
+               header="time_s,phase,fraction,finger1_x,finger1_y,finger1_z,finger2_x,finger2_y,finger2_z", comments="")
+    return path
 
 
 @dataclass
