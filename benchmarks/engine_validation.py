@@ -11,6 +11,7 @@ replay's wall time.
     python benchmarks/engine_validation.py --settings        # MuJoCo settings that matter, on the paper's plan and the solid
     python benchmarks/engine_validation.py --speeds          # quasi-static check: the same replays at half the speed
     python benchmarks/engine_validation.py --json FILE       # also write every result
+    python benchmarks/engine_validation.py --work DIR --reuse   # the tables again from the replays stored in DIR
 
 Run from the repository root with ``PYTHONPATH=src``. Default motion speed 5 mm/s in the plan's
 coordinates, 0.5 s of settling, 5 mm of extra lift, 1 s of hold.
@@ -76,7 +77,31 @@ HEADER = ("| example | motion | lifted and held | engine lift-off | our lift-off
 
 
 def replay(plan_dir, motion, out, settings=None, timing=Timing()):
+    if REUSE and (Path(out) / "record.npz").exists():
+        return resummarize(plan_dir, motion, Path(out))
     data, _ = replay_plan(plan_dir, "mujoco", out, motion, timing, settings, figure=True)
+    return data
+
+
+#: --reuse: summarize the records a previous run left in the work folder instead of replaying
+REUSE = False
+
+
+def resummarize(plan_dir, motion, out: Path) -> dict:
+    """The comparison of a stored replay (record.npz, comparison.json's timing, settings and wall
+    time) recomputed with the current thresholds and our current prediction."""
+    from fingerlift.engines.compare import comparison, figure
+    from fingerlift.engines.predict import predict
+    from fingerlift.engines.scene import scene_from_plan
+
+    old = json.loads((out / "comparison.json").read_text())
+    rec = dict(np.load(out / "record.npz"))
+    scene = scene_from_plan(plan_dir, motion=motion)
+    timing = Timing(**old["timing"])
+    pred = predict(scene)
+    data = comparison(scene, rec, pred, timing, old["settings"], old["engine"], old["wall_seconds"])
+    (out / "comparison.json").write_text(json.dumps(data, indent=1, sort_keys=True, default=float))
+    figure(scene, rec, pred, out / "comparison.png", old["engine"])
     return data
 
 
@@ -90,7 +115,11 @@ def main(argv=None) -> int:
                     help="--settings: the variants to run (default all): pyramidal impratio1 noslip timestep1ms")
     ap.add_argument("--work", type=Path, default=None, help="folder for the plans and replays (default: a temporary one)")
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--reuse", action="store_true", help="summarize the replays a previous run left in --work "
+                    "(record.npz) again instead of replaying them")
     args = ap.parse_args(argv)
+    global REUSE
+    REUSE = args.reuse
     work = args.work or Path(tempfile.mkdtemp(prefix="engine-validation-"))
     dirs = plans(work)
     names = args.only or list(EXAMPLES)
@@ -143,7 +172,7 @@ def main(argv=None) -> int:
                     continue
                 st = M.with_settings(M.default_settings(), **change)
                 try:
-                    data = replay(dirs[name], motion, work / f"{name}-{motion}-{abs(hash(label))}", st)
+                    data = replay(dirs[name], motion, work / f"{name}-{motion}-{'-'.join(sorted(change)) or 'default'}", st)
                 except M.EngineDiverged as exc:
                     print(f"| {name} | {motion} | {label} | diverged: {exc} | | | | | | |", flush=True)
                     continue

@@ -30,7 +30,7 @@ from .timeline import PHASES
 #: table force (of the weight) under which the object is off the table
 LIFT_TOL = 0.01
 #: relative tangential speed (of the fingertip's speed) above which a contact slides
-SLIP_RATIO = 0.5
+SLIP_RATIO = 0.25
 #: normal force (of the weight) above which a fingertip's slip and friction use count (the first
 #: touch, at a vanishing force, slides by the contact's own regularisation)
 TOUCH_TOL = 0.05
