@@ -112,7 +112,7 @@ def main(argv=None) -> int:
     ap.add_argument("--only", nargs="*", default=None, help="examples to run (default all)")
     ap.add_argument("--motions", nargs="*", default=["path", "straight"], help="motions to run (default both)")
     ap.add_argument("--variants", nargs="*", default=None,
-                    help="--settings: the variants to run (default all): pyramidal impratio1 noslip timestep1ms")
+                    help="--settings: the variants to run (default all): pyramidal impratio1 noslip impratio100 timestep1ms")
     ap.add_argument("--work", type=Path, default=None, help="folder for the plans and replays (default: a temporary one)")
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--reuse", action="store_true", help="summarize the replays a previous run left in --work "
@@ -159,6 +159,7 @@ def main(argv=None) -> int:
                     "pyramidal": ("pyramidal cone", {"cone": "pyramidal"}),
                     "impratio1": ("impratio 1", {"impratio": 1.0}),
                     "noslip": ("noslip 20 iterations", {"noslip_iterations": 20}),
+                    "impratio100": ("impratio 100", {"impratio": 100.0}),
                     "timestep1ms": ("time step 1 ms (ring)", {"timestep": 1e-3})}
         chosen = args.variants or list(variants)
         variants = dict(variants[v] for v in chosen)
@@ -173,8 +174,9 @@ def main(argv=None) -> int:
                 st = M.with_settings(M.default_settings(), **change)
                 try:
                     data = replay(dirs[name], motion, work / f"{name}-{motion}-{'-'.join(sorted(change)) or 'default'}", st)
-                except M.EngineDiverged as exc:
-                    print(f"| {name} | {motion} | {label} | diverged: {exc} | | | | | | |", flush=True)
+                except (M.EngineDiverged, ValueError) as exc:  # ValueError: MuJoCo refuses the combination
+                    print(f"| {name} | {motion} | {label} | {'diverged' if isinstance(exc, M.EngineDiverged) else 'refused'}: "
+                          f"{exc} | | | | | | |", flush=True)
                     continue
                 e = data["engine_result"]
                 ref = data["prediction"].get("exact", data["prediction"]["linear"])
