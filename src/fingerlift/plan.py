@@ -15,6 +15,8 @@ from typing import Callable, Protocol, runtime_checkable
 
 import numpy as np
 
+from .errors import ScenarioError
+from .fem.rest3d import Resting3D
 from .hollow.cspace import HollowCSpace
 from .hollow.exact import rest_check
 from .hollow.plan import plan_hollow
@@ -80,10 +82,17 @@ class ObjectKind:
         return importlib.import_module(self.viz)
 
 
+def plan_solid3d(scenario, **options):
+    """3-D objects are modelled and shown (``fingerlift show``) but not planned yet."""
+    raise ScenarioError("3-D planning is not available yet (fingerlift show draws the object at rest)",
+                        key="object.kind", source=scenario.source)
+
+
 #: object kind -> its pipeline
 KINDS: dict[str, ObjectKind] = {
     "hollow": ObjectKind(plan_hollow, HollowCSpace.of, "fingerlift.viz.hollow", rest_check),
     "solid": ObjectKind(plan_solid, SolidSpace.of, "fingerlift.viz.solid"),
+    "solid3d": ObjectKind(plan_solid3d, lambda scenario: Resting3D.of(scenario.build_object()), "fingerlift.viz.solid3d"),
 }
 
 

@@ -264,6 +264,8 @@ class Scenario:
     @classmethod
     def from_dict(cls, data: dict, source: str | None = None) -> "Scenario":
         """Validate a scenario given as a dictionary (the parsed TOML)."""
+        if is_3d(data):
+            return Scenario3D.from_dict(data, source=source)
         try:
             spec = ScenarioModel.model_validate(data)
         except ValidationError as exc:
@@ -547,3 +549,354 @@ def load_scenario(path: str | Path) -> Scenario:
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"invalid TOML ({str(exc).splitlines()[0]})", source=str(path)) from None
     return Scenario.from_dict(data, source=str(path))
+
+
+# -- 3-D objects (kind = "solid3d") ---------------------------------------------------------------
+Point3 = tuple[Coord, Coord, Coord]
+Length = Annotated[float, Field(strict=True, gt=0, le=MAX_LENGTH)]
+Axis = Literal["x", "y", "z"]
+
+
+class Object3DSpec(_Strict):
+    """``[object]`` of a 3-D object (``kind = "solid3d"``): a primitive shape or a surface mesh
+    filled with linear elastic tetrahedra (all lengths in m)."""
+
+    kind: Literal["solid3d"] = Field(description="solid3d: a tetrahedral 3-D solid")
+    shape: Literal["box", "ellipsoid", "cylinder", "capsule", "mesh"] = Field(
+        description="box or ellipsoid (give size), cylinder or capsule (give radius, length, axis), or mesh (give file)")
+    size: tuple[Length, Length, Length] | None = Field(
+        default=None, description="box: full extents along x, y, z; ellipsoid: full axes (m)")
+    radius: float | None = Field(strict=True, default=None, gt=0, le=MAX_LENGTH, description="cylinder, capsule: radius (m)")
+    length: float | None = Field(
+        strict=True, default=None, gt=0, le=MAX_LENGTH,
+        description="cylinder, capsule: length along axis, a capsule's hemispherical ends included (m)")
+    axis: Axis | None = Field(default=None, description="cylinder, capsule: the axis; default z (lying on the table)")
+    wall: float | None = Field(
+        strict=True, default=None, gt=0, le=MAX_LENGTH,
+        description="cylinder with axis y: a cup open at the top, walls and bottom this thick (m)")
+    file: str | None = Field(default=None, description="mesh: a closed STL, OBJ or PLY surface, relative to the scenario file")
+    scale: float | None = Field(strict=True, default=None, gt=0, le=1e6,
+                                description="mesh: multiply the file's coordinates (0.001: millimetres to metres); default 1")
+    up: Literal["y", "z"] | None = Field(default=None, description="mesh: the file's up axis, turned to y; default y")
+    repair: bool = Field(
+        strict=True, default=False,
+        description="mesh: drop degenerate and repeated triangles, orient consistently and close holes instead of refusing them")
+    order: int = Field(strict=True, default=1, ge=1, le=2, description="tetrahedra: 1 (4 nodes) or 2 (10 nodes: for thin walls, which lock with 1)")
+    max_edge: float | None = Field(strict=True, default=None, gt=0, le=MAX_LENGTH,
+                                   description="largest tetrahedron edge; default a tenth of the largest extent (m)")
+    grading: bool = Field(
+        strict=True, default=False,
+        description="grade the mesh toward the fingertips' contact points and (a round bottom) the table's, to a fine "
+                    "edge 2 a / patch_nodes from the Hertz contact radius a = (3 P R* / (4 E*))^(1/3) of each contact, "
+                    "P = contact_load, 1/R* = 1/finger_radius + 1/(the object's radius of curvature there), "
+                    "E* = E / (1 - nu^2)")
+    patch_nodes: float = Field(default=4.0, ge=1, le=1000, description="with grading: edges across the expected contact diameter 2 a")
+    grading_extent: float = Field(default=2.0, ge=0, le=1000,
+                                  description="with grading: the fine edge holds within this many contact radii a of each contact point")
+    grading_growth: float = Field(default=0.3, gt=0, le=1000,
+                                  description="with grading: beyond, the edge grows by this many metres per metre of distance")
+    contact_load: float | None = Field(default=None, gt=0,
+                                       description="with grading: the normal load (N) of the Hertz estimate; default the object's weight")
+
+
+class Grasp3DSpec(_Strict):
+    """``[grasp]`` of a 3-D object: friction, safety factor and the two fingertips."""
+
+    mu: float = Field(strict=True, ge=0, le=100, description="finger friction coefficient")
+    kappa: float = Field(strict=True, gt=0, le=1, description="safety factor on the friction cone")
+    fingers: tuple[Point3, Point3] = Field(
+        description="two points [[x, y, z], [x, y, z]] on or near the surface (within 5 % of the smallest extent), in the placed frame (m)")
+    finger_radius: float = Field(strict=True, gt=0, le=MAX_LENGTH,
+                                 description="fingertip radius, at most half the object's largest extent (m)")
+    finger_shape: Literal["sphere", "cylinder"] = Field(
+        default="sphere", description="rigid fingertips: spheres, or cylinders along finger_axis (a 2-D fingertip extruded)")
+    finger_axis: Axis = Field(default="z", description="finger_shape = 'cylinder': the cylinders' axis")
+
+
+class Limits3DSpec(_Strict):
+    """``[limits]`` of a 3-D object: the largest problem a run accepts, checked before any meshing.
+
+    Each limit refuses, with a message naming it, a scenario that would take minutes and
+    gigabytes; raise it here to run such a scenario anyway.
+    """
+
+    nodes: int = Field(strict=True, default=30_000, ge=8, description="most nodes of the tetrahedral mesh (estimated before meshing, checked after)")
+    tetrahedra: int = Field(strict=True, default=200_000, ge=1,
+                            description="most tetrahedra (estimated from the volume and the mesh-size keys before meshing, checked after)")
+    surface_triangles: int = Field(strict=True, default=500_000, ge=4,
+                                   description="mesh: most triangles of the surface file, as its header declares")
+    file_bytes: int = Field(strict=True, default=100_000_000, ge=1, description="mesh: largest surface file, in bytes")
+    replay_states: int = Field(strict=True, default=1000, ge=2, description="most [replay] states_per_segment")
+
+
+class Scenario3DModel(ScenarioModel):
+    """A whole scenario file of a 3-D object: the 2-D sections, with the 3-D object, grasp and limits."""
+
+    object: Object3DSpec
+    grasp: Grasp3DSpec
+    limits: Limits3DSpec = Limits3DSpec()
+
+
+SECTIONS_3D = {"object": Object3DSpec, "material": MaterialSpec, "grasp": Grasp3DSpec, "planner": PlannerSpec,
+               "replay": ReplaySpec, "mechanics": MechanicsSpec, "limits": Limits3DSpec}
+
+#: keys of Object3DSpec that only some shapes take
+SHAPE_KEYS = {"box": {"size"}, "ellipsoid": {"size"}, "cylinder": {"radius", "length", "axis", "wall"},
+              "capsule": {"radius", "length", "axis"}, "mesh": {"file", "scale", "up"}}
+#: finger points farther from the surface than this fraction of the smallest extent are refused
+FINGER_TOL = 0.05
+
+
+def is_3d(data) -> bool:
+    """Whether parsed scenario data describe a 3-D object (``[object] kind = "solid3d"``)."""
+    return isinstance(data, dict) and isinstance(data.get("object"), dict) and data["object"].get("kind") == "solid3d"
+
+
+class Scenario3D(Scenario):
+    """A validated scenario of a 3-D object, placed on the table (x, z centred on 0, min y = 0).
+
+    Built by :func:`load_scenario` or :meth:`Scenario.from_dict` when ``[object] kind =
+    "solid3d"``. Validation reads the keys, a mesh file's header against ``[limits]`` and then
+    its surface (checked by :func:`fingerlift.fem.mesh3d.check_surface`), and places the
+    fingertips; meshing waits for :meth:`build_object`.
+
+    Attributes
+    ----------
+    shape : Shape3D or None
+        The primitive, or None for a mesh.
+    surface : (points, triangles) or None
+        A mesh file's checked surface in the table frame (m).
+    size : float
+        Largest extent (m).
+    finger_points, finger_normals, finger_centres : (2, 3) ndarray
+        Each finger's contact point on the undeformed surface, the outward normal there and
+        the fingertip centre, contact point + finger_radius * normal (m).
+    size_field : SizeField
+        The mesh size function (max_edge, grading).
+    """
+
+    def __init__(self, spec: Scenario3DModel, source: str | None = None):
+        self.spec = spec
+        self.source = source
+        self.support_nodes = None
+        self._validate_3d()
+
+    @classmethod
+    def from_dict(cls, data: dict, source: str | None = None) -> "Scenario3D":
+        try:
+            spec = Scenario3DModel.model_validate(data)
+        except ValidationError as exc:
+            errors = exc.errors()
+            err = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
+            loc = err["loc"]
+            if err["type"] == "extra_forbidden" and len(loc) == 2 and loc[0] in SECTIONS_3D:
+                key = _dotted(loc)
+                hint = difflib.get_close_matches(str(loc[-1]), list(SECTIONS_3D[loc[0]].model_fields), n=1, cutoff=0.6)
+                raise ScenarioError(f"unknown key {key}" + (f"; did you mean {hint[0]}?" if hint else ""), key=key,
+                                    source=source) from None
+            raise _first_error(exc, source) from None
+        return cls(spec, source=source)
+
+    @property
+    def kind(self) -> str:
+        return "solid3d"
+
+    # -- validation -------------------------------------------------------------
+    def _validate_3d(self) -> None:
+        from .fem.mesh3d import Shape3D
+
+        o, lim = self.spec.object, self.spec.limits
+        for key in sorted(set().union(*SHAPE_KEYS.values()) - SHAPE_KEYS[o.shape]):
+            if getattr(o, key) is not None:
+                raise self._error(f"not a key of shape = {o.shape!r}", f"object.{key}")
+        if o.repair and o.shape != "mesh":
+            raise self._error("only for shape = 'mesh'", "object.repair")
+        if self.spec.replay.states_per_segment > lim.replay_states:
+            raise self._limit(f"{self.spec.replay.states_per_segment:,} states per segment", "replay.states_per_segment",
+                              "replay_states")
+        self.surface = None
+        if o.shape in ("box", "ellipsoid"):
+            if o.size is None:
+                raise self._error(f"required for shape = {o.shape!r}", "object.size")
+            self.shape = Shape3D(o.shape, tuple(o.size))
+        elif o.shape in ("cylinder", "capsule"):
+            for key in ("radius", "length"):
+                if getattr(o, key) is None:
+                    raise self._error(f"required for shape = {o.shape!r}", f"object.{key}")
+            if o.shape == "capsule" and o.length <= 2 * o.radius:
+                raise self._error("a capsule's length must exceed its diameter (its ends are hemispheres)", "object.length")
+            axis = o.axis or "z"
+            if o.wall is not None:
+                if axis != "y":
+                    raise self._error("a cup (wall) stands upright: give axis = 'y'", "object.wall")
+                if o.wall >= min(o.radius, o.length) / 2:
+                    raise self._error("must be thinner than half the radius and half the length", "object.wall")
+            self.shape = Shape3D(o.shape, radius=o.radius, length=o.length, axis=axis, wall=o.wall)
+        else:
+            if o.file is None:
+                raise self._error("required for shape = 'mesh'", "object.file")
+            self.shape = None
+            self.surface = self._read_surface()
+        ext = self.shape.extents if self.shape is not None else np.ptp(self.surface[0], axis=0)
+        self.extents = np.asarray(ext, float)
+        self.size = float(self.extents.max())
+        self._check_stiffness3d()
+        self._place_fingers()
+        self._size_field()
+
+    def _read_surface(self):
+        from .fem.mesh3d import SANE_EXTENT, MeshError, check_surface, read_surface, surface_header
+
+        o, lim = self.spec.object, self.spec.limits
+        path = Path(o.file)
+        if not path.is_absolute() and self.source is not None:
+            path = Path(self.source).parent / path
+        src = str(path)
+        if not path.is_file():
+            raise ScenarioError("no such file", key="object.file", source=src)
+        header = surface_header(path, lim.file_bytes)
+        if header.triangles > lim.surface_triangles:
+            raise LimitError(f"the surface has {header.triangles:,} triangles, above the limit of "
+                             f"{lim.surface_triangles:,} ([limits] surface_triangles; raise it to allow this)",
+                             key="object.file", source=src)
+        if header.bytes > lim.file_bytes:
+            raise LimitError(f"{header.bytes:,} bytes, above the limit of {lim.file_bytes:,} ([limits] file_bytes; "
+                             "raise it to allow this)", key="object.file", source=src)
+        points, tris = read_surface(path, header)
+        points, tris, self.surface_report = check_surface(points, tris, src, repair=o.repair)
+        points = points * (o.scale or 1.0)
+        if o.up == "z":  # the file's z up: turn about x by -90 degrees, (x, y, z) -> (x, z, -y)
+            points = np.column_stack([points[:, 0], points[:, 2], -points[:, 1]])
+        lo, hi = points.min(axis=0), points.max(axis=0)
+        points = points - np.array([(lo[0] + hi[0]) / 2, lo[1], (lo[2] + hi[2]) / 2])
+        extent = float((hi - lo).max())
+        if not SANE_EXTENT[0] <= extent <= SANE_EXTENT[1]:
+            raise MeshError(f"the object's largest extent is {extent:.4g} m, outside [{SANE_EXTENT[0]:g}, "
+                            f"{SANE_EXTENT[1]:g}] m: is object.scale right?", key="object.scale", source=src)
+        return points, tris
+
+    def dimensionless_stiffness(self) -> float:
+        """E / (rho g L), L the largest extent (m), as for a 2-D solid."""
+        m = self.spec.material
+        return m.young / (m.density * GRAVITY * self.size)
+
+    def _check_stiffness3d(self) -> None:
+        m = self.spec.material
+        value = self.dimensionless_stiffness()
+        lo, hi = STIFFNESS_RANGE["solid"]
+        if not lo <= value <= hi:
+            word = "soft" if value < lo else "stiff"
+            raise self._error(f"young = {m.young:g} Pa with density = {m.density:g} kg/m^3 is too {word} for the object: "
+                              f"E / (rho g L) = {value:.3g} (L = {self.size:.3g} m) must lie in [{lo:g}, {hi:g}]", "material")
+
+    def distance(self, points: np.ndarray) -> np.ndarray:
+        """Signed distance (m) of points (k, 3) to the undeformed surface, negative inside."""
+        from .fem.mesh3d import surface_distance
+
+        points = np.atleast_2d(np.asarray(points, float))
+        if self.shape is not None:
+            return self.shape.distance(points)
+        return surface_distance(*self.surface, points)
+
+    def _place_fingers(self) -> None:
+        g = self.spec.grasp
+        if 2 * g.finger_radius > self.size:
+            raise self._error(f"the fingertip (diameter {2 * g.finger_radius:.4g} m) is larger than the object "
+                              f"(largest extent {self.size:.4g} m)", "grasp.finger_radius")
+        tol = FINGER_TOL * float(self.extents.min())
+        eps = 1e-4 * self.size
+        pts, normals = [], []
+        for k, p in enumerate(g.fingers):
+            p = np.asarray(p, float)
+            d = float(self.distance(p)[0])
+            where = f"finger {k + 1} at ({p[0]:g}, {p[1]:g}, {p[2]:g})"
+            if d < -tol:
+                raise self._error(f"{where} is inside the object, {-d:.3g} m below its surface (more than {tol:.3g} m)",
+                                  "grasp.fingers")
+            if d > tol:
+                raise self._error(f"{where} is not on the surface ({d:.3g} m away, more than {tol:.3g} m)", "grasp.fingers")
+            q = p
+            for _ in range(4):  # project along the distance's gradient
+                grad = np.array([(self.distance(q + eps * e)[0] - self.distance(q - eps * e)[0]) / (2 * eps)
+                                 for e in np.eye(3)])
+                n = grad / np.linalg.norm(grad)
+                q = q - float(self.distance(q)[0]) * n
+            pts.append(q)
+            normals.append(n)
+        self.finger_points, self.finger_normals = np.array(pts), np.array(normals)
+        self.finger_centres = self.finger_points + g.finger_radius * self.finger_normals
+        if np.linalg.norm(self.finger_centres[0] - self.finger_centres[1]) < 2 * g.finger_radius:
+            raise self._error("the two fingertips overlap", "grasp.fingers")
+        if g.finger_shape == "sphere":
+            for k, c in enumerate(self.finger_centres):
+                if self.distance(c)[0] < (1 - 1e-2) * g.finger_radius:
+                    raise self._error(f"fingertip {k + 1} (radius {g.finger_radius:g} m) placed on the surface there "
+                                      "cuts into the object elsewhere (a hollow narrower than the fingertip)",
+                                      "grasp.finger_radius")
+
+    def _size_field(self) -> None:
+        from .fem.mesh3d import SizeField, hertz_radius
+
+        o, m, g, lim = self.spec.object, self.spec.material, self.spec.grasp, self.spec.limits
+        max_edge = o.max_edge if o.max_edge is not None else self.size / 10
+        points, fine, extent = [], [], []
+        if o.grading:
+            volume = self.shape.volume if self.shape is not None else self._surface_volume()
+            load = o.contact_load if o.contact_load is not None else m.density * GRAVITY * volume
+            contacts = [(q, g.finger_radius) for q in self.finger_points]
+            contacts += [(q, math.inf) for q in (self.shape.lowest_points() if self.shape is not None else [])]
+            for q, r_finger in contacts:
+                r_obj = self.shape.curvature_radius(q) if self.shape is not None else self.size / 2
+                inv = (0 if math.isinf(r_finger) else 1 / r_finger) + (0 if math.isinf(r_obj) else 1 / r_obj)
+                if inv == 0:
+                    continue  # flat on flat: the patch is the face
+                a = hertz_radius(load, 1 / inv, m.young, m.poisson)
+                points.append(q)
+                fine.append(min(max_edge, 2 * a / o.patch_nodes))
+                extent.append(o.grading_extent * a)
+        self.size_field = SizeField(max_edge, np.array(points).reshape(-1, 3), np.array(fine), np.array(extent),
+                                    o.grading_growth)
+        volume = self.shape.volume if self.shape is not None else self._surface_volume()
+        tets = self.size_field.estimated_tets(volume)
+        key = "object.max_edge" if o.max_edge is not None else "object"
+        if tets > lim.tetrahedra:
+            raise self._limit3d(f"the mesh would have about {tets:,.0f} tetrahedra", key, "tetrahedra")
+        nodes = self.estimated_nodes(tets)
+        if nodes > lim.nodes:
+            raise self._limit3d(f"the mesh would have about {nodes:,.0f} nodes", key, "nodes")
+
+    def estimated_nodes(self, tets: float) -> float:
+        """About how many nodes ``tets`` tetrahedra have: a fifth (P1) or 1.4 times (P2) as many,
+        as measured on gmsh's meshes."""
+        return tets / 5 if self.spec.object.order == 1 else 1.4 * tets
+
+    def _surface_volume(self) -> float:
+        p, t = self.surface
+        q = p[t]
+        return float(np.einsum("ij,ij->i", q[:, 0], np.cross(q[:, 1], q[:, 2])).sum() / 6)
+
+    def _limit3d(self, message: str, key: str, limit: str) -> LimitError:
+        value = getattr(self.spec.limits, limit)
+        return LimitError(f"{message}, above the limit of {value:,} ([limits] {limit}; raise it to allow this)",
+                          key=key, source=self.source)
+
+    # -- the object ---------------------------------------------------------------
+    @cached_property
+    def _object(self):
+        from .fem.mesh3d import tetrahedralize
+        from .fem.solid3d import Solid3D
+
+        o, m, lim = self.spec.object, self.spec.material, self.spec.limits
+        src = self.source if self.shape is not None else str(o.file)
+        vertices, tets = tetrahedralize(self.size_field, shape=self.shape, surface=self.surface, source=src,
+                                        key="object" if self.shape is not None else "object.file")
+        if len(tets) > lim.tetrahedra:
+            raise self._limit3d(f"the mesh has {len(tets):,} tetrahedra", "object.max_edge", "tetrahedra")
+        obj = Solid3D.from_tets(vertices, tets, m.young, m.poisson, m.density, order=o.order)
+        if obj.n > lim.nodes:
+            raise self._limit3d(f"the mesh has {obj.n:,} nodes", "object.max_edge", "nodes")
+        return obj
+
+    def build_object(self):
+        """The :class:`~fingerlift.fem.solid3d.Solid3D` (meshed on first call, then cached)."""
+        return self._object
