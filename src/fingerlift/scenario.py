@@ -692,8 +692,9 @@ class Scenario3D(Scenario):
             if err["type"] == "extra_forbidden" and len(loc) == 2 and loc[0] in SECTIONS_3D:
                 key = _dotted(loc)
                 hint = difflib.get_close_matches(str(loc[-1]), list(SECTIONS_3D[loc[0]].model_fields), n=1, cutoff=0.6)
-                raise ScenarioError(f"unknown key {key}" + (f"; did you mean {hint[0]}?" if hint else ""), key=key,
-                                    source=source) from None
+                error = ScenarioError(f"unknown key {key}" + (f"; did you mean {hint[0]}?" if hint else ""), source=source)
+                error.key = key
+                raise error from None
             raise _first_error(exc, source) from None
         return cls(spec, source=source)
 

@@ -162,7 +162,12 @@ def _solve_on(obj: Solid3D, cand: np.ndarray) -> Rest3D:
     C, F0 = cond.C, cond.F0  # dofs: the candidates' u_y, then the three pins
     k = float(np.abs(np.diag(C)).mean())  # constraint rows scaled like C
     active = y <= y.min() + GAP_TOL * size
+    seen = set()
     for it in range(1, MAX_ITERATIONS + 1):
+        if active.tobytes() in seen:
+            raise TableContactError3D("the table contacts cycle without settling: the object does not rest stably "
+                                      "(it would tip over)")
+        seen.add(active.tobytes())
         ia = np.flatnonzero(active)
         tilts = _free_tilts(pts[ia], size)
         centre = pts[ia].mean(axis=0)

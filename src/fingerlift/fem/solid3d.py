@@ -242,7 +242,7 @@ class Solid3D:
 
             @LinearForm
             def body(v, w):
-                return -rho_g * v.value[1]
+                return -rho_g * v[1]
 
             vb = self._vector_basis()
             self._cache["G"] = asm(body, vb)[self._dof_map(vb)]
