@@ -108,7 +108,7 @@ def test_the_doc_examples_load():
     for block in blocks:
         sc = fl.Scenario.from_dict(tomllib.loads(block))
         kinds.add(sc.kind)
-    assert kinds == {"hollow", "solid"}
+    assert kinds == {"hollow", "solid", "solid3d"}
 
 
 def test_module_docstrings_point_to_the_doc_not_outside_the_repository():

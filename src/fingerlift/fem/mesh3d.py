@@ -222,9 +222,9 @@ def surface_header(path: Path, max_bytes: int) -> SurfaceHeader:
         if m is None:
             raise MeshError("PLY header declares no faces (a point cloud is no surface)", source=src)
         return SurfaceHeader("ply", int(m.group(1)), size)
+    _check_bytes(size, max_bytes, src)
     if not _is_text(head):
         raise MeshError("not an OBJ file (not text)", source=src)
-    _check_bytes(size, max_bytes, src)
     return SurfaceHeader("obj", _count(path, rb"\nf "), size)
 
 
