@@ -11,7 +11,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..errors import FingerliftError
+from ..errors import FingerliftError, ScenarioError
 from ..hollow.certify import UNREACHABLE, Certifier, CertifyOptions, not_certifiable_reason, placement_verdict
 from ..hollow.cspace import HollowCSpace, PreparedRing
 from ..hollow.goal import least_work_goal, straight_squeeze_goal
@@ -296,6 +296,8 @@ class SolidSweeper:
 def sweeper_class(kind: str):
     """The sweep backend of an object kind: built once per process from a scenario, it answers
     ``placement(pair, trials) -> (rows, exclusion)``."""
+    if kind not in ("hollow", "solid"):
+        raise ScenarioError(f"sweeps of kind = {kind!r} are not available yet", key="object.kind")
     return {"hollow": HollowSweeper, "solid": SolidSweeper}[kind]
 
 
