@@ -208,10 +208,14 @@ class Solid3D:
         return self._cache["basis"]
 
     def _vector_basis(self):
+        """The vector basis with the quadrature exact for K and G: degree 2 (order - 1) for
+        the strains' products, degree ``order`` for the load (1 point for P1, 4 for P2)."""
         from skfem import Basis, ElementVector
 
-        scalar = self._basis_scalar()
-        return Basis(scalar.mesh, ElementVector(scalar.elem), intorder=2 * self.order)
+        if "vbasis" not in self._cache:
+            scalar = self._basis_scalar()
+            self._cache["vbasis"] = Basis(scalar.mesh, ElementVector(scalar.elem), intorder=self.order)
+        return self._cache["vbasis"]
 
     def _dof_map(self, vbasis) -> np.ndarray:
         """scikit-fem's vector dof of each of our dofs 3 i + c (node i, component c)."""
@@ -296,4 +300,4 @@ def _scalar_basis(vertices: np.ndarray, tets: np.ndarray, order: int):
     from skfem import Basis, ElementTetP1, ElementTetP2, MeshTet
 
     mesh = MeshTet(np.ascontiguousarray(vertices.T), np.ascontiguousarray(tets.T), sort_t=False)
-    return Basis(mesh, ElementTetP1() if order == 1 else ElementTetP2(), intorder=2 * order)
+    return Basis(mesh, ElementTetP1() if order == 1 else ElementTetP2(), intorder=order)
