@@ -33,6 +33,8 @@ def check_rest(obj, rest):
     assert np.abs(gap[rest.table_contacts]).max() <= 1e-9 * L  # contacts touch it ...
     assert rest.table_forces.min() >= -1e-9 * W  # ... and only push
     assert np.abs(rest.pin_forces).max() <= 1e-9 * W  # the pins change no force
+    u = rest.displacement
+    assert np.abs(u[:, [0, 2]].mean(axis=0)).max() <= 1e-9 * np.abs(u).max()  # no drift (the gauge)
     # the moment of the table forces balances gravity's about the x and z axes
     G = obj.gravity().reshape(-1, 3)
     x, z = obj.nodes[:, 0], obj.nodes[:, 2]

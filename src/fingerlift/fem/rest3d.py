@@ -60,7 +60,8 @@ class Rest3D:
     Attributes
     ----------
     displacement : (n, 3) ndarray
-        Nodal displacements (m).
+        Nodal displacements (m), with the x, z translation and the turn about y that fit them
+        best removed (force-free motions: a gauge, not the pins' values).
     table_contacts : (k,) int ndarray
         Nodes touching the table (gap 0), sorted.
     table_forces : (k,) ndarray
@@ -141,6 +142,17 @@ def rest_state(obj: Solid3D) -> Rest3D:
         band *= 2
 
 
+def _centred(nodes: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """u (3n,) less the x, z translation and turn about y that fit it best (least squares over
+    the nodes): the gauge of those free, force-free motions, so that the object neither drifts
+    nor turns about the pinned node."""
+    r = nodes - nodes.mean(axis=0)
+    modes = np.stack([np.tile([1.0, 0, 0], (len(r), 1)), np.tile([0, 0, 1.0], (len(r), 1)),
+                      np.cross([0, 1.0, 0], r)], axis=-1).reshape(-1, 3)
+    coef, *_ = np.linalg.lstsq(modes, u, rcond=None)
+    return u - modes @ coef
+
+
 def pin_dofs(points: np.ndarray, cand: np.ndarray) -> np.ndarray:
     """Three dofs that pin the x and z translations and the turn about y, statically
     determinate: u_x and u_z of the first candidate, and at the candidate farthest from it
@@ -203,7 +215,7 @@ def _solve_on(obj: Solid3D, cand: np.ndarray) -> Rest3D:
         raise TableContactError3D(
             f"the object rests on {len(ia)} table node(s) along one line or at one point and does not balance there "
             f"(a tilting reaction of {np.abs(tilt).max():.3g} N): it would tip over")
-    u = cond.displacement(u_c)
+    u = _centred(obj.nodes, cond.displacement(u_c))
     F = np.zeros(3 * obj.n)
     F[3 * cand[ia] + 1] = lam
     residual = float(np.abs(obj.stiffness() @ u - obj.gravity() - F).max())
