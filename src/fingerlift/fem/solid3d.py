@@ -264,8 +264,8 @@ def condense(K: sp.spmatrix, G: np.ndarray, dofs) -> Condensation:
 
     K_ii is factorized once (sparse LU, SuperLU, in its symmetric mode: a minimum-degree
     ordering of K_ii + K_ii^T and diagonal pivots, as K_ii is symmetric positive definite;
-    three times less fill than the default column ordering on tetrahedral meshes) and solved
-    one column of K_ic at a time (SuperLU's many-column solve is about ten times slower here). K_ii is regular
+    less fill than the default column ordering on tetrahedral meshes) and solved one column
+    of K_ic at a time (SuperLU's many-column solve was much slower on these matrices). K_ii is regular
     when the dofs c hold the six rigid-body modes (for instance all dofs of three nodes not on
     one line). Returns a :class:`~fingerlift.fem.mechanics.Condensation`.
     """
