@@ -1,0 +1,645 @@
+"""Quasi-static frictional contact of a 3-D object with rigid fingertips and the table.
+
+The 3-D mirror image of :mod:`fingerlift.solid.contact`. The contact points are
+
+* TABLE contacts: every surface node i on the frictionless table y = 0 (the unilateral gap
+  g = y_i + u_iy >= 0, a vertical force f_n >= 0, g f_n = 0);
+* FINGER contacts: for every surface triangle near fingertip j, the point of the deformed
+  triangle closest to the fingertip's core (the centre of a sphere, the axis of a cylinder).
+  It lies on a *feature* of the triangle: its interior (a face contact, the force shared by
+  the three nodes by the point's barycentric weights), an edge (shared by the edge's two nodes)
+  or a vertex (node-to-fingertip); features shared by neighbouring triangles are one contact.
+  So no fingertip passes between nodes: the distance from the fingertip's core to the
+  polyhedral surface is kept >= R everywhere, not only at the nodes.
+
+A finger contact at the material point x = sum_a w_a (X_a + u_a) has the normal
+n = q / |q| (q the offset of x from the fingertip's core, :meth:`Fingertip.offset`; n points
+into the object), the gap g = n . q - R >= 0 and a force f = f_n n + f_t on the object, f_t in
+the tangent plane. Its Coulomb cone is circular, |f_t| <= mu f_n (no pyramid); the cone
+narrowed by kappa of eq. (14), |F_t| <= kappa mu F_n, bounds the finger's aggregate force
+(:func:`aggregate`), as in 2-D.
+
+History. Friction makes the state path-dependent, so a state is reached by a step from the
+previous one (:func:`solve_step`). Over the step the fingertips translate by dc; the slip of a
+contact point is the tangential part of its material point's motion relative to the fingertip,
+
+    s = T^T [(x(u) - x(u_prev)) - dc]        (T = [t1, t2], the tangent plane at the end),
+
+and each finger contact is FREE (f = 0, g >= 0), STICK (g = 0, s = 0, |f_t| <= mu f_n) or SLIP
+(g = 0, f_t = -mu f_n s / |s|: the friction force opposes the slip, whose direction in the
+tangent plane is an unknown of the step, not fixed in advance). These are the conditions of
+the Alart-Curnier function (f_n = max(0, f_n - rho g), f_t = proj_{|.| <= mu f_n}(f_t - rho s)),
+solved exactly by a semi-smooth Newton method for all contact points at once; the geometry
+(features, barycentric weights, normals) is re-linearized until it is consistent.
+
+Equilibrium. With W the surface compliance (:class:`~fingerlift.solid3d.model.SurfaceCompliance`)
+u = W (G + D r) + V a, where D spreads the local forces r onto the nodes and a are the rigid
+amplitudes, subject to V^T (G + D r) = 0 (eq. 2 of the paper). A rigid mode that no contact
+restrains (on a frictionless table with the fingers at rest: the two horizontal translations
+and the turn about the vertical) is held where it is by a minimum-norm Newton step, which
+changes no force; once the table is left, the fingers' patches alone hold all six modes (the
+torque about the line through the two fingertips is carried by the friction of the patches).
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as la
+
+from .model import ContactError, Fingertip, SurfaceCompliance
+
+FREE, STICK, SLIP = 0, 1, 2
+TABLE = -1  # the ``finger`` of a table contact
+
+#: Tolerances relative to the weight (forces) and the size (lengths) of the object.
+FORCE_TOL = 1e-10
+LENGTH_TOL = 1e-11
+#: A feature is a contact candidate while its gap is below this many fingertip radii (plus the
+#: step's motion); the whole surface is checked for penetration after every solve.
+REACH = 0.05
+#: Table candidates: surface nodes lower than this fraction of the size (plus the step's motion).
+TABLE_REACH = 0.02
+NEWTON_ITERATIONS = 40
+GEOMETRY_ITERATIONS = 40
+#: The geometry has settled once an iteration moves no surface node by more than this fraction of the size.
+SETTLE = 1e-9
+#: An edge point nearer an end than this fraction of the edge, or a foot on a triangle with a
+#: barycentric weight below it, is no contact of its own (:func:`finger_candidates`).
+FEATURE_EPS = 0.05
+
+
+@dataclass(frozen=True, eq=False)
+class ContactModel:
+    """The object's surface compliance with its fingertips and friction.
+
+    Attributes
+    ----------
+    comp : SurfaceCompliance
+    tips : tuple of Fingertip
+        One per finger (two for a grasp; one presses in the Hertz test).
+    mu : float
+        Friction coefficient of the fingertips (the table is frictionless).
+    """
+
+    comp: SurfaceCompliance
+    tips: tuple
+    mu: float
+    edges: np.ndarray = field(repr=False, default=None)  # (ne, 2) surface edges, i < j
+    edge_pairs: np.ndarray = field(repr=False, default=None)  # (edge, triangle) incidences
+    node_pairs: np.ndarray = field(repr=False, default=None)  # (node, triangle) incidences
+
+    @classmethod
+    def of(cls, obj, tips, mu: float) -> "ContactModel":
+        tips = tuple(tips) if isinstance(tips, (list, tuple)) else (tips,)
+        comp = SurfaceCompliance.of(obj)
+        T = comp.surface
+        raw = np.sort(np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]]), axis=1)
+        edges, inv = np.unique(raw, axis=0, return_inverse=True)
+        tri = np.tile(np.arange(len(T)), 3)
+        edge_pairs = np.column_stack([inv.ravel(), tri])
+        node_pairs = np.column_stack([T.T.ravel(), tri])
+        return cls(comp, tips, float(mu), edges, edge_pairs, node_pairs)
+
+    @property
+    def weight(self) -> float:
+        return self.comp.weight
+
+    @property
+    def size(self) -> float:
+        return self.comp.size
+
+    @property
+    def tol_f(self) -> float:
+        return FORCE_TOL * self.comp.weight
+
+    @property
+    def tol_x(self) -> float:
+        return LENGTH_TOL * self.comp.size
+
+
+@dataclass(frozen=True, eq=False)
+class State3D:
+    """A contact state of the object.
+
+    Attributes
+    ----------
+    centres : (nf, 3) ndarray
+        Fingertip centres (m).
+    u : (n, 3) ndarray
+        Displacement of every node (m).
+    a : (6,) ndarray
+        Rigid amplitudes of the solution u = W (G + F) + V a (m).
+    finger : (k,) ints
+        Fingertip index of each contact point, ``TABLE`` (-1) for the table.
+    nodes, weights : (k, 3) ints, floats
+        The nodes sharing the contact point's force and their weights (the point's barycentric
+        coordinates on its feature; unused slots have node -1 and weight 0).
+    force : (k, 3) ndarray
+        Force on the object at each contact point (N).
+    mode : (k,) ints
+        STICK or SLIP for finger contacts, STICK for pushing table contacts (frictionless:
+        only the normal matters); every reported point pushes.
+    keys : tuple
+        The feature of each contact point: ("v", i), ("e", i, j) or ("f", triangle), with its
+        finger; ("t", i) for the table.
+    """
+
+    centres: np.ndarray
+    u: np.ndarray
+    a: np.ndarray
+    finger: np.ndarray
+    nodes: np.ndarray
+    weights: np.ndarray
+    force: np.ndarray
+    mode: np.ndarray
+    keys: tuple = field(default=())
+
+    @property
+    def nodal_forces(self) -> np.ndarray:
+        """External contact force on every node (n, 3) (N)."""
+        F = np.zeros_like(self.u)
+        for s in range(3):
+            ok = self.nodes[:, s] >= 0
+            np.add.at(F, self.nodes[ok, s], self.weights[ok, s, None] * self.force[ok])
+        return F
+
+    def finger_force(self, j: int) -> np.ndarray:
+        """Total force (3,) of fingertip j on the object (N)."""
+        return self.force[self.finger == j].sum(axis=0)
+
+    @property
+    def table_force(self) -> float:
+        return float(self.force[self.finger == TABLE, 1].sum())
+
+    def points(self, model: ContactModel, u: np.ndarray | None = None) -> np.ndarray:
+        """Deformed positions (k, 3) of the contact points (m)."""
+        u = self.u if u is None else u
+        P = model.comp.nodes + u
+        return material_points(P, self.nodes, self.weights)
+
+    def to_json(self, psi=None) -> dict:
+        """The state as plain lists (the interfaces' plan.json state of a 3-D object, and what
+        :mod:`fingerlift.solid3d.checker` reads)."""
+        F = self.nodal_forces
+        fing = [sorted({int(i) for k in np.flatnonzero(self.finger == j) for i in self.nodes[k] if i >= 0})
+                for j in range(len(self.centres))]
+        table = sorted({int(self.nodes[k, 0]) for k in np.flatnonzero(self.finger == TABLE)})
+        slipping = sorted({int(i) for k in np.flatnonzero((self.mode == SLIP) & (self.finger >= 0))
+                           for i in self.nodes[k] if i >= 0})
+        out = {
+            "centres": self.centres.tolist(),
+            "displacement": self.u.tolist(),
+            "forces": F.tolist(),
+            "finger_contacts": fing,
+            "table_contacts": table,
+            "slipping": slipping,
+            "contacts": [{"finger": int(self.finger[k]), "nodes": [int(i) for i in self.nodes[k] if i >= 0],
+                          "weights": [float(w) for i, w in zip(self.nodes[k], self.weights[k]) if i >= 0],
+                          "force": self.force[k].tolist(),
+                          "mode": "slip" if self.mode[k] == SLIP else "stick"} for k in range(len(self.finger))],
+        }
+        if psi is not None:
+            out["psi"] = [float(v) for v in psi]
+        return out
+
+
+def material_points(P: np.ndarray, nodes: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """sum_a w_a P[nodes_a] for each row (unused slots: node -1, weight 0)."""
+    idx = np.where(nodes >= 0, nodes, 0)
+    return np.einsum("ka,kai->ki", weights, P[idx])
+
+
+# -- features: the points of the surface closest to each fingertip -------------------------------
+def _closest_on_segments(x, a, b):
+    """Parameter t (k,) in [0, 1] of the points of segments a-b (k, 3) closest to x (3,)."""
+    e = b - a
+    ee = np.maximum(np.einsum("ki,ki->k", e, e), 1e-300)
+    return np.clip(np.einsum("ki,ki->k", x - a, e) / ee, 0.0, 1.0)
+
+
+def _closest_to_line(c, axis, a, b):
+    """Parameter t (k,) of the point of segment a-b closest to the line c + s axis; nan where
+    the segment is parallel to the line (every point equally close: its vertices stand for it)."""
+    e = b - a
+    e_p = e - (e @ axis)[:, None] * axis
+    w = a - c
+    w_p = w - (w @ axis)[:, None] * axis
+    ee = np.einsum("ki,ki->k", e_p, e_p)
+    par = ee <= 1e-16 * np.maximum(np.einsum("ki,ki->k", e, e), 1e-300)
+    t = np.clip(-np.einsum("ki,ki->k", w_p, e_p) / np.where(par, 1.0, ee), 0.0, 1.0)
+    return np.where(par, np.nan, t)
+
+
+def _facing(tip: Fingertip, c, x, P, tris, owner, pairs_tri, n_owner) -> np.ndarray:
+    """Whether the fingertip's core lies on the outer side of at least one triangle incident to
+    each feature point x (n_owner, 3); ``owner``/``pairs_tri`` list the (feature, triangle) pairs."""
+    T = tris[pairs_tri]
+    nrm = np.cross(P[T[:, 1]] - P[T[:, 0]], P[T[:, 2]] - P[T[:, 0]])
+    q = tip.offset(x[owner], c)
+    cos = -np.einsum("ki,ki->k", q, nrm) / np.maximum(np.linalg.norm(q, axis=1) * np.linalg.norm(nrm, axis=1), 1e-300)
+    best = np.full(n_owner, -np.inf)
+    np.maximum.at(best, owner, cos)
+    return best >= -1e-9
+
+
+def finger_candidates(model: ContactModel, j: int, c: np.ndarray, P: np.ndarray, reach: float):
+    """Finger contact candidates of fingertip j (centre c) on the deformed surface P: every
+    feature facing it with a gap below ``reach`` (m).
+
+    The features are the surface nodes (node-to-fingertip), the points of the surface edges
+    closest to the fingertip's core and, for a sphere, the feet of its centre on the triangles
+    (for a cylinder the nearest point of a triangle it does not cut lies on an edge). An edge
+    point is a contact only at least ``FEATURE_EPS`` of the edge from its ends and a foot only
+    with every barycentric weight at least ``FEATURE_EPS``: nearer a vertex (or an edge) the
+    vertex (the edge) is the contact, and the two would be nearly the same constraint. So the
+    surface between the nodes may enter a fingertip only next to a contact node, by the
+    discretization's sag, and no fingertip passes between nodes.
+
+    Returns
+    -------
+    nodes, weights : (k, 3); keys : list of feature keys; gap : (k,) (m)
+    """
+    tip = model.tips[j]
+    R = tip.radius
+    tris = model.comp.surface
+    eps = FEATURE_EPS
+    rows_n, rows_w, keys, gaps = [], [], [], []
+    # vertices
+    sn = model.comp.surf_nodes
+    dist = np.linalg.norm(tip.offset(P[sn], c), axis=1)
+    near = np.flatnonzero(dist - R <= reach)
+    if len(near):
+        nodes = sn[near]
+        loc = np.full(len(P), -1)
+        loc[nodes] = np.arange(len(nodes))
+        own = loc[model.node_pairs[:, 0]]
+        sel = own >= 0
+        ok = _facing(tip, c, P[nodes], P, tris, own[sel], model.node_pairs[sel, 1], len(nodes))
+        rows_n.append(np.column_stack([nodes[ok], np.full(ok.sum(), -1), np.full(ok.sum(), -1)]))
+        rows_w.append(np.tile([1.0, 0.0, 0.0], (ok.sum(), 1)))
+        keys += [("v", int(i)) for i in nodes[ok]]
+        gaps.append(dist[near][ok] - R)
+    # edges
+    E = model.edges
+    A, B = P[E[:, 0]], P[E[:, 1]]
+    mid, half = (A + B) / 2, np.linalg.norm(B - A, axis=1) / 2
+    near = np.flatnonzero(np.linalg.norm(tip.offset(mid, c), axis=1) - half - R <= reach)
+    if len(near):
+        a_, b_ = A[near], B[near]
+        t = _closest_on_segments(c, a_, b_) if tip.axis is None else _closest_to_line(c, np.asarray(tip.axis), a_, b_)
+        inner = np.flatnonzero((t >= eps) & (t <= 1 - eps))  # nan (parallel) is not inner
+        x = a_[inner] + t[inner, None] * (b_[inner] - a_[inner])
+        d = np.linalg.norm(tip.offset(x, c), axis=1)
+        close = d - R <= reach
+        inner, x, d = inner[close], x[close], d[close]
+        loc = np.full(len(E), -1)
+        loc[near[inner]] = np.arange(len(inner))
+        own = loc[model.edge_pairs[:, 0]]
+        sel = own >= 0
+        ok = _facing(tip, c, x, P, tris, own[sel], model.edge_pairs[sel, 1], len(inner))
+        e_ok = near[inner[ok]]
+        tt = t[inner[ok]]
+        rows_n.append(np.column_stack([E[e_ok, 0], E[e_ok, 1], np.full(len(e_ok), -1)]))
+        rows_w.append(np.column_stack([1 - tt, tt, np.zeros(len(tt))]))
+        keys += [("e", int(p), int(q)) for p, q in E[e_ok]]
+        gaps.append(d[ok] - R)
+    # triangle interiors (spheres)
+    if tip.axis is None:
+        A, B, C = P[tris[:, 0]], P[tris[:, 1]], P[tris[:, 2]]
+        nrm = np.cross(B - A, C - A)
+        nn = np.maximum(np.einsum("ki,ki->k", nrm, nrm), 1e-300)
+        h = np.einsum("ki,ki->k", c - A, nrm) / np.sqrt(nn)  # height of the centre over the plane
+        near = np.flatnonzero((h > 0) & (h - R <= reach))
+        if len(near):
+            A, B, C, nrm, nn = A[near], B[near], C[near], nrm[near], nn[near]
+            x = c - (h[near] / np.sqrt(nn))[:, None] * nrm
+            b1 = np.einsum("ki,ki->k", np.cross(x - A, C - A), nrm) / nn
+            b2 = np.einsum("ki,ki->k", np.cross(B - A, x - A), nrm) / nn
+            b0 = 1.0 - b1 - b2
+            ok = (b0 >= eps) & (b1 >= eps) & (b2 >= eps)
+            f = near[ok]
+            rows_n.append(tris[f])
+            rows_w.append(np.column_stack([b0[ok], b1[ok], b2[ok]]))
+            keys += [("f", int(k)) for k in f]
+            gaps.append(h[f] - R)
+    if not keys:
+        return np.zeros((0, 3), np.int64), np.zeros((0, 3)), [], np.zeros(0)
+    return (np.concatenate(rows_n).astype(np.int64), np.concatenate(rows_w), keys, np.concatenate(gaps))
+
+
+def penetration(model: ContactModel, u: np.ndarray, centres: np.ndarray) -> float:
+    """Deepest penetration (m, >= 0) of any fingertip into the deformed surface (nodes, edges and
+    triangle interiors) or of any surface node below the table."""
+    P = model.comp.nodes + u
+    worst = max(0.0, -float(P[model.comp.surf_nodes, 1].min()))
+    for j in range(len(model.tips)):
+        _, _, _, gap = finger_candidates(model, j, centres[j], P, 0.0)
+        if len(gap):
+            worst = max(worst, -float(gap.min()))
+    return worst
+
+
+# -- one step ------------------------------------------------------------------------------------
+@dataclass
+class _Lin:
+    """The contact set linearized at one geometry."""
+
+    finger: np.ndarray  # (k,)
+    nodes: np.ndarray  # (k, 3)
+    weights: np.ndarray  # (k, 3)
+    keys: list
+    frames: np.ndarray  # (k, 3, 3): rows n, t1, t2 (table: n = +y)
+    const_g: np.ndarray  # (k,) gap at zero displacement, with the frames fixed (m)
+    prev_t: np.ndarray  # (k, 2) T^T (u_prev + dc) of each material point: s = T^T u - prev_t
+
+
+def _frame(n: np.ndarray) -> np.ndarray:
+    """Orthonormal frames (k, 3, 3), rows n, t1, t2."""
+    a = np.where(np.abs(n[:, [0]]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0, 1.0, 0]]))
+    t1 = np.cross(n, a)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    t2 = np.cross(n, t1)
+    return np.stack([n, t1, t2], axis=1)
+
+
+def _linearize(model: ContactModel, u: np.ndarray, centres: np.ndarray, prev: State3D, reach: float) -> _Lin:
+    comp = model.comp
+    X = comp.nodes
+    P = X + u
+    fingers, nodes, weights, keys, frames, const = [], [], [], [], [], []
+    # the table: every surface node low enough
+    low = comp.surf_nodes[P[comp.surf_nodes, 1] <= TABLE_REACH * comp.size + reach]
+    fingers.append(np.full(len(low), TABLE))
+    nodes.append(np.column_stack([low, np.full(len(low), -1), np.full(len(low), -1)]))
+    weights.append(np.column_stack([np.ones(len(low)), np.zeros(len(low)), np.zeros(len(low))]))
+    keys += [("t", int(i)) for i in low]
+    frames.append(np.broadcast_to(np.eye(3)[[1, 2, 0]], (len(low), 3, 3)))
+    const.append(X[low, 1])
+    for j, tip in enumerate(model.tips):
+        nd, w, ky, _ = finger_candidates(model, j, centres[j], P, reach + tip.radius * REACH)
+        x = material_points(P, nd, w)
+        q = tip.offset(x, centres[j])
+        n = q / np.linalg.norm(q, axis=1, keepdims=True)
+        fingers.append(np.full(len(nd), j))
+        nodes.append(nd)
+        weights.append(w)
+        keys += [(j, *k) for k in ky]
+        frames.append(_frame(n))
+        x0 = material_points(X, nd, w)
+        const.append(np.einsum("ki,ki->k", n, x0 - centres[j]) - tip.radius)
+    finger = np.concatenate(fingers).astype(np.int64)
+    nodes = np.concatenate(nodes).astype(np.int64)
+    weights = np.concatenate(weights)
+    frames = np.concatenate(frames) if len(finger) else np.zeros((0, 3, 3))
+    # the previous material positions relative to the fingertips, in the new tangent frames
+    dc = np.zeros((len(finger), 3))
+    fm = finger >= 0
+    dc[fm] = centres[finger[fm]] - prev.centres[finger[fm]]
+    x_prev = material_points(prev.u, nodes, weights) + dc  # s = T^T (u - (u_prev + dc))
+    prev_t = np.einsum("kai,ki->ka", frames[:, 1:], x_prev)
+    return _Lin(finger, nodes, weights, keys, frames, np.concatenate(const), prev_t)
+
+
+def _assemble(model: ContactModel, lin: _Lin):
+    """Local kinematics of the linearized contact set: for local forces r (k, 3) and rigid
+    amplitudes a (6,), the local displacements q = q0 + M r + Q a (k, 3) (rows n, t1, t2).
+
+    Returns the dof list, J (3k, ndof: local rows from dof displacements), M, Q, q0.
+    """
+    comp = model.comp
+    k = len(lin.finger)
+    # the dofs the contacts touch: every dof of a finger contact's nodes, the vertical one of a
+    # table contact's node
+    fm = lin.finger >= 0
+    fnodes = lin.nodes[fm].ravel()
+    fnodes = fnodes[fnodes >= 0]
+    dofs = np.unique(np.concatenate([(3 * fnodes[:, None] + np.arange(3)).ravel(),
+                                     3 * lin.nodes[~fm, 0] + 1]).astype(np.int64))
+    pos = np.full(3 * comp.n, -1, np.int64)
+    pos[dofs] = np.arange(len(dofs))
+    J = np.zeros((3 * k, len(dofs)))
+    for s in range(3):
+        rows = np.flatnonzero(lin.nodes[:, s] >= 0)
+        for dim in range(3):
+            cols = pos[3 * lin.nodes[rows, s] + dim]
+            ok = cols >= 0
+            for r_ in range(3):
+                np.add.at(J, (3 * rows[ok] + r_, cols[ok]), lin.weights[rows[ok], s] * lin.frames[rows[ok], r_, dim])
+    Wcols = comp.columns(dofs)
+    Wcc = Wcols[comp.rows(dofs)]
+    M = J @ Wcc @ J.T
+    M = 0.5 * (M + M.T)
+    Q = J @ comp.V[dofs]
+    q0 = J @ comp.uG[dofs]
+    return dofs, J, Wcols, M, Q, q0
+
+
+def _ac_solve(model: ContactModel, lin: _Lin, M, Q, q0, r0: np.ndarray, rho_factor: float = 1.0):
+    """Semi-smooth Newton on the Alart-Curnier function; returns local forces r (k, 3), a (6,)."""
+    k = len(lin.finger)
+    W = model.weight
+    table = lin.finger == TABLE
+    diag = np.diag(M)
+    cscale = float(np.mean(diag[np.r_[3 * np.flatnonzero(~table)]])) if np.any(~table) else float(np.mean(diag[::3])) if k else 1.0
+    d = max(cscale * W, 1e-300)  # displacement scale (m)
+    Ms = M * (W / d)
+    Qs = Q  # (m per unit a) with a in units of d: q/d = Q a/d
+    q0s = q0 / d
+    g0 = lin.const_g / d
+    pt = lin.prev_t / d
+    VG = model.comp.V.T @ model.comp.G / W
+    rho_k = rho_factor / np.maximum(np.diag(Ms)[0::3], 1e-12 * max(float(np.max(np.diag(Ms), initial=1.0)), 1e-300))
+    mu = model.mu
+    fr = np.flatnonzero(~table)
+    tb = np.flatnonzero(table)
+    # unknowns: r_n for table contacts, (r_n, r_t1, r_t2) for finger contacts, then a (6)
+    idx = np.concatenate([3 * tb, (3 * fr[:, None] + np.arange(3)).ravel()]).astype(np.int64)
+    idx.sort()
+    nu = len(idx)
+    N = nu + 6
+    Msub = Ms[:, idx]  # (3k, nu)
+    pos = np.full(3 * k, -1)
+    pos[idx] = np.arange(nu)
+    x = np.zeros(N)
+    x[:nu] = (r0.ravel() / W)[idx]
+
+    def residual(x, jac=False):
+        r = np.zeros(3 * k)
+        r[idx] = x[:nu]
+        a = x[nu:]
+        q = q0s + Msub @ x[:nu] + Qs @ a  # (3k,) local displacement / d
+        Phi = np.zeros(N)
+        Jm = np.zeros((N, N)) if jac else None
+        # table: the gap g = const + q_n
+        if len(tb):
+            it = pos[3 * tb]
+            rho = rho_k[tb]
+            z = r[3 * tb] - rho * (g0[tb] + q[3 * tb])
+            H = z > 0
+            Phi[it] = r[3 * tb] - np.maximum(z, 0.0)
+            if jac:
+                Jm[it[H], :nu] = rho[H, None] * Msub[3 * tb[H]]
+                Jm[it[H], nu:] = rho[H, None] * Qs[3 * tb[H]]
+                Jm[it[~H], it[~H]] = 1.0
+        for kk in fr:
+            i0 = pos[3 * kk]
+            rho = rho_k[kk]
+            rn, rt = r[3 * kk], r[3 * kk + 1: 3 * kk + 3]
+            zn = rn - rho * (g0[kk] + q[3 * kk])
+            s = q[3 * kk + 1: 3 * kk + 3] - pt[kk]
+            zt = rt - rho * s
+            rad = mu * max(zn, 0.0)
+            nz = float(np.linalg.norm(zt))
+            Phi[i0] = rn - max(zn, 0.0)
+            inside = rad > 0 and nz <= rad
+            if inside:
+                Phi[i0 + 1: i0 + 3] = rho * s
+            elif rad > 0:
+                Phi[i0 + 1: i0 + 3] = rt - rad * zt / nz
+            else:
+                Phi[i0 + 1: i0 + 3] = rt
+            if not jac:
+                continue
+            dqn = np.concatenate([Msub[3 * kk], Qs[3 * kk]])
+            dqt = np.hstack([Msub[3 * kk + 1: 3 * kk + 3], Qs[3 * kk + 1: 3 * kk + 3]])
+            if zn > 0:
+                Jm[i0] = rho * dqn
+            else:
+                Jm[i0, i0] = 1.0
+            if inside:
+                Jm[i0 + 1: i0 + 3] = rho * dqt
+            elif rad > 0:
+                zh = zt / nz
+                P_ = (rad / nz) * (np.eye(2) - np.outer(zh, zh))
+                row = P_ @ (rho * dqt)  # - d proj / dx, from -rho s in zt
+                row[:, i0 + 1: i0 + 3] -= P_  # from r_t in zt
+                row[:, i0 + 1: i0 + 3] += np.eye(2)
+                dzn = -rho * dqn
+                dzn[i0] += 1.0
+                Jm[i0 + 1: i0 + 3] = row - np.outer(zh, mu * dzn)
+            else:
+                Jm[i0 + 1, i0 + 1] = Jm[i0 + 2, i0 + 2] = 1.0
+        # equilibrium V^T (G + D r) = 0: D = J^T, so V^T D r = Q^T r (with W-scaled forces)
+        Phi[nu:] = VG + Qs.T @ r
+        if jac:
+            Jm[nu:, :nu] = Qs.T[:, idx]
+        return Phi, Jm
+
+    Phi, Jm = residual(x, True)
+    f = float(Phi @ Phi)
+    hist = [f]
+    for it in range(NEWTON_ITERATIONS):
+        if np.abs(Phi).max() <= 1e-13:
+            break
+        # a rigid mode that no contact restrains has a zero row (its equilibrium) and a zero
+        # column (no gap sees it): a tiny diagonal term on the rigid block holds it where it is
+        Jm[nu:, nu:] += 1e-12 * np.eye(6) * max(float(np.abs(Jm).max()), 1.0)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", la.LinAlgWarning)
+                dx = la.solve(Jm, -Phi, check_finite=False)
+            if not np.all(np.isfinite(dx)):
+                raise la.LinAlgError
+        except (la.LinAlgError, ValueError):
+            dx, *_ = la.lstsq(Jm, -Phi, cond=1e-13, lapack_driver="gelsy")
+        step = 1.0
+        ref = max(hist[-8:])  # non-monotone: a full (active-set) step may raise the merit for a while
+        for _ in range(12):
+            xn = x + step * dx
+            Pn, _ = residual(xn)
+            fn = float(Pn @ Pn)
+            if fn <= (1 - 1e-4 * step) * ref or fn <= 1e-26:
+                break
+            step *= 0.5
+        hist.append(fn)
+        x = xn
+        Phi, Jm = residual(x, True)
+        f = float(Phi @ Phi)
+    else:
+        if np.abs(Phi).max() > 1e-9:
+            raise ContactError(f"the contact problem did not converge (residual {np.abs(Phi).max():.3g} of the weight): "
+                               "the contacts may not hold the object")
+    r = np.zeros(3 * k)
+    r[idx] = x[:nu]
+    return r.reshape(k, 3) * W, x[nu:] * d
+
+
+def solve_step(model: ContactModel, prev: State3D, centres: np.ndarray) -> State3D:
+    """The state reached from ``prev`` when the fingertips move to ``centres`` (nf, 3) (m).
+
+    Raises
+    ------
+    ContactError
+        No equilibrium (the contacts do not hold the object) or the geometry does not settle.
+    """
+    comp = model.comp
+    centres = np.asarray(centres, float)
+    reach = float(np.linalg.norm(centres - prev.centres, axis=1).max(initial=0.0))
+    u = prev.u.copy()
+    warm = {key: f for key, f in zip(prev.keys, prev.force)}
+    sd = comp.surface_dofs(comp.surf_nodes)
+    last_keys = None
+    for it in range(GEOMETRY_ITERATIONS):
+        lin = _linearize(model, u, centres, prev, reach if it == 0 else 0.0)
+        dofs, J, Wcols, M, Q, q0 = _assemble(model, lin)
+        r0 = np.array([lin.frames[k] @ warm[key] if key in warm else np.zeros(3) for k, key in enumerate(lin.keys)])
+        r0 = r0.reshape(-1, 3) if len(r0) else np.zeros((0, 3))
+        for attempt, (fac, guess) in enumerate(((1.0, r0), (1.0, 0 * r0), (0.1, r0), (10.0, r0), (0.1, 0 * r0))):
+            try:
+                r, a = _ac_solve(model, lin, M, Q, q0, guess, fac)
+                break
+            except ContactError:
+                if attempt == 4:
+                    raise
+        f_dofs = J.T @ r.ravel()
+        u_s = comp.uG[sd] + Wcols @ f_dofs + comp.V[sd] @ a
+        u_new = u.copy()
+        u_new.reshape(-1)[sd] = u_s
+        force = np.einsum("kai,ka->ki", lin.frames, r) if len(r) else np.zeros((0, 3))
+        warm = {key: f for key, f in zip(lin.keys, force)}
+        moved = float(np.abs(u_new - u)[comp.surf_nodes].max())
+        u = u_new
+        pen = penetration(model, u, centres)
+        active = tuple(key for key, f in zip(lin.keys, force) if np.linalg.norm(f) > model.tol_f)
+        if moved <= SETTLE * model.size and pen <= model.tol_x and active == last_keys:
+            break
+        last_keys = active
+    else:
+        raise ContactError(f"the contact geometry did not settle (penetration {pen:.3g} m)")
+    # full displacement: one solve with the final load
+    F = np.zeros(3 * comp.n)
+    F[dofs] = f_dofs
+    u_full = (comp.solve(comp.G + F) + comp.V @ a).reshape(-1, 3)
+    # report the pushing contacts, with their modes
+    fn = r[:, 0] if len(r) else np.zeros(0)
+    keep = np.flatnonzero(fn > model.tol_f)
+    mode = np.full(len(keep), STICK)
+    for m, k in enumerate(keep):
+        if lin.finger[k] >= 0:
+            ft = np.linalg.norm(r[k, 1:])
+            if model.mu == 0.0 or ft >= model.mu * r[k, 0] * (1 - 1e-9):
+                mode[m] = SLIP
+    return State3D(centres.copy(), u_full, a, lin.finger[keep], lin.nodes[keep], lin.weights[keep],
+                   force[keep], mode, tuple(lin.keys[k] for k in keep))
+
+
+def aggregate(model: ContactModel, state: State3D, j: int) -> tuple[float, float]:
+    """Normal and tangential parts (F_n, |F_t|) (N) of fingertip j's aggregate force F: the
+    normal is the direction N = sum f_n n / |sum f_n n| of its patch, so that eq. (14),
+    F . N / |F| >= 1 / sqrt(1 + (kappa mu)^2), reads |F_t| <= kappa mu F_n."""
+    k = np.flatnonzero(state.finger == j)
+    if not len(k):
+        return 0.0, 0.0
+    x = state.points(model)[k]
+    q = model.tips[j].offset(x, state.centres[j])
+    n = q / np.linalg.norm(q, axis=1, keepdims=True)
+    f = state.force[k]
+    fn = np.einsum("ki,ki->k", f, n)
+    N = (fn[:, None] * n).sum(axis=0)
+    N /= np.linalg.norm(N)
+    F = f.sum(axis=0)
+    Fn = float(F @ N)
+    return Fn, float(np.linalg.norm(F - Fn * N))
