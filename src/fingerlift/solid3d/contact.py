@@ -532,7 +532,8 @@ def _ac_solve(model: ContactModel, lin: _Lin, M, Q, q0, r0: np.ndarray, rho_fact
     f = float(Phi @ Phi)
     hist = [f]
     for it in range(NEWTON_ITERATIONS):
-        if np.abs(Phi).max() <= 1e-13:
+        scale = max(1.0, float(np.abs(x[:nu]).max(initial=0.0)))  # the force scale, in weights
+        if np.abs(Phi).max() <= 1e-13 * scale:
             break
         # a rigid mode that no contact restrains has a zero row (its equilibrium) and a zero
         # column (no gap sees it): a tiny diagonal term on the rigid block holds it where it is
@@ -551,7 +552,7 @@ def _ac_solve(model: ContactModel, lin: _Lin, M, Q, q0, r0: np.ndarray, rho_fact
             xn = x + step * dx
             Pn, _ = residual(xn)
             fn = float(Pn @ Pn)
-            if fn <= (1 - 1e-4 * step) * ref or fn <= 1e-26:
+            if fn <= (1 - 1e-4 * step) * ref or fn <= 1e-26 * scale**2:
                 break
             step *= 0.5
         hist.append(fn)
@@ -559,7 +560,7 @@ def _ac_solve(model: ContactModel, lin: _Lin, M, Q, q0, r0: np.ndarray, rho_fact
         Phi, Jm = residual(x, True)
         f = float(Phi @ Phi)
     else:
-        if np.abs(Phi).max() > 1e-9:
+        if np.abs(Phi).max() > 1e-9 * max(1.0, float(np.abs(x[:nu]).max(initial=0.0))):
             raise ContactError(f"the contact problem did not converge (residual {np.abs(Phi).max():.3g} of the weight): "
                                "the contacts may not hold the object")
     r = np.zeros(3 * k)

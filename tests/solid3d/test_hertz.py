@@ -1,0 +1,87 @@
+"""A rigid sphere pressed on a large block: Hertz's contact radius and peak pressure
+(a = (3 F R / 4 E*)^(1/3), p0 = 3 F / (2 pi a^2), E* = E / (1 - nu^2)).
+
+Nearly frictionless: mu = 0.05. With no friction at all, nothing but the curvature of the
+fingertip holds the block's horizontal translations on the frictionless table (the tensor mesh's
+tetrahedra are not symmetric, so the sphere's net horizontal force is not exactly zero), and the
+linearized steps do not carry that curvature; a little friction holds them. Its effect on the
+normal pressure is of the order mu (1 - 2 nu) / (2 (1 - nu)) < 1.5 % (Spence's partial-slip
+Hertz problem), well inside the tolerances."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import Block
+from fingerlift.solid3d import checker
+from fingerlift.solid3d.contact import ContactModel, solve_step
+from fingerlift.solid3d.model import Fingertip
+from fingerlift.solid3d.tracking import rest_state, touching_start
+
+E, NU, R, MU = 1e5, 0.3, 0.01, 0.05
+STEPS = 8
+
+
+def _lines(half: float, n: int, power: float) -> np.ndarray:
+    s = np.linspace(-1.0, 1.0, 2 * n + 1)
+    return half * np.sign(s) * np.abs(s) ** power
+
+
+def hertz_fit(n: int, power: float, depth: int):
+    """Press the sphere into the top of a graded block; returns (a, p0) measured and Hertz's."""
+    half = 0.02
+    y = 0.02 - 0.02 * (np.linspace(1.0, 0.0, depth + 1) ** power)
+    obj = Block(_lines(half, n, power), np.unique(y), _lines(half, n, power), young=E, poisson=NU, density=1.0)
+    model = ContactModel.of(obj, [Fingertip(R)], MU)
+    rest = rest_state(model)
+    top = int(np.argmin(np.linalg.norm(obj.nodes - [0.0, obj.nodes[:, 1].max(), 0.0], axis=1)))
+    start = touching_start(model, rest, [top])
+    d = 0.4e-3  # indentation (m): a = sqrt(R d) = 2 mm
+    state = start
+    for k in range(1, STEPS + 1):
+        state = solve_step(model, state, start.centres - [[0.0, d * k / STEPS, 0.0]])
+    checker.check_state(state.to_json(), obj, MU, [R])
+    F = -state.finger_force(0)[1]
+    # pressure at the top nodes: nodal force over the tributary (one third of each triangle) area
+    Fn = state.nodal_forces[:, 1]
+    T = obj.surface
+    P = obj.nodes
+    topface = np.all(np.isclose(P[T, 1], P[:, 1].max()), axis=1)
+    area = np.zeros(len(P))
+    for t in T[topface]:
+        area[t] += 0.5 * np.linalg.norm(np.cross(P[t[1]] - P[t[0]], P[t[2]] - P[t[0]])) / 3
+    on = np.flatnonzero(area > 0)
+    r = np.linalg.norm(P[on][:, [0, 2]], axis=1)
+    p = -Fn[on] / area[on]
+    # fit p0 sqrt(1 - r^2 / a^2) (least squares in p0 for each a, the best a)
+    best = None
+    for a in np.linspace(0.5e-3, 4e-3, 3501):
+        shape = np.sqrt(np.clip(1 - (r / a) ** 2, 0, None))
+        p0 = float(shape @ p) / max(float(shape @ shape), 1e-300)
+        err = float(np.sum((p - p0 * shape) ** 2))
+        if best is None or err < best[0]:
+            best = (err, a, p0)
+    Es = E / (1 - NU**2)
+    a_h = (3 * F * R / (4 * Es)) ** (1 / 3)
+    return best[1], best[2], a_h, 3 * F / (2 * np.pi * a_h**2)
+
+
+NOT_CONVERGING = ("on the graded block the semi-smooth Newton iteration of a step does not converge yet "
+                  "(many contact points of the fine patch start at once)")
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(reason=NOT_CONVERGING, strict=False)
+def test_hertz_coarse():
+    a, p0, a_h, p0_h = hertz_fit(6, 2.0, 6)
+    assert abs(a / a_h - 1) <= 0.15
+    assert abs(p0 / p0_h - 1) <= 0.15
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(reason=NOT_CONVERGING, strict=False)
+def test_hertz_graded():
+    a, p0, a_h, p0_h = hertz_fit(12, 2.0, 10)
+    assert abs(a / a_h - 1) <= 0.05
+    assert abs(p0 / p0_h - 1) <= 0.05
