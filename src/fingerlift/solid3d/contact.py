@@ -451,7 +451,10 @@ def _ac_solve(model: ContactModel, lin: _Lin, M, Q, q0, r0: np.ndarray, rho_fact
     g0 = lin.const_g / d
     pt = lin.prev_t / d
     VG = model.comp.V.T @ model.comp.G / W
-    rho_k = rho_factor / np.maximum(np.diag(Ms)[0::3], 1e-12 * max(float(np.max(np.diag(Ms), initial=1.0)), 1e-300))
+    # the augmentation of each contact, 1 / its compliance (bounded below: the nodes pinned to hold
+    # the rigid modes have none of their own)
+    dn = np.diag(Ms)[0::3]
+    rho_k = rho_factor / np.maximum(dn, 0.1 * float(np.mean(dn)) if k else 1.0)
     mu = model.mu
     fr = np.flatnonzero(~table)
     tb = np.flatnonzero(table)
