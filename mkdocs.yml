@@ -60,12 +60,12 @@ nav:
       - Verdicts: verdicts.md
       - Certificates: certificates.md
       - Solid objects: solids.md
-      # - Solids on the table (area contact): table-contact.md    (being written)
-      # - 3-D solids: solid3d.md                                  (being written)
-      # - 3-D contact: contact3d.md                               (being written)
+      - Every node on the table: table-contact.md
+      - 3-D objects: solid3d.md
+      - 3-D contact: contact3d.md
       - Sweeps and clusters: sweeps.md
-      # - Engines: engines.md                                     (being written)
-      # - The HTML viewer: viewer.md                              (being written)
+      - Physics engines: engines.md
+      - The HTML viewer: viewer.md
   - Reference:
       - Scenario file: scenario.md
       - Outputs: outputs.md

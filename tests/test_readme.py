@@ -57,8 +57,8 @@ def test_the_tours_own_shape_is_the_tutorials():
     ours = commands(README)
     quick_start = ours[:2]
     assert quick_start == ["pip install -e . && fingerlift plan examples/paper_fig3.toml --out out/paper",
-                           "pip install -e '.[test,ompl,dask]' && python -m pytest -q"]
-    others = [c for c in ours[2:] if "out/paper/" not in c]
+                           "pip install -e '.[test,ompl,dask,solid3d,mujoco]' && python -m pytest -q"]
+    others = [c for c in ours[2:] if "out/paper" not in c]
     assert others and set(others) <= set(commands(TUTORIAL)), set(others) - set(commands(TUTORIAL))
 
 

@@ -132,3 +132,21 @@ def test_solid_goal_forces_agree(tmp_path):
     assert np.abs(theirs[:, 1] - ours[:, 1]).max() <= 0.03 * scene.weight, (theirs, ours)
     assert np.abs(np.abs(theirs[:, 0]) / np.abs(ours[:, 0]) - 1).max() <= 0.25, (theirs, ours)
     assert engine_summary(scene, rec, Timing())["lifted_and_held"]
+
+
+@pytest.mark.slow  # a minute of planning and MuJoCo
+def test_the_papers_plan_slips_where_the_exact_model_says(tmp_path):
+    """The README's tour, step 6: the paper's planned path replayed in MuJoCo slips where our
+    exact model's finger force leaves the mu cone (within 3 % of the path: the 2 % window over
+    which the onset is measured, and the ring's chain of rigid segments), and is not held, as
+    the plan's exact-mechanics warning says; the linear model alone would call it held."""
+    from fingerlift.engines.run import replay_plan
+
+    out = tmp_path / "paper"
+    plan_and_write(fl.load_scenario(EXAMPLES / "paper_fig3.toml"), out, figures=False)
+    data, _ = replay_plan(out, "mujoco", None, "path", Timing())
+    exact, linear = data["prediction"]["exact"], data["prediction"]["linear"]
+    assert linear["cone_exit"] is None and exact["cone_exit"] is not None
+    onset = data["engine_result"]["slip_onset"]
+    assert all(x is not None and abs(x - exact["cone_exit"]) <= 0.03 for x in onset), (onset, exact["cone_exit"])
+    assert not data["engine_result"]["lifted_and_held"]
