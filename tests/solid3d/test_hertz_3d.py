@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import Block
+from blocks3d import Block
 from fingerlift.solid3d import checker
 from fingerlift.solid3d.contact import ContactModel, solve_step
 from fingerlift.solid3d.model import Fingertip

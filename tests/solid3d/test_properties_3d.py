@@ -8,7 +8,7 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import Block, ellipsoid_map
+from blocks3d import Block, ellipsoid_map
 from fingerlift.solid3d import checker
 from fingerlift.solid3d.contact import ContactModel
 from fingerlift.solid3d.model import ContactError, Fingertip

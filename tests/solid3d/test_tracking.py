@@ -7,6 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from blocks3d import small_box  # noqa: F401  (a fixture)
+
 from fingerlift.solid3d import checker
 from fingerlift.solid3d.contact import SLIP, ContactModel
 from fingerlift.solid3d.model import Fingertip

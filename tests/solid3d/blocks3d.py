@@ -1,4 +1,5 @@
-"""Test objects for the 3-D contact solver: small linear elastic P1 tetrahedral meshes assembled
+"""Test objects for the 3-D contact solver (a module, not a conftest.py: the tests' ``from conftest
+import`` must find tests/conftest.py): small linear elastic P1 tetrahedral meshes assembled
 with scikit-fem here (independent of the package's own 3-D object), with the interface the
 contact solver expects (fingerlift.solid3d.model.Solid3DLike)."""
 
