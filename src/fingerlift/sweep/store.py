@@ -156,7 +156,8 @@ def check_store_location(path: str | Path) -> Path:
 
 #: The store's tables and the columns each has in every store format (an older store may lack later ones).
 _TABLES = {"meta": {"key", "value"}, "results": {"finger1", "finger2", "trial"},
-           "excluded": {"finger1", "finger2", "rule"}, "verdicts": {"finger1", "finger2", "verdict"}}
+           "excluded": {"finger1", "finger2", "rule"}, "verdicts": {"finger1", "finger2", "verdict"},
+           "certificates": {"finger1", "finger2", "data"}}
 
 
 def _foreign_tables(path: Path) -> None:
