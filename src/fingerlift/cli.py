@@ -158,8 +158,9 @@ def sweep(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scenari
                    "the extra processes only add memory and switching", err=True)
     if mechanics is not None and mechanics not in ("linear", "nonlinear"):
         raise ScenarioError(f"must be 'linear' or 'nonlinear', not {mechanics!r}", key="--mechanics")
-    if stride >= len(sc.outline):  # one candidate node at most: no placement to sweep
-        raise ScenarioError(f"must be less than the object's {len(sc.outline)} boundary nodes (every K-th node is a "
+    outline = getattr(sc, "outline", None)  # 2-D objects' candidate nodes (a 3-D sweep is refused by kind)
+    if outline is not None and stride >= len(outline):  # one candidate node at most: no placement to sweep
+        raise ScenarioError(f"must be less than the object's {len(outline)} boundary nodes (every K-th node is a "
                             f"candidate; {stride} leaves no pair of fingers)", key="--stride")
     if max_iterations is not None:
         sc = sc.replace(planner={"max_iterations": max_iterations})
