@@ -276,7 +276,7 @@ def test_report(clean, tmp_path):
     out = tmp_path / "report"
     files = write_report(clean, out)
     assert {f.name for f in files} == {"placements.png", "success_rate.png", "work_saved.png", "summary.md",
-                                       "rows.csv", "excluded.csv"}
+                                       "rows.csv", "excluded.csv", "index.html"}
     assert all(f.stat().st_size > 0 for f in files)
     s = summarize(clean)
     text = (out / "summary.md").read_text()
