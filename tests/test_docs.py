@@ -11,6 +11,7 @@ tests/test_tutorial.py and tests/test_readme.py run and compare with their paste
 from __future__ import annotations
 
 import ast
+import importlib.util
 import shlex
 
 import pytest
@@ -65,6 +66,8 @@ def check_command(command: str, saved: set[str] = frozenset()) -> None:
         elif args[0] == "python":
             if args[1] == "-c":
                 ast.parse(args[2])
+            elif args[1] == "-m":
+                assert importlib.util.find_spec(args[2]) is not None, f"{part}: no module {args[2]}"
             else:
                 assert args[1] in saved or (ROOT / args[1]).is_file(), f"{part}: no script {args[1]}"
         else:
