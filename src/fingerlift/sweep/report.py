@@ -210,7 +210,7 @@ def plot_placements(data: SweepData, path: Path) -> Path:
     _draw_outline(ax2, data, data.node_share(), "share of the node's placements graspable\nby planning")
     s = data.summary
     verdicts = (f"\nverdicts: {s.verdicts.get('planned', 0)} planned, {s.verdicts.get('unreachable', 0)} proven "
-                f"unreachable, {s.verdicts.get('unreachable_within', 0)} within a range, "
+                f"unreachable,\n{s.verdicts.get('unreachable_within', 0)} unreachable within a range, "
                 f"{s.verdicts.get('unknown', 0)} unknown" if s.verdicts else "")
     ax2.set_title(f"{s.name}: of {s.candidates} placements, graspable\nby planning {s.by_planning}, "
                   f"by straight squeeze {s.by_straight}{verdicts}", fontsize=10)
@@ -548,9 +548,9 @@ def viewer_page(data: SweepData):
                ("graspable by a straight squeeze", sm.by_straight),
                ("trials per placement, stride", f"{data.options.trials}, {data.options.stride}")]
     if sm.verdicts:
-        summary.append(("verdicts: planned / proven unreachable / unknown / excluded",
-                        " / ".join(str(sm.verdicts.get(k, 0)) for k in ("planned", "unreachable", "unknown",
-                                                                        "excluded"))))
+        summary.append(("verdicts: planned / proven unreachable / unreachable within a range / unknown / excluded",
+                        " / ".join(str(sm.verdicts.get(k, 0)) for k in ("planned", "unreachable", "unreachable_within",
+                                                                        "unknown", "excluded"))))
     if data.unswept:
         summary.append(("not swept yet", len(data.unswept)))
     support = data.scenario.support_nodes
