@@ -110,7 +110,8 @@ def _dot(a, b):
 
 # -- the model, derived from the scenario (python-flint's arb balls) ----------------------------
 GRAVITY = 9.81  # m/s^2, along -y (the value fingerlift's model uses)
-PREC = 96  # bits of the balls
+PREC = 128  # bits of the balls (at 96 an ill-conditioned rest solve, fingers two nodes apart, left J only 4e-8
+# tight, wider than MODEL_RTOL: tests/test_certcheck_derivation.py)
 
 
 def derive(scenario: dict, nodes, fingers, supports):
@@ -311,6 +312,27 @@ def _model(data):
     if not all(j > 0 for j in J):
         raise Invalid("the start is not valid: a support force at rest is not positive")
     return forms, C2U, J, a
+
+
+def constraint_forms(data) -> list:
+    """The eight constraints the checker proves with, derived from a certificate's ``scenario``,
+    ``placement``, ``nodes`` and ``U`` (steps 1 to 3 of docs/certificates.md; the file's ``model``
+    must agree with the derivation, :data:`MODEL_RTOL`).
+
+    Returns
+    -------
+    list of (Q, b, c)
+        Per constraint g_j(q) = q^T Q q + b . q + c in planning coordinates q (m), as arb balls:
+        Q 3 x 3 (1/m^2), b 3 (1/m), c (dimensionless); the order of fingerlift's
+        ``HollowCSpace.constraints`` (per finger the two narrowed-cone edges and a.f, over
+        |n_i| W; then both support forces over W).
+
+    Raises
+    ------
+    Invalid
+        The nodes or the model do not fit the scenario, or the start is not valid.
+    """
+    return _model(data)[0]
 
 
 #: How far (relative to each family's largest entry) the certificate's model may be from the derived one.
