@@ -6,7 +6,9 @@ Times (``time.process_time``, CPU seconds) ``fingerlift.plan`` of ``examples/ell
 and ``examples/paper_fig3.toml`` with their defaults (``[mechanics] table = "supports"``), without
 and with plan.json's exact-mechanics report (``to_json()``, as ``fingerlift plan`` writes it),
 in this tree and in revision REV (exported with ``git archive`` into a temporary folder and imported
-in a second process), alternately round by round, and prints the medians and their ratios. Then,
+in a second process), alternately round by round, and prints the medians and their ratios, and
+whether both trees' plans (goal, work, path vertices, the replay's numbers) are bit for bit the
+same. Then,
 in this tree only: the linear plan of ``examples/box_hollow_soft.toml`` (``table = "nodes"``) and
 the exact-model plan of the same box under the paper's supports.
 """
@@ -37,7 +39,10 @@ for name in sys.argv[2:]:
     fl.plan(sc, seed=1).to_json()  # warm-up (imports and first calls are not timed)
     t = time.process_time(); p = fl.plan(sc, seed=1); a = time.process_time() - t
     t = time.process_time(); p.to_json(); b = time.process_time() - t
-    out[name] = [a, a + b]
+    r = p.replay
+    same = [float(x).hex() for x in [*p.goal.psi, p.goal.work, *p.path.path.ravel(), r.force_mismatch, r.min_margin,
+                                     r.min_support_force, r.max_penetration]]
+    out[name] = [a, a + b, same]
 print(json.dumps(out))
 """
 
@@ -69,6 +74,8 @@ def main(argv=None) -> int:
             b = float(np.median([r[name][k] for r in times["baseline"]]))
             n = float(np.median([r[name][k] for r in times["this tree"]]))
             print(f"{name:<22} {what:<18} {b:12.3f} {n:13.3f} {n / b:6.2f}")
+        same = times["baseline"][0][name][2] == times["this tree"][0][name][2]
+        print(f"{name:<22} goal, work, path and replay bit for bit as the baseline's: {same}")
     sys.path.insert(0, str(ROOT / "src"))
     import fingerlift as fl
 

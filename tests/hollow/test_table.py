@@ -114,16 +114,31 @@ def unilateral_equilibrium(K, G, nodes, fixed: dict, table_nodes):
     return u, np.array(sorted(on)), dict(zip(on, lam)), np.array([by_dof[d] for d in fixed])
 
 
-@pytest.fixture(scope="module")
-def box():
-    sc = _soft_box()
+def _soft_ellipse(young=2e7):
+    """The example ellipse at E = 20 MPa: a soft ring whose rounded bottom sags onto more than two nodes."""
+    return fl.load_scenario("examples/ellipse_hollow.toml").replace(material={"young": young},
+                                                                    mechanics={"table": "nodes"})
+
+
+def _with_matrices(sc):
     obj = sc.build_object()
     K, G = ring_energy_matrices(obj.nodes, obj.young, obj.wall, obj.depth, obj.density)
     return sc, obj, K, G
 
 
-def test_soft_box_rest_independent(box):
-    sc, obj, K, G = box
+@pytest.fixture(scope="module")
+def box():
+    return _with_matrices(_soft_box())
+
+
+@pytest.fixture(scope="module", params=["soft box", "soft ellipse"])
+def soft(request, box):
+    """The soft box and a soft ring (both rest on a patch of more than two nodes)."""
+    return box if request.param == "soft box" else _with_matrices(_soft_ellipse())
+
+
+def test_soft_rest_independent(soft):
+    sc, obj, K, G = soft
     n = len(obj.nodes)
     low = int(np.argmin(obj.nodes[:, 1]))
     u, on, lam, _ = unilateral_equilibrium(K, G, obj.nodes, {2 * low: 0.0}, list(range(n)))
@@ -148,9 +163,9 @@ def _angles(u, nodes, fingers, forces):
 
 
 @pytest.mark.parametrize("fraction", [0.4, 0.8])
-def test_soft_box_held_state_independent(box, fraction):
+def test_soft_held_state_independent(soft, fraction):
     """A state on the way to the goal: contact set, table forces and finger angles."""
-    sc, obj, K, G = box
+    sc, obj, K, G = soft
     g = sc.spec.grasp
     ts = TableSpace.build(obj, sc.finger_nodes, g.mu, g.kappa)
     goal = ts.goal()
@@ -172,6 +187,50 @@ def test_soft_box_held_state_independent(box, fraction):
     ours = np.degrees(np.arctan2(st_.finger_forces[:, 0] * st_.normals[:, 1] - st_.finger_forces[:, 1]
                                  * st_.normals[:, 0], (st_.finger_forces * st_.normals).sum(axis=1)))
     assert np.allclose(ours, _angles(u, obj.nodes, (f1, f2), fingers), atol=0.01)
+
+
+def test_soft_box_plan_independent(box):
+    """One plan of the soft box (every node on the table), re-computed state by state by the
+    independent solver from its own rest state: at every path vertex and at the quarter points
+    of every segment the contact set, the table and finger forces (1e-6 of the weight) and the
+    finger angles (0.01 degrees) agree, and the independent state is what the plan claims: every
+    node at or above the table, every table force pushing, both finger forces inside the
+    narrowed cones; the least narrowed-cone margin over these states agrees too."""
+    sc, obj, K, G = box
+    plan = fl.plan(sc, seed=1, do_replay=False)
+    assert plan.feasible
+    ts = plan.table
+    n = len(obj.nodes)
+    W, size = ts.weight, ts.size
+    low = int(np.argmin(obj.nodes[:, 1]))
+    u_rest, _, _, _ = unilateral_equilibrium(K, G, obj.nodes, {2 * low: 0.0}, list(range(n)))
+    f1, f2 = sc.finger_nodes
+    fdofs = [2 * f1, 2 * f1 + 1, 2 * f2, 2 * f2 + 1]
+    others = [i for i in range(n) if i not in (f1, f2)]
+    k_angle = math.degrees(math.atan(sc.spec.grasp.kappa * sc.spec.grasp.mu))
+    path = np.asarray(plan.waypoints, float)
+    states = [a + t * (b - a) for a, b in zip(path[:-1], path[1:]) for t in (0.25, 0.5, 0.75, 1.0)]
+    ours_min = theirs_min = math.inf
+    for psi in states:
+        fixed = {d: u_rest[d] + p for d, p in zip(fdofs, psi)}
+        u, on, lam, fingers = unilateral_equilibrium(K, G, obj.nodes, fixed, others)
+        st_ = ts.state(psi)
+        assert st_.contacts.tolist() == on.tolist(), psi
+        expect = np.zeros(n)
+        expect[on] = [lam[i] for i in on]
+        assert np.allclose(st_.table_forces, expect, atol=1e-6 * W, rtol=0)
+        assert np.allclose(st_.finger_forces.ravel(), fingers, atol=1e-6 * W, rtol=0)
+        theirs = _angles(u, obj.nodes, (f1, f2), fingers)
+        ours = np.degrees(np.arctan2(st_.finger_forces[:, 0] * st_.normals[:, 1] - st_.finger_forces[:, 1]
+                                     * st_.normals[:, 0], (st_.finger_forces * st_.normals).sum(axis=1)))
+        assert np.allclose(ours, theirs, atol=0.01)
+        # what the plan claims, in the independent solution
+        assert (obj.nodes[:, 1] + u[1::2]).min() >= -1e-9 * size
+        assert min(lam.values(), default=0.0) >= -1e-9 * W
+        assert (k_angle - np.abs(theirs)).min() >= -1e-6
+        ours_min, theirs_min = min(ours_min, (k_angle - np.abs(ours)).min()), min(theirs_min, (k_angle - np.abs(theirs)).min())
+    assert abs(ours_min - theirs_min) <= 0.01
+    assert sum(lam.values()) <= 1e-6 * W  # the goal (the last state): nothing left on the table
 
 
 def test_goal_is_lift_off(box):
@@ -225,10 +284,46 @@ def test_nodes_mode_on_the_paper_ellipse_agrees():
     assert np.allclose(a["path"], b["path"], rtol=0, atol=1e-12)
 
 
+def test_exact_planning_with_every_node_is_refused_with_the_reason(tmp_path, capsys):
+    """[mechanics] model = "nonlinear" with table = "nodes" is not implemented: no plan (exit 1),
+    the reason says so and what to use instead; nothing is planned on the wrong model."""
+    from fingerlift.cli import main
+
+    sc = fl.load_scenario("examples/paper_fig3.toml").replace(mechanics={"table": "nodes", "model": "nonlinear"})
+    plan = fl.plan(sc, seed=1)
+    assert not plan.feasible and plan.path is None
+    assert plan.reason.startswith("not implemented: planning under exact mechanics")
+    assert "model = 'linear' and table = 'nodes'" in plan.reason
+    path = tmp_path / "s.toml"
+    text = open("examples/paper_fig3.toml").read()
+    assert "[mechanics]" not in text
+    path.write_text(text + '\n[mechanics]\nmodel = "nonlinear"\ntable = "nodes"\n')
+    assert main(["plan", str(path), "--out", str(tmp_path / "out"), "--no-figures", "-q"]) == 1
+    printed = capsys.readouterr()
+    assert "no plan: not implemented: planning under exact mechanics" in printed.out + printed.err
+
+
 def test_collapsing_ring_has_no_rest_state():
     plan = fl.plan(_soft_box(young=3e5, mechanics={"table": "nodes"}), seed=1)
     assert not plan.feasible
     assert "collapses under its own weight" in plan.reason
+
+
+def test_a_ring_that_tips_over_has_no_rest_state():
+    """A leaning parallelogram whose centre of gravity lies beside its bottom edge: no rest state
+    on the table, and the reason names the cause (it tips over), not a collapse; a stiffer
+    material does not change that."""
+    from conftest import hollow_dict
+
+    pts = [[0.0, 0.0], [0.03, 0.0], [0.13, 0.06], [0.10, 0.06]]  # bottom x in [0, 30] mm, centre of gravity ~65 mm
+    for young in (5e7, 5e9):
+        d = hollow_dict(object={"shape": "polygon", "vertices": pts, "nodes": 40},
+                        grasp={"fingers": [[0.015, 0.0], [0.115, 0.06]]}, mechanics={"table": "nodes"},
+                        material={"young": young})
+        del d["object"]["width"], d["object"]["height"]
+        plan = fl.plan(fl.Scenario.from_dict(d), seed=1, do_replay=False)
+        assert not plan.feasible
+        assert "the object tips over: its centre of gravity" in plan.reason and "collapses" not in plan.reason
 
 
 @pytest.mark.slow  # (the CLI's exact-mechanics report of the collapsing ring takes ~15 s)
@@ -260,3 +355,33 @@ def test_property_no_ok_plan_goes_through_the_table(aspect, log_young, seed):
     assert plan.replay.max_penetration <= 1e-9 * plan.table.size
     assert plan.replay.min_support_force >= -1e-9
     assert plan.replay.force_mismatch <= 1e-6
+
+
+#: the paper-mode plans (seed 1) of revision fe9e799, the last before [mechanics] table existed:
+#: goal, path vertices (m) and work (J) as float.hex (``fl.plan(sc, seed=1)``)
+BEFORE_TABLE = {
+    'ellipse_hollow': {'goal': ['0x1.e01041cf8c2dep-8', '0x1.8ca45f9823aaap-7', '-0x1.e01041cf8c2dep-8', '0x1.8ca45f96b8646p-7'],
+        'path': [['0x0.0p+0', '0x0.0p+0', '0x0.0p+0', '0x0.0p+0'], ['0x1.13649429105edp-8', '-0x1.39a8e0a4d59b7p-11', '-0x1.13649429105edp-8', '-0x1.39a8e0af87e87p-11'], ['0x1.e01041cf8c2dep-8', '0x1.8ca45f9823aaap-7', '-0x1.e01041cf8c2dep-8', '0x1.8ca45f96b8646p-7']],
+        'work': '0x1.07762d6d6b226p-10'},
+    'paper_fig3': {'goal': ['0x1.f43cd9a359e3bp-7', '0x1.7c1594341e224p-7', '-0x1.f43cd9a359e3bp-7', '0x1.7c159433e60d9p-7'],
+        'path': [['0x0.0p+0', '0x0.0p+0', '0x0.0p+0', '0x0.0p+0'], ['0x1.76b42f1dc28edp-8', '0x1.48d8a3ab86983p-11', '-0x1.76b42f1dc28edp-8', '0x1.48d8a3b20e5abp-11'], ['0x1.f43cd9a359e3bp-7', '0x1.7c1594341e224p-7', '-0x1.f43cd9a359e3bp-7', '0x1.7c159433e60d9p-7']],
+        'work': '0x1.5671372ac8ce7p-9'},
+}
+
+
+@pytest.mark.parametrize("name", sorted(BEFORE_TABLE))
+def test_paper_mode_gives_the_results_from_before_the_table_model(name):
+    """The default table = "supports" reproduces the plans of the revision before the table model:
+    on this machine bit for bit (benchmarks/bench_table.py compares both trees' plans and prints
+    whether they are identical), here within 1e-12 of each quantity's scale, so that another
+    machine's round-off does not fail it."""
+    sc = fl.load_scenario(f"examples/{name}.toml")
+    assert sc.spec.mechanics.table == "supports"
+    plan = fl.plan(sc, seed=1, do_replay=False)
+    ref = BEFORE_TABLE[name]
+    goal = np.array([float.fromhex(x) for x in ref["goal"]])
+    path = np.array([[float.fromhex(x) for x in v] for v in ref["path"]])
+    scale = np.abs(goal).max()
+    assert np.abs(plan.goal.psi - goal).max() <= 1e-12 * scale
+    assert plan.path.path.shape == path.shape and np.abs(plan.path.path - path).max() <= 1e-12 * scale
+    assert abs(plan.goal.work - float.fromhex(ref["work"])) <= 1e-12 * float.fromhex(ref["work"])

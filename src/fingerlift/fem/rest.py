@@ -202,6 +202,19 @@ def table_rest(
 COLLAPSE_RATIO = 0.5
 
 
+def _tips_over(nodes: np.ndarray, G: np.ndarray) -> str | None:
+    """Why a ring cannot stand on its bottom, or None: its centre of gravity (the load G's) lies
+    beside the nodes at its lowest height, so a rigid body would rotate onto another side."""
+    x_load = float(G[1::2] @ nodes[:, 0] / G[1::2].sum())
+    size = float(np.ptp(nodes, axis=0).max())
+    bottom = nodes[nodes[:, 1] <= nodes[:, 1].min() + X_TOL * size, 0]
+    if bottom.min() - X_TOL * size <= x_load <= bottom.max() + X_TOL * size:
+        return None
+    return (f"the object tips over: its centre of gravity (x = {1e3 * x_load:.3g} mm) lies beside its bottom on the "
+            f"table (x from {1e3 * bottom.min():.3g} to {1e3 * bottom.max():.3g} mm); turn the outline so that it "
+            "stands on its bottom")
+
+
 def ring_table_rest(obj) -> SolidRest:
     """A ring at rest on the table with every node a unilateral contact (:func:`table_rest` over
     all its nodes; ``[mechanics] table = "nodes"``).
@@ -210,17 +223,27 @@ def ring_table_rest(obj) -> SolidRest:
     ------
     TableContactError
         No rest state: the active-set iteration does not settle or the table cannot balance the
-        load (the ring tips over on its contact patch), or the ring collapses under its own weight
-        (its largest displacement exceeds ``COLLAPSE_RATIO`` of its height: the linear model is
-        meaningless there, and the top may have sunk onto the bottom).
+        load, or the rest displacement exceeds ``COLLAPSE_RATIO`` of the ring's height (the linear
+        model is meaningless there). The reason is "the object tips over" when its centre of
+        gravity lies beside the nodes at its lowest height (a rigid body would rotate onto another
+        side: the large displacement is that rotation), else "collapses under its own weight"
+        (the top may have sunk onto the bottom) or the active set's own reason.
     """
     nodes = np.asarray(obj.nodes, float)
-    rest = table_rest(obj.stiffness(), obj.gravity(), nodes, np.arange(len(nodes)))
+    G = np.asarray(obj.gravity(), float)
+    tips = _tips_over(nodes, G)
+    try:
+        rest = table_rest(obj.stiffness(), G, nodes, np.arange(len(nodes)))
+    except TableContactError as exc:
+        if tips:
+            raise TableContactError(tips) from exc
+        raise
     height = float(np.ptp(nodes[:, 1]))
     sag = float(np.abs(rest.displacement).max())
     if sag > COLLAPSE_RATIO * height:
-        raise TableContactError(f"the object collapses under its own weight: at rest it would move by {1e3 * sag:.3g} mm,"
-                                f" {sag / height:.2g} of its height (use a stiffer material or a thicker wall)")
+        raise TableContactError(tips or f"the object collapses under its own weight: at rest it would move by "
+                                f"{1e3 * sag:.3g} mm, {sag / height:.2g} of its height (use a stiffer material or a "
+                                "thicker wall)")
     return rest
 
 

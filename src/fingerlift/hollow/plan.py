@@ -318,8 +318,9 @@ def _plan_table(scenario, seed_value, space, rng, do_replay, say, timings, certi
     none = Goal(False, None, None, None, [], [], "not computed with [mechanics] table = 'nodes'",
                 np.full(4, np.nan), np.full(4, np.nan))
     if scenario.spec.mechanics.model != "linear":
-        reason = ("[mechanics] table = 'nodes' is implemented for model = 'linear' only; "
-                  "the exact model keeps the paper's two supports")
+        reason = ("not implemented: planning under exact mechanics ([mechanics] model = 'nonlinear') with "
+                  "table = 'nodes'; plan with model = 'linear' and table = 'nodes' (its exact-mechanics check, "
+                  "plan.json's nonlinear, has every node on the table too) or with table = 'supports'")
         return HollowPlan(scenario, seed_value, space, none, none, None, None, None, False, reason, timings)
     g = scenario.spec.grasp
     t0 = time.perf_counter()

@@ -1,0 +1,88 @@
+"""The trust check's worst state against a dense exact replay: besides the cone margins
+(tests/hollow/test_exact.py), the support/table force it reports is within 1e-3 of the weight of
+a 200-states-per-segment replay, under the paper's two supports and with every node on the table.
+
+The dense replay is the same exact ring continued along the same path at ten times the states
+(``replay_exact``); elastic equilibria do not remember the way, so the force at the goal must not
+depend on the sampling, and the dense replay's margins bound the reported ones from above.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import fingerlift as fl
+from fingerlift.hollow.exact import exact_grasp, nonlinear_report, replay_exact
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+DENSE = 200  # states per segment
+FORCE_TOL = 1e-3  # of the weight
+ANGLE_TOL = 0.05  # degrees
+
+
+def dense_margins(states, space):
+    """Smallest narrowed-cone and true-cone margins (deg) over the states with finger force,
+    written out here: the angle between each finger force and its deformed inward normal."""
+    narrow = true = math.inf
+    floor = 1e-9 * space.weight
+    for s in states:
+        f, a = s.finger_forces, s.normals
+        th = np.abs(np.arctan2(f[:, 0] * a[:, 1] - f[:, 1] * a[:, 0], (f * a).sum(axis=1)))
+        has = np.linalg.norm(f, axis=1) > floor
+        if has.any():
+            narrow = min(narrow, math.degrees(math.atan(space.kappa * space.mu) - th[has].max()))
+            true = min(true, math.degrees(math.atan(space.mu) - th[has].max()))
+    return narrow, true
+
+
+def compare(report, dense, space, size):
+    W = space.weight
+    goal = dense["states"][-1]
+    # the table force at the goal: every node's (or both supports') force, summed
+    assert abs(report["table_force_at_goal"] - float(goal.support_forces.sum())) <= FORCE_TOL * W
+    # where the goal does not lift, the dense replay's true lift-off carries nothing, as the report's
+    if not report["lifts_at_goal"]:
+        assert dense["lift"] and float(dense["lift"][-1].support_forces.sum()) <= FORCE_TOL * W
+        assert abs(report["extra_lift"] - dense["extra_lift"]) <= 1e-6 * size
+    # no table force pulls anywhere along the dense replay (unilateral contacts)
+    every = dense["states"] + dense["lift"]
+    assert min(float(s.support_forces.min()) for s in every) >= -FORCE_TOL * W
+    narrow, true = dense_margins(every, space)
+    assert report["min_cone_margin_deg"] <= narrow + 1e-6  # never more optimistic than the dense replay
+    assert abs(report["min_cone_margin_deg"] - narrow) <= ANGLE_TOL
+    assert abs(report["min_true_cone_margin_deg"] - true) <= ANGLE_TOL
+    return every
+
+
+@pytest.mark.parametrize("name", ["ellipse_hollow", "paper_fig3"])
+def test_two_supports_force_and_margins_against_a_dense_replay(name):
+    """The example ellipse (its linear goal leaves a quarter of the weight on the table under exact
+    mechanics) and the paper's (it lifts), on their two supports."""
+    sc = fl.load_scenario(EXAMPLES / f"{name}.toml")
+    p = fl.plan(sc, seed=1, do_replay=False)
+    obj = sc.build_object()
+    report = nonlinear_report(obj, p.space, p.path.path)
+    dense = replay_exact(exact_grasp(obj, p.space), p.space, p.path.path, DENSE)
+    if name == "ellipse_hollow":
+        assert not report["lifts_at_goal"] and report["table_force_at_goal"] > 0.1 * p.space.weight  # a real force
+    compare(report, dense, p.space, p.space.size)
+
+
+@pytest.mark.slow  # (the soft box's exact replay with every node a unilateral contact, 200 states a segment)
+def test_soft_box_every_node_force_and_margins_against_a_dense_replay():
+    """The soft box with every node on the table: the reported table force, margins and
+    penetration against the dense replay, whose every state keeps every node above the table."""
+    sc = fl.load_scenario(EXAMPLES / "box_hollow_soft.toml")
+    p = fl.plan(sc, seed=1, do_replay=False)
+    assert p.feasible
+    obj = sc.build_object()
+    contacts = p.table.rest.table_nodes
+    report = nonlinear_report(obj, p.space, p.path.path, table_contacts=contacts)
+    assert report["error"] is None and report["table"] == "nodes"
+    dense = replay_exact(exact_grasp(obj, p.space, contacts), p.space, p.path.path, DENSE)
+    every = compare(report, dense, p.space, p.space.size)
+    assert min(float(s.positions[:, 1].min()) for s in every) >= -1e-9 * p.space.size
