@@ -81,6 +81,15 @@ STALE = {
     "a cell": lambda d: d["kept"].__setitem__(0, [d["kept"][0][0], *d["kept"][1][1:]]),
     "the digest": lambda d: d.update(digest="0" * 64),
 }
+# every coefficient family at both scales (those above included): the model's and the cells' coordinates
+for _key in ("C1", "C2", "J", "n", "L", "weight"):
+    for _e in ("1e-9", "1e-3"):
+        STALE.setdefault(f"{_key} x (1 + {_e})", lambda d, key=_key, f=1 + float(_e):
+                         d["model"].update({key: (np.asarray(d["model"][key]) * f).tolist()}))
+for _key in ("P", "q_goal", "U"):
+    for _e in ("1e-9", "1e-3"):
+        STALE[f"{_key} x (1 + {_e})"] = lambda d, key=_key, f=1 + float(_e): d.update(
+            {key: (np.asarray(d[key]) * f).tolist()})
 
 
 @pytest.mark.parametrize("edit", list(STALE))
