@@ -71,8 +71,10 @@ def test_the_sweeps_pages_whole_map_numbers(tmp_path, ellipse):
     v = s.verdicts
     assert _number(text, r"Verdicts: ([\d,]+) planned") == v.get("planned", 0)
     assert _number(text, r"\(([\d,]+) of them by the certifier's witness alone\)") == v.get("certificate_only", 0)
-    assert _number(text, r"([\d,]+) proven\s+unreachable, [\d,]+ unknown") == v.get("unreachable", 0)
-    assert _number(text, r"unreachable, ([\d,]+) unknown") == v.get("unknown", 0)
+    assert _number(text, r"([\d,]+) proven\s+unreachable, [\d,]+ proven unreachable within") == v.get("unreachable", 0)
+    assert _number(text, r"([\d,]+) proven\s+unreachable\s+within\s+a\s+range") == v.get("unreachable_within", 0)
+    assert _number(text, r"within\s+a\s+range, ([\d,]+) unknown") == v.get("unknown", 0)
+    assert _number(text, r"unknown, ([\d,]+) excluded") == v.get("excluded", 0)
 
 
 def test_the_solids_pages_sweep_numbers(tmp_path):
