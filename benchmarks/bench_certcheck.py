@@ -6,7 +6,10 @@ with first grids of 2^2, 2^4, 2^5 and 2^6 cells per axis, which give certificate
 search's CPU time, the check's CPU time (and of it the model's derivation from the scenario), and
 their ratio. Medians of ``--repeat`` runs, search and check alternating in one process.
 
-    PYTHONPATH=src python benchmarks/bench_certcheck.py [--levels 2 4 5] [--repeat 3]
+    PYTHONPATH=src python benchmarks/bench_certcheck.py [--levels 2 4 5] [--repeat 3] [--fingers 7 15]
+
+``--fingers 90 40`` (examples/certify/ellipse_unreachable.toml's placement) gives a certificate of
+about 1,500 cells.
 """
 
 from __future__ import annotations
@@ -30,10 +33,12 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--levels", type=int, nargs="+", default=[2, 4, 5, 6])
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--fingers", type=int, nargs=2, default=[7, 15], help="the placement's finger nodes")
     args = ap.parse_args(argv)
     sc = fl.load_scenario(ROOT / "examples" / "ellipse_hollow.toml")
     pts = sc.outline
-    sc = sc.replace(grasp={"fingers": [pts[7].tolist(), pts[15].tolist()]})
+    f1, f2 = args.fingers
+    sc = sc.replace(grasp={"fingers": [pts[f1].tolist(), pts[f2].tolist()]})
     print("| first grid | cells | search (s) | check (s) | of it the model (s) | check / search |")
     print("|---|---|---|---|---|---|")
     for level in args.levels:
