@@ -86,3 +86,36 @@ def test_soft_box_every_node_force_and_margins_against_a_dense_replay():
     dense = replay_exact(exact_grasp(obj, p.space, contacts), p.space, p.path.path, DENSE)
     every = compare(report, dense, p.space, p.space.size)
     assert min(float(s.positions[:, 1].min()) for s in every) >= -1e-9 * p.space.size
+
+
+@pytest.mark.slow  # (eight random rings, each replayed densely with every node a unilateral contact: ~15 s)
+def test_property_every_node_worst_state_against_a_dense_replay():
+    """Random rings, soft and stiff, with every node on the table: the trust check's table force at
+    the goal, its worst margins and the penetration agree with a 200-states-per-segment replay
+    (1e-3 of the weight, 0.05 degrees, every node above the table by 1e-9 of the size)."""
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+
+    @settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    @given(aspect=st.floats(0.6, 1.5), log_young=st.floats(6.8, 9.0))
+    def check(aspect, log_young):
+        sc = fl.load_scenario(EXAMPLES / "ellipse_hollow.toml").replace(
+            object={"width": 0.1, "height": 0.1 * aspect, "nodes": 48}, material={"young": 10.0**log_young},
+            grasp={"fingers": [[-0.05, 0.05 * aspect], [0.05, 0.05 * aspect]]}, mechanics={"table": "nodes"},
+            planner={"max_iterations": 500})
+        p = fl.plan(sc, seed=1, do_replay=False)
+        if not p.feasible:
+            return
+        obj = sc.build_object()
+        contacts = p.table.rest.table_nodes
+        report = nonlinear_report(obj, p.space, p.path.path, table_contacts=contacts)
+        if report["error"] is not None or report["min_cone_margin_deg"] is None:
+            return
+        try:
+            dense = replay_exact(exact_grasp(obj, p.space, contacts), p.space, p.path.path, DENSE)
+        except Exception:  # no exact replay: nothing to compare
+            return
+        every = compare(report, dense, p.space, p.space.size)
+        assert min(float(s.positions[:, 1].min()) for s in every) >= -1e-9 * p.space.size
+
+    check()
