@@ -69,6 +69,7 @@ nav:
   - Reference:
       - Scenario file: scenario.md
       - Outputs: outputs.md
+      - Output folders and stores: output-folders.md
       - Command line: cli.md
       - API:
           - Overview: api/index.md
