@@ -64,7 +64,7 @@ def engine_summary(scene, rec: dict, timing) -> dict:
     motion = phase == PHASES.index("motion")
     frac = rec["fraction"]
     table = rec["table_force"][:, 1]
-    force = rec["finger_force"][:, :, :2]
+    force = rec["finger_force"][:, :, :scene.dim]
     dt = np.diff(rec["time"], prepend=rec["time"][0] - (rec["time"][1] - rec["time"][0]))
     drive = np.linalg.norm(np.diff(rec["centres"], axis=0, prepend=rec["centres"][:1]), axis=2) / dt[:, None]
     touching = rec["finger_normal"] > TOUCH_TOL * w
@@ -88,13 +88,15 @@ def engine_summary(scene, rec: dict, timing) -> dict:
             "lifted_and_held": held, "end": end}
 
 
-def forces_at(rec: dict, fractions: np.ndarray) -> np.ndarray:
-    """The engine's finger forces (k, 2, 2) at motion fractions (interpolated in the motion phase)."""
+def forces_at(rec: dict, fractions: np.ndarray, dim: int = 2) -> np.ndarray:
+    """The engine's finger forces (k, 2, dim) at motion fractions (interpolated in the motion
+    phase): in the x-y plane (``dim`` 2, the 2-D scenarios) or all three components."""
     motion = rec["phase"] == PHASES.index("motion")
-    fr, f = rec["fraction"][motion], rec["finger_force"][motion][:, :, :2]
+    fr, f = rec["fraction"][motion], rec["finger_force"][motion][:, :, :dim]
     order = np.argsort(fr, kind="stable")
     fr, f = fr[order], f[order]
-    return np.stack([[np.interp(fractions, fr, f[:, k, j]) for j in range(2)] for k in range(2)], axis=0).transpose(2, 0, 1)
+    return np.stack([[np.interp(fractions, fr, f[:, k, j]) for j in range(dim)] for k in range(2)],
+                    axis=0).transpose(2, 0, 1)
 
 
 def comparison(scene, rec: dict, prediction: dict, timing, settings: dict, engine: str, wall: float) -> dict:
@@ -104,11 +106,11 @@ def comparison(scene, rec: dict, prediction: dict, timing, settings: dict, engin
     for name, p in prediction.items():
         if not isinstance(p, dict):
             continue
-        entry = {k: p.get(k) for k in ("lift_off", "cone_exit", "narrow_cone_exit", "peak_force", "reason", "extra_lift")
-                 if k in p}
+        entry = {k: p.get(k) for k in ("lift_off", "cone_exit", "narrow_cone_exit", "peak_force", "reason", "extra_lift",
+                                       "valid_to", "stopped") if k in p}
         if len(p["fraction"]):
             ours = p["finger_forces"]
-            theirs = forces_at(rec, p["fraction"])
+            theirs = forces_at(rec, p["fraction"], scene.dim)
             diff = np.linalg.norm(theirs - ours, axis=2)
             entry["force_difference_max"] = float(diff.max())
             entry["force_difference_at_goal"] = float(diff[-1].max())
@@ -134,7 +136,7 @@ def figure(scene, rec: dict, prediction: dict, path, engine: str):
     colours = ("tab:blue", "tab:orange")
     styles = {"linear": "--", "exact": ":"}
     for k in range(2):
-        ax[0].plot(fr, np.linalg.norm(rec["finger_force"][motion][:, k, :2], axis=1), color=colours[k],
+        ax[0].plot(fr, np.linalg.norm(rec["finger_force"][motion][:, k, :scene.dim], axis=1), color=colours[k],
                    label=f"{engine}, finger {k + 1}")
     for name, p in prediction.items():
         if isinstance(p, dict) and len(p["fraction"]):

@@ -117,13 +117,15 @@ def mjcf(scene: Scene, settings: MujocoSettings = MujocoSettings()) -> str:
     ET.SubElement(world, "light", pos="0 1 1", dir="0 -1 -1")
     ET.SubElement(world, "geom", name="table", type="plane", size="1 1 0.01", zaxis="0 1 0",
                   friction="0 0 0", priority="1", rgba="0.8 0.8 0.8 1", solref=solref, solimp=solimp)
-    half = 0.6 * scene.depth + scene.finger_radius
+    half = scene.capsule_half_length
     eq = ET.SubElement(root, "equality")
     for k in range(2):
         b = ET.SubElement(world, "body", name=f"finger{k + 1}", pos=_f(scene.finger_start[k]), gravcomp="1")
         for axis, name in zip(("1 0 0", "0 1 0", "0 0 1"), "xyz"):
             ET.SubElement(b, "joint", name=f"finger{k + 1}_{name}", type="slide", axis=axis)
-        ET.SubElement(b, "geom", name=f"finger{k + 1}", type="capsule", size=_f([scene.finger_radius, half]),
+        shape = {"size": _f([scene.finger_radius])} if scene.finger_shape == "sphere" else {
+            "size": _f([scene.finger_radius, half]), "zaxis": _f(np.eye(3)[scene.finger_axis])}
+        ET.SubElement(b, "geom", name=f"finger{k + 1}", type=scene.finger_shape, **shape,
                       mass=f"{FINGER_MASS:.9g}", friction=_f([scene.mu, 0, 0]), condim="3", solref=solref,
                       solimp=solimp, rgba="0.9 0.3 0.2 1")
         for name in "xyz":  # the fingertip's displacement from its start: polycoef[0], set every step

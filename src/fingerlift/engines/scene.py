@@ -10,8 +10,11 @@ vertices in fingertip-centre positions. The engines carry over the material (E, 
 friction coefficient mu of the fingertips, a frictionless table and gravity.
 
 Rings are modelled by the engines as a closed chain of rigid wall segments with bending springs
-(:class:`RingChain`), solids by a tetrahedral mesh (:class:`~fingerlift.engines.mesh.TetMesh`);
-a 3-D object's tetrahedral mesh plugs in as ``mesh`` unchanged.
+(:class:`RingChain`), solids by a tetrahedral mesh (:class:`~fingerlift.engines.mesh.TetMesh`).
+A 3-D object (``kind = "solid3d"``) keeps its own tetrahedral mesh (its vertices and corner
+tetrahedra: the engines' elements are linear), its fingertips are spheres of the grasp's
+``finger_radius`` (or, for ``finger_shape = "cylinder"``, capsules along ``finger_axis``), and the
+plan's coordinates are the six fingertip-centre displacements (finger 1 x, y, z, finger 2 x, y, z).
 """
 
 from __future__ import annotations
@@ -112,12 +115,20 @@ class Scene:
         Its largest extent in the plane (m).
     finger_radius : float
         Fingertip radius (m).
+    finger_shape : str
+        ``"capsule"``: a cylinder with round ends along ``finger_axis`` (the 2-D rounded
+        fingertip extruded); ``"sphere"``: a spherical fingertip (3-D objects).
+    finger_axis : int
+        Capsules: the axis (0, 1, 2 for x, y, z) they lie along.
+    finger_length : float
+        Capsules: the length of the cylindrical part (m), longer than the object along the axis.
     finger_start : (2, 3) ndarray
         Fingertip centres at the start (m), touching the resting object.
     waypoints : (k, 2, 3) ndarray
         Fingertip centres at the motion's vertices (m), the start first, the goal last.
     states : (k, d) ndarray
-        The same vertices in the plan's own coordinates (Psi for rings, Phi for solids).
+        The same vertices in the plan's own coordinates (Psi for rings, Phi for solids, the six
+        fingertip-centre displacements for 3-D objects).
     mesh : TetMesh or None
         Solids: the volume mesh (m).
     ring : RingChain or None
@@ -148,6 +159,21 @@ class Scene:
     bending_stiffness: float | None = None
     plan: dict = field(default_factory=dict, repr=False)
     scenario: object = field(default=None, repr=False)
+    finger_shape: str = "capsule"
+    finger_axis: int = 2
+    finger_length: float | None = None
+
+    @property
+    def dim(self) -> int:
+        """2 for the 2-D scenarios (forces compared in the x-y plane), 3 for 3-D objects."""
+        return 3 if self.kind == "solid3d" else 2
+
+    @property
+    def capsule_half_length(self) -> float:
+        """Half the length of a capsule fingertip's cylindrical part (m)."""
+        if self.finger_length is not None:
+            return 0.5 * self.finger_length
+        return 0.6 * self.depth + self.finger_radius
 
     @property
     def gravity(self) -> np.ndarray:
@@ -206,7 +232,7 @@ def read_plan(plan_dir) -> dict:
     except json.JSONDecodeError as exc:
         raise InputError(f"not a JSON file ({exc.msg}, line {exc.lineno})", source=str(file)) from None
     if not isinstance(data, dict) or data.get("kind") not in ("hollow", "solid", "solid3d"):
-        raise InputError("not a fingerlift plan.json (no kind 'hollow' or 'solid')", key="kind", source=str(file))
+        raise InputError("not a fingerlift plan.json (no kind 'hollow', 'solid' or 'solid3d')", key="kind", source=str(file))
     return data
 
 
@@ -270,8 +296,9 @@ def scene_from_plan(plan_dir, motion: str = "path", scenario_file=None, layers: 
     states = _motion_states(plan, motion, source)
     obj = sc.build_object()
     m, g = sc.spec.material, sc.spec.grasp
+    depth = sc.spec.object.depth if sc.kind != "solid3d" else float(np.ptp(obj.nodes[:, 2]))
     common = dict(name=sc.name, motion=motion, mu=g.mu, kappa=g.kappa, young=m.young, poisson=m.poisson,
-                  density=m.density, depth=sc.spec.object.depth, plan=plan, scenario=sc, states=states,
+                  density=m.density, depth=depth, plan=plan, scenario=sc, states=states,
                   size=float(np.ptp(obj.nodes, axis=0).max()))
     if sc.kind == "hollow":
         return _hollow_scene(plan, obj, g, states, common)
@@ -282,7 +309,7 @@ def scene_from_plan(plan_dir, motion: str = "path", scenario_file=None, layers: 
         area = (o.max_area or default_max_area(sc.outline)) * coarsening
         engine_obj = obj if coarsening == 1 else sc.replace(object={"max_area": area}).build_object()
         return _solid_scene(plan, engine_obj, g, states, layers, common)
-    raise InputError(f"object kind {sc.kind!r} cannot be exported yet", key="kind", source=source)
+    return _solid3d_scene(plan, obj, g, states, common, source)
 
 
 def _hollow_scene(plan, obj, grasp, states, common) -> Scene:
@@ -315,3 +342,25 @@ def _solid_scene(plan, obj, grasp, states, layers, common) -> Scene:
     mass = obj.weight / GRAVITY
     return Scene(kind="solid", mass=mass, finger_radius=float(grasp.finger_radius), finger_start=start,
                  waypoints=way, mesh=mesh, **common)
+
+
+def _solid3d_scene(plan, obj, grasp, states, common, source) -> Scene:
+    """3-D objects: the object's own mesh, the fingertip centres of plan.json moved by the six
+    displacements of each state."""
+    if states.ndim != 2 or states.shape[1] != 6:
+        raise InputError(f"a 3-D plan's path rows must have six numbers (got {states.shape[-1]})", key="path",
+                         source=source)
+    try:
+        centres = np.asarray(plan["finger_centres"], float).reshape(2, 3)
+    except (KeyError, TypeError, ValueError):
+        raise InputError("a 3-D plan needs finger_centres, two rows of three numbers", key="finger_centres",
+                         source=source) from None
+    way = np.array([centres + np.reshape(q, (2, 3)) for q in states])
+    nv = int(obj.elements[:, :4].max()) + 1  # the vertices come first (P2: then the mid-edge nodes)
+    mesh = TetMesh(np.asarray(obj.nodes[:nv], float), np.asarray(obj.elements[:, :4], np.int64))
+    shape = "sphere" if getattr(grasp, "finger_shape", "sphere") == "sphere" else "capsule"
+    axis = "xyz".index(getattr(grasp, "finger_axis", "z") or "z")
+    length = 1.2 * float(np.ptp(obj.nodes[:, axis])) + 2 * float(grasp.finger_radius)
+    return Scene(kind="solid3d", mass=obj.weight / GRAVITY, finger_radius=float(grasp.finger_radius),
+                 finger_start=centres, waypoints=way, mesh=mesh, finger_shape=shape, finger_axis=axis,
+                 finger_length=length, **common)
