@@ -12,7 +12,6 @@ from fingerlift.engines.compare import engine_summary
 from fingerlift.engines.run import export_plan
 from fingerlift.engines.scene import scene_from_plan
 from fingerlift.engines.timeline import Timing
-from fingerlift.errors import InputError
 from fingerlift.output import plan_and_write
 
 pytest.importorskip("pydrake")
@@ -90,8 +89,19 @@ def test_solid_export_loads_in_drake(solid_plan, tmp_path):
     assert len(rows) - 1 == round(sum(TIMING.durations(scene.path_length).values()) / 1e-3) + 1
 
 
-def test_rings_are_refused_for_drake(tmp_path):
+def test_ring_exports_to_drake_as_a_tube(tmp_path):
+    """A ring becomes a thin-walled FEM tube: the wall's rows of nodes times the two faces of the
+    depth, its volume the centre line's length times h w (to the wall's curvature), loaded by Drake."""
     out = tmp_path / "plan"
     plan_and_write(fl.load_scenario(EXAMPLES / "ellipse_hollow.toml"), out, figures=False)
-    with pytest.raises(InputError, match="mujoco"):
-        export_plan(out, "drake", tmp_path / "x")
+    files = export_plan(out, "drake", tmp_path / "x", timing=TIMING)
+    assert "object.vtk" in {f.name for f in files}
+    scene = scene_from_plan(out)
+    st = D.DrakeSettings()
+    mesh = D.volume_mesh(scene, st)
+    n = len(scene.ring.centre)
+    assert len(mesh.nodes) == (st.ring_across + 1) * n * (st.ring_layers + 1)
+    assert (mesh.volumes() > 0).all()
+    assert mesh.volumes().sum() * scene.density == pytest.approx(scene.mass, rel=1e-2)
+    _, plant, _, _, _ = D.build(scene, st, tmp_path / "build")
+    assert plant.deformable_model().num_bodies() == 1

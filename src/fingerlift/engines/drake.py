@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from .mesh import tube
 from .scene import Scene, require
 from .timeline import Record, Timing, fingertip_schedule, total_time, write_trajectory
 
@@ -45,6 +46,8 @@ class DrakeSettings:
         Point-contact stiffness of the rigid geometry (N/m); the deformable body's own is its FEM.
     finger_gain : float
         Stiffness of each fingertip's PD drive (N/m); its damping is critical for FINGER_MASS.
+    ring_across, ring_layers : int
+        Rings: rows of elements through the wall's thickness and through the depth of the tube.
     record_every : int or None
         Steps between recorded rows (None: every millisecond).
     """
@@ -54,6 +57,8 @@ class DrakeSettings:
     stiffness_damping: float = 0.002
     contact_stiffness: float = 1e5
     finger_gain: float = 1e5
+    ring_across: int = 2
+    ring_layers: int = 1
     record_every: int | None = None
 
 
@@ -81,8 +86,15 @@ def write_vtk(mesh, path: Path) -> Path:
 
 def sdf(scene: Scene, settings: DrakeSettings) -> str:
     """SDFormat of the rigid parts: the table and the two driven fingertips (at their start)."""
-    half = 0.6 * scene.depth + scene.finger_radius
+    half = scene.capsule_half_length
     r = scene.finger_radius
+    if scene.finger_shape == "sphere":
+        shape = f"<sphere><radius>{r:.9g}</radius></sphere>"
+        pose = ""
+    else:  # SDFormat's capsule lies along its frame's z: turn it onto the fingertip's axis
+        shape = f"<capsule><radius>{r:.9g}</radius><length>{2 * half:.9g}</length></capsule>"
+        rpy = {0: "0 1.5707963267948966 0", 1: "1.5707963267948966 0 0", 2: "0 0 0"}[scene.finger_axis]
+        pose = f"<pose>0 0 0 {rpy}</pose>"
     inertia = FINGER_MASS * r * r
     links, joints = [], []
     table = f"""  <link name="table">
@@ -101,12 +113,12 @@ def sdf(scene: Scene, settings: DrakeSettings) -> str:
             geom = ""
             if j == 2:
                 geom = f"""
-    <collision name="finger{k + 1}"><geometry><capsule><radius>{r:.9g}</radius><length>{2 * half:.9g}</length></capsule></geometry>
+    <collision name="finger{k + 1}">{pose}<geometry>{shape}</geometry>
       <drake:proximity_properties><drake:rigid_hydroelastic/><drake:mesh_resolution_hint>{0.1 * r:.9g}</drake:mesh_resolution_hint>
         <drake:mu_dynamic>{scene.mu:.9g}</drake:mu_dynamic><drake:mu_static>{scene.mu:.9g}</drake:mu_static>
         <drake:point_contact_stiffness>{settings.contact_stiffness:.9g}</drake:point_contact_stiffness>
       </drake:proximity_properties></collision>
-    <visual name="finger{k + 1}"><geometry><capsule><radius>{r:.9g}</radius><length>{2 * half:.9g}</length></capsule></geometry></visual>"""
+    <visual name="finger{k + 1}">{pose}<geometry>{shape}</geometry></visual>"""
             links.append(f"""  <link name="{name}">
     <pose>{x:.9g} {y:.9g} {z:.9g} 0 0 0</pose>
     <inertial><mass>{FINGER_MASS:.9g}</mass><inertia><ixx>{inertia:.9g}</ixx><iyy>{inertia:.9g}</iyy><izz>{inertia:.9g}</izz>
@@ -163,19 +175,20 @@ def _material(name: str):
     return table[name]
 
 
-def _check(scene: Scene) -> None:
-    if scene.mesh is None:
-        raise InputError("rings are not exported to Drake yet (their segment chain needs a loop constraint); "
-                         "use --engine mujoco", key="--engine")
+def volume_mesh(scene: Scene, settings: DrakeSettings):
+    """The FEM body's tetrahedral mesh: a solid's, or a ring's thin-walled tube
+    (:func:`~fingerlift.engines.mesh.tube`, ``settings.ring_across`` rows through the wall)."""
+    if scene.mesh is not None:
+        return scene.mesh
+    return tube(scene.ring.centre, scene.ring.wall, scene.depth, settings.ring_across, settings.ring_layers)
 
 
 def export(scene: Scene, out: Path, settings: DrakeSettings = DrakeSettings(), timing: Timing = Timing()) -> list[Path]:
     """Write ``scene.sdf`` (table, fingertips), ``object.vtk`` (the FEM body), ``load.py`` and
     ``trajectory.csv`` into ``out``."""
-    _check(scene)
     out = Path(out)
     (out / "scene.sdf").write_text(sdf(scene, settings), encoding="utf-8")
-    files = [out / "scene.sdf", write_vtk(scene.mesh, out / "object.vtk")]
+    files = [out / "scene.sdf", write_vtk(volume_mesh(scene, settings), out / "object.vtk")]
     (out / "load.py").write_text(LOADER, encoding="utf-8")
     files.append(out / "load.py")
     files.append(write_trajectory(scene, timing, out / "trajectory.csv", 1e-3))
@@ -192,11 +205,10 @@ def build(scene: Scene, settings: DrakeSettings, folder: Path):
                              DiagramBuilder, GeometryInstance, Mesh, MultibodyPlantConfig, Parser,
                              PdControllerGains, ProximityProperties, RigidTransform)
 
-    _check(scene)
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "scene.sdf").write_text(sdf(scene, settings), encoding="utf-8")
-    write_vtk(scene.mesh, folder / "object.vtk")
+    write_vtk(volume_mesh(scene, settings), folder / "object.vtk")
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlant(MultibodyPlantConfig(time_step=settings.time_step,
                                                       discrete_contact_approximation="sap"), builder)
@@ -223,6 +235,16 @@ def build(scene: Scene, settings: DrakeSettings, folder: Path):
             joints.append(joint)
     plant.Finalize()
     return builder.Build(), plant, body, joints, instance
+
+
+def _radial(scene: Scene, points: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """Vectors (n, 3) from the fingertip's core (its centre; a capsule's axis) to ``points`` (m)."""
+    d = points - centre
+    if scene.finger_shape == "sphere":
+        return d
+    d = d.copy()
+    d[:, scene.finger_axis] = 0.0  # the capsule is longer than the object: its axis is a line
+    return d
 
 
 def replay(scene: Scene, settings: DrakeSettings = DrakeSettings(), timing: Timing = Timing(), progress=None,
@@ -278,18 +300,19 @@ def replay(scene: Scene, settings: DrakeSettings = DrakeSettings(), timing: Timi
             prev = pos
             slip, normal, tangential = np.zeros(2), np.zeros(2), np.zeros(2)
             for k in range(2):
-                c = centres[s, k]
-                d = pos[:, :2] - c[:2]
+                d = _radial(scene, pos, centres[s, k])
                 r = np.linalg.norm(d, axis=1)
                 near = r < scene.finger_radius * 1.05 + 2e-4
-                radial = d[near].mean(axis=0) if near.any() else d.mean(axis=0)  # fingertip centre -> object
+                radial = d[near].mean(axis=0) if near.any() else d.mean(axis=0)  # fingertip -> object
                 nrm = radial / max(np.linalg.norm(radial), 1e-300)
-                tang = np.array([-nrm[1], nrm[0]])
-                normal[k] = max(-(force[k][:2] @ nrm), 0.0)
-                tangential[k] = abs(force[k][:2] @ tang)
+                fn = float(force[k] @ nrm)  # the fingertip pushes the object away from its centre
+                normal[k] = max(fn, 0.0)
+                tangential[k] = float(np.linalg.norm(force[k] - fn * nrm))
                 if near.any():
                     vf = (centres[s, k] - centres[s - every, k]) / (every * dt)
-                    slip[k] = abs(float(((vel[near, :2] - vf[:2]) @ tang).mean()))
+                    rel = vel[near] - vf
+                    rel_t = rel - np.outer(rel @ nrm, nrm)  # the relative velocity's tangential part
+                    slip[k] = float(np.linalg.norm(rel_t.mean(axis=0)))
             rec.time.append(times[s]); rec.phase.append(int(phase[s])); rec.fraction.append(fraction[s])
             rec.centres.append(centres[s]); rec.finger_force.append(force); rec.finger_normal.append(normal)
             rec.finger_tangential.append(tangential); rec.slip_speed.append(slip); rec.table_force.append(table)

@@ -92,3 +92,45 @@ def extrude(nodes2d: np.ndarray, triangles: np.ndarray, depth: float, layers: in
                  np.column_stack([v2 + b, v0 + t, v1 + t, v2 + t])]
     return TetMesh(nodes, oriented(nodes, np.concatenate(tets)))
 
+
+
+def annulus(centre: np.ndarray, wall: float, across: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """A closed wall of thickness ``wall`` about a counter-clockwise centre line, as triangles.
+
+    Parameters
+    ----------
+    centre : (n, 2) ndarray
+        The wall's centre line (m), counter-clockwise.
+    wall : float
+        Thickness h (m): the nodes are offset by -h/2 ... h/2 along each node's outward normal
+        (the normal of the chord through its two neighbours).
+    across : int
+        Element rows through the thickness.
+
+    Returns
+    -------
+    nodes : ((across + 1) n, 2) ndarray
+        Row ``j`` (j = 0 the inner face) holds nodes ``j n ... (j + 1) n - 1``.
+    triangles : (2 across n, 3) int ndarray
+        Counter-clockwise.
+    """
+    centre = np.asarray(centre, float)
+    n = len(centre)
+    tangent = np.roll(centre, -1, axis=0) - np.roll(centre, 1, axis=0)
+    outward = np.column_stack([tangent[:, 1], -tangent[:, 0]])
+    outward /= np.linalg.norm(outward, axis=1, keepdims=True)
+    offsets = np.linspace(-0.5 * wall, 0.5 * wall, across + 1)
+    nodes = np.concatenate([centre + o * outward for o in offsets])
+    i = np.arange(n)
+    tris = []
+    for j in range(across):
+        a, b = j * n + i, j * n + (i + 1) % n  # inner row: node i and i + 1
+        c, d = a + n, b + n  # the row outside it
+        tris += [np.column_stack([a, b, d]), np.column_stack([a, d, c])]
+    return nodes, np.concatenate(tris)
+
+
+def tube(centre: np.ndarray, wall: float, depth: float, across: int = 1, layers: int = 1) -> TetMesh:
+    """A ring's thin-walled tube: :func:`annulus` extruded to ``depth`` (:func:`extrude`)."""
+    nodes, tris = annulus(centre, wall, across)
+    return extrude(nodes, tris, depth, layers)
