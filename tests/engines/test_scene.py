@@ -71,3 +71,47 @@ def test_bad_input_exits_2_with_one_line(hollow_plan, tmp_path, capsys, args, wo
     assert rc == 2, err
     assert word in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "out").exists()
+
+
+@pytest.fixture(scope="module")
+def solid_straight(tmp_path_factory):
+    """A solid plan.json by hand: the solid example, its straight squeeze to (s, l) = (0.9, 2.0) mm
+    (about its planned goal), and our prediction along it."""
+    from fingerlift.engines.predict import predict
+    from fingerlift.solid.space import SolidSpace
+
+    sc = fl.load_scenario(EXAMPLES / "ellipse_solid.toml")
+    space = SolidSpace.of(sc)
+    goal = [9e-4, 2e-3]
+    plan = {"kind": "solid", "feasible": True, "path": [[0.0, 0.0], [9e-4, 0.0], goal], "goal": goal,
+            "finger_centres": space.start.centres.tolist(), "weight": float(space.model.weight),
+            "basis": {"s": space.basis[:, 0].tolist(), "l": space.basis[:, 1].tolist()},
+            "straight": {"feasible": False, "first_violation": [0.0, 0.0], "reason": "by hand"},
+            "scenario_input": sc.to_dict()}
+    folder = tmp_path_factory.mktemp("solid-straight")
+    (folder / "plan.json").write_text(json.dumps(plan))
+    scene = scene_from_plan(folder, motion="straight")
+    return scene, predict(scene)["linear"]
+
+
+def test_solid_straight_squeeze_slips_from_the_first_touch(solid_straight):
+    """Lifting twice as fast as it squeezes, the straight squeeze asks the fingertips for more
+    friction than mu at once: in our stick/slip model under the true cone a finger contact slips
+    from the first touch, its force on the cone's edge (for the first tenth of the motion, before
+    more nodes touch), never outside; the table carries the rest of the weight (vertical
+    equilibrium)."""
+    scene, p = solid_straight
+    assert p["cone_exit"] == 0.0
+    ang, f = np.abs(p["angles"]), np.linalg.norm(p["finger_forces"], axis=2)
+    loaded = f > 1e-3 * scene.weight
+    assert loaded[1:].all()
+    assert (ang[loaded] <= np.arctan(scene.mu) + 1e-6).all()
+    early = (p["fraction"] > 0) & (p["fraction"] <= 0.1)
+    assert early.sum() >= 2 and np.allclose(ang[early], np.arctan(scene.mu), atol=1e-6)  # slipping: on the edge
+    vertical = p["table_force"] + p["finger_forces"][:, :, 1].sum(axis=1)
+    assert np.allclose(vertical, scene.weight, atol=1e-6 * scene.weight)
+    assert p["lift_off"] is None or p["lift_off"] > 0
+    assert 0 < p["valid_to"] <= 1
+    # the contacts creep along the fingertips first, then slide (the engines' slip threshold)
+    ratio = p["slip_ratio"]
+    assert ratio[0].max() < 0.25 and all(x is None or 0 < x <= p["valid_to"] for x in p["slide_onset"])

@@ -107,7 +107,7 @@ def comparison(scene, rec: dict, prediction: dict, timing, settings: dict, engin
         if not isinstance(p, dict):
             continue
         entry = {k: p.get(k) for k in ("lift_off", "cone_exit", "narrow_cone_exit", "peak_force", "reason", "extra_lift",
-                                       "valid_to", "stopped") if k in p}
+                                       "valid_to", "stopped", "slide_onset") if k in p}
         if len(p["fraction"]):
             ours = p["finger_forces"]
             theirs = forces_at(rec, p["fraction"], scene.dim)
