@@ -12,6 +12,8 @@ replay's wall time.
     python benchmarks/engine_validation.py --speeds          # quasi-static check: the same replays at half the speed
     python benchmarks/engine_validation.py --json FILE       # also write every result
     python benchmarks/engine_validation.py --work DIR --reuse   # the tables again from the replays stored in DIR
+    python benchmarks/engine_validation.py --engine drake --only ellipse_solid   # the same rows in Drake
+    python benchmarks/engine_validation.py --engine drake --settings --only ellipse_solid   # Drake's time step, material
 
 Run from the repository root with ``PYTHONPATH=src``. Default motion speed 5 mm/s in the plan's
 coordinates, 0.5 s of settling, 5 mm of extra lift, 1 s of hold.
@@ -20,6 +22,7 @@ coordinates, 0.5 s of settling, 5 mm of extra lift, 1 s of hold.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import tempfile
@@ -79,8 +82,12 @@ HEADER = ("| example | motion | lifted and held | engine lift-off | our lift-off
 def replay(plan_dir, motion, out, settings=None, timing=Timing()):
     if REUSE and (Path(out) / "record.npz").exists():
         return resummarize(plan_dir, motion, Path(out))
-    data, _ = replay_plan(plan_dir, "mujoco", out, motion, timing, settings, figure=True)
+    data, _ = replay_plan(plan_dir, ENGINE, out, motion, timing, settings, figure=True)
     return data
+
+
+#: the engine replaying (--engine)
+ENGINE = "mujoco"
 
 
 #: --reuse: summarize the records a previous run left in the work folder instead of replaying
@@ -107,19 +114,23 @@ def resummarize(plan_dir, motion, out: Path) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--settings", action="store_true", help="MuJoCo's cone, impratio, noslip and time step")
+    ap.add_argument("--engine", choices=("mujoco", "drake"), default="mujoco", help="the engine (default mujoco)")
+    ap.add_argument("--settings", action="store_true", help="MuJoCo's cone, impratio, noslip and time step; "
+                    "Drake's time step and material model")
     ap.add_argument("--speeds", action="store_true", help="the quasi-static check at half the speed")
     ap.add_argument("--only", nargs="*", default=None, help="examples to run (default all)")
     ap.add_argument("--motions", nargs="*", default=["path", "straight"], help="motions to run (default both)")
     ap.add_argument("--variants", nargs="*", default=None,
-                    help="--settings: the variants to run (default all): pyramidal impratio1 noslip impratio100 timestep1ms")
+                    help="--settings: the variants to run (default all): MuJoCo pyramidal impratio1 noslip impratio100 "
+                    "timestep1ms; Drake dt0.5ms dt2ms linear neohookean")
     ap.add_argument("--work", type=Path, default=None, help="folder for the plans and replays (default: a temporary one)")
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--reuse", action="store_true", help="summarize the replays a previous run left in --work "
                     "(record.npz) again instead of replaying them")
     args = ap.parse_args(argv)
-    global REUSE
-    REUSE = args.reuse
+    global REUSE, ENGINE
+    REUSE, ENGINE = args.reuse, args.engine
+    tag = "" if ENGINE == "mujoco" else f"{ENGINE}-"  # replay folders: <engine>-<example>-<motion>
     work = args.work or Path(tempfile.mkdtemp(prefix="engine-validation-"))
     dirs = plans(work)
     names = args.only or list(EXAMPLES)
@@ -128,7 +139,7 @@ def main(argv=None) -> int:
         print(HEADER)
         for name in names:
             for motion in args.motions:
-                data = replay(dirs[name], motion, work / f"{name}-{motion}")
+                data = replay(dirs[name], motion, work / f"{tag}{name}-{motion}")
                 results[f"{name}/{motion}"] = data
                 print(row(name, data), flush=True)
     if args.speeds:
@@ -138,7 +149,7 @@ def main(argv=None) -> int:
             for motion in args.motions:
                 runs = []
                 for speed in (0.005, 0.0025):
-                    out = work / f"{name}-{motion}-speed{speed}"
+                    out = work / f"{tag}{name}-{motion}-speed{speed}"
                     data = replay(dirs[name], motion, out, timing=Timing(speed=speed))
                     rec = np.load(out / "record.npz")
                     runs.append((speed, data, rec))
@@ -161,6 +172,16 @@ def main(argv=None) -> int:
                     "noslip": ("noslip 20 iterations", {"noslip_iterations": 20}),
                     "impratio100": ("impratio 100", {"impratio": 100.0}),
                     "timestep1ms": ("time step 1 ms (ring)", {"timestep": 1e-3})}
+        if ENGINE == "drake":
+            from fingerlift.engines import drake as backend
+
+            variants = {"default": ("default (1 ms, corotated)", {}),
+                        "dt0.5ms": ("time step 0.5 ms", {"time_step": 5e-4}),
+                        "dt2ms": ("time step 2 ms", {"time_step": 2e-3}),
+                        "linear": ("linear material", {"material": "linear"}),
+                        "neohookean": ("neo-Hookean material", {"material": "neohookean"})}
+        else:
+            backend = M
         chosen = args.variants or list(variants)
         variants = dict(variants[v] for v in chosen)
         print("| example | motion | settings | held | slip onset | lift-off | peak |f| (N) | sink in hold (mm) | "
@@ -171,9 +192,12 @@ def main(argv=None) -> int:
             for label, change in variants.items():
                 if name == "ellipse_solid" and "ring" in label:
                     continue
-                st = M.with_settings(M.default_settings(), **change)
+                st = dataclasses.replace(backend.default_settings(), **change)
+                folder = f"{tag}{name}-{motion}-{'-'.join(f'{k}{v}' for k, v in sorted(change.items())) or 'default'}"
+                if ENGINE == "mujoco":  # the folder names of the MuJoCo runs so far
+                    folder = f"{name}-{motion}-{'-'.join(sorted(change)) or 'default'}"
                 try:
-                    data = replay(dirs[name], motion, work / f"{name}-{motion}-{'-'.join(sorted(change)) or 'default'}", st)
+                    data = replay(dirs[name], motion, work / folder, st)
                 except (M.EngineDiverged, ValueError) as exc:  # ValueError: MuJoCo refuses the combination
                     print(f"| {name} | {motion} | {label} | {'diverged' if isinstance(exc, M.EngineDiverged) else 'refused'}: "
                           f"{exc} | | | | | | |", flush=True)

@@ -152,6 +152,7 @@ config = DeformableBodyConfig()
 config.set_youngs_modulus(s["young"]); config.set_poissons_ratio(s["poisson"]); config.set_mass_density(s["density"])
 config.set_material_model({"corotated": MaterialModel.kCorotated, "linear": MaterialModel.kLinear,
                            "neohookean": MaterialModel.kNeoHookean}[s["settings"]["material"]])
+config.set_stiffness_damping_coefficient(s["settings"]["stiffness_damping"])
 geometry = GeometryInstance(RigidTransform(), Mesh(str(here / "object.vtk")), "object")
 props = ProximityProperties()
 AddContactMaterial(friction=CoulombFriction(s["mu"], s["mu"]), properties=props)

@@ -81,13 +81,14 @@ def replay_plan(plan_dir, engine: str, out=None, motion: str = "path", timing: T
         scene = scene_from_plan(plan_dir, motion=motion, scenario_file=scenario_file)
         if progress:
             progress(f"{engine}: replaying {scene.name} ({scene.motion}), {sum(timing.durations(scene.path_length).values()):.2f} s simulated")
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         rec = backend.replay(scene, settings, timing, progress=progress).arrays()
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         if progress:
             progress("predicting with fingerlift's own models")
         pred = predict(scene)
         data = comparison(scene, rec, pred, timing, dataclasses.asdict(settings), engine, wall)
+        data["cpu_seconds"] = cpu  # the replay's processor time: its wall time on a core of its own
         files = [write_json(run.path / "comparison.json", data)]
         np.savez_compressed(run.path / "record.npz", **rec)
         files.append(run.path / "record.npz")
