@@ -64,19 +64,33 @@ def row(name, data) -> str:
     e, p = data["engine_result"], data["prediction"]
     lin, ex = p.get("linear", {}), p.get("exact", {})
     cone = f"{fmt(lin.get('cone_exit'))} / {fmt(ex.get('cone_exit')) if ex else '-'}"
+    if lin.get("slide_onset"):  # a solid's straight squeeze: where our contacts start to slide
+        cone += f" (slide {fmt(lin['slide_onset'])}, simulated to {fmt(lin.get('valid_to'))})"
     narrow = f"{fmt(lin.get('narrow_cone_exit'))} / {fmt(ex.get('narrow_cone_exit')) if ex else '-'}"
     lift = f"{fmt(lin.get('lift_off'))} / {fmt(ex.get('lift_off')) if ex else '-'}"
     peak = f"{fmt(e['peak_force'], '.3f')} / {fmt(lin.get('peak_force'))} / {fmt(ex.get('peak_force')) if ex else '-'}"
     diff = f"{fmt(lin.get('force_difference_max'))} / {fmt(ex.get('force_difference_max')) if ex else '-'}"
     return (f"| {name} | {data['motion']} | {'yes' if e['lifted_and_held'] else 'no'} | {fmt(e['lift_off'])} | {lift} | "
-            f"{fmt(e['slip_onset'])} | {cone} | {narrow} | {peak} | {diff} | {data['weight']:.4f} | "
-            f"{1e3 * e['end']['sink_during_hold']:.2f} | {data['wall_seconds']:.0f} |")
+            f"{fmt(e['slip_onset'])}{onset(e)} | {cone} | {narrow} | {peak} | {diff} | {data['weight']:.4f} | "
+            f"{1e3 * e['end']['sink_during_hold']:.2f} | {wall(data)} |")
+
+
+def onset(e) -> str:
+    """Where the engine's fingertips first press at the cone (friction use >= CONE_USE), if ever."""
+    cone = e.get("cone_onset")
+    return "" if not cone or all(x is None for x in cone) else f" (at the cone from {fmt(cone)})"
+
+
+def wall(data) -> str:
+    """The replay's wall time, and its processor time where recorded (s)."""
+    cpu = data.get("cpu_seconds")
+    return f"{data['wall_seconds']:.0f}" + ("" if cpu is None else f" ({cpu:.0f})")
 
 
 HEADER = ("| example | motion | lifted and held | engine lift-off | our lift-off (linear / exact) | engine slip onset "
           "(finger 1, 2) | our mu-cone exit (linear / exact) | narrowed-cone exit (linear / exact) | peak |f| (N): "
           "engine / linear / exact | largest |f| difference (N): linear / exact | weight (N) | sink in hold (mm) | "
-          "wall (s) |\n|" + "---|" * 13)
+          "wall (processor) (s) |\n|" + "---|" * 13)
 
 
 def replay(plan_dir, motion, out, settings=None, timing=Timing()):
@@ -107,6 +121,8 @@ def resummarize(plan_dir, motion, out: Path) -> dict:
     timing = Timing(**old["timing"])
     pred = predict(scene)
     data = comparison(scene, rec, pred, timing, old["settings"], old["engine"], old["wall_seconds"])
+    if "cpu_seconds" in old:
+        data["cpu_seconds"] = old["cpu_seconds"]
     (out / "comparison.json").write_text(json.dumps(data, indent=1, sort_keys=True, default=float))
     figure(scene, rec, pred, out / "comparison.png", old["engine"])
     return data
@@ -162,7 +178,7 @@ def main(argv=None) -> int:
                 for speed, data, _ in runs:
                     e = data["engine_result"]
                     print(f"| {name} | {motion} | {1e3 * speed:g} | {fmt(e['slip_onset'])} | {fmt(e['lift_off'])} | "
-                          f"{'yes' if e['lifted_and_held'] else 'no'} | {change:.3f} | {data['wall_seconds']:.0f} |", flush=True)
+                          f"{'yes' if e['lifted_and_held'] else 'no'} | {change:.3f} | {wall(data)} |", flush=True)
                 results[f"{name}/{motion}/speeds"] = {"change_over_weight": change,
                                                       "runs": [r[1] for r in runs]}
     if args.settings:
@@ -206,7 +222,7 @@ def main(argv=None) -> int:
                 ref = data["prediction"].get("exact", data["prediction"]["linear"])
                 print(f"| {name} | {motion} | {label} | {'yes' if e['lifted_and_held'] else 'no'} | {fmt(e['slip_onset'])} | "
                       f"{fmt(e['lift_off'])} | {e['peak_force']:.3f} | {1e3 * e['end']['sink_during_hold']:.2f} | "
-                      f"{fmt(ref.get('force_difference_max'))} | {data['wall_seconds']:.0f} |", flush=True)
+                      f"{fmt(ref.get('force_difference_max'))} | {wall(data)} |", flush=True)
                 results[f"{name}/{motion}/{label}"] = data
     if args.json:
         args.json.write_text(json.dumps(results, indent=1, default=float))

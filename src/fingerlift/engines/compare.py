@@ -10,7 +10,9 @@ Engine quantities, from a :class:`~fingerlift.engines.timeline.Record`:
   there (a sticking contact creeps far slower in both engines' regularised
   friction; a slipping one moves at the order of the fingertip speed); ``slip_in_lift`` is
   each fingertip's slip (m) during the extra lift;
-* friction use: |f_t| / (mu f_n) of each fingertip's summed contact force;
+* friction use: |f_t| / (mu f_n) of each fingertip's summed contact force; ``cone_onset`` is,
+  per fingertip, the first motion fraction where it reaches :data:`CONE_USE` (the force at the
+  cone's edge, where a Coulomb contact starts to slip, to the engines' regularisation);
   both slip and friction use count only where the fingertip presses with more than
   :data:`TOUCH_TOL` of the weight;
 * lifted and held: at the end of the hold the table carries under :data:`LIFT_TOL` of the
@@ -36,6 +38,9 @@ SLIP_RATIO = 0.25
 TOUCH_TOL = 0.05
 #: how much of the motion a slip must last to count as its onset
 SLIP_WINDOW = 0.02
+#: friction use |f_t| / (mu f_n) from which a fingertip counts as at its cone (``cone_onset``):
+#: both engines regularise friction, so a contact sliding at its cone presses a little inside it
+CONE_USE = 0.85
 
 
 def _first(values, condition):
@@ -85,6 +90,7 @@ def engine_summary(scene, rec: dict, timing) -> dict:
             "slip_in_lift": [float(slip[phase == PHASES.index("lift"), k].sum()) for k in range(2)],
             "peak_force": float(np.linalg.norm(force[motion], axis=2).max()) if motion.any() else None,
             "max_friction_use": float(use[motion].max()) if motion.any() else None,
+            "cone_onset": [_first(frac[motion], use[motion, k] >= CONE_USE) for k in range(2)],
             "lifted_and_held": held, "end": end}
 
 

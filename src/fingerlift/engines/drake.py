@@ -12,8 +12,11 @@ regularised approximation of Coulomb friction, which lets a sticking contact cre
 set by the time step); its friction between two geometries is 2 mu1 mu2 / (mu1 + mu2), so both
 object and fingertips carry mu, and the table mu = 0.
 
-Rings (a closed chain of hinged segments) need a loop constraint in Drake and are not exported
-to Drake yet (MuJoCo replays them); a 3-D object's tetrahedral mesh plugs in as a solid's does.
+A ring, which MuJoCo models as a closed chain of hinged segments (a chain that Drake would need
+to close with a loop constraint and an implicit closing spring), is here the thin-walled tube
+itself: an FEM body on the wall's annulus extruded to the depth (:func:`volume_mesh`). A 3-D
+object's tetrahedral mesh plugs in as a solid's does, its fingertips spheres (an SDFormat capsule
+lies along its frame's z; a fingertip capsule along x or y is turned onto its axis).
 """
 
 from __future__ import annotations

@@ -1,14 +1,14 @@
 """MuJoCo: the scene as MJCF, and its replay (extra ``fingerlift[mujoco]``).
 
 The model keeps fingerlift's frame (gravity along -y, the table the plane y = 0 with its normal
-+y, z the depth axis). The table is frictionless (the paper's); each fingertip is a capsule along z, longer than the object's depth, with friction mu, on
++y, z the depth axis). The table is frictionless (the paper's); each fingertip is a capsule along z, longer than the object's depth (a sphere for 3-D objects), with friction mu, on
 three slide joints whose positions are prescribed: a joint equality per slide, its target
 (``polycoef[0]``, the displacement from the start) set at every step from the trajectory. (A mocap
 body would not do: its motion does not enter the contact velocities, so friction would hold the
 object still while the fingertip slid past it.) The object's friction is mu too; the table's contacts take the table's friction 0 (its
 ``priority`` is higher, so its parameters win).
 
-* A solid is a ``flexcomp`` of type ``direct``, its points and tetrahedra those of the extruded
+* A solid is a ``flexcomp`` of type ``direct``, its points and tetrahedra those of the extruded (or 3-D)
   mesh, with ``elasticity`` (E, nu; MuJoCo's linear-elastic tetrahedra) and the object's mass
   spread over the vertices; it is integrated by MuJoCo's ``discrete`` integrator, which treats
   the flex elasticity implicitly (stable at millisecond steps).
