@@ -105,3 +105,22 @@ def test_ring_exports_to_drake_as_a_tube(tmp_path):
     assert mesh.volumes().sum() * scene.density == pytest.approx(scene.mass, rel=1e-2)
     _, plant, _, _, _ = D.build(scene, st, tmp_path / "build")
     assert plant.deformable_model().num_bodies() == 1
+
+
+@pytest.mark.slow  # about 80 s of processor time in Drake's FEM
+def test_solid_straight_squeeze_reaches_the_cone_where_we_say(solid_plan, tmp_path):
+    """The solid example's straight squeeze in Drake (docs/engines.md, Validation): our stick/slip
+    model puts a finger contact on the mu cone from the first touch (cone exit 0.000); Drake's
+    fingertips press at the cone (friction use >= CONE_USE, SAP's friction regularised just inside
+    it) from their first firm touch, within 0.1 of the path of ours; neither engine nor we slide
+    by a quarter of the fingertips' travel before 0.15 of the path; along the part our model
+    simulates, the finger forces agree within 3 % of the weight; the object is lifted and held."""
+    from fingerlift.engines.run import replay_plan
+
+    data, _ = replay_plan(solid_plan, "drake", tmp_path / "straight", "straight", Timing())
+    ours, engine = data["prediction"]["linear"], data["engine_result"]
+    assert ours["cone_exit"] == 0.0
+    assert all(x is not None and abs(x - ours["cone_exit"]) <= 0.1 for x in engine["cone_onset"]), engine
+    assert all(x is None or x > 0.15 for x in engine["slip_onset"] + ours["slide_onset"]), (engine, ours)
+    assert ours["force_difference_max"] <= 0.03 * data["weight"], ours
+    assert engine["lifted_and_held"], engine

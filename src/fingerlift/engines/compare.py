@@ -158,6 +158,10 @@ def figure(scene, rec: dict, prediction: dict, path, engine: str):
     for k in range(2):
         ax[2].plot(fr, ratio[:, k], color=colours[k], label=f"{engine}, finger {k + 1}")
     ax[2].axhline(SLIP_RATIO, color="grey", lw=0.8, label="slip threshold")
+    for name, p in prediction.items():  # a solid's straight squeeze: our contacts' slide along the fingertips
+        if isinstance(p, dict) and p.get("slip_ratio") is not None and len(p["slip_ratio"]):
+            ax[2].plot(p["fraction"][1:], np.max(p["slip_ratio"], axis=1), styles.get(name, "-."), color="k",
+                       label=f"fingerlift ({name}), larger of the two")
     for name, p in prediction.items():
         if isinstance(p, dict) and p.get("cone_exit") is not None:
             ax[2].axvline(p["cone_exit"], ls=styles.get(name, "-."), color="r", label=f"mu-cone exit ({name})")
