@@ -111,3 +111,18 @@ def test_solid3d_export_loads_in_drake(plan3d, tmp_path):
     vtk = (tmp_path / "export" / "object.vtk").read_text().split("\n")
     assert int(next(x for x in vtk if x.startswith("POINTS")).split()[1]) == len(scene.mesh.nodes)
     assert "<sphere><radius>" in (tmp_path / "export" / "scene.sdf").read_text()
+
+
+@pytest.mark.slow  # about 16 s of processor time in Drake's FEM
+def test_solid3d_lifted_and_held_in_drake(plan3d, tmp_path):
+    """The same 3-D plan in Drake: held, the vertical finger forces carrying the weight within 3 %."""
+    pytest.importorskip("pydrake")
+    from fingerlift.engines.run import replay_plan
+
+    data, _ = replay_plan(plan3d, "drake", tmp_path / "replay", "path", TIMING)
+    assert data["engine_result"]["lifted_and_held"], data["engine_result"]
+    rec = np.load(tmp_path / "replay" / "record.npz")
+    hold = rec["phase"] == 3
+    fy = rec["finger_force"][hold][:, :, 1].mean(axis=0)
+    assert fy.sum() == pytest.approx(data["weight"], rel=0.03), (fy, data["weight"])
+    assert (data["weight"] / (2 * rec["finger_normal"][hold].mean(axis=0)) < data["mu"]).all()
