@@ -126,3 +126,43 @@ def test_solid3d_lifted_and_held_in_drake(plan3d, tmp_path):
     fy = rec["finger_force"][hold][:, :, 1].mean(axis=0)
     assert fy.sum() == pytest.approx(data["weight"], rel=0.03), (fy, data["weight"])
     assert (data["weight"] / (2 * rec["finger_normal"][hold].mean(axis=0)) < data["mu"]).all()
+
+
+def test_solid3d_prediction_reads_the_plans_states(plan3d, tmp_path):
+    """Our prediction of a 3-D plan from its states (interfaces: psi, displacement, forces,
+    finger_contacts, table_contacts, slipping): each fingertip's force is the sum of its contact
+    nodes' forces, the table's the sum of its nodes' vertical forces, the angle is the one between
+    that force and the direction from the fingertip's centre to its contact, and the cone exit is
+    the first state with a slipping node of a fingertip."""
+    from fingerlift.engines.predict import predict
+
+    data = json.loads((plan3d / "plan.json").read_text())
+    obj = fl.Scenario.from_dict(data["scenario_input"]).build_object()
+    nodes = np.asarray(obj.nodes)
+    centres = np.asarray(data["finger_centres"])
+    touch = [int(np.argmin(np.linalg.norm(nodes - c, axis=1))) for c in centres]  # nearest node to each tip
+    bottom = np.flatnonzero(nodes[:, 1] < 1e-9)
+    rng = np.random.default_rng()
+    states = []
+    for k, q in enumerate(data["path"]):
+        forces = np.zeros_like(nodes)
+        forces[touch[0]] = [k * 0.5, 0.02 * k, 0.0]
+        forces[touch[1]] = [-k * 0.5, 0.03 * k, 0.01 * k]
+        forces[bottom, 1] = rng.uniform(0.0, 0.01, len(bottom))
+        states.append({"psi": q, "displacement": np.zeros_like(nodes).tolist(), "forces": forces.tolist(),
+                       "finger_contacts": [[touch[0]], [touch[1]]] if k else [[], []],
+                       "table_contacts": bottom.tolist(), "slipping": [touch[1]] if k == 2 else []})
+    data["states"] = states
+    (tmp_path / "plan.json").write_text(json.dumps(data))
+    scene = scene_from_plan(tmp_path)
+    p = predict(scene)["linear"]
+    f = np.array([s["forces"] for s in states])
+    assert np.allclose(p["finger_forces"][:, 0], f[:, touch[0]]) and np.allclose(p["finger_forces"][:, 1], f[:, touch[1]])
+    assert np.allclose(p["table_force"], f[:, bottom, 1].sum(axis=1))
+    assert p["fraction"].tolist() == pytest.approx([0.0, 5e-4 / 3.5e-3, 1.0])
+    assert p["cone_exit"] == pytest.approx(1.0)
+    for j in range(2):
+        tip = centres[j] + np.reshape(data["path"][2], (2, 3))[j]
+        n = (nodes[touch[j]] - tip) / np.linalg.norm(nodes[touch[j]] - tip)
+        fj = f[2, touch[j]]
+        assert p["angles"][2, j] == pytest.approx(np.arccos(fj @ n / np.linalg.norm(fj)), abs=1e-9)
