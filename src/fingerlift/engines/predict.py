@@ -54,11 +54,16 @@ def _model(fraction, forces, table, angles, mu, kappa, weight, slipping=None) ->
 def predict(scene) -> dict:
     """{model name: prediction} along the scene's motion.
 
-    Each prediction has ``fraction`` (k,), ``finger_forces`` (k, 2, 2) N on the object,
-    ``table_force`` (k,) N, ``angles`` (k, 2) rad between force and inward normal,
-    ``cone_exit`` and ``narrow_cone_exit`` (first fraction outside the mu cone and the
-    narrowed cone, None when never), ``lift_off`` (first fraction with the table force under
-    1e-3 of the weight, None when never) and ``peak_force`` (N).
+    Each prediction has ``fraction`` (k,), ``finger_forces`` (k, 2, 2) N on the object
+    ((k, 2, 3) for 3-D objects), ``table_force`` (k,) N, ``angles`` (k, 2) rad between force
+    and inward normal, ``cone_exit`` and ``narrow_cone_exit`` (first fraction outside the mu
+    cone, for solids the first with a slipping fingertip contact, and the narrowed cone, None
+    when never), ``lift_off`` (first fraction with the table force under 1e-3 of the weight,
+    None when never) and ``peak_force`` (N). A solid's straight squeeze adds ``slip_ratio``
+    (k - 1, 2: each fingertip's contacts' slide along it over its travel between successive
+    states), ``slide_onset`` (per fingertip the first fraction where that exceeds
+    :data:`~fingerlift.engines.compare.SLIP_RATIO`), ``valid_to`` and ``stopped`` (how far the
+    simulation went, and why it stopped there).
     """
     if scene.kind == "hollow":
         return _predict_hollow(scene)
