@@ -96,12 +96,15 @@ HEADER = ("| example | motion | lifted and held | engine lift-off | our lift-off
 def replay(plan_dir, motion, out, settings=None, timing=Timing()):
     if REUSE and (Path(out) / "record.npz").exists():
         return resummarize(plan_dir, motion, Path(out))
-    data, _ = replay_plan(plan_dir, ENGINE, out, motion, timing, settings, figure=True)
+    data, _ = replay_plan(plan_dir, ENGINE, out, motion, timing, settings, figure=True, coarsening=COARSENING)
+    data["coarsening"] = COARSENING
     return data
 
 
 #: the engine replaying (--engine)
 ENGINE = "mujoco"
+#: a solid's engine mesh: interior triangles up to this many times the scenario's (--coarsening)
+COARSENING = 10.0
 
 
 #: --reuse: summarize the records a previous run left in the work folder instead of replaying
@@ -117,7 +120,7 @@ def resummarize(plan_dir, motion, out: Path) -> dict:
 
     old = json.loads((out / "comparison.json").read_text())
     rec = dict(np.load(out / "record.npz"))
-    scene = scene_from_plan(plan_dir, motion=motion)
+    scene = scene_from_plan(plan_dir, motion=motion, coarsening=COARSENING)
     timing = Timing(**old["timing"])
     pred = predict(scene)
     data = comparison(scene, rec, pred, timing, old["settings"], old["engine"], old["wall_seconds"])
@@ -139,14 +142,18 @@ def main(argv=None) -> int:
     ap.add_argument("--variants", nargs="*", default=None,
                     help="--settings: the variants to run (default all): MuJoCo pyramidal impratio1 noslip impratio100 "
                     "timestep1ms; Drake dt0.5ms dt2ms linear neohookean")
+    ap.add_argument("--coarsening", type=float, default=10.0, help="a solid's engine mesh: its interior triangles up "
+                    "to this many times the scenario's largest (default 10; 1: the planner's own mesh)")
     ap.add_argument("--work", type=Path, default=None, help="folder for the plans and replays (default: a temporary one)")
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--reuse", action="store_true", help="summarize the replays a previous run left in --work "
                     "(record.npz) again instead of replaying them")
     args = ap.parse_args(argv)
-    global REUSE, ENGINE
-    REUSE, ENGINE = args.reuse, args.engine
+    global REUSE, ENGINE, COARSENING
+    REUSE, ENGINE, COARSENING = args.reuse, args.engine, args.coarsening
     tag = "" if ENGINE == "mujoco" else f"{ENGINE}-"  # replay folders: <engine>-<example>-<motion>
+    if COARSENING != 10.0:
+        tag += f"coarsening{COARSENING:g}-"
     work = args.work or Path(tempfile.mkdtemp(prefix="engine-validation-"))
     dirs = plans(work)
     names = args.only or list(EXAMPLES)

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..output import RunFolder, write_json
-from .scene import require, scene_from_plan
+from .scene import ENGINE_COARSENING, require, scene_from_plan
 from .timeline import Timing
 
 ENGINES = ("mujoco", "drake")
@@ -64,8 +64,11 @@ def scene_summary(scene, engine: str, settings, timing: Timing) -> dict:
 
 
 def replay_plan(plan_dir, engine: str, out=None, motion: str = "path", timing: Timing = Timing(),
-                settings=None, scenario_file=None, progress=None, figure: bool = True) -> tuple[dict, list[Path]]:
+                settings=None, scenario_file=None, progress=None, figure: bool = True,
+                coarsening: float = ENGINE_COARSENING) -> tuple[dict, list[Path]]:
     """Replay the plan's motion in ``engine``; write comparison.json, record.npz and comparison.png.
+
+    ``coarsening``: a solid's engine mesh (:func:`~fingerlift.engines.scene.scene_from_plan`).
 
     Returns
     -------
@@ -78,7 +81,7 @@ def replay_plan(plan_dir, engine: str, out=None, motion: str = "path", timing: T
     out = default_out(plan_dir, f"{engine}-replay-{motion}") if out is None else out
     settings = backend.default_settings() if settings is None else settings
     with RunFolder(out, f"engine-replay --engine {engine}") as run:
-        scene = scene_from_plan(plan_dir, motion=motion, scenario_file=scenario_file)
+        scene = scene_from_plan(plan_dir, motion=motion, scenario_file=scenario_file, coarsening=coarsening)
         if progress:
             progress(f"{engine}: replaying {scene.name} ({scene.motion}), {sum(timing.durations(scene.path_length).values()):.2f} s simulated")
         t0, c0 = time.perf_counter(), time.process_time()
