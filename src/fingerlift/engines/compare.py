@@ -10,7 +10,9 @@ Engine quantities, from a :class:`~fingerlift.engines.timeline.Record`:
   there (a sticking contact creeps far slower in both engines' regularised
   friction; a slipping one moves at the order of the fingertip speed); ``slip_in_lift`` is
   each fingertip's slip (m) during the extra lift;
-* friction use: |f_t| / (mu f_n) of each fingertip's summed contact force;
+* friction use: |f_t| / (mu f_n) of each fingertip's summed contact force; ``cone_onset`` is,
+  per fingertip, the first motion fraction where it reaches :data:`CONE_USE` (the force at the
+  cone's edge, where a Coulomb contact starts to slip, to the engines' regularisation);
   both slip and friction use count only where the fingertip presses with more than
   :data:`TOUCH_TOL` of the weight;
 * lifted and held: at the end of the hold the table carries under :data:`LIFT_TOL` of the
@@ -36,6 +38,9 @@ SLIP_RATIO = 0.25
 TOUCH_TOL = 0.05
 #: how much of the motion a slip must last to count as its onset
 SLIP_WINDOW = 0.02
+#: friction use |f_t| / (mu f_n) from which a fingertip counts as at its cone (``cone_onset``):
+#: both engines regularise friction, so a contact sliding at its cone presses a little inside it
+CONE_USE = 0.85
 
 
 def _first(values, condition):
@@ -64,7 +69,7 @@ def engine_summary(scene, rec: dict, timing) -> dict:
     motion = phase == PHASES.index("motion")
     frac = rec["fraction"]
     table = rec["table_force"][:, 1]
-    force = rec["finger_force"][:, :, :2]
+    force = rec["finger_force"][:, :, :scene.dim]
     dt = np.diff(rec["time"], prepend=rec["time"][0] - (rec["time"][1] - rec["time"][0]))
     drive = np.linalg.norm(np.diff(rec["centres"], axis=0, prepend=rec["centres"][:1]), axis=2) / dt[:, None]
     touching = rec["finger_normal"] > TOUCH_TOL * w
@@ -85,16 +90,19 @@ def engine_summary(scene, rec: dict, timing) -> dict:
             "slip_in_lift": [float(slip[phase == PHASES.index("lift"), k].sum()) for k in range(2)],
             "peak_force": float(np.linalg.norm(force[motion], axis=2).max()) if motion.any() else None,
             "max_friction_use": float(use[motion].max()) if motion.any() else None,
+            "cone_onset": [_first(frac[motion], use[motion, k] >= CONE_USE) for k in range(2)],
             "lifted_and_held": held, "end": end}
 
 
-def forces_at(rec: dict, fractions: np.ndarray) -> np.ndarray:
-    """The engine's finger forces (k, 2, 2) at motion fractions (interpolated in the motion phase)."""
+def forces_at(rec: dict, fractions: np.ndarray, dim: int = 2) -> np.ndarray:
+    """The engine's finger forces (k, 2, dim) at motion fractions (interpolated in the motion
+    phase): in the x-y plane (``dim`` 2, the 2-D scenarios) or all three components."""
     motion = rec["phase"] == PHASES.index("motion")
-    fr, f = rec["fraction"][motion], rec["finger_force"][motion][:, :, :2]
+    fr, f = rec["fraction"][motion], rec["finger_force"][motion][:, :, :dim]
     order = np.argsort(fr, kind="stable")
     fr, f = fr[order], f[order]
-    return np.stack([[np.interp(fractions, fr, f[:, k, j]) for j in range(2)] for k in range(2)], axis=0).transpose(2, 0, 1)
+    return np.stack([[np.interp(fractions, fr, f[:, k, j]) for j in range(dim)] for k in range(2)],
+                    axis=0).transpose(2, 0, 1)
 
 
 def comparison(scene, rec: dict, prediction: dict, timing, settings: dict, engine: str, wall: float) -> dict:
@@ -104,11 +112,11 @@ def comparison(scene, rec: dict, prediction: dict, timing, settings: dict, engin
     for name, p in prediction.items():
         if not isinstance(p, dict):
             continue
-        entry = {k: p.get(k) for k in ("lift_off", "cone_exit", "narrow_cone_exit", "peak_force", "reason", "extra_lift")
-                 if k in p}
+        entry = {k: p.get(k) for k in ("lift_off", "cone_exit", "narrow_cone_exit", "peak_force", "reason", "extra_lift",
+                                       "valid_to", "stopped", "slide_onset") if k in p}
         if len(p["fraction"]):
             ours = p["finger_forces"]
-            theirs = forces_at(rec, p["fraction"])
+            theirs = forces_at(rec, p["fraction"], scene.dim)
             diff = np.linalg.norm(theirs - ours, axis=2)
             entry["force_difference_max"] = float(diff.max())
             entry["force_difference_at_goal"] = float(diff[-1].max())
@@ -134,7 +142,7 @@ def figure(scene, rec: dict, prediction: dict, path, engine: str):
     colours = ("tab:blue", "tab:orange")
     styles = {"linear": "--", "exact": ":"}
     for k in range(2):
-        ax[0].plot(fr, np.linalg.norm(rec["finger_force"][motion][:, k, :2], axis=1), color=colours[k],
+        ax[0].plot(fr, np.linalg.norm(rec["finger_force"][motion][:, k, :scene.dim], axis=1), color=colours[k],
                    label=f"{engine}, finger {k + 1}")
     for name, p in prediction.items():
         if isinstance(p, dict) and len(p["fraction"]):
@@ -150,6 +158,10 @@ def figure(scene, rec: dict, prediction: dict, path, engine: str):
     for k in range(2):
         ax[2].plot(fr, ratio[:, k], color=colours[k], label=f"{engine}, finger {k + 1}")
     ax[2].axhline(SLIP_RATIO, color="grey", lw=0.8, label="slip threshold")
+    for name, p in prediction.items():  # a solid's straight squeeze: our contacts' slide along the fingertips
+        if isinstance(p, dict) and p.get("slip_ratio") is not None and len(p["slip_ratio"]):
+            ax[2].plot(p["fraction"][1:], np.max(p["slip_ratio"], axis=1), styles.get(name, "-."), color="k",
+                       label=f"fingerlift ({name}), larger of the two")
     for name, p in prediction.items():
         if isinstance(p, dict) and p.get("cone_exit") is not None:
             ax[2].axvline(p["cone_exit"], ls=styles.get(name, "-."), color="r", label=f"mu-cone exit ({name})")
