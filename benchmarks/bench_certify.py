@@ -5,10 +5,11 @@ iterations (the sweep's seeds). Prints the verdict counts and the distribution (
 max, mean) of the certifier's CPU time (``time.process_time``: steadier on a shared machine) and
 wall-clock time, and how many cells it needed.
 
-With ``--baseline REV`` the certifier of git revision REV (``src/fingerlift/hollow/certify.py``
-as committed there) runs on the same placements, alternating with the current one placement by
-placement, so that both see the same machine load; the two distributions are printed side by
-side with their ratio, and the verdicts are compared (they must agree wherever both decided).
+With ``--baseline REV`` the certifier of git revision REV (``src/fingerlift/hollow/certify.py``,
+or the ``certify/`` package it was split into, as committed there) runs on the same placements,
+alternating with the current one placement by placement, so that both see the same machine load;
+the two distributions are printed side by side with their ratio, and the verdicts are compared
+(they must agree wherever both decided).
 
     PYTHONPATH=src python benchmarks/bench_certify.py [--placements N] [--seed S] [--baseline REV]
 """
@@ -56,16 +57,31 @@ def failing_placements(sc, count: int, rng: np.random.Generator):
 
 
 def baseline_module(rev: str):
-    """hollow/certify.py of git revision ``rev``, imported inside the package (its relative imports
-    resolve to the current package's other modules)."""
-    text = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:src/fingerlift/hollow/certify.py"],
-                          check=True, capture_output=True, text=True).stdout
-    path = Path(tempfile.mkdtemp()) / "certify_baseline.py"
-    path.write_text(text)
+    """The certifier of git revision ``rev`` (``hollow/certify.py``, or the ``hollow/certify/`` package
+    it was split into), imported inside the package (its relative imports resolve to the current
+    package's other modules)."""
+    def show(path):
+        return subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:src/fingerlift/hollow/{path}"],
+                              capture_output=True, text=True)
+
     name = "fingerlift.hollow._certify_baseline"
-    spec = importlib.util.spec_from_file_location(name, path, submodule_search_locations=None)
+    tmp = Path(tempfile.mkdtemp())
+    single = show("certify.py")
+    if single.returncode == 0:
+        path = tmp / "certify_baseline.py"
+        path.write_text(single.stdout)
+        spec = importlib.util.spec_from_file_location(name, path, submodule_search_locations=None)
+    else:
+        listing = subprocess.run(["git", "-C", str(ROOT), "ls-tree", "--name-only", f"{rev}:src/fingerlift/hollow/certify"],
+                                 check=True, capture_output=True, text=True).stdout.split()
+        folder = tmp / "certify_baseline"
+        folder.mkdir()
+        for f in listing:
+            (folder / f).write_text(show(f"certify/{f}").stdout)
+        path = folder / "__init__.py"
+        spec = importlib.util.spec_from_file_location(name, path, submodule_search_locations=[str(folder)])
     module = importlib.util.module_from_spec(spec)
-    module.__package__ = "fingerlift.hollow"
+    module.__package__ = name if spec.submodule_search_locations else "fingerlift.hollow"
     sys.modules[name] = module
     spec.loader.exec_module(module)
     return module
