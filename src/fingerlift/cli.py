@@ -196,7 +196,8 @@ def certify(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scena
             max_cells: int = typer.Option(200_000, "--max-cells", help="budget: cells"),
             max_seconds: float = typer.Option(20.0, "--max-seconds", help="budget: seconds")):
     """Decide whether the placement's goal is reachable; write the certificate (exit 0 decided, 1 unknown)."""
-    from .hollow.certify import CertifyOptions, certify_scenario, write_outcome
+    from .hollow.certify import CertifyOptions, certify_scenario
+    from .output import write_outcome
     from .scenario import load_scenario
 
     sc = load_scenario(scenario)

@@ -262,14 +262,15 @@ def dumps(data: dict) -> str:
     return json.dumps(data, indent=1, sort_keys=True, allow_nan=False) + "\n"
 
 
-def write_json(path: Path, data: dict) -> Path:
-    """Write ``data`` to ``path`` atomically (temp file in the same directory, then rename)."""
+def write_text(path: Path, text: str) -> Path:
+    """Write ``text`` to ``path`` atomically (temp file in the same directory, then rename): a killed
+    run never leaves half a file."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(dumps(data))
+            fh.write(text)
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; give it a normal file's mode
@@ -278,6 +279,34 @@ def write_json(path: Path, data: dict) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def write_json(path: Path, data: dict) -> Path:
+    """Write ``data`` to ``path`` atomically as :func:`dumps` gives it (:func:`write_text`)."""
+    return write_text(path, dumps(data))
+
+
+def write_certificate(certificate, path: Path) -> Path:
+    """Write a :class:`~fingerlift.hollow.certify.Certificate` as compact JSON (its floats exact
+    binary64 values) to ``path`` atomically."""
+    return write_text(path, json.dumps(certificate.to_json(), separators=(",", ":"), allow_nan=False) + "\n")
+
+
+def write_outcome(verdict, out_dir) -> list[Path]:
+    """Write a certifier's :class:`~fingerlift.hollow.certify.Verdict` to ``out_dir/summary.json``
+    and, with a proof, its certificate to ``out_dir/certificate.json``; for ``reachable`` the witness
+    is in the summary. Returns the files written."""
+    out_dir = Path(out_dir)
+    summary = verdict.summary()
+    summary["found_by"] = verdict.found_by
+    summary["witness"] = None if verdict.path is None else [[float(v) for v in p] for p in verdict.path]
+    files = []
+    if verdict.certificate is not None:
+        files.append(write_certificate(verdict.certificate, out_dir / "certificate.json"))
+    else:
+        (out_dir / "certificate.json").unlink(missing_ok=True)  # never leave an earlier run's proof beside this verdict
+    files.append(write_json(out_dir / "summary.json", summary))
+    return files
 
 
 def plan_and_write(scenario, out_dir: Path, seed=None, figures: bool = True, progress=None, force: bool = False,

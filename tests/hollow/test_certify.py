@@ -28,12 +28,12 @@ from fingerlift.hollow.certify import (
     certify_scenario,
     not_certifiable_reason,
     placement_verdict,
-    write_outcome,
 )
 from fingerlift.hollow.cspace import HollowCSpace, PreparedRing
 from fingerlift.hollow.goal import least_work_goal
 from fingerlift.hollow.motion import check_segment, segments_valid
 from fingerlift.hollow.planner import plan_path
+from fingerlift.output import write_outcome
 
 # a budget of cells, not seconds: the verdicts the tests expect must not depend on the machine's load
 FAST = CertifyOptions(max_seconds=np.inf, max_cells=30_000)

@@ -78,7 +78,6 @@ from .record import (
     Certificate,
     Verdict,
     reduced_model,
-    write_outcome,
 )
 from .scenarios import certify_scenario, not_certifiable_reason, placement_verdict
 from .search import BOX_GROWTH, Certifier, CertifyOptions, certify
@@ -87,5 +86,5 @@ __all__ = [
     "BOX_GROWTH", "FORMAT", "MODEL_ALLOWANCE", "REACHABLE", "TABLE_MODELS", "UNKNOWN", "UNREACHABLE",
     "UNREACHABLE_WITHIN", "Certificate", "Certifier", "CertifyOptions", "Verdict", "cell_bounds", "cell_boxes",
     "cell_coordinates", "certify", "certify_scenario", "classify_cells", "not_certifiable_reason",
-    "placement_verdict", "reduced_model", "term_sizes", "transformed_forms", "write_outcome",
+    "placement_verdict", "reduced_model", "term_sizes", "transformed_forms",
 ]

@@ -3,11 +3,7 @@ reduced model a certificate's constraints are built from (see :mod:`fingerlift.h
 
 from __future__ import annotations
 
-import json
-import os
-import tempfile
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -113,26 +109,6 @@ class Certificate:
         data["digest"] = digest(data)
         return data
 
-    def write(self, path) -> Path:
-        """Write the certificate as compact JSON to ``path``."""
-        return _write_atomic(path, json.dumps(self.to_json(), separators=(",", ":"), allow_nan=False) + "\n")
-
-
-def _write_atomic(path, text: str) -> Path:
-    """Write ``text`` to ``path`` via a temporary file and a rename: a killed run never leaves half a file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
-
 
 @dataclass
 class Verdict:
@@ -189,21 +165,3 @@ def reduced_model(space) -> dict:
     return {"C1": space.C1.copy(), "C2": space.C2.copy(), "J": space.J.copy(), "n": space.n.copy(),
             "L": space.L.reshape(4, 4).copy(), "weight": float(space.weight), "mu": float(space.mu),
             "kappa": float(space.kappa), "scale": 1.0 / (space.normal_scale * space.weight)}
-
-
-
-def write_outcome(verdict: Verdict, out_dir) -> list[Path]:
-    """Write ``out_dir/summary.json`` (the verdict) and, with a proof, ``out_dir/certificate.json``;
-    for ``reachable`` the witness is in the summary. Returns the files written."""
-    out_dir = Path(out_dir)
-    summary = verdict.summary()
-    summary["found_by"] = verdict.found_by
-    summary["witness"] = None if verdict.path is None else np.asarray(verdict.path, float).tolist()
-    files = []
-    if verdict.certificate is not None:
-        files.append(verdict.certificate.write(out_dir / "certificate.json"))
-    else:
-        (out_dir / "certificate.json").unlink(missing_ok=True)  # never leave an earlier run's proof beside this verdict
-    files.append(_write_atomic(out_dir / "summary.json", json.dumps(summary, indent=1, sort_keys=True) + "\n"))
-    return files
-
