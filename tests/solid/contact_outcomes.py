@@ -21,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from solid_checker import check_state  # noqa: E402
 from test_between_nodes import notch_motions  # noqa: E402
 
-from fingerlift.solid.contact import segment_contacts_json  # noqa: E402
+from fingerlift.solid.segments import segment_contacts_json  # noqa: E402
 
 
 def checker_failures(model, obj, states) -> int:

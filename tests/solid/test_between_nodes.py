@@ -17,8 +17,9 @@ import fingerlift as fl
 from fingerlift.fem.rest import solid_rest
 from fingerlift.fem.solid import SolidObject
 from fingerlift.solid.contact import (FREE, SLIP, STICK, TABLE, BoundaryModel, ContactError, ContactState,
-                                      SELF_RATIO, boundary_forces, self_contact, solve_state, state_rates)
+                                      boundary_forces, solve_state, state_rates)
 from fingerlift.solid.events import segment_clearance, simulate, touching_state
+from fingerlift.solid.segments import SELF_RATIO, self_contact
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "ellipse_solid.toml"
 SMALL = 0.5e-3  # a fingertip radius (m) well below the example's 3.6 mm node spacing

@@ -12,7 +12,8 @@ from solid_checker import check_state
 from fingerlift.fem.rest import solid_rest
 from fingerlift.fem.solid import SolidObject
 from fingerlift.geometry import ellipse_outline
-from fingerlift.solid.contact import FREE, SLIP, STICK, TABLE, BoundaryModel, aggregate_forces, segment_contacts_json
+from fingerlift.solid.contact import FREE, SLIP, STICK, TABLE, BoundaryModel, aggregate_forces
+from fingerlift.solid.segments import segment_contacts_json
 from fingerlift.solid.events import simulate, touching_state
 
 

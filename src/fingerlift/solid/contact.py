@@ -21,7 +21,7 @@ F_b the external forces on the boundary nodes. Every boundary node is in one mod
 With mu = 0 nothing sticks (the cone is a line): a contact that would stick slips, and a slip
 that reverses only flips sigma (both signs are the same equations).
 
-and the fingertips may also touch the segments between nodes (below, "Contact between nodes").
+and the fingertips may also touch the segments between nodes (:mod:`fingerlift.solid.segments`).
 
 For a fixed set of modes the equilibrium is a small saddle-point system in the contact
 forces only. With S+ the pseudo-inverse of S (computed once), u_b = S+ (D lam - F0) + V a,
@@ -33,31 +33,6 @@ so every solve costs O(m^3 + nb m) for m contact unknowns: the paper's eqs. (1)-
 the contact set changing. With a frictionless table and no finger contact the
 x-translation is free; it is then held at its current value (a gauge whose reaction is
 zero because gravity has no x component).
-
-Contact between nodes (node-to-segment). Besides its nodes, the boundary's segments touch
-the fingertips: a segment contact is a point x = (1 - xi) P_i + xi P_{i+1} of the segment
-(i, i + 1), where the fingertip circle is tangent to the segment (x - R n = c_j, eq. S1 of
-:func:`_segment_rows`, n the segment's normal), with a force f shared by the two nodes as the
-linear shape functions share it, (1 - xi) f and xi f (eq. S2). It is STICK (xi fixed, f inside
-the cone |f . t| <= mu f . n) or SLIP (xi moves, f = F_n (n + mu sigma t)), with the events of
-the nodes (release, slip onset, slip reversal) and its own; the events are in :mod:`fingerlift.solid.events`.
-
-So a patch is the arc of the fingertip between its first and last contact points, nodes and
-segment points alike, and no fingertip passes between two nodes. Patch chords (segments between
-two contact nodes, or from a contact node to its neighbour when the segment is shorter than
-``VERTEX_RATIO`` R) may lie inside the circle by their sag h^2 / (8 R), the discretization's. A
-longer segment next to a fingertip riding on a single node cuts into the circle by at most
-``FLAT_SAG`` length tolerances: at a corner of the outline the contact moves onto it where it turns tangent; on a straight stretch
-(or at a concave corner), where a squeeze turns both neighbouring segments into the circle at
-once, the node hands its contact over to both segments (a fingertip in a notch touches its two
-flanks, eq. S3 of :func:`fingerlift.solid.events.vertex_clearance`) once they have turned in by
-``BoundaryModel.flat_turn``, the angle at which they would sag into the circle by ``FLAT_SAG``
-length tolerances (see ``VERTEX_ANGLE`` for why not at once). The fingertips are checked against
-each other (a motion stops where they touch; :func:`fingerlift.solid.events.touching_state`
-refuses overlapping ones) and the boundary against itself (:func:`self_contact`: a motion stops
-where two segments that are not neighbours would touch; self-contact is detected, not modelled).
-No fingertip centre moves by more than ``MAX_STEP_RADIUS`` R in a step, so that no segment is
-passed over between two checks.
 """
 
 from __future__ import annotations
@@ -68,8 +43,10 @@ import numpy as np
 
 from ..errors import FingerliftError
 from ..fem.mechanics import Condensation, rigid_modes
+from .modes import FREE, SLIP, STICK, TABLE, rot90
+from .segments import (FLAT_SAG, VERTEX_ANGLE, VERTEX_RATIO, segment_distance, segment_forces, segment_frames,
+                       segment_residual, segment_rows, segment_turn, slip_turn_forces)
 
-FREE, TABLE, STICK, SLIP = 0, 1, 2, 3
 
 #: Tolerances relative to the weight (forces) and the size (lengths) of the object.
 FORCE_TOL = 1e-10
@@ -91,11 +68,6 @@ STICK_SNAP = 100
 
 class ContactError(FingerliftError, RuntimeError):
     """The quasi-static contact problem has no (unique) solution along the motion."""
-
-
-def rot90(v: np.ndarray) -> np.ndarray:
-    """Rotate (..., 2) vectors by +90 degrees."""
-    return np.stack([-v[..., 1], v[..., 0]], axis=-1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -167,7 +139,7 @@ class BoundaryModel:
         a, b = np.triu_indices(nb, 2)
         keep = (b - a) <= nb - 2  # the last segment and the first share node 0
         a, b = a[keep], b[keep]
-        d0 = _segment_distance(ref[a], nxt[a], ref[b], nxt[b])
+        d0 = segment_distance(ref[a], nxt[a], ref[b], nxt[b])
         order = np.argsort(d0, kind="stable")
         return cls(ref, S, cond.F0, S_plus, V, S_plus @ cond.F0, cond, float(mu), float(radius),
                    float(obj.weight), size, long_segments, vertices, (a[order], b[order], d0[order]))
@@ -296,31 +268,6 @@ def contact_normals(model: BoundaryModel, state: ContactState) -> np.ndarray:
     return n
 
 
-def segment_frames(model: BoundaryModel, state: ContactState, u: np.ndarray | None = None):
-    """The geometry of the segment contacts (node-to-segment contact).
-
-    For segment contact k on the boundary segment (i, i2 = i + 1 mod nb) with the deformed
-    ends P_i, P_i2 (m): e = P_i2 - P_i, L = |e|, the unit normal n = rot90(e) / L (into the
-    object: the outline is counter-clockwise), t = rot90(n) = -e / L (the tangent of the node
-    convention: a node's t is rot90 of its n), and the contact point x = P_i + xi e.
-
-    Returns
-    -------
-    i, i2 : (k,) ints
-    e : (k, 2), L : (k,), n, t, x : (k, 2)
-    """
-    u = state.u if u is None else u
-    i = np.asarray(state.seg_first, np.int64)
-    i2 = (i + 1) % model.nb
-    P = model.reference + u
-    e = P[i2] - P[i]
-    L = np.linalg.norm(e, axis=1)
-    n = rot90(e) / np.maximum(L, 1e-300)[:, None]
-    t = rot90(n)
-    x = P[i] + state.seg_xi[:, None] * e
-    return i, i2, e, L, n, t, x
-
-
 def boundary_forces(model: BoundaryModel, state: ContactState, force: np.ndarray | None = None,
                     seg_force: np.ndarray | None = None) -> np.ndarray:
     """External force (nb, 2) on every boundary node (N): the node contacts' plus the segment
@@ -359,20 +306,6 @@ def aggregate_forces(model: BoundaryModel, state: ContactState, force: np.ndarra
     return out
 
 
-def segment_contacts_json(model: BoundaryModel, state: ContactState) -> list:
-    """The segment contacts of a state for ``plan.json``: per fingertip a list of
-    ``{"segment": [i, i + 1], "xi": xi, "point": [x, y] (m), "force": [fx, fy] (N), "slipping": bool}``.
-    The force is the contact point's (on the object); ``forces`` holds its shares on the two nodes."""
-    out = [[], []]
-    if state.n_segments:
-        i, i2, _, _, _, _, x = segment_frames(model, state)
-        for k in range(state.n_segments):
-            out[int(state.seg_finger[k])].append({
-                "segment": [int(i[k]), int(i2[k])], "xi": float(state.seg_xi[k]), "point": x[k].tolist(),
-                "force": state.seg_force[k].tolist(), "slipping": bool(state.seg_mode[k] == SLIP)})
-    return out
-
-
 # -- the equilibrium for fixed modes ----------------------------------------------------
 @dataclass
 class _System:
@@ -381,7 +314,7 @@ class _System:
     Unknowns lam, first the node contacts' (``m_node`` of them): TABLE F_y; STICK F_x, F_y;
     SLIP (F_n, delta), the Newton update delta of the node's angle on its circle: position
     c + R (n + delta t), force F_n (n + mu sigma t) + F_n0 delta (t - mu sigma n), linearized
-    at (n, F_n0). Then two per segment contact (:func:`_segment_rows`): STICK f_x, f_y; SLIP
+    at (n, F_n0). Then two per segment contact (:func:`segment_rows`): STICK f_x, f_y; SLIP
     (F_n, dxi), the Newton update of the contact point's coordinate on the segment.
     """
 
@@ -448,63 +381,8 @@ def _system(model: BoundaryModel, state: ContactState) -> _System:
         angle[rl + 1] = True
         ell[rl + 1] = R
     if len(si):
-        _segment_rows(model, state, loc, m_node, B, D, E, g0, Gc, dxi, ell)
+        segment_rows(model, state, loc, m_node, B, D, E, g0, Gc, dxi, ell)
     return _System(nodes, cd, B, D, E, g0, Gc, angle, dxi, ell, m_node)
-
-
-def _segment_rows(model, state, loc, m_node, B, D, E, g0, Gc, dxi, ell) -> None:
-    """The node-to-segment rows: the fingertip circle tangent to the segment at the contact point.
-
-    Segment contact k of fingertip j on (i, i2), contact point x(xi) = (1 - xi) P_i + xi P_i2
-    (the linear shape functions N_1 = 1 - xi, N_2 = xi of the segment). The fingertip touches
-    the segment where its centre projects onto it:
-
-        h(u, xi) = x(xi) - R n(u) = c_j,                                          (S1)
-
-    n the segment's unit normal into the object, so the circle is tangent to the segment at
-    x (its normal component is the gap g_N = (P_i - c_j) . n - R = 0, its tangential one says
-    that x is the centre's projection). The contact force f (N) on the object is shared by
-    the same shape functions (the consistent load of eq. 2):
-
-        F_i += (1 - xi) f,    F_i2 += xi f.                                         (S2)
-
-    STICK keeps the material point xi (the classical node-to-segment stick g_T = 0, the
-    fingertip's centre as the slave point), f free inside the cone |f . t| <= mu f . n;
-    SLIP lets xi move, f = F_n (n + mu sigma t). With delta n = (n . delta e / L) t,
-    (S1) linearized at (u*, xi*) reads
-
-        [N_1 I + (R/L) t n^T] du_i + [N_2 I - (R/L) t n^T] du_i2 + e dxi = c - h(u*, xi*).
-
-    (S1) is solved by Newton in :func:`solve_state` (the slip force's direction lagged one
-    iteration).
-    """
-    R, mu = model.radius, model.mu
-    i, i2, e, L, n, t, x = segment_frames(model, state)
-    u = state.u
-    for k in range(len(i)):
-        r = m_node + 2 * k
-        ai, ai2 = 2 * loc[i[k]], 2 * loc[i2[k]]
-        xi = float(state.seg_xi[k])
-        tn = (R / L[k]) * np.outer(t[k], n[k])
-        Ji, Ji2 = (1 - xi) * np.eye(2) + tn, xi * np.eye(2) - tn
-        B[r:r + 2, ai:ai + 2] += Ji
-        B[r:r + 2, ai2:ai2 + 2] += Ji2
-        g0[r:r + 2] = Ji @ u[i[k]] + Ji2 @ u[i2[k]] - (x[k] - R * n[k])
-        j = int(state.seg_finger[k])
-        Gc[r, 2 * j] = Gc[r + 1, 2 * j + 1] = 1.0
-        if state.seg_mode[k] == STICK:
-            D[ai:ai + 2, r:r + 2] += (1 - xi) * np.eye(2)
-            D[ai2:ai2 + 2, r:r + 2] += xi * np.eye(2)
-        else:
-            w = n[k] + mu * float(state.seg_sigma[k]) * t[k]
-            fn0 = float(state.seg_force[k] @ n[k])
-            D[ai:ai + 2, r] += (1 - xi) * w
-            D[ai2:ai2 + 2, r] += xi * w
-            D[ai:ai + 2, r + 1] += -fn0 * w
-            D[ai2:ai2 + 2, r + 1] += fn0 * w
-            E[r:r + 2, r + 1] = e[k]
-            dxi[r + 1] = True
-            ell[r + 1] = L[k]
 
 
 def _solve(model: BoundaryModel, sys: _System, rhs_c: np.ndarray, rhs_e: np.ndarray, a_x: float,
@@ -557,29 +435,6 @@ def _node_forces(model: BoundaryModel, sys: _System, lam: np.ndarray) -> np.ndar
     return F.reshape(-1, 2)
 
 
-def _segment_forces(model: BoundaryModel, state: ContactState, sys: _System, lam: np.ndarray,
-                    u: np.ndarray | None = None) -> np.ndarray:
-    """The segment contacts' forces (k, 2) from lam: STICK (f_x, f_y), SLIP F_n (n + mu sigma t)
-    at the normals of displacement ``u`` (default the state's)."""
-    k = state.n_segments
-    if not k:
-        return np.zeros((0, 2))
-    lam_s = lam[sys.m_node:].reshape(k, 2)
-    _, _, _, _, n, t, _ = segment_frames(model, state, u)
-    slip = state.seg_mode == SLIP
-    w = n + model.mu * state.seg_sigma[:, None] * t
-    return np.where(slip[:, None], lam_s[:, :1] * w, lam_s)
-
-
-def _segment_residual(model: BoundaryModel, state: ContactState) -> float:
-    """Largest |h(u, xi) - c_j| (m) of eq. (S1) over the segment contacts."""
-    if not state.n_segments:
-        return 0.0
-    _, _, _, _, n, _, x = segment_frames(model, state)
-    h = x - model.radius * n - state.centres[state.seg_finger.astype(np.int64)]
-    return float(np.abs(h).max())
-
-
 def solve_state(model: BoundaryModel, state: ContactState, centres: np.ndarray, guess: np.ndarray | None = None) -> ContactState:
     """The equilibrium with ``state``'s modes at fingertip centres ``centres`` (2, 2), in m.
 
@@ -605,7 +460,7 @@ def solve_state(model: BoundaryModel, state: ContactState, centres: np.ndarray, 
             xi = xi.copy()
             xi[trial.seg_mode == SLIP] += lam[sys.dxi]
         trial = replace(trial, u=u, force=_node_forces(model, sys, lam), seg_xi=xi,
-                        seg_force=_segment_forces(model, trial, sys, lam))
+                        seg_force=segment_forces(model, trial, sys, lam))
         if not np.any(sys.angle) and not segs:
             return trial
         # a slipping segment contact's force direction is lagged one iteration (no derivative of n
@@ -613,18 +468,18 @@ def solve_state(model: BoundaryModel, state: ContactState, centres: np.ndarray, 
         # them by less than a hundredth of the force tolerance (else equilibrium or the cone edge
         # is off by F_n |dn|, and on a notch that converges linearly |dn| ~ |du| / L is far larger
         # than the contacts' own motion)
-        lag = (float(np.abs(_segment_forces(model, trial, sys, lam) - trial.seg_force).max())
+        lag = (float(np.abs(segment_forces(model, trial, sys, lam) - trial.seg_force).max())
                if seg_slip else 0.0)
         settled = lag <= 1e-2 * model.tol_f
         upd = np.abs(lam[sys.angle | sys.dxi]).max() if np.any(sys.angle | sys.dxi) else 0.0
-        if upd <= 1e-12 and settled and _segment_residual(model, trial) <= 1e-2 * model.tol_x:
+        if upd <= 1e-12 and settled and segment_residual(model, trial) <= 1e-2 * model.tol_x:
             break
         # the updates of two contact points close together (the flanks of a notch, eq. S3 of
         # fingerlift.solid.events) stall at their roundoff: accept them once they move the
         # contacts by less than a hundredth of the length tolerance
         if it >= 10 and segs and settled and np.any(sys.angle | sys.dxi):
             moved = float(np.max(np.abs(lam) * sys.ell, where=sys.angle | sys.dxi, initial=0.0))
-            if moved <= 1e-2 * model.tol_x and _segment_residual(model, trial) <= 1e-2 * model.tol_x:
+            if moved <= 1e-2 * model.tol_x and segment_residual(model, trial) <= 1e-2 * model.tol_x:
                 break
     else:
         raise ContactError("slipping nodes did not settle on the fingertip circles")
@@ -635,7 +490,7 @@ def solve_state(model: BoundaryModel, state: ContactState, centres: np.ndarray, 
         fn = lam[np.flatnonzero(sys.angle) - 1]
         F = F.copy()
         F[idx] = fn[:, None] * (n + model.mu * trial.sigma[idx, None] * rot90(n))
-    S = _segment_forces(model, trial, sys, lam) if segs else trial.seg_force
+    S = segment_forces(model, trial, sys, lam) if segs else trial.seg_force
     return replace(trial, force=F, seg_force=S)
 
 
@@ -664,15 +519,6 @@ class Rates:
         return cls(np.zeros((model.nb, 2)), np.zeros((model.nb, 2)), np.zeros((k, 2)), np.zeros(k))
 
 
-def segment_turn(model: BoundaryModel, state: ContactState, du: np.ndarray) -> np.ndarray:
-    """Rate (k,) at which each contact segment turns (rad per unit lam): n . (du_i2 - du_i) / L,
-    so that dn = turn t and dt = -turn n."""
-    if not state.n_segments:
-        return np.zeros(0)
-    i, i2, _, L, n, _, _ = segment_frames(model, state)
-    return np.sum(n * (du[i2] - du[i]), axis=1) / L
-
-
 def state_rates(model: BoundaryModel, state: ContactState, cdot: np.ndarray) -> Rates:
     """:class:`Rates` of the equilibrium with fixed modes when the centres move at ``cdot``
     (2, 2) per unit lam (slipping nodes turning on their circles, slipping segment contacts
@@ -694,7 +540,7 @@ def state_rates(model: BoundaryModel, state: ContactState, cdot: np.ndarray) -> 
     if k and np.any(state.seg_mode == SLIP):
         loc = {int(v): q for q, v in enumerate(sys.nodes)}
         for _ in range(RATE_ITERATIONS):
-            extra = _slip_turn_forces(model, state, du, loc, len(sys.cd))
+            extra = slip_turn_forces(model, state, du, loc, len(sys.cd))
             du_new, lam = _solve(model, sys, rhs, np.zeros(3), 0.0, homogeneous=True, f_extra=extra)
             change = float(np.abs(du_new - du).max())
             du = du_new
@@ -722,22 +568,6 @@ RATE_ITERATIONS = 200
 RATE_TOL = 1e-12
 
 
-def _slip_turn_forces(model: BoundaryModel, state: ContactState, du: np.ndarray, loc: dict, size: int) -> np.ndarray:
-    """The slipping segment contacts' force turn F_n0 turn (t - mu sigma n) (N per unit lam),
-    shared by the nodes as in eq. (S2), on the contact dofs (``loc`` maps a node to its place)."""
-    i, i2, _, _, n, t, _ = segment_frames(model, state)
-    turn = segment_turn(model, state, du)
-    out = np.zeros(size)
-    for k in np.flatnonzero(state.seg_mode == SLIP):
-        fn0 = float(state.seg_force[k] @ n[k])
-        f = fn0 * turn[k] * (t[k] - model.mu * float(state.seg_sigma[k]) * n[k])
-        xi = float(state.seg_xi[k])
-        a, b = 2 * loc[int(i[k])], 2 * loc[int(i2[k])]
-        out[a:a + 2] += (1 - xi) * f
-        out[b:b + 2] += xi * f
-    return out
-
-
 def solve_rates(model: BoundaryModel, state: ContactState, cdot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Rates (du/dlam, dF/dlam), each (nb, 2), of the equilibrium with fixed modes when the
     centres move at ``cdot`` (2, 2) per unit lam; dF holds the node contacts' forces (the
@@ -745,84 +575,6 @@ def solve_rates(model: BoundaryModel, state: ContactState, cdot: np.ndarray) -> 
     r = state_rates(model, state, cdot)
     return r.du, r.dF
 
-
-#: Segments shorter than this many fingertip radii (undeformed) next to a single contact node may
-#: become chords of the circle as the patch grows (node-to-circle: the chord lies inside the circle
-#: by its sag h^2 / (8 R) < R / 8, the discretization's); longer ones take the contact over from the
-#: node where they turn tangent (node-to-segment, :func:`fingerlift.solid.events.vertex_clearance`).
-VERTEX_RATIO = 1.0
-#: Nodes where the undeformed outline turns by at least this (rad) are convex corners: a fingertip
-#: riding on one alone hands its contact over to a neighbouring segment where that segment turns
-#: tangent to it. Elsewhere (a straight stretch, a concave corner) a squeeze turns both neighbouring
-#: segments into the circle at once, and handing the contact to one of them let the other cut in
-#: next to it: two sticking contact points at the node, whose (S1) gap rows n . du_i coincide and
-#: whose (S2) force columns both load node i alone, a singular system (the split of the force
-#: between them is not determined). So the node keeps the contact until the segments have turned
-#: in by ``BoundaryModel.flat_turn`` and then hands it over to both at once, at the centre's
-#: projections on them (apart by about 2 R s*, so their gap rows differ), slipping apart as the notch
-#: deepens: their forces F_n (n +- mu t) have independent directions.
-VERTEX_ANGLE = 0.02
-#: The sag (in length tolerances) a segment next to a single contact node of a straight stretch
-#: reaches inside the fingertip before the node hands its contact over to the segments.
-FLAT_SAG = 10.0
-
-#: Self-contact: two boundary segments that are not neighbours touch when their distance falls
-#: below this fraction of their distance in the undeformed object.
-SELF_RATIO = 0.05
-
-
-def self_contact(model: BoundaryModel, state: ContactState) -> tuple[int, int] | None:
-    """Two boundary segments that touch each other (self-contact), or None.
-
-    Self-contact is not modelled: it is detected. Segments (a, a + 1) and (b, b + 1) that
-    share no node touch when their distance (m, zero if they cross) falls below
-    ``SELF_RATIO`` times their distance d0 in the undeformed object. A distance d0 changes
-    by at most delta + theta^2 / 2 d0, with delta = 2 max_i |u_i - V V^T u| (the deformation:
-    the rigid motion V V^T u taken off) and theta its (linearized) rotation, which stretches
-    distances by sqrt(1 + theta^2). So only the pairs with (1 - SELF_RATIO - theta^2 / 2) d0
-    <= delta (``model.pairs``, sorted by d0) can touch and are measured.
-
-    Returns
-    -------
-    (a, b) : the first nodes of the two segments, a < b; None if no segments touch.
-    """
-    u = state.u.ravel()
-    rigid = model.V.T @ u
-    delta = 2.0 * float(np.linalg.norm((u - model.V @ rigid).reshape(-1, 2), axis=1).max())
-    arm = np.sqrt(np.sum((model.reference - model.reference.mean(axis=0)) ** 2))  # |rotation field| per radian
-    room = 1.0 - SELF_RATIO - 0.5 * (rigid[2] / arm) ** 2
-    a, b, d0 = model.pairs
-    k = len(d0) if room <= 0 else int(np.searchsorted(d0, delta / room, side="right"))
-    if k == 0:
-        return None
-    a, b, d0 = a[:k], b[:k], d0[:k]
-    P = model.reference + state.u
-    Q = np.roll(P, -1, axis=0)
-    d = _segment_distance(P[a], Q[a], P[b], Q[b])
-    bad = np.flatnonzero(d < SELF_RATIO * d0)
-    if not len(bad):
-        return None
-    j = bad[np.argmin(d[bad] / d0[bad])]
-    return int(a[j]), int(b[j])
-
-
-def _segment_distance(p0, p1, q0, q1) -> np.ndarray:
-    """Distance (k,) between the segments p0-p1 and q0-q1 (each (k, 2)); zero where they cross."""
-    def point_seg(x, a, b):
-        e = b - a
-        t = np.clip(np.einsum("ij,ij->i", x - a, e) / np.maximum(np.einsum("ij,ij->i", e, e), 1e-300), 0, 1)
-        return np.linalg.norm(a + t[:, None] * e - x, axis=1)
-
-    d = np.minimum.reduce([point_seg(p0, q0, q1), point_seg(p1, q0, q1), point_seg(q0, p0, p1), point_seg(q1, p0, p1)])
-    cross = lambda o, a, b: (a[:, 0] - o[:, 0]) * (b[:, 1] - o[:, 1]) - (a[:, 1] - o[:, 1]) * (b[:, 0] - o[:, 0])  # noqa: E731
-    d1, d2, d3, d4 = cross(q0, q1, p0), cross(q0, q1, p1), cross(p0, p1, q0), cross(p0, p1, q1)
-    return np.where((d1 * d2 < 0) & (d3 * d4 < 0), 0.0, d)
-
-
-def self_contact_reason(pair: tuple[int, int], nb: int) -> str:
-    a, b = pair
-    return (f"the object's boundary touches itself (segments {a}-{(a + 1) % nb} and {b}-{(b + 1) % nb}): "
-            "self-contact is not modelled")
 
 # -- the start: fingertips touching the resting object ------------------------------------
 def outward_normals(points: np.ndarray) -> np.ndarray:

@@ -44,9 +44,10 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .contact import (FREE, MAX_STEP_RADIUS, MAX_STEPS, SLIP, SLIP_ANGLE, STICK, STICK_SNAP, TABLE, BoundaryModel,
-                      ContactError, ContactState, Rates, contact_normals, outward_normals, rot90, segment_frames, segment_turn,
-                      self_contact, self_contact_reason, solve_state, state_rates)
+from .contact import (MAX_STEP_RADIUS, MAX_STEPS, SLIP_ANGLE, STICK_SNAP, BoundaryModel, ContactError, ContactState,
+                      Rates, contact_normals, outward_normals, solve_state, state_rates)
+from .modes import FREE, SLIP, STICK, TABLE, rot90
+from .segments import segment_frames, segment_turn, self_contact, self_contact_reason
 
 
 # -- the start: fingertips touching the resting object ------------------------------------
@@ -208,7 +209,7 @@ def vertex_clearance(model: BoundaryModel, st: ContactState, du: np.ndarray, cdo
     flanks, the node free). The projections are R sin s_k from P_i, so the two contact points
     are apart by about 2 R s* and their gap rows (S1) differ; they slip apart as the notch
     deepens, so their forces F_n (n + mu sigma t), sigma = -1 and +1, differ in direction too
-    (two sticking points at the node made the system singular: :data:`fingerlift.solid.contact.VERTEX_ANGLE`).
+    (two sticking points at the node made the system singular: :data:`fingerlift.solid.segments.VERTEX_ANGLE`).
     The rate is n_i . (du_k - du_i) + dn_i . (P_k - P_i) (+ sin s* q^ . (du_k - du_i) for S3),
     with dn_i = 0 for a sticking node and theta' t_i, theta' = t_i . (du_i - dc_j) / R, for a
     slipping one.
@@ -786,7 +787,7 @@ def simulate(model: BoundaryModel, state: ContactState, target: np.ndarray, kapp
     stops where an aggregate finger force would leave the friction cone narrowed by kappa
     (eqs. 29, 30: |F_ax| <= kappa mu F_ay), as it does where a fingertip would reach the
     table or the other fingertip, where the object's boundary would touch itself
-    (:func:`fingerlift.solid.contact.self_contact`) or the contact problem has no consistent solution;
+    (:func:`fingerlift.solid.segments.self_contact`) or the contact problem has no consistent solution;
     :attr:`Segment.t` is then the valid fraction.
     """
     start = np.asarray(state.centres, float)

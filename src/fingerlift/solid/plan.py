@@ -35,7 +35,8 @@ import numpy as np
 
 from ..planning.rrt import RRTOptions, RRTResult, rrt
 from ..planning.seeding import make_rng, seed_json
-from .contact import ContactError, ContactState, aggregate_forces, segment_contacts_json
+from .contact import ContactError, ContactState, aggregate_forces
+from .segments import segment_contacts_json
 from .exact import nonlinear_report
 from .goal import GoalEstimate, estimate_goal, squeeze_estimate, squeeze_range
 from .space import BoxSampler, SolidExtender, SolidSpace, VulnerabilitySampler

@@ -15,7 +15,8 @@ import numpy as np
 from matplotlib.animation import PillowWriter
 from matplotlib.patches import Circle
 
-from ..solid.contact import contact_normals, segment_frames
+from ..solid.contact import contact_normals
+from ..solid.segments import segment_frames
 from .common import CONE_COLOR, MM, closed, draw_cone
 
 COLORS = {"reference": "0.6", "shape": "tab:blue", "mesh": "0.82", "finger": "0.35", "stick": "tab:green",

@@ -16,7 +16,8 @@ import html
 
 import numpy as np
 
-from ...solid.contact import aggregate_forces, contact_normals, segment_frames
+from ...solid.contact import aggregate_forces, contact_normals
+from ...solid.segments import segment_frames
 from ..common import MM
 from ..solid import patch_window
 from . import page
