@@ -299,7 +299,8 @@ def aggregate_forces(model: BoundaryModel, state: ContactState, force: np.ndarra
         out[j] = [np.sum(f * t[idx]), np.sum(f * n[idx])]
     if state.n_segments:
         S = state.seg_force if seg_force is None else seg_force
-        _, _, _, _, ns, ts, _ = segment_frames(model, state)
+        fr = segment_frames(model, state)
+        ns, ts = fr.n, fr.t
         for j in range(2):
             k = state.segments_of(j)
             out[j] += [np.sum(S[k] * ts[k]), np.sum(S[k] * ns[k])]
@@ -552,7 +553,8 @@ def state_rates(model: BoundaryModel, state: ContactState, cdot: np.ndarray) -> 
     if not k:
         return Rates(du, dF, np.zeros((0, 2)), np.zeros(0))
     lam_s = lam[sys.m_node:].reshape(k, 2)
-    _, _, _, _, n, t, _ = segment_frames(model, state)
+    fr = segment_frames(model, state)
+    n, t = fr.n, fr.t
     slip = state.seg_mode == SLIP
     sg = state.seg_sigma[:, None].astype(float)
     fn = np.sum(state.seg_force * n, axis=1)[:, None]

@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 import numpy as np
 
@@ -48,6 +49,54 @@ from .contact import (MAX_STEP_RADIUS, MAX_STEPS, SLIP_ANGLE, STICK_SNAP, Bounda
                       Rates, contact_normals, outward_normals, solve_state, state_rates)
 from .modes import FREE, SLIP, STICK, TABLE, rot90
 from .segments import segment_frames, segment_turn, self_contact, self_contact_reason
+
+
+
+# -- mode changes -----------------------------------------------------------------------
+class NodeChange(NamedTuple):
+    """A boundary node switched to ``mode`` (on fingertip ``finger``, -1 for FREE and TABLE; ``sigma``
+    the slip sign for SLIP, else 0); ``urgency`` ranks the change (its rate in tolerances)."""
+
+    node: int
+    mode: int
+    finger: int
+    sigma: int
+    urgency: float
+
+
+class SegmentRemove(NamedTuple):
+    """Segment contact ``k`` released, or handed over to node ``handover`` (-1: released)."""
+
+    k: int
+    handover: int
+
+
+class SegmentMode(NamedTuple):
+    """Segment contact ``k`` switched to ``mode`` with slip sign ``sigma`` (0 unless SLIP)."""
+
+    k: int
+    mode: int
+    sigma: int
+
+
+class SegmentAdd(NamedTuple):
+    """A new segment contact on (``first``, ``first`` + 1) of fingertip ``finger`` at ``xi``, in ``mode``
+    with slip sign ``sigma``; it takes ``share`` of node ``source``'s force (-1: none, no force)."""
+
+    first: int
+    finger: int
+    xi: float
+    mode: int
+    sigma: int
+    source: int
+    share: float = 1.0
+
+
+class Changes(NamedTuple):
+    """The mode changes of one switch: of the nodes, and of the segment contacts."""
+
+    nodes: list
+    segments: list
 
 
 # -- the start: fingertips touching the resting object ------------------------------------
@@ -310,7 +359,8 @@ def _monitor(model: BoundaryModel, st: ContactState, rt: Rates, cdot: np.ndarray
     # segment contacts: pushing, inside the cone (STICK), inside the segment (SLIP)
     ks = np.arange(st.n_segments)
     if st.n_segments:
-        _, _, _, L, ns, ts, _ = segment_frames(model, st)
+        fr = segment_frames(model, st)
+        L, ns, ts = fr.L, fr.n, fr.t
         sturn = segment_turn(model, st, du)
         S, dS = st.seg_force, rt.dS
         s_n, s_t = np.sum(S * ns, 1), np.sum(S * ts, 1)
@@ -399,9 +449,8 @@ def _event_step(model: BoundaryModel, mon: _Monitor, st: ContactState, du: np.nd
 def _switches(model: BoundaryModel, st: ContactState, mon: _Monitor, rt: Rates, cdot: np.ndarray):
     """Mode changes demanded by inconsistent rates at a state.
 
-    Returns (node changes, segment changes): node changes are (node, mode, finger, sigma,
-    urgency); segment changes are ("remove", k, node or -1), ("mode", k, mode, sigma) and
-    ("add", first node, finger, xi, mode, sigma, node handing over or -1). A slipping segment contact that reaches an end of its
+    Returns :class:`Changes`: :class:`NodeChange` per node; :class:`SegmentRemove`,
+    :class:`SegmentMode` and :class:`SegmentAdd` per segment contact. A slipping segment contact that reaches an end of its
     segment hands over to that node (SLIP, the same sigma: the node's n and t are the
     segment's there); one whose normal force stops pushing is released; a sticking one whose
     force reaches its cone edge slips; a slipping one whose slip would reverse sticks; a
@@ -426,24 +475,24 @@ def _switches(model: BoundaryModel, st: ContactState, mon: _Monitor, rt: Rates, 
         kind, i = mon.kind[k], int(mon.node[k])
         urgency = float(-mon.rate[k] / mon.tol[k])
         if kind == Q_HEIGHT:
-            out.setdefault(i, (i, TABLE, -1, 0, urgency))
+            out.setdefault(i, NodeChange(i, TABLE, -1, 0, urgency))
         elif kind in (Q_TABLE, Q_NORMAL):
-            out[i] = (i, FREE, -1, 0, urgency)  # separation overrides slip
+            out[i] = NodeChange(i, FREE, -1, 0, urgency)  # separation overrides slip
         elif kind in (Q_CONE_POS, Q_CONE_NEG):
-            out.setdefault(i, (i, SLIP, int(st.finger[i]), 1 if kind == Q_CONE_POS else -1, urgency))
+            out.setdefault(i, NodeChange(i, SLIP, int(st.finger[i]), 1 if kind == Q_CONE_POS else -1, urgency))
         elif kind == Q_GAP:
-            out.setdefault(i, (i, STICK, int(mon.finger[k]), 0, urgency))
+            out.setdefault(i, NodeChange(i, STICK, int(mon.finger[k]), 0, urgency))
         elif kind == Q_SEG_NORMAL:
-            segs[i] = ("remove", i, -1)
+            segs[i] = SegmentRemove(i, -1)
         elif kind in (Q_SEG_CONE_POS, Q_SEG_CONE_NEG):
-            segs.setdefault(i, ("mode", i, SLIP, 1 if kind == Q_SEG_CONE_POS else -1))
+            segs.setdefault(i, SegmentMode(i, SLIP, 1 if kind == Q_SEG_CONE_POS else -1))
         elif kind in (Q_SEG_END0, Q_SEG_END1):
             v = int(st.seg_first[i]) if kind == Q_SEG_END0 else (int(st.seg_first[i]) + 1) % nb
-            if segs.get(i, ("",))[0] != "remove":
-                segs[i] = ("remove", i, v)
+            if not isinstance(segs.get(i), SegmentRemove):
+                segs[i] = SegmentRemove(i, v)
                 if st.mode[v] != FREE:
                     raise ContactError(f"a segment contact reaches node {v}, which touches the table or the other fingertip")
-                out[v] = (v, SLIP, int(st.seg_finger[i]), int(st.seg_sigma[i]), urgency)
+                out[v] = NodeChange(v, SLIP, int(st.seg_finger[i]), int(st.seg_sigma[i]), urgency)
     slip = st.slipping
     if len(slip):
         t = rot90(contact_normals(model, st)[slip])
@@ -453,14 +502,15 @@ def _switches(model: BoundaryModel, st: ContactState, mon: _Monitor, rt: Rates, 
             if st.sigma[i] * vi > scale and int(i) not in out:  # the slip would reverse: stick
                 # (frictionless, both signs are the same equations: the sign just follows the slip)
                 new = (SLIP, -int(st.sigma[i])) if model.mu == 0.0 else (STICK, 0)
-                out[int(i)] = (int(i), new[0], int(st.finger[i]), new[1], float(st.sigma[i] * vi / scale))
+                out[int(i)] = NodeChange(int(i), new[0], int(st.finger[i]), new[1], float(st.sigma[i] * vi / scale))
     if st.n_segments:
-        _, _, _, L, _, _, _ = segment_frames(model, st)
+        L = segment_frames(model, st).L
         scale = 1e-2 * model.tol_x
         for k in np.flatnonzero(st.seg_mode == SLIP):
             # the object slides along +t relative to the fingertip where xi grows: sigma xi' < 0
             if st.seg_sigma[k] * rt.dxi[k] * L[k] > scale and int(k) not in segs:
-                segs[int(k)] = ("mode", int(k), SLIP, -int(st.seg_sigma[k])) if model.mu == 0.0 else ("mode", int(k), STICK, 0)
+                segs[int(k)] = (SegmentMode(int(k), SLIP, -int(st.seg_sigma[k])) if model.mu == 0.0
+                                else SegmentMode(int(k), STICK, 0))
     # a fingertip riding on a node reaching the next segment's tangent: the contact moves onto it
     adds = {}
     for k in np.flatnonzero(at & (mon.kind == Q_VERTEX)):
@@ -468,10 +518,10 @@ def _switches(model: BoundaryModel, st: ContactState, mon: _Monitor, rt: Rates, 
         if i in out:
             continue
         j = int(st.finger[i])
-        out[i] = (i, FREE, -1, 0, float(-mon.rate[k] / mon.tol[k]))
+        out[i] = NodeChange(i, FREE, -1, 0, float(-mon.rate[k] / mon.tol[k]))
         if model.vertices[i]:  # a convex corner: onto the segment turning tangent, at the node
             first, xi = (i, 0.0) if nbr == (i + 1) % nb else (nbr, 1.0)
-            adds[(first, j)] = ("add", first, j, xi, int(st.mode[i]), int(st.sigma[i]), i)
+            adds[(first, j)] = SegmentAdd(first, j, xi, int(st.mode[i]), int(st.sigma[i]), i)
             continue
         # a straight stretch (eq. S3): onto every neighbouring segment turned into the circle, at
         # the centre's projection on it, the node's force shared between them
@@ -486,7 +536,7 @@ def _switches(model: BoundaryModel, st: ContactState, mon: _Monitor, rt: Rates, 
         for first, xi in flanks:
             # two flanks: they slide apart as the notch deepens (xi grows on (i, i + 1): sigma -1)
             mode, sig = (SLIP, -1 if first == i else 1) if len(flanks) == 2 else (int(st.mode[i]), int(st.sigma[i]))
-            adds[(first, j)] = ("add", first, j, xi, mode, sig, i, 1.0 / len(flanks))
+            adds[(first, j)] = SegmentAdd(first, j, xi, mode, sig, i, 1.0 / len(flanks))
     # a fingertip reaching a segment between its nodes
     # (or already cutting into it by more than the tolerance, whatever its rate: next to a contact
     # point at a node, the clearance of the node's other segment is stationary to first order and
@@ -494,23 +544,23 @@ def _switches(model: BoundaryModel, st: ContactState, mon: _Monitor, rt: Rates, 
     for k in np.flatnonzero((at | (mon.value < -mon.tol)) & (mon.kind == Q_SEGMENT)):
         xi, i, j = float(mon.aux[k]), int(mon.node[k]), int(mon.finger[k])
         if END_FRACTION < xi < 1 - END_FRACTION and i not in out and (i + 1) % nb not in out:
-            adds.setdefault((i, j), ("add", i, j, xi, STICK, 0, -1))
-    return list(out.values()), list(segs.values()) + list(adds.values())
+            adds.setdefault((i, j), SegmentAdd(i, j, xi, STICK, 0, -1))
+    return Changes(list(out.values()), list(segs.values()) + list(adds.values()))
 
 
-def _frictionless(ch: tuple) -> tuple:
+def _frictionless(ch):
     """A segment change with STICK made SLIP (sigma +1 where it had none)."""
-    if ch[0] == "mode" and ch[2] == STICK:
-        return ("mode", ch[1], SLIP, 1)
-    if ch[0] == "add" and ch[4] == STICK:
-        return (*ch[:4], SLIP, ch[5] or 1, *ch[6:])
+    if isinstance(ch, SegmentMode) and ch.mode == STICK:
+        return SegmentMode(ch.k, SLIP, 1)
+    if isinstance(ch, SegmentAdd) and ch.mode == STICK:
+        return ch._replace(mode=SLIP, sigma=ch.sigma or 1)
     return ch
 
 
-def _apply(model: BoundaryModel, st: ContactState, changes) -> ContactState:
+def _apply(model: BoundaryModel, st: ContactState, changes: Changes) -> ContactState:
     node_changes, seg_changes = changes
     if model.mu == 0.0:  # frictionless: no sticking (its cone is a line), a new contact slips
-        node_changes = [(i, SLIP, j, s or 1, u) if new == STICK else (i, new, j, s, u) for i, new, j, s, u in node_changes]
+        node_changes = [c._replace(mode=SLIP, sigma=c.sigma or 1) if c.mode == STICK else c for c in node_changes]
         seg_changes = [_frictionless(ch) for ch in seg_changes]
     mode, finger, sigma, offset = st.mode.copy(), st.finger.copy(), st.sigma.copy(), st.offset.copy()
     force = st.force
@@ -529,26 +579,26 @@ def _apply(model: BoundaryModel, st: ContactState, changes) -> ContactState:
     keep = np.ones(st.n_segments, bool)
     force = force.copy()
     for ch in seg_changes:
-        if ch[0] == "remove":
-            keep[ch[1]] = False
-            if ch[2] >= 0:  # handed over to the end node: it takes the force (continuity; the
-                force[ch[2]] += st.seg_force[ch[1]]  # sum when two contact points meet there)
-        elif ch[0] == "mode":
-            smode[ch[1]], ssig[ch[1]] = ch[2], ch[3]
+        if isinstance(ch, SegmentRemove):
+            keep[ch.k] = False
+            if ch.handover >= 0:  # handed over to the end node: it takes the force (continuity; the
+                force[ch.handover] += st.seg_force[ch.k]  # sum when two contact points meet there)
+        elif isinstance(ch, SegmentMode):
+            smode[ch.k], ssig[ch.k] = ch.mode, ch.sigma
     idx = np.flatnonzero(keep)
     first = [first[k] for k in idx]
     fing, smode, ssig, sxi, sforce = ([a[k] for k in idx] for a in (fing, smode, ssig, sxi, sforce))
     for ch in seg_changes:
-        if ch[0] == "add":
-            first.append(ch[1])
-            fing.append(ch[2])
-            smode.append(ch[4])
-            ssig.append(ch[5])
-            sxi.append(ch[3])
+        if isinstance(ch, SegmentAdd):
+            first.append(ch.first)
+            fing.append(ch.finger)
+            smode.append(ch.mode)
+            ssig.append(ch.sigma)
+            sxi.append(ch.xi)
             # a node's force moves with it (shared when it goes to two segments)
-            sforce.append(st.force[ch[6]] * (ch[7] if len(ch) > 7 else 1.0) if ch[6] >= 0 else np.zeros(2))
-            if ch[6] >= 0:
-                force[ch[6]] = 0.0
+            sforce.append(st.force[ch.source] * ch.share if ch.source >= 0 else np.zeros(2))
+            if ch.source >= 0:
+                force[ch.source] = 0.0
     return replace(out, force=force, seg_first=np.asarray(first, np.int64), seg_finger=np.asarray(fing, np.int8),
                    seg_mode=np.asarray(smode, np.int8), seg_sigma=np.asarray(ssig, np.int8),
                    seg_xi=np.asarray(sxi, float), seg_force=np.asarray(sforce, float).reshape(-1, 2))
@@ -570,21 +620,21 @@ def _settle(model: BoundaryModel, st: ContactState, cdot: np.ndarray, kappa: flo
     seen, count, touched, seg_touched = set(), 0, {}, {}
     for _ in range(8 * model.nb + 16):
         st, rt, mon, changes = _consistency(model, st, cdot, kappa)
-        if not (changes[0] or changes[1]):
+        if not (changes.nodes or changes.segments):
             return st, rt, mon, count
         key = _key(st)
         if key in seen:
             return (*_enumerate(model, st, touched, seg_touched, cdot, kappa), count + 1)
         seen.add(key)
-        touched.update({c[0]: c[2] if c[2] >= 0 else int(st.finger[c[0]]) for c in changes[0]})
-        for ch in changes[1]:
-            if ch[0] == "add":
-                seg_touched.setdefault((int(ch[1]), int(ch[2])), float(ch[3]))
+        touched.update({c.node: c.finger if c.finger >= 0 else int(st.finger[c.node]) for c in changes.nodes})
+        for ch in changes.segments:
+            if isinstance(ch, SegmentAdd):
+                seg_touched.setdefault((int(ch.first), int(ch.finger)), float(ch.xi))
             else:
-                k = ch[1]
+                k = ch.k
                 seg_touched.setdefault((int(st.seg_first[k]), int(st.seg_finger[k])), float(st.seg_xi[k]))
         st = _apply(model, st, changes)
-        count += len(changes[0]) + len(changes[1])
+        count += len(changes.nodes) + len(changes.segments)
     raise ContactError("the contact modes did not settle")
 
 
@@ -676,19 +726,19 @@ def _enumerate(model: BoundaryModel, st: ContactState, touched: dict, seg_touche
         combos.sort(key=lambda c: sum((m, s) != o for (m, _, s), o in zip(c, now)))
     more = {}
     for combo in combos:
-        changes = [(i, mode, touched[i] if mode != FREE else -1, s, 0.0) for i, (mode, _, s) in zip(nodes, combo)]
-        cand = _apply(model, st, (changes, []))
+        changes = [NodeChange(i, mode, touched[i] if mode != FREE else -1, s, 0.0) for i, (mode, _, s) in zip(nodes, combo)]
+        cand = _apply(model, st, Changes(changes, []))
         if segs:
             cand = _with_segments(model, cand, {key: (mode, s, seg_touched[key]) for key, (mode, _, s) in zip(segs, combo[len(nodes):])})
         try:
             cand, rt, mon, left = _consistency(model, cand, cdot, kappa)
         except ContactError:
             continue
-        if not (left[0] or left[1]) and (not segs or _admissible(mon)):
+        if not (left.nodes or left.segments) and (not segs or _admissible(mon)):
             return cand, rt, mon
-        if segs and not left[0] and all(ch[0] == "add" for ch in left[1]):
-            for ch in left[1]:  # consistent but for new contact points: enumerate them too
-                more.setdefault((int(ch[1]), int(ch[2])), float(ch[3]))
+        if segs and not left.nodes and all(isinstance(ch, SegmentAdd) for ch in left.segments):
+            for ch in left.segments:  # consistent but for new contact points: enumerate them too
+                more.setdefault((int(ch.first), int(ch.finger)), float(ch.xi))
     more = {key: xi for key, xi in more.items() if key not in seg_touched}
     if more and retry:
         return _enumerate(model, st, touched, {**seg_touched, **more}, cdot, kappa, retry=False)

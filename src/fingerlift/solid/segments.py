@@ -31,6 +31,8 @@ passed over between two checks.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from .modes import SLIP, STICK, rot90
@@ -60,7 +62,19 @@ FLAT_SAG = 10.0
 SELF_RATIO = 0.05
 
 
-def segment_frames(model, state, u: np.ndarray | None = None):
+class SegmentFrames(NamedTuple):
+    """The geometry of a state's segment contacts (:func:`segment_frames`), per contact k."""
+
+    i: np.ndarray  # (k,) first node of the segment
+    i2: np.ndarray  # (k,) its second node, i + 1 mod nb
+    e: np.ndarray  # (k, 2) P_i2 - P_i (m)
+    L: np.ndarray  # (k,) |e| (m)
+    n: np.ndarray  # (k, 2) unit normal into the object
+    t: np.ndarray  # (k, 2) rot90(n)
+    x: np.ndarray  # (k, 2) the contact point (m)
+
+
+def segment_frames(model, state, u: np.ndarray | None = None) -> SegmentFrames:
     """The geometry of the segment contacts (node-to-segment contact).
 
     For segment contact k on the boundary segment (i, i2 = i + 1 mod nb) with the deformed
@@ -70,8 +84,8 @@ def segment_frames(model, state, u: np.ndarray | None = None):
 
     Returns
     -------
-    i, i2 : (k,) ints
-    e : (k, 2), L : (k,), n, t, x : (k, 2)
+    SegmentFrames
+        (i, i2, e, L, n, t, x): i, i2 (k,) ints, e (k, 2), L (k,), n, t, x (k, 2).
     """
     u = state.u if u is None else u
     i = np.asarray(state.seg_first, np.int64)
@@ -82,7 +96,7 @@ def segment_frames(model, state, u: np.ndarray | None = None):
     n = rot90(e) / np.maximum(L, 1e-300)[:, None]
     t = rot90(n)
     x = P[i] + state.seg_xi[:, None] * e
-    return i, i2, e, L, n, t, x
+    return SegmentFrames(i, i2, e, L, n, t, x)
 
 
 def segment_contacts_json(model, state) -> list:
@@ -91,7 +105,8 @@ def segment_contacts_json(model, state) -> list:
     The force is the contact point's (on the object); ``forces`` holds its shares on the two nodes."""
     out = [[], []]
     if state.n_segments:
-        i, i2, _, _, _, _, x = segment_frames(model, state)
+        fr = segment_frames(model, state)
+        i, i2, x = fr.i, fr.i2, fr.x
         for k in range(state.n_segments):
             out[int(state.seg_finger[k])].append({
                 "segment": [int(i[k]), int(i2[k])], "xi": float(state.seg_xi[k]), "point": x[k].tolist(),
@@ -162,7 +177,8 @@ def segment_forces(model, state, sys, lam: np.ndarray,
     if not k:
         return np.zeros((0, 2))
     lam_s = lam[sys.m_node:].reshape(k, 2)
-    _, _, _, _, n, t, _ = segment_frames(model, state, u)
+    fr = segment_frames(model, state, u)
+    n, t = fr.n, fr.t
     slip = state.seg_mode == SLIP
     w = n + model.mu * state.seg_sigma[:, None] * t
     return np.where(slip[:, None], lam_s[:, :1] * w, lam_s)
@@ -172,7 +188,8 @@ def segment_residual(model, state) -> float:
     """Largest |h(u, xi) - c_j| (m) of eq. (S1) over the segment contacts."""
     if not state.n_segments:
         return 0.0
-    _, _, _, _, n, _, x = segment_frames(model, state)
+    fr = segment_frames(model, state)
+    n, x = fr.n, fr.x
     h = x - model.radius * n - state.centres[state.seg_finger.astype(np.int64)]
     return float(np.abs(h).max())
 
@@ -182,14 +199,16 @@ def segment_turn(model, state, du: np.ndarray) -> np.ndarray:
     so that dn = turn t and dt = -turn n."""
     if not state.n_segments:
         return np.zeros(0)
-    i, i2, _, L, n, _, _ = segment_frames(model, state)
+    fr = segment_frames(model, state)
+    i, i2, L, n = fr.i, fr.i2, fr.L, fr.n
     return np.sum(n * (du[i2] - du[i]), axis=1) / L
 
 
 def slip_turn_forces(model, state, du: np.ndarray, loc: dict, size: int) -> np.ndarray:
     """The slipping segment contacts' force turn F_n0 turn (t - mu sigma n) (N per unit lam),
     shared by the nodes as in eq. (S2), on the contact dofs (``loc`` maps a node to its place)."""
-    i, i2, _, _, n, t, _ = segment_frames(model, state)
+    fr = segment_frames(model, state)
+    i, i2, n, t = fr.i, fr.i2, fr.n, fr.t
     turn = segment_turn(model, state, du)
     out = np.zeros(size)
     for k in np.flatnonzero(state.seg_mode == SLIP):

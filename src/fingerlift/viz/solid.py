@@ -72,7 +72,8 @@ def draw_state(ax, plan, rep, force_scale, title, legend=True, zoom=None, mesh=T
                     label=name)
     # contact points on segments between nodes: diamonds, coloured by stick or slip
     if st.n_segments:
-        _, _, _, _, seg_n, _, seg_x = segment_frames(model, st)
+        frames = segment_frames(model, st)
+        seg_n, seg_x = frames.n, frames.x
         for slipping, key, name in ((False, "stick", "sticking on a segment"), (True, "slip", "slipping on a segment")):
             k = np.flatnonzero((st.seg_mode == 3) == slipping)
             k = k[shown(seg_x[k])] if len(k) else k

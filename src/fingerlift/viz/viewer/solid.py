@@ -36,7 +36,7 @@ def _segment_points(model, st):
     """Contact points on segments between nodes (k, 2), their forces and whether they slip."""
     if not st.n_segments:
         return np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0, bool)
-    x = segment_frames(model, st)[6]
+    x = segment_frames(model, st).x
     return x, np.asarray(st.seg_force, float), np.asarray(st.seg_mode == 3)
 
 
@@ -44,7 +44,7 @@ def _apex(model, st, P):
     """Per fingertip: the patch's mean contact point and summed inward normal (None without contact)."""
     n = contact_normals(model, st)
     seg_x, _, _ = _segment_points(model, st)
-    seg_n = segment_frames(model, st)[4] if st.n_segments else np.zeros((0, 2))
+    seg_n = segment_frames(model, st).n if st.n_segments else np.zeros((0, 2))
     out = []
     for j in range(2):
         idx, ks = st.nodes_of(j), st.segments_of(j)
