@@ -72,6 +72,16 @@ class TrialRow(NamedTuple):
     min_margin: float | None  # least cone margin along the path (rad), exact
     seconds: float  # wall time of the trial (0 when it repeats trial 0 or was not run, see below): not reproducible
 
+    @classmethod
+    def of(cls, pair: tuple[int, int], trial: int, *, planned: bool, straight: bool, work: float | None,
+           goal, straight_work: float | None, segments: int | None, iterations: int | None,
+           min_margin: float | None, seconds: float) -> "TrialRow":
+        """A row from named values: ``goal`` the four goal coordinates (finger 1 x, y, finger 2 x, y;
+        m) or None (every ``goal_*`` NULL); ``planned`` and ``straight`` stored as 0 or 1."""
+        g = (None,) * 4 if goal is None else tuple(float(v) for v in goal)
+        return cls(pair[0], pair[1], trial, int(planned), int(straight), work, *g, straight_work, segments,
+                   iterations, min_margin, seconds)
+
 
 #: Columns whose values are reproducible (everything but the timing).
 OUTCOME_COLUMNS = TrialRow._fields[:-1]

@@ -182,9 +182,9 @@ class HollowSweeper:
         """The rows of trials not run because the placement is proven unreachable: nothing planned
         (no path exists), the straight squeeze invalid (the certifier tried it first), the goals as
         any trial records them, ``iterations`` NULL and ``seconds`` 0 (no planner ran)."""
-        psi = [float(v) for v in goal.psi]
-        return [TrialRow(pair[0], pair[1], t, 0, 0, goal.work, *psi, straight_goal.work, None, None, None, 0.0)
-                for t in range(trials)]
+        return [TrialRow.of(pair, t, planned=False, straight=False, work=goal.work, goal=goal.psi,
+                            straight_work=straight_goal.work, segments=None, iterations=None, min_margin=None,
+                            seconds=0.0) for t in range(trials)]
 
     def _exact_trials(self, pair, trials: int, space, goals) -> list[TrialRow]:
         """The trials under exact mechanics. The exact plan draws random numbers only when the
@@ -222,10 +222,10 @@ class HollowSweeper:
     def _row(pair, trial, result, margin, seconds) -> TrialRow:
         ok, path = bool(result.feasible), result.path
         straight = result.straight is not None and bool(result.straight.valid)
-        psi = (None,) * 4 if result.goal.psi is None else (float(v) for v in result.goal.psi)
-        return TrialRow(
-            pair[0], pair[1], trial, int(ok), int(straight), result.goal.work, *psi, result.straight_goal.work,
-            len(path.path) - 1 if ok else None, int(path.iterations) if path is not None else 0, margin, seconds)
+        return TrialRow.of(pair, trial, planned=ok, straight=straight, work=result.goal.work, goal=result.goal.psi,
+                           straight_work=result.straight_goal.work, segments=len(path.path) - 1 if ok else None,
+                           iterations=int(path.iterations) if path is not None else 0, min_margin=margin,
+                           seconds=seconds)
 
 
 def solid_min_margin(result) -> float:
@@ -310,11 +310,10 @@ class SolidSweeper:
     def _row(pair, trial, result, seconds) -> TrialRow:
         ok = bool(result.feasible)
         goal = None if result.goal is None or result.goal.phi is None else result.space.basis @ result.goal.phi
-        return TrialRow(
-            pair[0], pair[1], trial, int(ok), int(bool(result.straight["feasible"])), result.work,
-            *((None,) * 4 if goal is None else (float(v) for v in goal)), None,
-            len(result.path) - 1 if ok else None, sum(r["iterations"] for r in result.rounds),
-            solid_min_margin(result) if ok else None, seconds)
+        return TrialRow.of(pair, trial, planned=ok, straight=bool(result.straight["feasible"]), work=result.work,
+                           goal=goal, straight_work=None, segments=len(result.path) - 1 if ok else None,
+                           iterations=sum(r["iterations"] for r in result.rounds),
+                           min_margin=solid_min_margin(result) if ok else None, seconds=seconds)
 
 
 def sweeper_class(kind: str):
