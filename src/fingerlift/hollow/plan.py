@@ -11,7 +11,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..planning.postprocess import minimum_turns, sequential_drop
 from ..planning.seeding import make_rng, seed_json
 from ..scenario import Scenario
 from .cspace import HollowCSpace
@@ -19,7 +18,7 @@ from .exact import nonlinear_report
 from .exact_plan import plan_exact
 from .goal import Goal, least_work_goal, straight_squeeze_goal
 from .motion import SegmentCheck, check_segment
-from .planner import PathResult, plan_path
+from .planner import PathResult, finish_path, plan_path
 from .replay import Replay, replay, replay_table
 
 
@@ -259,11 +258,9 @@ def _certify_after_rrt(scenario: Scenario, space, goal: Goal, failed: PathResult
     verdict = certify(space, goal, scenario=scenario.to_dict())
     if verdict.verdict != "reachable":
         return failed, verdict
-    states = verdict.path
-    valid = lambda a, b: check_segment(space, a, b).valid
-    seq = sequential_drop(states, valid)
-    chosen = minimum_turns(states, valid) if scenario.spec.planner.postprocess == "min-turn" else seq
-    return PathResult(True, states, states[chosen], states[seq], failed.iterations, failed.segment_tests,
+    valid = lambda a, b: check_segment(space, a, b).valid  # noqa: E731
+    states, path, seq = finish_path(verdict.path, goal.psi, None, valid, scenario.spec.planner.postprocess)
+    return PathResult(True, states, path, seq, failed.iterations, failed.segment_tests,
                       failed.tree_size, failed.tree, failed.parents), verdict
 
 

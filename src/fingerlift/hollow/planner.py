@@ -467,19 +467,23 @@ def plan_path(space: HollowCSpace, goal_psi: np.ndarray, options, rng: np.random
                       tree @ U.T, res.parents)
 
 
-def finish_path(qs: np.ndarray, goal_psi: np.ndarray, U: np.ndarray, valid: SegmentTest,
+def finish_path(qs: np.ndarray, goal_psi: np.ndarray, U: np.ndarray | None, valid: SegmentTest,
                 postprocess: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The post-processing tail of every backend: turn removal (Section III-D) and Psi coordinates.
+    """The post-processing tail of every path, the backends' and the certifier's witnesses:
+    turn removal (Section III-D) and Psi coordinates.
 
     Parameters
     ----------
     qs : (k, 3) ndarray
-        The planner's path in planning coordinates, rest first and the goal last.
+        The path in planning coordinates (or, with ``U`` None, (k, 4) in Psi), rest first and
+        the goal last.
     goal_psi : (4,) ndarray
         The goal Psi* (m); the path's end points are set to exactly 0 and Psi* (not their
         round trip through q).
+    U : (4, 3) ndarray or None
+        Psi = U q; None when ``qs`` is in Psi already.
     valid : SegmentTest
-        The exact segment test in planning coordinates.
+        The exact segment test in the coordinates of ``qs``.
     postprocess : str
         ``"min-turn"`` (:func:`~fingerlift.planning.postprocess.minimum_turns`) or ``"sequential"``
         (the paper's :func:`~fingerlift.planning.postprocess.sequential_drop`).
@@ -491,7 +495,7 @@ def finish_path(qs: np.ndarray, goal_psi: np.ndarray, U: np.ndarray, valid: Segm
     """
     seq = sequential_drop(qs, valid)
     chosen = minimum_turns(qs, valid) if postprocess == "min-turn" else seq
-    rrt_path = qs @ U.T
+    rrt_path = qs @ U.T if U is not None else np.array(qs, float)
     rrt_path[0] = 0.0
     rrt_path[-1] = goal_psi
     return rrt_path, rrt_path[chosen], rrt_path[seq]
