@@ -570,14 +570,6 @@ RATE_ITERATIONS = 200
 RATE_TOL = 1e-12
 
 
-def solve_rates(model: BoundaryModel, state: ContactState, cdot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Rates (du/dlam, dF/dlam), each (nb, 2), of the equilibrium with fixed modes when the
-    centres move at ``cdot`` (2, 2) per unit lam; dF holds the node contacts' forces (the
-    segment contacts' are in :func:`state_rates`)."""
-    r = state_rates(model, state, cdot)
-    return r.du, r.dF
-
-
 # -- the start: fingertips touching the resting object ------------------------------------
 def outward_normals(points: np.ndarray) -> np.ndarray:
     """Outward unit normals (k, 2) of a counter-clockwise closed polyline at its nodes,
