@@ -1,7 +1,11 @@
-"""Quasi-static frictional contact of a solid with two rounded fingertips and the table.
+"""Quasi-static frictional contact of a solid with two rounded fingertips and the table: the
+boundary model, the contact state, and the equilibrium for fixed contact modes.
 
 Section IV-A of the paper computes "the contact configuration at both fingers using the
-event driven algorithm" for any finger motion. This module is that algorithm.
+event driven algorithm" for any finger motion. That algorithm, which switches the modes along
+a motion, is :mod:`fingerlift.solid.events`; this module solves one state and its rates for
+given modes, with the node contacts here and the contact points between nodes in
+:mod:`fingerlift.solid.segments`.
 
 The object is the plane-stress mesh of :mod:`fingerlift.fem.solid`, condensed once onto its
 ``nb`` boundary nodes (one sparse factorization, :class:`~fingerlift.fem.mechanics.Condensation`):
