@@ -628,13 +628,20 @@ class Scenario:
     # -- the object ---------------------------------------------------------------
     @cached_property
     def _object(self):
+        o, m = self.spec.object, self.spec.material
         if self.kind == "hollow":
             from .fem.ring import RingObject
 
-            return RingObject.from_scenario(self)
+            return RingObject(np.asarray(self.outline, float), m.young, m.density, o.wall, o.depth)
         from .fem.solid import SolidObject
 
-        return SolidObject.from_scenario(self)
+        grading = getattr(self, "grading", None)
+        max_area, size = o.max_area, None
+        if grading is not None:
+            size = grading.spacing_at
+            if max_area is None:
+                max_area = float(np.sqrt(3.0) / 4.0 * grading.coarse**2)  # the coarse spacing's
+        return SolidObject.from_outline(self.outline, m.young, m.poisson, m.density, o.depth, max_area, size)
 
     def build_object(self):
         """The FEM object: a :class:`~fingerlift.fem.ring.RingObject` or a :class:`~fingerlift.fem.solid.SolidObject`."""

@@ -47,11 +47,6 @@ class RingObject:
 
     kind = "hollow"
 
-    @classmethod
-    def from_scenario(cls, scenario) -> "RingObject":
-        o, m = scenario.spec.object, scenario.spec.material
-        return cls(np.asarray(scenario.outline, float), m.young, m.density, o.wall, o.depth)
-
     # -- geometry -----------------------------------------------------------------
     @property
     def n(self) -> int:

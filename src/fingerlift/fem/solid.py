@@ -355,17 +355,6 @@ class SolidObject:
         nodes, tris = mesh_outline(outline, max_area, size)
         return cls(nodes, tris, len(outline), float(young), float(poisson), float(density), float(depth))
 
-    @classmethod
-    def from_scenario(cls, scenario) -> "SolidObject":
-        o, m = scenario.spec.object, scenario.spec.material
-        grading = getattr(scenario, "grading", None)
-        max_area, size = o.max_area, None
-        if grading is not None:
-            size = grading.spacing_at
-            if max_area is None:
-                max_area = float(np.sqrt(3.0) / 4.0 * grading.coarse**2)  # the coarse spacing's
-        return cls.from_outline(scenario.outline, m.young, m.poisson, m.density, o.depth, max_area, size)
-
     # -- geometry -----------------------------------------------------------------
     @property
     def n(self) -> int:
