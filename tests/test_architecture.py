@@ -1,5 +1,6 @@
 """The package's structure: no import circle, no upward import between the layers of
-docs/architecture.md, no private name imported from another module, hollow/ and solid/ apart."""
+docs/architecture.md, no private name imported from another module, hollow/ and solid/ apart,
+and no module below the scenario's layer reading a scenario's ``.spec`` (values are handed down)."""
 
 from __future__ import annotations
 
@@ -122,6 +123,29 @@ def test_no_import_circle():
 @pytest.mark.parametrize("checker", [m for m in MODULES if top(m) == "certcheck"])
 def test_the_certificate_checker_shares_no_code(checker):
     assert not GRAPH[checker], f"{checker} must import nothing of fingerlift: {GRAPH[checker]}"
+
+
+def spec_reads(path: Path) -> list[int]:
+    """Lines of ``path`` that read an attribute named ``spec`` (``scenario.spec``, ``x.spec.grasp``)."""
+    return sorted({node.lineno for node in ast.walk(ast.parse(path.read_text()))
+                   if isinstance(node, ast.Attribute) and node.attr == "spec"})
+
+
+def test_nothing_below_the_scenario_reads_its_spec():
+    """Modules below the scenario's layer (fem, geometry, ...) are handed values (Grasp, Placement,
+    numbers), never a scenario to read ``.spec`` from: the import test cannot see such a read."""
+    table = layers()
+    bad = [f"{m}:{line} reads .spec" for m, p in MODULES.items() if m != "fingerlift"
+           and table[top(m)] < table["scenario"] for line in spec_reads(p)]
+    assert not bad, "\n".join(bad)
+
+
+def test_the_spec_rule_sees_a_planted_read(tmp_path):
+    """The rule can fail: a ``.spec`` read, even behind a getattr-free chain, is found."""
+    planted = tmp_path / "x.py"
+    planted.write_text("def of(scenario):\n    return scenario.spec.material.young\n")
+    assert spec_reads(planted) == [2]
+    assert layers()["fem"] < layers()["scenario"]
 
 
 def test_the_walker_sees_a_planted_upward_import(tmp_path):

@@ -17,6 +17,7 @@ from __future__ import annotations
 import difflib
 import math
 import tomllib
+from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 from typing import Annotated, Literal
@@ -251,6 +252,42 @@ def _first_error(exc: ValidationError, source: str | None) -> ScenarioError:
     return ScenarioError(message, key=key, source=source)
 
 
+@dataclass(frozen=True)
+class Grasp:
+    """The grasp's values that the mechanics and the planners below a scenario are handed
+    (:attr:`Scenario.grasp`): the one door by which mu and kappa enter.
+
+    Attributes
+    ----------
+    mu : float
+        Friction coefficient between fingers and object.
+    kappa : float
+        Safety factor on the friction cone, 0 < kappa <= 1 (forces within atan(kappa mu) of the normal).
+    finger_radius : float or None
+        Solid objects: the fingertip radius R (m); None for hollow ones.
+    """
+
+    mu: float
+    kappa: float
+    finger_radius: float | None = None
+
+
+@dataclass(frozen=True)
+class Placement:
+    """Where a placement touches its object (:attr:`Scenario.placement`): node indices into the outline.
+
+    Attributes
+    ----------
+    fingers : (int, int)
+        The two finger contacts, in scenario order.
+    supports : (int, int) or None
+        Hollow objects: the two table supports; None for solids (they find their table contacts).
+    """
+
+    fingers: tuple[int, int]
+    supports: tuple[int, int] | None = None
+
+
 class Scenario:
     """A validated scenario: the object placed on the table and the grasp.
 
@@ -318,6 +355,18 @@ class Scenario:
     @property
     def kind(self) -> str:
         return self.spec.object.kind
+
+    @property
+    def grasp(self) -> Grasp:
+        """The ``[grasp]`` values handed down (mu, kappa, fingertip radius)."""
+        g = self.spec.grasp
+        return Grasp(g.mu, g.kappa, getattr(g, "finger_radius", None))
+
+    @property
+    def placement(self) -> Placement:
+        """The finger and support nodes handed down."""
+        supports = getattr(self, "support_nodes", None)
+        return Placement(tuple(self.finger_nodes), None if supports is None else tuple(supports))
 
     def _error(self, message: str, key: str) -> ScenarioError:
         return ScenarioError(message, key=key, source=self.source)

@@ -297,11 +297,15 @@ class HollowCSpace:
         )
 
     @classmethod
+    def placed(cls, obj, placement, grasp, prepared: "PreparedRing | None" = None) -> "HollowCSpace":
+        """The space of ``obj`` at a :class:`~fingerlift.scenario.Placement` (fingers, supports) under a
+        :class:`~fingerlift.scenario.Grasp` (mu, kappa): the values handed down, for :meth:`build`."""
+        return cls.build(obj, placement.fingers, placement.supports, grasp.mu, grasp.kappa, prepared=prepared)
+
+    @classmethod
     def of(cls, scenario, prepared: "PreparedRing | None" = None) -> "HollowCSpace":
         """The space of a hollow scenario's placement (its ring, fingers, supports, mu and kappa)."""
-        g = scenario.spec.grasp
-        return cls.build(scenario.build_object(), scenario.finger_nodes, scenario.support_nodes, g.mu, g.kappa,
-                         prepared=prepared)
+        return cls.placed(scenario.build_object(), scenario.placement, scenario.grasp, prepared)
 
     # -- blocks -------------------------------------------------------------------
     @cached_property

@@ -129,7 +129,7 @@ class SolidPlan:
     def to_json(self) -> dict:
         """The plan in the interfaces spec's solid ``plan.json`` format, plus extra fields."""
         sp_ = self.space
-        g = self.scenario.spec.grasp
+        g = self.scenario.grasp
         lst = lambda a: np.asarray(a, float).tolist()  # noqa: E731
         out = {
             "kind": "solid",

@@ -63,14 +63,14 @@ class SolidSpace:
         condensation (for the scenario's mu and fingertip radius) and the resting state."""
         from ..fem.rest import solid_rest
 
-        g = scenario.spec.grasp
+        g = scenario.grasp
         obj = scenario.build_object()
         return obj, BoundaryModel.of(obj, g.mu, g.finger_radius), solid_rest(obj)
 
     @classmethod
     def of(cls, scenario, parts: tuple | None = None) -> "SolidSpace":
         """Build the space of the scenario's placement, reusing :meth:`object_parts` if given."""
-        g = scenario.spec.grasp
+        g = scenario.grasp
         obj, model, rest = parts if parts is not None else cls.object_parts(scenario)
         start = touching_state(model, rest, scenario.finger_nodes)
         q1, q2 = start.centres

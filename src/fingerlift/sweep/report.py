@@ -305,7 +305,7 @@ def summary_markdown(data: SweepData) -> str:
         ("median relative work saved", fmt(float(np.median(share)) * 100 if len(share) else None, " %")),
         (f"placements planned in 0 / {T} of {T} trials", f"{counts[0]} / {counts[T]}"),
     ]
-    head = (f"# Sweep of `{sc.name}`\n\nseed {sc.seed}, mu {sc.spec.grasp.mu}, kappa {sc.spec.grasp.kappa}, "
+    head = (f"# Sweep of `{sc.name}`\n\nseed {sc.seed}, mu {sc.grasp.mu}, kappa {sc.grasp.kappa}, "
             f"{T} trials per placement, planner budget {sc.spec.planner.max_iterations} iterations, "
             f"fingerlift {data.meta.get('fingerlift_version')}\n\n")
     table = "| quantity | value |\n|---|---|\n" + "".join(f"| {k} | {v} |\n" for k, v in rows)

@@ -25,7 +25,7 @@ from ..hollow.cspace import HollowCSpace, PreparedRing
 from ..hollow.goal import least_work_goal, straight_squeeze_goal
 from ..hollow.margins import path_min_margin, start_is_isolated
 from ..plan import plan
-from ..scenario import Scenario
+from ..scenario import Placement, Scenario
 from .placements import placement_scenario, table_exclusion, trial_seed
 from .rows import BatchResult, Exclusion, SweepTask, TrialRow, VerdictRow
 
@@ -118,8 +118,8 @@ class HollowSweeper:
         last = getattr(self, "_last", None)
         if last is not None and last[0] == pair:
             return last[1]
-        g = self.scenario.spec.grasp
-        space = HollowCSpace.build(self.obj, pair, self.scenario.support_nodes, g.mu, g.kappa, prepared=self.prepared)
+        at = Placement(tuple(pair), self.scenario.placement.supports)
+        space = HollowCSpace.placed(self.obj, at, self.scenario.grasp, prepared=self.prepared)
         self._last = (pair, (space, least_work_goal(space), straight_squeeze_goal(space)))
         return self._last[1]
 

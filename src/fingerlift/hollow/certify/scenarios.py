@@ -45,8 +45,7 @@ def certify_scenario(scenario, options: CertifyOptions | None = None, table: str
         return Verdict(UNKNOWN, why, box=(options or CertifyOptions()).box), None, None
     from ..cspace import HollowCSpace
 
-    g = scenario.spec.grasp
-    space = HollowCSpace.build(scenario.build_object(), scenario.finger_nodes, scenario.support_nodes, g.mu, g.kappa)
+    space = HollowCSpace.of(scenario)
     goal = least_work_goal(space)
     return certify(space, goal, options, scenario.to_dict(), table), space, goal
 

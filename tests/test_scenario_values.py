@@ -1,0 +1,30 @@
+"""The values a scenario hands down (fingerlift.scenario.Grasp, Placement): mu, kappa, the fingertip
+radius, the finger and support nodes enter the mechanics and the planners by this one door."""
+
+from __future__ import annotations
+
+import numpy as np
+from conftest import hollow_dict
+
+import fingerlift as fl
+from fingerlift.hollow.cspace import HollowCSpace
+from fingerlift.scenario import Grasp, Placement
+
+
+def test_grasp_and_placement_carry_the_scenario_values():
+    sc = fl.Scenario.from_dict(hollow_dict(grasp={"mu": 0.6, "kappa": 0.7}))
+    assert sc.grasp == Grasp(0.6, 0.7, None)
+    assert sc.placement == Placement(tuple(sc.finger_nodes), tuple(sc.support_nodes))
+    assert len(set(sc.placement.fingers) | set(sc.placement.supports)) == 4
+
+
+def test_the_space_takes_mu_and_kappa_from_the_grasp_value():
+    """A changed mu reaches the C-space through Scenario.grasp, and a space built from the values
+    (HollowCSpace.placed) is the scenario's (HollowCSpace.of) to the bit."""
+    sc = fl.Scenario.from_dict(hollow_dict())
+    low = sc.replace(grasp={"mu": 0.3})
+    a, b = HollowCSpace.of(sc), HollowCSpace.of(low)
+    assert (a.mu, a.kappa) == (0.8, 0.9) and (b.mu, b.kappa) == (0.3, 0.9)
+    c = HollowCSpace.placed(sc.build_object(), sc.placement, Grasp(0.3, 0.9))
+    assert np.array_equal(c.C, b.C) and np.array_equal(c.quadratic_forms[0], b.quadratic_forms[0])
+    assert not np.array_equal(a.quadratic_forms[0], b.quadratic_forms[0])  # mu enters the cone constraints
