@@ -148,6 +148,43 @@ def test_the_spec_rule_sees_a_planted_read(tmp_path):
     assert layers()["fem"] < layers()["scenario"]
 
 
+#: Modules that still ask which kind a scenario is outside the registry (plan.KINDS): the engines'
+#: export and replay (their scene differs per kind) and the kinds' own packages and the scenario,
+#: which define what a kind is.
+KIND_SWITCH_ALLOWED = ("fingerlift.plan", "fingerlift.scenario", "fingerlift.engines", "fingerlift.hollow.plan",
+                       "fingerlift.solid", "fingerlift.fem", "fingerlift.viz")
+OBJECT_KINDS = {"hollow", "solid", "solid3d"}
+
+
+def kind_switches(path: Path) -> list[int]:
+    """Lines comparing something named ``kind`` (``scenario.kind``, ``kind``) with an object kind's
+    name (``==``, ``!=``, ``in``, ``not in``)."""
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if not isinstance(node, ast.Compare):
+            continue
+        sides = [node.left, *node.comparators]
+        named = any((isinstance(s, ast.Attribute) and s.attr == "kind") or (isinstance(s, ast.Name) and s.id == "kind")
+                    for s in sides)
+        strings = {c.value for s in sides for c in ast.walk(s) if isinstance(c, ast.Constant) and isinstance(c.value, str)}
+        if named and strings & OBJECT_KINDS:
+            out.add(node.lineno)
+    return sorted(out)
+
+
+def test_the_kind_is_switched_only_in_the_registry():
+    """sweep/, the certifier, output and the CLI ask plan.KINDS, never ``kind == "hollow"``."""
+    bad = [f"{m}:{line} switches on the object kind" for m, p in MODULES.items()
+           if not any(m == a or m.startswith(a + ".") for a in KIND_SWITCH_ALLOWED) for line in kind_switches(p)]
+    assert not bad, "\n".join(bad)
+
+
+def test_the_kind_rule_sees_a_planted_switch(tmp_path):
+    planted = tmp_path / "x.py"
+    planted.write_text("def f(sc):\n    if sc.kind == 'solid':\n        return 1\n    return kind in ('hollow',)\n")
+    assert kind_switches(planted) == [2, 4]
+
+
 def test_the_walker_sees_a_planted_upward_import(tmp_path):
     """The checks can fail: a lower module importing a higher one is reported."""
     table = layers()

@@ -88,10 +88,11 @@ def _rest_warning(sc) -> None:
 
 def _solid_is_linear(sc) -> None:
     """Say so when ``[mechanics] model = "nonlinear"`` is set on a solid: it is planned linear."""
-    if sc.kind == "solid" and sc.spec.mechanics.model == "nonlinear":
-        typer.echo('fingerlift: warning: [mechanics] model = "nonlinear" plans rings only; this solid is planned '
-                   "under linear mechanics (and its plan checked under exact mechanics: plan.json's nonlinear)",
-                   err=True)
+    from .plan import KINDS
+
+    note = KINDS[sc.kind].linear_note
+    if note is not None and sc.spec.mechanics.model == "nonlinear":
+        typer.echo(f"fingerlift: warning: {note}", err=True)
 
 
 @app.command()
@@ -105,6 +106,7 @@ def plan(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scenario
     """Plan, replay, and write DIR/plan.json and the figures."""
     from .scenario import load_scenario
     from .output import plan_and_write
+    from .plan import KINDS
     from .planning.trust import trust_warning
 
     sc = load_scenario(scenario)
@@ -121,7 +123,7 @@ def plan(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scenario
         typer.echo(f"no plan: {data['reason']}; wrote {out / 'plan.json'}")
     nonlinear = data.get("nonlinear") or {}
     # one line: what fails under exact mechanics (solids are planned linear: no advice to plan them exactly)
-    warning = nonlinear.get("warning") or trust_warning(nonlinear, exact_planning=sc.kind == "hollow")
+    warning = nonlinear.get("warning") or trust_warning(nonlinear, exact_planning=KINDS[sc.kind].exact_planning)
     if warning and (data["feasible"] or not nonlinear.get("rest_stable", True)):
         typer.echo(warning, err=True)
     if not data["feasible"]:
@@ -196,8 +198,9 @@ def certify(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scena
             max_cells: int = typer.Option(200_000, "--max-cells", help="budget: cells"),
             max_seconds: float = typer.Option(20.0, "--max-seconds", help="budget: seconds")):
     """Decide whether the placement's goal is reachable; write the certificate (exit 0 decided, 1 unknown)."""
-    from .hollow.certify import CertifyOptions, certify_scenario
+    from .hollow.certify import CertifyOptions
     from .output import write_outcome
+    from .plan import KINDS
     from .scenario import load_scenario
 
     sc = load_scenario(scenario)
@@ -208,7 +211,8 @@ def certify(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scena
         raise ScenarioError(f"must be > 1: the box's half-width is in units of |q_goal|, so a box of {box!r} "
                             "does not contain the goal", key="--box")
     _rest_warning(sc)
-    verdict, _, _ = certify_scenario(sc, CertifyOptions(box=box, max_cells=max_cells, max_seconds=max_seconds))
+    verdict, _, _ = KINDS[sc.kind].certify_scenario(sc, CertifyOptions(box=box, max_cells=max_cells,
+                                                                       max_seconds=max_seconds))
     files = write_outcome(verdict, out)
     typer.echo(f"{verdict.verdict}: {verdict.reason}; wrote {', '.join(str(f) for f in files)}")
     if verdict.verdict == "unknown":

@@ -1,9 +1,10 @@
-"""The one dispatch on the object kind: plan, draw and show any scenario.
+"""The one dispatch on the object kind: plan, draw, show, sweep and certify any scenario.
 
 Each kind of object (``[object] kind`` in the scenario) has a pipeline of its own,
 :mod:`fingerlift.hollow` for rings and :mod:`fingerlift.solid` for solids, registered here in
-:data:`KINDS`; a new kind plugs in with one more entry. Their results share one small interface,
-:class:`Plan`.
+:data:`KINDS`; a new kind plugs in with one more entry, and nothing outside this module asks
+which kind a scenario is (``tests/test_architecture.py``). Their results share one small
+interface, :class:`Plan`.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import numpy as np
 
 from .errors import ScenarioError
 from .fem.rest3d import Resting3D
+from .hollow.certify import UNKNOWN, CertifyOptions, Verdict, certify_scenario
 from .hollow.cspace import HollowCSpace
 from .hollow.exact import rest_check
 from .hollow.plan import plan_hollow
@@ -71,15 +73,60 @@ class ObjectKind:
     rest_check : callable or None
         ``rest_check(scenario, space) -> dict``: more about the resting state for the summary of
         ``fingerlift show`` (hollow: the rest under exact mechanics, with a ``warning``).
+    sweeper : str or None
+        ``"module:Class"`` of its sweep backend (:mod:`fingerlift.sweep.sweepers`: built once per
+        process from a scenario, it answers ``placement(pair, trials) -> (trial rows, exclusion)``
+        and ``verdict``), imported when first used; None: the kind is not swept.
+    certify : callable
+        ``certify(scenario, options=None, table=None) -> (Verdict, space, goal)``: the certifier of
+        ``fingerlift certify`` (:func:`~fingerlift.hollow.certify.certify_scenario`), or one that says
+        why the kind is not certifiable (an ``unknown`` Verdict, space and goal None).
+    straight_goal : bool
+        Its plans have a straight-squeeze goal to compare the planned goal's work with (a sweep
+        report's work-saved figure).
+    exact_column : bool
+        A linear sweep may add the exact-mechanics column (:mod:`fingerlift.sweep.exact_column`).
+    exact_planning : bool
+        ``[mechanics] model = "nonlinear"`` plans it under exact mechanics (the trust warning
+        then advises that option).
+    linear_note : str or None
+        Said when ``[mechanics] model = "nonlinear"`` is set on a kind planned linear anyway.
     """
 
     plan: Callable
     space: Callable
     viz: str
     rest_check: Callable | None = None
+    sweeper: str | None = None
+    certify: Callable | None = None
+    straight_goal: bool = False
+    exact_column: bool = False
+    exact_planning: bool = False
+    linear_note: str | None = None
 
     def figures_module(self):
         return importlib.import_module(self.viz)
+
+    def sweeper_class(self):
+        """The sweep backend's class, or None when the kind is not swept."""
+        if self.sweeper is None:
+            return None
+        module, name = self.sweeper.split(":")
+        return getattr(importlib.import_module(module), name)
+
+    def certify_scenario(self, scenario, options: CertifyOptions | None = None, table: str | None = None):
+        """(Verdict, space, goal) of the kind's certifier (:attr:`certify`)."""
+        return (self.certify or not_certifiable("this kind's"))(scenario, options, table)
+
+
+def not_certifiable(what: str) -> Callable:
+    """The ``certify`` of a kind without a certifier: ``unknown``, saying why (``what``: whose C-space)."""
+    def certify(scenario, options: CertifyOptions | None = None, table: str | None = None):
+        reason = (f"not certifiable: {what} C-space comes from a contact solve per state, with no closed-form "
+                  "bounds on a cell")
+        return Verdict(UNKNOWN, reason, box=(options or CertifyOptions()).box), None, None
+
+    return certify
 
 
 def plan_solid3d(scenario, **options):
@@ -90,9 +137,15 @@ def plan_solid3d(scenario, **options):
 
 #: object kind -> its pipeline
 KINDS: dict[str, ObjectKind] = {
-    "hollow": ObjectKind(plan_hollow, HollowCSpace.of, "fingerlift.viz.hollow", rest_check),
-    "solid": ObjectKind(plan_solid, SolidSpace.of, "fingerlift.viz.solid"),
-    "solid3d": ObjectKind(plan_solid3d, lambda scenario: Resting3D.of(scenario.build_object()), "fingerlift.viz.solid3d"),
+    "hollow": ObjectKind(plan_hollow, HollowCSpace.of, "fingerlift.viz.hollow", rest_check,
+                         sweeper="fingerlift.sweep.sweepers:HollowSweeper", certify=certify_scenario,
+                         straight_goal=True, exact_column=True, exact_planning=True),
+    "solid": ObjectKind(plan_solid, SolidSpace.of, "fingerlift.viz.solid",
+                        sweeper="fingerlift.sweep.sweepers:SolidSweeper", certify=not_certifiable("a solid's"),
+                        linear_note='[mechanics] model = "nonlinear" plans rings only; this solid is planned '
+                        "under linear mechanics (and its plan checked under exact mechanics: plan.json's nonlinear)"),
+    "solid3d": ObjectKind(plan_solid3d, lambda scenario: Resting3D.of(scenario.build_object()), "fingerlift.viz.solid3d",
+                          certify=not_certifiable("a 3-D object's")),
 }
 
 

@@ -34,6 +34,7 @@ from fingerlift.hollow.goal import least_work_goal
 from fingerlift.hollow.motion import check_segment, segments_valid
 from fingerlift.hollow.planner import plan_path
 from fingerlift.output import write_outcome
+from fingerlift.plan import KINDS
 
 # a budget of cells, not seconds: the verdicts the tests expect must not depend on the machine's load
 FAST = CertifyOptions(max_seconds=np.inf, max_cells=30_000)
@@ -294,7 +295,8 @@ def test_not_certifiable_models():
     v, space, _ = certify_scenario(sc)
     assert v.verdict == UNKNOWN and "not certifiable" in v.reason and space is None
     solid = fl.load_scenario(EXAMPLES / "ellipse_solid.toml")
-    assert "not certifiable" in not_certifiable_reason(solid)
+    v, space, _ = KINDS["solid"].certify_scenario(solid)  # a kind without a certifier says why
+    assert v.verdict == UNKNOWN and "not certifiable: a solid's C-space" in v.reason and space is None
     assert not_certifiable_reason(fl.Scenario.from_dict(hollow_dict())) is None
 
 

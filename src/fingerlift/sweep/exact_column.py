@@ -23,7 +23,7 @@ from concurrent.futures import ProcessPoolExecutor
 from functools import lru_cache
 
 from ..errors import ScenarioError
-from ..plan import plan
+from ..plan import KINDS, plan
 from ..scenario import Scenario
 from .placements import trial_seed
 from .sweepers import HollowSweeper
@@ -34,7 +34,7 @@ COLUMN = "exact_ok"
 
 def check_exact_column_scenario(scenario: Scenario) -> None:
     """Refuse (ScenarioError naming ``--exact-check``) what the column does not apply to."""
-    if scenario.kind != "hollow":
+    if not KINDS[scenario.kind].exact_column:
         raise ScenarioError("the exact-mechanics column is for hollow objects (a solid's check costs more than "
                             "its plan)", key="--exact-check")
     if scenario.spec.mechanics.model != "linear":

@@ -33,6 +33,7 @@ import numpy as np
 from matplotlib.colors import BoundaryNorm, ListedColormap, to_hex
 from matplotlib.patches import Patch
 
+from ..plan import KINDS
 from ..scenario import Scenario
 from ..viz.common import MM
 from ..viz.viewer import write_sweep_viewer
@@ -255,7 +256,7 @@ def plot_work_saved(data: SweepData, path: Path) -> Path:
     saved, share = work_saved(data)
     only = sum(s.by_planning and not s.by_straight for s in data.stats)
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 4.6))
-    if data.scenario.kind == "solid":
+    if not KINDS[data.scenario.kind].straight_goal:
         for a in (ax, ax2):
             a.annotate("not available for solids:\nno straight-squeeze goal to compare with", (0.5, 0.5),
                        xycoords="axes fraction", ha="center")

@@ -319,9 +319,12 @@ class SolidSweeper:
 def sweeper_class(kind: str):
     """The sweep backend of an object kind: built once per process from a scenario, it answers
     ``placement(pair, trials) -> (rows, exclusion)``."""
-    if kind not in ("hollow", "solid"):
+    from ..plan import KINDS
+
+    cls = KINDS[kind].sweeper_class() if kind in KINDS else None
+    if cls is None:
         raise ScenarioError(f"sweeps of kind = {kind!r} are not available yet", key="object.kind")
-    return {"hollow": HollowSweeper, "solid": SolidSweeper}[kind]
+    return cls
 
 
 #: Failures of the numerics of one placement, recorded as its ``error`` exclusion (programming

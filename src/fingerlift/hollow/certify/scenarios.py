@@ -9,21 +9,15 @@ from .search import Certifier, CertifyOptions, certify
 
 
 def not_certifiable_reason(scenario, table: str = "supports") -> str | None:
-    """Why a scenario's placement cannot be certified, or None when it can.
+    """Why a hollow scenario's placement cannot be certified, or None when it can.
 
     Only hollow (2-D ring) objects under the linear model have a C-space cut by quadratics (the
-    factorized eqs. 17-18 and eq. 19) that cells can bound rigorously. A solid's contact set
-    changes with the state (Section IV: the C-space is only estimated, per state, by an event
-    driven contact solve), a 3-D object's contact is a solid's, and the geometrically exact
+    factorized eqs. 17-18 and eq. 19) that cells can bound rigorously; the geometrically exact
     (nonlinear) model's forces are the solution of a nonlinear equilibrium, not polynomials of
-    Psi: none has closed-form bounds on a cell. ``table`` is the table model handed down
-    (:data:`TABLE_MODELS`); any other is refused.
+    Psi, with no closed-form bounds on a cell. (A solid's contact set changes with the state,
+    Section IV: other kinds have no certifier, :data:`fingerlift.plan.KINDS` says why.)
+    ``table`` is the table model handed down (:data:`TABLE_MODELS`); any other is refused.
     """
-    kind = scenario.kind
-    if kind != "hollow":
-        what = "a 3-D object's" if "3d" in str(kind) else "a solid's"
-        return (f"not certifiable: {what} C-space comes from a contact solve per state, with no closed-form "
-                "bounds on a cell")
     model = getattr(getattr(scenario.spec, "mechanics", None), "model", "linear")
     if model != "linear":
         return (f"not certifiable: under the {model} model the forces solve a nonlinear equilibrium and are not "
