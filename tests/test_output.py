@@ -125,3 +125,28 @@ def test_a_full_disk_names_the_output_folder(tmp_path):
         with RunFolder(out, "test"):
             raise OSError(errno.ENOSPC, "No space left on device")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_certify_writes_through_the_run_folder(tmp_path, capsys):
+    """``fingerlift certify --out`` goes through the output machinery: a folder holding a foreign
+    file is refused with exit 2 and left untouched; a second run replaces the first run's files;
+    the scenario file inside the folder is never deleted."""
+    from conftest import EXAMPLES
+
+    notes = tmp_path / "notes"
+    notes.mkdir()
+    (notes / "summary.json").write_text("{}\n")
+    (notes / "thesis.tex").write_text("precious\n")
+    before = snapshot(notes)
+    sc = str(EXAMPLES / "ellipse_hollow.toml")
+    assert main(["certify", sc, "--out", str(notes)]) == 2
+    assert snapshot(notes) == before
+    out = tmp_path / "cert"
+    out.mkdir()
+    own = out / "my.toml"
+    own.write_text((EXAMPLES / "ellipse_hollow.toml").read_text())
+    for _ in range(2):
+        assert main(["certify", str(own), "--out", str(out)]) == 0
+        assert json.loads((out / "summary.json").read_text())["verdict"] == "reachable"
+        assert read_manifest(out) >= {"summary.json"} and own.read_text()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cert", "notes"]

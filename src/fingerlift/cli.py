@@ -196,11 +196,12 @@ def certify(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scena
             out: Path = typer.Option(..., "--out", help="output directory for certificate.json and summary.json"),
             box: float = typer.Option(3.0, help="half-width of the first box, in |q_goal| (it grows where needed)"),
             max_cells: int = typer.Option(200_000, "--max-cells", help="budget: cells"),
-            max_seconds: float = typer.Option(20.0, "--max-seconds", help="budget: seconds")):
+            max_seconds: float = typer.Option(20.0, "--max-seconds", help="budget: seconds"),
+            force: bool = typer.Option(False, "--force", help="write into a folder that holds files no fingerlift run wrote "
+                                       "(they are kept; a file with the name of one this run writes is replaced)")):
     """Decide whether the placement's goal is reachable; write the certificate (exit 0 decided, 1 unknown)."""
     from .hollow.certify import CertifyOptions
-    from .output import write_outcome
-    from .plan import KINDS
+    from .output import certify_and_write
     from .scenario import load_scenario
 
     sc = load_scenario(scenario)
@@ -211,9 +212,8 @@ def certify(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scena
         raise ScenarioError(f"must be > 1: the box's half-width is in units of |q_goal|, so a box of {box!r} "
                             "does not contain the goal", key="--box")
     _rest_warning(sc)
-    verdict, _, _ = KINDS[sc.kind].certify_scenario(sc, CertifyOptions(box=box, max_cells=max_cells,
-                                                                       max_seconds=max_seconds))
-    files = write_outcome(verdict, out)
+    options = CertifyOptions(box=box, max_cells=max_cells, max_seconds=max_seconds)
+    verdict, files = certify_and_write(sc, out, options, force=force, inputs=[scenario])
     typer.echo(f"{verdict.verdict}: {verdict.reason}; wrote {', '.join(str(f) for f in files)}")
     if verdict.verdict == "unknown":
         raise typer.Exit(EXIT_NO_PLAN)

@@ -336,6 +336,21 @@ def plan_and_write(scenario, out_dir: Path, seed=None, figures: bool = True, pro
     return result
 
 
+def certify_and_write(scenario, out_dir: Path, options=None, force: bool = False, inputs=()):
+    """Certify the scenario's placement with its kind's certifier (:data:`fingerlift.plan.KINDS`) and
+    write :func:`write_outcome`'s files into ``out_dir``, which receives this run's files only
+    (:class:`RunFolder`; ``force`` and ``inputs`` as there). ``options`` is a
+    :class:`~fingerlift.hollow.certify.CertifyOptions`. Returns (verdict, the files at their final place).
+    """
+    from .plan import KINDS
+
+    with RunFolder(out_dir, "certify", force=force, inputs=inputs) as run:
+        verdict, _, _ = KINDS[scenario.kind].certify_scenario(scenario, options)
+        files = write_outcome(verdict, run.path)
+        run.commit()
+    return verdict, [run.final(f) for f in files]
+
+
 def show_scenario(scenario, out_dir: Path, magnify: float = 1.0, force: bool = False, inputs=()) -> list[Path]:
     """Figure of the reference and resting shapes and a JSON summary of the resting state.
 
