@@ -88,10 +88,11 @@ def _rest_warning(sc) -> None:
 
 def _solid_is_linear(sc) -> None:
     """Say so when ``[mechanics] model = "nonlinear"`` is set on a solid: it is planned linear."""
-    if sc.kind == "solid" and sc.spec.mechanics.model == "nonlinear":
-        typer.echo('fingerlift: warning: [mechanics] model = "nonlinear" plans rings only; this solid is planned '
-                   "under linear mechanics (and its plan checked under exact mechanics: plan.json's nonlinear)",
-                   err=True)
+    from .plan import KINDS
+
+    note = KINDS[sc.kind].linear_note
+    if note is not None and sc.spec.mechanics.model == "nonlinear":
+        typer.echo(f"fingerlift: warning: {note}", err=True)
 
 
 @app.command()
@@ -105,6 +106,7 @@ def plan(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scenario
     """Plan, replay, and write DIR/plan.json and the figures."""
     from .scenario import load_scenario
     from .output import plan_and_write
+    from .plan import KINDS
     from .planning.trust import trust_warning
 
     sc = load_scenario(scenario)
@@ -121,7 +123,7 @@ def plan(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scenario
         typer.echo(f"no plan: {data['reason']}; wrote {out / 'plan.json'}")
     nonlinear = data.get("nonlinear") or {}
     # one line: what fails under exact mechanics (solids are planned linear: no advice to plan them exactly)
-    warning = nonlinear.get("warning") or trust_warning(nonlinear, exact_planning=sc.kind == "hollow")
+    warning = nonlinear.get("warning") or trust_warning(nonlinear, exact_planning=KINDS[sc.kind].exact_planning)
     if warning and (data["feasible"] or not nonlinear.get("rest_stable", True)):
         typer.echo(warning, err=True)
     if not data["feasible"]:
@@ -195,9 +197,12 @@ def certify(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scena
             out: Path = typer.Option(..., "--out", help="output directory for certificate.json and summary.json"),
             box: float = typer.Option(3.0, help="half-width of the first box, in |q_goal| (it grows where needed)"),
             max_cells: int = typer.Option(200_000, "--max-cells", help="budget: cells"),
-            max_seconds: float = typer.Option(20.0, "--max-seconds", help="budget: seconds")):
+            max_seconds: float = typer.Option(20.0, "--max-seconds", help="budget: seconds"),
+            force: bool = typer.Option(False, "--force", help="write into a folder that holds files no fingerlift run wrote "
+                                       "(they are kept; a file with the name of one this run writes is replaced)")):
     """Decide whether the placement's goal is reachable; write the certificate (exit 0 decided, 1 unknown)."""
-    from .hollow.certify import CertifyOptions, certify_scenario, write_outcome
+    from .hollow.certify import CertifyOptions
+    from .output import certify_and_write
     from .scenario import load_scenario
 
     sc = load_scenario(scenario)
@@ -208,8 +213,8 @@ def certify(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scena
         raise ScenarioError(f"must be > 1: the box's half-width is in units of |q_goal|, so a box of {box!r} "
                             "does not contain the goal", key="--box")
     _rest_warning(sc)
-    verdict, _, _ = certify_scenario(sc, CertifyOptions(box=box, max_cells=max_cells, max_seconds=max_seconds))
-    files = write_outcome(verdict, out)
+    options = CertifyOptions(box=box, max_cells=max_cells, max_seconds=max_seconds)
+    verdict, files = certify_and_write(sc, out, options, force=force, inputs=[scenario])
     typer.echo(f"{verdict.verdict}: {verdict.reason}; wrote {', '.join(str(f) for f in files)}")
     if verdict.verdict == "unknown":
         raise typer.Exit(EXIT_NO_PLAN)

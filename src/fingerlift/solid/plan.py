@@ -35,7 +35,8 @@ import numpy as np
 
 from ..planning.rrt import RRTOptions, RRTResult, rrt
 from ..planning.seeding import make_rng, seed_json
-from .contact import ContactError, ContactState, aggregate_forces, segment_contacts_json
+from .contact import ContactError, ContactState, aggregate_forces
+from .segments import segment_contacts_json
 from .exact import nonlinear_report
 from .goal import GoalEstimate, estimate_goal, squeeze_estimate, squeeze_range
 from .space import BoxSampler, SolidExtender, SolidSpace, VulnerabilitySampler
@@ -128,7 +129,7 @@ class SolidPlan:
     def to_json(self) -> dict:
         """The plan in the interfaces spec's solid ``plan.json`` format, plus extra fields."""
         sp_ = self.space
-        g = self.scenario.spec.grasp
+        g = self.scenario.grasp
         lst = lambda a: np.asarray(a, float).tolist()  # noqa: E731
         out = {
             "kind": "solid",
