@@ -38,6 +38,7 @@ import scipy.sparse as sp
 from scipy.linalg import lapack
 
 from ..errors import FingerliftError
+from . import exact_kernels as kernels
 from ..geometry import ROT90, polygon_is_simple
 
 #: Newton converges when the largest residual force is below this fraction of the load scale.
@@ -157,6 +158,13 @@ class ExactRing:
             place = np.arange(n)
         self._dof_place = np.column_stack([2 * place, 2 * place + 1]).ravel()  # dof -> banded position
         self._plans()
+        # the compiled kernels' arguments (fingerlift.fem.exact_kernels)
+        ints = lambda a: np.ascontiguousarray(a, dtype=np.int64)
+        flts = lambda a: np.ascontiguousarray(a, dtype=float)
+        self._kern = (ints(self._a), ints(self._b), ints(self._p), ints(self._i), ints(self._q), ints(self._s_in),
+                      ints(self._s_out), flts(self._D0T), flts(self.Phi), flts(self.L), flts(self.k_axial),
+                      flts(self.k_bend))
+        self._kern_scatter = ints(self._scatter)
 
     def _plans(self) -> None:
         """Where every term of the gradient and of the Hessian sits in the arrays that compute them.
@@ -287,6 +295,9 @@ class ExactRing:
     # -- energy ----------------------------------------------------------------------
     def energy(self, u) -> float:
         """Strain energy U (J) at nodal displacements u ((n, 2) or (2n,), m; positions X + u)."""
+        if kernels.ENABLED:
+            a, b, _, _, _, s_in, s_out, D0T, Phi, L, ka, kb = self._kern
+            return float(kernels.get().energy(self._flat(u), a, b, s_in, s_out, D0T, Phi, L, ka, kb))
         _, _, _, length, dphi = self._kinematics(u)
         return float(0.5 * (self.k_axial @ (length - self.L) ** 2) + 0.5 * (self.k_bend @ dphi**2))
 
@@ -301,6 +312,10 @@ class ExactRing:
 
     def _gradient(self, u) -> np.ndarray:
         """:meth:`gradient`, computed once per state (read only: it is kept for the next call)."""
+        if kernels.ENABLED:
+            grad = kernels.get().gradient(self._flat(u), *self._kern)
+            grad.flags.writeable = False
+            return grad
         kin, memo = self._state(u)
         grad = memo.get("gradient")
         if grad is None:
@@ -364,6 +379,8 @@ class ExactRing:
 
     def _hessian_data(self, u) -> np.ndarray:
         """The Hessian's entries on its sparse pattern (rows ``_rows``, columns ``_cols``)."""
+        if kernels.ENABLED:
+            return kernels.get().hessian_data(self._flat(u), *self._kern, self._kern_scatter, len(self._rows))
         return np.bincount(self._scatter, self._block_values(u).take(self._hess_where), len(self._rows))
 
     # -- equilibria ------------------------------------------------------------------
@@ -413,6 +430,13 @@ class ExactRing:
         the band is singular."""
         H = self._hessian_data(u)
         free, _, place, keep, flat, w = self._free_pattern(fixed)[:6]
+        if kernels.ENABLED:
+            ab, piv, info = kernels.get().band_factor(H, keep, flat, w, len(free))
+            if info != 0:
+                raise ExactSolveError("singular tangent stiffness")
+            factors = (ab, piv, w, place, "compiled")
+            self._cache["factor"] = (fixed.tobytes(), H, factors)
+            return H, factors
         ab = np.zeros((3 * w + 1, len(free)), order="F")  # w extra rows for the pivoting's fill
         ab.ravel(order="F")[flat] = H.take(keep)  # ab[2 w + i - j, j] = A[i, j]; Fortran order: no copy
         lu, piv, info = lapack.dgbtrf(ab, w, w, overwrite_ab=True)
@@ -440,6 +464,8 @@ class ExactRing:
     @staticmethod
     def _solve(factors, rhs: np.ndarray) -> np.ndarray:
         """H_ff^{-1} rhs (rhs in the free dofs' order) from :meth:`_factor`'s factors."""
+        if len(factors) == 5:  # the compiled kernels' factors
+            return kernels.get().band_solve(factors[0], factors[1], factors[2], factors[3], np.ascontiguousarray(rhs, float))
         lu, piv, w, place = factors
         b = np.empty_like(rhs)
         b[place] = rhs
@@ -562,6 +588,8 @@ class ExactRing:
             return self._iterate(u, fixed, G, ftol, max_iterations, True)
 
     def _iterate(self, u, fixed, G, ftol, max_iterations, search):
+        if kernels.ENABLED:
+            return self._iterate_compiled(u, fixed, G, ftol, max_iterations, search)
         free = self._free_pattern(fixed)[0]
         G_free = G[free]
         r = self._gradient(u)[free] - G_free
@@ -594,6 +622,28 @@ class ExactRing:
         if norm <= ftol:
             return u, norm, max_iterations
         raise ExactSolveError(f"Newton did not converge (residual {norm:.3g} N)")
+
+    def _iterate_compiled(self, u, fixed, G, ftol, max_iterations, search):
+        """:meth:`_iterate` by the compiled kernel (:func:`fingerlift.fem.exact_kernels_jit.iterate`)."""
+        free, _, place, keep, flat, w = self._free_pattern(fixed)[:6]
+        out = kernels.get().iterate(self._flat(u), free, np.ascontiguousarray(G[free], float), float(ftol), int(max_iterations),
+                              bool(search), STEP_RTOL * self.size, *self._kern, self._kern_scatter, len(self._rows),
+                              keep, flat, w, place)
+        u, norm, its, status, H, ab, piv, factored = out
+        if factored:  # the last tangent, for the next prediction (as _factor keeps it)
+            self._cache["factor"] = (fixed.tobytes(), H, (ab, piv, w, place, "compiled"))
+        if status == kernels.CONVERGED:
+            return u, norm, its
+        if status == kernels.SINGULAR:
+            raise ExactSolveError("singular tangent stiffness")
+        if status == kernels.STALLED:
+            raise ExactSolveError(f"Newton's line search stalled (residual {norm:.3g} N)")
+        raise ExactSolveError(f"Newton did not converge (residual {norm:.3g} N)")
+
+    @staticmethod
+    def _flat(u) -> np.ndarray:
+        """u as a contiguous float vector (2n,) for the kernels."""
+        return np.ascontiguousarray(np.asarray(u, float).ravel())
 
     def rate(self, u, fixed, dvalues) -> tuple[np.ndarray, np.ndarray]:
         """The tangent of the equilibrium path at the equilibrium u: the rate du (2n,) when the held

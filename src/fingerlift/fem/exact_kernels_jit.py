@@ -1,0 +1,326 @@
+"""The numba-compiled kernels of the exact ring (see :mod:`fingerlift.fem.exact_kernels`, which
+selects them and imports this module at first use: importing numba costs about a second).
+
+Compiled in nopython mode with ``cache=True``, ``fastmath=False``, no parallel loops.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from .exact_kernels import CONVERGED, NOT_CONVERGED, SINGULAR, STALLED
+
+
+def _jit(f):
+    return numba.njit(cache=True, fastmath=False, parallel=False, nogil=True)(f)
+
+
+@_jit
+def _bigger(norm, v):
+    """max(norm, |v|) that keeps a NaN (as NumPy's max does)."""
+    v = abs(v)
+    if math.isnan(norm) or math.isnan(v):
+        return math.nan
+    return v if v > norm else norm
+
+
+@_jit
+def element_state(u, a, b, s_in, s_out, D0T, Phi):
+    """Segment vectors d (2, ms), |d|^2, lengths and turning-angle changes (wrapped into
+    [-pi, pi)) at displacements u (2n,), as ExactRing._kinematics_of."""
+    ms, mb = len(a), len(s_in)
+    d = np.empty((2, ms))
+    r2 = np.empty(ms)
+    length = np.empty(ms)
+    for e in range(ms):
+        dx = D0T[0, e] + (u[2 * b[e]] - u[2 * a[e]])
+        dy = D0T[1, e] + (u[2 * b[e] + 1] - u[2 * a[e] + 1])
+        d[0, e], d[1, e] = dx, dy
+        s = dx * dx + dy * dy
+        r2[e] = s
+        length[e] = math.sqrt(s)
+    dphi = np.empty(mb)
+    two_pi = 2.0 * math.pi
+    for j in range(mb):
+        e1, e2 = s_in[j], s_out[j]
+        x1, y1, x2, y2 = d[0, e1], d[1, e1], d[0, e2], d[1, e2]
+        phi = math.atan2(x1 * y2 - y1 * x2, x1 * x2 + y1 * y2) - Phi[j]
+        # (phi + pi) mod 2 pi - pi, the floored modulo (Python's and NumPy's remainder)
+        dphi[j] = (phi + math.pi) % two_pi - math.pi
+    return d, r2, length, dphi
+
+
+@_jit
+def energy(u, a, b, s_in, s_out, D0T, Phi, L, k_axial, k_bend):
+    """Strain energy U (J) at displacements u (2n,)."""
+    d, r2, length, dphi = element_state(u, a, b, s_in, s_out, D0T, Phi)
+    ea = 0.0
+    for e in range(len(a)):
+        x = length[e] - L[e]
+        ea += k_axial[e] * (x * x)
+    eb = 0.0
+    for j in range(len(s_in)):
+        eb += k_bend[j] * (dphi[j] * dphi[j])
+    return 0.5 * ea + 0.5 * eb
+
+
+@_jit
+def gradient(u, a, b, p, i, q, s_in, s_out, D0T, Phi, L, k_axial, k_bend):
+    """grad U (2n,, N) at displacements u (2n,)."""
+    d, r2, length, dphi = element_state(u, a, b, s_in, s_out, D0T, Phi)
+    grad = np.zeros(len(u))
+    for e in range(len(a)):
+        t = k_axial[e] * (1.0 - L[e] / length[e])
+        fx, fy = t * d[0, e], t * d[1, e]
+        grad[2 * a[e]] += -fx
+        grad[2 * a[e] + 1] += -fy
+        grad[2 * b[e]] += fx
+        grad[2 * b[e] + 1] += fy
+    for j in range(len(s_in)):
+        e1, e2 = s_in[j], s_out[j]
+        m = k_bend[j] * dphi[j]
+        g1x, g1y = -d[1, e1] / r2[e1], d[0, e1] / r2[e1]
+        g2x, g2y = -d[1, e2] / r2[e2], d[0, e2] / r2[e2]
+        b0x, b0y = g1x * m, g1y * m
+        b2x, b2y = g2x * m, g2y * m
+        grad[2 * p[j]] += b0x
+        grad[2 * p[j] + 1] += b0y
+        grad[2 * i[j]] += -b0x - b2x
+        grad[2 * i[j] + 1] += -b0y - b2y
+        grad[2 * q[j]] += b2x
+        grad[2 * q[j] + 1] += b2y
+    return grad
+
+
+@_jit
+def hessian_data(u, a, b, p, i, q, s_in, s_out, D0T, Phi, L, k_axial, k_bend, scatter, nnz):
+    """The Hessian's entries on the sparse pattern (ExactRing._hessian_data): ``scatter[k]`` is
+    the pattern entry of term k, terms element by element (segments, then bending nodes), each
+    element's block row by row."""
+    d, r2, length, dphi = element_state(u, a, b, s_in, s_out, D0T, Phi)
+    H = np.zeros(nnz)
+    ms, mb = len(a), len(s_in)
+    ks = np.empty((2, 2))
+    k = 0
+    for e in range(ms):
+        c = 1.0 - L[e] / length[e]
+        for r in range(2):
+            for s in range(2):
+                v = d[r, e] * d[s, e]
+                v = v / r2[e]
+                v = v * (1.0 - c)
+                if r == s:
+                    v = v + c
+                ks[r, s] = v * k_axial[e]
+        for al in range(2):
+            for r in range(2):
+                for be in range(2):
+                    for s in range(2):
+                        v = ks[r, s] if al == be else -ks[r, s]
+                        H[scatter[k]] += v
+                        k += 1
+    bv = np.empty(6)
+    mh = np.empty((2, 3))  # m H1, m H2: xx, xy, yy
+    blk = np.empty((6, 6))
+    for j in range(mb):
+        e1, e2 = s_in[j], s_out[j]
+        kb = k_bend[j]
+        m = kb * dphi[j]
+        g1x, g1y = -d[1, e1] / r2[e1], d[0, e1] / r2[e1]
+        g2x, g2y = -d[1, e2] / r2[e2], d[0, e2] / r2[e2]
+        bv[0], bv[1] = g1x, g1y
+        bv[2], bv[3] = -g1x - g2x, -g1y - g2y
+        bv[4], bv[5] = g2x, g2y
+        for h in range(2):
+            e = e1 if h == 0 else e2
+            dx, dy = d[0, e], d[1, e]
+            inv = 1.0 / (r2[e] * r2[e])
+            hxx = 2.0 * dx * dy * inv
+            hxy = (dy * dy - dx * dx) * inv
+            mh[h, 0], mh[h, 1], mh[h, 2] = m * hxx, m * hxy, m * (-hxx)
+        for r in range(6):
+            for s in range(6):
+                v = (kb * bv[r]) * bv[s]
+                br, bs = r // 2, s // 2
+                t = (r % 2) + (s % 2)  # 0 xx, 1 xy, 2 yy
+                if br == 0 and bs == 0:
+                    v = v + (-mh[0, t])
+                elif (br == 0 and bs == 1) or (br == 1 and bs == 0):
+                    v = v + mh[0, t]
+                elif br == 1 and bs == 1:
+                    v = v + (mh[1, t] - mh[0, t])
+                elif (br == 1 and bs == 2) or (br == 2 and bs == 1):
+                    v = v + (-mh[1, t])
+                elif br == 2 and bs == 2:
+                    v = v + mh[1, t]
+                else:
+                    v = v + 0.0
+                blk[r, s] = v
+        for r in range(6):
+            for s in range(6):
+                H[scatter[k]] += blk[r, s]
+                k += 1
+    return H
+
+
+@_jit
+def band_factor(H, keep, flat, w, m):
+    """LU factors with partial pivoting (LAPACK dgbtf2) of the band of H's free-dof block:
+    ``ab`` flat in LAPACK's general band storage (column-major, leading dimension 3 w + 1,
+    A[i, j] at ab[j * ld + 2 w + i - j]), 0-based pivots, and info (0, or 1 + the first zero
+    pivot's column)."""
+    ld = 3 * w + 1
+    ab = np.zeros(ld * m)
+    for k in range(len(keep)):
+        ab[flat[k]] = H[keep[k]]
+    piv = np.empty(m, np.int64)
+    kv = 2 * w
+    info = 0
+    ju = 0
+    for j in range(m):
+        if j + kv < m:
+            for r in range(w):
+                ab[(j + kv) * ld + r] = 0.0
+        km = min(w, m - 1 - j)
+        jp = 0
+        best = abs(ab[j * ld + kv])
+        for r in range(1, km + 1):
+            v = abs(ab[j * ld + kv + r])
+            if v > best:
+                best, jp = v, r
+        piv[j] = j + jp
+        if ab[j * ld + kv + jp] != 0.0:
+            ju = max(ju, min(j + w + jp, m - 1))
+            if jp != 0:
+                for c in range(j, ju + 1):
+                    x = (c * ld) + kv + jp + j - c
+                    y = (c * ld) + kv + j - c
+                    ab[x], ab[y] = ab[y], ab[x]
+            if km > 0:
+                recip = 1.0 / ab[j * ld + kv]
+                for r in range(1, km + 1):
+                    ab[j * ld + kv + r] *= recip
+                for c in range(j + 1, ju + 1):
+                    yc = ab[c * ld + kv + j - c]
+                    if yc != 0.0:
+                        for r in range(1, km + 1):
+                            ab[c * ld + kv + r + j - c] -= ab[j * ld + kv + r] * yc
+        elif info == 0:
+            info = j + 1
+    return ab, piv, info
+
+
+@_jit
+def band_solve(ab, piv, w, place, rhs):
+    """H_ff^{-1} rhs (rhs in the free dofs' order) from :func:`band_factor`'s factors (dgbtrs:
+    the row swaps and unit lower factor column by column, then the banded upper back substitution)."""
+    m = len(rhs)
+    ld = 3 * w + 1
+    kv = 2 * w
+    x = np.empty(m)
+    for k in range(m):
+        x[place[k]] = rhs[k]
+    for j in range(m - 1):
+        lm = min(w, m - 1 - j)
+        l = piv[j]
+        if l != j:
+            x[l], x[j] = x[j], x[l]
+        t = -x[j]
+        for r in range(1, lm + 1):
+            x[j + r] += ab[j * ld + kv + r] * t
+    for j in range(m - 1, -1, -1):
+        if x[j] != 0.0:
+            x[j] = x[j] / ab[j * ld + kv]
+            t = x[j]
+            for r in range(j - 1, max(0, j - kv) - 1, -1):
+                x[r] -= t * ab[j * ld + kv + r - j]
+    out = np.empty(m)
+    for k in range(m):
+        out[k] = x[place[k]]
+    return out
+
+
+@_jit
+def iterate(u, free, G_free, ftol, max_iterations, search, step_tol,
+            a, b, p, i, q, s_in, s_out, D0T, Phi, L, k_axial, k_bend, scatter, nnz, keep, flat, w, place):
+    """Newton's iteration of ExactRing._iterate from u (2n,, its held dofs already at their
+    targets), a fresh tangent every iteration, with a backtracking line search on the residual
+    norm when ``search``.
+
+    Returns (u, residual norm, iterations, status, H, ab, piv, factored): status CONVERGED,
+    NOT_CONVERGED, STALLED (the line search) or SINGULAR (a zero pivot); H, ab, piv the last
+    successful factorization (``factored`` whether there was one).
+    """
+    m = len(free)
+    u = u.copy()
+    grad = gradient(u, a, b, p, i, q, s_in, s_out, D0T, Phi, L, k_axial, k_bend)
+    r = np.empty(m)
+    norm = 0.0
+    for k in range(m):
+        r[k] = grad[free[k]] - G_free[k]
+        norm = _bigger(norm, r[k])
+    first = norm
+    H_last = np.zeros(nnz)
+    ab_last = np.zeros((3 * w + 1) * m)
+    piv_last = np.zeros(m, np.int64)
+    factored = False
+    for it in range(max_iterations):
+        if norm <= ftol:
+            return u, norm, it, CONVERGED, H_last, ab_last, piv_last, factored
+        if not math.isfinite(norm) or norm > 1e6 * max(first, ftol):
+            break
+        H = hessian_data(u, a, b, p, i, q, s_in, s_out, D0T, Phi, L, k_axial, k_bend, scatter, nnz)
+        ab, piv, info = band_factor(H, keep, flat, w, m)
+        if info != 0:
+            return u, norm, it, SINGULAR, H_last, ab_last, piv_last, factored
+        H_last, ab_last, piv_last, factored = H, ab, piv, True
+        neg = np.empty(m)
+        for k in range(m):
+            neg[k] = -r[k]
+        du = band_solve(ab, piv, w, place, neg)
+        finite, big = True, 0.0
+        for k in range(m):
+            if not math.isfinite(du[k]):
+                finite = False
+            big = _bigger(big, du[k])
+        if not finite:
+            break
+        if big <= step_tol:  # converged to round-off
+            for k in range(m):
+                u[free[k]] += du[k]
+            grad = gradient(u, a, b, p, i, q, s_in, s_out, D0T, Phi, L, k_axial, k_bend)
+            norm = 0.0
+            for k in range(m):
+                norm = _bigger(norm, grad[free[k]] - G_free[k])
+            return u, norm, it + 1, CONVERGED, H_last, ab_last, piv_last, factored
+        alpha = 1.0
+        r2 = 0.0
+        if search:
+            for k in range(m):
+                r2 += r[k] * r[k]
+        r_new = np.empty(m)
+        while True:
+            trial = u.copy()
+            for k in range(m):
+                trial[free[k]] += alpha * du[k]
+            grad = gradient(trial, a, b, p, i, q, s_in, s_out, D0T, Phi, L, k_axial, k_bend)
+            s2 = 0.0
+            for k in range(m):
+                r_new[k] = grad[free[k]] - G_free[k]
+                s2 += r_new[k] * r_new[k]
+            if not search or s2 <= (1.0 - 1e-4 * alpha) ** 2 * r2:
+                break
+            alpha *= 0.5
+            if alpha < 1.0 / 1024:
+                return u, norm, it, STALLED, H_last, ab_last, piv_last, factored
+        u = trial
+        norm = 0.0
+        for k in range(m):
+            r[k] = r_new[k]
+            norm = _bigger(norm, r[k])
+    if norm <= ftol:
+        return u, norm, max_iterations, CONVERGED, H_last, ab_last, piv_last, factored
+    return u, norm, max_iterations, NOT_CONVERGED, H_last, ab_last, piv_last, factored

@@ -1,0 +1,154 @@
+"""The compiled kernels of the exact ring (fingerlift.fem.exact_kernels) against the NumPy
+reference path of fingerlift.fem.exact_ring: energy, gradient, Hessian, the band LU and solve
+on random rings and states, and the equilibria they lead to."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.linalg import lapack
+
+import fingerlift as fl
+from fingerlift.fem import exact_kernels
+from fingerlift.fem.exact_kernels import get as compiled_kernels
+from fingerlift.fem.exact_ring import ExactGrasp, ExactRing, exact_rest
+
+pytestmark = pytest.mark.skipif(not exact_kernels.HAVE_NUMBA, reason="numba is not installed")
+
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "ellipse_hollow.toml"
+RTOL = 1e-12
+
+
+def reference(ring, what, *args):
+    """``ring.what(*args)`` by the NumPy path."""
+    saved = exact_kernels.ENABLED
+    exact_kernels.ENABLED = False
+    try:
+        ring._cache.clear()
+        return getattr(ring, what)(*args)
+    finally:
+        exact_kernels.ENABLED = saved
+        ring._cache.clear()
+
+
+def compiled(ring, what, *args):
+    saved = exact_kernels.ENABLED
+    exact_kernels.ENABLED = True
+    try:
+        ring._cache.clear()
+        return getattr(ring, what)(*args)
+    finally:
+        exact_kernels.ENABLED = saved
+        ring._cache.clear()
+
+
+def random_ring(seed: int, n: int, closed: bool):
+    """A ring (or open chain) of n nodes on a wobbly ellipse of 2-20 cm, E A 10-1000 N, E I
+    1e-5-1e-2 N m^2, a random dead load of about 1 N; and a random state: a rigid rotation
+    (up to a full turn) and translation plus strains of up to 10 % of the size."""
+    rng = np.random.default_rng(seed)
+    t = np.sort(rng.uniform(0, 2 * np.pi, n)) if closed else np.linspace(0, 1.5 * np.pi, n)
+    t = t + 0.3 * (2 * np.pi / n) * rng.uniform(-1, 1, n) * (not closed)
+    a, b = rng.uniform(0.02, 0.2, 2)
+    r = 1 + 0.2 * rng.uniform(-1, 1, n)
+    X = np.column_stack([a * r * np.cos(t), b * r * np.sin(t)])
+    ring = ExactRing(X, 10 ** rng.uniform(1, 3), 10 ** rng.uniform(-5, -2), rng.normal(size=2 * n) / n, closed=closed)
+    ang = rng.uniform(-np.pi, np.pi)
+    R = np.array([[np.cos(ang), -np.sin(ang)], [np.sin(ang), np.cos(ang)]])
+    size = ring.size
+    x = X @ R.T + rng.normal(size=2) * size + 0.1 * size * rng.uniform(-1, 1, X.shape)
+    return ring, (x - X).ravel(), rng
+
+
+def rel(a, b) -> float:
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return float(np.abs(a - b).max() / max(np.abs(b).max(), 1e-300))
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(4, 60), st.booleans())
+def test_energy_gradient_hessian_agree_with_numpy(seed, n, closed):
+    ring, u, _ = random_ring(seed, n, closed)
+    e0, e1 = reference(ring, "energy", u), compiled(ring, "energy", u)
+    assert abs(e1 - e0) <= RTOL * abs(e0)
+    assert rel(compiled(ring, "gradient", u), reference(ring, "gradient", u)) <= RTOL
+    assert rel(compiled(ring, "_hessian_data", u), reference(ring, "_hessian_data", u)) <= RTOL
+    # and at the reference shape: the gradient vanishes, the Hessian is the same linear K
+    zero = np.zeros_like(u)
+    assert rel(compiled(ring, "_hessian_data", zero), reference(ring, "_hessian_data", zero)) <= RTOL
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(4, 60), st.booleans())
+def test_band_lu_and_solve_agree_with_lapack(seed, n, closed):
+    ring, u, rng = random_ring(seed, n, closed)
+    k = int(rng.integers(3, min(8, 2 * n - 2)))
+    fixed = np.sort(rng.choice(2 * n, k, replace=False)).astype(np.intp)
+    H = reference(ring, "_hessian_data", u)
+    free, _, place, keep, flat, w = ring._free_pattern(fixed)[:6]
+    m = len(free)
+    ab, piv, info = compiled_kernels().band_factor(H, keep, flat, w, m)
+    band = np.zeros((3 * w + 1, m), order="F")
+    band.ravel(order="F")[flat] = H.take(keep)
+    lu, lpiv, linfo = lapack.dgbtrf(band, w, w)
+    assert info == linfo
+    if info:
+        return
+    scale = np.abs(lu).max()
+    assert np.abs(ab - lu.ravel(order="F")).max() <= RTOL * scale
+    rhs = rng.normal(size=m)
+    x = compiled_kernels().band_solve(ab, piv, w, place, rhs)
+    # the free block as a dense matrix, in the free dofs' order: a backward-stable solve's residual
+    A = ring.hessian(u).toarray()[np.ix_(free, free)]
+    resid = np.abs(A @ x - rhs).max()
+    assert resid <= 1e-13 * m * np.abs(A).max() * max(np.abs(x).max(), 1e-300) + 1e-13 * np.abs(rhs).max()
+    b = np.empty(m)
+    b[place] = rhs
+    y, _ = lapack.dgbtrs(lu, w, w, b, lpiv)
+    xl = y[place]
+    if np.array_equal(piv, lpiv):  # the same pivots: the same arithmetic up to the order of the updates
+        assert np.abs(x - xl).max() <= 1e-9 * np.abs(xl).max()
+
+
+def test_equilibria_agree_with_numpy():
+    """The example's exact rest, a held state and a hanging state by both paths: the same
+    equilibria (to Newton's tolerance: displacements to 1e-9 of the sag, forces to 1e-8 of the weight)."""
+    sc = fl.load_scenario(EXAMPLE)
+    obj = sc.build_object()
+    out = {}
+    for enabled in (False, True):
+        saved = exact_kernels.ENABLED
+        exact_kernels.ENABLED = enabled
+        try:
+            ring = ExactRing.from_object(obj)
+            rest = exact_rest(ring, sc.support_nodes)
+            grasp = ExactGrasp(ring, rest, (30, 90), sc.support_nodes)
+            held = grasp.solve([0.003, 0.01, -0.003, 0.01])
+            hang = grasp.hang([0.006, 0.02, -0.006, 0.02])
+            rates = grasp.rates(held, [1.0, 0.0, -1.0, 0.0])  # a squeeze (a rigid lift changes no force)
+            out[enabled] = (rest, held, hang, rates)
+        finally:
+            exact_kernels.ENABLED = saved
+    (r0, h0, g0, d0), (r1, h1, g1, d1) = out[False], out[True]
+    sag, W = r0.sag, ring.weight
+    for a, b in ((r0.displacement, r1.displacement), (h0.displacement, h1.displacement),
+                 (g0.displacement, g1.displacement)):
+        assert np.abs(a - b).max() <= 1e-9 * sag
+    for a, b in ((r0.support_forces, r1.support_forces), (h0.finger_forces, h1.finger_forces),
+                 (h0.support_forces, h1.support_forces), (g0.finger_forces, g1.finger_forces)):
+        assert np.abs(a - b).max() <= 1e-8 * W
+    assert np.array_equal(h0.active, h1.active)
+    assert r0.stability == pytest.approx(r1.stability, rel=1e-7)  # an eigenvalue: sensitive to u
+    assert rel(d1["finger_forces"], d0["finger_forces"]) <= 1e-7
+    assert rel(d1["displacement"], d0["displacement"]) <= 1e-7
+
+
+def test_environment_selects_the_numpy_path():
+    assert exact_kernels.enabled_by({"FINGERLIFT_EXACT_KERNELS": "numpy"}) is False
+    assert exact_kernels.enabled_by({"FINGERLIFT_EXACT_KERNELS": " NumPy "}) is False
+    assert exact_kernels.enabled_by({"FINGERLIFT_EXACT_KERNELS": "numba"}) is True
+    assert exact_kernels.enabled_by({}) is True
