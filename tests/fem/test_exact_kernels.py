@@ -152,3 +152,29 @@ def test_environment_selects_the_numpy_path():
     assert exact_kernels.enabled_by({"FINGERLIFT_EXACT_KERNELS": " NumPy "}) is False
     assert exact_kernels.enabled_by({"FINGERLIFT_EXACT_KERNELS": "numba"}) is True
     assert exact_kernels.enabled_by({}) is True
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(4, 60), st.booleans())
+def test_tangent_factor_solves_like_lapack(seed, n, closed):
+    """The Newton step's factorization (Cholesky where positive definite, else the LU): the
+    same solution as LAPACK's band LU, to the conditioning's round-off."""
+    ring, u, rng = random_ring(seed, n, closed)
+    if rng.uniform() < 0.5:
+        u = 1e-3 * u  # near the reference: positive definite with the rigid modes held
+    fixed = np.array(sorted({0, 1, 2 * (n // 2) + 1} | set(rng.choice(2 * n, 3).tolist())), np.intp)
+    H = reference(ring, "_hessian_data", u)
+    free, _, place, keep, flat, w = ring._free_pattern(fixed)[:6]
+    m = len(free)
+    c, ab, piv, chol, info = compiled_kernels().tangent_factor(H, keep, flat, w, m)
+    A = ring.hessian(u).toarray()[np.ix_(free, free)]
+    lam = np.linalg.eigvalsh(0.5 * (A + A.T))
+    if lam.min() > 1e-8 * np.abs(lam).max():
+        assert chol  # clearly positive definite: Cholesky
+    if info:
+        return
+    rhs = rng.normal(size=m)
+    x = compiled_kernels().tangent_solve(c, ab, piv, chol, w, place, rhs)
+    xd = np.linalg.solve(A, rhs)
+    cond = np.abs(lam).max() / np.abs(lam).min()
+    assert np.abs(x - xd).max() <= 1e-13 * m * cond * np.abs(xd).max()

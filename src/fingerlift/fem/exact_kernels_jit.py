@@ -214,6 +214,78 @@ def band_factor(H, keep, flat, w, m):
 
 
 @_jit
+def band_cholesky(H, keep, flat, w, m):
+    """The banded Cholesky factor L (H_ff = L L^T) of the free-dof block from its lower
+    triangle, row by row: ``c[i, k] = L[i, i - k]`` (m, w + 1), and whether every pivot was
+    positive (else the block is not positive definite and ``c`` is unfinished)."""
+    ld = 3 * w + 1
+    kv = 2 * w
+    c = np.zeros((m, w + 1))
+    for k in range(len(keep)):
+        col = flat[k] // ld
+        row = flat[k] % ld - kv + col
+        if row >= col:
+            c[row, row - col] = H[keep[k]]
+    for i in range(m):
+        lo = max(0, i - w)
+        for j in range(lo, i + 1):
+            s = c[i, i - j]
+            for l in range(lo, j):
+                s -= c[i, i - l] * c[j, j - l]
+            if j < i:
+                c[i, i - j] = s / c[j, 0]
+            elif s > 0.0 and math.isfinite(s):
+                c[i, 0] = math.sqrt(s)
+            else:
+                return c, False
+    return c, True
+
+
+@_jit
+def cholesky_solve(c, w, place, rhs):
+    """H_ff^{-1} rhs (rhs in the free dofs' order) from :func:`band_cholesky`'s factor."""
+    m = len(rhs)
+    y = np.empty(m)
+    for k in range(m):
+        y[place[k]] = rhs[k]
+    for i in range(m):
+        s = y[i]
+        for l in range(max(0, i - w), i):
+            s -= c[i, i - l] * y[l]
+        y[i] = s / c[i, 0]
+    for i in range(m - 1, -1, -1):
+        s = y[i]
+        for r in range(i + 1, min(m, i + w + 1)):
+            s -= c[r, r - i] * y[r]
+        y[i] = s / c[i, 0]
+    out = np.empty(m)
+    for k in range(m):
+        out[k] = y[place[k]]
+    return out
+
+
+@_jit
+def tangent_factor(H, keep, flat, w, m):
+    """The factors of the free-dof block of the tangent stiffness: Cholesky when it is positive
+    definite (a quarter of the LU's work), else the LU with partial pivoting. Returns (c, ab,
+    piv, cholesky, info): c the Cholesky factor (or an empty array), ab and piv the LU's (or
+    empty), info the LU's zero pivot (0: none)."""
+    c, ok = band_cholesky(H, keep, flat, w, m)
+    if ok:
+        return c, np.zeros(0), np.zeros(0, np.int64), True, 0
+    ab, piv, info = band_factor(H, keep, flat, w, m)
+    return np.zeros((0, w + 1)), ab, piv, False, info
+
+
+@_jit
+def tangent_solve(c, ab, piv, cholesky, w, place, rhs):
+    """H_ff^{-1} rhs from :func:`tangent_factor`'s factors."""
+    if cholesky:
+        return cholesky_solve(c, w, place, rhs)
+    return band_solve(ab, piv, w, place, rhs)
+
+
+@_jit
 def band_solve(ab, piv, w, place, rhs):
     """H_ff^{-1} rhs (rhs in the free dofs' order) from :func:`band_factor`'s factors (dgbtrs:
     the row swaps and unit lower factor column by column, then the banded upper back substitution)."""
@@ -250,9 +322,10 @@ def iterate(u, free, G_free, ftol, max_iterations, search, step_tol,
     targets), a fresh tangent every iteration, with a backtracking line search on the residual
     norm when ``search``.
 
-    Returns (u, residual norm, iterations, status, H, ab, piv, factored): status CONVERGED,
-    NOT_CONVERGED, STALLED (the line search) or SINGULAR (a zero pivot); H, ab, piv the last
-    successful factorization (``factored`` whether there was one).
+    Returns (u, residual norm, iterations, status, H, c, ab, piv, cholesky, factored): status
+    CONVERGED, NOT_CONVERGED, STALLED (the line search) or SINGULAR (a zero pivot); H and the
+    factors of :func:`tangent_factor` of the last successful factorization (``factored`` whether
+    there was one).
     """
     m = len(free)
     u = u.copy()
@@ -264,23 +337,25 @@ def iterate(u, free, G_free, ftol, max_iterations, search, step_tol,
         norm = _bigger(norm, r[k])
     first = norm
     H_last = np.zeros(nnz)
-    ab_last = np.zeros((3 * w + 1) * m)
-    piv_last = np.zeros(m, np.int64)
+    c_last = np.zeros((0, w + 1))
+    ab_last = np.zeros(0)
+    piv_last = np.zeros(0, np.int64)
+    chol_last = False
     factored = False
     for it in range(max_iterations):
         if norm <= ftol:
-            return u, norm, it, CONVERGED, H_last, ab_last, piv_last, factored
+            return u, norm, it, CONVERGED, H_last, c_last, ab_last, piv_last, chol_last, factored
         if not math.isfinite(norm) or norm > 1e6 * max(first, ftol):
             break
         H = hessian_data(u, a, b, p, i, q, s_in, s_out, D0T, Phi, L, k_axial, k_bend, scatter, nnz)
-        ab, piv, info = band_factor(H, keep, flat, w, m)
+        c, ab, piv, chol, info = tangent_factor(H, keep, flat, w, m)
         if info != 0:
-            return u, norm, it, SINGULAR, H_last, ab_last, piv_last, factored
-        H_last, ab_last, piv_last, factored = H, ab, piv, True
+            return u, norm, it, SINGULAR, H_last, c_last, ab_last, piv_last, chol_last, factored
+        H_last, c_last, ab_last, piv_last, chol_last, factored = H, c, ab, piv, chol, True
         neg = np.empty(m)
         for k in range(m):
             neg[k] = -r[k]
-        du = band_solve(ab, piv, w, place, neg)
+        du = tangent_solve(c, ab, piv, chol, w, place, neg)
         finite, big = True, 0.0
         for k in range(m):
             if not math.isfinite(du[k]):
@@ -295,7 +370,7 @@ def iterate(u, free, G_free, ftol, max_iterations, search, step_tol,
             norm = 0.0
             for k in range(m):
                 norm = _bigger(norm, grad[free[k]] - G_free[k])
-            return u, norm, it + 1, CONVERGED, H_last, ab_last, piv_last, factored
+            return u, norm, it + 1, CONVERGED, H_last, c_last, ab_last, piv_last, chol_last, factored
         alpha = 1.0
         r2 = 0.0
         if search:
@@ -315,12 +390,12 @@ def iterate(u, free, G_free, ftol, max_iterations, search, step_tol,
                 break
             alpha *= 0.5
             if alpha < 1.0 / 1024:
-                return u, norm, it, STALLED, H_last, ab_last, piv_last, factored
+                return u, norm, it, STALLED, H_last, c_last, ab_last, piv_last, chol_last, factored
         u = trial
         norm = 0.0
         for k in range(m):
             r[k] = r_new[k]
             norm = _bigger(norm, r[k])
     if norm <= ftol:
-        return u, norm, max_iterations, CONVERGED, H_last, ab_last, piv_last, factored
-    return u, norm, max_iterations, NOT_CONVERGED, H_last, ab_last, piv_last, factored
+        return u, norm, max_iterations, CONVERGED, H_last, c_last, ab_last, piv_last, chol_last, factored
+    return u, norm, max_iterations, NOT_CONVERGED, H_last, c_last, ab_last, piv_last, chol_last, factored

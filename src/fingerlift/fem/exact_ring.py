@@ -427,14 +427,15 @@ class ExactRing:
     def _factor(self, u, fixed: np.ndarray):
         """The tangent stiffness at u (its entries on the sparse pattern) and the LU factors
         (LAPACK gbtrf) of its band on the free dofs: (H, factors). Raises ExactSolveError when
-        the band is singular."""
+        the band is singular. The compiled path (:mod:`fingerlift.fem.exact_kernels`) factors by
+        banded Cholesky where the band is positive definite, else by the same LU."""
         H = self._hessian_data(u)
         free, _, place, keep, flat, w = self._free_pattern(fixed)[:6]
         if kernels.ENABLED:
-            ab, piv, info = kernels.get().band_factor(H, keep, flat, w, len(free))
+            c, ab, piv, chol, info = kernels.get().tangent_factor(H, keep, flat, w, len(free))
             if info != 0:
                 raise ExactSolveError("singular tangent stiffness")
-            factors = (ab, piv, w, place, "compiled")
+            factors = ("compiled", c, ab, piv, chol, w, place)
             self._cache["factor"] = (fixed.tobytes(), H, factors)
             return H, factors
         ab = np.zeros((3 * w + 1, len(free)), order="F")  # w extra rows for the pivoting's fill
@@ -464,8 +465,8 @@ class ExactRing:
     @staticmethod
     def _solve(factors, rhs: np.ndarray) -> np.ndarray:
         """H_ff^{-1} rhs (rhs in the free dofs' order) from :meth:`_factor`'s factors."""
-        if len(factors) == 5:  # the compiled kernels' factors
-            return kernels.get().band_solve(factors[0], factors[1], factors[2], factors[3], np.ascontiguousarray(rhs, float))
+        if isinstance(factors[0], str):  # the compiled kernels' factors
+            return kernels.get().tangent_solve(*factors[1:], np.ascontiguousarray(rhs, float))
         lu, piv, w, place = factors
         b = np.empty_like(rhs)
         b[place] = rhs
@@ -629,9 +630,9 @@ class ExactRing:
         out = kernels.get().iterate(self._flat(u), free, np.ascontiguousarray(G[free], float), float(ftol), int(max_iterations),
                               bool(search), STEP_RTOL * self.size, *self._kern, self._kern_scatter, len(self._rows),
                               keep, flat, w, place)
-        u, norm, its, status, H, ab, piv, factored = out
+        u, norm, its, status, H, c, ab, piv, chol, factored = out
         if factored:  # the last tangent, for the next prediction (as _factor keeps it)
-            self._cache["factor"] = (fixed.tobytes(), H, (ab, piv, w, place, "compiled"))
+            self._cache["factor"] = (fixed.tobytes(), H, ("compiled", c, ab, piv, chol, w, place))
         if status == kernels.CONVERGED:
             return u, norm, its
         if status == kernels.SINGULAR:
