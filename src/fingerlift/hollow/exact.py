@@ -25,6 +25,7 @@ import numpy as np
 
 from ..fem.exact_ring import (
     ExactGrasp,
+    ExactRest,
     ExactRing,
     ExactSolveError,
     ExactState,
@@ -65,18 +66,56 @@ def _translated(grasp: ExactGrasp, state: ExactState, lift: float) -> ExactState
                       np.zeros(k), np.zeros(k, bool), state.normals.copy(), state.info)
 
 
+#: Exact rest states already found, keyed by the ring's data and the supports (:func:`cached_rest`).
+_RESTS: dict = {}
+#: At most this many are kept (a sweep has one object and one pair of supports).
+REST_CACHE_SIZE = 8
+
+
+def cached_rest(ring: ExactRing, supports) -> ExactRest:
+    """:func:`~fingerlift.fem.exact_ring.exact_rest` of ``ring`` on ``supports``, found once per
+    object and pair of supports in a process (a sweep's placements of one object share it).
+
+    The key is the ring's data itself (reference nodes, E A, E I, load, closed), so a hit is
+    the rest state that the same call would compute: exact_rest is a pure function of them
+    (it starts from the reference every time) and runs on a copy of the ring, so ``ring``'s own
+    caches (the last tangent, the free-dof patterns) are the same after a hit as after a miss and
+    results do not depend on which placement came first. The cached arrays are read-only. A
+    failure is not cached.
+    """
+    key = (ring.nodes.tobytes(), float(ring.axial), float(ring.bending), ring.load.tobytes(), bool(ring.closed),
+           tuple(int(s) for s in supports))
+    rest = _RESTS.get(key)
+    if rest is None:
+        # on a ring of its own: ``ring``'s caches then hold the same whether the rest was a hit or not
+        rest = exact_rest(ExactRing(ring.nodes, ring.axial, ring.bending, ring.load, closed=ring.closed), supports)
+        for a in (rest.positions, rest.displacement, rest.support_forces):
+            a.flags.writeable = False
+        if len(_RESTS) >= REST_CACHE_SIZE:
+            _RESTS.clear()
+        _RESTS[key] = rest
+    return rest
+
+
+def clear_rest_cache() -> None:
+    """Forget the rest states kept by :func:`cached_rest`."""
+    _RESTS.clear()
+
+
 def exact_grasp(obj, space, table_contacts=None) -> ExactGrasp:
     """The exact ring of ``obj`` at its exact rest state, held at ``space``'s fingers and supports;
     with ``table_contacts`` (the linear rest contact set of ``[mechanics] table = "nodes"``)
     every node but the fingers is a unilateral table contact instead
     (:func:`~fingerlift.fem.exact_ring.exact_table_grasp`, starting from that set).
 
+    The rest state on the two supports is found once per object (:func:`cached_rest`).
+
     Raises ExactSolveError when no rest state is found.
     """
     ring = ExactRing.from_object(obj)
     if table_contacts is not None:
         return exact_table_grasp(ring, space.fingers, table_contacts)
-    return ExactGrasp(ring, exact_rest(ring, space.supports), space.fingers, space.supports)
+    return ExactGrasp(ring, cached_rest(ring, space.supports), space.fingers, space.supports)
 
 
 def replay_exact(grasp: ExactGrasp, space, path, states_per_segment: int = 20):
