@@ -178,3 +178,22 @@ def test_tangent_factor_solves_like_lapack(seed, n, closed):
     xd = np.linalg.solve(A, rhs)
     cond = np.abs(lam).max() / np.abs(lam).min()
     assert np.abs(x - xd).max() <= 1e-13 * m * cond * np.abs(xd).max()
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(6, 60))
+def test_path_tangent_agrees_with_numpy(seed, n):
+    """ExactRing.rate (one compiled call) against the NumPy path, near the reference shape
+    (positive definite with the rigid modes held): the same rates to the conditioning's round-off."""
+    ring, u, rng = random_ring(seed, n, True)
+    u = 1e-3 * u
+    fixed = np.array([0, 1, 2 * (n // 2) + 1, 2 * (n // 3), 2 * (n // 3) + 1])[::-1]  # unsorted on purpose
+    dv = rng.normal(size=len(fixed)) * ring.size
+    du0, dR0 = reference(ring, "rate", u, fixed, dv)
+    du1, dR1 = compiled(ring, "rate", u, fixed, dv)
+    free = np.setdiff1d(np.arange(2 * n), fixed)
+    A = ring.hessian(u).toarray()[np.ix_(free, free)]
+    lam = np.abs(np.linalg.eigvalsh(0.5 * (A + A.T)))
+    cond = lam.max() / lam.min()
+    assert rel(du1, du0) <= 1e-13 * n * cond
+    assert rel(dR1, dR0) <= 1e-13 * n * cond

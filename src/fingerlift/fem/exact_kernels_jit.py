@@ -399,3 +399,62 @@ def iterate(u, free, G_free, ftol, max_iterations, search, step_tol,
     if norm <= ftol:
         return u, norm, max_iterations, CONVERGED, H_last, c_last, ab_last, piv_last, chol_last, factored
     return u, norm, max_iterations, NOT_CONVERGED, H_last, c_last, ab_last, piv_last, chol_last, factored
+
+
+@_jit
+def held_rate(u, fixed, dvalues, free, a, b, p, i, q, s_in, s_out, D0T, Phi, L, k_axial, k_bend, scatter, nnz,
+              keep, flat, w, place, f_entries, f_at, f_cols, h_entries, h_at, h_cols):
+    """ExactRing.rate in one call: the tangent H at u, its factors (:func:`tangent_factor`), the
+    rate du (2n,) with du[fixed] = dvalues (``fixed`` sorted) from H_ff du_f = -H_fc du_c, and
+    the held rows' reaction rates H_c. du (in the order of ``fixed``). The products sum their
+    terms in the sparse pattern's order (``f_*``: free rows, held columns; ``h_*``: held rows),
+    as ExactRing._product_rows does.
+
+    Returns (du, dR, H, c, ab, piv, cholesky, info); du and dR are empty when info != 0.
+    """
+    m = len(free)
+    H = hessian_data(u, a, b, p, i, q, s_in, s_out, D0T, Phi, L, k_axial, k_bend, scatter, nnz)
+    c, ab, piv, chol, info = tangent_factor(H, keep, flat, w, m)
+    if info != 0:
+        return np.zeros(0), np.zeros(0), H, c, ab, piv, chol, info
+    du = np.zeros(len(u))
+    for k in range(len(fixed)):
+        du[fixed[k]] = dvalues[k]
+    rhs = np.zeros(m)
+    for k in range(len(f_entries)):
+        rhs[f_at[k]] += H[f_entries[k]] * du[f_cols[k]]
+    for k in range(m):
+        rhs[k] = -rhs[k]
+    x = tangent_solve(c, ab, piv, chol, w, place, rhs)
+    for k in range(m):
+        du[free[k]] = x[k]
+    dR = np.zeros(len(fixed))
+    for k in range(len(h_entries)):
+        dR[h_at[k]] += H[h_entries[k]] * du[h_cols[k]]
+    return du, dR, H, c, ab, piv, chol, info
+
+
+@_jit
+def predict(u, fixed, target, dG_free, moves, loads, free, H, c, ab, piv, chol, w, place, f_entries, f_at, f_cols):
+    """The tangent predictor of ExactRing._newton: u with u[free] += H_ff^{-1} (dG_f - H_fc dc),
+    dc = target - u[fixed], from the factors of :func:`tangent_factor` (``moves``: dc is not zero,
+    ``loads``: dG is not zero). Returns the new u (its held dofs not yet at ``target``)."""
+    m = len(free)
+    u = u.copy()
+    rhs = np.zeros(m)
+    if moves:
+        dfull = np.zeros(len(u))
+        for k in range(len(fixed)):
+            dfull[fixed[k]] = target[k] - u[fixed[k]]
+        prod = np.zeros(m)
+        for k in range(len(f_entries)):
+            prod[f_at[k]] += H[f_entries[k]] * dfull[f_cols[k]]
+        for k in range(m):
+            rhs[k] -= prod[k]
+    if loads:
+        for k in range(m):
+            rhs[k] += dG_free[k]
+    x = tangent_solve(c, ab, piv, chol, w, place, rhs)
+    for k in range(m):
+        u[free[k]] += x[k]
+    return u

@@ -573,7 +573,12 @@ class ExactRing:
                 H, factors = last[1:] if last is not None and last[0] == fixed.tobytes() else self._factor(u, fixed)
             except ExactSolveError:  # singular tangent: no prediction
                 factors = None
-            if factors is not None:
+            if factors is not None and isinstance(factors[0], str):  # the compiled kernels' factors
+                pat = self._free_pattern(fixed)
+                u = kernels.get().predict(u, fixed, np.ascontiguousarray(target, float),
+                                          np.ascontiguousarray(dG[free], float) if loads else np.zeros(0), moves, loads,
+                                          free, H, *factors[1:], *pat[8:11])
+            elif factors is not None:
                 rhs = np.zeros(len(free))
                 if moves:
                     dfull = np.zeros_like(u)
@@ -665,6 +670,17 @@ class ExactRing:
         fixed = np.asarray(fixed, dtype=np.intp)
         order = np.argsort(fixed)
         fs = fixed[order]
+        if kernels.ENABLED:  # the same in one compiled call
+            pat = self._free_pattern(fs)
+            du, dR, H, c, ab, piv, chol, info = kernels.get().held_rate(
+                self._flat(u), fs, np.ascontiguousarray(np.asarray(dvalues, float)[order]), pat[0], *self._kern,
+                self._kern_scatter, len(self._rows), pat[3], pat[4], pat[5], pat[2], *pat[8:14])
+            if info != 0:
+                raise ExactSolveError("singular tangent stiffness")
+            self._cache["factor"] = (fs.tobytes(), H, ("compiled", c, ab, piv, chol, pat[5], pat[2]))
+            back = np.empty_like(order)
+            back[order] = np.arange(len(order))
+            return du, dR[back]
         H, factors = self._factor(u, fs)
         free = self._free_pattern(fs)[0]
         du = np.zeros_like(u)
