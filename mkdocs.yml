@@ -57,6 +57,7 @@ nav:
       - The paper's Fig. 3: paper.md
   - Guides:
       - Exact mechanics: exact-mechanics.md
+      - "Exact mechanics: where the time goes": speed.md
       - Verdicts: verdicts.md
       - Certificates: certificates.md
       - Solid objects: solids.md
