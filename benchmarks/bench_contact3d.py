@@ -15,7 +15,7 @@ fingertips (radius 1 cm, mu = 0.8) by 0.5 mm each. The table gives, each the med
   the geometry updates);
 
 and the ratios model / factor and state / factor. The box is the tests' scikit-fem assembly
-(tests/solid3d/conftest.py).
+(tests/solid3d/blocks3d.py).
 
 BLAS runs single-threaded unless OPENBLAS_NUM_THREADS (or OMP_/MKL_NUM_THREADS) says otherwise.
 
@@ -38,7 +38,7 @@ import scipy.sparse as sp  # noqa: E402
 import scipy.sparse.linalg as spla  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "solid3d"))
-from conftest import Block  # noqa: E402
+from blocks3d import Block  # noqa: E402
 
 from fingerlift.solid3d.contact import ContactModel, solve_step  # noqa: E402
 from fingerlift.solid3d.model import Fingertip, rigid_modes3  # noqa: E402
