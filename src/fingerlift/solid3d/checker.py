@@ -154,7 +154,10 @@ def check_state(state: dict, obj, mu: float, radii, axes=None, previous: dict | 
         fn = float(f @ n)
         ft = f - fn * n
         assert fn >= -ftol, "a fingertip pulls"
-        assert np.linalg.norm(ft) <= mu * fn + ftol, "finger force outside its Coulomb cone"
+        # relative slack EDGE_TOL: the solver's normals are those of its last geometry iterate, which
+        # differ from the final geometry's by the settling tolerance over the fingertip radius
+        assert np.linalg.norm(ft) <= mu * fn * (1 + EDGE_TOL) + ftol, \
+            f"finger force outside its Coulomb cone (|f_t| - mu f_n = {np.linalg.norm(ft) - mu * fn:.3g} N)"
         if ct["mode"] == "slip":
             assert abs(np.linalg.norm(ft) - mu * fn) <= EDGE_TOL * abs(fn) + ftol, "slipping point inside the cone"
         if previous is not None:

@@ -66,6 +66,9 @@ NEWTON_ITERATIONS = 40
 GEOMETRY_ITERATIONS = 40
 #: The geometry has settled once an iteration moves no surface node by more than this fraction of the size.
 SETTLE = 1e-9
+#: A solution of the linearized contact problem may move the surface by at most this many times
+#: (the step's motion + the candidates' reach); a root beyond it is a spurious one of the linearization.
+VALID_MOTION = 4.0
 #: An edge point nearer an end than this fraction of the edge, or a foot on a triangle with a
 #: barycentric weight below it, is no contact of its own (:func:`finger_candidates`).
 FEATURE_EPS = 0.05
@@ -330,6 +333,37 @@ def finger_candidates(model: ContactModel, j: int, c: np.ndarray, P: np.ndarray,
     return (np.concatenate(rows_n).astype(np.int64), np.concatenate(rows_w), keys, np.concatenate(gaps))
 
 
+def feature_point(model: ContactModel, j: int, key: tuple, c: np.ndarray, P: np.ndarray):
+    """The point of feature ``key`` (("v", i), ("e", i, k) or ("f", triangle)) closest to fingertip
+    j's core (centre c) on the deformed surface P, its parameters held ``FEATURE_EPS`` inside the
+    feature: the contact point of a feature kept through a step's geometry iterations after it
+    stopped being the nearest (:func:`solve_step`).
+
+    Returns
+    -------
+    nodes (3,) ints, weights (3,) floats
+    """
+    tip = model.tips[j]
+    eps = FEATURE_EPS
+    if key[0] == "v":
+        return np.array([key[1], -1, -1]), np.array([1.0, 0.0, 0.0])
+    if key[0] == "e":
+        i, k = key[1], key[2]
+        a_, b_ = P[[i]], P[[k]]
+        t = _closest_on_segments(c, a_, b_) if tip.axis is None else _closest_to_line(c, np.asarray(tip.axis), a_, b_)
+        t = float(np.clip(np.nan_to_num(t[0], nan=0.5), eps, 1 - eps))
+        return np.array([i, k, -1]), np.array([1 - t, t, 0.0])
+    tri = model.comp.surface[key[1]]
+    A, B, C = P[tri]
+    nrm = np.cross(B - A, C - A)
+    nn = max(float(nrm @ nrm), 1e-300)
+    x = c - (float((c - A) @ nrm) / nn) * nrm
+    b1 = float(np.cross(x - A, C - A) @ nrm) / nn
+    b2 = float(np.cross(B - A, x - A) @ nrm) / nn
+    b = np.maximum([1.0 - b1 - b2, b1, b2], eps)
+    return tri.astype(np.int64), b / b.sum()
+
+
 def penetration(model: ContactModel, u: np.ndarray, centres: np.ndarray) -> float:
     """Deepest penetration (m, >= 0) of any fingertip into the deformed surface (nodes, edges and
     triangle interiors) or of any surface node below the table."""
@@ -365,7 +399,10 @@ def _frame(n: np.ndarray) -> np.ndarray:
     return np.stack([n, t1, t2], axis=1)
 
 
-def _linearize(model: ContactModel, u: np.ndarray, centres: np.ndarray, prev: State3D, reach: float) -> _Lin:
+def _linearize(model: ContactModel, u: np.ndarray, centres: np.ndarray, prev: State3D, reach: float,
+               keep: tuple = ()) -> _Lin:
+    """The contact set at the geometry u: the table candidates, every finger feature within reach
+    and the finger features of ``keep`` (keys (j, kind, ...)) that are not among them."""
     comp = model.comp
     X = comp.nodes
     P = X + u
@@ -380,6 +417,13 @@ def _linearize(model: ContactModel, u: np.ndarray, centres: np.ndarray, prev: St
     const.append(X[low, 1])
     for j, tip in enumerate(model.tips):
         nd, w, ky, _ = finger_candidates(model, j, centres[j], P, reach + tip.radius * REACH)
+        have = set(ky)
+        extra = [k[1:] for k in keep if k[0] == j and k[1:] not in have]
+        if extra:
+            pts = [feature_point(model, j, k, centres[j], P) for k in extra]
+            nd = np.vstack([nd, [p[0] for p in pts]]).astype(np.int64)
+            w = np.vstack([w, [p[1] for p in pts]])
+            ky = list(ky) + extra
         x = material_points(P, nd, w)
         q = tip.offset(x, centres[j])
         n = q / np.linalg.norm(q, axis=1, keepdims=True)
@@ -437,8 +481,11 @@ def _assemble(model: ContactModel, lin: _Lin):
     return dofs, J, Wcols, M, Q, q0
 
 
-def _ac_solve(model: ContactModel, lin: _Lin, M, Q, q0, r0: np.ndarray, rho_factor: float = 1.0):
-    """Semi-smooth Newton on the Alart-Curnier function; returns local forces r (k, 3), a (6,)."""
+def _ac_solve(model: ContactModel, lin: _Lin, M, Q, q0, r0: np.ndarray, rho_factor: float = 1.0,
+              a0: np.ndarray | None = None):
+    """Semi-smooth Newton on the Alart-Curnier function from the forces r0 and the rigid
+    amplitudes a0 (m; a rigid mode no contact restrains stays at its a0); returns local forces
+    r (k, 3), a (6,)."""
     k = len(lin.finger)
     W = model.weight
     table = lin.finger == TABLE
@@ -468,6 +515,8 @@ def _ac_solve(model: ContactModel, lin: _Lin, M, Q, q0, r0: np.ndarray, rho_fact
     pos[idx] = np.arange(nu)
     x = np.zeros(N)
     x[:nu] = (r0.ravel() / W)[idx]
+    if a0 is not None:
+        x[nu:] = np.asarray(a0, float) / d
 
     def residual(x, jac=False):
         r = np.zeros(3 * k)
@@ -586,20 +635,34 @@ def solve_step(model: ContactModel, prev: State3D, centres: np.ndarray) -> State
     warm = {key: f for key, f in zip(prev.keys, prev.force)}
     sd = comp.surface_dofs(comp.surf_nodes)
     last_keys = None
+    kept: set = set()
+    a_now = np.asarray(prev.a, float)  # the rigid amplitudes: a mode nothing restrains is held here
+    # the linearized contact set describes the surface only near the current geometry: a solution
+    # may move the surface by at most this much (the step's motion plus the candidates' reach)
+    valid = VALID_MOTION * (reach + REACH * min(t.radius for t in model.tips)) if model.tips else np.inf
     for it in range(GEOMETRY_ITERATIONS):
-        lin = _linearize(model, u, centres, prev, reach if it == 0 else 0.0)
+        # a feature once pushing in this step stays a contact candidate: the nearest feature may
+        # switch back and forth (a vertex and the edges next to it) as the geometry is re-linearized
+        lin = _linearize(model, u, centres, prev, reach if it == 0 else 0.0, tuple(kept))
         dofs, J, Wcols, M, Q, q0 = _assemble(model, lin)
         r0 = np.array([lin.frames[k] @ warm[key] if key in warm else np.zeros(3) for k, key in enumerate(lin.keys)])
         r0 = r0.reshape(-1, 3) if len(r0) else np.zeros((0, 3))
         for attempt, (fac, guess) in enumerate(((1.0, r0), (1.0, 0 * r0), (0.1, r0), (10.0, r0), (0.1, 0 * r0))):
             try:
-                r, a = _ac_solve(model, lin, M, Q, q0, guess, fac)
+                r, a = _ac_solve(model, lin, M, Q, q0, guess, fac, a_now)
+                f_dofs = J.T @ r.ravel()
+                u_s = comp.uG[sd] + Wcols @ f_dofs + comp.V[sd] @ a
+                jump = float(np.abs(u_s - u.reshape(-1)[sd]).max(initial=0.0))
+                if jump > valid:
+                    # a root of the linearized problem far outside the region where its frames hold
+                    # (a rigid motion that opens every linearized gap at once): not this step's state
+                    raise ContactError(f"a contact solution moved the surface by {jump:.3g} m "
+                                       f"(the linearization holds to {valid:.3g} m)")
                 break
             except ContactError:
                 if attempt == 4:
                     raise
-        f_dofs = J.T @ r.ravel()
-        u_s = comp.uG[sd] + Wcols @ f_dofs + comp.V[sd] @ a
+        a_now = a
         u_new = u.copy()
         u_new.reshape(-1)[sd] = u_s
         force = np.einsum("kai,ka->ki", lin.frames, r) if len(r) else np.zeros((0, 3))
@@ -608,7 +671,12 @@ def solve_step(model: ContactModel, prev: State3D, centres: np.ndarray) -> State
         u = u_new
         pen = penetration(model, u, centres)
         active = tuple(key for key, f in zip(lin.keys, force) if np.linalg.norm(f) > model.tol_f)
-        if moved <= SETTLE * model.size and pen <= model.tol_x and active == last_keys:
+        new_keys = any(key[0] != "t" and key not in kept for key in active)
+        kept.update(key for key in active if key[0] != "t")
+        # settled: the geometry no longer moves, nothing penetrates, and no feature pushes that was
+        # not a candidate before (the force may still be shared differently among nearly coincident
+        # features, e.g. a vertex and the edge points next to it: the same state to the tolerances)
+        if moved <= SETTLE * model.size and pen <= model.tol_x and (active == last_keys or not new_keys):
             break
         last_keys = active
     else:
