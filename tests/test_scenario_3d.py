@@ -112,6 +112,31 @@ def test_bad_keys_name_the_key(section, values, key, words):
     assert err.value.key == key and words in str(err.value)
 
 
+@pytest.mark.parametrize("grasp, key", [
+    ('fingers = [[0.0, 0.015, 0.0], [0.02, 0.015, 0.0]]\nfinger_radius = 0.005', "grasp.fingers"),
+    ('fingers = [[-0.02, 0.015, 0.0], [0.02, 0.015, 0.0]]\nfinger_radius = 0.03', "grasp.finger_radius"),
+])
+def test_a_fingertip_inside_or_larger_than_the_object_exits_2_within_seconds(tmp_path, capsys, grasp, key):
+    path = tmp_path / "box.toml"
+    path.write_text(f"""[object]
+kind = "solid3d"
+shape = "box"
+size = [0.04, 0.03, 0.03]
+max_edge = 0.01
+[material]
+young = 1e5
+density = 100.0
+[grasp]
+mu = 0.8
+kappa = 0.9
+{grasp}
+""")
+    t = time.perf_counter()
+    code, err = run(["show", str(path), "--out", str(tmp_path / "out")], capsys)
+    assert code == 2 and key in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    assert time.perf_counter() - t < 10
+
+
 def test_a_non_closed_stl_exits_2_naming_the_file_and_repair_closes_it(tmp_path, capsys):
     write_stl(tmp_path / "open.stl", TET_POINTS, TET_FACES[:3])
     path = mesh_scenario(tmp_path, "open.stl")
@@ -182,11 +207,14 @@ def test_show_draws_the_rest_and_plan_and_sweep_say_they_are_not_available(tmp_p
              "fingers = [[-0.02, 0.015, 0.0], [0.02, 0.015, 0.0]]", "finger_radius = 0.005"]
     path.write_text("\n".join(lines) + "\n")
     assert fl.Scenario.from_dict(tomllib.loads(path.read_text())).kind == "solid3d"
-    code, _ = run(["show", str(path), "--out", str(tmp_path / "show")], capsys)
+    code, _ = run(["show", str(path), "--out", str(tmp_path / "show"), "--patch"], capsys)
     assert code == 0
     assert (tmp_path / "show" / "rest.png").stat().st_size > 10_000
+    assert (tmp_path / "show" / "patch.png").stat().st_size > 10_000  # the pressed patch
     summary = json.loads((tmp_path / "show" / "summary.json").read_text())
     assert summary["kind"] == "solid3d" and np.isclose(sum(summary["table_forces"]), summary["weight"])
+    patch = summary["pressed_patch"]
+    assert patch["points"] == patch["sticking"] + patch["slipping"] > 0 and patch["normal_force"] > 0
     code, err = run(["plan", str(path), "--out", str(tmp_path / "plan")], capsys)
     assert code == 2 and "3-D planning is not available yet" in err
     code, err = run(["sweep", str(path), "--out", str(tmp_path / "sweep.sqlite")], capsys)

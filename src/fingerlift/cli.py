@@ -60,7 +60,9 @@ def show(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scenario
          out: Path = typer.Option(..., "--out", help="output directory"),
          magnify: float = typer.Option(1.0, help="magnification of the drawn displacements"),
          force: bool = typer.Option(False, "--force", help="write into a folder that holds files no fingerlift run wrote "
-                                           "(they are kept; a file with the name of one this run writes is replaced)")):
+                                           "(they are kept; a file with the name of one this run writes is replaced)"),
+         patch: bool = typer.Option(False, "--patch", help="3-D objects: also press the fingertips in and draw finger "
+                                           "1's patch (patch.png: sticking and slipping points, the force and its cone)")):
     """Draw the object at rest under gravity and write a JSON summary."""
     from .scenario import load_scenario
     from .output import show_scenario
@@ -69,7 +71,9 @@ def show(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scenario
     if not (math.isfinite(magnify) and 0 < magnify <= MAX_MAGNIFY):
         raise ScenarioError(f"must be a finite number > 0 and at most {MAX_MAGNIFY:g} (got {magnify!r})", key="--magnify")
     _rest_warning(sc)
-    files = show_scenario(sc, out, magnify=magnify, force=force, inputs=[scenario])
+    if patch and sc.kind != "solid3d":
+        raise ScenarioError("only for kind = 'solid3d'", key="--patch")
+    files = show_scenario(sc, out, magnify=magnify, force=force, inputs=[scenario], patch=patch)
     for f in files:
         typer.echo(str(f))
     summary = Path(out) / "summary.json"

@@ -307,7 +307,8 @@ def plan_and_write(scenario, out_dir: Path, seed=None, figures: bool = True, pro
     return result
 
 
-def show_scenario(scenario, out_dir: Path, magnify: float = 1.0, force: bool = False, inputs=()) -> list[Path]:
+def show_scenario(scenario, out_dir: Path, magnify: float = 1.0, force: bool = False, inputs=(),
+                  patch: bool = False) -> list[Path]:
     """Figure of the reference and resting shapes and a JSON summary of the resting state.
 
     Returns the files written, at their final place in ``out_dir`` (:class:`RunFolder`; ``force``
@@ -316,7 +317,8 @@ def show_scenario(scenario, out_dir: Path, magnify: float = 1.0, force: bool = F
     from .plan import show
 
     with RunFolder(out_dir, "show", force=force, inputs=inputs) as run:
-        figure, summary = show(scenario, run.path, magnify)
-        files = [figure, write_json(run.path / "summary.json", summary)]
+        figure, summary = show(scenario, run.path, magnify, **({"patch": True} if patch else {}))
+        extra = [run.path / name for name in summary.get("figures", ())]  # beside the main figure
+        files = [figure, *extra, write_json(run.path / "summary.json", summary)]
         run.commit()
     return [run.final(f) for f in files]

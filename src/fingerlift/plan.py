@@ -122,12 +122,15 @@ def figures(result: Plan, out_dir: Path) -> list[Path]:
     return KINDS[result.kind].figures_module().write_figures(result, Path(out_dir))
 
 
-def show(scenario, out_dir: Path, magnify: float = 1.0) -> tuple[Path, dict]:
-    """The object at rest under gravity: the figure ``out_dir/rest.png`` and a JSON-ready summary."""
+def show(scenario, out_dir: Path, magnify: float = 1.0, **options) -> tuple[Path, dict]:
+    """The object at rest under gravity: the figure ``out_dir/rest.png`` and a JSON-ready summary.
+
+    ``options`` go to the kind's figure module (3-D objects: ``patch=True`` also draws a pressed
+    patch, :func:`fingerlift.viz.solid3d.show`)."""
     kind = KINDS[scenario.kind]
     module = kind.figures_module()
     space = kind.space(scenario)
-    figure, summary = module.show(scenario, space, Path(out_dir), magnify)
+    figure, summary = module.show(scenario, space, Path(out_dir), magnify, **options)
     if kind.rest_check is not None:
         summary.update(kind.rest_check(scenario, space))
     return figure, summary

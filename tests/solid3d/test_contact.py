@@ -93,3 +93,18 @@ def test_modes_are_stick_or_slip(grasp):
     _, _, _, states = grasp
     for s in states:
         assert set(np.unique(s.mode[s.finger >= 0]).tolist()) <= {STICK, SLIP}
+
+
+def test_the_pressed_patch_figure(tmp_path, grasp):
+    from fingerlift.viz.solid3d import pressed_patch
+
+    model, _, _, states = grasp
+    end = states[-1]
+    out = pressed_patch(model, end, tmp_path / "patch.png", 0, kappa=0.9)
+    assert (tmp_path / "patch.png").stat().st_size > 10_000
+    mine = end.finger == 0
+    assert out["points"] == int(mine.sum()) and out["slipping"] == int(np.sum(end.mode[mine] == SLIP))
+    assert out["sticking"] + out["slipping"] == out["points"]
+    Fn, Ft = aggregate(model, end, 0)
+    assert out["normal_force"] == Fn and out["tangential_force"] == Ft
+    assert np.allclose(out["force"], end.finger_force(0))
