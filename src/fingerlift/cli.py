@@ -64,15 +64,16 @@ def show(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scenario
          patch: bool = typer.Option(False, "--patch", help="3-D objects: also press the fingertips in and draw finger "
                                            "1's patch (patch.png: sticking and slipping points, the force and its cone)")):
     """Draw the object at rest under gravity and write a JSON summary."""
-    from .scenario import load_scenario
     from .output import show_scenario
+    from .plan import KINDS
+    from .scenario import load_scenario
 
     sc = load_scenario(scenario)
     if not (math.isfinite(magnify) and 0 < magnify <= MAX_MAGNIFY):
         raise ScenarioError(f"must be a finite number > 0 and at most {MAX_MAGNIFY:g} (got {magnify!r})", key="--magnify")
     _rest_warning(sc)
-    if patch and sc.kind != "solid3d":
-        raise ScenarioError("only for kind = 'solid3d'", key="--patch")
+    if patch and "patch" not in KINDS[sc.kind].show_options:
+        raise ScenarioError(f"not drawn for kind = {sc.kind!r} (3-D objects only)", key="--patch")
     files = show_scenario(sc, out, magnify=magnify, force=force, inputs=[scenario], patch=patch)
     for f in files:
         typer.echo(str(f))

@@ -91,6 +91,9 @@ class ObjectKind:
         then advises that option).
     linear_note : str or None
         Said when ``[mechanics] model = "nonlinear"`` is set on a kind planned linear anyway.
+    show_options : tuple of str
+        The keyword options its figure module's ``show`` takes beyond the common ones
+        (3-D objects: ``patch``, the pressed-patch figure of ``fingerlift show --patch``).
     """
 
     plan: Callable
@@ -103,6 +106,7 @@ class ObjectKind:
     exact_column: bool = False
     exact_planning: bool = False
     linear_note: str | None = None
+    show_options: tuple[str, ...] = ()
 
     def figures_module(self):
         return importlib.import_module(self.viz)
@@ -145,7 +149,7 @@ KINDS: dict[str, ObjectKind] = {
                         linear_note='[mechanics] model = "nonlinear" plans rings only; this solid is planned '
                         "under linear mechanics (and its plan checked under exact mechanics: plan.json's nonlinear)"),
     "solid3d": ObjectKind(plan_solid3d, lambda scenario: Resting3D.of(scenario.build_object()), "fingerlift.viz.solid3d",
-                          certify=not_certifiable("a 3-D object's")),
+                          certify=not_certifiable("a 3-D object's"), show_options=("patch",)),
 }
 
 
