@@ -10,7 +10,7 @@ import pytest
 
 from fingerlift.cli import main
 from fingerlift.errors import OutputError
-from fingerlift.output import MARKER, RunFolder, read_manifest
+from fingerlift.output import MARKER, RunFolder, exchange, read_manifest, remove_stale_partials
 
 
 def snapshot(root):
@@ -125,3 +125,54 @@ def test_a_full_disk_names_the_output_folder(tmp_path):
         with RunFolder(out, "test"):
             raise OSError(errno.ENOSPC, "No space left on device")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_current_folder_is_refused_and_left_as_it_was(tmp_path, monkeypatch):
+    """A run into the folder one is in (or one holding it) is refused: swapping it would pull the
+    folder away from under the shell."""
+    out = tmp_path / "out"
+    run_into(out, {"plan.json": b"1"})
+    before = snapshot(out)
+    (out / "sub").mkdir()
+    for where in (out, out / "sub"):
+        monkeypatch.chdir(where)
+        with pytest.raises(OutputError, match="current folder"):
+            RunFolder(out, "test")
+    (out / "sub").rmdir()
+    assert snapshot(out) == before
+
+
+def test_exchange_swaps_two_folders_or_says_it_could_not(tmp_path):
+    """exchange swaps two folders' contents in one step (True); where the system refuses the swap
+    (a folder with its own subfolder) it returns False and nothing changed."""
+    a, b = tmp_path / "a", tmp_path / "b"
+    a.mkdir(), b.mkdir()
+    (a / "x").write_text("from a")
+    (b / "y").write_text("from b")
+    assert exchange(a, b) is True
+    assert [p.name for p in a.iterdir()] == ["y"] and [p.name for p in b.iterdir()] == ["x"]
+    (a / "inner").mkdir()
+    before = snapshot(tmp_path)
+    assert exchange(a, a / "inner") is False
+    assert snapshot(tmp_path) == before
+
+
+def test_a_staging_folder_of_a_live_process_is_kept_even_one_we_may_not_signal(tmp_path, monkeypatch):
+    """Staging folders beside the output of processes that are gone are removed; those of a live
+    process are kept, also where the process belongs to another user (signalling it is refused)."""
+    import os
+
+    out = tmp_path / "out"
+    gone, other, mine = (tmp_path / f".out.partial-{pid}-x" for pid in (999_999_991, 999_999_992, os.getpid()))
+    for p in (gone, other, mine):
+        p.mkdir()
+    real_kill = os.kill
+
+    def kill(pid, sig):
+        if pid == 999_999_992:
+            raise PermissionError(1, "Operation not permitted")
+        return real_kill(pid, sig)
+
+    monkeypatch.setattr(os, "kill", kill)
+    remove_stale_partials(out)
+    assert not gone.exists() and other.exists() and mine.exists()

@@ -102,6 +102,7 @@ BAD = {
     "bad kind": (with_("object", kind="liquid"), "object.kind"),
     "solid without finger radius": (solid_without_radius(), "grasp.finger_radius"),
     "hollow with a solid's key": (with_("object", max_area=1e-5), "object.max_area"),
+    "hollow with grading": (with_("object", grading=True), "object.grading"),
     "polygon, self-intersecting": (poly([[0, 0], [0.1, 0.06], [0.1, 0], [0, 0.06]]), "object.vertices"),
     "polygon, repeated vertex": (poly(POLY[:2] + [POLY[1]] + POLY[2:]), "object.vertices"),
     "polygon, collinear": (poly([[0, 0], [0.05, 0], [0.1, 0]]), "object.vertices"),
@@ -238,3 +239,25 @@ def test_a_utf8_byte_order_mark_is_accepted(tmp_path):
     path = tmp_path / "bom.toml"
     path.write_bytes(b"\xef\xbb\xbf" + text.encode())
     assert fl.load_scenario(path).to_dict() == fl.load_scenario(EXAMPLES / "ellipse_hollow.toml").to_dict()
+
+
+def test_the_seed_is_the_scenarios_and_plans_repeat_with_it():
+    """``Scenario.seed`` is the file's seed (an int), and planning without a seed is planning with it."""
+    from fingerlift.plan import plan
+
+    sc = fl.Scenario.from_dict({**hollow_dict(), "seed": 7})
+    assert sc.seed == 7 and isinstance(sc.seed, int)
+    a = plan(sc, do_replay=False).to_json()
+    b = plan(sc, seed=7, do_replay=False).to_json()
+    assert a["path"] == b["path"]
+
+
+def test_the_replay_limit_admits_its_own_value_and_refuses_one_more():
+    """[limits] replay_states is the most [replay] states_per_segment allowed: equal is accepted."""
+    from fingerlift.errors import ScenarioError
+
+    at = {**hollow_dict(), "replay": {"states_per_segment": 40}, "limits": {"replay_states": 40}}
+    assert fl.Scenario.from_dict(at).spec.replay.states_per_segment == 40
+    with pytest.raises(ScenarioError) as err:
+        fl.Scenario.from_dict({**at, "replay": {"states_per_segment": 41}})
+    assert err.value.key == "replay.states_per_segment"

@@ -206,3 +206,12 @@ def test_the_doc_lists_every_3d_key():
     blocks = re.findall(r"```toml\n(.*?)```", text[text.index("## A 3-D object"):], flags=re.S)
     assert blocks and all(fl.Scenario.from_dict(tomllib.loads(b)).kind == "solid3d" for b in blocks)
     assert os.path.exists(EXAMPLES / "make_scan.py")
+
+
+def test_the_replay_limit_admits_its_own_value_and_refuses_one_more():
+    """[limits] replay_states is the most [replay] states_per_segment allowed: equal is accepted."""
+    at = {**BOX, "replay": {"states_per_segment": 40}, "limits": {"replay_states": 40}}
+    assert fl.Scenario.from_dict(at).spec.replay.states_per_segment == 40
+    with pytest.raises(ScenarioError) as err:
+        fl.Scenario.from_dict({**at, "replay": {"states_per_segment": 41}})
+    assert err.value.key == "replay.states_per_segment"

@@ -430,3 +430,18 @@ def test_plan_found_by_the_certificate():
     for a, b in zip(path[:-1], path[1:]):
         assert check_segment(result.space, a, b).valid
     assert len(path) <= len(data["rrt_path"])  # a subsequence of the witness
+
+
+def test_witness_tries_bounds_the_roadmaps_built():
+    """A placement whose witness comes from a roadmap through the cells (no straight or cone path):
+    with the default tries it is reachable at once; with witness_tries = 0 no roadmap is built, so
+    within a small budget it stays unknown (and never claims a proof)."""
+    import dataclasses
+
+    space, goal = placement("ellipse-example", (55, 86))
+    v = certify(space, goal, FAST, bound("ellipse-example", (55, 86)))
+    assert v.verdict == REACHABLE and v.found_by == "cells"
+    assert_witness(space, goal, v)
+    none = certify(space, goal, dataclasses.replace(FAST, max_cells=5_000, witness_tries=0),
+                   bound("ellipse-example", (55, 86)))
+    assert none.verdict == "unknown" and none.path is None

@@ -261,3 +261,48 @@ def test_the_goal_search_step_bound_leaves_normal_goals_unchanged(monkeypatch, p
     unbounded = exact_goal(exact_grasp(sc.build_object(), sp_), sp_, hint)
     assert bounded.feasible and unbounded.feasible
     assert np.array_equal(bounded.psi, unbounded.psi) and bounded.work == unbounded.work
+
+
+def test_constraint_rates_are_the_derivatives_of_the_constraint_values(nonlinear_plan):
+    """The rates that drive the step control (the cone margins' and the support forces' along the
+    motion, from the tangent of the equilibrium path) equal central differences of the values at
+    independent exact solves a little before and after; mid-squeeze, both fingers pushing."""
+    from fingerlift.hollow.exact_edge import constraint_values
+
+    p = nonlinear_plan
+    sp_ = p.space
+    grasp = exact_grasp(p.scenario.build_object(), sp_)
+    d = p.goal.psi
+    at = grasp.solve(0.5 * d)
+    m, dm, s, ds = constraint_values(grasp, at, d, sp_)
+    assert np.all(np.isfinite(m)) and np.abs(at.finger_forces).max() > 1e-3 * sp_.weight
+    eps = 1e-5
+    after = constraint_values(grasp, grasp.solve((0.5 + eps) * d, at), d, sp_)
+    before = constraint_values(grasp, grasp.solve((0.5 - eps) * d, at), d, sp_)
+    fd_m = (after[0] - before[0]) / (2 * eps)
+    fd_s = (after[2] - before[2]) / (2 * eps)
+    assert dm == pytest.approx(fd_m, rel=1e-4, abs=1e-6 * np.abs(fd_m).max())
+    assert ds == pytest.approx(fd_s, rel=1e-4, abs=1e-6 * sp_.weight)
+
+
+def test_steps_forced_at_the_smallest_step_are_counted_unresolved(nonlinear_plan):
+    """From rest the margins are predicted constant over the first step; with a tolerance a quarter
+    of that prediction's error at the smallest step (from independent solves), the first step is
+    accepted at MIN_STEP although it misses the tolerance, and counted: 1 <= unresolved, and no
+    more than the steps taken at MIN_STEP."""
+    from fingerlift.hollow.exact_edge import MIN_STEP, check_edge, constraint_values
+
+    p = nonlinear_plan
+    sp_ = p.space
+    grasp = exact_grasp(p.scenario.build_object(), sp_)
+    goal, rest = p.goal.psi, grasp.rest_state()
+    k = math.atan(sp_.kappa * sp_.mu)
+    first = grasp.solve(MIN_STEP * goal, rest)
+    f, a = first.finger_forces, first.normals
+    m1 = k - np.abs(np.arctan2(f[:, 0] * a[:, 1] - f[:, 1] * a[:, 0], (f * a).sum(axis=1)))
+    err = float(np.abs(m1 - constraint_values(grasp, rest, goal, sp_)[0]).max())
+    assert err > 0
+    edge = check_edge(grasp, sp_, np.zeros(4), goal, rest, angle_tol=err / 4)
+    steps = np.diff([0.0] + edge.ts)
+    assert edge.valid and steps[0] == pytest.approx(MIN_STEP, rel=1e-9)
+    assert 1 <= edge.unresolved <= int(np.sum(np.isclose(steps, MIN_STEP, rtol=1e-9)))

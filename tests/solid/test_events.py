@@ -5,6 +5,9 @@ another; the mode decisions must not follow them. The slow test reruns the notch
 tests/solid/test_between_nodes.py in subprocesses under several NumPy CPU dispatch and BLAS kernel
 settings (tests/solid/contact_outcomes.py) and compares what they report: completion, why a
 motion stopped, the final contact set and the fingers' forces, and checker failures.
+
+The fast tests pin behaviour of the module that the other contact tests leave open (found by the
+mutation runner, tools/mutants.py; docs/mutation.md).
 """
 
 from __future__ import annotations
@@ -15,7 +18,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
+from test_solid_contact import small_ellipse
+
+from fingerlift.solid.contact import ContactError
+from fingerlift.solid.events import touching_state
 
 HERE = Path(__file__).resolve().parent
 SRC = HERE.parents[1] / "src"
@@ -55,3 +63,14 @@ def test_contact_outcomes_do_not_depend_on_cpu_dispatch_or_blas_kernels():
         assert rows[1]["finger_force_over_weight"] == pytest.approx([0.0, 1.0], abs=1e-6)
     for extra in SETTINGS:
         assert outcomes(extra) == ref, extra
+
+
+def test_a_fingertip_on_a_node_that_touches_the_table_is_refused_with_that_reason():
+    """A finger placed on a table contact (or on the other finger's node) is refused, and the
+    message names that cause rather than a consequence (a fingertip cutting into the table)."""
+    obj, rest, model, fingers = small_ellipse()
+    table = int(np.asarray(rest.table_nodes)[0])
+    with pytest.raises(ContactError, match="touches the table or the other finger"):
+        touching_state(model, rest, (table, fingers[1]))
+    with pytest.raises(ContactError, match="touches the table or the other finger"):
+        touching_state(model, rest, (fingers[0], fingers[0]))
