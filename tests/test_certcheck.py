@@ -335,3 +335,14 @@ def test_integer_bounds_are_the_rational_ones():
             assert said == (up < limit)
             agree += 1
     assert agree == 600
+
+
+def test_a_kept_cell_claimed_removed_by_any_one_constraint_is_refused():
+    """A combination lambda g_j + (1 - lambda) g_k with lambda = 0 is g_k alone: for every
+    constraint k, claiming a kept cell (it holds valid states) invalid by it is refused as not
+    proven (the checker weighs each term of the combination, the constant terms too)."""
+    base = data()
+    for k in range(8):
+        d = copy.deepcopy(base)
+        d["removed"].append([*d["kept"].pop(), k, k, 0.0])
+        refused(redigest(d), "not proven invalid")

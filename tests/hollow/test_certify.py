@@ -445,3 +445,15 @@ def test_witness_tries_bounds_the_roadmaps_built():
     none = certify(space, goal, dataclasses.replace(FAST, max_cells=5_000, witness_tries=0),
                    bound("ellipse-example", (55, 86)))
     assert none.verdict == "unknown" and none.path is None
+
+
+def test_a_valid_lift_off_state_beside_the_goal_rules_out_a_global_proof():
+    """On ellipse-36 with the fingers on nodes 16 and 23, cells join rest to a valid lift-off state
+    other than the least-work goal and a witness path reaches it, outside the first box: no global
+    'unreachable' can stand, and the proof is bounded (unreachable_within), its certificate
+    accepted by the independent checker."""
+    space, goal = placement("ellipse-36", (16, 23))
+    v = certify(space, goal, FAST, bound("ellipse-36", (16, 23)))
+    assert v.verdict == UNREACHABLE_WITHIN, v.reason
+    ok, msg = check(v.certificate.to_json())
+    assert ok, msg
