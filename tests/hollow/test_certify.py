@@ -433,18 +433,20 @@ def test_plan_found_by_the_certificate():
 
 
 def test_witness_tries_bounds_the_roadmaps_built():
-    """A placement whose witness comes from a roadmap through the cells (no straight or cone path):
-    with the default tries it is reachable at once; with witness_tries = 0 no roadmap is built, so
-    within a small budget it stays unknown (and never claims a proof)."""
+    """A placement whose witness comes from a roadmap through the cells (no straight or cone path),
+    found by the second roadmap built: with the default tries it is reachable; with
+    witness_tries = 1 only the first roadmap is built, so within a small budget it stays unknown
+    (and never claims a proof); with 2 it is reachable again."""
     import dataclasses
 
     space, goal = placement("ellipse-example", (55, 86))
     v = certify(space, goal, FAST, bound("ellipse-example", (55, 86)))
     assert v.verdict == REACHABLE and v.found_by == "cells"
     assert_witness(space, goal, v)
-    none = certify(space, goal, dataclasses.replace(FAST, max_cells=5_000, witness_tries=0),
-                   bound("ellipse-example", (55, 86)))
-    assert none.verdict == "unknown" and none.path is None
+    tries = {k: certify(space, goal, dataclasses.replace(FAST, max_cells=5_000, witness_tries=k),
+                        bound("ellipse-example", (55, 86))) for k in (1, 2)}
+    assert tries[1].verdict == "unknown" and tries[1].path is None
+    assert tries[2].verdict == REACHABLE and tries[2].found_by == "cells"
 
 
 def test_a_valid_lift_off_state_beside_the_goal_rules_out_a_global_proof():
