@@ -30,6 +30,7 @@ Usage (from the repository's root)::
     python tools/mutants.py --run --docs docs/mutation.md   # ... and rewrites its results block
     python tools/mutants.py --run --ids events:0123     # chosen mutants only
     python tools/mutants.py --show events:0123          # the mutated line
+    python tools/mutants.py --report run.json --docs docs/mutation.md   # the table of a saved run
 
 Exit code: 0 when the score (killed among non-equivalent mutants) reaches ``--target`` (95 %),
 1 below it, 2 for bad arguments or when an unmutated run fails its tests.
@@ -375,6 +376,8 @@ def main(argv=None) -> int:
     ap.add_argument("--json", type=Path, help="write the rows as JSON here")
     ap.add_argument("--docs", type=Path, help="rewrite the results block of this Markdown page")
     ap.add_argument("--target", type=float, default=0.95)
+    ap.add_argument("--report", type=Path, metavar="JSON",
+                    help="print (and with --docs write) the table of an earlier --json, running nothing")
     ap.add_argument("--merge", type=Path, metavar="JSON",
                     help="an earlier --json: its rows, with those of the mutants run now replaced")
     args = ap.parse_args(argv)
@@ -396,6 +399,13 @@ def main(argv=None) -> int:
         for m in sample(args.per_module, args.seed, args.modules):
             print(f"{m.id:16s} line {m.line:4d} {m.change:28s} {_source_line(m.module, m.line)[:80]}")
         return 0
+    if args.report:
+        saved = json.loads(args.report.read_text(encoding="utf-8"))
+        text = table(saved["rows"], score(saved["rows"]), saved.get("command", "?"))
+        print(text)
+        if args.docs:
+            write_docs(args.docs, text)
+        return 0 if score(saved["rows"])["score"] >= args.target else 1
     if not args.run:
         ap.print_usage()
         return 2
@@ -424,7 +434,8 @@ def main(argv=None) -> int:
     ru = resource.getrusage(resource.RUSAGE_CHILDREN)
     print(f"CPU of the test runs: {ru.ru_utime + ru.ru_stime:.0f} s")
     if args.json:
-        args.json.write_text(json.dumps({"score": s, "rows": rows}, indent=1) + "\n", encoding="utf-8")
+        args.json.write_text(json.dumps({"command": command, "score": s, "rows": rows}, indent=1) + "\n",
+                             encoding="utf-8")
     if args.docs:
         write_docs(args.docs, text)
     return 0 if s["score"] >= args.target else 1
