@@ -432,3 +432,32 @@ def test_plan_found_by_the_certificate():
     for a, b in zip(path[:-1], path[1:]):
         assert check_segment(result.space, a, b).valid
     assert len(path) <= len(data["rrt_path"])  # a subsequence of the witness
+
+
+def test_witness_tries_bounds_the_roadmaps_built():
+    """A placement whose witness comes from a roadmap through the cells (no straight or cone path),
+    found by the second roadmap built: with the default tries it is reachable; with
+    witness_tries = 1 only the first roadmap is built, so within a small budget it stays unknown
+    (and never claims a proof); with 2 it is reachable again."""
+    import dataclasses
+
+    space, goal = placement("ellipse-example", (55, 86))
+    v = certify(space, goal, FAST, bound("ellipse-example", (55, 86)))
+    assert v.verdict == REACHABLE and v.found_by == "cells"
+    assert_witness(space, goal, v)
+    tries = {k: certify(space, goal, dataclasses.replace(FAST, max_cells=5_000, witness_tries=k),
+                        bound("ellipse-example", (55, 86))) for k in (1, 2)}
+    assert tries[1].verdict == "unknown" and tries[1].path is None
+    assert tries[2].verdict == REACHABLE and tries[2].found_by == "cells"
+
+
+def test_a_valid_lift_off_state_beside_the_goal_rules_out_a_global_proof():
+    """On ellipse-36 with the fingers on nodes 16 and 23, cells join rest to a valid lift-off state
+    other than the least-work goal and a witness path reaches it, outside the first box: no global
+    'unreachable' can stand, and the proof is bounded (unreachable_within), its certificate
+    accepted by the independent checker."""
+    space, goal = placement("ellipse-36", (16, 23))
+    v = certify(space, goal, FAST, bound("ellipse-36", (16, 23)))
+    assert v.verdict == UNREACHABLE_WITHIN, v.reason
+    ok, msg = check(v.certificate.to_json())
+    assert ok, msg
