@@ -86,3 +86,4 @@ nav:
       - Architecture: architecture.md
       - Benchmarks: benchmarks.md
       - Limits: limits.md
+      - Mutation score: mutation.md

@@ -61,7 +61,9 @@ PKG = Path("src/fingerlift")
 #: module (short name) -> (source file under src/fingerlift, pytest arguments: its test files)
 MODULES = {
     "certcheck": ("certcheck.py", ["tests/test_certcheck.py"]),
-    "certify": ("hollow/certify.py",
+    # (the sample and ids of docs/mutation.md were drawn from hollow/certify.py before it became the
+    # package hollow/certify/; its search, where most of those mutants were, is now search.py)
+    "certify": ("hollow/certify/search.py",
                 ["tests/hollow/test_certify.py",
                  # the one 35-s case of a property tested on four placements
                  "--deselect", "tests/hollow/test_certify.py::test_solved_placements_are_never_unreachable[ellipse-36]"]),
