@@ -15,13 +15,13 @@ from typing import Callable, Protocol, runtime_checkable
 
 import numpy as np
 
-from .errors import ScenarioError
 from .fem.rest3d import Resting3D
 from .hollow.cspace import HollowCSpace
 from .hollow.exact import rest_check
 from .hollow.plan import plan_hollow
 from .solid.plan import plan_solid
 from .solid.space import SolidSpace
+from .solid3d.plan import plan_solid3d
 
 
 @runtime_checkable
@@ -82,16 +82,11 @@ class ObjectKind:
         return importlib.import_module(self.viz)
 
 
-def plan_solid3d(scenario, **options):
-    """3-D objects are modelled and shown (``fingerlift show``) but not planned yet."""
-    raise ScenarioError("3-D planning is not available yet (fingerlift show draws the object at rest)",
-                        key="object.kind", source=scenario.source)
-
-
 #: object kind -> its pipeline
 KINDS: dict[str, ObjectKind] = {
     "hollow": ObjectKind(plan_hollow, HollowCSpace.of, "fingerlift.viz.hollow", rest_check),
     "solid": ObjectKind(plan_solid, SolidSpace.of, "fingerlift.viz.solid"),
+    # space: what ``fingerlift show`` draws (the object at rest); plan_solid3d builds its own Space3D
     "solid3d": ObjectKind(plan_solid3d, lambda scenario: Resting3D.of(scenario.build_object()), "fingerlift.viz.solid3d"),
 }
 
@@ -112,7 +107,8 @@ def plan(scenario, seed=None, **options) -> Plan:
     Returns
     -------
     Plan
-        A :class:`~fingerlift.hollow.plan.HollowPlan` or a :class:`~fingerlift.solid.plan.SolidPlan`.
+        A :class:`~fingerlift.hollow.plan.HollowPlan`, a :class:`~fingerlift.solid.plan.SolidPlan`
+        or a :class:`~fingerlift.solid3d.plan.Plan3D`.
     """
     return KINDS[scenario.kind].plan(scenario, seed=seed, **options)
 

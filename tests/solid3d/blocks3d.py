@@ -29,7 +29,17 @@ class Block:
     def __init__(self, x, y, z, young=2e5, poisson=0.3, density=200.0, mapping=None):
         m = skfem.MeshTet.init_tensor(np.asarray(x, float), np.asarray(y, float), np.asarray(z, float))
         p = m.p if mapping is None else mapping(m.p)
-        p = p - np.array([[0.0], [p[1].min(), ], [0.0]])
+        self._assemble(skfem.MeshTet(p, m.t), young, poisson, density)
+
+    @classmethod
+    def from_mesh(cls, mesh, young=2e5, poisson=0.3, density=200.0) -> "Block":
+        """The object of a given ``skfem.MeshTet`` (placed with its lowest node at y = 0)."""
+        out = cls.__new__(cls)
+        out._assemble(mesh, young, poisson, density)
+        return out
+
+    def _assemble(self, m, young, poisson, density):
+        p = m.p - np.array([[0.0], [m.p[1].min(), ], [0.0]])
         m = skfem.MeshTet(p, m.t)
         basis = skfem.Basis(m, skfem.ElementVector(skfem.ElementTetP1()))
         K = skfem.asm(linear_elasticity(*lame_parameters(young, poisson)), basis)

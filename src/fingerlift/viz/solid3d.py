@@ -124,5 +124,7 @@ def show(scenario, space, out_dir: Path, magnify: float = 1.0) -> tuple[Path, di
 
 
 def write_figures(plan, out_dir: Path) -> list[Path]:
-    """3-D plans do not exist yet (:func:`fingerlift.plan.plan_solid3d`)."""
-    raise NotImplementedError("3-D planning is not available yet")
+    """The figures of a 3-D plan (:mod:`fingerlift.viz.plan3d`)."""
+    from .plan3d import write_figures as plan_figures
+
+    return plan_figures(plan, out_dir)

@@ -18,10 +18,13 @@ from . import page
 _PLAN_PAGES = {"hollow": "hollow", "solid": "solid"}
 
 
-def write_plan_viewer(plan, out_dir, name: str = "index.html") -> Path:
-    """Write the viewer page of ``plan`` (a HollowPlan or a SolidPlan) to ``out_dir/name``."""
+def write_plan_viewer(plan, out_dir, name: str = "index.html") -> Path | None:
+    """Write the viewer page of ``plan`` (a HollowPlan or a SolidPlan) to ``out_dir/name``;
+    None (no page) for a kind the viewer does not draw yet (3-D objects)."""
     import importlib
 
+    if plan.kind not in _PLAN_PAGES:
+        return None
     module = importlib.import_module(f"{__name__}.{_PLAN_PAGES[plan.kind]}")
     return page.save_page(module.build(plan), Path(out_dir) / name, f"fingerlift: {plan.scenario.name}")
 

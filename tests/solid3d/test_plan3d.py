@@ -1,0 +1,195 @@
+"""Planning lifts of 3-D objects (fingerlift.solid3d.space, goal, plan): the reduced coordinates,
+the force-free directions, the cone interval, the goal's symmetries, and a whole small plan whose
+every tracked state passes the independent checker, through ``fingerlift plan``."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import skfem
+
+from blocks3d import Block
+
+from fingerlift.solid3d import checker
+from fingerlift.solid3d.contact import solve_step
+from fingerlift.solid3d.goal import cone_interval, estimate_goal, squeeze_estimate
+from fingerlift.solid3d.model import Fingertip
+from fingerlift.solid3d.space import Node3D, Space3D, reduced_basis, removed_basis
+
+MU, KAPPA, R = 0.8, 0.9, 0.01
+HERE = Path(__file__).parent
+TINY = HERE / "tiny_box.toml"
+
+
+def _nodes_at(obj, points):
+    X = obj.nodes
+    return [int(np.argmin(np.linalg.norm(X - np.asarray(p), axis=1))) for p in points]
+
+
+def mirrored_box(a=0.03, h=0.04, w=0.02, cells=(3, 4, 4)) -> Block:
+    """A box [-a, a] x [0, h] x [-w, w] whose tetrahedral mesh is exactly mirror-symmetric about
+    x = 0: the half x >= 0 meshed, then reflected."""
+    half = skfem.MeshTet.init_tensor(np.linspace(0, a, cells[0] + 1), np.linspace(0, h, cells[1] + 1),
+                                     np.linspace(-w, w, cells[2] + 1))
+    p, t = half.p, half.t
+    on = np.flatnonzero(p[0] == 0.0)
+    off = np.flatnonzero(p[0] != 0.0)
+    image = np.empty(p.shape[1], np.int64)
+    image[on] = on
+    image[off] = p.shape[1] + np.arange(len(off))
+    q = p[:, off] * np.array([[-1.0], [1.0], [1.0]])
+    tm = image[t][[1, 0, 2, 3]]  # reflected: two vertices swapped keeps the orientation positive
+    return Block.from_mesh(skfem.MeshTet(np.hstack([p, q]), np.hstack([t, tm])))
+
+
+def turned(obj: Block, angle: float) -> Block:
+    """The object turned about the vertical (y) axis by ``angle`` (rad)."""
+    c, s = math.cos(angle), math.sin(angle)
+    Rm = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+    mesh = skfem.MeshTet((obj.nodes @ Rm.T).T.copy(), obj.elements.T.copy())
+    return Block.from_mesh(mesh), Rm
+
+
+# -- the reduction ---------------------------------------------------------------------------------
+def test_reduced_and_removed_directions_are_an_orthonormal_frame():
+    rng = np.random.default_rng(np.random.SeedSequence().entropy)
+    for _ in range(20):
+        c0 = rng.normal(size=(2, 3)) * 0.05
+        B, T = reduced_basis(c0), removed_basis(c0)
+        F = np.hstack([B, T])
+        assert np.allclose(F.T @ F, np.eye(6), atol=1e-12)
+        d = c0[1] - c0[0]
+        # squeeze: the fingers along the line between them, toward each other
+        assert np.allclose(B[:3, 0], -B[3:, 0]) and B[:3, 0] @ d > 0
+        # lift: both fingers straight up
+        assert np.allclose(B[:, 1], np.array([0, 1, 0, 0, 1, 0]) / math.sqrt(2))
+        # the removed turn: horizontal motions, each across the finger line
+        assert abs(T[1, 2]) < 1e-12 and abs(T[4, 2]) < 1e-12 and abs(T[:3, 2] @ d) < 1e-12
+
+
+@pytest.fixture(scope="module")
+def squeezed():
+    """A small box squeezed from the touching start (one tracked motion)."""
+    box = Block(np.linspace(-0.03, 0.03, 6), np.linspace(0, 0.04, 5), np.linspace(-0.02, 0.02, 5))
+    ends = _nodes_at(box, ([-0.03, 0.02, 0.0], [0.03, 0.02, 0.0]))
+    space = Space3D.build(box, [Fingertip(R), Fingertip(R)], MU, KAPPA, ends)
+    m = space.motion(Node3D(space.start), np.zeros(3), np.array([0.0015, 0.0, 0.0]))
+    assert m.t == 1.0
+    return box, space, m.node.state
+
+
+def test_removed_directions_change_no_force(squeezed):
+    """Moving the squeezing fingertips together along T_x, T_z (exactly) or R_y (to first order)
+    changes no finger force: the object slides and turns with them on the frictionless table."""
+    box, space, state = squeezed
+    T = removed_basis(space.c0)
+    scale = max(np.linalg.norm(state.finger_force(j)) for j in range(2))
+    for k, eps in ((0, 2e-4), (1, 2e-4), (2, 2e-4)):
+        moved = solve_step(space.model, state, state.centres + (eps * T[:, k]).reshape(2, 3))
+        change = max(np.linalg.norm(moved.finger_force(j) - state.finger_force(j)) for j in range(2)) / scale
+        # the straight line along R_y is the exact turn to first order: its fingertips part by
+        # (eps / |d|)^2 |d| / 2 of squeeze
+        bound = 1e-6 if k < 2 else 0.05
+        assert change <= bound, (k, change)
+        assert abs(moved.table_force - state.table_force) <= bound * scale + 1e-9 * box.weight
+
+
+# -- the goal ----------------------------------------------------------------------------------------
+def test_cone_interval_against_sampling():
+    rng = np.random.default_rng(np.random.SeedSequence().entropy)
+    t = np.linspace(-10, 10, 20001)
+    for _ in range(200):
+        A, B = rng.normal(size=3), rng.normal(size=3)
+        a, b, k = rng.normal(), rng.normal(), rng.uniform(0.1, 2)
+        ok = k * (a + t * b) - np.linalg.norm(A[None] + t[:, None] * B[None], axis=1) >= 0
+        lo, hi = cone_interval(A, B, a, b, k)
+        inside = (t >= lo - 1e-9) & (t <= hi + 1e-9)
+        edge = (np.abs(t - lo) < 2e-3) | (np.abs(t - hi) < 2e-3)
+        assert np.all((ok == inside) | edge)
+
+
+def test_mirror_symmetric_placement_gives_a_mirror_symmetric_goal():
+    box = mirrored_box()
+    ends = _nodes_at(box, ([-0.03, 0.02, 0.0], [0.03, 0.02, 0.0]))
+    X = box.nodes
+    assert np.allclose(X[ends[0]] * [-1, 1, 1], X[ends[1]], atol=1e-15)
+    space = Space3D.build(box, [Fingertip(R), Fingertip(R)], MU, KAPPA, ends)
+    est, node, _ = squeeze_estimate(space, 0.1, 4)
+    assert est.feasible, est.reason
+    size = np.linalg.norm(est.phi)
+    assert abs(est.phi[2]) <= 1e-9 * size  # no tilt
+    psi = est.psi.reshape(2, 3)
+    M = np.diag([-1.0, 1.0, 1.0])
+    assert np.allclose(psi[0] @ M, psi[1], atol=1e-9 * size)
+    F = est.forces
+    assert np.allclose(F[0] @ M, F[1], atol=1e-8 * np.abs(F).max())
+
+
+def test_turning_the_scenario_about_the_vertical_turns_the_goal():
+    box = Block(np.linspace(-0.03, 0.03, 5), np.linspace(0, 0.04, 4), np.linspace(-0.02, 0.02, 5))
+    ends = _nodes_at(box, ([-0.03, 0.0267, 0.0], [0.03, 0.0133, 0.0]))
+    goals = []
+    for angle in (0.0, 0.7):
+        obj, Rm = turned(box, angle) if angle else (box, np.eye(3))
+        space = Space3D.build(obj, [Fingertip(R), Fingertip(R)], MU, KAPPA, ends)
+        est, _, _ = squeeze_estimate(space, 0.1, 3)
+        assert est.feasible, est.reason
+        goals.append((est, Rm, space))
+    (a, _, sa), (b, Rm, sb) = goals
+    scale = np.linalg.norm(a.phi)
+    assert np.allclose(a.phi, b.phi, atol=1e-6 * scale)  # (s, l, r) are invariant
+    assert np.allclose(a.psi.reshape(2, 3) @ Rm.T, b.psi.reshape(2, 3), atol=1e-6 * scale)
+    assert np.allclose(a.forces @ Rm.T, b.forces, atol=1e-6 * np.abs(a.forces).max())
+    assert abs(a.work - b.work) <= 1e-6 * abs(a.work)
+
+
+# -- a whole plan ------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def planned(tmp_path_factory):
+    from fingerlift.cli import main
+
+    out = tmp_path_factory.mktemp("plan3d") / "out"
+    code = main(["plan", str(TINY), "--out", str(out), "--no-figures", "-q"])
+    return code, out
+
+
+def test_cli_plans_a_3d_object(planned):
+    code, out = planned
+    assert code == 0
+    data = json.loads((out / "plan.json").read_text())
+    assert data["kind"] == "solid3d" and data["feasible"]
+    assert len(data["goal"]) == 6 and all(len(row) == 6 for row in data["path"] + data["rrt_path"])
+    assert np.allclose(data["path"][-1], data["goal"])
+    assert np.asarray(data["finger_centres"]).shape == (2, 3)
+    n = None
+    for st in data["states"]:
+        assert len(st["psi"]) == 6
+        n = n or len(st["displacement"])
+        assert np.asarray(st["displacement"]).shape == (n, 3) and np.asarray(st["forces"]).shape == (n, 3)
+        for key in ("finger_contacts", "table_contacts", "slipping"):
+            assert key in st
+    last = data["states"][-1]
+    assert last["table_contacts"] == [] and data["work"] > 0
+    # the fingers carry the weight at the goal
+    up = sum(f[1] for f in last["finger_forces"])
+    assert abs(up - data["weight"]) <= 1e-6 * data["weight"]
+
+
+def test_every_replayed_state_passes_the_checker(planned):
+    from fingerlift.plan import plan
+    from fingerlift.scenario import load_scenario
+
+    sc = load_scenario(TINY)
+    result = plan(sc)
+    assert result.feasible
+    obj = sc.build_object()
+    radii = [sc.spec.grasp.finger_radius] * 2
+    for trace in result.traces:
+        checker.check_states([s.to_json() for s in trace], obj, sc.spec.grasp.mu, radii, kappa=KAPPA)
+    # the replay is the planner's own computation: the same goal, the same states
+    data = json.loads((planned[1] / "plan.json").read_text())
+    assert np.allclose(result.to_json()["goal"], data["goal"], rtol=0, atol=1e-15)
