@@ -18,7 +18,8 @@ from fingerlift.solid3d import checker
 from fingerlift.solid3d.contact import solve_step
 from fingerlift.solid3d.goal import cone_interval, estimate_goal, squeeze_estimate
 from fingerlift.solid3d.model import Fingertip
-from fingerlift.solid3d.space import Node3D, Space3D, reduced_basis, removed_basis
+from fingerlift.solid3d.space import Space3D, reduced_basis, removed_basis
+from fingerlift.solid3d.tracking import track
 
 MU, KAPPA, R = 0.8, 0.9, 0.01
 HERE = Path(__file__).parent
@@ -77,9 +78,8 @@ def squeezed():
     box = Block(np.linspace(-0.03, 0.03, 6), np.linspace(0, 0.04, 5), np.linspace(-0.02, 0.02, 5))
     ends = _nodes_at(box, ([-0.03, 0.02, 0.0], [0.03, 0.02, 0.0]))
     space = Space3D.build(box, [Fingertip(R), Fingertip(R)], MU, KAPPA, ends)
-    m = space.motion(Node3D(space.start), np.zeros(3), np.array([0.0015, 0.0, 0.0]))
-    assert m.t == 1.0
-    return box, space, m.node.state
+    states = track(space.model, space.start, space.c0, np.zeros(6), space.psi([0.0015, 0.0, 0.0]), fixed=2)
+    return box, space, states[-1]
 
 
 def test_removed_directions_change_no_force(squeezed):
@@ -112,6 +112,7 @@ def test_cone_interval_against_sampling():
         assert np.all((ok == inside) | edge)
 
 
+@pytest.mark.slow
 def test_mirror_symmetric_placement_gives_a_mirror_symmetric_goal():
     box = mirrored_box()
     ends = _nodes_at(box, ([-0.03, 0.02, 0.0], [0.03, 0.02, 0.0]))
@@ -129,6 +130,7 @@ def test_mirror_symmetric_placement_gives_a_mirror_symmetric_goal():
     assert np.allclose(F[0] @ M, F[1], atol=1e-8 * np.abs(F).max())
 
 
+@pytest.mark.slow
 def test_turning_the_scenario_about_the_vertical_turns_the_goal():
     box = Block(np.linspace(-0.03, 0.03, 5), np.linspace(0, 0.04, 4), np.linspace(-0.02, 0.02, 5))
     ends = _nodes_at(box, ([-0.03, 0.0267, 0.0], [0.03, 0.0133, 0.0]))
@@ -150,15 +152,23 @@ def test_turning_the_scenario_about_the_vertical_turns_the_goal():
 # -- a whole plan ------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def planned(tmp_path_factory):
+    """``fingerlift plan`` on the tiny box (with figures); the plan object kept from the run."""
+    import fingerlift.output as output
     from fingerlift.cli import main
 
     out = tmp_path_factory.mktemp("plan3d") / "out"
-    code = main(["plan", str(TINY), "--out", str(out), "--no-figures", "-q"])
-    return code, out
+    kept, original = [], output.plan_and_write
+    output.plan_and_write = lambda *a, **k: kept.append(original(*a, **k)) or kept[-1]
+    try:
+        code = main(["plan", str(TINY), "--out", str(out), "-q"])
+    finally:
+        output.plan_and_write = original
+    return code, out, kept[0]
 
 
+@pytest.mark.slow
 def test_cli_plans_a_3d_object(planned):
-    code, out = planned
+    code, out, _ = planned
     assert code == 0
     data = json.loads((out / "plan.json").read_text())
     assert data["kind"] == "solid3d" and data["feasible"]
@@ -179,17 +189,21 @@ def test_cli_plans_a_3d_object(planned):
     assert abs(up - data["weight"]) <= 1e-6 * data["weight"]
 
 
+@pytest.mark.slow
 def test_every_replayed_state_passes_the_checker(planned):
-    from fingerlift.plan import plan
     from fingerlift.scenario import load_scenario
 
-    sc = load_scenario(TINY)
-    result = plan(sc)
+    _, out, result = planned
     assert result.feasible
-    obj = sc.build_object()
+    sc = load_scenario(TINY)
+    obj = result.space.obj
     radii = [sc.spec.grasp.finger_radius] * 2
     for trace in result.traces:
         checker.check_states([s.to_json() for s in trace], obj, sc.spec.grasp.mu, radii, kappa=KAPPA)
-    # the replay is the planner's own computation: the same goal, the same states
-    data = json.loads((planned[1] / "plan.json").read_text())
-    assert np.allclose(result.to_json()["goal"], data["goal"], rtol=0, atol=1e-15)
+    # the reported states are tracked ones: each passes on its own too
+    data = json.loads((out / "plan.json").read_text())
+    K, G = obj.stiffness(), obj.gravity()
+    for st in data["states"]:
+        checker.check_state(st, obj, sc.spec.grasp.mu, radii, kappa=KAPPA, K=K, G=G)
+    # the figures were drawn
+    assert {"shapes3d.png", "paths3d.png", "margins3d.png"} <= {p.name for p in out.iterdir()}

@@ -182,22 +182,27 @@ def shortcut(space: Space3D, states: np.ndarray, payloads: list, extender: Exten
     return keep
 
 
-def squeeze_then_lift(space: Space3D, goal: np.ndarray, extender: Extender3D) -> RRTResult | None:
-    """The path 0 -> (s*, 0, 0) -> Phi*, tracked; None when a motion leaves the C-space (or
-    s* <= 0). No random draw."""
+def squeeze_then_lift(space: Space3D, goal: np.ndarray, extender: Extender3D, squeezes=()) -> RRTResult | None:
+    """The path 0 -> (s, 0, 0) -> Phi*, tracked, for s = s* and then each of ``squeezes`` (the
+    squeeze at which the contact region was estimated: the path then reaches the region the
+    estimate assumed, and eases the squeeze while it lifts); the first valid one, or None.
+    No random draw."""
     goal = np.asarray(goal, float)
-    if not goal[0] > 0:
-        return None
-    path, payloads, node = [np.zeros(3)], [Node3D(space.start)], Node3D(space.start)
-    for target in (np.array([goal[0], 0.0, 0.0]), goal):
-        m = extender.run(node, path[-1], target)
-        if m.t < 1.0:
-            return None
-        path.append(target)
-        node = m.node
-        payloads.append(node)
-    tree = np.array(path)
-    return RRTResult(True, tree, payloads, 0, 2, tree, np.array([-1, 0, 1]))
+    for s in [goal[0]] + [float(v) for v in squeezes if v is not None and abs(v - goal[0]) > 1e-9 * abs(goal[0])]:
+        if not s > 0:
+            continue
+        path, payloads, node = [np.zeros(3)], [Node3D(space.start)], Node3D(space.start)
+        for target in (np.array([s, 0.0, 0.0]), goal):
+            m = extender.run(node, path[-1], target)
+            if m.t < 1.0:
+                break
+            path.append(target)
+            node = m.node
+            payloads.append(node)
+        else:
+            tree = np.array(path)
+            return RRTResult(True, tree, payloads, 0, 2, tree, np.array([-1, 0, 1]))
+    return None
 
 
 def replay_path(space: Space3D, path: np.ndarray, per_segment: int) -> tuple[list, list, str | None]:
@@ -273,6 +278,7 @@ def plan_solid3d(scenario, seed=None, progress: Callable[[str], None] | None = N
         plan.stats = {"cpu": cpu}
         return plan
     best, rejections = None, 0
+    region = plan.squeeze.get("s")  # the squeeze whose contact region the estimate assumes
     t2 = time.process_time()
     for r in range(opts.max_rounds):
         goal = est.phi
@@ -284,7 +290,7 @@ def plan_solid3d(scenario, seed=None, progress: Callable[[str], None] | None = N
             extender.observer = sampler.add
         else:
             sampler, extender.observer = BoxSampler3D(goal, opts.sample_scale), None
-        res, found_by = squeeze_then_lift(space, goal, extender), "squeeze-lift"
+        res, found_by = squeeze_then_lift(space, goal, extender, [region]), "squeeze-lift"
         if res is None:
             say("solid3d: the squeeze-then-lift path leaves the C-space; planning with the RRT")
             res = rrt(np.zeros(3), goal, sampler, extender, rng, ropts, start_payload=Node3D(space.start))
@@ -312,6 +318,7 @@ def plan_solid3d(scenario, seed=None, progress: Callable[[str], None] | None = N
             record["next_estimate"] = nxt.reason
             break
         est = nxt
+        region = max(float(np.max(res.path[:, 0])), 0.0)  # the path's deepest squeeze
     cpu["planning"] = time.process_time() - t2
     plan.stats = {"motions": extender.motions, "states": extender.steps, "rounds": len(plan.rounds), "cpu": cpu}
     if opts.solid_sampler == "vulnerability":
