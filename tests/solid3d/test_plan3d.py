@@ -18,7 +18,7 @@ from fingerlift.solid3d import checker
 from fingerlift.solid3d.contact import solve_step
 from fingerlift.solid3d.goal import cone_interval, estimate_goal, squeeze_estimate
 from fingerlift.solid3d.model import Fingertip
-from fingerlift.solid3d.space import Space3D, reduced_basis, removed_basis
+from fingerlift.solid3d.space import Space3D, VulnerabilitySampler3D, reduced_basis, removed_basis, vulnerability
 from fingerlift.solid3d.tracking import track
 
 MU, KAPPA, R = 0.8, 0.9, 0.01
@@ -96,6 +96,27 @@ def test_removed_directions_change_no_force(squeezed):
         bound = 1e-6 if k < 2 else 0.05
         assert change <= bound, (k, change)
         assert abs(moved.table_force - state.table_force) <= bound * scale + 1e-9 * box.weight
+
+
+def test_vulnerability_is_the_cone_angle_over_the_friction_angle(squeezed):
+    """Eq. (24) in 3-D, re-computed here from the contact points' forces and the fingertip normals."""
+    box, space, state = squeezed
+    D = vulnerability(space, state)
+    P = box.nodes + state.u
+    for j in range(2):
+        k = np.flatnonzero(state.finger == j)
+        x = np.einsum("ka,kai->ki", state.weights[k], P[np.where(state.nodes[k] >= 0, state.nodes[k], 0)])
+        n = (x - state.centres[j]) / np.linalg.norm(x - state.centres[j], axis=1, keepdims=True)
+        N = (np.einsum("ki,ki->k", state.force[k], n)[:, None] * n).sum(axis=0)
+        N /= np.linalg.norm(N)
+        F = state.force[k].sum(axis=0)
+        theta = math.atan2(np.linalg.norm(F - (F @ N) * N), F @ N)
+        assert abs(D[j] - theta / math.atan(MU)) <= 1e-9
+    assert np.all(vulnerability(space, space.start) == 0)
+    sampler = VulnerabilitySampler3D(space, np.array([1e-3, 1e-3, 0.0]), 1.5)
+    assert sampler.acceptance(np.zeros(2)) == 1.0 and sampler.acceptance(np.array([1.1, 0.0])) == 0.0
+    x = sampler(np.random.default_rng(1))
+    assert np.all(x >= sampler.lo) and np.all(x <= sampler.hi) and len(x) == 3
 
 
 # -- the goal ----------------------------------------------------------------------------------------

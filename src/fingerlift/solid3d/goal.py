@@ -91,11 +91,16 @@ class GoalEstimate3D:
     reason: str | None
 
     def to_json(self) -> dict:
-        lst = lambda a: None if a is None else np.asarray(a, float).tolist()  # noqa: E731
+        """The estimate as plain lists; numbers that are not finite (no line, an unbounded
+        interval) are null."""
+        num = lambda v: float(v) if np.isfinite(v) else None  # noqa: E731
+        lst = lambda a: None if a is None else [num(v) for v in np.asarray(a, float).ravel()]  # noqa: E731
+        line = None if not np.all(np.isfinite(np.concatenate(self.line))) else [lst(v) for v in self.line]
         return {"feasible": bool(self.feasible), "phi": lst(self.phi), "psi": lst(self.psi),
-                "contacts": [list(c) for c in self.contacts], "line": [lst(v) for v in self.line],
-                "interval": [float(v) for v in self.interval], "t": self.t, "energy": self.energy,
-                "work": self.work, "lowest": int(self.lowest), "forces": lst(self.forces), "reason": self.reason}
+                "contacts": [list(c) for c in self.contacts], "line": line,
+                "interval": [num(v) for v in self.interval], "t": self.t, "energy": self.energy,
+                "work": self.work, "lowest": int(self.lowest),
+                "forces": None if self.forces is None else np.asarray(self.forces, float).tolist(), "reason": self.reason}
 
 
 def _fail(contacts, reason, line=None, interval=(np.nan, np.nan), low=-1) -> GoalEstimate3D:

@@ -18,9 +18,8 @@
   the simplifier below.
 * Post-processing to the fewest turns (:func:`shortcut`). The shortcut pass is made along the
   path with the exact contact states: from the last kept vertex, in the state the kept path
-  reaches it, jump to the farthest later vertex whose straight motion tracks validly (and,
-  before the goal, still lifts nothing off by mistake); if some jump fails, the planner's path
-  is kept.
+  reaches it, jump to the farthest later vertex whose straight motion tracks validly (and, for
+  the goal, ends lifted); if some jump fails, the planner's path is kept.
 * Replay. The final path is tracked once more from the start (the same computations, hence the
   same states) and reported at every vertex and at up to ``[replay] states_per_segment``
   tracked states per segment (exact tracked states, not interpolations).
@@ -175,7 +174,7 @@ def shortcut(space: Space3D, states: np.ndarray, payloads: list, extender: Exten
                     return list(range(k))
                 break
             m = run(node, states[i], states[j])
-            if m.t >= 1.0 and (j == k - 1 or not lifted(m.node.state)):
+            if m.t >= 1.0 and (j < k - 1 or lifted(m.node.state)):
                 break
         keep.append(j)
         i, node = j, m.node
