@@ -16,6 +16,9 @@ squeeze that finds a contact region to estimate it from (IV-C).
   (:mod:`fingerlift.solid3d.space`: the paper keeps the object's orientation, and a held
   object's tilt is nearly rigid, free of strain energy) the lowest surface node at the table
   is the line Phi = Phi_0 + t V0 in (s, l), raised by LIFT_CLEARANCE of the size.
+* Contact set. The paper's estimate holds the contact set T fixed; here every glued point must
+  keep pushing along the line (its normal force >= 0), so that the estimated goal lies where T
+  is still the contact set (a glued point pulling would be adhesion the fingertips cannot give).
 * Cones (eqs. 29, 30, in 3-D). Each finger's aggregate force F_j = sum of its points' forces
   is affine in t; with the patch normal N_j of the glued state held fixed, F_n = N_j . F_j and
   F_t = F_j - F_n N_j are affine too, and the circular cone narrowed by kappa,
@@ -123,6 +126,8 @@ class GluedModel:
     finger : (m,) ints
     normals : (2, 3) ndarray
         Each finger's patch normal N_j at the state (into the object).
+    point_normals : (m, 3) ndarray
+        Each glued point's normal n (into the object).
     """
 
     u: np.ndarray
@@ -131,6 +136,7 @@ class GluedModel:
     dforce: np.ndarray
     finger: np.ndarray
     normals: np.ndarray
+    point_normals: np.ndarray
 
 
 def glued_model(space: Space3D, state: State3D, directions: np.ndarray) -> GluedModel:
@@ -181,16 +187,18 @@ def glued_model(space: Space3D, state: State3D, directions: np.ndarray) -> Glued
     P = comp.nodes + state.u
     x = np.einsum("ka,kai->ki", weights, P[np.where(nodes >= 0, nodes, 0)])
     normals = np.zeros((len(model.tips), 3))
+    point_normals = np.zeros((m, 3))
     for j, tip in enumerate(model.tips):
         sel = fing == j
         q = tip.offset(x[sel], state.centres[j])
         n = q / np.linalg.norm(q, axis=1, keepdims=True)
+        point_normals[sel] = n
         fn = np.einsum("ki,ki->k", forces[sel, :, 0], n)
         N = (np.maximum(fn, 0.0)[:, None] * n).sum(axis=0)
         if np.linalg.norm(N) == 0:
             N = n.sum(axis=0)
         normals[j] = N / np.linalg.norm(N)
-    return GluedModel(U[:, :, 0], U[:, :, 1:], forces[:, :, 0], forces[:, :, 1:], fing, normals)
+    return GluedModel(U[:, :, 0], U[:, :, 1:], forces[:, :, 0], forces[:, :, 1:], fing, normals, point_normals)
 
 
 def cone_interval(A, B, a: float, b: float, k: float) -> tuple[float, float]:
@@ -271,6 +279,15 @@ def estimate_goal(space: Space3D, state: State3D, phi, max_squeeze: float = np.i
         F0 = glued.force + glued.dforce @ dp
         F1 = glued.dforce @ V0
         lo, hi = -np.inf, np.inf
+        # every glued point keeps pushing: the contact set the estimate holds stays the contact set
+        fn0 = np.einsum("ki,ki->k", F0, glued.point_normals)
+        fn1 = np.einsum("ki,ki->k", F1, glued.point_normals)
+        ftol = model.tol_f
+        for a_, b_ in zip(fn0 + ftol, fn1):
+            if b_ > 0:
+                lo = max(lo, -a_ / b_)
+            elif b_ < 0:
+                hi = min(hi, -a_ / b_)
         for j in range(len(model.tips)):
             sel = glued.finger == j
             Fa0, Fa1 = F0[sel].sum(axis=0), F1[sel].sum(axis=0)
