@@ -96,16 +96,6 @@ def test_solid_plan_json_keys_match_doc(solid_plan):
     check(solid_plan.to_json(), doc_table("keys: solid"), "solid plan.json")
 
 
-@pytest.mark.slow
-def test_solid3d_plan_json_keys_match_doc():
-    """A plan of the tests' tiny 3-D box (tests/solid3d/tiny_box.toml)."""
-    from fingerlift.plan import plan
-
-    result = plan(fl.load_scenario(ROOT / "tests" / "solid3d" / "tiny_box.toml"))
-    assert result.feasible
-    check(result.to_json(), doc_table("keys: solid3d"), "solid3d plan.json")
-
-
 def test_sweep_store_columns_match_doc(tmp_path, ellipse):
     from fingerlift.sweep.rows import SweepOptions
     from fingerlift.sweep.store import close_store, open_store

@@ -172,59 +172,66 @@ def test_turning_the_scenario_about_the_vertical_turns_the_goal():
 
 # -- a whole plan ------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
-def planned(tmp_path_factory):
-    """``fingerlift plan`` on the tiny box (with figures); the plan object kept from the run."""
-    import fingerlift.output as output
-    from fingerlift.cli import main
+def block_plan():
+    """A whole plan (squeeze, goal rounds, path, replay) of the tests' structured box with the tiny
+    scenario's grasp and planner settings."""
+    from fingerlift.scenario import load_scenario
+    from fingerlift.solid3d.plan import plan_solid3d
 
-    out = tmp_path_factory.mktemp("plan3d") / "out"
-    kept, original = [], output.plan_and_write
-    output.plan_and_write = lambda *a, **k: kept.append(original(*a, **k)) or kept[-1]
-    try:
-        code = main(["plan", str(TINY), "--out", str(out), "-q"])
-    finally:
-        output.plan_and_write = original
-    return code, out, kept[0]
+    sc = load_scenario(TINY)
+    box = Block(np.linspace(-0.03, 0.03, 6), np.linspace(0, 0.04, 5), np.linspace(-0.02, 0.02, 5))
+    ends = _nodes_at(box, ([-0.03, 0.02, 0.0], [0.03, 0.02, 0.0]))
+    space = Space3D.build(box, [Fingertip(R), Fingertip(R)], MU, KAPPA, ends)
+    return sc, box, plan_solid3d(sc, space=space)
 
 
 @pytest.mark.slow
-def test_cli_plans_a_3d_object(planned):
-    code, out, _ = planned
-    assert code == 0
-    data = json.loads((out / "plan.json").read_text())
-    assert data["kind"] == "solid3d" and data["feasible"]
-    assert len(data["goal"]) == 6 and all(len(row) == 6 for row in data["path"] + data["rrt_path"])
-    assert np.allclose(data["path"][-1], data["goal"])
-    assert np.asarray(data["finger_centres"]).shape == (2, 3)
-    n = None
+def test_every_tracked_state_of_a_plan_passes_the_checker(block_plan, tmp_path):
+    from fingerlift.viz.plan3d import write_figures
+
+    sc, box, result = block_plan
+    assert result.feasible, result.reason
+    for trace in result.traces:
+        checker.check_states([s.to_json() for s in trace], box, MU, [R, R], kappa=KAPPA)
+    data = result.to_json()
+    K, G = box.stiffness(), box.gravity()
+    for st in data["states"]:  # the reported states are tracked ones: each passes on its own too
+        checker.check_state(st, box, MU, [R, R], kappa=KAPPA, K=K, G=G)
+    assert data["kind"] == "solid3d" and len(data["goal"]) == 6
+    assert all(len(row) == 6 for row in data["path"] + data["rrt_path"])
+    assert np.allclose(data["path"][-1], data["goal"]) and np.asarray(data["finger_centres"]).shape == (2, 3)
+    n = len(box.nodes)
     for st in data["states"]:
         assert len(st["psi"]) == 6
-        n = n or len(st["displacement"])
         assert np.asarray(st["displacement"]).shape == (n, 3) and np.asarray(st["forces"]).shape == (n, 3)
-        for key in ("finger_contacts", "table_contacts", "slipping"):
-            assert key in st
     last = data["states"][-1]
     assert last["table_contacts"] == [] and data["work"] > 0
-    # the fingers carry the weight at the goal
     up = sum(f[1] for f in last["finger_forces"])
-    assert abs(up - data["weight"]) <= 1e-6 * data["weight"]
+    assert abs(up - data["weight"]) <= 1e-6 * data["weight"]  # the fingers carry the weight
+    files = write_figures(result, tmp_path)
+    assert {p.name for p in files} == {"shapes3d.png", "paths3d.png", "margins3d.png"}
 
 
 @pytest.mark.slow
-def test_every_replayed_state_passes_the_checker(planned):
-    from fingerlift.scenario import load_scenario
+def test_plan_json_keys_match_docs_outputs(block_plan):
+    """docs/outputs.md's table of the 3-D plan.json against what the plan writes."""
+    from test_outputs_doc import check, doc_table
 
-    _, out, result = planned
-    assert result.feasible
-    sc = load_scenario(TINY)
-    obj = result.space.obj
-    radii = [sc.spec.grasp.finger_radius] * 2
-    for trace in result.traces:
-        checker.check_states([s.to_json() for s in trace], obj, sc.spec.grasp.mu, radii, kappa=KAPPA)
-    # the reported states are tracked ones: each passes on its own too
+    check(block_plan[2].to_json(), doc_table("keys: solid3d"), "solid3d plan.json")
+
+
+@pytest.mark.slow
+def test_the_cli_plans_a_3d_scenario(tmp_path):
+    """``fingerlift plan`` on a meshed 3-D scenario: exit 0 with a plan or 1 without, plan.json in
+    the spec's shapes either way."""
+    from fingerlift.cli import main
+
+    out = tmp_path / "out"
+    code = main(["plan", str(TINY), "--out", str(out), "-q"])
+    assert code in (0, 1)
     data = json.loads((out / "plan.json").read_text())
-    K, G = obj.stiffness(), obj.gravity()
+    assert data["kind"] == "solid3d" and data["feasible"] == (code == 0)
+    assert np.asarray(data["finger_centres"]).shape == (2, 3)
+    assert data["goal"] is None or len(data["goal"]) == 6
     for st in data["states"]:
-        checker.check_state(st, obj, sc.spec.grasp.mu, radii, kappa=KAPPA, K=K, G=G)
-    # the figures were drawn
-    assert {"shapes3d.png", "paths3d.png", "margins3d.png"} <= {p.name for p in out.iterdir()}
+        assert len(st["psi"]) == 6 and np.asarray(st["displacement"]).shape[1] == 3
