@@ -52,7 +52,9 @@ def turned(obj: Block, angle: float) -> Block:
     c, s = math.cos(angle), math.sin(angle)
     Rm = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
     mesh = skfem.MeshTet((obj.nodes @ Rm.T).T.copy(), obj.elements.T.copy())
-    return Block.from_mesh(mesh), Rm
+    out = Block.from_mesh(mesh)
+    out.size = obj.size  # the size scale (lift clearance, tolerances) is the body's, not its turned bounding box's
+    return out, Rm
 
 
 # -- the reduction ---------------------------------------------------------------------------------
