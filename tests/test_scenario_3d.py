@@ -173,7 +173,7 @@ def test_a_mesh_of_1e8_triangles_is_refused_from_its_header_within_seconds(tmp_p
     assert code == 2 and "file_bytes" in err
 
 
-def test_show_draws_the_rest_and_plan_and_sweep_say_they_are_not_available(tmp_path, capsys):
+def test_show_draws_the_rest_and_sweep_says_it_is_not_available(tmp_path, capsys):
     path = tmp_path / "box.toml"
     import json
 
@@ -187,8 +187,7 @@ def test_show_draws_the_rest_and_plan_and_sweep_say_they_are_not_available(tmp_p
     assert (tmp_path / "show" / "rest.png").stat().st_size > 10_000
     summary = json.loads((tmp_path / "show" / "summary.json").read_text())
     assert summary["kind"] == "solid3d" and np.isclose(sum(summary["table_forces"]), summary["weight"])
-    code, err = run(["plan", str(path), "--out", str(tmp_path / "plan")], capsys)
-    assert code == 2 and "3-D planning is not available yet" in err
+    # plans of 3-D objects: tests/solid3d/test_plan3d.py
     code, err = run(["sweep", str(path), "--out", str(tmp_path / "sweep.sqlite")], capsys)
     assert code == 2 and "object.kind" in err and not (tmp_path / "sweep.sqlite").exists()
 
