@@ -60,7 +60,9 @@ def show(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scenario
          out: Path = typer.Option(..., "--out", help="output directory"),
          magnify: float = typer.Option(1.0, help="magnification of the drawn displacements"),
          force: bool = typer.Option(False, "--force", help="write into a folder that holds files no fingerlift run wrote "
-                                           "(they are kept; a file with the name of one this run writes is replaced)")):
+                                           "(they are kept; a file with the name of one this run writes is replaced)"),
+         patch: bool = typer.Option(False, "--patch", help="3-D objects: also press the fingertips in and draw finger "
+                                           "1's patch (patch.png: sticking and slipping points, the force and its cone)")):
     """Draw the object at rest under gravity and write a JSON summary."""
     from .scenario import load_scenario
     from .output import show_scenario
@@ -69,7 +71,9 @@ def show(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scenario
     if not (math.isfinite(magnify) and 0 < magnify <= MAX_MAGNIFY):
         raise ScenarioError(f"must be a finite number > 0 and at most {MAX_MAGNIFY:g} (got {magnify!r})", key="--magnify")
     _rest_warning(sc)
-    files = show_scenario(sc, out, magnify=magnify, force=force, inputs=[scenario])
+    if patch and sc.kind != "solid3d":
+        raise ScenarioError("only for kind = 'solid3d'", key="--patch")
+    files = show_scenario(sc, out, magnify=magnify, force=force, inputs=[scenario], patch=patch)
     for f in files:
         typer.echo(str(f))
     summary = Path(out) / "summary.json"
@@ -88,10 +92,11 @@ def _rest_warning(sc) -> None:
 
 def _solid_is_linear(sc) -> None:
     """Say so when ``[mechanics] model = "nonlinear"`` is set on a solid: it is planned linear."""
-    if sc.kind == "solid" and sc.spec.mechanics.model == "nonlinear":
-        typer.echo('fingerlift: warning: [mechanics] model = "nonlinear" plans rings only; this solid is planned '
-                   "under linear mechanics (and its plan checked under exact mechanics: plan.json's nonlinear)",
-                   err=True)
+    from .plan import KINDS
+
+    note = KINDS[sc.kind].linear_note
+    if note is not None and sc.spec.mechanics.model == "nonlinear":
+        typer.echo(f"fingerlift: warning: {note}", err=True)
 
 
 @app.command()
@@ -105,6 +110,7 @@ def plan(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scenario
     """Plan, replay, and write DIR/plan.json and the figures."""
     from .scenario import load_scenario
     from .output import plan_and_write
+    from .plan import KINDS
     from .planning.trust import trust_warning
 
     sc = load_scenario(scenario)
@@ -121,7 +127,7 @@ def plan(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scenario
         typer.echo(f"no plan: {data['reason']}; wrote {out / 'plan.json'}")
     nonlinear = data.get("nonlinear") or {}
     # one line: what fails under exact mechanics (solids are planned linear: no advice to plan them exactly)
-    warning = nonlinear.get("warning") or trust_warning(nonlinear, exact_planning=sc.kind == "hollow")
+    warning = nonlinear.get("warning") or trust_warning(nonlinear, exact_planning=KINDS[sc.kind].exact_planning)
     if warning and (data["feasible"] or not nonlinear.get("rest_stable", True)):
         typer.echo(warning, err=True)
     if not data["feasible"]:
@@ -158,8 +164,9 @@ def sweep(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scenari
                    "the extra processes only add memory and switching", err=True)
     if mechanics is not None and mechanics not in ("linear", "nonlinear"):
         raise ScenarioError(f"must be 'linear' or 'nonlinear', not {mechanics!r}", key="--mechanics")
-    if stride >= len(sc.outline):  # one candidate node at most: no placement to sweep
-        raise ScenarioError(f"must be less than the object's {len(sc.outline)} boundary nodes (every K-th node is a "
+    outline = getattr(sc, "outline", None)  # 2-D objects' candidate nodes (a 3-D sweep is refused by kind)
+    if outline is not None and stride >= len(outline):  # one candidate node at most: no placement to sweep
+        raise ScenarioError(f"must be less than the object's {len(outline)} boundary nodes (every K-th node is a "
                             f"candidate; {stride} leaves no pair of fingers)", key="--stride")
     if max_iterations is not None:
         sc = sc.replace(planner={"max_iterations": max_iterations})
@@ -194,9 +201,12 @@ def certify(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scena
             out: Path = typer.Option(..., "--out", help="output directory for certificate.json and summary.json"),
             box: float = typer.Option(3.0, help="half-width of the first box, in |q_goal| (it grows where needed)"),
             max_cells: int = typer.Option(200_000, "--max-cells", help="budget: cells"),
-            max_seconds: float = typer.Option(20.0, "--max-seconds", help="budget: seconds")):
+            max_seconds: float = typer.Option(20.0, "--max-seconds", help="budget: seconds"),
+            force: bool = typer.Option(False, "--force", help="write into a folder that holds files no fingerlift run wrote "
+                                       "(they are kept; a file with the name of one this run writes is replaced)")):
     """Decide whether the placement's goal is reachable; write the certificate (exit 0 decided, 1 unknown)."""
-    from .hollow.certify import CertifyOptions, certify_scenario, write_outcome
+    from .hollow.certify import CertifyOptions
+    from .output import certify_and_write
     from .scenario import load_scenario
 
     sc = load_scenario(scenario)
@@ -207,8 +217,8 @@ def certify(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scena
         raise ScenarioError(f"must be > 1: the box's half-width is in units of |q_goal|, so a box of {box!r} "
                             "does not contain the goal", key="--box")
     _rest_warning(sc)
-    verdict, _, _ = certify_scenario(sc, CertifyOptions(box=box, max_cells=max_cells, max_seconds=max_seconds))
-    files = write_outcome(verdict, out)
+    options = CertifyOptions(box=box, max_cells=max_cells, max_seconds=max_seconds)
+    verdict, files = certify_and_write(sc, out, options, force=force, inputs=[scenario])
     typer.echo(f"{verdict.verdict}: {verdict.reason}; wrote {', '.join(str(f) for f in files)}")
     if verdict.verdict == "unknown":
         raise typer.Exit(EXIT_NO_PLAN)

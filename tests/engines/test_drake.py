@@ -12,7 +12,6 @@ from fingerlift.engines.compare import engine_summary
 from fingerlift.engines.run import export_plan
 from fingerlift.engines.scene import scene_from_plan
 from fingerlift.engines.timeline import Timing
-from fingerlift.errors import InputError
 from fingerlift.output import plan_and_write
 
 pytest.importorskip("pydrake")
@@ -90,8 +89,38 @@ def test_solid_export_loads_in_drake(solid_plan, tmp_path):
     assert len(rows) - 1 == round(sum(TIMING.durations(scene.path_length).values()) / 1e-3) + 1
 
 
-def test_rings_are_refused_for_drake(tmp_path):
+def test_ring_exports_to_drake_as_a_tube(tmp_path):
+    """A ring becomes a thin-walled FEM tube: the wall's rows of nodes times the two faces of the
+    depth, its volume the centre line's length times h w (to the wall's curvature), loaded by Drake."""
     out = tmp_path / "plan"
     plan_and_write(fl.load_scenario(EXAMPLES / "ellipse_hollow.toml"), out, figures=False)
-    with pytest.raises(InputError, match="mujoco"):
-        export_plan(out, "drake", tmp_path / "x")
+    files = export_plan(out, "drake", tmp_path / "x", timing=TIMING)
+    assert "object.vtk" in {f.name for f in files}
+    scene = scene_from_plan(out)
+    st = D.DrakeSettings()
+    mesh = D.volume_mesh(scene, st)
+    n = len(scene.ring.centre)
+    assert len(mesh.nodes) == (st.ring_across + 1) * n * (st.ring_layers + 1)
+    assert (mesh.volumes() > 0).all()
+    assert mesh.volumes().sum() * scene.density == pytest.approx(scene.mass, rel=1e-2)
+    _, plant, _, _, _ = D.build(scene, st, tmp_path / "build")
+    assert plant.deformable_model().num_bodies() == 1
+
+
+@pytest.mark.slow  # about 80 s of processor time in Drake's FEM
+def test_solid_straight_squeeze_reaches_the_cone_where_we_say(solid_plan, tmp_path):
+    """The solid example's straight squeeze in Drake (docs/engines.md, Validation): our stick/slip
+    model puts a finger contact on the mu cone from the first touch (cone exit 0.000); Drake's
+    fingertips press at the cone (friction use >= CONE_USE, SAP's friction regularised just inside
+    it) from their first firm touch, within 0.1 of the path of ours; neither engine nor we slide
+    by a quarter of the fingertips' travel before 0.15 of the path; along the part our model
+    simulates, the finger forces agree within 3 % of the weight; the object is lifted and held."""
+    from fingerlift.engines.run import replay_plan
+
+    data, _ = replay_plan(solid_plan, "drake", tmp_path / "straight", "straight", Timing())
+    ours, engine = data["prediction"]["linear"], data["engine_result"]
+    assert ours["cone_exit"] == 0.0
+    assert all(x is not None and abs(x - ours["cone_exit"]) <= 0.1 for x in engine["cone_onset"]), engine
+    assert all(x is None or x > 0.15 for x in engine["slip_onset"] + ours["slide_onset"]), (engine, ours)
+    assert ours["force_difference_max"] <= 0.03 * data["weight"], ours
+    assert engine["lifted_and_held"], engine

@@ -1,14 +1,14 @@
 """MuJoCo: the scene as MJCF, and its replay (extra ``fingerlift[mujoco]``).
 
 The model keeps fingerlift's frame (gravity along -y, the table the plane y = 0 with its normal
-+y, z the depth axis). The table is frictionless (the paper's); each fingertip is a capsule along z, longer than the object's depth, with friction mu, on
++y, z the depth axis). The table is frictionless (the paper's); each fingertip is a capsule along z, longer than the object's depth (a sphere for 3-D objects), with friction mu, on
 three slide joints whose positions are prescribed: a joint equality per slide, its target
 (``polycoef[0]``, the displacement from the start) set at every step from the trajectory. (A mocap
 body would not do: its motion does not enter the contact velocities, so friction would hold the
 object still while the fingertip slid past it.) The object's friction is mu too; the table's contacts take the table's friction 0 (its
 ``priority`` is higher, so its parameters win).
 
-* A solid is a ``flexcomp`` of type ``direct``, its points and tetrahedra those of the extruded
+* A solid is a ``flexcomp`` of type ``direct``, its points and tetrahedra those of the extruded (or 3-D)
   mesh, with ``elasticity`` (E, nu; MuJoCo's linear-elastic tetrahedra) and the object's mass
   spread over the vertices; it is integrated by MuJoCo's ``discrete`` integrator, which treats
   the flex elasticity implicitly (stable at millisecond steps).
@@ -117,13 +117,15 @@ def mjcf(scene: Scene, settings: MujocoSettings = MujocoSettings()) -> str:
     ET.SubElement(world, "light", pos="0 1 1", dir="0 -1 -1")
     ET.SubElement(world, "geom", name="table", type="plane", size="1 1 0.01", zaxis="0 1 0",
                   friction="0 0 0", priority="1", rgba="0.8 0.8 0.8 1", solref=solref, solimp=solimp)
-    half = 0.6 * scene.depth + scene.finger_radius
+    half = scene.capsule_half_length
     eq = ET.SubElement(root, "equality")
     for k in range(2):
         b = ET.SubElement(world, "body", name=f"finger{k + 1}", pos=_f(scene.finger_start[k]), gravcomp="1")
         for axis, name in zip(("1 0 0", "0 1 0", "0 0 1"), "xyz"):
             ET.SubElement(b, "joint", name=f"finger{k + 1}_{name}", type="slide", axis=axis)
-        ET.SubElement(b, "geom", name=f"finger{k + 1}", type="capsule", size=_f([scene.finger_radius, half]),
+        shape = {"size": _f([scene.finger_radius])} if scene.finger_shape == "sphere" else {
+            "size": _f([scene.finger_radius, half]), "zaxis": _f(np.eye(3)[scene.finger_axis])}
+        ET.SubElement(b, "geom", name=f"finger{k + 1}", type=scene.finger_shape, **shape,
                       mass=f"{FINGER_MASS:.9g}", friction=_f([scene.mu, 0, 0]), condim="3", solref=solref,
                       solimp=solimp, rgba="0.9 0.3 0.2 1")
         for name in "xyz":  # the fingertip's displacement from its start: polycoef[0], set every step

@@ -33,6 +33,7 @@ import numpy as np
 from matplotlib.colors import BoundaryNorm, ListedColormap, to_hex
 from matplotlib.patches import Patch
 
+from ..plan import KINDS
 from ..scenario import Scenario
 from ..viz.common import MM
 from ..viz.viewer import write_sweep_viewer
@@ -210,7 +211,7 @@ def plot_placements(data: SweepData, path: Path) -> Path:
     _draw_outline(ax2, data, data.node_share(), "share of the node's placements graspable\nby planning")
     s = data.summary
     verdicts = (f"\nverdicts: {s.verdicts.get('planned', 0)} planned, {s.verdicts.get('unreachable', 0)} proven "
-                f"unreachable, {s.verdicts.get('unreachable_within', 0)} within a range, "
+                f"unreachable,\n{s.verdicts.get('unreachable_within', 0)} unreachable within a range, "
                 f"{s.verdicts.get('unknown', 0)} unknown" if s.verdicts else "")
     ax2.set_title(f"{s.name}: of {s.candidates} placements, graspable\nby planning {s.by_planning}, "
                   f"by straight squeeze {s.by_straight}{verdicts}", fontsize=10)
@@ -255,7 +256,7 @@ def plot_work_saved(data: SweepData, path: Path) -> Path:
     saved, share = work_saved(data)
     only = sum(s.by_planning and not s.by_straight for s in data.stats)
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(12, 4.6))
-    if data.scenario.kind == "solid":
+    if not KINDS[data.scenario.kind].straight_goal:
         for a in (ax, ax2):
             a.annotate("not available for solids:\nno straight-squeeze goal to compare with", (0.5, 0.5),
                        xycoords="axes fraction", ha="center")
@@ -305,7 +306,7 @@ def summary_markdown(data: SweepData) -> str:
         ("median relative work saved", fmt(float(np.median(share)) * 100 if len(share) else None, " %")),
         (f"placements planned in 0 / {T} of {T} trials", f"{counts[0]} / {counts[T]}"),
     ]
-    head = (f"# Sweep of `{sc.name}`\n\nseed {sc.seed}, mu {sc.spec.grasp.mu}, kappa {sc.spec.grasp.kappa}, "
+    head = (f"# Sweep of `{sc.name}`\n\nseed {sc.seed}, mu {sc.grasp.mu}, kappa {sc.grasp.kappa}, "
             f"{T} trials per placement, planner budget {sc.spec.planner.max_iterations} iterations, "
             f"fingerlift {data.meta.get('fingerlift_version')}\n\n")
     table = "| quantity | value |\n|---|---|\n" + "".join(f"| {k} | {v} |\n" for k, v in rows)
@@ -548,9 +549,9 @@ def viewer_page(data: SweepData):
                ("graspable by a straight squeeze", sm.by_straight),
                ("trials per placement, stride", f"{data.options.trials}, {data.options.stride}")]
     if sm.verdicts:
-        summary.append(("verdicts: planned / proven unreachable / unknown / excluded",
-                        " / ".join(str(sm.verdicts.get(k, 0)) for k in ("planned", "unreachable", "unknown",
-                                                                        "excluded"))))
+        summary.append(("verdicts: planned / proven unreachable / unreachable within a range / unknown / excluded",
+                        " / ".join(str(sm.verdicts.get(k, 0)) for k in ("planned", "unreachable", "unreachable_within",
+                                                                        "unknown", "excluded"))))
     if data.unswept:
         summary.append(("not swept yet", len(data.unswept)))
     support = data.scenario.support_nodes

@@ -15,7 +15,8 @@ import numpy as np
 from matplotlib.animation import PillowWriter
 from matplotlib.patches import Circle
 
-from ..solid.contact import contact_normals, segment_frames
+from ..solid.contact import contact_normals
+from ..solid.segments import segment_frames
 from .common import CONE_COLOR, MM, closed, draw_cone
 
 COLORS = {"reference": "0.6", "shape": "tab:blue", "mesh": "0.82", "finger": "0.35", "stick": "tab:green",
@@ -71,7 +72,8 @@ def draw_state(ax, plan, rep, force_scale, title, legend=True, zoom=None, mesh=T
                     label=name)
     # contact points on segments between nodes: diamonds, coloured by stick or slip
     if st.n_segments:
-        _, _, _, _, seg_n, _, seg_x = segment_frames(model, st)
+        frames = segment_frames(model, st)
+        seg_n, seg_x = frames.n, frames.x
         for slipping, key, name in ((False, "stick", "sticking on a segment"), (True, "slip", "slipping on a segment")):
             k = np.flatnonzero((st.seg_mode == 3) == slipping)
             k = k[shown(seg_x[k])] if len(k) else k
