@@ -16,7 +16,6 @@ from typing import Callable, Protocol, runtime_checkable
 
 import numpy as np
 
-from .errors import ScenarioError
 from .fem.rest3d import Resting3D
 from .hollow.certify import UNKNOWN, CertifyOptions, Verdict, certify_scenario
 from .hollow.cspace import HollowCSpace
@@ -24,6 +23,7 @@ from .hollow.exact import rest_check
 from .hollow.plan import plan_hollow
 from .solid.plan import plan_solid
 from .solid.space import SolidSpace
+from .solid3d.plan import plan_solid3d
 
 
 @runtime_checkable
@@ -133,12 +133,6 @@ def not_certifiable(what: str) -> Callable:
     return certify
 
 
-def plan_solid3d(scenario, **options):
-    """3-D objects are modelled and shown (``fingerlift show``) but not planned yet."""
-    raise ScenarioError("3-D planning is not available yet (fingerlift show draws the object at rest)",
-                        key="object.kind", source=scenario.source)
-
-
 #: object kind -> its pipeline
 KINDS: dict[str, ObjectKind] = {
     "hollow": ObjectKind(plan_hollow, HollowCSpace.of, "fingerlift.viz.hollow", rest_check,
@@ -148,6 +142,7 @@ KINDS: dict[str, ObjectKind] = {
                         sweeper="fingerlift.sweep.sweepers:SolidSweeper", certify=not_certifiable("a solid's"),
                         linear_note='[mechanics] model = "nonlinear" plans rings only; this solid is planned '
                         "under linear mechanics (and its plan checked under exact mechanics: plan.json's nonlinear)"),
+    # space: what ``fingerlift show`` draws (the object at rest); plan_solid3d builds its own Space3D
     "solid3d": ObjectKind(plan_solid3d, lambda scenario: Resting3D.of(scenario.build_object()), "fingerlift.viz.solid3d",
                           certify=not_certifiable("a 3-D object's"), show_options=("patch",)),
 }
@@ -169,7 +164,8 @@ def plan(scenario, seed=None, **options) -> Plan:
     Returns
     -------
     Plan
-        A :class:`~fingerlift.hollow.plan.HollowPlan` or a :class:`~fingerlift.solid.plan.SolidPlan`.
+        A :class:`~fingerlift.hollow.plan.HollowPlan`, a :class:`~fingerlift.solid.plan.SolidPlan`
+        or a :class:`~fingerlift.solid3d.plan.Plan3D`.
     """
     return KINDS[scenario.kind].plan(scenario, seed=seed, **options)
 
