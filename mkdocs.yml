@@ -64,6 +64,7 @@ nav:
       - Every node on the table: table-contact.md
       - 3-D objects: solid3d.md
       - 3-D contact: contact3d.md
+      - "Planning lifts of 3-D objects": plan3d.md
       - Sweeps and clusters: sweeps.md
       - Physics engines: engines.md
       - The HTML viewer: viewer.md
