@@ -201,3 +201,24 @@ def test_a_staging_folder_of_a_live_process_is_kept_even_one_we_may_not_signal(t
     monkeypatch.setattr(os, "kill", kill)
     remove_stale_partials(out)
     assert not gone.exists() and other.exists() and mine.exists()
+
+
+def test_after_a_stop_request_nothing_is_committed(tmp_path):
+    """Once STOP is set (the CLI's SIGTERM handler), a run folder commits nothing, even where the
+    KeyboardInterrupt the handler raised was caught by library code: the earlier run stays whole
+    and the staging folder is removed."""
+    from fingerlift.output import STOP
+
+    out = tmp_path / "out"
+    run_into(out, {"plan.json": b"earlier"})
+    before = snapshot(out)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            with RunFolder(out, "test") as run:
+                (run.path / "plan.json").write_bytes(b"later")
+                STOP.set()  # the signal arrived; its KeyboardInterrupt was swallowed somewhere
+                run.commit()
+    finally:
+        STOP.clear()
+    assert snapshot(out) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]

@@ -337,8 +337,13 @@ def main(argv: list[str] | None = None) -> int:
         if debug:
             traceback.print_exc()
 
+    from .output import STOP
+
     def terminated(signum, frame):  # SIGTERM unwinds like an interrupt: staging folders are removed
+        STOP.set()  # and nothing is committed, even if library code swallows the interrupt
         raise KeyboardInterrupt
+
+    STOP.clear()
 
     in_main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, terminated) if in_main_thread else None
@@ -378,8 +383,9 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if in_main_thread:
             signal.signal(signal.SIGTERM, previous)
-    if rc == EXIT_INTERRUPTED:  # typer turned an interrupt into Exit(130) and click returned it, silently
+    if rc == EXIT_INTERRUPTED or STOP.is_set():  # typer turned an interrupt into Exit(130), silently
         typer.echo("fingerlift: interrupted", err=True)
+        return EXIT_INTERRUPTED
     return rc if isinstance(rc, int) else EXIT_OK
 
 

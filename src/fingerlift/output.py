@@ -22,6 +22,7 @@ import json
 import os
 import shutil
 import tempfile
+import threading
 from pathlib import Path
 
 from .errors import OutputError
@@ -170,6 +171,12 @@ def remove_stale_partials(out: Path) -> None:
             shutil.rmtree(p, ignore_errors=True)
 
 
+#: Set when the user asked the process to stop (the CLI's SIGTERM and Ctrl-C handlers): no run
+#: folder commits after it, even where a library caught the KeyboardInterrupt the handler raised
+#: (an interrupt during numba's first compilation was seen to be lost).
+STOP = threading.Event()
+
+
 class RunFolder:
     """A run's output folder, staged beside ``out`` and swapped in by :meth:`commit`.
 
@@ -223,7 +230,10 @@ class RunFolder:
 
     def commit(self) -> Path:
         """Put the staged files in place of the earlier run's (module docstring) and remove the
-        staging folder."""
+        staging folder. After a stop request (:data:`STOP`) nothing is put in place: the
+        interrupt is raised again, whatever code between the signal and here did with it."""
+        if STOP.is_set():
+            raise KeyboardInterrupt
         files = sorted(_files_under(self.path))
         (self.path / MARKER).write_text(json.dumps({"command": self.command, "files": files}, indent=1) + "\n",
                                         encoding="utf-8")
