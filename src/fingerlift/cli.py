@@ -339,14 +339,22 @@ def main(argv: list[str] | None = None) -> int:
 
     from .output import STOP
 
-    def terminated(signum, frame):  # SIGTERM unwinds like an interrupt: staging folders are removed
+    def terminated(signum, frame):  # SIGTERM and Ctrl-C unwind as an interrupt: staging folders are removed
         STOP.set()  # and nothing is committed, even if library code swallows the interrupt
         raise KeyboardInterrupt
 
+    def unraisable(info, hook=sys.unraisablehook):  # an interrupt raised inside a C callback (numba's
+        if isinstance(info.exc_value, KeyboardInterrupt):  # compiler) is lost there: STOP stops the
+            STOP.set()  # run instead, and "Exception ignored ... Traceback" is not printed
+        else:
+            hook(info)
+
     STOP.clear()
+    previous_hook, sys.unraisablehook = sys.unraisablehook, unraisable
 
     in_main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, terminated) if in_main_thread else None
+    previous_int = signal.signal(signal.SIGINT, terminated) if in_main_thread else None  # Ctrl-C alike
     try:
         rc = app(args=argv, standalone_mode=False, prog_name="fingerlift")
     except InputError as exc:
@@ -381,8 +389,10 @@ def main(argv: list[str] | None = None) -> int:
                    "(a bug; run again with --debug for the traceback)", err=True)
         return EXIT_INTERNAL
     finally:
+        sys.unraisablehook = previous_hook
         if in_main_thread:
             signal.signal(signal.SIGTERM, previous)
+            signal.signal(signal.SIGINT, previous_int)
     if rc == EXIT_INTERRUPTED or STOP.is_set():  # typer turned an interrupt into Exit(130), silently
         typer.echo("fingerlift: interrupted", err=True)
         return EXIT_INTERRUPTED
