@@ -43,8 +43,6 @@ def enabled_by(environ) -> bool:
 #: Use the compiled kernels (read by the exact ring at every call; set False for the NumPy path).
 ENABLED = enabled_by(os.environ)
 
-#: Status codes of :func:`fingerlift.fem.exact_kernels_jit.iterate`.
-CONVERGED, NOT_CONVERGED, STALLED, SINGULAR = 0, 1, 2, 3
 
 _MODULE = None
 

@@ -11,7 +11,8 @@ import math
 import numba
 import numpy as np
 
-from .exact_kernels import CONVERGED, NOT_CONVERGED, SINGULAR, STALLED
+#: Status codes of :func:`iterate`.
+CONVERGED, NOT_CONVERGED, STALLED, SINGULAR = 0, 1, 2, 3
 
 
 def _jit(f):

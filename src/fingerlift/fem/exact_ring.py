@@ -632,17 +632,18 @@ class ExactRing:
     def _iterate_compiled(self, u, fixed, G, ftol, max_iterations, search):
         """:meth:`_iterate` by the compiled kernel (:func:`fingerlift.fem.exact_kernels_jit.iterate`)."""
         free, _, place, keep, flat, w = self._free_pattern(fixed)[:6]
-        out = kernels.get().iterate(self._flat(u), free, np.ascontiguousarray(G[free], float), float(ftol), int(max_iterations),
+        jit = kernels.get()
+        out = jit.iterate(self._flat(u), free, np.ascontiguousarray(G[free], float), float(ftol), int(max_iterations),
                               bool(search), STEP_RTOL * self.size, *self._kern, self._kern_scatter, len(self._rows),
                               keep, flat, w, place)
         u, norm, its, status, H, c, ab, piv, chol, factored = out
         if factored:  # the last tangent, for the next prediction (as _factor keeps it)
             self._cache["factor"] = (fixed.tobytes(), H, ("compiled", c, ab, piv, chol, w, place))
-        if status == kernels.CONVERGED:
+        if status == jit.CONVERGED:
             return u, norm, its
-        if status == kernels.SINGULAR:
+        if status == jit.SINGULAR:
             raise ExactSolveError("singular tangent stiffness")
-        if status == kernels.STALLED:
+        if status == jit.STALLED:
             raise ExactSolveError(f"Newton's line search stalled (residual {norm:.3g} N)")
         raise ExactSolveError(f"Newton did not converge (residual {norm:.3g} N)")
 
