@@ -1,11 +1,13 @@
-"""An independent checker of unreachability certificates, in exact rational arithmetic.
+"""An independent checker of unreachability certificates, in rigorous ball and exact arithmetic.
 
-It shares no code with the search that wrote the certificate (only the standard library:
-``json``, ``fractions``, ``hashlib``, ``sys``) and reads every float in the file as the exact
-rational it denotes. It does not take the certificate's word for the constraints: it builds
-them itself from the reduced model in the file (eqs. 4, 15, 16, 19 of the paper: finger forces
-f = C1 Psi, normals a = n + L Psi, support forces C2 Psi + J) and the scenario's friction, and
-checks, in this order (docs/certificates.md walks through each step):
+It shares no code with the search that wrote the certificate (the standard library and
+python-flint's arb balls only) and reads every float in the file as the exact rational it
+denotes. It does not take the certificate's word for the model: it derives the ring's stiffness,
+gravity, rest state and reduced model from the embedded scenario and nodes in arb balls
+(:func:`derive`), proves the file's model encloses it, and builds the constraints (eqs. 4, 15,
+16, 19 of the paper: finger forces f = C1 Psi, normals a = n + L Psi, support forces C2 Psi + J)
+with the scenario's friction; then it checks, in this order (docs/certificates.md walks through
+each step):
 
 0. the binding: the format, a linear hollow placement under the supports or nodes table model,
    the digest of the whole content, the embedded scenario (hollow, linear, its mu and kappa
