@@ -29,22 +29,44 @@ HERE = Path(__file__).resolve().parent
 SRC = HERE.parents[1] / "src"
 
 #: The settings tried (besides the machine's default): one BLAS thread or two, the Haswell,
-#: Sandybridge and Prescott kernels of OpenBLAS, and NumPy's SIMD dispatch without AVX-512 or AVX2
-#: (a setting that names a feature the CPU lacks changes nothing, harmlessly).
+#: Sandybridge and Nehalem kernels of OpenBLAS, and NumPy's SIMD dispatch without its AVX2/FMA3
+#: group (``X86_V3``, NumPy >= 2.4; older NumPy names the features, AVX2 and FMA3) or AVX-512.
+#: A name NumPy does not know, or a feature the CPU lacks, changes nothing, harmlessly; so
+#: :func:`test_the_dispatch_settings_take_effect` checks that the NumPy setting does change the
+#: kernels on a CPU that has them.
+NO_AVX2 = "X86_V3 X86_V4 AVX2 FMA3 AVX512F AVX512_SKX"
 SETTINGS = [
     {"OPENBLAS_NUM_THREADS": "1"},
     {"OPENBLAS_CORETYPE": "Haswell"},
     {"OPENBLAS_CORETYPE": "Sandybridge", "OPENBLAS_NUM_THREADS": "1"},
-    {"NPY_DISABLE_CPU_FEATURES": "AVX512F AVX512_SKX", "OPENBLAS_CORETYPE": "Haswell", "OPENBLAS_NUM_THREADS": "1"},
-    {"NPY_DISABLE_CPU_FEATURES": "AVX2 FMA3", "OPENBLAS_CORETYPE": "Prescott"},
+    {"NPY_DISABLE_CPU_FEATURES": NO_AVX2, "OPENBLAS_CORETYPE": "Haswell", "OPENBLAS_NUM_THREADS": "1"},
+    {"NPY_DISABLE_CPU_FEATURES": NO_AVX2, "OPENBLAS_CORETYPE": "Nehalem"},
 ]
 
 
-def outcomes(extra: dict) -> dict:
+def environment(extra: dict) -> dict:
+    """This process's environment without its own dispatch settings, with ``extra`` and src first."""
     env = {k: v for k, v in os.environ.items() if k not in ("NPY_DISABLE_CPU_FEATURES", "OPENBLAS_CORETYPE")}
     env.update(extra)
     env["PYTHONPATH"] = os.pathsep.join([str(SRC), env.get("PYTHONPATH", "")])
-    out = subprocess.run([sys.executable, str(HERE / "contact_outcomes.py")], env=env, capture_output=True,
+    return env
+
+
+def dispatch(extra: dict) -> dict:
+    """NumPy's enabled SIMD features and OpenBLAS's kernel under ``extra``, asked of a subprocess."""
+    code = ("import json, numpy as np\n"
+            "from numpy._core._multiarray_umath import __cpu_features__ as f\n"
+            "from threadpoolctl import threadpool_info\n"
+            "blas = [i.get('architecture') for i in threadpool_info() if i.get('internal_api') == 'openblas']\n"
+            "print(json.dumps({'numpy': sorted(k for k, v in f.items() if v), 'openblas': blas}))")
+    out = subprocess.run([sys.executable, "-c", code], env=environment(extra), capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    return json.loads(out.stdout)
+
+
+def outcomes(extra: dict) -> dict:
+    out = subprocess.run([sys.executable, str(HERE / "contact_outcomes.py")], env=environment(extra), capture_output=True,
                          text=True, timeout=1800)
     assert out.returncode == 0, f"{extra}: {out.stderr[-2000:]}"
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -63,6 +85,19 @@ def test_contact_outcomes_do_not_depend_on_cpu_dispatch_or_blas_kernels():
         assert rows[1]["finger_force_over_weight"] == pytest.approx([0.0, 1.0], abs=1e-6)
     for extra in SETTINGS:
         assert outcomes(extra) == ref, extra
+
+
+def test_the_dispatch_settings_take_effect():
+    """The settings the slow test compares really change the kernels: on a CPU with AVX2 (NumPy's
+    X86_V3 group) the NumPy setting turns that dispatch off, and OpenBLAS runs the kernel named."""
+    pytest.importorskip("threadpoolctl")
+    default = dispatch({})
+    off = dispatch({"NPY_DISABLE_CPU_FEATURES": NO_AVX2, "OPENBLAS_CORETYPE": "Sandybridge"})
+    if "X86_V3" in default["numpy"]:
+        assert "X86_V3" not in off["numpy"]
+    elif "AVX2" in default["numpy"]:
+        assert "AVX2" not in off["numpy"]
+    assert [a.lower() for a in off["openblas"]] == ["sandybridge"] * len(off["openblas"])
 
 
 def test_a_fingertip_on_a_node_that_touches_the_table_is_refused_with_that_reason():
