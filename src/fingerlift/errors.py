@@ -45,3 +45,9 @@ class OutputError(InputError):
 
 class LimitError(ScenarioError):
     """The scenario asks for more work than a stated limit (``[limits]``) allows."""
+
+
+class ExactSolveError(FingerliftError, RuntimeError):
+    """Newton's method (with line search and load stepping) found no equilibrium of an exact
+    model: the exact ring (:mod:`fingerlift.fem.exact_ring`) or the exact solid
+    (:mod:`fingerlift.fem.solid_exact`)."""

@@ -37,7 +37,7 @@ import scipy.linalg as la
 import scipy.sparse as sp
 from scipy.linalg import lapack
 
-from ..errors import FingerliftError
+from ..errors import ExactSolveError
 from . import exact_kernels as kernels
 from ..geometry import ROT90, polygon_is_simple
 
@@ -58,10 +58,6 @@ STABLE_RTOL = 1e-6
 
 _EYE2 = np.eye(2)
 _SIGN2 = np.array([[1.0, -1.0], [-1.0, 1.0]])  # a segment's two nodes
-
-
-class ExactSolveError(FingerliftError, RuntimeError):
-    """Newton's method (with line search and load stepping) found no equilibrium."""
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:

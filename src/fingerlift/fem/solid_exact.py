@@ -86,7 +86,7 @@ import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from ..errors import FingerliftError
+from ..errors import ExactSolveError
 from .solid import plane_stress_lame
 
 #: Newton converges when the largest residual is below this fraction of the load scale.
@@ -100,10 +100,6 @@ LS_ITERATIONS = 8
 LS_MIN_STEP = 0.05
 #: Depth of the Anderson acceleration of :class:`BoundaryChord`.
 ANDERSON_DEPTH = 4
-
-
-class ExactSolveError(FingerliftError, RuntimeError):
-    """Newton's method and load stepping found no equilibrium."""
 
 
 # -- the element kernel ---------------------------------------------------------------------------
