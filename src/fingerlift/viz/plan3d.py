@@ -1,200 +1,637 @@
-"""Figures of a 3-D plan (:class:`~fingerlift.solid3d.plan.Plan3D`), drawn offscreen (Agg).
+"""Figures of a 3-D plan, drawn offscreen (Agg) from a :class:`~fingerlift.viz.frames3d.Frames3D`.
 
-* ``shapes3d.png``: the object at rest and at the goal in three projections (front x-y, side
-  z-y, top x-z), the fingertips, the contact points (sticking and slipping), and at the goal each
-  finger's aggregate force with its cone narrowed by kappa about the patch normal;
-* ``paths3d.png``: the fingertip centres' paths in the same three projections (the planner's
-  path and the post-processed one) and the path in the planner's coordinates (s, l, r);
-* ``margins3d.png``: along the replayed path, each finger's cone use |F_t| / (kappa mu F_n)
-  (1 is the narrowed cone's edge), the table force and the fingers' work.
+Every ``make_*`` function takes the plan's values (:func:`~fingerlift.viz.frames3d.frames_of`)
+and returns a matplotlib figure; ``figure_*`` writes it. :func:`write_figures` writes them all:
+
+* ``shapes3d.png``: the object at rest, on the path (up to two vertices between) and at the
+  goal, each in three orthographic views (front x-y seen from +z, side z-y seen from -x, top
+  x-z seen from above), the deformation (the displacement less its rigid part) magnified and
+  coloured in mm, the table, the fingertips, the contact points (sticking, slipping, on the
+  table) and each finger's aggregate force with its cone narrowed by kappa drawn as a cone
+  (the projection of the solid cone);
+* ``patches3d.png``: each fingertip's patch at the goal: in 3-D with the cones kappa mu
+  (surface) and mu (rim) about the patch normal and the force; in the tangent plane (mm) with
+  each point's tangential force; and each point's force direction f_t / f_n against the circles
+  mu (where slipping points lie) and kappa mu;
+* ``paths3d.png``: the fingertip centres' paths in the three projections (mm) and the path in
+  the planner's coordinates (s, l) with the tilt r;
+* ``margins3d.png``: along the replayed path, each finger's margin to the narrowed and the full
+  cone (deg), the table force (N and share of the weight) and the work (mJ);
+* ``replay3d.gif``: the lift, one frame per replayed state (the three views, at most
+  :data:`MAX_FRAMES`, evenly thinned beyond), written under a temporary name and renamed when
+  complete: an interrupted run leaves no GIF.
 """
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 
-from .common import MM  # (selects the Agg backend)
+from .common import MM, force_scale_bar, nice_value  # (selects the Agg backend)
+from .frames3d import TABLE, Frames3D, frames_of
 
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib import cm, colors  # noqa: E402
+from matplotlib.animation import PillowWriter  # noqa: E402
+from matplotlib.collections import PolyCollection  # noqa: E402
+from matplotlib.patches import Circle, Polygon  # noqa: E402
 
-#: (name, model axes (horizontal, vertical)) of the three projections
-VIEWS = (("front (x-y)", (0, 1)), ("side (z-y)", (2, 1)), ("top (x-z)", (0, 2)))
+#: (title, horizontal axis, vertical axis, direction toward the viewer, vertical axis inverted)
+VIEWS = (("front (x-y), seen from +z", 0, 1, (0.0, 0.0, 1.0), False),
+         ("side (z-y), seen from -x", 2, 1, (-1.0, 0.0, 0.0), False),
+         ("top (x-z), seen from above", 0, 2, (0.0, 1.0, 0.0), True))
 AXIS = "xyz"
 COLOURS = ("tab:blue", "tab:orange")
+STICK, SLIP, ON_TABLE = "tab:green", "tab:red", "k"
+CONE = "tab:orange"
+CMAP = "viridis"
+#: the largest deformation is drawn at about this share of the object's size (when it is smaller)
+SHOWN_DEFORMATION = 0.05
+#: the animation's most frames (more replayed states are thinned evenly, the first and last kept)
+MAX_FRAMES = 60
+#: the animation's resolution (dots per inch of its 12.5 x 5 inch frames)
+DPI_GIF = 80
+#: the longest force arrow, in fingertip radii
+ARROW = 1.4
 
 
-def _outline(ax, P, tri, ij, **style):
-    """The surface triangles' edges projected on the axes ``ij`` (mm)."""
-    i, j = ij
-    E = np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1)
-    E = np.unique(E, axis=0)
-    segs = np.stack([P[E[:, 0]][:, [i, j]], P[E[:, 1]][:, [i, j]]], axis=1) * MM
-    from matplotlib.collections import LineCollection
+# -- what every view shares ---------------------------------------------------------------------------
+def deformation(fr: Frames3D, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(rigid part, deformation) of the displacement ``u`` (n, 3) (m): the rigid part is u's
+    projection on the six linearized rigid-body modes of the reference nodes."""
+    from ..solid3d.model import rigid_modes3
 
-    ax.add_collection(LineCollection(segs, **style))
-
-
-def _circle(ax, c, r, **style):
-    t = np.linspace(0, 2 * np.pi, 60)
-    ax.plot((c[0] + r * np.cos(t)) * MM, (c[1] + r * np.sin(t)) * MM, **style)
+    V = rigid_modes3(fr.nodes)
+    rigid = (V @ (V.T @ u.ravel())).reshape(-1, 3)
+    return rigid, u - rigid
 
 
-def _cone(ax, base, N, F, half, length, ij, colour):
-    """The aggregate force F at ``base`` and its narrowed cone (half-angle ``half``) about N,
-    projected on the plane of ``ij``: the cone's two edges in the plane through N and F."""
-    i, j = ij
-    e = F - (F @ N) * N
-    e = e / np.linalg.norm(e) if np.linalg.norm(e) > 1e-12 * max(np.linalg.norm(F), 1e-300) else np.cross(N, np.eye(3)[2 - j])
-    for sgn in (-1, 1):
-        edge = np.cos(half) * N + sgn * np.sin(half) * e
-        tip = base - length * edge  # the force on the object pushes along +N (into it)
-        ax.plot([base[i] * MM, tip[i] * MM], [base[j] * MM, tip[j] * MM], color=colour, lw=0.8, ls="--")
-    f = F / np.linalg.norm(F) * length
-    ax.annotate("", xy=(base[i] * MM, base[j] * MM), xytext=((base[i] - f[i]) * MM, (base[j] - f[j]) * MM),
-                arrowprops=dict(arrowstyle="->", color=colour, lw=1.4))
+def magnification(fr: Frames3D, states=None) -> float:
+    """The factor the deformation is drawn at: 1 when the largest deformation of ``states``
+    (default: all) reaches :data:`SHOWN_DEFORMATION` of the size, else a round factor (1, 2 or 5
+    times a power of ten) that brings it there."""
+    states = fr.states if states is None else states
+    big = max(float(np.linalg.norm(deformation(fr, st.u)[1], axis=1).max()) for st in states)
+    want = SHOWN_DEFORMATION * fr.size
+    return 1.0 if big <= 0 or big >= want else nice_value(want / big)
 
 
-def write_figures(plan, out_dir: Path) -> list[Path]:
-    """Draw the plan's figures into ``out_dir``; returns the files written."""
+def shown_shape(fr: Frames3D, st, mag: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(drawn node positions (n, 3) m, drawn displacement (n, 3) m, deformation magnitude per node (n,) mm)."""
+    rigid, d = deformation(fr, st.u)
+    u = rigid + mag * d
+    return fr.nodes + u, u, np.linalg.norm(d, axis=1) * MM
+
+
+def force_scale(fr: Frames3D, states=None) -> float:
+    """Arrow length per newton (m/N): the largest finger force of ``states`` at ARROW radii."""
+    states = fr.states if states is None else states
+    big = max((float(np.linalg.norm(st.finger_force(j))) for st in states for j in range(2)), default=0.0)
+    return ARROW * fr.radius / big if big > 0 else 0.0
+
+
+def cone_outline(apex, axis, half, length, h, v) -> np.ndarray:
+    """The outline (k, 2) in mm of the solid circular cone with ``apex`` (m), opening along the
+    unit ``axis`` with half-angle ``half`` (rad) and slant ``length`` (m), projected on the model
+    axes (h, v): the convex hull of the apex and the rim (a cone is convex, so its projection is)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    e1 = np.cross(axis, [1.0, 0, 0] if abs(axis[0]) < 0.9 else [0, 1.0, 0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(axis, e1)
+    t = np.linspace(0, 2 * np.pi, 73)[:-1]
+    rim = apex + length * (np.cos(half) * axis + np.sin(half) * (np.cos(t)[:, None] * e1 + np.sin(t)[:, None] * e2))
+    pts = np.vstack([apex, rim])[:, [h, v]] * MM
+    try:
+        return pts[ConvexHull(pts).vertices]
+    except QhullError:  # seen edge-on and degenerate: a segment
+        return pts
+
+
+def draw_view(ax, fr: Frames3D, st, view, mag: float, norm, scale: float, limits=None, forces=True):
+    """One orthographic view of state ``st``: the surface's front faces in depth order coloured by
+    the deformation (mm, ``norm``), the table, the fingertips, the contact points and, with
+    ``forces``, each finger's aggregate force (``scale`` m/N) and its narrowed cone. Every labelled
+    artist is drawn (nothing is labelled that is not on the axes)."""
+    name, h, v, toward, flip = view
+    toward = np.asarray(toward)
+    P, u, dmm = shown_shape(fr, st, mag)
+    T = fr.surface
+    tri = P[T]
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    front = normal @ toward > 0
+    order = np.argsort(tri[front].mean(axis=1) @ toward)
+    faces = tri[front][order][:, :, [h, v]] * MM
+    shade = dmm[T[front][order]].mean(axis=1)
+    cmap = plt.get_cmap(CMAP)
+    ax.add_collection(PolyCollection(faces, facecolors=cmap(norm(shade)), edgecolors=(0, 0, 0, 0.25),
+                                     linewidths=0.3, zorder=2))
+    size = fr.size
+    if v == 1:  # the table, seen edge-on
+        ax.axhspan(-0.08 * size * MM, 0.0, color="0.86", zorder=0, label="table (y = 0)")
+        ax.axhline(0.0, color="0.3", lw=0.8, zorder=1)
+    x = st.points(fr.nodes, u)
+    fm = st.finger >= 0
+    for mask, colour, label, marker, s in ((fm & ~st.slip, STICK, "sticking", "o", 14),
+                                           (fm & st.slip, SLIP, "slipping", "o", 14),
+                                           (st.finger == TABLE, ON_TABLE, "on the table", "s", 6)):
+        if v != 1 and label == "on the table":
+            continue  # under the object, seen from above
+        if mask.any():
+            ax.scatter(x[mask, h] * MM, x[mask, v] * MM, s=s, color=colour, marker=marker, zorder=5, label=label,
+                       edgecolors="white" if marker == "o" else "none", linewidths=0.4)
+    depth = P @ toward
+    for j in range(2):
+        # a fingertip behind the object in this view is dashed
+        behind = st.centres[j] @ toward < depth.min() + 0.25 * np.ptp(depth)
+        draw_fingertip(ax, fr, j, st.centres[j], h, v, label=f"fingertip {j + 1}", ls="--" if behind else "-")
+        p = fr.patch(st, j)
+        if not forces or p is None or scale <= 0:
+            continue
+        _, N, F, _, _ = p
+        k = st.finger == j
+        apex = x[k].mean(axis=0)
+        length = ARROW * fr.radius
+        ax.add_patch(Polygon(cone_outline(apex, -N, fr.half_angle, length, h, v), closed=True, facecolor=CONE,
+                             alpha=0.3, edgecolor=CONE, lw=0.6, zorder=3,
+                             label=r"cone $\kappa\mu$ about the patch normal"))
+        tail = apex - scale * F
+        ax.annotate("", xy=(apex[h] * MM, apex[v] * MM), xytext=(tail[h] * MM, tail[v] * MM), zorder=6,
+                    arrowprops=dict(arrowstyle="-|>", color=COLOURS[j], lw=1.6, shrinkA=0, shrinkB=0))
+        ax.plot([], [], color=COLOURS[j], lw=1.6, label=f"force of fingertip {j + 1}")
+    if limits is not None:
+        ax.set_xlim(*limits[h])
+        ax.set_ylim(*limits[v])
+    if flip:
+        ax.invert_yaxis()
+    ax.set_aspect("equal")
+    ax.set_xlabel(f"{AXIS[h]} (mm)")
+    ax.set_ylabel(f"{AXIS[v]} (mm)")
+    ax.grid(alpha=0.2)
+
+
+def draw_fingertip(ax, fr: Frames3D, j: int, c, h, v, label=None, ls="-"):
+    """Fingertip j at centre ``c`` (m) projected on (h, v): a sphere's circle, or a cylinder's two
+    edges (its circle when seen along the axis); ``ls`` its line style."""
+    R, a = fr.radius, fr.axes[j]
+    if a is not None:
+        a2 = np.array([a[h], a[v]], float)
+        if np.linalg.norm(a2) > 0.5:
+            a2 /= np.linalg.norm(a2)
+            n2 = np.array([-a2[1], a2[0]])
+            L = 2.0 * fr.size
+            for sgn in (-1, 1):
+                ends = np.array([c[[h, v]] + sgn * R * n2 - L * a2, c[[h, v]] + sgn * R * n2 + L * a2]) * MM
+                ax.plot(ends[:, 0], ends[:, 1], color=COLOURS[j], lw=1.2, ls=ls, zorder=4,
+                        label=label if sgn < 0 else None)
+            return
+    ax.add_patch(Circle((c[h] * MM, c[v] * MM), R * MM, facecolor="none", edgecolor=COLOURS[j], lw=1.2, ls=ls,
+                        zorder=4, label=label))
+
+
+def view_limits(fr: Frames3D, states, mag: float) -> np.ndarray:
+    """(3, 2) limits per model axis (mm) holding every drawn shape and fingertip of ``states``
+    (and the table band), with a margin."""
+    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+    for st in states:
+        P = shown_shape(fr, st, mag)[0]
+        lo = np.minimum(lo, np.minimum(P.min(axis=0), st.centres.min(axis=0) - fr.radius))
+        hi = np.maximum(hi, np.maximum(P.max(axis=0), st.centres.max(axis=0) + fr.radius))
+    pad = 0.12 * fr.size + 0.6 * fr.radius
+    lo, hi = lo - pad, hi + pad
+    lo[1] = min(lo[1], -0.08 * fr.size)
+    return np.column_stack([lo, hi]) * MM
+
+
+def legend_below(fig, axes, ncol=6):
+    """One legend for the figure: the labelled artists of ``axes``, each label once."""
+    seen = {}
+    for ax in np.ravel(axes):
+        for hd, lb in zip(*ax.get_legend_handles_labels()):
+            if not lb.startswith("_"):
+                seen.setdefault(lb, hd)
+    if seen:
+        fig.legend(list(seen.values()), list(seen), loc="lower center", ncol=min(ncol, len(seen)), fontsize=7,
+                   frameon=False)
+    return list(seen)
+
+
+def _deformation_norm(fr, states):
+    top = max(float(np.linalg.norm(deformation(fr, st.u)[1], axis=1).max()) for st in states) * MM
+    return colors.Normalize(vmin=0.0, vmax=max(top, 1e-12))
+
+
+def _colour_bar(fig, norm, rect=(0.9, 0.2, 0.014, 0.6)):
+    """The deformation's colour bar in its own axes at ``rect`` (figure fractions)."""
+    bar = fig.colorbar(cm.ScalarMappable(norm=norm, cmap=CMAP), cax=fig.add_axes(rect))
+    bar.set_label("deformation |u - rigid part| (mm, true size)")
+    return bar
+
+
+def _phi_text(phi) -> str:
+    return "(s, l, r) = (" + ", ".join(f"{v * MM:.3g}" for v in phi) + ") mm"
+
+
+def _magnified(mag):
+    return "" if mag == 1 else f", deformation drawn x{mag:g}"
+
+
+# -- (a) the shapes -------------------------------------------------------------------------------------
+def shape_states(fr: Frames3D) -> list[int]:
+    """Indices of the states ``shapes3d.png`` draws: the start, up to two path vertices between
+    (the middle state when there is none) and the last state (the goal when feasible)."""
+    n = len(fr.states)
+    if n <= 2:
+        return list(range(n))
+    inner = [k for k in range(1, n - 1) if fr.states[k].vertex] or [n // 2]
+    if len(inner) > 2:
+        inner = [inner[0], inner[-1]]
+    return [0] + inner + [n - 1]
+
+
+def make_shapes(fr: Frames3D):
+    """``shapes3d.png``'s figure (module docstring)."""
+    picks = shape_states(fr)
+    states = [fr.states[k] for k in picks]
+    mag = magnification(fr)
+    norm = _deformation_norm(fr, states)
+    scale = force_scale(fr, states)
+    lim = view_limits(fr, states, mag)
+    fig, axes = plt.subplots(len(states), 3, figsize=(13.5, 3.6 * len(states) + 0.8), squeeze=False)
+    for r, (k, st) in enumerate(zip(picks, states)):
+        label = st.label if (k < len(fr.states) - 1 or fr.feasible or k == 0) else "the last replayed state"
+        for c, view in enumerate(VIEWS):
+            draw_view(axes[r, c], fr, st, view, mag, norm, scale, lim)
+            axes[r, c].set_title(f"{label}: {view[0]}" if c == 0 else view[0], fontsize=8)
+        axes[r, 0].text(0.01, 0.98, f"state {k + 1}/{len(fr.states)}\n{_phi_text(st.phi)}", transform=axes[r, 0].transAxes,
+                        fontsize=7, va="top")
+    if scale > 0:
+        force_scale_bar(axes[-1, 0], scale * MM, ARROW * fr.radius * MM * 0.6, loc="upper right")
+    _colour_bar(fig, norm)
+    legend_below(fig, axes)
+    fig.suptitle(f"{fr.name}: the object along the lift ({len(fr.nodes)} nodes, weight {fr.weight:.3g} N"
+                 f"{_magnified(mag)}; fingertips and forces at true size)", fontsize=10)
+    fig.subplots_adjust(left=0.05, right=0.86, bottom=0.1 if len(states) > 2 else 0.14, top=0.93, hspace=0.3,
+                        wspace=0.25)
+    return fig
+
+
+# -- (b) the patches ------------------------------------------------------------------------------------
+def tangent_frame(N) -> tuple[np.ndarray, np.ndarray]:
+    """Unit tangents (t1, t2) of the patch normal N: t1 horizontal (when N is not vertical), t2 = N x t1."""
+    N = np.asarray(N, float)
+    t1 = np.cross([0.0, 1.0, 0.0], N)
+    if np.linalg.norm(t1) < 1e-6:
+        t1 = np.cross([1.0, 0.0, 0.0], N)
+    t1 /= np.linalg.norm(t1)
+    return t1, np.cross(N, t1)
+
+
+def point_directions(fr: Frames3D, st, j: int) -> np.ndarray:
+    """Each of finger j's contact points' force direction (k, 2): its tangential force over its
+    normal force (f_t / f_n, dimensionless) in the point's own tangent plane, in tangents that
+    the patch's (t1, t2) turn into; inside the circle mu, on it when the point slips."""
+    k = np.flatnonzero(st.finger == j)
+    n = fr.normals(st)[k]
+    f = st.force[k]
+    fn = np.einsum("ki,ki->k", f, n)
+    ft = f - fn[:, None] * n
+    t1, _ = tangent_frame(fr.patch(st, j)[1])
+    e1 = t1 - (n @ t1)[:, None] * n
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    e2 = np.cross(n, e1)
+    return np.column_stack([np.einsum("ki,ki->k", ft, e1), np.einsum("ki,ki->k", ft, e2)]) / fn[:, None]
+
+
+def _scene(P):
+    """Model (x, y, z) -> mplot3d (x, z, y) in mm: the model's y up."""
+    return np.asarray(P)[..., [0, 2, 1]] * MM
+
+
+def _patch_3d(ax, fr, st, j, centre, N, F):
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    R, c = fr.radius, st.centres[j]
+    P = fr.nodes + st.u
+    T = fr.surface
+    near = np.linalg.norm(P[T].mean(axis=1) - c, axis=1) <= 2.2 * R
+    ax.add_collection3d(Poly3DCollection(_scene(P[T[near]]), facecolor="0.8", edgecolor=(0, 0, 0, 0.3),
+                                         linewidth=0.3, alpha=0.5))
+    uu, vv = np.meshgrid(np.linspace(0, 2 * np.pi, 25), np.linspace(0, np.pi, 13))
+    sph = c + R * np.stack([np.cos(uu) * np.sin(vv), np.cos(vv), np.sin(uu) * np.sin(vv)], axis=-1)
+    s = _scene(sph)
+    ax.plot_wireframe(s[..., 0], s[..., 1], s[..., 2], color=COLOURS[j], lw=0.3, alpha=0.35)
+    ax.plot([], [], [], color=COLOURS[j], lw=0.8, label=f"fingertip {j + 1}")
+    x = st.points(fr.nodes)
+    k = st.finger == j
+    for mask, colour, label in ((k & ~st.slip, STICK, "sticking"), (k & st.slip, SLIP, "slipping")):
+        if mask.any():
+            q = _scene(x[mask])
+            ax.scatter(q[:, 0], q[:, 1], q[:, 2], color=colour, s=16, depthshade=False, label=label)
+    # the cones open away from the object, around the force's tail (the force pushes along +N)
+    axis = -N
+    e1 = np.cross(axis, [1.0, 0, 0] if abs(axis[0]) < 0.9 else [0, 1.0, 0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(axis, e1)
+    L = ARROW * R
+    t = np.linspace(0, 2 * np.pi, 37)
+    rho = np.linspace(0, L, 6)
+    half = fr.half_angle
+    surf = centre + rho[:, None, None] * (np.cos(half) * axis + np.sin(half) * (np.cos(t)[None, :, None] * e1
+                                                                              + np.sin(t)[None, :, None] * e2))
+    q = _scene(surf)
+    ax.plot_surface(q[..., 0], q[..., 1], q[..., 2], color=CONE, alpha=0.3, linewidth=0, shade=False)
+    ax.plot([], [], [], color=CONE, lw=6, alpha=0.3, label=r"cone $\kappa\mu$")
+    full = np.arctan(fr.mu)
+    rim = centre + L * (np.cos(full) * axis + np.sin(full) * (np.cos(t)[:, None] * e1 + np.sin(t)[:, None] * e2))
+    q = _scene(rim)
+    ax.plot(q[:, 0], q[:, 1], q[:, 2], color=CONE, lw=0.8, ls="--", label=r"cone $\mu$ (rim)")
+    tail = centre - L * F / np.linalg.norm(F)
+    seg = _scene(np.array([tail, centre]))
+    ax.quiver(seg[0, 0], seg[0, 1], seg[0, 2], *(seg[1] - seg[0]), color="k", lw=1.6, arrow_length_ratio=0.2,
+              label=f"force F ({np.linalg.norm(F):.3g} N, direction)")
+    box = _scene(np.array([c - 1.8 * R, c + 1.8 * R]))
+    ax.set_xlim(box[:, 0])
+    ax.set_ylim(box[:, 1])
+    ax.set_zlim(box[:, 2])
+    ax.set_box_aspect((1, 1, 1))
+    ax.set_xlabel("x (mm)", fontsize=7)
+    ax.set_ylabel("z (mm)", fontsize=7)
+    ax.set_zlabel("y (mm)", fontsize=7)
+    ax.tick_params(labelsize=6)
+    ax.legend(fontsize=6, loc="upper left")
+
+
+def make_patches(fr: Frames3D, index: int = -1):
+    """``patches3d.png``'s figure: the patches of state ``index`` (default: the last, the goal
+    when the plan is feasible), one row per touching fingertip (module docstring)."""
+    st = fr.states[index]
+    fingers = [j for j in range(2) if fr.patch(st, j) is not None]
+    fig = plt.figure(figsize=(14.0, 5.4 * max(len(fingers), 1)))
+    if not fingers:
+        ax = fig.add_subplot(1, 1, 1)
+        ax.set_axis_off()
+        ax.text(0.5, 0.5, "no fingertip touches the object in this state", ha="center", transform=ax.transAxes)
+        return fig
+    kmu = fr.kappa * fr.mu
+    for r, j in enumerate(fingers):
+        centre, N, F, Fn, Ft = fr.patch(st, j)
+        ax = fig.add_subplot(len(fingers), 3, 3 * r + 1, projection="3d")
+        _patch_3d(ax, fr, st, j, centre, N, F)
+        margin = np.degrees(fr.margin(st, j))
+        ax.set_title(f"fingertip {j + 1}: patch, force and cones\n$F_n$ = {Fn:.3g} N, $|F_t|$ = {Ft:.3g} N, "
+                     f"margin to $\\kappa\\mu$ {margin:.2f} deg", fontsize=8)
+        # the patch in its tangent plane (mm), the points' tangential forces as arrows
+        ax2 = fig.add_subplot(len(fingers), 3, 3 * r + 2)
+        t1, t2 = tangent_frame(N)
+        k = np.flatnonzero(st.finger == j)
+        x = st.points(fr.nodes)[k]
+        slip = st.slip[k]
+        uv = np.column_stack([(x - centre) @ t1, (x - centre) @ t2]) * MM
+        n = fr.normals(st)[k]
+        f = st.force[k]
+        ft = f - np.einsum("ki,ki->k", f, n)[:, None] * n
+        tv = np.column_stack([ft @ t1, ft @ t2])
+        span = max(float(np.ptp(uv, axis=0).max()) if len(uv) > 1 else 0.0, 0.3 * fr.radius * MM)
+        big = float(np.linalg.norm(tv, axis=1).max(initial=0.0))
+        arrows = tv / big * 0.3 * span if big > 0 else tv
+        for mask, colour, label in ((~slip, STICK, "sticking"), (slip, SLIP, "slipping")):
+            if mask.any():
+                ax2.scatter(uv[mask, 0], uv[mask, 1], color=colour, s=26, zorder=3, label=label)
+                if big > 0:
+                    ax2.quiver(uv[mask, 0], uv[mask, 1], arrows[mask, 0], arrows[mask, 1], color=colour, angles="xy",
+                               scale_units="xy", scale=1.0, width=0.006, zorder=4)
+        if big > 0:
+            ax2.plot([], [], color="0.4", lw=1.0, label=f"tangential force of a point (longest {big:.3g} N)")
+        ax2.set_xlim(uv[:, 0].min() - 0.6 * span, uv[:, 0].max() + 0.6 * span)
+        ax2.set_ylim(uv[:, 1].min() - 0.6 * span, uv[:, 1].max() + 0.6 * span)
+        ax2.set_aspect("equal")
+        ax2.set_xlabel("tangent t1, horizontal (mm)")
+        ax2.set_ylabel("tangent t2 = N x t1 (mm)")
+        ax2.set_title(f"the patch seen along its normal: {len(k)} points, {int(slip.sum())} slipping", fontsize=8)
+        ax2.grid(alpha=0.25)
+        ax2.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)
+        # the force directions against the cones: f_t / f_n per point, F_t / F_n of the finger
+        ax3 = fig.add_subplot(len(fingers), 3, 3 * r + 3)
+        ax3.add_patch(Circle((0, 0), kmu, facecolor=CONE, alpha=0.3, edgecolor="none",
+                             label=rf"cone $\kappa\mu$ = {kmu:.3g} (the planner's limit)"))
+        ax3.add_patch(Circle((0, 0), fr.mu, facecolor="none", edgecolor=CONE, ls="--", lw=1.0,
+                             label=rf"cone $\mu$ = {fr.mu:.3g} (slipping points lie on it)"))
+        d = point_directions(fr, st, j)
+        for mask, colour, label in ((~slip, STICK, "sticking point"), (slip, SLIP, "slipping point")):
+            if mask.any():
+                ax3.scatter(d[mask, 0], d[mask, 1], color=colour, s=20, zorder=3, label=label)
+        agg = np.array([(F - Fn * N) @ t1, (F - Fn * N) @ t2]) / Fn
+        ax3.scatter([agg[0]], [agg[1]], marker="*", s=120, color=COLOURS[j], edgecolors="k", linewidths=0.5,
+                    zorder=4, label=f"fingertip {j + 1}'s force, $F_t / F_n$")
+        lim = 1.25 * max(fr.mu, float(np.abs(d).max(initial=0.0)), float(np.abs(agg).max()))
+        ax3.set_xlim(-lim, lim)
+        ax3.set_ylim(-lim, lim)
+        ax3.set_aspect("equal")
+        ax3.set_xlabel("tangential / normal force along t1 (N/N)")
+        ax3.set_ylabel("tangential / normal force along t2 (N/N)")
+        ax3.set_title("force directions in the friction cones", fontsize=8)
+        ax3.grid(alpha=0.25)
+        ax3.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)
+    label = st.label or f"state {len(fr.states) if index == -1 else index + 1}"
+    fig.suptitle(f"{fr.name}: the fingertips' patches {label} ({_phi_text(st.phi)})", fontsize=10)
+    fig.subplots_adjust(left=0.03, right=0.98, bottom=0.12, top=0.9, wspace=0.3, hspace=0.5)
+    return fig
+
+
+# -- (c) the paths --------------------------------------------------------------------------------------
+def make_paths(fr: Frames3D):
+    """``paths3d.png``'s figure: the fingertip centres' displacements from the start (mm) in the
+    three projections (the planner's path, the post-processed one and the replayed states) and
+    the path in (s, l) (mm) with its tilt r."""
+    fig, axes = plt.subplots(1, 4, figsize=(17, 4.4))
+    replayed = np.array([st.centres for st in fr.states])
+    for label, ph, style in (("planner's path", fr.rrt_path, dict(ls=":", lw=1.0, marker=".")),
+                             ("post-processed path", fr.path, dict(ls="-", lw=1.6, marker="o", ms=3))):
+        if not len(ph):
+            continue
+        cen = fr.centres_along(ph)
+        for c, (_, h, v, _, _) in enumerate(VIEWS):
+            for j in range(2):
+                d = (cen[:, j] - fr.c0[j]) * MM
+                axes[c].plot(d[:, h], d[:, v], color=COLOURS[j], label=f"fingertip {j + 1}, {label}", **style)
+        axes[3].plot(ph[:, 0] * MM, ph[:, 1] * MM, color="k" if "post" in label else "0.5", label=label, **style)
+    for c, (name, h, v, _, _) in enumerate(VIEWS):
+        for j in range(2):
+            d = (replayed[:, j] - fr.c0[j]) * MM
+            axes[c].scatter(d[:, h], d[:, v], s=14, facecolors="none", edgecolors=COLOURS[j], zorder=3,
+                            label=f"fingertip {j + 1}, replayed states")
+        axes[c].set_xlabel(f"{AXIS[h]} displacement (mm)")
+        axes[c].set_ylabel(f"{AXIS[v]} displacement (mm)")
+        axes[c].set_title(f"fingertip centres, {name}", fontsize=8)
+        axes[c].grid(alpha=0.3)
+        axes[c].set_aspect("equal", adjustable="datalim")
+        if VIEWS[c][4]:
+            axes[c].invert_yaxis()
+    tilt = float(np.abs(fr.path[:, 2]).max()) * MM if len(fr.path) else 0.0
+    axes[3].set_xlabel("squeeze s (mm)")
+    axes[3].set_ylabel("lift l (mm)")
+    axes[3].set_title(f"planner coordinates (largest tilt |r| {tilt:.3g} mm)", fontsize=8)
+    axes[3].grid(alpha=0.3)
+    legend_below(fig, axes, ncol=4)
+    fig.suptitle(f"{fr.name}: fingertip paths", fontsize=10)
+    fig.subplots_adjust(left=0.05, right=0.99, bottom=0.27, top=0.88, wspace=0.35)
+    return fig
+
+
+# -- (d) margins and the table force ------------------------------------------------------------------
+def along_path(fr: Frames3D) -> dict:
+    """Per state: path length of psi (mm), margins to the narrowed and the full cone (deg, nan for
+    a finger touching nothing), table force (N), work (mJ), vertex flags."""
+    psi = np.array([(st.centres - fr.c0).ravel() for st in fr.states])
+    arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(psi, axis=0), axis=1))] * MM
+    return {
+        "arc": arc,
+        "margin": np.degrees([[fr.margin(st, j) for j in range(2)] for st in fr.states]),
+        "margin_mu": np.degrees([[fr.margin(st, j, fr.mu) for j in range(2)] for st in fr.states]),
+        "table": np.array([st.table_force for st in fr.states]),
+        "work": np.array([st.work for st in fr.states]) * 1e3,
+        "vertex": np.array([st.vertex for st in fr.states]),
+    }
+
+
+def make_margins(fr: Frames3D):
+    """``margins3d.png``'s figure (module docstring)."""
+    a = along_path(fr)
+    arc = a["arc"]
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), sharex=True)
+    for j in range(2):
+        axes[0].plot(arc, a["margin"][:, j], color=COLOURS[j], marker=".", label=rf"fingertip {j + 1}, to $\kappa\mu$")
+        axes[0].plot(arc, a["margin_mu"][:, j], color=COLOURS[j], ls="--", lw=0.9, label=rf"fingertip {j + 1}, to $\mu$")
+    axes[0].axhline(0.0, color="k", lw=0.8)
+    axes[0].set_ylabel("cone margin (deg)")
+    axes[0].set_title(r"margin of each finger's force: cone angle minus its angle to the patch normal"
+                      "\n(no point: the finger touches nothing)", fontsize=8)
+    axes[1].plot(arc, a["table"], color="k", marker=".", label="table force")
+    axes[1].axhline(fr.weight, color="0.5", ls=":", label=f"weight {fr.weight:.3g} N")
+    axes[1].set_ylabel("table force (N)")
+    share = axes[1].secondary_yaxis("right", functions=(lambda f: 100 * f / fr.weight, lambda p: p * fr.weight / 100))
+    share.set_ylabel("share of the weight (%)")
+    axes[1].set_title("the table's upward force", fontsize=8)
+    axes[2].plot(arc, a["work"], color="tab:purple", marker=".", label="work")
+    axes[2].set_ylabel("work of the fingers (mJ)")
+    axes[2].set_title("work", fontsize=8)
+    for ax in axes:
+        for x in arc[a["vertex"]][1:-1]:
+            ax.axvline(x, color="0.8", lw=0.8, zorder=0)
+        ax.set_xlabel("path length of the fingertip displacement psi (mm)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle(f"{fr.name}: along the replayed path (grey lines: path vertices)", fontsize=10)
+    fig.subplots_adjust(left=0.05, right=0.97, bottom=0.14, top=0.83, wspace=0.38)
+    return fig
+
+
+# -- (e) the animation ----------------------------------------------------------------------------------
+def frame_indices(n: int, max_frames: int = MAX_FRAMES) -> np.ndarray:
+    """The states the animation shows: all ``n`` up to ``max_frames``, else ``max_frames`` evenly
+    spread with the first and the last."""
+    if n <= max_frames:
+        return np.arange(n)
+    return np.unique(np.linspace(0, n - 1, max_frames).round().astype(int))
+
+
+def frame_title(fr: Frames3D, k: int) -> str:
+    st = fr.states[k]
+    m = [fr.margin(st, j) for j in range(2)]
+    margins = ", ".join("-" if np.isnan(v) else f"{np.degrees(v):.2f}" for v in m)
+    return (f"state {k + 1}/{len(fr.states)}, {st.label}: {_phi_text(st.phi)}\n"
+            f"table force {st.table_force:.3g} N of {fr.weight:.3g} N, work {st.work * 1e3:.3g} mJ, "
+            f"margins {margins} deg")
+
+
+def animation_replay(fr: Frames3D, path: Path, fps: int = 4, max_frames: int = MAX_FRAMES, draw=None) -> Path:
+    """Write the lift as a GIF to ``path``: one frame per replayed state (:func:`frame_indices`),
+    each the three views with the same limits, magnification and force scale.
+
+    Written to a temporary file beside ``path`` and renamed when every frame is in: an
+    interrupt (KeyboardInterrupt) or an error leaves neither ``path`` nor the temporary file.
+    ``draw(ax, fr, state, view, ...)`` replaces :func:`draw_view` (tests).
+    """
+    draw = draw_view if draw is None else draw
+    path = Path(path)
+    mag = magnification(fr)
+    norm = _deformation_norm(fr, fr.states)
+    scale = force_scale(fr)
+    lim = view_limits(fr, fr.states, mag)
+    fig, axes = plt.subplots(1, 3, figsize=(12.5, 5.0))
+    _colour_bar(fig, norm, (0.88, 0.2, 0.014, 0.58))
+    fig.subplots_adjust(left=0.05, right=0.84, bottom=0.2, top=0.82, wspace=0.28)
+    tmp = path.with_name(f".{path.stem}.partial-{os.getpid()}{path.suffix}")
+    writer = PillowWriter(fps=fps)
+    try:
+        with writer.saving(fig, str(tmp), dpi=DPI_GIF):
+            for k in frame_indices(len(fr.states), max_frames):
+                for ax in axes:
+                    ax.clear()
+                for ax, view in zip(axes, VIEWS):
+                    draw(ax, fr, fr.states[k], view, mag, norm, scale, lim)
+                    ax.set_title(view[0], fontsize=8)
+                fig.suptitle(frame_title(fr, int(k)) + _magnified(mag), fontsize=9)
+                for old in fig.legends[:]:
+                    old.remove()
+                legend_below(fig, axes, ncol=8)  # this frame's entries only
+                writer.grab_frame()
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    finally:
+        plt.close(fig)
+    return path
+
+
+# -- writing ---------------------------------------------------------------------------------------------
+def _save(fig, path: Path, dpi: int = 110) -> Path:
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
+
+
+def figure_shapes(fr: Frames3D, path: Path) -> Path:
+    return _save(make_shapes(fr), path)
+
+
+def figure_patches(fr: Frames3D, path: Path) -> Path:
+    return _save(make_patches(fr), path)
+
+
+def figure_paths(fr: Frames3D, path: Path) -> Path:
+    return _save(make_paths(fr), path)
+
+
+def figure_margins(fr: Frames3D, path: Path) -> Path:
+    return _save(make_margins(fr), path)
+
+
+def write_frames(fr: Frames3D, out_dir: Path) -> list[Path]:
+    """Draw every figure of ``fr`` into ``out_dir`` (module docstring); returns the files written:
+    ``shapes3d.png`` always; the patches when a fingertip touches in the last state; the paths when
+    there is a path; the margins and the animation when more than one state was replayed."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    if plan.space is None:
-        return []
-    files = [_shapes(plan, out_dir / "shapes3d.png")]
-    if len(plan.path):
-        files.append(_paths(plan, out_dir / "paths3d.png"))
-    if len(plan.states) > 1:
-        files.append(_margins(plan, out_dir / "margins3d.png"))
+    files = [figure_shapes(fr, out_dir / "shapes3d.png")]
+    if any(fr.patch(fr.states[-1], j) is not None for j in range(2)):
+        files.append(figure_patches(fr, out_dir / "patches3d.png"))
+    if len(fr.path):
+        files.append(figure_paths(fr, out_dir / "paths3d.png"))
+    if len(fr.states) > 1:
+        files.append(figure_margins(fr, out_dir / "margins3d.png"))
+        files.append(animation_replay(fr, out_dir / "replay3d.gif"))
     return files
 
 
-def _patch_normal(space, st, j):
-    k = np.flatnonzero(st.finger == j)
-    x = st.points(space.model)[k]
-    q = space.model.tips[j].offset(x, st.centres[j])
-    n = q / np.linalg.norm(q, axis=1, keepdims=True)
-    fn = np.einsum("ki,ki->k", st.force[k], n)
-    N = (fn[:, None] * n).sum(axis=0)
-    return x, N / np.linalg.norm(N)
-
-
-def _shapes(plan, path: Path) -> Path:
-    from ..solid3d.contact import SLIP
-
-    space = plan.space
-    obj, X, tri = space.obj, space.model.comp.nodes, space.model.comp.surface
-    R = space.model.tips[0].radius
-    rows = [("at rest, fingertips touching", space.start)]
-    if plan.feasible:
-        rows.append((f"at the goal (lifted), work {plan.work * 1e3:.3g} mJ", plan.states[-1].node.state))
-    fig, axes = plt.subplots(len(rows), 3, figsize=(13, 4.2 * len(rows)), squeeze=False)
-    half = np.arctan(space.kappa * space.model.mu)
-    lo, hi = X.min(axis=0) - 1.6 * R, X.max(axis=0) + 1.6 * R
-    lo[1] = min(lo[1], -0.1 * space.model.size)
-    for r, (title, st) in enumerate(rows):
-        P = X + st.u
-        for c, (name, ij) in enumerate(VIEWS):
-            ax = axes[r, c]
-            i, j = ij
-            _outline(ax, P, tri, ij, colors="0.55", linewidths=0.3)
-            if j == 1:
-                ax.axhline(0.0, color="k", lw=1.0, label="table")
-            pts = st.points(space.model)
-            fm = st.finger >= 0
-            slip = fm & (st.mode == SLIP)
-            ax.scatter(pts[fm & ~slip, i] * MM, pts[fm & ~slip, j] * MM, s=8, color="tab:green", label="sticking", zorder=3)
-            if slip.any():
-                ax.scatter(pts[slip, i] * MM, pts[slip, j] * MM, s=8, color="tab:red", label="slipping", zorder=3)
-            tb = st.finger < 0
-            if tb.any():
-                ax.scatter(pts[tb, i] * MM, pts[tb, j] * MM, s=5, color="k", marker="s", label="table contacts", zorder=3)
-            for f in range(2):
-                _circle(ax, st.centres[f, [i, j]], R, color=COLOURS[f], lw=1.2, label=f"fingertip {f + 1}")
-                if r > 0 and np.any(st.finger == f):
-                    x, N = _patch_normal(space, st, f)
-                    F = st.finger_force(f)
-                    _cone(ax, x.mean(axis=0), N, F, half, 1.2 * R, ij, COLOURS[f])
-            if r > 0 and c == 0:
-                ax.plot([], [], color="0.3", ls="--", lw=0.8, label="cone narrowed by kappa")
-                ax.plot([], [], color="0.3", lw=1.4, label="finger force (direction)")
-            ax.set_xlim(lo[i] * MM, hi[i] * MM)
-            ax.set_ylim(lo[j] * MM, hi[j] * MM)
-            ax.set_aspect("equal")
-            ax.set_xlabel(f"{AXIS[i]} (mm)")
-            ax.set_ylabel(f"{AXIS[j]} (mm)")
-            ax.set_title(f"{name}: {title}", fontsize=9)
-            ax.grid(alpha=0.2)
-            if c == 0:
-                ax.legend(fontsize=6, loc="lower left")
-    fig.suptitle(f"{plan.scenario.name}: {obj.nodes.shape[0]} nodes, weight {space.model.weight:.4g} N", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
-
-
-def _paths(plan, path: Path) -> Path:
-    space = plan.space
-    fig, axes = plt.subplots(1, 4, figsize=(16, 4.0))
-    for label, ph, style in (("planner's path", plan.rrt_path, dict(ls=":", lw=1.0, marker=".")),
-                             ("post-processed path", plan.path, dict(ls="-", lw=1.6, marker="o", ms=3))):
-        if not len(ph):
-            continue
-        cen = space.c0[None] + space.psi(ph).reshape(-1, 2, 3)
-        for c, (name, (i, j)) in enumerate(VIEWS):
-            for f in range(2):
-                d = (cen[:, f] - space.c0[f]) * MM
-                axes[c].plot(d[:, i], d[:, j], color=COLOURS[f], label=f"finger {f + 1}, {label}", **style)
-        axes[3].plot(ph[:, 0] * MM, ph[:, 1] * MM, color="k" if "post" in label else "0.5", label=label, **style)
-    for c, (name, (i, j)) in enumerate(VIEWS):
-        axes[c].set_xlabel(f"{AXIS[i]} displacement (mm)")
-        axes[c].set_ylabel(f"{AXIS[j]} displacement (mm)")
-        axes[c].set_title(f"fingertip centres, {name}", fontsize=9)
-        axes[c].grid(alpha=0.3)
-    axes[0].legend(fontsize=6)
-    tilt = float(np.abs(plan.path[:, 2]).max()) * MM if len(plan.path) else 0.0
-    axes[3].set_xlabel("squeeze s (mm)")
-    axes[3].set_ylabel("lift l (mm)")
-    axes[3].set_title(f"planner coordinates (largest tilt |r| {tilt:.3g} mm)", fontsize=9)
-    axes[3].grid(alpha=0.3)
-    axes[3].legend(fontsize=6)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
-
-
-def _margins(plan, path: Path) -> Path:
-    space = plan.space
-    psi = np.array([space.psi(r.phi) for r in plan.states])
-    arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(psi, axis=0), axis=1))] * MM
-    ratio = np.array([space.cone_ratio(r.node.state) for r in plan.states])
-    table = np.array([float(r.node.state.force[r.node.state.finger < 0, 1].sum()) for r in plan.states])
-    work = np.array([r.node.work for r in plan.states]) * 1e3
-    vert = np.array([r.vertex for r in plan.states])
-    fig, axes = plt.subplots(1, 3, figsize=(14, 3.8))
-    for f in range(2):
-        axes[0].plot(arc, ratio[:, f], color=COLOURS[f], marker=".", label=f"finger {f + 1}")
-    axes[0].axhline(1.0, color="k", ls="--", lw=0.8, label="edge of the cone narrowed by kappa")
-    axes[0].set_ylabel("|F_t| / (kappa mu F_n)")
-    axes[0].set_title("cone use of each finger's aggregate force", fontsize=9)
-    axes[1].plot(arc, table, color="k", marker=".")
-    axes[1].axhline(space.model.weight, color="0.5", ls=":", label=f"weight {space.model.weight:.3g} N")
-    axes[1].set_ylabel("table force (N)")
-    axes[1].set_title("table force", fontsize=9)
-    axes[2].plot(arc, work, color="tab:purple", marker=".")
-    axes[2].set_ylabel("work of the fingers (mJ)")
-    axes[2].set_title("work", fontsize=9)
-    for ax in axes:
-        for a in arc[vert][1:-1]:
-            ax.axvline(a, color="0.8", lw=0.8)
-        ax.set_xlabel("path length of psi (mm)")
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7)
-    axes[1].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+def write_figures(plan, out_dir: Path) -> list[Path]:
+    """Draw a :class:`~fingerlift.solid3d.plan.Plan3D`'s figures into ``out_dir`` (:func:`write_frames`);
+    none when it has no space (the model could not be built)."""
+    if plan.space is None:
+        return []
+    return write_frames(frames_of(plan), out_dir)

@@ -1,0 +1,350 @@
+"""Figures of 3-D plans (fingerlift.viz.plan3d, fingerlift.viz.frames3d).
+
+Most tests draw a small hand-made plan (a box of 18 nodes, three states: at rest on the table,
+squeezed with sticking and slipping points, lifted), so that every legend entry can be checked
+against the data it stands for; one builds the frames of a real plan of the tests' structured
+box (a few seconds) and checks them against the plan's own numbers."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+import skfem
+
+from fingerlift.viz import plan3d
+from fingerlift.viz.frames3d import TABLE, Frame3D, Frames3D
+
+MU, KAPPA, R = 0.8, 0.9, 0.01
+HERE = Path(__file__).parent
+TINY = HERE.parent / "solid3d" / "tiny_box.toml"
+
+
+# -- a hand-made plan ---------------------------------------------------------------------------------
+def box_mesh(a=0.03, h=0.04, w=0.02):
+    """Nodes (n, 3) and outward surface triangles of a 2 x 2 x 2-cell box, x in [-a, a], y in [0, h], z in [-w, w]."""
+    m = skfem.MeshTet.init_tensor(np.linspace(-a, a, 3), np.linspace(0, h, 3), np.linspace(-w, w, 3))
+    X = m.p.T.copy()
+    bf = m.boundary_facets()
+    tri = m.facets[:, bf].T.copy()
+    opp = np.array([np.setdiff1d(m.t[:, e], t)[0] for e, t in zip(m.f2t[0, bf], tri)])
+    nrm = np.cross(X[tri[:, 1]] - X[tri[:, 0]], X[tri[:, 2]] - X[tri[:, 0]])
+    inward = np.einsum("ki,ki->k", nrm, X[opp] - X[tri[:, 0]]) > 0
+    tri[inward] = tri[inward][:, [0, 2, 1]]
+    return X, tri
+
+
+def contact_rows(P, centres, finger_nodes, ratios, slip, table_nodes, weight, lift):
+    """Contact points at nodes (positions ``P``): finger j's at ``finger_nodes[j]`` with forces along the fingertip's
+    normal plus a tangential part ``ratio`` times the normal one (upward where possible), the
+    table's at ``table_nodes`` carrying what the fingers do not."""
+    finger, nodes, force, slips = [], [], [], []
+    up = lift * weight / 2
+    for j in range(2):
+        for i, ratio, s in zip(finger_nodes[j], ratios[j], slip[j]):
+            n = P[i] - centres[j]
+            n /= np.linalg.norm(n)
+            t = np.array([0.0, 1.0, 0.0]) - n[1] * n
+            t /= np.linalg.norm(t)
+            f = n + ratio * t
+            finger.append(j), nodes.append(i), force.append(f), slips.append(s)
+    if force:
+        f = np.array(force)
+        f *= max(up, 0.02 * weight) / max(f[np.array(finger) == 0, 1].sum(), 1e-12)
+        force = list(f)
+    held = float(sum(f[1] for f in force))
+    for i in table_nodes:
+        finger.append(TABLE), nodes.append(i), force.append(np.array([0.0, (weight - held) / len(table_nodes), 0.0]))
+        slips.append(False)
+    k = len(finger)
+    nd = np.full((k, 3), -1)
+    nd[:, 0] = nodes
+    wt = np.zeros((k, 3))
+    wt[:, 0] = 1.0
+    return np.array(finger), nd, wt, np.array(force).reshape(k, 3), np.array(slips, bool)
+
+
+def hand_made(slipping=True) -> Frames3D:
+    """Three states of a squeeze and lift of the box (module docstring); with ``slipping``, two
+    points of each patch slip (on their cone mu), else every point sticks."""
+    X, tri = box_mesh()
+    weight = 0.2
+    left = [i for i in range(len(X)) if X[i, 0] < -0.029]
+    right = [i for i in range(len(X)) if X[i, 0] > 0.029]
+    pick = lambda ids: sorted(ids, key=lambda i: np.linalg.norm(X[i] - [X[i, 0], 0.02, 0.0]))[:3]  # noqa: E731
+    fn = [pick(left), pick(right)]
+    bottom = [i for i in range(len(X)) if X[i, 1] < 1e-9]
+    c0 = np.array([[-0.03 - R, 0.02, 0.0], [0.03 + R, 0.02, 0.0]])
+    basis = np.zeros((6, 3))
+    basis[[0, 3], 0] = 1 / np.sqrt(2), -1 / np.sqrt(2)
+    basis[[1, 4], 1] = 1 / np.sqrt(2)
+    basis[[1, 4], 2] = -1 / np.sqrt(2), 1 / np.sqrt(2)
+    squeeze, lift = 0.4e-3, 1e-3
+    ratios = [[0.2, MU, MU] if slipping else [0.2, 0.3, 0.4]] * 2
+    slips = [[False, True, True] if slipping else [False] * 3] * 2
+    states = []
+    rng = np.random.default_rng(7)
+    for k, (phi, up, table, label) in enumerate((([0, 0, 0], 0.0, bottom, "at rest, fingertips touching"),
+                                                ([squeeze, 0, 0], 0.3, bottom, "on the path, a vertex"),
+                                                ([squeeze, lift, 0], 1.0, [], "at the goal"))):
+        phi = np.array(phi, float)
+        centres = c0 + (basis @ phi).reshape(2, 3)
+        u = 1e-5 * k * rng.standard_normal(X.shape) + np.array([0.0, phi[1] / np.sqrt(2), 0.0])
+        if k == 0:
+            finger, nd, wt, force, slip = contact_rows(X + u, centres, [[], []], [[], []], [[], []], table, weight, 0.0)
+        else:
+            finger, nd, wt, force, slip = contact_rows(X + u, centres, fn, ratios, slips, table, weight, up)
+        states.append(Frame3D(phi, u, centres, finger, nd, wt, force, slip, 1e-5 * k, True, label))
+    return Frames3D("hand-made box", X, tri, R, (None, None), MU, KAPPA, weight, c0, states,
+                    rrt_path=np.array([[0, 0, 0], [squeeze / 2, 0.3e-3, 1e-4], [squeeze, 0, 0], [squeeze, lift, 0]]),
+                    path=np.array([[0, 0, 0], [squeeze, 0, 0], [squeeze, lift, 0]]), basis=basis, feasible=True)
+
+
+@pytest.fixture(scope="module")
+def frames():
+    return hand_made(slipping=True)
+
+
+# -- checks on drawn figures ----------------------------------------------------------------------------
+def legend_labels(fig) -> list[list[str]]:
+    """The entries of every legend of ``fig`` (figure legends first, then each axes')."""
+    out = [[t.get_text() for t in lg.get_texts()] for lg in fig.legends]
+    out += [[t.get_text() for t in ax.get_legend().get_texts()] for ax in fig.axes if ax.get_legend() is not None]
+    return out
+
+
+def labelled_artists(fig) -> set[str]:
+    labels = set()
+    for ax in fig.axes:
+        for art in ax.get_children():
+            lb = art.get_label()
+            if isinstance(lb, str) and lb and not lb.startswith("_"):
+                labels.add(lb)
+    return labels
+
+
+UNIT = re.compile(r"\((mm|N|deg|mJ|%|N/N)[^)]*\)$")
+
+
+def assert_units(fig):
+    """Every axis with ticks carries a label ending in a unit, e.g. ``x (mm)``."""
+    for ax in fig.axes:
+        if not ax.axison:
+            continue
+        names = ["x", "y"] + (["z"] if hasattr(ax, "get_zlabel") else [])
+        for name in names:
+            label = getattr(ax, f"get_{name}label")()
+            if name == "x" and not label and ax.get_ylabel():  # a colour bar: its label is on y
+                continue
+            if name == "y" and not label and ax.get_xlabel():
+                continue
+            assert UNIT.search(label), f"axis {name} of {ax.get_title()!r} reads {label!r}"
+        for sec in getattr(ax, "child_axes", []):
+            assert UNIT.search(sec.get_ylabel()), sec.get_ylabel()
+
+
+def shown_categories(fr: Frames3D, picks) -> set[str]:
+    """What the shapes figure must list, from the data: present contact kinds, forces and cones."""
+    want = {"table (y = 0)", "fingertip 1", "fingertip 2"}
+    for k in picks:
+        st = fr.states[k]
+        fm = st.finger >= 0
+        if (fm & ~st.slip).any():
+            want.add("sticking")
+        if (fm & st.slip).any():
+            want.add("slipping")
+        if (st.finger == TABLE).any():
+            want.add("on the table")
+        for j in range(2):
+            if (st.finger == j).any():
+                want |= {f"force of fingertip {j + 1}", r"cone $\kappa\mu$ about the patch normal"}
+    return want
+
+
+@pytest.mark.parametrize("slipping", [True, False])
+def test_shapes_legend_lists_what_is_drawn(slipping):
+    """The legend names exactly the contact kinds present: slipping only when a point slips,
+    table contacts only while the object rests; every entry has its artist."""
+    import matplotlib.pyplot as plt
+
+    fr = hand_made(slipping)
+    fig = plan3d.make_shapes(fr)
+    (labels,) = legend_labels(fig)
+    assert len(labels) == len(set(labels))
+    assert set(labels) == shown_categories(fr, plan3d.shape_states(fr))
+    assert ("slipping" in labels) == slipping
+    assert set(labels) <= labelled_artists(fig)
+    assert_units(fig)
+    plt.close(fig)
+
+
+def test_patches_show_sticking_and_slipping_points_and_the_cones(frames):
+    """The goal's patches: per finger, the 3-D cones, the points by mode; slipping points' force
+    directions lie on the circle mu and sticking ones inside kappa mu (the data's construction);
+    legends list what is there."""
+    import matplotlib.pyplot as plt
+
+    fig = plan3d.make_patches(frames)
+    entries = legend_labels(fig)
+    assert len(entries) == 6  # three panels per touching finger
+    flat = [lb for e in entries for lb in e]
+    assert {"sticking", "slipping", r"cone $\kappa\mu$", r"cone $\mu$ (rim)"} <= set(flat)
+    assert set(flat) <= labelled_artists(fig)
+    st = frames.states[-1]
+    for j in range(2):
+        d = np.linalg.norm(plan3d.point_directions(frames, st, j), axis=1)
+        slip = st.slip[st.finger == j]
+        assert np.allclose(d[slip], MU, rtol=1e-9) and np.all(d[~slip] < KAPPA * MU)
+    assert_units(fig)
+    plt.close(fig)
+    fig = plan3d.make_patches(hand_made(slipping=False))
+    flat = [lb for e in legend_labels(fig) for lb in e]
+    assert "slipping" not in flat and "slipping point" not in flat
+    plt.close(fig)
+
+
+def test_paths_and_margins_carry_units(frames):
+    import matplotlib.pyplot as plt
+
+    for make in (plan3d.make_paths, plan3d.make_margins):
+        fig = make(frames)
+        assert_units(fig)
+        for labels in legend_labels(fig):
+            assert len(labels) == len(set(labels)) and set(labels) <= labelled_artists(fig)
+        plt.close(fig)
+
+
+def test_margins_against_the_cone_angles(frames):
+    """The margin is atan(kappa mu) minus the angle of F to N: recomputed from the forces."""
+    a = plan3d.along_path(frames)
+    assert np.all(np.isnan(a["margin"][0]))  # at rest the fingertips carry nothing
+    for k in (1, 2):
+        st = frames.states[k]
+        for j in range(2):
+            centre, N, F, Fn, Ft = frames.patch(st, j)
+            ang = np.arccos(F @ N / np.linalg.norm(F))
+            assert a["margin"][k, j] == pytest.approx(np.degrees(np.arctan(KAPPA * MU) - ang), abs=1e-9)
+            assert a["margin_mu"][k, j] - a["margin"][k, j] == pytest.approx(
+                np.degrees(np.arctan(MU) - np.arctan(KAPPA * MU)), abs=1e-9)
+    assert a["table"][-1] == 0 and a["table"][0] == pytest.approx(frames.weight)
+
+
+def test_cone_outline_is_the_projected_cone():
+    """Seen along its axis a cone is a disc of radius L sin(half); seen from the side, a triangle
+    with apex angle 2 half (closed forms)."""
+    half, L = 0.6, 0.01
+    end = plan3d.cone_outline(np.zeros(3), [0, 0, 1.0], half, L, 0, 1)
+    r = np.linalg.norm(end, axis=1)
+    assert np.allclose(r, L * np.sin(half) * 1e3, rtol=1e-9)
+    side = plan3d.cone_outline(np.zeros(3), [1.0, 0, 0], half, L, 0, 1)
+    assert len(side) == 3
+    tips = side[np.linalg.norm(side, axis=1) > 1e-9]
+    ang = np.arctan2(np.abs(tips[:, 1]), tips[:, 0])
+    assert np.allclose(ang, half, rtol=1e-9)
+
+
+def test_deformation_has_no_rigid_part(frames):
+    """A rigid translation plus a small turn is no deformation; the magnified shape keeps the rigid part."""
+    X = frames.nodes
+    w = np.array([0.0, 1e-4, 0.0])
+    u = np.array([1e-3, 2e-3, 0.0]) + np.cross(w, X - X.mean(axis=0))
+    rigid, d = plan3d.deformation(frames, u)
+    assert np.abs(d).max() <= 1e-12 and np.allclose(rigid, u, atol=1e-15)
+
+
+def test_files_are_written(frames, tmp_path):
+    from PIL import Image
+
+    files = plan3d.write_frames(frames, tmp_path)
+    assert [p.name for p in files] == ["shapes3d.png", "patches3d.png", "paths3d.png", "margins3d.png", "replay3d.gif"]
+    for p in files:
+        assert p.stat().st_size > 1000
+    with Image.open(tmp_path / "replay3d.gif") as im:
+        assert im.n_frames == len(frames.states)  # one frame per replayed state
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in files)  # no partial file left
+
+
+def test_animation_thins_long_replays(frames, tmp_path):
+    from PIL import Image
+
+    idx = plan3d.frame_indices(100, 7)
+    assert len(idx) == 7 and idx[0] == 0 and idx[-1] == 99 and np.all(np.diff(idx) > 0)
+    assert np.array_equal(plan3d.frame_indices(5, 7), np.arange(5))
+    out = plan3d.animation_replay(frames, tmp_path / "a.gif", max_frames=2)
+    with Image.open(out) as im:
+        assert im.n_frames == 2
+
+
+def test_an_interrupted_animation_leaves_no_file(frames, tmp_path):
+    """An interrupt during the frames (Ctrl-C) leaves neither the GIF nor its temporary file."""
+    calls = []
+
+    def draw(*args, **kw):
+        calls.append(1)
+        if len(calls) > 4:
+            raise KeyboardInterrupt
+        plan3d.draw_view(*args, **kw)
+
+    with pytest.raises(KeyboardInterrupt):
+        plan3d.animation_replay(frames, tmp_path / "replay3d.gif", draw=draw)
+    assert list(tmp_path.iterdir()) == []
+
+
+# -- the frames of a real plan --------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def block_plan():
+    """A plan of a structured 5 x 4 x 4-cell box with the tiny scenario's settings (seconds)."""
+    from fingerlift.scenario import load_scenario
+    from fingerlift.solid3d.model import Fingertip
+    from fingerlift.solid3d.plan import plan_solid3d
+    from fingerlift.solid3d.space import Space3D
+
+    from solid3d.blocks3d import Block  # tests/solid3d's structured objects
+
+    box = Block(np.linspace(-0.03, 0.03, 6), np.linspace(0, 0.04, 5), np.linspace(-0.02, 0.02, 5))
+    ends = [int(np.argmin(np.linalg.norm(box.nodes - p, axis=1))) for p in ([-0.03, 0.02, 0.0], [0.03, 0.02, 0.0])]
+    space = Space3D.build(box, [Fingertip(R), Fingertip(R)], MU, KAPPA, ends)
+    return plan_solid3d(load_scenario(TINY), space=space)
+
+
+def test_frames_of_a_plan_agree_with_its_json(block_plan):
+    """frames_of reads every replayed state once, in order, and its forces, cone use, table force
+    and work are the plan's own (plan.json's states)."""
+    from fingerlift.viz.frames3d import frames_of
+
+    plan = block_plan
+    assert plan.feasible, plan.reason
+    fr = frames_of(plan)
+    data = plan.to_json()
+    assert len(fr.states) == len(data["states"]) == len(plan.states)
+    assert fr.states[-1].label == "at the goal"
+    scale = max(abs(data["weight"]), 1e-300)
+    for st, js in zip(fr.states, data["states"]):
+        assert np.allclose(st.phi, js["phi"], rtol=0, atol=1e-15)
+        assert np.allclose(st.centres, js["centres"], rtol=0, atol=1e-15)
+        for j in range(2):
+            assert np.allclose(st.finger_force(j), js["finger_forces"][j], rtol=0, atol=1e-12 * scale)
+            p = fr.patch(st, j)
+            if p is None:
+                assert js["aggregate_forces"][j] == [0.0, 0.0]
+                continue
+            Fn, Ft = js["aggregate_forces"][j]
+            assert p[3] == pytest.approx(Fn, rel=1e-9) and p[4] == pytest.approx(Ft, rel=1e-9, abs=1e-12 * scale)
+            assert np.tan(np.arctan(KAPPA * MU) - fr.margin(st, j)) == pytest.approx(Ft / Fn, rel=1e-6, abs=1e-9)
+        assert st.table_force == pytest.approx(js["table_force"], rel=1e-12, abs=1e-12 * scale)
+        assert st.work == pytest.approx(js["work"], rel=1e-12)
+        fm = st.finger >= 0
+        d = np.concatenate([np.linalg.norm(plan3d.point_directions(fr, st, j), axis=1) for j in range(2)
+                            if (st.finger == j).any()] or [np.zeros(0)])
+        order = np.concatenate([np.flatnonzero(st.finger == j) for j in range(2)])
+        slip = st.slip[order]
+        assert np.all(d[slip] == pytest.approx(MU, rel=1e-6)) and np.all(d[~slip] <= MU * (1 + 1e-6))
+        assert fm.sum() == len(order)
+
+
+def test_a_plans_figures_are_written(block_plan, tmp_path):
+    files = plan3d.write_figures(block_plan, tmp_path)
+    assert {p.name for p in files} == {"shapes3d.png", "patches3d.png", "paths3d.png", "margins3d.png",
+                                       "replay3d.gif"}
