@@ -254,16 +254,9 @@ def test_deformation_has_no_rigid_part(frames):
     assert np.abs(d).max() <= 1e-12 and np.allclose(rigid, u, atol=1e-15)
 
 
-def test_files_are_written(frames, tmp_path):
-    from PIL import Image
-
-    files = plan3d.write_frames(frames, tmp_path)
-    assert [p.name for p in files] == ["shapes3d.png", "patches3d.png", "paths3d.png", "margins3d.png", "replay3d.gif"]
-    for p in files:
-        assert p.stat().st_size > 1000
-    with Image.open(tmp_path / "replay3d.gif") as im:
-        assert im.n_frames == len(frames.states)  # one frame per replayed state
-    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in files)  # no partial file left
+def cheap_draw(ax, fr, st, view, *args):
+    """A stand-in for draw_view that draws one point per frame (the frame count is what is tested)."""
+    ax.plot([st.centres[0, view[1]]], [st.centres[0, view[2]]], "o")
 
 
 def test_animation_thins_long_replays(frames, tmp_path):
@@ -272,7 +265,7 @@ def test_animation_thins_long_replays(frames, tmp_path):
     idx = plan3d.frame_indices(100, 7)
     assert len(idx) == 7 and idx[0] == 0 and idx[-1] == 99 and np.all(np.diff(idx) > 0)
     assert np.array_equal(plan3d.frame_indices(5, 7), np.arange(5))
-    out = plan3d.animation_replay(frames, tmp_path / "a.gif", max_frames=2)
+    out = plan3d.animation_replay(frames, tmp_path / "a.gif", max_frames=2, draw=cheap_draw)
     with Image.open(out) as im:
         assert im.n_frames == 2
 
@@ -285,7 +278,7 @@ def test_an_interrupted_animation_leaves_no_file(frames, tmp_path):
         calls.append(1)
         if len(calls) > 4:
             raise KeyboardInterrupt
-        plan3d.draw_view(*args, **kw)
+        cheap_draw(*args, **kw)
 
     with pytest.raises(KeyboardInterrupt):
         plan3d.animation_replay(frames, tmp_path / "replay3d.gif", draw=draw)
@@ -345,6 +338,14 @@ def test_frames_of_a_plan_agree_with_its_json(block_plan):
 
 
 def test_a_plans_figures_are_written(block_plan, tmp_path):
+    """Every figure of a feasible plan; the animation has one frame per replayed state; nothing
+    else is left in the folder (no temporary file)."""
+    from PIL import Image
+
     files = plan3d.write_figures(block_plan, tmp_path)
-    assert {p.name for p in files} == {"shapes3d.png", "patches3d.png", "paths3d.png", "margins3d.png",
-                                       "replay3d.gif"}
+    assert [p.name for p in files] == ["shapes3d.png", "patches3d.png", "paths3d.png", "margins3d.png", "replay3d.gif"]
+    for p in files:
+        assert p.stat().st_size > 1000
+    with Image.open(tmp_path / "replay3d.gif") as im:
+        assert im.n_frames == len(block_plan.states) == len(block_plan.to_json()["states"])
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in files)
