@@ -231,6 +231,21 @@ def test_margins_against_the_cone_angles(frames):
     assert a["table"][-1] == 0 and a["table"][0] == pytest.approx(frames.weight)
 
 
+def test_a_plan_without_a_path_draws_its_rest_only(tmp_path):
+    """No path (the start is the only state): the shapes figure alone, one row, no forces."""
+    import matplotlib.pyplot as plt
+
+    fr = hand_made()
+    fr.states, fr.path, fr.rrt_path, fr.feasible = fr.states[:1], np.zeros((0, 3)), np.zeros((0, 3)), False
+    fig = plan3d.make_shapes(fr)
+    assert len([ax for ax in fig.axes if ax.get_xlabel()]) == 3
+    (labels,) = legend_labels(fig)
+    assert set(labels) == {"table (y = 0)", "fingertip 1", "fingertip 2", "on the table"}
+    plt.close(fig)
+    files = plan3d.write_frames(fr, tmp_path)
+    assert [p.name for p in files] == ["shapes3d.png"]
+
+
 def test_cone_outline_is_the_projected_cone():
     """Seen along its axis a cone is a disc of radius L sin(half); seen from the side, a triangle
     with apex angle 2 half (closed forms)."""

@@ -320,9 +320,17 @@ def _patch_3d(ax, fr, st, j, centre, N, F):
     near = np.linalg.norm(P[T].mean(axis=1) - c, axis=1) <= 2.2 * R
     ax.add_collection3d(Poly3DCollection(_scene(P[T[near]]), facecolor="0.8", edgecolor=(0, 0, 0, 0.3),
                                          linewidth=0.3, alpha=0.5))
-    uu, vv = np.meshgrid(np.linspace(0, 2 * np.pi, 25), np.linspace(0, np.pi, 13))
-    sph = c + R * np.stack([np.cos(uu) * np.sin(vv), np.cos(vv), np.sin(uu) * np.sin(vv)], axis=-1)
-    s = _scene(sph)
+    if fr.axes[j] is None:  # a sphere
+        uu, vv = np.meshgrid(np.linspace(0, 2 * np.pi, 25), np.linspace(0, np.pi, 13))
+        tip = c + R * np.stack([np.cos(uu) * np.sin(vv), np.cos(vv), np.sin(uu) * np.sin(vv)], axis=-1)
+    else:  # a cylinder: a piece 3.6 R long about its axis
+        a = np.asarray(fr.axes[j], float)
+        b1 = np.cross(a, [1.0, 0, 0] if abs(a[0]) < 0.9 else [0, 1.0, 0])
+        b1 /= np.linalg.norm(b1)
+        b2 = np.cross(a, b1)
+        th, sl = np.meshgrid(np.linspace(0, 2 * np.pi, 25), np.linspace(-1.8 * R, 1.8 * R, 7))
+        tip = c + sl[..., None] * a + R * (np.cos(th)[..., None] * b1 + np.sin(th)[..., None] * b2)
+    s = _scene(tip)
     ax.plot_wireframe(s[..., 0], s[..., 1], s[..., 2], color=COLOURS[j], lw=0.3, alpha=0.35)
     ax.plot([], [], [], color=COLOURS[j], lw=0.8, label=f"fingertip {j + 1}")
     x = st.points(fr.nodes)
