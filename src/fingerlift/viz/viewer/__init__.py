@@ -15,12 +15,12 @@ from pathlib import Path
 from . import page
 
 #: object kind -> module whose ``build(plan)`` returns the page's layout
-_PLAN_PAGES = {"hollow": "hollow", "solid": "solid"}
+_PLAN_PAGES = {"hollow": "hollow", "solid": "solid", "solid3d": "solid3d"}
 
 
 def write_plan_viewer(plan, out_dir, name: str = "index.html") -> Path | None:
-    """Write the viewer page of ``plan`` (a HollowPlan or a SolidPlan) to ``out_dir/name``;
-    None (no page) for a kind the viewer does not draw yet (3-D objects)."""
+    """Write the viewer page of ``plan`` (a HollowPlan, a SolidPlan or a Plan3D) to ``out_dir/name``;
+    None (no page) for a kind the viewer does not draw."""
     import importlib
 
     if plan.kind not in _PLAN_PAGES:
