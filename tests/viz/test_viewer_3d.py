@@ -95,3 +95,26 @@ def test_the_page_is_one_file_that_fetches_nothing(tmp_path, layout):
     text = page.read_text(encoding="utf-8")
     assert page.stat().st_size < 5e6
     assert not re.search(r"<script[^>]+src=", text) and "<link" not in text
+
+
+@pytest.mark.slow
+def test_the_3d_page_plays_in_a_browser(tmp_path, layout, frames):
+    """In headless Chromium: the page loads offline with no error, the slider's last state shows
+    the goal's line and hides the table contacts' legend entry (lifted), which state 1 shows."""
+    from test_viewer import legend_visible, model_js, open_clean, slider_tap
+
+    from fingerlift.viz.viewer import browser as chromium
+    from fingerlift.viz.viewer.page import save_page
+
+    if chromium.missing() is not None:
+        pytest.skip(chromium.missing())
+    page = save_page(solid3d.build_frames(frames), tmp_path / "index.html", "3-D")
+    with chromium.Browser() as browser:
+        open_clean(browser, page)
+        assert legend_visible(browser)["on the table"]
+        value = slider_tap(browser, 0.9)
+        assert value == len(frames.states) - 1
+        info = browser.js(f"return {model_js('state-info')}.text")
+        assert f"state {value + 1} of {value + 1}" in info and "at the goal" in info
+        assert not legend_visible(browser)["on the table"]
+        assert [e for e in browser.console() if e["level"] == "SEVERE"] == []
