@@ -1,9 +1,9 @@
 """Figures of 3-D plans (fingerlift.viz.plan3d, fingerlift.viz.frames3d).
 
-Most tests draw a small hand-made plan (tests/viz/frames3d_cases.py: a box of 27 nodes, three states: at rest on the table,
-squeezed with sticking and slipping points, lifted), so that every legend entry can be checked
-against the data it stands for; one builds the frames of a real plan of the tests' structured
-box (a few seconds) and checks them against the plan's own numbers."""
+Most tests draw a small hand-made plan (tests/viz/frames3d_cases.py: a box of 27 nodes, three
+states: at rest on the table, squeezed with sticking and slipping points, lifted), so that every
+legend entry can be checked against the data it stands for; one builds the frames of a real plan
+of the tests' structured box (a few seconds) and checks them against the plan's own numbers."""
 
 from __future__ import annotations
 

@@ -127,8 +127,8 @@ def draw_view(ax, fr: Frames3D, st, view, mag: float, norm, scale: float, limits
     faces = tri[front][order][:, :, [h, v]] * MM
     shade = dmm[T[front][order]].mean(axis=1)
     cmap = plt.get_cmap(CMAP)
-    ax.add_collection(PolyCollection(faces, facecolors=cmap(norm(shade)), edgecolors=(0, 0, 0, 0.25),
-                                     linewidths=0.3, zorder=2))
+    ax.add_collection(PolyCollection(faces, facecolors=cmap(norm(shade)),
+                                     edgecolors=(0, 0, 0, edge_alpha(len(faces))), linewidths=0.3, zorder=2))
     size = fr.size
     if v == 1:  # the table, seen edge-on
         ax.axhspan(-0.08 * size * MM, 0.0, color="0.86", zorder=0, label="table (y = 0)")
@@ -171,6 +171,11 @@ def draw_view(ax, fr: Frames3D, st, view, mag: float, norm, scale: float, limits
     ax.set_xlabel(f"{AXIS[h]} (mm)")
     ax.set_ylabel(f"{AXIS[v]} (mm)")
     ax.grid(alpha=0.2)
+
+
+def edge_alpha(faces: int) -> float:
+    """Opacity of the drawn faces' edges: fainter on fine meshes, whose edges would darken the colours."""
+    return 0.25 if faces < 1000 else 0.08
 
 
 def draw_fingertip(ax, fr: Frames3D, j: int, c, h, v, label=None, ls="-"):
@@ -266,8 +271,8 @@ def make_shapes(fr: Frames3D):
         for c, view in enumerate(VIEWS):
             draw_view(axes[r, c], fr, st, view, mag, norm, scale, lim)
             axes[r, c].set_title(f"{label}: {view[0]}" if c == 0 else view[0], fontsize=8)
-        axes[r, 0].text(0.01, 0.98, f"state {k + 1}/{len(fr.states)}\n{_phi_text(st.phi)}", transform=axes[r, 0].transAxes,
-                        fontsize=7, va="top")
+        axes[r, 0].text(0.01, 0.98, f"state {k + 1}/{len(fr.states)}\n{_phi_text(st.phi)}", fontsize=7, va="top",
+                        transform=axes[r, 0].transAxes)
     if scale > 0:
         force_scale_bar(axes[-1, 0], scale * MM, ARROW * fr.radius * MM * 0.6, loc="upper right")
     _colour_bar(fig, norm)
@@ -513,7 +518,8 @@ def make_margins(fr: Frames3D):
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), sharex=True)
     for j in range(2):
         axes[0].plot(arc, a["margin"][:, j], color=COLOURS[j], marker=".", label=rf"fingertip {j + 1}, to $\kappa\mu$")
-        axes[0].plot(arc, a["margin_mu"][:, j], color=COLOURS[j], ls="--", lw=0.9, label=rf"fingertip {j + 1}, to $\mu$")
+        axes[0].plot(arc, a["margin_mu"][:, j], color=COLOURS[j], ls="--", lw=0.9,
+                     label=rf"fingertip {j + 1}, to $\mu$")
     axes[0].axhline(0.0, color="k", lw=0.8)
     axes[0].set_ylabel("cone margin (deg)")
     axes[0].set_title(r"margin of each finger's force: cone angle minus its angle to the patch normal"

@@ -19,7 +19,7 @@ import numpy as np
 
 from ..common import MM
 from ..frames3d import TABLE, Frames3D, frames_of
-from ..plan3d import (ARROW, VIEWS, along_path, cone_outline, force_scale, magnification, shown_shape,
+from ..plan3d import (ARROW, VIEWS, along_path, cone_outline, edge_alpha, force_scale, magnification, shown_shape,
                       view_limits)
 from . import page
 from .page import COLORS, Layers
@@ -96,7 +96,7 @@ def _view_figure(fr, layers, frames, view, lim, k):
                  fill_color=COLORS["table_fill"], line_alpha=0, level="underlay", legend_label="table (y = 0)")
     src = lambda key, label=None: layers.add([f[key] for f in frames], label)  # noqa: E731
     fig.patches("xs", "ys", source=src("faces", f"faces-{k}"), fill_color="color", line_color="black",
-                line_alpha=0.25, line_width=0.4)
+                line_alpha=edge_alpha(max(len(f["faces"]["xs"]) for f in frames)), line_width=0.4)
     fig.patches("xs", "ys", source=src("cone"), fill_color=COLORS["cone"], fill_alpha=0.3, line_color=COLORS["cone"],
                 legend_label="cone \u03ba\u03bc about the patch normal")
     page.draw_arrows(fig, src("force"), COLORS["aggregate"], "fingertip force", width=2.0,
