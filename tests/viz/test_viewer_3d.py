@@ -60,7 +60,7 @@ def test_the_points_are_the_states_contacts(layout, frames):
 
 def test_every_axis_has_a_unit(layout):
     plots = list(layout.select({"type": Plot}))
-    assert len(plots) == 5  # three views, the margins and the table force
+    assert len(plots) == 6  # three views, the margins, the table force and (s, l)
     for plot in plots:
         for axis in (*plot.xaxis, *plot.yaxis):
             assert re.search(r"\((mm|N|deg)\)", axis.axis_label or ""), (plot.title.text, axis.axis_label)

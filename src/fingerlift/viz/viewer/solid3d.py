@@ -7,7 +7,8 @@ surface's front faces coloured by the deformation (the displacement less its rig
 magnified as in the PNG figures), the table, the fingertips, the contact points (sticking,
 slipping, on the table) and each fingertip's aggregate force with its cone narrowed by kappa
 (the projected solid cone); below, each finger's cone margin (deg) and the table force (N) along
-the path with a cursor at the chosen state. Everything comes from the plan's values
+the path with a cursor at the chosen state, and the path in the planner's coordinates (s, l)
+with the chosen state. Everything comes from the plan's values
 (:func:`fingerlift.viz.frames3d.frames_of`); nothing here computes mechanics.
 """
 
@@ -133,6 +134,27 @@ def _along(fr, arc, a):
     return u, f
 
 
+def _cspace(fr, layers):
+    """(s, l) (mm): the planner's and the post-processed paths, the replayed states and the chosen one."""
+    fig = page.plane_figure("planner coordinates (s, l)", width=420, height=360)
+    fig.match_aspect = False
+    fig.xaxis.axis_label = "squeeze s (mm)"
+    fig.yaxis.axis_label = "lift l (mm)"
+    if len(fr.rrt_path):
+        p = fr.rrt_path * MM
+        fig.line(p[:, 0], p[:, 1], line_color=COLORS["rrt"], line_dash="dotted", legend_label="planner's path")
+    if len(fr.path):
+        q = fr.path * MM
+        fig.line(q[:, 0], q[:, 1], line_color=COLORS["path"], line_width=2.4, legend_label="post-processed path")
+    every = np.array([st.phi for st in fr.states]) * MM
+    fig.scatter(every[:, 0], every[:, 1], size=5, color="#555555", legend_label="replayed states")
+    now = layers.add([page.points(np.asarray(st.phi[:2])[None]) for st in fr.states], "chosen-state")
+    fig.scatter("x", "y", source=now, size=12, fill_color="white", line_color="black", line_width=2,
+                legend_label="chosen state")
+    page.legend_outside(fig, "below")
+    return fig
+
+
 def _text(fr, k, st) -> str:
     parts = []
     for j in range(2):
@@ -168,7 +190,7 @@ def build_frames(fr: Frames3D, reason: str | None = None):
     cursors = []
     if len(fr.states) > 1:
         u, f = _along(fr, arc, a)
-        figs += [u, f]
+        figs += [u, f, _cspace(fr, layers)]
         cursors = [page.cursor(u), page.cursor(f)]
     for g in figs:
         page.drop_unused_legend_items(g, layers)
@@ -184,7 +206,7 @@ def build_frames(fr: Frames3D, reason: str | None = None):
                     + "</div>", width=1300)
     rows = [head, layouts.row(button, slider), info, layouts.row(*views)]
     if len(figs) > 3:
-        rows.append(layouts.row(*figs[3:]))
+        rows.append(layouts.row(layouts.column(*figs[3:5]), figs[5]))
     return layouts.column(*rows)
 
 
