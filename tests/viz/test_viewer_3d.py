@@ -118,3 +118,22 @@ def test_the_3d_page_plays_in_a_browser(tmp_path, layout, frames):
         assert f"state {value + 1} of {value + 1}" in info and "at the goal" in info
         assert not legend_visible(browser)["on the table"]
         assert [e for e in browser.console() if e["level"] == "SEVERE"] == []
+
+
+def test_cylindrical_fingertips_are_drawn_as_cylinders():
+    """Fingertips along z: circles in the front view (seen along the axis), two edges each in the
+    side and top views, and no circle there."""
+    fr = hand_made()
+    fr.axes = ((0.0, 0.0, 1.0), (0.0, 0.0, 1.0))
+    player = player_of(solid3d.build_frames(fr))
+    frames = player.args["frames"]
+    by_kind = {}
+    for k, view in enumerate(solid3d.VIEWS):
+        f = [solid3d.view_frame(fr, st, view, 1.0, 1.0, 1.0) for st in fr.states]
+        by_kind[k] = f
+    assert all(len(f["tips"]["x"]) + len(f["tips_behind"]["x"]) == 2 and len(f["tip_edges"]["x0"]) == 0
+               for f in by_kind[0])
+    for k in (1, 2):
+        assert all(len(f["tips"]["x"]) + len(f["tips_behind"]["x"]) == 0 and len(f["tip_edges"]["x0"]) == 4
+                   for f in by_kind[k])
+    assert len(frames[0]) == len(fr.states)

@@ -55,9 +55,22 @@ def view_frame(fr: Frames3D, st, view, mag: float, top: float, scale: float) -> 
                      "color": _hex(dmm[T[front]].mean(axis=1), top)}}
     depth = P @ toward
     behind = [bool(c @ toward < depth.min() + 0.25 * np.ptp(depth)) for c in st.centres]
+    # a sphere, or a cylinder seen along its axis, is a circle; a cylinder seen across, its two edges
+    across = [fr.axes[j] is not None and np.hypot(fr.axes[j][h], fr.axes[j][v]) > 0.5 for j in range(2)]
     for key, want in (("tips", False), ("tips_behind", True)):
-        js = [j for j in range(2) if behind[j] == want]
+        js = [j for j in range(2) if behind[j] == want and not across[j]]
         out[key] = {"x": st.centres[js, h] * MM, "y": st.centres[js, v] * MM, "r": np.full(len(js), fr.radius * MM)}
+    edges = {"x0": [], "y0": [], "x1": [], "y1": []}
+    for j in (j for j in range(2) if across[j]):
+        a2 = np.array([fr.axes[j][h], fr.axes[j][v]], float)
+        a2 /= np.linalg.norm(a2)
+        n2 = np.array([-a2[1], a2[0]])
+        c = st.centres[j, [h, v]]
+        for sgn in (-1, 1):
+            p0, p1 = c + sgn * fr.radius * n2 - 2 * fr.size * a2, c + sgn * fr.radius * n2 + 2 * fr.size * a2
+            for key, val in zip(("x0", "y0", "x1", "y1"), (*p0, *p1)):
+                edges[key].append(val * MM)
+    out["tip_edges"] = {k: np.asarray(val, float) for k, val in edges.items()}
     x = st.points(fr.nodes, u)
     fm = st.finger >= 0
     for name, mask in (("stick", fm & ~st.slip), ("slip", fm & st.slip), ("table", st.finger == TABLE)):
@@ -106,6 +119,8 @@ def _view_figure(fr, layers, frames, view, lim, k):
                line_width=1.4, legend_label="fingertip")
     fig.circle("x", "y", radius="r", source=src("tips_behind"), fill_alpha=0, line_color=COLORS["fingertip"],
                line_dash="dashed", line_width=1.4, legend_label="fingertip behind the object")
+    fig.segment("x0", "y0", "x1", "y1", source=src("tip_edges"), line_color=COLORS["fingertip"], line_width=1.4,
+                legend_label="cylindrical fingertip (its edges)")
     for key, marker, label in (("stick", "circle", "sticking"), ("slip", "circle", "slipping"),
                                ("table", "square", "on the table")):
         fig.scatter("x", "y", source=src(key, f"{key}-{k}"), marker=marker, size=7 if marker == "circle" else 5,
