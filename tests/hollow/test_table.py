@@ -284,23 +284,35 @@ def test_nodes_mode_on_the_paper_ellipse_agrees():
     assert np.allclose(a["path"], b["path"], rtol=0, atol=1e-12)
 
 
-def test_exact_planning_with_every_node_is_refused_with_the_reason(tmp_path, capsys):
-    """[mechanics] model = "nonlinear" with table = "nodes" is not implemented: no plan (exit 1),
-    the reason says so and what to use instead; nothing is planned on the wrong model."""
+def test_exact_planning_with_every_node_on_the_table_from_the_cli(tmp_path, capsys):
+    """[mechanics] model = "nonlinear" with table = "nodes" plans (exit 0) with every node a
+    unilateral contact: plan.json names the path's source and the touching nodes at the goal (the
+    paper's ellipse: its two supports) and its trust report has every node on the table; a soft
+    box whose exact rest state on its contact patch is unstable is no plan (exit 1) and the
+    reason names that cause (tests/hollow/test_exact_table_plan.py checks the plans themselves)."""
+    import json
+
     from fingerlift.cli import main
 
-    sc = fl.load_scenario("examples/paper_fig3.toml").replace(mechanics={"table": "nodes", "model": "nonlinear"})
-    plan = fl.plan(sc, seed=1)
-    assert not plan.feasible and plan.path is None
-    assert plan.reason.startswith("not implemented: planning under exact mechanics")
-    assert "model = 'linear' and table = 'nodes'" in plan.reason
     path = tmp_path / "s.toml"
     text = open("examples/paper_fig3.toml").read()
     assert "[mechanics]" not in text
     path.write_text(text + '\n[mechanics]\nmodel = "nonlinear"\ntable = "nodes"\n')
-    assert main(["plan", str(path), "--out", str(tmp_path / "out"), "--no-figures", "-q"]) == 1
+    assert main(["plan", str(path), "--out", str(tmp_path / "out"), "--no-figures", "-q"]) == 0
+    data = json.loads((tmp_path / "out" / "plan.json").read_text())
+    assert data["feasible"] and data["found_by"] in ("straight", "retargeted", "tree")
+    assert data["table"]["goal_contacts"] == sorted(data["supports"])
+    assert data["nonlinear"]["model"] == "nonlinear" and data["nonlinear"]["table"] == "nodes"
+    assert data["nonlinear"]["ok"] is True
+    soft = tmp_path / "soft.toml"
+    box = open("examples/box_hollow_soft.toml").read()
+    assert '\ntable = "nodes"' in box and "\nyoung = 1e7" in box
+    soft.write_text(box.replace('\ntable = "nodes"', '\ntable = "nodes"\nmodel = "nonlinear"')
+                    .replace("\nyoung = 1e7", "\nyoung = 3e6"))
+    capsys.readouterr()
+    assert main(["plan", str(soft), "--out", str(tmp_path / "soft"), "--no-figures", "-q"]) == 1
     printed = capsys.readouterr()
-    assert "no plan: not implemented: planning under exact mechanics" in printed.out + printed.err
+    assert "not stable on its table contacts" in printed.out + printed.err
 
 
 def test_collapsing_ring_has_no_rest_state():

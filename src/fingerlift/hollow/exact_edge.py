@@ -18,7 +18,11 @@ whose error is below a quarter of the tolerance lets the next one double (up to 
 What it guarantees
     * every accepted state is an exact equilibrium (Newton, residual below 1e-9 of the weight)
       with pushing supports (the unilateral solve releases a pulling one) and both finger
-      forces inside their narrowed cones (margins >= -CONE_TOL_DEG);
+      forces inside their narrowed cones (margins >= -CONE_TOL_DEG); with every node on the
+      table (:func:`~fingerlift.fem.exact_ring.exact_table_grasp`) the "supports" are every
+      node but the fingers: no table force pulls (below -PULL_RTOL of the weight), no table node
+      is below the table by more than GAP_RTOL of the size (the solve's active-set loop puts a
+      sinking node back), and the finger nodes are not below it by more than FINGER_GAP_RTOL;
     * on every step (but those forced at ``MIN_STEP``, which are counted in
       :attr:`EdgeCheck.unresolved`) the tangent prediction from the step's start is within the
       tolerances of the computed values at its end;
@@ -59,6 +63,8 @@ MAX_STEP = 0.25
 CONE_TOL_DEG = 1e-6
 #: Forces below this fraction of the weight have no direction.
 ZERO_FORCE_RTOL = 1e-9
+#: Every node on the table: a finger node below the table by more than this fraction of the size fails.
+FINGER_GAP_RTOL = 1e-9
 
 
 @dataclass
@@ -194,6 +200,7 @@ def check_edge(grasp: ExactGrasp, space, a, b, start: ExactState, h0: float = 0.
     limit, floor = math.atan(space.kappa * space.mu), ZERO_FORCE_RTOL * space.weight
     tol_cone, ftol = math.radians(CONE_TOL_DEG), force_rtol * space.weight
     t, h, state = 0.0, min(h0, MAX_STEP), start
+    table, fingers = len(grasp.supports) > 2, list(grasp.fingers)  # every node on the table: the fingers' heights too
     m0, dm0, s0, ds0 = constraint_values(grasp, state, d, space)
     out = EdgeCheck(True, 1.0, [], [], 0.0, start)
     if not np.any(d):
@@ -222,6 +229,9 @@ def check_edge(grasp: ExactGrasp, space, a, b, start: ExactState, h0: float = 0.
         out.ts.append(t)
         out.margins.append(m1)
         if np.nanmin(np.concatenate([m1, [np.inf]])) < -tol_cone or (low.size and low.min() < -tol_cone):
+            out.valid, out.t_exit = False, t
+            return out
+        if table and float(trial.positions[fingers, 1].min()) < -FINGER_GAP_RTOL * grasp.ring.size:
             out.valid, out.t_exit = False, t
             return out
         out.t_valid, out.last_valid = t, trial

@@ -16,6 +16,41 @@ W(s) subject to both finger forces inside their kappa-narrowed cones at the lift
 (eq. 14 with the deformed normals): W is scanned on a grid of s (continuation from state to
 state); when the best feasible grid point borders an infeasible one, the constrained minimum
 is refined by bisection on the cone margin between them (else it is the grid point).
+
+Every node on the table (``[mechanics] table = "nodes"``,
+:func:`~fingerlift.fem.exact_ring.exact_table_grasp`): the object lifts off when the last
+table node leaves, and a lift-off state is the hanging ring lowered until its lowest node
+touches the table at zero force. At the squeeze s the hanging
+state is still set by the tilt tau of the finger pair, and the lift b = -min_j y_j(s, tau)
+puts the lowest node on y = 0, so the work is
+
+    W(s, tau) = Pi(u(s, tau)) + W_g b(s, tau) - Pi(u_rest) = max_j W_j(s, tau),
+    W_j = Pi(u(s, tau)) - W_g y_j(s, tau) - Pi(u_rest),
+
+(W_g the weight: lifting the hanging ring by b raises Pi by W_g b), a maximum of smooth
+functions, one per node, with kinks where two nodes are equally low. The family followed is
+the balanced tilt at each squeeze (:func:`balanced_tilt`): from the previous squeeze's tilt, a
+one-dimensional walk down W to a stationary point with one node touching
+(dW_j/dtau = F_2y - W_g dy_j/dtau = 0, F_2y the y force of finger 2 on the ring, from the
+tangent of the hanging equilibrium) or to a kink where two nodes touch (y_i = y_j, by regula
+falsi) whose one-sided slopes straddle zero. The touching node(s) change with the squeeze, as in
+the linear table model's goal search (:meth:`fingerlift.hollow.table.TableSpace.goal`): the soft
+box hangs on the two ends of its flat bottom without squeeze and on the middle of its bulging
+bottom when squeezed. W and the narrowed-cone margin along that family are then scanned and
+refined exactly as for the two supports. When only the two supports come near the table, the
+balanced tilt is the kink where they are level, and the family is the two-support family above
+(the same states up to round-off).
+
+What the goal guarantees: it is an exact lift-off state (a hanging equilibrium, Newton to
+1e-9 of the weight, lowered until its lowest table node touches: no node below the table, no
+table force) with both finger forces in their narrowed cones, and the least-work such state of
+the family (to the scan and the margin's refinement). It is not proven the least-work lift-off
+state over every tilt: a balanced stationary point may be a maximum of W in the tilt (a
+symmetric ring balanced on a bulge of its bottom), where tilting does less work at the same
+squeeze but tilts one finger force out of its cone; on the soft box and the soft example
+ellipse no nearby lift-off state holding both cones needs less work
+(tests/hollow/test_exact_table_plan.py). A lift-off state with a finger node below the table is
+refused.
 """
 
 from __future__ import annotations
@@ -36,6 +71,19 @@ HANG_STEPS = 400
 #: Scan of the squeeze: this many states up to SCAN_FACTOR times the linear goal's squeeze.
 SCAN_STATES = 24
 SCAN_FACTOR = 2.0
+#: Most steps of the balanced tilt search at one squeeze (every node on the table).
+TILT_ITERATIONS = 80
+#: The tilt search stops where |dW/dtau| is below this fraction of the weight, or its step below
+#: TILT_STEP_RTOL of the size; kinks are levelled to KINK_RTOL of the size.
+TILT_FORCE_RTOL = 1e-10
+TILT_STEP_RTOL = 1e-13
+KINK_RTOL = 1e-12
+#: Largest tilt step (fraction of the size) and the finite-difference probe of the first one.
+TILT_MAX_STEP = 0.02
+TILT_PROBE = 1e-6
+#: A finger node of a lift-off state below the table by more than this fraction of the size refuses it.
+FINGER_GAP_RTOL = 1e-9
+_TILT = np.array([0.0, 0.0, 0.0, 1.0])
 
 
 @dataclass(frozen=True)
@@ -52,6 +100,9 @@ class ExactGoal:
     margin_deg : float or None
         Smallest narrowed-cone margin at the goal (degrees).
     reason : str or None
+    touching : tuple of int or None
+        The nodes touching the table at the goal (every node on the table: one or two that
+        change with the squeeze; the two supports otherwise).
     """
 
     feasible: bool
@@ -59,6 +110,7 @@ class ExactGoal:
     work: float | None
     margin_deg: float | None
     reason: str | None
+    touching: tuple | None = None
 
 
 def _hang_at(grasp: ExactGrasp, start: ExactState, s: float, tau: float) -> ExactState:
@@ -99,24 +151,150 @@ def _level(grasp: ExactGrasp, start: ExactState, s: float, tau0: float, size: fl
     raise ExactSolveError(f"the hanging ring could not be levelled at squeeze {1e3 * s:.3g} mm")
 
 
+def every_node_on_table(grasp: ExactGrasp) -> bool:
+    """Whether ``grasp`` has every node but the fingers on the table (:func:`exact_table_grasp`)."""
+    return len(grasp.supports) > 2
+
+
+def _tilt_slopes(grasp: ExactGrasp, state: ExactState) -> tuple[np.ndarray, np.ndarray]:
+    """At a hanging state: dW_j/dtau (N) for every table node j as the lowest one, and the
+    nodes' height rates dy_j/dtau (m per m of tilt), from the tangent of the hanging equilibrium.
+
+    W_j = Pi(u) - W_g y_j - Pi_rest; dPi/dtau is the y force of finger 2 on the ring (the held
+    dof's reaction), so dW_j/dtau = F_2y - W_g dy_j/dtau."""
+    cand = list(grasp.supports)
+    dy = grasp.rates(state, _TILT)["displacement"][cand, 1]
+    return state.finger_forces[1, 1] - grasp.ring.weight * dy, dy
+
+
+def _kink(grasp: ExactGrasp, s: float, a, b, i: int, j: int, size: float):
+    """The tilt between a = (tau_a, state_a) and b = (tau_b, state_b), where y_i - y_j changes sign,
+    at which the table nodes i and j (indices into ``grasp.supports``) are equally low
+    (regula falsi, Illinois). Returns (tau, hanging state)."""
+    nodes = list(grasp.supports)
+    ni, nj = nodes[i], nodes[j]
+    d = lambda st: float(st.positions[ni, 1] - st.positions[nj, 1])  # noqa: E731
+    (ta, sa), (tb, sb) = a, b
+    da, db = d(sa), d(sb)
+    side = 0
+    for _ in range(60):
+        if db == da:
+            break
+        t = (ta * db - tb * da) / (db - da)
+        st = _hang_at(grasp, sa if abs(t - ta) <= abs(t - tb) else sb, s, t)
+        dt = d(st)
+        if abs(dt) <= KINK_RTOL * size:
+            return t, st
+        if (dt > 0) == (da > 0):
+            ta, sa, da = t, st, dt
+            if side == -1:
+                db *= 0.5
+            side = -1
+        else:
+            tb, sb, db = t, st, dt
+            if side == 1:
+                da *= 0.5
+            side = 1
+        if abs(tb - ta) <= TILT_STEP_RTOL * size:
+            return t, st
+    raise ExactSolveError(f"two table nodes could not be levelled at squeeze {1e3 * s:.3g} mm")
+
+
+def balanced_tilt(grasp: ExactGrasp, start: ExactState, s: float, tau0: float):
+    """The tilt of the hanging ring at squeeze ``s`` (m) where the work is stationary, every node
+    on the table (module docstring): a walk from ``tau0`` down the work W(s, tau) = max_j W_j.
+
+    On the side where node k is lowest, Newton steps on dW_k/dtau = 0 (the curvature from a
+    finite-difference probe, then secant; uphill or on a concave stretch a bounded step
+    downhill); a step after which another node j is lower crosses a kink, located by
+    :func:`_kink`. The walk stops at a stationary point with one node touching (|dW_k/dtau|
+    below TILT_FORCE_RTOL of the weight) or at a kink whose one-sided slopes have opposite signs
+    (or vanish: two nodes touch); at a kink with both slopes of one sign it goes on along the
+    descending side's lowest node. A stationary point need not be a minimum in tau: a ring
+    balanced on a bulge of its bottom at zero tilt (a symmetric squeeze) stays there, and
+    tilting it would do less work at this squeeze but tilt one finger force out of its cone
+    too (the family is the balanced one; docs/table-contact.md).
+
+    Returns (hanging state, tau, touching nodes (1 or 2 node indices)); the state is not
+    lifted (its lowest table node is the touching one).
+
+    Raises ExactSolveError when the walk does not settle in TILT_ITERATIONS steps.
+    """
+    size, W = grasp.ring.size, grasp.ring.weight
+    cand = list(grasp.supports)
+    gtol = TILT_FORCE_RTOL * W
+    tau, st = float(tau0), _hang_at(grasp, start, s, float(tau0))
+    forced, prev = None, None  # the node followed off a kink; (tau, slope, node) of the last step
+    for _ in range(TILT_ITERATIONS):
+        y = st.positions[cand, 1]
+        k = int(np.argmin(y)) if forced is None else forced
+        slopes, _ = _tilt_slopes(grasp, st)
+        g = float(slopes[k])
+        if abs(g) <= gtol:
+            return st, tau, (cand[k],)
+        if prev is not None and prev[2] == k and prev[1] != g:
+            c = (g - prev[1]) / (tau - prev[0])
+        else:
+            h = -math.copysign(TILT_PROBE * size, g)
+            probe = _hang_at(grasp, st, s, tau + h)
+            c = (float(_tilt_slopes(grasp, probe)[0][k]) - g) / h
+        step = -g / c if c > 0 else -math.copysign(TILT_MAX_STEP * size, g)
+        step = math.copysign(min(abs(step), TILT_MAX_STEP * size), step)
+        if abs(step) <= TILT_STEP_RTOL * size:
+            return st, tau, (cand[k],)
+        tn = tau + step
+        sn = _hang_at(grasp, st, s, tn)
+        yn = sn.positions[cand, 1]
+        kn = int(np.argmin(yn))
+        if yn[kn] >= yn[k] - KINK_RTOL * size:  # k is still the lowest: a plain step
+            prev, tau, st, forced = (tau, g, k), tn, sn, None
+            continue
+        tk, sk = _kink(grasp, s, (tau, st), (tn, sn), k, kn, size)
+        yk = sk.positions[cand, 1]
+        low = int(np.argmin(yk))
+        if yk[low] < min(yk[k], yk[kn]) - KINK_RTOL * size:  # a third node is lower there: walk on
+            prev, tau, st, forced = None, tk, sk, None
+            continue
+        sl, dy = _tilt_slopes(grasp, sk)
+        gk, gj = float(sl[k]), float(sl[kn])
+        if min(gk, gj) <= gtol and max(gk, gj) >= -gtol:  # the one-sided slopes straddle zero
+            return sk, tk, tuple(sorted((cand[k], cand[kn])))
+        # both slopes of one sign: descend along the side's lowest node (right: the one falling faster)
+        pair = (k, kn)
+        forced = pair[int(np.argmax(dy[list(pair)]))] if gk > 0 else pair[int(np.argmin(dy[list(pair)]))]
+        prev, tau, st = None, tk, sk
+    raise ExactSolveError(f"the balanced tilt of the hanging ring was not found at squeeze {1e3 * s:.3g} mm")
+
+
 def lift_off_family(grasp: ExactGrasp, s_values, space, start=None):
     """The exact lift-off states along the squeezes ``s_values`` (m), in order (continuation
     from ``start`` = (hanging state, tau), the hanging ring at the rest finger positions by default).
 
-    Returns a list of (s, Psi (4,), work W (J), narrowed margin (rad), hanging state, tau).
+    Two supports: the two levelled and on the table. Every node on the table
+    (:func:`every_node_on_table`): the balanced tilt (:func:`balanced_tilt`) with the lowest
+    node(s) on the table.
+
+    Returns a list of (s, Psi (4,), work W (J), narrowed margin (rad), hanging state, tau,
+    touching nodes).
     """
     ring = grasp.ring
     size, k = ring.size, space.kappa * space.mu
     pi_rest = ring.potential(grasp.rest.displacement.ravel())
     state, tau = start if start is not None else (grasp.hang(np.zeros(4)), 0.0)
+    table = every_node_on_table(grasp)
     out = []
     for s in s_values:
-        state, tau = _level(grasp, state, float(s), tau, size)
-        b = -float(_gaps(grasp, state)[0])  # lift both supports onto y = 0
+        if table:
+            state, tau, touching = balanced_tilt(grasp, state, float(s), tau)
+            b = -float(state.positions[list(grasp.supports), 1].min())  # the lowest node onto y = 0
+        else:
+            state, tau = _level(grasp, state, float(s), tau, size)
+            b = -float(_gaps(grasp, state)[0])  # lift both supports onto y = 0
+            touching = grasp.supports
         psi = np.array([s, b, -s, b + tau])
         u = state.displacement.ravel().copy()
         u[1::2] += b
-        out.append((float(s), psi, ring.potential(u) - pi_rest, _margin(grasp, state, k), state, tau))
+        out.append((float(s), psi, ring.potential(u) - pi_rest, _margin(grasp, state, k), state, tau, touching))
     return out
 
 
@@ -161,17 +339,36 @@ def exact_goal(grasp: ExactGrasp, space, s_hint: float) -> ExactGoal:
             if abs(b[0] - a[0]) <= 1e-9 * size or 0 <= b[3] <= 1e-9:
                 break
         best = b
-    return ExactGoal(True, best[1], best[2], math.degrees(best[3]), None)
+    if every_node_on_table(grasp):
+        low = float(best[4].positions[list(grasp.fingers), 1].min()) + float(best[1][1])
+        if low < -FINGER_GAP_RTOL * size:
+            return ExactGoal(False, None, None, None, f"at the least-work exact lift-off state a finger node is "
+                                                      f"{-1e3 * low:.3g} mm below the table", tuple(best[6]))
+    return ExactGoal(True, best[1], best[2], math.degrees(best[3]), None, tuple(int(n) for n in best[6]))
 
 
 def plan_exact(obj, space, linear_goal, linear_path, states_per_segment: int = 20, *, rng=None, options=None,
-               max_iterations: int = 0):
+               max_iterations: int = 0, table_contacts=None):
     """A plan under exact mechanics: the exact goal (:func:`exact_goal`), then the first
     candidate path whose every edge :func:`~fingerlift.hollow.exact_edge.check_edge` accepts:
     the straight squeeze from rest, then the linear plan's path with its goal replaced by the
     exact one; when neither holds and ``max_iterations`` > 0, the tree search under exact
     mechanics (:func:`~fingerlift.hollow.exact_tree.tree_search`, drawing from ``rng`` with the
     ``[planner]`` ``options``).
+
+    With ``table_contacts`` (``[mechanics] table = "nodes"``: the linear rest state's contact
+    set, where the exact rest's active-set loop starts) every node but the fingers is a
+    unilateral table contact throughout: the exact rest state, the goal (the last table node
+    leaving, :func:`balanced_tilt`), every edge check and the tree search
+    (:func:`~fingerlift.hollow.exact.exact_grasp`). ``linear_goal`` and ``linear_path`` are then
+    the linear table model's (:class:`~fingerlift.hollow.table.TableSpace`).
+
+    What a found path guarantees is :func:`~fingerlift.hollow.exact_edge.check_edge`'s: every
+    accepted state along it is an exact equilibrium with every contact unilateral (no table node
+    below the table by more than 1e-11 of the size, no table force pulling, with every node on the
+    table no finger node below it either) and both finger forces inside their narrowed cones, and
+    the goal is an exact lift-off state; between accepted states the margins are an estimate
+    (within the step control's tolerance where the margins' curvature varies little), not a bound.
 
     Returns
     -------
@@ -188,13 +385,14 @@ def plan_exact(obj, space, linear_goal, linear_path, states_per_segment: int = 2
     base = {"grasp": None, "goal": none, "path": None, "rrt_path": None, "straight": None, "found_by": None,
             "tree": None}
     try:
-        grasp = exact_grasp(obj, space)
+        grasp = exact_grasp(obj, space, table_contacts)
     except ExactSolveError as exc:
         return {**base, "reason": f"under exact mechanics no rest state was found: {exc}"}
     rest = grasp.rest
     if not rest.stable or rest.self_intersecting:
+        on = "its supports" if table_contacts is None else "its table contacts"
         why = "crosses itself" if rest.self_intersecting else (
-            f"is not stable on its supports (lowest constrained stiffness {rest.stability:.2g} of the undeformed ring's)")
+            f"is not stable on {on} (lowest constrained stiffness {rest.stability:.2g} of the undeformed ring's)")
         return {**base, "grasp": grasp,
                 "reason": f"under exact mechanics the ring at rest {why}: it cannot be lifted from this rest state"}
     hint = float(linear_goal.psi[0]) if linear_goal is not None and linear_goal.feasible else 0.0

@@ -264,27 +264,40 @@ def _certify_after_rrt(scenario: Scenario, space, goal: Goal, failed: PathResult
                       failed.tree_size, failed.tree, failed.parents), verdict
 
 
-def _plan_nonlinear(scenario, seed_value, space, goal, straight_goal, rng, do_replay, say, timings):
+def _plan_nonlinear(scenario, seed_value, space, goal, straight_goal, rng, do_replay, say, timings, table=None):
     """``[mechanics] model = "nonlinear"``: the goal and the path under exact mechanics
-    (:func:`~fingerlift.hollow.exact_plan.plan_exact`); the linear plan's path is one candidate."""
+    (:func:`~fingerlift.hollow.exact_plan.plan_exact`); the linear plan's path is one candidate.
+
+    With ``table`` (the :class:`~fingerlift.hollow.table.TableSpace` of ``[mechanics] table =
+    "nodes"``) every node is a unilateral table contact in both: ``goal`` is the linear table
+    model's, the candidate path is planned with its segment check, the exact model has every node
+    on the table, and the replay is :func:`~fingerlift.hollow.replay.replay_table`."""
     linear_path = None
     if goal.feasible:
         say("planning (linear, a candidate path)")
-        lp = plan_path(space, goal.psi, scenario.spec.planner, rng)
+        if table is None:
+            lp = plan_path(space, goal.psi, scenario.spec.planner, rng)
+        else:
+            from .table import TableMotionValidator
+
+            lp = plan_path(space, goal.psi, scenario.spec.planner, rng, validator=TableMotionValidator(table))
         linear_path = lp.path if lp.success else None
     t0 = time.perf_counter()
     say("planning under exact mechanics")
     spec = scenario.spec.planner
+    contacts = None if table is None else table.rest.table_nodes
     r = plan_exact(scenario.build_object(), space, goal, linear_path, scenario.spec.replay.states_per_segment,
-                   rng=rng, options=spec, max_iterations=min(spec.exact_iterations, spec.max_iterations))
+                   rng=rng, options=spec, max_iterations=min(spec.exact_iterations, spec.max_iterations),
+                   table_contacts=contacts)
     timings["plan"] = time.perf_counter() - t0
     eg = r["goal"]
-    exact = Goal(eg.feasible, eg.psi, None, eg.work, [], [], eg.reason, goal.psi_c, goal.v2)
+    touching = [] if table is None or eg.touching is None else [int(i) for i in eg.touching]
+    exact = Goal(eg.feasible, eg.psi, None, eg.work, [], touching, eg.reason, goal.psi_c, goal.v2)
     st = r["straight"]
     straight = None if st is None else SegmentCheck(st.valid, st.t_exit, -1)
     if r["path"] is None:
         return HollowPlan(scenario, seed_value, space, exact, straight_goal, None, straight, None, False, r["reason"],
-                          timings)
+                          timings, table=table)
     path, tree = r["path"], r["tree"]
     if tree is not None and tree.success:
         result = PathResult(True, r["rrt_path"], path, path, tree.iterations, tree.edges, tree.tree_size,
@@ -296,29 +309,30 @@ def _plan_nonlinear(scenario, seed_value, space, goal, straight_goal, rng, do_re
         t0 = time.perf_counter()
         say("replaying")
         rr = scenario.spec.replay
-        rep = replay(scenario.build_object(), space, path, rr.states_per_segment, rr.hang, rr.hang_states)
+        if table is None:
+            rep = replay(scenario.build_object(), space, path, rr.states_per_segment, rr.hang, rr.hang_states)
+        else:
+            rep = replay_table(scenario.build_object(), space, table, path, rr.states_per_segment, rr.hang,
+                               rr.hang_states)
         timings["replay"] = time.perf_counter() - t0
     return HollowPlan(scenario, seed_value, space, exact, straight_goal, result, straight, rep, True, None, timings,
-                      found_by=r["found_by"])
+                      found_by=r["found_by"], table=table)
 
 
 def _plan_table(scenario, seed_value, space, rng, do_replay, say, timings, certify=True):
-    """``[mechanics] table = "nodes"`` (linear model): every node a unilateral table contact
+    """``[mechanics] table = "nodes"``: every node a unilateral table contact
     (:mod:`fingerlift.hollow.table`): its rest state, least-work goal, certified segments and
     replay. The sampler still weights by ``space`` (the paper's model of the placement). After a
     failed search the certifier runs under the ``nodes`` table model: it proves a placement
     unreachable only where every other node stays above the table on the start's cells, where
-    both table models coincide."""
+    both table models coincide. With ``[mechanics] model = "nonlinear"`` the linear table
+    model's goal and path are the hint and a candidate of the exact plan with every node on the
+    table (:func:`_plan_nonlinear`)."""
     from ..fem.rest import TableContactError
     from .table import TableMotionValidator, TableSpace
 
     none = Goal(False, None, None, None, [], [], "not computed with [mechanics] table = 'nodes'",
                 np.full(4, np.nan), np.full(4, np.nan))
-    if scenario.spec.mechanics.model != "linear":
-        reason = ("not implemented: planning under exact mechanics ([mechanics] model = 'nonlinear') with "
-                  "table = 'nodes'; plan with model = 'linear' and table = 'nodes' (its exact-mechanics check, "
-                  "plan.json's nonlinear, has every node on the table too) or with table = 'supports'")
-        return HollowPlan(scenario, seed_value, space, none, none, None, None, None, False, reason, timings)
     g = scenario.spec.grasp
     t0 = time.perf_counter()
     say("the rest state with every node on the table")
@@ -329,6 +343,8 @@ def _plan_table(scenario, seed_value, space, rng, do_replay, say, timings, certi
         return HollowPlan(scenario, seed_value, space, none, none, None, None, None, False, reason, timings)
     goal = table.goal()
     timings["goal"] = time.perf_counter() - t0
+    if scenario.spec.mechanics.model == "nonlinear":
+        return _plan_nonlinear(scenario, seed_value, space, goal, none, rng, do_replay, say, timings, table=table)
     if not goal.feasible:
         return HollowPlan(scenario, seed_value, space, goal, none, None, None, None, False, goal.reason, timings,
                           table=table)
