@@ -72,6 +72,66 @@ def test_two_supports_force_and_margins_against_a_dense_replay(name):
     compare(report, dense, p.space, p.space.size)
 
 
+def tall_ring():
+    """An ellipse 15 cm tall and 10 cm wide standing on its narrow end (E = 80 MPa, 60 nodes),
+    held at mid-height: the issue's tall ring, whose true-cone margin the old sampled check
+    put near -0.4 degrees."""
+    return fl.load_scenario(EXAMPLES / "ellipse_hollow.toml").replace(
+        object={"width": 0.1, "height": 0.15, "nodes": 60}, material={"young": 8e7},
+        grasp={"fingers": [[-0.05, 0.075], [0.05, 0.075]]})
+
+
+def test_tall_ring_worst_state_against_a_dense_replay():
+    """The tall ring: the trust check's worst narrowed-cone and true-cone margins and its table
+    force at the goal agree with a replay of 200 states per segment (independent solves,
+    continued from the exact rest state, each support's release located by 40 bisections
+    between the dense states where its contact changes) within 0.05 degrees and 1e-3 of the
+    weight, and are never more optimistic than the 200 states. The worst state is where the
+    supports release: a replay of 20 states per segment alone misses it by far more than the
+    tolerance (its true-cone margin is the old check's optimistic one)."""
+    sc = tall_ring()
+    assert sc.spec.object.height > sc.spec.object.width
+    p = fl.plan(sc, seed=1, do_replay=False)
+    assert p.feasible
+    obj, space = sc.build_object(), p.space
+    report = nonlinear_report(obj, space, p.path.path)
+    assert report["error"] is None
+    grasp = exact_grasp(obj, space)
+    path = np.asarray(p.path.path, float)
+    states, events, state = [], [], grasp.rest_state()
+    for a, b in zip(path[:-1], path[1:]):
+        ts = np.linspace(0.0, 1.0, DENSE)
+        for t0, t1 in zip(ts[:-1], ts[1:]):
+            nxt = grasp.solve(a + t1 * (b - a), state)
+            if (nxt.active != state.active).any():  # a support touches or releases in between
+                lo, hi, lo_state = t0, t1, state
+                for _ in range(40):
+                    mid = 0.5 * (lo + hi)
+                    m = grasp.solve(a + mid * (b - a), lo_state)
+                    events.append(m)
+                    if (m.active == state.active).all():
+                        lo, lo_state = mid, m
+                    else:
+                        hi = mid
+            states.append(nxt)
+            state = nxt
+    assert events  # the supports release along the path
+    W = space.weight
+    goal = states[-1]
+    assert report["lifts_at_goal"] and goal.lifted
+    assert abs(report["table_force_at_goal"] - float(goal.support_forces.sum())) <= FORCE_TOL * W
+    assert min(float(s.support_forces.min()) for s in states) >= -FORCE_TOL * W
+    narrow, true = dense_margins(states + events, space)
+    narrow200, true200 = dense_margins(states, space)
+    assert abs(report["min_cone_margin_deg"] - narrow) <= ANGLE_TOL
+    assert abs(report["min_true_cone_margin_deg"] - true) <= ANGLE_TOL
+    assert report["min_cone_margin_deg"] <= narrow200 + 1e-6 and report["min_true_cone_margin_deg"] <= true200 + 1e-6
+    assert true < -0.5  # the fingers slip at the release: well outside the true cone
+    coarse = replay_exact(grasp, space, path, 20)
+    _, true20 = dense_margins(coarse["states"] + coarse["lift"], space)
+    assert true20 - true > 10 * ANGLE_TOL  # sampled alone, the check would be far too optimistic
+
+
 @pytest.mark.slow  # (the soft box's exact replay with every node a unilateral contact, 200 states a segment)
 def test_soft_box_every_node_force_and_margins_against_a_dense_replay():
     """The soft box with every node on the table: the reported table force, margins and
