@@ -176,7 +176,7 @@ class MechanicsSpec(_Strict):
     table: Literal["supports", "nodes"] = Field(
         default="supports",
         description="hollow: 'supports', the paper's table (two support nodes held, docs/table-contact.md); "
-                    "'nodes', every node a unilateral frictionless table contact (linear model)")
+                    "'nodes', every node a unilateral frictionless table contact (linear and exact mechanics)")
 
 
 #: A solid's fingertip radius must be at least this fraction of the object's size: the contact

@@ -7,7 +7,10 @@ normals of eq. 15)
 
     m_i = atan(kappa mu) - |theta_i|   (rad),   theta_i = angle(f_i, N_i),
 
-and the two support forces lambda_j >= 0 (N; zero at a released support). At an accepted state
+and the two support forces lambda_j >= 0 (N; zero at a released support; with every node on the
+table, ``[mechanics] table = "nodes"``, the table force of every node but the fingers, zero off
+the table: a node touching down or leaving bends its force's curve, and the step is halved
+until the prediction error is within the tolerance again). At an accepted state
 the tangent of the equilibrium path (:meth:`~fingerlift.fem.exact_ring.ExactGrasp.rates`, the
 linearization of the exact equations there, the active contact set held) gives their rates
 m_i', lambda_j'. A step from t to t + h is accepted when the corrected (Newton) values at t + h
