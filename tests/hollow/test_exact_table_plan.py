@@ -209,3 +209,28 @@ def test_the_lift_off_nodes_change_with_the_squeeze():
     sc = fl.load_scenario(EXAMPLES / "paper_fig3.toml").replace(mechanics={"table": "nodes"})
     grasp, space, goal = _exact_goal(sc)
     assert goal.touching == tuple(sorted(space.supports))
+
+
+@pytest.mark.slow  # (four random rings planned under exact mechanics and re-checked densely: ~1 min)
+def test_property_exact_plans_with_every_node_on_the_table_hold():
+    """Random rings, soft and stiff: an exact plan with every node on the table passes the
+    independent re-check (every accepted state, and 200 states per segment: no node below the
+    table by more than 1e-9 of the size, the cones held); a refusal names a physical cause."""
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+
+    @settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    @given(aspect=st.floats(0.6, 1.5), log_young=st.floats(7.0, 9.0))
+    def check(aspect, log_young):
+        sc = fl.load_scenario(EXAMPLES / "ellipse_hollow.toml").replace(
+            object={"width": 0.1, "height": 0.1 * aspect, "nodes": 48}, material={"young": 10.0**log_young},
+            grasp={"fingers": [[-0.05, 0.05 * aspect], [0.05, 0.05 * aspect]]},
+            mechanics={"model": "nonlinear", "table": "nodes"}, planner={"max_iterations": 300})
+        p = fl.plan(sc, seed=1, do_replay=False)
+        if not p.feasible:
+            assert p.reason and p.path is None
+            return
+        accepted, dense = recheck(p)
+        assert accepted >= -CONE_TOL_DEG and dense >= -BETWEEN_TOL_DEG
+
+    check()
