@@ -131,20 +131,31 @@ def test_soft_exact_plan_with_every_node_on_the_table(name):
     assert accepted >= -CONE_TOL_DEG and dense >= -BETWEEN_TOL_DEG
 
 
-def test_stiff_ring_exact_plan_is_the_two_support_plan():
-    """The paper's ellipse (stiff, resting on its two supports, no third node touches): the exact
-    plan with every node on the table is the two-support exact plan up to round-off."""
-    sc = fl.load_scenario(EXAMPLES / "paper_fig3.toml").replace(mechanics={"model": "nonlinear"})
+@pytest.mark.parametrize("placement", [None, (5, 70)])
+def test_stiff_ring_exact_plan_is_the_two_support_plan(placement):
+    """The paper's ellipse (stiff, resting on its two supports, no third node touches), and the
+    example ellipse held at an asymmetric placement (its lift-off state tilted): the exact plan
+    with every node on the table is the two-support exact plan, to the precision of the goal's
+    refinement (the squeeze to 1e-9 of the size: both searches end on the same cone boundary,
+    their last regula falsi steps may differ by round-off; on the paper's ellipse they agree to
+    1e-13 m)."""
+    if placement is None:
+        sc = fl.load_scenario(EXAMPLES / "paper_fig3.toml").replace(mechanics={"model": "nonlinear"})
+    else:
+        from fingerlift.sweep.placements import placement_scenario
+
+        sc = placement_scenario(fl.load_scenario(EXAMPLES / "ellipse_hollow.toml"), placement).replace(
+            mechanics={"model": "nonlinear"})
     a = fl.plan(sc, seed=1, do_replay=False)
     b = fl.plan(sc.replace(mechanics={"table": "nodes"}), seed=1, do_replay=False)
     assert a.feasible and b.feasible
     size = a.space.size
     assert b.table.rest.table_nodes.tolist() == sorted(a.space.supports)
     assert sorted(b.goal.active) == sorted(a.space.supports)  # the two supports are the last to leave
-    assert np.abs(a.goal.psi - b.goal.psi).max() <= 1e-11 * size
-    assert abs(a.goal.work - b.goal.work) <= 1e-9 * a.goal.work
+    assert np.abs(a.goal.psi - b.goal.psi).max() <= 2e-9 * size
+    assert abs(a.goal.work - b.goal.work) <= 1e-6 * a.goal.work  # (dW/ds times the squeeze difference)
     assert a.found_by == b.found_by
-    assert a.waypoints.shape == b.waypoints.shape and np.abs(a.waypoints - b.waypoints).max() <= 1e-11 * size
+    assert a.waypoints.shape == b.waypoints.shape and np.abs(a.waypoints - b.waypoints).max() <= 2e-9 * size
     ra, rb = a.nonlinear_report(), b.nonlinear_report()
     assert rb["table"] == "nodes" and ra["ok"] and rb["ok"]
     assert abs(ra["min_cone_margin_deg"] - rb["min_cone_margin_deg"]) <= 1e-6
@@ -161,14 +172,15 @@ def _work(grasp, state):
 def _exact_goal(sc):
     from fingerlift.hollow.cspace import HollowCSpace
     from fingerlift.hollow.exact import exact_grasp
-    from fingerlift.hollow.exact_plan import exact_goal
+    from fingerlift.hollow.exact_plan import exact_table_goal
     from fingerlift.hollow.table import TableSpace
 
     g = sc.spec.grasp
     obj, space = sc.build_object(), HollowCSpace.of(sc)
     table = TableSpace.build(obj, sc.finger_nodes, g.mu, g.kappa)
     grasp = exact_grasp(obj, space, table.rest.table_nodes)
-    return grasp, space, exact_goal(grasp, space, table.goal().psi[0])
+    linear = table.goal()
+    return grasp, space, exact_table_goal(grasp, space, linear.psi[0], [space.supports, linear.active])
 
 
 @pytest.mark.parametrize("name", ["soft box", "soft ellipse"])

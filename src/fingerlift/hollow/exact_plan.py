@@ -28,25 +28,31 @@ puts the lowest node on y = 0, so the work is
     W_j = Pi(u(s, tau)) - W_g y_j(s, tau) - Pi(u_rest),
 
 (W_g the weight: lifting the hanging ring by b raises Pi by W_g b), a maximum of smooth
-functions, one per node, with kinks where two nodes are equally low. The family followed is
-the balanced tilt at each squeeze (:func:`balanced_tilt`): from the previous squeeze's tilt, a
-one-dimensional walk down W to a stationary point with one node touching
-(dW_j/dtau = F_2y - W_g dy_j/dtau = 0, F_2y the y force of finger 2 on the ring, from the
-tangent of the hanging equilibrium) or to a kink where two nodes touch (y_i = y_j, by regula
-falsi) whose one-sided slopes straddle zero. The touching node(s) change with the squeeze, as in
-the linear table model's goal search (:meth:`fingerlift.hollow.table.TableSpace.goal`): the soft
-box hangs on the two ends of its flat bottom without squeeze and on the middle of its bulging
-bottom when squeezed. W and the narrowed-cone margin along that family are then scanned and
-refined exactly as for the two supports. When only the two supports come near the table, the
-balanced tilt is the kink where they are level, and the family is the two-support family above
-(the same states up to round-off).
+functions, one per node, with kinks where two nodes are equally low. The lift-off states are
+two-dimensional (squeeze and tilt); the goal search (:func:`exact_table_goal`) scans and refines
+W and the cone margin, as for the two supports, along one-dimensional families of them and keeps
+the least-work valid state over all families:
 
-What the goal guarantees: it is an exact lift-off state (a hanging equilibrium, Newton to
-1e-9 of the weight, lowered until its lowest table node touches: no node below the table, no
-table force) with both finger forces in their narrowed cones, and the least-work such state of
-the family (to the scan and the margin's refinement). It is not proven the least-work lift-off
-state over every tilt: a balanced stationary point may be a maximum of W in the tilt (a
-symmetric ring balanced on a bulge of its bottom), where tilting does less work at the same
+* a pair's family (the analogue of a lift-off line of the linear table model): two nodes i, j
+  levelled on the table (the two-support family with i, j as the supports), valid where every
+  other node is above the table. The pairs tried are the two supports and the linear table
+  model's goal pair. When only the two supports come near the table, their family is the
+  two-support family above (the same states up to round-off), and so is the goal;
+* the balanced family (:func:`balanced_tilt`): at each squeeze, from the previous squeeze's
+  tilt, a one-dimensional walk down W to a stationary point with one node touching
+  (dW_j/dtau = F_2y - W_g dy_j/dtau = 0, F_2y the y force of finger 2 on the ring, from the
+  tangent of the hanging equilibrium) or to a kink where two nodes touch (y_i = y_j, by regula
+  falsi) whose one-sided slopes straddle zero. Its touching node(s) change with the squeeze:
+  the soft box hangs on the two ends of its flat bottom without squeeze and on the middle of its
+  bulging bottom when squeezed (a goal the pairs' families miss: there the cones, not a second
+  node, fix the tilt).
+
+What the goal guarantees: it is an exact lift-off state (a hanging equilibrium, Newton to 1e-9
+of the weight, lowered until its lowest table node touches: no node below the table, no table
+force) with both finger forces in their narrowed cones, and the least-work such state of the
+families searched (to the scan and the margin's refinement). It is not proven the least-work
+lift-off state over every squeeze and tilt: a balanced state may be a maximum of W in the tilt
+(a symmetric ring balanced on a bulge of its bottom), where tilting does less work at the same
 squeeze but tilts one finger force out of its cone; on the soft box and the soft example
 ellipse no nearby lift-off state holding both cones needs less work
 (tests/hollow/test_exact_table_plan.py). A lift-off state with a finger node below the table is
@@ -119,8 +125,9 @@ def _hang_at(grasp: ExactGrasp, start: ExactState, s: float, tau: float) -> Exac
     return grasp.hang(np.array([s, 0.0, -s, tau]), start, max_steps=HANG_STEPS)
 
 
-def _gaps(grasp: ExactGrasp, state: ExactState) -> np.ndarray:
-    return state.positions[list(grasp.supports), 1]
+def _gaps(grasp: ExactGrasp, state: ExactState, nodes=None) -> np.ndarray:
+    """Heights (m) of the supports (or of ``nodes``)."""
+    return state.positions[list(grasp.supports if nodes is None else nodes), 1]
 
 
 def _margin(grasp: ExactGrasp, state: ExactState, k: float) -> float:
@@ -130,13 +137,14 @@ def _margin(grasp: ExactGrasp, state: ExactState, k: float) -> float:
     return float(math.atan(k) - th.max())
 
 
-def _level(grasp: ExactGrasp, start: ExactState, s: float, tau0: float, size: float):
-    """The hanging state at squeeze s with tau solving gap_1 = gap_2 (secant from tau0)."""
+def _level(grasp: ExactGrasp, start: ExactState, s: float, tau0: float, size: float, pair=None):
+    """The hanging state at squeeze s with tau solving gap_1 = gap_2 (secant from tau0): the two
+    supports' heights, or those of the two nodes ``pair``."""
     t0, st0 = tau0, _hang_at(grasp, start, s, tau0)
-    d0 = float(np.diff(_gaps(grasp, st0))[0])
+    d0 = float(np.diff(_gaps(grasp, st0, pair))[0])
     t1 = tau0 + (1e-4 * size if d0 > 0 else -1e-4 * size)
     st1 = _hang_at(grasp, st0, s, t1)
-    d1 = float(np.diff(_gaps(grasp, st1))[0])
+    d1 = float(np.diff(_gaps(grasp, st1, pair))[0])
     for _ in range(30):
         if abs(d1) <= 1e-12 * size:
             return st1, t1
@@ -145,7 +153,7 @@ def _level(grasp: ExactGrasp, start: ExactState, s: float, tau0: float, size: fl
         t2 = t1 - d1 * (t1 - t0) / (d1 - d0)
         t0, d0, st0 = t1, d1, st1
         t1, st1 = t2, _hang_at(grasp, st1, s, t2)
-        d1 = float(np.diff(_gaps(grasp, st1))[0])
+        d1 = float(np.diff(_gaps(grasp, st1, pair))[0])
     if abs(d1) <= 1e-9 * size:
         return st1, t1
     raise ExactSolveError(f"the hanging ring could not be levelled at squeeze {1e3 * s:.3g} mm")
@@ -266,40 +274,53 @@ def balanced_tilt(grasp: ExactGrasp, start: ExactState, s: float, tau0: float):
     raise ExactSolveError(f"the balanced tilt of the hanging ring was not found at squeeze {1e3 * s:.3g} mm")
 
 
-def lift_off_family(grasp: ExactGrasp, s_values, space, start=None):
+def lift_off_family(grasp: ExactGrasp, s_values, space, start=None, pair=None):
     """The exact lift-off states along the squeezes ``s_values`` (m), in order (continuation
     from ``start`` = (hanging state, tau), the hanging ring at the rest finger positions by default).
 
     Two supports: the two levelled and on the table. Every node on the table
-    (:func:`every_node_on_table`): the balanced tilt (:func:`balanced_tilt`) with the lowest
-    node(s) on the table.
+    (:func:`every_node_on_table`): with ``pair`` (two node indices) those two levelled and on the
+    table (the pair's family: valid where every other node is above the table); without, the
+    balanced tilt (:func:`balanced_tilt`) with the lowest node(s) on the table.
 
-    Returns a list of (s, Psi (4,), work W (J), narrowed margin (rad), hanging state, tau,
-    touching nodes).
+    Returns a list of (s, Psi (4,), work W (J), feasibility value, hanging state, tau, touching
+    nodes, narrowed margin (rad)). The feasibility value is the narrowed margin, except in a
+    pair's family where another node is below the table: there it is the smaller of the margin
+    and that node's height over the size (negative: the state is no lift-off state).
     """
     ring = grasp.ring
     size, k = ring.size, space.kappa * space.mu
     pi_rest = ring.potential(grasp.rest.displacement.ravel())
     state, tau = start if start is not None else (grasp.hang(np.zeros(4)), 0.0)
     table = every_node_on_table(grasp)
+    others = None
+    if table and pair is not None:
+        others = [n for n in grasp.supports if n not in pair] + list(grasp.fingers)
     out = []
     for s in s_values:
-        if table:
+        if table and pair is None:
             state, tau, touching = balanced_tilt(grasp, state, float(s), tau)
             b = -float(state.positions[list(grasp.supports), 1].min())  # the lowest node onto y = 0
         else:
-            state, tau = _level(grasp, state, float(s), tau, size)
-            b = -float(_gaps(grasp, state)[0])  # lift both supports onto y = 0
-            touching = grasp.supports
+            state, tau = _level(grasp, state, float(s), tau, size, pair)
+            b = -float(_gaps(grasp, state, pair)[0])  # lift both supports (the pair) onto y = 0
+            touching = grasp.supports if pair is None else tuple(sorted(int(n) for n in pair))
         psi = np.array([s, b, -s, b + tau])
         u = state.displacement.ravel().copy()
         u[1::2] += b
-        out.append((float(s), psi, ring.potential(u) - pi_rest, _margin(grasp, state, k), state, tau, touching))
+        margin = _margin(grasp, state, k)
+        value = margin
+        if others is not None:
+            low = float(state.positions[others, 1].min()) + b
+            if low < 0:
+                value = min(margin, low / size)
+        out.append((float(s), psi, ring.potential(u) - pi_rest, value, state, tau, touching, margin))
     return out
 
 
-def exact_goal(grasp: ExactGrasp, space, s_hint: float) -> ExactGoal:
-    """The least-work exact lift-off state with both finger forces in their narrowed cones.
+def exact_goal(grasp: ExactGrasp, space, s_hint: float, pair=None) -> ExactGoal:
+    """The least-work exact lift-off state with both finger forces in their narrowed cones, on
+    one family of :func:`lift_off_family` (``pair``: every node on the table, that pair's family).
 
     ``s_hint`` (m, > 0 squeezes): the scale of the squeeze to scan (the linear goal's psi_3x).
     """
@@ -308,12 +329,15 @@ def exact_goal(grasp: ExactGrasp, space, s_hint: float) -> ExactGoal:
     sign = 1.0 if s_hint >= 0 else -1.0
     grid = sign * np.linspace(0.0, s_max, SCAN_STATES + 1)
     try:
-        fam = lift_off_family(grasp, grid, space)
+        fam = lift_off_family(grasp, grid, space, pair=pair)
     except ExactSolveError as exc:
         return ExactGoal(False, None, None, None, f"the exact lift-off states could not be followed: {exc}")
     ok = [i for i, f in enumerate(fam) if f[3] >= 0]
     if not ok:
-        best = max(f[3] for f in fam)
+        best = max(f[7] for f in fam if f[3] == f[7]) if any(f[3] == f[7] for f in fam) else None
+        if best is None:
+            return ExactGoal(False, None, None, None, "no exact lift-off state of the family keeps every other node "
+                                                      "above the table")
         return ExactGoal(False, None, None, None, "no exact lift-off state keeps both forces in their narrowed cones "
                                                   f"(best margin {math.degrees(best):.2g} degrees)")
     i = min(ok, key=lambda j: fam[j][2])
@@ -325,7 +349,7 @@ def exact_goal(grasp: ExactGrasp, space, s_hint: float) -> ExactGoal:
         side = 0
         for _ in range(60):
             s = (a[0] * fb - b[0] * fa) / (fb - fa)
-            c = lift_off_family(grasp, [s], space, start=(b[4], b[5]))[0]
+            c = lift_off_family(grasp, [s], space, start=(b[4], b[5]), pair=pair)[0]
             if c[3] >= 0:
                 b, fb = c, c[3]
                 if side == 1:
@@ -339,12 +363,49 @@ def exact_goal(grasp: ExactGrasp, space, s_hint: float) -> ExactGoal:
             if abs(b[0] - a[0]) <= 1e-9 * size or 0 <= b[3] <= 1e-9:
                 break
         best = b
+    touching = tuple(int(n) for n in best[6])
     if every_node_on_table(grasp):
         low = float(best[4].positions[list(grasp.fingers), 1].min()) + float(best[1][1])
         if low < -FINGER_GAP_RTOL * size:
             return ExactGoal(False, None, None, None, f"at the least-work exact lift-off state a finger node is "
-                                                      f"{-1e3 * low:.3g} mm below the table", tuple(best[6]))
-    return ExactGoal(True, best[1], best[2], math.degrees(best[3]), None, tuple(int(n) for n in best[6]))
+                                                      f"{-1e3 * low:.3g} mm below the table", touching)
+        heights = best[4].positions[list(grasp.supports), 1] + float(best[1][1])
+        near = [int(n) for n, h in zip(grasp.supports, heights) if h <= 1e-9 * size]
+        touching = tuple(sorted(set(touching) | set(near)))
+    return ExactGoal(True, best[1], best[2], math.degrees(best[7]), None, touching)
+
+
+def exact_table_goal(grasp: ExactGrasp, space, s_hint: float, pairs=()) -> ExactGoal:
+    """Every node on the table: the least-work exact goal over several families of lift-off
+    states (:func:`exact_goal` on each): the families of the node pairs ``pairs`` (two nodes
+    levelled on the table, the rest above it: the two supports, the linear table model's goal
+    pair) and the balanced family (:func:`balanced_tilt`). On a stiff ring resting on its two
+    supports the supports' family is the two-support model's, and so is the goal (up to round-off).
+
+    The families are one-dimensional slices of the two-dimensional set of lift-off states
+    (squeeze and tilt); the goal is the least-work valid state over them, not proven least over
+    the whole set (module docstring).
+    """
+    seen, families = set(), []
+    for pr in pairs:
+        key = frozenset(int(n) for n in pr)
+        if len(key) == 2 and key.issubset(grasp.supports) and key not in seen:
+            seen.add(key)
+            families.append(tuple(int(n) for n in pr))
+    families.append(None)
+    best, reasons = None, []
+    for pr in families:
+        g = exact_goal(grasp, space, s_hint, pair=pr)
+        if g.feasible:
+            if best is None or g.work < best.work:
+                best = g
+        else:
+            label = "balanced family" if pr is None else f"nodes {pr[0]} and {pr[1]} on the table"
+            reasons.append(f"{label}: {g.reason}")
+    if best is not None:
+        return best
+    return ExactGoal(False, None, None, None, "no exact lift-off state with every node on the table was found ("
+                                              + "; ".join(reasons) + ")")
 
 
 def plan_exact(obj, space, linear_goal, linear_path, states_per_segment: int = 20, *, rng=None, options=None,
@@ -396,7 +457,13 @@ def plan_exact(obj, space, linear_goal, linear_path, states_per_segment: int = 2
         return {**base, "grasp": grasp,
                 "reason": f"under exact mechanics the ring at rest {why}: it cannot be lifted from this rest state"}
     hint = float(linear_goal.psi[0]) if linear_goal is not None and linear_goal.feasible else 0.0
-    goal = exact_goal(grasp, space, hint)
+    if table_contacts is None:
+        goal = exact_goal(grasp, space, hint)
+    else:  # the two supports' family, the linear table goal's pair's and the balanced one
+        pairs = [tuple(space.supports)]
+        if linear_goal is not None and linear_goal.feasible and len(linear_goal.active) == 2:
+            pairs.append(tuple(linear_goal.active))
+        goal = exact_table_goal(grasp, space, hint, pairs)
     out = {**base, "grasp": grasp, "goal": goal, "reason": goal.reason}
     if not goal.feasible:
         return out
