@@ -9,8 +9,10 @@ in this tree and in revision REV (exported with ``git archive`` into a temporary
 in a second process), alternately round by round, and prints the medians and their ratios, and
 whether both trees' plans (goal, work, path vertices, the replay's numbers) are bit for bit the
 same. Then,
-in this tree only: the linear plan of ``examples/box_hollow_soft.toml`` (``table = "nodes"``) and
-the exact-model plan of the same box under the paper's supports.
+in this tree only: the linear plan of ``examples/box_hollow_soft.toml`` (``table = "nodes"``), the
+exact-model plan of the same box under the paper's supports and with every node on the table
+(each after a warm-up plan, so that the compiled kernels' first call is not timed). ``--box-only``
+times the box alone (no baseline).
 """
 
 from __future__ import annotations
@@ -56,9 +58,33 @@ def _run(src: Path) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--baseline", required=True, help="git revision to compare against")
+    ap.add_argument("--baseline", help="git revision to compare against (required without --box-only)")
     ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--box-only", action="store_true", help="time the box's plans only")
     args = ap.parse_args(argv)
+    if not args.box_only and not args.baseline:
+        ap.error("--baseline is required (or --box-only)")
+    if not args.box_only:
+        _compare(args)
+    sys.path.insert(0, str(ROOT / "src"))
+    import fingerlift as fl
+
+    box = fl.load_scenario(ROOT / "examples" / "box_hollow_soft.toml")
+    for label, sc in (("box, table = nodes, linear", box),
+                      ("box, supports, nonlinear", box.replace(mechanics={"table": "supports", "model": "nonlinear"})),
+                      ("box, table = nodes, nonlinear", box.replace(mechanics={"model": "nonlinear"}))):
+        fl.plan(sc, seed=1, do_replay=False)  # warm-up
+        cpu = []
+        for _ in range(max(args.rounds, 1)):
+            t = time.process_time()
+            p = fl.plan(sc, seed=1, do_replay=False)
+            cpu.append(time.process_time() - t)
+        print(f"{label:<30} CPU median {float(np.median(cpu)):7.3f} s  feasible {p.feasible}  found_by {p.found_by}")
+    return 0
+
+
+def _compare(args) -> None:
+    """The default linear plans of CASES in this tree and in the baseline, side by side."""
     with tempfile.TemporaryDirectory() as tmp:
         archive = Path(tmp) / "base.tar"
         subprocess.run(["git", "-C", str(ROOT), "archive", "-o", str(archive), args.baseline, "src"], check=True)
@@ -76,16 +102,6 @@ def main(argv=None) -> int:
             print(f"{name:<22} {what:<18} {b:12.3f} {n:13.3f} {n / b:6.2f}")
         same = times["baseline"][0][name][2] == times["this tree"][0][name][2]
         print(f"{name:<22} goal, work, path and replay bit for bit as the baseline's: {same}")
-    sys.path.insert(0, str(ROOT / "src"))
-    import fingerlift as fl
-
-    box = fl.load_scenario(ROOT / "examples" / "box_hollow_soft.toml")
-    for label, sc in (("box, table = nodes, linear", box),
-                      ("box, supports, nonlinear", box.replace(mechanics={"table": "supports", "model": "nonlinear"}))):
-        t = time.process_time()
-        p = fl.plan(sc, seed=1, do_replay=False)
-        print(f"{label:<30} CPU {time.process_time() - t:7.3f} s  feasible {p.feasible}  found_by {p.found_by}")
-    return 0
 
 
 if __name__ == "__main__":
