@@ -131,6 +131,22 @@ def test_soft_exact_plan_with_every_node_on_the_table(name):
     assert accepted >= -CONE_TOL_DEG and dense >= -BETWEEN_TOL_DEG
 
 
+def test_a_two_support_plan_with_a_node_through_the_table_does_not_hold():
+    """The paper's two-support model cannot see the soft box's flat bottom sag through the table:
+    its exact plan exists, but its trust report measures the deepest node (an independent look at
+    the exact states' heights), is not ``ok`` and does not call the plan "holds", and its warning
+    names the penetration in mm and advises ``table = "nodes"``."""
+    sc = fl.load_scenario(EXAMPLES / "box_hollow_soft.toml").replace(mechanics={"model": "nonlinear",
+                                                                                   "table": "supports"})
+    p = fl.plan(sc, seed=1)
+    assert p.feasible
+    r = p.to_json()["nonlinear"]
+    assert r["max_penetration"] > 1e-3 * p.space.size  # millimetres, not round-off
+    assert r["ok"] is False and r["verdict"] != "holds"
+    assert f"{1e3 * r['max_penetration']:.2g} mm below the table" in r["warning"]
+    assert 'table = "nodes"' in r["warning"]
+
+
 @pytest.mark.parametrize("placement", [None, (5, 70)])
 def test_stiff_ring_exact_plan_is_the_two_support_plan(placement):
     """The paper's ellipse (stiff, resting on its two supports, no third node touches), and the

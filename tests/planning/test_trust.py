@@ -1,6 +1,6 @@
 """The one-line trust warning of plan.json's ``nonlinear`` report (fingerlift.planning.trust)."""
 
-from fingerlift.planning.trust import SAG_RATIO_LIMIT, trust_warning
+from fingerlift.planning.trust import PENETRATION_RTOL, SAG_RATIO_LIMIT, trust_warning
 
 FINE = {"model": "linear", "lifts_at_goal": True, "table_force_at_goal": 0.0, "extra_lift": None,
         "min_cone_margin_deg": 4.7, "min_true_cone_margin_deg": 7.6, "sag": 6e-4, "sag_ratio": 0.006,
@@ -90,3 +90,16 @@ def test_verdict_holds_marginal_fails_by_the_documented_thresholds():
     line = trust_warning({**near, "verdict": "marginal"})
     _one_line_with_advice(line)
     assert "Verdict: marginal" in line
+
+
+def test_a_node_below_the_table_is_named_only_beyond_round_off():
+    """A penetration deeper than PENETRATION_RTOL of the size is named in mm, with the advice to put
+    every node on the table when only the supports touch it; round-off depth is not named."""
+    size = 0.1
+    deep = {**FINE, "ok": False, "max_penetration": 9.1e-3}
+    line = trust_warning(deep, size=size)
+    assert "9.1 mm below the table" in line and 'table = "nodes"' in line
+    assert "below the table" not in (trust_warning({**deep, "max_penetration": 0.5 * PENETRATION_RTOL * size},
+                                                   size=size) or "")
+    nodes = trust_warning({**deep, "table": "nodes"}, size=size)
+    assert "9.1 mm below the table" in nodes and 'table = "nodes"' not in nodes

@@ -32,7 +32,7 @@ from ..fem.exact_ring import (
     exact_rest,
     exact_table_grasp,
 )
-from ..planning.trust import CONE_TOL_DEG, trust_verdict, trust_warning
+from ..planning.trust import CONE_TOL_DEG, PENETRATION_RTOL, trust_verdict, trust_warning
 
 #: Forces below this fraction of the weight have no direction: their states carry no cone angle.
 ZERO_FORCE_RTOL = 1e-9
@@ -270,8 +270,10 @@ def nonlinear_report(obj, space, path=None, *, model: str = "linear", states_per
     eigenvalue of the constrained tangent stiffness at rest over that of K), ``true_lift_off``
     (Psi, m), ``states`` (number of exact states), ``error`` (why the replay stopped, or None),
     ``mu_required`` (the friction coefficient the plan needs, tan of its largest finger angle),
-    ``max_penetration`` (m, deepest any node goes below the table; the exact model holds only
-    the two supports), ``verdict`` ("holds", "marginal" or "fails":
+    ``max_penetration`` (m, deepest any node goes below the table; with the paper's two supports
+    the exact model holds only them, so a node below the table by more than PENETRATION_RTOL of
+    the size makes ``ok`` false: the table would push it, and the plan's forces are not the
+    object's), ``verdict`` ("holds", "marginal" or "fails":
     :func:`~fingerlift.planning.trust.trust_verdict`) and ``warning`` (one plain-English line
     when not ok, else None). The margins include the located worst states of
     :func:`worst_states`, not only the samples. With ``table_contacts`` (``[mechanics] table =
@@ -317,13 +319,15 @@ def nonlinear_report(obj, space, path=None, *, model: str = "linear", states_per
                 max_penetration=max(0.0, -min(float(st.positions[:, 1].min()) for st in every)))
             if true is not None:  # the friction the plan needs: tan of its largest finger angle
                 report["mu_required"] = math.tan(math.atan(space.mu) - math.radians(true))
+    depth = report["max_penetration"]
     report["ok"] = bool(report["error"] is None and report["rest_stable"] and not report["self_intersecting"]
                         and report["lifts_at_goal"] and report["min_cone_margin_deg"] is not None
-                        and report["min_cone_margin_deg"] >= -CONE_TOL_DEG)
+                        and report["min_cone_margin_deg"] >= -CONE_TOL_DEG
+                        and (depth is None or depth <= PENETRATION_RTOL * space.size))
     if path is None:
         report["ok"] = False
     report["verdict"] = trust_verdict(report, space.mu, space.weight, space.size)
-    report["warning"] = trust_warning(report, has_path=path is not None)
+    report["warning"] = trust_warning(report, has_path=path is not None, size=space.size)
     return report
 
 

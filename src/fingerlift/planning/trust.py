@@ -9,6 +9,8 @@ This module knows no object kind: it reads only the report's keys
     rest_stable, self_intersecting, ok
 
 and, when present, ``verdict`` (:func:`trust_verdict`, appended to the line), ``mu_required``,
+``max_penetration`` (m, deepest node below the table; judged against the object's size, which
+:func:`trust_warning` is given) and ``table`` ("nodes" when every node is a table contact),
 ``rest_stability`` (the rest state's lowest constrained stiffness over the
 undeformed object's), ``error`` (why the exact computation stopped), ``modes_consistent``,
 ``first_inconsistent_state`` and ``inconsistency`` (solids: the first state whose contact
@@ -21,6 +23,9 @@ from __future__ import annotations
 SAG_RATIO_LIMIT = 0.05
 #: A cone margin above -CONE_TOL_DEG degrees counts as inside (round-off of an active cone).
 CONE_TOL_DEG = 1e-6
+#: A node deeper below the table than this fraction of the object's size is a penetration, not
+#: round-off (the linear table model's tolerance too): the plan does not hold.
+PENETRATION_RTOL = 1e-9
 #: trust_verdict's "marginal": at most this much more friction than mu ...
 MARGINAL_MU_RATIO = 1.05
 #: ... at most this fraction of the weight left on the table at the goal ...
@@ -51,7 +56,8 @@ def trust_verdict(report: dict, mu: float, weight: float, size: float) -> str:
     return "marginal" if small else "fails"
 
 
-def trust_warning(report: dict | None, has_path: bool = True, exact_planning: bool = True) -> str | None:
+def trust_warning(report: dict | None, has_path: bool = True, exact_planning: bool = True,
+                  size: float | None = None) -> str | None:
     """One plain-English line: what fails under exact mechanics, how badly, and what to do.
 
     Parameters
@@ -63,6 +69,9 @@ def trust_warning(report: dict | None, has_path: bool = True, exact_planning: bo
     exact_planning : bool
         Whether the object's kind can be planned under exact mechanics (rings; solids are planned
         linear only): only then is ``[mechanics] model = "nonlinear"`` advised.
+    size : float, optional
+        The object's size (m): with it, a ``max_penetration`` beyond PENETRATION_RTOL of it is
+        named (and ``[mechanics] table = "nodes"`` advised where only the supports touch).
 
     Returns
     -------
@@ -112,6 +121,13 @@ def trust_warning(report: dict | None, has_path: bool = True, exact_planning: bo
             parts.append(f"a finger force leaves the cone narrowed by kappa by {-m:.2g} degrees{where}")
             advice.append("lower kappa or move the fingers")
             path_fails = True
+    depth = report.get("max_penetration")
+    if has_path and not error and depth is not None and size and depth > PENETRATION_RTOL * size:
+        parts.append(f"a node goes {1e3 * depth:.2g} mm below the table"
+                     + ("" if report.get("table") == "nodes" else " (only the two supports touch it in this model)"))
+        if report.get("table") != "nodes":
+            advice.append('plan with [mechanics] table = "nodes"')
+        path_fails = True
     sag = report.get("sag_ratio")
     if sag is not None and sag > SAG_RATIO_LIMIT:
         parts.append(f"the object sags {100 * sag:.2g} % of its size at rest, beyond the linear model's range")
