@@ -36,6 +36,14 @@ HANG_STEPS = 400
 #: Scan of the squeeze: this many states up to SCAN_FACTOR times the linear goal's squeeze.
 SCAN_STATES = 24
 SCAN_FACTOR = 2.0
+#: The levelling secant (:func:`_level`) moves tau by at most this fraction of the object's size
+#: per step. Where the support heights barely depend on tau (near a fold of the lift-off family)
+#: the secant's slope is a difference of nearly equal numbers and its step can be many times the
+#: object's size; the hanging continuation over such a finger motion crosses snap-throughs, and
+#: which equilibrium it lands on is decided by round-off (the NumPy and the compiled kernels then
+#: found different goals on the same placement). The cap is continuous in the step, so it is not
+#: itself a decision that round-off can flip.
+LEVEL_STEP_RTOL = 0.25
 
 
 @dataclass(frozen=True)
@@ -91,6 +99,9 @@ def _level(grasp: ExactGrasp, start: ExactState, s: float, tau0: float, size: fl
         if d1 == d0:
             break
         t2 = t1 - d1 * (t1 - t0) / (d1 - d0)
+        cap = LEVEL_STEP_RTOL * size
+        if abs(t2 - t1) > cap:  # a trust region: never further than a quarter of the size per step
+            t2 = t1 + math.copysign(cap, t2 - t1)
         t0, d0, st0 = t1, d1, st1
         t1, st1 = t2, _hang_at(grasp, st1, s, t2)
         d1 = float(np.diff(_gaps(grasp, st1))[0])

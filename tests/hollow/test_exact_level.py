@@ -1,0 +1,100 @@
+"""The levelling of the exact lift-off family (exact_plan._level): a secant whose step is capped
+at LEVEL_STEP_RTOL of the object's size, so that the goal search does not hang on round-off.
+
+Where the support heights barely depend on tau (near a fold of the lift-off family) the
+secant's slope is a difference of nearly equal numbers; uncapped, its step was many times the
+object's size on the placements below, and the hanging continuation over that finger motion
+landed, by round-off, on different equilibria under the NumPy and the compiled kernels (their
+goals differed).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import fingerlift as fl
+import fingerlift.hollow.exact_plan as ep
+from fingerlift.fem import exact_kernels
+from fingerlift.hollow.cspace import HollowCSpace
+from fingerlift.hollow.exact import clear_rest_cache, exact_grasp
+from fingerlift.hollow.goal import least_work_goal
+from fingerlift.sweep.placements import placement_scenario
+
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "ellipse_hollow.toml"
+#: Placements of the example's stride-6 sweep whose goal differed between the two kernels before the cap.
+FLIPPED = [pytest.param((66, 102), marks=pytest.mark.slow), (12, 54), (66, 108)]
+
+
+def _setup(pair):
+    sc = fl.load_scenario(EXAMPLE)
+    if pair is not None:
+        sc = placement_scenario(sc, pair)
+    space = HollowCSpace.of(sc)
+    return sc, space, float(least_work_goal(space).psi[0])
+
+
+def _secant_steps(monkeypatch, pair):
+    """exact_goal on ``pair`` with every levelling's secant steps recorded (m)."""
+    sc, space, hint = _setup(pair)
+    steps, taus = [], []
+    level, hang = ep._level, ep._hang_at
+
+    def record_level(grasp, start, s, tau0, size):
+        taus.clear()
+        try:
+            return level(grasp, start, s, tau0, size)
+        finally:
+            steps.extend(abs(b - a) for a, b in zip(taus[1:], taus[2:]))  # after the 1e-4 size probe
+
+    def record_hang(grasp, start, s, tau):
+        taus.append(tau)
+        return hang(grasp, start, s, tau)
+
+    monkeypatch.setattr(ep, "_level", record_level)
+    monkeypatch.setattr(ep, "_hang_at", record_hang)
+    grasp = exact_grasp(sc.build_object(), space)
+    goal = ep.exact_goal(grasp, space, hint)
+    return goal, np.array(steps), grasp.ring.size
+
+
+@pytest.mark.parametrize("pair", [(66, 108)])
+def test_levelling_steps_stay_within_the_trust_region(monkeypatch, pair):
+    """No secant step moves finger 2 by more than LEVEL_STEP_RTOL of the size; without the cap the
+    same placement steps by more than the object's size (so the check can fail)."""
+    _, steps, size = _secant_steps(monkeypatch, pair)
+    assert steps.size and steps.max() <= ep.LEVEL_STEP_RTOL * size * (1 + 1e-12)
+    monkeypatch.setattr(ep, "LEVEL_STEP_RTOL", math.inf)
+    _, free_steps, _ = _secant_steps(monkeypatch, pair)
+    assert free_steps.max() > size
+
+
+@pytest.mark.parametrize("pair", [None, (12, 108)])
+def test_the_cap_leaves_well_posed_levellings_unchanged(monkeypatch, pair):
+    """Where no secant step reaches the cap, the goal is the uncapped one bit for bit."""
+    sc, space, hint = _setup(pair)
+    capped = ep.exact_goal(exact_grasp(sc.build_object(), space), space, hint)
+    monkeypatch.setattr(ep, "LEVEL_STEP_RTOL", math.inf)
+    free = ep.exact_goal(exact_grasp(sc.build_object(), space), space, hint)
+    assert capped.feasible and free.feasible
+    assert np.array_equal(capped.psi, free.psi) and capped.work == free.work
+
+
+@pytest.mark.skipif(not exact_kernels.HAVE_NUMBA, reason="the compiled kernels need numba")
+@pytest.mark.parametrize("pair", FLIPPED)
+def test_the_goal_search_agrees_between_the_numpy_and_the_compiled_kernels(monkeypatch, pair):
+    """The same outcome (a goal or none) and the same goal to 1e-9 m on both kernel paths."""
+    sc, space, hint = _setup(pair)
+    goals = {}
+    for enabled in (True, False):
+        monkeypatch.setattr(exact_kernels, "ENABLED", enabled)
+        clear_rest_cache()  # each path's own rest state
+        goals[enabled] = ep.exact_goal(exact_grasp(sc.build_object(), space), space, hint)
+    clear_rest_cache()
+    a, b = goals[True], goals[False]
+    assert a.feasible == b.feasible
+    if a.feasible:
+        assert np.abs(a.psi - b.psi).max() <= 1e-9
