@@ -177,7 +177,9 @@ def exact_goal(grasp: ExactGrasp, space, s_hint: float) -> ExactGoal:
 
 def plan_exact(obj, space, linear_goal, linear_path, states_per_segment: int = 20, *, rng=None, options=None,
                max_iterations: int = 0):
-    """A plan under exact mechanics: the exact goal (:func:`exact_goal`), then the first
+    """A plan under exact mechanics: unless the rest state is proven isolated
+    (:func:`~fingerlift.hollow.exact_tree.exact_start_isolated`: no path leaves it, and no goal is
+    searched for), the exact goal (:func:`exact_goal`), then the first
     candidate path whose every edge :func:`~fingerlift.hollow.exact_edge.check_edge` accepts:
     the straight squeeze from rest, then the linear plan's path with its goal replaced by the
     exact one; when neither holds and ``max_iterations`` > 0, the tree search under exact
@@ -193,7 +195,7 @@ def plan_exact(obj, space, linear_goal, linear_path, states_per_segment: int = 2
     or None) and ``reason`` (None when a path was found).
     """
     from .exact import exact_grasp
-    from .exact_tree import tree_search
+    from .exact_tree import exact_start_isolated, tree_search
 
     none = ExactGoal(False, None, None, None, None)
     base = {"grasp": None, "goal": none, "path": None, "rrt_path": None, "straight": None, "found_by": None,
@@ -208,6 +210,13 @@ def plan_exact(obj, space, linear_goal, linear_path, states_per_segment: int = 2
             f"is not stable on its supports (lowest constrained stiffness {rest.stability:.2g} of the undeformed ring's)")
         return {**base, "grasp": grasp,
                 "reason": f"under exact mechanics the ring at rest {why}: it cannot be lifted from this rest state"}
+    isolated, weight = exact_start_isolated(grasp, space)
+    if isolated:  # a proven bound: no path leaves rest, so no goal is searched for
+        return {**base, "grasp": grasp,
+                "reason": "under exact mechanics every finger motion from rest pushes a finger force out of its "
+                          "narrowed friction cone at once: no path leaves the resting state (proven to first order "
+                          f"at rest by a positive combination of the start cone's rows that vanishes, least weight "
+                          f"{weight:.2g}); the exact goal was not searched for"}
     hint = float(linear_goal.psi[0]) if linear_goal is not None and linear_goal.feasible else 0.0
     goal = exact_goal(grasp, space, hint)
     out = {**base, "grasp": grasp, "goal": goal, "reason": goal.reason}

@@ -206,6 +206,43 @@ def exact_start_ray(grasp: ExactGrasp, space) -> tuple[np.ndarray, float]:
     return q, float((A @ q).min())
 
 
+#: :func:`exact_start_isolated` proves the start isolated only when the least weight of its
+#: certificate is at least this (the rows are unit vectors: a dimensionless margin).
+ISOLATION_MARGIN = 1e-3
+
+
+def exact_start_isolated(grasp: ExactGrasp, space) -> tuple[bool, float]:
+    """Whether every finger motion from rest pushes a finger force out of its narrowed cone at
+    once under exact mechanics (the exact start cone {q : A q >= 0} of :func:`start_cone_rows`
+    is the origin alone), proven by a certificate.
+
+    Certificate (Gordan's alternative): weights y >= t > 0 on the cone's rows, summing to 1, with
+    A^T y = 0. Then for every motion q, sum_i y_i (A q)_i = 0, so unless A q = 0 some row is
+    negative; with A of full column rank, A q = 0 only for q = 0. A negative row is a finger
+    whose force rate R_i q points outside its narrowed cone, so along every first edge the
+    force leaves the cone at t -> 0+ (the same first-order limit by which
+    :func:`~fingerlift.hollow.exact_edge.check_edge` rejects an edge at t = 0): no path leaves
+    the rest state. The linear program maximizes t; the start counts as isolated only when
+    t >= ISOLATION_MARGIN and A has full column rank (its smallest singular value at least
+    ISOLATION_MARGIN of its largest), so that round-off cannot flip the answer.
+
+    Returns (isolated, t): t the certificate's least weight (0 or below: no certificate).
+    """
+    A = start_cone_rows(grasp, space)
+    k, d = A.shape
+    sv = np.linalg.svd(A, compute_uv=False)
+    if len(sv) < d or sv[-1] < ISOLATION_MARGIN * sv[0]:
+        return False, 0.0
+    # max t subject to A^T y = 0, sum y = 1, y_i >= t: variables (y, t), minimize -t
+    A_eq = np.vstack([np.hstack([A.T, np.zeros((d, 1))]), np.r_[np.ones(k), 0.0][None, :]])
+    res = linprog(np.r_[np.zeros(k), -1.0], A_ub=np.hstack([-np.eye(k), np.ones((k, 1))]), b_ub=np.zeros(k),
+                  A_eq=A_eq, b_eq=np.r_[np.zeros(d), 1.0], bounds=[(0, None)] * k + [(None, None)], method="highs")
+    if not res.success:
+        return False, 0.0
+    t = float(res.x[-1])
+    return t >= ISOLATION_MARGIN, t
+
+
 def project(G: np.ndarray, h: np.ndarray, delta: np.ndarray) -> np.ndarray | None:
     """The motion d nearest to ``delta`` with G d >= h (a few constraints in a few dimensions:
     every active set is tried); None when no active set gives a feasible d."""
