@@ -19,6 +19,7 @@ import pytest
 import fingerlift as fl
 import fingerlift.hollow.exact_plan as ep
 from fingerlift.fem import exact_kernels
+from fingerlift.fem.exact_ring import ExactSolveError
 from fingerlift.hollow.cspace import HollowCSpace
 from fingerlift.hollow.exact import clear_rest_cache, exact_grasp
 from fingerlift.hollow.goal import least_work_goal
@@ -98,3 +99,31 @@ def test_the_goal_search_agrees_between_the_numpy_and_the_compiled_kernels(monke
     assert a.feasible == b.feasible
     if a.feasible:
         assert np.abs(a.psi - b.psi).max() <= 1e-9
+
+
+def test_a_family_followed_up_to_a_fold_keeps_its_valid_states():
+    """Where the lift-off family cannot be followed past some squeeze (here the capped levelling
+    fails), the goal is the least-work valid state among those followed: a level hanging state
+    (both supports on y = 0, recomputed by an independent hanging solve from the nearest followed
+    state) with both forces in their narrowed cones, no farther out than the last state followed."""
+    sc, space, hint = _setup((66, 102))
+    grasp = exact_grasp(sc.build_object(), space)
+    grid = math.copysign(1.0, hint) * np.linspace(0.0, ep.SCAN_FACTOR * abs(hint), ep.SCAN_STATES + 1)
+    failures = []
+    fam = ep.lift_off_family(grasp, grid, space, failures=failures)
+    assert failures and 0 < len(fam) < len(grid)  # followed part of the way
+    with pytest.raises(ExactSolveError):
+        ep.lift_off_family(grasp, grid, space)  # without the list the failure propagates
+    goal = ep.exact_goal(exact_grasp(sc.build_object(), space), space, hint)
+    assert goal.feasible and abs(goal.psi[0]) <= abs(fam[-1][0]) + 1e-12
+    valid = [f for f in fam if f[3] >= 0]
+    assert valid and goal.work <= min(f[2] for f in valid) + 1e-12 * abs(goal.work)
+    near = min(fam, key=lambda f: abs(f[0] - goal.psi[0]))
+    b = goal.psi[1]
+    hang = grasp.hang(goal.psi - np.array([0.0, b, 0.0, b]), near[4])  # the supports released, unlifted
+    heights = hang.positions[list(grasp.supports), 1] + b
+    assert np.abs(heights).max() <= 1e-8 * grasp.ring.size
+    f, a = hang.finger_forces, hang.normals
+    theta = np.abs(np.arctan2(f[:, 0] * a[:, 1] - f[:, 1] * a[:, 0], (f * a).sum(axis=1)))
+    assert np.all(theta <= math.atan(space.kappa * space.mu) + 1e-8)
+    assert np.sum(f[:, 1]) == pytest.approx(space.weight, rel=1e-6)  # the fingers carry the weight

@@ -15,7 +15,10 @@ W(s) = Pi(u(s)) - Pi(u_rest), Pi = U - G . u (the supports do no work). The goal
 W(s) subject to both finger forces inside their kappa-narrowed cones at the lift-off state
 (eq. 14 with the deformed normals): W is scanned on a grid of s (continuation from state to
 state); when the best feasible grid point borders an infeasible one, the constrained minimum
-is refined by bisection on the cone margin between them (else it is the grid point).
+is refined by bisection on the cone margin between them (else it is the grid point). The family
+is followed outward from s = 0; where a state cannot be found (the levelling fails near a fold
+of the family, or the hanging continuation stops), the scan ends there and the goal is the
+least-work valid state among those followed, each an exact lift-off state reached continuously.
 """
 
 from __future__ import annotations
@@ -110,19 +113,33 @@ def _level(grasp: ExactGrasp, start: ExactState, s: float, tau0: float, size: fl
     raise ExactSolveError(f"the hanging ring could not be levelled at squeeze {1e3 * s:.3g} mm")
 
 
-def lift_off_family(grasp: ExactGrasp, s_values, space, start=None):
+def lift_off_family(grasp: ExactGrasp, s_values, space, start=None, failures: list | None = None):
     """The exact lift-off states along the squeezes ``s_values`` (m), in order (continuation
     from ``start`` = (hanging state, tau), the hanging ring at the rest finger positions by default).
 
     Returns a list of (s, Psi (4,), work W (J), narrowed margin (rad), hanging state, tau).
+    Raises ExactSolveError where a state cannot be found, unless ``failures`` is a list: then the
+    states followed up to there are returned and the error is appended to ``failures``.
     """
     ring = grasp.ring
     size, k = ring.size, space.kappa * space.mu
     pi_rest = ring.potential(grasp.rest.displacement.ravel())
-    state, tau = start if start is not None else (grasp.hang(np.zeros(4)), 0.0)
     out = []
+    try:
+        state, tau = start if start is not None else (grasp.hang(np.zeros(4)), 0.0)
+    except ExactSolveError as exc:
+        if failures is None:
+            raise
+        failures.append(exc)
+        return out
     for s in s_values:
-        state, tau = _level(grasp, state, float(s), tau, size)
+        try:
+            state, tau = _level(grasp, state, float(s), tau, size)
+        except ExactSolveError as exc:
+            if failures is None:
+                raise
+            failures.append(exc)
+            break
         b = -float(_gaps(grasp, state)[0])  # lift both supports onto y = 0
         psi = np.array([s, b, -s, b + tau])
         u = state.displacement.ravel().copy()
@@ -140,11 +157,14 @@ def exact_goal(grasp: ExactGrasp, space, s_hint: float) -> ExactGoal:
     s_max = SCAN_FACTOR * abs(s_hint) if s_hint else 0.05 * size
     sign = 1.0 if s_hint >= 0 else -1.0
     grid = sign * np.linspace(0.0, s_max, SCAN_STATES + 1)
-    try:
-        fam = lift_off_family(grasp, grid, space)
-    except ExactSolveError as exc:
-        return ExactGoal(False, None, None, None, f"the exact lift-off states could not be followed: {exc}")
+    failures: list = []
+    fam = lift_off_family(grasp, grid, space, failures=failures)
     ok = [i for i, f in enumerate(fam) if f[3] >= 0]
+    if failures:  # the family is followed continuously up to where a state could not be found
+        where = f"followed up to the squeeze {1e3 * abs(fam[-1][0]):.3g} mm" if fam else "not followed from rest"
+        if not ok:
+            return ExactGoal(False, None, None, None, f"the exact lift-off states could not be followed ({where}, "
+                                                      f"none of them valid): {failures[0]}")
     if not ok:
         best = max(f[3] for f in fam)
         return ExactGoal(False, None, None, None, "no exact lift-off state keeps both forces in their narrowed cones "
@@ -158,7 +178,10 @@ def exact_goal(grasp: ExactGrasp, space, s_hint: float) -> ExactGoal:
         side = 0
         for _ in range(60):
             s = (a[0] * fb - b[0] * fa) / (fb - fa)
-            c = lift_off_family(grasp, [s], space, start=(b[4], b[5]))[0]
+            try:
+                c = lift_off_family(grasp, [s], space, start=(b[4], b[5]))[0]
+            except ExactSolveError:  # the feasible end b stands
+                break
             if c[3] >= 0:
                 b, fb = c, c[3]
                 if side == 1:
