@@ -15,7 +15,10 @@ W(s) = Pi(u(s)) - Pi(u_rest), Pi = U - G . u (the supports do no work). The goal
 W(s) subject to both finger forces inside their kappa-narrowed cones at the lift-off state
 (eq. 14 with the deformed normals): W is scanned on a grid of s (continuation from state to
 state); when the best feasible grid point borders an infeasible one, the constrained minimum
-is refined by bisection on the cone margin between them (else it is the grid point).
+is refined by bisection on the cone margin between them (else it is the grid point). The family
+is followed outward from s = 0; where a state cannot be found (the levelling fails near a fold
+of the family, or the hanging continuation stops), the scan ends there and the goal is the
+least-work valid state among those followed, each an exact lift-off state reached continuously.
 
 Every node on the table (``[mechanics] table = "nodes"``,
 :func:`~fingerlift.fem.exact_ring.exact_table_grasp`): the object lifts off when the last
@@ -90,6 +93,14 @@ TILT_PROBE = 1e-6
 #: A finger node of a lift-off state below the table by more than this fraction of the size refuses it.
 FINGER_GAP_RTOL = 1e-9
 _TILT = np.array([0.0, 0.0, 0.0, 1.0])
+#: The levelling secant (:func:`_level`) moves tau by at most this fraction of the object's size
+#: per step. Where the support heights barely depend on tau (near a fold of the lift-off family)
+#: the secant's slope is a difference of nearly equal numbers and its step can be many times the
+#: object's size; the hanging continuation over such a finger motion crosses snap-throughs, and
+#: which equilibrium it lands on is decided by round-off (the NumPy and the compiled kernels then
+#: found different goals on the same placement). The cap is continuous in the step, so it is not
+#: itself a decision that round-off can flip.
+LEVEL_STEP_RTOL = 0.25
 
 
 @dataclass(frozen=True)
@@ -151,6 +162,9 @@ def _level(grasp: ExactGrasp, start: ExactState, s: float, tau0: float, size: fl
         if d1 == d0:
             break
         t2 = t1 - d1 * (t1 - t0) / (d1 - d0)
+        cap = LEVEL_STEP_RTOL * size
+        if abs(t2 - t1) > cap:  # a trust region: never further than a quarter of the size per step
+            t2 = t1 + math.copysign(cap, t2 - t1)
         t0, d0, st0 = t1, d1, st1
         t1, st1 = t2, _hang_at(grasp, st1, s, t2)
         d1 = float(np.diff(_gaps(grasp, st1, pair))[0])
@@ -274,7 +288,7 @@ def balanced_tilt(grasp: ExactGrasp, start: ExactState, s: float, tau0: float):
     raise ExactSolveError(f"the balanced tilt of the hanging ring was not found at squeeze {1e3 * s:.3g} mm")
 
 
-def lift_off_family(grasp: ExactGrasp, s_values, space, start=None, pair=None):
+def lift_off_family(grasp: ExactGrasp, s_values, space, start=None, pair=None, failures: list | None = None):
     """The exact lift-off states along the squeezes ``s_values`` (m), in order (continuation
     from ``start`` = (hanging state, tau), the hanging ring at the rest finger positions by default).
 
@@ -287,24 +301,38 @@ def lift_off_family(grasp: ExactGrasp, s_values, space, start=None, pair=None):
     nodes, narrowed margin (rad)). The feasibility value is the narrowed margin, except in a
     pair's family where another node is below the table: there it is the smaller of the margin
     and that node's height over the size (negative: the state is no lift-off state).
+    Raises ExactSolveError where a state cannot be found, unless ``failures`` is a list: then the
+    states followed up to there are returned and the error is appended to ``failures``.
     """
     ring = grasp.ring
     size, k = ring.size, space.kappa * space.mu
     pi_rest = ring.potential(grasp.rest.displacement.ravel())
-    state, tau = start if start is not None else (grasp.hang(np.zeros(4)), 0.0)
     table = every_node_on_table(grasp)
     others = None
     if table and pair is not None:
         others = [n for n in grasp.supports if n not in pair] + list(grasp.fingers)
     out = []
+    try:
+        state, tau = start if start is not None else (grasp.hang(np.zeros(4)), 0.0)
+    except ExactSolveError as exc:
+        if failures is None:
+            raise
+        failures.append(exc)
+        return out
     for s in s_values:
-        if table and pair is None:
-            state, tau, touching = balanced_tilt(grasp, state, float(s), tau)
-            b = -float(state.positions[list(grasp.supports), 1].min())  # the lowest node onto y = 0
-        else:
-            state, tau = _level(grasp, state, float(s), tau, size, pair)
-            b = -float(_gaps(grasp, state, pair)[0])  # lift both supports (the pair) onto y = 0
-            touching = grasp.supports if pair is None else tuple(sorted(int(n) for n in pair))
+        try:
+            if table and pair is None:
+                state, tau, touching = balanced_tilt(grasp, state, float(s), tau)
+                b = -float(state.positions[list(grasp.supports), 1].min())  # the lowest node onto y = 0
+            else:
+                state, tau = _level(grasp, state, float(s), tau, size, pair)
+                b = -float(_gaps(grasp, state, pair)[0])  # lift both supports (the pair) onto y = 0
+                touching = grasp.supports if pair is None else tuple(sorted(int(n) for n in pair))
+        except ExactSolveError as exc:
+            if failures is None:
+                raise
+            failures.append(exc)
+            break
         psi = np.array([s, b, -s, b + tau])
         u = state.displacement.ravel().copy()
         u[1::2] += b
@@ -328,11 +356,14 @@ def exact_goal(grasp: ExactGrasp, space, s_hint: float, pair=None) -> ExactGoal:
     s_max = SCAN_FACTOR * abs(s_hint) if s_hint else 0.05 * size
     sign = 1.0 if s_hint >= 0 else -1.0
     grid = sign * np.linspace(0.0, s_max, SCAN_STATES + 1)
-    try:
-        fam = lift_off_family(grasp, grid, space, pair=pair)
-    except ExactSolveError as exc:
-        return ExactGoal(False, None, None, None, f"the exact lift-off states could not be followed: {exc}")
+    failures: list = []
+    fam = lift_off_family(grasp, grid, space, pair=pair, failures=failures)
     ok = [i for i, f in enumerate(fam) if f[3] >= 0]
+    if failures:  # the family is followed continuously up to where a state could not be found
+        where = f"followed up to the squeeze {1e3 * abs(fam[-1][0]):.3g} mm" if fam else "not followed from rest"
+        if not ok:
+            return ExactGoal(False, None, None, None, f"the exact lift-off states could not be followed ({where}, "
+                                                      f"none of them valid): {failures[0]}")
     if not ok:
         best = max(f[7] for f in fam if f[3] == f[7]) if any(f[3] == f[7] for f in fam) else None
         if best is None:
@@ -349,7 +380,10 @@ def exact_goal(grasp: ExactGrasp, space, s_hint: float, pair=None) -> ExactGoal:
         side = 0
         for _ in range(60):
             s = (a[0] * fb - b[0] * fa) / (fb - fa)
-            c = lift_off_family(grasp, [s], space, start=(b[4], b[5]), pair=pair)[0]
+            try:
+                c = lift_off_family(grasp, [s], space, start=(b[4], b[5]), pair=pair)[0]
+            except ExactSolveError:  # the feasible end b stands
+                break
             if c[3] >= 0:
                 b, fb = c, c[3]
                 if side == 1:
@@ -410,7 +444,9 @@ def exact_table_goal(grasp: ExactGrasp, space, s_hint: float, pairs=()) -> Exact
 
 def plan_exact(obj, space, linear_goal, linear_path, states_per_segment: int = 20, *, rng=None, options=None,
                max_iterations: int = 0, table_contacts=None):
-    """A plan under exact mechanics: the exact goal (:func:`exact_goal`), then the first
+    """A plan under exact mechanics: unless the rest state is proven isolated
+    (:func:`~fingerlift.hollow.exact_tree.exact_start_isolated`: no path leaves it, and no goal is
+    searched for), the exact goal (:func:`exact_goal`), then the first
     candidate path whose every edge :func:`~fingerlift.hollow.exact_edge.check_edge` accepts:
     the straight squeeze from rest, then the linear plan's path with its goal replaced by the
     exact one; when neither holds and ``max_iterations`` > 0, the tree search under exact
@@ -440,7 +476,7 @@ def plan_exact(obj, space, linear_goal, linear_path, states_per_segment: int = 2
     or None) and ``reason`` (None when a path was found).
     """
     from .exact import exact_grasp
-    from .exact_tree import tree_search
+    from .exact_tree import exact_start_isolated, tree_search
 
     none = ExactGoal(False, None, None, None, None)
     base = {"grasp": None, "goal": none, "path": None, "rrt_path": None, "straight": None, "found_by": None,
@@ -456,6 +492,15 @@ def plan_exact(obj, space, linear_goal, linear_path, states_per_segment: int = 2
             f"is not stable on {on} (lowest constrained stiffness {rest.stability:.2g} of the undeformed ring's)")
         return {**base, "grasp": grasp,
                 "reason": f"under exact mechanics the ring at rest {why}: it cannot be lifted from this rest state"}
+    # the proof holds the supports as the paper's model does (their forces' rates); with every
+    # node a unilateral contact a motion may release table nodes, which those rates do not see
+    isolated, weight = exact_start_isolated(grasp, space) if table_contacts is None else (False, 0.0)
+    if isolated:  # a proven bound: no path leaves rest, so no goal is searched for
+        return {**base, "grasp": grasp,
+                "reason": "under exact mechanics every finger motion from rest pushes a finger force out of its "
+                          "narrowed friction cone at once: no path leaves the resting state (proven to first order "
+                          f"at rest by a positive combination of the start cone's rows that vanishes, least weight "
+                          f"{weight:.2g}); the exact goal was not searched for"}
     hint = float(linear_goal.psi[0]) if linear_goal is not None and linear_goal.feasible else 0.0
     if table_contacts is None:
         goal = exact_goal(grasp, space, hint)
