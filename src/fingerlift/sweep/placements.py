@@ -12,8 +12,8 @@ import itertools
 
 import numpy as np
 
+from ..planning.trials import placement_scenario, table_exclusion, trial_seed  # noqa: F401  (the rules every kind shares)
 from ..scenario import Scenario
-from .rows import Exclusion
 
 
 # -- placements -----------------------------------------------------------------------
@@ -26,25 +26,3 @@ def candidate_nodes(scenario: Scenario, stride: int) -> np.ndarray:
 def placements(scenario: Scenario, stride: int) -> list[tuple[int, int]]:
     """All unordered pairs (i, j), i < j, of candidate finger nodes, before any exclusion."""
     return [(int(i), int(j)) for i, j in itertools.combinations(candidate_nodes(scenario, stride), 2)]
-
-
-def table_exclusion(scenario: Scenario, pair: tuple[int, int]) -> Exclusion | None:
-    """The ``support`` rule: an :class:`Exclusion` when a finger is on a table support."""
-    supports = scenario.support_nodes or ()
-    on = [i for i in pair if i in supports]
-    if not on:
-        return None
-    return Exclusion(*pair, "support", f"finger on table support node {on[0]}")
-
-
-def trial_seed(scenario: Scenario, pair: tuple[int, int], trial: int) -> np.random.SeedSequence:
-    """The seed of one trial: ``SeedSequence([scenario seed, finger1, finger2, trial])``."""
-    return np.random.SeedSequence([scenario.seed, pair[0], pair[1], trial])
-
-
-def placement_scenario(scenario: Scenario, pair: tuple[int, int]) -> Scenario:
-    """The scenario with its fingers on the nodes of ``pair`` of ``scenario.finger_outline``
-    (finger order as in the pair). A graded solid's placement scenario is graded toward its own
-    fingers: its ``outline`` (and mesh) is the placement's."""
-    pts = scenario.finger_outline
-    return scenario.replace(grasp={"fingers": [pts[pair[0]].tolist(), pts[pair[1]].tolist()]})
