@@ -99,8 +99,8 @@ class HollowSweeper:
         data["grasp"]["fingers"] = [pts[pair[0]].tolist(), pts[pair[1]].tolist()]
         return data
 
-    #: The compressed certificate of the last proven verdict (run_batch stores it), or None.
-    last_certificate: bytes | None = None
+    #: The certificate of the last proven verdict (run_batch stores it, compressed), or None.
+    last_certificate = None
 
     def certifier(self, pair: tuple[int, int]) -> "Certifier":
         """The certifier of a placement (kept for the last placement, so that the pre-pass's search
@@ -141,7 +141,7 @@ class HollowSweeper:
                                                    self.CERTIFY_OPTIONS, certifier))
         last = None if certifier is None else certifier.last
         if row.verdict in (UNREACHABLE, UNREACHABLE_WITHIN) and last is not None and last.certificate is not None:
-            self.last_certificate = compress_certificate(last.certificate)  # kept in the store's certificates table
+            self.last_certificate = last.certificate  # kept in the store's certificates table
         return row
 
     def placement(self, pair: tuple[int, int], trials: int) -> tuple[list[TrialRow], Exclusion | None]:
@@ -353,7 +353,7 @@ def run_batch(task: SweepTask) -> BatchResult:
         try:
             verdicts.append(sweeper.verdict(pair, r, ex))
             if getattr(sweeper, "last_certificate", None) is not None:
-                certificates.append((*pair, sweeper.last_certificate))
+                certificates.append((*pair, compress_certificate(sweeper.last_certificate)))
         except NUMERICAL_ERRORS as exc:
             verdicts.append(VerdictRow(*pair, "unknown", "certificate", f"{exc.__class__.__name__}: {exc}"))
         rows.extend(r)
