@@ -31,7 +31,8 @@ import fingerlift as fl
 import fingerlift.hollow
 from fingerlift.hollow import certify as current
 from fingerlift.plan import plan
-from fingerlift.sweep import HollowSweeper, placements, start_is_isolated, table_exclusion, trial_seed
+from fingerlift.hollow.sweeper import HollowSweeper
+from fingerlift.sweep import placements, start_is_isolated, table_exclusion, trial_seed
 
 ROOT = Path(__file__).resolve().parents[1]
 

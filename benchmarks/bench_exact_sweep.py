@@ -85,7 +85,7 @@ def worker(scenario_path: str, profile: str | None) -> None:
     import fingerlift as fl
     from fingerlift.plan import plan
     from fingerlift.sweep import trial_seed
-    from fingerlift.sweep.sweepers import HollowSweeper
+    from fingerlift.hollow.sweeper import HollowSweeper
 
     # the modules the first plan would import otherwise (not timed)
     for name in ("scipy.optimize", "fingerlift.hollow.exact_plan", "fingerlift.hollow.exact",

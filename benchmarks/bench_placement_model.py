@@ -1,6 +1,6 @@
 """Per-placement cost of the hollow model: the reduced model, both goals and the start cone.
 
-A sweep (:class:`fingerlift.sweep.HollowSweeper`) builds, for every finger placement on one
+A sweep (:class:`fingerlift.hollow.sweeper.HollowSweeper`) builds, for every finger placement on one
 ring, ``HollowCSpace.build(..., prepared=PreparedRing)``, ``least_work_goal``,
 ``straight_squeeze_goal`` and ``planning.start_cone``. This script times those four stages
 per placement on the shipped ellipse (120 nodes), for

@@ -43,9 +43,9 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np  # noqa: E402
 
 import fingerlift as fl  # noqa: E402
+from fingerlift.hollow.sweeper import HollowSweeper  # noqa: E402
 from fingerlift.plan import plan  # noqa: E402
 from fingerlift.sweep import (  # noqa: E402
-    HollowSweeper,
     SweepOptions,
     iter_results,
     placements,

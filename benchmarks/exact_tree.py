@@ -20,7 +20,7 @@ import fingerlift as fl
 from fingerlift.hollow.exact import nonlinear_report
 from fingerlift.plan import plan
 from fingerlift.sweep import read_meta, trial_seed
-from fingerlift.sweep.sweepers import HollowSweeper
+from fingerlift.hollow.sweeper import HollowSweeper
 
 
 def candidates(store: str) -> list[tuple[int, int]]:

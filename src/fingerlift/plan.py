@@ -74,9 +74,11 @@ class ObjectKind:
         ``rest_check(scenario, space) -> dict``: more about the resting state for the summary of
         ``fingerlift show`` (hollow: the rest under exact mechanics, with a ``warning``).
     sweeper : str or None
-        ``"module:Class"`` of its sweep backend (:mod:`fingerlift.sweep.sweepers`: built once per
-        process from a scenario, it answers ``placement(pair, trials) -> (trial rows, exclusion)``
-        and ``verdict``), imported when first used; None: the kind is not swept.
+        ``"module:Class"`` of its sweep backend (beside the kind, e.g.
+        :class:`fingerlift.hollow.sweeper.HollowSweeper`: built once per process from a scenario, it
+        answers ``placement(pair, trials) -> (trial rows, exclusion)`` and ``verdict`` with the rows
+        of :mod:`fingerlift.planning.trials`), imported when first used by
+        :mod:`fingerlift.sweep.sweepers`; None: the kind is not swept.
     certify : callable
         ``certify(scenario, options=None, table=None) -> (Verdict, space, goal)``: the certifier of
         ``fingerlift certify`` (:func:`~fingerlift.hollow.certify.certify_scenario`), or one that says
@@ -136,10 +138,10 @@ def not_certifiable(what: str) -> Callable:
 #: object kind -> its pipeline
 KINDS: dict[str, ObjectKind] = {
     "hollow": ObjectKind(plan_hollow, HollowCSpace.of, "fingerlift.viz.hollow", rest_check,
-                         sweeper="fingerlift.sweep.sweepers:HollowSweeper", certify=certify_scenario,
+                         sweeper="fingerlift.hollow.sweeper:HollowSweeper", certify=certify_scenario,
                          straight_goal=True, exact_column=True, exact_planning=True),
     "solid": ObjectKind(plan_solid, SolidSpace.of, "fingerlift.viz.solid",
-                        sweeper="fingerlift.sweep.sweepers:SolidSweeper", certify=not_certifiable("a solid's"),
+                        sweeper="fingerlift.solid.sweeper:SolidSweeper", certify=not_certifiable("a solid's"),
                         linear_note='[mechanics] model = "nonlinear" plans rings only; this solid is planned '
                         "under linear mechanics (and its plan checked under exact mechanics: plan.json's nonlinear)"),
     # space: what ``fingerlift show`` draws (the object at rest); plan_solid3d builds its own Space3D

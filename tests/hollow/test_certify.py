@@ -338,7 +338,7 @@ def test_a_small_budget_never_says_unreachable_where_the_rrt_plans():
     """The sweep's pre-pass budget (HollowSweeper.PREPASS_CELLS): wherever it proves a placement
     unreachable the RRT fails at a budget 10 times the sweep's, and wherever the RRT plans, the
     pre-pass says reachable or unknown."""
-    from fingerlift.sweep import HollowSweeper
+    from fingerlift.hollow.sweeper import HollowSweeper
 
     rng = np.random.default_rng(7)
     proven = solved = 0

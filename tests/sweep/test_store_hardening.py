@@ -24,7 +24,7 @@ from test_sweep import ARGS, OPTIONS, SMALL
 
 import fingerlift as fl
 import fingerlift.sweep.executors as executors
-import fingerlift.sweep.sweepers as sweepers
+import fingerlift.hollow.sweeper as hollow_sweeper
 from fingerlift.cli import main
 from fingerlift.output import MARKER
 from fingerlift.sweep import placements, read_rows, run_sweep
@@ -142,14 +142,14 @@ def test_a_killed_sweep_does_not_block_its_resume(toml, full, tmp_path):
 
 def test_every_trial_draws_from_its_own_seed(scenario, monkeypatch):
     seen = []
-    real = sweepers.plan
+    real = hollow_sweeper.plan_hollow
 
     def spy(sc, seed, **kw):
         seen.append(seed)
         return real(sc, seed, **kw)
 
-    monkeypatch.setattr(sweepers, "plan", spy)
-    sweeper = sweepers.HollowSweeper(scenario)
+    monkeypatch.setattr(hollow_sweeper, "plan_hollow", spy)
+    sweeper = hollow_sweeper.HollowSweeper(scenario)
     # a placement whose trials need the random planner (trial 0 does not reach the goal from rest)
     for pair in placements(scenario, 2):
         seen.clear()

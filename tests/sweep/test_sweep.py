@@ -19,7 +19,6 @@ from fingerlift.errors import ScenarioError
 from fingerlift.plan import plan
 from fingerlift.sweep import (
     OUTCOME_COLUMNS,
-    HollowSweeper,
     SweepOptions,
     iter_results,
     path_min_margin,
@@ -33,6 +32,7 @@ from fingerlift.sweep import (
     summarize,
     trial_seed,
 )
+from fingerlift.hollow.sweeper import HollowSweeper
 from fingerlift.sweep.report import write_report
 
 # A 24-node ring (the paper's ellipse, coarsely meshed) with a small planner budget, so that a

@@ -9,8 +9,8 @@ import pytest
 
 import fingerlift as fl
 from fingerlift.hollow.certify import UNREACHABLE, certify
+from fingerlift.hollow.sweeper import HollowSweeper
 from fingerlift.sweep import (
-    HollowSweeper,
     SweepOptions,
     placements,
     read_exclusions,

@@ -15,7 +15,13 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..errors import FingerliftError
 from ..scenario import Scenario
+
+
+#: Failures of the numerics of one placement, recorded as its ``error`` exclusion (programming
+#: errors such as TypeError still stop the sweep).
+NUMERICAL_ERRORS = (FingerliftError, ValueError, ArithmeticError, np.linalg.LinAlgError)
 
 
 class TrialRow(NamedTuple):
@@ -25,14 +31,14 @@ class TrialRow(NamedTuple):
     comments describe rings; for solids the goal is the fingertip displacement basis @ Phi*
     of the trial's final goal estimate, ``work`` that of the replayed path (NULL without a
     plan), ``straight_work`` is NULL (no straight-squeeze goal) and ``min_margin`` is sampled
-    at the replayed states (:func:`solid_min_margin`).
+    at the replayed states (:func:`fingerlift.solid.sweeper.solid_min_margin`).
 
     When trial 0 of a ring placement reaches the goal from rest in one segment, the planner has
     drawn no random number, so every trial plans the same: the other trials repeat its row
     with ``seconds`` 0.
 
     When the certifier's pre-pass proves a ring placement unreachable before its trials
-    (:class:`~fingerlift.sweep.sweepers.HollowSweeper`), no trial runs, since none can plan: every
+    (:class:`~fingerlift.hollow.sweeper.HollowSweeper`), no trial runs, since none can plan: every
     trial's row has ``planned`` 0, ``straight`` 0, the goals (``work``, ``goal_*``,
     ``straight_work``) as any trial records them, ``segments`` and ``min_margin`` NULL,
     ``iterations`` NULL (the planner did not run; 0 would mean it ran and drew no sample) and

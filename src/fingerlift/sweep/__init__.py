@@ -1,7 +1,7 @@
 """Graspable regions: sweeps over finger placements, in parallel and resumable (Section V).
 
 Modules: :mod:`~fingerlift.sweep.placements` (pairs, the table rule, seeds),
-:mod:`~fingerlift.sweep.sweepers` (plan a placement's trials, exclusions), :mod:`~fingerlift.sweep.executors`
+:mod:`~fingerlift.sweep.sweepers` (the workers: each kind's sweep backend from ``plan.KINDS``), :mod:`~fingerlift.sweep.executors`
 (local processes or Dask), :mod:`~fingerlift.sweep.store` (the SQLite store),
 :mod:`~fingerlift.sweep.stats` (per placement and per map), :mod:`~fingerlift.sweep.run` (the sweep itself)
 and :mod:`~fingerlift.sweep.report` (maps and summaries).
@@ -59,7 +59,7 @@ Verdicts (table ``verdicts``, one row per placement)
 
     Proven-impossible placements cost no trial: under the linear model each placement that is
     not excluded first goes to the certifier with a small budget of cells
-    (``HollowSweeper.PREPASS_CELLS``); when that proves it unreachable (or unreachable within a
+    (:attr:`fingerlift.hollow.sweeper.HollowSweeper.PREPASS_CELLS`); when that proves it unreachable (or unreachable within a
     box that holds the planner's), no trial can plan (the planner never leaves that box), so the
     trials are not run and their rows record
     ``planned`` 0, ``straight`` 0, ``iterations`` NULL and ``seconds`` 0. Otherwise the trials
@@ -142,9 +142,6 @@ from .store import (  # noqa: F401
 )
 from .sweepers import (  # noqa: F401
     NUMERICAL_ERRORS,
-    HollowSweeper,
-    SolidSweeper,
     run_batch,
-    solid_min_margin,
     sweeper_class,
 )

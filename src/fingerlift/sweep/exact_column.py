@@ -25,8 +25,8 @@ from functools import lru_cache
 from ..errors import ScenarioError
 from ..plan import KINDS, plan
 from ..scenario import Scenario
+from ..hollow.sweeper import HollowSweeper
 from .placements import trial_seed
-from .sweepers import HollowSweeper
 
 #: The column's name in the ``verdicts`` table.
 COLUMN = "exact_ok"
