@@ -32,7 +32,8 @@ import fingerlift.hollow
 from fingerlift.hollow import certify as current
 from fingerlift.plan import plan
 from fingerlift.hollow.sweeper import HollowSweeper
-from fingerlift.sweep import placements, start_is_isolated, table_exclusion, trial_seed
+from fingerlift.hollow.margins import start_is_isolated
+from fingerlift.sweep import placements, table_exclusion, trial_seed
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -1,6 +1,6 @@
 """The package's structure: no import circle, no upward import between the layers of
 docs/architecture.md, no private name imported from another module, hollow/ and solid/ apart,
-and no module below the scenario's layer reading a scenario's ``.spec`` (values are handed down)."""
+sweep/ reaching the kinds only through the registry (plan.KINDS), and no module below the scenario's layer reading a scenario's ``.spec`` (values are handed down)."""
 
 from __future__ import annotations
 
@@ -90,6 +90,40 @@ def test_hollow_and_solid_do_not_import_each_other():
     bad = [f"{m}:{line} imports {dep}" for m, deps in GRAPH.items() for dep, _, line in deps
            if {top(m), top(dep)} == {"hollow", "solid"}]
     assert not bad, "\n".join(bad)
+
+
+#: The kinds' packages that sweep/ never imports: it reaches what a kind does only through the
+#: registry (``plan.KINDS``: the kind's ``sweeper = "module:Class"``, whose backend lives beside
+#: its kind, e.g. ``hollow/sweeper.py``). (solid3d/ joins this list once its sweeper lives there.)
+SWEEP_NEVER_IMPORTS = ("hollow", "solid")
+
+
+def sweep_kind_imports(graph: dict) -> list[str]:
+    """Imports of a kind's package (:data:`SWEEP_NEVER_IMPORTS`) by a module of sweep/, lazy ones too."""
+    return [f"{m}:{line} imports {dep}" for m, deps in graph.items() if top(m) == "sweep"
+            for dep, _, line in deps if top(dep) in SWEEP_NEVER_IMPORTS]
+
+
+def test_the_sweep_reaches_the_kinds_only_through_the_registry():
+    bad = sweep_kind_imports(GRAPH)
+    assert not bad, "\n".join(bad)
+
+
+def test_the_sweep_rule_sees_a_planted_import(tmp_path):
+    """The rule can fail: a sweep module importing hollow/ (at the top or inside a function) or
+    solid/ is reported; one importing the registry is not."""
+    planted = tmp_path / "fingerlift" / "sweep" / "x.py"
+    planted.parent.mkdir(parents=True)
+    planted.write_text("from ..hollow.cspace import HollowCSpace\nfrom ..plan import KINDS\n\n\n"
+                       "def f():\n    from ..solid import space\n")
+    global PACKAGE
+    saved, PACKAGE = PACKAGE, tmp_path / "fingerlift"
+    try:
+        graph = {"fingerlift.sweep.x": imports(planted)}
+    finally:
+        PACKAGE = saved
+    assert sweep_kind_imports(graph) == ["fingerlift.sweep.x:1 imports fingerlift.hollow.cspace",
+                                         "fingerlift.sweep.x:6 imports fingerlift.solid"]
 
 
 def test_no_private_name_from_another_module():

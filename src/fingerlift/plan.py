@@ -87,7 +87,9 @@ class ObjectKind:
         Its plans have a straight-squeeze goal to compare the planned goal's work with (a sweep
         report's work-saved figure).
     exact_column : bool
-        A linear sweep may add the exact-mechanics column (:mod:`fingerlift.sweep.exact_column`).
+        A linear sweep may add the exact-mechanics column (:mod:`fingerlift.sweep.exact_column`):
+        its sweeper then has ``model(pair) -> (space, goal, straight_goal)`` and its ``plan`` takes
+        ``goals`` and ``certify`` and returns a plan with ``nonlinear_report()``.
     exact_planning : bool
         ``[mechanics] model = "nonlinear"`` plans it under exact mechanics (the trust warning
         then advises that option).

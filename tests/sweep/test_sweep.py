@@ -21,17 +21,16 @@ from fingerlift.sweep import (
     OUTCOME_COLUMNS,
     SweepOptions,
     iter_results,
-    path_min_margin,
     placement_scenario,
     placements,
     read_exclusions,
     read_meta,
     read_rows,
     run_sweep,
-    start_is_isolated,
     summarize,
     trial_seed,
 )
+from fingerlift.hollow.margins import path_min_margin, start_is_isolated
 from fingerlift.hollow.sweeper import HollowSweeper
 from fingerlift.sweep.report import write_report
 

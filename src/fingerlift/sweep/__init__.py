@@ -30,7 +30,7 @@ Exclusion rule (pairs that cannot hold the object; table ``excluded``)
     ``isolated-start``
         The resting state is an isolated point of the C-space: every finger motion from rest
         pushes a force out of its narrowed cone at once, so no path leaves it (decided exactly
-        from the first-order cone of valid directions, :func:`start_is_isolated`). The planner
+        from the first-order cone of valid directions, :func:`~fingerlift.hollow.margins.start_is_isolated`). The planner
         would spend its whole budget there without adding a single state.
     ``error``
         Planning the placement raised a numerical error (:data:`NUMERICAL_ERRORS`); the
@@ -98,7 +98,6 @@ fingerlift version; a store is refused for any other (the number of workers is f
 
 from __future__ import annotations
 
-from ..hollow.margins import path_min_margin, start_is_isolated  # noqa: F401  (the sweep's exclusion rules)
 from .executors import (  # noqa: F401
     default_batch_size,
     iter_results,

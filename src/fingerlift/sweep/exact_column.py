@@ -25,7 +25,6 @@ from functools import lru_cache
 from ..errors import ScenarioError
 from ..plan import KINDS, plan
 from ..scenario import Scenario
-from ..hollow.sweeper import HollowSweeper
 from .placements import trial_seed
 
 #: The column's name in the ``verdicts`` table.
@@ -53,13 +52,19 @@ def add_column(conn: sqlite3.Connection) -> None:
 
 
 @lru_cache(maxsize=2)
-def _sweeper(scenario_json: str) -> HollowSweeper:
-    return HollowSweeper(Scenario.from_dict(json.loads(scenario_json)))
+def _sweeper(scenario_json: str):
+    """The kind's sweep backend (``plan.KINDS``), built once per process."""
+    scenario = Scenario.from_dict(json.loads(scenario_json))
+    return KINDS[scenario.kind].sweeper_class()(scenario)
 
 
-def placement_exact_ok(sweeper: HollowSweeper, pair: tuple[int, int], trial: int) -> int | None:
+def placement_exact_ok(sweeper, pair: tuple[int, int], trial: int) -> int | None:
     """``nonlinear.ok`` (1 or 0) of the plan of ``pair`` from trial ``trial``'s seed (the
-    certifier's witness if that trial's RRT fails); None when no plan comes out."""
+    certifier's witness if that trial's RRT fails); None when no plan comes out.
+
+    ``sweeper`` is the sweep backend of a kind whose ``exact_column`` is set
+    (:class:`~fingerlift.hollow.sweeper.HollowSweeper`): its ``model(pair)`` gives the placement's
+    space and its two goals, which the kind's planner takes."""
     space, goal, straight_goal = sweeper.model(pair)
     result = plan(sweeper.scenario, trial_seed(sweeper.scenario, pair, trial), do_replay=False, space=space,
                   goals=(goal, straight_goal), certify=True)
