@@ -8,38 +8,18 @@ import tomllib
 import zlib
 
 import pytest
+from rings import ring_toml
 
 import fingerlift as fl
 from fingerlift.cli import main
 from fingerlift.sweep import SweepOptions, read_verdicts, run_sweep
 from fingerlift.sweep.certificates import PROVEN, check_store, read_certificate
 
-RING = """
-name = "certificate-ring"
-seed = 3
-[object]
-kind = "hollow"
-shape = "ellipse"
-width = 0.164
-height = 0.118
-nodes = 24
-wall = 0.0018
-depth = 0.012
-[material]
-young = 5e7
-density = 1000
-[grasp]
-mu = 0.8
-kappa = 0.9
-fingers = [[-0.082, 0.059], [0.082, 0.059]]
-[planner]
-max_iterations = 30
-"""
 
 
 @pytest.fixture(scope="module")
 def store(tmp_path_factory):
-    scenario = fl.Scenario.from_dict(tomllib.loads(RING))
+    scenario = fl.Scenario.from_dict(tomllib.loads(ring_toml(name="certificate-ring")))
     path = tmp_path_factory.mktemp("certificates") / "s.sqlite"
     run_sweep(scenario, path, SweepOptions(stride=4, trials=1))
     return path

@@ -17,9 +17,9 @@ from fingerlift.sweep import (
     trial_seed,
 )
 
-from test_sweep import SMALL as RING
+from rings import ring_toml
 
-SMALL = RING.format(mu=0.8)  # the 24-node ring of test_sweep.py
+SMALL = ring_toml(mu=0.8)  # the sweep tests' 24-node ring (rings.py)
 OPTIONS = SweepOptions(stride=4, trials=2)
 
 # the verdicts table as stores made before the column wrote it

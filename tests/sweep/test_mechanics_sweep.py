@@ -15,10 +15,10 @@ from fingerlift.scenario import load_scenario
 from fingerlift.sweep import placement_scenario, placements, read_exclusions, read_meta, read_rows, trial_seed
 from fingerlift.sweep.report import SweepData, compare_counts, compare_stores
 from fingerlift.sweep.store import read_verdicts
-from test_sweep import SMALL as RING
+from rings import ring_toml
 
 # A 24-node ring (the paper's ellipse, coarsely meshed); stride 4 gives 15 placements
-SMALL = RING.format(mu=0.8)  # the 24-node ring of test_sweep.py
+SMALL = ring_toml(mu=0.8)  # the sweep tests' 24-node ring (rings.py)
 ARGS = ["--stride", "4", "--trials", "1", "--quiet"]
 
 

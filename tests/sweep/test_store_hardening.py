@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_sweep import ARGS, OPTIONS, SMALL
+from rings import ARGS, OPTIONS, ring_toml
 
 import fingerlift as fl
 import fingerlift.sweep.executors as executors
@@ -36,7 +36,7 @@ ROOT = Path(__file__).resolve().parents[2]
 @pytest.fixture(scope="module")
 def toml(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("hard") / "small.toml"
-    path.write_text(SMALL.format(mu=0.8))
+    path.write_text(ring_toml(mu=0.8))
     return path
 
 

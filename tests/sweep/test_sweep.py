@@ -12,10 +12,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from rings import ARGS, OPTIONS, ring_toml
 
 import fingerlift as fl
 from fingerlift.cli import main
 from fingerlift.errors import ScenarioError
+from fingerlift.hollow.margins import path_min_margin, start_is_isolated
+from fingerlift.hollow.sweeper import HollowSweeper
 from fingerlift.plan import plan
 from fingerlift.sweep import (
     OUTCOME_COLUMNS,
@@ -30,35 +33,7 @@ from fingerlift.sweep import (
     summarize,
     trial_seed,
 )
-from fingerlift.hollow.margins import path_min_margin, start_is_isolated
-from fingerlift.hollow.sweeper import HollowSweeper
 from fingerlift.sweep.report import write_report
-
-# A 24-node ring (the paper's ellipse, coarsely meshed) with a small planner budget, so that a
-# failing trial costs ~0.03 s and the whole sweep (stride 2, 2 trials) a few seconds.
-SMALL = """
-name = "small-ring"
-seed = 3
-[object]
-kind = "hollow"
-shape = "ellipse"
-width = 0.164
-height = 0.118
-nodes = 24
-wall = 0.0018
-depth = 0.012
-[material]
-young = 5e7
-density = 1000
-[grasp]
-mu = {mu}
-kappa = 0.9
-fingers = [[-0.082, 0.059], [0.082, 0.059]]
-[planner]
-max_iterations = 30
-"""
-OPTIONS = SweepOptions(stride=2, trials=2)
-ARGS = ["--stride", "2", "--trials", "2", "--quiet"]
 
 
 def outcomes(store) -> list[tuple]:
@@ -72,7 +47,7 @@ def exclusions(store) -> list[tuple]:
 @pytest.fixture(scope="module")
 def toml(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("sweep") / "small.toml"
-    path.write_text(SMALL.format(mu=0.8))
+    path.write_text(ring_toml(mu=0.8))
     return path
 
 
@@ -219,7 +194,7 @@ def test_kill_and_resume(toml, clean, tmp_path):
 
 def test_changed_scenario_or_options_refused(toml, clean, tmp_path, capsys):
     other = tmp_path / "other.toml"
-    other.write_text(SMALL.format(mu=0.7))
+    other.write_text(ring_toml(mu=0.7))
     before = outcomes(clean)
     assert main(["sweep", str(other), "--out", str(clean), *ARGS]) == 2
     err = capsys.readouterr().err

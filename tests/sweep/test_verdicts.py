@@ -6,6 +6,7 @@ import tomllib
 from pathlib import Path
 
 import pytest
+from rings import ring_toml
 
 import fingerlift as fl
 from fingerlift.hollow.certify import UNREACHABLE, certify
@@ -19,32 +20,10 @@ from fingerlift.sweep import (
     run_sweep,
 )
 
-SMALL = """
-name = "verdict-ring"
-seed = 5
-[object]
-kind = "hollow"
-shape = "ellipse"
-width = 0.164
-height = 0.118
-nodes = 24
-wall = 0.0018
-depth = 0.012
-[material]
-young = 5e7
-density = 1000
-[grasp]
-mu = 0.8
-kappa = 0.9
-fingers = [[-0.082, 0.059], [0.082, 0.059]]
-[planner]
-max_iterations = 30
-"""
-
 
 @pytest.fixture(scope="module")
 def swept(tmp_path_factory):
-    scenario = fl.Scenario.from_dict(tomllib.loads(SMALL))
+    scenario = fl.Scenario.from_dict(tomllib.loads(ring_toml(seed=5, name="verdict-ring")))
     store = tmp_path_factory.mktemp("verdicts") / "s.sqlite"
     run_sweep(scenario, store, SweepOptions(stride=3, trials=2))
     return scenario, store

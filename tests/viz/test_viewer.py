@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import io
 import re
-import sys
 import time
 from pathlib import Path
 
@@ -55,12 +54,11 @@ def sweep_page(tmp_path_factory):
     from fingerlift.sweep.report import write_report
     from fingerlift.sweep.rows import SweepOptions
 
-    sys.path.insert(0, str(ROOT / "tests" / "sweep"))
-    from test_sweep import SMALL
+    from rings import ring_toml
 
     folder = tmp_path_factory.mktemp("viewer")
     toml = folder / "small.toml"
-    toml.write_text(SMALL.format(mu=0.5))
+    toml.write_text(ring_toml(mu=0.5))
     store = folder / "small.sqlite"
     run_sweep(fl.load_scenario(toml), store, SweepOptions(stride=2, trials=1))
     write_report(store, folder / "report", csv=False)
