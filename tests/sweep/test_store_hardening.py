@@ -1,8 +1,8 @@
 """The sweep store under misuse: partial stores reported as partial, read-only reports, one writer
-at a time, distinct trial seeds, and a resume that plans only what is missing.
+at a time, and a resume that plans only what is missing.
 
-The seed and resume tests pin two mutation gaps (tried by hand: giving every trial the same
-seed, and resuming with every placement instead of the missing ones, both fail them).
+The resume test pins a mutation gap (tried by hand: resuming with every placement instead of the
+missing ones fails it); the seed test beside it is in tests/hollow/test_hollow_sweeper.py.
 """
 
 from __future__ import annotations
@@ -24,10 +24,9 @@ from rings import ARGS, OPTIONS, ring_toml
 
 import fingerlift as fl
 import fingerlift.sweep.executors as executors
-import fingerlift.hollow.sweeper as hollow_sweeper
 from fingerlift.cli import main
 from fingerlift.output import MARKER
-from fingerlift.sweep import placements, read_rows, run_sweep
+from fingerlift.sweep import read_rows, run_sweep
 from fingerlift.sweep.store import open_store
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -138,32 +137,6 @@ def test_a_killed_sweep_does_not_block_its_resume(toml, full, tmp_path):
     assert main(["sweep", str(toml), "--out", str(store), *ARGS]) == 0
     key = lambda rows: [(r["finger1"], r["finger2"], r["trial"], r["planned"], r["work"]) for r in rows]  # noqa: E731
     assert key(read_rows(store)) == key(read_rows(full))
-
-
-def test_every_trial_draws_from_its_own_seed(scenario, monkeypatch):
-    seen = []
-    real = hollow_sweeper.plan_hollow
-
-    def spy(sc, seed, **kw):
-        seen.append(seed)
-        return real(sc, seed, **kw)
-
-    monkeypatch.setattr(hollow_sweeper, "plan_hollow", spy)
-    sweeper = hollow_sweeper.HollowSweeper(scenario)
-    # a placement whose trials need the random planner (trial 0 does not reach the goal from rest)
-    for pair in placements(scenario, 2):
-        seen.clear()
-        rows, ex = sweeper.placement(pair, 4)
-        if ex is None and rows[0].iterations:
-            break
-    else:
-        pytest.fail("no placement needs the random planner")
-    assert len(seen) == 4
-    states = [tuple(s.generate_state(4)) for s in seen]
-    assert len(set(states)) == 4  # four different streams
-    for t, s in enumerate(seen):  # and each the documented one
-        assert tuple(s.generate_state(4)) == tuple(
-            np.random.SeedSequence([scenario.seed, pair[0], pair[1], t]).generate_state(4))
 
 
 def test_a_resume_plans_only_the_missing_placements(scenario, full, tmp_path, monkeypatch):

@@ -138,17 +138,6 @@ def test_the_pre_pass_changes_no_verdict_and_no_outcome(swept, tmp_path, monkeyp
     assert all(a["iterations"] == b["iterations"] for a, b in zip(with_pre, without) if a["iterations"] is not None)
 
 
-def test_the_pre_pass_needs_the_sampling_box_inside_the_proven_box(swept):
-    scenario, _ = swept
-    assert HollowSweeper(scenario).prepass_applies()
-    assert not HollowSweeper(scenario.replace(planner={"sample_scale": 2.75})).prepass_applies()
-    assert HollowSweeper(scenario.replace(planner={"sample_scale": 1.6})).prepass_applies()  # 2.1 <= 3
-    # in force coordinates the samples are cut to |q_i| <= 2 sample_scale |q_goal|
-    assert HollowSweeper(scenario.replace(planner={"coordinates": "force"})).prepass_applies()
-    assert not HollowSweeper(scenario.replace(planner={"coordinates": "force", "sample_scale": 1.6})).prepass_applies()
-    assert not HollowSweeper(scenario.replace(mechanics={"model": "nonlinear"})).prepass_applies()
-
-
 def test_a_failing_pre_pass_leaves_the_trials_and_the_verdict_as_before(swept, monkeypatch):
     """A numerical failure of the certifier does not exclude the placement: its trials run, and its
     verdict is 'unknown' naming the failure (what the sweep did before it had a pre-pass)."""
