@@ -29,6 +29,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np  # noqa: E402
 
 import fingerlift as fl  # noqa: E402
+from fingerlift.scenario import Friction  # noqa: E402
 from fingerlift.solid.exact import Checker, check_solid_plan  # noqa: E402
 from fingerlift.solid.plan import plan_solid  # noqa: E402
 
@@ -68,7 +69,7 @@ def main(argv=None):
     u_lin = plan.space.model.full_displacement(goal.state).ravel()
     one = {}
     for name, chord in (("chord", True), ("newton", False)):
-        chk = Checker(plan.space.obj, g.finger_radius, g.mu, g.kappa, chord=chord)
+        chk = Checker(plan.space.obj, g.finger_radius, Friction(g.mu, g.kappa), chord=chord)
         chk.place_fingers(plan.space.start, check.rest)
         st = chk.frame(goal.state)
         one[name] = float(np.median([timed(lambda c=chk, s=st: c.state(goal.phi, s, u_lin))[0] for _ in range(5)]))

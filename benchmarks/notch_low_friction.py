@@ -27,6 +27,7 @@ from contact_outcomes import checker_failures
 from test_between_nodes import deepest_cut, square_block
 
 from fingerlift.fem.rest import solid_rest
+from fingerlift.scenario import Friction
 from fingerlift.solid.contact import BoundaryModel
 from fingerlift.solid.events import simulate, touching_state
 
@@ -42,7 +43,7 @@ def main(mus) -> int:
     print(f"{'mu':>4} {'squeeze':>8} {'lift both':>10} {'lift one':>9} {'cut/size':>9} {'checker':>8} {'CPU s':>6}  stopped")
     failed = []
     for mu in mus:
-        model = BoundaryModel.of(obj, mu, 5e-3)
+        model = BoundaryModel.of(obj, Friction(mu), 5e-3)
         t0 = time.process_time()
         start = touching_state(model, rest, nodes)
         squeeze = simulate(model, start, start.centres + np.array([[3e-3, 0.0], [-3e-3, 0.0]]))

@@ -253,23 +253,57 @@ def _first_error(exc: ValidationError, source: str | None) -> ScenarioError:
 
 
 @dataclass(frozen=True)
-class Grasp:
-    """The grasp's values that the mechanics and the planners below a scenario are handed
-    (:attr:`Scenario.grasp`): the one door by which mu and kappa enter.
+class Friction:
+    """The friction at the fingertips, as one value: the Coulomb coefficient and the safety factor
+    that narrows its cone for planning (eqs. 29, 30). Built once, by :attr:`Scenario.grasp`, and
+    handed down whole to the contact models and C-spaces of every kind.
 
     Attributes
     ----------
     mu : float
-        Friction coefficient between fingers and object.
+        Coulomb friction coefficient between fingers and object (dimensionless, >= 0): a contact
+        force F with normal part F_n and tangential part F_t sticks while |F_t| <= mu F_n, so
+        its cone has half-angle atan(mu).
     kappa : float
-        Safety factor on the friction cone, 0 < kappa <= 1 (forces within atan(kappa mu) of the normal).
+        Safety factor on the cone (dimensionless, 0 < kappa <= 1): a plan keeps every finger force
+        within atan(kappa mu) of the normal; 1 (the default) is the full Coulomb cone.
+    """
+
+    mu: float
+    kappa: float = 1.0
+
+    @property
+    def narrowed(self) -> float:
+        """kappa mu, the tangent of the narrowed cone's half-angle."""
+        return self.kappa * self.mu
+
+
+@dataclass(frozen=True)
+class Grasp:
+    """The grasp's values that the mechanics and the planners below a scenario are handed
+    (:attr:`Scenario.grasp`): the one door by which mu and kappa enter, together as
+    :attr:`friction`.
+
+    Attributes
+    ----------
+    friction : Friction
+        mu and kappa.
     finger_radius : float or None
         Solid objects: the fingertip radius R (m); None for hollow ones.
     """
 
-    mu: float
-    kappa: float
+    friction: Friction
     finger_radius: float | None = None
+
+    @property
+    def mu(self) -> float:
+        """Friction coefficient between fingers and object (``friction.mu``)."""
+        return self.friction.mu
+
+    @property
+    def kappa(self) -> float:
+        """Safety factor on the friction cone (``friction.kappa``)."""
+        return self.friction.kappa
 
 
 @dataclass(frozen=True)
@@ -360,7 +394,7 @@ class Scenario:
     def grasp(self) -> Grasp:
         """The ``[grasp]`` values handed down (mu, kappa, fingertip radius)."""
         g = self.spec.grasp
-        return Grasp(g.mu, g.kappa, getattr(g, "finger_radius", None))
+        return Grasp(Friction(float(g.mu), float(g.kappa)), getattr(g, "finger_radius", None))
 
     @property
     def placement(self) -> Placement:

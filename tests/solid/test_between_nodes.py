@@ -16,6 +16,7 @@ from test_solid_contact import as_report
 import fingerlift as fl
 from fingerlift.fem.rest import solid_rest
 from fingerlift.fem.solid import SolidObject
+from fingerlift.scenario import Friction
 from fingerlift.solid.contact import (FREE, SLIP, STICK, TABLE, BoundaryModel, ContactError, ContactState,
                                       boundary_forces, solve_state, state_rates)
 from fingerlift.solid.events import segment_clearance, simulate, touching_state
@@ -29,7 +30,7 @@ SMALL = 0.5e-3  # a fingertip radius (m) well below the example's 3.6 mm node sp
 def parts():
     sc = fl.load_scenario(EXAMPLE)  # the uniform mesh: 3.6 mm between nodes, R = 1 cm
     obj = sc.build_object()
-    model = BoundaryModel.of(obj, sc.spec.grasp.mu, sc.spec.grasp.finger_radius)
+    model = BoundaryModel.of(obj, sc.grasp.friction, sc.grasp.finger_radius)
     return sc, obj, model, solid_rest(obj)
 
 
@@ -37,7 +38,7 @@ def parts():
 def small(parts):
     """The example's object with fingertips of radius SMALL and mu = 0.3."""
     sc, obj, _, rest = parts
-    return obj, BoundaryModel.of(obj, 0.3, SMALL), rest
+    return obj, BoundaryModel.of(obj, Friction(0.3), SMALL), rest
 
 
 def free_state(model, rest, centres):
@@ -201,7 +202,7 @@ def slotted_block(gap=2e-3):
 def test_a_squeeze_that_closes_a_slot_stops_at_the_self_contact():
     obj, outline = slotted_block()
     rest = solid_rest(obj)
-    model = BoundaryModel.of(obj, 0.8, 5e-3)
+    model = BoundaryModel.of(obj, Friction(0.8), 5e-3)
     # the nodes at 35 mm height on the outer sides
     left = int(np.argmin(np.linalg.norm(outline - [0.0, 0.035], axis=1)))
     right = int(np.argmin(np.linalg.norm(outline - [0.06, 0.035], axis=1)))
@@ -534,7 +535,7 @@ def squeeze_and_lift(mu, reference=False):
     with ``reference``, the same motions by :class:`SegmentIncremental` too."""
     obj, outline = square_block()
     rest = solid_rest(obj)
-    model = BoundaryModel.of(obj, mu, 5e-3)
+    model = BoundaryModel.of(obj, Friction(mu), 5e-3)
     nodes = tuple(int(np.argmin(np.linalg.norm(outline - p, axis=1))) for p in ([0.0, 0.03], [0.06, 0.03]))
     start = touching_state(model, rest, nodes)
     ref = SegmentIncremental(obj, rest, model.mu, model.radius, start) if reference else None
@@ -671,7 +672,7 @@ def notch_motions(mu):
     right one holds; returns the model, the object and the three simulated motions."""
     obj, outline = square_block()
     rest = solid_rest(obj)
-    model = BoundaryModel.of(obj, mu, 5e-3)
+    model = BoundaryModel.of(obj, Friction(mu), 5e-3)
     nodes = tuple(int(np.argmin(np.linalg.norm(outline - p, axis=1))) for p in ([0.0, 0.03], [0.06, 0.03]))
     start = touching_state(model, rest, nodes)
     squeeze = simulate(model, start, start.centres + np.array([[3e-3, 0.0], [-3e-3, 0.0]]))
@@ -742,7 +743,7 @@ def test_notch_at_mu_0_1_squeezes_and_lifts_one_fingertip():
     benchmark, benchmarks/notch_low_friction.py)."""
     obj, outline = square_block()
     rest = solid_rest(obj)
-    model = BoundaryModel.of(obj, 0.1, 5e-3)
+    model = BoundaryModel.of(obj, Friction(0.1), 5e-3)
     nodes = tuple(int(np.argmin(np.linalg.norm(outline - p, axis=1))) for p in ([0.0, 0.03], [0.06, 0.03]))
     st = touching_state(model, rest, nodes)
     for move in ([[3e-3, 0.0], [-3e-3, 0.0]], [[0.0, 3e-3], [0.0, 0.0]]):
@@ -764,7 +765,7 @@ def test_notch_lift_of_both_at_mu_0_1_completes():
     Kept as a strict expected failure so that a fix shows."""
     obj, outline = square_block()
     rest = solid_rest(obj)
-    model = BoundaryModel.of(obj, 0.1, 5e-3)
+    model = BoundaryModel.of(obj, Friction(0.1), 5e-3)
     nodes = tuple(int(np.argmin(np.linalg.norm(outline - p, axis=1))) for p in ([0.0, 0.03], [0.06, 0.03]))
     st = touching_state(model, rest, nodes)
     squeeze = simulate(model, st, st.centres + np.array([[3e-3, 0.0], [-3e-3, 0.0]]))

@@ -73,7 +73,7 @@ from halfplane import complete_adhesion, indent, influence
 
 from fingerlift.fem.rest import solid_rest
 from fingerlift.fem.solid import hertz_half_width
-from fingerlift.scenario import Scenario
+from fingerlift.scenario import Friction, Scenario
 from fingerlift.solid.contact import SLIP, BoundaryModel
 from fingerlift.solid.events import simulate, touching_state
 
@@ -93,7 +93,7 @@ def disk(patch_nodes: float, load: float = LOAD):
          "grasp": {"mu": 0.5, "kappa": 0.9, "fingers": [[-RD, RD], [RD, RD]], "finger_radius": RF}}
     sc = Scenario.from_dict(d)  # 66 = 4 k + 2 coarse nodes: a node exactly at each side
     obj = sc.build_object()
-    return sc, obj, BoundaryModel.of(obj, 0.5, RF), solid_rest(obj)
+    return sc, obj, BoundaryModel.of(obj, Friction(0.5), RF), solid_rest(obj)
 
 
 def squeeze(model, rest, finger_nodes, load):
@@ -201,7 +201,7 @@ def squeezed(disk_):
     sc, _, model, rest = disk_
     out = {}
     for mu in (0.01, MU):
-        m = replace(model, mu=mu)
+        m = replace(model, friction=Friction(mu))
         st, axis = squeeze(m, rest, sc.finger_nodes, LOAD)
         out[mu] = (m, st, axis)
     return out
@@ -359,7 +359,7 @@ def main(levels: list[float], load: float = LOAD) -> None:
     for patch_nodes in levels:
         sc, _, model, rest = disk(patch_nodes, load)
         for mu in (0.01, MU):
-            m = replace(model, mu=mu)
+            m = replace(model, friction=Friction(mu))
             st, axis = squeeze(m, rest, sc.finger_nodes, load)
             P = np.linalg.norm(st.finger_force(0))
             tangential = abs(st.finger_force(0) @ np.array([-axis[1], axis[0]])) / P

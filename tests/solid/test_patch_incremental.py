@@ -9,7 +9,7 @@ from solid_checker import check_state
 from test_solid_contact import Incremental, as_report, motion
 
 from fingerlift.fem.rest import solid_rest
-from fingerlift.scenario import Scenario
+from fingerlift.scenario import Friction, Scenario
 from fingerlift.solid.contact import SLIP, BoundaryModel
 from fingerlift.solid.events import simulate, touching_state
 
@@ -22,7 +22,7 @@ def graded():
          "grasp": {"mu": 0.5, "kappa": 0.9, "fingers": [[-0.05, 0.035], [0.05, 0.035]], "finger_radius": 0.01}}
     sc = Scenario.from_dict(d)
     obj = sc.build_object()
-    return sc, obj, solid_rest(obj), BoundaryModel.of(obj, 0.5, 0.01)
+    return sc, obj, solid_rest(obj), BoundaryModel.of(obj, Friction(0.5), 0.01)
 
 
 @pytest.mark.slow  # the dense full-mesh reference takes ~20 s

@@ -13,7 +13,7 @@ from test_solid_contact import as_report, motion
 
 from fingerlift.errors import ScenarioError
 from fingerlift.fem.rest import solid_rest
-from fingerlift.scenario import Scenario
+from fingerlift.scenario import Friction, Scenario
 from fingerlift.solid.contact import BoundaryModel, ContactError
 from fingerlift.solid.events import simulate, touching_state
 
@@ -33,7 +33,7 @@ def test_random_graded_solids_make_patches_of_more_than_three_nodes(size, aspect
     except ScenarioError:
         return  # a fingertip wider than the coarse spacing allows, or a finger off the outline
     obj = sc.build_object()
-    model = BoundaryModel.of(obj, mu, radius)
+    model = BoundaryModel.of(obj, Friction(mu), radius)
     try:
         stt = touching_state(model, solid_rest(obj), sc.finger_nodes)
     except ContactError as exc:  # a large fingertip low on a flat object: refused, rightly, before any motion

@@ -12,6 +12,7 @@ from solid_checker import check_state
 from fingerlift.fem.rest import solid_rest
 from fingerlift.fem.solid import SolidObject
 from fingerlift.geometry import ellipse_outline
+from fingerlift.scenario import Friction
 from fingerlift.solid.contact import FREE, SLIP, STICK, TABLE, BoundaryModel, aggregate_forces
 from fingerlift.solid.segments import segment_contacts_json
 from fingerlift.solid.events import simulate, touching_state
@@ -22,7 +23,7 @@ def small_ellipse(nb=24, young=2e5, mu=0.3, radius=0.03):
     outline[:, 1] -= outline[:, 1].min()
     obj = SolidObject.from_outline(outline, young, 0.3, 1000.0, 0.012)
     rest = solid_rest(obj)
-    model = BoundaryModel.of(obj, mu, radius)
+    model = BoundaryModel.of(obj, Friction(mu), radius)
     right, left = int(np.argmax(outline[:, 0] - 1e-3 * outline[:, 1])), int(np.argmin(outline[:, 0] - 1e-3 * outline[:, 1]))
     return obj, rest, model, (left, right)
 

@@ -16,6 +16,7 @@ from test_between_nodes import parts, slide, small  # noqa: F401  (parts, small:
 import fingerlift as fl
 from fingerlift.fem.solid_exact import Constraints, ExactSolid, solve_equilibrium
 from fingerlift.planning.trust import SAG_RATIO_LIMIT, trust_warning
+from fingerlift.scenario import Friction
 from fingerlift.solid.contact import FREE, SLIP, STICK, TABLE
 from fingerlift.solid.exact import (
     Checker,
@@ -45,7 +46,7 @@ def example():
 def checker(example):
     plan, _ = example
     g = plan.scenario.spec.grasp
-    return Checker(plan.space.obj, g.finger_radius, g.mu, g.kappa)
+    return Checker(plan.space.obj, g.finger_radius, Friction(g.mu, g.kappa))
 
 
 @pytest.mark.parametrize("k", [0, 20, -1])
@@ -153,7 +154,7 @@ def test_full_newton_finds_the_states_of_the_fast_chord(example, k):
     """Plain Newton (no boundary chord) from the linear state finds the same exact state."""
     plan, check = example
     g = plan.scenario.spec.grasp
-    newton = Checker(plan.space.obj, g.finger_radius, g.mu, g.kappa, chord=False)
+    newton = Checker(plan.space.obj, g.finger_radius, Friction(g.mu, g.kappa), chord=False)
     newton.place_fingers(plan.space.start, check.rest)
     rep = plan.states[k]
     ex, _ = newton.state(rep.phi, newton.frame(rep.state), plan.space.model.full_displacement(rep.state).ravel())
@@ -380,7 +381,7 @@ def test_small_loads_with_sticking_segment_contacts_reproduce_the_linear_state(s
     st = plan.states[k].state
     assert st.n_segments
     g = plan.scenario.spec.grasp
-    chk = Checker(plan.space.obj, g.finger_radius, g.mu, g.kappa)
+    chk = Checker(plan.space.obj, g.finger_radius, Friction(g.mu, g.kappa))
     model = plan.space.model
     u_lin, F_lin = model.full_displacement(st).ravel(), model.full_forces(st).ravel()
     nb = plan.space.obj.n_boundary
@@ -408,7 +409,7 @@ def sliding(small):  # noqa: F811
 
     obj, model, rest = small
     _, states, _ = slide(small)
-    chk = Checker(obj, model.radius, model.mu, 0.9)
+    chk = Checker(obj, model.radius, Friction(model.mu, 0.9))
     P = model.reference + np.asarray(rest.displacement)[: model.nb]
     top, right = int(np.argmax(P[:, 1])), int(np.argmax(P[:, 0]))
     chk.place_fingers(touching_state(model, rest, (top, right)), chk.rest(rest))
@@ -425,7 +426,7 @@ def test_a_slipping_segment_contact_stays_tangent_with_its_force_on_the_cone_edg
     picked = [k for k, s in enumerate(states) if np.any(s.seg_mode == SLIP)][::6][:4]
     assert len(picked) >= 3
     nb, X, R, mu = chk.nb, obj.nodes, chk.radius, chk.mu
-    newton = Checker(obj, R, mu, 0.9, chord=False)
+    newton = Checker(obj, R, Friction(mu, 0.9), chord=False)
     newton.shift, newton.start_offsets = chk.shift, chk.start_offsets
     for k in picked:
         st = chk.frame(states[k])

@@ -47,6 +47,7 @@ import numpy as np
 
 from ..errors import FingerliftError
 from ..fem.mechanics import Condensation, rigid_modes
+from ..scenario import Friction
 from .modes import FREE, SLIP, STICK, TABLE, rot90
 from .segments import (FLAT_SAG, VERTEX_ANGLE, VERTEX_RATIO, segment_distance, segment_forces, segment_frames,
                        segment_residual, segment_rows, segment_turn, slip_turn_forces)
@@ -92,8 +93,9 @@ class BoundaryModel:
         Pseudo-inverse of S (m/N).
     V : (2nb, 3) ndarray
         Orthonormal rigid modes of the boundary: x, y translation, rotation.
-    mu : float
-        Finger friction coefficient.
+    friction : Friction
+        The fingertips' friction, mu and kappa (the one value of the scenario's grasp; the
+        contact law uses mu, the planner's narrowed cone kappa mu); ``mu`` is ``friction.mu``.
     radius : float
         Fingertip radius R (m).
     weight, size : float
@@ -115,7 +117,7 @@ class BoundaryModel:
     V: np.ndarray
     w0: np.ndarray  # S+ F0
     condensation: Condensation = field(repr=False)
-    mu: float
+    friction: Friction
     radius: float
     weight: float
     size: float
@@ -124,8 +126,9 @@ class BoundaryModel:
     pairs: tuple = field(repr=False, default=None)
 
     @classmethod
-    def of(cls, obj, mu: float, radius: float) -> "BoundaryModel":
-        """Condense ``obj`` (a :class:`~fingerlift.fem.solid.SolidObject`) onto its boundary dofs."""
+    def of(cls, obj, friction: Friction, radius: float) -> "BoundaryModel":
+        """Condense ``obj`` (a :class:`~fingerlift.fem.solid.SolidObject`) onto its boundary dofs,
+        with the fingertips' ``friction`` (:class:`~fingerlift.scenario.Friction`) and radius (m)."""
         nb = len(obj.boundary)
         cond = Condensation.of(obj.stiffness(), obj.gravity(), np.arange(2 * nb))
         S = cond.C
@@ -145,8 +148,13 @@ class BoundaryModel:
         a, b = a[keep], b[keep]
         d0 = segment_distance(ref[a], nxt[a], ref[b], nxt[b])
         order = np.argsort(d0, kind="stable")
-        return cls(ref, S, cond.F0, S_plus, V, S_plus @ cond.F0, cond, float(mu), float(radius),
+        return cls(ref, S, cond.F0, S_plus, V, S_plus @ cond.F0, cond, friction, float(radius),
                    float(obj.weight), size, long_segments, vertices, (a[order], b[order], d0[order]))
+
+    @property
+    def mu(self) -> float:
+        """Finger friction coefficient (``friction.mu``)."""
+        return self.friction.mu
 
     @property
     def nb(self) -> int:

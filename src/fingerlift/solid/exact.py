@@ -62,6 +62,7 @@ from ..fem.solid_exact import (
     solve_equilibrium,
 )
 from ..planning.trust import SAG_RATIO_LIMIT
+from ..scenario import Friction
 from .contact import FREE, SLIP, STICK, TABLE, outward_normals, rot90
 
 #: A mode is inconsistent when a force crosses its bound by more than this fraction of the weight...
@@ -235,23 +236,33 @@ class Checker:
     Parameters
     ----------
     obj : SolidObject
-    radius, mu, kappa : float
-        Fingertip radius (m), friction coefficient, safety parameter.
+    radius : float
+        Fingertip radius (m).
+    friction : Friction
+        mu and kappa (:class:`~fingerlift.scenario.Friction`; ``mu`` and ``kappa`` are its).
     chord : bool
         Solve by the boundary chord iteration first (fast); False: full Newton only.
     """
 
-    def __init__(self, obj, radius: float, mu: float, kappa: float, chord: bool = True):
+    def __init__(self, obj, radius: float, friction: Friction, chord: bool = True):
         self.obj = obj
         self.model = ExactSolid.of(obj)
         self.G = obj.gravity()
         self.nb = int(obj.n_boundary)
-        self.radius, self.mu, self.kappa = float(radius), float(mu), float(kappa)
+        self.radius, self.friction = float(radius), friction
         self.weight = float(obj.weight)
         self.size = float(np.ptp(obj.nodes, axis=0).max())
         self.tol_f = MODE_FORCE_TOL * self.weight
         self.tol_x = MODE_LENGTH_TOL * self.size
         self.chord = BoundaryChord(self.model, self.nb) if chord else None
+
+    @property
+    def mu(self) -> float:
+        return self.friction.mu
+
+    @property
+    def kappa(self) -> float:
+        return self.friction.kappa
 
     # equilibria
     def solve(self, cons: Constraints, guess: np.ndarray, load: float = 1.0):
@@ -512,8 +523,7 @@ def check_solid_plan(plan, chord: bool = True) -> ExactCheck:
         Its :attr:`~ExactCheck.report` is plan.json's ``nonlinear`` key.
     """
     space = plan.space
-    g = plan.scenario.spec.grasp
-    chk = Checker(space.obj, g.finger_radius, g.mu, g.kappa, chord=chord)
+    chk = Checker(space.obj, space.model.radius, space.friction, chord=chord)
     rest = chk.rest(space.rest)
     chk.place_fingers(space.start, rest)
     out, corrections, prev_modes, same = [], [], None, 0

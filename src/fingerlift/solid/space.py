@@ -45,8 +45,10 @@ class SolidSpace:
         Fingertips touching the resting object, no force (Phi = 0).
     basis : (4, 2) ndarray
         Columns b_s, b_l: Psi = basis @ Phi.
-    kappa : float
     finger_nodes : (2,) ints
+    friction, kappa
+        The model's friction (:class:`~fingerlift.scenario.Friction`) and its safety factor
+        (properties: the one value is ``model.friction``).
     """
 
     obj: object
@@ -54,31 +56,38 @@ class SolidSpace:
     rest: object
     start: ContactState
     basis: np.ndarray
-    kappa: float
     finger_nodes: tuple
 
     @staticmethod
     def object_parts(scenario) -> tuple:
         """What every placement on the scenario's object shares: the mesh, its boundary
-        condensation (for the scenario's mu and fingertip radius) and the resting state."""
+        condensation (for the scenario's friction and fingertip radius) and the resting state."""
         from ..fem.rest import solid_rest
 
         g = scenario.grasp
         obj = scenario.build_object()
-        return obj, BoundaryModel.of(obj, g.mu, g.finger_radius), solid_rest(obj)
+        return obj, BoundaryModel.of(obj, g.friction, g.finger_radius), solid_rest(obj)
 
     @classmethod
     def of(cls, scenario, parts: tuple | None = None) -> "SolidSpace":
         """Build the space of the scenario's placement, reusing :meth:`object_parts` if given."""
-        g = scenario.grasp
         obj, model, rest = parts if parts is not None else cls.object_parts(scenario)
         start = touching_state(model, rest, scenario.finger_nodes)
         q1, q2 = start.centres
         d = q2 - q1
         b_s = np.concatenate([d, -d]) / (np.sqrt(2.0) * np.linalg.norm(d))
         b_l = np.array([0.0, 1.0, 0.0, 1.0]) / np.sqrt(2.0)
-        return cls(obj, model, rest, start, np.column_stack([b_s, b_l]), float(g.kappa),
-                   tuple(int(i) for i in scenario.finger_nodes))
+        return cls(obj, model, rest, start, np.column_stack([b_s, b_l]), tuple(int(i) for i in scenario.finger_nodes))
+
+    @property
+    def friction(self):
+        """mu and kappa (:class:`~fingerlift.scenario.Friction`): the contact model's."""
+        return self.model.friction
+
+    @property
+    def kappa(self) -> float:
+        """Safety factor on the friction cone (``friction.kappa``)."""
+        return self.model.friction.kappa
 
     def centres(self, phi) -> np.ndarray:
         """Fingertip centres (2, 2) at state ``phi`` (m)."""
