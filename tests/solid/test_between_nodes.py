@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from contact_reference import as_report
 from solid_checker import check_state
-from test_solid_contact import as_report
 
 import fingerlift as fl
 from fingerlift.fem.rest import solid_rest

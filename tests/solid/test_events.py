@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_solid_contact import small_ellipse
+from contact_reference import small_ellipse
 
 from fingerlift.solid.contact import ContactError
 from fingerlift.solid.events import touching_state

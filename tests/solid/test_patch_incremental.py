@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from contact_reference import Incremental, as_report, motion
 from solid_checker import check_state
-from test_solid_contact import Incremental, as_report, motion
 
 from fingerlift.fem.rest import solid_rest
 from fingerlift.scenario import Friction, Scenario

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
+from contact_reference import as_report, motion
 from solid_checker import check_state
-from test_solid_contact import as_report, motion
 
 from fingerlift.errors import ScenarioError
 from fingerlift.fem.rest import solid_rest
