@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..planning.protocols import sampling_box
+from ..planning import samplers
 from .contact import BoundaryModel, ContactState, aggregate_forces
 from .events import simulate, touching_state
 
@@ -138,19 +138,13 @@ class SolidExtender:
         return lam, state
 
 
-class BoxSampler:
+class BoxSampler(samplers.BoxSampler):
     """Uniform samples in the box of half-width ``scale`` |Phi*| around Phi*/2.
 
     The paper's vulnerability sampling (eq. 24) needs the forces at a sampled state, which
     for solids depend on the path to it; :class:`VulnerabilitySampler` uses the forces of the
     nearest simulated tree state instead (``[planner] solid_sampler = "vulnerability"``).
     """
-
-    def __init__(self, goal: np.ndarray, scale: float):
-        self.lo, self.hi = sampling_box(goal, scale)
-
-    def __call__(self, rng: np.random.Generator) -> np.ndarray:
-        return rng.uniform(self.lo, self.hi)
 
 
 def vulnerability(space: SolidSpace, state: ContactState) -> np.ndarray:
@@ -163,7 +157,7 @@ def vulnerability(space: SolidSpace, state: ContactState) -> np.ndarray:
     return theta / max(np.arctan(space.model.mu), 1e-300)
 
 
-class VulnerabilitySampler(BoxSampler):
+class VulnerabilitySampler(samplers.TreeVulnerabilitySampler, BoxSampler):
     """Eq. (24) for solids: samples in the box of :class:`BoxSampler`, rejection-sampled so that
     the vulnerability D of the tree state nearest each sample follows the truncated 2-variate
     normal g(D) of eq. (24) (mean ``mean``, std ``sigma``, on [0, 1]^2).
@@ -175,31 +169,5 @@ class VulnerabilitySampler(BoxSampler):
     ``max_rejections`` refusals the last draw is taken.
     """
 
-    def __init__(self, space: SolidSpace, goal: np.ndarray, scale: float, mean: float = 0.0, sigma: float = 0.5,
-                 max_rejections: int = 200):
-        super().__init__(goal, scale)
-        self.space = space
-        self.mean, self.sigma, self.max_rejections = float(mean), float(sigma), int(max_rejections)
-        self.phis = [np.zeros(2)]
-        self.D = [vulnerability(space, space.start)]
-        self.rejections = 0
-
-    def add(self, phi: np.ndarray, state: ContactState) -> None:
-        self.phis.append(np.asarray(phi, float))
-        self.D.append(vulnerability(self.space, state))
-
-    def acceptance(self, D: np.ndarray) -> float:
-        """g(D) / max g of eq. (24)."""
-        if np.any(D < 0) or np.any(D > 1):
-            return 0.0
-        return float(np.exp(-np.sum((D - self.mean) ** 2) / (2 * self.sigma**2)))
-
-    def __call__(self, rng: np.random.Generator) -> np.ndarray:
-        phis = np.asarray(self.phis)
-        for _ in range(self.max_rejections):
-            x = rng.uniform(self.lo, self.hi)
-            near = int(np.argmin(np.sum((phis - x) ** 2, axis=1)))
-            if rng.uniform() < self.acceptance(self.D[near]):
-                return x
-            self.rejections += 1
-        return x
+    def state_vulnerability(self, state: ContactState) -> np.ndarray:
+        return vulnerability(self.space, state)

@@ -62,7 +62,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..planning.protocols import sampling_box
+from ..planning import samplers
 from .contact import SLIP, TABLE, ContactModel, State3D, aggregate
 from .model import ContactError, Fingertip
 from .tracking import rest_state, touching_start, track
@@ -385,14 +385,8 @@ class Extender3D:
         return lam, node
 
 
-class BoxSampler3D:
+class BoxSampler3D(samplers.BoxSampler):
     """Uniform samples in the box of half-width ``scale`` |Phi*| around Phi* / 2 (3-D)."""
-
-    def __init__(self, goal: np.ndarray, scale: float):
-        self.lo, self.hi = sampling_box(goal, scale)
-
-    def __call__(self, rng: np.random.Generator) -> np.ndarray:
-        return rng.uniform(self.lo, self.hi)
 
 
 def vulnerability(space: Space3D, state: State3D) -> np.ndarray:
@@ -408,37 +402,11 @@ def vulnerability(space: Space3D, state: State3D) -> np.ndarray:
     return th / max(math.atan(space.model.mu), 1e-300)
 
 
-class VulnerabilitySampler3D(BoxSampler3D):
+class VulnerabilitySampler3D(samplers.TreeVulnerabilitySampler, BoxSampler3D):
     """Eq. (24) in 3-D: samples of the box, accepted with probability g(D) / max g =
     exp(-|D - mean|^2 / (2 sigma^2)) (0 outside [0, 1]^2) where D is the vulnerability of the
     tracked tree state nearest the sample (a state's forces depend on its path, so D is known
     only at tracked states); after ``max_rejections`` refusals the last draw is taken."""
 
-    def __init__(self, space: Space3D, goal: np.ndarray, scale: float, mean: float = 0.0, sigma: float = 0.5,
-                 max_rejections: int = 200):
-        super().__init__(goal, scale)
-        self.space = space
-        self.mean, self.sigma, self.max_rejections = float(mean), float(sigma), int(max_rejections)
-        self.phis = [np.zeros(3)]
-        self.D = [vulnerability(space, space.start)]
-        self.rejections = 0
-
-    def add(self, phi: np.ndarray, state: State3D) -> None:
-        self.phis.append(np.asarray(phi, float))
-        self.D.append(vulnerability(self.space, state))
-
-    def acceptance(self, D: np.ndarray) -> float:
-        """g(D) / max g of eq. (24)."""
-        if np.any(D < 0) or np.any(D > 1):
-            return 0.0
-        return float(np.exp(-np.sum((D - self.mean) ** 2) / (2 * self.sigma**2)))
-
-    def __call__(self, rng: np.random.Generator) -> np.ndarray:
-        phis = np.asarray(self.phis)
-        for _ in range(self.max_rejections):
-            x = rng.uniform(self.lo, self.hi)
-            near = int(np.argmin(np.sum((phis - x) ** 2, axis=1)))
-            if rng.uniform() < self.acceptance(self.D[near]):
-                return x
-            self.rejections += 1
-        return x
+    def state_vulnerability(self, state: State3D) -> np.ndarray:
+        return vulnerability(self.space, state)
