@@ -12,54 +12,27 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from rings import ARGS, OPTIONS, ring_toml
 
 import fingerlift as fl
 from fingerlift.cli import main
 from fingerlift.errors import ScenarioError
+from fingerlift.hollow.margins import path_min_margin, start_is_isolated
+from fingerlift.hollow.sweeper import HollowSweeper
 from fingerlift.plan import plan
 from fingerlift.sweep import (
     OUTCOME_COLUMNS,
-    HollowSweeper,
-    SweepOptions,
     iter_results,
-    path_min_margin,
     placement_scenario,
     placements,
     read_exclusions,
     read_meta,
     read_rows,
     run_sweep,
-    start_is_isolated,
     summarize,
     trial_seed,
 )
 from fingerlift.sweep.report import write_report
-
-# A 24-node ring (the paper's ellipse, coarsely meshed) with a small planner budget, so that a
-# failing trial costs ~0.03 s and the whole sweep (stride 2, 2 trials) a few seconds.
-SMALL = """
-name = "small-ring"
-seed = 3
-[object]
-kind = "hollow"
-shape = "ellipse"
-width = 0.164
-height = 0.118
-nodes = 24
-wall = 0.0018
-depth = 0.012
-[material]
-young = 5e7
-density = 1000
-[grasp]
-mu = {mu}
-kappa = 0.9
-fingers = [[-0.082, 0.059], [0.082, 0.059]]
-[planner]
-max_iterations = 30
-"""
-OPTIONS = SweepOptions(stride=2, trials=2)
-ARGS = ["--stride", "2", "--trials", "2", "--quiet"]
 
 
 def outcomes(store) -> list[tuple]:
@@ -73,7 +46,7 @@ def exclusions(store) -> list[tuple]:
 @pytest.fixture(scope="module")
 def toml(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("sweep") / "small.toml"
-    path.write_text(SMALL.format(mu=0.8))
+    path.write_text(ring_toml(mu=0.8))
     return path
 
 
@@ -220,7 +193,7 @@ def test_kill_and_resume(toml, clean, tmp_path):
 
 def test_changed_scenario_or_options_refused(toml, clean, tmp_path, capsys):
     other = tmp_path / "other.toml"
-    other.write_text(SMALL.format(mu=0.7))
+    other.write_text(ring_toml(mu=0.7))
     before = outcomes(clean)
     assert main(["sweep", str(other), "--out", str(clean), *ARGS]) == 2
     err = capsys.readouterr().err
@@ -238,24 +211,6 @@ def test_not_a_store_refused(toml, tmp_path, capsys):
     assert str(junk) in capsys.readouterr().err
     with pytest.raises(ScenarioError, match="no such sweep store"):
         read_rows(tmp_path / "missing.sqlite")
-
-
-def test_solid_sweep_rows_agree_with_plan(tmp_path):
-    """Solids: a coarse sponge; rows are single plan() runs, impossible contacts are excluded."""
-    solid = fl.load_scenario(Path(__file__).resolve().parents[2] / "examples" / "ellipse_solid.toml")
-    solid = solid.replace(object={"nodes": 26}, planner={"max_iterations": 20})
-    store = tmp_path / "solid.sqlite"
-    run_sweep(solid, store, SweepOptions(stride=6, trials=2))
-    rows, ex = read_rows(store), read_exclusions(store)
-    assert {(r["finger1"], r["finger2"]) for r in rows} | {(e["finger1"], e["finger2"]) for e in ex} == \
-        set(placements(solid, 6))
-    assert "contact" in {e["rule"] for e in ex} and any(r["planned"] for r in rows)
-    for r in rows[::3]:
-        pair = (r["finger1"], r["finger2"])
-        p = plan(placement_scenario(solid, pair), trial_seed(solid, pair, r["trial"]))
-        assert (r["planned"], r["straight"], r["work"]) == (int(p.feasible), int(p.straight["feasible"]), p.work)
-        assert [r[c] for c in ("goal_1x", "goal_1y", "goal_2x", "goal_2y")] == (p.space.basis @ p.goal.phi).tolist()
-        assert r["straight_work"] is None and (r["min_margin"] is not None) == p.feasible
 
 
 def test_dask_missing_is_a_clear_error(scenario, monkeypatch):

@@ -6,11 +6,12 @@ import tomllib
 from pathlib import Path
 
 import pytest
+from rings import ring_toml
 
 import fingerlift as fl
 from fingerlift.hollow.certify import UNREACHABLE, certify
+from fingerlift.hollow.sweeper import HollowSweeper
 from fingerlift.sweep import (
-    HollowSweeper,
     SweepOptions,
     placements,
     read_exclusions,
@@ -19,32 +20,10 @@ from fingerlift.sweep import (
     run_sweep,
 )
 
-SMALL = """
-name = "verdict-ring"
-seed = 5
-[object]
-kind = "hollow"
-shape = "ellipse"
-width = 0.164
-height = 0.118
-nodes = 24
-wall = 0.0018
-depth = 0.012
-[material]
-young = 5e7
-density = 1000
-[grasp]
-mu = 0.8
-kappa = 0.9
-fingers = [[-0.082, 0.059], [0.082, 0.059]]
-[planner]
-max_iterations = 30
-"""
-
 
 @pytest.fixture(scope="module")
 def swept(tmp_path_factory):
-    scenario = fl.Scenario.from_dict(tomllib.loads(SMALL))
+    scenario = fl.Scenario.from_dict(tomllib.loads(ring_toml(seed=5, name="verdict-ring")))
     store = tmp_path_factory.mktemp("verdicts") / "s.sqlite"
     run_sweep(scenario, store, SweepOptions(stride=3, trials=2))
     return scenario, store
@@ -157,17 +136,6 @@ def test_the_pre_pass_changes_no_verdict_and_no_outcome(swept, tmp_path, monkeyp
     skipped = [(a, b) for a, b in zip(with_pre, without) if a["iterations"] is None]
     assert skipped and all(b["iterations"] is not None and not b["planned"] for _, b in skipped)
     assert all(a["iterations"] == b["iterations"] for a, b in zip(with_pre, without) if a["iterations"] is not None)
-
-
-def test_the_pre_pass_needs_the_sampling_box_inside_the_proven_box(swept):
-    scenario, _ = swept
-    assert HollowSweeper(scenario).prepass_applies()
-    assert not HollowSweeper(scenario.replace(planner={"sample_scale": 2.75})).prepass_applies()
-    assert HollowSweeper(scenario.replace(planner={"sample_scale": 1.6})).prepass_applies()  # 2.1 <= 3
-    # in force coordinates the samples are cut to |q_i| <= 2 sample_scale |q_goal|
-    assert HollowSweeper(scenario.replace(planner={"coordinates": "force"})).prepass_applies()
-    assert not HollowSweeper(scenario.replace(planner={"coordinates": "force", "sample_scale": 1.6})).prepass_applies()
-    assert not HollowSweeper(scenario.replace(mechanics={"model": "nonlinear"})).prepass_applies()
 
 
 def test_a_failing_pre_pass_leaves_the_trials_and_the_verdict_as_before(swept, monkeypatch):

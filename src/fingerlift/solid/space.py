@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..planning.protocols import sampling_box
+from ..planning import samplers
 from .contact import BoundaryModel, ContactState, aggregate_forces
 from .events import simulate, touching_state
 
@@ -45,8 +45,10 @@ class SolidSpace:
         Fingertips touching the resting object, no force (Phi = 0).
     basis : (4, 2) ndarray
         Columns b_s, b_l: Psi = basis @ Phi.
-    kappa : float
     finger_nodes : (2,) ints
+    friction, kappa
+        The model's friction (:class:`~fingerlift.scenario.Friction`) and its safety factor
+        (properties: the one value is ``model.friction``).
     """
 
     obj: object
@@ -54,31 +56,38 @@ class SolidSpace:
     rest: object
     start: ContactState
     basis: np.ndarray
-    kappa: float
     finger_nodes: tuple
 
     @staticmethod
     def object_parts(scenario) -> tuple:
         """What every placement on the scenario's object shares: the mesh, its boundary
-        condensation (for the scenario's mu and fingertip radius) and the resting state."""
+        condensation (for the scenario's friction and fingertip radius) and the resting state."""
         from ..fem.rest import solid_rest
 
         g = scenario.grasp
         obj = scenario.build_object()
-        return obj, BoundaryModel.of(obj, g.mu, g.finger_radius), solid_rest(obj)
+        return obj, BoundaryModel.of(obj, g.friction, g.finger_radius), solid_rest(obj)
 
     @classmethod
     def of(cls, scenario, parts: tuple | None = None) -> "SolidSpace":
         """Build the space of the scenario's placement, reusing :meth:`object_parts` if given."""
-        g = scenario.grasp
         obj, model, rest = parts if parts is not None else cls.object_parts(scenario)
         start = touching_state(model, rest, scenario.finger_nodes)
         q1, q2 = start.centres
         d = q2 - q1
         b_s = np.concatenate([d, -d]) / (np.sqrt(2.0) * np.linalg.norm(d))
         b_l = np.array([0.0, 1.0, 0.0, 1.0]) / np.sqrt(2.0)
-        return cls(obj, model, rest, start, np.column_stack([b_s, b_l]), float(g.kappa),
-                   tuple(int(i) for i in scenario.finger_nodes))
+        return cls(obj, model, rest, start, np.column_stack([b_s, b_l]), tuple(int(i) for i in scenario.finger_nodes))
+
+    @property
+    def friction(self):
+        """mu and kappa (:class:`~fingerlift.scenario.Friction`): the contact model's."""
+        return self.model.friction
+
+    @property
+    def kappa(self) -> float:
+        """Safety factor on the friction cone (``friction.kappa``)."""
+        return self.model.friction.kappa
 
     def centres(self, phi) -> np.ndarray:
         """Fingertip centres (2, 2) at state ``phi`` (m)."""
@@ -129,19 +138,13 @@ class SolidExtender:
         return lam, state
 
 
-class BoxSampler:
+class BoxSampler(samplers.BoxSampler):
     """Uniform samples in the box of half-width ``scale`` |Phi*| around Phi*/2.
 
     The paper's vulnerability sampling (eq. 24) needs the forces at a sampled state, which
     for solids depend on the path to it; :class:`VulnerabilitySampler` uses the forces of the
     nearest simulated tree state instead (``[planner] solid_sampler = "vulnerability"``).
     """
-
-    def __init__(self, goal: np.ndarray, scale: float):
-        self.lo, self.hi = sampling_box(goal, scale)
-
-    def __call__(self, rng: np.random.Generator) -> np.ndarray:
-        return rng.uniform(self.lo, self.hi)
 
 
 def vulnerability(space: SolidSpace, state: ContactState) -> np.ndarray:
@@ -154,7 +157,7 @@ def vulnerability(space: SolidSpace, state: ContactState) -> np.ndarray:
     return theta / max(np.arctan(space.model.mu), 1e-300)
 
 
-class VulnerabilitySampler(BoxSampler):
+class VulnerabilitySampler(samplers.TreeVulnerabilitySampler, BoxSampler):
     """Eq. (24) for solids: samples in the box of :class:`BoxSampler`, rejection-sampled so that
     the vulnerability D of the tree state nearest each sample follows the truncated 2-variate
     normal g(D) of eq. (24) (mean ``mean``, std ``sigma``, on [0, 1]^2).
@@ -166,31 +169,5 @@ class VulnerabilitySampler(BoxSampler):
     ``max_rejections`` refusals the last draw is taken.
     """
 
-    def __init__(self, space: SolidSpace, goal: np.ndarray, scale: float, mean: float = 0.0, sigma: float = 0.5,
-                 max_rejections: int = 200):
-        super().__init__(goal, scale)
-        self.space = space
-        self.mean, self.sigma, self.max_rejections = float(mean), float(sigma), int(max_rejections)
-        self.phis = [np.zeros(2)]
-        self.D = [vulnerability(space, space.start)]
-        self.rejections = 0
-
-    def add(self, phi: np.ndarray, state: ContactState) -> None:
-        self.phis.append(np.asarray(phi, float))
-        self.D.append(vulnerability(self.space, state))
-
-    def acceptance(self, D: np.ndarray) -> float:
-        """g(D) / max g of eq. (24)."""
-        if np.any(D < 0) or np.any(D > 1):
-            return 0.0
-        return float(np.exp(-np.sum((D - self.mean) ** 2) / (2 * self.sigma**2)))
-
-    def __call__(self, rng: np.random.Generator) -> np.ndarray:
-        phis = np.asarray(self.phis)
-        for _ in range(self.max_rejections):
-            x = rng.uniform(self.lo, self.hi)
-            near = int(np.argmin(np.sum((phis - x) ** 2, axis=1)))
-            if rng.uniform() < self.acceptance(self.D[near]):
-                return x
-            self.rejections += 1
-        return x
+    def state_vulnerability(self, state: ContactState) -> np.ndarray:
+        return vulnerability(self.space, state)

@@ -1,7 +1,7 @@
 """Graspable regions: sweeps over finger placements, in parallel and resumable (Section V).
 
 Modules: :mod:`~fingerlift.sweep.placements` (pairs, the table rule, seeds),
-:mod:`~fingerlift.sweep.sweepers` (plan a placement's trials, exclusions), :mod:`~fingerlift.sweep.executors`
+:mod:`~fingerlift.sweep.sweepers` (the workers: each kind's sweep backend from ``plan.KINDS``), :mod:`~fingerlift.sweep.executors`
 (local processes or Dask), :mod:`~fingerlift.sweep.store` (the SQLite store),
 :mod:`~fingerlift.sweep.stats` (per placement and per map), :mod:`~fingerlift.sweep.run` (the sweep itself)
 and :mod:`~fingerlift.sweep.report` (maps and summaries).
@@ -30,7 +30,7 @@ Exclusion rule (pairs that cannot hold the object; table ``excluded``)
     ``isolated-start``
         The resting state is an isolated point of the C-space: every finger motion from rest
         pushes a force out of its narrowed cone at once, so no path leaves it (decided exactly
-        from the first-order cone of valid directions, :func:`start_is_isolated`). The planner
+        from the first-order cone of valid directions, :func:`~fingerlift.hollow.margins.start_is_isolated`). The planner
         would spend its whole budget there without adding a single state.
     ``error``
         Planning the placement raised a numerical error (:data:`NUMERICAL_ERRORS`); the
@@ -59,7 +59,7 @@ Verdicts (table ``verdicts``, one row per placement)
 
     Proven-impossible placements cost no trial: under the linear model each placement that is
     not excluded first goes to the certifier with a small budget of cells
-    (``HollowSweeper.PREPASS_CELLS``); when that proves it unreachable (or unreachable within a
+    (:attr:`fingerlift.hollow.sweeper.HollowSweeper.PREPASS_CELLS`); when that proves it unreachable (or unreachable within a
     box that holds the planner's), no trial can plan (the planner never leaves that box), so the
     trials are not run and their rows record
     ``planned`` 0, ``straight`` 0, ``iterations`` NULL and ``seconds`` 0. Otherwise the trials
@@ -98,7 +98,6 @@ fingerlift version; a store is refused for any other (the number of workers is f
 
 from __future__ import annotations
 
-from ..hollow.margins import path_min_margin, start_is_isolated  # noqa: F401  (the sweep's exclusion rules)
 from .executors import (  # noqa: F401
     default_batch_size,
     iter_results,
@@ -142,9 +141,6 @@ from .store import (  # noqa: F401
 )
 from .sweepers import (  # noqa: F401
     NUMERICAL_ERRORS,
-    HollowSweeper,
-    SolidSweeper,
     run_batch,
-    solid_min_margin,
     sweeper_class,
 )
