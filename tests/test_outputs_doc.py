@@ -105,7 +105,7 @@ def test_sweep_store_columns_match_doc(tmp_path, ellipse):
     conn = sqlite3.connect(path)
     try:
         tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
-        assert tables == {"results", "verdicts", "excluded", "meta", "certificates"}
+        assert tables == {"results", "verdicts", "excluded", "meta", "certificates", "candidates"}
         for table in sorted(tables):
             columns = [r[1] for r in conn.execute(f"PRAGMA table_info({table})")]
             assert columns == list(doc_table(f"columns: {table}")), table

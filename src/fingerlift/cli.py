@@ -140,6 +140,11 @@ def sweep(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scenari
           out: Path = typer.Option(..., "--out", help="SQLite store (created or resumed)"),
           stride: int = typer.Option(1, help="every K-th node is a candidate finger node"),
           trials: int = typer.Option(5, help="planning attempts per placement"),
+          points: Optional[int] = typer.Option(
+              None, help="3-D objects: candidate fingertip points on the surface, well spread (default 24)"),
+          angle: Optional[float] = typer.Option(
+              None, help="3-D objects: pair two points when their line is within this many degrees of both inward "
+              "normals (default 40)"),
           workers: int = typer.Option(1, help="local worker processes"),
           scheduler: Optional[str] = typer.Option(None, help="Dask distributed scheduler address"),
           max_iterations: Optional[int] = typer.Option(
@@ -175,7 +180,7 @@ def sweep(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scenari
         sc = sc.replace(mechanics={"model": mechanics})
     _solid_is_linear(sc)
     _rest_warning(sc)
-    summary = run_sweep(sc, out, SweepOptions(stride=stride, trials=trials), workers=workers,
+    summary = run_sweep(sc, out, SweepOptions(stride=stride, trials=trials, points=points, angle=angle), workers=workers,
                         scheduler=scheduler, progress=not quiet, exact_check=exact_check)
     typer.echo(summary)
 

@@ -94,6 +94,14 @@ class ObjectKind:
     show_options : tuple of str
         The keyword options its figure module's ``show`` takes beyond the common ones
         (3-D objects: ``patch``, the pressed-patch figure of ``fingerlift show --patch``).
+    sweep_layout : str or None
+        The module of its own candidate placements and sweep report (3-D objects:
+        :mod:`fingerlift.sweep.layout3d`, surface points and the pairs that can squeeze), imported
+        when first used; None: pairs of every ``stride``-th outline node.
+    sweep_report : str or None
+        ``"module:Class"`` of its sweep report (3-D objects: :class:`fingerlift.sweep.report3d.SweepData3D`,
+        built from a store, with ``write(out_dir, csv)`` and ``partial()``); None: the 2-D report
+        (:class:`fingerlift.sweep.report.SweepData`).
     """
 
     plan: Callable
@@ -107,6 +115,8 @@ class ObjectKind:
     exact_planning: bool = False
     linear_note: str | None = None
     show_options: tuple[str, ...] = ()
+    sweep_layout: str | None = None
+    sweep_report: str | None = None
 
     def figures_module(self):
         return importlib.import_module(self.viz)
@@ -116,6 +126,17 @@ class ObjectKind:
         if self.sweeper is None:
             return None
         module, name = self.sweeper.split(":")
+        return getattr(importlib.import_module(module), name)
+
+    def layout_module(self):
+        """The module of its own sweep placements and report (:attr:`sweep_layout`), or None."""
+        return None if self.sweep_layout is None else importlib.import_module(self.sweep_layout)
+
+    def sweep_report_class(self):
+        """The class of its sweep report (:attr:`sweep_report`), or None for the 2-D report."""
+        if self.sweep_report is None:
+            return None
+        module, name = self.sweep_report.split(":")
         return getattr(importlib.import_module(module), name)
 
     def certify_scenario(self, scenario, options: CertifyOptions | None = None, table: str | None = None):
@@ -144,7 +165,9 @@ KINDS: dict[str, ObjectKind] = {
                         "under linear mechanics (and its plan checked under exact mechanics: plan.json's nonlinear)"),
     # space: what ``fingerlift show`` draws (the object at rest); plan_solid3d builds its own Space3D
     "solid3d": ObjectKind(plan_solid3d, lambda scenario: Resting3D.of(scenario.build_object()), "fingerlift.viz.solid3d",
-                          certify=not_certifiable("a 3-D object's"), show_options=("patch",)),
+                          sweeper="fingerlift.sweep.sweeper3d:Solid3DSweeper", certify=not_certifiable("a 3-D object's"),
+                          show_options=("patch",), sweep_layout="fingerlift.sweep.layout3d",
+                          sweep_report="fingerlift.sweep.report3d:SweepData3D"),
 }
 
 

@@ -13,7 +13,7 @@ import itertools
 import numpy as np
 
 from ..scenario import Scenario
-from .rows import Exclusion
+from .rows import Exclusion, SweepOptions
 
 
 # -- placements -----------------------------------------------------------------------
@@ -48,3 +48,18 @@ def placement_scenario(scenario: Scenario, pair: tuple[int, int]) -> Scenario:
     fingers: its ``outline`` (and mesh) is the placement's."""
     pts = scenario.finger_outline
     return scenario.replace(grasp={"fingers": [pts[pair[0]].tolist(), pts[pair[1]].tolist()]})
+
+
+def sweep_layout(kind: str):
+    """The module of a kind's own sweep placements and report (``plan.KINDS[kind].sweep_layout``,
+    e.g. :mod:`fingerlift.sweep.layout3d`), or None for the outline pairs of this module."""
+    from ..plan import KINDS
+
+    return KINDS[kind].layout_module() if kind in KINDS else None
+
+
+def store_placements(store, scenario: Scenario, options: SweepOptions) -> list[tuple[int, int]]:
+    """Every placement of a store's sweep: the outline pairs (:func:`placements`), or those of the
+    kind's own layout (3-D: from the candidate points kept in the store)."""
+    layout = sweep_layout(scenario.kind)
+    return placements(scenario, options.stride) if layout is None else layout.stored_placements(store, options)

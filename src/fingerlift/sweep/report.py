@@ -110,6 +110,10 @@ class SweepData:
         #: swept placements with fewer rows than trials
         self.incomplete = [s for s in self.stats if s.trials < self.options.trials]
 
+    def write(self, out: Path, csv: bool) -> list[Path]:
+        """Write the report's files into the folder ``out`` (the module docstring's list)."""
+        return _write(self, out, csv)
+
     def partial(self) -> str | None:
         """A one-line warning when the store is partial (the sweep has not finished), else None."""
         if not self.unswept and not self.incomplete:
@@ -435,6 +439,14 @@ def compare_stores(a: str | Path, b: str | Path, out_dir: str | Path) -> list[Pa
     return _compare_files(da, db, out, (Path(a).name, Path(b).name))
 
 
+def read_store(store: str | Path):
+    """The report's view of a store: :class:`SweepData`, or the kind's own (``plan.KINDS``'
+    ``sweep_layout``: 3-D objects, :class:`fingerlift.sweep.report3d.SweepData3D`)."""
+    kind = Scenario.from_dict(read_meta(store)["scenario"]).kind
+    cls = KINDS[kind].sweep_report_class() if kind in KINDS else None
+    return (cls or SweepData)(store)
+
+
 def write_report(store: str | Path, out_dir: str | Path, csv: bool = True, warn=None,
                  compare: str | Path | None = None, force: bool = False) -> list[Path]:
     """Write the maps, statistics and summary of a sweep store into ``out_dir``.
@@ -477,14 +489,18 @@ def write_report(store: str | Path, out_dir: str | Path, csv: bool = True, warn=
 
     inputs = [store] + ([compare] if compare is not None else [])
     check_out_dir(out_dir, force=force, inputs=inputs)
-    data = SweepData(store)  # reads and validates before anything is written
+    data = read_store(store)  # reads and validates before anything is written
     other = None
     if compare is not None:
+        if not isinstance(data, SweepData):
+            from ..errors import ScenarioError
+
+            raise ScenarioError("not available for this kind of object's stores yet", key="--compare")
         other = SweepData(compare)
         compare_counts(data, other)
     run = RunFolder(out_dir, "report", force=force, inputs=inputs)
     with run:
-        files = _write(data, run.path, csv)
+        files = data.write(run.path, csv)
         if other is not None:
             files += _compare_files(data, other, run.path, (Path(store).name, Path(compare).name))
         run.commit()

@@ -21,18 +21,33 @@ class SweepOptions:
         Every ``stride``-th outline node (0, K, 2K, ...) is a candidate finger node.
     trials : int
         Planning attempts per placement.
+    points : int or None
+        3-D objects: the number of candidate fingertip points on the surface
+        (:mod:`fingerlift.sweep.layout3d`); None for 2-D objects (and, before a 3-D sweep
+        resolves it, its default).
+    angle : float or None
+        3-D objects: a pair of candidate points is a placement when the line between them makes at
+        most this angle (degrees) with the inward normal at both points; None as for ``points``.
     """
 
     stride: int = 1
     trials: int = 5
+    points: int | None = None
+    angle: float | None = None
 
     def __post_init__(self):
         for key in ("stride", "trials"):
             if not isinstance(getattr(self, key), int) or getattr(self, key) < 1:
                 raise ScenarioError("must be an integer >= 1", key=key)
+        if self.points is not None and (not isinstance(self.points, int) or self.points < 2):
+            raise ScenarioError("must be an integer >= 2", key="points")
+        if self.angle is not None and not (isinstance(self.angle, (int, float)) and 0 < self.angle <= 90):
+            raise ScenarioError("must be an angle in degrees in (0, 90]", key="angle")
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        """The options as a dictionary; the 3-D keys only when set (a 2-D store's identity is
+        the same as before they existed)."""
+        return {k: v for k, v in asdict(self).items() if v is not None or k in ("stride", "trials")}
 
 
 class TrialRow(NamedTuple):

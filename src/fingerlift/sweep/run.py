@@ -13,7 +13,7 @@ from ..errors import ScenarioError
 from ..scenario import Scenario
 from .exact_column import check_exact_column_scenario, fill_exact_column
 from .executors import dask_client, iter_results
-from .placements import placements, table_exclusion
+from .placements import placements, sweep_layout, table_exclusion
 from .rows import SweepOptions, VerdictRow
 from .stats import summarize
 from .store import check_store_location, close_store, finished_pairs, open_store, write_batch
@@ -63,7 +63,8 @@ def run_sweep(scenario: Scenario, store: str | Path, options: SweepOptions = Swe
     store : path
         SQLite file; an existing store must have been made with the same scenario and options.
     options : SweepOptions
-        Stride and trials.
+        Stride and trials (3-D objects: candidate points and angle instead of the stride,
+        :mod:`fingerlift.sweep.layout3d`).
     workers : int
         Local worker processes (not part of the store's identity).
     scheduler : str, optional
@@ -88,6 +89,15 @@ def run_sweep(scenario: Scenario, store: str | Path, options: SweepOptions = Swe
     if not isinstance(workers, int) or workers < 1:
         raise ScenarioError("must be an integer >= 1", key="workers")
     sweeper_class(scenario.kind)
+    layout = sweep_layout(scenario.kind)
+    if layout is not None:  # the kind's own candidates (3-D: surface points), its defaults in the store's identity
+        options = layout.resolve_options(options)
+        scenario = layout.prepare_scenario(scenario)
+    else:
+        for key in ("points", "angle"):
+            if getattr(options, key) is not None:
+                raise ScenarioError("only for 3-D objects (a 2-D object's candidates are every --stride-th node)",
+                                    key=f"--{key}")
     if exact_check:
         check_exact_column_scenario(scenario)
     check_store_location(store)
@@ -100,7 +110,7 @@ def run_sweep(scenario: Scenario, store: str | Path, options: SweepOptions = Swe
             client.close()
         raise
     try:
-        pairs = placements(scenario, options.stride)
+        pairs = placements(scenario, options.stride) if layout is None else layout.start_store(conn, scenario, options)
         table = [e for e in (table_exclusion(scenario, p) for p in pairs) if e is not None]
         write_batch(conn, [], table, [VerdictRow(e.finger1, e.finger2, "excluded", e.rule, e.reason) for e in table])
         done = finished_pairs(conn, options.trials)

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..scenario import Scenario
-from .placements import placements
+from .placements import store_placements
 from .rows import SweepOptions
 from .store import read_exclusions, read_meta, read_rows, read_verdicts
 
@@ -128,6 +128,8 @@ class SweepSummary:
     mechanics: str = "linear"
     exact_checked: int = 0
     exact_ok: int = 0
+    #: 3-D objects: the candidate surface points (the placements are their pairs); None in 2-D
+    points: int | None = None
 
     @property
     def enlargement(self) -> float | None:
@@ -139,7 +141,8 @@ class SweepSummary:
         excl = ", ".join(f"{n} {rule}" for rule, n in sorted(self.excluded.items())) or "none"
         factor = "n/a" if self.enlargement is None else f"x{self.enlargement:.3g}"
         saved = "n/a" if self.median_saved is None else f"{self.median_saved:.3g} J"
-        return (f"{self.name}: {self.candidates} placements (stride {self.stride}), excluded {sum(self.excluded.values())} "
+        where = f"stride {self.stride}" if self.points is None else f"pairs of {self.points} surface points"
+        return (f"{self.name}: {self.candidates} placements ({where}), excluded {sum(self.excluded.values())} "
                 f"({excl}); {self.complete}/{self.swept} swept placements complete x {self.trials} trials; "
                 f"graspable by planning {self.by_planning}, by straight squeeze {self.by_straight} ({factor}"
                 + ("; under exact mechanics: the exact straight squeeze to the exact goal" if self.mechanics == "nonlinear"
@@ -179,8 +182,8 @@ def summarize(store: str | Path) -> SweepSummary:
             checked += 1
             holds += int(v["exact_ok"])
     to_goal = sum(s.straight for s in stats)
-    return SweepSummary(scenario.name, opts.stride, opts.trials, len(placements(scenario, opts.stride)), excluded,
+    return SweepSummary(scenario.name, opts.stride, opts.trials, len(store_placements(store, scenario, opts)), excluded,
                         len(stats), sum(s.trials >= opts.trials for s in stats), sum(s.by_planning for s in stats),
                         to_goal if exact else sum(s.by_straight for s in stats), to_goal,
                         float(np.median(saved)) if saved else None, verdicts, scenario.spec.mechanics.model,
-                        checked, holds)
+                        checked, holds, opts.points)

@@ -57,7 +57,12 @@ CREATE TABLE IF NOT EXISTS excluded ({_KEY}, rule TEXT NOT NULL, reason TEXT NOT
 CREATE TABLE IF NOT EXISTS verdicts ({_KEY}, verdict TEXT NOT NULL, found_by TEXT NOT NULL, detail TEXT NOT NULL,
     exact_ok INTEGER, UNIQUE (finger1, finger2));
 CREATE TABLE IF NOT EXISTS certificates ({_KEY}, data BLOB NOT NULL, UNIQUE (finger1, finger2));
+CREATE TABLE IF NOT EXISTS candidates (finger INTEGER PRIMARY KEY, node INTEGER NOT NULL,
+    x REAL NOT NULL, y REAL NOT NULL, z REAL NOT NULL, nx REAL NOT NULL, ny REAL NOT NULL, nz REAL NOT NULL);
 """
+#: Columns of ``candidates``: a 3-D sweep's candidate fingertip points (finger index, surface node,
+#: position in m, outward unit normal); empty for 2-D objects, absent from stores made before it.
+CANDIDATE_COLUMNS = ("finger", "node", "x", "y", "z", "nx", "ny", "nz")
 
 
 @contextmanager
@@ -157,7 +162,7 @@ def check_store_location(path: str | Path) -> Path:
 #: The store's tables and the columns each has in every store format (an older store may lack later ones).
 _TABLES = {"meta": {"key", "value"}, "results": {"finger1", "finger2", "trial"},
            "excluded": {"finger1", "finger2", "rule"}, "verdicts": {"finger1", "finger2", "verdict"},
-           "certificates": {"finger1", "finger2", "data"}}
+           "certificates": {"finger1", "finger2", "data"}, "candidates": {"finger", "node", "x", "y", "z"}}
 
 
 def _foreign_tables(path: Path) -> None:
@@ -344,3 +349,37 @@ def read_verdicts(store: str | Path) -> list[dict]:
 def read_exclusions(store: str | Path) -> list[dict]:
     """Every row of ``excluded`` (finger1, finger2, rule, reason), ordered by placement."""
     return _query(store, "SELECT finger1, finger2, rule, reason FROM excluded ORDER BY finger1, finger2")
+
+
+def write_candidates(conn: sqlite3.Connection, rows: Iterable[tuple], surface: dict) -> None:
+    """Store a 3-D sweep's candidate points (tuples in :data:`CANDIDATE_COLUMNS` order) and its
+    surface (``meta`` key ``surface``: ``{"nodes": [[x, y, z], ...], "triangles": [[i, j, k], ...]}``
+    in m, for the report's drawing), or check them against those already stored.
+
+    Raises
+    ------
+    ScenarioError
+        The store holds other candidate points (meshed differently, e.g. by another gmsh).
+    """
+    rows = [tuple(r) for r in rows]
+    with _transaction(conn):
+        stored = [tuple(r) for r in conn.execute(f"SELECT {', '.join(CANDIDATE_COLUMNS)} FROM candidates ORDER BY finger")]
+        if not stored:
+            conn.executemany(f"INSERT INTO candidates VALUES ({', '.join('?' * len(CANDIDATE_COLUMNS))})", rows)
+            conn.execute("INSERT OR REPLACE INTO meta VALUES ('surface', ?)", (canonical_json(surface),))
+            return
+    same = len(stored) == len(rows) and all(a[:2] == b[:2] and all(abs(u - v) <= 1e-9 * max(1.0, abs(v))
+                                                                    for u, v in zip(a[2:], b[2:]))
+                                            for a, b in zip(stored, rows))
+    if not same:
+        raise ScenarioError("holds other candidate points than this sweep computes (the object was meshed "
+                            "differently); choose a new --out", key="--out")
+
+
+def read_candidates(store: str | Path) -> list[dict]:
+    """Every row of ``candidates`` (:data:`CANDIDATE_COLUMNS`), ordered by finger index; empty for a
+    2-D store or one made before the table."""
+    names = {r["name"] for r in _query(store, "SELECT name FROM sqlite_master WHERE type = 'table'")}
+    if "candidates" not in names:
+        return []
+    return _query(store, f"SELECT {', '.join(CANDIDATE_COLUMNS)} FROM candidates ORDER BY finger")

@@ -1,0 +1,125 @@
+"""The sweep backend of 3-D objects: plan every trial of one placement of two fingertips on the
+surface (:mod:`fingerlift.solid3d.plan`), placements from :mod:`fingerlift.sweep.layout3d`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from ..errors import ScenarioError
+from ..scenario import Scenario
+from ..solid3d.contact import ContactModel, aggregate
+from ..solid3d.model import ContactError
+from ..solid3d.plan import plan_solid3d
+from ..solid3d.space import Space3D, fingertips, nearest_surface_nodes
+from ..solid3d.tracking import rest_state
+from .layout3d import cached_surface_points, placement_scenario
+from .placements import trial_seed
+from .rows import Exclusion, TrialRow, VerdictRow
+
+
+def plan3d_min_margin(result) -> float:
+    """Least cone margin (rad) over the replayed states of a 3-D plan: sampled, not exact.
+
+    The margin of finger j is atan(kappa mu) - atan(|F_t| / F_n) of its aggregate force about its
+    patch normal (:func:`fingerlift.solid3d.contact.aggregate`; the 3-D form of eqs. 29, 30), at
+    every reported state of the replay (vertices and ``[replay] states_per_segment`` states per
+    segment). Fingers carrying no force beyond the contact model's tolerance (the start) are
+    skipped.
+    """
+    model = result.space.model
+    worst = -math.inf
+    for rep in result.states:
+        for j in range(len(model.tips)):
+            Fn, Ft = aggregate(model, rep.node.state, j)
+            if math.hypot(Fn, Ft) > model.tol_f:
+                worst = max(worst, math.atan2(Ft, Fn))
+    return float(math.atan(result.space.kappa * model.mu) - worst) if worst > -math.inf else math.nan
+
+
+class Solid3DSweeper:
+    """Plans every trial of a placement on one 3-D object (:func:`fingerlift.solid3d.plan.plan_solid3d`).
+
+    A placement (i, j) puts finger 1 on candidate point i and finger 2 on candidate point j of
+    :func:`fingerlift.sweep.layout3d.surface_points` (the same points in every worker: farthest-point
+    sampling is a prefix, so the points up to the pair's larger index are those of the store). The
+    mesh, its contact model and the resting state are built once per object (per worker); each
+    placement builds its start (fingertips touching at the surface nodes the placement scenario's
+    fingers snap to, as ``fingerlift plan`` does) and its trials share that space. A mesh graded
+    toward the contacts (``[object] grading``) depends on where the fingers are: it is made per
+    placement, from the placement scenario.
+
+    A trial whose every round took the squeeze-then-lift path drew no random number: when trial 0
+    is such a trial, the other trials repeat its row (``seconds`` 0).
+
+    A placement is excluded when no trial can differ: ``contact`` (the placement is no valid
+    scenario, e.g. the fingertips overlap, or the fingertips cannot touch the resting object there)
+    or ``no-lift-off`` (no squeeze makes the goal estimate feasible). Trial rows record
+    ``planned``, ``straight`` (the straight motion from rest to the goal is valid and lifts),
+    ``work`` (J, the replayed path's), ``segments``, ``iterations`` (RRT iterations over the rounds,
+    0 when every round took the squeeze-then-lift path) and ``min_margin`` (:func:`plan3d_min_margin`);
+    ``goal_*`` and ``straight_work`` are NULL (a 3-D goal has six coordinates: plan the placement
+    scenario for it).
+    """
+
+    def __init__(self, scenario: Scenario):
+        self.scenario = scenario
+        self.parts = None
+        if not scenario.spec.object.grading:
+            obj = scenario.build_object()
+            g = scenario.spec.grasp
+            model = ContactModel.of(obj, fingertips(scenario), g.mu)
+            self.parts = (obj, model, rest_state(model))
+
+    def space(self, sc: Scenario) -> Space3D:
+        """The placement's space, sharing the object-wide parts (:class:`~fingerlift.solid3d.space.Space3D`)."""
+        if self.parts is None:
+            return Space3D.of(sc)
+        obj, model, rest = self.parts
+        g = sc.spec.grasp
+        return Space3D.build(obj, fingertips(sc), g.mu, g.kappa, nearest_surface_nodes(obj, sc.finger_points),
+                             model=model, rest=rest)
+
+    def placement(self, pair: tuple[int, int], trials: int) -> tuple[list[TrialRow], Exclusion | None]:
+        """All trials of one placement, or the reason it cannot hold the object."""
+        cands = cached_surface_points(self.scenario, max(pair) + 1)
+        try:
+            sc = placement_scenario(self.scenario, cands, pair)
+        except ScenarioError as exc:
+            return [], Exclusion(*pair, "contact", f"not a valid placement: {exc}")
+        try:
+            space = self.space(sc)
+        except ContactError as exc:
+            return [], Exclusion(*pair, "contact", str(exc))
+        rows = []
+        for trial in range(trials):
+            t0 = time.perf_counter()
+            result = plan_solid3d(sc, trial_seed(self.scenario, pair, trial), space=space)
+            if not result.rounds:
+                return [], Exclusion(*pair, "no-lift-off", result.reason or "no feasible goal estimate")
+            rows.append(self.row(pair, trial, result, time.perf_counter() - t0))
+            if trial == 0 and all(r.get("found_by") != "rrt" for r in result.rounds):
+                return rows + [rows[0]._replace(trial=t, seconds=0.0) for t in range(1, trials)], None
+        return rows, None
+
+    @staticmethod
+    def verdict(pair: tuple[int, int], rows: list[TrialRow], excluded: Exclusion | None) -> VerdictRow:
+        """The placement's ``verdicts`` row (a 3-D object's C-space has no certificate)."""
+        if excluded is not None:
+            return VerdictRow(*pair, "excluded", excluded.rule, excluded.reason)
+        if any(r.planned for r in rows):
+            return VerdictRow(*pair, "planned", "straight" if rows[0].straight else "rrt", "planned by the sweep's trials")
+        return VerdictRow(*pair, "unknown", "certificate", "not certifiable: a 3-D object's C-space comes from a "
+                          "contact solve per state, with no closed-form bounds on a cell")
+
+    @staticmethod
+    def row(pair, trial, result, seconds) -> TrialRow:
+        """The ``results`` row of one trial's :class:`~fingerlift.solid3d.plan.Plan3D`."""
+        ok = bool(result.feasible)
+        return TrialRow.of(pair, trial, planned=ok, straight=bool(result.straight.get("feasible")), work=result.work,
+                           goal=None, straight_work=None, segments=len(result.path) - 1 if ok else None,
+                           iterations=int(sum(r["iterations"] for r in result.rounds)),
+                           min_margin=plan3d_min_margin(result) if ok else None, seconds=seconds)

@@ -1,0 +1,235 @@
+"""Sweeps of 3-D objects: the candidate points and pairs (fingerlift.sweep.layout3d), the store, resume
+and the surface-map report (fingerlift.sweep.report3d).
+
+The default tests sweep the tiny box of tests/solid3d/tiny_box.toml with its planner replaced by a
+stand-in (a real 3-D plan costs a minute of CPU): they test the sweep's machinery (rows, resume,
+report counts) and the candidates' geometry, not the mechanics. ``-m slow`` sweeps real placements.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import sqlite3
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import fingerlift as fl
+from fingerlift.errors import ScenarioError
+from fingerlift.solid3d.plan import Plan3D, ReportedState3D
+from fingerlift.solid3d.space import Node3D
+from fingerlift.sweep import sweeper3d
+from fingerlift.sweep.layout3d import (
+    CREASE_ANGLE,
+    farthest_points,
+    node_normals,
+    squeeze_pairs,
+    surface_points,
+)
+from fingerlift.sweep.report import write_report
+from fingerlift.sweep.rows import SweepOptions
+from fingerlift.sweep.run import run_sweep
+from fingerlift.sweep.store import read_candidates, read_exclusions, read_rows, read_verdicts
+
+TINY = Path(__file__).resolve().parents[1] / "solid3d" / "tiny_box.toml"
+
+
+@pytest.fixture(scope="module")
+def box():
+    return fl.load_scenario(TINY)
+
+
+# -- the candidates ----------------------------------------------------------------------------
+def covering_radius(X: np.ndarray, chosen: np.ndarray) -> float:
+    """Largest distance of a point of X to its nearest chosen point."""
+    d = np.linalg.norm(X[:, None, :] - X[chosen][None, :, :], axis=2)
+    return float(d.min(axis=1).max())
+
+
+def min_pairwise(P: np.ndarray) -> float:
+    d = np.linalg.norm(P[:, None, :] - P[None, :, :], axis=2)
+    return float(d[np.triu_indices(len(P), 1)].min())
+
+
+def test_farthest_points_are_spread_at_least_their_covering_radius():
+    """The greedy choice's invariant on random clouds: every two chosen points are at least as far
+    apart as any point is from its nearest chosen one (and every chosen point is distinct)."""
+    seed = np.random.SeedSequence()
+    rng = np.random.default_rng(seed)
+    for _ in range(20):
+        X = rng.normal(size=(int(rng.integers(5, 80)), 3)) * rng.uniform(0.01, 1.0, size=3)
+        count = int(rng.integers(2, len(X) + 1))
+        chosen = farthest_points(X, count)
+        assert len(set(chosen.tolist())) == count, seed.entropy
+        assert min_pairwise(X[chosen]) >= covering_radius(X, chosen) * (1 - 1e-12), seed.entropy
+        assert np.array_equal(farthest_points(X, count // 2 + 1), chosen[: count // 2 + 1]), seed.entropy  # a prefix
+
+
+def test_box_candidates_are_well_spread_deterministic_and_fit_a_fingertip(box):
+    R = box.spec.grasp.finger_radius
+    a = surface_points(box, 12)
+    b = surface_points(fl.load_scenario(TINY), 12)  # meshed afresh
+    assert np.array_equal(a.nodes, b.nodes) and np.allclose(a.points, b.points, rtol=0, atol=1e-12)
+    assert np.array_equal(surface_points(box, 5).nodes, a.nodes[:5])  # finger index i: the same point for any N
+    # the admissible nodes, recomputed: flat there, fingertip above the table and off the object
+    obj = box.build_object()
+    surface, normals, flat = node_normals(obj.nodes, obj.surface)
+    X = obj.nodes[surface]
+    centres = X + R * normals
+    ok = (flat >= math.cos(math.radians(CREASE_ANGLE))) & (centres[:, 1] >= 0.99 * R) & (box.distance(centres) >= 0.99 * R)
+    assert set(a.nodes.tolist()) <= set(surface[ok].tolist())
+    cover = covering_radius(X[ok], np.searchsorted(surface[ok], a.nodes))
+    assert min_pairwise(a.points) >= cover * (1 - 1e-12)
+    # a box's faces are flat: the candidates' normals are the faces' (+-x, +y, +-z), never -y (the table)
+    assert np.allclose(np.abs(a.normals).max(axis=1), 1.0, atol=1e-9)
+    assert np.all(a.normals[:, 1] > -0.5)
+    # 12 points on the box's usable area (top, and the sides above R): no two closer than
+    # sqrt(area / 12) / 2 (a spread set's spacing is of the order of sqrt(area / N))
+    ex = box.extents
+    area = ex[0] * ex[2] + 2 * (ex[0] + ex[2]) * (ex[1] - R)
+    assert min_pairwise(a.points) >= 0.5 * math.sqrt(area / 12)
+
+
+def test_box_pairs_lie_on_opposite_faces(box):
+    """On a box, a line within 40 degrees of both inward normals joins opposite faces (two faces at right
+    angles need 45 degrees at least); recounted by brute force with the angles themselves."""
+    c = surface_points(box, 16)
+    pairs = squeeze_pairs(c, 40.0)
+    assert pairs
+    for i, j in pairs:
+        assert c.normals[i] @ c.normals[j] == pytest.approx(-1.0, abs=1e-9)
+    expected = []
+    for i in range(16):
+        for j in range(i + 1, 16):
+            d = c.points[j] - c.points[i]
+            u = d / np.linalg.norm(d)
+            if max(math.degrees(math.acos(np.clip(u @ -c.normals[i], -1, 1))),
+                   math.degrees(math.acos(np.clip(-u @ -c.normals[j], -1, 1)))) <= 40.0:
+                expected.append((i, j))
+    assert pairs == expected
+
+
+# -- the sweep's machinery, with a stand-in planner --------------------------------------------
+class StandIn:
+    """In place of plan_solid3d: lifts when finger1 + finger2 is even (by the placement's start
+    nodes), counts its calls; trial 0 takes the squeeze-then-lift path on odd finger1, so the
+    other trials repeat it."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def __call__(self, sc, seed, space=None, **_):
+        self.calls += 1
+        i, j = seed.entropy[1], seed.entropy[2]
+        lifts = (i + j) % 2 == 0
+        found = "squeeze-lift" if i % 2 else "rrt"
+        states = [ReportedState3D(np.zeros(3), Node3D(space.start, 1e-3 if lifts else 0.0), True)]
+        return Plan3D(sc, seed, space, lifts, None if lifts else "stand-in: no lift",
+                      path=np.zeros((2, 3)), states=states, rounds=[{"found_by": found, "iterations": 3}],
+                      straight={"feasible": False})
+
+
+@pytest.fixture
+def stand_in(monkeypatch):
+    fake = StandIn()
+    monkeypatch.setattr(sweeper3d, "plan_solid3d", fake)
+    return fake
+
+
+OPTIONS = SweepOptions(trials=2, points=8)
+
+
+def test_sweep_writes_rows_resumes_and_reports_the_store(box, stand_in, tmp_path):
+    store = tmp_path / "box.sqlite"
+    line = run_sweep(box, store, OPTIONS)
+    pairs = squeeze_pairs(surface_points(box, 8), 40.0)
+    assert len(pairs) >= 4 and f"{len(pairs)} placements (pairs of 8 surface points)" in line
+    rows, excl = read_rows(store), read_exclusions(store)
+    swept = {(r["finger1"], r["finger2"]) for r in rows}
+    assert swept | {(e["finger1"], e["finger2"]) for e in excl} == set(pairs)
+    assert len(rows) == OPTIONS.trials * len(swept)
+    for r in rows:
+        assert r["planned"] == ((r["finger1"] + r["finger2"]) % 2 == 0)
+        assert r["goal_1x"] is None and r["straight_work"] is None
+    # trial 1 repeats trial 0 where trial 0 drew nothing (odd finger 1): one call there, two elsewhere
+    assert stand_in.calls == sum(1 if i % 2 else 2 for i, _ in swept)
+    assert len(read_verdicts(store)) == len(pairs)
+    assert len(read_candidates(store)) == 8
+    # resume: nothing left to plan
+    calls = stand_in.calls
+    again = run_sweep(box, store, OPTIONS)
+    assert stand_in.calls == calls and "; 0 placements planned now" in again
+    assert read_rows(store) == rows
+
+    out = tmp_path / "report"
+    files = write_report(store, out)
+    names = {f.name for f in files}
+    assert {"surface_map.png", "summary.md", "rows.csv", "excluded.csv", "points.csv"} <= names
+    png = out / "surface_map.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+    # the report's counts are the store's
+    conn = sqlite3.connect(store)
+    try:
+        lifting = conn.execute("SELECT COUNT(*) FROM (SELECT 1 FROM results GROUP BY finger1, finger2 "
+                               "HAVING MAX(planned) = 1)").fetchone()[0]
+        n_rows = conn.execute("SELECT COUNT(*) FROM results").fetchone()[0]
+    finally:
+        conn.close()
+    summary = (out / "summary.md").read_text()
+    assert f"| placements (pairs within 40° of both inward normals) | {len(pairs)} |" in summary
+    assert f"| graspable by planning (any of 2 trials) | {lifting} |" in summary
+    with open(out / "rows.csv") as fh:
+        assert sum(1 for _ in fh) == n_rows + 1
+    with open(out / "points.csv") as fh:
+        points = list(csv.DictReader(fh))
+    for k, p in enumerate(points):
+        mine = [q for q in swept if k in q]
+        assert int(p["lifting"]) == sum((a + b) % 2 == 0 for a, b in mine)
+        assert int(p["placements"]) == sum(k in q for q in pairs)
+        if mine:
+            assert float(p["share"]) == pytest.approx(int(p["lifting"]) / len(mine), abs=1e-4)
+
+
+def test_a_store_of_other_points_is_refused(box, stand_in, tmp_path):
+    store = tmp_path / "box.sqlite"
+    run_sweep(box, store, OPTIONS)
+    with pytest.raises(ScenarioError, match="different options"):
+        run_sweep(box, store, SweepOptions(trials=2, points=9))
+
+
+def test_3d_keys_are_refused_for_2d_objects_and_stride_for_3d(box, ellipse, tmp_path):
+    with pytest.raises(ScenarioError) as exc:
+        run_sweep(ellipse, tmp_path / "e.sqlite", SweepOptions(stride=12, trials=1, points=8))
+    assert exc.value.key == "--points"
+    with pytest.raises(ScenarioError) as exc:
+        run_sweep(box, tmp_path / "b.sqlite", SweepOptions(stride=2, trials=1))
+    assert exc.value.key == "--stride"
+    assert not (tmp_path / "e.sqlite").exists() and not (tmp_path / "b.sqlite").exists()
+
+
+# -- real plans -----------------------------------------------------------------------------------
+@pytest.mark.slow
+def test_a_real_sweep_plans_each_placement_as_fingerlift_plan_does(box, tmp_path):
+    """Two placements of the tiny box (4 points), one trial: every row agrees with planning the
+    placement's scenario on its own (fingerlift.plan, same seed), and a planned row's margin is
+    inside the narrowed cone."""
+    from fingerlift.sweep.layout3d import placement_scenario
+    from fingerlift.sweep.placements import trial_seed
+
+    store = tmp_path / "real.sqlite"
+    run_sweep(box, store, SweepOptions(trials=1, points=4))
+    cands = surface_points(box, 4)
+    rows = read_rows(store)
+    assert rows or read_exclusions(store)
+    for r in rows:
+        pair = (r["finger1"], r["finger2"])
+        alone = fl.plan(placement_scenario(box, cands, pair), seed=trial_seed(box, pair, 0))
+        assert bool(r["planned"]) == bool(alone.feasible)
+        if r["planned"]:
+            assert r["work"] == pytest.approx(alone.work, rel=1e-9)
+            assert 0 <= r["min_margin"] <= math.atan(box.spec.grasp.kappa * box.spec.grasp.mu)
+    out = tmp_path / "report"
+    write_report(store, out)
+    assert (out / "surface_map.png").stat().st_size > 0
