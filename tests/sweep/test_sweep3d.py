@@ -192,6 +192,18 @@ def test_sweep_writes_rows_resumes_and_reports_the_store(box, stand_in, tmp_path
             assert float(p["share"]) == pytest.approx(int(p["lifting"]) / len(mine), abs=1e-4)
 
 
+def test_a_dask_sweep_writes_the_same_rows(box, stand_in, tmp_path):
+    """Through the Dask executor (an in-process cluster, so that its workers plan with the stand-in)."""
+    distributed = pytest.importorskip("distributed")
+    local = tmp_path / "local.sqlite"
+    run_sweep(box, local, OPTIONS)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        store = tmp_path / "dask.sqlite"
+        run_sweep(box, store, OPTIONS, scheduler=cluster.scheduler_address)
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "seconds"} for r in rows]  # noqa: E731
+    assert strip(read_rows(store)) == strip(read_rows(local)) and read_candidates(store) == read_candidates(local)
+
+
 def test_a_store_of_other_points_is_refused(box, stand_in, tmp_path):
     store = tmp_path / "box.sqlite"
     run_sweep(box, store, OPTIONS)
@@ -219,7 +231,7 @@ def test_a_real_sweep_plans_each_placement_as_fingerlift_plan_does(box, tmp_path
     from fingerlift.sweep.placements import trial_seed
 
     store = tmp_path / "real.sqlite"
-    run_sweep(box, store, SweepOptions(trials=1, points=4))
+    run_sweep(box, store, SweepOptions(trials=1, points=4), workers=2)  # worker processes: the real planner
     cands = surface_points(box, 4)
     rows = read_rows(store)
     assert rows or read_exclusions(store)

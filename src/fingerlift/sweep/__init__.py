@@ -4,7 +4,9 @@ Modules: :mod:`~fingerlift.sweep.placements` (pairs, the table rule, seeds),
 :mod:`~fingerlift.sweep.sweepers` (plan a placement's trials, exclusions), :mod:`~fingerlift.sweep.executors`
 (local processes or Dask), :mod:`~fingerlift.sweep.store` (the SQLite store),
 :mod:`~fingerlift.sweep.stats` (per placement and per map), :mod:`~fingerlift.sweep.run` (the sweep itself)
-and :mod:`~fingerlift.sweep.report` (maps and summaries).
+and :mod:`~fingerlift.sweep.report` (maps and summaries); for 3-D objects
+:mod:`~fingerlift.sweep.layout3d` (candidate surface points and pairs), :mod:`~fingerlift.sweep.sweeper3d`
+and :mod:`~fingerlift.sweep.report3d` (the map on the surface), plugged in through ``plan.KINDS``.
 
 The paper observes that "the planning success rate largely depends on the finger placement"
 and tries every placement 5 times. A sweep does that for every unordered pair of candidate
