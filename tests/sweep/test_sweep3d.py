@@ -221,6 +221,31 @@ def test_3d_keys_are_refused_for_2d_objects_and_stride_for_3d(box, ellipse, tmp_
     assert not (tmp_path / "e.sqlite").exists() and not (tmp_path / "b.sqlite").exists()
 
 
+def test_the_cli_refuses_points_for_a_2d_object(tmp_path):
+    from fingerlift.cli import main
+
+    ellipse = Path(__file__).resolve().parents[2] / "examples" / "ellipse_hollow.toml"
+    assert main(["sweep", str(ellipse), "--out", str(tmp_path / "e.sqlite"), "--points", "8", "-q"]) == 2
+    assert not (tmp_path / "e.sqlite").exists()
+
+
+def test_a_2d_store_made_before_the_candidates_table_still_opens(ellipse, tmp_path):
+    """A store without ``candidates`` (as every store made before it) opens, gets the table empty, and
+    its identity (options without the 3-D keys) is unchanged."""
+    from fingerlift.sweep.store import close_store, open_store, read_meta
+
+    path = tmp_path / "old.sqlite"
+    options = SweepOptions(stride=12, trials=1)
+    close_store(open_store(path, ellipse, options))
+    conn = sqlite3.connect(path)
+    conn.execute("DROP TABLE candidates")
+    conn.commit()
+    conn.close()
+    assert read_candidates(path) == []
+    close_store(open_store(path, ellipse, options))
+    assert read_candidates(path) == [] and read_meta(path)["options"] == {"stride": 12, "trials": 1}
+
+
 # -- real plans -----------------------------------------------------------------------------------
 @pytest.mark.slow
 def test_a_real_sweep_plans_each_placement_as_fingerlift_plan_does(box, tmp_path):
