@@ -270,3 +270,29 @@ def test_a_real_sweep_plans_each_placement_as_fingerlift_plan_does(box, tmp_path
     out = tmp_path / "report"
     write_report(store, out)
     assert (out / "surface_map.png").stat().st_size > 0
+
+
+@pytest.mark.slow
+def test_a_placement_row_matches_its_plan_and_margin(box):
+    """The sweeper's row of placement (7, 9) of 12 points (opposite x faces; it planned in the sweep
+    of docs/plan3d.md) against planning its scenario on its own: same outcome and work, and a planned
+    row's margin inside the narrowed cone, recomputed from the plan's replayed states."""
+    from fingerlift.solid3d.contact import aggregate
+    from fingerlift.sweep.layout3d import placement_scenario
+    from fingerlift.sweep.placements import trial_seed
+    from fingerlift.sweep.sweeper3d import Solid3DSweeper
+
+    pair = (7, 9)
+    rows, excluded = Solid3DSweeper(box).placement(pair, 1)
+    assert excluded is None and len(rows) == 1
+    alone = fl.plan(placement_scenario(box, surface_points(box, 12), pair), seed=trial_seed(box, pair, 0))
+    row = rows[0]
+    assert bool(row.planned) == bool(alone.feasible)
+    if alone.feasible:
+        assert row.work == pytest.approx(alone.work, rel=1e-9) and row.work > 0
+        g = box.spec.grasp
+        angles = [math.atan2(ft, fn) for rep in alone.states for fn, ft in
+                  (aggregate(alone.space.model, rep.node.state, j) for j in range(2))
+                  if math.hypot(fn, ft) > alone.space.model.tol_f]
+        assert row.min_margin == pytest.approx(math.atan(g.kappa * g.mu) - max(angles), abs=1e-9)
+        assert 0 <= row.min_margin <= math.atan(g.kappa * g.mu)
