@@ -19,7 +19,8 @@
   graspable in both of two stores of the same object and stride (e.g. swept under the linear
   and under the exact mechanics), in one only, or in neither.
 
-Lengths are drawn in millimetres and work in millijoules; the store itself is SI.
+Lengths are drawn in millimetres and work in millijoules; the store itself is SI. A 3-D object's
+store gets its own report instead, the map drawn on the object's surface (:mod:`fingerlift.sweep.report3d`).
 """
 
 from __future__ import annotations
@@ -441,7 +442,7 @@ def compare_stores(a: str | Path, b: str | Path, out_dir: str | Path) -> list[Pa
 
 def read_store(store: str | Path):
     """The report's view of a store: :class:`SweepData`, or the kind's own (``plan.KINDS``'
-    ``sweep_layout``: 3-D objects, :class:`fingerlift.sweep.report3d.SweepData3D`)."""
+    ``sweep_report``: 3-D objects, :class:`fingerlift.sweep.report3d.SweepData3D`)."""
     kind = Scenario.from_dict(read_meta(store)["scenario"]).kind
     cls = KINDS[kind].sweep_report_class() if kind in KINDS else None
     return (cls or SweepData)(store)
