@@ -198,7 +198,7 @@ def test_a_mesh_of_1e8_triangles_is_refused_from_its_header_within_seconds(tmp_p
     assert code == 2 and "file_bytes" in err
 
 
-def test_show_draws_the_rest_and_sweep_says_it_is_not_available(tmp_path, capsys):
+def test_show_draws_the_rest_and_sweep_refuses_a_stride(tmp_path, capsys):
     path = tmp_path / "box.toml"
     import json
 
@@ -215,9 +215,9 @@ def test_show_draws_the_rest_and_sweep_says_it_is_not_available(tmp_path, capsys
     assert summary["kind"] == "solid3d" and np.isclose(sum(summary["table_forces"]), summary["weight"])
     patch = summary["pressed_patch"]
     assert patch["points"] == patch["sticking"] + patch["slipping"] > 0 and patch["normal_force"] > 0
-    # plans of 3-D objects: tests/solid3d/test_plan3d.py
-    code, err = run(["sweep", str(path), "--out", str(tmp_path / "sweep.sqlite")], capsys)
-    assert code == 2 and "object.kind" in err and not (tmp_path / "sweep.sqlite").exists()
+    # plans of 3-D objects: tests/solid3d/test_plan3d.py; their sweeps: tests/sweep/test_sweep3d.py
+    code, err = run(["sweep", str(path), "--out", str(tmp_path / "sweep.sqlite"), "--stride", "2"], capsys)
+    assert code == 2 and "--stride" in err and "--points" in err and not (tmp_path / "sweep.sqlite").exists()
 
 
 def test_the_doc_lists_every_3d_key():
