@@ -192,6 +192,26 @@ def test_sweep_writes_rows_resumes_and_reports_the_store(box, stand_in, tmp_path
             assert float(p["share"]) == pytest.approx(int(p["lifting"]) / len(mine), abs=1e-4)
 
 
+def test_a_partial_store_is_reported_as_partial(box, stand_in, tmp_path):
+    """A placement without rows (as a killed sweep leaves it) is counted as not swept, with a warning,
+    and resuming plans just that one."""
+    store = tmp_path / "box.sqlite"
+    run_sweep(box, store, OPTIONS)
+    conn = sqlite3.connect(store)
+    i, j = conn.execute("SELECT finger1, finger2 FROM results LIMIT 1").fetchone()
+    conn.execute("DELETE FROM results WHERE finger1 = ? AND finger2 = ?", (i, j))
+    conn.execute("DELETE FROM verdicts WHERE finger1 = ? AND finger2 = ?", (i, j))
+    conn.commit()
+    conn.close()
+    warnings = []
+    write_report(store, tmp_path / "report", csv=False, warn=warnings.append)
+    assert len(warnings) == 1 and "1 of" in warnings[0]
+    assert "| not swept yet | 1 |" in (tmp_path / "report" / "summary.md").read_text()
+    calls = stand_in.calls
+    assert "; 1 placements planned now" in run_sweep(box, store, OPTIONS)
+    assert stand_in.calls - calls == (1 if i % 2 else 2)
+
+
 def test_a_dask_sweep_writes_the_same_rows(box, stand_in, tmp_path):
     """Through the Dask executor (an in-process cluster, so that its workers plan with the stand-in)."""
     distributed = pytest.importorskip("distributed")
