@@ -14,6 +14,7 @@ import numpy as np
 
 from ..planning.trials import placement_scenario, table_exclusion, trial_seed  # noqa: F401  (the rules every kind shares)
 from ..scenario import Scenario
+from .rows import SweepOptions
 
 
 # -- placements -----------------------------------------------------------------------
@@ -26,3 +27,18 @@ def candidate_nodes(scenario: Scenario, stride: int) -> np.ndarray:
 def placements(scenario: Scenario, stride: int) -> list[tuple[int, int]]:
     """All unordered pairs (i, j), i < j, of candidate finger nodes, before any exclusion."""
     return [(int(i), int(j)) for i, j in itertools.combinations(candidate_nodes(scenario, stride), 2)]
+
+
+def sweep_layout(kind: str):
+    """The module of a kind's own sweep placements and report (``plan.KINDS[kind].sweep_layout``,
+    e.g. :mod:`fingerlift.sweep.layout3d`), or None for the outline pairs of this module."""
+    from ..plan import KINDS
+
+    return KINDS[kind].layout_module() if kind in KINDS else None
+
+
+def store_placements(store, scenario: Scenario, options: SweepOptions) -> list[tuple[int, int]]:
+    """Every placement of a store's sweep: the outline pairs (:func:`placements`), or those of the
+    kind's own layout (3-D: from the candidate points kept in the store)."""
+    layout = sweep_layout(scenario.kind)
+    return placements(scenario, options.stride) if layout is None else layout.stored_placements(store, options)

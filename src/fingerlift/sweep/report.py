@@ -19,7 +19,8 @@
   graspable in both of two stores of the same object and stride (e.g. swept under the linear
   and under the exact mechanics), in one only, or in neither.
 
-Lengths are drawn in millimetres and work in millijoules; the store itself is SI.
+Lengths are drawn in millimetres and work in millijoules; the store itself is SI. A 3-D object's
+store gets its own report instead, the map drawn on the object's surface (:mod:`fingerlift.sweep.report3d`).
 """
 
 from __future__ import annotations
@@ -109,6 +110,10 @@ class SweepData:
         self.unswept = [p for p in placements(self.scenario, self.options.stride) if p not in seen]
         #: swept placements with fewer rows than trials
         self.incomplete = [s for s in self.stats if s.trials < self.options.trials]
+
+    def write(self, out: Path, csv: bool) -> list[Path]:
+        """Write the report's files into the folder ``out`` (the module docstring's list)."""
+        return _write(self, out, csv)
 
     def partial(self) -> str | None:
         """A one-line warning when the store is partial (the sweep has not finished), else None."""
@@ -435,6 +440,14 @@ def compare_stores(a: str | Path, b: str | Path, out_dir: str | Path) -> list[Pa
     return _compare_files(da, db, out, (Path(a).name, Path(b).name))
 
 
+def read_store(store: str | Path):
+    """The report's view of a store: :class:`SweepData`, or the kind's own (``plan.KINDS``'
+    ``sweep_report``: 3-D objects, :class:`fingerlift.sweep.report3d.SweepData3D`)."""
+    kind = Scenario.from_dict(read_meta(store)["scenario"]).kind
+    cls = KINDS[kind].sweep_report_class() if kind in KINDS else None
+    return (cls or SweepData)(store)
+
+
 def write_report(store: str | Path, out_dir: str | Path, csv: bool = True, warn=None,
                  compare: str | Path | None = None, force: bool = False) -> list[Path]:
     """Write the maps, statistics and summary of a sweep store into ``out_dir``.
@@ -477,14 +490,18 @@ def write_report(store: str | Path, out_dir: str | Path, csv: bool = True, warn=
 
     inputs = [store] + ([compare] if compare is not None else [])
     check_out_dir(out_dir, force=force, inputs=inputs)
-    data = SweepData(store)  # reads and validates before anything is written
+    data = read_store(store)  # reads and validates before anything is written
     other = None
     if compare is not None:
+        if not isinstance(data, SweepData):
+            from ..errors import ScenarioError
+
+            raise ScenarioError("not available for this kind of object's stores yet", key="--compare")
         other = SweepData(compare)
         compare_counts(data, other)
     run = RunFolder(out_dir, "report", force=force, inputs=inputs)
     with run:
-        files = _write(data, run.path, csv)
+        files = data.write(run.path, csv)
         if other is not None:
             files += _compare_files(data, other, run.path, (Path(store).name, Path(compare).name))
         run.commit()
