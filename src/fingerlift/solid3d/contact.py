@@ -72,6 +72,13 @@ VALID_MOTION = 4.0
 #: An edge point nearer an end than this fraction of the edge, or a foot on a triangle with a
 #: barycentric weight below it, is no contact of its own (:func:`finger_candidates`).
 FEATURE_EPS = 0.05
+#: Relaxation of the contact points' motion toward their closest points between geometry iterations
+#: (the start factor and its lower bound; Aitken's rule adapts it).
+RELAX = 0.5
+RELAX_MIN = 0.05
+#: Proximal regularization of the contact problem, relative to a finger contact's compliance
+#: (:func:`_ac_solve`).
+PROX = 1e-6
 
 
 @dataclass(frozen=True, eq=False)
@@ -360,8 +367,7 @@ def feature_point(model: ContactModel, j: int, key: tuple, c: np.ndarray, P: np.
     x = c - (float((c - A) @ nrm) / nn) * nrm
     b1 = float(np.cross(x - A, C - A) @ nrm) / nn
     b2 = float(np.cross(B - A, x - A) @ nrm) / nn
-    b = np.maximum([1.0 - b1 - b2, b1, b2], eps)
-    return tri.astype(np.int64), b / b.sum()
+    return tri.astype(np.int64), _inside([1.0 - b1 - b2, b1, b2])
 
 
 def penetration(model: ContactModel, u: np.ndarray, centres: np.ndarray) -> float:
@@ -400,9 +406,12 @@ def _frame(n: np.ndarray) -> np.ndarray:
 
 
 def _linearize(model: ContactModel, u: np.ndarray, centres: np.ndarray, prev: State3D, reach: float,
-               keep: tuple = ()) -> _Lin:
+               keep: tuple = (), anchor: dict | None = None) -> _Lin:
     """The contact set at the geometry u: the table candidates, every finger feature within reach
-    and the finger features of ``keep`` (keys (j, kind, ...)) that are not among them."""
+    and the finger features of ``keep`` (keys (j, kind, ...)) that are not among them. A feature
+    in ``anchor`` (key -> weights (3,)) has its contact point at those weights, the others at
+    their points closest to the fingertip's core."""
+    anchor = anchor or {}
     comp = model.comp
     X = comp.nodes
     P = X + u
@@ -424,6 +433,12 @@ def _linearize(model: ContactModel, u: np.ndarray, centres: np.ndarray, prev: St
             nd = np.vstack([nd, [p[0] for p in pts]]).astype(np.int64)
             w = np.vstack([w, [p[1] for p in pts]])
             ky = list(ky) + extra
+        if anchor:
+            w = np.array(w, float)
+            for m, k in enumerate(ky):
+                held = anchor.get((j, *k))
+                if held is not None:
+                    w[m] = held
         x = material_points(P, nd, w)
         q = tip.offset(x, centres[j])
         n = q / np.linalg.norm(q, axis=1, keepdims=True)
@@ -517,6 +532,16 @@ def _ac_solve(model: ContactModel, lin: _Lin, M, Q, q0, r0: np.ndarray, rho_fact
     x[:nu] = (r0.ravel() / W)[idx]
     if a0 is not None:
         x[nu:] = np.asarray(a0, float) / d
+
+    # proximal regularization: each local displacement gets PROX (r - r_centre), r_centre the start
+    # forces. Several features of one triangle (its vertices, edge points and foot) sticking at once
+    # fix more local displacements than its nodes have dofs, so M is singular and the forces are not
+    # unique; the term makes the Newton matrix regular and picks the forces nearest the start ones.
+    # It vanishes as the geometry iterations of solve_step converge (each starts from the last forces)
+    Msub = Msub.copy()
+    Msub[idx, np.arange(nu)] += PROX
+    q0s = q0s.copy()
+    q0s[idx] -= PROX * x[:nu]
 
     def residual(x, jac=False):
         r = np.zeros(3 * k)
@@ -620,6 +645,66 @@ def _ac_solve(model: ContactModel, lin: _Lin, M, Q, q0, r0: np.ndarray, rho_fact
     return r.reshape(k, 3) * W, x[nu:] * d
 
 
+def _clamped(key: tuple, w: np.ndarray) -> np.ndarray:
+    """Weights w (3,) of feature ``key`` held ``FEATURE_EPS`` inside the feature."""
+    eps = FEATURE_EPS
+    if key[1] == "e":
+        t = float(np.clip(w[1], eps, 1 - eps))
+        return np.array([1 - t, t, 0.0])
+    if key[1] == "f":
+        return _inside(w)
+    return np.array([1.0, 0.0, 0.0])
+
+
+def _inside(b: np.ndarray) -> np.ndarray:
+    """Barycentric weights b (3,) moved to the nearest ones with every weight >= FEATURE_EPS (the
+    others shifted equally; b itself where it is inside: the map is a projection)."""
+    eps = FEATURE_EPS
+    b = np.asarray(b, float) / float(np.sum(b))
+    low = np.zeros(3, bool)
+    for _ in range(3):
+        low |= b < eps
+        if not low.any() or low.all():
+            break
+        b = np.where(low, eps, b + (float(np.sum(np.where(low, b - eps, 0.0))) / float(np.sum(~low))))
+    return b
+
+
+def _relax_points(model: ContactModel, lin: _Lin, force: np.ndarray, u: np.ndarray, centres: np.ndarray,
+                  kept: set, anchor: dict, omega: float, res_prev: dict):
+    """Move the contact points of the kept features toward their points closest to the fingertips
+    on the new geometry u, by a relaxed step (updates ``anchor`` in place).
+
+    Returns the largest excess (m) of a pushing point's distance from its closest point over the
+    tolerance sqrt(2 R tol_x) (<= 0: settled), the next relaxation factor and the residuals.
+    """
+    P = model.comp.nodes + u
+    res, dist = {}, 0.0
+    for k, key in enumerate(lin.keys):
+        if key[0] == "t" or key[1] == "v" or key not in kept:
+            continue
+        j = key[0]
+        _, exact = feature_point(model, j, key[1:], centres[j], P)
+        r = exact - lin.weights[k]
+        res[key] = r
+        if np.linalg.norm(force[k]) > model.tol_f:
+            # a contact point delta from the closest point lets that one enter by delta^2 / 2R
+            delta = float(np.linalg.norm(material_points(P, lin.nodes[[k]], r[None])[0]))  # sum(r) = 0
+            dist = max(dist, delta - np.sqrt(2 * model.tips[j].radius * model.tol_x))
+    common = [key for key in res if key in res_prev]
+    if common:
+        r1 = np.concatenate([res[k] for k in common])
+        r0 = np.concatenate([res_prev[k] for k in common])
+        d = r1 - r0
+        dd = float(d @ d)
+        if dd > 0:
+            omega = float(np.clip(-omega * float(r0 @ d) / dd, RELAX_MIN, 1.0))
+    for k, key in enumerate(lin.keys):
+        if key in res:
+            anchor[key] = _clamped(key, lin.weights[k] + omega * res[key])
+    return dist if res else 0.0, omega, res
+
+
 def solve_step(model: ContactModel, prev: State3D, centres: np.ndarray) -> State3D:
     """The state reached from ``prev`` when the fingertips move to ``centres`` (nf, 3) (m).
 
@@ -636,6 +721,10 @@ def solve_step(model: ContactModel, prev: State3D, centres: np.ndarray) -> State
     sd = comp.surface_dofs(comp.surf_nodes)
     last_keys = None
     kept: set = set()
+    # the contact points of the pushing features: material points that follow the points closest
+    # to the fingertips by relaxed steps (start: where they were in the previous state)
+    anchor = {key: np.asarray(w, float) for key, w, j in zip(prev.keys, prev.weights, prev.finger) if j >= 0}
+    omega, res_prev = RELAX, {}
     a_now = np.asarray(prev.a, float)  # the rigid amplitudes: a mode nothing restrains is held here
     # the linearized contact set describes the surface only near the current geometry: a solution
     # may move the surface by at most this much (the step's motion plus the candidates' reach)
@@ -643,7 +732,7 @@ def solve_step(model: ContactModel, prev: State3D, centres: np.ndarray) -> State
     for it in range(GEOMETRY_ITERATIONS):
         # a feature once pushing in this step stays a contact candidate: the nearest feature may
         # switch back and forth (a vertex and the edges next to it) as the geometry is re-linearized
-        lin = _linearize(model, u, centres, prev, reach if it == 0 else 0.0, tuple(kept))
+        lin = _linearize(model, u, centres, prev, reach if it == 0 else 0.0, tuple(kept), anchor)
         dofs, J, Wcols, M, Q, q0 = _assemble(model, lin)
         r0 = np.array([lin.frames[k] @ warm[key] if key in warm else np.zeros(3) for k, key in enumerate(lin.keys)])
         r0 = r0.reshape(-1, 3) if len(r0) else np.zeros((0, 3))
@@ -673,10 +762,11 @@ def solve_step(model: ContactModel, prev: State3D, centres: np.ndarray) -> State
         active = tuple(key for key, f in zip(lin.keys, force) if np.linalg.norm(f) > model.tol_f)
         new_keys = any(key[0] != "t" and key not in kept for key in active)
         kept.update(key for key in active if key[0] != "t")
+        off, omega, res_prev = _relax_points(model, lin, force, u, centres, kept, anchor, omega, res_prev)
         # settled: the geometry no longer moves, nothing penetrates, and no feature pushes that was
         # not a candidate before (the force may still be shared differently among nearly coincident
         # features, e.g. a vertex and the edge points next to it: the same state to the tolerances)
-        if moved <= SETTLE * model.size and pen <= model.tol_x and (active == last_keys or not new_keys):
+        if moved <= SETTLE * model.size and pen <= model.tol_x and off <= 0.0 and (active == last_keys or not new_keys):
             break
         last_keys = active
     else:
