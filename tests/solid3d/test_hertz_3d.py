@@ -28,8 +28,9 @@ def _lines(half: float, n: int, power: float) -> np.ndarray:
     return half * np.sign(s) * np.abs(s) ** power
 
 
-def hertz_fit(n: int, power: float, depth: int):
-    """Press the sphere into the top of a graded block; returns (a, p0) measured and Hertz's."""
+def hertz_fit(n: int, power: float, depth: int, steps: int = STEPS):
+    """Press the sphere into the top of a graded block (2 n cells across, ``depth`` cells deep, in
+    ``steps`` equal steps); returns (a, p0) measured and Hertz's (m, Pa)."""
     half = 0.02
     y = 0.02 - 0.02 * (np.linspace(1.0, 0.0, depth + 1) ** power)
     obj = Block(_lines(half, n, power), np.unique(y), _lines(half, n, power), young=E, poisson=NU, density=1.0)
@@ -39,8 +40,8 @@ def hertz_fit(n: int, power: float, depth: int):
     start = touching_start(model, rest, [top])
     d = 0.4e-3  # indentation (m): a = sqrt(R d) = 2 mm
     state = start
-    for k in range(1, STEPS + 1):
-        state = solve_step(model, state, start.centres - [[0.0, d * k / STEPS, 0.0]])
+    for k in range(1, steps + 1):
+        state = solve_step(model, state, start.centres - [[0.0, d * k / steps, 0.0]])
     checker.check_state(state.to_json(), obj, MU, [R])
     F = -state.finger_force(0)[1]
     # pressure at the top nodes: nodal force over the tributary (one third of each triangle) area
@@ -67,16 +68,23 @@ def hertz_fit(n: int, power: float, depth: int):
     return best[1], best[2], a_h, 3 * F / (2 * np.pi * a_h**2)
 
 
-NOT_CONVERGING = ("on the graded block the semi-smooth Newton iteration of a step does not converge yet "
-                  "(many contact points of the fine patch start at once)")
+def test_hertz_radius():
+    """The contact radius on a small graded block, four steps of the press (default run)."""
+    a, _, a_h, _ = hertz_fit(6, 2.0, 6, steps=4)
+    assert abs(a / a_h - 1) <= 0.05
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason=NOT_CONVERGING, strict=False)
 def test_hertz_coarse():
     a, p0, a_h, p0_h = hertz_fit(6, 2.0, 6)
-    assert abs(a / a_h - 1) <= 0.15
+    assert abs(a / a_h - 1) <= 0.05
+    # three grid lines across the patch: the nodal pressures resolve the peak only to 15 %
     assert abs(p0 / p0_h - 1) <= 0.15
+
+
+NOT_CONVERGING = ("on the 6,875-node graded block the first press converges (23 geometry iterations, about "
+                  "4 minutes), but in the second the contact Newton iteration of the first geometry iteration "
+                  "fails from all five starts (docs/contact3d.md, 'Not done yet')")
 
 
 @pytest.mark.slow

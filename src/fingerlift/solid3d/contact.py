@@ -672,8 +672,9 @@ def _inside(b: np.ndarray) -> np.ndarray:
 
 def _relax_points(model: ContactModel, lin: _Lin, force: np.ndarray, u: np.ndarray, centres: np.ndarray,
                   kept: set, anchor: dict, omega: float, res_prev: dict):
-    """Move the contact points of the kept features toward their points closest to the fingertips
-    on the new geometry u, by a relaxed step (updates ``anchor`` in place).
+    """Move the contact points of the kept and anchored features toward their points closest to
+    the fingertips on the new geometry u (updates ``anchor`` in place): a pushing one by a relaxed
+    step, a free one onto it.
 
     Returns the largest excess (m) of a pushing point's distance from its closest point over the
     tolerance sqrt(2 R tol_x) (<= 0: settled), the next relaxation factor and the residuals.
@@ -681,16 +682,18 @@ def _relax_points(model: ContactModel, lin: _Lin, force: np.ndarray, u: np.ndarr
     P = model.comp.nodes + u
     res, dist = {}, 0.0
     for k, key in enumerate(lin.keys):
-        if key[0] == "t" or key[1] == "v" or key not in kept:
+        if key[0] == "t" or key[1] == "v" or (key not in kept and key not in anchor):
             continue
         j = key[0]
         _, exact = feature_point(model, j, key[1:], centres[j], P)
+        if np.linalg.norm(force[k]) <= model.tol_f:
+            anchor[key] = exact  # no force, no feedback: the closest point itself
+            continue
         r = exact - lin.weights[k]
         res[key] = r
-        if np.linalg.norm(force[k]) > model.tol_f:
-            # a contact point delta from the closest point lets that one enter by delta^2 / 2R
-            delta = float(np.linalg.norm(material_points(P, lin.nodes[[k]], r[None])[0]))  # sum(r) = 0
-            dist = max(dist, delta - np.sqrt(2 * model.tips[j].radius * model.tol_x))
+        # a contact point delta from the closest point lets that one enter by delta^2 / 2R
+        delta = float(np.linalg.norm(material_points(P, lin.nodes[[k]], r[None])[0]))  # sum(r) = 0
+        dist = max(dist, delta - np.sqrt(2 * model.tips[j].radius * model.tol_x))
     common = [key for key in res if key in res_prev]
     if common:
         r1 = np.concatenate([res[k] for k in common])
