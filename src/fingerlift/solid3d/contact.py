@@ -694,6 +694,7 @@ def _relax_points(model: ContactModel, lin: _Lin, force: np.ndarray, u: np.ndarr
         # a contact point delta from the closest point lets that one enter by delta^2 / 2R
         delta = float(np.linalg.norm(material_points(P, lin.nodes[[k]], r[None])[0]))  # sum(r) = 0
         dist = max(dist, delta - np.sqrt(2 * model.tips[j].radius * model.tol_x))
+    # Aitken's factor from the last two residuals of the points pushing in both
     common = [key for key in res if key in res_prev]
     if common:
         r1 = np.concatenate([res[k] for k in common])
@@ -711,11 +712,27 @@ def _relax_points(model: ContactModel, lin: _Lin, force: np.ndarray, u: np.ndarr
 def solve_step(model: ContactModel, prev: State3D, centres: np.ndarray) -> State3D:
     """The state reached from ``prev`` when the fingertips move to ``centres`` (nf, 3) (m).
 
+    The contact points of the pushing features follow their closest points by relaxed steps
+    (:func:`_relax_points`); should the geometry not settle so, the step is solved once more
+    with every contact point at its closest point of the current geometry in each iteration
+    (on meshes coarse against the fingertip that iteration settles where the relaxed one may
+    not, on fine patches the reverse).
+
     Raises
     ------
     ContactError
         No equilibrium (the contacts do not hold the object) or the geometry does not settle.
     """
+    try:
+        return _solve_step(model, prev, centres, relax=True)
+    except ContactError as first:
+        try:
+            return _solve_step(model, prev, centres, relax=False)
+        except ContactError:
+            raise first from None
+
+
+def _solve_step(model: ContactModel, prev: State3D, centres: np.ndarray, relax: bool) -> State3D:
     comp = model.comp
     centres = np.asarray(centres, float)
     reach = float(np.linalg.norm(centres - prev.centres, axis=1).max(initial=0.0))
@@ -726,7 +743,8 @@ def solve_step(model: ContactModel, prev: State3D, centres: np.ndarray) -> State
     kept: set = set()
     # the contact points of the pushing features: material points that follow the points closest
     # to the fingertips by relaxed steps (start: where they were in the previous state)
-    anchor = {key: np.asarray(w, float) for key, w, j in zip(prev.keys, prev.weights, prev.finger) if j >= 0}
+    anchor = {key: np.asarray(w, float) for key, w, j in zip(prev.keys, prev.weights, prev.finger) if j >= 0} \
+        if relax else {}
     omega, res_prev = RELAX, {}
     a_now = np.asarray(prev.a, float)  # the rigid amplitudes: a mode nothing restrains is held here
     # the linearized contact set describes the surface only near the current geometry: a solution
@@ -765,7 +783,9 @@ def solve_step(model: ContactModel, prev: State3D, centres: np.ndarray) -> State
         active = tuple(key for key, f in zip(lin.keys, force) if np.linalg.norm(f) > model.tol_f)
         new_keys = any(key[0] != "t" and key not in kept for key in active)
         kept.update(key for key in active if key[0] != "t")
-        off, omega, res_prev = _relax_points(model, lin, force, u, centres, kept, anchor, omega, res_prev)
+        off = 0.0
+        if relax:
+            off, omega, res_prev = _relax_points(model, lin, force, u, centres, kept, anchor, omega, res_prev)
         # settled: the geometry no longer moves, nothing penetrates, and no feature pushes that was
         # not a candidate before (the force may still be shared differently among nearly coincident
         # features, e.g. a vertex and the edge points next to it: the same state to the tolerances)
