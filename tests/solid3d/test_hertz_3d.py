@@ -70,13 +70,17 @@ def hertz_fit(n: int, power: float, depth: int, steps: int = STEPS):
 
 def test_hertz_radius():
     """The contact radius on a small graded block, four steps of the press (default run)."""
-    a, _, a_h, _ = hertz_fit(6, 2.0, 6, steps=4)
+    a, p0, a_h, p0_h = hertz_fit(6, 2.0, 6, steps=4)
+    print(f"Hertz, 6 x 6 graded block, 4 steps: a {a * 1e3:.3f} mm (Hertz {a_h * 1e3:.3f}), "
+          f"p0 {p0 / 1e3:.2f} kPa (Hertz {p0_h / 1e3:.2f})")
     assert abs(a / a_h - 1) <= 0.05
 
 
 @pytest.mark.slow
 def test_hertz_coarse():
     a, p0, a_h, p0_h = hertz_fit(6, 2.0, 6)
+    print(f"Hertz, 6 x 6 graded block, {STEPS} steps: a {a * 1e3:.3f} mm (Hertz {a_h * 1e3:.3f}), "
+          f"p0 {p0 / 1e3:.2f} kPa (Hertz {p0_h / 1e3:.2f})")
     assert abs(a / a_h - 1) <= 0.05
     # three grid lines across the patch: the nodal pressures resolve the peak only to 15 %
     assert abs(p0 / p0_h - 1) <= 0.15
