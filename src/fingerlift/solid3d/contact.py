@@ -30,7 +30,11 @@ and each finger contact is FREE (f = 0, g >= 0), STICK (g = 0, s = 0, |f_t| <= m
 tangent plane is an unknown of the step, not fixed in advance). These are the conditions of
 the Alart-Curnier function (f_n = max(0, f_n - rho g), f_t = proj_{|.| <= mu f_n}(f_t - rho s)),
 solved exactly by a semi-smooth Newton method for all contact points at once; the geometry
-(features, barycentric weights, normals) is re-linearized until it is consistent.
+(features, barycentric weights, normals) is re-linearized until it is consistent. A pushing
+point moves toward its closest point by relaxed steps (a triangle's foot moves by about R times
+its tilt: placed at once it swings back and forth on a fine patch), and a proximal term keeps the
+Newton matrix regular where several sticking points of one triangle fix more displacements than
+its nodes have (:func:`solve_step`, :func:`_ac_solve`).
 
 Equilibrium. With W the surface compliance (:class:`~fingerlift.solid3d.model.SurfaceCompliance`)
 u = W (G + D r) + V a, where D spreads the local forces r onto the nodes and a are the rigid
