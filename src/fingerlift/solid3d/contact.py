@@ -501,10 +501,11 @@ def _assemble(model: ContactModel, lin: _Lin):
 
 
 def _ac_solve(model: ContactModel, lin: _Lin, M, Q, q0, r0: np.ndarray, rho_factor: float = 1.0,
-              a0: np.ndarray | None = None):
+              a0: np.ndarray | None = None, prox: float = PROX):
     """Semi-smooth Newton on the Alart-Curnier function from the forces r0 and the rigid
-    amplitudes a0 (m; a rigid mode no contact restrains stays at its a0); returns local forces
-    r (k, 3), a (6,)."""
+    amplitudes a0 (m; a rigid mode no contact restrains stays at its a0), with the proximal term
+    ``prox`` (relative to a finger contact's compliance, 0: none); returns local forces r (k, 3),
+    a (6,)."""
     k = len(lin.finger)
     W = model.weight
     table = lin.finger == TABLE
@@ -543,9 +544,9 @@ def _ac_solve(model: ContactModel, lin: _Lin, M, Q, q0, r0: np.ndarray, rho_fact
     # unique; the term makes the Newton matrix regular and picks the forces nearest the start ones.
     # It vanishes as the geometry iterations of solve_step converge (each starts from the last forces)
     Msub = Msub.copy()
-    Msub[idx, np.arange(nu)] += PROX
+    Msub[idx, np.arange(nu)] += prox
     q0s = q0s.copy()
-    q0s[idx] -= PROX * x[:nu]
+    q0s[idx] -= prox * x[:nu]
 
     def residual(x, jac=False):
         r = np.zeros(3 * k)
@@ -719,8 +720,8 @@ def solve_step(model: ContactModel, prev: State3D, centres: np.ndarray) -> State
     The contact points of the pushing features follow their closest points by relaxed steps
     (:func:`_relax_points`); should the geometry not settle so, the step is solved once more
     with every contact point at its closest point of the current geometry in each iteration
-    (on meshes coarse against the fingertip that iteration settles where the relaxed one may
-    not, on fine patches the reverse).
+    and no proximal term, as before issue 22 (on meshes coarse against the fingertip that
+    iteration settles where the relaxed one may not, on fine patches the reverse).
 
     Raises
     ------
@@ -763,7 +764,7 @@ def _solve_step(model: ContactModel, prev: State3D, centres: np.ndarray, relax: 
         r0 = r0.reshape(-1, 3) if len(r0) else np.zeros((0, 3))
         for attempt, (fac, guess) in enumerate(((1.0, r0), (1.0, 0 * r0), (0.1, r0), (10.0, r0), (0.1, 0 * r0))):
             try:
-                r, a = _ac_solve(model, lin, M, Q, q0, guess, fac, a_now)
+                r, a = _ac_solve(model, lin, M, Q, q0, guess, fac, a_now, PROX if relax else 0.0)
                 f_dofs = J.T @ r.ravel()
                 u_s = comp.uG[sd] + Wcols @ f_dofs + comp.V[sd] @ a
                 jump = float(np.abs(u_s - u.reshape(-1)[sd]).max(initial=0.0))
