@@ -10,6 +10,8 @@ Hertz problem), well inside the tolerances."""
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 import pytest
 
@@ -68,9 +70,20 @@ def hertz_fit(n: int, power: float, depth: int, steps: int = STEPS):
     return best[1], best[2], a_h, 3 * F / (2 * np.pi * a_h**2)
 
 
+def one_blas_thread():
+    """BLAS on one thread where threadpoolctl is there: the contact Newton iteration's dense solves
+    (a few hundred unknowns) ran several times slower with OpenBLAS's threads on a shared two-core machine."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        return contextlib.nullcontext()
+    return threadpool_limits(1, user_api="blas")
+
+
 def test_hertz_radius():
     """The contact radius on a small graded block, four steps of the press (default run)."""
-    a, p0, a_h, p0_h = hertz_fit(6, 2.0, 6, steps=4)
+    with one_blas_thread():
+        a, p0, a_h, p0_h = hertz_fit(6, 2.0, 6, steps=4)
     print(f"Hertz, 6 x 6 graded block, 4 steps: a {a * 1e3:.3f} mm (Hertz {a_h * 1e3:.3f}), "
           f"p0 {p0 / 1e3:.2f} kPa (Hertz {p0_h / 1e3:.2f})")
     assert abs(a / a_h - 1) <= 0.05
@@ -78,7 +91,8 @@ def test_hertz_radius():
 
 @pytest.mark.slow
 def test_hertz_coarse():
-    a, p0, a_h, p0_h = hertz_fit(6, 2.0, 6)
+    with one_blas_thread():
+        a, p0, a_h, p0_h = hertz_fit(6, 2.0, 6)
     print(f"Hertz, 6 x 6 graded block, {STEPS} steps: a {a * 1e3:.3f} mm (Hertz {a_h * 1e3:.3f}), "
           f"p0 {p0 / 1e3:.2f} kPa (Hertz {p0_h / 1e3:.2f})")
     assert abs(a / a_h - 1) <= 0.05
