@@ -1,0 +1,86 @@
+"""The slab limit: a thin 3-D slab against the 2-D plane-stress solid on the same outline.
+
+The slab is 60 x 40 mm, 2 mm deep (E = 200 kPa, rho = 200 kg/m^3), a structured P1 tetrahedral
+mesh with two cells through the depth, and the 2-D solid has the same boundary nodes
+(tests/solid3d/slabs.py). Printed:
+
+1. **Load scaling, elastic**: both squeezed by equal and opposite line loads of 10 W on their
+   side node lines at y = 20 mm: the height change at x = 0 and the width change at y = 30 mm of
+   the 3-D slab over those of the 2-D plane-stress solid and of the 2-D plane-strain solid, for
+   nu = 0.3, boundary spacings 2 and 1 mm and depths 2 and 10 mm.
+2. **Contact**: both pressed by two fingertips of radius 10 mm (cylinders along z in 3-D), mu = 0.8,
+   from the touching start at the side nodes at y = 20 mm: one press of 0.25 mm per finger (in 3-D
+   one implicit step), the finger force and the contact points of finger 1; then the 3-D squeeze
+   of 1 mm in four steps, or the error that stops it.
+
+Run ``python benchmarks/slab_limit.py`` (about a minute of CPU).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(HERE / "tests" / "solid3d"))
+
+from slabs import patch_2d, patch_3d, plane_strain_solid, press_2d, press_3d, slab_pair  # noqa: E402
+from test_slab_limit import (DEPTH, FINGER_Y, HEIGHT, MU, R, WIDTH, squeeze_response_2d,  # noqa: E402
+                             squeeze_response_3d)
+
+from fingerlift.solid3d.contact import SLIP  # noqa: E402
+from fingerlift.solid3d.model import ContactError  # noqa: E402
+
+
+def elastic() -> None:
+    print("1. elastic squeeze by line loads of 10 W (nu = 0.3): 3-D / 2-D")
+    print("| depth (mm) | spacing (mm) | 3-D nodes | height: / plane stress | width: / plane stress "
+          "| height: / plane strain | width: / plane strain |")
+    print("|---|---|---|---|---|---|---|")
+    for depth, spacing, layers in ((0.002, 0.002, 2), (0.002, 0.001, 2), (0.010, 0.002, 4)):
+        obj3, obj2 = slab_pair(WIDTH, HEIGHT, depth, spacing=spacing, layers=layers, poisson=0.3)
+        P = 10 * obj2.weight
+        r3 = squeeze_response_3d(obj3, P)
+        r2 = squeeze_response_2d(obj2, P)
+        rs = squeeze_response_2d(plane_strain_solid(obj2), P)
+        a, b = r3 / r2, r3 / rs
+        print(f"| {depth * 1e3:g} | {spacing * 1e3:g} | {obj3.n:,} | {a[0]:.4f} | {a[1]:.4f} | {b[0]:.4f} | {b[1]:.4f} |")
+
+
+def contact() -> None:
+    obj3, obj2 = slab_pair(WIDTH, HEIGHT, DEPTH, spacing=0.002, layers=2, poisson=0.3)
+    W = obj2.weight
+    s = 0.00025
+    m2, (st2,) = press_2d(obj2, [[-WIDTH / 2, FINGER_Y], [WIDTH / 2, FINGER_Y]], R, MU, [[[s, 0], [-s, 0]]])
+    t0 = time.process_time()
+    m3, (st3,) = press_3d(obj3, [[-WIDTH / 2, FINGER_Y, 0], [WIDTH / 2, FINGER_Y, 0]], R, MU,
+                          [[[s, 0, 0], [-s, 0, 0]]], fixed=1)
+    cpu = time.process_time() - t0
+    f2, f3 = st2.finger_force(0), st3.finger_force(0)
+    a2, n2 = patch_2d(m2, st2, 0)
+    a3, n3 = patch_3d(m3, st3, 0)
+    k = st3.finger == 0
+    y = st3.points(m3)[k, 1]
+    print(f"\n2. press of {s * 1e3:g} mm per finger (nu = 0.3, spacing 2 mm, depth 2 mm), W = {W * 1e3:.3f} mN")
+    print("| model | F_x / W | F_y / W | contact points | slipping | patch half-width (mm) | contact heights (mm) |")
+    print("|---|---|---|---|---|---|---|")
+    print(f"| 2-D plane stress | {f2[0] / W:.3f} | {f2[1] / W:.4f} | {n2} | {len(st2.slipping)} | {a2 * 1e3:.3f} "
+          f"| {FINGER_Y * 1e3:g} (the node) |")
+    print(f"| 3-D slab, one step | {f3[0] / W:.3f} | {f3[1] / W:.4f} | {int(k.sum())} | "
+          f"{int(np.sum(st3.mode[k] == SLIP))} | {a3 * 1e3:.3f} | {', '.join(f'{v:.3f}' for v in np.unique(np.round(y * 1e3, 3)))} |")
+    print(f"3-D F_x over 2-D F_x: {f3[0] / f2[0]:.3f}; the 3-D step took {cpu:.1f} s of CPU")
+    t0 = time.process_time()
+    try:
+        press_3d(obj3, [[-WIDTH / 2, FINGER_Y, 0], [WIDTH / 2, FINGER_Y, 0]], R, MU,
+                 [[[0.001, 0, 0], [-0.001, 0, 0]]], fixed=4)
+        print("3-D squeeze of 1 mm in four steps: reached")
+    except ContactError as e:
+        print(f"3-D squeeze of 1 mm in four steps: stopped ({e}) after {time.process_time() - t0:.0f} s of CPU")
+
+
+if __name__ == "__main__":
+    elastic()
+    contact()
