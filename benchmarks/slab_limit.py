@@ -12,8 +12,11 @@ mesh with two cells through the depth, and the 2-D solid has the same boundary n
    from the touching start at the side nodes at y = 20 mm: one press of 0.25 mm per finger (in 3-D
    one implicit step), the finger force and the contact points of finger 1; then the 3-D squeeze
    of 1 mm in four steps, or the error that stops it.
+3. **The 2-D press against the mesh**: the same 0.25 mm press of the 2-D solid alone, boundary
+   spacings 2 and 1 mm: the finger force and the patch (how much a barely resolved patch's
+   force depends on the discretization).
 
-Run ``python benchmarks/slab_limit.py`` (about a minute of CPU).
+Run ``python benchmarks/slab_limit.py`` (about three minutes of CPU).
 """
 
 from __future__ import annotations
@@ -81,6 +84,21 @@ def contact() -> None:
         print(f"3-D squeeze of 1 mm in four steps: stopped ({e}) after {time.process_time() - t0:.0f} s of CPU")
 
 
+def press_2d_refined() -> None:
+    s = 0.00025
+    print(f"\n3. 2-D press of {s * 1e3:g} mm per finger against the boundary spacing (nu = 0.3)")
+    print("| spacing (mm) | boundary nodes | F_x / W | F_y / W | contact points | patch half-width (mm) |")
+    print("|---|---|---|---|---|---|")
+    for spacing in (0.002, 0.001):
+        _, obj2 = slab_pair(WIDTH, HEIGHT, DEPTH, spacing=spacing, layers=1, poisson=0.3)
+        W = obj2.weight
+        m2, (st2,) = press_2d(obj2, [[-WIDTH / 2, FINGER_Y], [WIDTH / 2, FINGER_Y]], R, MU, [[[s, 0], [-s, 0]]])
+        f = st2.finger_force(0)
+        a, n = patch_2d(m2, st2, 0)
+        print(f"| {spacing * 1e3:g} | {obj2.n_boundary} | {f[0] / W:.3f} | {f[1] / W:.4f} | {n} | {a * 1e3:.3f} |")
+
+
 if __name__ == "__main__":
     elastic()
     contact()
+    press_2d_refined()
