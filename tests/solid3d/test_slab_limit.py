@@ -109,3 +109,43 @@ def test_pressed_slab_matches_the_plane_stress_solid():
         (a2, n2), (a3, n3) = patch_2d(m2, st2, j), patch_3d(m3, st3, j)
         assert n2 >= 3 and n3 >= 3
         assert abs(a3 - a2) <= 0.03 * a2
+
+
+# -- whole plans -----------------------------------------------------------------------------------
+def plan_pair():
+    """The 2-D solid planner and the 3-D planner on the slab of tests/solid3d/slab_2d.toml and
+    slab_3d.toml (the same outline, material and grasp; both on slab_pair's meshes, 2 mm spacing)."""
+    from pathlib import Path
+
+    from fingerlift.fem.rest import solid_rest
+    from fingerlift.scenario import load_scenario
+    from fingerlift.solid.plan import plan_solid
+    from fingerlift.solid.space import SolidSpace
+    from fingerlift.solid3d.model import Fingertip
+    from fingerlift.solid3d.plan import plan_solid3d
+    from fingerlift.solid3d.space import Space3D
+
+    here = Path(__file__).parent
+    sc2, sc3 = load_scenario(here / "slab_2d.toml"), load_scenario(here / "slab_3d.toml")
+    obj3, obj2 = slab_pair(WIDTH, HEIGHT, DEPTH, spacing=0.002, layers=2, poisson=0.3)
+    g = sc2.grasp
+    space2 = SolidSpace.of(sc2, (obj2, BoundaryModel.of(obj2, g.mu, g.finger_radius), solid_rest(obj2)))
+    X = obj3.nodes
+    ends = [_node(X, [-WIDTH / 2, FINGER_Y, 0]), _node(X, [WIDTH / 2, FINGER_Y, 0])]
+    space3 = Space3D.build(obj3, [Fingertip(g.finger_radius, (0.0, 0.0, 1.0))] * 2, g.mu, g.kappa, ends)
+    return plan_solid(sc2, space=space2), plan_solid3d(sc3, space=space3)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="the 3-D squeeze of the slab does not get through the contact solver "
+                                       "(docs/contact3d.md, 'The slab limit')")
+def test_slab_plans_agree():
+    """The goal in (squeeze, lift) and the work of the 3-D plan within 3 % of the 2-D plan's; the
+    3-D goal has no tilt."""
+    p2, p3 = plan_pair()
+    assert p2.feasible, p2.reason
+    assert p3.feasible, p3.reason
+    g2, g3 = np.asarray(p2.goal.phi, float), np.asarray(p3.goal.phi, float)
+    assert np.all(np.abs(g3[:2] - g2) <= 0.03 * np.abs(g2)), (g2, g3)
+    assert abs(g3[2]) <= 0.03 * np.linalg.norm(g2)
+    assert abs(p3.work - p2.work) <= 0.03 * p2.work
