@@ -16,7 +16,9 @@ mesh with two cells through the depth, and the 2-D solid has the same boundary n
    spacings 2 and 1 mm: the finger force and the patch (how much a barely resolved patch's
    force depends on the discretization).
 
-Run ``python benchmarks/slab_limit.py`` (about three minutes of CPU).
+4. **The 2-D plan** of the slab (the 2-D side of the plan test), its goal and work.
+
+Run ``python benchmarks/slab_limit.py [--plan-only]`` (about three minutes of CPU).
 """
 
 from __future__ import annotations
@@ -98,7 +100,29 @@ def press_2d_refined() -> None:
         print(f"| {spacing * 1e3:g} | {obj2.n_boundary} | {f[0] / W:.3f} | {f[1] / W:.4f} | {n} | {a * 1e3:.3f} |")
 
 
+def plan_2d() -> None:
+    """The 2-D side of tests/solid3d/test_slab_limit.py::test_slab_plans_agree (the 3-D side takes
+    more than 20 minutes to fail: it is not run here)."""
+    from fingerlift.fem.rest import solid_rest
+    from fingerlift.scenario import load_scenario
+    from fingerlift.solid.contact import BoundaryModel
+    from fingerlift.solid.plan import plan_solid
+    from fingerlift.solid.space import SolidSpace
+
+    sc2 = load_scenario(HERE / "tests" / "solid3d" / "slab_2d.toml")
+    _, obj2 = slab_pair(WIDTH, HEIGHT, DEPTH, spacing=0.002, layers=2, poisson=0.3)
+    g = sc2.grasp
+    t0 = time.process_time()
+    p = plan_solid(sc2, space=SolidSpace.of(sc2, (obj2, BoundaryModel.of(obj2, g.mu, g.finger_radius), solid_rest(obj2))))
+    s, l = p.goal.phi
+    print(f"\n4. 2-D solid plan of tests/solid3d/slab_2d.toml on the slab's mesh: feasible {p.feasible}, "
+          f"goal (s, l) = ({s * 1e3:.4f}, {l * 1e3:.4f}) mm, work {p.work * 1e6:.3f} uJ, "
+          f"contacts at the goal {p.goal.contacts}, {time.process_time() - t0:.1f} s of CPU")
+
+
 if __name__ == "__main__":
-    elastic()
-    contact()
-    press_2d_refined()
+    if "--plan-only" not in sys.argv:
+        elastic()
+        contact()
+        press_2d_refined()
+    plan_2d()

@@ -8,8 +8,8 @@ depth is the 2-D plane-stress solid on the same outline under the same load.
 * The contact slab limit (slow, expected to fail): the same finger displacement in both models,
   finger forces and patches within 3 %. The 3-D contact solver does not get there yet (docs/contact3d.md,
   "The slab limit"): its first press step converges but the cylinder meets the faceted face at
-  chord points beside the node line, all slipping, and the second step's geometry iteration
-  converges linearly (by about 0.78 per iteration) and does not settle.
+  chord points beside the node line, 7 of 8 slipping, its force 22 % above the 2-D one; a squeeze
+  of 1 mm in four steps stops (the contact problem does not converge).
 """
 
 from __future__ import annotations
