@@ -113,7 +113,7 @@ def plan_2d() -> None:
     _, obj2 = slab_pair(WIDTH, HEIGHT, DEPTH, spacing=0.002, layers=2, poisson=0.3)
     g = sc2.grasp
     t0 = time.process_time()
-    p = plan_solid(sc2, space=SolidSpace.of(sc2, (obj2, BoundaryModel.of(obj2, g.mu, g.finger_radius), solid_rest(obj2))))
+    p = plan_solid(sc2, space=SolidSpace.of(sc2, (obj2, BoundaryModel.of(obj2, g.friction, g.finger_radius), solid_rest(obj2))))
     s, l = p.goal.phi
     print(f"\n4. 2-D solid plan of tests/solid3d/slab_2d.toml on the slab's mesh: feasible {p.feasible}, "
           f"goal (s, l) = ({s * 1e3:.4f}, {l * 1e3:.4f}) mm, work {p.work * 1e6:.3f} uJ, "

@@ -4,11 +4,13 @@ radius, the finger and support nodes enter the mechanics and the planners by thi
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from conftest import EXAMPLES, hollow_dict
 
 import fingerlift as fl
 from fingerlift.hollow.cspace import HollowCSpace
 from fingerlift.scenario import Friction, Grasp, Placement
+from fingerlift.solid.contact import BoundaryModel
 from fingerlift.solid.space import SolidSpace
 
 
@@ -43,3 +45,5 @@ def test_a_solid_holds_mu_and_kappa_as_one_value():
     other = SolidSpace.of(sc.replace(grasp={"kappa": 0.5}))
     assert (other.model.friction.mu, other.kappa) == (0.6, 0.5)
     assert Friction(0.6, 0.5).narrowed == 0.5 * 0.6
+    with pytest.raises(TypeError, match="Friction"):  # a bare mu is refused at the door, not far inside
+        BoundaryModel.of(space.obj, 0.6, sc.grasp.finger_radius)

@@ -26,6 +26,7 @@ import skfem
 from fingerlift.fem.rest import solid_rest
 from fingerlift.fem.solid import SolidObject
 from fingerlift.fem.solid3d import Solid3D
+from fingerlift.scenario import Friction
 from fingerlift.solid.contact import BoundaryModel
 from fingerlift.solid.events import simulate, touching_state
 from fingerlift.solid3d.contact import ContactModel
@@ -94,7 +95,7 @@ def press_2d(obj2: SolidObject, fingers, radius: float, mu: float, motions):
     nodes nearest ``fingers`` (2, 2), the fingertip centres moved by each (2, 2) of ``motions`` in
     turn (m; event-driven, :func:`fingerlift.solid.events.simulate`). Returns the model and the
     state after each motion."""
-    model = BoundaryModel.of(obj2, mu, radius)
+    model = BoundaryModel.of(obj2, Friction(mu), radius)
     rest = solid_rest(obj2)
     B = obj2.nodes[: obj2.n_boundary]
     nodes = [int(np.argmin(np.linalg.norm(B - np.asarray(p), axis=1))) for p in fingers]

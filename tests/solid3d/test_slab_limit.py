@@ -19,6 +19,7 @@ import pytest
 
 from slabs import line_load, patch_2d, patch_3d, plane_strain_solid, press_2d, press_3d, slab_pair
 
+from fingerlift.scenario import Friction
 from fingerlift.solid.contact import BoundaryModel
 from fingerlift.solid3d.model import ContactError, SurfaceCompliance
 
@@ -48,7 +49,7 @@ def squeeze_response_3d(obj3, P: float) -> np.ndarray:
 
 def squeeze_response_2d(obj2, P: float) -> np.ndarray:
     """The same for the 2-D solid, +-P at its side nodes at FINGER_Y."""
-    model = BoundaryModel.of(obj2, MU, R)
+    model = BoundaryModel.of(obj2, Friction(MU), R)
     B = model.reference
     f = np.zeros(B.shape)
     f[_node(B, [-WIDTH / 2, FINGER_Y]), 0] = P
@@ -129,7 +130,7 @@ def plan_pair():
     sc2, sc3 = load_scenario(here / "slab_2d.toml"), load_scenario(here / "slab_3d.toml")
     obj3, obj2 = slab_pair(WIDTH, HEIGHT, DEPTH, spacing=0.002, layers=2, poisson=0.3)
     g = sc2.grasp
-    space2 = SolidSpace.of(sc2, (obj2, BoundaryModel.of(obj2, g.mu, g.finger_radius), solid_rest(obj2)))
+    space2 = SolidSpace.of(sc2, (obj2, BoundaryModel.of(obj2, g.friction, g.finger_radius), solid_rest(obj2)))
     X = obj3.nodes
     ends = [_node(X, [-WIDTH / 2, FINGER_Y, 0]), _node(X, [WIDTH / 2, FINGER_Y, 0])]
     space3 = Space3D.build(obj3, [Fingertip(g.finger_radius, (0.0, 0.0, 1.0))] * 2, g.mu, g.kappa, ends)

@@ -129,6 +129,8 @@ class BoundaryModel:
     def of(cls, obj, friction: Friction, radius: float) -> "BoundaryModel":
         """Condense ``obj`` (a :class:`~fingerlift.fem.solid.SolidObject`) onto its boundary dofs,
         with the fingertips' ``friction`` (:class:`~fingerlift.scenario.Friction`) and radius (m)."""
+        if not isinstance(friction, Friction):  # a bare mu would fail far from here
+            raise TypeError(f"friction must be a Friction(mu, kappa), not {type(friction).__name__}")
         nb = len(obj.boundary)
         cond = Condensation.of(obj.stiffness(), obj.gravity(), np.arange(2 * nb))
         S = cond.C
