@@ -178,6 +178,8 @@ SEMANTIC = {
     "a missing cell": (lambda d: d["removed"].pop(len(d["removed"]) // 2), "a cell is missing"),
     "an overlapping cell": (lambda d: d["kept"].append([d["kept"][0][0] + 1, *(2 * x for x in d["kept"][0][1:])]),
                             "lies inside cell"),
+    "the whole region as one more cell": (lambda d: d["kept"].append([0, 0, 0, 0]), "lies inside cell [0, 0, 0, 0]"),
+    "an octant as one more cell": (lambda d: d["removed"].append([1, 1, 0, 1, 0, 1, 0.5]), "lies inside cell [1, 1, 0, 1]"),
     "a kept cell claimed removed": (_kept_removed, "not proven invalid"),
     "an added constraint": (_extra_constraint, "there are 8 constraints"),
     "a lambda": (lambda d: d["removed"][0].__setitem__(6, 1.5), "is not in [0, 1]"),
@@ -355,3 +357,75 @@ def test_a_kept_cell_claimed_removed_by_any_one_constraint_is_refused():
         d = copy.deepcopy(base)
         d["removed"].append([*d["kept"].pop(), k, k, 0.0])
         refused(redigest(d), "not proven invalid")
+
+
+def test_heights_are_weighed_in_the_certificates_coordinates():
+    """'nodes' heights h0 + s . q (q = P w, the certificate's region map) are checked on the cells
+    themselves: a row whose least value on a cell holding rest (computed here from the documented
+    cell boxes, w in m +- 2^-lev) is negative is refused, whatever its slope; rows that stay >= 0
+    on the whole region |w_i| <= 1 (h0 >= sum_i |s_i| sum_k |P_ik|) are accepted."""
+    base = data()
+    P = np.array(base["P"])
+    sup = base["placement"]["supports"]
+    nodes = [k for k in range(base["placement"]["nodes"]) if k not in sup]
+
+    def boxes_at_rest():
+        for lev, *ijk in (c[:4] for c in base["kept"]):
+            h = 2.0**-lev
+            m = -1 + (2 * np.array(ijk) + 1) * h
+            if np.all(np.abs(m) <= h):
+                yield m, h
+
+    rest = list(boxes_at_rest())
+    assert rest
+    rng = np.random.default_rng(20261222)
+    for _ in range(3):
+        slopes = rng.normal(size=(len(nodes), 3))
+        high = [[k, float(np.abs(s) @ np.abs(P).sum(axis=1) * (1 + 1e-6)), *map(float, s)]
+                for k, s in zip(nodes, slopes)]
+        d = copy.deepcopy(base)
+        d["table"] = d["scenario"]["mechanics"]["table"] = "nodes"
+        d["heights"] = high
+        ok, msg = check(redigest(d))
+        assert ok, msg
+        s = slopes[0]
+        least = min(float(s @ P @ m - h * np.abs(P.T @ s).sum()) for m, h in rest)  # of s . q on the rest cells
+        assert least < 0
+        d["heights"] = [[nodes[0], -0.5 * least, *map(float, s)], *high[1:]]
+        refused(redigest(d), "may reach below the table")
+
+
+BOUNDED = (16, 23)  # a placement whose proof is bounded: a valid lift-off state is reachable beyond the box
+
+
+@cache
+def bounded_certificate() -> str:
+    v, _, _ = certify_scenario(scenario(BOUNDED), BUDGET)
+    assert v.verdict == "unreachable_within", v.reason
+    return json.dumps(v.certificate.to_json())
+
+
+def test_a_cell_claimed_outside_the_box_must_lie_wholly_outside_it():
+    """A bounded proof (unreachable_within) removes cells that lie outside the box |q_i| <= half_width.
+    Its certificate is accepted; a cell whose centre lies beyond a face of the box but which reaches
+    back inside (on the cell's box w = m +- h, the q = P w of that axis spans half_width) cannot be
+    claimed outside: refused."""
+    base = json.loads(bounded_certificate())
+    ok, msg = check(base)
+    assert ok, msg
+    P, half = np.array(base["P"]), base["half_width"]
+    best, score = None, 0.0
+    for n, (lev, *ijk) in enumerate(c[:4] for c in base["removed"]):
+        h = 2.0**-lev
+        q = P @ (-1 + (2 * np.array(ijk) + 1) * h)
+        for axis in range(3):
+            reach = h * np.abs(P[axis]).sum()  # how far q_axis varies from the centre on the cell
+            for sign in (1, -1):
+                inside = 1 - (sign * q[axis] - half) / reach  # the cell's part inside the box, in reaches
+                if 0 < inside < 1 and min(inside, 1 - inside) > score:
+                    best, score = (n, axis, sign), min(inside, 1 - inside)
+    assert best is not None and score > 0.2
+    n, axis, sign = best
+    d = copy.deepcopy(base)
+    d["removed"][n][4:] = [-1, axis, sign]
+    refused(redigest(d), "is not outside the box")
