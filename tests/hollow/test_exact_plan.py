@@ -306,3 +306,35 @@ def test_steps_forced_at_the_smallest_step_are_counted_unresolved(nonlinear_plan
     steps = np.diff([0.0] + edge.ts)
     assert edge.valid and steps[0] == pytest.approx(MIN_STEP, rel=1e-9)
     assert 1 <= edge.unresolved <= int(np.sum(np.isclose(steps, MIN_STEP, rtol=1e-9)))
+
+
+def test_a_cone_exit_between_two_computed_states_is_found_by_the_steps_quadratic(nonlinear_plan):
+    """With tolerances so loose that the continuation takes its largest steps, a motion on which
+    finger 1's force tilts out of its narrowed cone and back within one step (dense independent
+    solves show it; every state the check computes lies inside) is still rejected: the quadratic
+    through the step's start value, start rate and end value dips out of the cone (the module's
+    guarantee), so the exit lies in the rejected step."""
+    from fingerlift.hollow.cspace import HollowCSpace
+    from fingerlift.hollow.exact_edge import check_edge
+
+    p = nonlinear_plan
+    grasp = exact_grasp(p.scenario.build_object(), p.space)
+    goal = p.goal.psi
+    a, b = goal * np.array([1.789, 0.845, 1.179, 0.049]), goal * np.array([1.347, 1.838, 1.654, 1.771])
+
+    def tilt(state):  # |angle(f_i, N_i)| (rad)
+        f, n = state.finger_forces, state.normals
+        return np.abs(np.arctan2(f[:, 0] * n[:, 1] - f[:, 1] * n[:, 0], (f * n).sum(axis=1)))
+
+    ts, state, tilts = np.linspace(0.0, 1.0, 401), grasp.solve(a), []
+    for t in ts:
+        state = grasp.solve(a + t * (b - a), state)
+        tilts.append(tilt(state))
+    tilts = np.array(tilts)
+    worst = int(np.argmax(tilts.max(axis=1)))
+    assert 0 < worst < len(ts) - 1
+    limit = tilts.max() - 2e-3  # a narrowed cone the worst state leaves by 2e-3 rad (0.11 deg)
+    space = HollowCSpace.of(p.scenario.replace(grasp={"kappa": math.tan(limit) / p.space.mu}))
+    edge = check_edge(grasp, space, a, b, grasp.solve(a), angle_tol=1.0, force_rtol=1e3)
+    assert min(float((limit - tilt(s)).min()) for s in edge.states) > 0  # no computed state is outside
+    assert not edge.valid and edge.t_valid < ts[worst] < edge.t_exit
