@@ -306,6 +306,16 @@ def test_budget_gives_unknown():
     assert v.verdict == UNKNOWN and "budget exhausted" in v.reason and v.certificate is None
 
 
+def test_a_time_budget_shorter_than_one_round_gives_unknown():
+    """No round of the search fits in a nanosecond: the verdict is unknown, naming the time budget,
+    not final (a later run could decide), and proves nothing."""
+    space, goal = placement("ellipse-example", (7, 15))
+    c = Certifier(space, goal, CertifyOptions(max_seconds=1e-9))
+    v = c.run()
+    assert v.verdict == UNKNOWN and v.reason == "budget exhausted: 1e-09 s" and not v.final
+    assert v.certificate is None and v.path is None and c.verdict is None
+
+
 def _same(a, b):
     """Two verdicts say the same: verdict, reason, cells, and the same proof or witness."""
     assert (a.verdict, a.reason, a.cells, a.found_by) == (b.verdict, b.reason, b.cells, b.found_by)
@@ -461,3 +471,26 @@ def test_a_valid_lift_off_state_beside_the_goal_rules_out_a_global_proof():
     assert v.verdict == UNREACHABLE_WITHIN, v.reason
     ok, msg = check(v.certificate.to_json())
     assert ok, msg
+
+
+@pytest.mark.parametrize("bad", [{"box": 0.0}, {"max_cells": 0}, {"max_seconds": 0.0}, {"box": 4.0, "max_box": 3.0},
+                                 {"start_level": 3, "max_level": 2}])
+def test_options_refuse_each_bad_value_alone(bad):
+    with pytest.raises(ValueError):
+        CertifyOptions(**bad)
+
+
+def test_cells_count_every_box_the_search_tried():
+    """flat-32 with the fingers on nodes 8 and 19: the start's valid set reaches the boundary of
+    every box up to the largest (48 |q_goal|), so the search runs in boxes of 3, 12 and 48 |q_goal|.
+    Its cell count is at least that of the same search confined to the first box (max_box = box,
+    the same steps there) plus the first grid of each larger box; and within its budget."""
+    import dataclasses
+
+    space, goal = placement("flat-32", (8, 19))
+    grown = certify(space, goal, FAST)
+    first = certify(space, goal, dataclasses.replace(FAST, max_box=FAST.box))
+    assert grown.verdict == first.verdict == UNREACHABLE_WITHIN
+    assert first.box == FAST.box and grown.box == FAST.max_box
+    grid = 8 ** FAST.start_level
+    assert first.cells + 2 * grid <= grown.cells <= FAST.max_cells
