@@ -91,6 +91,7 @@ BAD = {
     "poisson <= -1": (with_("material", poisson=-1.0), "material.poisson"),
     "kappa > 1": (with_("grasp", kappa=1.5), "grasp.kappa"),
     "kappa = 0": (with_("grasp", kappa=0.0), "grasp.kappa"),
+    "kappa a string": (with_("grasp", kappa="0.9"), "grasp.kappa"),
     "mu < 0": (with_("grasp", mu=-0.1), "grasp.mu"),
     "finger off the outline": (with_("grasp", fingers=[[-0.082, 0.057], [0.3, 0.3]]), "grasp.fingers"),
     "fingers on one node": (with_("grasp", fingers=[[0.082, 0.057], [0.0821, 0.0571]]), "grasp.fingers"),
@@ -174,6 +175,53 @@ def test_the_graded_estimate_bounds_the_graded_mesh(over):
     actual = len(sc.build_object().triangles)
     assert actual <= tris <= 2 * actual
     assert 0.9 * len(sc.outline) <= nodes <= 1.5 * len(sc.outline)
+
+
+def _solid(**obj):
+    import tomllib
+
+    d = tomllib.loads((EXAMPLES / "ellipse_solid.toml").read_text())
+    return {**d, "object": {**d["object"], **obj}}
+
+
+@pytest.mark.parametrize("outline", ["ellipse 2:1", "ellipse 3:1", "rectangle"])
+def test_the_triangle_estimate_follows_the_outlines_area_and_perimeter(outline):
+    """The ungraded estimate is the documented 1.6 area / (sqrt(3)/4 (P / nodes)^2), with the
+    outline's area and perimeter P from closed forms: an ellipse's P = 4 a E(1 - b^2/a^2) (the
+    complete elliptic integral), a rectangle's 2 (w + h)."""
+    from scipy.special import ellipe
+
+    if outline.startswith("ellipse"):
+        w, h = {"ellipse 2:1": (0.12, 0.06), "ellipse 3:1": (0.15, 0.05)}[outline]
+        d = _solid(width=w, height=h)
+        d["grasp"] = {**d["grasp"], "fingers": [[-w / 2, h / 2], [w / 2, h / 2]]}
+        a, b = w / 2, h / 2
+        area, perimeter = np.pi * a * b, 4 * a * ellipe(1 - (b / a) ** 2)
+    else:
+        d = _solid()
+        d["object"] = {k: v for k, v in d["object"].items() if k not in ("width", "height")}
+        d["object"].update(shape="polygon", vertices=POLY, nodes=40)
+        d["grasp"] = {**d["grasp"], "fingers": POLY_FINGERS}
+        area, perimeter = 0.1 * 0.06, 2 * (0.1 + 0.06)
+    sc = fl.Scenario.from_dict(d)
+    expected = 1.6 * area / (np.sqrt(3) / 4 * (perimeter / d["object"]["nodes"]) ** 2)
+    assert sc.estimated_triangles() == pytest.approx(expected, rel=2e-3)
+
+
+def test_the_graded_triangle_limit_admits_its_own_value_and_refuses_one_less():
+    """[limits] triangles is the most triangles a mesh's estimate may reach: the graded estimate
+    a refusal names is itself admitted as the limit, and one less is refused."""
+    base = fl.Scenario.from_dict(_graded())
+    ungraded = base.estimated_triangles()  # admitted by the ungraded check, refused by the graded one
+    with pytest.raises(fl.ScenarioError) as err:
+        fl.Scenario.from_dict({**_graded(), "limits": {"triangles": ungraded}})
+    said = re.search(r"graded mesh would have about ([\d,]+) triangles", str(err.value))
+    assert said, str(err.value)
+    tris = int(said.group(1).replace(",", ""))
+    assert tris > ungraded
+    assert fl.Scenario.from_dict({**_graded(), "limits": {"triangles": tris}}).spec.limits.triangles == tris
+    with pytest.raises(fl.ScenarioError, match=r"graded mesh would have about"):
+        fl.Scenario.from_dict({**_graded(), "limits": {"triangles": tris - 1}})
 
 
 @pytest.mark.parametrize("over, key, limit", [({"patch_nodes": 1000}, "object.patch_nodes", "triangles"),
