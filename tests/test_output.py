@@ -5,8 +5,10 @@ and leaves no staging folder behind."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
+from conftest import EXAMPLES
 
 from fingerlift.cli import main
 from fingerlift.errors import OutputError
@@ -222,3 +224,42 @@ def test_after_a_stop_request_nothing_is_committed(tmp_path):
         STOP.clear()
     assert snapshot(out) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+def test_exchange_takes_paths_relative_to_the_current_folder(tmp_path, monkeypatch):
+    """Relative paths are the current folder's, as everywhere in Python."""
+    monkeypatch.chdir(tmp_path)
+    a, b = tmp_path / "a", tmp_path / "b"
+    a.mkdir(), b.mkdir()
+    (a / "x").write_text("from a")
+    (b / "y").write_text("from b")
+    assert exchange(Path("a"), Path("b")) is True
+    assert [p.name for p in a.iterdir()] == ["y"] and [p.name for p in b.iterdir()] == ["x"]
+
+
+@pytest.mark.parametrize("writer", ["plan_and_write", "show_scenario", "certify_and_write"])
+def test_the_writers_refuse_foreign_files_unless_forced(tmp_path, writer):
+    """The library's writers, called without ``force``, refuse a folder holding files no run wrote,
+    before any work, and leave it as it was."""
+    import fingerlift as fl
+    import fingerlift.output as output
+
+    out = tmp_path / "notes"
+    out.mkdir()
+    (out / "thesis.tex").write_text("precious")
+    before = snapshot(tmp_path)
+    sc = fl.load_scenario(EXAMPLES / "ellipse_hollow.toml")
+    with pytest.raises(OutputError, match="no fingerlift run wrote"):
+        getattr(output, writer)(sc, out)
+    assert snapshot(tmp_path) == before
+
+
+def test_plan_and_write_returns_the_plan_it_wrote(tmp_path):
+    import fingerlift as fl
+    from fingerlift.output import plan_and_write
+
+    sc = fl.load_scenario(EXAMPLES / "ellipse_hollow.toml")
+    result = plan_and_write(sc, tmp_path / "out", seed=1, figures=False)
+    written = json.loads((tmp_path / "out" / "plan.json").read_text())
+    assert result.feasible and written["feasible"] is True
+    assert written["path"] == result.to_json()["path"]
