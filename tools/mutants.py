@@ -32,6 +32,7 @@ Usage (from the repository's root)::
     python tools/mutants.py --show events:0123          # the mutated line
     python tools/mutants.py --report run.json --docs docs/mutation.md   # the table of a saved run
     python tools/mutants.py --run --ids events:0123 --merge run.json --json new.json   # a re-run merged in
+    python tools/mutants.py --from-log run.log --json run.json   # the rows a stopped run printed
 
 ``--json`` is rewritten after every mutant (marked ``partial`` until the run ends), so an
 interrupted run keeps its rows. ``--merge`` keeps an earlier run's rows, replaces those of the
@@ -341,6 +342,32 @@ def run(mutants: list[Mutant], log=print, on_row=None) -> tuple[list[dict], dict
     return rows, baseline
 
 
+def rows_from_log(text: str) -> list[dict]:
+    """The rows of a run from its printed lines (one per mutant, as :func:`run` logs them): for a run
+    that was stopped before it wrote its JSON. A killed mutant's test is the detail naming a test
+    (``::``), a timeout the detail "no result within ..."; other kills are errors."""
+    every = {m.id: m for short in MODULES for m in candidates(short)}
+    rows = []
+    for line in text.splitlines():
+        mid = line.split(" ", 1)[0]
+        if mid not in every:
+            continue
+        m = every[mid]
+        head = f"{m.id:16s} line {m.line:4d} {m.change:28s} "
+        if not line.startswith(head):
+            raise ValueError(f"not a line of this source's mutant {mid}: {line!r}")
+        status, _, rest = line[len(head):].partition(" ")
+        hit = re.fullmatch(r"\s*(.*?)\s*\((\d+) s\)", rest)
+        if status not in ("killed", "survived", "equivalent") or hit is None:
+            raise ValueError(f"cannot read {line!r}")
+        detail, seconds = hit.group(1), float(hit.group(2))
+        outcome = ("passed" if status != "killed" else "failed" if "::" in detail
+                   else "timeout" if detail.startswith("no result within") else "error")
+        rows.append({**asdict(m), "status": status, "outcome": outcome, "detail": detail, "seconds": seconds,
+                     "source": _source_line(m.module, m.line)})
+    return rows
+
+
 def judge(rows: list[dict], log=print) -> list[dict]:
     """The rows with :data:`EQUIVALENT` applied as it stands now: a surviving mutant listed there (with
     the change it names) is equivalent, with its reason; one marked equivalent by an earlier table but
@@ -414,6 +441,8 @@ def main(argv=None) -> int:
     ap.add_argument("--target", type=float, default=0.95)
     ap.add_argument("--report", type=Path, metavar="JSON",
                     help="print (and with --docs write) the table of an earlier --json, running nothing")
+    ap.add_argument("--from-log", type=Path, metavar="LOG",
+                    help="write (--json) the rows of a stopped run from its printed lines, running nothing")
     ap.add_argument("--merge", type=Path, metavar="JSON",
                     help="an earlier --json: its rows, with those of the mutants run now replaced")
     args = ap.parse_args(argv)
@@ -434,6 +463,14 @@ def main(argv=None) -> int:
     if args.dry_run:
         for m in sample(args.per_module, args.seed, args.modules):
             print(f"{m.id:16s} line {m.line:4d} {m.change:28s} {_source_line(m.module, m.line)[:80]}")
+        return 0
+    if args.from_log:
+        rows = rows_from_log(args.from_log.read_text(encoding="utf-8"))
+        note = f"(rows read from the printed lines {args.from_log.name} of a stopped run)"
+        if args.json:
+            args.json.write_text(json.dumps({"command": note, "partial": True, "rows": rows}, indent=1) + "\n",
+                                 encoding="utf-8")
+        print(f"{len(rows)} rows read from {args.from_log}")
         return 0
     if args.report:
         saved = json.loads(args.report.read_text(encoding="utf-8"))
