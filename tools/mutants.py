@@ -100,6 +100,11 @@ EQUIVALENT: dict[str, tuple[str, str]] = {
                      "instead of its point: 1e-8 (1 + |d|) instead of 1e-8 (1 + |w_c|), about 3e-8 instead of 1e-8 "
                      "in w on the tests' placements, both far above the line's rounding (1e-16 |w_c|): only a cell "
                      "passing within 3e-8 of the line is decided otherwise, below what a verdict test resolves"),
+    "events:0022": ("< -> <=", "a fingertip whose centre lies exactly at the height R (touching the table) is "
+                    "refused too: the centre is the node's rest position plus R times its normal, both computed "
+                    "(the rest solve under gravity), so no scenario puts it at R to the last bit"),
+    "events:0505": ("0 -> 1", "the middle entry of an enumerated mode option is never read: every use unpacks "
+                    "an option as (mode, _, sigma)"),
     "certify:0055": ("0 -> 1", "the first witness roadmap waits for tree.created >= 1 instead of >= 0: a cell tree "
                      "always holds its first grid (8^start_level >= 1 cells), so both are always true"),
 }
