@@ -105,6 +105,9 @@ EQUIVALENT: dict[str, tuple[str, str]] = {
                     "(the rest solve under gravity), so no scenario puts it at R to the last bit"),
     "events:0505": ("0 -> 1", "the middle entry of an enumerated mode option is never read: every use unpacks "
                     "an option as (mode, _, sigma)"),
+    "events:0625": ("+ -> -", "an event step's guess of the slipping segment contacts' xi moved back instead of "
+                    "forward: solve_state solves xi by Newton from that guess (to 1e-2 of the length tolerance), so "
+                    "the state is the same within the solve's tolerance; a guess too far only halves the step"),
     "certify:0055": ("0 -> 1", "the first witness roadmap waits for tree.created >= 1 instead of >= 0: a cell tree "
                      "always holds its first grid (8^start_level >= 1 cells), so both are always true"),
 }
