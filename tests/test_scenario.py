@@ -309,3 +309,15 @@ def test_the_replay_limit_admits_its_own_value_and_refuses_one_more():
     with pytest.raises(ScenarioError) as err:
         fl.Scenario.from_dict({**at, "replay": {"states_per_segment": 41}})
     assert err.value.key == "replay.states_per_segment"
+
+
+def test_the_replay_default_is_the_documented_one():
+    """docs/scenario.md's [replay] table states the default of states_per_segment: a scenario
+    without [replay] gets that value."""
+    from conftest import ROOT
+
+    row = re.search(r"^\| `states_per_segment` \| integer \| - \| `(\d+)` \|", (ROOT / "docs" / "scenario.md").read_text(),
+                    re.M)
+    assert row, "docs/scenario.md lists states_per_segment with its default"
+    assert "replay" not in hollow_dict()
+    assert fl.Scenario.from_dict(hollow_dict()).spec.replay.states_per_segment == int(row.group(1))
