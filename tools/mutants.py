@@ -33,6 +33,7 @@ Usage (from the repository's root)::
     python tools/mutants.py --report run.json --docs docs/mutation.md   # the table of a saved run
     python tools/mutants.py --run --ids events:0123 --merge run.json --json new.json   # a re-run merged in
     python tools/mutants.py --from-log run.log --json run.json   # the rows a stopped run printed
+    python tools/mutants.py --report first.json --merge second.json third.json   # records merged in turn
 
 ``--json`` is rewritten after every mutant (marked ``partial`` until the run ends), so an
 interrupted run keeps its rows. ``--merge`` keeps an earlier run's rows, replaces those of the
@@ -454,8 +455,9 @@ def main(argv=None) -> int:
                     help="print (and with --docs write) the table of an earlier --json, running nothing")
     ap.add_argument("--from-log", type=Path, metavar="LOG",
                     help="write (--json) the rows of a stopped run from its printed lines, running nothing")
-    ap.add_argument("--merge", type=Path, metavar="JSON",
-                    help="an earlier --json: its rows, with those of the mutants run now replaced")
+    ap.add_argument("--merge", type=Path, nargs="+", metavar="JSON",
+                    help="with --run: an earlier --json, its rows with those of the mutants run now replaced (and "
+                         "added); with --report: later records merged into the report's in turn")
     args = ap.parse_args(argv)
     if args.list:
         for short in args.modules or MODULES:
@@ -487,8 +489,12 @@ def main(argv=None) -> int:
         saved = json.loads(args.report.read_text(encoding="utf-8"))
         if saved.get("partial"):
             print(f"warning: {args.report} is the partial record of an unfinished run", file=sys.stderr)
-        rows = judge(saved["rows"])
-        text = table(rows, score(rows), saved.get("command", "?"))
+        rows, command = saved["rows"], saved.get("command", "?")
+        for later in args.merge or ():
+            more = json.loads(later.read_text(encoding="utf-8"))
+            rows, command = merge(rows, more["rows"]), f"{command}; then {more.get('command', '?')}"
+        rows = judge(rows)
+        text = table(rows, score(rows), command)
         print(text)
         if args.docs:
             write_docs(args.docs, text)
@@ -519,7 +525,10 @@ def main(argv=None) -> int:
 
     rows, _ = run(mutants, log=lambda s: print(s, flush=True), on_row=partial)
     if args.merge:
-        rows = merge(json.loads(args.merge.read_text(encoding="utf-8"))["rows"], rows)
+        base = []
+        for earlier in args.merge:
+            base = merge(base, json.loads(earlier.read_text(encoding="utf-8"))["rows"])
+        rows = merge(base, rows)
     rows = judge(rows)
     s = score(rows)
     text = table(rows, s, command)
