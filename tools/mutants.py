@@ -301,7 +301,7 @@ class Workspace:
         if r.returncode == 0:
             return "passed", "", dt
         hit = re.search(r"^(?:FAILED|ERROR) (.+?)(?: - .*)?$", r.stdout, re.M)
-        if r.returncode == 1 and hit:
+        if r.returncode in (1, 2) and hit:  # (2: pytest-xdist's workers stopped by -x)
             return "failed", hit.group(1), dt
         last = (r.stdout.strip().splitlines() or ["?"])[-1]
         return "error", (hit.group(1) if hit else f"pytest exit {r.returncode}: {last}"), dt
@@ -423,7 +423,8 @@ def table(rows: list[dict], s: dict, command: str) -> str:
         if len(src) > 70:
             src = src[:67] + "..."
         how = r["detail"] if r["status"] != "killed" else (
-            f"`{r['detail'].split('::')[-1]}`" if r["outcome"] == "failed" else f"{r['outcome']}: {r['detail']}")
+            f"`{r['detail'].split('::')[-1]}`" if r["outcome"] == "failed" or "::" in r["detail"]
+            else f"{r['outcome']}: {r['detail']}")
         out.append(f"| {r['id']} | {r['module']} | {r['line']} | `{r['change']}` | `{src}` | {r['status']} | "
                    f"{how.replace('|', chr(92) + '|')} |")
     return "\n".join(out) + "\n"
