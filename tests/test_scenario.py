@@ -321,3 +321,17 @@ def test_the_replay_default_is_the_documented_one():
     assert row, "docs/scenario.md lists states_per_segment with its default"
     assert "replay" not in hollow_dict()
     assert fl.Scenario.from_dict(hollow_dict()).spec.replay.states_per_segment == int(row.group(1))
+
+
+@pytest.mark.parametrize("growth", [0.05, 0.003])
+def test_the_graded_node_estimate_is_at_most_the_finest_spacing_along_the_whole_boundary(growth):
+    """Each graded point adds at most the nodes its finest spacing h0_k would put along the whole
+    boundary beyond the coarse ones, however slowly its spacing grows (h_k >= h0_k): the estimate
+    is at most nodes + sum_k P (1 / h0_k - 1 / coarse), P the outline's perimeter."""
+    d = {**_graded(grading_growth=growth), "limits": {"memory_mb": 10**9, "triangles": 10**12}}
+    sc = fl.Scenario.from_dict(d)  # the estimate only: no mesh is built
+    nodes, _ = sc.graded_estimate()
+    gr = sc.grading
+    perimeter = float(np.hypot(*(np.roll(sc.outline, -1, axis=0) - sc.outline).T).sum())
+    bound = d["object"]["nodes"] + sum(perimeter * (1 / h0 - 1 / gr.coarse) for h0 in gr.fine_spacing())
+    assert d["object"]["nodes"] < nodes <= bound
