@@ -316,8 +316,8 @@ def test_the_replay_default_is_the_documented_one():
     without [replay] gets that value."""
     from conftest import ROOT
 
-    row = re.search(r"^\| `states_per_segment` \| integer \| - \| `(\d+)` \|", (ROOT / "docs" / "scenario.md").read_text(),
-                    re.M)
+    text = (ROOT / "docs" / "scenario.md").read_text()
+    row = re.search(r"^\| `states_per_segment` \| integer \| - \| `(\d+)` \|", text, re.M)
     assert row, "docs/scenario.md lists states_per_segment with its default"
     assert "replay" not in hollow_dict()
     assert fl.Scenario.from_dict(hollow_dict()).spec.replay.states_per_segment == int(row.group(1))
