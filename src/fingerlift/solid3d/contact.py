@@ -502,8 +502,8 @@ def _assemble(model: ContactModel, lin: _Lin):
 
 def _ac_solve(model: ContactModel, lin: _Lin, M, Q, q0, r0: np.ndarray, rho_factor: float = 1.0,
               a0: np.ndarray | None = None, prox: float = PROX):
-    """Semi-smooth Newton on the Alart-Curnier function from the forces r0 and the rigid
-    amplitudes a0 (m; a rigid mode no contact restrains stays at its a0), with the proximal term
+    """Semi-smooth Newton on the Alart-Curnier function from the forces r0 (None: the stick
+    predictor, :func:`_stick_predictor`) and the rigid amplitudes a0 (m; a rigid mode no contact restrains stays at its a0), with the proximal term
     ``prox`` (relative to a finger contact's compliance, 0: none); returns local forces r (k, 3),
     a (6,)."""
     k = len(lin.finger)
@@ -534,9 +534,12 @@ def _ac_solve(model: ContactModel, lin: _Lin, M, Q, q0, r0: np.ndarray, rho_fact
     pos = np.full(3 * k, -1)
     pos[idx] = np.arange(nu)
     x = np.zeros(N)
-    x[:nu] = (r0.ravel() / W)[idx]
     if a0 is not None:
         x[nu:] = np.asarray(a0, float) / d
+    if r0 is None:
+        x = _stick_predictor(Ms, Q, q0 / d, lin.const_g / d, lin.prev_t / d, VG, idx, table, x)
+    else:
+        x[:nu] = (r0.ravel() / W)[idx]
 
     # proximal regularization: each local displacement gets PROX (r - r_centre), r_centre the start
     # forces. Several features of one triangle (its vertices, edge points and foot) sticking at once
@@ -648,6 +651,32 @@ def _ac_solve(model: ContactModel, lin: _Lin, M, Q, q0, r0: np.ndarray, rho_fact
     r = np.zeros(3 * k)
     r[idx] = x[:nu]
     return r.reshape(k, 3) * W, x[nu:] * d
+
+
+def _stick_predictor(Ms, Qs, q0s, g0, pt, VG, idx, table, x0):
+    """The start of the Newton iteration at which every candidate contact is closed and every
+    finger contact sticks: the least-squares solution (nearest x0 in the rigid modes they leave
+    free) of the linear equations g = 0, s = 0 and equilibrium, all in the scaled units of
+    :func:`_ac_solve` (forces in weights, displacements in the contact compliance times the
+    weight). From there the iteration only opens the contacts that pull and lets slip the ones
+    outside their cones: a fingertip that touched and moves in starts gripping, as it does
+    physically, where a start at zero force may wander off to a rigid motion of the object out
+    of the pinch (a root of the linearized problem far outside its range, refused by
+    ``VALID_MOTION``).
+    """
+    nu = len(idx)
+    rhs = -q0s.copy()
+    rhs[0::3] -= g0
+    fr = np.flatnonzero(~table)
+    rhs[3 * fr + 1] += pt[fr, 0]
+    rhs[3 * fr + 2] += pt[fr, 1]
+    A = np.zeros((nu + 6, nu + 6))
+    A[:nu, :nu] = Ms[np.ix_(idx, idx)]
+    A[:nu, nu:] = Qs[idx]
+    A[nu:, :nu] = Qs.T[:, idx]
+    b = np.concatenate([rhs[idx], -VG]) - A @ x0
+    dx, *_ = la.lstsq(A, b, cond=1e-12, lapack_driver="gelsd")
+    return x0 + dx
 
 
 def _clamped(key: tuple, w: np.ndarray) -> np.ndarray:
@@ -762,7 +791,10 @@ def _solve_step(model: ContactModel, prev: State3D, centres: np.ndarray, relax: 
         dofs, J, Wcols, M, Q, q0 = _assemble(model, lin)
         r0 = np.array([lin.frames[k] @ warm[key] if key in warm else np.zeros(3) for k, key in enumerate(lin.keys)])
         r0 = r0.reshape(-1, 3) if len(r0) else np.zeros((0, 3))
-        for attempt, (fac, guess) in enumerate(((1.0, r0), (1.0, 0 * r0), (0.1, r0), (10.0, r0), (0.1, 0 * r0))):
+        # the starts: the last forces, no forces, smaller and larger augmentations, and every
+        # candidate closed and sticking (None: :func:`_stick_predictor`)
+        starts = ((1.0, r0), (1.0, 0 * r0), (0.1, r0), (10.0, r0), (0.1, 0 * r0), (1.0, None))
+        for attempt, (fac, guess) in enumerate(starts):
             try:
                 r, a = _ac_solve(model, lin, M, Q, q0, guess, fac, a_now, PROX if relax else 0.0)
                 f_dofs = J.T @ r.ravel()
@@ -775,7 +807,7 @@ def _solve_step(model: ContactModel, prev: State3D, centres: np.ndarray, relax: 
                                        f"(the linearization holds to {valid:.3g} m)")
                 break
             except ContactError:
-                if attempt == 4:
+                if attempt == len(starts) - 1:
                     raise
         a_now = a
         u_new = u.copy()
