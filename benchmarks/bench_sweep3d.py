@@ -27,7 +27,8 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import fingerlift as fl  # noqa: E402
 from fingerlift.sweep import SweepOptions, run_sweep, summarize  # noqa: E402
-from fingerlift.sweep.layout3d import DEFAULT_ANGLE, squeeze_pairs, surface_points  # noqa: E402
+from fingerlift.solid3d.placements import squeeze_pairs, surface_points  # noqa: E402
+from fingerlift.sweep.layout3d import DEFAULT_ANGLE  # noqa: E402
 
 TINY = Path(__file__).resolve().parents[1] / "tests" / "solid3d" / "tiny_box.toml"
 TARGET_SECONDS = 30 * 60

@@ -1,4 +1,4 @@
-"""Sweeps of 3-D objects: the candidate points and pairs (fingerlift.sweep.layout3d), the store, resume
+"""Sweeps of 3-D objects: the candidate points and pairs (fingerlift.solid3d.placements), the store, resume
 and the surface-map report (fingerlift.sweep.report3d).
 
 The default tests sweep the tiny box of tests/solid3d/tiny_box.toml with its planner replaced by a
@@ -18,16 +18,16 @@ import pytest
 
 import fingerlift as fl
 from fingerlift.errors import ScenarioError
-from fingerlift.solid3d.plan import Plan3D, ReportedState3D
-from fingerlift.solid3d.space import Node3D
-from fingerlift.sweep import sweeper3d
-from fingerlift.sweep.layout3d import (
+from fingerlift.solid3d.placements import (
     CREASE_ANGLE,
     farthest_points,
     node_normals,
     squeeze_pairs,
     surface_points,
 )
+from fingerlift.solid3d.plan import Plan3D, ReportedState3D
+from fingerlift.solid3d.space import Node3D
+from fingerlift.sweep import sweeper3d
 from fingerlift.sweep.report import write_report
 from fingerlift.sweep.rows import SweepOptions
 from fingerlift.sweep.run import run_sweep
@@ -272,7 +272,7 @@ def test_a_real_sweep_plans_each_placement_as_fingerlift_plan_does(box, tmp_path
     """Two placements of the tiny box (4 points), one trial: every row agrees with planning the
     placement's scenario on its own (fingerlift.plan, same seed), and a planned row's margin is
     inside the narrowed cone."""
-    from fingerlift.sweep.layout3d import placement_scenario
+    from fingerlift.solid3d.placements import placement_scenario
     from fingerlift.sweep.placements import trial_seed
 
     store = tmp_path / "real.sqlite"
@@ -298,7 +298,7 @@ def test_a_placement_row_matches_its_plan_and_margin(box):
     of docs/plan3d.md) against planning its scenario on its own: same outcome and work, and a planned
     row's margin inside the narrowed cone, recomputed from the plan's replayed states."""
     from fingerlift.solid3d.contact import aggregate
-    from fingerlift.sweep.layout3d import placement_scenario
+    from fingerlift.solid3d.placements import placement_scenario
     from fingerlift.sweep.placements import trial_seed
     from fingerlift.sweep.sweeper3d import Solid3DSweeper
 

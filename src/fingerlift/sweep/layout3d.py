@@ -1,206 +1,29 @@
-"""Candidate placements on a 3-D object: well-spread surface points and the pairs that can squeeze.
+"""The sweep of a 3-D object: its options, its candidate points in the store and its placements.
 
-A 3-D object has no outline to take every stride-th node of. Its candidates are instead
-
-Points
-    ``N`` (``fingerlift sweep --points``) well-spread surface nodes of the object's mesh, chosen
-    by farthest-point sampling among the *admissible* ones: the fingertip placed there, its
-    centre at the node plus ``finger_radius`` times the outward node normal (the area-weighted
-    mean of the normals of the surface triangles around it), stays above the table (centre
-    height at least ``finger_radius``) and, for spherical fingertips, out of the object
-    elsewhere (the scenario's own test: its centre at least 0.99 ``finger_radius`` from the
-    surface), and the surface is smooth there: no triangle around the node turns its normal
-    from the node's by more than :data:`CREASE_ANGLE` degrees (a box's edges and corners are
-    left out: a fingertip there has no one contact normal). The first point is the admissible node farthest from their centroid; each next
-    one is the admissible node farthest from the points chosen so far (the lowest node index
-    on a tie). The choice depends only on the mesh, so it is deterministic, and it is a prefix:
-    the first k of N points are the k points of a sweep with ``--points k`` (finger index i is
-    the same point whatever N is). It is well spread: every two chosen points lie at least
-    as far apart as any admissible node lies from its nearest chosen point (the covering
-    radius), the property of farthest-point sampling that tests/sweep/test_sweep3d.py checks.
-Pairs
-    Candidate points i < j form a placement (finger 1 at i, finger 2 at j) when the line
-    between them could squeeze the object: it makes at most ``angle`` degrees
-    (``fingerlift sweep --angle``, default :data:`DEFAULT_ANGLE`) with the inward normal at
-    both points, (x_j - x_i) . (-n_i) >= cos(angle) |x_j - x_i| and (x_i - x_j) . (-n_j) >=
-    cos(angle) |x_j - x_i|: the two points lie roughly opposite across the object. This
-    chooses which placements to sweep (as the stride does in 2-D); it excludes nothing, and a
-    placement it takes may still fail. The default is wider than the friction cone of the
-    shipped examples (atan 0.8 = 38.7 degrees) and, on a box, leaves out pairs on two faces at
-    right angles (their line makes 45 degrees with both normals at best).
-
-Each placement is the scenario with ``[grasp] fingers`` at its two points (the nodes' reference
-positions): :func:`placement_scenario`, planned exactly as ``fingerlift plan`` plans that
-scenario (:class:`~fingerlift.sweep.sweeper3d.Solid3DSweeper`).
-
-The store keeps the chosen points in its table ``candidates`` and the object's surface in
-``meta`` (key ``surface``), so that a report draws the map without meshing the object again, and a
-resumed sweep checks that it chose the same points.
+The candidates (well-spread surface points, and the pairs of them that can squeeze the object)
+are the kind's geometry, :mod:`fingerlift.solid3d.placements`; this module fills in the sweep's
+3-D defaults (``--points``, ``--angle``) and keeps the chosen points in the store's table
+``candidates`` and the object's surface in ``meta`` (key ``surface``), so that a report draws the
+map without meshing the object again, and a resumed sweep checks that it chose the same points.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, replace
-from functools import lru_cache
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import ScenarioError
 from ..scenario import Scenario
-from .rows import SweepOptions, canonical_json
+from ..solid3d.placements import SurfacePoints, squeeze_pairs, surface_points
+from .rows import SweepOptions
 from .store import read_candidates, read_meta, write_candidates
 
 #: Candidate points when ``--points`` is not given.
 DEFAULT_POINTS = 24
 #: Largest angle (degrees) between a pair's line and the inward normals when ``--angle`` is not given.
 DEFAULT_ANGLE = 40.0
-#: A node is no candidate when the normal of a surface triangle around it turns from the node's
-#: normal by more than this (degrees): an edge or a corner, where a fingertip has no one contact
-#: normal (a box's edge: 45, its corner: 54.7; a smooth surface's coarse mesh: a few degrees).
-CREASE_ANGLE = 30.0
-#: A fingertip centre may sit this fraction of its radius closer to the object than the radius
-#: (the scenario's own test, :meth:`fingerlift.scenario.Scenario3D._place_fingers`).
-CUT_TOLERANCE = 1e-2
-
-
-@dataclass(frozen=True)
-class SurfacePoints:
-    """Candidate fingertip points on a 3-D object's surface.
-
-    Attributes
-    ----------
-    nodes : (N,) int ndarray
-        Surface node of each point (the mesh's node index).
-    points : (N, 3) ndarray
-        Their reference positions (m).
-    normals : (N, 3) ndarray
-        Outward unit normals there.
-    """
-
-    nodes: np.ndarray
-    points: np.ndarray
-    normals: np.ndarray
-
-    def __len__(self) -> int:
-        return len(self.nodes)
-
-    def rows(self) -> list[tuple]:
-        """Rows of the store's ``candidates`` table (finger, node, x, y, z, nx, ny, nz)."""
-        return [(k, int(n), *map(float, p), *map(float, q))
-                for k, (n, p, q) in enumerate(zip(self.nodes, self.points, self.normals))]
-
-    @classmethod
-    def from_rows(cls, rows: list[dict]) -> "SurfacePoints":
-        """From the rows of :func:`~fingerlift.sweep.store.read_candidates`."""
-        return cls(np.array([r["node"] for r in rows], int),
-                   np.array([[r["x"], r["y"], r["z"]] for r in rows], float).reshape(-1, 3),
-                   np.array([[r["nx"], r["ny"], r["nz"]] for r in rows], float).reshape(-1, 3))
-
-
-def node_normals(nodes: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The surface's corner nodes (sorted), their outward unit normals (the area-weighted mean of
-    the normals of the triangles around each; the triangles outward by the right-hand rule) and
-    the cosine of the largest angle between that normal and the normal of a triangle around it
-    (1 on a flat face, about 0.58 on a box's corner)."""
-    nodes, triangles = np.asarray(nodes, float), np.asarray(triangles, int)
-    p = nodes[triangles]
-    area_normal = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])  # twice the area times the unit normal
-    acc = np.zeros_like(nodes)
-    for c in range(3):
-        np.add.at(acc, triangles[:, c], area_normal)
-    unit = acc / np.maximum(np.linalg.norm(acc, axis=1, keepdims=True), 1e-300)
-    tri_unit = area_normal / np.linalg.norm(area_normal, axis=1, keepdims=True)
-    worst = np.ones(len(nodes))
-    for c in range(3):
-        np.minimum.at(worst, triangles[:, c], np.einsum("ij,ij->i", tri_unit, unit[triangles[:, c]]))
-    surface = np.unique(triangles)
-    return surface, unit[surface], worst[surface]
-
-
-def farthest_points(X: np.ndarray, count: int) -> np.ndarray:
-    """Indices of ``count`` points of X (k, 3) chosen by farthest-point sampling: first the one
-    farthest from the centroid, then each time the one farthest from those chosen (the lowest
-    index on a tie). Fewer when X has fewer points."""
-    X = np.asarray(X, float)
-    count = min(int(count), len(X))
-    if count <= 0:
-        return np.zeros(0, int)
-    first = int(np.argmax(np.linalg.norm(X - X.mean(axis=0), axis=1)))
-    chosen = [first]
-    dist = np.linalg.norm(X - X[first], axis=1)
-    for _ in range(count - 1):
-        k = int(np.argmax(dist))
-        chosen.append(k)
-        dist = np.minimum(dist, np.linalg.norm(X - X[k], axis=1))
-    return np.array(chosen, int)
-
-
-def admissible(scenario: Scenario, points: np.ndarray, normals: np.ndarray, radius: float,
-               sphere: bool = True) -> np.ndarray:
-    """Where a fingertip of ``radius`` (m) touching the surface at ``points`` along ``normals`` stays
-    above the table and, for a sphere, out of the object elsewhere (module docstring)."""
-    centres = points + radius * normals
-    ok = centres[:, 1] >= (1 - CUT_TOLERANCE) * radius
-    if sphere and ok.any():
-        ok[ok] = scenario.distance(centres[ok]) >= (1 - CUT_TOLERANCE) * radius
-    return ok
-
-
-def surface_points(scenario: Scenario, count: int) -> SurfacePoints:
-    """The first ``count`` candidate points of a 3-D scenario (module docstring); meshes the object."""
-    obj = scenario.build_object()
-    surface, normals, flatness = node_normals(obj.nodes, obj.surface)
-    X = np.asarray(obj.nodes, float)[surface]
-    g = scenario.spec.grasp
-    ok = admissible(scenario, X, normals, g.finger_radius, sphere=g.finger_shape == "sphere")
-    ok &= flatness >= math.cos(math.radians(CREASE_ANGLE))
-    idx = np.flatnonzero(ok)
-    if len(idx) < 2:
-        raise ScenarioError("fewer than two surface nodes where a fingertip fits (above the table, out of the object "
-                            "elsewhere): no placement to sweep", key="grasp.finger_radius")
-    pick = idx[farthest_points(X[idx], count)]
-    return SurfacePoints(surface[pick], X[pick], normals[pick])
-
-
-@lru_cache(maxsize=8)
-def _cached_points(scenario_json: str, count: int) -> SurfacePoints:
-    import json
-
-    return surface_points(Scenario.from_dict(json.loads(scenario_json)), count)
-
-
-def cached_surface_points(scenario: Scenario, count: int) -> SurfacePoints:
-    """:func:`surface_points`, computed once per process and scenario (a sweep's workers ask for
-    them with every batch)."""
-    return _cached_points(canonical_json(scenario.to_dict()), int(count))
-
-
-def squeeze_pairs(cands: SurfacePoints, angle: float) -> list[tuple[int, int]]:
-    """Pairs (i, j), i < j, of candidate points whose line makes at most ``angle`` degrees with the
-    inward normal at both (module docstring)."""
-    c = math.cos(math.radians(angle))
-    P, N = cands.points, cands.normals
-    out = []
-    for i in range(len(P)):
-        d = P[i + 1:] - P[i]
-        length = np.linalg.norm(d, axis=1)
-        ok = (length > 0) & (d @ -N[i] >= c * length) & (np.einsum("ij,ij->i", -d, -N[i + 1:]) >= c * length)
-        out += [(i, int(i + 1 + k)) for k in np.flatnonzero(ok)]
-    return out
-
-
-def placement_scenario(scenario: Scenario, cands: SurfacePoints, pair: tuple[int, int]) -> Scenario:
-    """The scenario with its fingertips at the candidate points of ``pair`` (finger order as in
-    the pair), as ``fingerlift plan`` would read it.
-
-    Raises
-    ------
-    ScenarioError
-        The placement is not a valid scenario (e.g. the two fingertips overlap).
-    """
-    return scenario.replace(grasp={"fingers": [cands.points[pair[0]].tolist(), cands.points[pair[1]].tolist()]})
 
 
 # -- what a sweep asks of a kind's layout (plan.KINDS' ``sweep_layout``) -------------------------------

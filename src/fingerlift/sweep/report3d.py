@@ -26,8 +26,9 @@ import numpy as np
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from ..scenario import Scenario
+from ..solid3d.placements import squeeze_pairs
 from ..viz.common import MM
-from .layout3d import squeeze_pairs, stored_points, stored_surface
+from .layout3d import stored_points, stored_surface
 from .rows import SweepOptions, TrialRow
 from .stats import SweepSummary, placement_stats, summarize
 from .store import read_exclusions, read_meta, read_rows, read_verdicts

@@ -1,5 +1,5 @@
 """The sweep backend of 3-D objects: plan every trial of one placement of two fingertips on the
-surface (:mod:`fingerlift.solid3d.plan`), placements from :mod:`fingerlift.sweep.layout3d`.
+surface (:mod:`fingerlift.solid3d.plan`), placements from :mod:`fingerlift.solid3d.placements`.
 """
 
 from __future__ import annotations
@@ -13,10 +13,10 @@ from ..errors import ScenarioError
 from ..scenario import Scenario
 from ..solid3d.contact import ContactModel, aggregate
 from ..solid3d.model import ContactError
+from ..solid3d.placements import cached_surface_points, placement_scenario
 from ..solid3d.plan import plan_solid3d
 from ..solid3d.space import Space3D, fingertips, nearest_surface_nodes
 from ..solid3d.tracking import rest_state
-from .layout3d import cached_surface_points, placement_scenario
 from .placements import trial_seed
 from .rows import Exclusion, TrialRow, VerdictRow
 
@@ -44,7 +44,7 @@ class Solid3DSweeper:
     """Plans every trial of a placement on one 3-D object (:func:`fingerlift.solid3d.plan.plan_solid3d`).
 
     A placement (i, j) puts finger 1 on candidate point i and finger 2 on candidate point j of
-    :func:`fingerlift.sweep.layout3d.surface_points` (the same points in every worker: farthest-point
+    :func:`fingerlift.solid3d.placements.surface_points` (the same points in every worker: farthest-point
     sampling is a prefix, so the points up to the pair's larger index are those of the store). The
     mesh, its contact model and the resting state are built once per object (per worker); each
     placement builds its start (fingertips touching at the surface nodes the placement scenario's
