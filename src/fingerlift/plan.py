@@ -169,7 +169,7 @@ KINDS: dict[str, ObjectKind] = {
                         "under linear mechanics (and its plan checked under exact mechanics: plan.json's nonlinear)"),
     # space: what ``fingerlift show`` draws (the object at rest); plan_solid3d builds its own Space3D
     "solid3d": ObjectKind(plan_solid3d, lambda scenario: Resting3D.of(scenario.build_object()), "fingerlift.viz.solid3d",
-                          sweeper="fingerlift.sweep.sweeper3d:Solid3DSweeper", certify=not_certifiable("a 3-D object's"),
+                          sweeper="fingerlift.solid3d.sweeper:Solid3DSweeper", certify=not_certifiable("a 3-D object's"),
                           show_options=("patch",), sweep_layout="fingerlift.sweep.layout3d",
                           sweep_report="fingerlift.sweep.report3d:SweepData3D"),
 }

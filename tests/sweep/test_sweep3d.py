@@ -27,7 +27,7 @@ from fingerlift.solid3d.placements import (
 )
 from fingerlift.solid3d.plan import Plan3D, ReportedState3D
 from fingerlift.solid3d.space import Node3D
-from fingerlift.sweep import sweeper3d
+from fingerlift.solid3d import sweeper as sweeper3d
 from fingerlift.sweep.report import write_report
 from fingerlift.sweep.rows import SweepOptions
 from fingerlift.sweep.run import run_sweep
@@ -300,7 +300,7 @@ def test_a_placement_row_matches_its_plan_and_margin(box):
     from fingerlift.solid3d.contact import aggregate
     from fingerlift.solid3d.placements import placement_scenario
     from fingerlift.sweep.placements import trial_seed
-    from fingerlift.sweep.sweeper3d import Solid3DSweeper
+    from fingerlift.solid3d.sweeper import Solid3DSweeper
 
     pair = (7, 9)
     rows, excluded = Solid3DSweeper(box).placement(pair, 1)

@@ -31,7 +31,7 @@ Pairs
 
 Each placement is the scenario with ``[grasp] fingers`` at its two points (the nodes' reference
 positions): :func:`placement_scenario`, planned exactly as ``fingerlift plan`` plans that
-scenario (:class:`~fingerlift.sweep.sweeper3d.Solid3DSweeper`).
+scenario (:class:`~fingerlift.solid3d.sweeper.Solid3DSweeper`).
 
 A sweep keeps the chosen points in its store (:mod:`fingerlift.sweep.layout3d`).
 """

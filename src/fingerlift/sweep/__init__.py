@@ -5,8 +5,10 @@ Modules: :mod:`~fingerlift.sweep.placements` (pairs, the table rule, seeds),
 (local processes or Dask), :mod:`~fingerlift.sweep.store` (the SQLite store),
 :mod:`~fingerlift.sweep.stats` (per placement and per map), :mod:`~fingerlift.sweep.run` (the sweep itself)
 and :mod:`~fingerlift.sweep.report` (maps and summaries); for 3-D objects
-:mod:`~fingerlift.sweep.layout3d` (candidate surface points and pairs), :mod:`~fingerlift.sweep.sweeper3d`
-and :mod:`~fingerlift.sweep.report3d` (the map on the surface), plugged in through ``plan.KINDS``.
+:mod:`~fingerlift.sweep.layout3d` (the 3-D options and the candidate points in the store) and
+:mod:`~fingerlift.sweep.report3d` (the map on the surface), plugged in through ``plan.KINDS``, whose
+sweep backend lives beside its kind (:mod:`fingerlift.solid3d.sweeper`, with the candidate surface
+points and pairs of :mod:`fingerlift.solid3d.placements`).
 
 The paper observes that "the planning success rate largely depends on the finger placement"
 and tries every placement 5 times. A sweep does that for every unordered pair of candidate

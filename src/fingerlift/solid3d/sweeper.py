@@ -10,15 +10,14 @@ import time
 import numpy as np
 
 from ..errors import ScenarioError
+from ..planning.trials import Exclusion, TrialRow, VerdictRow, trial_seed
 from ..scenario import Scenario
-from ..solid3d.contact import ContactModel, aggregate
-from ..solid3d.model import ContactError
-from ..solid3d.placements import cached_surface_points, placement_scenario
-from ..solid3d.plan import plan_solid3d
-from ..solid3d.space import Space3D, fingertips, nearest_surface_nodes
-from ..solid3d.tracking import rest_state
-from .placements import trial_seed
-from .rows import Exclusion, TrialRow, VerdictRow
+from .contact import ContactModel, aggregate
+from .model import ContactError
+from .placements import cached_surface_points, placement_scenario
+from .plan import plan_solid3d
+from .space import Space3D, fingertips, nearest_surface_nodes
+from .tracking import rest_state
 
 
 def plan3d_min_margin(result) -> float:
