@@ -94,8 +94,8 @@ def test_hollow_and_solid_do_not_import_each_other():
 
 #: The kinds' packages that sweep/ never imports: it reaches what a kind does only through the
 #: registry (``plan.KINDS``: the kind's ``sweeper = "module:Class"``, whose backend lives beside
-#: its kind, e.g. ``hollow/sweeper.py``). (solid3d/ joins this list once its sweeper lives there.)
-SWEEP_NEVER_IMPORTS = ("hollow", "solid")
+#: its kind, e.g. ``hollow/sweeper.py``, ``solid3d/sweeper.py``).
+SWEEP_NEVER_IMPORTS = ("hollow", "solid", "solid3d")
 
 
 def sweep_kind_imports(graph: dict) -> list[str]:

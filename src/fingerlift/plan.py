@@ -100,8 +100,10 @@ class ObjectKind:
         (3-D objects: ``patch``, the pressed-patch figure of ``fingerlift show --patch``).
     sweep_layout : str or None
         The module of its own candidate placements and sweep report (3-D objects:
-        :mod:`fingerlift.sweep.layout3d`, surface points and the pairs that can squeeze), imported
-        when first used; None: pairs of every ``stride``-th outline node.
+        :mod:`fingerlift.sweep.layout3d`, the 3-D options and the candidate points kept in the
+        store; the points and the pairs that can squeeze come from the kind's sweeper, which
+        holds the kind's geometry), imported when first used; None: pairs of every
+        ``stride``-th outline node.
     sweep_report : str or None
         ``"module:Class"`` of its sweep report (3-D objects: :class:`fingerlift.sweep.report3d.SweepData3D`,
         built from a store, with ``write(out_dir, csv)`` and ``partial()``); None: the 2-D report

@@ -14,7 +14,7 @@ from ..planning.trials import Exclusion, TrialRow, VerdictRow, trial_seed
 from ..scenario import Scenario
 from .contact import ContactModel, aggregate
 from .model import ContactError
-from .placements import cached_surface_points, placement_scenario
+from .placements import SurfacePoints, cached_surface_points, placement_scenario, squeeze_pairs, surface_points
 from .plan import plan_solid3d
 from .space import Space3D, fingertips, nearest_surface_nodes
 from .tracking import rest_state
@@ -62,7 +62,29 @@ class Solid3DSweeper:
     0 when every round took the squeeze-then-lift path) and ``min_margin`` (:func:`plan3d_min_margin`);
     ``goal_*`` and ``straight_work`` are NULL (a 3-D goal has six coordinates: plan the placement
     scenario for it).
+
+    The candidates themselves are the kind's geometry (:mod:`fingerlift.solid3d.placements`); the
+    sweep (which imports no kind) asks this class for them: :meth:`candidates`,
+    :meth:`candidates_from_rows` and :meth:`pairs`.
     """
+
+    @staticmethod
+    def candidates(scenario: Scenario, count: int) -> SurfacePoints:
+        """The first ``count`` candidate points of a scenario (meshes the object;
+        :func:`~fingerlift.solid3d.placements.surface_points`)."""
+        return surface_points(scenario, count)
+
+    @staticmethod
+    def candidates_from_rows(rows: list[dict]) -> SurfacePoints:
+        """The candidate points from the rows of a store's ``candidates`` table
+        (:meth:`~fingerlift.solid3d.placements.SurfacePoints.from_rows`)."""
+        return SurfacePoints.from_rows(rows)
+
+    @staticmethod
+    def pairs(cands: SurfacePoints, angle: float) -> list[tuple[int, int]]:
+        """The placements among the candidate points: the pairs whose line makes at most ``angle``
+        degrees with both inward normals (:func:`~fingerlift.solid3d.placements.squeeze_pairs`)."""
+        return squeeze_pairs(cands, angle)
 
     def __init__(self, scenario: Scenario):
         self.scenario = scenario

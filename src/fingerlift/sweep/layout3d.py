@@ -1,7 +1,9 @@
 """The sweep of a 3-D object: its options, its candidate points in the store and its placements.
 
 The candidates (well-spread surface points, and the pairs of them that can squeeze the object)
-are the kind's geometry, :mod:`fingerlift.solid3d.placements`; this module fills in the sweep's
+are the kind's geometry, :mod:`fingerlift.solid3d.placements`, which this module reaches through
+the kind's sweeper in ``plan.KINDS`` (:class:`fingerlift.solid3d.sweeper.Solid3DSweeper`'s
+``candidates``, ``candidates_from_rows`` and ``pairs``: sweep/ imports no kind); it fills in the sweep's
 3-D defaults (``--points``, ``--angle``) and keeps the chosen points in the store's table
 ``candidates`` and the object's surface in ``meta`` (key ``surface``), so that a report draws the
 map without meshing the object again, and a resumed sweep checks that it chose the same points.
@@ -16,9 +18,9 @@ import numpy as np
 
 from ..errors import ScenarioError
 from ..scenario import Scenario
-from ..solid3d.placements import SurfacePoints, squeeze_pairs, surface_points
 from .rows import SweepOptions
 from .store import read_candidates, read_meta, write_candidates
+from .sweepers import sweeper_class
 
 #: Candidate points when ``--points`` is not given.
 DEFAULT_POINTS = 24
@@ -54,22 +56,29 @@ def prepare_scenario(scenario: Scenario) -> Scenario:
 def start_store(conn, scenario: Scenario, options: SweepOptions) -> list[tuple[int, int]]:
     """Choose the candidate points, store them (or check them against the store's) with the
     object's surface, and return the placements to sweep."""
-    cands = surface_points(scenario, options.points)
+    kind = sweeper_class(scenario.kind)
+    cands = kind.candidates(scenario, options.points)
     obj = scenario.build_object()
     used, tris = np.unique(np.asarray(obj.surface, int), return_inverse=True)
     surface = {"nodes": np.asarray(obj.nodes, float)[used].tolist(), "triangles": tris.reshape(-1, 3).tolist()}
     write_candidates(conn, cands.rows(), surface)
-    return squeeze_pairs(cands, options.angle)
+    return kind.pairs(cands, options.angle)
 
 
-def stored_points(store: str | Path) -> SurfacePoints:
-    """The candidate points kept in a store."""
-    return SurfacePoints.from_rows(read_candidates(store))
+def stored_points(store: str | Path, scenario: Scenario):
+    """The candidate points kept in a store of the scenario's sweep (the kind's ``SurfacePoints``:
+    ``nodes``, ``points`` in m, outward unit ``normals``)."""
+    return sweeper_class(scenario.kind).candidates_from_rows(read_candidates(store))
 
 
-def stored_placements(store: str | Path, options: SweepOptions) -> list[tuple[int, int]]:
+def candidate_pairs(scenario: Scenario, cands, options: SweepOptions) -> list[tuple[int, int]]:
+    """The placements among candidate points (the pairs within ``options.angle`` of both inward normals)."""
+    return sweeper_class(scenario.kind).pairs(cands, options.angle)
+
+
+def stored_placements(store: str | Path, scenario: Scenario, options: SweepOptions) -> list[tuple[int, int]]:
     """The placements of a store, from its candidate points (no meshing)."""
-    return squeeze_pairs(stored_points(store), options.angle)
+    return candidate_pairs(scenario, stored_points(store, scenario), options)
 
 
 def stored_surface(store: str | Path) -> tuple[np.ndarray, np.ndarray] | None:

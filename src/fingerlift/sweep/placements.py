@@ -41,4 +41,4 @@ def store_placements(store, scenario: Scenario, options: SweepOptions) -> list[t
     """Every placement of a store's sweep: the outline pairs (:func:`placements`), or those of the
     kind's own layout (3-D: from the candidate points kept in the store)."""
     layout = sweep_layout(scenario.kind)
-    return placements(scenario, options.stride) if layout is None else layout.stored_placements(store, options)
+    return placements(scenario, options.stride) if layout is None else layout.stored_placements(store, scenario, options)

@@ -26,9 +26,8 @@ import numpy as np
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
 from ..scenario import Scenario
-from ..solid3d.placements import squeeze_pairs
 from ..viz.common import MM
-from .layout3d import stored_points, stored_surface
+from .layout3d import candidate_pairs, stored_points, stored_surface
 from .rows import SweepOptions, TrialRow
 from .stats import SweepSummary, placement_stats, summarize
 from .store import read_exclusions, read_meta, read_rows, read_verdicts
@@ -46,7 +45,7 @@ class SweepData3D:
     scenario : Scenario
     options : SweepOptions
     points : SurfacePoints
-        The candidate points.
+        The candidate points (:class:`fingerlift.solid3d.placements.SurfacePoints`).
     pairs : list of (int, int)
         The placements.
     stats : list of PlacementStats
@@ -62,9 +61,9 @@ class SweepData3D:
         self.rows = read_rows(store)
         self.exclusions = read_exclusions(store)
         self.verdicts = {(v["finger1"], v["finger2"]): v for v in read_verdicts(store)}
-        self.points = stored_points(store)
+        self.points = stored_points(store, self.scenario)
         self.surface = stored_surface(store)
-        self.pairs = squeeze_pairs(self.points, self.options.angle)
+        self.pairs = candidate_pairs(self.scenario, self.points, self.options)
         self.stats = placement_stats(self.rows)
         self.summary: SweepSummary = summarize(store)
         n = len(self.points)
