@@ -40,6 +40,7 @@ import scipy.sparse.linalg as spla  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "solid3d"))
 from blocks3d import Block  # noqa: E402
 
+from fingerlift.scenario import Friction  # noqa: E402
 from fingerlift.solid3d.contact import ContactModel, solve_step  # noqa: E402
 from fingerlift.solid3d.model import Fingertip, rigid_modes3  # noqa: E402
 from fingerlift.solid3d.tracking import rest_state, touching_start  # noqa: E402
@@ -70,8 +71,8 @@ def main(argv=None) -> None:
     rigid_modes3(obj.nodes)
     t_factor, _ = _median(factor, args.repeats)
     tips = [Fingertip(0.01), Fingertip(0.01)]
-    t_model, model = _median(lambda: ContactModel.of(obj, tips, 0.8), args.repeats)
-    t_rest, rest = _median(lambda: rest_state(ContactModel.of(obj, tips, 0.8)), 1)
+    t_model, model = _median(lambda: ContactModel.of(obj, tips, Friction(0.8)), args.repeats)
+    t_rest, rest = _median(lambda: rest_state(ContactModel.of(obj, tips, Friction(0.8))), 1)
     t_rest -= t_model
     X = obj.nodes
     ends = [int(np.argmin(np.linalg.norm(X - p, axis=1))) for p in ([-0.03, 0.02, 0.0], [0.03, 0.02, 0.0])]
@@ -80,7 +81,7 @@ def main(argv=None) -> None:
     target = start.centres + [[0.0005, 0, 0], [-0.0005, 0, 0]]
 
     def state():
-        m = ContactModel(model.comp, model.tips, model.mu, model.edges, model.edge_pairs, model.node_pairs)
+        m = ContactModel(model.comp, model.tips, model.friction, model.edges, model.edge_pairs, model.node_pairs)
         m.comp._cols.clear()  # the columns of the contact dofs are part of the state's cost
         return solve_step(m, start, target)
 

@@ -45,10 +45,10 @@ def one_run(path: Path) -> dict:
     sc = load_scenario(path)
     obj = sc.build_object()
     t1 = time.process_time()
-    g = sc.spec.grasp
-    model = ContactModel.of(obj, space3d.fingertips(sc), g.mu)
+    friction = sc.grasp.friction
+    model = ContactModel.of(obj, space3d.fingertips(sc), friction)
     t2 = time.process_time()
-    space = space3d.Space3D.build(obj, model.tips, g.mu, g.kappa, space3d.nearest_surface_nodes(obj, sc.finger_points),
+    space = space3d.Space3D.build(obj, model.tips, friction, space3d.nearest_surface_nodes(obj, sc.finger_points),
                                   model=model)
     t3 = time.process_time()
     # every motion goes through Space3D.motion: time it there

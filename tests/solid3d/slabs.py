@@ -115,7 +115,7 @@ def press_3d(obj3: Solid3D, fingers, radius: float, mu: float, motions, fixed: i
     nearest ``fingers`` (2, 3) on the mid-plane z = 0, the centres moved by each (2, 3) of
     ``motions`` in turn (m; :func:`fingerlift.solid3d.tracking.track`, adaptive or ``fixed``
     steps). Returns the model and the state after each motion."""
-    model = ContactModel.of(obj3, [Fingertip(radius, (0.0, 0.0, 1.0))] * 2, mu)
+    model = ContactModel.of(obj3, [Fingertip(radius, (0.0, 0.0, 1.0))] * 2, Friction(mu))
     rest = rest_state(model)
     X = obj3.nodes
     nodes = [int(np.argmin(np.linalg.norm(X - np.asarray(p), axis=1))) for p in fingers]

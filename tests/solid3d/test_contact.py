@@ -8,6 +8,7 @@ import pytest
 
 from blocks3d import small_box  # noqa: F401  (a fixture)
 
+from fingerlift.scenario import Friction
 from fingerlift.solid3d import checker
 from fingerlift.solid3d.contact import SLIP, STICK, TABLE, ContactModel, aggregate
 from fingerlift.solid3d.model import Fingertip
@@ -19,7 +20,7 @@ MU, R = 0.8, 0.01
 @pytest.fixture(scope="module")
 def grasp(small_box):
     """Squeeze the box between two spheres, then lift it off the table."""
-    model = ContactModel.of(small_box, [Fingertip(R), Fingertip(R)], MU)
+    model = ContactModel.of(small_box, [Fingertip(R), Fingertip(R)], Friction(MU))
     rest = rest_state(model)
     X = small_box.nodes
     ends = [int(np.argmin(np.linalg.norm(X - p, axis=1))) for p in ([-0.03, 0.02, 0.0], [0.03, 0.02, 0.0])]

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from blocks3d import Block
+from fingerlift.scenario import Friction
 from fingerlift.solid3d import checker
 from fingerlift.solid3d.contact import ContactModel, solve_step
 from fingerlift.solid3d.model import Fingertip
@@ -36,7 +37,7 @@ def hertz_fit(n: int, power: float, depth: int, steps: int = STEPS):
     half = 0.02
     y = 0.02 - 0.02 * (np.linspace(1.0, 0.0, depth + 1) ** power)
     obj = Block(_lines(half, n, power), np.unique(y), _lines(half, n, power), young=E, poisson=NU, density=1.0)
-    model = ContactModel.of(obj, [Fingertip(R)], MU)
+    model = ContactModel.of(obj, [Fingertip(R)], Friction(MU))
     rest = rest_state(model)
     top = int(np.argmin(np.linalg.norm(obj.nodes - [0.0, obj.nodes[:, 1].max(), 0.0], axis=1)))
     start = touching_start(model, rest, [top])

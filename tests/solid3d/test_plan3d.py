@@ -14,8 +14,9 @@ import skfem
 
 from blocks3d import Block
 
+from fingerlift.scenario import Friction
 from fingerlift.solid3d import checker
-from fingerlift.solid3d.contact import solve_step
+from fingerlift.solid3d.contact import ContactModel, solve_step
 from fingerlift.solid3d.goal import cone_interval, estimate_goal, squeeze_estimate
 from fingerlift.solid3d.model import Fingertip
 from fingerlift.solid3d.space import Space3D, VulnerabilitySampler3D, reduced_basis, removed_basis, vulnerability
@@ -79,9 +80,25 @@ def squeezed():
     """A small box squeezed from the touching start (one tracked motion)."""
     box = Block(np.linspace(-0.03, 0.03, 6), np.linspace(0, 0.04, 5), np.linspace(-0.02, 0.02, 5))
     ends = _nodes_at(box, ([-0.03, 0.02, 0.0], [0.03, 0.02, 0.0]))
-    space = Space3D.build(box, [Fingertip(R), Fingertip(R)], MU, KAPPA, ends)
+    space = Space3D.build(box, [Fingertip(R), Fingertip(R)], Friction(MU, KAPPA), ends)
     states = track(space.model, space.start, space.c0, np.zeros(6), space.psi([0.0015, 0.0, 0.0]), fixed=2)
     return box, space, states[-1]
+
+
+def test_the_friction_is_one_value_held_by_the_contact_model(squeezed):
+    """mu and kappa enter as one Friction, held whole by the contact model: the space's mu, kappa
+    and friction are the model's; a bare mu is refused, and so is a prebuilt model of another
+    friction (the space could not hold two)."""
+    box, space, _ = squeezed
+    assert space.friction == Friction(MU, KAPPA) and space.friction is space.model.friction
+    assert (space.model.mu, space.kappa) == (MU, KAPPA)
+    with pytest.raises(TypeError, match="Friction"):
+        ContactModel.of(box, [Fingertip(R), Fingertip(R)], MU)
+    with pytest.raises(ValueError, match="friction"):
+        Space3D.build(box, space.model.tips, Friction(MU, 1.0), space.finger_nodes, model=space.model, rest=space.rest)
+    shared = Space3D.build(box, space.model.tips, Friction(MU, KAPPA), space.finger_nodes, model=space.model,
+                           rest=space.rest)
+    assert shared.model is space.model and shared.kappa == KAPPA
 
 
 def test_removed_directions_change_no_force(squeezed):
@@ -141,7 +158,7 @@ def test_mirror_symmetric_placement_gives_a_mirror_symmetric_goal():
     ends = _nodes_at(box, ([-0.03, 0.02, 0.0], [0.03, 0.02, 0.0]))
     X = box.nodes
     assert np.allclose(X[ends[0]] * [-1, 1, 1], X[ends[1]], atol=1e-15)
-    space = Space3D.build(box, [Fingertip(R), Fingertip(R)], MU, KAPPA, ends)
+    space = Space3D.build(box, [Fingertip(R), Fingertip(R)], Friction(MU, KAPPA), ends)
     est, node, _ = squeeze_estimate(space, 0.1, 4)
     assert est.feasible, est.reason
     size = np.linalg.norm(est.phi)
@@ -163,7 +180,7 @@ def test_turning_the_scenario_about_the_vertical_turns_the_goal():
     goals = []
     for angle in (0.0, 0.7):
         obj, Rm = turned(box, angle) if angle else (box, np.eye(3))
-        space = Space3D.build(obj, [Fingertip(R), Fingertip(R)], MU, KAPPA, ends)
+        space = Space3D.build(obj, [Fingertip(R), Fingertip(R)], Friction(MU, KAPPA), ends)
         est, _, _ = squeeze_estimate(space, 0.1, 3)
         assert est.feasible, est.reason
         goals.append((est, Rm, space))
@@ -188,7 +205,7 @@ def block_plan():
     sc = load_scenario(TINY)
     box = Block(np.linspace(-0.03, 0.03, 6), np.linspace(0, 0.04, 5), np.linspace(-0.02, 0.02, 5))
     ends = _nodes_at(box, ([-0.03, 0.02, 0.0], [0.03, 0.02, 0.0]))
-    space = Space3D.build(box, [Fingertip(R), Fingertip(R)], MU, KAPPA, ends)
+    space = Space3D.build(box, [Fingertip(R), Fingertip(R)], Friction(MU, KAPPA), ends)
     return sc, box, plan_solid3d(sc, space=space)
 
 

@@ -9,6 +9,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from blocks3d import Block, ellipsoid_map
+from fingerlift.scenario import Friction
 from fingerlift.solid3d import checker
 from fingerlift.solid3d.contact import ContactModel
 from fingerlift.solid3d.model import ContactError, Fingertip
@@ -22,7 +23,7 @@ from fingerlift.solid3d.tracking import rest_state, touching_start, track
 def test_every_state_passes_the_checker(sx, sy, sz, round_, height, depth, radius, mu):
     mapping = ellipsoid_map([sx / 2, sy / 2, sz / 2]) if round_ else None
     obj = Block(np.linspace(-sx / 2, sx / 2, 4), np.linspace(0, sy, 4), np.linspace(-sz / 2, sz / 2, 4), mapping=mapping)
-    model = ContactModel.of(obj, [Fingertip(radius), Fingertip(radius)], mu)
+    model = ContactModel.of(obj, [Fingertip(radius), Fingertip(radius)], Friction(mu))
     rest = rest_state(model)
     P = obj.nodes + rest.u
     sn = obj.surface_nodes()

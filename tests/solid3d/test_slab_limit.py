@@ -133,7 +133,7 @@ def plan_pair():
     space2 = SolidSpace.of(sc2, (obj2, BoundaryModel.of(obj2, g.friction, g.finger_radius), solid_rest(obj2)))
     X = obj3.nodes
     ends = [_node(X, [-WIDTH / 2, FINGER_Y, 0]), _node(X, [WIDTH / 2, FINGER_Y, 0])]
-    space3 = Space3D.build(obj3, [Fingertip(g.finger_radius, (0.0, 0.0, 1.0))] * 2, g.mu, g.kappa, ends)
+    space3 = Space3D.build(obj3, [Fingertip(g.finger_radius, (0.0, 0.0, 1.0))] * 2, g.friction, ends)
     return plan_solid(sc2, space=space2), plan_solid3d(sc3, space=space3)
 
 

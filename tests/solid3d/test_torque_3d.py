@@ -13,6 +13,7 @@ import pytest
 
 from blocks3d import small_box  # noqa: F401  (a fixture)
 
+from fingerlift.scenario import Friction
 from fingerlift.solid3d import checker
 from fingerlift.solid3d.contact import ContactModel
 from fingerlift.solid3d.model import Fingertip
@@ -24,7 +25,7 @@ MU, R, D = 0.8, 0.01, 0.01
 @pytest.fixture(scope="module")
 def held(small_box):
     """Squeeze by 2 mm each, lift by 1 cm (adaptive steps: about a minute and a half)."""
-    model = ContactModel.of(small_box, [Fingertip(R), Fingertip(R)], MU)
+    model = ContactModel.of(small_box, [Fingertip(R), Fingertip(R)], Friction(MU))
     rest = rest_state(model)
     X = small_box.nodes
     ends = [int(np.argmin(np.linalg.norm(X - p, axis=1))) for p in ([-0.03, 0.02, D], [0.03, 0.02, D])]

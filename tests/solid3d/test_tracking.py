@@ -9,6 +9,7 @@ import pytest
 
 from blocks3d import small_box  # noqa: F401  (a fixture)
 
+from fingerlift.scenario import Friction
 from fingerlift.solid3d import checker
 from fingerlift.solid3d.contact import SLIP, TABLE, ContactModel
 from fingerlift.solid3d.model import Fingertip
@@ -38,7 +39,7 @@ def _slip_direction(model, s, j):
 
 @pytest.mark.slow
 def test_adaptive_tracking_matches_a_fine_reference(small_box):
-    model = ContactModel.of(small_box, [Fingertip(R), Fingertip(R)], MU)
+    model = ContactModel.of(small_box, [Fingertip(R), Fingertip(R)], Friction(MU))
     X = small_box.nodes
     ends = [int(np.argmin(np.linalg.norm(X - p, axis=1))) for p in ([-0.03, 0.02, 0.0], [0.03, 0.02, 0.0])]
     start = touching_start(model, rest_state(model), ends)

@@ -15,6 +15,7 @@ import pytest
 
 from frames3d_cases import KAPPA, MU, R, hand_made
 
+from fingerlift.scenario import Friction
 from fingerlift.viz import plan3d
 from fingerlift.viz.frames3d import TABLE, Frames3D
 
@@ -233,7 +234,7 @@ def block_plan():
 
     box = Block(np.linspace(-0.03, 0.03, 6), np.linspace(0, 0.04, 5), np.linspace(-0.02, 0.02, 5))
     ends = [int(np.argmin(np.linalg.norm(box.nodes - p, axis=1))) for p in ([-0.03, 0.02, 0.0], [0.03, 0.02, 0.0])]
-    space = Space3D.build(box, [Fingertip(R), Fingertip(R)], MU, KAPPA, ends)
+    space = Space3D.build(box, [Fingertip(R), Fingertip(R)], Friction(MU, KAPPA), ends)
     return plan_solid3d(load_scenario(TINY), space=space)
 
 

@@ -53,6 +53,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as la
 
+from ..scenario import Friction
 from .model import ContactError, Fingertip, SurfaceCompliance
 
 FREE, STICK, SLIP = 0, 1, 2
@@ -94,19 +95,26 @@ class ContactModel:
     comp : SurfaceCompliance
     tips : tuple of Fingertip
         One per finger (two for a grasp; one presses in the Hertz test).
-    mu : float
-        Friction coefficient of the fingertips (the table is frictionless).
+    friction : Friction
+        The fingertips' friction, mu and kappa (the one value of the scenario's grasp,
+        :class:`~fingerlift.scenario.Friction`; the contact law uses mu, the planner's narrowed
+        cone kappa mu); the table is frictionless. ``mu`` is ``friction.mu``.
     """
 
     comp: SurfaceCompliance
     tips: tuple
-    mu: float
+    friction: Friction
     edges: np.ndarray = field(repr=False, default=None)  # (ne, 2) surface edges, i < j
     edge_pairs: np.ndarray = field(repr=False, default=None)  # (edge, triangle) incidences
     node_pairs: np.ndarray = field(repr=False, default=None)  # (node, triangle) incidences
 
     @classmethod
-    def of(cls, obj, tips, mu: float) -> "ContactModel":
+    def of(cls, obj, tips, friction: Friction) -> "ContactModel":
+        """The contact model of ``obj`` (a :class:`~fingerlift.fem.solid3d.Solid3D`) with the
+        fingertips ``tips`` (a Fingertip or a sequence of them) and their ``friction``
+        (:class:`~fingerlift.scenario.Friction`)."""
+        if not isinstance(friction, Friction):  # a bare mu would fail far from here
+            raise TypeError(f"friction must be a Friction(mu, kappa), not {type(friction).__name__}")
         tips = tuple(tips) if isinstance(tips, (list, tuple)) else (tips,)
         comp = SurfaceCompliance.of(obj)
         T = comp.surface
@@ -115,7 +123,12 @@ class ContactModel:
         tri = np.tile(np.arange(len(T)), 3)
         edge_pairs = np.column_stack([inv.ravel(), tri])
         node_pairs = np.column_stack([T.T.ravel(), tri])
-        return cls(comp, tips, float(mu), edges, edge_pairs, node_pairs)
+        return cls(comp, tips, friction, edges, edge_pairs, node_pairs)
+
+    @property
+    def mu(self) -> float:
+        """Friction coefficient of the fingertips (``friction.mu``)."""
+        return self.friction.mu
 
     @property
     def weight(self) -> float:

@@ -63,6 +63,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..planning import samplers
+from ..scenario import Friction
 from .contact import SLIP, TABLE, ContactModel, State3D, aggregate
 from .model import ContactError, Fingertip
 from .tracking import rest_state, touching_start, track
@@ -191,9 +192,11 @@ class Space3D:
         Fingertips touching the resting object, no force (Phi = 0).
     basis : (6, 3) ndarray
         B = [b_s, b_l, b_r]: psi = B Phi (:func:`reduced_basis`).
-    kappa : float
     finger_nodes : (2,) ints
         The surface nodes the fingertips touch at the start.
+    friction, kappa
+        The model's friction (:class:`~fingerlift.scenario.Friction`) and its safety factor
+        (properties: the one value is ``model.friction``).
     """
 
     obj: object
@@ -201,27 +204,46 @@ class Space3D:
     rest: State3D
     start: State3D
     basis: np.ndarray
-    kappa: float
     finger_nodes: tuple
     piece: float = field(default=0.0)
 
     @classmethod
-    def build(cls, obj, tips, mu: float, kappa: float, finger_nodes, model: ContactModel | None = None,
+    def build(cls, obj, tips, friction: Friction, finger_nodes, model: ContactModel | None = None,
               rest: State3D | None = None) -> "Space3D":
-        """The space of fingertips ``tips`` touching ``obj`` at the surface nodes ``finger_nodes``."""
-        model = ContactModel.of(obj, list(tips), mu) if model is None else model
+        """The space of fingertips ``tips`` touching ``obj`` at the surface nodes ``finger_nodes``,
+        with the fingertips' ``friction`` (:class:`~fingerlift.scenario.Friction`: mu and kappa).
+
+        Raises
+        ------
+        ValueError
+            A prebuilt ``model`` holds another friction than ``friction``.
+        """
+        if model is None:
+            model = ContactModel.of(obj, list(tips), friction)
+        elif model.friction != friction:
+            raise ValueError(f"the prebuilt contact model's friction {model.friction} is not {friction}")
         rest = rest_state(model) if rest is None else rest
         start = touching_start(model, rest, finger_nodes)
         piece = PIECE_RADIUS * min(t.radius for t in model.tips)
-        return cls(obj, model, rest, start, reduced_basis(start.centres), float(kappa),
+        return cls(obj, model, rest, start, reduced_basis(start.centres),
                    tuple(int(i) for i in finger_nodes), piece)
 
     @classmethod
     def of(cls, scenario) -> "Space3D":
         """The space of the scenario's placement (the surface nodes nearest its finger points)."""
         obj = scenario.build_object()
-        g = scenario.spec.grasp
-        return cls.build(obj, fingertips(scenario), g.mu, g.kappa, nearest_surface_nodes(obj, scenario.finger_points))
+        return cls.build(obj, fingertips(scenario), scenario.grasp.friction,
+                         nearest_surface_nodes(obj, scenario.finger_points))
+
+    @property
+    def friction(self) -> Friction:
+        """mu and kappa (:class:`~fingerlift.scenario.Friction`): the contact model's."""
+        return self.model.friction
+
+    @property
+    def kappa(self) -> float:
+        """Safety factor on the friction cone (``friction.kappa``)."""
+        return self.model.friction.kappa
 
     @property
     def c0(self) -> np.ndarray:

@@ -91,8 +91,7 @@ class Solid3DSweeper:
         self.parts = None
         if not scenario.spec.object.grading:
             obj = scenario.build_object()
-            g = scenario.spec.grasp
-            model = ContactModel.of(obj, fingertips(scenario), g.mu)
+            model = ContactModel.of(obj, fingertips(scenario), scenario.grasp.friction)
             self.parts = (obj, model, rest_state(model))
 
     def space(self, sc: Scenario) -> Space3D:
@@ -100,8 +99,7 @@ class Solid3DSweeper:
         if self.parts is None:
             return Space3D.of(sc)
         obj, model, rest = self.parts
-        g = sc.spec.grasp
-        return Space3D.build(obj, fingertips(sc), g.mu, g.kappa, nearest_surface_nodes(obj, sc.finger_points),
+        return Space3D.build(obj, fingertips(sc), sc.grasp.friction, nearest_surface_nodes(obj, sc.finger_points),
                              model=model, rest=rest)
 
     def placement(self, pair: tuple[int, int], trials: int) -> tuple[list[TrialRow], Exclusion | None]:

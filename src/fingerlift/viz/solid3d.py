@@ -295,7 +295,7 @@ def press(scenario, obj, path: Path) -> dict:
     axis = None
     if g.finger_shape == "cylinder":
         axis = tuple(float(g.finger_axis == a) for a in "xyz")
-    model = ContactModel.of(obj, [Fingertip(R, axis), Fingertip(R, axis)], g.mu)
+    model = ContactModel.of(obj, [Fingertip(R, axis), Fingertip(R, axis)], scenario.grasp.friction)
     rest = rest_state(model)
     sn = model.comp.surf_nodes
     P = model.comp.nodes + rest.u
