@@ -7,7 +7,6 @@ from __future__ import annotations
 import math
 import time
 
-
 from ..errors import ScenarioError
 from ..planning.trials import Exclusion, TrialRow, VerdictRow, trial_seed
 from ..scenario import Scenario
