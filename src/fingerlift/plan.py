@@ -100,8 +100,10 @@ class ObjectKind:
         (3-D objects: ``patch``, the pressed-patch figure of ``fingerlift show --patch``).
     sweep_layout : str or None
         The module of its own candidate placements and sweep report (3-D objects:
-        :mod:`fingerlift.sweep.layout3d`, surface points and the pairs that can squeeze), imported
-        when first used; None: pairs of every ``stride``-th outline node.
+        :mod:`fingerlift.sweep.layout3d`, the 3-D options and the candidate points kept in the
+        store; the points and the pairs that can squeeze come from the kind's sweeper, which
+        holds the kind's geometry), imported when first used; None: pairs of every
+        ``stride``-th outline node.
     sweep_report : str or None
         ``"module:Class"`` of its sweep report (3-D objects: :class:`fingerlift.sweep.report3d.SweepData3D`,
         built from a store, with ``write(out_dir, csv)`` and ``partial()``); None: the 2-D report
@@ -169,7 +171,7 @@ KINDS: dict[str, ObjectKind] = {
                         "under linear mechanics (and its plan checked under exact mechanics: plan.json's nonlinear)"),
     # space: what ``fingerlift show`` draws (the object at rest); plan_solid3d builds its own Space3D
     "solid3d": ObjectKind(plan_solid3d, lambda scenario: Resting3D.of(scenario.build_object()), "fingerlift.viz.solid3d",
-                          sweeper="fingerlift.sweep.sweeper3d:Solid3DSweeper", certify=not_certifiable("a 3-D object's"),
+                          sweeper="fingerlift.solid3d.sweeper:Solid3DSweeper", certify=not_certifiable("a 3-D object's"),
                           show_options=("patch",), sweep_layout="fingerlift.sweep.layout3d",
                           sweep_report="fingerlift.sweep.report3d:SweepData3D"),
 }

@@ -1,5 +1,5 @@
 """The sweep backend of 3-D objects: plan every trial of one placement of two fingertips on the
-surface (:mod:`fingerlift.solid3d.plan`), placements from :mod:`fingerlift.sweep.layout3d`.
+surface (:mod:`fingerlift.solid3d.plan`), placements from :mod:`fingerlift.solid3d.placements`.
 """
 
 from __future__ import annotations
@@ -7,18 +7,15 @@ from __future__ import annotations
 import math
 import time
 
-import numpy as np
-
 from ..errors import ScenarioError
+from ..planning.trials import Exclusion, TrialRow, VerdictRow, trial_seed
 from ..scenario import Scenario
-from ..solid3d.contact import ContactModel, aggregate
-from ..solid3d.model import ContactError
-from ..solid3d.plan import plan_solid3d
-from ..solid3d.space import Space3D, fingertips, nearest_surface_nodes
-from ..solid3d.tracking import rest_state
-from .layout3d import cached_surface_points, placement_scenario
-from .placements import trial_seed
-from .rows import Exclusion, TrialRow, VerdictRow
+from .contact import ContactModel, aggregate
+from .model import ContactError
+from .placements import SurfacePoints, cached_surface_points, placement_scenario, squeeze_pairs, surface_points
+from .plan import plan_solid3d
+from .space import Space3D, fingertips, nearest_surface_nodes
+from .tracking import rest_state
 
 
 def plan3d_min_margin(result) -> float:
@@ -44,7 +41,7 @@ class Solid3DSweeper:
     """Plans every trial of a placement on one 3-D object (:func:`fingerlift.solid3d.plan.plan_solid3d`).
 
     A placement (i, j) puts finger 1 on candidate point i and finger 2 on candidate point j of
-    :func:`fingerlift.sweep.layout3d.surface_points` (the same points in every worker: farthest-point
+    :func:`fingerlift.solid3d.placements.surface_points` (the same points in every worker: farthest-point
     sampling is a prefix, so the points up to the pair's larger index are those of the store). The
     mesh, its contact model and the resting state are built once per object (per worker); each
     placement builds its start (fingertips touching at the surface nodes the placement scenario's
@@ -63,15 +60,36 @@ class Solid3DSweeper:
     0 when every round took the squeeze-then-lift path) and ``min_margin`` (:func:`plan3d_min_margin`);
     ``goal_*`` and ``straight_work`` are NULL (a 3-D goal has six coordinates: plan the placement
     scenario for it).
+
+    The candidates themselves are the kind's geometry (:mod:`fingerlift.solid3d.placements`); the
+    sweep (which imports no kind) asks this class for them: :meth:`candidates`,
+    :meth:`candidates_from_rows` and :meth:`pairs`.
     """
+
+    @staticmethod
+    def candidates(scenario: Scenario, count: int) -> SurfacePoints:
+        """The first ``count`` candidate points of a scenario (meshes the object;
+        :func:`~fingerlift.solid3d.placements.surface_points`)."""
+        return surface_points(scenario, count)
+
+    @staticmethod
+    def candidates_from_rows(rows: list[dict]) -> SurfacePoints:
+        """The candidate points from the rows of a store's ``candidates`` table
+        (:meth:`~fingerlift.solid3d.placements.SurfacePoints.from_rows`)."""
+        return SurfacePoints.from_rows(rows)
+
+    @staticmethod
+    def pairs(cands: SurfacePoints, angle: float) -> list[tuple[int, int]]:
+        """The placements among the candidate points: the pairs whose line makes at most ``angle``
+        degrees with both inward normals (:func:`~fingerlift.solid3d.placements.squeeze_pairs`)."""
+        return squeeze_pairs(cands, angle)
 
     def __init__(self, scenario: Scenario):
         self.scenario = scenario
         self.parts = None
         if not scenario.spec.object.grading:
             obj = scenario.build_object()
-            g = scenario.spec.grasp
-            model = ContactModel.of(obj, fingertips(scenario), g.mu)
+            model = ContactModel.of(obj, fingertips(scenario), scenario.grasp.friction)
             self.parts = (obj, model, rest_state(model))
 
     def space(self, sc: Scenario) -> Space3D:
@@ -79,8 +97,7 @@ class Solid3DSweeper:
         if self.parts is None:
             return Space3D.of(sc)
         obj, model, rest = self.parts
-        g = sc.spec.grasp
-        return Space3D.build(obj, fingertips(sc), g.mu, g.kappa, nearest_surface_nodes(obj, sc.finger_points),
+        return Space3D.build(obj, fingertips(sc), sc.grasp.friction, nearest_surface_nodes(obj, sc.finger_points),
                              model=model, rest=rest)
 
     def placement(self, pair: tuple[int, int], trials: int) -> tuple[list[TrialRow], Exclusion | None]:
