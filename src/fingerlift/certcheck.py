@@ -165,15 +165,8 @@ def derive(scenario: dict, nodes, fingers, supports):
         G[2 * i + 1] = -rho * arb(GRAVITY) * w * h * (ln[i] + ln[(i - 1) % n]) / 2
     weight = -sum(G[1::2], arb(0))
 
-    def solve(free, rhs_cols):  # a dense ball solve (preconditioned: its enclosure stays tight)
-        at = {d: r for r, d in enumerate(free)}
-        A = arb_mat(len(free), len(free))
-        for r, a in enumerate(free):
-            for cc, v in K[a].items():
-                if cc in at:
-                    A[r, at[cc]] = v
-        X = A.solve(arb_mat([[col[a] for col in rhs_cols] for a in free]))
-        return [[X[r, k] for k in range(len(rhs_cols))] for r in range(len(free))]
+    def solve(free, rhs_cols):  # K_oo^-1 rhs by a banded LDL^T in balls (:func:`_band_ldl`)
+        return _band_solve(K, free, rhs_cols, n)
 
     s1, s2 = supports
     f1, f2 = fingers
@@ -210,6 +203,131 @@ def derive(scenario: dict, nodes, fingers, supports):
         L += [[-x for x in dy], dx]  # ROT90 (dx, dy) = (-dy, dx)
     return {"C1": [row[:4] for row in C[:4]], "C2": [row[:4] for row in C[4:]], "J": J, "n": normals, "L": L,
             "weight": weight}
+
+
+def _band_solve(K, free, rhs_cols, n):
+    """X = A^-1 B, rigorously, for A the rows and columns ``free`` of the ring's stiffness K
+    (sparse rows of balls) and B the columns ``rhs_cols`` (each indexed by dof).
+
+    The ring's nodes are taken in the folded order 0, n-1, 1, n-2, ...: a node couples only to
+    its neighbours and theirs (bending spans three nodes), so in this order the closed ring's
+    matrix is banded (about ten dofs wide, the ring's corner coupling included) and each step
+    below costs O(N bw) or O(N bw^2) ball operations instead of a dense solve's O(N^3). A ball
+    LDL^T would be rigorous too, but its radii grow geometrically along the band (the wrapping
+    effect: by row 190 of 234 a pivot's ball holds 0), so the factorizations are approximate and
+    only the bound is rigorous:
+
+    1. approximate LDL^T factors of mid(A) and of mid(A) - sigma I (point values at 128 bits;
+       no float or approximation decides anything);
+    2. lambda_min(A) >= sigma - ||E||_inf, E = A - sigma I - L D L^T enclosed in balls: L D L^T
+       is positive semi-definite exactly when every (exact, point) pivot of D is > 0, A and E are
+       symmetric, and ||E||_2 <= ||E||_inf for a symmetric E; sigma is half an inverse-iteration
+       estimate of lambda_min, halved again until this bound is positive;
+    3. per column, x~ from the approximate factors (one step of refinement) and the residual
+       r = b - A x~ in balls; then |x - x~|_2 = |A^-1 r|_2 <= |r|_2 / lambda_min, the radius
+       given to every entry of x~.
+
+    The exact K is symmetric (each ball of K[a][c] and K[c][a] encloses the same real number),
+    so E's bound reads A's lower triangle. Returns rows in the order of ``free``.
+    """
+    from flint import arb
+
+    fold = {}
+    for p in range(n):
+        fold[p // 2 if p % 2 == 0 else n - 1 - p // 2] = p
+    order = sorted(free, key=lambda a: (fold[a // 2], a % 2))
+    at = {d: r for r, d in enumerate(order)}
+    N = len(order)
+    full = [{at[c]: v for c, v in K[a].items() if c in at} for a in order]
+    lower = [{c: v for c, v in row.items() if c <= r} for r, row in enumerate(full)]
+    bw = max(r - min(row) for r, row in enumerate(lower))
+    mid = [{c: v.mid() for c, v in row.items()} for row in lower]
+
+    def factor(shift):  # approximate L (strictly lower, unit diagonal) and D of mid(A) - shift I
+        L, D = [{} for _ in range(N)], [None] * N
+        for i in range(N):
+            LDi, Ai = {}, mid[i]
+            for j in range(max(0, i - bw), i):
+                s = Ai.get(j, 0)
+                Lj = L[j]
+                for k, v in LDi.items():
+                    if k in Lj:
+                        s = s - v * Lj[k]
+                if s != 0:
+                    LDi[j] = arb(s).mid()
+            d = Ai.get(i, 0) - shift
+            for j, v in LDi.items():
+                L[i][j] = (v / D[j]).mid()
+                d = d - L[i][j] * v
+            D[i] = arb(d).mid()
+            if not D[i] > 0:
+                return None
+        return L, D
+
+    def solve(L, D, y):  # (L D L^T)^-1 y, approximately (points)
+        y = list(y)
+        for i in range(N):
+            for j, v in L[i].items():
+                y[i] = y[i] - v * y[j]
+        for i in range(N - 1, -1, -1):
+            z = y[i] / D[i]
+            for k, v in LT[i]:
+                z = z - v * y[k]
+            y[i] = z.mid()
+        return y
+
+    def residual(b, x):  # b - A x, in balls
+        return [b[i] - sum((v * x[c] for c, v in full[i].items()), arb(0)) for i in range(N)]
+
+    fac = factor(0)
+    if fac is None:
+        raise Invalid("the ring's stiffness is not positive definite with the fingers and supports held")
+    L, D = fac
+    LT = [[] for _ in range(N)]
+    for i in range(N):
+        for j, v in L[i].items():
+            LT[j].append((i, v))
+    v = [arb(1)] * N  # inverse iteration: |A^-1 v| / |v| tends to 1 / lambda_min
+    for _ in range(6):
+        w = solve(L, D, v)
+        norm = sum((x * x for x in w), arb(0)).sqrt()
+        v = [(x / norm).mid() for x in w]
+    sigma = (1 / norm).mid() / 2
+    for _ in range(40):
+        fs = factor(sigma)
+        if fs is not None:
+            Ls, Ds = fs
+            rowsum = [arb(0)] * N
+            for i in range(N):
+                for j in range(max(0, i - bw), i + 1):
+                    e = lower[i].get(j, arb(0)) - (sigma if i == j else 0) - (Ds[j] if i == j else 0) \
+                        - (Ds[j] * Ls[i][j] if j in Ls[i] else 0)
+                    Li, Lj = Ls[i], Ls[j]
+                    for k in range(max(0, i - bw), j):
+                        if k in Li and k in Lj:
+                            e = e - Li[k] * Ds[k] * Lj[k]
+                    rowsum[i] += abs(e)
+                    if j != i:
+                        rowsum[j] += abs(e)
+            eta = max((x.upper() for x in rowsum), default=arb(0))  # >= ||E||_inf, E = A - sigma I - Ls Ds Ls^T
+            lam = sigma - eta
+            if lam > 0:
+                break
+        sigma = sigma / 2
+    else:
+        raise Invalid("the ring's stiffness is not positive definite with the fingers and supports held")
+    cols = []
+    for col in rhs_cols:
+        b = [arb(col[a]) for a in order]
+        x = solve(L, D, [y.mid() for y in b])
+        r = residual(b, x)
+        dx = solve(L, D, [y.mid() for y in r])
+        x = [(p + q).mid() for p, q in zip(x, dx)]
+        r = residual(b, x)
+        r2 = sum((abs(y).upper() ** 2 for y in r), arb(0)).upper()  # >= |r|_2^2
+        rad = (r2.sqrt().upper() / lam.lower()).upper()
+        cols.append([p + arb(0, rad) for p in x])
+    return [[cols[k][at[a]] for k in range(len(rhs_cols))] for a in free]
 
 
 def _solve3(A, y):
