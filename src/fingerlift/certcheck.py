@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import sys
 from fractions import Fraction as F
 
@@ -539,14 +540,28 @@ class IntForm:
 
     def __init__(self, Q, b, c, eps, limit):
         Q = [[(Q[i][k] + Q[k][i]) / 2 for k in range(3)] for i in range(3)]  # the same form, symmetric
-        top = max([abs(x) for row in Q for x in row] + [abs(x) for x in b] + [abs(c)])
-        e = (top.numerator.bit_length() - top.denominator.bit_length() - 62) if top else 0
-        unit = F(2) ** e
-        rnd = lambda x: round(x / unit)  # noqa: E731
-        self.Q = [[rnd(x) for x in row] for row in Q]
-        self.b, self.c = [rnd(x) for x in b], rnd(c)
+        vals = [x for row in Q for x in row] + list(b) + [c, eps]
+        denom = math.lcm(*(x.denominator for x in vals))
+        self._setup([x.numerator * (denom // x.denominator) for x in vals], denom, limit)
+
+    @classmethod
+    def of_integers(cls, V, denom, limit):
+        """The form whose Q (symmetric, row by row), b, c and eps are the integers V (13 + 1) over
+        ``denom`` (> 0): what __init__ makes of the same rationals, without rational arithmetic."""
+        form = cls.__new__(cls)
+        form._setup(V, denom, limit)
+        return form
+
+    def _setup(self, V, denom, limit):
+        top = max(abs(x) for x in V[:13])
+        e = (top.bit_length() - denom.bit_length() - 62) if top else 0
+        num, den = (1, denom << e) if e >= 0 else (1 << -e, denom)  # x / 2^E = x num / den
+        rnd = [(2 * x * num + den) // (2 * den) for x in V[:13]]  # nearest integer to x / 2^E
+        self.Q = [rnd[0:3], rnd[3:6], rnd[6:9]]
+        self.b, self.c = rnd[9:12], rnd[12]
         self.off = sum(abs(self.Q[i][k]) for i in range(3) for k in range(3) if i != k)
-        t = (limit - eps - 13 * unit / 2) / unit  # the threshold in units of 2^E
+        unit = F(2) ** e
+        t = (limit - F(V[13], denom) - 13 * unit / 2) / unit  # the threshold in units of 2^E
         self.tn, self.td = t.numerator, t.denominator
 
     def below(self, level, ijk) -> bool:
@@ -676,6 +691,10 @@ def _check(data) -> str:
         raise Invalid("the cells do not tile the region (a cell is missing)")
     # 4. every removed cell is invalid on its closed box
     wforms = _enclose(_in_w(forms, [[_ball(x) for x in row] for row in P]))
+    # each form's symmetrized Q, b, c, eps as integers over one common denominator (exact)
+    rows = [[(Q[i][k] + Q[k][i]) / 2 for i in range(3) for k in range(3)] + list(b) + [c, e] for Q, b, c, e in wforms]
+    denom = math.lcm(*(x.denominator for row in rows for x in row))
+    wints = [[x.numerator * (denom // x.denominator) for x in row] for row in rows]
     combined = {}
     for cell in removed:
         c1, c2, lam = cell[4:]
@@ -696,11 +715,10 @@ def _check(data) -> str:
         if not 0 <= lam <= 1:
             raise Invalid(f"removed cell {cell[:4]}: lambda {lam} is not in [0, 1]")
         key = (c1, c2, lam)
-        if key not in combined:
-            (Qa, ba, ca, ea), (Qb, bb, cb, eb) = wforms[c1], wforms[c2]
-            combined[key] = IntForm([[lam * x + (1 - lam) * y for x, y in zip(ra, rb)] for ra, rb in zip(Qa, Qb)],
-                                    [lam * x + (1 - lam) * y for x, y in zip(ba, bb)], lam * ca + (1 - lam) * cb,
-                                    lam * ea + (1 - lam) * eb, -rtol)
+        if key not in combined:  # lambda g_c1 + (1 - lambda) g_c2, exactly: integers over denom * lambda's denominator
+            p, dl = lam.numerator, lam.denominator
+            combined[key] = IntForm.of_integers([p * x + (dl - p) * y for x, y in zip(wints[c1], wints[c2])],
+                                                denom * dl, -rtol)
         if not combined[key].below(cell[0], cell[1:4]):
             raise Invalid(f"removed cell {cell[:4]} is not proven invalid (constraints {c1}, {c2})")
     # 5. the lift-off line: C2 U q + J = 0, the midpoints' line and how far the true one can be
