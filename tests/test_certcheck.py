@@ -305,7 +305,7 @@ def test_independent_of_the_package():
     tree = ast.parse(inspect.getsource(cc))
     names = {a.name.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
     names |= {n.module.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.level == 0}
-    assert names <= {"json", "sys", "fractions", "hashlib", "flint", "__future__"}
+    assert names <= {"json", "sys", "math", "fractions", "hashlib", "flint", "__future__"}
     assert not any(isinstance(n, ast.ImportFrom) and n.level > 0 for n in ast.walk(tree))
 
 
