@@ -219,14 +219,16 @@ def _band_solve(K, free, rhs_cols, n):
     only the bound is rigorous:
 
     1. approximate LDL^T factors of mid(A) and of mid(A) - sigma I (point values at 128 bits;
-       no float or approximation decides anything);
-    2. lambda_min(A) >= sigma - ||E||_inf, E = A - sigma I - L D L^T enclosed in balls: L D L^T
-       is positive semi-definite exactly when every (exact, point) pivot of D is > 0, A and E are
-       symmetric, and ||E||_2 <= ||E||_inf for a symmetric E; sigma is half an inverse-iteration
-       estimate of lambda_min, halved again until this bound is positive;
-    3. per column, x~ from the approximate factors (one step of refinement) and the residual
-       r = b - A x~ in balls; then |x - x~|_2 = |A^-1 r|_2 <= |r|_2 / lambda_min, the radius
-       given to every entry of x~.
+       no approximation decides anything);
+    2. lambda_min(A) >= sigma - ||E||_inf, E = A - sigma I - L D L^T enclosed in balls: with
+       every (exact, point) pivot of D > 0, L D L^T is positive semi-definite (x^T L D L^T x =
+       sum_i D_i ((L^T x)_i)^2), A and E are symmetric, and ||E||_2 <= ||E||_inf for a
+       symmetric E; sigma is half an estimate of lambda_min (the Rayleigh quotient after three
+       steps of inverse iteration), halved again until this bound is positive;
+    3. per column, x~ from the approximate factors of mid(A) and the residual r = b - A x~ in
+       balls; then |x - x~|_2 = |A^-1 r|_2 <= |r|_2 / lambda_min, the radius given to every
+       entry of x~ (at 120 nodes the widest, J's, is 1e-20 of its largest entry; the dense ball
+       solve's was 1e-23).
 
     The exact K is symmetric (each ball of K[a][c] and K[c][a] encloses the same real number),
     so E's bound reads A's lower triangle. Returns rows in the order of ``free``.
@@ -288,12 +290,13 @@ def _band_solve(K, free, rhs_cols, n):
     for i in range(N):
         for j, v in L[i].items():
             LT[j].append((i, v))
-    v = [arb(1)] * N  # inverse iteration: |A^-1 v| / |v| tends to 1 / lambda_min
-    for _ in range(6):
+    v = [arb(1)] * N  # inverse iteration, then v's Rayleigh quotient: an estimate of lambda_min from above
+    for _ in range(3):
         w = solve(L, D, v)
         norm = sum((x * x for x in w), arb(0)).sqrt()
         v = [(x / norm).mid() for x in w]
-    sigma = (1 / norm).mid() / 2
+    sigma = (sum((v[i] * sum((a.mid() * v[c] for c, a in full[i].items()), arb(0)) for i in range(N)), arb(0))
+             .mid() / 2)
     for _ in range(40):
         fs = factor(sigma)
         if fs is not None:
@@ -321,9 +324,6 @@ def _band_solve(K, free, rhs_cols, n):
     for col in rhs_cols:
         b = [arb(col[a]) for a in order]
         x = solve(L, D, [y.mid() for y in b])
-        r = residual(b, x)
-        dx = solve(L, D, [y.mid() for y in r])
-        x = [(p + q).mid() for p, q in zip(x, dx)]
         r = residual(b, x)
         r2 = sum((abs(y).upper() ** 2 for y in r), arb(0)).upper()  # >= |r|_2^2
         rad = (r2.sqrt().upper() / lam.lower()).upper()
@@ -601,16 +601,14 @@ def _cells(data, key, extra):
     cells = data.get(key)
     if not isinstance(cells, list):
         raise BadInput(f"{key}: expected a list")
-    out = []
+    size, ints = 4 + extra, 4 + min(extra, 2)
     for cell in cells:
-        if not isinstance(cell, list) or len(cell) != 4 + extra or any(
-                isinstance(x, bool) or not isinstance(x, int) for x in cell[:4 + min(extra, 2)]):
+        if not isinstance(cell, list) or len(cell) != size or not all(type(x) is int for x in cell[:ints]):
             raise BadInput(f"{key}: every cell is [level, i, j, k{', j1, j2, lambda' if extra else ''}]")
-        lev, *ijk = cell[:4]
-        if not 0 <= lev <= 62 or any(not 0 <= x < (1 << lev) for x in ijk):
+        lev, i, j, k = cell[:4]
+        if not 0 <= lev <= 62 or not (0 <= i < (1 << lev) and 0 <= j < (1 << lev) and 0 <= k < (1 << lev)):
             raise Invalid(f"{key}: cell {cell[:4]} is not a dyadic cube of the region")
-        out.append(cell)
-    return out
+    return list(cells)
 
 
 def _box(cell):
@@ -711,11 +709,11 @@ def _check(data) -> str:
         if not (isinstance(c1, int) and isinstance(c2, int)) or isinstance(c1, bool) or isinstance(c2, bool) \
                 or not (0 <= c1 < 8 and 0 <= c2 < 8):
             raise Invalid(f"removed cell {cell[:4]}: constraint indices {c1}, {c2} (there are 8 constraints)")
-        lam = _num(lam, "removed: lambda")
-        if not 0 <= lam <= 1:
-            raise Invalid(f"removed cell {cell[:4]}: lambda {lam} is not in [0, 1]")
-        key = (c1, c2, lam)
+        key = (c1, c2, lam) if type(lam) in (int, float) else None  # a value seen before is checked already
         if key not in combined:  # lambda g_c1 + (1 - lambda) g_c2, exactly: integers over denom * lambda's denominator
+            lam = _num(lam, "removed: lambda")
+            if not 0 <= lam <= 1:
+                raise Invalid(f"removed cell {cell[:4]}: lambda {lam} is not in [0, 1]")
             p, dl = lam.numerator, lam.denominator
             combined[key] = IntForm.of_integers([p * x + (dl - p) * y for x, y in zip(wints[c1], wints[c2])],
                                                 denom * dl, -rtol)
