@@ -565,16 +565,16 @@ class IntForm:
         self.tn, self.td = t.numerator, t.denominator
 
     def below(self, level, ijk) -> bool:
-        Q, b = self.Q, self.b
+        (q00, q01, q02), (q10, q11, q12), (q20, q21, q22) = self.Q
+        b0, b1, b2 = self.b
         s = 1 << level
-        M = [2 * x + 1 - s for x in ijk]
-        Qm = [Q[i][0] * M[0] + Q[i][1] * M[1] + Q[i][2] * M[2] for i in range(3)]
-        value = M[0] * Qm[0] + M[1] * Qm[1] + M[2] * Qm[2] + s * (b[0] * M[0] + b[1] * M[1] + b[2] * M[2]) \
-            + s * s * self.c + self.off
-        for i in range(3):
-            A, P = Q[i][i], 2 * Qm[i] + s * b[i]
+        i, j, k = ijk
+        m0, m1, m2 = 2 * i + 1 - s, 2 * j + 1 - s, 2 * k + 1 - s
+        p0, p1, p2 = q00 * m0 + q01 * m1 + q02 * m2, q10 * m0 + q11 * m1 + q12 * m2, q20 * m0 + q21 * m1 + q22 * m2
+        value = m0 * p0 + m1 * p1 + m2 * p2 + s * (b0 * m0 + b1 * m1 + b2 * m2) + s * s * self.c + self.off
+        for A, P in ((q00, 2 * p0 + s * b0), (q11, 2 * p1 + s * b1), (q22, 2 * p2 + s * b2)):
             if A < 0 and abs(P) < -2 * A:
-                value += -((P * P) // (4 * A))  # ceil(P^2 / (-4 A))
+                value -= (P * P) // (4 * A)  # + ceil(P^2 / (-4 A))
             else:
                 value += A + abs(P)
         return value * self.td < self.tn * s * s
