@@ -144,3 +144,64 @@ def test_the_comparison_can_fail(ellipse):
     part["model"]["C1"] = (np.asarray(part["model"]["C1"]) * (1 + 1e-6)).tolist()
     with pytest.raises(Invalid, match="model.C1 is not the scenario's"):
         constraint_forms(part)
+
+
+def _exact(x):
+    """An arb's midpoint and radius as exact rationals."""
+    from fractions import Fraction as F
+
+    (mm, me), (rm, re) = x.mid().man_exp(), x.rad().man_exp()
+    return F(int(mm)) * F(2) ** int(me), F(int(rm)) * F(2) ** int(re)
+
+
+def _cyclic_spd(rng, n):
+    """A closed ring's kind of matrix, exactly: sum over nodes i of b b^T with b random integers
+    on the dofs of nodes i-1, i, i+1 (cyclic), plus the identity; as sparse rows of ints."""
+    K = [dict() for _ in range(2 * n)]
+    for i in range(n):
+        dofs = [2 * ((i + o) % n) + c for o in (-1, 0, 1) for c in (0, 1)]
+        b = [int(x) for x in rng.integers(-9, 10, 6)]
+        for a, ba in zip(dofs, b):
+            for c, bc in zip(dofs, b):
+                K[a][c] = K[a].get(c, 0) + ba * bc
+    for a in range(2 * n):
+        K[a][a] = K[a].get(a, 0) + 1
+    return K
+
+
+def test_the_banded_solve_encloses_the_exact_solution():
+    """spd_band_solve on rings of random integer stiffness (the closed ring's corner coupling
+    included, some dofs held): every ball holds the exact rational solution (Gauss-Jordan in
+    Fractions) and is tight; a matrix that is not positive definite is refused."""
+    from fractions import Fraction as F
+
+    from flint import arb
+
+    from fingerlift.certcheck import spd_band_solve
+
+    rng = np.random.default_rng(20)
+    for n in (7, 12, 23):
+        K = _cyclic_spd(rng, n)
+        held = {int(x) for x in rng.choice(2 * n, 5, replace=False)}
+        free = [a for a in range(2 * n) if a not in held]
+        cols = [[int(x) for x in rng.integers(-5, 6, 2 * n)] for _ in range(2)]
+        X = spd_band_solve([{c: arb(v) for c, v in row.items()} for row in K], free, cols, n)
+        # exact: Gauss-Jordan on the free rows and columns
+        N = len(free)
+        A = [[F(K[a].get(c, 0)) for c in free] + [F(col[a]) for col in cols] for a in free]
+        for p in range(N):
+            piv = next(r for r in range(p, N) if A[r][p] != 0)
+            A[p], A[piv] = A[piv], A[p]
+            A[p] = [x / A[p][p] for x in A[p]]
+            for r in range(N):
+                if r != p and A[r][p] != 0:
+                    A[r] = [x - A[r][p] * y for x, y in zip(A[r], A[p])]
+        top = max(abs(A[r][N + k]) for r in range(N) for k in range(2))
+        for r in range(N):
+            for k in range(2):
+                mid, rad = _exact(X[r][k])
+                assert abs(mid - A[r][N + k]) <= rad, (n, r, k)
+                assert rad <= F(1, 10**20) * top
+    negative = [{c: arb(-v) for c, v in row.items()} for row in _cyclic_spd(rng, 9)]
+    with pytest.raises(Invalid, match="not positive definite"):
+        spd_band_solve(negative, list(range(18)), [[1] * 18], 9)

@@ -167,7 +167,7 @@ def derive(scenario: dict, nodes, fingers, supports):
     weight = -sum(G[1::2], arb(0))
 
     def solve(free, rhs_cols):  # K_oo^-1 rhs by a banded LDL^T in balls (:func:`_band_ldl`)
-        return _band_solve(K, free, rhs_cols, n)
+        return spd_band_solve(K, free, rhs_cols, n)
 
     s1, s2 = supports
     f1, f2 = fingers
@@ -206,7 +206,7 @@ def derive(scenario: dict, nodes, fingers, supports):
             "weight": weight}
 
 
-def _band_solve(K, free, rhs_cols, n):
+def spd_band_solve(K, free, rhs_cols, n):
     """X = A^-1 B, rigorously, for A the rows and columns ``free`` of the ring's stiffness K
     (sparse rows of balls) and B the columns ``rhs_cols`` (each indexed by dof).
 
