@@ -166,7 +166,7 @@ def derive(scenario: dict, nodes, fingers, supports):
         G[2 * i + 1] = -rho * arb(GRAVITY) * w * h * (ln[i] + ln[(i - 1) % n]) / 2
     weight = -sum(G[1::2], arb(0))
 
-    def solve(free, rhs_cols):  # K_oo^-1 rhs by a banded LDL^T in balls (:func:`_band_ldl`)
+    def solve(free, rhs_cols):  # K_oo^-1 rhs, rigorously, in the ring's band (:func:`spd_band_solve`)
         return spd_band_solve(K, free, rhs_cols, n)
 
     s1, s2 = supports
