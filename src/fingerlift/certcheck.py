@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import sys
 from fractions import Fraction as F
 
@@ -165,15 +166,8 @@ def derive(scenario: dict, nodes, fingers, supports):
         G[2 * i + 1] = -rho * arb(GRAVITY) * w * h * (ln[i] + ln[(i - 1) % n]) / 2
     weight = -sum(G[1::2], arb(0))
 
-    def solve(free, rhs_cols):  # a dense ball solve (preconditioned: its enclosure stays tight)
-        at = {d: r for r, d in enumerate(free)}
-        A = arb_mat(len(free), len(free))
-        for r, a in enumerate(free):
-            for cc, v in K[a].items():
-                if cc in at:
-                    A[r, at[cc]] = v
-        X = A.solve(arb_mat([[col[a] for col in rhs_cols] for a in free]))
-        return [[X[r, k] for k in range(len(rhs_cols))] for r in range(len(free))]
+    def solve(free, rhs_cols):  # K_oo^-1 rhs, rigorously, in the ring's band (:func:`spd_band_solve`)
+        return spd_band_solve(K, free, rhs_cols, n)
 
     s1, s2 = supports
     f1, f2 = fingers
@@ -210,6 +204,131 @@ def derive(scenario: dict, nodes, fingers, supports):
         L += [[-x for x in dy], dx]  # ROT90 (dx, dy) = (-dy, dx)
     return {"C1": [row[:4] for row in C[:4]], "C2": [row[:4] for row in C[4:]], "J": J, "n": normals, "L": L,
             "weight": weight}
+
+
+def spd_band_solve(K, free, rhs_cols, n):
+    """X = A^-1 B, rigorously, for A the rows and columns ``free`` of the ring's stiffness K
+    (sparse rows of balls) and B the columns ``rhs_cols`` (each indexed by dof).
+
+    The ring's nodes are taken in the folded order 0, n-1, 1, n-2, ...: a node couples only to
+    its neighbours and theirs (bending spans three nodes), so in this order the closed ring's
+    matrix is banded (about ten dofs wide, the ring's corner coupling included) and each step
+    below costs O(N bw) or O(N bw^2) ball operations instead of a dense solve's O(N^3). A ball
+    LDL^T would be rigorous too, but its radii grow geometrically along the band (the wrapping
+    effect: by row 190 of 234 a pivot's ball holds 0), so the factorizations are approximate and
+    only the bound is rigorous:
+
+    1. approximate LDL^T factors of mid(A) and of mid(A) - sigma I (point values at 128 bits;
+       no approximation decides anything);
+    2. lambda_min(A) >= sigma - ||E||_inf, E = A - sigma I - L D L^T enclosed in balls: with
+       every (exact, point) pivot of D > 0, L D L^T is positive semi-definite (x^T L D L^T x =
+       sum_i D_i ((L^T x)_i)^2), A and E are symmetric, and ||E||_2 <= ||E||_inf for a
+       symmetric E; sigma is half an estimate of lambda_min (the Rayleigh quotient after three
+       steps of inverse iteration), halved again until this bound is positive;
+    3. per column, x~ from the approximate factors of mid(A) and the residual r = b - A x~ in
+       balls; then |x - x~|_2 = |A^-1 r|_2 <= |r|_2 / lambda_min, the radius given to every
+       entry of x~ (at 120 nodes the widest, J's, is 1e-20 of its largest entry; the dense ball
+       solve's was 1e-23).
+
+    The exact K is symmetric (each ball of K[a][c] and K[c][a] encloses the same real number),
+    so E's bound reads A's lower triangle. Returns rows in the order of ``free``.
+    """
+    from flint import arb
+
+    fold = {}
+    for p in range(n):
+        fold[p // 2 if p % 2 == 0 else n - 1 - p // 2] = p
+    order = sorted(free, key=lambda a: (fold[a // 2], a % 2))
+    at = {d: r for r, d in enumerate(order)}
+    N = len(order)
+    full = [{at[c]: v for c, v in K[a].items() if c in at} for a in order]
+    lower = [{c: v for c, v in row.items() if c <= r} for r, row in enumerate(full)]
+    bw = max(r - min(row) for r, row in enumerate(lower))
+    mid = [{c: v.mid() for c, v in row.items()} for row in lower]
+
+    def factor(shift):  # approximate L (strictly lower, unit diagonal) and D of mid(A) - shift I
+        L, D = [{} for _ in range(N)], [None] * N
+        for i in range(N):
+            LDi, Ai = {}, mid[i]
+            for j in range(max(0, i - bw), i):
+                s = Ai.get(j, 0)
+                Lj = L[j]
+                for k, v in LDi.items():
+                    if k in Lj:
+                        s = s - v * Lj[k]
+                if s != 0:
+                    LDi[j] = arb(s).mid()
+            d = Ai.get(i, 0) - shift
+            for j, v in LDi.items():
+                L[i][j] = (v / D[j]).mid()
+                d = d - L[i][j] * v
+            D[i] = arb(d).mid()
+            if not D[i] > 0:
+                return None
+        return L, D
+
+    def solve(L, D, y):  # (L D L^T)^-1 y, approximately (points)
+        y = list(y)
+        for i in range(N):
+            for j, v in L[i].items():
+                y[i] = y[i] - v * y[j]
+        for i in range(N - 1, -1, -1):
+            z = y[i] / D[i]
+            for k, v in LT[i]:
+                z = z - v * y[k]
+            y[i] = z.mid()
+        return y
+
+    def residual(b, x):  # b - A x, in balls
+        return [b[i] - sum((v * x[c] for c, v in full[i].items()), arb(0)) for i in range(N)]
+
+    fac = factor(0)
+    if fac is None:
+        raise Invalid("the ring's stiffness is not positive definite with the fingers and supports held")
+    L, D = fac
+    LT = [[] for _ in range(N)]
+    for i in range(N):
+        for j, v in L[i].items():
+            LT[j].append((i, v))
+    v = [arb(1)] * N  # inverse iteration, then v's Rayleigh quotient: an estimate of lambda_min from above
+    for _ in range(3):
+        w = solve(L, D, v)
+        norm = sum((x * x for x in w), arb(0)).sqrt()
+        v = [(x / norm).mid() for x in w]
+    sigma = (sum((v[i] * sum((a.mid() * v[c] for c, a in full[i].items()), arb(0)) for i in range(N)), arb(0))
+             .mid() / 2)
+    for _ in range(40):
+        fs = factor(sigma)
+        if fs is not None:
+            Ls, Ds = fs
+            rowsum = [arb(0)] * N
+            for i in range(N):
+                for j in range(max(0, i - bw), i + 1):
+                    e = lower[i].get(j, arb(0)) - (sigma if i == j else 0) - (Ds[j] if i == j else 0) \
+                        - (Ds[j] * Ls[i][j] if j in Ls[i] else 0)
+                    Li, Lj = Ls[i], Ls[j]
+                    for k in range(max(0, i - bw), j):
+                        if k in Li and k in Lj:
+                            e = e - Li[k] * Ds[k] * Lj[k]
+                    rowsum[i] += abs(e)
+                    if j != i:
+                        rowsum[j] += abs(e)
+            eta = max((x.upper() for x in rowsum), default=arb(0))  # >= ||E||_inf, E = A - sigma I - Ls Ds Ls^T
+            lam = sigma - eta
+            if lam > 0:
+                break
+        sigma = sigma / 2
+    else:
+        raise Invalid("the ring's stiffness is not positive definite with the fingers and supports held")
+    cols = []
+    for col in rhs_cols:
+        b = [arb(col[a]) for a in order]
+        x = solve(L, D, [y.mid() for y in b])
+        r = residual(b, x)
+        r2 = sum((abs(y).upper() ** 2 for y in r), arb(0)).upper()  # >= |r|_2^2
+        rad = (r2.sqrt().upper() / lam.lower()).upper()
+        cols.append([p + arb(0, rad) for p in x])
+    return [[cols[k][at[a]] for k in range(len(rhs_cols))] for a in free]
 
 
 def _solve3(A, y):
@@ -421,27 +540,41 @@ class IntForm:
 
     def __init__(self, Q, b, c, eps, limit):
         Q = [[(Q[i][k] + Q[k][i]) / 2 for k in range(3)] for i in range(3)]  # the same form, symmetric
-        top = max([abs(x) for row in Q for x in row] + [abs(x) for x in b] + [abs(c)])
-        e = (top.numerator.bit_length() - top.denominator.bit_length() - 62) if top else 0
-        unit = F(2) ** e
-        rnd = lambda x: round(x / unit)  # noqa: E731
-        self.Q = [[rnd(x) for x in row] for row in Q]
-        self.b, self.c = [rnd(x) for x in b], rnd(c)
+        vals = [x for row in Q for x in row] + list(b) + [c, eps]
+        denom = math.lcm(*(x.denominator for x in vals))
+        self._setup([x.numerator * (denom // x.denominator) for x in vals], denom, limit)
+
+    @classmethod
+    def of_integers(cls, V, denom, limit):
+        """The form whose Q (symmetric, row by row), b, c and eps are the integers V (13 + 1) over
+        ``denom`` (> 0): what __init__ makes of the same rationals, without rational arithmetic."""
+        form = cls.__new__(cls)
+        form._setup(V, denom, limit)
+        return form
+
+    def _setup(self, V, denom, limit):
+        top = max(abs(x) for x in V[:13])
+        e = (top.bit_length() - denom.bit_length() - 62) if top else 0
+        num, den = (1, denom << e) if e >= 0 else (1 << -e, denom)  # x / 2^E = x num / den
+        rnd = [(2 * x * num + den) // (2 * den) for x in V[:13]]  # nearest integer to x / 2^E
+        self.Q = [rnd[0:3], rnd[3:6], rnd[6:9]]
+        self.b, self.c = rnd[9:12], rnd[12]
         self.off = sum(abs(self.Q[i][k]) for i in range(3) for k in range(3) if i != k)
-        t = (limit - eps - 13 * unit / 2) / unit  # the threshold in units of 2^E
+        unit = F(2) ** e
+        t = (limit - F(V[13], denom) - 13 * unit / 2) / unit  # the threshold in units of 2^E
         self.tn, self.td = t.numerator, t.denominator
 
     def below(self, level, ijk) -> bool:
-        Q, b = self.Q, self.b
+        (q00, q01, q02), (q10, q11, q12), (q20, q21, q22) = self.Q
+        b0, b1, b2 = self.b
         s = 1 << level
-        M = [2 * x + 1 - s for x in ijk]
-        Qm = [Q[i][0] * M[0] + Q[i][1] * M[1] + Q[i][2] * M[2] for i in range(3)]
-        value = M[0] * Qm[0] + M[1] * Qm[1] + M[2] * Qm[2] + s * (b[0] * M[0] + b[1] * M[1] + b[2] * M[2]) \
-            + s * s * self.c + self.off
-        for i in range(3):
-            A, P = Q[i][i], 2 * Qm[i] + s * b[i]
+        i, j, k = ijk
+        m0, m1, m2 = 2 * i + 1 - s, 2 * j + 1 - s, 2 * k + 1 - s
+        p0, p1, p2 = q00 * m0 + q01 * m1 + q02 * m2, q10 * m0 + q11 * m1 + q12 * m2, q20 * m0 + q21 * m1 + q22 * m2
+        value = m0 * p0 + m1 * p1 + m2 * p2 + s * (b0 * m0 + b1 * m1 + b2 * m2) + s * s * self.c + self.off
+        for A, P in ((q00, 2 * p0 + s * b0), (q11, 2 * p1 + s * b1), (q22, 2 * p2 + s * b2)):
             if A < 0 and abs(P) < -2 * A:
-                value += -((P * P) // (4 * A))  # ceil(P^2 / (-4 A))
+                value -= (P * P) // (4 * A)  # + ceil(P^2 / (-4 A))
             else:
                 value += A + abs(P)
         return value * self.td < self.tn * s * s
@@ -468,16 +601,14 @@ def _cells(data, key, extra):
     cells = data.get(key)
     if not isinstance(cells, list):
         raise BadInput(f"{key}: expected a list")
-    out = []
+    size, ints = 4 + extra, 4 + min(extra, 2)
     for cell in cells:
-        if not isinstance(cell, list) or len(cell) != 4 + extra or any(
-                isinstance(x, bool) or not isinstance(x, int) for x in cell[:4 + min(extra, 2)]):
+        if not isinstance(cell, list) or len(cell) != size or not all(type(x) is int for x in cell[:ints]):
             raise BadInput(f"{key}: every cell is [level, i, j, k{', j1, j2, lambda' if extra else ''}]")
-        lev, *ijk = cell[:4]
-        if not 0 <= lev <= 62 or any(not 0 <= x < (1 << lev) for x in ijk):
+        lev, i, j, k = cell[:4]
+        if not 0 <= lev <= 62 or not (0 <= i < (1 << lev) and 0 <= j < (1 << lev) and 0 <= k < (1 << lev)):
             raise Invalid(f"{key}: cell {cell[:4]} is not a dyadic cube of the region")
-        out.append(cell)
-    return out
+    return list(cells)
 
 
 def _box(cell):
@@ -558,6 +689,10 @@ def _check(data) -> str:
         raise Invalid("the cells do not tile the region (a cell is missing)")
     # 4. every removed cell is invalid on its closed box
     wforms = _enclose(_in_w(forms, [[_ball(x) for x in row] for row in P]))
+    # each form's symmetrized Q, b, c, eps as integers over one common denominator (exact)
+    rows = [[(Q[i][k] + Q[k][i]) / 2 for i in range(3) for k in range(3)] + list(b) + [c, e] for Q, b, c, e in wforms]
+    denom = math.lcm(*(x.denominator for row in rows for x in row))
+    wints = [[x.numerator * (denom // x.denominator) for x in row] for row in rows]
     combined = {}
     for cell in removed:
         c1, c2, lam = cell[4:]
@@ -574,15 +709,14 @@ def _check(data) -> str:
         if not (isinstance(c1, int) and isinstance(c2, int)) or isinstance(c1, bool) or isinstance(c2, bool) \
                 or not (0 <= c1 < 8 and 0 <= c2 < 8):
             raise Invalid(f"removed cell {cell[:4]}: constraint indices {c1}, {c2} (there are 8 constraints)")
-        lam = _num(lam, "removed: lambda")
-        if not 0 <= lam <= 1:
-            raise Invalid(f"removed cell {cell[:4]}: lambda {lam} is not in [0, 1]")
-        key = (c1, c2, lam)
-        if key not in combined:
-            (Qa, ba, ca, ea), (Qb, bb, cb, eb) = wforms[c1], wforms[c2]
-            combined[key] = IntForm([[lam * x + (1 - lam) * y for x, y in zip(ra, rb)] for ra, rb in zip(Qa, Qb)],
-                                    [lam * x + (1 - lam) * y for x, y in zip(ba, bb)], lam * ca + (1 - lam) * cb,
-                                    lam * ea + (1 - lam) * eb, -rtol)
+        key = (c1, c2, lam) if type(lam) in (int, float) else None  # a value seen before is checked already
+        if key not in combined:  # lambda g_c1 + (1 - lambda) g_c2, exactly: integers over denom * lambda's denominator
+            lam = _num(lam, "removed: lambda")
+            if not 0 <= lam <= 1:
+                raise Invalid(f"removed cell {cell[:4]}: lambda {lam} is not in [0, 1]")
+            p, dl = lam.numerator, lam.denominator
+            combined[key] = IntForm.of_integers([p * x + (dl - p) * y for x, y in zip(wints[c1], wints[c2])],
+                                                denom * dl, -rtol)
         if not combined[key].below(cell[0], cell[1:4]):
             raise Invalid(f"removed cell {cell[:4]} is not proven invalid (constraints {c1}, {c2})")
     # 5. the lift-off line: C2 U q + J = 0, the midpoints' line and how far the true one can be
