@@ -230,7 +230,7 @@ def spd_band_solve(K, free, rhs_cols, n):
        entry of x~ (at 120 nodes the widest, J's, is 1e-20 of its largest entry; the dense ball
        solve's was 1e-23).
 
-    The exact K is symmetric (each ball of K[a][c] and K[c][a] encloses the same real number),
+    The exact K is symmetric (each ball of ``K[a][c]`` and ``K[c][a]`` encloses the same real number),
     so E's bound reads A's lower triangle. Returns rows in the order of ``free``.
     """
     from flint import arb
