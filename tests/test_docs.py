@@ -36,6 +36,17 @@ LONG = {
         "tests/test_slow.py::test_the_exact_mechanics_pages_linear_against_exact_counts",
     "fingerlift report lin.sqlite --out cmp --compare nl.sqlite":
         "tests/test_slow.py::test_the_exact_mechanics_pages_linear_against_exact_counts",
+    # the 3-D examples: minutes of CPU each; the slow test plans each again and compares with the table's rows
+    "python benchmarks/examples3d.py ex3d --json ex3d/rows.json":
+        "tests/solid3d/test_examples3d.py::test_example_plans_as_the_table_says",
+    "fingerlift plan examples/solid3d/sponge_block.toml --out ex3d/sponge_block --no-figures":
+        "tests/solid3d/test_examples3d.py::test_example_plans_as_the_table_says",
+    "fingerlift plan examples/solid3d/soft_ellipsoid.toml --out ex3d/soft_ellipsoid --no-figures":
+        "tests/solid3d/test_examples3d.py::test_example_plans_as_the_table_says",
+    "fingerlift plan examples/solid3d/paper_cup.toml --out ex3d/paper_cup --no-figures":
+        "tests/solid3d/test_examples3d.py::test_example_plans_as_the_table_says",
+    "fingerlift plan examples/solid3d/potato_scan.toml --out ex3d/potato_scan --no-figures":
+        "tests/solid3d/test_examples3d.py::test_example_plans_as_the_table_says",
     # a Dask scheduler and workers in the background: the test starts a local cluster instead
     "dask scheduler --host 127.0.0.1 --port 8786 --no-dashboard &": "tests/sweep/test_sweep.py::test_dask_cluster_identical",
     "dask worker tcp://127.0.0.1:8786 --nworkers 2 --nthreads 1 --no-dashboard &":
