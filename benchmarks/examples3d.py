@@ -98,12 +98,12 @@ def row(plan: dict, cpu: dict | None = None) -> dict:
         "estimate_work": mm(est.get("work")),
         "vertices": len(plan["path_phi"]),
         "turns": max(len(plan["path_phi"]) - 2, 0) if plan["path_phi"] else None,
-        "straight": bool(plan["straight"]["feasible"]) if plan.get("straight") else None,
+        "straight": bool(plan["straight"]["feasible"]) if plan.get("straight") and phi else None,  # none without a goal
         "straight_reason": (plan.get("straight") or {}).get("reason"),
-        "rounds": [r["found_by"] for r in plan["rounds"]],
-        "iterations": sum(r["iterations"] for r in plan["rounds"]),
-        "motions": plan["stats"].get("motions"),
-        "cpu_stages": sum(plan["stats"]["cpu"].values()),
+        "rounds": [r["found_by"] for r in plan.get("rounds") or []],
+        "iterations": sum(r["iterations"] for r in plan.get("rounds") or []),
+        "motions": (plan.get("stats") or {}).get("motions"),
+        "cpu_stages": sum(((plan.get("stats") or {}).get("cpu") or {}).values()),
         "cpu": None if cpu is None else cpu["user"] + cpu["sys"],
     }
     if feasible and plan["states"]:

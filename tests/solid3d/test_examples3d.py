@@ -1,9 +1,9 @@
 """The 3-D examples' numbers (docs/plan3d.md, "The examples, planned").
 
 ``benchmarks/examples3d.py`` plans the four examples of ``examples/solid3d/`` and prints one row
-each; its rows at full precision go to ``benchmarks/data/examples3d.json`` (none are stored yet: no
-example has been planned to the end, docs/plan3d.md). The fast test checks the row of a hand-made
-plan.json; the slow ones plan each stored example again in this process
+each; its rows at full precision go to ``benchmarks/data/examples3d.json`` (the examples planned to
+the end so far). The fast tests check that the page's table is the table of those rows and the row
+of a hand-made plan.json; the slow ones plan each stored example again in this process
 (``fingerlift.solid3d.plan.plan_solid3d``, the scenario's seed) and compare: feasibility, the
 refusal's reason and the straight squeeze's verdict exactly, the goal (s, l) to 1e-6 of |Phi*|,
 the work to 1e-6 relative, and the counts (path vertices, contact points per finger, slipping
@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import re
 
 import numpy as np
 import pytest
@@ -31,6 +32,15 @@ REFERENCE = ROOT / "benchmarks" / "data" / "examples3d.json"
 def reference() -> dict:
     """The stored rows (name -> row); none until the examples have been planned to the end."""
     return json.loads(REFERENCE.read_text(encoding="utf-8")) if REFERENCE.is_file() else {}
+
+
+def test_the_pages_table_is_the_stored_rows():
+    """docs/plan3d.md shows exactly the table benchmarks/examples3d.py prints from the stored rows."""
+    text = (ROOT / "docs" / "plan3d.md").read_text(encoding="utf-8")
+    m = re.search(r"<!-- table: examples3d -->\n(.*?)\n<!-- end table -->", text, flags=re.S)
+    assert m, "docs/plan3d.md has no examples3d table"
+    assert m.group(1).strip() == bench.table(reference()).strip()
+    assert set(reference()) <= set(bench.EXAMPLES)
 
 
 def test_row_reads_a_plan():
