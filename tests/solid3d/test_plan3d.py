@@ -260,3 +260,22 @@ def test_the_cli_plans_a_3d_scenario(tmp_path):
     assert data["goal"] is None or len(data["goal"]) == 6
     for st in data["states"]:
         assert len(st["psi"]) == 6 and np.asarray(st["displacement"]).shape[1] == 3
+
+
+def test_a_finger_point_on_a_thin_wall_snaps_to_its_own_face():
+    """A point on the outer face of a wall 2 mm thick whose nearest node lies on the inner face
+    (its nodes 3.6 mm away on the outer one) snaps to the outer face: the inner node's outward
+    normal faces away from the point. A point with no node facing it takes the nearest."""
+    from types import SimpleNamespace
+
+    from fingerlift.solid3d.space import nearest_surface_nodes
+
+    # outer face x = 0.04 (normal +x): nodes 0-2; inner face x = 0.038 (normal -x): nodes 3-5
+    nodes = np.array([[0.04, 0.0, -0.004], [0.04, 0.0, 0.004], [0.04, 0.007, 0.0],
+                      [0.038, 0.001, -0.001], [0.038, 0.001, 0.001], [0.038, -0.006, 0.0]])
+    surface = np.array([[0, 2, 1], [3, 5, 4]])  # counter-clockwise seen from outside the wall
+    obj = SimpleNamespace(nodes=nodes, surface=surface)
+    p = np.array([0.04, 0.0015, 0.0])
+    assert np.argmin(np.linalg.norm(nodes - p, axis=1)) in (3, 4)  # the plain nearest: the inner face
+    assert nearest_surface_nodes(obj, [p])[0] in (0, 1, 2)
+    assert nearest_surface_nodes(obj, [[0.039, 0.0015, 0.0]])[0] in range(6)  # inside: the nearest

@@ -162,11 +162,40 @@ class Motion3D:
         return float(self.lams[i]), Node3D(self.states[i], float(self.works[i]))
 
 
+#: :func:`nearest_surface_nodes`: a node whose outward normal n makes (p - x) . n below
+#: -FACING_COS |p - x| with the point p lies on a face turned away from p.
+FACING_COS = 0.25
+
+
 def nearest_surface_nodes(obj, points) -> list[int]:
-    """The surface node nearest each point (k, 3)."""
-    sn = np.unique(np.asarray(obj.surface))
-    X = np.asarray(obj.nodes, float)[sn]
-    return [int(sn[np.argmin(np.linalg.norm(X - np.asarray(p, float), axis=1))]) for p in points]
+    """The surface corner node nearest each point (k, 3, m) on the face the point lies on.
+
+    A thin wall has two faces a few millimetres apart, and the nearest node to a point on the
+    outer face may lie on the inner one (a cup's wall 2 mm thick, its nodes 6 mm apart): a
+    fingertip put there would sit inside the wall. So a node x whose outward normal n (the
+    area-weighted mean of its surface triangles' normals) faces away from the point,
+    (p - x) . n < -FACING_COS |p - x|, is passed over; where every node does, the nearest one is
+    taken.
+    """
+    tri = np.asarray(obj.surface)
+    X_all = np.asarray(obj.nodes, float)
+    sn = np.unique(tri)
+    q = X_all[tri]
+    area_normal = np.cross(q[:, 1] - q[:, 0], q[:, 2] - q[:, 0])
+    acc = np.zeros_like(X_all)
+    for c in range(3):
+        np.add.at(acc, tri[:, c], area_normal)
+    N = acc[sn] / np.maximum(np.linalg.norm(acc[sn], axis=1, keepdims=True), 1e-300)
+    X = X_all[sn]
+    out = []
+    for p in points:
+        d = np.asarray(p, float) - X
+        dist = np.linalg.norm(d, axis=1)
+        away = np.sum(d * N, axis=1) < -FACING_COS * dist
+        ok = np.flatnonzero(~away)
+        pick = ok[np.argmin(dist[ok])] if len(ok) else int(np.argmin(dist))
+        out.append(int(sn[pick]))
+    return out
 
 
 def fingertips(scenario) -> list[Fingertip]:
