@@ -279,9 +279,10 @@ def test_nodes_mode_on_the_paper_ellipse_agrees():
     a = fl.plan(sc, seed=1).to_json()
     b = fl.plan(sc.replace(mechanics={"table": "nodes"}), seed=1).to_json()
     assert b["table"]["rest_contacts"] == sorted(a["supports"])
-    assert np.allclose(a["goal"], b["goal"], rtol=0, atol=1e-12)
-    assert abs(a["work"] - b["work"]) <= 1e-9 * a["work"]
-    assert np.allclose(a["path"], b["path"], rtol=0, atol=1e-12)
+    scale = np.abs(a["goal"]).max()  # the goal sits on cone edges: round-off grows to ~1e-10 of it
+    assert np.allclose(a["goal"], b["goal"], rtol=0, atol=1e-8 * scale)
+    assert abs(a["work"] - b["work"]) <= 1e-8 * a["work"]
+    assert np.allclose(a["path"], b["path"], rtol=0, atol=1e-8 * scale)
 
 
 def test_exact_planning_with_every_node_on_the_table_from_the_cli(tmp_path, capsys):
@@ -385,8 +386,9 @@ BEFORE_TABLE = {
 def test_paper_mode_gives_the_results_from_before_the_table_model(name):
     """The default table = "supports" reproduces the plans of the revision before the table model:
     on this machine bit for bit (benchmarks/bench_table.py compares both trees' plans and prints
-    whether they are identical), here within 1e-12 of each quantity's scale, so that another
-    machine's round-off does not fail it."""
+    whether they are identical), here within 1e-8 of each quantity's scale, so that another
+    machine's round-off does not fail it: the goal lies on the cones' edges, where NumPy without
+    its AVX2 kernels and OpenBLAS's Sandybridge kernel move it by 1.2e-10 of its size."""
     sc = fl.load_scenario(f"examples/{name}.toml")
     assert sc.spec.mechanics.table == "supports"
     plan = fl.plan(sc, seed=1, do_replay=False)
@@ -394,6 +396,6 @@ def test_paper_mode_gives_the_results_from_before_the_table_model(name):
     goal = np.array([float.fromhex(x) for x in ref["goal"]])
     path = np.array([[float.fromhex(x) for x in v] for v in ref["path"]])
     scale = np.abs(goal).max()
-    assert np.abs(plan.goal.psi - goal).max() <= 1e-12 * scale
-    assert plan.path.path.shape == path.shape and np.abs(plan.path.path - path).max() <= 1e-12 * scale
-    assert abs(plan.goal.work - float.fromhex(ref["work"])) <= 1e-12 * float.fromhex(ref["work"])
+    assert np.abs(plan.goal.psi - goal).max() <= 1e-8 * scale
+    assert plan.path.path.shape == path.shape and np.abs(plan.path.path - path).max() <= 1e-8 * scale
+    assert abs(plan.goal.work - float.fromhex(ref["work"])) <= 1e-8 * float.fromhex(ref["work"])
