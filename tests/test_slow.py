@@ -47,8 +47,9 @@ def _page(name: str, start: str, end: str) -> str:
 
 
 def test_the_sweeps_pages_whole_map_numbers(tmp_path, ellipse):
-    """Every count docs/sweeps.md gives for the whole map, re-derived by its own command (about 5 to 8
-    minutes on 2 cores): they cannot drift from what the code computes."""
+    """Every count docs/sweeps.md gives for the whole map, re-derived by its own command (hours on 2 cores: the certifier's global claim searches up to
+    200,000 cells on each unknown placement; 8,964 s at low priority beside other work): they
+    cannot drift from what the code computes."""
     from fingerlift.sweep.report import SweepData
 
     text = _page("sweeps.md", "## The whole map of the ellipse", "## Sampling in force coordinates")
