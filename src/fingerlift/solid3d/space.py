@@ -66,6 +66,7 @@ from ..planning import samplers
 from ..scenario import Friction
 from .contact import SLIP, TABLE, ContactModel, State3D, aggregate
 from .model import ContactError, Fingertip
+from .placements import node_normals
 from .tracking import rest_state, touching_start, track
 
 #: Fraction of a failing motion kept as a new tree state (a margin from the C-space boundary).
@@ -173,20 +174,13 @@ def nearest_surface_nodes(obj, points) -> list[int]:
     A thin wall has two faces a few millimetres apart, and the nearest node to a point on the
     outer face may lie on the inner one (a cup's wall 2 mm thick, its nodes 6 mm apart): a
     fingertip put there would sit inside the wall. So a node x whose outward normal n (the
-    area-weighted mean of its surface triangles' normals) faces away from the point,
+    area-weighted mean of its surface triangles' normals,
+    :func:`~fingerlift.solid3d.placements.node_normals`) faces away from the point,
     (p - x) . n < -FACING_COS |p - x|, is passed over; where every node does, the nearest one is
     taken.
     """
-    tri = np.asarray(obj.surface)
-    X_all = np.asarray(obj.nodes, float)
-    sn = np.unique(tri)
-    q = X_all[tri]
-    area_normal = np.cross(q[:, 1] - q[:, 0], q[:, 2] - q[:, 0])
-    acc = np.zeros_like(X_all)
-    for c in range(3):
-        np.add.at(acc, tri[:, c], area_normal)
-    N = acc[sn] / np.maximum(np.linalg.norm(acc[sn], axis=1, keepdims=True), 1e-300)
-    X = X_all[sn]
+    sn, N, _ = node_normals(obj.nodes, obj.surface)
+    X = np.asarray(obj.nodes, float)[sn]
     out = []
     for p in points:
         d = np.asarray(p, float) - X
