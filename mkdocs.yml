@@ -80,8 +80,11 @@ nav:
           - planning: api/planning.md
           - hollow: api/hollow.md
           - solid: api/solid.md
+          - solid3d: api/solid3d.md
           - sweep: api/sweep.md
           - certcheck: api/certcheck.md
+          - engines: api/engines.md
+          - viz: api/viz.md
   - Inside:
       - How it works: how-it-works.md
       - Architecture: architecture.md

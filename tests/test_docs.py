@@ -111,3 +111,22 @@ def test_every_fenced_command_runs(page, tmp_path):
     """A page's commands, in order, in a fresh folder, with the exit status each note states
     (about a minute each for the paper's and the solids' pages)."""
     run_steps([s for s in steps(page) if s.kind != "run" or s.target not in LONG], prepare(tmp_path))
+
+
+def test_every_module_has_its_api_page():
+    """Each module of the package is rendered by one of docs/api/*.md (``::: fingerlift.x.y``), and
+    each API page is in mkdocs.yml's nav: a new module without reference docs fails here."""
+    src = ROOT / "src"
+    modules = {
+        ".".join(p.relative_to(src).with_suffix("").parts).removesuffix(".__init__")
+        for p in (src / "fingerlift").rglob("*.py")
+    }
+    rendered = set()
+    for page in (ROOT / "docs" / "api").glob("*.md"):
+        rendered |= {line.split()[1] for line in page.read_text().splitlines() if line.startswith("::: ")}
+    # the command line is documented as commands (docs/cli.md); private helpers are not modules
+    missing = sorted(m for m in modules - rendered if m != "fingerlift.cli" and not m.rsplit(".", 1)[-1].startswith("_"))
+    assert not missing, f"modules without an API page: {missing}"
+    nav = (ROOT / "mkdocs.yml").read_text()
+    unlisted = [p.name for p in (ROOT / "docs" / "api").glob("*.md") if f"api/{p.name}" not in nav]
+    assert not unlisted, f"API pages not in mkdocs.yml's nav: {unlisted}"
