@@ -45,12 +45,12 @@ def read_pairs(name: str) -> list[tuple[int, int]]:
 
 def run(pairs, trials: int, budget: int, sc, obj, pre):
     """Per placement and coordinates: trials planned and CPU seconds per plan (lists)."""
-    g = sc.spec.grasp
+    g = sc.grasp
     opts = {c: sc.spec.planner.model_copy(update={"max_iterations": budget, "coordinates": c})
             for c in ("displacement", "force")}
     out = []
     for pair in pairs:
-        space = HollowCSpace.build(obj, pair, sc.support_nodes, g.mu, g.kappa, prepared=pre)
+        space = HollowCSpace.build(obj, pair, sc.support_nodes, g.friction, prepared=pre)
         goal = least_work_goal(space)
         row = {"pair": pair, "displacement": [], "force": []}
         for trial in range(trials):

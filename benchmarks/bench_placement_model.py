@@ -121,10 +121,10 @@ def main(argv=None) -> None:
     for rnd in range(2):  # the first round warms up caches and is not kept
         for pair in sample:
             t_old, (so, go, sso, co) = run_pipeline(
-                lambda: old_cspace.HollowCSpace.build(obj, pair, supports, g.mu, g.kappa, prepared=old_pre),
+                lambda: old_cspace.HollowCSpace.build(obj, pair, supports, g.friction, prepared=old_pre),
                 old_goal.least_work_goal, old_goal.straight_squeeze_goal, old_planning.start_cone)
             t_new, (sn, gn, ssn, cn) = run_pipeline(
-                lambda: cspace.HollowCSpace.build(obj, pair, supports, g.mu, g.kappa, prepared=new_pre),
+                lambda: cspace.HollowCSpace.build(obj, pair, supports, g.friction, prepared=new_pre),
                 goal.least_work_goal, goal.straight_squeeze_goal, lambda space: space.start_cone())
             if rnd == 0:
                 for k in ("C", "J", "n", "L", "response"):

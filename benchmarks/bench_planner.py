@@ -100,8 +100,8 @@ def hollow_latency(path: Path, seeds: int, planners=PLANNERS) -> dict:
 # -- throughput ------------------------------------------------------------------------------
 def ellipse_space() -> tuple[HollowCSpace, np.ndarray]:
     sc = fl.load_scenario(EXAMPLES / "ellipse_hollow.toml")
-    g = sc.spec.grasp
-    space = HollowCSpace.build(sc.build_object(), sc.finger_nodes, sc.support_nodes, g.mu, g.kappa)
+    g = sc.grasp
+    space = HollowCSpace.build(sc.build_object(), sc.finger_nodes, sc.support_nodes, g.friction)
     return space, least_work_goal(space).psi
 
 
@@ -288,7 +288,7 @@ def breakdown(path: Path = EXAMPLES / "ellipse_hollow.toml", seeds: int = 30) ->
 
     sc = fl.load_scenario(path)
     obj = sc.build_object()
-    g = sc.spec.grasp
+    g = sc.grasp
     f1, f2 = sc.finger_nodes
     s1, s2 = sc.support_nodes
     dofs = np.array([2 * f1, 2 * f1 + 1, 2 * f2, 2 * f2 + 1, 2 * s1 + 1, 2 * s2 + 1])
@@ -301,7 +301,7 @@ def breakdown(path: Path = EXAMPLES / "ellipse_hollow.toml", seeds: int = 30) ->
         t0 = time.perf_counter(); ring_rest(K, G, sc.support_nodes); t["rest state (splu)"] = time.perf_counter() - t0
         t0 = time.perf_counter(); Condensation.of(K, G, dofs); t["condensation (splu, solves)"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        space = HollowCSpace.build(obj, sc.finger_nodes, sc.support_nodes, g.mu, g.kappa, prepared=PreparedRing.of(obj, sc.support_nodes))
+        space = HollowCSpace.build(obj, sc.finger_nodes, sc.support_nodes, g.friction, prepared=PreparedRing.of(obj, sc.support_nodes))
         t["C-space build (total)"] = time.perf_counter() - t0
         t0 = time.perf_counter(); goal = least_work_goal(space); t["least-work goal"] = time.perf_counter() - t0
         t0 = time.perf_counter(); straight_squeeze_goal(space); t["straight-squeeze goal"] = time.perf_counter() - t0
@@ -605,7 +605,7 @@ def prototypes(repeats: int = 7) -> dict:
     # the model: one factorization instead of two, no scipy fancy indexing for K_ii
     sc = fl.load_scenario(EXAMPLES / "ellipse_hollow.toml")
     obj = sc.build_object()
-    g = sc.spec.grasp
+    g = sc.grasp
     K, G = obj.stiffness(), obj.gravity()
     rest, C6, J, S = one_factorization_model(K, G, sc.finger_nodes, sc.support_nodes)
     scale = np.abs(space.C).max()
@@ -616,7 +616,7 @@ def prototypes(repeats: int = 7) -> dict:
 
     def core_model():
         pre = PreparedRing.of(obj, sc.support_nodes)
-        HollowCSpace.build(obj, sc.finger_nodes, sc.support_nodes, g.mu, g.kappa, prepared=pre)
+        HollowCSpace.build(obj, sc.finger_nodes, sc.support_nodes, g.friction, prepared=pre)
 
     def new_model():
         one_factorization_model(obj.stiffness(), obj.gravity(), sc.finger_nodes, sc.support_nodes)

@@ -43,6 +43,7 @@ from fingerlift import load_scenario
 from fingerlift.hollow.cspace import HollowCSpace, rest_normals
 from fingerlift.hollow.goal import least_work_goal
 from fingerlift.hollow.motion import check_segment
+from fingerlift.scenario import Friction
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "paper_fig3.toml"
@@ -57,8 +58,8 @@ PAPER_STRAIGHT = np.array([4.56, 3.49, 4.56, 3.49]) * 1e-3
 
 
 def space_of(scenario) -> HollowCSpace:
-    g = scenario.spec.grasp
-    return HollowCSpace.build(scenario.build_object(), scenario.finger_nodes, scenario.support_nodes, g.mu, g.kappa)
+    g = scenario.grasp
+    return HollowCSpace.build(scenario.build_object(), scenario.finger_nodes, scenario.support_nodes, g.friction)
 
 
 def relative_errors(psi: np.ndarray) -> np.ndarray:
@@ -73,9 +74,9 @@ def variants(space: HollowCSpace) -> dict:
     rep = lambda **kw: dataclasses.replace(space, **kw)  # noqa: E731
     return {
         "ours: rest normals under gravity, kappa mu cone": space,
-        "true mu cone (kappa = 1)": rep(kappa=1.0),
+        "true mu cone (kappa = 1)": rep(friction=Friction(space.mu, 1.0)),
         "undeformed normals (rest without gravity)": rep(n=n0),
-        "undeformed normals, true mu cone": rep(n=n0, kappa=1.0),
+        "undeformed normals, true mu cone": rep(n=n0, friction=Friction(space.mu, 1.0)),
         "normals fixed at rest (L = 0)": rep(L=np.zeros_like(space.L)),
         "undeformed normals fixed (L = 0)": rep(n=n0, L=np.zeros_like(space.L)),
     }
@@ -173,7 +174,7 @@ def main() -> None:
     kappas = np.round(np.arange(0.930, 0.9605, 0.001), 3)
     worst = []
     for k in kappas:
-        err = relative_errors(least_work_goal(dataclasses.replace(sp, kappa=float(k))).psi) * 100
+        err = relative_errors(least_work_goal(dataclasses.replace(sp, friction=Friction(sp.mu, float(k)))).psi) * 100
         worst.append(np.abs(err).max())
         if round(k * 1000) % 5 == 0 or 0.943 <= k <= 0.948:
             print(f"   kappa {k:.3f} (kappa mu {0.5 * k:.4f})  errors {np.array2string(err, precision=2)}"

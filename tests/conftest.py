@@ -47,8 +47,8 @@ def ellipse():
 def ellipse_space(ellipse):
     from fingerlift.hollow.cspace import HollowCSpace
 
-    g = ellipse.spec.grasp
-    return HollowCSpace.build(ellipse.build_object(), ellipse.finger_nodes, ellipse.support_nodes, g.mu, g.kappa)
+    g = ellipse.grasp
+    return HollowCSpace.build(ellipse.build_object(), ellipse.finger_nodes, ellipse.support_nodes, g.friction)
 
 
 @pytest.fixture(scope="session")

@@ -76,11 +76,11 @@ def test_finite_difference_gradient_and_hessian(example):
 # -- the linear limit --------------------------------------------------------------------------
 def test_small_loads_reproduce_the_linear_forces_with_error_proportional_to_load(example):
     sc, obj, _, _ = example
-    g = sc.spec.grasp
+    g = sc.grasp
     errors = []
     for s in (1e-2, 1e-3):
         small = dataclasses.replace(obj, density=obj.density * s)  # gravity scaled by s
-        space = HollowCSpace.build(small, sc.finger_nodes, sc.support_nodes, g.mu, g.kappa)
+        space = HollowCSpace.build(small, sc.finger_nodes, sc.support_nodes, g.friction)
         ring = ExactRing.from_object(small)
         grasp = ExactGrasp(ring, exact_rest(ring, sc.support_nodes), sc.finger_nodes, sc.support_nodes)
         psi = s * np.array([0.004, -0.001, -0.004, -0.001])  # a squeeze, supports stay loaded
@@ -252,7 +252,7 @@ def test_independent_recomputation_of_the_example(example):
     assert sag == pytest.approx(0.0128, abs=0.0002)  # the 12.8 mm
     assert rest.sag == pytest.approx(sag, rel=1e-5)
     # the linear model's sag is 11.7 mm
-    space = HollowCSpace.build(obj, sc.finger_nodes, sc.support_nodes, sc.spec.grasp.mu, sc.spec.grasp.kappa)
+    space = HollowCSpace.build(obj, sc.finger_nodes, sc.support_nodes, sc.grasp.friction)
     assert np.linalg.norm(space.rest_displacement, axis=1).max() == pytest.approx(0.0117, abs=0.0001)
     # the linear plan's goal, applied to the exact rest state: the table still carries ~0.12 W each
     f1, f2 = sc.finger_nodes

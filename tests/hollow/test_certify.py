@@ -70,8 +70,8 @@ def bound(name: str, pair) -> dict:
 
 def placement(name: str, pair):
     sc, obj, pre = ring(name)
-    g = sc.spec.grasp
-    space = HollowCSpace.build(obj, pair, sc.support_nodes, g.mu, g.kappa, prepared=pre)
+    g = sc.grasp
+    space = HollowCSpace.build(obj, pair, sc.support_nodes, g.friction, prepared=pre)
     return space, least_work_goal(space)
 
 

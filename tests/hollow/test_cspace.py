@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 import fingerlift as fl
 from fingerlift.fem.mechanics import PinnedFlexibility
 from fingerlift.hollow.cspace import HollowCSpace, PreparedRing, cross2
+from fingerlift.scenario import Friction
 
 psi_st = st.lists(st.floats(-0.02, 0.02), min_size=4, max_size=4).map(np.array)
 
@@ -78,8 +79,8 @@ def test_rest_normals_point_inward_for_either_orientation():
         d["object"] = {k: x for k, x in d["object"].items() if k not in ("width", "height")}
         d["object"].update(shape="polygon", vertices=v, nodes=40)
         sc = fl.Scenario.from_dict(d)
-        g = sc.spec.grasp
-        spaces.append(HollowCSpace.build(sc.build_object(), sc.finger_nodes, sc.support_nodes, g.mu, g.kappa))
+        g = sc.grasp
+        spaces.append(HollowCSpace.build(sc.build_object(), sc.finger_nodes, sc.support_nodes, g.friction))
     for sp_ in spaces:
         n = sp_.n / np.linalg.norm(sp_.n, axis=1, keepdims=True)
         assert n[0] == pytest.approx([1, 0], abs=1e-2)  # left wall: inward is +x (tilted by the sag)
@@ -142,8 +143,8 @@ def test_held_model_equals_the_condensation_on_many_placements(ring, ellipse):
     assert any(abs(a - b) == 1 for a, b in pairs) and any(min(abs(a - s) for s in supports) == 1 for a, _ in pairs)
     worst = dict.fromkeys(MODEL_RTOL, 0.0)
     for pair in pairs:
-        new = HollowCSpace.build(obj, pair, supports, 0.8, 0.9, prepared=pre)
-        ref = HollowCSpace.build(obj, pair, supports, 0.8, 0.9, prepared=pre, reference=True)
+        new = HollowCSpace.build(obj, pair, supports, Friction(0.8, 0.9), prepared=pre)
+        ref = HollowCSpace.build(obj, pair, supports, Friction(0.8, 0.9), prepared=pre, reference=True)
         for key in MODEL_RTOL:
             a, b = getattr(new, key), getattr(ref, key)
             worst[key] = max(worst[key], float(np.abs(a - b).max() / np.abs(b).max()))
@@ -154,7 +155,7 @@ def test_table_forces_are_the_lever_rule(ellipse):
     # J carries the weight and its moment about the supports: statics, whatever the placement
     obj, (s1, s2) = ellipse.build_object(), ellipse.support_nodes
     pre = PreparedRing.of(obj, (s1, s2))
-    J = HollowCSpace.build(obj, (30, 90), (s1, s2), 0.8, 0.9, prepared=pre).J
+    J = HollowCSpace.build(obj, (30, 90), (s1, s2), Friction(0.8, 0.9), prepared=pre).J
     G = pre.G[1::2]  # (n,), downward
     x = obj.nodes[:, 0]
     assert J.sum() == pytest.approx(-G.sum(), rel=1e-13)
@@ -166,8 +167,8 @@ def test_a_finger_on_a_support_or_both_on_one_node_use_the_condensation(ellipse)
     obj, supports = ellipse.build_object(), ellipse.support_nodes
     pre = PreparedRing.of(obj, supports)
     for pair in ((supports[0], 40), (40, 40)):
-        a = HollowCSpace.build(obj, pair, supports, 0.8, 0.9, prepared=pre)
-        b = HollowCSpace.build(obj, pair, supports, 0.8, 0.9, prepared=pre, reference=True)
+        a = HollowCSpace.build(obj, pair, supports, Friction(0.8, 0.9), prepared=pre)
+        b = HollowCSpace.build(obj, pair, supports, Friction(0.8, 0.9), prepared=pre, reference=True)
         assert np.array_equal(a.C, b.C) and np.array_equal(a.response, b.response)
 
 
@@ -178,8 +179,8 @@ def test_sparse_flexibility_for_large_rings_gives_the_same_model(ellipse, monkey
     sparse = PreparedRing.of(obj, supports)
     assert sparse.flexibility._dense is None
     for pair in ((3, 50), (59, 60), (1, 118)):
-        a = HollowCSpace.build(obj, pair, supports, 0.8, 0.9, prepared=dense)
-        b = HollowCSpace.build(obj, pair, supports, 0.8, 0.9, prepared=sparse)
+        a = HollowCSpace.build(obj, pair, supports, Friction(0.8, 0.9), prepared=dense)
+        b = HollowCSpace.build(obj, pair, supports, Friction(0.8, 0.9), prepared=sparse)
         for key in ("C", "L", "response"):
             assert np.abs(getattr(a, key) - getattr(b, key)).max() <= 1e-9 * np.abs(getattr(a, key)).max()
 
@@ -204,7 +205,7 @@ def test_quadratic_forms_equal_the_per_finger_loop(ellipse):
     obj, supports = ellipse.build_object(), ellipse.support_nodes
     pre = PreparedRing.of(obj, supports)
     for pair in shared_placements(obj.n, supports, 20)[::5]:
-        sp_ = HollowCSpace.build(obj, pair, supports, 0.8, 0.9, prepared=pre)
+        sp_ = HollowCSpace.build(obj, pair, supports, Friction(0.8, 0.9), prepared=pre)
         Q, b, c = sp_.quadratic_forms
         Q_ref, b_ref = reference_quadratic_forms(sp_)
         assert np.abs(Q[:6] - Q_ref).max() <= 1e-13 * np.abs(Q_ref).max()
@@ -217,7 +218,7 @@ def test_lift_off_line_in_closed_form_equals_the_svd_route(ellipse):
     obj, supports = ellipse.build_object(), ellipse.support_nodes
     pre = PreparedRing.of(obj, supports)
     for pair in shared_placements(obj.n, supports, 40):
-        sp_ = HollowCSpace.build(obj, pair, supports, 0.8, 0.9, prepared=pre)
+        sp_ = HollowCSpace.build(obj, pair, supports, Friction(0.8, 0.9), prepared=pre)
         psi_c, v2 = sp_.lift_off_line
         C2, J = sp_.C2, sp_.J
         ref = -C2.T @ np.linalg.solve(C2 @ C2.T, J)  # eq. (20)
@@ -256,7 +257,7 @@ def test_start_cone_method_equals_the_plain_max_min(ellipse):
     obj, supports = ellipse.build_object(), ellipse.support_nodes
     pre = PreparedRing.of(obj, supports)
     for pair in shared_placements(obj.n, supports, 60):
-        sp_ = HollowCSpace.build(obj, pair, supports, 0.8, 0.9, prepared=pre)
+        sp_ = HollowCSpace.build(obj, pair, supports, Friction(0.8, 0.9), prepared=pre)
         (q, margin), (q_ref, margin_ref) = sp_.start_cone(), reference_start_cone(sp_)
         assert np.abs(q - q_ref).max() <= 1e-12 and abs(margin - margin_ref) <= 1e-12  # unit vectors, cosines
 
@@ -266,7 +267,7 @@ def test_cone_slopes_and_lift_off_polynomials_equal_the_quadratic_forms(ellipse)
     pre = PreparedRing.of(obj, supports)
     rng = np.random.default_rng(6)
     for pair in shared_placements(obj.n, supports, 20)[::4]:
-        sp_ = HollowCSpace.build(obj, pair, supports, 0.8, 0.9, prepared=pre)
+        sp_ = HollowCSpace.build(obj, pair, supports, Friction(0.8, 0.9), prepared=pre)
         Q, b, _ = sp_.quadratic_forms
         D = rng.normal(size=(4, 5)) * 1e-3
         ref = b[:6] @ D
@@ -280,3 +281,18 @@ def test_cone_slopes_and_lift_off_polynomials_equal_the_quadratic_forms(ellipse)
         for beta in (-0.01, 0.0, 0.02):
             psi = psi_c + beta * v2
             assert work @ [1.0, beta, beta * beta] == pytest.approx(sp_.work(psi), rel=1e-12)
+
+
+def test_mu_and_kappa_enter_as_one_friction_value(ellipse):
+    """The space holds the scenario's Friction whole (mu, kappa and the narrowed slope read from it),
+    and refuses a bare mu, which would otherwise be taken for kappa's place far from here."""
+    from fingerlift.hollow.table import TableSpace
+
+    obj, g = ellipse.build_object(), ellipse.grasp
+    space = HollowCSpace.build(obj, ellipse.finger_nodes, ellipse.support_nodes, g.friction)
+    assert space.friction == g.friction
+    assert (space.mu, space.kappa, space.k) == (g.mu, g.kappa, g.kappa * g.mu)
+    with pytest.raises(TypeError, match="Friction"):
+        HollowCSpace.build(obj, ellipse.finger_nodes, ellipse.support_nodes, g.mu)
+    with pytest.raises(TypeError, match="Friction"):
+        TableSpace.build(obj, ellipse.finger_nodes, g.mu)

@@ -12,13 +12,14 @@ import fingerlift as fl
 from fingerlift.fem.exact_ring import ExactRing, exact_rest
 from fingerlift.hollow import exact
 from fingerlift.hollow.cspace import HollowCSpace
+from fingerlift.scenario import Friction
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "ellipse_hollow.toml"
 
 
 def grasp_states(obj, supports, fingers):
     """A held and a hanging state of the exact grasp at ``fingers`` (their floats)."""
-    space = HollowCSpace.build(obj, fingers, supports, 0.5, 0.8)
+    space = HollowCSpace.build(obj, fingers, supports, Friction(0.5, 0.8))
     grasp = exact.exact_grasp(obj, space)
     held = grasp.solve(np.array([0.002, 0.006, -0.002, 0.006]))
     hang = grasp.hang(np.array([0.004, 0.02, -0.004, 0.02]))

@@ -52,7 +52,7 @@ def recheck(plan):
 
     Returns (least narrowed margin over the accepted states, over the dense replay) in degrees."""
     sc = plan.scenario
-    g = sc.spec.grasp
+    g = sc.grasp
     obj = sc.build_object()
     fingers = tuple(sc.finger_nodes)
     ind = independent_grasp(obj, fingers)
@@ -191,9 +191,9 @@ def _exact_goal(sc):
     from fingerlift.hollow.exact_plan import exact_table_goal
     from fingerlift.hollow.table import TableSpace
 
-    g = sc.spec.grasp
+    g = sc.grasp
     obj, space = sc.build_object(), HollowCSpace.of(sc)
-    table = TableSpace.build(obj, sc.finger_nodes, g.mu, g.kappa)
+    table = TableSpace.build(obj, sc.finger_nodes, g.friction)
     grasp = exact_grasp(obj, space, table.rest.table_nodes)
     linear = table.goal()
     return grasp, space, exact_table_goal(grasp, space, linear.psi[0], [space.supports, linear.active])

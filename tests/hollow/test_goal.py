@@ -7,12 +7,13 @@ from hollow_checker import DirectModel
 from fingerlift.hollow.cspace import HollowCSpace
 from fingerlift.hollow.goal import least_work_goal, straight_squeeze_goal
 from fingerlift.hollow.motion import check_segment
+from fingerlift.scenario import Friction
 
 
 def space_for(scenario, mu=None, kappa=None):
-    g = scenario.spec.grasp
+    g = scenario.grasp
     return HollowCSpace.build(scenario.build_object(), scenario.finger_nodes, scenario.support_nodes,
-                              g.mu if mu is None else mu, g.kappa if kappa is None else kappa)
+                              Friction(g.mu if mu is None else mu, g.kappa if kappa is None else kappa))
 
 
 def lift_off_scan(space, goal, n=20001, span=1.0):
@@ -168,7 +169,7 @@ def many_spaces(obj, supports, count, seed=0):
     rng = np.random.default_rng(seed)
     pairs = [tuple(int(x) for x in rng.choice(free, 2, replace=False)) for _ in range(count)]
     pairs += [(s + 1, s + 2) for s in supports if s + 2 < obj.n] + [(free[5], free[6])]
-    return [HollowCSpace.build(obj, p, supports, 0.8, 0.9, prepared=pre) for p in pairs]
+    return [HollowCSpace.build(obj, p, supports, Friction(0.8, 0.9), prepared=pre) for p in pairs]
 
 
 @pytest.mark.parametrize("ring", ["ellipse", "circle"])
@@ -205,7 +206,7 @@ def test_straight_squeeze_whose_slopes_exclude_each_other_is_infeasible(ellipse)
     from fingerlift.hollow.cspace import PreparedRing
 
     obj, supports = ellipse.build_object(), ellipse.support_nodes
-    sp_ = HollowCSpace.build(obj, (69, 75), supports, 0.8, 0.9, prepared=PreparedRing.of(obj, supports))
+    sp_ = HollowCSpace.build(obj, (69, 75), supports, Friction(0.8, 0.9), prepared=PreparedRing.of(obj, supports))
     g = straight_squeeze_goal(sp_)
     assert not g.feasible and least_work_goal(sp_).feasible
     slopes = sp_.lift_off_polynomials[2]
@@ -223,8 +224,8 @@ def test_goals_on_the_held_model_equal_those_on_the_condensation(ellipse):
     rng = np.random.default_rng(3)
     free = [i for i in range(obj.n) if i not in supports]
     for pair in [tuple(int(x) for x in rng.choice(free, 2, replace=False)) for _ in range(60)]:
-        new = HollowCSpace.build(obj, pair, supports, 0.8, 0.9, prepared=pre)
-        ref = HollowCSpace.build(obj, pair, supports, 0.8, 0.9, prepared=pre, reference=True)
+        new = HollowCSpace.build(obj, pair, supports, Friction(0.8, 0.9), prepared=pre)
+        ref = HollowCSpace.build(obj, pair, supports, Friction(0.8, 0.9), prepared=pre, reference=True)
         for goal_fn in (least_work_goal, straight_squeeze_goal):
             a, b = goal_fn(new), goal_fn(ref)
             assert a.feasible == b.feasible and a.active == b.active

@@ -22,6 +22,7 @@ from fingerlift.cli import main
 from fingerlift.hollow.cspace import HollowCSpace, rest_normals
 from fingerlift.hollow.goal import least_work_goal
 from fingerlift.hollow.motion import check_segment
+from fingerlift.scenario import Friction
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "paper_fig3.toml"
 PAPER_GOAL = np.array([1.521, 1.162, 1.521, 1.164]) * 1e-2  # m, Section V, (finger 3, finger 4)
@@ -31,8 +32,8 @@ PAPER_STRAIGHT_T = 0.30  # (4.56, 3.49) mm of the goal's (15.21, 11.63) mm
 @pytest.fixture(scope="module")
 def space() -> HollowCSpace:
     sc = load_scenario(EXAMPLE)
-    g = sc.spec.grasp
-    return HollowCSpace.build(sc.build_object(), sc.finger_nodes, sc.support_nodes, g.mu, g.kappa)
+    g = sc.grasp
+    return HollowCSpace.build(sc.build_object(), sc.finger_nodes, sc.support_nodes, g.friction)
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +71,7 @@ def test_the_examples_kappa_is_the_reading_that_fits_the_papers_goal_best(space)
     kappa mu is read from the goal: of kappa = 0.930, 0.931, ..., 0.960 (mu = 0.5), the example's
     0.945 has the smallest largest error (0.37 %), and only 0.944 to 0.947 bring all four within 0.5 %."""
     kappas = np.round(np.arange(0.930, 0.9605, 0.001), 3)
-    worst = np.array([np.abs((_paper_order(least_work_goal(dataclasses.replace(space, kappa=k)).psi) - PAPER_GOAL)
+    worst = np.array([np.abs((_paper_order(least_work_goal(dataclasses.replace(space, friction=Friction(space.mu, k))).psi) - PAPER_GOAL)
                              / PAPER_GOAL).max() for k in kappas])
     assert kappas[np.argmin(worst)] == space.kappa == 0.945
     assert set(kappas[worst < 5e-3]) == {0.944, 0.945, 0.946, 0.947}
@@ -108,8 +109,8 @@ def test_straight_squeeze_fails_at_once_and_is_far_outside_at_the_papers_state(s
 
 def _variants(space):
     n0 = rest_normals(space.nodes, np.zeros_like(space.rest_displacement))[list(space.fingers)]
-    return [space, dataclasses.replace(space, kappa=1.0), dataclasses.replace(space, n=n0),
-            dataclasses.replace(space, n=n0, kappa=1.0)]
+    return [space, dataclasses.replace(space, friction=Friction(space.mu, 1.0)), dataclasses.replace(space, n=n0),
+            dataclasses.replace(space, n=n0, friction=Friction(space.mu, 1.0))]
 
 
 def test_no_linear_variant_first_fails_inside_the_straight_squeeze(space):

@@ -141,9 +141,9 @@ def test_batched_rrt_plans_exactly_as_the_sequential_loop(ellipse, fingers):
     from fingerlift.hollow.goal import least_work_goal
     from fingerlift.hollow.planner import plan_path
 
-    g = ellipse.spec.grasp
+    g = ellipse.grasp
     space = HollowCSpace.build(ellipse.build_object(), fingers or ellipse.finger_nodes, ellipse.support_nodes,
-                               g.mu, g.kappa)
+                               g.friction)
     goal = least_work_goal(space)
     opts = ellipse.spec.planner.model_copy(update={"max_iterations": 1500})
     runs = [plan_path(space, goal.psi, opts, np.random.default_rng(5), lookahead=b) for b in (1, 256)]
@@ -191,9 +191,9 @@ def test_sampler_hot_weight_agrees_with_the_plain_one(ellipse, fingers):
     from fingerlift.hollow.goal import least_work_goal
     from fingerlift.hollow.planner import VulnerabilitySampler
 
-    g = ellipse.spec.grasp
-    sp_ = HollowCSpace.build(ellipse.build_object(), fingers or ellipse.finger_nodes, ellipse.support_nodes, g.mu,
-                             g.kappa)
+    g = ellipse.grasp
+    sp_ = HollowCSpace.build(ellipse.build_object(), fingers or ellipse.finger_nodes, ellipse.support_nodes,
+                             g.friction)
     f = VulnerabilitySampler(sp_, sp_.U.T @ least_work_goal(sp_).psi, 1.5, 0.5, 0.0)
     q = f.candidates(np.random.default_rng(1), 100_000)
     hot, plain = f._weight_q(q), plain_weight(f, q @ sp_.U.T)
@@ -235,8 +235,8 @@ def force_case(fingers):
     from fingerlift.hollow.goal import least_work_goal
 
     sc = fl.load_scenario(EXAMPLES / "ellipse_hollow.toml")
-    g = sc.spec.grasp
-    space = HollowCSpace.build(sc.build_object(), fingers or sc.finger_nodes, sc.support_nodes, g.mu, g.kappa)
+    g = sc.grasp
+    space = HollowCSpace.build(sc.build_object(), fingers or sc.finger_nodes, sc.support_nodes, g.friction)
     return sc, space, least_work_goal(space)
 
 

@@ -94,8 +94,8 @@ def issue_case(density=1420.0) -> fl.Scenario:
 def assert_feasible_goals_are_valid(sc):
     from fingerlift.hollow.cspace import HollowCSpace
 
-    g = sc.spec.grasp
-    space = HollowCSpace.build(sc.build_object(), sc.finger_nodes, sc.support_nodes, g.mu, g.kappa)
+    g = sc.grasp
+    space = HollowCSpace.build(sc.build_object(), sc.finger_nodes, sc.support_nodes, g.friction)
     for goal in (least_work_goal(space), straight_squeeze_goal(space)):
         if goal.feasible:
             assert space.is_valid(goal.psi), space.constraints(goal.psi)
@@ -107,8 +107,8 @@ def test_the_issue_case_is_a_valid_goal():
     assert_feasible_goals_are_valid(sc)
     from fingerlift.hollow.cspace import HollowCSpace
 
-    g = sc.spec.grasp
-    space = HollowCSpace.build(sc.build_object(), sc.finger_nodes, sc.support_nodes, g.mu, g.kappa)
+    g = sc.grasp
+    space = HollowCSpace.build(sc.build_object(), sc.finger_nodes, sc.support_nodes, g.friction)
     goal = least_work_goal(space)
     assert goal.feasible and 0 in goal.active  # on the cone edge: the case where round-off bites
 

@@ -64,7 +64,7 @@ def ring(name: str):
 def random_placements(name: str, count: int, rng: np.random.Generator):
     """Up to ``count`` distinct random placements with a goal and a start that is not isolated."""
     sc, obj, pre = ring(name)
-    g = sc.spec.grasp
+    g = sc.grasp
     n, sup = len(obj.nodes), set(sc.support_nodes)
     out, seen = [], set()
     for _ in range(40 * count):
@@ -74,7 +74,7 @@ def random_placements(name: str, count: int, rng: np.random.Generator):
         if sup & set(pair) or pair in seen:
             continue
         seen.add(pair)
-        space = HollowCSpace.build(obj, pair, sc.support_nodes, g.mu, g.kappa, prepared=pre)
+        space = HollowCSpace.build(obj, pair, sc.support_nodes, g.friction, prepared=pre)
         goal = least_work_goal(space)
         if goal.feasible and space.start_cone()[1] > space.rtol:
             out.append((pair, space, goal))

@@ -166,8 +166,8 @@ def _angles(u, nodes, fingers, forces):
 def test_soft_held_state_independent(soft, fraction):
     """A state on the way to the goal: contact set, table forces and finger angles."""
     sc, obj, K, G = soft
-    g = sc.spec.grasp
-    ts = TableSpace.build(obj, sc.finger_nodes, g.mu, g.kappa)
+    g = sc.grasp
+    ts = TableSpace.build(obj, sc.finger_nodes, g.friction)
     goal = ts.goal()
     assert goal.feasible
     psi = fraction * goal.psi
@@ -235,8 +235,8 @@ def test_soft_box_plan_independent(box):
 
 def test_goal_is_lift_off(box):
     sc, obj, _, _ = box
-    g = sc.spec.grasp
-    ts = TableSpace.build(obj, sc.finger_nodes, g.mu, g.kappa)
+    g = sc.grasp
+    ts = TableSpace.build(obj, sc.finger_nodes, g.friction)
     goal = ts.goal()
     st_ = ts.state(goal.psi)
     assert ts.is_valid(goal.psi)
@@ -248,8 +248,8 @@ def test_goal_is_lift_off(box):
 def test_segment_check_is_sound(box):
     """A segment certified valid has every one of 201 states valid; a failing one fails at t_exit."""
     sc, obj, _, _ = box
-    g = sc.spec.grasp
-    ts = TableSpace.build(obj, sc.finger_nodes, g.mu, g.kappa)
+    g = sc.grasp
+    ts = TableSpace.build(obj, sc.finger_nodes, g.friction)
     plan = fl.plan(sc.replace(mechanics={"table": "nodes"}), seed=3, do_replay=False)
     assert plan.feasible
     path = plan.waypoints

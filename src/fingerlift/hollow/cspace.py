@@ -33,6 +33,7 @@ import numpy as np
 from ..fem.mechanics import Condensation, PinnedFlexibility, solve_small
 from ..fem.rest import RingRest, ring_rest
 from ..geometry import ROT90
+from ..scenario import Friction
 
 #: Relative tolerance of every constraint (in units of the weight times |n_i|).
 RTOL = 1e-9
@@ -236,8 +237,7 @@ class HollowCSpace:
         Orthonormal basis of the 3-D space orthogonal to V1, where planning happens.
     """
 
-    mu: float
-    kappa: float
+    friction: Friction
     weight: float
     size: float
     fingers: tuple[int, int]
@@ -253,7 +253,7 @@ class HollowCSpace:
 
     # -- construction -------------------------------------------------------------
     @classmethod
-    def build(cls, obj, fingers, supports, mu: float, kappa: float, rtol: float = RTOL,
+    def build(cls, obj, fingers, supports, friction: Friction, rtol: float = RTOL,
               prepared: "PreparedRing | None" = None, *, reference: bool = False) -> "HollowCSpace":
         """Condense the ring onto its six contact dofs and linearize the finger normals.
 
@@ -263,10 +263,9 @@ class HollowCSpace:
             The ring (CCW nodes).
         fingers, supports : pairs of int
             Node indices of the finger contacts and of the table supports.
-        mu : float
-            Friction coefficient between fingers and object.
-        kappa : float
-            Safety factor, 0 < kappa <= 1: forces must stay within atan(kappa mu) of the normal.
+        friction : Friction
+            The fingertips' friction coefficient mu and safety factor kappa (0 < kappa <= 1: forces
+            must stay within atan(kappa mu) of the normal), one :class:`~fingerlift.scenario.Friction`.
         prepared : PreparedRing, optional
             The object's K, G, resting state and flexibility, when many placements share them
             (without it, one is built for this placement, its flexibility left factorized).
@@ -275,6 +274,8 @@ class HollowCSpace:
             placement) instead of using the prepared flexibility (:func:`held_model`); the two
             agree to round-off.
         """
+        if not isinstance(friction, Friction):  # a bare mu would fail far from here
+            raise TypeError(f"friction must be a Friction(mu, kappa), not {type(friction).__name__}")
         pre = prepared if prepared is not None else PreparedRing.of(obj, supports, dense=False)  # one placement
         if tuple(pre.supports) != tuple(supports):
             raise ValueError("prepared for other supports")
@@ -290,7 +291,7 @@ class HollowCSpace:
         ends = S3[[(f1 + 1) % n_nodes, (f2 + 1) % n_nodes, (f1 - 1) % n_nodes, (f2 - 1) % n_nodes]]
         L = ROT90 @ (ends[:2] - ends[2:])  # (2, 2, 4): how each normal turns with Psi (eq. 15)
         return cls(
-            mu=float(mu), kappa=float(kappa), weight=pre.weight, size=pre.size,
+            friction=friction, weight=pre.weight, size=pre.size,
             fingers=(f1, f2), supports=(s1, s2), nodes=obj.nodes,
             rest_displacement=pre.rest.displacement, C=C, J=J, n=normals, L=L,
             response=S, rtol=rtol,
@@ -300,12 +301,23 @@ class HollowCSpace:
     def placed(cls, obj, placement, grasp, prepared: "PreparedRing | None" = None) -> "HollowCSpace":
         """The space of ``obj`` at a :class:`~fingerlift.scenario.Placement` (fingers, supports) under a
         :class:`~fingerlift.scenario.Grasp` (mu, kappa): the values handed down, for :meth:`build`."""
-        return cls.build(obj, placement.fingers, placement.supports, grasp.mu, grasp.kappa, prepared=prepared)
+        return cls.build(obj, placement.fingers, placement.supports, grasp.friction, prepared=prepared)
 
     @classmethod
     def of(cls, scenario, prepared: "PreparedRing | None" = None) -> "HollowCSpace":
         """The space of a hollow scenario's placement (its ring, fingers, supports, mu and kappa)."""
         return cls.placed(scenario.build_object(), scenario.placement, scenario.grasp, prepared)
+
+    # -- friction -----------------------------------------------------------------
+    @property
+    def mu(self) -> float:
+        """Finger friction coefficient (``friction.mu``)."""
+        return self.friction.mu
+
+    @property
+    def kappa(self) -> float:
+        """Safety factor on the cone (``friction.kappa``)."""
+        return self.friction.kappa
 
     # -- blocks -------------------------------------------------------------------
     @cached_property
@@ -416,7 +428,7 @@ class HollowCSpace:
     @property
     def k(self) -> float:
         """Slope of the narrowed cone, tan of its half angle: kappa mu."""
-        return self.kappa * self.mu
+        return self.friction.narrowed
 
     @cached_property
     def normal_scale(self) -> np.ndarray:

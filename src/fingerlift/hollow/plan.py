@@ -333,11 +333,11 @@ def _plan_table(scenario, seed_value, space, rng, do_replay, say, timings, certi
 
     none = Goal(False, None, None, None, [], [], "not computed with [mechanics] table = 'nodes'",
                 np.full(4, np.nan), np.full(4, np.nan))
-    g = scenario.spec.grasp
+    g = scenario.grasp
     t0 = time.perf_counter()
     say("the rest state with every node on the table")
     try:
-        table = TableSpace.build(scenario.build_object(), scenario.finger_nodes, g.mu, g.kappa)
+        table = TableSpace.build(scenario.build_object(), scenario.finger_nodes, g.friction)
     except TableContactError as exc:
         reason = f"no rest state on the table (every node a unilateral contact): {exc}"
         return HollowPlan(scenario, seed_value, space, none, none, None, None, None, False, reason, timings)

@@ -73,6 +73,7 @@ from scipy.optimize import nnls
 
 from ..fem.rest import SolidRest, ring_table_rest
 from ..geometry import ROT90
+from ..scenario import Friction
 from .cspace import RTOL
 from .goal import Goal, minimize_on_line, valid_beta
 from .motion import SegmentCheck, first_root_01
@@ -131,8 +132,7 @@ class TableSpace:
     :class:`~fingerlift.hollow.cspace.HollowCSpace`; planning coordinates q with Psi = U q.
     """
 
-    mu: float
-    kappa: float
+    friction: Friction
     weight: float
     size: float
     fingers: tuple[int, int]
@@ -151,12 +151,15 @@ class TableSpace:
     rtol: float = RTOL
 
     @classmethod
-    def build(cls, obj, fingers, mu: float, kappa: float, rest: SolidRest | None = None,
+    def build(cls, obj, fingers, friction: Friction, rest: SolidRest | None = None,
               rtol: float = RTOL) -> "TableSpace":
         """Hold the ring at its fingers and prepare the affine model (module docstring).
 
+        ``friction``: the fingertips' mu and kappa, one :class:`~fingerlift.scenario.Friction`;
         ``rest``: :func:`ring_table_rest` of ``obj`` when already known.
         """
+        if not isinstance(friction, Friction):  # a bare mu would fail far from here
+            raise TypeError(f"friction must be a Friction(mu, kappa), not {type(friction).__name__}")
         K, G = sp.csr_matrix(obj.stiffness()), obj.gravity()
         nodes = np.asarray(obj.nodes, float)
         n = len(nodes)
@@ -181,7 +184,7 @@ class TableSpace:
         lam_full[rest.table_nodes] = rest.table_forces
         deformed = nodes + u_r
         rest_normals = (np.roll(deformed, -1, axis=0) - np.roll(deformed, 1, axis=0)) @ ROT90.T
-        return cls(float(mu), float(kappa), float(-G.sum()), float(np.ptp(nodes, axis=0).max()), (f1, f2), nodes,
+        return cls(friction, float(-G.sum()), float(np.ptp(nodes, axis=0).max()), (f1, f2), nodes,
                    rest, cand, S, Phi, 0.5 * (Cf + Cf.T), T, deformed[cand, 1], lam_full[cand],
                    rest_normals[[f1, f2]], K, G, rtol)
 
@@ -192,8 +195,18 @@ class TableSpace:
         return _U
 
     @property
+    def mu(self) -> float:
+        """Finger friction coefficient (``friction.mu``)."""
+        return self.friction.mu
+
+    @property
+    def kappa(self) -> float:
+        """Safety factor on the cone (``friction.kappa``)."""
+        return self.friction.kappa
+
+    @property
     def k(self) -> float:
-        return self.kappa * self.mu
+        return self.friction.narrowed
 
     @cached_property
     def Phi_yy(self) -> np.ndarray:
