@@ -36,6 +36,12 @@ LINEAR_KEEP = 0.5
 GOAL_KEEP = -0.5
 #: Shortcuts tried from each kept state of a found path (the farthest states first).
 SHORTCUT_TRIES = 3
+#: The tree's motion from a state to a point within NEAR_RTOL of an edge's length of the end of
+#: an edge already followed from that state (same start point) takes that edge
+#: (:meth:`ExactExtender.follow`).
+NEAR_RTOL = 1e-6
+#: Edges kept per start state for :meth:`ExactExtender.follow` (the latest ones).
+NEAR_KEEP = 16
 
 
 class BoxSampler:
@@ -77,6 +83,8 @@ class ExactExtender:
         self.backoff = backoff
         self.edges = self.solves = 0
         self._memo: dict = {}
+        self._near: dict = {}  # id(payload) -> (payload, [(qa, qb, edge), ...]): the payload kept alive
+        self.near_hits = 0
         self._local: dict = {}  # id(payload) -> (payload, (G, h, scaled)): the payload kept alive
         self._cone = None
 
@@ -104,12 +112,49 @@ class ExactExtender:
             self._memo[key] = hit
         return hit
 
+    def follow(self, payload: ExactState, qa: np.ndarray, d: np.ndarray) -> tuple[float, ExactState, np.ndarray]:
+        """:meth:`extend` of the motion qa -> qa + d for the tree's own growth: (t, state at t,
+        the motion followed).
+
+        When an edge from the same state (the same object) and the same start point ``qa`` has
+        already been followed to a point within NEAR_RTOL of ``|d|`` of qa + d, that edge is
+        taken instead and its motion returned (the tree then grows along the motion actually
+        checked, and its new state is that edge's accepted state, at its own point). The
+        steering's projection onto a start cone without interior returns the same ray for every
+        target up to its conditioning (directions differing by about 1e-8 rad, the same length),
+        and the tree would otherwise follow that edge anew at every such sample."""
+        qa, d = np.asarray(qa, float), np.asarray(d, float)
+        qb = qa + d
+        hit = self._near.get(id(payload))
+        if hit is not None:
+            tol = NEAR_RTOL * float(np.linalg.norm(d))
+            for qa_m, qb_m, e in hit[1]:
+                if np.array_equal(qa_m, qa) and float(np.linalg.norm(qb_m - qb)) <= tol:
+                    self.near_hits += 1
+                    return (*self._cut(e, payload), qb_m - qa)
+        try:
+            e = self.edge(payload, qa, qb)
+        except ExactSolveError:
+            return 0.0, payload, d
+        if hit is None:
+            if len(self._near) > 4096:
+                self._near.clear()
+            hit = self._near[id(payload)] = (payload, [])
+        hit[1].append((qa.copy(), qb, e))
+        del hit[1][:-NEAR_KEEP]
+        return (*self._cut(e, payload), d)
+
     def extend(self, payload: ExactState, qa: np.ndarray, qb: np.ndarray) -> tuple[float, ExactState]:
         """(t, state at t): the part of qa -> qb valid under exact mechanics, cut back on failure."""
         try:
             e = self.edge(payload, qa, qb)
         except ExactSolveError:
             return 0.0, payload
+        return self._cut(e, payload)
+
+    def _cut(self, e: EdgeCheck, payload: ExactState) -> tuple[float, ExactState]:
+        """(t, state at t) of a followed edge: its end when valid, else its last accepted state
+        at or before ``backoff`` times its last valid t."""
         if e.valid:
             return 1.0, e.states[-1]
         ts = np.array(e.ts[:-1])  # the accepted valid states (the failing one is last)
@@ -429,7 +474,7 @@ def _grow(ext: ExactExtender, q_goal: np.ndarray, rest: ExactState, sampler, rng
             length = opts.step
         if length <= opts.min_progress:
             continue
-        t, pay = ext.extend(pays[near], qs[near], qs[near] + d)
+        t, pay, d = ext.follow(pays[near], qs[near], d)
         if t * length < opts.min_progress:
             continue
         qs.append(qs[near] + t * d)
