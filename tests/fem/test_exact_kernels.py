@@ -197,3 +197,58 @@ def test_path_tangent_agrees_with_numpy(seed, n):
     cond = lam.max() / lam.min()
     assert rel(du1, du0) <= 1e-13 * n * cond
     assert rel(dR1, dR0) <= 1e-13 * n * cond
+
+
+def test_compiled_continuation_is_the_python_loop_bit_for_bit(monkeypatch):
+    """ExactRing.equilibrium's continuation in one compiled call (exact_kernels_jit.continuation)
+    against its Python loop over the same compiled Newton iterations: the same equilibria, reactions,
+    Newton iterations and continuation steps to the last bit, for the rest state (load stepping
+    from the reference, with halvings), a chain of held states (each the next one's start, the
+    tangent cached between them), a hanging state and a step that cannot be completed."""
+    from fingerlift.errors import ExactSolveError
+
+    sc = fl.load_scenario(EXAMPLE)
+    obj = sc.build_object()
+    rng = np.random.default_rng()
+    moves = [rng.uniform(-1, 1, 4) * [0.004, 0.012, 0.004, 0.012] + [0.002, 0.006, -0.002, 0.006] for _ in range(4)]
+    out = {}
+    for loop in ("compiled", "python"):
+        if loop == "python":
+            monkeypatch.setattr(ExactRing, "_continue_compiled", lambda self, *a, **k: None)
+        saved = exact_kernels.ENABLED
+        exact_kernels.ENABLED = True
+        try:
+            ring = ExactRing.from_object(obj)
+            rest = exact_rest(ring, sc.support_nodes)
+            grasp = ExactGrasp(ring, rest, (30, 90), sc.support_nodes)
+            got, state = [rest.displacement, rest.info], None
+            for psi in moves:
+                try:
+                    state = grasp.solve(psi, state)
+                except ExactSolveError as exc:
+                    got.append(str(exc))
+                    continue
+                got += [state.displacement, state.finger_forces, state.support_forces, state.info]
+            hang = grasp.hang([0.006, 0.02, -0.006, 0.02])
+            got += [hang.displacement, hang.finger_forces, hang.info]
+            s1, s2 = sc.support_nodes
+            fixed = np.array([60, 61, 180, 181, 2 * s1 + 1, 2 * s2 + 1])
+            target = rest.displacement.ravel()[fixed] + [0.05, 0.01, -0.05, 0.01, 0.0, 0.0]
+            # Newton cut to 2 and 4 iterations: a continuation of hundreds of steps with halvings
+            for its in (2, 4):
+                u, R, info = ring.equilibrium(rest.displacement, fixed, target, max_iterations=its)
+                got += [u, R, info]
+            try:  # and in too few halvings: the same failure
+                ring.equilibrium(rest.displacement, fixed, target, max_iterations=2, max_halvings=2)
+            except ExactSolveError as exc:
+                got.append(str(exc))
+            out[loop] = got
+        finally:
+            exact_kernels.ENABLED = saved
+    a, b = out["compiled"], out["python"]
+    assert len(a) == len(b) and isinstance(a[-1], str) and a[-5]["steps"] > 100
+    for x, y in zip(a, b):
+        if isinstance(x, np.ndarray):
+            assert np.array_equal(x, y)
+        else:
+            assert x == y

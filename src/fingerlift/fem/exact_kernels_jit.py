@@ -459,3 +459,109 @@ def predict(u, fixed, target, dG_free, moves, loads, free, H, c, ab, piv, chol, 
     for k in range(m):
         u[free[k]] += x[k]
     return u
+
+
+#: Status codes of :func:`continuation`.
+CONTINUED, TOO_MANY_STEPS, TOO_MANY_HALVINGS = 0, 1, 2
+
+
+@_jit
+def continuation(x0, fixed, values, G, G0, ftol, max_iterations, max_halvings, max_steps, step_tol,
+                 free, a, b, p, i, q, s_in, s_out, D0T, Phi, L, k_axial, k_bend, scatter, nnz, keep, flat, w, place,
+                 f_entries, f_at, f_cols, has_factor, H0, c0, ab0, piv0, chol0):
+    """ExactRing.equilibrium's continuation loop in one call, step for step the Python loop with
+    its ``_newton`` (the tangent predictor from the last factorization for these held dofs, then
+    :func:`iterate` without and, if that fails, with the line search), halving a step that fails.
+
+    ``fixed`` is sorted, ``values`` in its order; ``has_factor`` says whether (H0, c0, ab0, piv0,
+    chol0) are the last factorization for these held dofs (ExactRing's cached "factor").
+
+    Returns (x, status, newton, steps, residual, done, step, halvings, factored, H, c, ab, piv,
+    cholesky): status CONTINUED, TOO_MANY_STEPS or TOO_MANY_HALVINGS; ``factored`` whether a
+    factorization was made (H and the factors then the last one, for the cache).
+    """
+    m = len(free)
+    nf = len(fixed)
+    x = x0.copy()
+    start = np.empty(nf)
+    for k in range(nf):
+        start[k] = x[fixed[k]]
+    N = len(G)
+    dGfull = np.empty(N)
+    for k in range(N):
+        dGfull[k] = G[k] - G0[k]
+    done, step = 0.0, 1.0
+    newton, steps, halvings = 0, 0, 0
+    residual = math.nan
+    hasf, factored = has_factor, False
+    Hc, cc, abc, pivc, cholc = H0, c0, ab0, piv0, chol0
+    target = np.empty(nf)
+    G_free = np.empty(m)
+    dG_free = np.empty(m)
+    empty = np.zeros(0)
+    while done < 1.0:
+        if steps >= max_steps:
+            return x, TOO_MANY_STEPS, newton, steps, residual, done, step, halvings, factored, Hc, cc, abc, pivc, cholc
+        step = min(step, 1.0 - done)
+        s = done + step
+        for k in range(nf):
+            target[k] = start[k] + s * (values[k] - start[k])
+        for k in range(m):
+            G_free[k] = G0[free[k]] + s * dGfull[free[k]]
+        # _newton: the prediction
+        u = x.copy()
+        moves = False
+        for k in range(nf):
+            if target[k] - u[fixed[k]] != 0.0:
+                moves = True
+        loads = False
+        for k in range(N):
+            if step * dGfull[k] != 0.0:
+                loads = True
+        if moves or loads:
+            usable = hasf
+            if not hasf:
+                Hn = hessian_data(u, a, b, p, i, q, s_in, s_out, D0T, Phi, L, k_axial, k_bend, scatter, nnz)
+                cn, abn, pivn, choln, info = tangent_factor(Hn, keep, flat, w, m)
+                if info == 0:
+                    Hc, cc, abc, pivc, cholc = Hn, cn, abn, pivn, choln
+                    hasf, factored, usable = True, True, True
+            if usable:
+                if loads:
+                    for k in range(m):
+                        dG_free[k] = step * dGfull[free[k]]
+                    u = predict(u, fixed, target, dG_free, moves, loads, free, Hc, cc, abc, pivc, cholc, w, place,
+                                f_entries, f_at, f_cols)
+                else:
+                    u = predict(u, fixed, target, empty, moves, loads, free, Hc, cc, abc, pivc, cholc, w, place,
+                                f_entries, f_at, f_cols)
+        for k in range(nf):
+            u[fixed[k]] = target[k]
+        # _newton: the correction
+        out = iterate(u, free, G_free, ftol, min(max_iterations, 12), False, step_tol, a, b, p, i, q, s_in, s_out,
+                      D0T, Phi, L, k_axial, k_bend, scatter, nnz, keep, flat, w, place)
+        if out[9]:
+            Hc, cc, abc, pivc, cholc = out[4], out[5], out[6], out[7], out[8]
+            hasf, factored = True, True
+        if out[3] != CONVERGED:
+            out = iterate(u, free, G_free, ftol, max_iterations, True, step_tol, a, b, p, i, q, s_in, s_out,
+                          D0T, Phi, L, k_axial, k_bend, scatter, nnz, keep, flat, w, place)
+            if out[9]:
+                Hc, cc, abc, pivc, cholc = out[4], out[5], out[6], out[7], out[8]
+                hasf, factored = True, True
+        if out[3] != CONVERGED:
+            halvings += 1
+            if halvings > max_halvings:
+                return (x, TOO_MANY_HALVINGS, newton, steps, residual, done, step, halvings, factored, Hc, cc, abc,
+                        pivc, cholc)
+            step *= 0.5
+            continue
+        newton += out[2]
+        steps += 1
+        residual = out[1]
+        x = out[0]
+        done = done + step
+        if halvings == 0:
+            step *= 2.0
+        halvings = 0
+    return x, CONTINUED, newton, steps, residual, done, step, halvings, factored, Hc, cc, abc, pivc, cholc

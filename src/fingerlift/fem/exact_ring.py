@@ -518,6 +518,14 @@ class ExactRing:
         scale = max(float(np.abs(G).sum()), self.weight, 1e-300)
         ftol = tol * scale
         x = np.asarray(u0, float).ravel().copy()
+        if kernels.ENABLED:
+            got = self._continue_compiled(x, fixed, values, G, G0, ftol, max_iterations, max_halvings, max_steps)
+            if got is not None:
+                x, info = got
+                reactions = self._gradient(x)[fixed] - G[fixed]
+                back = np.empty_like(order)
+                back[order] = np.arange(len(order))
+                return x, reactions[back], info
         start = x[fixed].copy()
         done, step, info = 0.0, 1.0, {"newton": 0, "steps": 0, "residual": np.nan}
         halvings = 0
@@ -549,6 +557,39 @@ class ExactRing:
         back = np.empty_like(order)
         back[order] = np.arange(len(order))
         return x, reactions[back], info
+
+    def _continue_compiled(self, x, fixed, values, G, G0, ftol, max_iterations, max_halvings, max_steps):
+        """The continuation loop of :meth:`equilibrium` in one compiled call
+        (:func:`fingerlift.fem.exact_kernels_jit.continuation`: the same steps, predictions, Newton
+        iterations and halvings, the same floats); (x, info), or None when the cached tangent is
+        the NumPy path's (the Python loop then runs). Raises ExactSolveError as the loop does."""
+        pat = self._free_pattern(fixed)  # as the loop's first _newton does (it may clear the caches)
+        last = self._cache.get("factor")
+        has = last is not None and last[0] == fixed.tobytes()
+        if has and not isinstance(last[2][0], str):
+            return None
+        jit = kernels.get()
+        free, place, keep, flat, w = pat[0], pat[2], pat[3], pat[4], pat[5]
+        if has:
+            H0, (_, c0, ab0, piv0, chol0, _, _) = last[1], last[2]
+        else:
+            H0, c0, ab0, piv0, chol0 = np.zeros(0), np.zeros((0, w + 1)), np.zeros(0), np.zeros(0, np.int64), False
+        out = jit.continuation(x, fixed, np.ascontiguousarray(values, float), np.ascontiguousarray(G, float),
+                               np.ascontiguousarray(G0, float), float(ftol), int(max_iterations), int(max_halvings),
+                               int(max_steps), STEP_RTOL * self.size, free, *self._kern, self._kern_scatter,
+                               len(self._rows), keep, flat, w, place, *pat[8:11], bool(has), H0, c0, ab0, piv0,
+                               bool(chol0))
+        x, status, newton, steps, residual, done, step, halvings, factored, H, c, ab, piv, chol = out
+        if factored:  # the last tangent, for the next prediction (as _factor and _iterate keep it)
+            self._cache["factor"] = (fixed.tobytes(), H, ("compiled", c, ab, piv, chol, w, place))
+        if status == jit.TOO_MANY_STEPS:
+            raise ExactSolveError(f"no equilibrium found in {max_steps} continuation steps "
+                                  f"({100 * done:.3g} % of the way)")
+        if status == jit.TOO_MANY_HALVINGS:
+            raise ExactSolveError(
+                f"no equilibrium found: Newton failed {halvings} times in a row at "
+                f"{100 * done:.3g} % of the continuation to the prescribed positions and load (step {step:.3g})")
+        return x, {"newton": int(newton), "steps": int(steps), "residual": float(residual)}
 
     def _newton(self, u, fixed, target, G, ftol, max_iterations, dG=None):
         """One continuation step from the equilibrium u to u[fixed] = target.
