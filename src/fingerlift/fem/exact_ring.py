@@ -210,9 +210,13 @@ class ExactRing:
 
     @property
     def weight(self) -> float:
-        """The load's scale |sum G_y| (N), or its largest entry if the load has no net y part."""
-        w = abs(float(self.load[1::2].sum()))
-        return w if w > 0 else float(np.abs(self.load).max(initial=0.0))
+        """The load's scale |sum G_y| (N), or its largest entry if the load has no net y part
+        (kept for the load array it was computed from: the load is not changed after construction)."""
+        hit = self.__dict__.get("_weight_of_load")
+        if hit is None or hit[0] is not self.load:
+            w = abs(float(self.load[1::2].sum()))
+            hit = self._weight_of_load = (self.load, w if w > 0 else float(np.abs(self.load).max(initial=0.0)))
+        return hit[1]
 
     @property
     def size(self) -> float:
@@ -514,18 +518,32 @@ class ExactRing:
         G0 = G if load0 is None else np.asarray(load0, float)
         fixed = np.asarray(fixed, dtype=np.intp)
         order = np.argsort(fixed)
-        fixed, values = fixed[order], np.asarray(values, float)[order]
-        scale = max(float(np.abs(G).sum()), self.weight, 1e-300)
-        ftol = tol * scale
+        back = np.empty_like(order)
+        back[order] = np.arange(len(order))
+        x, reactions, info = self._equilibrium_sorted(u0, fixed[order], np.asarray(values, float)[order], G, G0, tol,
+                                                      max_iterations, max_halvings, max_steps)
+        return x, reactions[back], info
+
+    def _load_scale(self, G: np.ndarray) -> float:
+        """Newton's force scale for the load G (N): max(sum |G|, weight, 1e-300), kept for the
+        ring's own load (which is not changed after construction)."""
+        if G is self.load:
+            hit = self.__dict__.get("_scale_of_load")
+            if hit is None or hit[0] is not G:
+                hit = self._scale_of_load = (G, max(float(np.abs(G).sum()), self.weight, 1e-300))
+            return hit[1]
+        return max(float(np.abs(G).sum()), self.weight, 1e-300)
+
+    def _equilibrium_sorted(self, u0, fixed, values, G, G0, tol, max_iterations, max_halvings, max_steps):
+        """:meth:`equilibrium` with ``fixed`` sorted (intp) and ``values`` in its order; the
+        reactions in that order too."""
+        ftol = tol * self._load_scale(G)
         x = np.asarray(u0, float).ravel().copy()
         if kernels.ENABLED:
             got = self._continue_compiled(x, fixed, values, G, G0, ftol, max_iterations, max_halvings, max_steps)
             if got is not None:
                 x, info = got
-                reactions = self._gradient(x)[fixed] - G[fixed]
-                back = np.empty_like(order)
-                back[order] = np.arange(len(order))
-                return x, reactions[back], info
+                return x, self._gradient(x)[fixed] - G[fixed], info
         start = x[fixed].copy()
         done, step, info = 0.0, 1.0, {"newton": 0, "steps": 0, "residual": np.nan}
         halvings = 0
@@ -553,10 +571,7 @@ class ExactRing:
             if halvings == 0:
                 step *= 2.0
             halvings = 0
-        reactions = self._gradient(x)[fixed] - G[fixed]
-        back = np.empty_like(order)
-        back[order] = np.arange(len(order))
-        return x, reactions[back], info
+        return x, self._gradient(x)[fixed] - G[fixed], info
 
     def _continue_compiled(self, x, fixed, values, G, G0, ftol, max_iterations, max_halvings, max_steps):
         """The continuation loop of :meth:`equilibrium` in one compiled call
@@ -707,27 +722,33 @@ class ExactRing:
         u = np.asarray(u, float).ravel()
         fixed = np.asarray(fixed, dtype=np.intp)
         order = np.argsort(fixed)
-        fs = fixed[order]
+        back = np.empty_like(order)
+        back[order] = np.arange(len(order))
+        du, dR = self._rate_sorted(u, fixed[order], np.asarray(dvalues, float)[order])
+        return du, dR[back]
+
+    def _rate_sorted(self, u, fs, dvalues):
+        """:meth:`rate` with the held dofs ``fs`` sorted (intp) and ``dvalues`` in their order;
+        the reaction rates in that order too."""
+        u = np.asarray(u, float).ravel()
         if kernels.ENABLED:  # the same in one compiled call
             pat = self._free_pattern(fs)
             du, dR, H, c, ab, piv, chol, info = kernels.get().held_rate(
-                self._flat(u), fs, np.ascontiguousarray(np.asarray(dvalues, float)[order]), pat[0], *self._kern,
+                self._flat(u), fs, np.ascontiguousarray(dvalues), pat[0], *self._kern,
                 self._kern_scatter, len(self._rows), pat[3], pat[4], pat[5], pat[2], *pat[8:14])
             if info != 0:
                 raise ExactSolveError("singular tangent stiffness")
             self._cache["factor"] = (fs.tobytes(), H, ("compiled", c, ab, piv, chol, pat[5], pat[2]))
-            back = np.empty_like(order)
-            back[order] = np.arange(len(order))
-            return du, dR[back]
+            return du, dR
         H, factors = self._factor(u, fs)
         free = self._free_pattern(fs)[0]
         du = np.zeros_like(u)
-        du[fs] = np.asarray(dvalues, float)[order]
+        du[fs] = dvalues
         rhs = -self._product_rows(H, fs, du, "free")
         du[free] = self._solve(factors, rhs)
         dR = np.empty_like(u)
         dR[fs] = self._product_rows(H, fs, du, "held")
-        return du, dR[fixed]
+        return du, dR[fs]
 
     def tangent_eigenvalues(self, u, fixed, k: int | None = None) -> np.ndarray:
         """The ``k`` lowest (all by default) eigenvalues (N/m, ascending) of the tangent stiffness
@@ -892,6 +913,24 @@ class ExactGrasp:
         self.base = rest.displacement.ravel()[self._fdofs].copy()  # finger displacements at rest (m)
         # which of the supports touch at rest (both of the paper's two; exact_table_grasp: its patch)
         self._rest_active = np.array([True, True]) if rest_active is None else np.asarray(rest_active, bool).copy()
+        self._held_cache: dict = {}
+
+    def _held(self, active: np.ndarray):
+        """The held dofs with the supports ``active`` on the table: the fingers' four, then the
+        active supports' (the order of the reactions), that order sorted, and its inverse
+        (once per contact set)."""
+        key = active.tobytes()
+        hit = self._held_cache.get(key)
+        if hit is None:
+            fixed = np.concatenate([self._fdofs, self._sdofs[active]]).astype(np.intp)
+            order = np.argsort(fixed)
+            back = np.empty_like(order)
+            back[order] = np.arange(len(order))
+            hit = (fixed, order, fixed[order], back)
+            if len(self._held_cache) > 256:
+                self._held_cache.clear()
+            self._held_cache[key] = hit
+        return hit
 
     def rest_state(self) -> ExactState:
         """The rest state as a grasp state (Psi = 0, zero finger forces)."""
@@ -923,9 +962,11 @@ class ExactGrasp:
         if len(active) > 2:  # every node on the table: a patch may need a round per node it gains or loses
             max_rounds = max(max_rounds, len(active))
         for rounds in range(1, max_rounds + 1):
-            fixed = np.concatenate([self._fdofs, self._sdofs[active]])
+            _, order, fs, back = self._held(active)
             values = np.concatenate([self.base + psi, self._floor[active]])
-            u, R, info = ring.equilibrium(u0, fixed, values)
+            # ring.equilibrium(u0, fixed, values) with the sorting kept per contact set
+            u, R, info = ring._equilibrium_sorted(u0, fs, values[order], ring.load, ring.load, FORCE_RTOL, 40, 12, 2000)
+            R = R[back]
             total["newton"] += info["newton"]
             total["steps"] += info["steps"]
             lam = np.zeros(len(active))
@@ -952,9 +993,10 @@ class ExactGrasp:
         ((2, 2), m per unit: the rate of eq. (15)'s unnormalized inward normals).
         """
         ring, active = self.ring, np.asarray(state.active, bool)
-        fixed = np.concatenate([self._fdofs, self._sdofs[active]])
+        _, order, fs, back = self._held(active)
         dvalues = np.concatenate([np.asarray(dpsi, float), np.zeros(int(active.sum()))])
-        du, dR = ring.rate(state.displacement, fixed, dvalues)
+        du, dR = ring._rate_sorted(state.displacement, fs, dvalues[order])  # ring.rate, sorted per contact set
+        dR = dR[back]
         dlam = np.zeros(len(active))
         dlam[active] = dR[4:]
         f = np.asarray(self.fingers)

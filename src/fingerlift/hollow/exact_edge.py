@@ -158,14 +158,24 @@ def _margins(state: ExactState, limit: float, floor: float) -> np.ndarray:
 
 
 def _step_minimum(m0, dm0, m1, h) -> np.ndarray:
-    """The least value over [0, h] of the quadratic q(s) = m0 + dm0 s + c s^2 through m(h) = m1."""
-    c = (m1 - m0 - dm0 * h) / (h * h)
-    low = np.minimum(m0, m1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = np.where(c > 0, -dm0 / (2 * c), np.nan)
-        inside = (s > 0) & (s < h)
-        vertex = m0 + dm0 * s + c * s * s
-    return np.where(inside, np.minimum(low, vertex), low)
+    """The least value over [0, h] of the quadratic q(s) = m0 + dm0 s + c s^2 through m(h) = m1
+    (per finger; NaN where m0 or m1 is NaN). Two entries: scalar arithmetic, the same IEEE
+    operations in the same order as the array expression it replaced."""
+    out = np.empty(len(m0))
+    for k in range(len(m0)):
+        a, da, b = float(m0[k]), float(dm0[k]), float(m1[k])
+        if math.isnan(a) or math.isnan(b):
+            out[k] = math.nan
+            continue
+        c = (b - a - da * h) / (h * h)
+        low = a if a < b else b
+        if c > 0:
+            s = -da / (2 * c)
+            if 0 < s < h:
+                vertex = a + da * s + c * s * s
+                low = vertex if vertex < low else low
+        out[k] = low
+    return out
 
 
 def check_edge(grasp: ExactGrasp, space, a, b, start: ExactState, h0: float = 0.05,
