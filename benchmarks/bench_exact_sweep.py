@@ -26,6 +26,7 @@ Run from the repository root::
     PYTHONPATH=src python benchmarks/bench_exact_sweep.py [--stride 6] [--sample 10] [--baseline REV]
         [--pairs 'i,j;k,l']  # these placements instead of the sample
         [--profile FILE]     # cProfile of the new process's plans, written to FILE (pstats)
+        [--profile-clock cpu]  # the profile's clock: process_time instead of the wall clock
 """
 
 from __future__ import annotations
@@ -78,7 +79,7 @@ def digest(obj) -> str:
     return hashlib.sha256(json.dumps(obj, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def worker(scenario_path: str, profile: str | None) -> None:
+def worker(scenario_path: str, profile: str | None, clock: str = "wall") -> None:
     """Read placements (JSON lines ``[i, j]``) from stdin, plan each, answer one JSON line each."""
     import time
 
@@ -101,7 +102,7 @@ def worker(scenario_path: str, profile: str | None) -> None:
     if profile:
         import cProfile
 
-        prof = cProfile.Profile()
+        prof = cProfile.Profile(time.process_time) if clock == "cpu" else cProfile.Profile()
     print(json.dumps({"ready": fl.__file__}), flush=True)
     for line in sys.stdin:
         pair = tuple(json.loads(line))
@@ -121,11 +122,11 @@ def worker(scenario_path: str, profile: str | None) -> None:
 class Worker:
     """A worker process importing fingerlift from ``src``."""
 
-    def __init__(self, src: Path, profile: str | None = None):
+    def __init__(self, src: Path, profile: str | None = None, clock: str = "wall"):
         env = {**os.environ, "PYTHONPATH": str(src)}
         cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", str(EXAMPLE)]
         if profile:
-            cmd += ["--profile", profile]
+            cmd += ["--profile", profile, "--profile-clock", clock]
         self.proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=env)
         self.module = json.loads(self.proc.stdout.readline())["ready"]
 
@@ -174,10 +175,12 @@ def main(argv=None) -> None:
     ap.add_argument("--pairs", default=None, help="plan these placements instead of the sample: 'i,j;k,l;...'")
     ap.add_argument("--baseline", default=None, help="a git revision planned side by side (old)")
     ap.add_argument("--profile", default=None, help="write a cProfile of the new process's plans to this file")
+    ap.add_argument("--profile-clock", choices=("wall", "cpu"), default="wall",
+                    help="the profile's clock: the wall clock (default) or the process's CPU time")
     ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.worker:
-        return worker(args.worker, args.profile)
+        return worker(args.worker, args.profile, args.profile_clock)
 
     pairs = sample(args.stride, args.sample) if args.pairs is None else [
         tuple(int(v) for v in p.split(",")) for p in args.pairs.split(";")]
@@ -191,7 +194,7 @@ def main(argv=None) -> None:
             rev = subprocess.run(["git", "-C", str(tmp / "wt"), "rev-parse", "--short", "HEAD"], capture_output=True,
                                  text=True, check=True).stdout.strip()
             workers["old"] = Worker(tmp / "wt" / "src")
-        workers["new"] = Worker(ROOT / "src", args.profile)
+        workers["new"] = Worker(ROOT / "src", args.profile, args.profile_clock)
         head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
                               check=True).stdout.strip()
         dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "--untracked-files=no"],

@@ -765,10 +765,12 @@ class ExactRing:
     def normals(self, u, nodes) -> np.ndarray:
         """Inward normals (m, unnormalized) at ``nodes``: ROT90 of next minus previous neighbour
         in the current configuration (eq. 15's definition)."""
-        x = self.nodes + np.asarray(u, float).reshape(-1, 2)
+        u = np.asarray(u, float).reshape(-1, 2)
         nodes = np.asarray(nodes)
         n = self.n
-        return (x[(nodes + 1) % n] - x[(nodes - 1) % n]) @ ROT90.T
+        nxt, prv = (nodes + 1) % n, (nodes - 1) % n
+        # the positions X + u of the two neighbours only (the same sums as of the whole ring)
+        return ((self.nodes[nxt] + u[nxt]) - (self.nodes[prv] + u[prv])) @ ROT90.T
 
     def self_intersecting(self, u) -> bool:
         """Whether the ring at displacements u crosses or touches itself."""
