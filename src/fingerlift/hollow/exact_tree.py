@@ -83,7 +83,7 @@ class ExactExtender:
         self.backoff = backoff
         self.edges = self.solves = 0
         self._memo: dict = {}
-        self._near: dict = {}  # id(payload) -> (payload, [(qa, qb, edge), ...]): the payload kept alive
+        self._near: dict = {}  # id(payload) -> (payload, [(qa, qb, t, state), ...]): the payload kept alive
         self.near_hits = 0
         self._local: dict = {}  # id(payload) -> (payload, (G, h, scaled)): the payload kept alive
         self._cone = None
@@ -128,10 +128,10 @@ class ExactExtender:
         hit = self._near.get(id(payload))
         if hit is not None:
             tol = NEAR_RTOL * float(np.linalg.norm(d))
-            for qa_m, qb_m, e in hit[1]:
+            for qa_m, qb_m, t, state in hit[1]:
                 if np.array_equal(qa_m, qa) and float(np.linalg.norm(qb_m - qb)) <= tol:
                     self.near_hits += 1
-                    return (*self._cut(e, payload), qb_m - qa)
+                    return t, state, qb_m - qa
         try:
             e = self.edge(payload, qa, qb)
         except ExactSolveError:
@@ -140,9 +140,10 @@ class ExactExtender:
             if len(self._near) > 4096:
                 self._near.clear()
             hit = self._near[id(payload)] = (payload, [])
-        hit[1].append((qa.copy(), qb, e))
+        t, state = self._cut(e, payload)
+        hit[1].append((qa.copy(), qb, t, state))  # what the tree takes from the edge, not all its states
         del hit[1][:-NEAR_KEEP]
-        return (*self._cut(e, payload), d)
+        return t, state, d
 
     def extend(self, payload: ExactState, qa: np.ndarray, qb: np.ndarray) -> tuple[float, ExactState]:
         """(t, state at t): the part of qa -> qb valid under exact mechanics, cut back on failure."""
