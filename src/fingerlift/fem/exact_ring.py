@@ -210,9 +210,13 @@ class ExactRing:
 
     @property
     def weight(self) -> float:
-        """The load's scale |sum G_y| (N), or its largest entry if the load has no net y part."""
-        w = abs(float(self.load[1::2].sum()))
-        return w if w > 0 else float(np.abs(self.load).max(initial=0.0))
+        """The load's scale |sum G_y| (N), or its largest entry if the load has no net y part
+        (kept for the load array it was computed from: the load is not changed after construction)."""
+        hit = self.__dict__.get("_weight_of_load")
+        if hit is None or hit[0] is not self.load:
+            w = abs(float(self.load[1::2].sum()))
+            hit = self._weight_of_load = (self.load, w if w > 0 else float(np.abs(self.load).max(initial=0.0)))
+        return hit[1]
 
     @property
     def size(self) -> float:
@@ -514,10 +518,32 @@ class ExactRing:
         G0 = G if load0 is None else np.asarray(load0, float)
         fixed = np.asarray(fixed, dtype=np.intp)
         order = np.argsort(fixed)
-        fixed, values = fixed[order], np.asarray(values, float)[order]
-        scale = max(float(np.abs(G).sum()), self.weight, 1e-300)
-        ftol = tol * scale
+        back = np.empty_like(order)
+        back[order] = np.arange(len(order))
+        x, reactions, info = self._equilibrium_sorted(u0, fixed[order], np.asarray(values, float)[order], G, G0, tol,
+                                                      max_iterations, max_halvings, max_steps)
+        return x, reactions[back], info
+
+    def _load_scale(self, G: np.ndarray) -> float:
+        """Newton's force scale for the load G (N): max(sum |G|, weight, 1e-300), kept for the
+        ring's own load (which is not changed after construction)."""
+        if G is self.load:
+            hit = self.__dict__.get("_scale_of_load")
+            if hit is None or hit[0] is not G:
+                hit = self._scale_of_load = (G, max(float(np.abs(G).sum()), self.weight, 1e-300))
+            return hit[1]
+        return max(float(np.abs(G).sum()), self.weight, 1e-300)
+
+    def _equilibrium_sorted(self, u0, fixed, values, G, G0, tol, max_iterations, max_halvings, max_steps):
+        """:meth:`equilibrium` with ``fixed`` sorted (intp) and ``values`` in its order; the
+        reactions in that order too."""
+        ftol = tol * self._load_scale(G)
         x = np.asarray(u0, float).ravel().copy()
+        if kernels.ENABLED:
+            got = self._continue_compiled(x, fixed, values, G, G0, ftol, max_iterations, max_halvings, max_steps)
+            if got is not None:
+                x, info = got
+                return x, self._gradient(x)[fixed] - G[fixed], info
         start = x[fixed].copy()
         done, step, info = 0.0, 1.0, {"newton": 0, "steps": 0, "residual": np.nan}
         halvings = 0
@@ -545,10 +571,40 @@ class ExactRing:
             if halvings == 0:
                 step *= 2.0
             halvings = 0
-        reactions = self._gradient(x)[fixed] - G[fixed]
-        back = np.empty_like(order)
-        back[order] = np.arange(len(order))
-        return x, reactions[back], info
+        return x, self._gradient(x)[fixed] - G[fixed], info
+
+    def _continue_compiled(self, x, fixed, values, G, G0, ftol, max_iterations, max_halvings, max_steps):
+        """The continuation loop of :meth:`equilibrium` in one compiled call
+        (:func:`fingerlift.fem.exact_kernels_jit.continuation`: the same steps, predictions, Newton
+        iterations and halvings, the same floats); (x, info), or None when the cached tangent is
+        the NumPy path's (the Python loop then runs). Raises ExactSolveError as the loop does."""
+        pat = self._free_pattern(fixed)  # as the loop's first _newton does (it may clear the caches)
+        last = self._cache.get("factor")
+        has = last is not None and last[0] == fixed.tobytes()
+        if has and not isinstance(last[2][0], str):
+            return None
+        jit = kernels.get()
+        free, place, keep, flat, w = pat[0], pat[2], pat[3], pat[4], pat[5]
+        if has:
+            H0, (_, c0, ab0, piv0, chol0, _, _) = last[1], last[2]
+        else:
+            H0, c0, ab0, piv0, chol0 = np.zeros(0), np.zeros((0, w + 1)), np.zeros(0), np.zeros(0, np.int64), False
+        out = jit.continuation(x, fixed, np.ascontiguousarray(values, float), np.ascontiguousarray(G, float),
+                               np.ascontiguousarray(G0, float), float(ftol), int(max_iterations), int(max_halvings),
+                               int(max_steps), STEP_RTOL * self.size, free, *self._kern, self._kern_scatter,
+                               len(self._rows), keep, flat, w, place, *pat[8:11], bool(has), H0, c0, ab0, piv0,
+                               bool(chol0))
+        x, status, newton, steps, residual, done, step, halvings, factored, H, c, ab, piv, chol = out
+        if factored:  # the last tangent, for the next prediction (as _factor and _iterate keep it)
+            self._cache["factor"] = (fixed.tobytes(), H, ("compiled", c, ab, piv, chol, w, place))
+        if status == jit.TOO_MANY_STEPS:
+            raise ExactSolveError(f"no equilibrium found in {max_steps} continuation steps "
+                                  f"({100 * done:.3g} % of the way)")
+        if status == jit.TOO_MANY_HALVINGS:
+            raise ExactSolveError(
+                f"no equilibrium found: Newton failed {halvings} times in a row at "
+                f"{100 * done:.3g} % of the continuation to the prescribed positions and load (step {step:.3g})")
+        return x, {"newton": int(newton), "steps": int(steps), "residual": float(residual)}
 
     def _newton(self, u, fixed, target, G, ftol, max_iterations, dG=None):
         """One continuation step from the equilibrium u to u[fixed] = target.
@@ -666,27 +722,33 @@ class ExactRing:
         u = np.asarray(u, float).ravel()
         fixed = np.asarray(fixed, dtype=np.intp)
         order = np.argsort(fixed)
-        fs = fixed[order]
+        back = np.empty_like(order)
+        back[order] = np.arange(len(order))
+        du, dR = self._rate_sorted(u, fixed[order], np.asarray(dvalues, float)[order])
+        return du, dR[back]
+
+    def _rate_sorted(self, u, fs, dvalues):
+        """:meth:`rate` with the held dofs ``fs`` sorted (intp) and ``dvalues`` in their order;
+        the reaction rates in that order too."""
+        u = np.asarray(u, float).ravel()
         if kernels.ENABLED:  # the same in one compiled call
             pat = self._free_pattern(fs)
             du, dR, H, c, ab, piv, chol, info = kernels.get().held_rate(
-                self._flat(u), fs, np.ascontiguousarray(np.asarray(dvalues, float)[order]), pat[0], *self._kern,
+                self._flat(u), fs, np.ascontiguousarray(dvalues), pat[0], *self._kern,
                 self._kern_scatter, len(self._rows), pat[3], pat[4], pat[5], pat[2], *pat[8:14])
             if info != 0:
                 raise ExactSolveError("singular tangent stiffness")
             self._cache["factor"] = (fs.tobytes(), H, ("compiled", c, ab, piv, chol, pat[5], pat[2]))
-            back = np.empty_like(order)
-            back[order] = np.arange(len(order))
-            return du, dR[back]
+            return du, dR
         H, factors = self._factor(u, fs)
         free = self._free_pattern(fs)[0]
         du = np.zeros_like(u)
-        du[fs] = np.asarray(dvalues, float)[order]
+        du[fs] = dvalues
         rhs = -self._product_rows(H, fs, du, "free")
         du[free] = self._solve(factors, rhs)
         dR = np.empty_like(u)
         dR[fs] = self._product_rows(H, fs, du, "held")
-        return du, dR[fixed]
+        return du, dR[fs]
 
     def tangent_eigenvalues(self, u, fixed, k: int | None = None) -> np.ndarray:
         """The ``k`` lowest (all by default) eigenvalues (N/m, ascending) of the tangent stiffness
@@ -703,10 +765,12 @@ class ExactRing:
     def normals(self, u, nodes) -> np.ndarray:
         """Inward normals (m, unnormalized) at ``nodes``: ROT90 of next minus previous neighbour
         in the current configuration (eq. 15's definition)."""
-        x = self.nodes + np.asarray(u, float).reshape(-1, 2)
+        u = np.asarray(u, float).reshape(-1, 2)
         nodes = np.asarray(nodes)
         n = self.n
-        return (x[(nodes + 1) % n] - x[(nodes - 1) % n]) @ ROT90.T
+        nxt, prv = (nodes + 1) % n, (nodes - 1) % n
+        # the positions X + u of the two neighbours only (the same sums as of the whole ring)
+        return ((self.nodes[nxt] + u[nxt]) - (self.nodes[prv] + u[prv])) @ ROT90.T
 
     def self_intersecting(self, u) -> bool:
         """Whether the ring at displacements u crosses or touches itself."""
@@ -851,6 +915,24 @@ class ExactGrasp:
         self.base = rest.displacement.ravel()[self._fdofs].copy()  # finger displacements at rest (m)
         # which of the supports touch at rest (both of the paper's two; exact_table_grasp: its patch)
         self._rest_active = np.array([True, True]) if rest_active is None else np.asarray(rest_active, bool).copy()
+        self._held_cache: dict = {}
+
+    def _held(self, active: np.ndarray):
+        """The held dofs with the supports ``active`` on the table: the fingers' four, then the
+        active supports' (the order of the reactions), that order sorted, and its inverse
+        (once per contact set)."""
+        key = active.tobytes()
+        hit = self._held_cache.get(key)
+        if hit is None:
+            fixed = np.concatenate([self._fdofs, self._sdofs[active]]).astype(np.intp)
+            order = np.argsort(fixed)
+            back = np.empty_like(order)
+            back[order] = np.arange(len(order))
+            hit = (fixed, order, fixed[order], back)
+            if len(self._held_cache) > 256:
+                self._held_cache.clear()
+            self._held_cache[key] = hit
+        return hit
 
     def rest_state(self) -> ExactState:
         """The rest state as a grasp state (Psi = 0, zero finger forces)."""
@@ -882,9 +964,11 @@ class ExactGrasp:
         if len(active) > 2:  # every node on the table: a patch may need a round per node it gains or loses
             max_rounds = max(max_rounds, len(active))
         for rounds in range(1, max_rounds + 1):
-            fixed = np.concatenate([self._fdofs, self._sdofs[active]])
+            _, order, fs, back = self._held(active)
             values = np.concatenate([self.base + psi, self._floor[active]])
-            u, R, info = ring.equilibrium(u0, fixed, values)
+            # ring.equilibrium(u0, fixed, values) with the sorting kept per contact set
+            u, R, info = ring._equilibrium_sorted(u0, fs, values[order], ring.load, ring.load, FORCE_RTOL, 40, 12, 2000)
+            R = R[back]
             total["newton"] += info["newton"]
             total["steps"] += info["steps"]
             lam = np.zeros(len(active))
@@ -911,9 +995,10 @@ class ExactGrasp:
         ((2, 2), m per unit: the rate of eq. (15)'s unnormalized inward normals).
         """
         ring, active = self.ring, np.asarray(state.active, bool)
-        fixed = np.concatenate([self._fdofs, self._sdofs[active]])
+        _, order, fs, back = self._held(active)
         dvalues = np.concatenate([np.asarray(dpsi, float), np.zeros(int(active.sum()))])
-        du, dR = ring.rate(state.displacement, fixed, dvalues)
+        du, dR = ring._rate_sorted(state.displacement, fs, dvalues[order])  # ring.rate, sorted per contact set
+        dR = dR[back]
         dlam = np.zeros(len(active))
         dlam[active] = dR[4:]
         f = np.asarray(self.fingers)
