@@ -93,6 +93,19 @@ def rigid_modes3(nodes: np.ndarray) -> np.ndarray:
     return Q * np.sign(np.sum(Q * V, axis=0))
 
 
+def factorize(K: sp.spmatrix):
+    """Sparse LU of the symmetric positive definite K (the stiffness with six dofs pinned).
+
+    The minimum-degree ordering of K + K^T with diagonal pivots (SuperLU's symmetric mode): K is
+    positive definite, so no pivoting is needed for stability, and keeping the symmetric
+    ordering is about ten times faster to factor and three times faster to solve than the default
+    threshold pivoting, which reorders the rows (measured on the 5,128-node soft ellipsoid,
+    docs/contact3d.md, "Where the time goes").
+    """
+    return spla.splu(sp.csc_matrix(K), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                     options=dict(SymmetricMode=True))
+
+
 @dataclass(eq=False)
 class SurfaceCompliance:
     """The object's compliance on its surface dofs, solved column by column on demand.
@@ -139,7 +152,7 @@ class SurfaceCompliance:
         _, _, piv = la.qr(V.T, pivoting=True, mode="economic")
         pinned = np.sort(piv[:6])
         free = np.setdiff1d(np.arange(3 * len(nodes)), pinned)
-        lu = spla.splu(K[free][:, free].tocsc(), permc_spec="MMD_AT_PLUS_A")
+        lu = factorize(K[free][:, free])
         surface = np.asarray(obj.surface, np.int64)
         surf_nodes = np.unique(surface)
         row = np.full(3 * len(nodes), -1, np.int64)
