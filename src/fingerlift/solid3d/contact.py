@@ -564,64 +564,72 @@ def _ac_solve(model: ContactModel, lin: _Lin, M, Q, q0, r0: np.ndarray, rho_fact
     q0s = q0s.copy()
     q0s[idx] -= prox * x[:nu]
 
+    # the local displacements q / d = q0s + A x (3k,), A = [Msub, Qs]; each contact's rows of A
+    A = np.hstack([Msub, Qs])
+    it_t, rho_t = pos[3 * tb], rho_k[tb]
+    i0_f, rho_f = pos[3 * fr], rho_k[fr]
+    A_n, A_t = A[3 * fr], A[np.stack([3 * fr + 1, 3 * fr + 2], axis=1)]  # (kf, N), (kf, 2, N)
+    g_t, g_f, pt_f = g0[tb], g0[fr], pt[fr]
+
     def residual(x, jac=False):
-        r = np.zeros(3 * k)
-        r[idx] = x[:nu]
-        a = x[nu:]
-        q = q0s + Msub @ x[:nu] + Qs @ a  # (3k,) local displacement / d
+        """The Alart-Curnier function Phi (N,) at x and (with ``jac``) its generalized Jacobian,
+        every contact at once (table: r_n - max(0, r_n - rho g); fingers: the normal part the
+        same, the tangential one rho s inside the cone, r_t - mu max(zn, 0) zt / |zt| on its edge
+        (slip), r_t with no normal force)."""
+        q = q0s + A @ x  # (3k,) local displacement / d
         Phi = np.zeros(N)
         Jm = np.zeros((N, N)) if jac else None
         # table: the gap g = const + q_n
         if len(tb):
-            it = pos[3 * tb]
-            rho = rho_k[tb]
-            z = r[3 * tb] - rho * (g0[tb] + q[3 * tb])
+            z = x[it_t] - rho_t * (g_t + q[3 * tb])
             H = z > 0
-            Phi[it] = r[3 * tb] - np.maximum(z, 0.0)
+            Phi[it_t] = x[it_t] - np.maximum(z, 0.0)
             if jac:
-                Jm[it[H], :nu] = rho[H, None] * Msub[3 * tb[H]]
-                Jm[it[H], nu:] = rho[H, None] * Qs[3 * tb[H]]
-                Jm[it[~H], it[~H]] = 1.0
-        for kk in fr:
-            i0 = pos[3 * kk]
-            rho = rho_k[kk]
-            rn, rt = r[3 * kk], r[3 * kk + 1: 3 * kk + 3]
-            zn = rn - rho * (g0[kk] + q[3 * kk])
-            s = q[3 * kk + 1: 3 * kk + 3] - pt[kk]
-            zt = rt - rho * s
-            rad = mu * max(zn, 0.0)
-            nz = float(np.linalg.norm(zt))
-            Phi[i0] = rn - max(zn, 0.0)
-            inside = rad > 0 and nz <= rad
-            if inside:
-                Phi[i0 + 1: i0 + 3] = rho * s
-            elif rad > 0:
-                Phi[i0 + 1: i0 + 3] = rt - rad * zt / nz
-            else:
-                Phi[i0 + 1: i0 + 3] = rt
-            if not jac:
-                continue
-            dqn = np.concatenate([Msub[3 * kk], Qs[3 * kk]])
-            dqt = np.hstack([Msub[3 * kk + 1: 3 * kk + 3], Qs[3 * kk + 1: 3 * kk + 3]])
-            if zn > 0:
-                Jm[i0] = rho * dqn
-            else:
-                Jm[i0, i0] = 1.0
-            if inside:
-                Jm[i0 + 1: i0 + 3] = rho * dqt
-            elif rad > 0:
-                zh = zt / nz
-                P_ = (rad / nz) * (np.eye(2) - np.outer(zh, zh))
-                row = P_ @ (rho * dqt)  # - d proj / dx, from -rho s in zt
-                row[:, i0 + 1: i0 + 3] -= P_  # from r_t in zt
-                row[:, i0 + 1: i0 + 3] += np.eye(2)
-                dzn = -rho * dqn
-                dzn[i0] += 1.0
-                Jm[i0 + 1: i0 + 3] = row - np.outer(zh, mu * dzn)
-            else:
-                Jm[i0 + 1, i0 + 1] = Jm[i0 + 2, i0 + 2] = 1.0
+                Jm[it_t[H]] = rho_t[H, None] * A[3 * tb[H]]
+                Jm[it_t[~H], it_t[~H]] = 1.0
+        if len(fr):
+            rn = x[i0_f]
+            rt = np.stack([x[i0_f + 1], x[i0_f + 2]], axis=1)
+            zn = rn - rho_f * (g_f + q[3 * fr])
+            s = np.stack([q[3 * fr + 1], q[3 * fr + 2]], axis=1) - pt_f
+            zt = rt - rho_f[:, None] * s
+            rad = mu * np.maximum(zn, 0.0)
+            nz = np.linalg.norm(zt, axis=1)
+            Phi[i0_f] = rn - np.maximum(zn, 0.0)
+            inside = (rad > 0) & (nz <= rad)
+            slip = (rad > 0) & ~inside
+            free = ~(rad > 0)
+            nzs = np.where(slip, nz, 1.0)
+            zh = zt / nzs[:, None]
+            ft = np.where(inside[:, None], rho_f[:, None] * s,
+                          np.where(slip[:, None], rt - rad[:, None] * zh, rt))
+            Phi[i0_f + 1] = ft[:, 0]
+            Phi[i0_f + 2] = ft[:, 1]
+            if jac:
+                Hn = zn > 0
+                Jm[i0_f[Hn]] = rho_f[Hn, None] * A_n[Hn]
+                Jm[i0_f[~Hn], i0_f[~Hn]] = 1.0
+                ii = np.flatnonzero(inside)
+                Jm[i0_f[ii] + 1] = rho_f[ii, None] * A_t[ii, 0]
+                Jm[i0_f[ii] + 2] = rho_f[ii, None] * A_t[ii, 1]
+                sl = np.flatnonzero(slip)
+                if len(sl):
+                    zs = zh[sl]
+                    P_ = (rad[sl] / nz[sl])[:, None, None] * (np.eye(2) - zs[:, :, None] * zs[:, None, :])
+                    rows = np.einsum("mab,mbn->man", P_, rho_f[sl, None, None] * A_t[sl])  # - d proj / dx
+                    m_ = np.arange(len(sl))[:, None, None]
+                    cols = i0_f[sl][:, None, None] + 1 + np.arange(2)[None, None, :]
+                    rows[m_, np.arange(2)[None, :, None], cols] += np.eye(2) - P_  # from r_t in zt
+                    dzn = -rho_f[sl, None] * A_n[sl]
+                    dzn[np.arange(len(sl)), i0_f[sl]] += 1.0
+                    rows -= zs[:, :, None] * (mu * dzn)[:, None, :]
+                    Jm[i0_f[sl] + 1] = rows[:, 0]
+                    Jm[i0_f[sl] + 2] = rows[:, 1]
+                fi = np.flatnonzero(free)
+                Jm[i0_f[fi] + 1, i0_f[fi] + 1] = 1.0
+                Jm[i0_f[fi] + 2, i0_f[fi] + 2] = 1.0
         # equilibrium V^T (G + D r) = 0: D = J^T, so V^T D r = Q^T r (with W-scaled forces)
-        Phi[nu:] = VG + Qs.T @ r
+        Phi[nu:] = VG + Qs.T[:, idx] @ x[:nu]
         if jac:
             Jm[nu:, :nu] = Qs.T[:, idx]
         return Phi, Jm
