@@ -17,16 +17,34 @@ fingertips (radius 1 cm, mu = 0.8) by 0.5 mm each. The table gives, each the med
 and the ratios model / factor and state / factor. The box is the tests' scikit-fem assembly
 (tests/solid3d/blocks3d.py).
 
+With ``--track SCENARIO`` it instead times the tracking of a 3-D scenario's first squeeze, as the
+planner starts it (:func:`fingerlift.solid3d.goal.squeeze_estimate`: the first ``--motions`` of
+``--samples`` equal squeeze motions up to ``[planner] squeeze_limit``, each through
+``Space3D.motion``), in CPU seconds (``time.process_time``): ``model`` (the factorization),
+``rest`` (the resting state and the touching start) and ``track``, with the counts of implicit
+steps (``solve_step``), geometry iterations (linearizations), contact Newton solves
+(``_ac_solve`` calls: starts and fall-backs included), dense Newton solves and tracked states, and
+the last state's finger forces. ``--baseline REV`` runs the same measurement with git revision
+REV (a temporary ``git worktree``) in alternation, each in a fresh process, and prints the
+medians side by side with the ratio old / new and the largest difference of the finger forces
+of the two trees' last states relative to max(W, |F_j|).
+
 BLAS runs single-threaded unless OPENBLAS_NUM_THREADS (or OMP_/MKL_NUM_THREADS) says otherwise.
 
-Run ``python benchmarks/bench_contact3d.py [--cells N] [--repeats R]``.
+Run ``python benchmarks/bench_contact3d.py [--cells N] [--repeats R]`` or
+``PYTHONPATH=src python benchmarks/bench_contact3d.py --track SCENARIO [--motions M] [--baseline REV]
+[--repeats R]`` (``--profile`` prints a cProfile of the tracking instead, this tree only).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import shutil
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -55,11 +73,142 @@ def _median(f, repeats):
     return float(np.median(times)), out
 
 
+def track_worker(path: str, samples: int, motions: int, profile: bool = False) -> dict:
+    """Times (CPU s) and counts of the first ``motions`` of ``samples`` equal squeeze motions of
+    the scenario at ``path`` (whichever fingerlift is on the path)."""
+    import cProfile
+    import pstats
+
+    import scipy.linalg as sla
+
+    from fingerlift.scenario import load_scenario
+    from fingerlift.solid3d import contact
+    from fingerlift.solid3d import space as space3d
+    from fingerlift.solid3d.goal import squeeze_range
+
+    counts = {"steps": 0, "geometry": 0, "newton_solves": 0, "dense_solves": 0}
+
+    def counted(name, f):
+        def g(*a, **k):
+            counts[name] += 1
+            return f(*a, **k)
+        return g
+
+    contact._solve_step = counted("steps", contact._solve_step)
+    contact._linearize = counted("geometry", contact._linearize)
+    contact._ac_solve = counted("newton_solves", contact._ac_solve)
+    contact.la.solve = counted("dense_solves", sla.solve)
+    sc = load_scenario(Path(path))
+    obj = sc.build_object()
+    t0 = time.process_time()
+    model = ContactModel.of(obj, space3d.fingertips(sc), sc.grasp.friction)
+    t1 = time.process_time()
+    space = space3d.Space3D.build(obj, model.tips, sc.grasp.friction,
+                                  space3d.nearest_surface_nodes(obj, sc.finger_points), model=model)
+    t2 = time.process_time()
+    s_max = squeeze_range(space, sc.spec.planner.squeeze_limit)
+    node, prev, states, stop = space3d.Node3D(space.start), np.zeros(3), 0, None
+    prof = cProfile.Profile() if profile else None
+    if prof:
+        prof.enable()
+    for k in range(1, motions + 1):
+        phi = np.array([k * s_max / samples, 0.0, 0.0])
+        m = space.motion(node, prev, phi)
+        states += len(m.states) - 1
+        node, prev = m.node, phi
+        if m.t < 1.0:
+            stop = m.violation
+            break
+    t3 = time.process_time()
+    if prof:
+        prof.disable()
+        pstats.Stats(prof).sort_stats("tottime").print_stats(30)
+    st = node.state
+    return {"nodes": int(obj.n), "model": t1 - t0, "rest": t2 - t1, "track": t3 - t2, "states": states,
+            "stop": stop, "weight": model.weight, "counts": counts,
+            "forces": [st.finger_force(j).tolist() for j in range(2)], "table": st.table_force}
+
+
+def _revision(root: Path, rev: str = "HEAD") -> str:
+    return subprocess.run(["git", "-C", str(root), "rev-parse", "--short", rev], capture_output=True, text=True,
+                          check=True).stdout.strip()
+
+
+def track_compare(args) -> None:
+    """--track: this tree (and --baseline REV) side by side, alternately, each run a fresh process."""
+    root = Path(__file__).resolve().parents[1]
+    tmp = Path(tempfile.mkdtemp(prefix="fingerlift-contact3d-"))
+    trees = {"new": root / "src"}
+    try:
+        if args.baseline:
+            subprocess.run(["git", "-C", str(root), "worktree", "add", "--detach", "--quiet", str(tmp / "wt"),
+                            args.baseline], check=True)
+            trees = {"old": tmp / "wt" / "src", **trees}
+        print(f"{Path(args.track).name}: first {args.motions} of {args.samples} squeeze motions; new = "
+              f"{_revision(root)}" + (f", old = {args.baseline} ({_revision(tmp / 'wt')})" if args.baseline else "")
+              + f"; BLAS threads {os.environ['OPENBLAS_NUM_THREADS']}; load average {os.getloadavg()[0]:.2f}",
+              flush=True)
+        runs = {name: [] for name in trees}
+        for rep in range(args.repeats):
+            for name, src in trees.items():
+                env = dict(os.environ, PYTHONPATH=str(src))
+                out = subprocess.run([sys.executable, __file__, "--worker", args.track, "--samples", str(args.samples),
+                                      "--motions", str(args.motions)], env=env, capture_output=True, text=True)
+                if out.returncode:
+                    print(out.stderr[-3000:])
+                    raise SystemExit(f"the {name} worker failed")
+                r = json.loads(out.stdout.strip().splitlines()[-1])
+                runs[name].append(r)
+                print(f"  run {rep + 1} {name}: model {r['model']:.2f} s, rest {r['rest']:.2f} s, track "
+                      f"{r['track']:.2f} s, {r['states']} states, {r['counts']}"
+                      + (f", stopped: {r['stop']}" if r["stop"] else ""), flush=True)
+        med = {name: {k: float(np.median([r[k] for r in rs])) for k in ("model", "rest", "track")}
+               for name, rs in runs.items()}
+        r_new = runs["new"][-1]
+        print(f"{r_new['nodes']} nodes; CPU seconds, medians of {args.repeats}")
+        if "old" in runs:
+            print("| stage | old (s) | new (s) | old / new |")
+            print("|---|---|---|---|")
+            for k in ("model", "rest", "track"):
+                print(f"| {k} | {med['old'][k]:.2f} | {med['new'][k]:.2f} | {med['old'][k] / max(med['new'][k], 1e-9):.2f} |")
+            r_old = runs["old"][-1]
+            W = r_new["weight"]
+            scale = max(W, *(np.linalg.norm(f) for r in (r_old, r_new) for f in r["forces"]))
+            diff = max(np.linalg.norm(np.subtract(a, b)) for a, b in zip(r_old["forces"], r_new["forces"])) / scale
+            print(f"last state's finger forces: old {np.round(r_old['forces'], 6).tolist()} N, new "
+                  f"{np.round(r_new['forces'], 6).tolist()} N; largest difference {diff:.2e} of max(W, |F_j|); "
+                  f"table old {r_old['table']:.6g} N, new {r_new['table']:.6g} N")
+        else:
+            for k in ("model", "rest", "track"):
+                print(f"{k}: {med['new'][k]:.2f} s")
+        print(f"load average at the end {os.getloadavg()[0]:.2f}")
+    finally:
+        if args.baseline:
+            subprocess.run(["git", "-C", str(root), "worktree", "remove", "--force", str(tmp / "wt")], check=False)
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cells", type=int, default=16)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--track", default=None, help="a 3-D scenario: time its first squeeze instead")
+    ap.add_argument("--samples", type=int, default=10, help="equal squeeze motions of the first squeeze")
+    ap.add_argument("--motions", type=int, default=1, help="how many of them to track")
+    ap.add_argument("--baseline", default=None, help="a git revision timed side by side (old)")
+    ap.add_argument("--profile", action="store_true", help="with --track: a cProfile of this tree's tracking")
+    ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.worker:
+        print(json.dumps(track_worker(args.worker, args.samples, args.motions)))
+        return
+    if args.track and args.profile:
+        r = track_worker(args.track, args.samples, args.motions, profile=True)
+        print({k: r[k] for k in ("nodes", "model", "rest", "track", "states", "counts", "stop")})
+        return
+    if args.track:
+        track_compare(args)
+        return
     n = args.cells
     obj = Block(np.linspace(-0.03, 0.03, n + 1), np.linspace(0, 0.04, n + 1), np.linspace(-0.03, 0.03, n + 1))
     K = sp.csr_matrix(obj.stiffness())
