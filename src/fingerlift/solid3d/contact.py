@@ -52,6 +52,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg as la
+import scipy.sparse as sp
 
 from ..scenario import Friction
 from .model import ContactError, Fingertip, SurfaceCompliance
@@ -483,7 +484,7 @@ def _assemble(model: ContactModel, lin: _Lin):
     """Local kinematics of the linearized contact set: for local forces r (k, 3) and rigid
     amplitudes a (6,), the local displacements q = q0 + M r + Q a (k, 3) (rows n, t1, t2).
 
-    Returns the dof list, J (3k, ndof: local rows from dof displacements), M, Q, q0.
+    Returns the dof list, J (3k, ndof: local rows from dof displacements, a sparse matrix), M, Q, q0.
     """
     comp = model.comp
     k = len(lin.finger)
@@ -496,29 +497,30 @@ def _assemble(model: ContactModel, lin: _Lin):
                                      3 * lin.nodes[~fm, 0] + 1]).astype(np.int64))
     pos = np.full(3 * comp.n, -1, np.int64)
     pos[dofs] = np.arange(len(dofs))
-    J = np.zeros((3 * k, len(dofs)))
-    for s in range(3):
-        rows = np.flatnonzero(lin.nodes[:, s] >= 0)
-        for dim in range(3):
-            cols = pos[3 * lin.nodes[rows, s] + dim]
-            ok = cols >= 0
-            for r_ in range(3):
-                np.add.at(J, (3 * rows[ok] + r_, cols[ok]), lin.weights[rows[ok], s] * lin.frames[rows[ok], r_, dim])
+    # J is sparse (at most nine entries per local row: three nodes times three dofs)
+    ks, ss = np.nonzero(lin.nodes >= 0)
+    cols = pos[3 * lin.nodes[ks, ss][:, None] + np.arange(3)]  # (m, 3): the dofs of the node
+    vals = lin.weights[ks, ss][:, None, None] * lin.frames[ks]  # (m, 3 rows, 3 dims)
+    rows = np.broadcast_to(3 * ks[:, None, None] + np.arange(3)[None, :, None], vals.shape)
+    cols = np.broadcast_to(cols[:, None, :], vals.shape)
+    ok = cols >= 0
+    J = sp.csr_matrix((vals[ok], (rows[ok], cols[ok])), shape=(3 * k, len(dofs)))  # duplicates summed
     Wcols = comp.columns(dofs)
     Wcc = Wcols[comp.rows(dofs)]
-    M = J @ Wcc @ J.T
+    M = np.asarray((J @ (J @ Wcc).T).T) if k else np.zeros((0, 0))
     M = 0.5 * (M + M.T)
-    Q = J @ comp.V[dofs]
-    q0 = J @ comp.uG[dofs]
+    Q = np.asarray(J @ comp.V[dofs])
+    q0 = np.asarray(J @ comp.uG[dofs])
     return dofs, J, Wcols, M, Q, q0
 
 
 def _ac_solve(model: ContactModel, lin: _Lin, M, Q, q0, r0: np.ndarray, rho_factor: float = 1.0,
-              a0: np.ndarray | None = None, prox: float = PROX):
+              a0: np.ndarray | None = None, prox: float = PROX, trust: bool = False):
     """Semi-smooth Newton on the Alart-Curnier function from the forces r0 (None: the stick
     predictor, :func:`_stick_predictor`) and the rigid amplitudes a0 (m; a rigid mode no contact restrains stays at its a0), with the proximal term
     ``prox`` (relative to a finger contact's compliance, 0: none); returns local forces r (k, 3),
-    a (6,)."""
+    a (6,). Where the full Newton step does not lower the merit |Phi|^2, a backtracking line
+    search along it, or with ``trust`` a trust-region step (:func:`_lm_step`)."""
     k = len(lin.finger)
     W = model.weight
     table = lin.finger == TABLE
@@ -637,6 +639,7 @@ def _ac_solve(model: ContactModel, lin: _Lin, M, Q, q0, r0: np.ndarray, rho_fact
     Phi, Jm = residual(x, True)
     f = float(Phi @ Phi)
     hist = [f]
+    lm = [0.0, 2.0]  # the damping of the trust-region steps (:func:`_lm_step`) and its growth factor
     for it in range(NEWTON_ITERATIONS):
         scale = max(1.0, float(np.abs(x[:nu]).max(initial=0.0)))  # the force scale, in weights
         if np.abs(Phi).max() <= 1e-13 * scale:
@@ -652,26 +655,78 @@ def _ac_solve(model: ContactModel, lin: _Lin, M, Q, q0, r0: np.ndarray, rho_fact
                 raise la.LinAlgError
         except (la.LinAlgError, ValueError):
             dx, *_ = la.lstsq(Jm, -Phi, cond=1e-13, lapack_driver="gelsy")
-        step = 1.0
         ref = max(hist[-8:])  # non-monotone: a full (active-set) step may raise the merit for a while
-        for _ in range(12):
-            xn = x + step * dx
+        if trust:
+            xn = x + dx
             Pn, _ = residual(xn)
             fn = float(Pn @ Pn)
-            if fn <= (1 - 1e-4 * step) * ref or fn <= 1e-26 * scale**2:
-                break
-            step *= 0.5
+            if not (fn <= (1 - 1e-4) * ref or fn <= 1e-26 * scale**2):
+                xn, fn, lm = _lm_step(residual, x, Phi, Jm, f, lm)
+                if xn is x:  # no step lowers the merit: a stationary point of it that is no root
+                    break
+            else:
+                lm[0] = lm[0] / 3
+        else:
+            step = 1.0
+            for _ in range(12):
+                xn = x + step * dx
+                Pn, _ = residual(xn)
+                fn = float(Pn @ Pn)
+                if fn <= (1 - 1e-4 * step) * ref or fn <= 1e-26 * scale**2:
+                    break
+                step *= 0.5
         hist.append(fn)
         x = xn
         Phi, Jm = residual(x, True)
         f = float(Phi @ Phi)
-    else:
-        if np.abs(Phi).max() > 1e-9 * max(1.0, float(np.abs(x[:nu]).max(initial=0.0))):
-            raise ContactError(f"the contact problem did not converge (residual {np.abs(Phi).max():.3g} of the weight): "
-                               "the contacts may not hold the object")
+    if np.abs(Phi).max() > 1e-9 * max(1.0, float(np.abs(x[:nu]).max(initial=0.0))):
+        raise ContactError(f"the contact problem did not converge (residual {np.abs(Phi).max():.3g} of the weight): "
+                           "the contacts may not hold the object")
     r = np.zeros(3 * k)
     r[idx] = x[:nu]
     return r.reshape(k, 3) * W, x[nu:] * d
+
+
+def _lm_step(residual, x, Phi, Jm, f, lm):
+    """A trust-region (Levenberg-Marquardt) step on the merit |Phi|^2 where the full semi-smooth
+    Newton step does not lower it: dx minimizes |Phi + J dx|^2 + lam |D dx|^2 (D^2 the diagonal of
+    J^T J, Marquardt's scaling), lam grown until the merit falls by at least 1e-4 of the decrease
+    the linear model predicts, and shrunk after a step that matches the model (Nielsen's rule).
+
+    Near a set of nearly coincident contact constraints (a vertex, the points of its edges and the
+    feet of its triangles) the Newton matrix is nearly singular and its step redistributes forces
+    among them by hundreds of weights: a line search along it crawls by steps of 1e-4 through the
+    kinks of the complementarity function (the merit then stalls). The damped step leaves out the
+    nearly singular directions, and lam -> 0 near a root, where the step is Newton's again.
+
+    ``lm`` = [lam, growth] is updated in place. Returns the new x, its merit and ``lm``.
+    """
+    JtJ = Jm.T @ Jm
+    g = Jm.T @ Phi
+    dg = np.maximum(np.diag(JtJ), 1e-12 * max(float(np.diag(JtJ).max(initial=0.0)), 1e-300))
+    lam, grow = lm
+    if lam <= 0:
+        lam = 1e-4
+    for _ in range(30):
+        try:
+            dx = la.solve(JtJ + lam * np.diag(dg), -g, assume_a="pos", check_finite=False)
+        except (la.LinAlgError, ValueError):
+            lam *= grow
+            grow *= 2
+            continue
+        lin = Phi + Jm @ dx
+        pred = f - float(lin @ lin)
+        xn = x + dx
+        Pn, _ = residual(xn)
+        fn = float(Pn @ Pn)
+        if pred > 0 and f - fn >= 1e-4 * pred:
+            ratio = (f - fn) / pred
+            lm[0], lm[1] = lam * max(1 / 3, 1 - (2 * ratio - 1) ** 3), 2.0
+            return xn, fn, lm
+        lam *= grow
+        grow *= 2
+    lm[0], lm[1] = lam, grow
+    return x, f, lm
 
 
 def _stick_predictor(Ms, Qs, q0s, g0, pt, VG, idx, table, x0):
@@ -813,11 +868,13 @@ def _solve_step(model: ContactModel, prev: State3D, centres: np.ndarray, relax: 
         r0 = np.array([lin.frames[k] @ warm[key] if key in warm else np.zeros(3) for k, key in enumerate(lin.keys)])
         r0 = r0.reshape(-1, 3) if len(r0) else np.zeros((0, 3))
         # the starts: the last forces, no forces, smaller and larger augmentations, and every
-        # candidate closed and sticking (None: :func:`_stick_predictor`)
-        starts = ((1.0, r0), (1.0, 0 * r0), (0.1, r0), (10.0, r0), (0.1, 0 * r0), (1.0, None))
-        for attempt, (fac, guess) in enumerate(starts):
+        # candidate closed and sticking (None: :func:`_stick_predictor`); then the last forces and
+        # the stick predictor again with trust-region steps instead of the line search
+        starts = ((1.0, r0, False), (1.0, 0 * r0, False), (0.1, r0, False), (10.0, r0, False), (0.1, 0 * r0, False),
+                  (1.0, None, False), (1.0, r0, True), (1.0, None, True))
+        for attempt, (fac, guess, trust) in enumerate(starts):
             try:
-                r, a = _ac_solve(model, lin, M, Q, q0, guess, fac, a_now, PROX if relax else 0.0)
+                r, a = _ac_solve(model, lin, M, Q, q0, guess, fac, a_now, PROX if relax else 0.0, trust)
                 f_dofs = J.T @ r.ravel()
                 u_s = comp.uG[sd] + Wcols @ f_dofs + comp.V[sd] @ a
                 jump = float(np.abs(u_s - u.reshape(-1)[sd]).max(initial=0.0))
