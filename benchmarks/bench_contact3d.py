@@ -33,7 +33,8 @@ BLAS runs single-threaded unless OPENBLAS_NUM_THREADS (or OMP_/MKL_NUM_THREADS) 
 
 Run ``python benchmarks/bench_contact3d.py [--cells N] [--repeats R]`` or
 ``PYTHONPATH=src python benchmarks/bench_contact3d.py --track SCENARIO [--motions M] [--baseline REV]
-[--repeats R]`` (``--profile`` prints a cProfile of the tracking instead, this tree only).
+[--repeats R]`` (``--profile`` prints a cProfile of the tracking instead, of this tree or, with
+``--baseline REV``, of REV's).
 """
 
 from __future__ import annotations
@@ -200,9 +201,22 @@ def main(argv=None) -> None:
     ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.worker:
-        print(json.dumps(track_worker(args.worker, args.samples, args.motions)))
+        print(json.dumps(track_worker(args.worker, args.samples, args.motions, args.profile)))
         return
     if args.track and args.profile:
+        if args.baseline:  # the profile of the baseline's tracking, in a worker importing it
+            root = Path(__file__).resolve().parents[1]
+            tmp = Path(tempfile.mkdtemp(prefix="fingerlift-contact3d-"))
+            try:
+                subprocess.run(["git", "-C", str(root), "worktree", "add", "--detach", "--quiet", str(tmp / "wt"),
+                                args.baseline], check=True)
+                subprocess.run([sys.executable, __file__, "--worker", args.track, "--samples", str(args.samples),
+                                "--motions", str(args.motions), "--profile"],
+                               env=dict(os.environ, PYTHONPATH=str(tmp / "wt" / "src")), check=True)
+            finally:
+                subprocess.run(["git", "-C", str(root), "worktree", "remove", "--force", str(tmp / "wt")], check=False)
+                shutil.rmtree(tmp, ignore_errors=True)
+            return
         r = track_worker(args.track, args.samples, args.motions, profile=True)
         print({k: r[k] for k in ("nodes", "model", "rest", "track", "states", "counts", "stop")})
         return

@@ -85,6 +85,9 @@ RELAX_MIN = 0.05
 #: Proximal regularization of the contact problem, relative to a finger contact's compliance
 #: (:func:`_ac_solve`).
 PROX = 1e-6
+#: The strong proximal term of the proximal-point iterations (:func:`_proximal_solve`), and their number.
+PROX_STRONG = 1e-3
+PROX_ITERATIONS = 60
 
 
 @dataclass(frozen=True, eq=False)
@@ -687,6 +690,30 @@ def _ac_solve(model: ContactModel, lin: _Lin, M, Q, q0, r0: np.ndarray, rho_fact
     return r.reshape(k, 3) * W, x[nu:] * d
 
 
+def _proximal_solve(model: ContactModel, lin: _Lin, M, Q, q0, r0, rho_factor, a0, prox):
+    """The contact problem solved by proximal-point iterations: each a trust-region Newton solve
+    (:func:`_ac_solve`) with the strong proximal term ``PROX_STRONG`` about the last forces,
+    which keeps its Newton matrix regular where many nearly coincident contact points (a vertex,
+    its edge points and triangle feet) stick at once; the term's share of the gaps,
+    ``PROX_STRONG`` times the change of the forces, shrinks as they settle. A final solve with
+    the ordinary proximal term ``prox`` (from these forces) checks and polishes the root.
+
+    Raises
+    ------
+    ContactError
+        Where any of the solves does not converge.
+    """
+    r, a = _ac_solve(model, lin, M, Q, q0, r0, rho_factor, a0, PROX_STRONG, trust=True)
+    W = model.weight
+    for _ in range(PROX_ITERATIONS):
+        r_new, a = _ac_solve(model, lin, M, Q, q0, r, rho_factor, a, PROX_STRONG, trust=True)
+        change = float(np.abs(r_new - r).max(initial=0.0))
+        r = r_new
+        if change <= 1e-10 * max(W, float(np.abs(r).max(initial=0.0))):
+            break
+    return _ac_solve(model, lin, M, Q, q0, r, rho_factor, a, prox)
+
+
 def _lm_step(residual, x, Phi, Jm, f, lm):
     """A trust-region (Levenberg-Marquardt) step on the merit |Phi|^2 where the full semi-smooth
     Newton step does not lower it: dx minimizes |Phi + J dx|^2 + lam |D dx|^2 (D^2 the diagonal of
@@ -709,7 +736,9 @@ def _lm_step(residual, x, Phi, Jm, f, lm):
         lam = 1e-4
     for _ in range(30):
         try:
-            dx = la.solve(JtJ + lam * np.diag(dg), -g, assume_a="pos", check_finite=False)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", la.LinAlgWarning)
+                dx = la.solve(JtJ + lam * np.diag(dg), -g, assume_a="pos", check_finite=False)
         except (la.LinAlgError, ValueError):
             lam *= grow
             grow *= 2
@@ -869,12 +898,15 @@ def _solve_step(model: ContactModel, prev: State3D, centres: np.ndarray, relax: 
         r0 = r0.reshape(-1, 3) if len(r0) else np.zeros((0, 3))
         # the starts: the last forces, no forces, smaller and larger augmentations, and every
         # candidate closed and sticking (None: :func:`_stick_predictor`); then the last forces and
-        # the stick predictor again with trust-region steps instead of the line search
+        # the stick predictor again by proximal-point iterations (:func:`_proximal_solve`)
         starts = ((1.0, r0, False), (1.0, 0 * r0, False), (0.1, r0, False), (10.0, r0, False), (0.1, 0 * r0, False),
                   (1.0, None, False), (1.0, r0, True), (1.0, None, True))
         for attempt, (fac, guess, trust) in enumerate(starts):
             try:
-                r, a = _ac_solve(model, lin, M, Q, q0, guess, fac, a_now, PROX if relax else 0.0, trust)
+                if trust:
+                    r, a = _proximal_solve(model, lin, M, Q, q0, guess, fac, a_now, PROX if relax else 0.0)
+                else:
+                    r, a = _ac_solve(model, lin, M, Q, q0, guess, fac, a_now, PROX if relax else 0.0)
                 f_dofs = J.T @ r.ravel()
                 u_s = comp.uG[sd] + Wcols @ f_dofs + comp.V[sd] @ a
                 jump = float(np.abs(u_s - u.reshape(-1)[sd]).max(initial=0.0))
