@@ -18,7 +18,13 @@ mesh with two cells through the depth, and the 2-D solid has the same boundary n
 
 4. **The 2-D plan** of the slab (the 2-D side of the plan test), its goal and work.
 
-Run ``python benchmarks/slab_limit.py [--plan-only]`` (about three minutes of CPU).
+5. With ``--pressed [SPACING_MM ...]`` only: the comparison of
+   tests/solid3d/test_slab_limit.py::test_pressed_slab_matches_the_plane_stress_solid (squeeze 1 mm
+   per finger, in 3-D four equal steps, then lift 0.5 mm; default spacing 2 mm): each finger's force
+   in both models, their difference relative to the 2-D normal force, and the patches.
+
+Run ``python benchmarks/slab_limit.py [--plan-only | --pressed [SPACING_MM ...]]`` (about three
+minutes of CPU without the flags).
 """
 
 from __future__ import annotations
@@ -120,7 +126,40 @@ def plan_2d() -> None:
           f"contacts at the goal {p.goal.contacts}, {time.process_time() - t0:.1f} s of CPU")
 
 
+def pressed(spacing: float) -> None:
+    obj3, obj2 = slab_pair(WIDTH, HEIGHT, DEPTH, spacing=spacing, layers=2, poisson=0.3)
+    sq, lift = 0.001, 0.0005
+    m2, (_, st2) = press_2d(obj2, [[-WIDTH / 2, FINGER_Y], [WIDTH / 2, FINGER_Y]], R, MU,
+                            [[[sq, 0], [-sq, 0]], [[0, lift], [0, lift]]])
+    t0 = time.process_time()
+    try:
+        m3, (_, st3) = press_3d(obj3, [[-WIDTH / 2, FINGER_Y, 0], [WIDTH / 2, FINGER_Y, 0]], R, MU,
+                                [[[sq, 0, 0], [-sq, 0, 0]], [[0, lift, 0], [0, lift, 0]]], fixed=4)
+    except ContactError as e:
+        print(f"\n5. spacing {spacing * 1e3:g} mm: the 3-D squeeze and lift stopped ({e}) after "
+              f"{time.process_time() - t0:.0f} s of CPU")
+        return
+    cpu = time.process_time() - t0
+    print(f"\n5. squeeze {sq * 1e3:g} mm and lift {lift * 1e3:g} mm, spacing {spacing * 1e3:g} mm "
+          f"({len(obj3.nodes)} 3-D nodes; the 3-D motions took {cpu:.0f} s of CPU)")
+    print("| finger | 2-D F (mN) | 3-D F (mN) | dF_x / F_x(2-D) | dF_y / F_x(2-D) | 2-D patch (mm, points) | "
+          "3-D patch (mm, points) | 3-D slipping |")
+    print("|---|---|---|---|---|---|---|---|")
+    for j in range(2):
+        f2, f3 = st2.finger_force(j), st3.finger_force(j)
+        (a2, n2), (a3, n3) = patch_2d(m2, st2, j), patch_3d(m3, st3, j)
+        k = st3.finger == j
+        print(f"| {j + 1} | ({f2[0] * 1e3:.3f}, {f2[1] * 1e3:.3f}) | ({f3[0] * 1e3:.3f}, {f3[1] * 1e3:.3f}, "
+              f"{f3[2] * 1e3:.3f}) | {(f3[0] - f2[0]) / abs(f2[0]):+.2%} | {(f3[1] - f2[1]) / abs(f2[0]):+.2%} | "
+              f"{a2 * 1e3:.3f}, {n2} | {a3 * 1e3:.3f}, {n3} | {int(np.sum(st3.mode[k] == SLIP))} |")
+
+
 if __name__ == "__main__":
+    if "--pressed" in sys.argv:
+        args = sys.argv[sys.argv.index("--pressed") + 1:]
+        for sp_mm in [float(a) for a in args] or [2.0]:
+            pressed(sp_mm * 1e-3)
+        sys.exit(0)
     if "--plan-only" not in sys.argv:
         elastic()
         contact()

@@ -101,9 +101,10 @@ def test_hertz_coarse():
     assert abs(p0 / p0_h - 1) <= 0.15
 
 
-NOT_CONVERGING = ("on the 6,875-node graded block the first press converges (23 geometry iterations, about "
-                  "4 minutes), but in the second the contact Newton iteration of the first geometry iteration "
-                  "fails from all five starts (docs/contact3d.md, 'Not done yet')")
+NOT_CONVERGING = ("on the 6,875-node graded block the first press converges (23 geometry iterations), but in the "
+                  "second the contact Newton iteration of the first geometry iteration fails from all eight starts, "
+                  "the proximal-point ones included (residuals 1e-3 to 5e-2 of the weight; docs/contact3d.md, "
+                  "'Not done yet')")
 
 
 @pytest.mark.slow

@@ -6,10 +6,10 @@ depth is the 2-D plane-stress solid on the same outline under the same load.
   plane-stress solid within 1 % (0.13 % and 0.44 % measured), and not as plane strain (off by more
   than 5 %): with the 3-D E and nu as they are, no conversion enters.
 * The contact slab limit (slow, expected to fail): the same finger displacement in both models,
-  finger forces and patches within 3 %. The 3-D contact solver does not get there yet (docs/contact3d.md,
-  "The slab limit"): its first press step converges but the cylinder meets the faceted face at
-  chord points beside the node line, 7 of 8 slipping, its force 22 % above the 2-D one; a squeeze
-  of 1 mm in four steps stops (the contact problem does not converge).
+  finger forces and patches within 3 %. The 3-D solver follows the squeeze of 1 mm (four steps)
+  and the lift of 0.5 mm, but the cylinder meets the faceted face at chord points beside the node
+  line: the 3-D normal force is 10 % above the 2-D one and its patch half as wide
+  (docs/contact3d.md, "The slab limit").
 """
 
 from __future__ import annotations
@@ -90,8 +90,9 @@ def test_thin_slab_deforms_in_plane_stress(fine_slab):
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, raises=(ContactError, AssertionError),
-                   reason="3-D cylinder contact on a faceted face: chord points beside the node line, and the "
-                          "geometry iteration of the second press step does not settle (docs/contact3d.md)")
+                   reason="3-D cylinder contact on a faceted face: the squeeze and lift are followed, but at 2 mm "
+                          "spacing the 3-D normal force is 10 % above the 2-D solid's, its patch half as wide "
+                          "(docs/contact3d.md, 'The slab limit')")
 def test_pressed_slab_matches_the_plane_stress_solid():
     """Squeeze 1 mm per finger, then lift 0.5 mm (the table still carries part of the weight): the
     finger forces (normal and tangential, relative to the normal force) and the patch half-width

@@ -34,7 +34,9 @@ solved exactly by a semi-smooth Newton method for all contact points at once; th
 point moves toward its closest point by relaxed steps (a triangle's foot moves by about R times
 its tilt: placed at once it swings back and forth on a fine patch), and a proximal term keeps the
 Newton matrix regular where several sticking points of one triangle fix more displacements than
-its nodes have (:func:`solve_step`, :func:`_ac_solve`).
+its nodes have (:func:`solve_step`, :func:`_ac_solve`); where every ordinary start of the Newton
+iteration fails, proximal-point iterations with trust-region steps on the merit of the residual
+are tried (:func:`_proximal_solve`).
 
 Equilibrium. With W the surface compliance (:class:`~fingerlift.solid3d.model.SurfaceCompliance`)
 u = W (G + D r) + V a, where D spreads the local forces r onto the nodes and a are the rigid
@@ -47,6 +49,7 @@ torque about the line through the two fingertips is carried by the friction of t
 
 from __future__ import annotations
 
+import logging
 import warnings
 from dataclasses import dataclass, field
 
@@ -56,6 +59,9 @@ import scipy.sparse as sp
 
 from ..scenario import Friction
 from .model import ContactError, Fingertip, SurfaceCompliance
+
+#: Each failed start of the contact Newton iteration is logged at DEBUG level.
+LOG = logging.getLogger(__name__)
 
 FREE, STICK, SLIP = 0, 1, 2
 TABLE = -1  # the ``finger`` of a table contact
@@ -69,6 +75,8 @@ REACH = 0.05
 #: Table candidates: surface nodes lower than this fraction of the size (plus the step's motion).
 TABLE_REACH = 0.02
 NEWTON_ITERATIONS = 40
+#: Newton iterations of a solve with trust-region steps (:func:`_lm_step`: linear convergence far from a root).
+TRUST_ITERATIONS = 40
 GEOMETRY_ITERATIONS = 40
 #: The geometry has settled once an iteration moves no surface node by more than this fraction of the size.
 SETTLE = 1e-9
@@ -643,7 +651,7 @@ def _ac_solve(model: ContactModel, lin: _Lin, M, Q, q0, r0: np.ndarray, rho_fact
     f = float(Phi @ Phi)
     hist = [f]
     lm = [0.0, 2.0]  # the damping of the trust-region steps (:func:`_lm_step`) and its growth factor
-    for it in range(NEWTON_ITERATIONS):
+    for it in range(TRUST_ITERATIONS if trust else NEWTON_ITERATIONS):
         scale = max(1.0, float(np.abs(x[:nu]).max(initial=0.0)))  # the force scale, in weights
         if np.abs(Phi).max() <= 1e-13 * scale:
             break
@@ -916,7 +924,11 @@ def _solve_step(model: ContactModel, prev: State3D, centres: np.ndarray, relax: 
                     raise ContactError(f"a contact solution moved the surface by {jump:.3g} m "
                                        f"(the linearization holds to {valid:.3g} m)")
                 break
-            except ContactError:
+            except ContactError as exc:
+                LOG.debug("geometry iteration %d, %d candidates (%d of the fingertips): start %d (%s, "
+                          "augmentation x %g%s) failed: %s", it, len(lin.finger), int(np.sum(lin.finger >= 0)),
+                          attempt + 1, "stick predictor" if guess is None else "last forces" if np.any(guess)
+                          else "no forces", fac, ", proximal points" if trust else "", exc)
                 if attempt == len(starts) - 1:
                     raise
         a_now = a
