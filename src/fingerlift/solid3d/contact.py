@@ -399,13 +399,16 @@ def feature_point(model: ContactModel, j: int, key: tuple, c: np.ndarray, P: np.
     return tri.astype(np.int64), _inside([1.0 - b1 - b2, b1, b2])
 
 
-def penetration(model: ContactModel, u: np.ndarray, centres: np.ndarray) -> float:
+def penetration(model: ContactModel, u: np.ndarray, centres: np.ndarray, cands=None) -> float:
     """Deepest penetration (m, >= 0) of any fingertip into the deformed surface (nodes, edges and
-    triangle interiors) or of any surface node below the table."""
+    triangle interiors) or of any surface node below the table.
+
+    ``cands`` may give each fingertip's :func:`finger_candidates` on this geometry with any reach
+    >= 0 (a superset of the penetrating features: the same result)."""
     P = model.comp.nodes + u
     worst = max(0.0, -float(P[model.comp.surf_nodes, 1].min()))
     for j in range(len(model.tips)):
-        _, _, _, gap = finger_candidates(model, j, centres[j], P, 0.0)
+        _, _, _, gap = finger_candidates(model, j, centres[j], P, 0.0) if cands is None else cands[j]
         if len(gap):
             worst = max(worst, -float(gap.min()))
     return worst
@@ -435,11 +438,12 @@ def _frame(n: np.ndarray) -> np.ndarray:
 
 
 def _linearize(model: ContactModel, u: np.ndarray, centres: np.ndarray, prev: State3D, reach: float,
-               keep: tuple = (), anchor: dict | None = None) -> _Lin:
+               keep: tuple = (), anchor: dict | None = None, cands=None) -> _Lin:
     """The contact set at the geometry u: the table candidates, every finger feature within reach
     and the finger features of ``keep`` (keys (j, kind, ...)) that are not among them. A feature
     in ``anchor`` (key -> weights (3,)) has its contact point at those weights, the others at
-    their points closest to the fingertip's core."""
+    their points closest to the fingertip's core. ``cands``: each fingertip's
+    :func:`finger_candidates` at this geometry with the reach ``reach + REACH R``, when known."""
     anchor = anchor or {}
     comp = model.comp
     X = comp.nodes
@@ -454,7 +458,8 @@ def _linearize(model: ContactModel, u: np.ndarray, centres: np.ndarray, prev: St
     frames.append(np.broadcast_to(np.eye(3)[[1, 2, 0]], (len(low), 3, 3)))
     const.append(X[low, 1])
     for j, tip in enumerate(model.tips):
-        nd, w, ky, _ = finger_candidates(model, j, centres[j], P, reach + tip.radius * REACH)
+        nd, w, ky, _ = finger_candidates(model, j, centres[j], P, reach + tip.radius * REACH) if cands is None \
+            else cands[j]
         have = set(ky)
         extra = [k[1:] for k in keep if k[0] == j and k[1:] not in have]
         if extra:
@@ -900,7 +905,8 @@ def _solve_step(model: ContactModel, prev: State3D, centres: np.ndarray, relax: 
     for it in range(GEOMETRY_ITERATIONS):
         # a feature once pushing in this step stays a contact candidate: the nearest feature may
         # switch back and forth (a vertex and the edges next to it) as the geometry is re-linearized
-        lin = _linearize(model, u, centres, prev, reach if it == 0 else 0.0, tuple(kept), anchor)
+        lin = _linearize(model, u, centres, prev, reach if it == 0 else 0.0, tuple(kept), anchor,
+                         cands if it > 0 else None)
         dofs, J, Wcols, M, Q, q0 = _assemble(model, lin)
         r0 = np.array([lin.frames[k] @ warm[key] if key in warm else np.zeros(3) for k, key in enumerate(lin.keys)])
         r0 = r0.reshape(-1, 3) if len(r0) else np.zeros((0, 3))
@@ -938,7 +944,10 @@ def _solve_step(model: ContactModel, prev: State3D, centres: np.ndarray, relax: 
         warm = {key: f for key, f in zip(lin.keys, force)}
         moved = float(np.abs(u_new - u)[comp.surf_nodes].max())
         u = u_new
-        pen = penetration(model, u, centres)
+        # the candidates of the next linearization (reach REACH R) hold every penetrating feature
+        P_now = comp.nodes + u
+        cands = [finger_candidates(model, j, centres[j], P_now, tip.radius * REACH) for j, tip in enumerate(model.tips)]
+        pen = penetration(model, u, centres, cands)
         active = tuple(key for key, f in zip(lin.keys, force) if np.linalg.norm(f) > model.tol_f)
         new_keys = any(key[0] != "t" and key not in kept for key in active)
         kept.update(key for key in active if key[0] != "t")
