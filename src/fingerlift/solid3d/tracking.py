@@ -7,8 +7,7 @@ implicit (backward Euler) step of :func:`fingerlift.solid3d.contact.solve_step`,
 end state; its error is estimated by step doubling (one step of length h against two of h / 2),
 and a step is accepted when the two differ in every contact force of the object (its nodal
 forces) by at most ``tol`` times the force scale max(W, largest finger force). The finer of the
-two is kept; the step then grows by at most 2, or shrinks until it passes (to at most half: a
-rejected step's half step is then the next try's whole step, solved already).
+two is kept; the step then grows by at most 2, or shrinks until it passes.
 
 The fingertip centres are driven by psi = (finger 1 x, y, z, finger 2 x, y, z) (m), their
 displacement from the start: c(psi) = c0 + psi.reshape(2, 3).
@@ -126,20 +125,17 @@ def track(model: ContactModel, start: State3D, c0: np.ndarray, psi_a, psi_b, tol
     hmax = min(1.0, MAX_STEP_RADIUS * R / motion)
     h = min(hmax, h0 or hmax)
     lam = 0.0
-    known = None  # (h, state): the step of length h from states[-1], already solved
     for _ in range(MAX_STEPS):
         if lam >= 1.0:
             return states
         h = min(h, 1.0 - lam)
         st = states[-1]
         try:
-            full = known[1] if known is not None and known[0] == h else solve_step(model, st, at(lam + h))
-            known = None
+            full = solve_step(model, st, at(lam + h))
             half = solve_step(model, st, at(lam + h / 2))
             two = solve_step(model, half, at(lam + h))
             err = _difference(model, full, two)
         except ContactError:
-            known = None
             if h < 1e-6:
                 raise
             h /= 4
@@ -149,12 +145,7 @@ def track(model: ContactModel, start: State3D, c0: np.ndarray, psi_a, psi_b, tol
             lam += h
             h = min(hmax, h * min(2.0, 0.9 * np.sqrt(tol / max(err, 1e-300))))
         else:
-            # the step shrinks to at most half: then exactly half, whose end state is solved already
-            h_new = h * max(0.2, 0.9 * np.sqrt(tol / err))
-            if h_new >= 0.5 * h * (1 - 1e-12):
-                h = h_new
-            else:
-                h, known = h / 2, (h / 2, half)
+            h *= max(0.2, 0.9 * np.sqrt(tol / err))
     raise ContactError("too many steps along the motion")
 
 
