@@ -902,6 +902,7 @@ def _solve_step(model: ContactModel, prev: State3D, centres: np.ndarray, relax: 
     # the linearized contact set describes the surface only near the current geometry: a solution
     # may move the surface by at most this much (the step's motion plus the candidates' reach)
     valid = VALID_MOTION * (reach + REACH * min(t.radius for t in model.tips)) if model.tips else np.inf
+    cands = None  # the fingertips' candidates at the current geometry, once known
     for it in range(GEOMETRY_ITERATIONS):
         # a feature once pushing in this step stays a contact candidate: the nearest feature may
         # switch back and forth (a vertex and the edges next to it) as the geometry is re-linearized
