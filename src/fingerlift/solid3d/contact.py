@@ -34,7 +34,9 @@ solved exactly by a semi-smooth Newton method for all contact points at once; th
 point moves toward its closest point by relaxed steps (a triangle's foot moves by about R times
 its tilt: placed at once it swings back and forth on a fine patch), and a proximal term keeps the
 Newton matrix regular where several sticking points of one triangle fix more displacements than
-its nodes have (:func:`solve_step`, :func:`_ac_solve`).
+its nodes have (:func:`solve_step`, :func:`_ac_solve`); where every ordinary start of the Newton
+iteration fails, proximal-point iterations with trust-region steps on the merit of the residual
+are tried (:func:`_proximal_solve`).
 
 Equilibrium. With W the surface compliance (:class:`~fingerlift.solid3d.model.SurfaceCompliance`)
 u = W (G + D r) + V a, where D spreads the local forces r onto the nodes and a are the rigid
@@ -47,14 +49,19 @@ torque about the line through the two fingertips is carried by the friction of t
 
 from __future__ import annotations
 
+import logging
 import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg as la
+import scipy.sparse as sp
 
 from ..scenario import Friction
 from .model import ContactError, Fingertip, SurfaceCompliance
+
+#: Each failed start of the contact Newton iteration is logged at DEBUG level.
+LOG = logging.getLogger(__name__)
 
 FREE, STICK, SLIP = 0, 1, 2
 TABLE = -1  # the ``finger`` of a table contact
@@ -68,6 +75,8 @@ REACH = 0.05
 #: Table candidates: surface nodes lower than this fraction of the size (plus the step's motion).
 TABLE_REACH = 0.02
 NEWTON_ITERATIONS = 40
+#: Newton iterations of a solve with trust-region steps (:func:`_lm_step`: linear convergence far from a root).
+TRUST_ITERATIONS = 40
 GEOMETRY_ITERATIONS = 40
 #: The geometry has settled once an iteration moves no surface node by more than this fraction of the size.
 SETTLE = 1e-9
@@ -84,6 +93,9 @@ RELAX_MIN = 0.05
 #: Proximal regularization of the contact problem, relative to a finger contact's compliance
 #: (:func:`_ac_solve`).
 PROX = 1e-6
+#: The strong proximal term of the proximal-point iterations (:func:`_proximal_solve`), and their number.
+PROX_STRONG = 1e-3
+PROX_ITERATIONS = 60
 
 
 @dataclass(frozen=True, eq=False)
@@ -387,13 +399,16 @@ def feature_point(model: ContactModel, j: int, key: tuple, c: np.ndarray, P: np.
     return tri.astype(np.int64), _inside([1.0 - b1 - b2, b1, b2])
 
 
-def penetration(model: ContactModel, u: np.ndarray, centres: np.ndarray) -> float:
+def penetration(model: ContactModel, u: np.ndarray, centres: np.ndarray, cands=None) -> float:
     """Deepest penetration (m, >= 0) of any fingertip into the deformed surface (nodes, edges and
-    triangle interiors) or of any surface node below the table."""
+    triangle interiors) or of any surface node below the table.
+
+    ``cands`` may give each fingertip's :func:`finger_candidates` on this geometry with any reach
+    >= 0 (a superset of the penetrating features: the same result)."""
     P = model.comp.nodes + u
     worst = max(0.0, -float(P[model.comp.surf_nodes, 1].min()))
     for j in range(len(model.tips)):
-        _, _, _, gap = finger_candidates(model, j, centres[j], P, 0.0)
+        _, _, _, gap = finger_candidates(model, j, centres[j], P, 0.0) if cands is None else cands[j]
         if len(gap):
             worst = max(worst, -float(gap.min()))
     return worst
@@ -423,11 +438,12 @@ def _frame(n: np.ndarray) -> np.ndarray:
 
 
 def _linearize(model: ContactModel, u: np.ndarray, centres: np.ndarray, prev: State3D, reach: float,
-               keep: tuple = (), anchor: dict | None = None) -> _Lin:
+               keep: tuple = (), anchor: dict | None = None, cands=None) -> _Lin:
     """The contact set at the geometry u: the table candidates, every finger feature within reach
     and the finger features of ``keep`` (keys (j, kind, ...)) that are not among them. A feature
     in ``anchor`` (key -> weights (3,)) has its contact point at those weights, the others at
-    their points closest to the fingertip's core."""
+    their points closest to the fingertip's core. ``cands``: each fingertip's
+    :func:`finger_candidates` at this geometry with the reach ``reach + REACH R``, when known."""
     anchor = anchor or {}
     comp = model.comp
     X = comp.nodes
@@ -442,7 +458,8 @@ def _linearize(model: ContactModel, u: np.ndarray, centres: np.ndarray, prev: St
     frames.append(np.broadcast_to(np.eye(3)[[1, 2, 0]], (len(low), 3, 3)))
     const.append(X[low, 1])
     for j, tip in enumerate(model.tips):
-        nd, w, ky, _ = finger_candidates(model, j, centres[j], P, reach + tip.radius * REACH)
+        nd, w, ky, _ = finger_candidates(model, j, centres[j], P, reach + tip.radius * REACH) if cands is None \
+            else cands[j]
         have = set(ky)
         extra = [k[1:] for k in keep if k[0] == j and k[1:] not in have]
         if extra:
@@ -483,7 +500,7 @@ def _assemble(model: ContactModel, lin: _Lin):
     """Local kinematics of the linearized contact set: for local forces r (k, 3) and rigid
     amplitudes a (6,), the local displacements q = q0 + M r + Q a (k, 3) (rows n, t1, t2).
 
-    Returns the dof list, J (3k, ndof: local rows from dof displacements), M, Q, q0.
+    Returns the dof list, J (3k, ndof: local rows from dof displacements, a sparse matrix), M, Q, q0.
     """
     comp = model.comp
     k = len(lin.finger)
@@ -496,29 +513,30 @@ def _assemble(model: ContactModel, lin: _Lin):
                                      3 * lin.nodes[~fm, 0] + 1]).astype(np.int64))
     pos = np.full(3 * comp.n, -1, np.int64)
     pos[dofs] = np.arange(len(dofs))
-    J = np.zeros((3 * k, len(dofs)))
-    for s in range(3):
-        rows = np.flatnonzero(lin.nodes[:, s] >= 0)
-        for dim in range(3):
-            cols = pos[3 * lin.nodes[rows, s] + dim]
-            ok = cols >= 0
-            for r_ in range(3):
-                np.add.at(J, (3 * rows[ok] + r_, cols[ok]), lin.weights[rows[ok], s] * lin.frames[rows[ok], r_, dim])
+    # J is sparse (at most nine entries per local row: three nodes times three dofs)
+    ks, ss = np.nonzero(lin.nodes >= 0)
+    cols = pos[3 * lin.nodes[ks, ss][:, None] + np.arange(3)]  # (m, 3): the dofs of the node
+    vals = lin.weights[ks, ss][:, None, None] * lin.frames[ks]  # (m, 3 rows, 3 dims)
+    rows = np.broadcast_to(3 * ks[:, None, None] + np.arange(3)[None, :, None], vals.shape)
+    cols = np.broadcast_to(cols[:, None, :], vals.shape)
+    ok = cols >= 0
+    J = sp.csr_matrix((vals[ok], (rows[ok], cols[ok])), shape=(3 * k, len(dofs)))  # duplicates summed
     Wcols = comp.columns(dofs)
     Wcc = Wcols[comp.rows(dofs)]
-    M = J @ Wcc @ J.T
+    M = np.asarray((J @ (J @ Wcc).T).T) if k else np.zeros((0, 0))
     M = 0.5 * (M + M.T)
-    Q = J @ comp.V[dofs]
-    q0 = J @ comp.uG[dofs]
+    Q = np.asarray(J @ comp.V[dofs])
+    q0 = np.asarray(J @ comp.uG[dofs])
     return dofs, J, Wcols, M, Q, q0
 
 
 def _ac_solve(model: ContactModel, lin: _Lin, M, Q, q0, r0: np.ndarray, rho_factor: float = 1.0,
-              a0: np.ndarray | None = None, prox: float = PROX):
+              a0: np.ndarray | None = None, prox: float = PROX, trust: bool = False):
     """Semi-smooth Newton on the Alart-Curnier function from the forces r0 (None: the stick
     predictor, :func:`_stick_predictor`) and the rigid amplitudes a0 (m; a rigid mode no contact restrains stays at its a0), with the proximal term
     ``prox`` (relative to a finger contact's compliance, 0: none); returns local forces r (k, 3),
-    a (6,)."""
+    a (6,). Where the full Newton step does not lower the merit |Phi|^2, a backtracking line
+    search along it, or with ``trust`` a trust-region step (:func:`_lm_step`)."""
     k = len(lin.finger)
     W = model.weight
     table = lin.finger == TABLE
@@ -564,64 +582,72 @@ def _ac_solve(model: ContactModel, lin: _Lin, M, Q, q0, r0: np.ndarray, rho_fact
     q0s = q0s.copy()
     q0s[idx] -= prox * x[:nu]
 
+    # the local displacements q / d = q0s + A x (3k,), A = [Msub, Qs]; each contact's rows of A
+    A = np.hstack([Msub, Qs])
+    it_t, rho_t = pos[3 * tb], rho_k[tb]
+    i0_f, rho_f = pos[3 * fr], rho_k[fr]
+    A_n, A_t = A[3 * fr], A[np.stack([3 * fr + 1, 3 * fr + 2], axis=1)]  # (kf, N), (kf, 2, N)
+    g_t, g_f, pt_f = g0[tb], g0[fr], pt[fr]
+
     def residual(x, jac=False):
-        r = np.zeros(3 * k)
-        r[idx] = x[:nu]
-        a = x[nu:]
-        q = q0s + Msub @ x[:nu] + Qs @ a  # (3k,) local displacement / d
+        """The Alart-Curnier function Phi (N,) at x and (with ``jac``) its generalized Jacobian,
+        every contact at once (table: r_n - max(0, r_n - rho g); fingers: the normal part the
+        same, the tangential one rho s inside the cone, r_t - mu max(zn, 0) zt / |zt| on its edge
+        (slip), r_t with no normal force)."""
+        q = q0s + A @ x  # (3k,) local displacement / d
         Phi = np.zeros(N)
         Jm = np.zeros((N, N)) if jac else None
         # table: the gap g = const + q_n
         if len(tb):
-            it = pos[3 * tb]
-            rho = rho_k[tb]
-            z = r[3 * tb] - rho * (g0[tb] + q[3 * tb])
+            z = x[it_t] - rho_t * (g_t + q[3 * tb])
             H = z > 0
-            Phi[it] = r[3 * tb] - np.maximum(z, 0.0)
+            Phi[it_t] = x[it_t] - np.maximum(z, 0.0)
             if jac:
-                Jm[it[H], :nu] = rho[H, None] * Msub[3 * tb[H]]
-                Jm[it[H], nu:] = rho[H, None] * Qs[3 * tb[H]]
-                Jm[it[~H], it[~H]] = 1.0
-        for kk in fr:
-            i0 = pos[3 * kk]
-            rho = rho_k[kk]
-            rn, rt = r[3 * kk], r[3 * kk + 1: 3 * kk + 3]
-            zn = rn - rho * (g0[kk] + q[3 * kk])
-            s = q[3 * kk + 1: 3 * kk + 3] - pt[kk]
-            zt = rt - rho * s
-            rad = mu * max(zn, 0.0)
-            nz = float(np.linalg.norm(zt))
-            Phi[i0] = rn - max(zn, 0.0)
-            inside = rad > 0 and nz <= rad
-            if inside:
-                Phi[i0 + 1: i0 + 3] = rho * s
-            elif rad > 0:
-                Phi[i0 + 1: i0 + 3] = rt - rad * zt / nz
-            else:
-                Phi[i0 + 1: i0 + 3] = rt
-            if not jac:
-                continue
-            dqn = np.concatenate([Msub[3 * kk], Qs[3 * kk]])
-            dqt = np.hstack([Msub[3 * kk + 1: 3 * kk + 3], Qs[3 * kk + 1: 3 * kk + 3]])
-            if zn > 0:
-                Jm[i0] = rho * dqn
-            else:
-                Jm[i0, i0] = 1.0
-            if inside:
-                Jm[i0 + 1: i0 + 3] = rho * dqt
-            elif rad > 0:
-                zh = zt / nz
-                P_ = (rad / nz) * (np.eye(2) - np.outer(zh, zh))
-                row = P_ @ (rho * dqt)  # - d proj / dx, from -rho s in zt
-                row[:, i0 + 1: i0 + 3] -= P_  # from r_t in zt
-                row[:, i0 + 1: i0 + 3] += np.eye(2)
-                dzn = -rho * dqn
-                dzn[i0] += 1.0
-                Jm[i0 + 1: i0 + 3] = row - np.outer(zh, mu * dzn)
-            else:
-                Jm[i0 + 1, i0 + 1] = Jm[i0 + 2, i0 + 2] = 1.0
+                Jm[it_t[H]] = rho_t[H, None] * A[3 * tb[H]]
+                Jm[it_t[~H], it_t[~H]] = 1.0
+        if len(fr):
+            rn = x[i0_f]
+            rt = np.stack([x[i0_f + 1], x[i0_f + 2]], axis=1)
+            zn = rn - rho_f * (g_f + q[3 * fr])
+            s = np.stack([q[3 * fr + 1], q[3 * fr + 2]], axis=1) - pt_f
+            zt = rt - rho_f[:, None] * s
+            rad = mu * np.maximum(zn, 0.0)
+            nz = np.linalg.norm(zt, axis=1)
+            Phi[i0_f] = rn - np.maximum(zn, 0.0)
+            inside = (rad > 0) & (nz <= rad)
+            slip = (rad > 0) & ~inside
+            free = ~(rad > 0)
+            nzs = np.where(slip, nz, 1.0)
+            zh = zt / nzs[:, None]
+            ft = np.where(inside[:, None], rho_f[:, None] * s,
+                          np.where(slip[:, None], rt - rad[:, None] * zh, rt))
+            Phi[i0_f + 1] = ft[:, 0]
+            Phi[i0_f + 2] = ft[:, 1]
+            if jac:
+                Hn = zn > 0
+                Jm[i0_f[Hn]] = rho_f[Hn, None] * A_n[Hn]
+                Jm[i0_f[~Hn], i0_f[~Hn]] = 1.0
+                ii = np.flatnonzero(inside)
+                Jm[i0_f[ii] + 1] = rho_f[ii, None] * A_t[ii, 0]
+                Jm[i0_f[ii] + 2] = rho_f[ii, None] * A_t[ii, 1]
+                sl = np.flatnonzero(slip)
+                if len(sl):
+                    zs = zh[sl]
+                    P_ = (rad[sl] / nz[sl])[:, None, None] * (np.eye(2) - zs[:, :, None] * zs[:, None, :])
+                    rows = np.einsum("mab,mbn->man", P_, rho_f[sl, None, None] * A_t[sl])  # - d proj / dx
+                    m_ = np.arange(len(sl))[:, None, None]
+                    cols = i0_f[sl][:, None, None] + 1 + np.arange(2)[None, None, :]
+                    rows[m_, np.arange(2)[None, :, None], cols] += np.eye(2) - P_  # from r_t in zt
+                    dzn = -rho_f[sl, None] * A_n[sl]
+                    dzn[np.arange(len(sl)), i0_f[sl]] += 1.0
+                    rows -= zs[:, :, None] * (mu * dzn)[:, None, :]
+                    Jm[i0_f[sl] + 1] = rows[:, 0]
+                    Jm[i0_f[sl] + 2] = rows[:, 1]
+                fi = np.flatnonzero(free)
+                Jm[i0_f[fi] + 1, i0_f[fi] + 1] = 1.0
+                Jm[i0_f[fi] + 2, i0_f[fi] + 2] = 1.0
         # equilibrium V^T (G + D r) = 0: D = J^T, so V^T D r = Q^T r (with W-scaled forces)
-        Phi[nu:] = VG + Qs.T @ r
+        Phi[nu:] = VG + Qs.T[:, idx] @ x[:nu]
         if jac:
             Jm[nu:, :nu] = Qs.T[:, idx]
         return Phi, Jm
@@ -629,7 +655,8 @@ def _ac_solve(model: ContactModel, lin: _Lin, M, Q, q0, r0: np.ndarray, rho_fact
     Phi, Jm = residual(x, True)
     f = float(Phi @ Phi)
     hist = [f]
-    for it in range(NEWTON_ITERATIONS):
+    lm = [0.0, 2.0]  # the damping of the trust-region steps (:func:`_lm_step`) and its growth factor
+    for it in range(TRUST_ITERATIONS if trust else NEWTON_ITERATIONS):
         scale = max(1.0, float(np.abs(x[:nu]).max(initial=0.0)))  # the force scale, in weights
         if np.abs(Phi).max() <= 1e-13 * scale:
             break
@@ -644,26 +671,104 @@ def _ac_solve(model: ContactModel, lin: _Lin, M, Q, q0, r0: np.ndarray, rho_fact
                 raise la.LinAlgError
         except (la.LinAlgError, ValueError):
             dx, *_ = la.lstsq(Jm, -Phi, cond=1e-13, lapack_driver="gelsy")
-        step = 1.0
         ref = max(hist[-8:])  # non-monotone: a full (active-set) step may raise the merit for a while
-        for _ in range(12):
-            xn = x + step * dx
+        if trust:
+            xn = x + dx
             Pn, _ = residual(xn)
             fn = float(Pn @ Pn)
-            if fn <= (1 - 1e-4 * step) * ref or fn <= 1e-26 * scale**2:
-                break
-            step *= 0.5
+            if not (fn <= (1 - 1e-4) * ref or fn <= 1e-26 * scale**2):
+                xn, fn, lm = _lm_step(residual, x, Phi, Jm, f, lm)
+                if xn is x:  # no step lowers the merit: a stationary point of it that is no root
+                    break
+            else:
+                lm[0] = lm[0] / 3
+        else:
+            step = 1.0
+            for _ in range(12):
+                xn = x + step * dx
+                Pn, _ = residual(xn)
+                fn = float(Pn @ Pn)
+                if fn <= (1 - 1e-4 * step) * ref or fn <= 1e-26 * scale**2:
+                    break
+                step *= 0.5
         hist.append(fn)
         x = xn
         Phi, Jm = residual(x, True)
         f = float(Phi @ Phi)
-    else:
-        if np.abs(Phi).max() > 1e-9 * max(1.0, float(np.abs(x[:nu]).max(initial=0.0))):
-            raise ContactError(f"the contact problem did not converge (residual {np.abs(Phi).max():.3g} of the weight): "
-                               "the contacts may not hold the object")
+    if np.abs(Phi).max() > 1e-9 * max(1.0, float(np.abs(x[:nu]).max(initial=0.0))):
+        raise ContactError(f"the contact problem did not converge (residual {np.abs(Phi).max():.3g} of the weight): "
+                           "the contacts may not hold the object")
     r = np.zeros(3 * k)
     r[idx] = x[:nu]
     return r.reshape(k, 3) * W, x[nu:] * d
+
+
+def _proximal_solve(model: ContactModel, lin: _Lin, M, Q, q0, r0, rho_factor, a0, prox):
+    """The contact problem solved by proximal-point iterations: each a trust-region Newton solve
+    (:func:`_ac_solve`) with the strong proximal term ``PROX_STRONG`` about the last forces,
+    which keeps its Newton matrix regular where many nearly coincident contact points (a vertex,
+    its edge points and triangle feet) stick at once; the term's share of the gaps,
+    ``PROX_STRONG`` times the change of the forces, shrinks as they settle. A final solve with
+    the ordinary proximal term ``prox`` (from these forces) checks and polishes the root.
+
+    Raises
+    ------
+    ContactError
+        Where any of the solves does not converge.
+    """
+    r, a = _ac_solve(model, lin, M, Q, q0, r0, rho_factor, a0, PROX_STRONG, trust=True)
+    W = model.weight
+    for _ in range(PROX_ITERATIONS):
+        r_new, a = _ac_solve(model, lin, M, Q, q0, r, rho_factor, a, PROX_STRONG, trust=True)
+        change = float(np.abs(r_new - r).max(initial=0.0))
+        r = r_new
+        if change <= 1e-10 * max(W, float(np.abs(r).max(initial=0.0))):
+            break
+    return _ac_solve(model, lin, M, Q, q0, r, rho_factor, a, prox)
+
+
+def _lm_step(residual, x, Phi, Jm, f, lm):
+    """A trust-region (Levenberg-Marquardt) step on the merit |Phi|^2 where the full semi-smooth
+    Newton step does not lower it: dx minimizes |Phi + J dx|^2 + lam |D dx|^2 (D^2 the diagonal of
+    J^T J, Marquardt's scaling), lam grown until the merit falls by at least 1e-4 of the decrease
+    the linear model predicts, and shrunk after a step that matches the model (Nielsen's rule).
+
+    Near a set of nearly coincident contact constraints (a vertex, the points of its edges and the
+    feet of its triangles) the Newton matrix is nearly singular and its step redistributes forces
+    among them by hundreds of weights: a line search along it crawls by steps of 1e-4 through the
+    kinks of the complementarity function (the merit then stalls). The damped step leaves out the
+    nearly singular directions, and lam -> 0 near a root, where the step is Newton's again.
+
+    ``lm`` = [lam, growth] is updated in place. Returns the new x, its merit and ``lm``.
+    """
+    JtJ = Jm.T @ Jm
+    g = Jm.T @ Phi
+    dg = np.maximum(np.diag(JtJ), 1e-12 * max(float(np.diag(JtJ).max(initial=0.0)), 1e-300))
+    lam, grow = lm
+    if lam <= 0:
+        lam = 1e-4
+    for _ in range(30):
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", la.LinAlgWarning)
+                dx = la.solve(JtJ + lam * np.diag(dg), -g, assume_a="pos", check_finite=False)
+        except (la.LinAlgError, ValueError):
+            lam *= grow
+            grow *= 2
+            continue
+        lin = Phi + Jm @ dx
+        pred = f - float(lin @ lin)
+        xn = x + dx
+        Pn, _ = residual(xn)
+        fn = float(Pn @ Pn)
+        if pred > 0 and f - fn >= 1e-4 * pred:
+            ratio = (f - fn) / pred
+            lm[0], lm[1] = lam * max(1 / 3, 1 - (2 * ratio - 1) ** 3), 2.0
+            return xn, fn, lm
+        lam *= grow
+        grow *= 2
+    lm[0], lm[1] = lam, grow
+    return x, f, lm
 
 
 def _stick_predictor(Ms, Qs, q0s, g0, pt, VG, idx, table, x0):
@@ -797,19 +902,26 @@ def _solve_step(model: ContactModel, prev: State3D, centres: np.ndarray, relax: 
     # the linearized contact set describes the surface only near the current geometry: a solution
     # may move the surface by at most this much (the step's motion plus the candidates' reach)
     valid = VALID_MOTION * (reach + REACH * min(t.radius for t in model.tips)) if model.tips else np.inf
+    cands = None  # the fingertips' candidates at the current geometry, once known
     for it in range(GEOMETRY_ITERATIONS):
         # a feature once pushing in this step stays a contact candidate: the nearest feature may
         # switch back and forth (a vertex and the edges next to it) as the geometry is re-linearized
-        lin = _linearize(model, u, centres, prev, reach if it == 0 else 0.0, tuple(kept), anchor)
+        lin = _linearize(model, u, centres, prev, reach if it == 0 else 0.0, tuple(kept), anchor,
+                         cands if it > 0 else None)
         dofs, J, Wcols, M, Q, q0 = _assemble(model, lin)
         r0 = np.array([lin.frames[k] @ warm[key] if key in warm else np.zeros(3) for k, key in enumerate(lin.keys)])
         r0 = r0.reshape(-1, 3) if len(r0) else np.zeros((0, 3))
         # the starts: the last forces, no forces, smaller and larger augmentations, and every
-        # candidate closed and sticking (None: :func:`_stick_predictor`)
-        starts = ((1.0, r0), (1.0, 0 * r0), (0.1, r0), (10.0, r0), (0.1, 0 * r0), (1.0, None))
-        for attempt, (fac, guess) in enumerate(starts):
+        # candidate closed and sticking (None: :func:`_stick_predictor`); then the last forces and
+        # the stick predictor again by proximal-point iterations (:func:`_proximal_solve`)
+        starts = ((1.0, r0, False), (1.0, 0 * r0, False), (0.1, r0, False), (10.0, r0, False), (0.1, 0 * r0, False),
+                  (1.0, None, False), (1.0, r0, True), (1.0, None, True))
+        for attempt, (fac, guess, trust) in enumerate(starts):
             try:
-                r, a = _ac_solve(model, lin, M, Q, q0, guess, fac, a_now, PROX if relax else 0.0)
+                if trust:
+                    r, a = _proximal_solve(model, lin, M, Q, q0, guess, fac, a_now, PROX if relax else 0.0)
+                else:
+                    r, a = _ac_solve(model, lin, M, Q, q0, guess, fac, a_now, PROX if relax else 0.0)
                 f_dofs = J.T @ r.ravel()
                 u_s = comp.uG[sd] + Wcols @ f_dofs + comp.V[sd] @ a
                 jump = float(np.abs(u_s - u.reshape(-1)[sd]).max(initial=0.0))
@@ -819,7 +931,11 @@ def _solve_step(model: ContactModel, prev: State3D, centres: np.ndarray, relax: 
                     raise ContactError(f"a contact solution moved the surface by {jump:.3g} m "
                                        f"(the linearization holds to {valid:.3g} m)")
                 break
-            except ContactError:
+            except ContactError as exc:
+                LOG.debug("geometry iteration %d, %d candidates (%d of the fingertips): start %d (%s, "
+                          "augmentation x %g%s) failed: %s", it, len(lin.finger), int(np.sum(lin.finger >= 0)),
+                          attempt + 1, "stick predictor" if guess is None else "last forces" if np.any(guess)
+                          else "no forces", fac, ", proximal points" if trust else "", exc)
                 if attempt == len(starts) - 1:
                     raise
         a_now = a
@@ -829,7 +945,10 @@ def _solve_step(model: ContactModel, prev: State3D, centres: np.ndarray, relax: 
         warm = {key: f for key, f in zip(lin.keys, force)}
         moved = float(np.abs(u_new - u)[comp.surf_nodes].max())
         u = u_new
-        pen = penetration(model, u, centres)
+        # the candidates of the next linearization (reach REACH R) hold every penetrating feature
+        P_now = comp.nodes + u
+        cands = [finger_candidates(model, j, centres[j], P_now, tip.radius * REACH) for j, tip in enumerate(model.tips)]
+        pen = penetration(model, u, centres, cands)
         active = tuple(key for key, f in zip(lin.keys, force) if np.linalg.norm(f) > model.tol_f)
         new_keys = any(key[0] != "t" and key not in kept for key in active)
         kept.update(key for key in active if key[0] != "t")
