@@ -520,8 +520,8 @@ class ExactRing:
         order = np.argsort(fixed)
         back = np.empty_like(order)
         back[order] = np.arange(len(order))
-        x, reactions, info = self._equilibrium_sorted(u0, fixed[order], np.asarray(values, float)[order], G, G0, tol,
-                                                      max_iterations, max_halvings, max_steps)
+        x, reactions, info = self.equilibrium_sorted(u0, fixed[order], np.asarray(values, float)[order], G, G0, tol,
+                                                     max_iterations, max_halvings, max_steps)
         return x, reactions[back], info
 
     def _load_scale(self, G: np.ndarray) -> float:
@@ -534,9 +534,47 @@ class ExactRing:
             return hit[1]
         return max(float(np.abs(G).sum()), self.weight, 1e-300)
 
-    def _equilibrium_sorted(self, u0, fixed, values, G, G0, tol, max_iterations, max_halvings, max_steps):
-        """:meth:`equilibrium` with ``fixed`` sorted (intp) and ``values`` in its order; the
-        reactions in that order too."""
+    def equilibrium_sorted(self, u0, fixed, values, G, G0, tol, max_iterations, max_halvings, max_steps):
+        """:meth:`equilibrium` with the held dofs already sorted: no sorting, no defaults.
+
+        For a caller that holds the same dofs many times (a grasp's contact set) and keeps their
+        sorted order once, instead of :meth:`equilibrium`'s argsort on every call; the floats are
+        those of :meth:`equilibrium`.
+
+        Parameters
+        ----------
+        u0 : (n, 2) or (2n,) ndarray
+            Start displacements (m), in equilibrium for u0[fixed] under ``G0`` (or near it).
+        fixed : (k,) intp ndarray
+            Held dofs, sorted ascending, no repeats.
+        values : (k,) ndarray
+            Their target displacements (m), in the order of ``fixed``.
+        G : (2n,) ndarray
+            Target dead load (N), for example the ring's ``load``.
+        G0 : (2n,) ndarray
+            The load u0 is in equilibrium with (N); ``G`` itself for no load stepping.
+        tol : float
+            Convergence: max |grad Pi| over the free dofs below ``tol`` times the load scale
+            (dimensionless; :data:`FORCE_RTOL` is :meth:`equilibrium`'s default).
+        max_iterations, max_halvings, max_steps : int
+            Newton iterations per step, halvings of a step in a row, continuation steps
+            (:meth:`equilibrium`'s defaults: 40, 12, 2000).
+
+        Returns
+        -------
+        u : (2n,) ndarray
+            Equilibrium displacements (m).
+        reactions : (k,) ndarray
+            External forces at the held dofs (N), in the order of ``fixed``.
+        info : dict
+            ``newton`` (total iterations), ``steps`` (continuation steps), ``residual`` (N).
+
+        Raises
+        ------
+        ExactSolveError
+            When a step cannot be completed after ``max_halvings`` halvings, or after
+            ``max_steps`` steps.
+        """
         ftol = tol * self._load_scale(G)
         x = np.asarray(u0, float).ravel().copy()
         if kernels.ENABLED:
@@ -724,12 +762,33 @@ class ExactRing:
         order = np.argsort(fixed)
         back = np.empty_like(order)
         back[order] = np.arange(len(order))
-        du, dR = self._rate_sorted(u, fixed[order], np.asarray(dvalues, float)[order])
+        du, dR = self.rate_sorted(u, fixed[order], np.asarray(dvalues, float)[order])
         return du, dR[back]
 
-    def _rate_sorted(self, u, fs, dvalues):
-        """:meth:`rate` with the held dofs ``fs`` sorted (intp) and ``dvalues`` in their order;
-        the reaction rates in that order too."""
+    def rate_sorted(self, u, fs, dvalues) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`rate` with the held dofs already sorted (no sorting; the floats of :meth:`rate`).
+
+        Parameters
+        ----------
+        u : (n, 2) or (2n,) ndarray
+            An equilibrium's displacements (m).
+        fs : (k,) intp ndarray
+            Held dofs, sorted ascending, no repeats.
+        dvalues : (k,) ndarray
+            Their rates (m per unit of the path parameter), in the order of ``fs``.
+
+        Returns
+        -------
+        du : (2n,) ndarray
+            Displacement rate (m per unit of the path parameter).
+        dreactions : (k,) ndarray
+            Reaction rates (N per unit), in the order of ``fs``.
+
+        Raises
+        ------
+        ExactSolveError
+            When the tangent stiffness restricted to the free dofs is singular.
+        """
         u = np.asarray(u, float).ravel()
         if kernels.ENABLED:  # the same in one compiled call
             pat = self._free_pattern(fs)
@@ -967,7 +1026,7 @@ class ExactGrasp:
             _, order, fs, back = self._held(active)
             values = np.concatenate([self.base + psi, self._floor[active]])
             # ring.equilibrium(u0, fixed, values) with the sorting kept per contact set
-            u, R, info = ring._equilibrium_sorted(u0, fs, values[order], ring.load, ring.load, FORCE_RTOL, 40, 12, 2000)
+            u, R, info = ring.equilibrium_sorted(u0, fs, values[order], ring.load, ring.load, FORCE_RTOL, 40, 12, 2000)
             R = R[back]
             total["newton"] += info["newton"]
             total["steps"] += info["steps"]
@@ -997,7 +1056,7 @@ class ExactGrasp:
         ring, active = self.ring, np.asarray(state.active, bool)
         _, order, fs, back = self._held(active)
         dvalues = np.concatenate([np.asarray(dpsi, float), np.zeros(int(active.sum()))])
-        du, dR = ring._rate_sorted(state.displacement, fs, dvalues[order])  # ring.rate, sorted per contact set
+        du, dR = ring.rate_sorted(state.displacement, fs, dvalues[order])  # ring.rate, sorted per contact set
         dR = dR[back]
         dlam = np.zeros(len(active))
         dlam[active] = dR[4:]
