@@ -22,7 +22,8 @@ import numpy as np
 
 import fingerlift as fl
 from fingerlift.fem import exact_kernels
-from fingerlift.fem.exact_ring import ExactRing, exact_rest
+from fingerlift.fem.exact_rest import exact_rest
+from fingerlift.fem.exact_ring import ExactRing
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "ellipse_hollow.toml"
 

@@ -35,7 +35,7 @@ def shares(path: str) -> list[str]:
         return sum(v[1] for v in rows(name, file))
 
     tree, plan, goal = cum("tree_search", "exact_tree"), cum("plan_exact", "exact_plan"), cum("exact_goal", "exact_plan")
-    edge, solve = cum("check_edge", "exact_edge"), cum("solve", "exact_ring")
+    edge, solve = cum("check_edge", "exact_edge"), cum("solve", "exact_grasp")
     rates = cum("constraint_values", "exact_edge")
     kernels = sum(own(n, "exact_kernels_jit") for n in ("iterate", "held_rate", "predict", "gradient", "tangent_factor",
                                                          "hessian_data", "continuation", "tangent_solve"))
@@ -44,7 +44,7 @@ def shares(path: str) -> list[str]:
         f"profiled: plan_exact {plan:.2f} s, tree_search {tree:.2f} s ({100 * tree / plan:.0f} %), "
         f"exact_goal {goal:.2f} s ({100 * goal / plan:.1f} %)",
         f"edges followed (check_edge) {calls('check_edge', 'exact_edge')}, equilibria (ExactGrasp.solve) "
-        f"{calls('solve', 'exact_ring')}, path tangents (ExactGrasp.rates) {calls('rates', 'exact_ring')}",
+        f"{calls('solve', 'exact_grasp')}, path tangents (ExactGrasp.rates) {calls('rates', 'exact_grasp')}",
         "shares of tree_search:",
         f"  check_edge                                      {pct(edge)}",
         f"    equilibria (ExactGrasp.solve)                 {pct(solve)}",

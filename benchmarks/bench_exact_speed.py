@@ -68,7 +68,9 @@ FIRST_SOLVE = """
 import time
 t0 = time.perf_counter()
 import fingerlift as fl
-from fingerlift.fem.exact_ring import ExactGrasp, ExactRing, exact_rest
+from fingerlift.fem.exact_grasp import ExactGrasp
+from fingerlift.fem.exact_rest import exact_rest
+from fingerlift.fem.exact_ring import ExactRing
 sc = fl.load_scenario({example!r})
 obj = sc.build_object()
 t1 = time.perf_counter()

@@ -15,7 +15,9 @@ from scipy.linalg import lapack
 import fingerlift as fl
 from fingerlift.fem import exact_kernels
 from fingerlift.fem.exact_kernels import get as compiled_kernels
-from fingerlift.fem.exact_ring import ExactGrasp, ExactRing, exact_rest
+from fingerlift.fem.exact_grasp import ExactGrasp
+from fingerlift.fem.exact_rest import exact_rest
+from fingerlift.fem.exact_ring import ExactRing
 
 pytestmark = pytest.mark.skipif(not exact_kernels.HAVE_NUMBA, reason="numba is not installed")
 

@@ -12,7 +12,10 @@ import scipy.optimize as opt
 from scipy.special import ellipe, ellipeinc, ellipk, ellipkinc
 
 import fingerlift as fl
-from fingerlift.fem.exact_ring import ExactGrasp, ExactRing, ExactSolveError, exact_rest
+from fingerlift.errors import ExactSolveError
+from fingerlift.fem.exact_grasp import ExactGrasp
+from fingerlift.fem.exact_rest import exact_rest
+from fingerlift.fem.exact_ring import ExactRing
 from fingerlift.hollow.cspace import HollowCSpace
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "ellipse_hollow.toml"

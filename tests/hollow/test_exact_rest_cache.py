@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 
 import fingerlift as fl
-from fingerlift.fem.exact_ring import ExactRing, exact_rest
+from fingerlift.fem.exact_rest import exact_rest
+from fingerlift.fem.exact_ring import ExactRing
 from fingerlift.hollow import exact
 from fingerlift.hollow.cspace import HollowCSpace
 from fingerlift.scenario import Friction

@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 
 import fingerlift as fl
-from fingerlift.fem.exact_ring import ExactRing, exact_table_grasp
+from fingerlift.fem.exact_grasp import exact_table_grasp
+from fingerlift.fem.exact_ring import ExactRing
 from fingerlift.hollow.exact_edge import check_edge
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"

@@ -23,15 +23,10 @@ import math
 
 import numpy as np
 
-from ..fem.exact_ring import (
-    ExactGrasp,
-    ExactRest,
-    ExactRing,
-    ExactSolveError,
-    ExactState,
-    exact_rest,
-    exact_table_grasp,
-)
+from ..errors import ExactSolveError
+from ..fem.exact_grasp import ExactGrasp, ExactState, exact_table_grasp
+from ..fem.exact_rest import ExactRest, exact_rest
+from ..fem.exact_ring import ExactRing
 from ..planning.trust import CONE_TOL_DEG, PENETRATION_RTOL, trust_verdict, trust_warning
 
 #: Forces below this fraction of the weight have no direction: their states carry no cone angle.
@@ -73,7 +68,7 @@ REST_CACHE_SIZE = 8
 
 
 def cached_rest(ring: ExactRing, supports) -> ExactRest:
-    """:func:`~fingerlift.fem.exact_ring.exact_rest` of ``ring`` on ``supports``, found once per
+    """:func:`~fingerlift.fem.exact_rest.exact_rest` of ``ring`` on ``supports``, found once per
     object and pair of supports in a process (a sweep's placements of one object share it).
 
     The key is the ring's data itself (reference nodes, E A, E I, load, closed), so a hit is
@@ -106,7 +101,7 @@ def exact_grasp(obj, space, table_contacts=None) -> ExactGrasp:
     """The exact ring of ``obj`` at its exact rest state, held at ``space``'s fingers and supports;
     with ``table_contacts`` (the linear rest contact set of ``[mechanics] table = "nodes"``)
     every node but the fingers is a unilateral table contact instead
-    (:func:`~fingerlift.fem.exact_ring.exact_table_grasp`, starting from that set).
+    (:func:`~fingerlift.fem.exact_grasp.exact_table_grasp`, starting from that set).
 
     The rest state on the two supports is found once per object (:func:`cached_rest`).
 

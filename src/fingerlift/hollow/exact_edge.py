@@ -11,7 +11,7 @@ and the two support forces lambda_j >= 0 (N; zero at a released support; with ev
 table, ``[mechanics] table = "nodes"``, the table force of every node but the fingers, zero off
 the table: a node touching down or leaving bends its force's curve, and the step is halved
 until the prediction error is within the tolerance again). At an accepted state
-the tangent of the equilibrium path (:meth:`~fingerlift.fem.exact_ring.ExactGrasp.rates`, the
+the tangent of the equilibrium path (:meth:`~fingerlift.fem.exact_grasp.ExactGrasp.rates`, the
 linearization of the exact equations there, the active contact set held) gives their rates
 m_i', lambda_j'. A step from t to t + h is accepted when the corrected (Newton) values at t + h
 differ from the first-order predictions m_i + h m_i', lambda_j + h lambda_j' by at most
@@ -22,7 +22,7 @@ What it guarantees
     * every accepted state is an exact equilibrium (Newton, residual below 1e-9 of the weight)
       with pushing supports (the unilateral solve releases a pulling one) and both finger
       forces inside their narrowed cones (margins >= -CONE_TOL_DEG); with every node on the
-      table (:func:`~fingerlift.fem.exact_ring.exact_table_grasp`) the "supports" are every
+      table (:func:`~fingerlift.fem.exact_grasp.exact_table_grasp`) the "supports" are every
       node but the fingers: no table force pulls (below -PULL_RTOL of the weight), no table node
       is below the table by more than GAP_RTOL of the size (the solve's active-set loop puts a
       sinking node back), and the finger nodes are not below it by more than FINGER_GAP_RTOL;
@@ -51,7 +51,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..fem.exact_ring import ExactGrasp, ExactState
+from ..fem.exact_grasp import ExactGrasp, ExactState
 
 #: Largest error (rad) allowed between a cone margin's tangent prediction and its computed value.
 ANGLE_TOL = math.radians(0.05)

@@ -21,7 +21,7 @@ of the family, or the hanging continuation stops), the scan ends there and the g
 least-work valid state among those followed, each an exact lift-off state reached continuously.
 
 Every node on the table (``[mechanics] table = "nodes"``,
-:func:`~fingerlift.fem.exact_ring.exact_table_grasp`): the object lifts off when the last
+:func:`~fingerlift.fem.exact_grasp.exact_table_grasp`): the object lifts off when the last
 table node leaves, and a lift-off state is the hanging ring lowered until its lowest node
 touches the table at zero force. At the squeeze s the hanging
 state is still set by the tilt tau of the finger pair, and the lift b = -min_j y_j(s, tau)
@@ -69,7 +69,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..fem.exact_ring import ExactGrasp, ExactSolveError, ExactState
+from ..errors import ExactSolveError
+from ..fem.exact_grasp import ExactGrasp, ExactState
 from .exact_edge import check_edge
 
 #: Most continuation steps from one lift-off state to the next. Following the family takes at

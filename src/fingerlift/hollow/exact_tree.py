@@ -23,7 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linprog
 
-from ..fem.exact_ring import ExactGrasp, ExactSolveError, ExactState
+from ..errors import ExactSolveError
+from ..fem.exact_grasp import ExactGrasp, ExactState
 from ..planning.protocols import sampling_box
 from ..planning.rrt import RRTOptions
 from .exact_edge import ZERO_FORCE_RTOL, EdgeCheck, check_edge, constraint_values
