@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import kernels
 from .bounds import CHILD, FULL, PAIRS, REMOVED, CellForms
 
 _EPS = np.finfo(float).eps
@@ -87,13 +88,19 @@ class CellTree:
         where ``drop`` is set have no edges."""
         from scipy.sparse import csr_matrix
 
+        n = len(self.lev)
+        if kernels.ENABLED:
+            use = drop is not None
+            indptr, indices, data = kernels.get().graph_csr(
+                self.eu, self.ev, self.alive, np.asarray(cost, np.float64),
+                drop if use else np.zeros(1, bool), use, n)
+            return csr_matrix((data, indices, indptr), shape=(n, n))
         u, v = self.eu[self.alive], self.ev[self.alive]
         if drop is not None:
             keep = ~(drop[u] | drop[v])
             u, v = u[keep], v[keep]
         rows, cols = np.concatenate([u, v]), np.concatenate([v, u])
         order = np.argsort(rows, kind="stable")
-        n = len(self.lev)
         indptr = np.zeros(n + 1, np.int64)
         np.cumsum(np.bincount(rows, minlength=n), out=indptr[1:])
         data = 0.5 * (cost[rows] + cost[cols])[order]
@@ -117,7 +124,10 @@ class CellTree:
         rank = np.full(len(self.lev), -1, np.int64)
         rank[cells] = np.arange(len(cells))
         # edges at the split cells die; their other ends (or those ends' children) inherit them
-        hit = self.alive & ((rank[self.eu] >= 0) | (rank[self.ev] >= 0))
+        if kernels.ENABLED:
+            hit = kernels.get().split_hits(self.eu, self.ev, self.alive, rank)
+        else:
+            hit = np.flatnonzero(self.alive & ((rank[self.eu] >= 0) | (rank[self.ev] >= 0)))
         u, v = self.eu[hit], self.ev[hit]
         self.alive[hit] = False
         su, sv = rank[u] >= 0, rank[v] >= 0
@@ -146,7 +156,10 @@ class CellTree:
         nu, nv = np.concatenate(new_u), np.concatenate(new_v)
         ok = (self.status[nu] != REMOVED) & (self.status[nv] != REMOVED)
         nu, nv = nu[ok], nv[ok]
-        t = _touch(self.lev[nu], self.ijk[nu], self.lev[nv], self.ijk[nv])
+        if kernels.ENABLED:
+            t = kernels.get().touch(self.lev, self.ijk, nu, nv)
+        else:
+            t = _touch(self.lev[nu], self.ijk[nu], self.lev[nv], self.ijk[nv])
         nu, nv = nu[t], nv[t]
         if (~self.alive).sum() > len(self.alive) // 2:  # compact
             self.eu, self.ev = self.eu[self.alive], self.ev[self.alive]

@@ -1,0 +1,82 @@
+"""The certifier's compiled octree kernels against their NumPy reference path: the same touching
+graph, the same edges hit by a split, the same touching test, and so the same search (verdict,
+cells, certificate digest) either way."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import hollow_dict
+
+import fingerlift as fl
+from fingerlift.hollow.certify import Certifier, CertifyOptions, kernels
+from fingerlift.hollow.certify.tree import CellTree, _touch
+from fingerlift.hollow.cspace import HollowCSpace
+from fingerlift.hollow.goal import least_work_goal
+
+pytestmark = pytest.mark.skipif(not kernels.HAVE_NUMBA, reason="numba is not installed")
+
+
+@pytest.fixture
+def numpy_path():
+    """Run a block on the NumPy reference path, restoring the selection afterwards."""
+    old = kernels.ENABLED
+    yield
+    kernels.ENABLED = old
+
+
+def random_tree(rng, n_cells=400, n_edges=3000):
+    """A stand-in CellTree: random levels, positions, edges (some dead) and costs."""
+    tree = CellTree.__new__(CellTree)
+    tree.lev = rng.integers(2, 9, n_cells).astype(np.int64)
+    tree.ijk = (rng.random((n_cells, 3)) * (1 << tree.lev)[:, None]).astype(np.int64)
+    tree.eu = rng.integers(0, n_cells, n_edges).astype(np.int64)
+    tree.ev = rng.integers(0, n_cells, n_edges).astype(np.int64)
+    tree.alive = rng.random(n_edges) < 0.7
+    return tree
+
+
+def test_the_compiled_graph_is_the_reference_csr(numpy_path):
+    rng = np.random.default_rng(np.random.SeedSequence().entropy)
+    for _ in range(5):
+        tree = random_tree(rng)
+        cost = rng.choice([1e-3, 1.0, 0.0], len(tree.lev)) * rng.random(len(tree.lev))
+        for drop in (None, rng.random(len(tree.lev)) < 0.2):
+            kernels.ENABLED = False
+            ref = tree.graph(cost, drop)
+            kernels.ENABLED = True
+            got = tree.graph(cost, drop)
+            assert np.array_equal(ref.indptr, got.indptr)
+            assert np.array_equal(ref.indices, got.indices)
+            assert np.array_equal(ref.data, got.data)  # bit for bit: the same sums
+
+
+def test_the_compiled_touch_and_split_hits_are_the_reference():
+    rng = np.random.default_rng(np.random.SeedSequence().entropy)
+    jit = kernels.get()
+    tree = random_tree(rng)
+    # parents and children, neighbours and not: cells at every level pair
+    got = jit.touch(tree.lev, tree.ijk, tree.eu, tree.ev)
+    ref = _touch(tree.lev[tree.eu], tree.ijk[tree.eu], tree.lev[tree.ev], tree.ijk[tree.ev])
+    assert np.array_equal(got, ref) and ref.any() and not ref.all()
+    rank = np.where(rng.random(len(tree.lev)) < 0.1, 0, -1).astype(np.int64)
+    ref_hit = np.flatnonzero(tree.alive & ((rank[tree.eu] >= 0) | (rank[tree.ev] >= 0)))
+    assert np.array_equal(jit.split_hits(tree.eu, tree.ev, tree.alive, rank), ref_hit)
+
+
+@pytest.mark.parametrize("pair", [(7, 15), (12, 16), (13, 20), (14, 17)])
+def test_the_search_is_the_same_on_either_path(numpy_path, pair):
+    """The same verdict, cells and certificate (digest) with the compiled kernels and without
+    (36-node ellipse: a witness, unreachable, unreachable within a range, unknown)."""
+    sc = fl.Scenario.from_dict(hollow_dict(object={"nodes": 36}))
+    space = HollowCSpace.placed(sc.build_object(), fl.scenario.Placement(pair, sc.placement.supports), sc.grasp)
+    goal = least_work_goal(space)
+    assert goal.feasible
+    opts = CertifyOptions(max_seconds=np.inf, max_cells=20_000)
+    out = []
+    for enabled in (False, True):
+        kernels.ENABLED = enabled
+        v = Certifier(space, goal, opts, scenario=sc.to_dict()).run()
+        cert = None if v.certificate is None else v.certificate.to_json()["digest"]
+        out.append((v.verdict, v.cells, v.reason, cert, None if v.path is None else v.path.tobytes()))
+    assert out[0] == out[1]
