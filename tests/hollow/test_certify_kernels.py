@@ -80,3 +80,27 @@ def test_the_search_is_the_same_on_either_path(numpy_path, pair):
         cert = None if v.certificate is None else v.certificate.to_json()["digest"]
         out.append((v.verdict, v.cells, v.reason, cert, None if v.path is None else v.path.tobytes()))
     assert out[0] == out[1]
+
+
+def test_the_compiled_combinations_classify_like_the_reference(numpy_path):
+    """Cells of every size around rest on the example ellipse: the same status and proofs (bit for
+    bit) with the compiled pair test and without, and some cells removed by a pair."""
+    from fingerlift.hollow.certify.bounds import CellForms, cell_coordinates, transformed_forms
+
+    sc = fl.Scenario.from_dict(hollow_dict(object={"nodes": 36}))
+    space = HollowCSpace.placed(sc.build_object(), fl.scenario.Placement((13, 20), sc.placement.supports), sc.grasp)
+    goal = least_work_goal(space)
+    P, half = cell_coordinates(space, space.U.T @ goal.psi, 3.0)
+    Q, b, c = space.quadratic_forms
+    forms = CellForms(*transformed_forms(Q, b, space.U @ P, c), space.rtol)
+    rng = np.random.default_rng(np.random.SeedSequence().entropy)
+    lev = rng.integers(1, 14, 20_000)
+    h = np.ldexp(1.0, -lev)
+    m = (rng.random((len(lev), 3)) * 2 - 1) * (1 - h[:, None]) * rng.choice([1.0, 1e-2, 1e-4], (len(lev), 1))
+    out = []
+    for enabled in (False, True):
+        kernels.ENABLED = enabled
+        out.append(forms.classify(m, h))
+    assert np.array_equal(out[0][0], out[1][0]) and np.array_equal(out[0][1], out[1][1])
+    by_pair = (out[0][0] == 2) & (out[0][1][:, 0] != out[0][1][:, 1])
+    assert by_pair.any()

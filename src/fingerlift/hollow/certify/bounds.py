@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import kernels
+
 #: A cell's status: valid throughout, possibly partly valid, proven invalid throughout.
 FULL, MIXED, REMOVED = 0, 1, 2
 _EPS = np.finfo(float).eps
@@ -137,6 +139,12 @@ class CellForms:
     def _combinations(self, rest, g, p, a, off, lo, up, status, proofs, allow_cells):
         """Try lambda g_j + (1 - lambda) g_k < -rtol on the whole cell for pairs that both may fail."""
         r = self.rtol
+        if kernels.ENABLED:  # the same arithmetic, compiled (kernels.py)
+            c, j, k, lam = kernels.get().combinations(np.asarray(rest, np.int64), g, p, a, off, lo, up, allow_cells,
+                                                      r, PAIRS, _LAMBDAS)
+            status[c] = REMOVED
+            proofs[c] = np.column_stack([j, k, lam])
+            return
         cand = lo[rest] < -r  # (m, 8): constraints not surely satisfied
         gr = g[rest]
         jj, kk = PAIRS[:, 0], PAIRS[:, 1]

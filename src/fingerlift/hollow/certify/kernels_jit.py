@@ -91,3 +91,72 @@ def touch(lev, ijk, nu, nv):
                 break
         out[s] = ok
     return out
+
+
+_EPS64 = 64.0 * np.finfo(np.float64).eps
+
+
+@_jit
+def _upper3(p0, p1, p2, a0, a1, a2):
+    """sum_i max of a_i u^2 + p_i u on [-1, 1] (CellForms.upper's per-axis terms, summed in order)."""
+    s = 0.0
+    for i in range(3):
+        p = p0 if i == 0 else (p1 if i == 1 else p2)
+        a = a0 if i == 0 else (a1 if i == 1 else a2)
+        ap = abs(p)
+        if a < 0 and ap < -2 * a:
+            t = -p * p / (4 * a)
+        else:
+            t = a + ap
+        s = t if i == 0 else s + t
+    return s
+
+
+@_jit
+def combinations(rest, g, p, a, off, lo, up, allow_cells, rtol, pairs, lambdas):
+    """The removals of CellForms._combinations: for each cell of ``rest`` the first pair (j, k)
+    (in ``pairs`` order) and the first weight lambda (of ``lambdas``) with
+    lambda g_j + (1 - lambda) g_k < -rtol on the whole cell (upper bound plus rounding allowance).
+    Returns (cells, j, k, lambda) of the removed cells, in the order of ``rest``."""
+    n = len(rest)
+    out_c = np.empty(n, np.int64)
+    out_j = np.empty(n, np.int64)
+    out_k = np.empty(n, np.int64)
+    out_l = np.empty(n, np.float64)
+    found = 0
+    r = rtol
+    for ci in range(n):
+        c = rest[ci]
+        done = False
+        for q in range(len(pairs)):
+            j, k = pairs[q, 0], pairs[q, 1]
+            if not (lo[c, j] < -r and lo[c, k] < -r and min(g[c, j], g[c, k]) < -r):
+                continue
+            s_j = max(up[c, j] - lo[c, j], 1e-300)
+            s_k = max(up[c, k] - lo[c, k], 1e-300)
+            for L in range(len(lambdas)):
+                lam = lambdas[L] / s_j
+                lam = lam / (lam + (1 - lambdas[L]) / s_k)
+                mu = 1.0 - lam
+                gc = lam * g[c, j] + mu * g[c, k]
+                if not gc < -r:
+                    continue
+                p0 = lam * p[c, j, 0] + mu * p[c, k, 0]
+                p1 = lam * p[c, j, 1] + mu * p[c, k, 1]
+                p2 = lam * p[c, j, 2] + mu * p[c, k, 2]
+                a0 = lam * a[c, j, 0] + mu * a[c, k, 0]
+                a1 = lam * a[c, j, 1] + mu * a[c, k, 1]
+                a2 = lam * a[c, j, 2] + mu * a[c, k, 2]
+                offc = lam * off[c, j] + mu * off[c, k]
+                upc = gc + _upper3(p0, p1, p2, a0, a1, a2) + offc
+                sp = (abs(p0) + abs(p1)) + abs(p2)
+                sa = (abs(a0) + abs(a1)) + abs(a2)
+                allow = lam * allow_cells[c, j] + mu * allow_cells[c, k] + _EPS64 * (abs(gc) + sp + sa + offc)
+                if upc + allow < -r:
+                    out_c[found], out_j[found], out_k[found], out_l[found] = c, j, k, lam
+                    found += 1
+                    done = True
+                    break
+            if done:
+                break
+    return out_c[:found], out_j[:found], out_k[:found], out_l[:found]
