@@ -10,7 +10,7 @@ from conftest import hollow_dict
 
 import fingerlift as fl
 from fingerlift.hollow.certify import Certifier, CertifyOptions, kernels
-from fingerlift.hollow.certify.tree import CellTree, _touch
+from fingerlift.hollow.certify.tree import CellTree, touching
 from fingerlift.hollow.cspace import HollowCSpace
 from fingerlift.hollow.goal import least_work_goal
 
@@ -57,7 +57,7 @@ def test_the_compiled_touch_and_split_hits_are_the_reference():
     tree = random_tree(rng)
     # parents and children, neighbours and not: cells at every level pair
     got = jit.touch(tree.lev, tree.ijk, tree.eu, tree.ev)
-    ref = _touch(tree.lev[tree.eu], tree.ijk[tree.eu], tree.lev[tree.ev], tree.ijk[tree.ev])
+    ref = touching(tree.lev[tree.eu], tree.ijk[tree.eu], tree.lev[tree.ev], tree.ijk[tree.ev])
     assert np.array_equal(got, ref) and ref.any() and not ref.all()
     rank = np.where(rng.random(len(tree.lev)) < 0.1, 0, -1).astype(np.int64)
     ref_hit = np.flatnonzero(tree.alive & ((rank[tree.eu] >= 0) | (rank[tree.ev] >= 0)))
@@ -104,3 +104,19 @@ def test_the_compiled_combinations_classify_like_the_reference(numpy_path):
     assert np.array_equal(out[0][0], out[1][0]) and np.array_equal(out[0][1], out[1][1])
     by_pair = (out[0][0] == 2) & (out[0][1][:, 0] != out[0][1][:, 1])
     assert by_pair.any()
+
+
+def test_the_removed_rows_are_written_as_before():
+    """The certificate's removed cells: the same JSON text as the row-by-row conversion
+    [*map(int, cell), int(j), int(k), float(lam)] gives (ints stay ints, lambda a float)."""
+    import json
+
+    from fingerlift.hollow.certify.record import removed_rows
+
+    rng = np.random.default_rng(np.random.SeedSequence().entropy)
+    cells = rng.integers(0, 1 << 20, (500, 4)).astype(np.int64)
+    proofs = np.column_stack([rng.integers(-1, 8, 500), rng.integers(0, 8, 500), rng.random(500)]).astype(float)
+    proofs[::7, 2] = 1.0
+    old = [[*map(int, cell), int(j), int(k), float(lam)] for cell, (j, k, lam) in zip(cells.tolist(), proofs.tolist())]
+    assert json.dumps(removed_rows(cells, proofs)) == json.dumps(old)
+    assert removed_rows(np.zeros((0, 4), np.int64), np.zeros((0, 3))) == []

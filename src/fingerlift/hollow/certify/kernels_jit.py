@@ -72,7 +72,7 @@ def split_hits(eu, ev, alive, rank):
 
 @_jit
 def touch(lev, ijk, nu, nv):
-    """Whether the closed dyadic cells nu[t] and nv[t] (rows of lev, ijk) intersect (tree._touch)."""
+    """Whether the closed dyadic cells nu[t] and nv[t] (rows of lev, ijk) intersect (tree.touching)."""
     t = len(nu)
     out = np.empty(t, np.bool_)
     for s in range(t):

@@ -102,12 +102,24 @@ class Certificate:
             "q_goal": f(self.q_goal),
             "kept": np.asarray(self.kept, int).tolist(),
             "kept_full": None if self.full is None else np.flatnonzero(self.full).tolist(),
-            "removed": [[*map(int, cell), int(j), int(k), float(lam)]
-                        for cell, (j, k, lam) in zip(np.asarray(self.removed).tolist(), np.asarray(self.proofs).tolist())],
+            "removed": removed_rows(self.removed, self.proofs),
             "heights": None if self.heights is None else [[int(r[0]), *map(float, r[1:])] for r in self.heights],
         }
         data["digest"] = digest(data)
         return data
+
+
+def removed_rows(removed, proofs) -> list:
+    """Rows [level, i, j, k, j_proof, k_proof, lambda] of the removed cells (ints, ints, a float):
+    the proof's two constraint indices are whole numbers stored as floats, truncated to ints."""
+    removed, proofs = np.asarray(removed), np.asarray(proofs, float)
+    if not len(removed):
+        return []
+    rows = np.column_stack([np.asarray(removed, np.int64).reshape(-1, 4),
+                            proofs[:, :2].astype(np.int64)]).tolist()
+    for row, lam in zip(rows, proofs[:, 2].tolist()):
+        row.append(lam)
+    return rows
 
 
 @dataclass

@@ -11,7 +11,7 @@ from .bounds import CHILD, FULL, PAIRS, REMOVED, CellForms
 _EPS = np.finfo(float).eps
 
 
-def _touch(lev_a, ijk_a, lev_b, ijk_b) -> np.ndarray:
+def touching(lev_a, ijk_a, lev_b, ijk_b) -> np.ndarray:
     """Whether closed dyadic cells (level, ijk) a[n] and b[n] intersect (faces, edges, corners)."""
     level = np.maximum(lev_a, lev_b)
     sa, sb = (level - lev_a)[:, None], (level - lev_b)[:, None]
@@ -159,7 +159,7 @@ class CellTree:
         if kernels.ENABLED:
             t = kernels.get().touch(self.lev, self.ijk, nu, nv)
         else:
-            t = _touch(self.lev[nu], self.ijk[nu], self.lev[nv], self.ijk[nv])
+            t = touching(self.lev[nu], self.ijk[nu], self.lev[nv], self.ijk[nv])
         nu, nv = nu[t], nv[t]
         if (~self.alive).sum() > len(self.alive) // 2:  # compact
             self.eu, self.ev = self.eu[self.alive], self.ev[self.alive]
