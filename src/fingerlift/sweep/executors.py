@@ -8,6 +8,7 @@ import os
 import threading
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from multiprocessing import get_context
 from typing import Iterator
 
@@ -38,14 +39,34 @@ def _exit_with_parent(parent: int) -> None:
     threading.Thread(target=watch, daemon=True).start()
 
 
+#: Thread counts of the BLAS libraries, set to 1 in worker processes unless the environment sets them:
+#: the workers already use the cores, and a BLAS thread pool per worker would only compete with them.
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@contextmanager
+def single_threaded_blas_in_children():
+    """While the pool's processes start: the BLAS thread variables the environment leaves unset
+    are "1" (children read them when they import NumPy; this process's BLAS is loaded already)."""
+    unset = [k for k in BLAS_THREAD_VARIABLES if k not in os.environ]
+    for k in unset:
+        os.environ[k] = "1"
+    try:
+        yield
+    finally:
+        for k in unset:
+            os.environ.pop(k, None)
+
+
 def _local_results(tasks: list[SweepTask], workers: int) -> Iterator[BatchResult]:
     if workers == 1:
         for task in tasks:
             yield run_batch(task)
         return
     # spawn, not fork: the progress bar runs a thread in this process
-    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"), initializer=_exit_with_parent,
-                             initargs=(os.getpid(),)) as pool:
+    with single_threaded_blas_in_children(), ProcessPoolExecutor(
+            max_workers=workers, mp_context=get_context("spawn"), initializer=_exit_with_parent,
+            initargs=(os.getpid(),)) as pool:
         futures = [pool.submit(run_batch, task) for task in tasks]
         try:
             for fut in as_completed(futures):
