@@ -23,7 +23,17 @@ node, 5 trials, budget 200, 2 workers): wall seconds, and CPU seconds of this pr
 worker processes together (``resource.getrusage``; steadier than wall time on a busy machine),
 the verdict counts, and how many trials the certifier's pre-pass made unnecessary.
 
-Run ``python benchmarks/bench_sweep.py [--quick] [--verdicts] [--json FILE]``.
+``--verdicts --every K`` sweeps every K-th placement only (of the 7,140, in their order; local
+workers, no store), and ``--baseline REV`` measures the same sweep on the tree of git revision REV
+too (its ``src`` unpacked by ``git archive`` into a temporary folder, run in a child process with
+that ``PYTHONPATH``), alternating the two ``--repeat`` times: medians and the ratio, and whether
+every placement's verdict, ``found_by``, detail (times removed) and trials' outcomes agree between
+the two. ``--compare STORE`` compares them with a whole-map store as well (opened read-only).
+``--profile`` runs the subset in this process under cProfile instead and prints where the time
+goes (certificate search and its parts, certificates kept, RRT trials, the model and goals).
+
+Run ``python benchmarks/bench_sweep.py [--quick] [--verdicts [--every K] [--baseline REV] [--repeat N]
+[--compare STORE] [--profile]] [--json FILE]``.
 """
 
 from __future__ import annotations
@@ -106,6 +116,154 @@ def verdict_map(scenario, workers: int = 2) -> dict:
             "skipped_trials": skipped, "trials": len(rows), "trial_seconds": float(sum(r["seconds"] for r in rows))}
 
 
+def verdict_subset(scenario, every: int, workers: int = 2) -> dict:
+    """Every ``every``-th placement with its verdict, on local workers (no store): wall and CPU
+    seconds, and per placement (verdict, found_by, detail, trials planned)."""
+    pairs = placements(scenario, 1)[::every]
+    c0, t0 = cpu_seconds(), time.perf_counter()
+    out = {}
+    for batch in iter_results(scenario, pairs, TRIALS, workers=workers):
+        planned: dict = {}
+        for r in batch.rows:
+            planned.setdefault((r.finger1, r.finger2), []).append((r.trial, int(r.planned)))
+        for v in batch.verdicts:
+            key = (v.finger1, v.finger2)
+            out[f"{key[0]},{key[1]}"] = [v.verdict, v.found_by, v.detail, [p for _, p in sorted(planned.get(key, []))]]
+    seconds, cpu = time.perf_counter() - t0, cpu_seconds() - c0
+    return {"seconds": seconds, "cpu_seconds": cpu, "placements": len(pairs), "rows": out}
+
+
+def _timeless(detail: str) -> str:
+    """A verdict's detail without its seconds (the only part that depends on the machine)."""
+    import re
+
+    return re.sub(r"[0-9.e+-]+ s\b", "<s>", detail)
+
+
+def differences(a: dict, b: dict) -> list:
+    """Placements whose verdict, found_by, detail (times removed) or trial outcomes differ."""
+    keys = sorted(set(a) | set(b))
+    norm = lambda r: None if r is None else (r[0], r[1], _timeless(r[2]), list(r[3]))  # noqa: E731
+    return [k for k in keys if norm(a.get(k)) != norm(b.get(k))]
+
+
+def store_rows(store: Path, keys) -> dict:
+    """The same per-placement record from a sweep store (read-only) for the placements ``keys``."""
+    import sqlite3
+
+    conn = sqlite3.connect(f"file:{store}?mode=ro", uri=True)
+    try:
+        verdicts = {f"{a},{b}": [v, f, d] for a, b, v, f, d in
+                    conn.execute("SELECT finger1, finger2, verdict, found_by, detail FROM verdicts")}
+        planned: dict = {}
+        for a, b, t, p in conn.execute("SELECT finger1, finger2, trial, planned FROM results ORDER BY trial"):
+            planned.setdefault(f"{a},{b}", []).append(int(p))
+    finally:
+        conn.close()
+    return {k: verdicts[k] + [planned.get(k, [])] for k in keys if k in verdicts}
+
+
+def profile_subset(scenario, every: int) -> dict:
+    """The subset in this process under cProfile: cumulative seconds of the sweep's parts."""
+    import cProfile
+    import pstats
+
+    from fingerlift.sweep import SweepTask, canonical_json, run_batch
+
+    pairs = placements(scenario, 1)[::every]
+    js = canonical_json(scenario.to_dict())
+    for pair in pairs:  # the worker's start-up (object, rest state, compiled kernels) first, not profiled
+        if run_batch(SweepTask(js, TRIALS, (pair,))).verdicts[0].verdict != "excluded":
+            break
+    prof = cProfile.Profile()
+    t0 = time.perf_counter()
+    prof.enable()
+    for pair in pairs:
+        run_batch(SweepTask(js, TRIALS, (pair,)))
+    prof.disable()
+    total = time.perf_counter() - t0
+    stats = pstats.Stats(prof).stats
+    cum = lambda file, name: sum(v[3] for (f, _, n), v in stats.items() if f.endswith(file) and n == name)  # noqa: E731
+    parts = {
+        "total": total,
+        "certifier: search (Certifier.run)": cum("certify/search.py", "run"),
+        "  cells classified (CellForms.classify)": cum("certify/bounds.py", "classify"),
+        "  cheapest chains (graph and Dijkstra)": cum("certify/tree.py", "cheapest_chains"),
+        "  of which the graph's CSR (CellTree.graph)": cum("certify/tree.py", "graph"),
+        "  splits (CellTree.split, with their cells classified)": cum("certify/tree.py", "split"),
+        "  witnesses (roadmap and lift-off)": cum("certify/witness.py", "roadmap_witness"),
+        "  certificates built (build_certificate)": cum("certify/search.py", "build_certificate"),
+        "certifier: set-up (Certifier.__init__, cheap witnesses, first grid)": cum("certify/search.py", "__init__"),
+        "certificates kept (JSON, digest, zlib)": cum("sweep/certificates.py", "compress_certificate"),
+        "RRT trials (HollowSweeper._trial)": cum("hollow/sweeper.py", "_trial"),
+        "model and goals (HollowSweeper.model)": cum("hollow/sweeper.py", "model"),
+        "isolated-start test": cum("hollow/margins.py", "start_is_isolated"),
+    }
+    return {"placements": len(pairs), "parts": parts}
+
+
+def child_tree(rev: str, into: Path) -> Path:
+    """The ``src`` folder of git revision ``rev`` of this repository, unpacked into ``into``."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[1]
+    archive = subprocess.run(["git", "-C", str(root), "archive", rev, "src"], check=True, capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(into)], input=archive, check=True)
+    return into / "src"
+
+
+def run_child(src: Path, every: int, workers: int, out: Path) -> dict:
+    """This benchmark's ``--verdicts --every`` run in a child process on the tree ``src``."""
+    import subprocess
+    import sys
+
+    env = dict(os.environ, PYTHONPATH=str(src))
+    subprocess.run([sys.executable, str(Path(__file__).resolve()), "--verdicts", "--every", str(every),
+                    "--workers", str(workers), "--json", str(out), "--child"], check=True, env=env)
+    return json.loads(out.read_text())["verdict_subset"]
+
+
+def side_by_side(args) -> None:
+    """``--baseline REV``: the subset on REV's tree and on this one, alternating; medians, ratios, agreement."""
+    import fingerlift
+    import subprocess
+
+    here = Path(fingerlift.__file__).resolve().parents[1]
+    head = subprocess.run(["git", "-C", str(here.parent), "rev-parse", "--short", "HEAD"], capture_output=True,
+                          text=True).stdout.strip()
+    with tempfile.TemporaryDirectory() as tmp:
+        base_src = child_tree(args.baseline, Path(tmp))
+        runs: dict = {"baseline": [], "this": []}
+        for k in range(args.repeat):
+            for name, src in (("baseline", base_src), ("this", here)):
+                r = run_child(src, args.every, args.workers, Path(tmp) / f"{name}{k}.json")
+                runs[name].append(r)
+                print(f"   {name:<8} run {k + 1}: wall {r['seconds']:7.1f} s, CPU {r['cpu_seconds']:7.1f} s")
+    med = {n: {q: float(np.median([r[q] for r in rs])) for q in ("seconds", "cpu_seconds")} for n, rs in runs.items()}
+    rows_b, rows_t = runs["baseline"][0]["rows"], runs["this"][0]["rows"]
+    diff = differences(rows_b, rows_t)
+    print(f"\nevery {args.every}th placement ({runs['this'][0]['placements']}), {TRIALS} trials, budget "
+          f"{FAST['max_iterations']}, {args.workers} workers; baseline {args.baseline}, this tree {head}; "
+          f"medians of {args.repeat}")
+    for q, label in (("seconds", "wall"), ("cpu_seconds", "CPU")):
+        print(f"   {label:<4} baseline {med['baseline'][q]:7.1f} s, this {med['this'][q]:7.1f} s, "
+              f"ratio {med['baseline'][q] / med['this'][q]:.2f}")
+    print(f"   verdicts, found_by, details (times removed) and trial outcomes: {len(rows_t) - len(diff)} of "
+          f"{len(rows_t)} placements identical{'' if not diff else ', differ: ' + ' '.join(diff[:20])}")
+    out = {"baseline": args.baseline, "this": head, "every": args.every, "medians": med,
+           "runs": {n: [{q: r[q] for q in ("seconds", "cpu_seconds")} for r in rs] for n, rs in runs.items()},
+           "differ": diff}
+    if args.compare:
+        ref = store_rows(args.compare, rows_t)
+        d_ref = differences(ref, rows_t)
+        print(f"   against {args.compare}: {len(rows_t) - len(d_ref)} of {len(rows_t)} identical"
+              f"{'' if not d_ref else ', differ: ' + ' '.join(d_ref[:20])}")
+        out["differ_store"] = d_ref
+    print(f"   load average at the end: {' '.join(f'{x:.1f}' for x in os.getloadavg())}")
+    if args.json:
+        args.json.write_text(json.dumps({"side_by_side": out}, indent=1))
+
+
 def full_budget(scenario, pairs: list) -> dict:
     """One trial of each placement at the scenario's own budget: solved count."""
     sc = scenario
@@ -147,15 +305,44 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="no reference map, smaller samples and rings")
     ap.add_argument("--verdicts", action="store_true", help="only the whole map with its verdicts, wall and CPU time")
+    ap.add_argument("--every", type=int, default=1, help="with --verdicts: every K-th placement only (no store)")
+    ap.add_argument("--workers", type=int, default=2, help="with --verdicts: local worker processes")
+    ap.add_argument("--baseline", metavar="REV", help="with --verdicts: also time the tree of git revision REV")
+    ap.add_argument("--repeat", type=int, default=1, help="with --baseline: runs of each tree (alternating)")
+    ap.add_argument("--compare", type=Path, metavar="STORE", help="with --baseline: compare with this store")
+    ap.add_argument("--profile", action="store_true", help="with --verdicts: the subset under cProfile, one process")
+    ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--json", type=Path, help="also write the results here")
     args = ap.parse_args()
     base = fl.load_scenario(EXAMPLE)
     fast = base.replace(planner=FAST)
     out: dict = {"fast": FAST, "reference": REFERENCE}
-    print(f"fingerlift {fl.__version__}, Python {platform.python_version()}, {os.cpu_count()} cores, "
-          f"BLAS threads {os.environ['OPENBLAS_NUM_THREADS']}")
+    if not args.child:
+        print(f"fingerlift {fl.__version__}, Python {platform.python_version()}, {os.cpu_count()} cores, "
+              f"BLAS threads {os.environ['OPENBLAS_NUM_THREADS']}")
+    if args.verdicts and args.baseline:
+        side_by_side(args)
+        return
+    if args.verdicts and args.profile:
+        prof = profile_subset(fast, args.every)
+        total = prof["parts"]["total"]
+        print(f"\nprofile (cProfile, one process, cumulative s): every {args.every}th placement "
+              f"({prof['placements']}), {TRIALS} trials, budget {FAST['max_iterations']}")
+        for name, sec in prof["parts"].items():
+            print(f"   {name:<70} {sec:8.1f} s  {100 * sec / total:5.1f} %")
+        if args.json:
+            args.json.write_text(json.dumps({"profile": prof}, indent=1))
+        return
+    if args.verdicts and (args.every > 1 or args.child):
+        m = verdict_subset(fast, args.every, args.workers)
+        if not args.child:
+            print(f"\nevery {args.every}th placement ({m['placements']}) with verdicts: wall {m['seconds']:.1f} s, "
+                  f"CPU {m['cpu_seconds']:.1f} s")
+        if args.json:
+            args.json.write_text(json.dumps({"verdict_subset": m}))
+        return
     if args.verdicts:
-        m = verdict_map(fast)
+        m = verdict_map(fast, args.workers)
         v = m["verdicts"]
         non_excluded = m["pairs"] - m["excluded"]
         print(f"\nthe whole map with verdicts: every node of the ellipse, {TRIALS} trials, budget "
