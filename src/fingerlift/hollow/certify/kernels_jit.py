@@ -160,3 +160,70 @@ def combinations(rest, g, p, a, off, lo, up, allow_cells, rtol, pairs, lambdas):
             if done:
                 break
     return out_c[:found], out_j[:found], out_k[:found], out_l[:found]
+
+
+@_jit
+def dijkstra_distances(indptr, indices, data, sources, n):
+    """Distances (n,) from the nearest of ``sources`` over a CSR graph with positive weights
+    (inf where unreachable), by a binary heap with lazy deletion.
+
+    With positive weights the distances are the unique solution of d(v) = min over the
+    neighbours u of fl(d(u) + w_uv) (d = 0 at the sources): every label-setting order computes
+    the same floats, so these are scipy.sparse.csgraph.dijkstra's (``min_only=True``) bit for bit,
+    whatever either does with ties (only predecessors depend on those, and none are returned)."""
+    dist = np.full(n, np.inf)
+    done = np.zeros(n, np.bool_)
+    cap = len(sources) + len(indices) + 1
+    hk = np.empty(cap, np.float64)
+    hv = np.empty(cap, np.int64)
+    size = 0
+    for s in sources:
+        if dist[s] != 0.0:
+            dist[s] = 0.0
+            # push (0, s)
+            i = size
+            size += 1
+            while i > 0:
+                parent = (i - 1) >> 1
+                if hk[parent] <= 0.0:
+                    break
+                hk[i], hv[i] = hk[parent], hv[parent]
+                i = parent
+            hk[i], hv[i] = 0.0, s
+    while size > 0:
+        key, v = hk[0], hv[0]
+        size -= 1
+        if size > 0:  # sift the last entry down from the root
+            lk, lv = hk[size], hv[size]
+            i = 0
+            while True:
+                c = 2 * i + 1
+                if c >= size:
+                    break
+                if c + 1 < size and hk[c + 1] < hk[c]:
+                    c += 1
+                if hk[c] >= lk:
+                    break
+                hk[i], hv[i] = hk[c], hv[c]
+                i = c
+            hk[i], hv[i] = lk, lv
+        if done[v] or key > dist[v]:
+            continue
+        done[v] = True
+        for e in range(indptr[v], indptr[v + 1]):
+            u = indices[e]
+            if done[u]:
+                continue
+            nv = key + data[e]
+            if nv < dist[u]:
+                dist[u] = nv
+                i = size
+                size += 1
+                while i > 0:
+                    parent = (i - 1) >> 1
+                    if hk[parent] <= nv:
+                        break
+                    hk[i], hv[i] = hk[parent], hv[parent]
+                    i = parent
+                hk[i], hv[i] = nv, u
+    return dist
