@@ -120,21 +120,3 @@ def test_the_removed_rows_are_written_as_before():
     old = [[*map(int, cell), int(j), int(k), float(lam)] for cell, (j, k, lam) in zip(cells.tolist(), proofs.tolist())]
     assert json.dumps(removed_rows(cells, proofs)) == json.dumps(old)
     assert removed_rows(np.zeros((0, 4), np.int64), np.zeros((0, 3))) == []
-
-
-def test_the_compiled_distances_are_scipys_bit_for_bit():
-    """Multi-source distances on random graphs whose weights tie often (the search's costs 1e-3,
-    1 and their means): the same floats as scipy's Dijkstra, unreachable nodes inf."""
-    from scipy.sparse.csgraph import dijkstra
-
-    rng = np.random.default_rng(np.random.SeedSequence().entropy)
-    jit = kernels.get()
-    for _ in range(5):
-        tree = random_tree(rng, n_cells=3000, n_edges=9000)
-        cost = rng.choice([1e-3, 1.0], len(tree.lev))
-        G = tree.graph(cost)
-        sources = rng.choice(len(tree.lev), 7)
-        ref = dijkstra(G, indices=sources, min_only=True)
-        got = jit.dijkstra_distances(G.indptr, G.indices, G.data, sources.astype(np.int64), G.shape[0])
-        assert np.array_equal(ref, got)
-        assert np.isinf(ref).any() and np.isfinite(ref).sum() > 100

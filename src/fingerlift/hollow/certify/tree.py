@@ -187,10 +187,7 @@ def cheapest_chains(tree: CellTree, starts: np.ndarray, goals: np.ndarray, drop:
     best_goal = goals[np.argmin(ds[goals])]
     if not np.isfinite(ds[best_goal]):
         return None, None
-    if kernels.ENABLED:  # distances only: the same floats whatever the order (kernels_jit.dijkstra_distances)
-        dg = kernels.get().dijkstra_distances(G.indptr, G.indices, G.data, np.asarray(goals, np.int64), G.shape[0])
-    else:
-        dg = dijkstra(G, indices=goals, min_only=True)
+    dg = dijkstra(G, indices=goals, min_only=True)
     on = ds + dg <= ds[best_goal] * (1 + 1e-9) + 1e-12  # on some cheapest chain
     chain, u = [], int(best_goal)
     while u >= 0:
