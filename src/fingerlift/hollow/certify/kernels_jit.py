@@ -16,7 +16,7 @@ def _jit(f):
 
 @_jit
 def graph_csr(eu, ev, alive, cost, drop, use_drop, n):
-    """CSR arrays (indptr (n+1,), indices, data) of the symmetric touching graph: the alive edges
+    """CSR arrays (indptr (n+1,) and indices int32, data) of the symmetric touching graph: the alive edges
     (u, v) whose ends are not dropped, both directions, rows in the order of a stable sort of
     (u..., v...) by row, the weight of an edge 0.5 (cost[u] + cost[v]) (CellTree.graph)."""
     m = len(eu)
@@ -30,11 +30,12 @@ def graph_csr(eu, ev, alive, cost, drop, use_drop, n):
             count[v + 1] += 1
     for i in range(n):
         count[i + 1] += count[i]
-    indptr = count.copy()
-    total = indptr[n]
-    indices = np.empty(total, np.int64)
+    total = count[n]
+    # int32, scipy's index type (the caller makes sure the graph fits)
+    indptr = count.astype(np.int32)
+    indices = np.empty(total, np.int32)
     data = np.empty(total, np.float64)
-    pos = indptr[:n].copy()
+    pos = count[:n].copy()
     # the stable order: first every (u -> v) entry in edge order, then every (v -> u) entry
     for e in range(m):
         if alive[e]:

@@ -89,7 +89,7 @@ class CellTree:
         from scipy.sparse import csr_matrix
 
         n = len(self.lev)
-        if kernels.ENABLED:
+        if kernels.ENABLED and max(n, 2 * len(self.eu)) < 2**31 - 1:  # int32 indices, as scipy keeps them
             use = drop is not None
             indptr, indices, data = kernels.get().graph_csr(
                 self.eu, self.ev, self.alive, np.asarray(cost, np.float64),
