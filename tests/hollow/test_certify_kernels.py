@@ -120,3 +120,49 @@ def test_the_removed_rows_are_written_as_before():
     old = [[*map(int, cell), int(j), int(k), float(lam)] for cell, (j, k, lam) in zip(cells.tolist(), proofs.tolist())]
     assert json.dumps(removed_rows(cells, proofs)) == json.dumps(old)
     assert removed_rows(np.zeros((0, 4), np.int64), np.zeros((0, 3))) == []
+
+
+def _witness_inputs(rng, k=500):
+    from fingerlift.hollow.certify.bounds import CHILD
+
+    sc = fl.Scenario.from_dict(hollow_dict(object={"nodes": 36}))
+    space = HollowCSpace.placed(sc.build_object(), fl.scenario.Placement((13, 20), sc.placement.supports), sc.grasp)
+    lev = rng.integers(2, 12, k)
+    h = np.ldexp(1.0, -lev)
+    m = (rng.random((k, 3)) * 2 - 1) * (1 - h[:, None])
+    offs = np.vstack([np.zeros(3), 0.5 * (2 * CHILD - 1), 0.9 * (2 * CHILD - 1)])
+    T = space.U @ (rng.standard_normal((3, 3)) * 1e-3)
+    return space, m, h, offs, T
+
+
+def test_the_witness_slack_is_numpys_on_either_path(numpy_path, monkeypatch):
+    """The compiled candidate points and slack agree with NumPy's to round-off; what
+    kernels.witness_slack returns is NumPy's bit for bit (the compiled result where the probe found
+    them equal, else NumPy's), and a compiled result that differs is refused by the probe."""
+    rng = np.random.default_rng(np.random.SeedSequence().entropy)
+    space, m, h, offs, T = _witness_inputs(rng)
+    ref_psi, ref_slack = kernels.witness_slack_numpy(space, m, h, offs, T)
+    Q, b, c = space.quadratic_forms
+    psi, slack = kernels.get().witness_slack(m, h, offs, T, np.ascontiguousarray(Q.reshape(32, 4)), b, c)
+    scale = np.abs(ref_slack).max()
+    assert np.allclose(psi, ref_psi, rtol=1e-12, atol=0) and np.allclose(slack, ref_slack, rtol=0, atol=1e-12 * scale)
+    monkeypatch.setattr(kernels, "WITNESS_SLACK_EXACT", None)
+    got = kernels.witness_slack(space, m, h, offs, T)
+    assert np.array_equal(got[0], ref_psi) and np.array_equal(got[1], ref_slack)
+    # a compiled result one ulp off: the probe refuses it and NumPy's path runs from then on
+    monkeypatch.setattr(kernels, "WITNESS_SLACK_EXACT", None)
+    jit = kernels.get()
+
+    class Off:
+        def __getattr__(self, name):
+            return getattr(jit, name)
+
+        @staticmethod
+        def witness_slack(*args):
+            p, s = jit.witness_slack(*args)
+            return p, np.nextafter(s, np.inf)
+
+    monkeypatch.setattr(kernels, "get", lambda: Off())
+    got = kernels.witness_slack(space, m, h, offs, T)
+    assert kernels.WITNESS_SLACK_EXACT is False
+    assert np.array_equal(got[1], ref_slack)

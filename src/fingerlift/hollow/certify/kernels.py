@@ -1,12 +1,17 @@
 """Compiled kernels of the certifier's octree (:mod:`.tree`): the touching graph's CSR arrays,
-the edges a split hits and the touching test of new edges.
+the edges a split hits and the touching test of new edges; the pair test of mixed cells
+(:mod:`.bounds`); the witness roadmap's candidate points and their slack (:mod:`.witness`).
 
 Each kernel computes exactly what the NumPy reference code in :mod:`.tree` computes: the graph's
 CSR arrays are those of a stable sort of the edge list by row (a counting sort gives that order
 in one pass), with the same edge weights 0.5 (c_u + c_v); the other two are integer and boolean
 tests. None of them rounds differently from the NumPy path, so the search, its verdicts and its
 certificates do not depend on which path runs (tests/hollow/test_certify_kernels.py compares the
-two). The kernels are compiled by numba in nopython mode with ``cache=True``, without
+two). The witness's points and slack are matrix products and quadratic forms whose NumPy
+evaluation (OpenBLAS's dgemm, NumPy's einsum) orders its floating-point operations by the CPU's
+kernels: the compiled version follows the order found on x86-64 with AVX2, and is used only after
+a probe on the process's first batch of cells finds it equal to NumPy's bit for bit
+(:func:`witness_slack`); elsewhere the NumPy path runs. The kernels are compiled by numba in nopython mode with ``cache=True``, without
 ``fastmath`` and without parallel loops.
 
 Selection: the compiled path is used when numba imports and the environment variable
@@ -43,3 +48,37 @@ def get():
     if _MODULE is None:
         _MODULE = importlib.import_module("fingerlift.hollow.certify.kernels_jit")
     return _MODULE
+
+
+#: Whether the compiled witness slack equals NumPy's bit for bit here (None: not probed yet).
+WITNESS_SLACK_EXACT = None
+
+
+def witness_slack_numpy(space, m, h, offs, T):
+    """The witness roadmap's candidate points psi (k, P, 4) of cells (centres m (k, 3), half-widths
+    h (k,)): psi = T (m + h offs), and their slack (k, P), the smallest scaled constraint (the
+    NumPy reference path)."""
+    psi = ((m[:, None] + h[:, None, None] * offs[None]).reshape(-1, 3) @ T.T).reshape(len(m), len(offs), 4)
+    return psi, space.constraints(psi).min(axis=-1)
+
+
+def witness_slack(space, m, h, offs, T):
+    """:func:`witness_slack_numpy`, compiled when :data:`ENABLED` and when the compiled result
+    equals NumPy's bit for bit on the first batch this process sees (probed once; on any
+    difference the NumPy path is used from then on)."""
+    global WITNESS_SLACK_EXACT
+    if not ENABLED or WITNESS_SLACK_EXACT is False or not len(m):
+        return witness_slack_numpy(space, m, h, offs, T)
+    import numpy as np
+
+    Q, b, c = space.quadratic_forms
+    args = (np.ascontiguousarray(m, float), np.ascontiguousarray(h, float), np.ascontiguousarray(offs, float),
+            np.ascontiguousarray(T, float), np.ascontiguousarray(Q.reshape(32, 4)), np.ascontiguousarray(b),
+            np.ascontiguousarray(c, float))
+    psi, slack = get().witness_slack(*args)
+    if WITNESS_SLACK_EXACT is None:
+        ref_psi, ref_slack = witness_slack_numpy(space, m, h, offs, T)
+        WITNESS_SLACK_EXACT = bool(np.array_equal(psi, ref_psi) and np.array_equal(slack, ref_slack))
+        if not WITNESS_SLACK_EXACT:
+            return ref_psi, ref_slack
+    return psi, slack

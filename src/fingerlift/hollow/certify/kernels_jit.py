@@ -161,3 +161,51 @@ def combinations(rest, g, p, a, off, lo, up, allow_cells, rtol, pairs, lambdas):
             if done:
                 break
     return out_c[:found], out_j[:found], out_k[:found], out_l[:found]
+
+
+@numba.extending.intrinsic
+def _fma(typingctx, a, b, c):
+    """a * b + c rounded once (LLVM's llvm.fma.f64)."""
+    sig = numba.types.float64(numba.types.float64, numba.types.float64, numba.types.float64)
+
+    def codegen(context, builder, signature, args):
+        return builder.fma(*args)
+
+    return sig, codegen
+
+
+@_jit
+def witness_slack(m, h, offs, T, Q, b, c):
+    """The witness roadmap's candidate points of cells and their slack (the smallest of the eight
+    constraints): psi[i, p] = T (m_i + h_i offs_p) (k, P, 4) and slack (k, P), in the operation
+    order of NumPy's path on x86-64 with OpenBLAS (each matrix product entry a product then fused
+    multiply-adds in index order, as its dgemm kernel; the quadratic forms' four products summed
+    as (p0 + p2) + (p1 + p3), as NumPy's einsum). Used only where a probe finds the two equal
+    bit for bit (:func:`fingerlift.hollow.certify.kernels.witness_slack`)."""
+    k, P = m.shape[0], offs.shape[0]
+    psi = np.empty((k, P, 4))
+    slack = np.empty((k, P))
+    s = np.empty(4)
+    for i in range(k):
+        for p in range(P):
+            w0 = m[i, 0] + h[i] * offs[p, 0]
+            w1 = m[i, 1] + h[i] * offs[p, 1]
+            w2 = m[i, 2] + h[i] * offs[p, 2]
+            for a in range(4):
+                s[a] = _fma(w2, T[a, 2], _fma(w1, T[a, 1], w0 * T[a, 0]))
+                psi[i, p, a] = s[a]
+            low = np.inf
+            s0, s1, s2, s3 = s[0], s[1], s[2], s[3]
+            for j in range(8):
+                r = 4 * j
+                q0 = _fma(s3, Q[r, 3], _fma(s2, Q[r, 2], _fma(s1, Q[r, 1], s0 * Q[r, 0])))
+                q1 = _fma(s3, Q[r + 1, 3], _fma(s2, Q[r + 1, 2], _fma(s1, Q[r + 1, 1], s0 * Q[r + 1, 0])))
+                q2 = _fma(s3, Q[r + 2, 3], _fma(s2, Q[r + 2, 2], _fma(s1, Q[r + 2, 1], s0 * Q[r + 2, 0])))
+                q3 = _fma(s3, Q[r + 3, 3], _fma(s2, Q[r + 3, 2], _fma(s1, Q[r + 3, 1], s0 * Q[r + 3, 0])))
+                quad = (q0 * s0 + q2 * s2) + (q1 * s1 + q3 * s3)
+                lin = _fma(s3, b[j, 3], _fma(s2, b[j, 2], _fma(s1, b[j, 1], s0 * b[j, 0])))
+                g = (quad + lin) + c[j]
+                if g < low or g != g:
+                    low = g
+            slack[i, p] = low
+    return psi, slack

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..motion import check_segment, segments_valid
+from . import kernels
 from .bounds import CHILD
 from .tree import CellTree
 
@@ -94,8 +95,7 @@ def roadmap_witness(space, tree: CellTree, T: np.ndarray, goal_psi: np.ndarray, 
     if len(todo):
         m, h = tree.geometry(tree.lev[todo], tree.ijk[todo])
         offs = np.vstack([np.zeros(3), 0.5 * (2 * CHILD - 1), 0.9 * (2 * CHILD - 1)])
-        psi = ((m[:, None] + h[:, None, None] * offs[None]).reshape(-1, 3) @ T.T).reshape(len(todo), len(offs), 4)
-        slack = space.constraints(psi).min(axis=-1)
+        psi, slack = kernels.witness_slack(space, m, h, offs, T)  # psi = T (m + h offs), the least constraint
         best = np.argmax(slack, axis=1)
         ok = slack[np.arange(len(todo)), best] >= 0
         cache["pt"][todo] = psi[np.arange(len(todo)), best]
