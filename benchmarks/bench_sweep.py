@@ -28,12 +28,13 @@ workers, no store), and ``--baseline REV`` measures the same sweep on the tree o
 too (its ``src`` unpacked by ``git archive`` into a temporary folder, run in a child process with
 that ``PYTHONPATH``), alternating the two ``--repeat`` times: medians and the ratio, and whether
 every placement's verdict, ``found_by``, detail (times removed) and trials' outcomes agree between
-the two. ``--compare STORE`` compares them with a whole-map store as well (opened read-only).
+the two. ``--compare STORE`` compares them (or, without ``--baseline``, this tree's) with a whole-map
+store as well (opened read-only); ``--start S`` starts the subset at the S-th placement.
 ``--profile`` runs the subset in this process under cProfile instead and prints where the time
 goes (certificate search and its parts, certificates kept, RRT trials, the model and goals).
 
 Run ``python benchmarks/bench_sweep.py [--quick] [--verdicts [--every K] [--baseline REV] [--repeat N]
-[--compare STORE] [--profile]] [--json FILE]``.
+[--start S] [--compare STORE] [--profile]] [--json FILE]``.
 """
 
 from __future__ import annotations
@@ -116,10 +117,10 @@ def verdict_map(scenario, workers: int = 2) -> dict:
             "skipped_trials": skipped, "trials": len(rows), "trial_seconds": float(sum(r["seconds"] for r in rows))}
 
 
-def verdict_subset(scenario, every: int, workers: int = 2) -> dict:
-    """Every ``every``-th placement with its verdict, on local workers (no store): wall and CPU
-    seconds, and per placement (verdict, found_by, detail, trials planned)."""
-    pairs = placements(scenario, 1)[::every]
+def verdict_subset(scenario, every: int, workers: int = 2, start: int = 0) -> dict:
+    """Every ``every``-th placement (from the ``start``-th) with its verdict, on local workers (no
+    store): wall and CPU seconds, and per placement (verdict, found_by, detail, trials planned)."""
+    pairs = placements(scenario, 1)[start::every]
     c0, t0 = cpu_seconds(), time.perf_counter()
     out = {}
     for batch in iter_results(scenario, pairs, TRIALS, workers=workers):
@@ -306,10 +307,11 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="no reference map, smaller samples and rings")
     ap.add_argument("--verdicts", action="store_true", help="only the whole map with its verdicts, wall and CPU time")
     ap.add_argument("--every", type=int, default=1, help="with --verdicts: every K-th placement only (no store)")
+    ap.add_argument("--start", type=int, default=0, help="with --every: the first placement's index")
     ap.add_argument("--workers", type=int, default=2, help="with --verdicts: local worker processes")
     ap.add_argument("--baseline", metavar="REV", help="with --verdicts: also time the tree of git revision REV")
     ap.add_argument("--repeat", type=int, default=1, help="with --baseline: runs of each tree (alternating)")
-    ap.add_argument("--compare", type=Path, metavar="STORE", help="with --baseline: compare with this store")
+    ap.add_argument("--compare", type=Path, metavar="STORE", help="with --every: compare the verdicts with this store")
     ap.add_argument("--profile", action="store_true", help="with --verdicts: the subset under cProfile, one process")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--json", type=Path, help="also write the results here")
@@ -334,10 +336,14 @@ def main() -> None:
             args.json.write_text(json.dumps({"profile": prof}, indent=1))
         return
     if args.verdicts and (args.every > 1 or args.child):
-        m = verdict_subset(fast, args.every, args.workers)
+        m = verdict_subset(fast, args.every, args.workers, args.start)
         if not args.child:
-            print(f"\nevery {args.every}th placement ({m['placements']}) with verdicts: wall {m['seconds']:.1f} s, "
-                  f"CPU {m['cpu_seconds']:.1f} s")
+            print(f"\nevery {args.every}th placement from the {args.start}th ({m['placements']}) with verdicts: "
+                  f"wall {m['seconds']:.1f} s, CPU {m['cpu_seconds']:.1f} s")
+            if args.compare:
+                d_ref = differences(store_rows(args.compare, m["rows"]), m["rows"])
+                print(f"   against {args.compare}: {len(m['rows']) - len(d_ref)} of {len(m['rows'])} identical"
+                      f"{'' if not d_ref else ', differ: ' + ' '.join(d_ref[:20])}")
         if args.json:
             args.json.write_text(json.dumps({"verdict_subset": m}))
         return
