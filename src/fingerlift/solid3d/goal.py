@@ -41,7 +41,7 @@ import scipy.linalg as la
 
 from .contact import TABLE, State3D
 from .model import ContactError
-from .space import Node3D, Space3D
+from .space import Node3D, Space3D, lifted
 
 #: The goal lifts the lowest node this far above the table, relative to the object's size.
 LIFT_CLEARANCE = 1e-3
@@ -49,6 +49,9 @@ LIFT_CLEARANCE = 1e-3
 GOAL_CONE_MARGIN = 0.03
 #: Squeeze explored for the first contact region, relative to the distance between the fingertips.
 SQUEEZE_LIMIT = 0.1
+#: The glued points leave a rigid turn free when the smallest singular value of their rigid
+#: kinematics (rotations scaled by the object's size) is below this fraction of the largest.
+FREE_TURN_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -201,6 +204,72 @@ def glued_model(space: Space3D, state: State3D, directions: np.ndarray) -> Glued
     return GluedModel(U[:, :, 0], U[:, :, 1:], forces[:, :, 0], forces[:, :, 1:], fing, normals, point_normals)
 
 
+@dataclass(frozen=True)
+class FreeTurn:
+    """A rigid turn of the object that the glued finger points do not restrain.
+
+    Attributes
+    ----------
+    axis : (3,) ndarray
+        Unit direction of the turn's axis.
+    point : (3,) ndarray
+        A point of the axis (m), in the state's deformed positions.
+    moment : float
+        Gravity's moment about the axis (N m): what the table must carry when the fingers hold
+        the object at those points only.
+    nodes : tuple of tuples
+        Each finger's glued points' nodes.
+    """
+
+    axis: np.ndarray
+    point: np.ndarray
+    moment: float
+    nodes: tuple
+
+    def describe(self) -> str:
+        per = ", ".join(f"finger {j + 1}: {len(n)} node{'s' if len(n) != 1 else ''} {list(n)}"
+                        for j, n in enumerate(self.nodes))
+        return (f"the finger contact points ({per}) leave the object's turn about the line through them free "
+                f"(axis {np.round(self.axis, 3).tolist()}): a point carries no moment, so gravity's moment about that "
+                f"line, {abs(self.moment):.3g} N m, rests on the table and no lift-off state holds the object")
+
+
+def free_turn(space: Space3D, state: State3D) -> FreeTurn | None:
+    """The rigid turn the finger contact points of ``state`` leave free, or None when they fix all
+    six rigid modes (module docstring, "Held at two points").
+
+    The glued points x_k fix a rigid motion (v, w) when v + w x (x_k - c) = 0 for every k; the
+    6 x 6 kinematics [I, -[x_k - c]x / L] (L the object's size) has a null vector when its smallest
+    singular value is below ``FREE_TURN_TOL`` of its largest: its w is the free turn's axis, and
+    the point of the axis nearest c solves v = -w x (p - c).
+    """
+    model = space.model
+    keep = np.flatnonzero(state.finger >= 0)
+    if not len(keep):
+        return None
+    P = model.comp.nodes + state.u
+    nodes, weights = state.nodes[keep], state.weights[keep]
+    x = np.einsum("ka,kai->ki", weights, P[np.where(nodes >= 0, nodes, 0)])
+    c = x.mean(axis=0)
+    L = model.size
+    rows = []
+    for xk in x - c:
+        cross = np.array([[0.0, -xk[2], xk[1]], [xk[2], 0.0, -xk[0]], [-xk[1], xk[0], 0.0]])
+        rows.append(np.hstack([np.eye(3), -cross / L]))
+    _, sv, vt = np.linalg.svd(np.vstack(rows))
+    if sv[-1] > FREE_TURN_TOL * sv[0]:
+        return None
+    v, w = vt[-1, :3], vt[-1, 3:] / L
+    axis = w / np.linalg.norm(w)
+    v = v / np.linalg.norm(w)
+    point = c + np.cross(axis, v)  # v = -axis x (p - c) with (p - c) normal to the axis
+    # gravity's moment about the axis: sum over nodes of ((X_i - p) x G_i) . axis
+    G = np.asarray(model.comp.G, float).reshape(-1, 3)
+    moment = float(np.sum(np.cross(P - point, G) @ axis))
+    contacts = space.contacts(state)
+    return FreeTurn(axis, point, moment, contacts)
+
+
 def cone_interval(A, B, a: float, b: float, k: float) -> tuple[float, float]:
     """The interval of t where the vector A + t B (tangential part) and the scalar a + t b
     (normal part) satisfy |A + t B| <= k (a + t b): a circular cone met by a line.
@@ -258,6 +327,9 @@ def estimate_goal(space: Space3D, state: State3D, phi, max_squeeze: float = np.i
         glued = glued_model(space, state, space.basis[:, :2])
     except ContactError as exc:
         return _fail(contacts, str(exc))
+    turn = free_turn(space, state)
+    if turn is not None:
+        return _fail(contacts, turn.describe())
     K, G = space.obj.stiffness(), np.asarray(space.obj.gravity(), float)
     X = model.comp.nodes
     sn = model.comp.surf_nodes
@@ -344,14 +416,16 @@ def squeeze_range(space: Space3D, limit: float = SQUEEZE_LIMIT) -> float:
     return limit * float(np.linalg.norm(space.c0[1] - space.c0[0]))
 
 
-def squeeze_estimate(space: Space3D, limit: float = SQUEEZE_LIMIT, samples: int = 10):
+def squeeze_estimate(space: Space3D, limit: float = SQUEEZE_LIMIT, samples: int = 10, verify: bool = True):
     """Squeeze (Phi = (s, 0, 0)) in ``samples`` equal motions up to :func:`squeeze_range`,
     estimating the goal from the contact region after each, until the estimate is feasible
-    (IV-C, first step). Returns the estimate (the first feasible one, or the last, or None), the
-    squeezed node and a report dict."""
+    (IV-C, first step) and, with ``verify``, the tracked motion from the squeezed state to its
+    goal is valid and ends lifted (module docstring, "Verified squeeze"). Returns the estimate
+    (the first accepted one, or the last, or None), the squeezed node and a report dict (with
+    ``refused``: the squeezes whose feasible estimate the tracked motion did not lift, and why)."""
     s_max = squeeze_range(space, limit)
     node, last, phi_prev = Node3D(space.start), None, np.zeros(3)
-    reason = None
+    reason, refused = None, []
     for k in range(1, samples + 1):
         phi = np.array([k * s_max / samples, 0.0, 0.0])
         m = space.motion(node, phi_prev, phi)
@@ -361,11 +435,22 @@ def squeeze_estimate(space: Space3D, limit: float = SQUEEZE_LIMIT, samples: int 
             break
         node, phi_prev = m.node, phi
         last = estimate_goal(space, node.state, phi, s_max)
+        if last.feasible and verify:
+            check = space.motion(node, phi, last.phi)
+            why = check.violation if check.t < 1.0 else None
+            if why is None and not lifted(check.node.state):
+                turn = free_turn(space, check.node.state)
+                why = "the tracked goal state rests on the table" + (f" ({turn.describe()})" if turn else "")
+            if why is not None:
+                refused.append({"s": float(phi[0]), "goal": last.phi.tolist(), "reason": why})
+                last = replace(last, feasible=False, reason=f"the tracked motion to the estimated goal fails: {why}")
+                continue
         if last.feasible:
-            return last, node, {"s": float(phi[0]), "contacts": [list(c) for c in last.contacts]}
+            return last, node, {"s": float(phi[0]), "contacts": [list(c) for c in last.contacts], "refused": refused}
     else:
         reason = f"squeezing by up to {s_max:.4g} m never makes the object liftable ({last.reason})"
-    return (replace(last, reason=reason) if last is not None else None), node, {"s": None, "reason": reason}
+    return (replace(last, reason=reason) if last is not None else None), node, {"s": None, "reason": reason,
+                                                                               "refused": refused}
 
 
 def table_force(state: State3D) -> float:

@@ -184,9 +184,10 @@ def shortcut(space: Space3D, states: np.ndarray, payloads: list, extender: Exten
 def squeeze_then_lift(space: Space3D, goal: np.ndarray, extender: Extender3D, squeezes=()) -> RRTResult | None:
     """The path 0 -> (s, 0, 0) -> Phi*, tracked, for s = s* and then each of ``squeezes`` (the
     squeeze at which the contact region was estimated: the path then reaches the region the
-    estimate assumed, and eases the squeeze while it lifts); the first valid one, or None.
-    No random draw."""
+    estimate assumed, and eases the squeeze while it lifts); the first valid one that ends
+    lifted, else the first valid one, or None. No random draw."""
     goal = np.asarray(goal, float)
+    valid = None
     for s in [goal[0]] + [float(v) for v in squeezes if v is not None and abs(v - goal[0]) > 1e-9 * abs(goal[0])]:
         if not s > 0:
             continue
@@ -200,8 +201,11 @@ def squeeze_then_lift(space: Space3D, goal: np.ndarray, extender: Extender3D, sq
             payloads.append(node)
         else:
             tree = np.array(path)
-            return RRTResult(True, tree, payloads, 0, 2, tree, np.array([-1, 0, 1]))
-    return None
+            res = RRTResult(True, tree, payloads, 0, 2, tree, np.array([-1, 0, 1]))
+            if lifted(node.state):
+                return res
+            valid = valid or res
+    return valid
 
 
 def replay_path(space: Space3D, path: np.ndarray, per_segment: int) -> tuple[list, list, str | None]:
@@ -326,7 +330,8 @@ def plan_solid3d(scenario, seed=None, progress: Callable[[str], None] | None = N
         last = plan.rounds[-1]
         plan.goal = est
         plan.reason = ("no path to the goal within the planner budget" if not last["path_found"]
-                       else "the planned goal does not lift the object off the table")
+                       else "the planned goal does not lift the object off the table"
+                       + (f": {last['next_estimate']}" if "next_estimate" in last else ""))
         plan.states = [ReportedState3D(np.zeros(3), Node3D(space.start), True)]
         plan.straight = straight_squeeze(space, est.phi, extender)
         return plan
