@@ -17,7 +17,7 @@ from blocks3d import Block
 from fingerlift.scenario import Friction
 from fingerlift.solid3d import checker
 from fingerlift.solid3d.contact import ContactModel, solve_step
-from fingerlift.solid3d.goal import cone_interval, estimate_goal, squeeze_estimate
+from fingerlift.solid3d.goal import cone_interval, estimate_goal, free_turn, squeeze_estimate
 from fingerlift.solid3d.model import Fingertip
 from fingerlift.solid3d.space import Space3D, VulnerabilitySampler3D, reduced_basis, removed_basis, vulnerability
 from fingerlift.solid3d.tracking import track
@@ -76,12 +76,19 @@ def test_reduced_and_removed_directions_are_an_orthonormal_frame():
 
 
 @pytest.fixture(scope="module")
-def squeezed():
-    """A small box squeezed from the touching start (one tracked motion)."""
+def squeeze_track():
+    """A small box squeezed from the touching start: every tracked state of the motion."""
     box = Block(np.linspace(-0.03, 0.03, 6), np.linspace(0, 0.04, 5), np.linspace(-0.02, 0.02, 5))
     ends = _nodes_at(box, ([-0.03, 0.02, 0.0], [0.03, 0.02, 0.0]))
     space = Space3D.build(box, [Fingertip(R), Fingertip(R)], Friction(MU, KAPPA), ends)
     states = track(space.model, space.start, space.c0, np.zeros(6), space.psi([0.0015, 0.0, 0.0]), fixed=2)
+    return box, space, states
+
+
+@pytest.fixture(scope="module")
+def squeezed(squeeze_track):
+    """A small box squeezed from the touching start (one tracked motion)."""
+    box, space, states = squeeze_track
     return box, space, states[-1]
 
 
@@ -99,6 +106,35 @@ def test_the_friction_is_one_value_held_by_the_contact_model(squeezed):
     shared = Space3D.build(box, space.model.tips, Friction(MU, KAPPA), space.finger_nodes, model=space.model,
                            rest=space.rest)
     assert shared.model is space.model and shared.kappa == KAPPA
+
+
+def test_the_trust_report_rechecks_every_tracked_state(squeeze_track):
+    """The trust report hands every tracked state to the independent checker, each against the one
+    before: a tracked squeeze passes; its worst cone margin is the solver's own aggregate forces'
+    (contact.aggregate, re-computed here), its table force the states' own; a state whose
+    displacement is altered by 1 % fails (equilibrium) and is named."""
+    from dataclasses import replace
+    from types import SimpleNamespace
+
+    from fingerlift.solid3d.contact import aggregate
+    from fingerlift.solid3d.trust import trust_report
+
+    box, space, states = squeeze_track
+    report = trust_report(SimpleNamespace(space=space, traces=[states]))
+    assert report["ok"] and report["states"] == report["passed"] == len(states) and report["failures"] == 0
+    kmu = KAPPA * MU
+    margins = [(math.atan(kmu) - math.atan2(Ft, Fn), k, j) for k, st in enumerate(states) for j in range(2)
+               for Fn, Ft in [aggregate(space.model, st, j)] if math.hypot(Fn, Ft) > space.model.tol_f]
+    worst, k, j = min(margins)
+    assert abs(math.radians(report["worst_margin_deg"]) - worst) <= 1e-9
+    assert report["worst_margin_at"]["state"] == k and report["worst_margin_at"]["finger"] == j + 1
+    assert abs(report["table_force_max"] - max(st.table_force for st in states)) <= 1e-12 * box.weight
+    assert abs(report["table_force_goal"] - states[-1].table_force) <= 1e-12 * box.weight
+    bad = list(states)
+    bad[-1] = replace(states[-1], u=1.01 * states[-1].u)
+    broken = trust_report(SimpleNamespace(space=space, traces=[bad]))
+    assert not broken["ok"] and broken["failures"] >= 1 and broken["failed"][0]["state"] == len(states) - 1
+    assert "equilibrium" in broken["failed"][0]["error"]
 
 
 def test_removed_directions_change_no_force(squeezed):
@@ -150,6 +186,47 @@ def test_cone_interval_against_sampling():
         inside = (t >= lo - 1e-9) & (t <= hi + 1e-9)
         edge = (np.abs(t - lo) < 2e-3) | (np.abs(t - hi) < 2e-3)
         assert np.all((ok == inside) | edge)
+
+
+def one_point_per_finger(space, state):
+    """``state`` with each finger's contact points cut to the one carrying most of its normal force
+    (the table's kept): the patches of a coarse convex mesh touched at a vertex."""
+    from dataclasses import replace
+
+    keep = list(np.flatnonzero(state.finger < 0))
+    for j in range(2):
+        k = np.flatnonzero(state.finger == j)
+        keep.append(k[np.argmax(np.linalg.norm(state.force[k], axis=1))])
+    keep = np.sort(np.array(keep))
+    keys = tuple(state.keys[i] for i in keep) if state.keys else ()
+    return replace(state, finger=state.finger[keep], nodes=state.nodes[keep], weights=state.weights[keep],
+                   force=state.force[keep], mode=state.mode[keep], keys=keys)
+
+
+def test_two_one_point_patches_leave_the_turn_about_their_line_free(squeezed):
+    """Two glued points fix five rigid modes, not six: the turn about the line through them is free
+    and gravity's moment about it has nowhere to go but the table. free_turn finds that line and
+    the moment (re-computed here from the centre of mass), and the goal estimate refuses such a
+    region naming it; the squeezed box's own patches (several points each) leave nothing free."""
+    box, space, state = squeezed
+    assert sum(state.finger == 0) > 1 and sum(state.finger == 1) > 1
+    assert free_turn(space, state) is None
+    one = one_point_per_finger(space, state)
+    turn = free_turn(space, one)
+    assert turn is not None
+    x = one.points(space.model)[one.finger >= 0]
+    line = (x[1] - x[0]) / np.linalg.norm(x[1] - x[0])
+    assert abs(abs(turn.axis @ line) - 1.0) <= 1e-9
+    assert np.linalg.norm(np.cross(turn.point - x[0], line)) <= 1e-9 * box.size  # the axis passes through the points
+    # gravity's moment about the line, from the deformed centre of mass
+    P = box.nodes + one.u
+    Gy = box.gravity()[1::3]
+    com = (Gy[:, None] * P).sum(axis=0) / Gy.sum()
+    expected = float(np.cross(com - x[0], [0.0, -box.weight, 0.0]) @ turn.axis)
+    assert abs(turn.moment - expected) <= 1e-9 * box.weight * box.size
+    est = estimate_goal(space, one, [0.0015, 0.0, 0.0])
+    assert not est.feasible and "turn about the line through them free" in est.reason
+    assert est.phi is None
 
 
 @pytest.mark.slow

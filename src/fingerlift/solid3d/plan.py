@@ -41,6 +41,7 @@ from .goal import GoalEstimate3D, estimate_goal, squeeze_estimate, squeeze_range
 from .model import ContactError
 from .space import (COORDINATES, BoxSampler3D, Extender3D, Node3D, Space3D, VulnerabilitySampler3D, lifted,
                     removed_basis)
+from .trust import trust_report
 
 #: Two rounds agree when the goal estimated from the region reached moves by at most this
 #: fraction of |Phi*|.
@@ -79,7 +80,10 @@ class Plan3D:
         Every tracked state of each replayed segment (for checks; not in plan.json).
     rounds : list of dict
     stats : dict
-        Counts and CPU seconds (``cpu``: model, rest, squeeze, tracking, planning, replay).
+        Counts and CPU seconds (``cpu``: model, rest, squeeze, tracking, planning, replay, trust).
+    trust : dict or None
+        Every replayed state re-checked by the independent checker
+        (:func:`fingerlift.solid3d.trust.trust_report`); None when nothing was replayed.
     """
 
     scenario: object
@@ -96,6 +100,7 @@ class Plan3D:
     rounds: list = field(default_factory=list)
     squeeze: dict = field(default_factory=dict)
     stats: dict = field(default_factory=dict)
+    trust: dict | None = None
 
     kind = "solid3d"
 
@@ -150,6 +155,7 @@ class Plan3D:
             "rounds": self.rounds,
             "squeeze": self.squeeze,
             "stats": self.stats,
+            "trust": self.trust,
         }
         out["finger_centres"] = None if sp_ is None else lst(sp_.c0)
         out["basis"] = None if sp_ is None else {c: lst(sp_.basis[:, k]) for k, c in enumerate(COORDINATES)}
@@ -348,6 +354,9 @@ def plan_solid3d(scenario, seed=None, progress: Callable[[str], None] | None = N
     t4 = time.process_time()
     plan.states, plan.traces, why = replay_path(space, plan.path, scenario.spec.replay.states_per_segment)
     cpu["replay"] = time.process_time() - t4
+    t5 = time.process_time()
+    plan.trust = trust_report(plan)
+    cpu["trust"] = time.process_time() - t5
     cpu["tracking"] = extender.seconds
     up = lifted(plan.states[-1].node.state)
     plan.feasible = why is None and up

@@ -183,9 +183,43 @@ def _text(fr, k, st) -> str:
             f"{st.work * 1e3:.4g} mJ; table force {st.table_force:.4g} N; " + "; ".join(parts))
 
 
-def build_frames(fr: Frames3D, reason: str | None = None):
+def trust_html(trust: dict | None) -> str:
+    """The trust report of a 3-D plan (plan.json's ``trust``,
+    :func:`fingerlift.solid3d.trust.trust_report`) as HTML: the independent checker's verdict on
+    every replayed state, the worst cone margin and the table force over the path."""
+    if not trust:
+        return ("<h3>Trust report</h3><p class='fl-note'>no replayed states to check: the plan has no "
+                "path</p>")
+    ok = trust["ok"]
+    verdict = (f"all {trust['states']} tracked states of the replay pass the independent checker"
+               if ok else f"{trust['failures']} of {trust['states']} tracked states of the replay fail the "
+               "independent checker")
+    rows = [("states checked (every tracked state of the replay)", f"{trust['states']}"),
+            ("passed", f"{trust['passed']}")]
+    at = trust.get("worst_margin_at")
+    if trust.get("worst_margin_deg") is not None and at:
+        rows.append(("worst cone margin over the path (to the cone narrowed by \u03ba)",
+                     f"{trust['worst_margin_deg']:.3f} deg (fingertip {at['finger']}, segment {at['segment'] + 1}, "
+                     f"tracked state {at['state']})"))
+    w = trust.get("weight") or 0.0
+    share = (lambda f: f" ({f / w:.1%} of the weight)" if w > 0 else "")  # noqa: E731
+    rows.append(("largest table force over the path", f"{trust['table_force_max']:.4g} N{share(trust['table_force_max'])}"))
+    if trust.get("table_force_goal") is not None:
+        rows.append(("table force at the goal", f"{trust['table_force_goal']:.4g} N{share(trust['table_force_goal'])}"))
+    fails = "".join(f"<li>segment {f['segment'] + 1}, tracked state {f['state']}: {html.escape(f['error'])}</li>"
+                    for f in trust.get("failed", []))
+    cls = "" if ok else " class='fl-bad'"
+    return (f"<h3>Trust report: every replayed state re-checked</h3>"
+            f"<p{cls}>{verdict} (<code>{html.escape(trust['checker'])}</code>: "
+            "equilibrium, no penetration, contact points on their fingertips and pushing, Coulomb cones, stick "
+            "and slip against the state before, the cones narrowed by \u03ba)</p>"
+            + page.html_table([(a, html.escape(b)) for a, b in rows], ("check", "value"))
+            + (f"<ul>{fails}</ul>" if fails else ""))
+
+
+def build_frames(fr: Frames3D, reason: str | None = None, trust: dict | None = None):
     """The page's Bokeh layout for a :class:`~fingerlift.viz.frames3d.Frames3D` (``reason``: why
-    there is no plan, shown in the head)."""
+    there is no plan, shown in the head; ``trust``: plan.json's trust report, shown below)."""
     _, models, layouts = page.bokeh()
     mag = magnification(fr)
     scale = force_scale(fr)
@@ -222,6 +256,7 @@ def build_frames(fr: Frames3D, reason: str | None = None):
     rows = [head, layouts.row(button, slider), info, layouts.row(*views)]
     if len(figs) > 3:
         rows.append(layouts.row(layouts.column(*figs[3:5]), figs[5]))
+    rows.append(page.div(trust_html(trust), width=900, name="trust-report"))
     return layouts.column(*rows)
 
 
@@ -230,4 +265,4 @@ def build(plan):
     if plan.space is None:
         return page.div(f"<h1>{html.escape(plan.scenario.name)}: 3-D object, no plan</h1>"
                         f"<p class='fl-bad'>{html.escape(str(plan.reason))}</p>", width=900)
-    return build_frames(frames_of(plan), plan.reason)
+    return build_frames(frames_of(plan), plan.reason, getattr(plan, "trust", None))
