@@ -311,7 +311,7 @@ def test_every_tracked_state_of_a_plan_passes_the_checker(block_plan, tmp_path):
     assert abs(up - data["weight"]) <= 1e-6 * data["weight"]  # the fingers carry the weight
     files = write_figures(result, tmp_path)
     assert {p.name for p in files} == {"shapes3d.png", "patches3d.png", "paths3d.png", "margins3d.png",
-                                       "replay3d.gif"}
+                                       "replay3d.gif", "orbit3d.png", "orbit3d.gif"}
 
 
 @pytest.mark.slow

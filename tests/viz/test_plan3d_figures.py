@@ -279,9 +279,76 @@ def test_a_plans_figures_are_written(block_plan, tmp_path):
     from PIL import Image
 
     files = plan3d.write_figures(block_plan, tmp_path)
-    assert [p.name for p in files] == ["shapes3d.png", "patches3d.png", "paths3d.png", "margins3d.png", "replay3d.gif"]
+    assert [p.name for p in files] == ["shapes3d.png", "patches3d.png", "paths3d.png", "margins3d.png", "replay3d.gif",
+                                       "orbit3d.png", "orbit3d.gif"]
     for p in files:
         assert p.stat().st_size > 1000
     with Image.open(tmp_path / "replay3d.gif") as im:
         assert im.n_frames == len(block_plan.states) == len(block_plan.to_json()["states"])
+    with Image.open(tmp_path / "orbit3d.gif") as im:
+        assert im.n_frames == plan3d.ORBIT_FRAMES
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in files)
+
+
+# -- the orbit view ----------------------------------------------------------------------------------
+def test_the_orbit_cameras_are_turns_about_the_vertical():
+    """Each view looks from (sin t, 0, cos t) with the screen's across direction (cos t, 0, -sin t):
+    azimuth 0 is the front view (x across, seen from +z), 90 degrees looks from +x with -z across;
+    (across, y, toward) is a right-handed frame at every azimuth (no view is a mirror image)."""
+    for t in np.linspace(0, 360, 13):
+        toward, across = plan3d.camera(t)
+        assert np.linalg.det(np.column_stack([across, [0, 1, 0], toward])) == pytest.approx(1.0, abs=1e-12)
+    assert np.allclose(plan3d.camera(0.0), ([0, 0, 1], [1, 0, 0]), atol=1e-15)
+    assert np.allclose(plan3d.camera(90.0), ([1, 0, 0], [0, 0, -1]), atol=1e-15)
+
+
+def test_turning_the_object_turns_its_orbit_view():
+    """The hand-made box turned by 40 degrees about the vertical, seen from azimuth t + 40, projects
+    every node where the box seen from t does (the projection is a turn about the vertical)."""
+    import math
+
+    fr = hand_made()
+    a = math.radians(40.0)
+    Rm = np.array([[math.cos(a), 0, math.sin(a)], [0, 1, 0], [-math.sin(a), 0, math.cos(a)]])
+    centre = fr.nodes.mean(axis=0)
+    for t in (0.0, 75.0, 200.0):
+        _, across = plan3d.camera(t)
+        _, turned = plan3d.camera(t + 40.0)
+        assert np.allclose(plan3d.project(fr.nodes, across, centre),
+                           plan3d.project(fr.nodes @ Rm.T, turned, centre @ Rm.T), atol=1e-12)
+
+
+@pytest.mark.parametrize("slipping", [True, False])
+def test_the_orbit_figure_lists_what_is_drawn(slipping):
+    """``orbit3d.png`` draws the last state from six azimuths: its one legend lists exactly the kinds
+    present in that state (no table contacts once lifted, slipping only when a point slips), each
+    once and each with its artist; every axis is in mm."""
+    import matplotlib.pyplot as plt
+
+    fr = hand_made(slipping)
+    fig = plan3d.make_orbit(fr)
+    (labels,) = legend_labels(fig)
+    assert len(labels) == len(set(labels))
+    assert set(labels) == shown_categories(fr, [len(fr.states) - 1])
+    assert set(labels) <= labelled_artists(fig)
+    assert len([ax for ax in fig.axes if ax.get_xlabel().endswith("(mm)")]) == len(plan3d.AZIMUTHS)
+    assert_units(fig)
+    plt.close(fig)
+
+
+def test_an_interrupted_orbit_animation_leaves_no_file(tmp_path, monkeypatch):
+    """An error while drawing a frame of ``orbit3d.gif`` leaves neither the GIF nor a partial file."""
+    fr = hand_made()
+    calls = []
+
+    def broken(*args, **kwargs):
+        calls.append(1)
+        if len(calls) > 1:
+            raise KeyboardInterrupt
+        return original(*args, **kwargs)
+
+    original = plan3d.draw_orbit_view
+    monkeypatch.setattr(plan3d, "draw_orbit_view", broken)
+    with pytest.raises(KeyboardInterrupt):
+        plan3d.animation_orbit(fr, tmp_path / "orbit3d.gif", frames=3)
+    assert list(tmp_path.iterdir()) == []

@@ -19,7 +19,14 @@ and returns a matplotlib figure; ``figure_*`` writes it. :func:`write_figures` w
   cone (deg), the table force (N and share of the weight) and the work (mJ);
 * ``replay3d.gif``: the lift, one frame per replayed state (the three views, at most
   :data:`MAX_FRAMES`, evenly thinned beyond), written under a temporary name and renamed when
-  complete: an interrupted run leaves no GIF.
+  complete: an interrupted run leaves no GIF;
+* ``orbit3d.png`` and ``orbit3d.gif``: the last replayed state (the goal) seen from six azimuths
+  about the vertical, and turning once (:func:`make_orbit`, :func:`animation_orbit`): the view at
+  azimuth theta is seen from (sin theta, 0, cos theta) (0: from +z, the front view; 90 degrees:
+  from +x), its horizontal axis the screen's "across" direction a(theta) = (cos theta, 0,
+  -sin theta) (mm, from the vertical through the object's centre), its vertical axis y (mm);
+  (a, y, toward) is right-handed, so no view is a mirror image. The GIF is written under a
+  temporary name and renamed when complete.
 """
 
 from __future__ import annotations
@@ -603,6 +610,192 @@ def animation_replay(fr: Frames3D, path: Path, fps: int = 4, max_frames: int = M
     return path
 
 
+# -- (f) the orbit view: the goal seen from several azimuths about the vertical --------------------
+#: azimuths (deg) of ``orbit3d.png``'s views
+AZIMUTHS = (0.0, 60.0, 120.0, 180.0, 240.0, 300.0)
+#: frames of ``orbit3d.gif`` (one turn)
+ORBIT_FRAMES = 24
+#: the orbit GIF's resolution (dots per inch of its 6.5 x 5.6 inch frames)
+ORBIT_DPI = 80
+
+
+def camera(theta_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """(toward the viewer, across the screen) unit vectors of the view at azimuth ``theta_deg``
+    (deg): toward = (sin theta, 0, cos theta), across = (cos theta, 0, -sin theta); with y up,
+    (across, y, toward) is right-handed, so no view is a mirror image."""
+    t = np.radians(theta_deg)
+    return np.array([np.sin(t), 0.0, np.cos(t)]), np.array([np.cos(t), 0.0, -np.sin(t)])
+
+
+def project(X, across: np.ndarray, centre: np.ndarray) -> np.ndarray:
+    """Screen coordinates (..., 2) in mm of points X (..., 3) (m): across the screen from the
+    vertical axis through ``centre``, and the height y."""
+    X = np.asarray(X, float)
+    return np.stack([(X - centre) @ across, X[..., 1]], axis=-1) * MM
+
+
+def projected_cone(apex, axis, half, length, across, centre) -> np.ndarray:
+    """The outline (k, 2) in mm of a solid circular cone (apex m, unit ``axis``, half-angle rad,
+    slant ``length`` m) projected on the view: the convex hull of its apex and rim."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    e1 = np.cross(axis, [1.0, 0, 0] if abs(axis[0]) < 0.9 else [0, 1.0, 0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(axis, e1)
+    t = np.linspace(0, 2 * np.pi, 73)[:-1]
+    rim = apex + length * (np.cos(half) * axis + np.sin(half) * (np.cos(t)[:, None] * e1 + np.sin(t)[:, None] * e2))
+    pts = project(np.vstack([apex, rim]), across, centre)
+    try:
+        return pts[ConvexHull(pts).vertices]
+    except QhullError:
+        return pts
+
+
+def orbit_limits(fr: Frames3D, st, mag: float, centre: np.ndarray) -> np.ndarray:
+    """(2, 2) limits (mm) that hold the drawn shape and the fingertips at every azimuth: across,
+    the largest horizontal distance from the vertical through ``centre``; up, the heights."""
+    P = shown_shape(fr, st, mag)[0]
+    pts = np.vstack([P, st.centres])
+    r = float(np.max(np.hypot(pts[:, 0] - centre[0], pts[:, 2] - centre[2]))) + fr.radius
+    lo = min(float(P[:, 1].min()), float(st.centres[:, 1].min()) - fr.radius, -0.08 * fr.size)
+    hi = max(float(P[:, 1].max()), float(st.centres[:, 1].max()) + fr.radius)
+    pad = 0.08 * fr.size
+    return np.array([[-r - pad, r + pad], [lo - pad, hi + pad]]) * MM
+
+
+def draw_orbit_view(ax, fr: Frames3D, st, theta: float, mag: float, norm, scale: float, centre, limits):
+    """The view of state ``st`` at azimuth ``theta`` (deg) (module docstring). Every labelled artist
+    is drawn."""
+    toward, across = camera(theta)
+    P, u, dmm = shown_shape(fr, st, mag)
+    T = fr.surface
+    tri = P[T]
+    normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    front = np.flatnonzero(normal @ toward > 0)
+    front = front[np.argsort(tri[front].mean(axis=1) @ toward)]
+    faces = project(tri[front], across, centre)
+    cmap = plt.get_cmap(CMAP)
+    ax.add_collection(PolyCollection(faces, facecolors=cmap(norm(dmm[T[front]].mean(axis=1))),
+                                     edgecolors=(0, 0, 0, edge_alpha(len(faces))), linewidths=0.3, zorder=2))
+    ax.axhspan(-0.08 * fr.size * MM, 0.0, color="0.86", zorder=0, label="table (y = 0)")
+    ax.axhline(0.0, color="0.3", lw=0.8, zorder=1)
+    x = st.points(fr.nodes, u)
+    fm = st.finger >= 0
+    xs = project(x, across, centre) if len(x) else np.zeros((0, 2))
+    for mask, colour, label, marker, s in ((fm & ~st.slip, STICK, "sticking", "o", 14),
+                                           (fm & st.slip, SLIP, "slipping", "o", 14),
+                                           (st.finger == TABLE, ON_TABLE, "on the table", "s", 6)):
+        if mask.any():
+            ax.scatter(xs[mask, 0], xs[mask, 1], s=s, color=colour, marker=marker, zorder=5, label=label,
+                       edgecolors="white" if marker == "o" else "none", linewidths=0.4)
+    depth = P @ toward
+    for j in range(2):
+        behind = st.centres[j] @ toward < depth.min() + 0.25 * np.ptp(depth)
+        c = project(st.centres[j], across, centre)
+        a = fr.axes[j]
+        label = f"fingertip {j + 1}"
+        if a is not None and np.hypot(np.asarray(a) @ across, a[1]) > 0.5:  # a cylinder seen across: its edges
+            a2 = np.array([np.asarray(a) @ across, a[1]])
+            a2 /= np.linalg.norm(a2)
+            n2 = np.array([-a2[1], a2[0]])
+            L = 2.0 * fr.size * MM
+            for sgn in (-1, 1):
+                ends = np.array([c + sgn * fr.radius * MM * n2 - L * a2, c + sgn * fr.radius * MM * n2 + L * a2])
+                ax.plot(ends[:, 0], ends[:, 1], color=COLOURS[j], lw=1.2, ls="--" if behind else "-", zorder=4,
+                        label=label if sgn < 0 else None)
+        else:
+            ax.add_patch(Circle(tuple(c), fr.radius * MM, facecolor="none", edgecolor=COLOURS[j], lw=1.2,
+                                ls="--" if behind else "-", zorder=4, label=label))
+        p = fr.patch(st, j)
+        if p is None or scale <= 0:
+            continue
+        _, N, F, _, _ = p
+        apex = x[st.finger == j].mean(axis=0)
+        ax.add_patch(Polygon(projected_cone(apex, -N, fr.half_angle, ARROW * fr.radius, across, centre), closed=True,
+                             facecolor=CONE, alpha=0.3, edgecolor=CONE, lw=0.6, zorder=3,
+                             label=r"cone $\kappa\mu$ about the patch normal"))
+        head, tail = project(apex, across, centre), project(apex - scale * F, across, centre)
+        ax.annotate("", xy=tuple(head), xytext=tuple(tail), zorder=6,
+                    arrowprops=dict(arrowstyle="-|>", color=COLOURS[j], lw=1.6, shrinkA=0, shrinkB=0))
+        ax.plot([], [], color=COLOURS[j], lw=1.6, label=f"force of fingertip {j + 1}")
+    ax.set_xlim(*limits[0])
+    ax.set_ylim(*limits[1])
+    ax.set_aspect("equal")
+    ax.set_xlabel(f"across the view, (cos {theta:.0f}\u00b0, 0, -sin {theta:.0f}\u00b0) (mm)", fontsize=7)
+    ax.set_ylabel("y (mm)")
+    ax.set_title(f"azimuth {theta:.0f}\u00b0 (seen from ({np.sin(np.radians(theta)):.2f}, 0, "
+                 f"{np.cos(np.radians(theta)):.2f}))", fontsize=8)
+    ax.grid(alpha=0.2)
+
+
+def _setup(fr: Frames3D):
+    st = fr.states[-1]
+    mag = magnification(fr)
+    norm = _deformation_norm(fr, [st])
+    scale = force_scale(fr, [st])
+    centre = np.asarray(fr.nodes, float).mean(axis=0)
+    return st, mag, norm, scale, centre, orbit_limits(fr, st, mag, centre)
+
+
+def _title(fr: Frames3D, st, mag: float) -> str:
+    what = "the goal" if fr.feasible else "the last replayed state"
+    return (f"{fr.name}: {what} seen from around the vertical ({_phi_text(st.phi)}; table force "
+            f"{st.table_force:.3g} N of {fr.weight:.3g} N{_magnified(mag)})")
+
+
+def make_orbit(fr: Frames3D, azimuths=AZIMUTHS):
+    """``orbit3d.png``'s figure (module docstring)."""
+    st, mag, norm, scale, centre, lim = _setup(fr)
+    cols = 3
+    rows = int(np.ceil(len(azimuths) / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(13.5, 3.0 * rows + 1.4), squeeze=False)
+    for ax, theta in zip(axes.ravel(), azimuths):
+        draw_orbit_view(ax, fr, st, float(theta), mag, norm, scale, centre, lim)
+    for ax in axes.ravel()[len(azimuths):]:
+        ax.set_axis_off()
+    _colour_bar(fig, norm, (0.9, 0.25, 0.014, 0.5))
+    legend_below(fig, axes)
+    fig.suptitle(_title(fr, st, mag), fontsize=10)
+    fig.subplots_adjust(left=0.05, right=0.87, bottom=0.15, top=0.9, hspace=0.4, wspace=0.28)
+    return fig
+
+
+def figure_orbit(fr: Frames3D, path: Path) -> Path:
+    fig = make_orbit(fr)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def animation_orbit(fr: Frames3D, path: Path, frames: int = ORBIT_FRAMES, fps: int = 6) -> Path:
+    """Write ``orbit3d.gif`` (module docstring) to ``path``; an interrupted run leaves no file."""
+    path = Path(path)
+    st, mag, norm, scale, centre, lim = _setup(fr)
+    fig, ax = plt.subplots(figsize=(6.5, 5.6))
+    _colour_bar(fig, norm, (0.86, 0.3, 0.02, 0.45))
+    fig.subplots_adjust(left=0.12, right=0.82, bottom=0.3, top=0.86)
+    tmp = path.with_name(f".{path.stem}.partial-{os.getpid()}{path.suffix}")
+    writer = PillowWriter(fps=fps)
+    try:
+        with writer.saving(fig, str(tmp), dpi=ORBIT_DPI):
+            for theta in np.linspace(0.0, 360.0, frames, endpoint=False):
+                ax.clear()
+                draw_orbit_view(ax, fr, st, float(theta), mag, norm, scale, centre, lim)
+                fig.suptitle(_title(fr, st, mag).replace(" (", "\n("), fontsize=8)
+                for old in fig.legends[:]:
+                    old.remove()
+                legend_below(fig, [ax], ncol=3)
+                writer.grab_frame()
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    finally:
+        plt.close(fig)
+    return path
+
+
 # -- writing ---------------------------------------------------------------------------------------------
 def _save(fig, path: Path, dpi: int = 110) -> Path:
     fig.savefig(path, dpi=dpi)
@@ -629,7 +822,8 @@ def figure_margins(fr: Frames3D, path: Path) -> Path:
 def write_frames(fr: Frames3D, out_dir: Path) -> list[Path]:
     """Draw every figure of ``fr`` into ``out_dir`` (module docstring); returns the files written:
     ``shapes3d.png`` always; the patches when a fingertip touches in the last state; the paths when
-    there is a path; the margins and the animation when more than one state was replayed."""
+    there is a path; the margins, the animation and the orbit view when more than one state was
+    replayed."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     files = [figure_shapes(fr, out_dir / "shapes3d.png")]
@@ -640,6 +834,8 @@ def write_frames(fr: Frames3D, out_dir: Path) -> list[Path]:
     if len(fr.states) > 1:
         files.append(figure_margins(fr, out_dir / "margins3d.png"))
         files.append(animation_replay(fr, out_dir / "replay3d.gif"))
+        files.append(figure_orbit(fr, out_dir / "orbit3d.png"))
+        files.append(animation_orbit(fr, out_dir / "orbit3d.gif"))
     return files
 
 
