@@ -145,6 +145,9 @@ def sweep(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scenari
           angle: Optional[float] = typer.Option(
               None, help="3-D objects: pair two points when their line is within this many degrees of both inward "
               "normals (default 40)"),
+          pairs: Optional[str] = typer.Option(
+              None, help="3-D objects: mirror-x or mirror-z sweeps the pairs of points across the symmetry plane x = 0 "
+              "or z = 0 (--points pairs) instead of the pairs --angle chooses"),
           workers: int = typer.Option(1, help="local worker processes"),
           scheduler: Optional[str] = typer.Option(None, help="Dask distributed scheduler address"),
           max_iterations: Optional[int] = typer.Option(
@@ -180,7 +183,7 @@ def sweep(scenario: Path = typer.Argument(..., metavar="SCENARIO", help="scenari
         sc = sc.replace(mechanics={"model": mechanics})
     _solid_is_linear(sc)
     _rest_warning(sc)
-    summary = run_sweep(sc, out, SweepOptions(stride=stride, trials=trials, points=points, angle=angle), workers=workers,
+    summary = run_sweep(sc, out, SweepOptions(stride=stride, trials=trials, points=points, angle=angle, pairs=pairs), workers=workers,
                         scheduler=scheduler, progress=not quiet, exact_check=exact_check)
     typer.echo(summary)
 

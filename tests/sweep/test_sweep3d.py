@@ -316,3 +316,58 @@ def test_a_placement_row_matches_its_plan_and_margin(box):
                   if math.hypot(fn, ft) > alone.space.model.tol_f]
         assert row.min_margin == pytest.approx(math.atan(g.kappa * g.mu) - max(angles), abs=1e-9)
         assert 0 <= row.min_margin <= math.atan(g.kappa * g.mu)
+
+
+# -- mirror pairs ------------------------------------------------------------------------------
+@pytest.mark.parametrize("plane", ["mirror-x", "mirror-z"])
+def test_mirror_candidates_are_mirror_images_within_the_mesh_resolution(box, plane):
+    """Point 2k lies below the plane, point 2k + 1 above it, at the admissible node nearest the
+    exact mirror image (brute force over the surface nodes that can be candidates there); the
+    recorded mirror error is that distance and is within the mesh's resolution (the longest surface
+    edge at the partner); the points are a prefix (4 pairs start with the 2 pairs)."""
+    from fingerlift.solid3d.placements import MIRROR_PLANES, mirror_pairs, mirror_points
+
+    axis = MIRROR_PLANES[plane]
+    c = mirror_points(box, 4, plane)
+    assert len(c) == 8 and mirror_pairs(c) == [(0, 1), (2, 3), (4, 5), (6, 7)]
+    flip = np.ones(3)
+    flip[axis] = -1.0
+    every = surface_points(box, 10_000)  # every admissible node
+    above = every.points[every.points[:, axis] > 0]
+    for k in range(4):
+        p, q = c.points[2 * k], c.points[2 * k + 1]
+        assert p[axis] < 0 < q[axis]
+        image = p * flip
+        assert c.mirror_error[k] == pytest.approx(np.linalg.norm(q - image), abs=1e-15)
+        assert c.mirror_error[k] <= np.linalg.norm(above - image, axis=1).min() + 1e-15
+        assert 0 < c.resolution[k] and c.mirror_error[k] <= c.resolution[k]
+    first = mirror_points(box, 2, plane)
+    assert np.array_equal(first.nodes, c.nodes[:4])
+
+
+def test_a_mirror_sweep_sweeps_the_pairs_across_the_plane(box, stand_in, tmp_path):
+    """``--pairs mirror-x``: the placements are (2k, 2k + 1) of the mirror candidates, every trial of
+    each in the store, the candidates table holds both points of every pair, the store's meta keeps
+    each pair's mirror error and resolution, a rerun plans nothing and the report reads the store."""
+    from fingerlift.solid3d.placements import mirror_points
+    from fingerlift.sweep.layout3d import stored_mirror
+
+    options = SweepOptions(trials=2, points=3, pairs="mirror-x")
+    store = tmp_path / "mirror.sqlite"
+    run_sweep(box, store, options)
+    rows = read_rows(store)
+    assert {(r["finger1"], r["finger2"]) for r in rows} | {(e["finger1"], e["finger2"]) for e in read_exclusions(store)} \
+        == {(0, 1), (2, 3), (4, 5)}
+    cands = read_candidates(store)
+    want = mirror_points(box, 3, "mirror-x")
+    assert [r["node"] for r in cands] == want.nodes.tolist()
+    info = stored_mirror(store)
+    assert info["plane"] == "mirror-x" and [p["pair"] for p in info["pairs"]] == [[0, 1], [2, 3], [4, 5]]
+    assert np.allclose([p["mirror_error"] for p in info["pairs"]], want.mirror_error, rtol=0, atol=1e-15)
+    assert all(p["mirror_error"] <= p["resolution"] for p in info["pairs"])
+    calls = stand_in.calls
+    assert "; 0 placements planned now" in run_sweep(box, store, options) and stand_in.calls == calls
+    files = write_report(store, tmp_path / "report")
+    assert any(f.name == "surface_map.png" for f in files)
+    with pytest.raises(ScenarioError, match="mirror"):
+        SweepOptions(points=3, pairs="mirror-y")

@@ -29,6 +29,18 @@ Pairs
     shipped examples (atan 0.8 = 38.7 degrees) and, on a box, leaves out pairs on two faces at
     right angles (their line makes 45 degrees with both normals at best).
 
+Mirror pairs
+    With ``fingerlift sweep --pairs mirror-x`` (or ``mirror-z``) the placements are instead the
+    pairs (p, mirror(p)) across the object's symmetry plane x = 0 (or z = 0; the object is centred
+    on x = z = 0): ``N`` well-spread admissible points p on the side x < 0 (farthest-point sampling
+    among the admissible nodes there, as above), each followed by its partner, the admissible node
+    nearest to the mirror image of p (:func:`mirror_points`). The candidates are interleaved,
+    point 2k the k-th point and 2k + 1 its partner, so they are a prefix again and the placements
+    are (2k, 2k + 1) (:func:`mirror_pairs`). On a mesh that is not itself mirror-symmetric the
+    partner is a mirror image only within the mesh's resolution: :attr:`SurfacePoints.mirror_error`
+    is each partner's distance from the exact image, against the longest surface edge at the
+    partner node (:attr:`SurfacePoints.resolution`); both are stored with the candidates.
+
 Each placement is the scenario with ``[grasp] fingers`` at its two points (the nodes' reference
 positions): :func:`placement_scenario`, planned exactly as ``fingerlift plan`` plans that
 scenario (:class:`~fingerlift.solid3d.sweeper.Solid3DSweeper`).
@@ -69,11 +81,16 @@ class SurfacePoints:
         Their reference positions (m).
     normals : (N, 3) ndarray
         Outward unit normals there.
+    mirror_error, resolution : (N // 2,) ndarrays or None
+        Mirror pairs only (:func:`mirror_points`): the distance (m) of each pair's partner from the
+        exact mirror image of its point, and the longest surface edge at the partner node (m).
     """
 
     nodes: np.ndarray
     points: np.ndarray
     normals: np.ndarray
+    mirror_error: np.ndarray | None = None
+    resolution: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.nodes)
@@ -161,10 +178,77 @@ def _cached_points(scenario_json: str, count: int) -> SurfacePoints:
     return surface_points(Scenario.from_dict(json.loads(scenario_json)), count)
 
 
-def cached_surface_points(scenario: Scenario, count: int) -> SurfacePoints:
-    """:func:`surface_points`, computed once per process and scenario (a sweep's workers ask for
+@lru_cache(maxsize=8)
+def _cached_mirror(scenario_json: str, count: int, plane: str) -> SurfacePoints:
+    return mirror_points(Scenario.from_dict(json.loads(scenario_json)), count, plane)
+
+
+def cached_surface_points(scenario: Scenario, count: int, pairs: str | None = None) -> SurfacePoints:
+    """:func:`surface_points` (or, with ``pairs`` a mirror plane, :func:`mirror_points` of
+    ceil(count / 2) pairs), computed once per process and scenario (a sweep's workers ask for
     them with every batch)."""
-    return _cached_points(json.dumps(scenario.to_dict(), sort_keys=True, separators=(",", ":"), allow_nan=False), int(count))
+    key = json.dumps(scenario.to_dict(), sort_keys=True, separators=(",", ":"), allow_nan=False)
+    if pairs in MIRROR_PLANES:
+        return _cached_mirror(key, (int(count) + 1) // 2, pairs)
+    return _cached_points(key, int(count))
+
+
+#: The symmetry planes of ``--pairs``: the coordinate each reflects.
+MIRROR_PLANES = {"mirror-x": 0, "mirror-z": 2}
+
+
+def mirror_points(scenario: Scenario, count: int, plane: str) -> SurfacePoints:
+    """``count`` mirror pairs of candidate points across the plane of ``plane`` (``"mirror-x"``:
+    x = 0, ``"mirror-z"``: z = 0), interleaved: point 2k on the side below the plane, point 2k + 1
+    the admissible node nearest its mirror image (module docstring, "Mirror pairs"); meshes the
+    object.
+
+    Raises
+    ------
+    ScenarioError
+        No admissible node on one side of the plane, or an unknown plane.
+    """
+    if plane not in MIRROR_PLANES:
+        raise ScenarioError(f"must be one of {sorted(MIRROR_PLANES)}, not {plane!r}", key="--pairs")
+    axis = MIRROR_PLANES[plane]
+    obj = scenario.build_object()
+    surface, normals, flatness = node_normals(obj.nodes, obj.surface)
+    X = np.asarray(obj.nodes, float)[surface]
+    g = scenario.spec.grasp
+    ok = admissible(scenario, X, normals, g.finger_radius, sphere=g.finger_shape == "sphere")
+    ok &= flatness >= math.cos(math.radians(CREASE_ANGLE))
+    size = float(np.ptp(X, axis=0).max())
+    side = np.flatnonzero(ok & (X[:, axis] < -1e-6 * size))
+    other = np.flatnonzero(ok & (X[:, axis] > 1e-6 * size))
+    if not len(side) or not len(other):
+        raise ScenarioError(f"no surface node where a fingertip fits on both sides of the plane {'xyz'[axis]} = 0: "
+                            "no mirror pair to sweep", key="--pairs")
+    # the longest surface edge at each node: the mesh's resolution there
+    T = np.asarray(obj.surface, int)
+    P = np.asarray(obj.nodes, float)
+    longest = np.zeros(len(P))
+    for a, b in ((0, 1), (1, 2), (2, 0)):
+        e = np.linalg.norm(P[T[:, a]] - P[T[:, b]], axis=1)
+        np.maximum.at(longest, T[:, a], e)
+        np.maximum.at(longest, T[:, b], e)
+    picks = side[farthest_points(X[side], count)]
+    flip = np.ones(3)
+    flip[axis] = -1.0
+    order, error, res = [], [], []
+    for i in picks:
+        image = X[i] * flip
+        d = np.linalg.norm(X[other] - image, axis=1)
+        k = other[int(np.argmin(d))]
+        order += [i, k]
+        error.append(float(d.min()))
+        res.append(float(longest[surface[k]]))
+    order = np.array(order, int)
+    return SurfacePoints(surface[order], X[order], normals[order], np.array(error), np.array(res))
+
+
+def mirror_pairs(cands: SurfacePoints) -> list[tuple[int, int]]:
+    """The placements of mirror candidates (:func:`mirror_points`): (2k, 2k + 1)."""
+    return [(2 * k, 2 * k + 1) for k in range(len(cands) // 2)]
 
 
 def squeeze_pairs(cands: SurfacePoints, angle: float) -> list[tuple[int, int]]:

@@ -12,7 +12,8 @@ from ..planning.trials import Exclusion, TrialRow, VerdictRow, trial_seed
 from ..scenario import Scenario
 from .contact import ContactModel, aggregate
 from .model import ContactError
-from .placements import SurfacePoints, cached_surface_points, placement_scenario, squeeze_pairs, surface_points
+from .placements import (MIRROR_PLANES, SurfacePoints, cached_surface_points, mirror_pairs, mirror_points,
+                         placement_scenario, squeeze_pairs, surface_points)
 from .plan import plan_solid3d
 from .space import Space3D, fingertips, nearest_surface_nodes
 from .tracking import rest_state
@@ -61,15 +62,23 @@ class Solid3DSweeper:
     ``goal_*`` and ``straight_work`` are NULL (a 3-D goal has six coordinates: plan the placement
     scenario for it).
 
+    ``pairs`` (``fingerlift sweep --pairs``): None for the squeeze pairs of well-spread points, or
+    a mirror plane (``"mirror-x"``, ``"mirror-z"``) for the pairs across it
+    (:func:`~fingerlift.solid3d.placements.mirror_points`).
+
     The candidates themselves are the kind's geometry (:mod:`fingerlift.solid3d.placements`); the
     sweep (which imports no kind) asks this class for them: :meth:`candidates`,
     :meth:`candidates_from_rows` and :meth:`pairs`.
     """
 
     @staticmethod
-    def candidates(scenario: Scenario, count: int) -> SurfacePoints:
+    def candidates(scenario: Scenario, count: int, pairs: str | None = None) -> SurfacePoints:
         """The first ``count`` candidate points of a scenario (meshes the object;
-        :func:`~fingerlift.solid3d.placements.surface_points`)."""
+        :func:`~fingerlift.solid3d.placements.surface_points`), or with ``pairs`` a mirror plane
+        (``"mirror-x"``, ``"mirror-z"``) ``count`` mirror pairs of them, interleaved
+        (:func:`~fingerlift.solid3d.placements.mirror_points`)."""
+        if pairs in MIRROR_PLANES:
+            return mirror_points(scenario, count, pairs)
         return surface_points(scenario, count)
 
     @staticmethod
@@ -79,13 +88,16 @@ class Solid3DSweeper:
         return SurfacePoints.from_rows(rows)
 
     @staticmethod
-    def pairs(cands: SurfacePoints, angle: float) -> list[tuple[int, int]]:
+    def pairs(cands: SurfacePoints, angle: float, pairs: str | None = None) -> list[tuple[int, int]]:
         """The placements among the candidate points: the pairs whose line makes at most ``angle``
-        degrees with both inward normals (:func:`~fingerlift.solid3d.placements.squeeze_pairs`)."""
-        return squeeze_pairs(cands, angle)
+        degrees with both inward normals (:func:`~fingerlift.solid3d.placements.squeeze_pairs`), or
+        for mirror candidates (``pairs`` a mirror plane) each point with its partner
+        (:func:`~fingerlift.solid3d.placements.mirror_pairs`)."""
+        return mirror_pairs(cands) if pairs in MIRROR_PLANES else squeeze_pairs(cands, angle)
 
-    def __init__(self, scenario: Scenario):
+    def __init__(self, scenario: Scenario, pairs: str | None = None):
         self.scenario = scenario
+        self.mode = pairs
         self.parts = None
         if not scenario.spec.object.grading:
             obj = scenario.build_object()
@@ -102,7 +114,7 @@ class Solid3DSweeper:
 
     def placement(self, pair: tuple[int, int], trials: int) -> tuple[list[TrialRow], Exclusion | None]:
         """All trials of one placement, or the reason it cannot hold the object."""
-        cands = cached_surface_points(self.scenario, max(pair) + 1)
+        cands = cached_surface_points(self.scenario, max(pair) + 1, self.mode)
         try:
             sc = placement_scenario(self.scenario, cands, pair)
         except ScenarioError as exc:

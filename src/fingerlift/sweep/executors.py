@@ -18,8 +18,9 @@ from .sweepers import run_batch, sweeper_class
 
 
 # -- executors --------------------------------------------------------------------------
-def _batches(scenario_json: str, trials: int, pairs: list, batch_size: int) -> list[SweepTask]:
-    return [SweepTask(scenario_json, trials, tuple(pairs[k:k + batch_size])) for k in range(0, len(pairs), batch_size)]
+def _batches(scenario_json: str, trials: int, pairs: list, batch_size: int, layout: str = "") -> list[SweepTask]:
+    return [SweepTask(scenario_json, trials, tuple(pairs[k:k + batch_size]), layout)
+            for k in range(0, len(pairs), batch_size)]
 
 
 def default_batch_size(n_pairs: int, workers: int) -> int:
@@ -85,7 +86,8 @@ def _dask_stream(client, tasks: list[SweepTask], completed) -> Iterator[BatchRes
 
 
 def iter_results(scenario: Scenario, pairs: list[tuple[int, int]], trials: int, workers: int = 1,
-                 scheduler: str | None = None, batch_size: int | None = None) -> Iterator[BatchResult]:
+                 scheduler: str | None = None, batch_size: int | None = None,
+                 layout: str | None = None) -> Iterator[BatchResult]:
     """Plan ``trials`` trials of every pair, yielding batches as they finish (in any order).
 
     Parameters
@@ -101,10 +103,13 @@ def iter_results(scenario: Scenario, pairs: list[tuple[int, int]], trials: int, 
         connected to one: :func:`dask_client`).
     batch_size : int, optional
         Placements per task; :func:`default_batch_size` when omitted.
+    layout : str, optional
+        The kind's candidate layout when not its default (3-D: ``SweepOptions.pairs``), handed to
+        each worker's sweeper.
     """
     sweeper_class(scenario.kind)  # refuse unsupported kinds before starting workers
     size = batch_size or default_batch_size(len(pairs), workers)
-    tasks = _batches(canonical_json(scenario.to_dict()), trials, list(pairs), size)
+    tasks = _batches(canonical_json(scenario.to_dict()), trials, list(pairs), size, layout or "")
     if scheduler:
         return _dask_results(tasks, scheduler)
     return _local_results(tasks, workers)

@@ -4,13 +4,15 @@ The candidates (well-spread surface points, and the pairs of them that can squee
 are the kind's geometry, :mod:`fingerlift.solid3d.placements`, which this module reaches through
 the kind's sweeper in ``plan.KINDS`` (:class:`fingerlift.solid3d.sweeper.Solid3DSweeper`'s
 ``candidates``, ``candidates_from_rows`` and ``pairs``: sweep/ imports no kind); it fills in the sweep's
-3-D defaults (``--points``, ``--angle``) and keeps the chosen points in the store's table
+3-D defaults (``--points``, ``--angle``; ``--pairs mirror-x`` or ``mirror-z`` for the pairs across a
+symmetry plane, their mirror errors kept in ``meta`` key ``mirror``) and keeps the chosen points in the store's table
 ``candidates`` and the object's surface in ``meta`` (key ``surface``), so that a report draws the
 map without meshing the object again, and a resumed sweep checks that it chose the same points.
 """
 
 from __future__ import annotations
 
+import json
 from dataclasses import replace
 from pathlib import Path
 
@@ -18,7 +20,7 @@ import numpy as np
 
 from ..errors import ScenarioError
 from ..scenario import Scenario
-from .rows import SweepOptions
+from .rows import SweepOptions, canonical_json
 from .store import read_candidates, read_meta, write_candidates
 from .sweepers import sweeper_class
 
@@ -57,12 +59,31 @@ def start_store(conn, scenario: Scenario, options: SweepOptions) -> list[tuple[i
     """Choose the candidate points, store them (or check them against the store's) with the
     object's surface, and return the placements to sweep."""
     kind = sweeper_class(scenario.kind)
-    cands = kind.candidates(scenario, options.points)
+    cands = kind.candidates(scenario, options.points, options.pairs) if options.pairs else \
+        kind.candidates(scenario, options.points)
     obj = scenario.build_object()
     used, tris = np.unique(np.asarray(obj.surface, int), return_inverse=True)
     surface = {"nodes": np.asarray(obj.nodes, float)[used].tolist(), "triangles": tris.reshape(-1, 3).tolist()}
     write_candidates(conn, cands.rows(), surface)
-    return kind.pairs(cands, options.angle)
+    if options.pairs:
+        write_mirror(conn, cands, options.pairs)
+    return candidate_pairs(scenario, cands, options)
+
+
+def write_mirror(conn, cands, plane: str) -> None:
+    """Keep a mirror sweep's pairs in the store's ``meta`` (key ``mirror``): the plane, and per pair
+    (2k, 2k + 1) the partner's distance from the exact mirror image and the mesh's resolution there
+    (the longest surface edge at the partner node), both m."""
+    rows = [{"pair": [2 * k, 2 * k + 1], "mirror_error": float(e), "resolution": float(r)}
+            for k, (e, r) in enumerate(zip(cands.mirror_error, cands.resolution))]
+    with conn:
+        conn.execute("INSERT OR REPLACE INTO meta VALUES ('mirror', ?)", (canonical_json({"plane": plane, "pairs": rows}),))
+
+
+def stored_mirror(store: str | Path) -> dict | None:
+    """A mirror sweep's pairs kept in the store (:func:`write_mirror`), or None."""
+    meta = read_meta(store)
+    return json.loads(meta["mirror"]) if "mirror" in meta else None
 
 
 def stored_points(store: str | Path, scenario: Scenario):
@@ -72,8 +93,10 @@ def stored_points(store: str | Path, scenario: Scenario):
 
 
 def candidate_pairs(scenario: Scenario, cands, options: SweepOptions) -> list[tuple[int, int]]:
-    """The placements among candidate points (the pairs within ``options.angle`` of both inward normals)."""
-    return sweeper_class(scenario.kind).pairs(cands, options.angle)
+    """The placements among candidate points (the pairs within ``options.angle`` of both inward
+    normals, or with ``options.pairs`` each point with its mirror partner)."""
+    kind = sweeper_class(scenario.kind)
+    return kind.pairs(cands, options.angle, options.pairs) if options.pairs else kind.pairs(cands, options.angle)
 
 
 def stored_placements(store: str | Path, scenario: Scenario, options: SweepOptions) -> list[tuple[int, int]]:
@@ -83,8 +106,6 @@ def stored_placements(store: str | Path, scenario: Scenario, options: SweepOptio
 
 def stored_surface(store: str | Path) -> tuple[np.ndarray, np.ndarray] | None:
     """The object's surface kept in a store: nodes (n, 3) in m and triangles (k, 3), or None."""
-    import json
-
     meta = read_meta(store)
     if "surface" not in meta:
         return None

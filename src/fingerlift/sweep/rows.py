@@ -28,12 +28,17 @@ class SweepOptions:
     angle : float or None
         3-D objects: a pair of candidate points is a placement when the line between them makes at
         most this angle (degrees) with the inward normal at both points; None as for ``points``.
+    pairs : str or None
+        3-D objects: ``"mirror-x"`` or ``"mirror-z"`` makes the placements the pairs of points
+        across the symmetry plane x = 0 or z = 0 (``points`` pairs of them;
+        :mod:`fingerlift.solid3d.placements`); None: the squeeze pairs of ``angle``.
     """
 
     stride: int = 1
     trials: int = 5
     points: int | None = None
     angle: float | None = None
+    pairs: str | None = None
 
     def __post_init__(self):
         for key in ("stride", "trials"):
@@ -43,6 +48,8 @@ class SweepOptions:
             raise ScenarioError("must be an integer >= 2", key="points")
         if self.angle is not None and not (isinstance(self.angle, (int, float)) and 0 < self.angle <= 90):
             raise ScenarioError("must be an angle in degrees in (0, 90]", key="angle")
+        if self.pairs is not None and self.pairs not in ("mirror-x", "mirror-z"):
+            raise ScenarioError(f"must be 'mirror-x' or 'mirror-z' (or left out), not {self.pairs!r}", key="--pairs")
 
     def to_dict(self) -> dict:
         """The options as a dictionary; the 3-D keys only when set (a 2-D store's identity is
@@ -61,6 +68,8 @@ class SweepTask:
     scenario_json: str
     trials: int
     pairs: tuple[tuple[int, int], ...]
+    #: the kind's candidate layout when not its default (3-D: ``SweepOptions.pairs``), "" otherwise
+    layout: str = ""
 
 
 @dataclass(frozen=True)

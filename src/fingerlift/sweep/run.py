@@ -94,7 +94,7 @@ def run_sweep(scenario: Scenario, store: str | Path, options: SweepOptions = Swe
         options = layout.resolve_options(options)
         scenario = layout.prepare_scenario(scenario)
     else:
-        for key in ("points", "angle"):
+        for key in ("points", "angle", "pairs"):
             if getattr(options, key) is not None:
                 raise ScenarioError("only for 3-D objects (a 2-D object's candidates are every --stride-th node)",
                                     key=f"--{key}")
@@ -119,7 +119,7 @@ def run_sweep(scenario: Scenario, store: str | Path, options: SweepOptions = Swe
         todo = [todo[k] for k in np.random.default_rng(0).permutation(len(todo))]
         t0 = time.perf_counter()
         with _progress(progress, len(todo)) as advance:
-            for batch in iter_results(scenario, todo, options.trials, workers, client, batch_size):
+            for batch in iter_results(scenario, todo, options.trials, workers, client, batch_size, options.pairs):
                 write_batch(conn, batch.rows, batch.exclusions, batch.verdicts, batch.certificates)
                 advance(len(batch.pairs))
         if exact_check:

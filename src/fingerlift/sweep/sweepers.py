@@ -33,15 +33,17 @@ def sweeper_class(kind: str):
 
 
 @lru_cache(maxsize=4)
-def _sweeper(scenario_json: str):
-    """The backend for a scenario, built once per process (workers keep it between batches)."""
+def _sweeper(scenario_json: str, layout: str = ""):
+    """The backend for a scenario (and its candidate ``layout``, when not the default), built once
+    per process (workers keep it between batches)."""
     scenario = Scenario.from_dict(json.loads(scenario_json))
-    return sweeper_class(scenario.kind)(scenario)
+    cls = sweeper_class(scenario.kind)
+    return cls(scenario, layout) if layout else cls(scenario)
 
 
 def run_batch(task: SweepTask) -> BatchResult:
     """Worker entry point: plan every placement of a batch (picklable for processes and Dask)."""
-    sweeper = _sweeper(task.scenario_json)
+    sweeper = _sweeper(task.scenario_json, task.layout)
     rows, exclusions, verdicts, certificates = [], [], [], []
     for pair in task.pairs:
         pair = tuple(pair)
