@@ -137,3 +137,23 @@ def test_cylindrical_fingertips_are_drawn_as_cylinders():
         assert all(len(f["tips"]["x"]) + len(f["tips_behind"]["x"]) == 0 and len(f["tip_edges"]["x0"]) == 4
                    for f in by_kind[k])
     assert len(frames[0]) == len(fr.states)
+
+
+def test_the_page_shows_the_trust_report(frames):
+    """The trust report below the plots: the checker's verdict, the worst margin with where it is and
+    the table forces, from plan.json's ``trust``; a failing state is named; without a replay, a note."""
+    from bokeh.models import Div
+
+    trust = {"checker": "fingerlift.solid3d.checker", "states": 12, "passed": 11, "failures": 1,
+             "failed": [{"segment": 1, "state": 3, "error": "equilibrium residual 0.1 N"}], "ok": False,
+             "worst_margin_deg": 2.5, "worst_margin_at": {"segment": 0, "state": 2, "finger": 2, "psi": [0.0] * 6},
+             "table_force_max": 0.2, "table_force_goal": 0.0, "weight": 0.2}
+    layout = solid3d.build_frames(frames, None, trust)
+    (div,) = [d for d in layout.select({"type": Div}) if d.name == "trust-report"]
+    text = div.text
+    assert "1 of 12 tracked states of the replay fail" in text and "equilibrium residual 0.1 N" in text
+    assert "2.500 deg (fingertip 2, segment 1, tracked state 2)" in text
+    assert "0.2 N (100.0% of the weight)" in text
+    ok = dict(trust, passed=12, failures=0, failed=[], ok=True)
+    assert "all 12 tracked states of the replay pass" in solid3d.trust_html(ok)
+    assert "no replayed states" in solid3d.trust_html(None)
