@@ -247,27 +247,54 @@ def test_mirror_symmetric_placement_gives_a_mirror_symmetric_goal():
     assert np.allclose(F[0] @ M, F[1], atol=1e-8 * np.abs(F).max())
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(reason="with main's contact tracking (merged last) the squeezed states of the two frames agree only "
-                          "to its 2e-3 error control, and the goal estimate moves by 6 % with that; passed to 1e-6 with "
-                          "the tracking before", strict=False)
-def test_turning_the_scenario_about_the_vertical_turns_the_goal():
+def turned_pair(angle=0.7, squeeze=0.002, steps=4):
+    """The tests' box pressed at two points at different heights, and the same scenario turned by
+    ``angle`` (rad) about the vertical: each squeezed by ``squeeze`` (m) in ``steps`` equal tracked
+    steps (no adaptive step control), with its goal estimate."""
+    from fingerlift.solid3d.goal import squeeze_range
+
     box = Block(np.linspace(-0.03, 0.03, 5), np.linspace(0, 0.04, 4), np.linspace(-0.02, 0.02, 5))
     ends = _nodes_at(box, ([-0.03, 0.0267, 0.0], [0.03, 0.0133, 0.0]))
-    goals = []
-    for angle in (0.0, 0.7):
-        obj, Rm = turned(box, angle) if angle else (box, np.eye(3))
+    out = []
+    for a in (0.0, angle):
+        obj, Rm = turned(box, a) if a else (box, np.eye(3))
         space = Space3D.build(obj, [Fingertip(R), Fingertip(R)], Friction(MU, KAPPA), ends)
-        est, _, _ = squeeze_estimate(space, 0.1, 3)
-        assert est.feasible, est.reason
-        goals.append((est, Rm, space))
-    (a, _, sa), (b, Rm, sb) = goals
+        phi = np.array([squeeze, 0.0, 0.0])
+        states = track(space.model, space.start, space.c0, np.zeros(6), space.psi(phi), fixed=steps)
+        est = estimate_goal(space, states[-1], phi, squeeze_range(space))
+        out.append((space, states[-1], est, Rm))
+    return out
+
+
+def test_turning_the_scenario_about_the_vertical_turns_the_goal():
+    """Turning the whole scenario about the vertical turns the squeezed state and the goal with it and
+    changes no force: the same contact sets and modes, the finger and table forces turned to 1e-5 of
+    their scale, (s*, l*, r*) and the estimate's work unchanged to 1e-4 and psi* turned.
+
+    The tolerances are the contact solver's: the two frames pin other dofs of the compliance and
+    hold other rigid modes, so the iterative contact solve (its geometry settled to 1e-9 of the
+    size) ends at states whose forces agree to about 4e-7 of their scale; the goal lies at an end of
+    its cone interval, which moves with the aggregate forces' ratio, and differs by about 1e-5 of
+    |Phi*| (30 times the forces' difference). The squeeze is tracked in equal steps: the adaptive
+    tracking of ``Space3D.motion`` chooses its steps by step doubling against a 2e-3 force
+    tolerance, so the two frames can accept a step in one and halve it in the other; the squeezed
+    states then agree only to that error control and the goal by more (6 % was seen: why the test
+    with the adaptive squeeze was an expected failure before)."""
+    (sa, a_state, a, _), (sb, b_state, b, Rm) = turned_pair()
+    assert a.feasible and b.feasible, (a.reason, b.reason)
+    for j in range(2):
+        assert sa.contacts(a_state)[j] == sb.contacts(b_state)[j]
+    order = lambda st: np.lexsort(np.vstack([st.nodes.T, st.finger]))  # noqa: E731
+    ia, ib = order(a_state), order(b_state)
+    assert np.array_equal(a_state.mode[ia], b_state.mode[ib])
+    fscale = max(np.linalg.norm(a_state.finger_force(j)) for j in range(2))
+    for j in range(2):
+        assert np.allclose(a_state.finger_force(j) @ Rm.T, b_state.finger_force(j), atol=1e-5 * fscale)
+    assert abs(a_state.table_force - b_state.table_force) <= 1e-5 * fscale
     scale = np.linalg.norm(a.phi)
-    assert np.allclose(a.phi, b.phi, atol=1e-6 * scale)  # (s, l, r) are invariant
-    assert np.allclose(a.psi.reshape(2, 3) @ Rm.T, b.psi.reshape(2, 3), atol=1e-6 * scale)
-    assert np.allclose(a.forces @ Rm.T, b.forces, atol=1e-6 * np.abs(a.forces).max())
-    # the work sums the squeeze's tracked states, whose adaptive steps need not fall alike in the two
-    # frames (the error control holds forces to 2e-3 of their scale): a looser, physical tolerance
+    assert np.allclose(a.phi, b.phi, atol=1e-4 * scale)  # (s, l, r) are invariant
+    assert np.allclose(a.psi.reshape(2, 3) @ Rm.T, b.psi.reshape(2, 3), atol=1e-4 * scale)
+    assert np.allclose(a.forces @ Rm.T, b.forces, atol=1e-4 * np.abs(a.forces).max())
     assert abs(a.work - b.work) <= 1e-4 * abs(a.work)
 
 
