@@ -321,6 +321,10 @@ def test_every_tracked_state_of_a_plan_passes_the_checker(block_plan, tmp_path):
     assert result.feasible, result.reason
     for trace in result.traces:
         checker.check_states([s.to_json() for s in trace], box, MU, [R, R], kappa=KAPPA)
+    # the plan's own trust report checked the same states and found them all valid, lifted at the goal
+    trust = result.trust
+    assert trust["ok"] and trust["states"] == sum(len(t) for t in result.traces) and trust["table_force_goal"] == 0
+    assert 0 < trust["worst_margin_deg"] < math.degrees(math.atan(KAPPA * MU))
     data = result.to_json()
     K, G = box.stiffness(), box.gravity()
     for st in data["states"]:  # the reported states are tracked ones: each passes on its own too
