@@ -30,6 +30,21 @@ squeeze that finds a contact region to estimate it from (IV-C).
   GOAL_CONE_MARGIN of kappa mu as in 2-D (:mod:`fingerlift.solid.goal`), so that the goal lies
   inside the cone the motions are checked against. If another node is lower at the goal, it is
   the lowest node of eq. (25) and the estimate is made again.
+* Held at two points. The glued points hold the object only if they fix all six rigid modes.
+  One point per fingertip leaves the turn about the line through the two points free (a
+  point carries no moment): the glued system is then singular, its least-squares solution
+  drops gravity's moment about that line, and the "lifted" state it describes has no
+  equilibrium; the tracked motion instead turns the object about the line until the table
+  carries that moment. :func:`free_turn` finds such a turn and :func:`estimate_goal` refuses the
+  region, naming the moment.
+* Verified squeeze. The glued estimate holds the contact region fixed; easing the squeeze on
+  the way to the goal may shrink a small patch to one point (on a coarse surface mesh, a few
+  feature points near one vertex). So :func:`squeeze_estimate` tracks the motion from the
+  squeezed state to a feasible estimate's goal and refuses the estimate when that motion
+  reaches the goal resting on the table with a region that leaves a turn free
+  (:func:`free_turn`): no round could lift from such a region. It then squeezes further. Any
+  other shortfall (a motion that leaves the C-space, a goal just short of lift-off) is left to
+  the planning rounds, which re-estimate from the state they reach.
 """
 
 from __future__ import annotations
@@ -420,9 +435,10 @@ def squeeze_estimate(space: Space3D, limit: float = SQUEEZE_LIMIT, samples: int 
     """Squeeze (Phi = (s, 0, 0)) in ``samples`` equal motions up to :func:`squeeze_range`,
     estimating the goal from the contact region after each, until the estimate is feasible
     (IV-C, first step) and, with ``verify``, the tracked motion from the squeezed state to its
-    goal is valid and ends lifted (module docstring, "Verified squeeze"). Returns the estimate
+    goal does not end on the table held by a region that leaves a turn free (module docstring,
+    "Verified squeeze"). Returns the estimate
     (the first accepted one, or the last, or None), the squeezed node and a report dict (with
-    ``refused``: the squeezes whose feasible estimate the tracked motion did not lift, and why)."""
+    ``refused``: the squeezes whose feasible estimate was refused so, and why)."""
     s_max = squeeze_range(space, limit)
     node, last, phi_prev = Node3D(space.start), None, np.zeros(3)
     reason, refused = None, []
@@ -437,11 +453,10 @@ def squeeze_estimate(space: Space3D, limit: float = SQUEEZE_LIMIT, samples: int 
         last = estimate_goal(space, node.state, phi, s_max)
         if last.feasible and verify:
             check = space.motion(node, phi, last.phi)
-            why = check.violation if check.t < 1.0 else None
-            if why is None and not lifted(check.node.state):
-                turn = free_turn(space, check.node.state)
-                why = "the tracked goal state rests on the table" + (f" ({turn.describe()})" if turn else "")
-            if why is not None:
+            end = check.node.state
+            turn = free_turn(space, end) if check.t >= 1.0 and not lifted(end) else None
+            if turn is not None:
+                why = f"the tracked goal state rests on the table ({turn.describe()})"
                 refused.append({"s": float(phi[0]), "goal": last.phi.tolist(), "reason": why})
                 last = replace(last, feasible=False, reason=f"the tracked motion to the estimated goal fails: {why}")
                 continue
