@@ -5,8 +5,8 @@ each; its rows at full precision go to ``benchmarks/data/examples3d.json`` (the 
 the end so far). The fast tests check that the page's table is the table of those rows and the row
 of a hand-made plan.json; the slow ones plan each stored example again in this process
 (``fingerlift.solid3d.plan.plan_solid3d``, the scenario's seed) and compare: feasibility, the
-refusal's reason and the straight squeeze's verdict exactly, the goal (s, l) to 1e-6 of |Phi*|,
-the work to 1e-6 relative, and the counts (path vertices, contact points per finger, slipping
+refusal's reason and the straight squeeze's verdict exactly, the goal (s, l) to 1e-2 of |Phi*|,
+the work to 1e-2 relative, and the counts (path vertices, contact points per finger, slipping
 points) exactly. Exact counts assume that the contact solver's decisions (in contact, sticking or
 slipping) are made with tolerances relative to the forces and do not flip on round-off; that is
 not shown here.
@@ -67,7 +67,12 @@ def test_row_reads_a_plan():
 @pytest.mark.slow
 @pytest.mark.parametrize("name", list(reference()))
 def test_example_plans_as_the_table_says(name):
-    """Plan the example again (minutes of CPU each) and compare with its stored row."""
+    """Plan the example again (minutes of CPU each) and compare with its stored row.
+
+    The goal and the work to 1e-2: a plan's states are tracked with adaptive steps under a 2e-3
+    force error control, and two runs of the potato's plan by the same code differed in its second
+    round's goal by 3e-3 of |Phi*| and in the work by 1.4e-4 (the round-off of the two processes
+    accepting a step differently)."""
     from fingerlift.scenario import load_scenario
     from fingerlift.solid3d.plan import plan_solid3d
 
@@ -79,11 +84,11 @@ def test_example_plans_as_the_table_says(name):
         assert got["s"] is None
     else:
         scale = float(np.hypot(want["s"], want["l"]))
-        assert abs(got["s"] - want["s"]) <= 1e-6 * scale and abs(got["l"] - want["l"]) <= 1e-6 * scale
+        assert abs(got["s"] - want["s"]) <= 1e-2 * scale and abs(got["l"] - want["l"]) <= 1e-2 * scale
     for key in ("work", "estimate_work"):
         if want[key] is None:
             assert got[key] is None, key
         else:
-            assert got[key] == pytest.approx(want[key], rel=1e-6), key
+            assert got[key] == pytest.approx(want[key], rel=1e-2), key
     for key in ("vertices", "turns", "patch", "patch_from", "slip"):
         assert got[key] == want[key], key
