@@ -17,7 +17,7 @@ from blocks3d import Block
 from fingerlift.scenario import Friction
 from fingerlift.solid3d import checker
 from fingerlift.solid3d.contact import ContactModel, solve_step
-from fingerlift.solid3d.goal import cone_interval, estimate_goal, squeeze_estimate
+from fingerlift.solid3d.goal import cone_interval, estimate_goal, free_turn, squeeze_estimate
 from fingerlift.solid3d.model import Fingertip
 from fingerlift.solid3d.space import Space3D, VulnerabilitySampler3D, reduced_basis, removed_basis, vulnerability
 from fingerlift.solid3d.tracking import track
@@ -76,12 +76,19 @@ def test_reduced_and_removed_directions_are_an_orthonormal_frame():
 
 
 @pytest.fixture(scope="module")
-def squeezed():
-    """A small box squeezed from the touching start (one tracked motion)."""
+def squeeze_track():
+    """A small box squeezed from the touching start: every tracked state of the motion."""
     box = Block(np.linspace(-0.03, 0.03, 6), np.linspace(0, 0.04, 5), np.linspace(-0.02, 0.02, 5))
     ends = _nodes_at(box, ([-0.03, 0.02, 0.0], [0.03, 0.02, 0.0]))
     space = Space3D.build(box, [Fingertip(R), Fingertip(R)], Friction(MU, KAPPA), ends)
     states = track(space.model, space.start, space.c0, np.zeros(6), space.psi([0.0015, 0.0, 0.0]), fixed=2)
+    return box, space, states
+
+
+@pytest.fixture(scope="module")
+def squeezed(squeeze_track):
+    """A small box squeezed from the touching start (one tracked motion)."""
+    box, space, states = squeeze_track
     return box, space, states[-1]
 
 
@@ -99,6 +106,35 @@ def test_the_friction_is_one_value_held_by_the_contact_model(squeezed):
     shared = Space3D.build(box, space.model.tips, Friction(MU, KAPPA), space.finger_nodes, model=space.model,
                            rest=space.rest)
     assert shared.model is space.model and shared.kappa == KAPPA
+
+
+def test_the_trust_report_rechecks_every_tracked_state(squeeze_track):
+    """The trust report hands every tracked state to the independent checker, each against the one
+    before: a tracked squeeze passes; its worst cone margin is the solver's own aggregate forces'
+    (contact.aggregate, re-computed here), its table force the states' own; a state whose
+    displacement is altered by 1 % fails (equilibrium) and is named."""
+    from dataclasses import replace
+    from types import SimpleNamespace
+
+    from fingerlift.solid3d.contact import aggregate
+    from fingerlift.solid3d.trust import trust_report
+
+    box, space, states = squeeze_track
+    report = trust_report(SimpleNamespace(space=space, traces=[states]))
+    assert report["ok"] and report["states"] == report["passed"] == len(states) and report["failures"] == 0
+    kmu = KAPPA * MU
+    margins = [(math.atan(kmu) - math.atan2(Ft, Fn), k, j) for k, st in enumerate(states) for j in range(2)
+               for Fn, Ft in [aggregate(space.model, st, j)] if math.hypot(Fn, Ft) > space.model.tol_f]
+    worst, k, j = min(margins)
+    assert abs(math.radians(report["worst_margin_deg"]) - worst) <= 1e-9
+    assert report["worst_margin_at"]["state"] == k and report["worst_margin_at"]["finger"] == j + 1
+    assert abs(report["table_force_max"] - max(st.table_force for st in states)) <= 1e-12 * box.weight
+    assert abs(report["table_force_goal"] - states[-1].table_force) <= 1e-12 * box.weight
+    bad = list(states)
+    bad[-1] = replace(states[-1], u=1.01 * states[-1].u)
+    broken = trust_report(SimpleNamespace(space=space, traces=[bad]))
+    assert not broken["ok"] and broken["failures"] >= 1 and broken["failed"][0]["state"] == len(states) - 1
+    assert "equilibrium" in broken["failed"][0]["error"]
 
 
 def test_removed_directions_change_no_force(squeezed):
@@ -152,6 +188,47 @@ def test_cone_interval_against_sampling():
         assert np.all((ok == inside) | edge)
 
 
+def one_point_per_finger(space, state):
+    """``state`` with each finger's contact points cut to the one carrying most of its normal force
+    (the table's kept): the patches of a coarse convex mesh touched at a vertex."""
+    from dataclasses import replace
+
+    keep = list(np.flatnonzero(state.finger < 0))
+    for j in range(2):
+        k = np.flatnonzero(state.finger == j)
+        keep.append(k[np.argmax(np.linalg.norm(state.force[k], axis=1))])
+    keep = np.sort(np.array(keep))
+    keys = tuple(state.keys[i] for i in keep) if state.keys else ()
+    return replace(state, finger=state.finger[keep], nodes=state.nodes[keep], weights=state.weights[keep],
+                   force=state.force[keep], mode=state.mode[keep], keys=keys)
+
+
+def test_two_one_point_patches_leave_the_turn_about_their_line_free(squeezed):
+    """Two glued points fix five rigid modes, not six: the turn about the line through them is free
+    and gravity's moment about it has nowhere to go but the table. free_turn finds that line and
+    the moment (re-computed here from the centre of mass), and the goal estimate refuses such a
+    region naming it; the squeezed box's own patches (several points each) leave nothing free."""
+    box, space, state = squeezed
+    assert sum(state.finger == 0) > 1 and sum(state.finger == 1) > 1
+    assert free_turn(space, state) is None
+    one = one_point_per_finger(space, state)
+    turn = free_turn(space, one)
+    assert turn is not None
+    x = one.points(space.model)[one.finger >= 0]
+    line = (x[1] - x[0]) / np.linalg.norm(x[1] - x[0])
+    assert abs(abs(turn.axis @ line) - 1.0) <= 1e-9
+    assert np.linalg.norm(np.cross(turn.point - x[0], line)) <= 1e-9 * box.size  # the axis passes through the points
+    # gravity's moment about the line, from the deformed centre of mass
+    P = box.nodes + one.u
+    Gy = box.gravity()[1::3]
+    com = (Gy[:, None] * P).sum(axis=0) / Gy.sum()
+    expected = float(np.cross(com - x[0], [0.0, -box.weight, 0.0]) @ turn.axis)
+    assert abs(turn.moment - expected) <= 1e-9 * box.weight * box.size
+    est = estimate_goal(space, one, [0.0015, 0.0, 0.0])
+    assert not est.feasible and "turn about the line through them free" in est.reason
+    assert est.phi is None
+
+
 @pytest.mark.slow
 def test_mirror_symmetric_placement_gives_a_mirror_symmetric_goal():
     box = mirrored_box()
@@ -170,27 +247,54 @@ def test_mirror_symmetric_placement_gives_a_mirror_symmetric_goal():
     assert np.allclose(F[0] @ M, F[1], atol=1e-8 * np.abs(F).max())
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(reason="with main's contact tracking (merged last) the squeezed states of the two frames agree only "
-                          "to its 2e-3 error control, and the goal estimate moves by 6 % with that; passed to 1e-6 with "
-                          "the tracking before", strict=False)
-def test_turning_the_scenario_about_the_vertical_turns_the_goal():
+def turned_pair(angle=0.7, squeeze=0.002, steps=4):
+    """The tests' box pressed at two points at different heights, and the same scenario turned by
+    ``angle`` (rad) about the vertical: each squeezed by ``squeeze`` (m) in ``steps`` equal tracked
+    steps (no adaptive step control), with its goal estimate."""
+    from fingerlift.solid3d.goal import squeeze_range
+
     box = Block(np.linspace(-0.03, 0.03, 5), np.linspace(0, 0.04, 4), np.linspace(-0.02, 0.02, 5))
     ends = _nodes_at(box, ([-0.03, 0.0267, 0.0], [0.03, 0.0133, 0.0]))
-    goals = []
-    for angle in (0.0, 0.7):
-        obj, Rm = turned(box, angle) if angle else (box, np.eye(3))
+    out = []
+    for a in (0.0, angle):
+        obj, Rm = turned(box, a) if a else (box, np.eye(3))
         space = Space3D.build(obj, [Fingertip(R), Fingertip(R)], Friction(MU, KAPPA), ends)
-        est, _, _ = squeeze_estimate(space, 0.1, 3)
-        assert est.feasible, est.reason
-        goals.append((est, Rm, space))
-    (a, _, sa), (b, Rm, sb) = goals
+        phi = np.array([squeeze, 0.0, 0.0])
+        states = track(space.model, space.start, space.c0, np.zeros(6), space.psi(phi), fixed=steps)
+        est = estimate_goal(space, states[-1], phi, squeeze_range(space))
+        out.append((space, states[-1], est, Rm))
+    return out
+
+
+def test_turning_the_scenario_about_the_vertical_turns_the_goal():
+    """Turning the whole scenario about the vertical turns the squeezed state and the goal with it and
+    changes no force: the same contact sets and modes, the finger and table forces turned to 1e-5 of
+    their scale, (s*, l*, r*) and the estimate's work unchanged to 1e-4 and psi* turned.
+
+    The tolerances are the contact solver's: the two frames pin other dofs of the compliance and
+    hold other rigid modes, so the iterative contact solve (its geometry settled to 1e-9 of the
+    size) ends at states whose forces agree to about 4e-7 of their scale; the goal lies at an end of
+    its cone interval, which moves with the aggregate forces' ratio, and differs by about 1e-5 of
+    |Phi*| (30 times the forces' difference). The squeeze is tracked in equal steps: the adaptive
+    tracking of ``Space3D.motion`` chooses its steps by step doubling against a 2e-3 force
+    tolerance, so the two frames can accept a step in one and halve it in the other; the squeezed
+    states then agree only to that error control and the goal by more (6 % was seen: why the test
+    with the adaptive squeeze was an expected failure before)."""
+    (sa, a_state, a, _), (sb, b_state, b, Rm) = turned_pair()
+    assert a.feasible and b.feasible, (a.reason, b.reason)
+    for j in range(2):
+        assert sa.contacts(a_state)[j] == sb.contacts(b_state)[j]
+    order = lambda st: np.lexsort(np.vstack([st.nodes.T, st.finger]))  # noqa: E731
+    ia, ib = order(a_state), order(b_state)
+    assert np.array_equal(a_state.mode[ia], b_state.mode[ib])
+    fscale = max(np.linalg.norm(a_state.finger_force(j)) for j in range(2))
+    for j in range(2):
+        assert np.allclose(a_state.finger_force(j) @ Rm.T, b_state.finger_force(j), atol=1e-5 * fscale)
+    assert abs(a_state.table_force - b_state.table_force) <= 1e-5 * fscale
     scale = np.linalg.norm(a.phi)
-    assert np.allclose(a.phi, b.phi, atol=1e-6 * scale)  # (s, l, r) are invariant
-    assert np.allclose(a.psi.reshape(2, 3) @ Rm.T, b.psi.reshape(2, 3), atol=1e-6 * scale)
-    assert np.allclose(a.forces @ Rm.T, b.forces, atol=1e-6 * np.abs(a.forces).max())
-    # the work sums the squeeze's tracked states, whose adaptive steps need not fall alike in the two
-    # frames (the error control holds forces to 2e-3 of their scale): a looser, physical tolerance
+    assert np.allclose(a.phi, b.phi, atol=1e-4 * scale)  # (s, l, r) are invariant
+    assert np.allclose(a.psi.reshape(2, 3) @ Rm.T, b.psi.reshape(2, 3), atol=1e-4 * scale)
+    assert np.allclose(a.forces @ Rm.T, b.forces, atol=1e-4 * np.abs(a.forces).max())
     assert abs(a.work - b.work) <= 1e-4 * abs(a.work)
 
 
@@ -217,6 +321,10 @@ def test_every_tracked_state_of_a_plan_passes_the_checker(block_plan, tmp_path):
     assert result.feasible, result.reason
     for trace in result.traces:
         checker.check_states([s.to_json() for s in trace], box, MU, [R, R], kappa=KAPPA)
+    # the plan's own trust report checked the same states and found them all valid, lifted at the goal
+    trust = result.trust
+    assert trust["ok"] and trust["states"] == sum(len(t) for t in result.traces) and trust["table_force_goal"] == 0
+    assert 0 < trust["worst_margin_deg"] < math.degrees(math.atan(KAPPA * MU))
     data = result.to_json()
     K, G = box.stiffness(), box.gravity()
     for st in data["states"]:  # the reported states are tracked ones: each passes on its own too
@@ -234,7 +342,7 @@ def test_every_tracked_state_of_a_plan_passes_the_checker(block_plan, tmp_path):
     assert abs(up - data["weight"]) <= 1e-6 * data["weight"]  # the fingers carry the weight
     files = write_figures(result, tmp_path)
     assert {p.name for p in files} == {"shapes3d.png", "patches3d.png", "paths3d.png", "margins3d.png",
-                                       "replay3d.gif"}
+                                       "replay3d.gif", "orbit3d.png", "orbit3d.gif"}
 
 
 @pytest.mark.slow

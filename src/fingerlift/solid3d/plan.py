@@ -41,6 +41,7 @@ from .goal import GoalEstimate3D, estimate_goal, squeeze_estimate, squeeze_range
 from .model import ContactError
 from .space import (COORDINATES, BoxSampler3D, Extender3D, Node3D, Space3D, VulnerabilitySampler3D, lifted,
                     removed_basis)
+from .trust import trust_report
 
 #: Two rounds agree when the goal estimated from the region reached moves by at most this
 #: fraction of |Phi*|.
@@ -79,7 +80,10 @@ class Plan3D:
         Every tracked state of each replayed segment (for checks; not in plan.json).
     rounds : list of dict
     stats : dict
-        Counts and CPU seconds (``cpu``: model, rest, squeeze, tracking, planning, replay).
+        Counts and CPU seconds (``cpu``: model, rest, squeeze, tracking, planning, replay, trust).
+    trust : dict or None
+        Every replayed state re-checked by the independent checker
+        (:func:`fingerlift.solid3d.trust.trust_report`); None when nothing was replayed.
     """
 
     scenario: object
@@ -96,6 +100,7 @@ class Plan3D:
     rounds: list = field(default_factory=list)
     squeeze: dict = field(default_factory=dict)
     stats: dict = field(default_factory=dict)
+    trust: dict | None = None
 
     kind = "solid3d"
 
@@ -150,6 +155,7 @@ class Plan3D:
             "rounds": self.rounds,
             "squeeze": self.squeeze,
             "stats": self.stats,
+            "trust": self.trust,
         }
         out["finger_centres"] = None if sp_ is None else lst(sp_.c0)
         out["basis"] = None if sp_ is None else {c: lst(sp_.basis[:, k]) for k, c in enumerate(COORDINATES)}
@@ -184,9 +190,10 @@ def shortcut(space: Space3D, states: np.ndarray, payloads: list, extender: Exten
 def squeeze_then_lift(space: Space3D, goal: np.ndarray, extender: Extender3D, squeezes=()) -> RRTResult | None:
     """The path 0 -> (s, 0, 0) -> Phi*, tracked, for s = s* and then each of ``squeezes`` (the
     squeeze at which the contact region was estimated: the path then reaches the region the
-    estimate assumed, and eases the squeeze while it lifts); the first valid one, or None.
-    No random draw."""
+    estimate assumed, and eases the squeeze while it lifts); the first valid one that ends
+    lifted, else the first valid one, or None. No random draw."""
     goal = np.asarray(goal, float)
+    valid = None
     for s in [goal[0]] + [float(v) for v in squeezes if v is not None and abs(v - goal[0]) > 1e-9 * abs(goal[0])]:
         if not s > 0:
             continue
@@ -200,8 +207,11 @@ def squeeze_then_lift(space: Space3D, goal: np.ndarray, extender: Extender3D, sq
             payloads.append(node)
         else:
             tree = np.array(path)
-            return RRTResult(True, tree, payloads, 0, 2, tree, np.array([-1, 0, 1]))
-    return None
+            res = RRTResult(True, tree, payloads, 0, 2, tree, np.array([-1, 0, 1]))
+            if lifted(node.state):
+                return res
+            valid = valid or res
+    return valid
 
 
 def replay_path(space: Space3D, path: np.ndarray, per_segment: int) -> tuple[list, list, str | None]:
@@ -326,7 +336,8 @@ def plan_solid3d(scenario, seed=None, progress: Callable[[str], None] | None = N
         last = plan.rounds[-1]
         plan.goal = est
         plan.reason = ("no path to the goal within the planner budget" if not last["path_found"]
-                       else "the planned goal does not lift the object off the table")
+                       else "the planned goal does not lift the object off the table"
+                       + (f": {last['next_estimate']}" if "next_estimate" in last else ""))
         plan.states = [ReportedState3D(np.zeros(3), Node3D(space.start), True)]
         plan.straight = straight_squeeze(space, est.phi, extender)
         return plan
@@ -343,6 +354,9 @@ def plan_solid3d(scenario, seed=None, progress: Callable[[str], None] | None = N
     t4 = time.process_time()
     plan.states, plan.traces, why = replay_path(space, plan.path, scenario.spec.replay.states_per_segment)
     cpu["replay"] = time.process_time() - t4
+    t5 = time.process_time()
+    plan.trust = trust_report(plan)
+    cpu["trust"] = time.process_time() - t5
     cpu["tracking"] = extender.seconds
     up = lifted(plan.states[-1].node.state)
     plan.feasible = why is None and up
