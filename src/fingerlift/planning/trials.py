@@ -6,12 +6,15 @@ A sweep (:mod:`fingerlift.sweep`) hands each placement, a pair of nodes of
 trial, an :class:`Exclusion` when the pair cannot hold the object, and one :class:`VerdictRow`.
 The rules that do not depend on the kind are here too: the table-support exclusion, each trial's
 seed (trial ``t`` of placement ``(i, j)`` draws from ``numpy.random.SeedSequence([seed, i, j, t])``,
-``seed`` the scenario's) and the placement's own scenario.
+``seed`` the scenario's), the placement's own scenario, and the trial loop and verdict of the kinds
+whose rounds start with a squeeze (solids, 2-D and 3-D: :func:`squeeze_trials`,
+:func:`uncertified_verdict`).
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+import time
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -119,3 +122,60 @@ def placement_scenario(scenario: Scenario, pair: tuple[int, int]) -> Scenario:
     fingers: its ``outline`` (and mesh) is the placement's."""
     pts = scenario.finger_outline
     return scenario.replace(grasp={"fingers": [pts[pair[0]].tolist(), pts[pair[1]].tolist()]})
+
+
+def squeeze_trials(scenario: Scenario, pair: tuple[int, int], trials: int, plan: Callable,
+                   row: Callable) -> tuple[list[TrialRow], Exclusion | None]:
+    """Every trial of one placement of a kind planned in squeeze-then-lift rounds (solids).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The swept scenario (its seed seeds every trial, :func:`trial_seed`).
+    pair : (int, int)
+        The placement.
+    trials : int
+        How many trials.
+    plan : callable(numpy.random.SeedSequence) -> plan
+        Plans the placement with one trial's seed; the plan has ``rounds`` (one dict per planning
+        round, with ``found_by``) and ``reason``.
+    row : callable(pair, trial, plan, seconds) -> TrialRow
+        The kind's ``results`` row of one trial (``seconds`` its wall time, s).
+
+    Returns
+    -------
+    rows : list of TrialRow
+    excluded : Exclusion or None
+        ``no-lift-off`` when the first trial's plan has no round (no squeeze makes the goal
+        estimate feasible: no trial can differ), with its ``reason``.
+
+    Notes
+    -----
+    A trial whose every round took the squeeze-then-lift path (``found_by`` other than
+    ``"rrt"``) drew no random number: when trial 0 is such a trial, the other trials would plan
+    the same, so they repeat its row with ``seconds`` 0 and are not run.
+    """
+    rows = []
+    for trial in range(trials):
+        t0 = time.perf_counter()
+        result = plan(trial_seed(scenario, pair, trial))
+        if not result.rounds:
+            return [], Exclusion(*pair, "no-lift-off", result.reason or "no feasible goal estimate")
+        rows.append(row(pair, trial, result, time.perf_counter() - t0))
+        if trial == 0 and all(r.get("found_by") != "rrt" for r in result.rounds):
+            return rows + [rows[0]._replace(trial=t, seconds=0.0) for t in range(1, trials)], None
+    return rows, None
+
+
+def uncertified_verdict(pair: tuple[int, int], rows: list[TrialRow], excluded: Exclusion | None,
+                        what: str) -> VerdictRow:
+    """The ``verdicts`` row of a placement of a kind with no certifier: ``excluded`` (its rule),
+    ``planned`` (by some trial; ``found_by`` "straight" when trial 0's straight motion is valid,
+    else "rrt") or ``unknown``, whose detail says that ``what`` (e.g. "a solid's C-space") has no
+    closed-form bounds to certify."""
+    if excluded is not None:
+        return VerdictRow(*pair, "excluded", excluded.rule, excluded.reason)
+    if any(r.planned for r in rows):
+        return VerdictRow(*pair, "planned", "straight" if rows[0].straight else "rrt", "planned by the sweep's trials")
+    return VerdictRow(*pair, "unknown", "certificate", f"not certifiable: {what} comes from a contact solve per "
+                      "state, with no closed-form bounds on a cell")

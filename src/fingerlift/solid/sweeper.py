@@ -7,11 +7,9 @@ Registered as the ``sweeper`` of ``fingerlift.plan.KINDS["solid"]``; it answers 
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
-from ..planning.trials import Exclusion, TrialRow, VerdictRow, placement_scenario, trial_seed
+from ..planning.trials import Exclusion, TrialRow, VerdictRow, placement_scenario, squeeze_trials, uncertified_verdict
 from ..scenario import Scenario
 from .contact import ContactError, aggregate_forces
 from .plan import plan_solid
@@ -61,34 +59,17 @@ class SolidSweeper:
 
     def placement(self, pair: tuple[int, int], trials: int) -> tuple[list[TrialRow], Exclusion | None]:
         """All trials of one placement, or the reason it cannot hold the object."""
-        from ..solid.contact import ContactError
         sc = placement_scenario(self.scenario, pair)
         try:
             space = SolidSpace.of(sc, parts=self.parts)
         except ContactError as exc:
             return [], Exclusion(*pair, "contact", str(exc))
-        rows = []
-        for trial in range(trials):
-            t0 = time.perf_counter()
-            result = plan_solid(sc, trial_seed(self.scenario, pair, trial), space=space)
-            if not result.rounds:
-                return [], Exclusion(*pair, "no-lift-off", result.reason)
-            rows.append(self._row(pair, trial, result, time.perf_counter() - t0))
-            if trial == 0 and all(r.get("found_by") != "rrt" for r in result.rounds):
-                # every round took the squeeze-then-lift path: no random draw, so every trial plans
-                # the same and the others repeat trial 0's row (and take no time)
-                return rows + [rows[0]._replace(trial=t, seconds=0.0) for t in range(1, trials)], None
-        return rows, None
+        return squeeze_trials(self.scenario, pair, trials, lambda seed: plan_solid(sc, seed, space=space), self._row)
 
     @staticmethod
     def verdict(pair: tuple[int, int], rows: list[TrialRow], excluded: Exclusion | None) -> VerdictRow:
         """The placement's ``verdicts`` row: a solid's C-space has no certificate (docs/certificates.md)."""
-        if excluded is not None:
-            return VerdictRow(*pair, "excluded", excluded.rule, excluded.reason)
-        if any(r.planned for r in rows):
-            return VerdictRow(*pair, "planned", "straight" if rows[0].straight else "rrt", "planned by the sweep's trials")
-        return VerdictRow(*pair, "unknown", "certificate", "not certifiable: a solid's C-space comes from a contact "
-                          "solve per state, with no closed-form bounds on a cell")
+        return uncertified_verdict(pair, rows, excluded, "a solid's C-space")
 
     @staticmethod
     def _row(pair, trial, result, seconds) -> TrialRow:

@@ -5,10 +5,9 @@ surface (:mod:`fingerlift.solid3d.plan`), placements from :mod:`fingerlift.solid
 from __future__ import annotations
 
 import math
-import time
 
 from ..errors import ScenarioError
-from ..planning.trials import Exclusion, TrialRow, VerdictRow, trial_seed
+from ..planning.trials import Exclusion, TrialRow, VerdictRow, squeeze_trials, uncertified_verdict
 from ..scenario import Scenario
 from .contact import ContactModel, aggregate
 from .model import ContactError
@@ -111,26 +110,12 @@ class Solid3DSweeper:
             space = self.space(sc)
         except ContactError as exc:
             return [], Exclusion(*pair, "contact", str(exc))
-        rows = []
-        for trial in range(trials):
-            t0 = time.perf_counter()
-            result = plan_solid3d(sc, trial_seed(self.scenario, pair, trial), space=space)
-            if not result.rounds:
-                return [], Exclusion(*pair, "no-lift-off", result.reason or "no feasible goal estimate")
-            rows.append(self.row(pair, trial, result, time.perf_counter() - t0))
-            if trial == 0 and all(r.get("found_by") != "rrt" for r in result.rounds):
-                return rows + [rows[0]._replace(trial=t, seconds=0.0) for t in range(1, trials)], None
-        return rows, None
+        return squeeze_trials(self.scenario, pair, trials, lambda seed: plan_solid3d(sc, seed, space=space), self.row)
 
     @staticmethod
     def verdict(pair: tuple[int, int], rows: list[TrialRow], excluded: Exclusion | None) -> VerdictRow:
         """The placement's ``verdicts`` row (a 3-D object's C-space has no certificate)."""
-        if excluded is not None:
-            return VerdictRow(*pair, "excluded", excluded.rule, excluded.reason)
-        if any(r.planned for r in rows):
-            return VerdictRow(*pair, "planned", "straight" if rows[0].straight else "rrt", "planned by the sweep's trials")
-        return VerdictRow(*pair, "unknown", "certificate", "not certifiable: a 3-D object's C-space comes from a "
-                          "contact solve per state, with no closed-form bounds on a cell")
+        return uncertified_verdict(pair, rows, excluded, "a 3-D object's C-space")
 
     @staticmethod
     def row(pair, trial, result, seconds) -> TrialRow:
