@@ -25,7 +25,6 @@ store gets its own report instead, the map drawn on the object's surface (:mod:`
 
 from __future__ import annotations
 
-import csv as csv_module
 from pathlib import Path
 
 import matplotlib
@@ -39,9 +38,8 @@ from ..scenario import Scenario
 from ..viz.common import MM
 from ..viz.viewer import write_sweep_viewer
 from .placements import candidate_nodes, placements
-from .rows import SweepOptions, TrialRow
-from .stats import SweepSummary, placement_stats, summarize
-from .store import read_exclusions, read_meta, read_rows, read_verdicts
+from .reportdata import StoreData
+from .store import read_meta
 
 MJ = 1e3  # J -> mJ
 
@@ -79,8 +77,9 @@ def _outcome(stats, verdict: dict | None = None) -> int:
     return code
 
 
-class SweepData:
-    """Everything a report needs from a store, read once.
+class SweepData(StoreData):
+    """Everything a report needs from a store, read once (:class:`~fingerlift.sweep.reportdata.StoreData`
+    and the candidate nodes).
 
     Attributes
     ----------
@@ -95,33 +94,13 @@ class SweepData:
     """
 
     def __init__(self, store: str | Path):
-        self.meta = read_meta(store)
-        self.scenario = Scenario.from_dict(self.meta["scenario"])
-        self.options = SweepOptions(**self.meta["options"])
-        self.rows = read_rows(store)
-        self.exclusions = read_exclusions(store)
-        #: placement -> its row of the ``verdicts`` table (stores made before it have none)
-        self.verdicts = {(v["finger1"], v["finger2"]): v for v in read_verdicts(store)}
-        self.stats = placement_stats(self.rows)
-        self.summary: SweepSummary = summarize(store)
+        super().__init__(store)
         self.nodes = candidate_nodes(self.scenario, self.options.stride)
-        seen = {(s.finger1, s.finger2) for s in self.stats} | {(e["finger1"], e["finger2"]) for e in self.exclusions}
-        #: placements with no row and no exclusion: the sweep has not reached them
-        self.unswept = [p for p in placements(self.scenario, self.options.stride) if p not in seen]
-        #: swept placements with fewer rows than trials
-        self.incomplete = [s for s in self.stats if s.trials < self.options.trials]
+        self.mark_swept(placements(self.scenario, self.options.stride))
 
     def write(self, out: Path, csv: bool) -> list[Path]:
         """Write the report's files into the folder ``out`` (the module docstring's list)."""
         return _write(self, out, csv)
-
-    def partial(self) -> str | None:
-        """A one-line warning when the store is partial (the sweep has not finished), else None."""
-        if not self.unswept and not self.incomplete:
-            return None
-        total = len(placements(self.scenario, self.options.stride))
-        return (f"the store is partial: {len(self.unswept)} of {total} placements not swept yet, "
-                f"{len(self.incomplete)} with trials missing; rerun the same sweep command to finish it")
 
     def matrix(self, value_of_stats, value_of_exclusion, fill, value_of_unswept=None) -> np.ndarray:
         """A symmetric (m, m) matrix over candidate nodes, one value per placement (``fill`` on the
@@ -316,14 +295,6 @@ def summary_markdown(data: SweepData) -> str:
             f"fingerlift {data.meta.get('fingerlift_version')}\n\n")
     table = "| quantity | value |\n|---|---|\n" + "".join(f"| {k} | {v} |\n" for k, v in rows)
     return head + table
-
-
-def _write_csv(path: Path, columns, rows) -> Path:
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        w = csv_module.writer(fh)
-        w.writerow(columns)
-        w.writerows([r[c] for c in columns] for r in rows)
-    return path
 
 
 #: Classes of a placement in a comparison of two stores: (label, colour), codes 1.. (0: i = j)
@@ -583,6 +554,5 @@ def _write(data: SweepData, out: Path, csv: bool) -> list[Path]:
     files.append(out / "summary.md")
     files.append(write_sweep_viewer(viewer_page(data), out / "index.html"))
     if csv:
-        files.append(_write_csv(out / "rows.csv", TrialRow._fields, data.rows))
-        files.append(_write_csv(out / "excluded.csv", ("finger1", "finger2", "rule", "reason"), data.exclusions))
+        files += data.write_tables(out)
     return files

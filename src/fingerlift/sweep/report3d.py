@@ -17,7 +17,6 @@ Lengths are drawn in millimetres; the store itself is SI.
 
 from __future__ import annotations
 
-import csv as csv_module
 from pathlib import Path
 
 import matplotlib
@@ -25,20 +24,18 @@ import matplotlib.pyplot as plt
 import numpy as np
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-from ..scenario import Scenario
 from ..viz.common import MM
 from .layout3d import candidate_pairs, stored_points, stored_surface
-from .rows import SweepOptions, TrialRow
-from .stats import SweepSummary, placement_stats, summarize
-from .store import read_exclusions, read_meta, read_rows, read_verdicts
+from .reportdata import StoreData, write_csv
 
 #: The four views of the map: (elevation, azimuth) in degrees of matplotlib's camera.
 VIEWS = ((25, 45), (25, 135), (25, 225), (25, 315))
 
 
-class SweepData3D:
+class SweepData3D(StoreData):
     """Everything a 3-D report needs from a store, read once (no meshing: the store keeps the
-    candidate points and the surface).
+    candidate points and the surface): :class:`~fingerlift.sweep.reportdata.StoreData` and the
+    kind's geometry.
 
     Attributes
     ----------
@@ -55,17 +52,10 @@ class SweepData3D:
     """
 
     def __init__(self, store: str | Path):
-        self.meta = read_meta(store)
-        self.scenario = Scenario.from_dict(self.meta["scenario"])
-        self.options = SweepOptions(**self.meta["options"])
-        self.rows = read_rows(store)
-        self.exclusions = read_exclusions(store)
-        self.verdicts = {(v["finger1"], v["finger2"]): v for v in read_verdicts(store)}
+        super().__init__(store)
         self.points = stored_points(store, self.scenario)
         self.surface = stored_surface(store)
         self.pairs = candidate_pairs(self.scenario, self.points, self.options)
-        self.stats = placement_stats(self.rows)
-        self.summary: SweepSummary = summarize(store)
         n = len(self.points)
         self.placements_of = np.zeros(n, int)
         self.lifting_of = np.zeros(n, int)
@@ -78,21 +68,12 @@ class SweepData3D:
                 self.lifting_of[[s.finger1, s.finger2]] += 1
         for e in self.exclusions:
             self.placements_of[[e["finger1"], e["finger2"]]] += 1
-        seen = {(s.finger1, s.finger2) for s in self.stats} | {(e["finger1"], e["finger2"]) for e in self.exclusions}
-        self.unswept = [p for p in self.pairs if p not in seen]
-        self.incomplete = [s for s in self.stats if s.trials < self.options.trials]
+        self.mark_swept(self.pairs)
 
     def share(self) -> np.ndarray:
         """Per point: the share of its swept placements that lift (NaN: none swept)."""
         with np.errstate(invalid="ignore", divide="ignore"):
             return np.where(self.placements_of > 0, self.lifting_of / np.maximum(self.placements_of, 1), np.nan)
-
-    def partial(self) -> str | None:
-        """A one-line warning when the store is partial (the sweep has not finished), else None."""
-        if not self.unswept and not self.incomplete:
-            return None
-        return (f"the store is partial: {len(self.unswept)} of {len(self.pairs)} placements not swept yet, "
-                f"{len(self.incomplete)} with trials missing; rerun the same sweep command to finish it")
 
     def write(self, out: Path, csv: bool) -> list[Path]:
         """Write the report's files into the folder ``out`` (the module docstring's list)."""
@@ -100,9 +81,8 @@ class SweepData3D:
         (out / "summary.md").write_text(summary_markdown(self), encoding="utf-8")
         files.append(out / "summary.md")
         if csv:
-            files.append(_write_csv(out / "rows.csv", TrialRow._fields, self.rows))
-            files.append(_write_csv(out / "excluded.csv", ("finger1", "finger2", "rule", "reason"), self.exclusions))
-            files.append(_write_csv(out / "points.csv", POINT_COLUMNS, point_rows(self)))
+            files += self.write_tables(out)
+            files.append(write_csv(out / "points.csv", POINT_COLUMNS, point_rows(self)))
         return files
 
 
@@ -219,11 +199,3 @@ def summary_markdown(data: SweepData3D) -> str:
            + "".join("| " + " | ".join(str(r[c]) if r[c] != "" else "-" for c in POINT_COLUMNS) + " |\n"
                      for r in point_rows(data)))
     return head + table + pts
-
-
-def _write_csv(path: Path, columns, rows) -> Path:
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        w = csv_module.writer(fh)
-        w.writerow(columns)
-        w.writerows([r[c] for c in columns] for r in rows)
-    return path
