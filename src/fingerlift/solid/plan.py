@@ -6,9 +6,11 @@
   max_rounds`` rounds). Each round first tries the squeeze-then-lift path 0 -> (s*, 0) -> Phi*
   (two simulated motions, no random draw); if it leaves the C-space, the RRT of
   :mod:`fingerlift.planning.rrt` plans, its edges simulated from their parent's contact state.
+  The loop of rounds is :func:`fingerlift.planning.rounds.plan_rounds`, shared with 3-D objects;
+  this module hands it the solid's steps.
 * Agreement. The regions "stay the same" when the goal estimated from the region reached
-  moves by at most GOAL_AGREEMENT of |Phi*| and the reached state has lifted the object. The
-  test is on the goal, not on the sets of nodes: a patch spans more nodes on a finer mesh and
+  moves by at most GOAL_AGREEMENT (:mod:`fingerlift.planning.rounds`) of |Phi*| and the
+  reached state has lifted the object. The test is on the goal, not on the sets of nodes: a patch spans more nodes on a finer mesh and
   its edge nodes, barely pressed, come and go, so equal node sets would be a mesh-dependent
   test (on fine meshes they never agree). The planned goal is the agreeing round's, otherwise
   the last round that lifted.
@@ -33,7 +35,8 @@ from typing import Callable
 
 import numpy as np
 
-from ..planning.rrt import RRTOptions, RRTResult, rrt
+from ..planning.rounds import GOAL_AGREEMENT, RoundSteps, plan_rounds  # noqa: F401 (GOAL_AGREEMENT: kept here too)
+from ..planning.rrt import RRTResult
 from ..planning.seeding import make_rng, seed_json
 from .contact import ContactError, ContactState, aggregate_forces
 from .segments import segment_contacts_json
@@ -45,9 +48,6 @@ from .space import BoxSampler, SolidExtender, SolidSpace, VulnerabilitySampler
 #: solid_iterations (RRT iterations per round, at most planner.max_iterations; each edge a simulation).
 MAX_ROUNDS = 4
 SOLID_ITERATIONS = 400
-#: Two rounds agree when the goal estimated from the region reached moves by at most this
-#: fraction of |Phi*| (module docstring).
-GOAL_AGREEMENT = 5e-3
 
 
 # -- the result ---------------------------------------------------------------------------------
@@ -251,61 +251,27 @@ def plan_solid(scenario, seed=None, progress: Callable[[str], None] | None = Non
         plan.states = [ReportedState(np.zeros(2), space.start, True)]
         return plan
     extender = SolidExtender(space, progress=progress)
-    rejections = 0
-    best = None
-    for r in range(opts.max_rounds):
-        goal = est.phi
-        say(f"solid: round {r + 1}, goal (s, l) = ({goal[0]:.4g}, {goal[1]:.4g}) m")
-        scale = float(np.linalg.norm(goal))
-        ropts = RRTOptions.from_spec(opts, scale, max_iterations=min(opts.max_iterations, opts.solid_iterations))
-        if opts.solid_sampler == "vulnerability":
-            sampler = VulnerabilitySampler(space, goal, opts.sample_scale, opts.mean, opts.sigma, opts.max_rejections)
-            extender.observer = sampler.add
-        else:
-            sampler, extender.observer = BoxSampler(goal, opts.sample_scale), None
-        res = squeeze_then_lift(space, goal, extender)
-        found_by = "squeeze-lift"
-        if res is None:
-            res, found_by = rrt(np.zeros(2), goal, sampler, extender, rng, ropts, start_payload=space.start), "rrt"
-        record = {"goal": goal.tolist(), "estimated_contacts": [list(c) for c in est.contacts],
-                  "path_found": bool(res.success), "iterations": int(res.iterations), "found_by": found_by}
-        plan.rounds.append(record)
-        rejections += getattr(sampler, "rejections", 0)
-        if not res.success:
-            break
-        reached = res.payloads[-1]
-        lifted = len(reached.table_nodes) == 0
-        record.update(reached_contacts=[list(c) for c in space.contacts(reached)], lifted=bool(lifted))
-        if lifted:
-            best = (est, res)
-        nxt = estimate_goal(space, reached, goal, squeeze_range(space, opts.squeeze_limit))
-        if nxt.feasible:
-            moved = float(np.linalg.norm(nxt.phi - goal) / np.linalg.norm(goal))
-            record.update(next_goal=nxt.phi.tolist(), goal_change=moved)
-            if lifted and moved <= GOAL_AGREEMENT:
-                record["agree"] = True
-                break
-        record["agree"] = False
-        if not nxt.feasible:
-            record["next_estimate"] = nxt.reason
-            break
-        est = nxt
+    steps = RoundSteps(
+        squeeze_then_lift=lambda goal, previous: squeeze_then_lift(space, goal, extender),
+        box_sampler=lambda goal: BoxSampler(goal, opts.sample_scale),
+        vulnerability_sampler=lambda goal: VulnerabilitySampler(space, goal, opts.sample_scale, opts.mean, opts.sigma,
+                                                                opts.max_rejections),
+        extender=extender, start=lambda: space.start, reached=lambda res: res.payloads[-1],
+        lifted=lambda st: len(st.table_nodes) == 0, contacts=space.contacts,
+        estimate=lambda st, goal: estimate_goal(space, st, goal, squeeze_range(space, opts.squeeze_limit)))
+    out = plan_rounds(est, steps, opts, rng, "solid", ("s", "l"), say)
+    plan.rounds = out.rounds
     plan.stats = {"simulations": extender.simulations, "events": extender.events, "rounds": len(plan.rounds)}
     if opts.solid_sampler == "vulnerability":
-        plan.stats["rejections"] = rejections
-    if best is None:
-        last = plan.rounds[-1]
-        plan.goal = est
-        plan.reason = ("no path to the goal within the planner budget" if not last["path_found"]
-                       else "the planned goal does not lift the object off the table")
+        plan.stats["rejections"] = out.rejections
+    if out.best is None:
+        plan.goal, plan.reason = out.last, out.reason
         plan.states = [ReportedState(np.zeros(2), space.start, True)]
-        plan.straight = _straight(space, est.phi)
+        plan.straight = _straight(space, out.last.phi)
         return plan
-    est, res = best
+    est, res = out.best
     plan.goal = est
-    rrt_path = res.path.copy()
-    rrt_path[0], rrt_path[-1] = 0.0, est.phi
-    plan.rrt_path = rrt_path
+    rrt_path = plan.rrt_path = out.planner_path()
     say("solid: post-processing and replay")
     plan.path = rrt_path[shortcut(space, rrt_path, res.payloads)]
     plan.straight = _straight(space, est.phi)

@@ -10,7 +10,8 @@
   the goal again from the contact region the path reaches; repeat until the goal estimated
   from the region reached moves by at most GOAL_AGREEMENT of |Phi*| and the reached state has
   lifted the object (at most ``[planner] max_rounds`` rounds), as for 2-D solids
-  (:mod:`fingerlift.solid.plan`). Each round first tries the squeeze-then-lift path
+  (:mod:`fingerlift.solid.plan`; the loop is :func:`fingerlift.planning.rounds.plan_rounds`,
+  this module hands it the 3-D steps). Each round first tries the squeeze-then-lift path
   0 -> (s*, 0, 0) -> Phi* (two tracked motions, no random draw); if it leaves the C-space, the
   RRT of :mod:`fingerlift.planning.rrt` plans with the same seams as in 2-D: the sampler
   (uniform in the box, or eq. (24)'s vulnerability sampling with the 3-D cone angles,
@@ -34,7 +35,8 @@ from typing import Callable
 
 import numpy as np
 
-from ..planning.rrt import RRTOptions, RRTResult, rrt
+from ..planning.rounds import GOAL_AGREEMENT, RoundSteps, plan_rounds  # noqa: F401 (GOAL_AGREEMENT: kept here too)
+from ..planning.rrt import RRTResult
 from ..planning.seeding import make_rng, seed_json
 from .contact import aggregate
 from .goal import GoalEstimate3D, estimate_goal, squeeze_estimate, squeeze_range, table_force
@@ -42,9 +44,6 @@ from .model import ContactError
 from .space import (COORDINATES, BoxSampler3D, Extender3D, Node3D, Space3D, VulnerabilitySampler3D, lifted,
                     removed_basis)
 
-#: Two rounds agree when the goal estimated from the region reached moves by at most this
-#: fraction of |Phi*|.
-GOAL_AGREEMENT = 5e-3
 #: The first squeeze's equal motions (at most ``[planner] squeeze_samples``).
 SQUEEZE_SAMPLES_3D = 10
 
@@ -276,65 +275,32 @@ def plan_solid3d(scenario, seed=None, progress: Callable[[str], None] | None = N
         plan.states = [ReportedState3D(np.zeros(3), Node3D(space.start), True)]
         plan.stats = {"cpu": cpu}
         return plan
-    best, rejections = None, 0
-    region = plan.squeeze.get("s")  # the squeeze whose contact region the estimate assumes
+    region = plan.squeeze.get("s")  # the squeeze whose contact region the first estimate assumes
+    steps = RoundSteps(
+        # after the first round, the previous path's deepest squeeze: the region the estimate assumes
+        squeeze_then_lift=lambda goal, previous: squeeze_then_lift(
+            space, goal, extender, [region if previous is None else max(float(np.max(previous.path[:, 0])), 0.0)]),
+        box_sampler=lambda goal: BoxSampler3D(goal, opts.sample_scale),
+        vulnerability_sampler=lambda goal: VulnerabilitySampler3D(space, goal, opts.sample_scale, opts.mean,
+                                                                  opts.sigma, opts.max_rejections),
+        extender=extender, start=lambda: Node3D(space.start), reached=lambda res: res.payloads[-1].state,
+        lifted=lifted, contacts=space.contacts,
+        estimate=lambda st, goal: estimate_goal(space, st, goal, squeeze_range(space, opts.squeeze_limit)))
     t2 = time.process_time()
-    for r in range(opts.max_rounds):
-        goal = est.phi
-        say(f"solid3d: round {r + 1}, goal (s, l, r) = ({goal[0]:.4g}, {goal[1]:.4g}, {goal[2]:.4g}) m")
-        scale = float(np.linalg.norm(goal))
-        ropts = RRTOptions.from_spec(opts, scale, max_iterations=min(opts.max_iterations, opts.solid_iterations))
-        if opts.solid_sampler == "vulnerability":
-            sampler = VulnerabilitySampler3D(space, goal, opts.sample_scale, opts.mean, opts.sigma, opts.max_rejections)
-            extender.observer = sampler.add
-        else:
-            sampler, extender.observer = BoxSampler3D(goal, opts.sample_scale), None
-        res, found_by = squeeze_then_lift(space, goal, extender, [region]), "squeeze-lift"
-        if res is None:
-            say("solid3d: the squeeze-then-lift path leaves the C-space; planning with the RRT")
-            res = rrt(np.zeros(3), goal, sampler, extender, rng, ropts, start_payload=Node3D(space.start))
-            found_by = "rrt"
-        record = {"goal": goal.tolist(), "estimated_contacts": [list(c) for c in est.contacts],
-                  "path_found": bool(res.success), "iterations": int(res.iterations), "found_by": found_by}
-        plan.rounds.append(record)
-        rejections += getattr(sampler, "rejections", 0)
-        if not res.success:
-            break
-        reached = res.payloads[-1].state
-        up = lifted(reached)
-        record.update(reached_contacts=[list(c) for c in space.contacts(reached)], lifted=bool(up))
-        if up:
-            best = (est, res)
-        nxt = estimate_goal(space, reached, goal, squeeze_range(space, opts.squeeze_limit))
-        if nxt.feasible:
-            moved = float(np.linalg.norm(nxt.phi - goal) / np.linalg.norm(goal))
-            record.update(next_goal=nxt.phi.tolist(), goal_change=moved)
-            if up and moved <= GOAL_AGREEMENT:
-                record["agree"] = True
-                break
-        record["agree"] = False
-        if not nxt.feasible:
-            record["next_estimate"] = nxt.reason
-            break
-        est = nxt
-        region = max(float(np.max(res.path[:, 0])), 0.0)  # the path's deepest squeeze
+    out = plan_rounds(est, steps, opts, rng, "solid3d", ("s", "l", "r"), say)
+    plan.rounds = out.rounds
     cpu["planning"] = time.process_time() - t2
     plan.stats = {"motions": extender.motions, "states": extender.steps, "rounds": len(plan.rounds), "cpu": cpu}
     if opts.solid_sampler == "vulnerability":
-        plan.stats["rejections"] = rejections
-    if best is None:
-        last = plan.rounds[-1]
-        plan.goal = est
-        plan.reason = ("no path to the goal within the planner budget" if not last["path_found"]
-                       else "the planned goal does not lift the object off the table")
+        plan.stats["rejections"] = out.rejections
+    if out.best is None:
+        plan.goal, plan.reason = out.last, out.reason
         plan.states = [ReportedState3D(np.zeros(3), Node3D(space.start), True)]
-        plan.straight = straight_squeeze(space, est.phi, extender)
+        plan.straight = straight_squeeze(space, out.last.phi, extender)
         return plan
-    est, res = best
+    est, res = out.best
     plan.goal = est
-    rrt_path = res.path.copy()
-    rrt_path[0], rrt_path[-1] = 0.0, est.phi
-    plan.rrt_path = rrt_path
+    rrt_path = plan.rrt_path = out.planner_path()
     say("solid3d: post-processing, the straight squeeze and the replay")
     t3 = time.process_time()
     plan.path = rrt_path[shortcut(space, rrt_path, res.payloads, extender)]
