@@ -221,3 +221,38 @@ def test_modes_are_consistent(ellipse):
     assert set(np.unique(s.mode)) <= {FREE, TABLE, STICK, SLIP}
     assert np.all((s.finger >= 0) == (s.mode >= STICK))
     assert np.all(s.force[s.mode == FREE] == 0)
+
+
+def test_a_fingertip_leaving_a_corner_for_the_segment_behind_it_slides_on_and_nothing_enters_it():
+    """Squeezed lightly and lifted at mu = 0.1, a 3 mm fingertip riding on the corner node i of the
+    24-node ellipse hands its contact over to a point at the far end (xi = 1) of the segment
+    (i - 1, i) and slides along it toward i - 1. The node it left, now free, sits on the
+    segment's tangent at the fingertip's distance R (not inside it): it must not be taken for a
+    new contact. Checked independently at every state: the state checker; both ends of every
+    touched segment at sqrt(R^2 + (s L)^2) from the centre, s L their distance along the segment
+    from the contact point (tangency); and no free node inside a fingertip.
+    (Pins mutant events:0208 of docs/mutation.md: the exempted end taken as i - 2 instead.)"""
+    obj, rest, model, fingers = small_ellipse(mu=0.1, radius=0.003)
+    R, nb = model.radius, model.nb
+    st = touching_state(model, rest, fingers)
+    seg = simulate(model, st, motion(st, 0.002, 0.002))
+    assert seg.t == 1.0 and seg.violation is None, seg.violation
+    states = [s for _, s, _ in seg.steps] + [seg.state]
+    corner = fingers[0]
+    handed = [s for s in states if s.n_segments and len(s.nodes_of(0)) == 0]
+    assert handed, "the fingertip should leave its corner node for a segment"
+    first = (corner - 1) % nb
+    assert {int(f) for s in handed for f in s.seg_first} == {first}
+    assert handed[0].seg_xi[0] >= 1 - 1e-6 and handed[-1].seg_xi[0] < 0.9  # made at the far end, slid toward i - 1
+    assert all(s.seg_mode[0] == SLIP for s in handed)
+    for s in states:
+        check_state(*as_report(model, s), obj)
+        P = model.reference + s.u
+        for k in range(s.n_segments):
+            c, a, b = s.centres[s.seg_finger[k]], P[s.seg_first[k]], P[(s.seg_first[k] + 1) % nb]
+            L, xi = np.linalg.norm(b - a), float(s.seg_xi[k])
+            assert np.linalg.norm(a - c) == pytest.approx(np.hypot(R, xi * L), abs=1e-6 * R)
+            assert np.linalg.norm(b - c) == pytest.approx(np.hypot(R, (1 - xi) * L), abs=1e-6 * R)
+        for j in range(2):
+            free = np.flatnonzero(~((s.finger == j) & (s.mode >= STICK)))
+            assert np.linalg.norm(P[free] - s.centres[j], axis=1).min() >= R - 10 * model.tol_x
