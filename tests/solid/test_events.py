@@ -256,3 +256,37 @@ def test_a_fingertip_leaving_a_corner_for_the_segment_behind_it_slides_on_and_no
         for j in range(2):
             free = np.flatnonzero(~((s.finger == j) & (s.mode >= STICK)))
             assert np.linalg.norm(P[free] - s.centres[j], axis=1).min() >= R - 10 * model.tol_x
+
+
+def test_a_fingertip_reaching_a_node_from_its_segment_takes_both_flanks_inside_their_cones():
+    """At mu = 0.05 two 3 mm fingertips on the 40-node ellipse, squeezed by 8 mm while pushed down
+    by 4 mm, slip over the boundary on contact points between nodes; near the end finger 2's point
+    reaches a node and the segment beyond it is touched too: the modes of the three contact
+    points cycle and are enumerated. The combination taken must be admissible now, not only by
+    its rates: every state passes the checker (contact points on their segments, forces pushing
+    and inside their cones, equilibrium), the touched segments stay tangent to the fingertips,
+    and finger 2 ends holding both flanks of the node, slipping apart.
+    (Pins mutant events:0535 of docs/mutation.md: admissibility dropped where there are contact
+    points between nodes: it kept a point 2.4 segment lengths off its segment.)"""
+    obj, rest, model, fingers = small_ellipse(nb=40, mu=0.05, radius=0.003)
+    R, nb = model.radius, model.nb
+    st = touching_state(model, rest, fingers)
+    seg = simulate(model, st, motion(st, 0.008, -0.004))
+    assert seg.t == 1.0 and seg.violation is None, seg.violation
+    for s in [s for _, s, _ in seg.steps] + [seg.state]:
+        check_state(*as_report(model, s), obj)
+        P = model.reference + s.u
+        for k in range(s.n_segments):
+            c, a, b = s.centres[s.seg_finger[k]], P[s.seg_first[k]], P[(s.seg_first[k] + 1) % nb]
+            slack = model.tol_x / np.linalg.norm(b - a)  # on its segment to the length tolerance
+            assert -slack <= s.seg_xi[k] <= 1 + slack
+            x = a + s.seg_xi[k] * (b - a)
+            assert np.linalg.norm(x - c) == pytest.approx(R, abs=1e-6 * R)  # the point on the circle
+            assert abs((x - c) @ (b - a)) <= 1e-6 * R * np.linalg.norm(b - a)  # and the segment tangent there
+    end = seg.state
+    two = end.segments_of(1)
+    assert len(two) == 2 and len(end.nodes_of(1)) == 0
+    assert sorted((int(end.seg_first[k]) + 1) % nb for k in two)[0] in end.seg_first[two]  # adjacent segments
+    assert np.all(end.seg_mode[two] == SLIP) and end.seg_sigma[two].sum() == 0  # slipping apart
+    total = end.finger_force(0) + end.finger_force(1) + end.force[end.table_nodes].sum(axis=0)
+    assert total[1] == pytest.approx(obj.weight, rel=1e-8)  # the weight carried by fingers and table
