@@ -5,43 +5,38 @@ CSV tables read back against the rows written."""
 from __future__ import annotations
 
 import csv
-import tomllib
 
 import pytest
-from rings import ring_toml
+from stores import ring, write_store
+from stores import row as trial_row
 
-import fingerlift as fl
 from fingerlift.sweep import placements
 from fingerlift.sweep.reportdata import EXCLUDED_COLUMNS, StoreData, write_csv
 from fingerlift.sweep.rows import Exclusion, SweepOptions, TrialRow
-from fingerlift.sweep.store import close_store, open_store, write_batch
 
 #: 6 candidate nodes of the 24-node ring, 15 placements, 2 trials each.
 OPTIONS = SweepOptions(stride=4, trials=2)
 
 
 def row(pair, trial, planned):
-    return TrialRow.of(pair, trial, planned=planned, straight=False, work=1e-3, goal=None, straight_work=None,
-                       segments=2 if planned else None, iterations=7, min_margin=None, seconds=0.0)
+    return trial_row(pair, trial, planned)
 
 
 @pytest.fixture(scope="module")
 def scenario():
-    return fl.Scenario.from_dict(tomllib.loads(ring_toml(mu=0.8)))
+    return ring()
 
 
 def store_with(tmp_path, scenario, swept: int, excluded: int, incomplete: int):
     """A store whose first ``swept`` placements have both trials, the next ``excluded`` are
     excluded and the next ``incomplete`` have trial 0 only; the rest are not swept."""
     every = placements(scenario, OPTIONS.stride)
-    path = tmp_path / "s.sqlite"
-    conn = open_store(path, scenario, OPTIONS)
     done = every[:swept]
     cut = every[swept:swept + excluded]
     half = every[swept + excluded:swept + excluded + incomplete]
-    write_batch(conn, [row(p, t, (p[0] + t) % 2 == 0) for p in done for t in range(2)] + [row(p, 0, True) for p in half],
-                [Exclusion(*p, "contact", f"pair {p}") for p in cut])
-    close_store(conn)
+    path = write_store(tmp_path / "s.sqlite", scenario, OPTIONS,
+                       [row(p, t, (p[0] + t) % 2 == 0) for p in done for t in range(2)] + [row(p, 0, True) for p in half],
+                       [Exclusion(*p, "contact", f"pair {p}") for p in cut])
     return path, every, done, cut, half
 
 

@@ -4,25 +4,16 @@ straight squeeze, the work saved) and over the map (the summary and its line of 
 
 from __future__ import annotations
 
-import tomllib
-
 import numpy as np
 import pytest
-from rings import ring_toml
+from stores import ring, row, write_store
 
-import fingerlift as fl
 from fingerlift.sweep import placements
-from fingerlift.sweep.rows import Exclusion, SweepOptions, TrialRow, VerdictRow
+from fingerlift.sweep.rows import Exclusion, SweepOptions, VerdictRow
 from fingerlift.sweep.stats import PlacementStats, placement_stats, summarize
-from fingerlift.sweep.store import close_store, open_store, read_rows, write_batch
+from fingerlift.sweep.store import read_rows
 
 OPTIONS = SweepOptions(stride=4, trials=3)
-
-
-def row(pair, trial, planned, straight, work, straight_work):
-    return TrialRow.of(pair, trial, planned=planned, straight=straight, work=work, goal=None,
-                       straight_work=straight_work, segments=1 if planned else None, iterations=5, min_margin=None,
-                       seconds=0.0)
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +22,7 @@ def store(tmp_path_factory):
     p2: 2 of 3 plan, trial 1's straight motion to its goal lifts (a solid's row: no straight_work);
     p3: 2 trials of 3 (incomplete), both plan, the straight squeeze's work equal to the goal's
     but for round-off (saves 0); p4, p5 excluded by the support rule, p6 by contact."""
-    scenario = fl.Scenario.from_dict(tomllib.loads(ring_toml(mu=0.8)))
+    scenario = ring()
     every = placements(scenario, OPTIONS.stride)
     p = every[:7]
     rows = ([row(p[0], t, t < 2, False, 2e-3, 3e-3) for t in range(3)]
@@ -41,10 +32,7 @@ def store(tmp_path_factory):
     excluded = [Exclusion(*p[4], "support", "x"), Exclusion(*p[5], "support", "x"), Exclusion(*p[6], "contact", "x")]
     verdicts = [VerdictRow(*p[0], "planned", "rrt", ""), VerdictRow(*p[1], "unknown", "certificate", ""),
                 VerdictRow(*p[2], "planned", "certificate", ""), VerdictRow(*p[4], "excluded", "support", "x")]
-    path = tmp_path_factory.mktemp("stats") / "s.sqlite"
-    conn = open_store(path, scenario, OPTIONS)
-    write_batch(conn, rows, excluded, verdicts)
-    close_store(conn)
+    path = write_store(tmp_path_factory.mktemp("stats") / "s.sqlite", scenario, OPTIONS, rows, excluded, verdicts)
     return path, p, len(every)
 
 
