@@ -290,3 +290,42 @@ def test_a_fingertip_reaching_a_node_from_its_segment_takes_both_flanks_inside_t
     assert np.all(end.seg_mode[two] == SLIP) and end.seg_sigma[two].sum() == 0  # slipping apart
     total = end.finger_force(0) + end.finger_force(1) + end.force[end.table_nodes].sum(axis=0)
     assert total[1] == pytest.approx(obj.weight, rel=1e-8)  # the weight carried by fingers and table
+
+
+def _checked(model, obj, seg):
+    """The checker's refusals of every tracked state of a motion, its last state included."""
+    bad = []
+    for t, s in [(t, s) for t, s, _ in seg.steps] + [(seg.t, seg.state)]:
+        try:
+            check_state(*as_report(model, s), obj)
+        except AssertionError as exc:
+            bad.append((round(float(t), 4), str(exc)))
+    return bad
+
+
+def test_no_node_of_a_motion_enters_a_fingertip_it_does_not_touch():
+    """A small fingertip (R = 3 mm) on a coarse soft outline (24 nodes, E = 2e4 Pa, mu = 0.4),
+    squeezed by 10 mm and lifted by 20 mm: where the event location missed a node reaching the
+    fingertip (node 16 ended 1.22 mm inside fingertip 1 at t = 0.90, with no event), the motion
+    now stops before it, and every state it reports passes the independent checker."""
+    from fingerlift.solid.events import node_inside_fingertip
+
+    obj, rest, model, f = small_ellipse(nb=24, mu=0.4, radius=0.003, young=2e4)
+    st = touching_state(model, rest, f)
+    seg = simulate(model, st, motion(st, 0.01, 0.02))
+    assert all(node_inside_fingertip(model, s) is None for _, s, _ in seg.steps)
+    assert node_inside_fingertip(model, seg.state) is None
+    assert _checked(model, obj, seg) == []
+    # it stops, and says why (a state after this one would have node 16 inside fingertip 1)
+    assert 0.5 < seg.t < 1.0 and "would enter fingertip" in seg.violation
+
+
+@pytest.mark.xfail(strict=True, reason="known limit: a fingertip resting on a node of a coarse outline can turn "
+                   "the segment behind the node into its circle without an event (the checker's 'rides on node "
+                   "into segment'); the events do not yet monitor a segment's distance from a fingertip behind "
+                   "a node contact")
+def test_no_segment_of_a_motion_enters_a_fingertip_behind_its_node_contact():
+    obj, rest, model, f = small_ellipse(nb=24, mu=0.05, radius=0.003, young=2e5)
+    st = touching_state(model, rest, f)
+    seg = simulate(model, st, motion(st, 0.01, 0.02))
+    assert _checked(model, obj, seg) == []

@@ -22,6 +22,13 @@ within ``DECISION_MARGIN`` force tolerances, wider than the round-off of a switc
 steps advancing it by under ``STALL_PROGRESS`` in all) stops as stalled instead of counting
 events to ``MAX_STEPS``.
 
+Every state is also tested against both fingertips at every boundary node, not only at the
+nodes the events follow (:func:`node_inside_fingertip`): where a step or the modes an event
+settles on would put a node inside a fingertip it does not touch (an event the location
+missed), the motion stops at the last state without one, saying so. The segments behind a
+node contact are not yet tested this way (a coarse outline under a small fingertip can turn
+one into the circle: a known limit, tests/solid/test_events.py).
+
 Contact between nodes has the events of the nodes (release, slip onset, slip reversal) and its own:
 
 * a fingertip reaching a segment between its nodes (:func:`segment_clearance`) makes a
@@ -824,6 +831,34 @@ def _violation(mon: _Monitor, nb: int) -> str | None:
 
 
 
+#: A boundary node closer to a fingertip's centre than R less this many length tolerances
+#: (:attr:`BoundaryModel.tol_x`) without being that fingertip's contact is inside it: a contact the
+#: event location missed (:func:`node_inside_fingertip`).
+INSIDE_TOLS = 100
+
+
+def node_inside_fingertip(model: BoundaryModel, st: ContactState) -> tuple[int, int, float] | None:
+    """The deepest boundary node inside a fingertip it is not in contact with, as (node, fingertip,
+    depth in m), or None: every node of the boundary is tested against both fingertips, not only
+    the nodes the events follow (a state with a node inside a fingertip is not a valid state)."""
+    P = model.reference + st.u
+    worst = None
+    for k in range(2):
+        depth = model.radius - np.linalg.norm(P - st.centres[k], axis=1)
+        depth[st.finger == k] = -np.inf  # its own contacts lie on its circle
+        i = int(np.argmax(depth))
+        if depth[i] > INSIDE_TOLS * model.tol_x and (worst is None or depth[i] > worst[2]):
+            worst = (i, k, float(depth[i]))
+    return worst
+
+
+def inside_fingertip_reason(found: tuple[int, int, float]) -> str:
+    """The stop reason of a motion whose next state has ``found`` = (node, fingertip, depth) inside."""
+    i, k, depth = found
+    return (f"node {i} would enter fingertip {k + 1} (by {depth * 1e3:.3g} mm) without a contact event: "
+            "the motion stops before it")
+
+
 #: A motion whose last ``STALL_STEPS`` steps together advance it by less than ``STALL_PROGRESS``
 #: (a fraction of the motion) stops as stalled, rather than creeping on to ``MAX_STEPS``.
 STALL_STEPS = 50
@@ -891,8 +926,13 @@ def simulate(model: BoundaryModel, state: ContactState, target: np.ndarray, kapp
             h *= float(np.clip(np.min(ratio), 0.05, 0.95))
         else:
             return stop(st, "cannot locate an event along the motion")
-        pair = self_contact(model, new)
-        if pair is not None:  # bisect for the last state without self-contact, and stop there
+        pair, inside = self_contact(model, new), node_inside_fingertip(model, new)
+        if pair is not None or inside is not None:
+            # bisect for the last state with neither self-contact nor a node inside a fingertip,
+            # and stop there
+            def bad(cand):
+                return self_contact(model, cand) is not None or node_inside_fingertip(model, cand) is not None
+
             lo, hi, good = lam, lam1, st
             for _ in range(20):
                 mid = 0.5 * (lo + hi)
@@ -901,14 +941,14 @@ def simulate(model: BoundaryModel, state: ContactState, target: np.ndarray, kapp
                 except ContactError:
                     hi = mid
                     continue
-                if self_contact(model, cand) is None:
+                if not bad(cand):
                     lo, good = mid, cand
                 else:
                     hi = mid
             if lo > lam:
                 steps.append((lam, st, lo))
             lam = lo
-            return stop(good, self_contact_reason(pair, model.nb))
+            return stop(good, self_contact_reason(pair, model.nb) if pair is not None else inside_fingertip_reason(inside))
         steps.append((lam, st, lam1))
         stalled = stalled + 1 if lam1 - lam <= 1e-9 else 0
         # creeping: STALL_STEPS steps in a row that together advance the motion by less than
@@ -918,7 +958,11 @@ def simulate(model: BoundaryModel, state: ContactState, target: np.ndarray, kapp
             return stop(new, "the motion stalls at an event (no consistent progress)")
         lam = lam1
         try:
-            st, rt, mon, n = _settle(model, new, cdot, kappa)
+            settled, rt, mon, n = _settle(model, new, cdot, kappa)
         except ContactError as exc:
             return stop(new, str(exc))
+        inside = node_inside_fingertip(model, settled)
+        if inside is not None:  # the modes the event settled on put a node inside a fingertip
+            return stop(new, inside_fingertip_reason(inside))
+        st = settled
         events += n
