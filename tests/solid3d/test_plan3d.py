@@ -17,7 +17,7 @@ from blocks3d import Block
 from fingerlift.scenario import Friction
 from fingerlift.solid3d import checker
 from fingerlift.solid3d.contact import ContactModel, solve_step
-from fingerlift.solid3d.goal import cone_interval, estimate_goal, free_turn, squeeze_estimate
+from fingerlift.solid3d.goal import cone_interval, estimate_goal, free_turn, squeeze_estimate, squeeze_range
 from fingerlift.solid3d.model import Fingertip
 from fingerlift.solid3d.space import Space3D, VulnerabilitySampler3D, reduced_basis, removed_basis, vulnerability
 from fingerlift.solid3d.tracking import track
@@ -387,3 +387,33 @@ def test_a_finger_point_on_a_thin_wall_snaps_to_its_own_face():
     assert np.argmin(np.linalg.norm(nodes - p, axis=1)) in (3, 4)  # the plain nearest: the inner face
     assert nearest_surface_nodes(obj, [p])[0] in (0, 1, 2)
     assert nearest_surface_nodes(obj, [[0.039, 0.0015, 0.0]])[0] in range(6)  # inside: the nearest
+
+
+def test_the_squeeze_is_verified_only_where_a_fingertip_holds_too_few_points(monkeypatch):
+    """The verified squeeze tracks the extra motion to an estimate's goal only where a fingertip
+    of the squeezed state holds fewer than SPAN_POINTS contact points (the extra motion on every
+    squeeze made a small box's plan with two five-point patches ten times slower): the mirrored
+    box, two points per fingertip, is tracked to its goal once more; with the threshold below
+    its points it is not, and the estimate is the same."""
+    import fingerlift.solid3d.goal as goal_mod
+
+    box = mirrored_box()
+    ends = _nodes_at(box, ([-0.03, 0.02, 0.0], [0.03, 0.02, 0.0]))
+
+    def run(span):
+        monkeypatch.setattr(goal_mod, "SPAN_POINTS", span)
+        space = Space3D.build(box, [Fingertip(R), Fingertip(R)], Friction(MU, KAPPA), ends)
+        calls = []
+        motion = space.motion
+        monkeypatch.setattr(space, "motion", lambda *a, **k: calls.append(a) or motion(*a, **k))
+        est, node, report = squeeze_estimate(space, 0.1, 4)
+        points = min(int(np.sum(node.state.finger == j)) for j in range(2))
+        squeezes = round(report["s"] / (squeeze_range(space, 0.1) / 4))
+        return est, points, len(calls), squeezes
+
+    est, points, calls, squeezes = run(goal_mod.SPAN_POINTS)
+    assert est.feasible and points < goal_mod.SPAN_POINTS
+    assert calls == squeezes + 1  # one motion per squeeze, and the one to the goal
+    plain, _, calls_plain, squeezes_plain = run(points)  # its points now count as a patch
+    assert calls_plain == squeezes_plain == squeezes
+    assert np.allclose(plain.phi, est.phi, rtol=0, atol=1e-12 * np.linalg.norm(est.phi))

@@ -39,8 +39,9 @@ squeeze that finds a contact region to estimate it from (IV-C).
   region, naming the moment.
 * Verified squeeze. The glued estimate holds the contact region fixed; easing the squeeze on
   the way to the goal may shrink a small patch to one point (on a coarse surface mesh, a few
-  feature points near one vertex). So :func:`squeeze_estimate` tracks the motion from the
-  squeezed state to a feasible estimate's goal and refuses the estimate when that motion
+  feature points near one vertex). So where a fingertip of the squeezed state has fewer than
+  ``SPAN_POINTS`` contact points (three: fewer span no area), :func:`squeeze_estimate` tracks the motion
+  from the squeezed state to a feasible estimate's goal and refuses the estimate when that motion
   reaches the goal resting on the table with a region that leaves a turn free
   (:func:`free_turn`): no round could lift from such a region. It then squeezes further. Any
   other shortfall (a motion that leaves the C-space, a goal just short of lift-off) is left to
@@ -57,6 +58,12 @@ import scipy.linalg as la
 from .contact import TABLE, State3D
 from .model import ContactError
 from .space import Node3D, Space3D, lifted
+
+#: The verified squeeze tracks the motion to an estimate's goal only where a fingertip of the
+#: squeezed state has fewer contact points than this (points that span no area, which easing the
+#: squeeze can shrink to a region that leaves a turn free); a larger patch is left to the
+#: rounds, as any other shortfall (module docstring, "Verified squeeze").
+SPAN_POINTS = 3
 
 #: The goal lifts the lowest node this far above the table, relative to the object's size.
 LIFT_CLEARANCE = 1e-3
@@ -451,7 +458,8 @@ def squeeze_estimate(space: Space3D, limit: float = SQUEEZE_LIMIT, samples: int 
             break
         node, phi_prev = m.node, phi
         last = estimate_goal(space, node.state, phi, s_max)
-        if last.feasible and verify:
+        points = min(int(np.sum(node.state.finger == j)) for j in range(len(last.contacts)))
+        if last.feasible and verify and points < SPAN_POINTS:
             check = space.motion(node, phi, last.phi)
             end = check.node.state
             turn = free_turn(space, end) if check.t >= 1.0 and not lifted(end) else None
