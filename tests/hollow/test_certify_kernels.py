@@ -149,6 +149,14 @@ def test_the_witness_slack_is_numpys_on_either_path(numpy_path, monkeypatch):
     monkeypatch.setattr(kernels, "WITNESS_SLACK_EXACT", None)
     got = kernels.witness_slack(space, m, h, offs, T)
     assert np.array_equal(got[0], ref_psi) and np.array_equal(got[1], ref_slack)
+    # a batch of another size class is probed too (OpenBLAS may take another kernel for it)
+    probed = kernels.WITNESS_SLACK_EXACT
+    if probed:
+        k = 2 * len(m) + 1
+        more = kernels.witness_slack(space, np.resize(m, (k, 3)), np.resize(h, k), offs, T)
+        ref_more = kernels.witness_slack_numpy(space, np.resize(m, (k, 3)), np.resize(h, k), offs, T)
+        assert np.array_equal(more[1], ref_more[1])
+        assert kernels.WITNESS_SLACK_EXACT is False or len(kernels.WITNESS_SLACK_EXACT) == len(probed) + 1
     # a compiled result one ulp off: the probe refuses it and NumPy's path runs from then on
     monkeypatch.setattr(kernels, "WITNESS_SLACK_EXACT", None)
     jit = kernels.get()

@@ -10,8 +10,8 @@ certificates do not depend on which path runs (tests/hollow/test_certify_kernels
 two). The witness's points and slack are matrix products and quadratic forms whose NumPy
 evaluation (OpenBLAS's dgemm, NumPy's einsum) orders its floating-point operations by the CPU's
 kernels: the compiled version follows the order found on x86-64 with AVX2, and is used only after
-a probe on the process's first batch of cells finds it equal to NumPy's bit for bit
-(:func:`witness_slack`); elsewhere the NumPy path runs. The kernels are compiled by numba in nopython mode with ``cache=True``, without
+a probe on the process's first batch of cells of each size class (the batch's bit length) finds it
+equal to NumPy's bit for bit (:func:`witness_slack`); elsewhere the NumPy path runs. The kernels are compiled by numba in nopython mode with ``cache=True``, without
 ``fastmath`` and without parallel loops.
 
 Selection: the compiled path is used when numba imports and the environment variable
@@ -50,7 +50,10 @@ def get():
     return _MODULE
 
 
-#: Whether the compiled witness slack equals NumPy's bit for bit here (None: not probed yet).
+#: Whether the compiled witness slack equals NumPy's bit for bit here: False once a probe found
+#: a difference (NumPy's path from then on), else the batch sizes probed so far, by their bit
+#: length (OpenBLAS and NumPy may pick other kernels for other sizes, so each size class is
+#: probed once); None: not probed yet.
 WITNESS_SLACK_EXACT = None
 
 
@@ -64,8 +67,8 @@ def witness_slack_numpy(space, m, h, offs, T):
 
 def witness_slack(space, m, h, offs, T):
     """:func:`witness_slack_numpy`, compiled when :data:`ENABLED` and when the compiled result
-    equals NumPy's bit for bit on the first batch this process sees (probed once; on any
-    difference the NumPy path is used from then on)."""
+    equals NumPy's bit for bit on the first batch of its size class this process sees (probed
+    once per size class; on any difference the NumPy path is used from then on)."""
     global WITNESS_SLACK_EXACT
     if not ENABLED or WITNESS_SLACK_EXACT is False or not len(m):
         return witness_slack_numpy(space, m, h, offs, T)
@@ -76,9 +79,11 @@ def witness_slack(space, m, h, offs, T):
             np.ascontiguousarray(T, float), np.ascontiguousarray(Q.reshape(32, 4)), np.ascontiguousarray(b),
             np.ascontiguousarray(c, float))
     psi, slack = get().witness_slack(*args)
-    if WITNESS_SLACK_EXACT is None:
+    size_class = (len(m) * len(offs)).bit_length()
+    if WITNESS_SLACK_EXACT is None or size_class not in WITNESS_SLACK_EXACT:
         ref_psi, ref_slack = witness_slack_numpy(space, m, h, offs, T)
-        WITNESS_SLACK_EXACT = bool(np.array_equal(psi, ref_psi) and np.array_equal(slack, ref_slack))
-        if not WITNESS_SLACK_EXACT:
+        if not (np.array_equal(psi, ref_psi) and np.array_equal(slack, ref_slack)):
+            WITNESS_SLACK_EXACT = False
             return ref_psi, ref_slack
+        WITNESS_SLACK_EXACT = (WITNESS_SLACK_EXACT or set()) | {size_class}
     return psi, slack
